@@ -1,0 +1,142 @@
+//! The orbit and the pinhole camera (DESIGN §2 "Orbit", "Camera").
+//!
+//! World: right-handed, +Y up, object centred at the origin `C`. The eye orbits at
+//! `E(θ) = C + 3·(sin θ, 0, cos θ)` looking at `C` with up +Y; θ = 0 is the source view.
+//! Camera space: X right, Y up, looking down −Z. Pixel (i, j) (column, row; row 0 at the top)
+//! has its centre on the ray `normalize((a_i, b_j, −1))` with
+//! `a_i = (2(i+0.5)/W − 1)·t`, `b_j = −(2(j+0.5)/H − 1)·t·H/W`, `t = tan(fov/2)`, fov horizontal.
+
+use anyhow::{ensure, Result};
+use glam::{Mat3, Vec3};
+
+/// Default horizontal field of view in degrees (the paper's dataset camera).
+pub const DEFAULT_FOV_DEG: f32 = 63.4149;
+/// Distance of the eye from the object's centre on the orbit.
+pub const ORBIT_RADIUS: f32 = 3.0;
+
+/// A pinhole camera with a validated image size and field of view.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub width: usize,
+    pub height: usize,
+    /// Horizontal field of view, degrees.
+    pub fov_deg: f32,
+    /// Eye position in world space.
+    pub eye: Vec3,
+    /// Camera-to-world rotation: columns are the camera's x, y, z axes in world space.
+    pub to_world: Mat3,
+    tan_half: f32,
+}
+
+impl Camera {
+    /// The camera on the orbit at view angle `theta_deg` (DESIGN §2).
+    pub fn orbit(theta_deg: f32, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
+        ensure!(theta_deg.is_finite(), "view angle: expected a finite number of degrees, got {theta_deg}");
+        let t = theta_deg.to_radians();
+        let eye = ORBIT_RADIUS * Vec3::new(t.sin(), 0.0, t.cos());
+        Self::look_at(eye, Vec3::ZERO, Vec3::Y, width, height, fov_deg)
+    }
+
+    /// A camera at `eye` looking at `centre`; columns `x = normalize(up × z)`, `y = z × x`,
+    /// `z = normalize(eye − centre)`.
+    pub fn look_at(eye: Vec3, centre: Vec3, up: Vec3, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
+        ensure!(width >= 1 && height >= 1, "image size: expected at least 1×1 pixels, got {width}×{height}");
+        ensure!(
+            fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 179.0,
+            "--fov: expected a horizontal field of view in (0, 179) degrees, got {fov_deg}"
+        );
+        let z = (eye - centre).normalize();
+        let x = up.cross(z).normalize();
+        ensure!(x.is_finite(), "camera: the up vector is parallel to the viewing direction");
+        let y = z.cross(x);
+        Ok(Camera {
+            width,
+            height,
+            fov_deg,
+            eye,
+            to_world: Mat3::from_cols(x, y, z),
+            tan_half: (fov_deg.to_radians() * 0.5).tan(),
+        })
+    }
+
+    /// `a_i`: the camera-space x of pixel column `i`'s ray before normalisation (z = −1).
+    pub fn ndc_x(&self, i: usize) -> f32 {
+        (2.0 * (i as f32 + 0.5) / self.width as f32 - 1.0) * self.tan_half
+    }
+
+    /// `b_j`: the camera-space y of pixel row `j`'s ray before normalisation (z = −1).
+    pub fn ndc_y(&self, j: usize) -> f32 {
+        -(2.0 * (j as f32 + 0.5) / self.height as f32 - 1.0) * self.tan_half * self.height as f32
+            / self.width as f32
+    }
+
+    /// Unit camera-space direction through the centre of pixel (i, j).
+    pub fn ray_cam(&self, i: usize, j: usize) -> Vec3 {
+        Vec3::new(self.ndc_x(i), self.ndc_y(j), -1.0).normalize()
+    }
+
+    /// A camera-space vector in world space.
+    pub fn to_world(&self, v: Vec3) -> Vec3 {
+        self.to_world * v
+    }
+
+    /// A world-space vector in this camera's space.
+    pub fn to_camera(&self, v: Vec3) -> Vec3 {
+        self.to_world.transpose() * v
+    }
+
+    /// Angle subtended by one pixel at the image centre, radians: the footprint that picks
+    /// the environment map's mip level.
+    pub fn pixel_footprint_rad(&self) -> f32 {
+        2.0 * self.tan_half / self.width as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: Vec3, b: Vec3) -> bool {
+        (a - b).length() < 1e-6
+    }
+
+    #[test]
+    fn source_view_looks_down_minus_z_from_plus_z() {
+        let c = Camera::orbit(0.0, 4, 3, DEFAULT_FOV_DEG).unwrap();
+        assert!(close(c.eye, Vec3::new(0.0, 0.0, 3.0)));
+        assert!(close(c.to_world(Vec3::NEG_Z), Vec3::NEG_Z));
+        assert!(close(c.to_world(Vec3::X), Vec3::X));
+        assert!(close(c.to_world(Vec3::Y), Vec3::Y));
+    }
+
+    #[test]
+    fn orbit_moves_the_eye_towards_plus_x_for_positive_angles() {
+        let c = Camera::orbit(90.0, 4, 3, DEFAULT_FOV_DEG).unwrap();
+        assert!(close(c.eye, Vec3::new(3.0, 0.0, 0.0)));
+        // Still looking at the centre.
+        assert!(close(c.to_world(Vec3::NEG_Z), Vec3::NEG_X));
+        assert!(close(c.to_camera(c.to_world(Vec3::new(0.3, -0.2, 0.9))), Vec3::new(0.3, -0.2, 0.9)));
+    }
+
+    #[test]
+    fn pixel_rays_follow_the_design_formula() {
+        let c = Camera::orbit(0.0, 480, 360, DEFAULT_FOV_DEG).unwrap();
+        let t = (DEFAULT_FOV_DEG.to_radians() / 2.0).tan();
+        // Column 0's centre is half a pixel in from the left edge at x = −t.
+        assert!((c.ndc_x(0) - (-t + t / 480.0)).abs() < 1e-6);
+        // Row 0 is at the top: positive y.
+        assert!(c.ndc_y(0) > 0.0 && c.ndc_y(359) < 0.0);
+        assert!((c.ndc_y(0) + c.ndc_y(359)).abs() < 1e-6);
+        let d = c.ray_cam(0, 0);
+        assert!((d.length() - 1.0).abs() < 1e-6 && d.x < 0.0 && d.y > 0.0 && d.z < 0.0);
+    }
+
+    #[test]
+    fn rejects_bad_parameters_with_what_was_expected() {
+        let e = Camera::orbit(0.0, 0, 3, 60.0).unwrap_err().to_string();
+        assert!(e.contains("at least 1×1"), "{e}");
+        let e = Camera::orbit(0.0, 4, 3, 0.0).unwrap_err().to_string();
+        assert!(e.contains("--fov"), "{e}");
+        assert!(Camera::orbit(f32::NAN, 4, 3, 60.0).is_err());
+    }
+}

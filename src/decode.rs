@@ -1,0 +1,99 @@
+//! Decoding image files to linear RGBA f32 (DESIGN §2 "Colour"): PNG/JPEG/WebP are sRGB and are
+//! decoded to linear; Radiance `.hdr` and OpenEXR are already linear. The format is found from
+//! the file's first bytes, not its name. Decoder limits bound memory before pixels are read.
+
+use crate::exrio;
+use anyhow::{bail, Context, Result};
+use image::DynamicImage;
+use std::io::Read;
+use std::path::Path;
+
+/// An image in linear radiance, RGBA interleaved, row 0 at the top.
+#[derive(Debug, Clone)]
+pub struct LinearImage {
+    pub width: usize,
+    pub height: usize,
+    /// `width·height·4` values; alpha is 1 where the file has none.
+    pub rgba: Vec<f32>,
+    /// Whether the file carried an alpha channel.
+    pub has_alpha: bool,
+}
+
+const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
+
+/// Decodes the image at `path` to linear RGBA.
+pub fn decode_linear(path: &Path) -> Result<LinearImage> {
+    let mut magic = [0u8; 4];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut magic))
+        .with_context(|| format!("{}: cannot open", path.display()))?;
+    if n == 4 && magic == EXR_MAGIC {
+        return from_exr(path);
+    }
+    let mut reader = image::ImageReader::open(path)
+        .with_context(|| format!("{}: cannot open", path.display()))?
+        .with_guessed_format()
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    if reader.format().is_none() {
+        bail!("{}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR", path.display());
+    }
+    let mut limits = image::Limits::default();
+    let side = 16384;
+    limits.max_image_width = Some(side);
+    limits.max_image_height = Some(side);
+    limits.max_alloc = Some(4 << 30);
+    reader.limits(limits);
+    let img = reader
+        .decode()
+        .with_context(|| format!("{}: could not decode the image (corrupt, truncated or larger than {side}×{side}?)", path.display()))?;
+    Ok(from_dynamic(img))
+}
+
+fn from_dynamic(img: DynamicImage) -> LinearImage {
+    let (width, height) = (img.width() as usize, img.height() as usize);
+    let has_alpha = img.color().has_alpha();
+    let rgba: Vec<f32> = match &img {
+        DynamicImage::ImageRgb32F(_) | DynamicImage::ImageRgba32F(_) => img.to_rgba32f().into_raw(),
+        DynamicImage::ImageLuma16(_)
+        | DynamicImage::ImageLumaA16(_)
+        | DynamicImage::ImageRgb16(_)
+        | DynamicImage::ImageRgba16(_) => img
+            .to_rgba16()
+            .into_raw()
+            .chunks_exact(4)
+            .flat_map(|p| {
+                let f = |c: u16| crate::colour::srgb_to_linear(c as f32 / 65535.0);
+                [f(p[0]), f(p[1]), f(p[2]), p[3] as f32 / 65535.0]
+            })
+            .collect(),
+        _ => {
+            let lut = crate::colour::srgb8_table();
+            img.to_rgba8()
+                .into_raw()
+                .chunks_exact(4)
+                .flat_map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize], p[3] as f32 / 255.0])
+                .collect()
+        }
+    };
+    LinearImage { width, height, rgba, has_alpha }
+}
+
+fn from_exr(path: &Path) -> Result<LinearImage> {
+    let mut p = exrio::read(path)?;
+    let n = p.width * p.height;
+    let (rgb, has_alpha, alpha) = if ["R", "G", "B"].iter().all(|c| p.get(c).is_some()) {
+        let a = p.planes.remove("A");
+        (p.take_all(&["R", "G", "B"], path, "R G B")?, a.is_some(), a)
+    } else if let Some(y) = p.planes.remove("Y") {
+        let a = p.planes.remove("A");
+        (vec![y.clone(), y.clone(), y], a.is_some(), a)
+    } else {
+        p.take_all(&["R", "G", "B"], path, "an RGB image (channels R G B, or Y)")?;
+        unreachable!("take_all fails when a channel is missing")
+    };
+    let mut rgba = Vec::with_capacity(n * 4);
+    for k in 0..n {
+        rgba.extend_from_slice(&[rgb[0][k], rgb[1][k], rgb[2][k], alpha.as_ref().map_or(1.0, |a| a[k])]);
+    }
+    Ok(LinearImage { width: p.width, height: p.height, rgba, has_alpha })
+}

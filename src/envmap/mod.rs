@@ -1,0 +1,319 @@
+//! Environment maps (DESIGN §2 "Environment map"): equirectangular, linear radiance, row 0
+//! straight up (+Y). A world direction `d` maps to `u = atan2(d.x, −d.z)/2π (mod 1)`,
+//! `v = acos(d.y)/π`; texel (x, y) has its centre at `((x+0.5)/W, (y+0.5)/H)`, so +Z is the
+//! middle column and +X is at u = 0.25. Sampling is bilinear, wrapping horizontally (the seam
+//! at u = 0 is continuous) and clamping vertically (the poles are finite).
+//!
+//! **Yaw** ψ rotates the map about +Y: the radiance arriving from `d` is the unrotated map's
+//! radiance from `R_y(−ψ)·d`, which is a shift of `u` by `+ψ/360`.
+//!
+//! **Sanitising**: NaN texels become 0, +Inf texels the largest finite value of their channel,
+//! negative texels (−Inf included) 0; the counts are returned so the caller warns once.
+//!
+//! **Mip levels**: level 0 is the map; each next level halves both sides with a 2×2 box
+//! filter. [`EnvMap::level_for_footprint`] picks the finest level whose texels are no smaller
+//! than an output pixel's footprint, so a small output does not alias a large map.
+
+mod load;
+pub mod procedural;
+
+pub use load::load;
+
+use anyhow::{ensure, Result};
+use glam::Vec3;
+use std::f32::consts::{PI, TAU};
+
+/// One resolution of the map: RGB texels padded to four floats so a texel is one aligned load.
+#[derive(Debug, Clone)]
+pub struct EnvLevel {
+    pub width: usize,
+    pub height: usize,
+    texels: Vec<[f32; 4]>,
+}
+
+impl EnvLevel {
+    /// The texel at column `x`, row `y` (RGB, linear).
+    pub fn texel(&self, x: usize, y: usize) -> [f32; 3] {
+        let t = self.texels[y * self.width + x];
+        [t[0], t[1], t[2]]
+    }
+
+    /// Bilinear sample at (u, v) with horizontal wrap and vertical clamp. Non-finite
+    /// coordinates are read as 0 so a lookup never returns NaN.
+    #[inline]
+    pub fn sample(&self, u: f32, v: f32) -> [f32; 3] {
+        let u = if u.is_finite() { u } else { 0.0 };
+        let v = if v.is_finite() { v } else { 0.0 };
+        let x = u * self.width as f32 - 0.5;
+        let y = v * self.height as f32 - 0.5;
+        let xf = x.floor();
+        let yf = y.floor();
+        let fx = x - xf;
+        let fy = y - yf;
+        let w = self.width as i64;
+        let x0 = (xf as i64).rem_euclid(w) as usize;
+        let x1 = if x0 + 1 == self.width { 0 } else { x0 + 1 };
+        let hmax = self.height as i64 - 1;
+        let y0 = (yf as i64).clamp(0, hmax) as usize;
+        let y1 = (yf as i64 + 1).clamp(0, hmax) as usize;
+        let r0 = &self.texels[y0 * self.width..(y0 + 1) * self.width];
+        let r1 = &self.texels[y1 * self.width..(y1 + 1) * self.width];
+        let (a, b, c, d) = (r0[x0], r0[x1], r1[x0], r1[x1]);
+        let mut out = [0.0; 3];
+        for k in 0..3 {
+            let top = a[k] + (b[k] - a[k]) * fx;
+            let bot = c[k] + (d[k] - c[k]) * fx;
+            out[k] = top + (bot - top) * fy;
+        }
+        out
+    }
+
+    fn downsample(&self) -> EnvLevel {
+        let width = self.width.div_ceil(2).max(1);
+        let height = self.height.div_ceil(2).max(1);
+        let mut texels = Vec::with_capacity(width * height);
+        for y in 0..height {
+            let (ya, yb) = (2 * y, (2 * y + 1).min(self.height - 1));
+            for x in 0..width {
+                let (xa, xb) = (2 * x, (2 * x + 1).min(self.width - 1));
+                let mut t = [0.0; 4];
+                for (xx, yy) in [(xa, ya), (xb, ya), (xa, yb), (xb, yb)] {
+                    let s = self.texels[yy * self.width + xx];
+                    for k in 0..3 {
+                        t[k] += 0.25 * s[k];
+                    }
+                }
+                texels.push(t);
+            }
+        }
+        EnvLevel { width, height, texels }
+    }
+}
+
+/// Texel counts replaced while sanitising a map.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Sanitized {
+    pub nan: usize,
+    pub pos_inf: usize,
+    pub negative: usize,
+}
+
+impl Sanitized {
+    pub fn total(&self) -> usize {
+        self.nan + self.pos_inf + self.negative
+    }
+
+    /// The one-line warning to print, or `None` when nothing was replaced.
+    pub fn warning(&self, what: &str) -> Option<String> {
+        (self.total() > 0).then(|| {
+            format!(
+                "warning: {what}: replaced {} NaN sample(s) with 0, {} +Inf with the channel's largest finite value, {} negative with 0",
+                self.nan, self.pos_inf, self.negative
+            )
+        })
+    }
+}
+
+/// A sanitised equirectangular environment map with its mip levels and yaw.
+#[derive(Debug, Clone)]
+pub struct EnvMap {
+    levels: Vec<EnvLevel>,
+    /// Yaw as a shift of `u` (ψ / 360°).
+    yaw_u: f32,
+}
+
+/// Coarsest level kept: 8 texels around is already 45° per texel.
+const MIN_MIP_WIDTH: usize = 8;
+
+impl EnvMap {
+    /// Builds a map from interleaved linear RGB (`width·height·3` values), sanitising it.
+    pub fn from_rgb(width: usize, height: usize, rgb: &[f32]) -> Result<(EnvMap, Sanitized)> {
+        ensure!(width >= 1 && height >= 1, "environment map: expected at least 1×1 texels, got {width}×{height}");
+        ensure!(rgb.len() == width * height * 3, "environment map: {} values for {width}×{height} RGB", rgb.len());
+        let mut report = Sanitized::default();
+        let mut max_finite = [0.0_f32; 3];
+        for px in rgb.chunks_exact(3) {
+            for k in 0..3 {
+                if px[k].is_finite() {
+                    max_finite[k] = max_finite[k].max(px[k]);
+                }
+            }
+        }
+        let texels = rgb
+            .chunks_exact(3)
+            .map(|px| {
+                let mut t = [0.0; 4];
+                for k in 0..3 {
+                    let s = px[k];
+                    t[k] = if s.is_nan() {
+                        report.nan += 1;
+                        0.0
+                    } else if s == f32::INFINITY {
+                        report.pos_inf += 1;
+                        max_finite[k]
+                    } else if s < 0.0 {
+                        report.negative += 1;
+                        0.0
+                    } else {
+                        s
+                    };
+                }
+                t
+            })
+            .collect();
+        let mut levels = vec![EnvLevel { width, height, texels }];
+        while levels.last().unwrap().width > MIN_MIP_WIDTH {
+            let next = levels.last().unwrap().downsample();
+            levels.push(next);
+        }
+        Ok((EnvMap { levels, yaw_u: 0.0 }, report))
+    }
+
+    /// Sets the yaw (degrees) that rotates the map about +Y.
+    pub fn with_yaw(mut self, yaw_deg: f32) -> Result<Self> {
+        ensure!(yaw_deg.is_finite(), "--yaw: expected a finite number of degrees, got {yaw_deg}");
+        self.yaw_u = (yaw_deg / 360.0).rem_euclid(1.0);
+        Ok(self)
+    }
+
+    /// The yaw as a shift of `u` in [0, 1).
+    pub fn yaw_u(&self) -> f32 {
+        self.yaw_u
+    }
+
+    pub fn levels(&self) -> &[EnvLevel] {
+        &self.levels
+    }
+
+    pub fn level(&self, i: usize) -> &EnvLevel {
+        &self.levels[i.min(self.levels.len() - 1)]
+    }
+
+    /// The finest level whose texel angle (2π / width) is at least `footprint_rad`, or the
+    /// coarsest level if none is that coarse; level 0 when the map's own texels already are.
+    pub fn level_for_footprint(&self, footprint_rad: f32) -> usize {
+        let mut best = 0;
+        for (i, l) in self.levels.iter().enumerate() {
+            if TAU / l.width as f32 <= footprint_rad {
+                best = i;
+            }
+        }
+        best
+    }
+
+    /// Drops levels finer than `level`, for a caller that knows the output never reads them.
+    pub fn keep_from_level(&mut self, level: usize) {
+        let level = level.min(self.levels.len() - 1);
+        self.levels.drain(..level);
+    }
+
+    /// Exact (u, v) of a world direction, before yaw; `d` need not be unit length.
+    pub fn dir_to_uv(d: Vec3) -> (f32, f32) {
+        let len = d.length();
+        let u = d.x.atan2(-d.z) / TAU;
+        let u = if u < 0.0 { u + 1.0 } else { u };
+        let v = (d.y / len).clamp(-1.0, 1.0).acos() / PI;
+        (u, v)
+    }
+
+    /// Radiance arriving from world direction `d`, bilinear at mip `level` (exact math).
+    pub fn lookup(&self, level: usize, d: Vec3) -> [f32; 3] {
+        let (u, v) = Self::dir_to_uv(d);
+        self.level(level).sample(u + self.yaw_u, v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A map whose texel (x, y) holds (x, y, 1): a lookup reads back continuous coordinates.
+    fn coordinate_map(w: usize, h: usize) -> EnvMap {
+        let rgb: Vec<f32> = (0..h).flat_map(|y| (0..w).flat_map(move |x| [x as f32, y as f32, 1.0])).collect();
+        EnvMap::from_rgb(w, h, &rgb).unwrap().0
+    }
+
+    #[test]
+    fn axes_land_where_the_design_says() {
+        let (u, v) = EnvMap::dir_to_uv(Vec3::Z);
+        assert!((u - 0.5).abs() < 1e-6 && (v - 0.5).abs() < 1e-6, "+Z → middle: {u} {v}");
+        let (u, _) = EnvMap::dir_to_uv(Vec3::X);
+        assert!((u - 0.25).abs() < 1e-6, "+X → u=0.25: {u}");
+        let (u, _) = EnvMap::dir_to_uv(Vec3::NEG_X);
+        assert!((u - 0.75).abs() < 1e-6, "−X → u=0.75: {u}");
+        let (_, v) = EnvMap::dir_to_uv(Vec3::Y);
+        assert!(v.abs() < 1e-6, "+Y → top row: {v}");
+        let (_, v) = EnvMap::dir_to_uv(Vec3::NEG_Y);
+        assert!((v - 1.0).abs() < 1e-6);
+        // Middle column of a 64×32 map is x = 31.5 at u = 0.5: halfway between texels 31, 32.
+        let m = coordinate_map(64, 32);
+        let s = m.lookup(0, Vec3::Z);
+        assert!((s[0] - 31.5).abs() < 1e-3 && (s[1] - 15.5).abs() < 1e-3, "{s:?}");
+        let s = m.lookup(0, Vec3::Y);
+        assert_eq!(s[1], 0.0, "top row");
+    }
+
+    #[test]
+    fn the_seam_is_continuous() {
+        // Either side of −Z (u = 0 ≡ 1) the bilinear value of a smooth map agrees.
+        let w = 64;
+        let rgb: Vec<f32> = (0..32)
+            .flat_map(|_| (0..w).flat_map(move |x| [((x as f32 + 0.5) / w as f32 * TAU).cos(); 3]))
+            .collect();
+        let m = EnvMap::from_rgb(w, 32, &rgb).unwrap().0;
+        let eps = 1e-4;
+        let a = m.lookup(0, Vec3::new(eps, 0.1, -1.0));
+        let b = m.lookup(0, Vec3::new(-eps, 0.1, -1.0));
+        assert!((a[0] - b[0]).abs() < 1e-3, "{a:?} {b:?}");
+        // Exactly at the seam the sample blends the last and first columns.
+        let s = coordinate_map(w, 32).level(0).sample(0.0, 0.5);
+        assert!((s[0] - 31.5).abs() < 1e-4, "u=0 is half way between column 63 and column 0: {s:?}");
+    }
+
+    #[test]
+    fn poles_and_odd_directions_are_finite() {
+        let m = coordinate_map(16, 8);
+        for d in [Vec3::Y, Vec3::NEG_Y, Vec3::new(0.0, 1.0, -0.0), Vec3::new(1e-30, 1.0, 0.0), Vec3::ZERO, Vec3::splat(f32::NAN)] {
+            let s = m.lookup(0, d);
+            assert!(s.iter().all(|c| c.is_finite()), "{d} → {s:?}");
+        }
+        for (u, v) in [(f32::NAN, 0.5), (0.5, f32::INFINITY), (1e30, -1e30), (-3.7, 2.0)] {
+            assert!(m.level(0).sample(u, v).iter().all(|c| c.is_finite()));
+        }
+    }
+
+    #[test]
+    fn yaw_rotates_the_map_about_up() {
+        let m = coordinate_map(64, 32);
+        let turned = m.clone().with_yaw(90.0).unwrap();
+        // Rotating the map by +90° about +Y brings what was at −X to +Z: R_y(−90°)·(+Z) = −X.
+        let a = turned.lookup(0, Vec3::Z);
+        let b = m.lookup(0, Vec3::NEG_X);
+        assert!((a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3, "{a:?} {b:?}");
+        assert!(m.clone().with_yaw(f32::NAN).is_err());
+    }
+
+    #[test]
+    fn bad_texels_are_sanitised_and_counted() {
+        let rgb = [f32::NAN, 1.0, 2.0, f32::INFINITY, -5.0, f32::NEG_INFINITY, 4.0, 0.5, 3.0, 0.0, 0.0, 0.0];
+        let (m, r) = EnvMap::from_rgb(4, 1, &rgb).unwrap();
+        assert_eq!(r, Sanitized { nan: 1, pos_inf: 1, negative: 2 });
+        assert_eq!(m.level(0).texel(0, 0), [0.0, 1.0, 2.0]);
+        assert_eq!(m.level(0).texel(1, 0), [4.0, 0.0, 0.0], "+Inf → channel max");
+        assert!(r.warning("x.exr").unwrap().contains("1 NaN"));
+    }
+
+    #[test]
+    fn mip_levels_halve_and_preserve_the_mean() {
+        let m = coordinate_map(64, 32);
+        let widths: Vec<usize> = m.levels().iter().map(|l| l.width).collect();
+        assert_eq!(widths, vec![64, 32, 16, 8]);
+        let mean = |l: &EnvLevel| l.texels.iter().map(|t| t[0] as f64).sum::<f64>() / l.texels.len() as f64;
+        assert!((mean(m.level(0)) - mean(m.level(3))).abs() < 1e-4);
+        // A 480-wide 63° view has ~0.0026 rad pixels: finer than a 64-wide map → level 0.
+        assert_eq!(m.level_for_footprint(0.0026), 0);
+        // A 1-pixel-per-16-texels footprint reads level 2 (4 texels), not level 4.
+        assert_eq!(m.level_for_footprint(TAU / 16.0), 2);
+        assert_eq!(m.level_for_footprint(10.0), 3);
+    }
+}

@@ -1,0 +1,53 @@
+//! A procedural test environment: sky gradient, bright horizon band, ground, an azimuthal
+//! checker (so refraction and reflection are visible and seams show) and a small sun of
+//! radiance 40. Deterministic; used by tests, benches and the golden set, never by users.
+
+use super::EnvMap;
+use glam::Vec3;
+use std::f32::consts::{PI, TAU};
+
+/// Radiance of the test sky along unit world direction `d`.
+pub fn test_sky_radiance(d: Vec3) -> [f32; 3] {
+    let (u, v) = EnvMap::dir_to_uv(d);
+    let elev = 0.5 * PI - v * PI; // +π/2 up, −π/2 down
+    let checker = (((u * 16.0).floor() as i32 + (v * 8.0).floor() as i32) & 1) as f32;
+    let mut c = if elev > 0.0 {
+        let t = elev / (0.5 * PI);
+        [0.35 + 0.25 * (1.0 - t), 0.55 + 0.15 * (1.0 - t), 0.95]
+    } else {
+        [0.30, 0.22, 0.15]
+    };
+    let tint = 0.6 + 0.4 * checker;
+    for (k, ch) in c.iter_mut().enumerate() {
+        *ch *= tint;
+        // A warm band at the horizon varying with azimuth.
+        *ch += 1.5 * (-(elev * 12.0).powi(2)).exp() * (0.6 + 0.4 * (TAU * u + k as f32).cos());
+    }
+    let sun = Vec3::new(0.5, 0.6, 0.62).normalize();
+    if d.normalize().dot(sun) > 0.995 {
+        c = [40.0, 36.0, 30.0];
+    }
+    c
+}
+
+/// The test sky as interleaved RGB at `width × height`, sampled at texel centres.
+pub fn test_sky_rgb(width: usize, height: usize) -> Vec<f32> {
+    let mut rgb = Vec::with_capacity(width * height * 3);
+    for y in 0..height {
+        let v = (y as f32 + 0.5) / height as f32;
+        for x in 0..width {
+            let u = (x as f32 + 0.5) / width as f32;
+            let (st, ct) = ((v * PI).sin(), (v * PI).cos());
+            let phi = u * TAU;
+            // Inverse of dir_to_uv: u = atan2(x, −z)/2π, v = acos(y)/π.
+            let d = Vec3::new(st * phi.sin(), ct, -st * phi.cos());
+            rgb.extend_from_slice(&test_sky_radiance(d));
+        }
+    }
+    rgb
+}
+
+/// The test sky as an [`EnvMap`].
+pub fn test_sky(width: usize, height: usize) -> EnvMap {
+    EnvMap::from_rgb(width, height, &test_sky_rgb(width, height)).expect("valid size").0
+}

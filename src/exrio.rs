@@ -1,0 +1,113 @@
+//! OpenEXR reading and writing of named f32 channels, shared by the normal-map format, the
+//! environment-map loader and the frame writers.
+//!
+//! A file's channels are gathered from all its parts into one name → plane map; a part with
+//! a layer name contributes `layer.channel` names. Every plane has the same width × height
+//! (row-major, row 0 at the top) or reading fails naming the sizes. Headers are read before
+//! any pixel so a huge declared size is refused without allocating it.
+
+use anyhow::{bail, ensure, Context, Result};
+use exr::prelude::*;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Largest image this project decodes, in pixels (a 16k × 16k environment map fits).
+pub const MAX_PIXELS: usize = 16384 * 16384;
+
+/// Named planes of one size.
+#[derive(Debug, Clone)]
+pub struct Planes {
+    pub width: usize,
+    pub height: usize,
+    pub planes: BTreeMap<String, Vec<f32>>,
+}
+
+impl Planes {
+    /// The plane called `name`, if present.
+    pub fn get(&self, name: &str) -> Option<&[f32]> {
+        self.planes.get(name).map(|v| v.as_slice())
+    }
+
+    /// Takes the planes called `names`, or fails listing every missing one.
+    pub fn take_all(&mut self, names: &[&str], path: &Path, expected: &str) -> Result<Vec<Vec<f32>>> {
+        let missing: Vec<&str> = names.iter().copied().filter(|n| !self.planes.contains_key(*n)).collect();
+        if !missing.is_empty() {
+            let have: Vec<&str> = self.planes.keys().map(|s| s.as_str()).collect();
+            bail!(
+                "{}: missing channel(s) {}; expected {expected} (the file has: {})",
+                path.display(),
+                missing.join(" "),
+                if have.is_empty() { "none".to_string() } else { have.join(" ") }
+            );
+        }
+        Ok(names.iter().map(|n| self.planes.remove(*n).unwrap()).collect())
+    }
+}
+
+/// Reads every channel of every part of the EXR at `path` as f32 planes.
+pub fn read(path: &Path) -> Result<Planes> {
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+    for h in meta.headers.iter() {
+        let (w, hh) = (h.layer_size.width(), h.layer_size.height());
+        ensure!(
+            w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS),
+            "{}: declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit",
+            path.display()
+        );
+    }
+    let image = read_all_flat_layers_from_file(path)
+        .with_context(|| format!("{}: could not decode the OpenEXR pixels", path.display()))?;
+    let mut size: Option<(usize, usize, String)> = None;
+    let mut planes = BTreeMap::new();
+    for layer in image.layer_data {
+        let (w, h) = (layer.size.width(), layer.size.height());
+        let prefix = layer.attributes.layer_name.as_ref().map(|t| format!("{t}."));
+        for ch in layer.channel_data.list {
+            let name = format!("{}{}", prefix.as_deref().unwrap_or(""), ch.name);
+            match &size {
+                None => size = Some((w, h, name.clone())),
+                Some((w0, h0, first)) => ensure!(
+                    (*w0, *h0) == (w, h),
+                    "{}: mismatched sizes: channel {first} is {w0}×{h0} but {name} is {w}×{h}; expected every channel at one size",
+                    path.display()
+                ),
+            }
+            planes.insert(name, ch.sample_data.values_as_f32().collect());
+        }
+    }
+    let Some((width, height, _)) = size else {
+        bail!("{}: the OpenEXR file has no channels", path.display());
+    };
+    Ok(Planes { width, height, planes })
+}
+
+/// Writes `channels` (name, row-major plane) as one scanline part, 32-bit float, ZIP
+/// compressed, to `path` directly (callers wrap this in [`crate::encode::atomic`]).
+pub fn write(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32])]) -> Result<()> {
+    write_compressed(path, width, height, channels, Compression::ZIP16)
+}
+
+/// Like [`write`] with a chosen compression (the DWAB bench fixture uses this).
+pub fn write_compressed(
+    path: &Path,
+    width: usize,
+    height: usize,
+    channels: &[(&str, &[f32])],
+    compression: Compression,
+) -> Result<()> {
+    ensure!(!channels.is_empty(), "{}: nothing to write", path.display());
+    let list: Vec<AnyChannel<FlatSamples>> = channels
+        .iter()
+        .map(|(name, data)| {
+            ensure!(data.len() == width * height, "channel {name}: {} values for a {width}×{height} image", data.len());
+            Ok(AnyChannel::new(*name, FlatSamples::F32(data.to_vec())))
+        })
+        .collect::<Result<_>>()?;
+    let encoding = Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
+    let layer = Layer::new((width, height), LayerAttributes::default(), encoding, AnyChannels::sort(SmallVec::from_vec(list)));
+    Image::from_layer(layer)
+        .write()
+        .to_file(path)
+        .with_context(|| format!("{}: could not write OpenEXR", path.display()))
+}

@@ -1,0 +1,36 @@
+//! tnvs — novel views of a transparent object from a single photo.
+//!
+//! The method is the paper's (`shared/paper`, and `DESIGN.md` in the same folder): S1
+//! predicts two normal maps (`N1`, first surface hit; `N2`, where the refracted ray leaves)
+//! from the photo and its mask, S2 predicts them at each new view angle, and an exact
+//! two-bounce **rendering layer** refracts and reflects an environment map through them.
+//!
+//! ```text
+//! decode ─▶ S1 (once) ─▶ S2 per target angle ─▶ render (tiles) ─▶ encode ─▶ file / stdout
+//!   │                        ▲                                        │
+//!   └─ env map, mip levels ──┴──────────── background ────────────────┘
+//! ```
+//!
+//! This crate holds the exact half: the camera and orbit ([`camera`]), environment maps
+//! ([`envmap`]), optics ([`optics`]), the rendering layer ([`render`]), the normal-map file
+//! format ([`normals`]), atomic writers ([`encode`]) and the `tnvs shade` command ([`shade`]).
+//! Every convention (frames, normals, environment mapping, colour) is `DESIGN.md` §2.
+
+pub mod analytic;
+pub mod camera;
+pub mod cli;
+pub mod colour;
+pub mod encode;
+pub mod envmap;
+pub mod exrio;
+pub mod fastmath;
+pub mod normals;
+pub mod optics;
+pub mod render;
+pub mod shade;
+
+pub use camera::Camera;
+pub use envmap::EnvMap;
+pub use normals::NormalMaps;
+pub use render::{render, Frame, MathMode, RenderInputs, ShadeParams, TirShading};
+pub mod decode;

@@ -1,0 +1,191 @@
+//! The rendering layer (paper §3.4; DESIGN §2 "Optics"): normal maps + camera + environment
+//! map → linear RGB image and the total-internal-reflection mask `M_err`.
+//!
+//! Per object pixel with camera ray `d`: reflect `d` at `N1` (`r`), refract it into the
+//! object at `N1` (`t1`) and out at `N2` (`t2`), and shade
+//! `I0 = F1·E(r) + (1 − F1)(1 − F2)·E(t2)` with exact Fresnel `F1`, `F2`. Background pixels
+//! are `E(d)`; a pixel of coverage `m` is `m·I0 + (1 − m)·E(d)`. Everything is multiplied by
+//! the exposure at the end.
+//!
+//! Robustness rules (each is tested):
+//! - normals are renormalised; a normal of length² ≤ 1e-12, or with a NaN/Inf component, makes
+//!   the pixel background, whatever its coverage; coverage is clamped to [0, 1], NaN → 0;
+//! - a normal on the wrong side (`N1·d > 0`, `N2·t1 > 0`) is flipped to the side DESIGN §2
+//!   defines rather than producing a ray that goes backwards;
+//! - output is finite: NaN → 0, +Inf → `f32::MAX` (it can only come from an absurd exposure).
+//!
+//! **`M_err` pixels** (TIR at either interface; object pixels only). What they are shaded
+//! with is [`TirShading`]: by default `Drop`, the paper's choice, which keeps the reflection
+//! `F1·E(r)` and drops the refracted term (no light is known to leave). `ReflectInside`
+//! instead follows the internally reflected ray out as if it left the object there, with
+//! weight `1 − F1`. Which one is closer to ray-traced ground truth is measured in the
+//! synthesizer issue; until then the default is the paper's.
+//!
+//! The work is split into bands of rows ([`TILE_ROWS`]) pulled by scoped worker threads; the
+//! kernel ([`lanes`]) shades [`lanes::LANES`] pixels at a time in structure-of-arrays form so
+//! the compiler emits SIMD code; it allocates nothing per pixel. Every pixel is computed from
+//! its own inputs only, so the bytes do not depend on the thread count.
+
+pub mod lanes;
+pub mod reference;
+
+use crate::camera::Camera;
+use crate::envmap::EnvMap;
+use crate::normals::NormalMaps;
+use anyhow::{ensure, Result};
+use std::sync::Mutex;
+
+/// Default refractive index of the object (paper §4, "average real-world transparent object").
+pub const DEFAULT_IOR: f32 = 1.4723;
+/// Rows per work item: small enough to balance two to sixteen threads on 360 rows.
+pub const TILE_ROWS: usize = 8;
+
+/// What `M_err` (total internal reflection) pixels are shaded with; see the module doc.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TirShading {
+    /// The paper's choice: reflection only, the refracted term is dropped.
+    #[default]
+    Drop,
+    /// Follow the internally reflected ray out, weighted by `1 − F1`.
+    ReflectInside,
+}
+
+/// How the direction → (u, v) mapping is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MathMode {
+    /// libm `atan2`/`acos`: the reference, used by the golden set.
+    Exact,
+    /// Polynomial `atan2`/`acos` ([`crate::fastmath`], ≤ 6e-7 rad): vectorises.
+    #[default]
+    Fast,
+}
+
+/// Validated shading parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShadeParams {
+    pub ior: f32,
+    pub exposure: f32,
+    pub tir: TirShading,
+    pub math: MathMode,
+}
+
+impl ShadeParams {
+    /// Checks the IoR and exposure; the other fields take their defaults.
+    pub fn new(ior: f32, exposure: f32) -> Result<Self> {
+        ensure!(
+            ior.is_finite() && (1.0..=5.0).contains(&ior),
+            "--ior: expected a refractive index in [1, 5] (glass ≈ 1.5), got {ior}"
+        );
+        ensure!(
+            exposure.is_finite() && exposure > 0.0 && exposure <= 1e6,
+            "--exposure: expected a positive factor up to 1e6, got {exposure}"
+        );
+        Ok(ShadeParams { ior, exposure, tir: TirShading::default(), math: MathMode::default() })
+    }
+
+    pub fn with_math(mut self, math: MathMode) -> Self {
+        self.math = math;
+        self
+    }
+
+    pub fn with_tir(mut self, tir: TirShading) -> Self {
+        self.tir = tir;
+        self
+    }
+}
+
+/// Everything one frame needs.
+#[derive(Debug, Clone, Copy)]
+pub struct RenderInputs<'a> {
+    /// tN1, tN2 and coverage, in `camera`'s space.
+    pub normals: &'a NormalMaps,
+    pub camera: &'a Camera,
+    pub env: &'a EnvMap,
+    /// Mip level of `env` to read (see [`EnvMap::level_for_footprint`]).
+    pub level: usize,
+    pub params: ShadeParams,
+}
+
+impl<'a> RenderInputs<'a> {
+    /// Inputs that read the mip level matching the camera's pixel footprint.
+    pub fn new(normals: &'a NormalMaps, camera: &'a Camera, env: &'a EnvMap, params: ShadeParams) -> Self {
+        let level = env.level_for_footprint(camera.pixel_footprint_rad());
+        RenderInputs { normals, camera, env, level, params }
+    }
+}
+
+/// A rendered frame: linear RGB (interleaved, exposure applied) and `M_err` (1 = TIR).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<f32>,
+    pub err: Vec<u8>,
+}
+
+impl Frame {
+    pub fn new(width: usize, height: usize) -> Self {
+        Frame { width, height, rgb: vec![0.0; width * height * 3], err: vec![0; width * height] }
+    }
+
+    /// Number of `M_err` pixels.
+    pub fn tir_pixels(&self) -> usize {
+        self.err.iter().filter(|&&e| e != 0).count()
+    }
+}
+
+fn check_sizes(inp: &RenderInputs, frame: &Frame) -> Result<()> {
+    let (n, c) = (inp.normals, inp.camera);
+    ensure!(
+        (n.width, n.height) == (c.width, c.height) && (frame.width, frame.height) == (c.width, c.height),
+        "mismatched sizes: normal maps {}×{}, camera {}×{}, frame {}×{}",
+        n.width,
+        n.height,
+        c.width,
+        c.height,
+        frame.width,
+        frame.height
+    );
+    let len = n.width * n.height;
+    ensure!(
+        n.n1.iter().chain(&n.n2).all(|p| p.len() == len) && n.mask.len() == len,
+        "normal maps: planes do not hold {}×{} values",
+        n.width,
+        n.height
+    );
+    ensure!(frame.rgb.len() == len * 3 && frame.err.len() == len, "frame buffers do not match its size");
+    Ok(())
+}
+
+/// Renders `inp` into `frame` on `threads` threads (0 = all cores).
+pub fn render(inp: &RenderInputs, frame: &mut Frame, threads: usize) -> Result<()> {
+    check_sizes(inp, frame)?;
+    let prepared = lanes::Prepared::new(inp);
+    let kernel = lanes::select_kernel(inp.params.math);
+    let w = frame.width;
+    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    let tiles = frame.height.div_ceil(TILE_ROWS);
+    let bands = frame.rgb.chunks_mut(TILE_ROWS * w * 3).zip(frame.err.chunks_mut(TILE_ROWS * w)).enumerate();
+    if threads <= 1 || tiles <= 1 {
+        for (t, (rgb, err)) in bands {
+            kernel(&prepared, t * TILE_ROWS, rgb, err);
+        }
+        return Ok(());
+    }
+    let queue = Mutex::new(bands);
+    std::thread::scope(|s| {
+        for k in 0..threads.min(tiles) {
+            let (queue, prepared) = (&queue, &prepared);
+            std::thread::Builder::new()
+                .name(format!("render-{k}"))
+                .spawn_scoped(s, move || loop {
+                    // Take the next band; the lock is held only for the hand-out.
+                    let next = queue.lock().unwrap_or_else(|e| e.into_inner()).next();
+                    let Some((t, (rgb, err))) = next else { break };
+                    kernel(prepared, t * TILE_ROWS, rgb, err);
+                })
+                .expect("spawning a render thread");
+        }
+    });
+    Ok(())
+}
