@@ -12,23 +12,29 @@ pub fn reflect(d: Vec3, n: Vec3) -> Vec3 {
     d - 2.0 * d.dot(n) * n
 }
 
+/// `cos² θt = 1 − η²(1 − cos² θi)`, evaluated as `(1 − η²) + η²cos² θi`: the same number,
+/// but without the cancellation of `1 − cos²` at grazing incidence, so that η = 1 gives
+/// `cos θt = cos θi` to the last bit and the object is exactly invisible. Negative means
+/// total internal reflection (`sin θt > 1`).
+#[inline]
+pub fn cos2_transmitted(cos_i: f32, eta: f32) -> f32 {
+    let e2 = eta * eta;
+    (1.0 - e2) + e2 * (cos_i * cos_i)
+}
+
 /// Snell refraction of `d` through the interface with normal `n` (facing `d`'s side), or
 /// `None` on total internal reflection (`sin θt > 1`).
 pub fn refract(d: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
     let cos_i = -d.dot(n);
-    let sin2_t = eta * eta * (1.0 - cos_i * cos_i).max(0.0);
-    if sin2_t > 1.0 {
-        return None;
-    }
-    let cos_t = (1.0 - sin2_t).sqrt();
+    let cos_t = cos_transmitted(cos_i, eta)?;
     Some(eta * d + (eta * cos_i - cos_t) * n)
 }
 
 /// `cos θt` for incidence cosine `cos_i ≥ 0` and ratio `eta`, or `None` on total internal
 /// reflection.
 pub fn cos_transmitted(cos_i: f32, eta: f32) -> Option<f32> {
-    let sin2_t = eta * eta * (1.0 - cos_i * cos_i).max(0.0);
-    (sin2_t <= 1.0).then(|| (1.0 - sin2_t).sqrt())
+    let k = cos2_transmitted(cos_i, eta);
+    (k >= 0.0).then(|| k.sqrt())
 }
 
 /// Fresnel reflectance from both cosines (the form the renderer's lanes evaluate).

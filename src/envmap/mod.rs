@@ -21,7 +21,19 @@ pub use load::load;
 
 use anyhow::{ensure, Result};
 use glam::Vec3;
-use std::f32::consts::{PI, TAU};
+use std::f32::consts::{FRAC_1_PI, TAU};
+
+/// The four texels a bilinear sample reads (row-major indices: `i01` is right of `i00`,
+/// `i10` below it) and the horizontal and vertical blend weights.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Taps {
+    pub i00: u32,
+    pub i01: u32,
+    pub i10: u32,
+    pub i11: u32,
+    pub fx: f32,
+    pub fy: f32,
+}
 
 /// One resolution of the map: RGB texels padded to four floats so a texel is one aligned load.
 #[derive(Debug, Clone)]
@@ -38,34 +50,63 @@ impl EnvLevel {
         [t[0], t[1], t[2]]
     }
 
-    /// Bilinear sample at (u, v) with horizontal wrap and vertical clamp. Non-finite
-    /// coordinates are read as 0 so a lookup never returns NaN.
-    #[inline]
+    /// Bilinear sample at (u, v) with horizontal wrap and vertical clamp. Coordinates that
+    /// are not finite (or absurdly large) are read as 0, so a lookup never returns NaN.
+    #[inline(always)]
     pub fn sample(&self, u: f32, v: f32) -> [f32; 3] {
-        let u = if u.is_finite() { u } else { 0.0 };
-        let v = if v.is_finite() { v } else { 0.0 };
+        self.gather(&self.taps(u, v))
+    }
+
+    /// Where the bilinear sample at (u, v) reads. Branch-free, so the render kernel computes
+    /// a lane of these in SIMD and is left with only the loads in its scalar loop.
+    #[inline(always)]
+    pub fn taps(&self, u: f32, v: f32) -> Taps {
+        // NaN fails the comparison too.
+        let u = if u.abs() < 1e6 { u } else { 0.0 };
+        // Into [0, 1]; exact for u in [−1, 2), the range yaw-shifted lookups use.
+        let u = u - u.floor();
+        // Clamping v is the vertical clamp: beyond the edge rows both taps are the edge row.
+        // Compare-and-select rather than max/min: NaN → 0 falls out of the first compare.
+        let v = if v > 0.0 { v } else { 0.0 };
+        let v = if v < 1.0 { v } else { 1.0 };
+        let (w, h) = (self.width as i32, self.height as i32);
         let x = u * self.width as f32 - 0.5;
         let y = v * self.height as f32 - 0.5;
-        let xf = x.floor();
-        let yf = y.floor();
-        let fx = x - xf;
-        let fy = y - yf;
-        let w = self.width as i64;
-        let x0 = (xf as i64).rem_euclid(w) as usize;
-        let x1 = if x0 + 1 == self.width { 0 } else { x0 + 1 };
-        let hmax = self.height as i64 - 1;
-        let y0 = (yf as i64).clamp(0, hmax) as usize;
-        let y1 = (yf as i64 + 1).clamp(0, hmax) as usize;
-        let r0 = &self.texels[y0 * self.width..(y0 + 1) * self.width];
-        let r1 = &self.texels[y1 * self.width..(y1 + 1) * self.width];
-        let (a, b, c, d) = (r0[x0], r0[x1], r1[x0], r1[x1]);
-        let mut out = [0.0; 3];
-        for k in 0..3 {
-            let top = a[k] + (b[k] - a[k]) * fx;
-            let bot = c[k] + (d[k] - c[k]) * fx;
-            out[k] = top + (bot - top) * fy;
+        // `floor` is one instruction in the AVX2 kernel (SSE4.1 `round`), a libm call elsewhere.
+        let (xf, yf) = (x.floor(), y.floor());
+        // xf ∈ [−1, w]: one conditional add or subtract wraps it.
+        let xi = xf as i32;
+        let x0 = if xi < 0 { xi + w } else { xi };
+        let x0 = if x0 >= w { x0 - w } else { x0 };
+        let x1 = if x0 + 1 >= w { 0 } else { x0 + 1 };
+        let yi = yf as i32;
+        let y0 = if yi > 0 { yi } else { 0 };
+        let y1 = if yi + 1 < h { yi + 1 } else { h - 1 };
+        let (r0, r1) = (y0 * w, y1 * w);
+        Taps {
+            i00: (r0 + x0) as u32,
+            i01: (r0 + x1) as u32,
+            i10: (r1 + x0) as u32,
+            i11: (r1 + x1) as u32,
+            fx: x - xf,
+            fy: y - yf,
         }
-        out
+    }
+
+    /// The bilinear blend of the four texels `t` names.
+    #[inline(always)]
+    pub fn gather(&self, t: &Taps) -> [f32; 3] {
+        let (a, b) = (self.texels[t.i00 as usize], self.texels[t.i01 as usize]);
+        let (c, d) = (self.texels[t.i10 as usize], self.texels[t.i11 as usize]);
+        // All four lanes of the padded texels, so the compiler emits one 128-bit operation
+        // per step instead of three scalar ones.
+        let mut out = [0.0; 4];
+        for k in 0..4 {
+            let top = a[k] + (b[k] - a[k]) * t.fx;
+            let bot = c[k] + (d[k] - c[k]) * t.fx;
+            out[k] = top + (bot - top) * t.fy;
+        }
+        [out[0], out[1], out[2]]
     }
 
     fn downsample(&self) -> EnvLevel {
@@ -210,9 +251,11 @@ impl EnvMap {
     /// Exact (u, v) of a world direction, before yaw; `d` need not be unit length.
     pub fn dir_to_uv(d: Vec3) -> (f32, f32) {
         let len = d.length();
-        let u = d.x.atan2(-d.z) / TAU;
+        // Multiplying by 1/2π, 1/π (not dividing): the kernel does the same, and a division by
+        // a constant stays a division in IEEE arithmetic.
+        let u = d.x.atan2(-d.z) * (0.5 * FRAC_1_PI);
         let u = if u < 0.0 { u + 1.0 } else { u };
-        let v = (d.y / len).clamp(-1.0, 1.0).acos() / PI;
+        let v = (d.y / len).clamp(-1.0, 1.0).acos() * FRAC_1_PI;
         (u, v)
     }
 

@@ -11,14 +11,14 @@
 
 use super::{MathMode, RenderInputs, TirShading};
 use crate::camera::Camera;
-use crate::envmap::EnvLevel;
+use crate::envmap::{EnvLevel, Taps};
 use crate::fastmath;
 use crate::normals::NormalMaps;
-use crate::optics::fresnel_from_cosines;
-use std::f32::consts::{PI, TAU};
+use crate::optics::{cos2_transmitted, fresnel_from_cosines};
+use std::f32::consts::FRAC_1_PI;
 
 /// Pixels per lane group: 8 f32 = one AVX register.
-pub const LANES: usize = 8;
+pub const LANES: usize = 32;
 type Lane = [f32; LANES];
 
 /// Per-frame constants for the kernel.
@@ -128,18 +128,35 @@ fn band_body<const FAST: bool>(p: &Prepared, j0: usize, rgb: &mut [f32], err: &m
 /// [`crate::envmap::EnvMap::dir_to_uv`].
 #[inline(always)]
 fn dir_uv<const FAST: bool>(x: f32, y: f32, z: f32, yaw_u: f32) -> (f32, f32) {
-    let len = (x * x + y * y + z * z).sqrt().max(1e-30);
-    let yn = (y / len).max(-1.0).min(1.0);
+    let len = (x * x + y * y + z * z).sqrt();
+    let len = if len > 1e-30 { len } else { 1e-30 };
+    // |yn| ≤ 1 up to rounding; compare-and-select clamps (NaN cannot occur here).
+    let yn = y / len;
+    let yn = if yn > -1.0 { yn } else { -1.0 };
+    let yn = if yn < 1.0 { yn } else { 1.0 };
     let a = if FAST { fastmath::atan2(x, -z) } else { x.atan2(-z) };
-    let u = a / TAU;
+    let u = a * (0.5 * FRAC_1_PI);
     let u = if u < 0.0 { u + 1.0 } else { u };
     let ac = if FAST { fastmath::acos(yn) } else { yn.acos() };
-    (u + yaw_u, ac / PI)
+    (u + yaw_u, ac * FRAC_1_PI)
 }
 
 #[inline(always)]
 fn to_world(m: &[f32; 9], x: f32, y: f32, z: f32) -> (f32, f32, f32) {
     (m[0] * x + m[3] * y + m[6] * z, m[1] * x + m[4] * y + m[7] * z, m[2] * x + m[5] * y + m[8] * z)
+}
+
+/// `n` values of `src` from `k`, zero-padded to a lane; a whole lane is a fixed-size copy
+/// (a variable-length one would be a `memmove` call per plane per lane).
+#[inline(always)]
+fn load(src: &[f32], k: usize, n: usize) -> Lane {
+    if n == LANES {
+        src[k..k + LANES].try_into().unwrap()
+    } else {
+        let mut a = [0.0; LANES];
+        a[..n].copy_from_slice(&src[k..k + n]);
+        a
+    }
 }
 
 #[inline(always)]
@@ -148,35 +165,69 @@ fn finite_out(x: f32) -> f32 {
     x.max(0.0).min(f32::MAX)
 }
 
+/// Bilinear taps of a lane of directions, structure of arrays (see [`Taps`]).
+#[derive(Default)]
+struct LaneTaps {
+    i00: [u32; LANES],
+    i01: [u32; LANES],
+    i10: [u32; LANES],
+    i11: [u32; LANES],
+    fx: Lane,
+    fy: Lane,
+}
+
+impl LaneTaps {
+    #[inline(always)]
+    fn set(&mut self, l: usize, t: Taps) {
+        self.i00[l] = t.i00;
+        self.i01[l] = t.i01;
+        self.i10[l] = t.i10;
+        self.i11[l] = t.i11;
+        self.fx[l] = t.fx;
+        self.fy[l] = t.fy;
+    }
+
+    #[inline(always)]
+    fn get(&self, l: usize) -> Taps {
+        Taps { i00: self.i00[l], i01: self.i01[l], i10: self.i10[l], i11: self.i11[l], fx: self.fx[l], fy: self.fy[l] }
+    }
+}
+
 /// Shades `n ≤ LANES` pixels starting at plane index `k` (column `i0`, row ray y `b`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, out: &mut [f32], err: &mut [u8]) {
     let nm = p.normals;
-    let mut cov: Lane = [0.0; LANES];
-    cov[..n].copy_from_slice(&nm.mask[k..k + n]);
+    let env = p.env;
+    let mut cov = load(&nm.mask, k, n);
     let ax: &Lane = p.ndc_x[i0..i0 + LANES].try_into().unwrap();
     let yaw = p.yaw_u;
     let m = &p.m;
 
-    // Camera rays and their background (u, v), for every pixel.
+    // Camera rays, and coverage in [0, 1] with NaN → 0.
     let (mut dx, mut dy, mut dz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-    let (mut ub, mut vb) = ([0.0; LANES], [0.0; LANES]);
-    let mut any = false;
     for l in 0..LANES {
         let inv = 1.0 / (ax[l] * ax[l] + b * b + 1.0).sqrt();
         dx[l] = ax[l] * inv;
         dy[l] = b * inv;
         dz[l] = -inv;
-        let (wx, wy, wz) = to_world(m, dx[l], dy[l], dz[l]);
-        (ub[l], vb[l]) = dir_uv::<FAST>(wx, wy, wz, yaw);
-        // Coverage in [0, 1]; NaN → 0.
-        cov[l] = cov[l].max(0.0).min(1.0);
-        any |= cov[l] > 0.0;
+        let c = if cov[l] > 0.0 { cov[l] } else { 0.0 };
+        cov[l] = if c < 1.0 { c } else { 1.0 };
     }
-    if !any {
+    // The background taps, computed only when some pixel of the lane shows background.
+    let background = |bg: &mut LaneTaps| {
+        for l in 0..LANES {
+            let (wx, wy, wz) = to_world(m, dx[l], dy[l], dz[l]);
+            let (u, v) = dir_uv::<FAST>(wx, wy, wz, yaw);
+            bg.set(l, env.taps(u, v));
+        }
+    };
+    let mut bg = LaneTaps::default();
+    // Reductions in loops of their own: folded into the loops above they keep them scalar.
+    if !cov.iter().any(|&c| c > 0.0) {
+        background(&mut bg);
         for l in 0..n {
-            let s = p.env.sample(ub[l], vb[l]);
+            let s = env.gather(&bg.get(l));
             for c in 0..3 {
                 out[3 * l + c] = finite_out(s[c] * p.exposure);
             }
@@ -185,24 +236,19 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         return;
     }
 
-    let (mut n1x, mut n1y, mut n1z) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-    let (mut n2x, mut n2y, mut n2z) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-    n1x[..n].copy_from_slice(&nm.n1[0][k..k + n]);
-    n1y[..n].copy_from_slice(&nm.n1[1][k..k + n]);
-    n1z[..n].copy_from_slice(&nm.n1[2][k..k + n]);
-    n2x[..n].copy_from_slice(&nm.n2[0][k..k + n]);
-    n2y[..n].copy_from_slice(&nm.n2[1][k..k + n]);
-    n2z[..n].copy_from_slice(&nm.n2[2][k..k + n]);
+    let (n1x, n1y, n1z) = (load(&nm.n1[0], k, n), load(&nm.n1[1], k, n), load(&nm.n1[2], k, n));
+    let (n2x, n2y, n2z) = (load(&nm.n2[0], k, n), load(&nm.n2[1], k, n), load(&nm.n2[2], k, n));
 
     let (mut wr, mut wt, mut tir) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-    let (mut ur, mut vr, mut ut, mut vt) = ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
-    let (eta, ior) = (p.eta_in, p.ior);
+    let (mut tr, mut tt) = (LaneTaps::default(), LaneTaps::default());
+    let (eta, ior, reflect_inside) = (p.eta_in, p.ior, p.reflect_inside);
     for l in 0..LANES {
         let (d0, d1, d2) = (dx[l], dy[l], dz[l]);
         // Validate and renormalise; an invalid pixel gets coverage 0 (background).
         let l1 = n1x[l] * n1x[l] + n1y[l] * n1y[l] + n1z[l] * n1z[l];
         let l2 = n2x[l] * n2x[l] + n2y[l] * n2y[l] + n2z[l] * n2z[l];
-        let ok = l1 > 1e-12 && l1 <= f32::MAX && l2 > 1e-12 && l2 <= f32::MAX;
+        // `&`, not `&&`: short-circuits are branches, and branches stop vectorisation.
+        let ok = (l1 > 1e-12) & (l1 <= f32::MAX) & (l2 > 1e-12) & (l2 <= f32::MAX);
         cov[l] = if ok { cov[l] } else { 0.0 };
         let i1 = 1.0 / (if ok { l1 } else { 1.0 }).sqrt();
         let i2 = 1.0 / (if ok { l2 } else { 1.0 }).sqrt();
@@ -215,9 +261,9 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         let (a0, a1, a2) = (a0 * s1, a1 * s1, a2 * s1);
         let c1 = c1 * s1;
         let (r0, r1, r2) = (d0 + 2.0 * c1 * a0, d1 + 2.0 * c1 * a1, d2 + 2.0 * c1 * a2);
-        let k1 = 1.0 - eta * eta * (1.0 - c1 * c1).max(0.0);
+        let k1 = cos2_transmitted(c1, eta);
         let tir1 = k1 < 0.0;
-        let ct1 = k1.max(0.0).sqrt();
+        let ct1 = (if tir1 { 0.0 } else { k1 }).sqrt();
         let g1 = eta * c1 - ct1;
         let (t0, t1, t2) = (eta * d0 + g1 * a0, eta * d1 + g1 * a1, eta * d2 + g1 * a2);
         let f1 = if tir1 { 1.0 } else { fresnel_from_cosines(c1, ct1, eta) };
@@ -227,24 +273,29 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         let s2 = if c2 < 0.0 { -1.0 } else { 1.0 };
         let (b0, b1, b2) = (b0 * s2, b1 * s2, b2 * s2);
         let c2 = c2 * s2;
-        let k2 = 1.0 - ior * ior * (1.0 - c2 * c2).max(0.0);
+        let k2 = cos2_transmitted(c2, ior);
         let tir2 = k2 < 0.0;
-        let ct2 = k2.max(0.0).sqrt();
+        let ct2 = (if tir2 { 0.0 } else { k2 }).sqrt();
         let g2 = ior * c2 - ct2;
-        let (mut e0, mut e1, mut e2) = (ior * t0 + g2 * b0, ior * t1 + g2 * b1, ior * t2 + g2 * b2);
-        let mut f2 = if tir2 { 1.0 } else { fresnel_from_cosines(c2, ct2, ior) };
-        if tir2 && p.reflect_inside {
-            (e0, e1, e2) = (t0 + 2.0 * c2 * b0, t1 + 2.0 * c2 * b1, t2 + 2.0 * c2 * b2);
-            f2 = 0.0;
-        }
+        let f2 = if tir2 { 1.0 } else { fresnel_from_cosines(c2, ct2, ior) };
+        let inside = tir2 & reflect_inside;
+        let e0 = if inside { t0 + 2.0 * c2 * b0 } else { ior * t0 + g2 * b0 };
+        let e1 = if inside { t1 + 2.0 * c2 * b1 } else { ior * t1 + g2 * b1 };
+        let e2 = if inside { t2 + 2.0 * c2 * b2 } else { ior * t2 + g2 * b2 };
+        let f2 = if inside { 0.0 } else { f2 };
 
         wr[l] = f1;
         wt[l] = (1.0 - f1) * (1.0 - f2);
-        tir[l] = if tir1 || tir2 { 1.0 } else { 0.0 };
+        tir[l] = if tir1 | tir2 { 1.0 } else { 0.0 };
         let (x, y, z) = to_world(m, r0, r1, r2);
-        (ur[l], vr[l]) = dir_uv::<FAST>(x, y, z, yaw);
+        let (u, v) = dir_uv::<FAST>(x, y, z, yaw);
+        tr.set(l, env.taps(u, v));
         let (x, y, z) = to_world(m, e0, e1, e2);
-        (ut[l], vt[l]) = dir_uv::<FAST>(x, y, z, yaw);
+        let (u, v) = dir_uv::<FAST>(x, y, z, yaw);
+        tt.set(l, env.taps(u, v));
+    }
+    if cov[..n].iter().any(|&c| c < 1.0) {
+        background(&mut bg);
     }
 
     for l in 0..n {
@@ -252,13 +303,13 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         let mut px = [0.0_f32; 3];
         if c > 0.0 {
             if wr[l] > 0.0 {
-                let s = p.env.sample(ur[l], vr[l]);
+                let s = env.gather(&tr.get(l));
                 for ch in 0..3 {
                     px[ch] = wr[l] * s[ch];
                 }
             }
             if wt[l] > 0.0 {
-                let s = p.env.sample(ut[l], vt[l]);
+                let s = env.gather(&tt.get(l));
                 for ch in 0..3 {
                     px[ch] += wt[l] * s[ch];
                 }
@@ -268,7 +319,7 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
             }
         }
         if c < 1.0 {
-            let s = p.env.sample(ub[l], vb[l]);
+            let s = env.gather(&bg.get(l));
             for ch in 0..3 {
                 px[ch] += (1.0 - c) * s[ch];
             }

@@ -159,9 +159,14 @@ fn check_sizes(inp: &RenderInputs, frame: &Frame) -> Result<()> {
 
 /// Renders `inp` into `frame` on `threads` threads (0 = all cores).
 pub fn render(inp: &RenderInputs, frame: &mut Frame, threads: usize) -> Result<()> {
+    render_with_kernel(inp, frame, threads, lanes::select_kernel(inp.params.math))
+}
+
+/// [`render`] with a chosen band kernel (benches and tests compare the portable build with
+/// the dispatched one).
+pub fn render_with_kernel(inp: &RenderInputs, frame: &mut Frame, threads: usize, kernel: lanes::Kernel) -> Result<()> {
     check_sizes(inp, frame)?;
     let prepared = lanes::Prepared::new(inp);
-    let kernel = lanes::select_kernel(inp.params.math);
     let w = frame.width;
     let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
     let tiles = frame.height.div_ceil(TILE_ROWS);
@@ -173,19 +178,22 @@ pub fn render(inp: &RenderInputs, frame: &mut Frame, threads: usize) -> Result<(
         return Ok(());
     }
     let queue = Mutex::new(bands);
+    let work = || loop {
+        // Take the next band; the lock is held only for the hand-out.
+        let next = queue.lock().unwrap_or_else(|e| e.into_inner()).next();
+        let Some((t, (rgb, err))) = next else { break };
+        kernel(&prepared, t * TILE_ROWS, rgb, err);
+    };
     std::thread::scope(|s| {
-        for k in 0..threads.min(tiles) {
-            let (queue, prepared) = (&queue, &prepared);
+        // The calling thread is one of the workers: one spawn fewer per frame.
+        for k in 1..threads.min(tiles) {
+            let work = &work;
             std::thread::Builder::new()
                 .name(format!("render-{k}"))
-                .spawn_scoped(s, move || loop {
-                    // Take the next band; the lock is held only for the hand-out.
-                    let next = queue.lock().unwrap_or_else(|e| e.into_inner()).next();
-                    let Some((t, (rgb, err))) = next else { break };
-                    kernel(prepared, t * TILE_ROWS, rgb, err);
-                })
+                .spawn_scoped(s, work)
                 .expect("spawning a render thread");
         }
+        work();
     });
     Ok(())
 }

@@ -4,7 +4,7 @@
 //! scalar baseline of the render bench. Same operations in the same order as the kernel.
 
 use super::{Frame, RenderInputs, TirShading};
-use crate::optics::{fresnel_from_cosines, reflect};
+use crate::optics::{cos2_transmitted, fresnel_from_cosines, reflect};
 
 /// Linear RGB (exposure applied) and the `M_err` flag of pixel (i, j).
 pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
@@ -29,7 +29,7 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
         }
         let r = reflect(d, n1);
         let eta = 1.0 / prm.ior;
-        let k1 = 1.0 - eta * eta * (1.0 - c1 * c1).max(0.0);
+        let k1 = cos2_transmitted(c1, eta);
         let ct1 = k1.max(0.0).sqrt();
         let t1 = eta * d + (eta * c1 - ct1) * n1;
         let f1 = if k1 < 0.0 { 1.0 } else { fresnel_from_cosines(c1, ct1, eta) };
@@ -39,7 +39,7 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
             n2 = -n2;
             c2 = -c2;
         }
-        let k2 = 1.0 - prm.ior * prm.ior * (1.0 - c2 * c2).max(0.0);
+        let k2 = cos2_transmitted(c2, prm.ior);
         let ct2 = k2.max(0.0).sqrt();
         let mut t2 = prm.ior * t1 + (prm.ior * c2 - ct2) * n2;
         let mut f2 = if k2 < 0.0 { 1.0 } else { fresnel_from_cosines(c2, ct2, prm.ior) };
