@@ -46,6 +46,8 @@ impl Planes {
 
 /// Reads every channel of every part of the EXR at `path` as f32 planes.
 pub fn read(path: &Path) -> Result<Planes> {
+    // Opened here first so a missing file reads "cannot open: <the OS's reason>" once.
+    std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
     let meta = exr::meta::MetaData::read_from_file(path, false)
         .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
     for h in meta.headers.iter() {

@@ -24,6 +24,7 @@ pub mod encode;
 pub mod envmap;
 pub mod exrio;
 pub mod fastmath;
+pub mod metrics;
 pub mod normals;
 pub mod optics;
 pub mod render;

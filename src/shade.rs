@@ -22,7 +22,7 @@ pub struct ShadeSummary {
 
 /// Runs a validated shade job.
 pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
-    let (normals, _) = NormalMaps::read_exr(&cfg.normals).with_context(|| format!("reading normal maps {}", cfg.normals.display()))?;
+    let (normals, _) = NormalMaps::read_exr(&cfg.normals).context("reading normal maps")?;
     let (env, sanitized) = envmap::load(&cfg.env)?;
     let env_warning = sanitized.warning(&cfg.env.display().to_string());
     if let (Some(w), false) = (&env_warning, cfg.quiet) {

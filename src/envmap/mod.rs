@@ -169,39 +169,39 @@ const MIN_MIP_WIDTH: usize = 8;
 impl EnvMap {
     /// Builds a map from interleaved linear RGB (`width·height·3` values), sanitising it.
     pub fn from_rgb(width: usize, height: usize, rgb: &[f32]) -> Result<(EnvMap, Sanitized)> {
+        Self::from_interleaved(width, height, rgb, 3)
+    }
+
+    /// Builds a map from interleaved pixels of `stride` ≥ 3 values whose first three are
+    /// linear RGB (so a decoded RGBA image needs no copy), sanitising it.
+    pub fn from_interleaved(width: usize, height: usize, px: &[f32], stride: usize) -> Result<(EnvMap, Sanitized)> {
         ensure!(width >= 1 && height >= 1, "environment map: expected at least 1×1 texels, got {width}×{height}");
-        ensure!(rgb.len() == width * height * 3, "environment map: {} values for {width}×{height} RGB", rgb.len());
+        ensure!(stride >= 3, "environment map: pixels of {stride} values cannot hold RGB");
+        ensure!(px.len() == width * height * stride, "environment map: {} values for {width}×{height} pixels of {stride}", px.len());
+        // Two passes, both branch-free: count and find each channel's largest finite value,
+        // then replace.
         let mut report = Sanitized::default();
         let mut max_finite = [0.0_f32; 3];
-        for px in rgb.chunks_exact(3) {
+        for p in px.chunks_exact(stride) {
             for k in 0..3 {
-                if px[k].is_finite() {
-                    max_finite[k] = max_finite[k].max(px[k]);
-                }
+                let s = p[k];
+                report.nan += s.is_nan() as usize;
+                report.pos_inf += (s == f32::INFINITY) as usize;
+                report.negative += (s < 0.0) as usize;
+                max_finite[k] = if s.is_finite() && s > max_finite[k] { s } else { max_finite[k] };
             }
         }
-        let texels = rgb
-            .chunks_exact(3)
-            .map(|px| {
-                let mut t = [0.0; 4];
-                for k in 0..3 {
-                    let s = px[k];
-                    t[k] = if s.is_nan() {
-                        report.nan += 1;
-                        0.0
-                    } else if s == f32::INFINITY {
-                        report.pos_inf += 1;
-                        max_finite[k]
-                    } else if s < 0.0 {
-                        report.negative += 1;
-                        0.0
-                    } else {
-                        s
-                    };
-                }
-                t
-            })
-            .collect();
+        let mut texels = Vec::with_capacity(width * height);
+        for p in px.chunks_exact(stride) {
+            let mut t = [0.0; 4];
+            for k in 0..3 {
+                let s = p[k];
+                let s = if s == f32::INFINITY { max_finite[k] } else { s };
+                // Negative and NaN both fail `s >= 0`.
+                t[k] = if s >= 0.0 { s } else { 0.0 };
+            }
+            texels.push(t);
+        }
         let mut levels = vec![EnvLevel { width, height, texels }];
         while levels.last().unwrap().width > MIN_MIP_WIDTH {
             let next = levels.last().unwrap().downsample();
