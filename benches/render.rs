@@ -1,29 +1,36 @@
-//! Rendering-layer speed: one 480×360 frame fully covered by the object (the wavy slab of
-//! `tnvs::analytic`), camera at θ = 3°, a 1024×512 environment map. Compares the lane kernel
-//! (fast and exact math, dispatched AVX2 and portable builds, one and two threads) with the
-//! plain scalar per-pixel reference (`tnvs::render::reference`), all in one run.
+//! Rendering-layer speed. Main group: one 480×360 frame fully covered by the object (the
+//! wavy slab of `tnvs::analytic`), camera at θ = 3°, a 1024×512 environment map; the lane
+//! kernel (fast and exact math, dispatched AVX2 and portable builds, one and two threads)
+//! beside the plain scalar per-pixel reference (`tnvs::render::reference`), all in one run.
+//! Then the same frame with 512×256 and 2048×1024 maps (cache effects of the gathers), and
+//! the unit sphere (about 10 % of the frame is object: background lanes take the short path).
 //!
 //! `cargo bench --bench render`
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::time::Duration;
-use tnvs::analytic::wavy_slab;
+use tnvs::analytic::{sphere, wavy_slab};
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::procedural;
-use tnvs::render::{lanes, reference, render_with_kernel, Frame, MathMode, RenderInputs, ShadeParams};
+use tnvs::render::{lanes, reference, render_with_kernel, Frame, MathMode, RenderInputs, ShadeParams, DEFAULT_IOR};
 
-fn bench(c: &mut Criterion) {
-    let (w, h) = (480, 360);
-    let normals = wavy_slab(w, h);
-    let cam = Camera::orbit(3.0, w, h, DEFAULT_FOV_DEG).unwrap();
-    let es: usize = std::env::var("ES").ok().and_then(|s| s.parse().ok()).unwrap_or(1024);
-    let env = procedural::test_sky(es, es / 2);
+const W: usize = 480;
+const H: usize = 360;
+
+fn params(math: MathMode) -> ShadeParams {
+    ShadeParams::new(DEFAULT_IOR, 1.0).unwrap().with_math(math)
+}
+
+fn full_cover(c: &mut Criterion) {
+    let normals = wavy_slab(W, H);
+    let cam = Camera::orbit(3.0, W, H, DEFAULT_FOV_DEG).unwrap();
+    let env = procedural::test_sky(1024, 512);
     let mut g = c.benchmark_group("render_480x360_full_cover");
-    g.throughput(Throughput::Elements((w * h) as u64));
+    g.throughput(Throughput::Elements((W * H) as u64));
     g.sample_size(40).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
-    let mut frame = Frame::new(w, h);
+    let mut frame = Frame::new(W, H);
     for (name, math) in [("fast", MathMode::Fast), ("exact", MathMode::Exact)] {
-        let inp = RenderInputs::new(&normals, &cam, &env, ShadeParams::new(1.4723, 1.0).unwrap().with_math(math));
+        let inp = RenderInputs::new(&normals, &cam, &env, params(math));
         for threads in [1, 2] {
             g.bench_function(format!("lanes_{name}/threads={threads}"), |b| {
                 b.iter(|| render_with_kernel(&inp, &mut frame, threads, lanes::select_kernel(math)).unwrap())
@@ -33,10 +40,33 @@ fn bench(c: &mut Criterion) {
             b.iter(|| render_with_kernel(&inp, &mut frame, 1, lanes::portable_kernel(math)).unwrap())
         });
     }
-    let inp = RenderInputs::new(&normals, &cam, &env, ShadeParams::new(1.4723, 1.0).unwrap().with_math(MathMode::Exact));
+    let inp = RenderInputs::new(&normals, &cam, &env, params(MathMode::Exact));
     g.bench_function("scalar_reference/threads=1", |b| b.iter(|| reference::render_reference(&inp, &mut frame)));
     g.finish();
 }
 
-criterion_group!(benches, bench);
+fn env_sizes_and_sphere(c: &mut Criterion) {
+    let cam = Camera::orbit(3.0, W, H, DEFAULT_FOV_DEG).unwrap();
+    let slab = wavy_slab(W, H);
+    let ball = sphere(&cam, DEFAULT_IOR);
+    let mut g = c.benchmark_group("render_480x360_scenes");
+    g.throughput(Throughput::Elements((W * H) as u64));
+    g.sample_size(40).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    let mut frame = Frame::new(W, H);
+    for (ew, eh) in [(512, 256), (2048, 1024)] {
+        let env = procedural::test_sky(ew, eh);
+        let inp = RenderInputs::new(&slab, &cam, &env, params(MathMode::Fast));
+        g.bench_function(format!("full_cover_env{ew}x{eh}/lanes_fast/threads=2"), |b| {
+            b.iter(|| render_with_kernel(&inp, &mut frame, 2, lanes::select_kernel(MathMode::Fast)).unwrap())
+        });
+    }
+    let env = procedural::test_sky(1024, 512);
+    let inp = RenderInputs::new(&ball, &cam, &env, params(MathMode::Fast));
+    g.bench_function("sphere_env1024x512/lanes_fast/threads=2", |b| {
+        b.iter(|| render_with_kernel(&inp, &mut frame, 2, lanes::select_kernel(MathMode::Fast)).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, full_cover, env_sizes_and_sphere);
 criterion_main!(benches);

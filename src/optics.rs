@@ -44,9 +44,18 @@ pub fn fresnel_from_cosines(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
     // angle), where both ratios tend to −1: use that limit rather than divide 0 by 0.
     let ds = eta * cos_i + cos_t;
     let dp = cos_i + eta * cos_t;
-    let rs = if ds > 0.0 { (eta * cos_i - cos_t) / ds } else { -1.0 };
-    let rp = if dp > 0.0 { (cos_i - eta * cos_t) / dp } else { -1.0 };
-    (0.5 * (rs * rs + rp * rp)).min(1.0)
+    // Divide unconditionally by a safe denominator and select after: a division under a
+    // condition keeps the render kernel's loop at 4-wide vectors.
+    let rs = (eta * cos_i - cos_t) / if ds > 0.0 { ds } else { 1.0 };
+    let rp = (cos_i - eta * cos_t) / if dp > 0.0 { dp } else { 1.0 };
+    let rs = if ds > 0.0 { rs } else { -1.0 };
+    let rp = if dp > 0.0 { rp } else { -1.0 };
+    let f = 0.5 * (rs * rs + rp * rp);
+    if f < 1.0 {
+        f
+    } else {
+        1.0
+    }
 }
 
 /// Exact unpolarised Fresnel reflectance for incidence cosine `cos_i ∈ [0, 1]` and ratio

@@ -11,8 +11,9 @@
 //! negative texels (−Inf included) 0; the counts are returned so the caller warns once.
 //!
 //! **Mip levels**: level 0 is the map; each next level halves both sides with a 2×2 box
-//! filter. [`EnvMap::level_for_footprint`] picks the finest level whose texels are no smaller
-//! than an output pixel's footprint, so a small output does not alias a large map.
+//! filter. [`EnvMap::level_for_footprint`] picks the coarsest level whose texels are still no
+//! larger than an output pixel's footprint: a small output reads a coarse level instead of
+//! aliasing a large map, and nothing is blurred beyond the pixel.
 
 mod load;
 pub mod procedural;
@@ -74,12 +75,15 @@ impl EnvLevel {
         let y = v * self.height as f32 - 0.5;
         // `floor` is one instruction in the AVX2 kernel (SSE4.1 `round`), a libm call elsewhere.
         let (xf, yf) = (x.floor(), y.floor());
-        // xf ∈ [−1, w]: one conditional add or subtract wraps it.
-        let xi = xf as i32;
+        // SAFETY (both conversions): u ∈ [0, 1] and v ∈ [0, 1] here, so xf ∈ [−1, w] and
+        // yf ∈ [−1, h], finite and far inside i32. The unchecked form is a plain conversion
+        // that vectorises; `as` adds NaN and overflow fix-ups that keep this loop scalar.
+        let xi: i32 = unsafe { xf.to_int_unchecked() };
+        // xi ∈ [−1, w]: one conditional add or subtract wraps it.
         let x0 = if xi < 0 { xi + w } else { xi };
         let x0 = if x0 >= w { x0 - w } else { x0 };
         let x1 = if x0 + 1 >= w { 0 } else { x0 + 1 };
-        let yi = yf as i32;
+        let yi: i32 = unsafe { yf.to_int_unchecked() };
         let y0 = if yi > 0 { yi } else { 0 };
         let y1 = if yi + 1 < h { yi + 1 } else { h - 1 };
         let (r0, r1) = (y0 * w, y1 * w);
@@ -230,8 +234,8 @@ impl EnvMap {
         &self.levels[i.min(self.levels.len() - 1)]
     }
 
-    /// The finest level whose texel angle (2π / width) is at least `footprint_rad`, or the
-    /// coarsest level if none is that coarse; level 0 when the map's own texels already are.
+    /// The coarsest level whose texel angle (2π / width) is at most `footprint_rad`; level 0
+    /// when even the map's own texels are larger than the footprint.
     pub fn level_for_footprint(&self, footprint_rad: f32) -> usize {
         let mut best = 0;
         for (i, l) in self.levels.iter().enumerate() {

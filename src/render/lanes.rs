@@ -216,10 +216,13 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
     }
     // The background taps, computed only when some pixel of the lane shows background.
     let background = |bg: &mut LaneTaps| {
+        let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
         for l in 0..LANES {
             let (wx, wy, wz) = to_world(m, dx[l], dy[l], dz[l]);
-            let (u, v) = dir_uv::<FAST>(wx, wy, wz, yaw);
-            bg.set(l, env.taps(u, v));
+            (u[l], v[l]) = dir_uv::<FAST>(wx, wy, wz, yaw);
+        }
+        for l in 0..LANES {
+            bg.set(l, env.taps(u[l], v[l]));
         }
     };
     let mut bg = LaneTaps::default();
@@ -240,11 +243,17 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
     let (n2x, n2y, n2z) = (load(&nm.n2[0], k, n), load(&nm.n2[1], k, n), load(&nm.n2[2], k, n));
 
     let (mut wr, mut wt, mut tir) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-    let (mut tr, mut tt) = (LaneTaps::default(), LaneTaps::default());
+    let (mut ur, mut vr, mut ut, mut vt) = ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    // World-space reflected (r) and exit (e) directions.
+    let (mut rx, mut ry, mut rz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    let (mut ex, mut ey, mut ez) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    // Camera-space direction inside the object.
+    let (mut tx, mut ty, mut tz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
     let (eta, ior, reflect_inside) = (p.eta_in, p.ior, p.reflect_inside);
+    // Validate and renormalise; an invalid pixel gets coverage 0 (background).
+    let (mut ax_, mut ay_, mut az_) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    let (mut bx_, mut by_, mut bz_) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
     for l in 0..LANES {
-        let (d0, d1, d2) = (dx[l], dy[l], dz[l]);
-        // Validate and renormalise; an invalid pixel gets coverage 0 (background).
         let l1 = n1x[l] * n1x[l] + n1y[l] * n1y[l] + n1z[l] * n1z[l];
         let l2 = n2x[l] * n2x[l] + n2y[l] * n2y[l] + n2z[l] * n2z[l];
         // `&`, not `&&`: short-circuits are branches, and branches stop vectorisation.
@@ -252,8 +261,12 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         cov[l] = if ok { cov[l] } else { 0.0 };
         let i1 = 1.0 / (if ok { l1 } else { 1.0 }).sqrt();
         let i2 = 1.0 / (if ok { l2 } else { 1.0 }).sqrt();
-        let (a0, a1, a2) = if ok { (n1x[l] * i1, n1y[l] * i1, n1z[l] * i1) } else { (0.0, 0.0, 1.0) };
-        let (b0, b1, b2) = if ok { (n2x[l] * i2, n2y[l] * i2, n2z[l] * i2) } else { (0.0, 0.0, 1.0) };
+        (ax_[l], ay_[l], az_[l]) = if ok { (n1x[l] * i1, n1y[l] * i1, n1z[l] * i1) } else { (0.0, 0.0, 1.0) };
+        (bx_[l], by_[l], bz_[l]) = if ok { (n2x[l] * i2, n2y[l] * i2, n2z[l] * i2) } else { (0.0, 0.0, 1.0) };
+    }
+    for l in 0..LANES {
+        let (d0, d1, d2) = (dx[l], dy[l], dz[l]);
+        let (a0, a1, a2) = (ax_[l], ay_[l], az_[l]);
 
         // First interface: face the camera.
         let c1 = -(d0 * a0 + d1 * a1 + d2 * a2);
@@ -267,7 +280,14 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         let g1 = eta * c1 - ct1;
         let (t0, t1, t2) = (eta * d0 + g1 * a0, eta * d1 + g1 * a1, eta * d2 + g1 * a2);
         let f1 = if tir1 { 1.0 } else { fresnel_from_cosines(c1, ct1, eta) };
-
+        wr[l] = f1;
+        tir[l] = if tir1 { 1.0 } else { 0.0 };
+        (rx[l], ry[l], rz[l]) = to_world(m, r0, r1, r2);
+        (tx[l], ty[l], tz[l]) = (t0, t1, t2);
+    }
+    for l in 0..LANES {
+        let (t0, t1, t2) = (tx[l], ty[l], tz[l]);
+        let (b0, b1, b2) = (bx_[l], by_[l], bz_[l]);
         // Second interface: face against the ray inside.
         let c2 = -(t0 * b0 + t1 * b1 + t2 * b2);
         let s2 = if c2 < 0.0 { -1.0 } else { 1.0 };
@@ -284,15 +304,25 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         let e2 = if inside { t2 + 2.0 * c2 * b2 } else { ior * t2 + g2 * b2 };
         let f2 = if inside { 0.0 } else { f2 };
 
-        wr[l] = f1;
-        wt[l] = (1.0 - f1) * (1.0 - f2);
-        tir[l] = if tir1 | tir2 { 1.0 } else { 0.0 };
-        let (x, y, z) = to_world(m, r0, r1, r2);
-        let (u, v) = dir_uv::<FAST>(x, y, z, yaw);
-        tr.set(l, env.taps(u, v));
-        let (x, y, z) = to_world(m, e0, e1, e2);
-        let (u, v) = dir_uv::<FAST>(x, y, z, yaw);
-        tt.set(l, env.taps(u, v));
+        wt[l] = (1.0 - wr[l]) * (1.0 - f2);
+        tir[l] = if tir2 { 1.0 } else { tir[l] };
+        (ex[l], ey[l], ez[l]) = to_world(m, e0, e1, e2);
+    }
+    // The mapping to (u, v) and the taps in loops of their own. One big loop has so many
+    // live values that LLVM's cost model settles for 4-wide vectors; smaller loops get
+    // 8-wide AVX2 ones (measured: 8-wide is about 1.6× faster, see the render bench).
+    for l in 0..LANES {
+        (ur[l], vr[l]) = dir_uv::<FAST>(rx[l], ry[l], rz[l], yaw);
+    }
+    for l in 0..LANES {
+        (ut[l], vt[l]) = dir_uv::<FAST>(ex[l], ey[l], ez[l], yaw);
+    }
+    let (mut tr, mut tt) = (LaneTaps::default(), LaneTaps::default());
+    for l in 0..LANES {
+        tr.set(l, env.taps(ur[l], vr[l]));
+    }
+    for l in 0..LANES {
+        tt.set(l, env.taps(ut[l], vt[l]));
     }
     if cov[..n].iter().any(|&c| c < 1.0) {
         background(&mut bg);
