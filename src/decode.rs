@@ -21,13 +21,18 @@ pub struct LinearImage {
 
 const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
 
-/// Decodes the image at `path` to linear RGBA.
-pub fn decode_linear(path: &Path) -> Result<LinearImage> {
+/// Whether the file at `path` starts with the OpenEXR magic number.
+pub fn is_exr(path: &Path) -> Result<bool> {
     let mut magic = [0u8; 4];
     let n = std::fs::File::open(path)
         .and_then(|mut f| f.read(&mut magic))
         .with_context(|| format!("{}: cannot open", path.display()))?;
-    if n == 4 && magic == EXR_MAGIC {
+    Ok(n == 4 && magic == EXR_MAGIC)
+}
+
+/// Decodes the image at `path` to linear RGBA.
+pub fn decode_linear(path: &Path) -> Result<LinearImage> {
+    if is_exr(path)? {
         return from_exr(path);
     }
     let mut reader = image::ImageReader::open(path)
@@ -78,22 +83,35 @@ fn from_dynamic(img: DynamicImage) -> LinearImage {
     LinearImage { width, height, rgba, has_alpha }
 }
 
-fn from_exr(path: &Path) -> Result<LinearImage> {
+/// The R G B planes (or Y as grey) and the alpha plane, if any, of an OpenEXR image.
+pub struct ExrRgb {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: [Vec<f32>; 3],
+    pub alpha: Option<Vec<f32>>,
+}
+
+/// Reads the colour planes of the OpenEXR image at `path`.
+pub fn read_exr_rgb(path: &Path) -> Result<ExrRgb> {
     let mut p = exrio::read(path)?;
-    let n = p.width * p.height;
-    let (rgb, has_alpha, alpha) = if ["R", "G", "B"].iter().all(|c| p.get(c).is_some()) {
-        let a = p.planes.remove("A");
-        (p.take_all(&["R", "G", "B"], path, "R G B")?, a.is_some(), a)
+    let alpha = p.planes.remove("A");
+    let rgb = if ["R", "G", "B"].iter().all(|c| p.get(c).is_some()) {
+        let [r, g, b]: [Vec<f32>; 3] = p.take_all(&["R", "G", "B"], path, "R G B")?.try_into().unwrap();
+        [r, g, b]
     } else if let Some(y) = p.planes.remove("Y") {
-        let a = p.planes.remove("A");
-        (vec![y.clone(), y.clone(), y], a.is_some(), a)
+        [y.clone(), y.clone(), y]
     } else {
         p.take_all(&["R", "G", "B"], path, "an RGB image (channels R G B, or Y)")?;
         unreachable!("take_all fails when a channel is missing")
     };
-    let mut rgba = Vec::with_capacity(n * 4);
-    for k in 0..n {
+    Ok(ExrRgb { width: p.width, height: p.height, rgb, alpha })
+}
+
+fn from_exr(path: &Path) -> Result<LinearImage> {
+    let ExrRgb { width, height, rgb, alpha } = read_exr_rgb(path)?;
+    let mut rgba = Vec::with_capacity(width * height * 4);
+    for k in 0..width * height {
         rgba.extend_from_slice(&[rgb[0][k], rgb[1][k], rgb[2][k], alpha.as_ref().map_or(1.0, |a| a[k])]);
     }
-    Ok(LinearImage { width: p.width, height: p.height, rgba, has_alpha })
+    Ok(LinearImage { width, height, rgba, has_alpha: alpha.is_some() })
 }

@@ -179,30 +179,43 @@ impl EnvMap {
     /// Builds a map from interleaved pixels of `stride` ≥ 3 values whose first three are
     /// linear RGB (so a decoded RGBA image needs no copy), sanitising it.
     pub fn from_interleaved(width: usize, height: usize, px: &[f32], stride: usize) -> Result<(EnvMap, Sanitized)> {
-        ensure!(width >= 1 && height >= 1, "environment map: expected at least 1×1 texels, got {width}×{height}");
         ensure!(stride >= 3, "environment map: pixels of {stride} values cannot hold RGB");
         ensure!(px.len() == width * height * stride, "environment map: {} values for {width}×{height} pixels of {stride}", px.len());
+        Self::build(width, height, |k| [px[k * stride], px[k * stride + 1], px[k * stride + 2]])
+    }
+
+    /// Builds a map from three row-major planes (R, G, B), sanitising it: the OpenEXR path,
+    /// which then needs no interleaved copy.
+    pub fn from_planes(width: usize, height: usize, rgb: [&[f32]; 3]) -> Result<(EnvMap, Sanitized)> {
+        ensure!(rgb.iter().all(|p| p.len() == width * height), "environment map: planes do not hold {width}×{height} values");
+        Self::build(width, height, |k| [rgb[0][k], rgb[1][k], rgb[2][k]])
+    }
+
+    fn build(width: usize, height: usize, pixel: impl Fn(usize) -> [f32; 3]) -> Result<(EnvMap, Sanitized)> {
+        ensure!(width >= 1 && height >= 1, "environment map: expected at least 1×1 texels, got {width}×{height}");
+        let n = width * height;
         // Two passes, both branch-free: count and find each channel's largest finite value,
         // then replace.
         let mut report = Sanitized::default();
         let mut max_finite = [0.0_f32; 3];
-        for p in px.chunks_exact(stride) {
-            for k in 0..3 {
-                let s = p[k];
+        for k in 0..n {
+            let p = pixel(k);
+            for c in 0..3 {
+                let s = p[c];
                 report.nan += s.is_nan() as usize;
                 report.pos_inf += (s == f32::INFINITY) as usize;
                 report.negative += (s < 0.0) as usize;
-                max_finite[k] = if s.is_finite() && s > max_finite[k] { s } else { max_finite[k] };
+                max_finite[c] = if s.is_finite() && s > max_finite[c] { s } else { max_finite[c] };
             }
         }
-        let mut texels = Vec::with_capacity(width * height);
-        for p in px.chunks_exact(stride) {
+        let mut texels = Vec::with_capacity(n);
+        for k in 0..n {
+            let p = pixel(k);
             let mut t = [0.0; 4];
-            for k in 0..3 {
-                let s = p[k];
-                let s = if s == f32::INFINITY { max_finite[k] } else { s };
+            for c in 0..3 {
+                let s = if p[c] == f32::INFINITY { max_finite[c] } else { p[c] };
                 // Negative and NaN both fail `s >= 0`.
-                t[k] = if s >= 0.0 { s } else { 0.0 };
+                t[c] = if s >= 0.0 { s } else { 0.0 };
             }
             texels.push(t);
         }
