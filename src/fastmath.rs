@@ -35,6 +35,17 @@ const ACOS: [f32; 7] = [
     0.002_586_033,
 ];
 
+/// `c[0] + c[1]·x + … + c[N−1]·x^(N−1)` by Horner's rule (a constant-length loop, unrolled
+/// by the compiler).
+#[inline(always)]
+fn horner<const N: usize>(c: &[f32; N], x: f32) -> f32 {
+    let mut p = c[N - 1];
+    for k in (0..N - 1).rev() {
+        p = p * x + c[k];
+    }
+    p
+}
+
 /// `atan2(y, x)` in (−π, π]; finite for every finite input including (0, 0), which gives 0
 /// or ±π like libm's signed-zero rules would, up to the sign of zero.
 #[inline(always)]
@@ -45,15 +56,7 @@ pub fn atan2(y: f32, x: f32) -> f32 {
     let lo = ax.min(ay);
     // hi = 0 only at the origin; any finite quotient works there since lo = 0.
     let a = lo / hi.max(f32::MIN_POSITIVE);
-    let s = a * a;
-    let p = ATAN[6];
-    let p = p * s + ATAN[5];
-    let p = p * s + ATAN[4];
-    let p = p * s + ATAN[3];
-    let p = p * s + ATAN[2];
-    let p = p * s + ATAN[1];
-    let p = p * s + ATAN[0];
-    let r = p * a;
+    let r = horner(&ATAN, a * a) * a;
     let r = if ay > ax { FRAC_PI_2 - r } else { r };
     let r = if x < 0.0 { PI - r } else { r };
     if y < 0.0 {
@@ -70,14 +73,7 @@ pub fn acos(x: f32) -> f32 {
     // `max` returns its non-NaN operand, so NaN becomes −1.
     let x = x.max(-1.0).min(1.0);
     let a = x.abs();
-    let p = ACOS[6];
-    let p = p * a + ACOS[5];
-    let p = p * a + ACOS[4];
-    let p = p * a + ACOS[3];
-    let p = p * a + ACOS[2];
-    let p = p * a + ACOS[1];
-    let p = p * a + ACOS[0];
-    let r = p * (1.0 - a).sqrt();
+    let r = horner(&ACOS, a) * (1.0 - a).sqrt();
     if x < 0.0 {
         PI - r
     } else {
