@@ -22,8 +22,7 @@ pub fn linear_to_srgb(l: f32) -> f32 {
 
 /// Tone-maps one linear value to an 8-bit sRGB code: clamp to [0, 1] (NaN → 0), encode, round.
 pub fn linear_to_srgb8(l: f32) -> u8 {
-    // `max` first: it returns the non-NaN operand, so NaN becomes 0.
-    let c = l.max(0.0).min(1.0);
+    let c = crate::fastmath::clamp_nan_low(l, 0.0, 1.0);
     (linear_to_srgb(c) * 255.0 + 0.5) as u8
 }
 

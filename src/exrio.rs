@@ -90,7 +90,7 @@ pub fn write(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32]
     write_compressed(path, width, height, channels, Compression::ZIP16)
 }
 
-/// Like [`write`] with a chosen compression (the DWAB bench fixture uses this).
+/// Like [`write()`] with a chosen compression (the DWAB bench fixture uses this).
 pub fn write_compressed(
     path: &Path,
     width: usize,

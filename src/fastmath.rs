@@ -15,6 +15,7 @@ pub const ATAN2_MAX_ERR: f32 = 6e-7;
 /// Documented bound on `|acos(x) − std acos|`, radians.
 pub const ACOS_MAX_ERR: f32 = 5e-7;
 
+#[allow(clippy::excessive_precision)] // the fitted values; f32 rounds them
 const ATAN: [f32; 7] = [
     0.999_996_36,
     -0.333_178_03,
@@ -25,6 +26,7 @@ const ATAN: [f32; 7] = [
     0.006_824_931,
 ];
 
+#[allow(clippy::excessive_precision)]
 const ACOS: [f32; 7] = [
     1.570_796_2,
     -0.214_590_58,
@@ -34,6 +36,14 @@ const ACOS: [f32; 7] = [
     -0.011_932_964,
     0.002_586_033,
 ];
+
+/// `x` clamped to [lo, hi] with NaN mapped to `lo` (`f32::clamp` would keep the NaN):
+/// `max` returns its non-NaN operand.
+#[inline(always)]
+#[allow(clippy::manual_clamp)]
+pub fn clamp_nan_low(x: f32, lo: f32, hi: f32) -> f32 {
+    x.max(lo).min(hi)
+}
 
 /// `c[0] + c[1]·x + … + c[N−1]·x^(N−1)` by Horner's rule (a constant-length loop, unrolled
 /// by the compiler).
@@ -70,8 +80,7 @@ pub fn atan2(y: f32, x: f32) -> f32 {
 /// returns NaN.
 #[inline(always)]
 pub fn acos(x: f32) -> f32 {
-    // `max` returns its non-NaN operand, so NaN becomes −1.
-    let x = x.max(-1.0).min(1.0);
+    let x = clamp_nan_low(x, -1.0, 1.0);
     let a = x.abs();
     let r = horner(&ACOS, a) * (1.0 - a).sqrt();
     if x < 0.0 {

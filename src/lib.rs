@@ -12,14 +12,16 @@
 //! ```
 //!
 //! This crate holds the exact half: the camera and orbit ([`camera`]), environment maps
-//! ([`envmap`]), optics ([`optics`]), the rendering layer ([`render`]), the normal-map file
-//! format ([`normals`]), atomic writers ([`encode`]) and the `tnvs shade` command ([`shade`]).
+//! ([`envmap`]), optics ([`optics`]), the rendering layer ([`render`](mod@render)), the normal-map file
+//! format ([`normals`]), file decoding ([`decode`], [`exrio`]), atomic writers ([`encode`]),
+//! image metrics ([`metrics`]) and the `tnvs shade` command ([`shade`]).
 //! Every convention (frames, normals, environment mapping, colour) is `DESIGN.md` §2.
 
 pub mod analytic;
 pub mod camera;
 pub mod cli;
 pub mod colour;
+pub mod decode;
 pub mod encode;
 pub mod envmap;
 pub mod exrio;
@@ -34,4 +36,3 @@ pub use camera::Camera;
 pub use envmap::EnvMap;
 pub use normals::NormalMaps;
 pub use render::{render, Frame, MathMode, RenderInputs, ShadeParams, TirShading};
-pub mod decode;

@@ -5,7 +5,7 @@ use crate::colour::linear_to_srgb;
 
 /// The tone map every image metric is computed on.
 pub fn tone_map(x: f32) -> f32 {
-    linear_to_srgb(x.max(0.0).min(1.0))
+    linear_to_srgb(crate::fastmath::clamp_nan_low(x, 0.0, 1.0))
 }
 
 /// PSNR in dB (data range 1) between two interleaved linear RGB images, each value

@@ -42,8 +42,8 @@ fn renders_exr_and_png_matching_the_library() {
     render(&RenderInputs::new(&n, &cam, &e, ShadeParams::new(DEFAULT_IOR, 1.0).unwrap()), &mut f, 1).unwrap();
     let mut got = tnvs::exrio::read(&exr).unwrap();
     let p = got.take_all(&["R", "G", "B", "err.Y"], &exr, "RGB").unwrap();
-    for k in 0..n.width * n.height {
-        assert_eq!([p[0][k], p[1][k], p[2][k]], f.rgb[3 * k..3 * k + 3], "pixel {k}");
+    for (k, px) in f.rgb.chunks_exact(3).enumerate() {
+        assert_eq!([p[0][k], p[1][k], p[2][k]], px, "pixel {k}");
     }
     // The PNG is the 8-bit sRGB tone map of the same frame.
     let img = image::open(&png).unwrap().to_rgb8();

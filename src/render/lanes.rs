@@ -161,8 +161,8 @@ fn load(src: &[f32], k: usize, n: usize) -> Lane {
 
 #[inline(always)]
 fn finite_out(x: f32) -> f32 {
-    // `max` drops NaN; `min` caps +Inf.
-    x.max(0.0).min(f32::MAX)
+    // NaN → 0, +Inf → f32::MAX.
+    fastmath::clamp_nan_low(x, 0.0, f32::MAX)
 }
 
 /// Bilinear taps of a lane of directions, structure of arrays (see [`Taps`]).

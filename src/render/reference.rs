@@ -4,6 +4,7 @@
 //! scalar baseline of the render bench. Same operations in the same order as the kernel.
 
 use super::{Frame, RenderInputs, TirShading};
+use crate::fastmath::clamp_nan_low;
 use crate::optics::{cos2_transmitted, fresnel_from_cosines, reflect};
 
 /// Linear RGB (exposure applied) and the `M_err` flag of pixel (i, j).
@@ -15,7 +16,7 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
     let (n1, n2) = (nm.n1_at(k), nm.n2_at(k));
     let (l1, l2) = (n1.length_squared(), n2.length_squared());
     let valid = l1 > 1e-12 && l1 <= f32::MAX && l2 > 1e-12 && l2 <= f32::MAX;
-    let c = if valid { nm.mask[k].max(0.0).min(1.0) } else { 0.0 };
+    let c = if valid { clamp_nan_low(nm.mask[k], 0.0, 1.0) } else { 0.0 };
     let mut px = [0.0_f32; 3];
     let mut tir = false;
     if c > 0.0 {
@@ -71,7 +72,7 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
             px[ch] += (1.0 - c) * s[ch];
         }
     }
-    (px.map(|v| (v * prm.exposure).max(0.0).min(f32::MAX)), tir && c > 0.0)
+    (px.map(|v| clamp_nan_low(v * prm.exposure, 0.0, f32::MAX)), tir && c > 0.0)
 }
 
 /// Renders the whole frame with [`shade_pixel`] on the calling thread.
