@@ -75,6 +75,14 @@ impl Camera {
         Vec3::new(self.ndc_x(i), self.ndc_y(j), -1.0).normalize()
     }
 
+    /// Unit camera-space direction through the continuous pixel position (x, y), where pixel
+    /// (i, j) spans [i, i+1) × [j, j+1) and its centre is (i + 0.5, j + 0.5).
+    pub fn ray_cam_at(&self, x: f32, y: f32) -> Vec3 {
+        let a = (2.0 * x / self.width as f32 - 1.0) * self.tan_half;
+        let b = -(2.0 * y / self.height as f32 - 1.0) * self.tan_half * self.height as f32 / self.width as f32;
+        Vec3::new(a, b, -1.0).normalize()
+    }
+
     /// A camera-space vector in world space.
     pub fn to_world(&self, v: Vec3) -> Vec3 {
         self.to_world * v

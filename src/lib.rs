@@ -31,6 +31,7 @@ pub mod normals;
 pub mod optics;
 pub mod render;
 pub mod shade;
+pub mod synth;
 
 pub use camera::Camera;
 pub use envmap::EnvMap;

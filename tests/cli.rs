@@ -181,3 +181,37 @@ fn output_into_a_missing_folder_is_an_error_naming_it() {
     let (ok, err) = shade(&[s(&golden("sphere_normals.exr")), "--env", s(&golden("env_sky.exr")), "-o", "/no/such/folder/o.png"]);
     assert!(!ok && err.contains("/no/such/folder"), "{err}");
 }
+
+#[test]
+fn synth_render_writes_every_layer_and_shade_reads_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let traced = dir.path().join("sphere_theta3.exr");
+    let out = Command::cargo_bin("tnvs-synth")
+        .unwrap()
+        .args(["render", "--shape", "sphere", "--env", s(&golden("env_sky.exr")), "--angle", "3", "--size", "40x30", "--spp", "4", "-o", s(&traced)])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let p = tnvs::exrio::read(&traced).unwrap();
+    for ch in tnvs::normals::CHANNELS.iter().chain(&["R", "G", "B", "twobounce.R", "twobounce.G", "twobounce.B", "tir.Y"]) {
+        assert!(p.get(ch).is_some(), "missing {ch}");
+    }
+    // The file is a normal-map file: `tnvs shade` renders it.
+    let (ok, err) = shade(&[s(&traced), "--env", s(&golden("env_sky.exr")), "--angle", "3", "-o", s(&dir.path().join("o.png"))]);
+    assert!(ok, "{err}");
+}
+
+#[test]
+fn synth_render_names_what_it_expected() {
+    let run = |args: &[&str]| {
+        let out = Command::cargo_bin("tnvs-synth").unwrap().arg("render").args(args).output().unwrap();
+        (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let env = golden("env_sky.exr");
+    let (ok, err) = run(&["--shape", "teapot", "--env", s(&env), "--angle", "0", "-o", "x.exr"]);
+    assert!(!ok && err.contains("--shape: expected `sphere`"), "{err}");
+    let (ok, err) = run(&["--shape", "sphere", "--env", s(&env), "--angle", "0", "--size", "12", "-o", "x.exr"]);
+    assert!(!ok && err.contains("--size: expected WIDTHxHEIGHT"), "{err}");
+    let (ok, err) = run(&["--shape", "sphere", "--env", "missing.exr", "--angle", "0", "-o", "x.exr"]);
+    assert!(!ok && err.contains("missing.exr"), "{err}");
+}

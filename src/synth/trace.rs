@@ -1,0 +1,102 @@
+//! Dielectric path tracing with Fresnel-weighted splitting: at every interface both the
+//! reflected and the refracted ray are followed (the refracted one unless there is total
+//! internal reflection), each weighted by its Fresnel factor, until the accumulated weight
+//! falls below [`TraceParams::min_weight`] or the depth reaches [`TraceParams::max_depth`];
+//! rays that leave the object read the environment map. The result is deterministic (no
+//! random numbers); the energy a truncated path still carried is lost, which the
+//! white-environment test bounds.
+
+use super::shape::Shape;
+use crate::envmap::EnvMap;
+use crate::optics::{fresnel_dielectric, reflect, refract};
+use glam::Vec3;
+
+/// How deep and how faint paths are followed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceParams {
+    pub ior: f32,
+    /// Interfaces a path may cross or reflect at (≥ 10 for ground truth).
+    pub max_depth: u32,
+    /// Branches whose weight falls below this are dropped.
+    pub min_weight: f32,
+    /// Mip level of the environment map that escaping rays read.
+    pub level: usize,
+}
+
+/// Offset along the normal that keeps a new ray off the surface it leaves.
+const EPS: f32 = 1e-4;
+
+/// Radiance arriving along the world ray `o + t·d` (unit `d`, `o` outside the object).
+pub fn radiance(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams) -> [f32; 3] {
+    let mut out = [0.0; 3];
+    trace(shape, env, o, d, false, 0, 1.0, p, &mut out);
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth: u32, weight: f32, p: &TraceParams, out: &mut [f32; 3]) {
+    let Some(hit) = shape.intersect(o, d, EPS) else {
+        // Escaped (from inside only through numerical error on a closed surface).
+        let e = env.lookup(p.level, d);
+        for c in 0..3 {
+            out[c] += weight * e[c];
+        }
+        return;
+    };
+    if depth >= p.max_depth {
+        return;
+    }
+    let x = o + hit.t * d;
+    // The normal on the side the ray comes from, and the ratio of indices across.
+    let (n, eta) = if inside { (-hit.normal, p.ior) } else { (hit.normal, 1.0 / p.ior) };
+    let f = fresnel_dielectric(-d.dot(n), eta);
+    let t = refract(d, n, eta);
+    let f = if t.is_none() { 1.0 } else { f };
+    if weight * f >= p.min_weight {
+        trace(shape, env, x + EPS * n, reflect(d, n).normalize(), inside, depth + 1, weight * f, p, out);
+    }
+    if let Some(t) = t {
+        if weight * (1.0 - f) >= p.min_weight {
+            trace(shape, env, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, out);
+        }
+    }
+}
+
+/// The first two interfaces of the ray, as the rendering layer models them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwoBounce {
+    /// Outward normal at the first hit (faces the camera).
+    pub n1: Vec3,
+    /// Inward normal at the exit point of the refracted ray (DESIGN §2).
+    pub n2: Vec3,
+    /// `F1·E(r) + (1 − F1)(1 − F2)·E(t2)`; `F1·E(r)` when the exit totally reflects.
+    pub radiance: [f32; 3],
+    /// Total internal reflection at the exit.
+    pub tir: bool,
+}
+
+/// The two-bounce path of the world ray `o + t·d`, or `None` if it misses the object.
+pub fn two_bounce(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams) -> Option<TwoBounce> {
+    let h1 = shape.intersect(o, d, EPS)?;
+    let x1 = o + h1.t * d;
+    let n1 = h1.normal;
+    let eta = 1.0 / p.ior;
+    let f1 = fresnel_dielectric(-d.dot(n1), eta);
+    let er = env.lookup(p.level, reflect(d, n1));
+    let mut rad = er.map(|c| f1 * c);
+    let t1 = refract(d, n1, eta)?.normalize();
+    let h2 = shape.intersect(x1 - EPS * n1, t1, EPS)?;
+    let n2 = -h2.normal;
+    let tir = match refract(t1, n2, p.ior) {
+        Some(t2) => {
+            let f2 = fresnel_dielectric(-t1.dot(n2), p.ior);
+            let et = env.lookup(p.level, t2);
+            for c in 0..3 {
+                rad[c] += (1.0 - f1) * (1.0 - f2) * et[c];
+            }
+            false
+        }
+        None => true,
+    };
+    Some(TwoBounce { n1, n2, radiance: rad, tir })
+}

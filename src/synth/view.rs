@@ -1,0 +1,120 @@
+//! One ground-truth view: every layer the project's normal-map file carries for a traced
+//! scene (DESIGN §2 conventions, issue "Ground-truth synthesizer"):
+//!
+//! - `R G B`: full dielectric paths ([`super::trace::radiance`]), averaged over `spp`
+//!   sub-pixel samples (an R2 low-discrepancy pattern, rotated per pixel by a hash of the
+//!   pixel: deterministic, no shared random state);
+//! - `mask.Y`: coverage, the fraction of those samples that hit the object;
+//! - `N1.*`, `N2.*`, `tir.Y`: from the pixel-centre ray (the rendering layer models one pair
+//!   of normals per pixel), in the view's camera space;
+//! - `twobounce.R/G/B`: what the rendering layer models — reflection at the first hit plus the
+//!   two refractions — on the pixel-centre ray, blended by coverage with the centre ray's
+//!   background exactly as the rendering layer blends, so that running the rendering layer on
+//!   this file's own `N1`/`N2`/`mask` reproduces it.
+
+use super::shape::Shape;
+use super::trace::{radiance, two_bounce, TraceParams};
+use crate::camera::Camera;
+use crate::envmap::EnvMap;
+use crate::normals::NormalMaps;
+
+/// All layers of one traced view (RGB planes interleaved, row-major).
+#[derive(Debug, Clone)]
+pub struct ViewLayers {
+    pub normals: NormalMaps,
+    pub rgb: Vec<f32>,
+    pub twobounce: Vec<f32>,
+    pub tir: Vec<f32>,
+}
+
+/// A hash of the pixel index → [0, 1)², the rotation of that pixel's sample pattern.
+fn pixel_rotation(k: usize) -> (f32, f32) {
+    let mut x = (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    x ^= x >> 31;
+    x = x.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x ^= x >> 29;
+    ((x >> 40) as f32 / (1u64 << 24) as f32, ((x >> 16) & 0xff_ffff) as f32 / (1u64 << 24) as f32)
+}
+
+/// Sample `s` of the R2 sequence, rotated by `rot`: a point in [0, 1)².
+fn r2(s: usize, rot: (f32, f32)) -> (f32, f32) {
+    // 1/g and 1/g² for the plastic number g (Roberts' R2 sequence).
+    const A1: f64 = 0.754_877_666_246_692_8;
+    const A2: f64 = 0.569_840_290_998_053_2;
+    let x = (rot.0 as f64 + 0.5 + A1 * s as f64).fract() as f32;
+    let y = (rot.1 as f64 + 0.5 + A2 * s as f64).fract() as f32;
+    (x, y)
+}
+
+/// Traces one view of `shape` seen by `camera` in `env`, on `threads` threads (0 = all).
+pub fn render_view(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize) -> ViewLayers {
+    let (w, h) = (camera.width, camera.height);
+    let spp = spp.max(1);
+    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    // Each row is computed independently; rows are dealt to threads in interleaved order.
+    let rows: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads.min(h))
+            .map(|t| {
+                s.spawn(move || {
+                    (t..h).step_by(threads).map(|j| (j, trace_row(shape, camera, env, p, spp, j))).collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().expect("a tracing thread panicked")).collect()
+    });
+    let mut out = ViewLayers {
+        normals: NormalMaps::background(w, h),
+        rgb: vec![0.0; w * h * 3],
+        twobounce: vec![0.0; w * h * 3],
+        tir: vec![0.0; w * h],
+    };
+    for (j, row) in rows {
+        for (i, px) in row.into_iter().enumerate() {
+            let k = j * w + i;
+            out.normals.set(i, j, px.n1, px.n2, px.coverage);
+            out.rgb[3 * k..3 * k + 3].copy_from_slice(&px.rgb);
+            out.twobounce[3 * k..3 * k + 3].copy_from_slice(&px.twobounce);
+            out.tir[k] = px.tir as u8 as f32;
+        }
+    }
+    out
+}
+
+struct Pixel {
+    n1: glam::Vec3,
+    n2: glam::Vec3,
+    coverage: f32,
+    rgb: [f32; 3],
+    twobounce: [f32; 3],
+    tir: bool,
+}
+
+fn trace_row(shape: &dyn Shape, cam: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, j: usize) -> Vec<Pixel> {
+    (0..cam.width)
+        .map(|i| {
+            let o = cam.eye;
+            let rot = pixel_rotation(j * cam.width + i);
+            let (mut rgb, mut hits) = ([0.0_f32; 3], 0usize);
+            for s in 0..spp {
+                let (sx, sy) = r2(s, rot);
+                let d = cam.to_world(cam.ray_cam_at(i as f32 + sx, j as f32 + sy));
+                hits += shape.intersect(o, d, 1e-4).is_some() as usize;
+                let l = radiance(shape, env, o, d, p);
+                for c in 0..3 {
+                    rgb[c] += l[c] / spp as f32;
+                }
+            }
+            let coverage = hits as f32 / spp as f32;
+            let d = cam.to_world(cam.ray_cam(i, j));
+            let bg = env.lookup(p.level, d);
+            match two_bounce(shape, env, o, d, p) {
+                Some(tb) if coverage > 0.0 => {
+                    let twobounce = [0, 1, 2].map(|c| coverage * tb.radiance[c] + (1.0 - coverage) * bg[c]);
+                    Pixel { n1: cam.to_camera(tb.n1), n2: cam.to_camera(tb.n2), coverage, rgb, twobounce, tir: tb.tir }
+                }
+                // The centre ray misses: the rendering layer sees background normals here.
+                _ => Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage, rgb, twobounce: bg, tir: false },
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,104 @@
+//! The synthesizer against closed forms (issue "Ground-truth synthesizer", correctness): on
+//! the analytic unit sphere its N1/N2 equal the closed form, its two-bounce layer equals the
+//! library's rendering layer run on its own normals, a lossless dielectric under a white sky
+//! returns ≈ 1 everywhere with deep paths, and IoR 1 is invisible.
+
+use glam::Vec3;
+use tnvs::analytic;
+use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
+use tnvs::envmap::{procedural, EnvMap};
+use tnvs::render::{render, Frame, MathMode, RenderInputs, ShadeParams, DEFAULT_IOR};
+use tnvs::synth::shape::{Hit, Shape, UnitSphere};
+use tnvs::synth::trace::TraceParams;
+use tnvs::synth::view::render_view;
+
+fn params(ior: f32, level: usize) -> TraceParams {
+    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level }
+}
+
+fn angle_deg(a: Vec3, b: Vec3) -> f64 {
+    (a.normalize().dot(b.normalize()) as f64).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+#[test]
+fn sphere_normals_equal_the_closed_form() {
+    let env = procedural::test_sky(64, 32);
+    for theta in [-9.0, 0.0, 5.0] {
+        let cam = Camera::orbit(theta, 96, 72, DEFAULT_FOV_DEG).unwrap();
+        let v = render_view(&UnitSphere, &cam, &env, &params(DEFAULT_IOR, 0), 4, 2);
+        let want = analytic::sphere(&cam, DEFAULT_IOR);
+        let (mut e1, mut e2, mut n) = (0.0, 0.0, 0);
+        for k in 0..96 * 72 {
+            if v.normals.mask[k] > 0.0 && want.mask[k] > 0.0 && v.normals.n1_at(k) != Vec3::ZERO {
+                e1 += angle_deg(v.normals.n1_at(k), want.n1_at(k));
+                e2 += angle_deg(v.normals.n2_at(k), want.n2_at(k));
+                n += 1;
+            }
+        }
+        assert!(n > 900, "{n}");
+        let (e1, e2) = (e1 / n as f64, e2 / n as f64);
+        assert!(e1 <= 0.01 && e2 <= 0.01, "θ={theta}: N1 {e1}°, N2 {e2}°");
+    }
+}
+
+#[test]
+fn two_bounce_layer_is_the_rendering_layer_on_its_own_normals() {
+    let env = procedural::test_sky(128, 64).with_yaw(40.0).unwrap();
+    for (theta, ior) in [(-9.0, DEFAULT_IOR), (3.0, 1.2), (7.0, 1.8)] {
+        let cam = Camera::orbit(theta, 80, 60, DEFAULT_FOV_DEG).unwrap();
+        let inputs_level = env.level_for_footprint(cam.pixel_footprint_rad());
+        let v = render_view(&UnitSphere, &cam, &env, &params(ior, inputs_level), 9, 2);
+        let p = ShadeParams::new(ior, 1.0).unwrap().with_math(MathMode::Exact);
+        let inp = RenderInputs::new(&v.normals, &cam, &env, p);
+        let mut f = Frame::new(80, 60);
+        render(&inp, &mut f, 2).unwrap();
+        let worst = f.rgb.iter().zip(&v.twobounce).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(worst <= 1e-3, "θ={theta} ior={ior}: max |Δ| {worst}");
+        let tir_tb = v.tir.iter().filter(|&&t| t != 0.0).count();
+        assert_eq!(tir_tb, f.tir_pixels(), "a sphere never totally reflects on the two-bounce path");
+    }
+}
+
+#[test]
+fn white_sky_energy_is_conserved_with_deep_paths() {
+    let env = EnvMap::from_rgb(8, 4, &[1.0; 96]).unwrap().0;
+    let cam = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+    for ior in [1.2, DEFAULT_IOR, 1.8] {
+        let v = render_view(&UnitSphere, &cam, &env, &TraceParams { ior, max_depth: 10, min_weight: 1e-4, level: 0 }, 4, 2);
+        let worst = v.rgb.iter().map(|&x| (x - 1.0).abs()).fold(0.0, f32::max);
+        assert!(worst <= 0.01, "ior {ior}: worst |L − 1| = {worst}");
+        // Two bounces alone lose energy to internal reflection: the full paths must not.
+        let object: Vec<usize> = (0..64 * 48).filter(|&k| v.normals.mask[k] == 1.0).collect();
+        let tb_mean = object.iter().map(|&k| v.twobounce[3 * k]).sum::<f32>() / object.len() as f32;
+        assert!(tb_mean < 0.99, "ior {ior}: two-bounce mean {tb_mean}");
+    }
+}
+
+struct Nothing;
+
+impl Shape for Nothing {
+    fn intersect(&self, _: Vec3, _: Vec3, _: f32) -> Option<Hit> {
+        None
+    }
+}
+
+#[test]
+fn ior_one_is_invisible() {
+    let env = procedural::test_sky(128, 64);
+    let cam = Camera::orbit(4.0, 48, 36, DEFAULT_FOV_DEG).unwrap();
+    let glass = render_view(&UnitSphere, &cam, &env, &params(1.0, 0), 4, 2);
+    let empty = render_view(&Nothing, &cam, &env, &params(1.0, 0), 4, 2);
+    let worst = glass.rgb.iter().zip(&empty.rgb).map(|(a, b)| (a - b).abs() / b.max(1.0)).fold(0.0, f32::max);
+    assert!(worst <= 1e-4, "{worst}");
+    assert!(glass.normals.mask.iter().any(|&m| m > 0.0), "the sphere is in frame");
+}
+
+#[test]
+fn same_layers_on_any_thread_count() {
+    let env = procedural::test_sky(64, 32);
+    let cam = Camera::orbit(-3.0, 40, 30, DEFAULT_FOV_DEG).unwrap();
+    let a = render_view(&UnitSphere, &cam, &env, &params(DEFAULT_IOR, 0), 4, 1);
+    let b = render_view(&UnitSphere, &cam, &env, &params(DEFAULT_IOR, 0), 4, 3);
+    assert_eq!(a.rgb, b.rgb);
+    assert_eq!(a.normals, b.normals);
+}
