@@ -14,6 +14,15 @@ pub const DEFAULT_FOV_DEG: f32 = 63.4149;
 /// Distance of the eye from the object's centre on the orbit.
 pub const ORBIT_RADIUS: f32 = 3.0;
 
+/// Checks a horizontal field of view (degrees), with the message a user of `--fov` needs.
+pub fn check_fov(fov_deg: f32) -> Result<()> {
+    ensure!(
+        fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 179.0,
+        "--fov: expected a horizontal field of view in (0, 179) degrees, got {fov_deg}"
+    );
+    Ok(())
+}
+
 /// A pinhole camera with a validated image size and field of view.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Camera {
@@ -41,10 +50,7 @@ impl Camera {
     /// `z = normalize(eye − centre)`.
     pub fn look_at(eye: Vec3, centre: Vec3, up: Vec3, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
         ensure!(width >= 1 && height >= 1, "image size: expected at least 1×1 pixels, got {width}×{height}");
-        ensure!(
-            fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 179.0,
-            "--fov: expected a horizontal field of view in (0, 179) degrees, got {fov_deg}"
-        );
+        check_fov(fov_deg)?;
         let z = (eye - centre).normalize();
         let x = up.cross(z).normalize();
         ensure!(x.is_finite(), "camera: the up vector is parallel to the viewing direction");

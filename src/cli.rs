@@ -90,11 +90,7 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
     fn try_from(a: ShadeArgs) -> Result<Self> {
         ensure!(a.angle.is_finite(), "--angle: expected a finite number of degrees, got {}", a.angle);
         ensure!(a.yaw.is_finite(), "--yaw: expected a finite number of degrees, got {}", a.yaw);
-        ensure!(
-            a.fov.is_finite() && a.fov > 0.0 && a.fov < 179.0,
-            "--fov: expected a horizontal field of view in (0, 179) degrees, got {}",
-            a.fov
-        );
+        crate::camera::check_fov(a.fov)?;
         ensure!(a.threads <= 1024, "--threads: expected at most 1024, got {}", a.threads);
         StillFormat::from_path(&a.output)?;
         let tir = match a.tir {

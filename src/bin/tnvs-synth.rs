@@ -77,7 +77,8 @@ fn render(a: RenderArgs) -> Result<()> {
     ensure!(a.shape == "sphere", "--shape: expected `sphere` (the only shape implemented so far), got {:?}", a.shape);
     let (w, h) = parse_size(&a.size)?;
     ensure!((1..=4096).contains(&a.spp), "--spp: expected 1 to 4096 samples per pixel, got {}", a.spp);
-    ensure!(a.ior.is_finite() && (1.0..=5.0).contains(&a.ior), "--ior: expected a refractive index in [1, 5], got {}", a.ior);
+    tnvs::render::check_ior(a.ior)?;
+    tnvs::camera::check_fov(a.fov)?;
     ensure!((1..=1000).contains(&a.depth), "--depth: expected 1 to 1000, got {}", a.depth);
     ensure!(a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")), "{}: expected an output ending in .exr", a.output.display());
     let camera = Camera::orbit(a.angle, w, h, a.fov)?;

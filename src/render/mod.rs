@@ -60,6 +60,12 @@ pub enum MathMode {
     Fast,
 }
 
+/// Checks a refractive index, with the message a user of `--ior` needs.
+pub fn check_ior(ior: f32) -> Result<()> {
+    ensure!(ior.is_finite() && (1.0..=5.0).contains(&ior), "--ior: expected a refractive index in [1, 5] (glass ≈ 1.5), got {ior}");
+    Ok(())
+}
+
 /// Validated shading parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShadeParams {
@@ -72,10 +78,7 @@ pub struct ShadeParams {
 impl ShadeParams {
     /// Checks the IoR and exposure; the other fields take their defaults.
     pub fn new(ior: f32, exposure: f32) -> Result<Self> {
-        ensure!(
-            ior.is_finite() && (1.0..=5.0).contains(&ior),
-            "--ior: expected a refractive index in [1, 5] (glass ≈ 1.5), got {ior}"
-        );
+        check_ior(ior)?;
         ensure!(
             exposure.is_finite() && exposure > 0.0 && exposure <= 1e6,
             "--exposure: expected a positive factor up to 1e6, got {exposure}"
