@@ -209,7 +209,9 @@ fn synth_render_names_what_it_expected() {
     };
     let env = golden("env_sky.exr");
     let (ok, err) = run(&["--shape", "teapot", "--env", s(&env), "--angle", "0", "-o", "x.exr"]);
-    assert!(!ok && err.contains("--shape: expected `sphere`"), "{err}");
+    assert!(!ok && err.contains("teapot") && err.contains("--shape: expected sphere, <family>:<seed>"), "{err}");
+    let (ok, err) = run(&["--shape", "li:x", "--env", s(&env), "--angle", "0", "-o", "x.exr"]);
+    assert!(!ok && err.contains("integer seed"), "{err}");
     let (ok, err) = run(&["--shape", "sphere", "--env", s(&env), "--angle", "0", "--size", "12", "-o", "x.exr"]);
     assert!(!ok && err.contains("--size: expected WIDTHxHEIGHT"), "{err}");
     let (ok, err) = run(&["--shape", "sphere", "--env", "missing.exr", "--angle", "0", "-o", "x.exr"]);

@@ -102,3 +102,73 @@ fn same_layers_on_any_thread_count() {
     assert_eq!(a.rgb, b.rgb);
     assert_eq!(a.normals, b.normals);
 }
+
+// ---------------------------------------------------------------- meshes
+
+use tnvs::synth::bvh::MeshShape;
+use tnvs::synth::families::family_mesh;
+
+#[test]
+fn bvh_finds_the_same_nearest_hit_as_testing_every_triangle() {
+    for (name, seed) in [("li", 1), ("wineglass", 1), ("torus", 2)] {
+        let shape = MeshShape::new(family_mesh(name, seed).unwrap());
+        let mut s = 12345u32;
+        let mut r = || {
+            s ^= s << 13;
+            s ^= s >> 17;
+            s ^= s << 5;
+            s as f32 / u32::MAX as f32 * 2.0 - 1.0
+        };
+        let mut hits = 0;
+        for _ in 0..300 {
+            // From outside towards the middle, and from inside in any direction.
+            let (o, d) = if hits % 2 == 0 {
+                let o = Vec3::new(r(), r(), r()).normalize() * 2.5;
+                (o, (Vec3::new(r(), r(), r()) * 0.6 - o).normalize())
+            } else {
+                (Vec3::new(r(), r(), r()) * 0.3, Vec3::new(r(), r(), r()).normalize())
+            };
+            let a = shape.intersect_triangle(o, d, 1e-4).map(|h| h.0);
+            let b = shape.intersect_brute_force(o, d, 1e-4).map(|h| h.0);
+            assert_eq!(a, b, "{name}:{seed} o={o} d={d}");
+            hits += a.is_some() as usize + 1;
+        }
+    }
+}
+
+#[test]
+fn mesh_two_bounce_layer_is_the_rendering_layer_on_its_own_normals() {
+    let env = procedural::test_sky(128, 64);
+    for (name, seed, theta) in [("li", 2, -5.0), ("tumbler", 3, 4.0)] {
+        let shape = MeshShape::new(family_mesh(name, seed).unwrap());
+        let cam = Camera::orbit(theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        let level = env.level_for_footprint(cam.pixel_footprint_rad());
+        let v = render_view(&shape, &cam, &env, &params(DEFAULT_IOR, level), 4, 2);
+        let p = ShadeParams::new(DEFAULT_IOR, 1.0).unwrap().with_math(MathMode::Exact);
+        let mut f = Frame::new(64, 48);
+        render(&RenderInputs::new(&v.normals, &cam, &env, p), &mut f, 2).unwrap();
+        let worst = f.rgb.iter().zip(&v.twobounce).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(worst <= 1e-3, "{name}:{seed}: max |Δ| {worst}");
+        // The tracer's TIR flags and the rendering layer's M_err agree.
+        let mismatched = v.tir.iter().zip(&f.err).filter(|(t, e)| (**t != 0.0) != (**e != 0)).count();
+        assert!(mismatched <= 2, "{name}:{seed}: {mismatched} TIR flags differ");
+    }
+}
+
+#[test]
+fn mesh_energy_under_a_white_sky() {
+    let env = EnvMap::from_rgb(8, 4, &[1.0; 96]).unwrap().0;
+    let cam = Camera::orbit(0.0, 32, 24, DEFAULT_FOV_DEG).unwrap();
+    for (name, seed) in [("li", 4), ("vase", 1), ("box", 2)] {
+        let shape = MeshShape::new(family_mesh(name, seed).unwrap());
+        for depth in [10, 16] {
+            let v = render_view(&shape, &cam, &env, &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: 1e-4, level: 0 }, 2, 2);
+            let obj: Vec<f32> = (0..32 * 24).filter(|&k| v.normals.mask[k] == 1.0).map(|k| v.rgb[3 * k]).collect();
+            let mean = obj.iter().sum::<f32>() / obj.len() as f32;
+            let worst = obj.iter().map(|x| (x - 1.0).abs()).fold(0.0, f32::max);
+            eprintln!("{name}:{seed} depth {depth}: mean {mean:.5} worst {worst:.5}");
+            assert!(v.rgb.iter().all(|&x| x <= 1.0 + 1e-4), "no energy is created");
+            assert!((1.0 - mean) <= 0.01 && worst <= 0.02, "{name}:{seed}: mean {mean}, worst {worst} at depth {depth}");
+        }
+    }
+}

@@ -1,6 +1,5 @@
-//! `tnvs-synth`: the ground-truth synthesizer's command line. So far `render` traces one view
-//! of the analytic unit sphere with all layers; shape families, meshes and `dataset` follow
-//! (issue "Ground-truth synthesizer").
+//! `tnvs-synth`: the ground-truth synthesizer's command line. `render` traces one view of a
+//! shape with all layers; `dataset` follows (issue "Ground-truth synthesizer").
 
 use anyhow::{bail, ensure, Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -8,7 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::render::DEFAULT_IOR;
-use tnvs::synth::{shape::UnitSphere, trace::TraceParams, view::render_view};
+use tnvs::synth::{spec::ShapeSpec, trace::TraceParams, view::render_view};
 
 /// Ground-truth renders of glass objects: multi-bounce dielectric paths plus the layers the
 /// rendering layer and the networks are judged against.
@@ -27,7 +26,8 @@ enum Command {
 
 #[derive(Debug, Args)]
 struct RenderArgs {
-    /// The object: `sphere` (the analytic unit sphere; the only shape so far).
+    /// The object: `sphere` (analytic), `<family>:<seed>` (li, jar, vase, bottle, tumbler,
+    /// wineglass, box, torus) or a mesh file (.obj, .ply, .off).
     #[arg(long)]
     shape: String,
     /// Environment map (OpenEXR, Radiance .hdr, PNG, JPEG).
@@ -74,13 +74,13 @@ fn parse_size(s: &str) -> Result<(usize, usize)> {
 }
 
 fn render(a: RenderArgs) -> Result<()> {
-    ensure!(a.shape == "sphere", "--shape: expected `sphere` (the only shape implemented so far), got {:?}", a.shape);
     let (w, h) = parse_size(&a.size)?;
     ensure!((1..=4096).contains(&a.spp), "--spp: expected 1 to 4096 samples per pixel, got {}", a.spp);
     tnvs::render::check_ior(a.ior)?;
     tnvs::camera::check_fov(a.fov)?;
     ensure!((1..=1000).contains(&a.depth), "--depth: expected 1 to 1000, got {}", a.depth);
     ensure!(a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")), "{}: expected an output ending in .exr", a.output.display());
+    let shape = ShapeSpec::parse(&a.shape)?.build()?;
     let camera = Camera::orbit(a.angle, w, h, a.fov)?;
     let (env, sanitized) = tnvs::envmap::load(&a.env)?;
     if let Some(msg) = sanitized.warning(&a.env.display().to_string()) {
@@ -89,7 +89,7 @@ fn render(a: RenderArgs) -> Result<()> {
     let env = env.with_yaw(a.yaw)?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
     let params = TraceParams { ior: a.ior, max_depth: a.depth, min_weight: 1e-4, level };
-    let v = render_view(&UnitSphere, &camera, &env, &params, a.spp, a.threads);
+    let v = render_view(shape.as_ref(), &camera, &env, &params, a.spp, a.threads);
     let [r, g, b] = tnvs::encode::still::planes_of(&v.rgb);
     let [tr, tg, tb] = tnvs::encode::still::planes_of(&v.twobounce);
     v.normals

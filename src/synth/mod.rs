@@ -9,3 +9,10 @@
 pub mod shape;
 pub mod trace;
 pub mod view;
+pub mod bvh;
+pub mod mesh;
+pub mod tets;
+pub mod rng;
+pub mod families;
+pub mod meshio;
+pub mod spec;

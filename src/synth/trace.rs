@@ -2,9 +2,9 @@
 //! reflected and the refracted ray are followed (the refracted one unless there is total
 //! internal reflection), each weighted by its Fresnel factor, until the accumulated weight
 //! falls below [`TraceParams::min_weight`] or the depth reaches [`TraceParams::max_depth`];
-//! rays that leave the object read the environment map. The result is deterministic (no
-//! random numbers); the energy a truncated path still carried is lost, which the
-//! white-environment test bounds.
+//! rays that leave the object read the environment map, and so does a path cut at the depth
+//! limit (along its last direction). The result is deterministic (no random numbers); only
+//! the pruned faint branches lose energy, which the white-environment tests bound.
 
 use super::shape::Shape;
 use crate::envmap::EnvMap;
@@ -44,11 +44,21 @@ fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth:
         return;
     };
     if depth >= p.max_depth {
+        // Cut: the weight still carried (mostly light trapped by total internal reflection in
+        // thin walls, which in a real object leaves somewhere after many more bounces) reads
+        // the environment along the ray instead of being lost.
+        let e = env.lookup(p.level, d);
+        for c in 0..3 {
+            out[c] += weight * e[c];
+        }
         return;
     }
     let x = o + hit.t * d;
-    // The normal on the side the ray comes from, and the ratio of indices across.
+    // The normal on the side the ray comes from, and the ratio of indices across. A mesh's
+    // interpolated normal can tip past the ray near a silhouette: face it against the ray,
+    // the rule the rendering layer applies to N1 and N2.
     let (n, eta) = if inside { (-hit.normal, p.ior) } else { (hit.normal, 1.0 / p.ior) };
+    let n = face_against(n, d);
     let f = fresnel_dielectric(-d.dot(n), eta);
     let t = refract(d, n, eta);
     let f = if t.is_none() { 1.0 } else { f };
@@ -59,6 +69,15 @@ fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth:
         if weight * (1.0 - f) >= p.min_weight {
             trace(shape, env, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, out);
         }
+    }
+}
+
+/// `n` flipped if needed so that `n·d ≤ 0`.
+fn face_against(n: Vec3, d: Vec3) -> Vec3 {
+    if n.dot(d) > 0.0 {
+        -n
+    } else {
+        n
     }
 }
 
@@ -79,14 +98,14 @@ pub struct TwoBounce {
 pub fn two_bounce(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams) -> Option<TwoBounce> {
     let h1 = shape.intersect(o, d, EPS)?;
     let x1 = o + h1.t * d;
-    let n1 = h1.normal;
+    let n1 = face_against(h1.normal, d);
     let eta = 1.0 / p.ior;
     let f1 = fresnel_dielectric(-d.dot(n1), eta);
     let er = env.lookup(p.level, reflect(d, n1));
     let mut rad = er.map(|c| f1 * c);
     let t1 = refract(d, n1, eta)?.normalize();
     let h2 = shape.intersect(x1 - EPS * n1, t1, EPS)?;
-    let n2 = -h2.normal;
+    let n2 = face_against(-h2.normal, t1);
     let tir = match refract(t1, n2, p.ior) {
         Some(t2) => {
             let f2 = fresnel_dielectric(-t1.dot(n2), p.ior);

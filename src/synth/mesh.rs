@@ -1,0 +1,164 @@
+//! Triangle meshes: positions, smooth per-vertex normals, triangles (counter-clockwise seen
+//! from outside), the unit-sphere normalisation of DESIGN §2 ("centred on the bounding-box
+//! centre, scaled so the farthest vertex is at distance 1"), and the watertight ray–triangle
+//! test of Woop, Benthin and Wald (JCGT 2013), which never lets a ray slip between two
+//! triangles that share an edge.
+
+use glam::Vec3;
+
+/// An indexed triangle mesh.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Mesh {
+    pub positions: Vec<Vec3>,
+    /// Unit vertex normals pointing out of the solid (same length as `positions`).
+    pub normals: Vec<Vec3>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    /// Centres the mesh on its bounding-box centre and scales it so the farthest vertex is at
+    /// distance 1.
+    pub fn normalise_to_unit_sphere(&mut self) {
+        if self.positions.is_empty() {
+            return;
+        }
+        let (lo, hi) = self.bounds();
+        let c = 0.5 * (lo + hi);
+        let r = self.positions.iter().map(|p| (*p - c).length()).fold(0.0, f32::max);
+        let s = if r > 0.0 { 1.0 / r } else { 1.0 };
+        for p in &mut self.positions {
+            *p = (*p - c) * s;
+        }
+    }
+
+    /// Axis-aligned bounds (min, max).
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.positions.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+    }
+
+    /// Area-weighted smooth vertex normals from the triangles (for files that carry none).
+    pub fn compute_vertex_normals(&mut self) {
+        let mut n = vec![Vec3::ZERO; self.positions.len()];
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|i| self.positions[i as usize]);
+            // The cross product's length is twice the area: area weighting for free.
+            let f = (b - a).cross(c - a);
+            for &i in t {
+                n[i as usize] += f;
+            }
+        }
+        self.normals = n.into_iter().map(|v| v.try_normalize().unwrap_or(Vec3::Z)).collect();
+    }
+
+    /// Number of edges not shared by exactly two triangles in opposite directions: 0 for a
+    /// closed, consistently oriented (watertight) surface.
+    pub fn open_edges(&self) -> usize {
+        use std::collections::HashMap;
+        let mut count: HashMap<(u32, u32), i32> = HashMap::new();
+        for t in &self.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                *count.entry((a.min(b), a.max(b))).or_default() += if a < b { 1 } else { -1 };
+            }
+        }
+        count.values().filter(|&&c| c != 0).count()
+    }
+}
+
+/// A ray–triangle hit: distance and barycentric weights of the three vertices.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriHit {
+    pub t: f32,
+    pub b: [f32; 3],
+}
+
+/// A ray prepared for the watertight test: the axis permutation and shear are per ray.
+#[derive(Debug, Clone, Copy)]
+pub struct WatertightRay {
+    pub o: Vec3,
+    pub d: Vec3,
+    k: [usize; 3],
+    s: Vec3,
+}
+
+impl WatertightRay {
+    pub fn new(o: Vec3, d: Vec3) -> Self {
+        let a = d.abs();
+        let kz = if a.x > a.y { if a.x > a.z { 0 } else { 2 } } else if a.y > a.z { 1 } else { 2 };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        // Keep the winding: swap when the dominant component is negative.
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let s = Vec3::new(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
+        WatertightRay { o, d, k: [kx, ky, kz], s }
+    }
+
+    /// The hit with triangle (v0, v1, v2) at `t_min < t < t_max`, from either side.
+    #[inline]
+    pub fn hit(&self, v0: Vec3, v1: Vec3, v2: Vec3, t_min: f32, t_max: f32) -> Option<TriHit> {
+        let [kx, ky, kz] = self.k;
+        let (a, b, c) = (v0 - self.o, v1 - self.o, v2 - self.o);
+        let ax = a[kx] - self.s.x * a[kz];
+        let ay = a[ky] - self.s.y * a[kz];
+        let bx = b[kx] - self.s.x * b[kz];
+        let by = b[ky] - self.s.y * b[kz];
+        let cx = c[kx] - self.s.x * c[kz];
+        let cy = c[ky] - self.s.y * c[kz];
+        let mut u = cx * by - cy * bx;
+        let mut v = ax * cy - ay * cx;
+        let mut w = bx * ay - by * ax;
+        // Exactly on an edge in f32: decide in f64, as the paper prescribes.
+        if u == 0.0 || v == 0.0 || w == 0.0 {
+            u = (cx as f64 * by as f64 - cy as f64 * bx as f64) as f32;
+            v = (ax as f64 * cy as f64 - ay as f64 * cx as f64) as f32;
+            w = (bx as f64 * ay as f64 - by as f64 * ax as f64) as f32;
+        }
+        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+            return None;
+        }
+        let det = u + v + w;
+        if det == 0.0 {
+            return None;
+        }
+        let (az, bz, cz) = (self.s.z * a[kz], self.s.z * b[kz], self.s.z * c[kz]);
+        let t = (u * az + v * bz + w * cz) / det;
+        if !(t > t_min && t < t_max) {
+            return None;
+        }
+        Some(TriHit { t, b: [u / det, v / det, w / det] })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hits_inside_and_misses_outside_a_triangle() {
+        let (v0, v1, v2) = (Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, 0.0));
+        let r = WatertightRay::new(Vec3::new(0.0, 0.0, 2.0), Vec3::NEG_Z);
+        let h = r.hit(v0, v1, v2, 1e-4, f32::INFINITY).unwrap();
+        assert!((h.t - 2.0).abs() < 1e-6);
+        assert!((h.b.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        let p = h.b[0] * v0 + h.b[1] * v1 + h.b[2] * v2;
+        assert!(p.length() < 1e-6);
+        // From behind too (dielectrics are hit from inside).
+        assert!(WatertightRay::new(Vec3::new(0.0, 0.0, -2.0), Vec3::Z).hit(v0, v1, v2, 1e-4, 10.0).is_some());
+        assert!(WatertightRay::new(Vec3::new(2.0, 0.0, 2.0), Vec3::NEG_Z).hit(v0, v1, v2, 1e-4, 10.0).is_none());
+    }
+
+    #[test]
+    fn a_ray_through_a_shared_edge_hits_exactly_one_side_or_both_never_neither() {
+        // Two triangles sharing the edge x = 0; rays aimed at the edge itself.
+        let (a, b) = (Vec3::new(0.0, -1.0, 0.0), Vec3::new(0.0, 1.0, 0.0));
+        let (l, r) = (Vec3::new(-1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0));
+        for k in 0..1000 {
+            let y = -0.9 + 1.8 * k as f32 / 1000.0;
+            let ray = WatertightRay::new(Vec3::new(0.0, y, 1.0), Vec3::new(1e-9 * (k as f32 - 500.0), 0.0, -1.0).normalize());
+            let hits = ray.hit(a, b, l, 0.0, 10.0).is_some() as u32 + ray.hit(b, a, r, 0.0, 10.0).is_some() as u32;
+            assert!(hits >= 1, "ray {k} slipped through the shared edge");
+        }
+    }
+}

@@ -1,0 +1,279 @@
+//! Reading meshes from files: Wavefront OBJ, PLY (ASCII and binary, either byte order) and
+//! OFF. Polygons are split into triangle fans; vertex normals come from the file when it has
+//! one per vertex, else they are computed (area-weighted). The mesh is then centred on its
+//! bounding-box centre and scaled so the farthest vertex is at distance 1 (DESIGN §2).
+
+use super::mesh::Mesh;
+use anyhow::{bail, ensure, Context, Result};
+use glam::Vec3;
+use std::path::Path;
+
+/// Reads the mesh at `path`, by extension (`.obj`, `.ply`, `.off`), normalised.
+pub fn read_mesh(path: &Path) -> Result<Mesh> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
+    let mut mesh = match ext.as_str() {
+        "obj" => parse_obj(&String::from_utf8_lossy(&bytes)),
+        "ply" => parse_ply(&bytes),
+        "off" => parse_off(&String::from_utf8_lossy(&bytes)),
+        _ => bail!("expected a mesh file ending in .obj, .ply or .off"),
+    }
+    .with_context(|| format!("{}: not a readable mesh", path.display()))?;
+    ensure!(!mesh.triangles.is_empty(), "{}: the mesh has no faces", path.display());
+    let n = mesh.positions.len() as u32;
+    ensure!(mesh.triangles.iter().flatten().all(|&i| i < n), "{}: a face refers to a vertex that does not exist", path.display());
+    ensure!(mesh.positions.iter().all(|p| p.is_finite()), "{}: a vertex is not finite", path.display());
+    if mesh.normals.len() != mesh.positions.len() || mesh.normals.iter().any(|n| !n.is_finite() || n.length_squared() < 1e-12) {
+        mesh.compute_vertex_normals();
+    } else {
+        mesh.normals.iter_mut().for_each(|n| *n = n.normalize());
+    }
+    mesh.normalise_to_unit_sphere();
+    Ok(mesh)
+}
+
+fn fan(poly: &[u32], out: &mut Vec<[u32; 3]>) {
+    for k in 1..poly.len().saturating_sub(1) {
+        out.push([poly[0], poly[k], poly[k + 1]]);
+    }
+}
+
+fn parse_obj(text: &str) -> Result<Mesh> {
+    let mut m = Mesh::default();
+    let mut normals = Vec::new();
+    for (line_no, line) in text.lines().enumerate() {
+        let mut it = line.split_whitespace();
+        let nums = |it: std::str::SplitWhitespace| -> Result<Vec<f32>> {
+            it.take(3).map(|s| s.parse::<f32>().with_context(|| format!("line {}: bad number {s:?}", line_no + 1))).collect()
+        };
+        match it.next() {
+            Some("v") => {
+                let v = nums(it)?;
+                ensure!(v.len() == 3, "line {}: a vertex needs x y z", line_no + 1);
+                m.positions.push(Vec3::new(v[0], v[1], v[2]));
+            }
+            Some("vn") => {
+                let v = nums(it)?;
+                ensure!(v.len() == 3, "line {}: a normal needs x y z", line_no + 1);
+                normals.push(Vec3::new(v[0], v[1], v[2]));
+            }
+            Some("f") => {
+                let n = m.positions.len() as i64;
+                let poly: Vec<u32> = it
+                    .map(|tok| {
+                        let i: i64 = tok.split('/').next().unwrap_or("").parse().with_context(|| format!("line {}: bad index {tok:?}", line_no + 1))?;
+                        // OBJ indices are 1-based; negative ones count back from the end.
+                        let i = if i < 0 { n + i } else { i - 1 };
+                        ensure!((0..n).contains(&i), "line {}: index {tok} out of range", line_no + 1);
+                        Ok(i as u32)
+                    })
+                    .collect::<Result<_>>()?;
+                fan(&poly, &mut m.triangles);
+            }
+            _ => {}
+        }
+    }
+    // Per-vertex normals only when the file has exactly one per vertex.
+    if normals.len() == m.positions.len() {
+        m.normals = normals;
+    }
+    Ok(m)
+}
+
+fn parse_off(text: &str) -> Result<Mesh> {
+    let mut tokens = text.lines().map(|l| l.split('#').next().unwrap_or("")).flat_map(str::split_whitespace);
+    let head = tokens.next().context("empty file")?;
+    ensure!(head.ends_with("OFF"), "expected the OFF header, got {head:?}");
+    let mut next = |what: &str| -> Result<f64> { tokens.next().with_context(|| format!("file ends before {what}"))?.parse().with_context(|| format!("bad {what}")) };
+    let (nv, nf) = (next("the vertex count")? as usize, next("the face count")? as usize);
+    next("the edge count")?;
+    ensure!(nv <= 50_000_000 && nf <= 50_000_000, "{nv} vertices, {nf} faces: larger than this reader accepts");
+    let mut m = Mesh::default();
+    for _ in 0..nv {
+        m.positions.push(Vec3::new(next("a vertex")? as f32, next("a vertex")? as f32, next("a vertex")? as f32));
+    }
+    for _ in 0..nf {
+        let k = next("a face size")? as usize;
+        let poly: Vec<u32> = (0..k).map(|_| next("a face index").map(|i| i as u32)).collect::<Result<_>>()?;
+        fan(&poly, &mut m.triangles);
+    }
+    Ok(m)
+}
+
+/// Scalar types of PLY properties and their sizes.
+fn ply_size(t: &str) -> Result<usize> {
+    Ok(match t {
+        "char" | "uchar" | "int8" | "uint8" => 1,
+        "short" | "ushort" | "int16" | "uint16" => 2,
+        "int" | "uint" | "float" | "int32" | "uint32" | "float32" => 4,
+        "double" | "float64" => 8,
+        _ => bail!("unknown PLY property type {t:?}"),
+    })
+}
+
+fn ply_read(t: &str, b: &[u8], big: bool) -> f64 {
+    macro_rules! rd {
+        ($ty:ty) => {{
+            let a = b.try_into().unwrap();
+            (if big { <$ty>::from_be_bytes(a) } else { <$ty>::from_le_bytes(a) }) as f64
+        }};
+    }
+    match t {
+        "char" | "int8" => b[0] as i8 as f64,
+        "uchar" | "uint8" => b[0] as f64,
+        "short" | "int16" => rd!(i16),
+        "ushort" | "uint16" => rd!(u16),
+        "int" | "int32" => rd!(i32),
+        "uint" | "uint32" => rd!(u32),
+        "float" | "float32" => rd!(f32),
+        _ => rd!(f64),
+    }
+}
+
+enum Prop {
+    Scalar(String, String),
+    List(String, String, String),
+}
+
+fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
+    let end = bytes.windows(10).position(|w| w == b"end_header").context("no end_header")?;
+    let header = std::str::from_utf8(&bytes[..end]).context("the header is not text")?;
+    // The body starts after the newline that ends the end_header line.
+    let nl = bytes[end..].iter().position(|&b| b == b'\n').context("no newline after end_header")?;
+    let body = &bytes[end + nl + 1..];
+    let mut format = "";
+    let mut elements: Vec<(String, usize, Vec<Prop>)> = Vec::new();
+    for line in header.lines() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        match w.as_slice() {
+            ["format", f, ..] => format = f,
+            ["element", name, n] => elements.push((name.to_string(), n.parse().context("bad element count")?, Vec::new())),
+            ["property", "list", c, i, name] => elements.last_mut().context("property before element")?.2.push(Prop::List(c.to_string(), i.to_string(), name.to_string())),
+            ["property", t, name] => elements.last_mut().context("property before element")?.2.push(Prop::Scalar(t.to_string(), name.to_string())),
+            _ => {}
+        }
+    }
+    ensure!(matches!(format, "ascii" | "binary_little_endian" | "binary_big_endian"), "unknown PLY format {format:?}");
+    let big = format == "binary_big_endian";
+    let mut m = Mesh::default();
+    let mut normals = Vec::new();
+    let mut text = if format == "ascii" { Some(std::str::from_utf8(body).context("ASCII body is not text")?.split_whitespace()) } else { None };
+    let mut pos = 0usize;
+    let mut scalar = |t: &str| -> Result<f64> {
+        if let Some(it) = text.as_mut() {
+            return it.next().context("file ends early")?.parse::<f64>().context("bad number");
+        }
+        let n = ply_size(t)?;
+        ensure!(pos + n <= body.len(), "file ends early");
+        let v = ply_read(t, &body[pos..pos + n], big);
+        pos += n;
+        Ok(v)
+    };
+    for (name, count, props) in &elements {
+        ensure!(*count <= 50_000_000, "{count} {name}s: larger than this reader accepts");
+        for _ in 0..*count {
+            let mut v = [0.0f64; 6];
+            let mut poly = Vec::new();
+            for p in props {
+                match p {
+                    Prop::Scalar(t, pname) => {
+                        let x = scalar(t)?;
+                        if let Some(k) = ["x", "y", "z", "nx", "ny", "nz"].iter().position(|n| n == pname) {
+                            v[k] = x;
+                        }
+                    }
+                    Prop::List(ct, it, pname) => {
+                        let k = scalar(ct)? as usize;
+                        for _ in 0..k {
+                            let i = scalar(it)?;
+                            if pname == "vertex_indices" || pname == "vertex_index" {
+                                poly.push(i as u32);
+                            }
+                        }
+                    }
+                }
+            }
+            if name == "vertex" {
+                m.positions.push(Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32));
+                if props.iter().any(|p| matches!(p, Prop::Scalar(_, n) if n == "nx")) {
+                    normals.push(Vec3::new(v[3] as f32, v[4] as f32, v[5] as f32));
+                }
+            } else if name == "face" {
+                fan(&poly, &mut m.triangles);
+            }
+        }
+    }
+    if normals.len() == m.positions.len() {
+        m.normals = normals;
+    }
+    Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TETRA: [[f32; 3]; 4] = [[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]];
+    const FACES: [[u32; 3]; 4] = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]];
+
+    fn check(m: &Mesh) {
+        assert_eq!(m.positions.len(), 4);
+        assert_eq!(m.triangles.len(), 4);
+        assert_eq!(m.open_edges(), 0);
+        assert!(m.positions.iter().all(|p| (p.length() - 1.0).abs() < 1e-5));
+        // Normals computed (none in the files) and pointing out.
+        assert!(m.positions.iter().zip(&m.normals).all(|(p, n)| p.dot(*n) > 0.9));
+    }
+
+    #[test]
+    fn reads_obj_off_and_ply_in_every_encoding() {
+        let dir = tempfile::tempdir().unwrap();
+        let obj: String = TETRA.iter().map(|v| format!("v {} {} {}\n", v[0], v[1], v[2])).chain(FACES.iter().map(|f| format!("f {}/1 {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1))).collect();
+        std::fs::write(dir.path().join("t.obj"), obj).unwrap();
+        check(&read_mesh(&dir.path().join("t.obj")).unwrap());
+        let off: String = std::iter::once("OFF\n4 4 6\n".to_string()).chain(TETRA.iter().map(|v| format!("{} {} {}\n", v[0], v[1], v[2]))).chain(FACES.iter().map(|f| format!("3 {} {} {}\n", f[0], f[1], f[2]))).collect();
+        std::fs::write(dir.path().join("t.off"), off).unwrap();
+        check(&read_mesh(&dir.path().join("t.off")).unwrap());
+        for format in ["ascii", "binary_little_endian", "binary_big_endian"] {
+            let mut b = format!("ply\nformat {format} 1.0\ncomment test\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n").into_bytes();
+            let big = format.ends_with("big_endian");
+            for v in TETRA {
+                if format == "ascii" {
+                    b.extend(format!("{} {} {}\n", v[0], v[1], v[2]).bytes());
+                } else {
+                    for c in v {
+                        b.extend(if big { c.to_be_bytes() } else { c.to_le_bytes() });
+                    }
+                }
+            }
+            for f in FACES {
+                if format == "ascii" {
+                    b.extend(format!("3 {} {} {}\n", f[0], f[1], f[2]).bytes());
+                } else {
+                    b.push(3);
+                    for i in f {
+                        b.extend(if big { (i as i32).to_be_bytes() } else { (i as i32).to_le_bytes() });
+                    }
+                }
+            }
+            let p = dir.path().join(format!("t_{format}.ply"));
+            std::fs::write(&p, b).unwrap();
+            check(&read_mesh(&p).unwrap());
+        }
+    }
+
+    #[test]
+    fn bad_files_say_what_is_wrong() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bad_index.obj");
+        std::fs::write(&p, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n").unwrap();
+        let e = format!("{:#}", read_mesh(&p).unwrap_err());
+        assert!(e.contains("bad_index.obj") && e.contains("out of range"), "{e}");
+        let p = dir.path().join("truncated.ply");
+        std::fs::write(&p, "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00").unwrap();
+        let e = format!("{:#}", read_mesh(&p).unwrap_err());
+        assert!(e.contains("truncated.ply") && e.contains("ends early"), "{e}");
+        let e = format!("{:#}", read_mesh(&dir.path().join("x.stl")).unwrap_err());
+        assert!(e.contains("x.stl"), "{e}");
+    }
+}
