@@ -8,7 +8,9 @@
 //! radiance from `R_y(−ψ)·d`, which is a shift of `u` by `+ψ/360`.
 //!
 //! **Sanitising**: NaN texels become 0, +Inf texels the largest finite value of their channel,
-//! negative texels (−Inf included) 0; the counts are returned so the caller warns once.
+//! negative texels (−Inf included) 0, and pure-blue sun texels (a DWAB decoding artefact of
+//! some Poly Haven maps, see [`Sanitized::blue_sun`]) grey; the counts are returned so the
+//! caller warns once.
 //!
 //! **Mip levels**: level 0 is the map; each next level halves both sides with a 2×2 box
 //! filter. [`EnvMap::level_for_footprint`] picks the coarsest level whose texels are still no
@@ -135,25 +137,34 @@ impl EnvLevel {
     }
 }
 
+/// A texel far brighter than the map's average blue (`threshold`) with red and green under
+/// 5 % of its blue: the DWAB-decoded sun texels of some Poly Haven maps (DESIGN §5), which
+/// are made grey at their blue value.
+fn is_blue_sun(t: [f32; 4], threshold: f32) -> bool {
+    t[2] > threshold && t[2] > 1.0 && t[0].max(t[1]) < 0.05 * t[2]
+}
+
 /// Texel counts replaced while sanitising a map.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
 pub struct Sanitized {
     pub nan: usize,
     pub pos_inf: usize,
     pub negative: usize,
+    /// Pure-blue sun texels made grey.
+    pub blue_sun: usize,
 }
 
 impl Sanitized {
     pub fn total(&self) -> usize {
-        self.nan + self.pos_inf + self.negative
+        self.nan + self.pos_inf + self.negative + self.blue_sun
     }
 
     /// The one-line warning to print, or `None` when nothing was replaced.
     pub fn warning(&self, what: &str) -> Option<String> {
         (self.total() > 0).then(|| {
             format!(
-                "warning: {what}: replaced {} NaN sample(s) with 0, {} +Inf with the channel's largest finite value, {} negative with 0",
-                self.nan, self.pos_inf, self.negative
+                "warning: {what}: replaced {} NaN sample(s) with 0, {} +Inf with the channel's largest finite value, {} negative with 0, {} pure-blue sun texel(s) with grey",
+                self.nan, self.pos_inf, self.negative, self.blue_sun
             )
         })
     }
@@ -198,6 +209,7 @@ impl EnvMap {
         // then replace.
         let mut report = Sanitized::default();
         let mut max_finite = [0.0_f32; 3];
+        let mut blue_sum = 0.0_f64;
         for k in 0..n {
             let p = pixel(k);
             for c in 0..3 {
@@ -207,7 +219,9 @@ impl EnvMap {
                 report.negative += (s < 0.0) as usize;
                 max_finite[c] = if s.is_finite() && s > max_finite[c] { s } else { max_finite[c] };
             }
+            blue_sum += if p[2].is_finite() && p[2] > 0.0 { p[2] as f64 } else { 0.0 };
         }
+        let blue_sun = 16.0 * (blue_sum / n as f64) as f32;
         let mut texels = Vec::with_capacity(n);
         for k in 0..n {
             let p = pixel(k);
@@ -216,6 +230,11 @@ impl EnvMap {
                 let s = if p[c] == f32::INFINITY { max_finite[c] } else { p[c] };
                 // Negative and NaN both fail `s >= 0`.
                 t[c] = if s >= 0.0 { s } else { 0.0 };
+            }
+            if is_blue_sun(t, blue_sun) {
+                report.blue_sun += 1;
+                t[0] = t[2];
+                t[1] = t[2];
             }
             texels.push(t);
         }
@@ -357,10 +376,22 @@ mod tests {
     fn bad_texels_are_sanitised_and_counted() {
         let rgb = [f32::NAN, 1.0, 2.0, f32::INFINITY, -5.0, f32::NEG_INFINITY, 4.0, 0.5, 3.0, 0.0, 0.0, 0.0];
         let (m, r) = EnvMap::from_rgb(4, 1, &rgb).unwrap();
-        assert_eq!(r, Sanitized { nan: 1, pos_inf: 1, negative: 2 });
+        assert_eq!(r, Sanitized { nan: 1, pos_inf: 1, negative: 2, blue_sun: 0 });
         assert_eq!(m.level(0).texel(0, 0), [0.0, 1.0, 2.0]);
         assert_eq!(m.level(0).texel(1, 0), [4.0, 0.0, 0.0], "+Inf → channel max");
         assert!(r.warning("x.exr").unwrap().contains("1 NaN"));
+    }
+
+    #[test]
+    fn pure_blue_sun_texels_are_made_grey() {
+        let mut rgb = vec![0.5_f32; 64 * 3];
+        rgb[30 * 3..30 * 3 + 3].copy_from_slice(&[0.0, 1e-6, 500.0]);
+        // A merely blue sky texel stays as it is.
+        rgb[5 * 3..5 * 3 + 3].copy_from_slice(&[0.1, 0.2, 0.9]);
+        let (m, r) = EnvMap::from_rgb(8, 8, &rgb).unwrap();
+        assert_eq!(r.blue_sun, 1);
+        assert_eq!(m.level(0).texel(6, 3), [500.0, 500.0, 500.0]);
+        assert_eq!(m.level(0).texel(5, 0), [0.1, 0.2, 0.9]);
     }
 
     #[test]
