@@ -91,19 +91,24 @@ pub fn write(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32]
 }
 
 /// Like [`write()`] with a chosen compression (the DWAB bench fixture uses this).
-pub fn write_compressed(
-    path: &Path,
-    width: usize,
-    height: usize,
-    channels: &[(&str, &[f32])],
-    compression: Compression,
-) -> Result<()> {
+pub fn write_compressed(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32])], compression: Compression) -> Result<()> {
+    write_as(path, width, height, channels, compression, false)
+}
+
+/// Like [`write()`] with a chosen compression, storing 16-bit half floats when `half` (the
+/// dataset's views: half the size, 11 bits of mantissa).
+pub fn write_as(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32])], compression: Compression, half: bool) -> Result<()> {
     ensure!(!channels.is_empty(), "{}: nothing to write", path.display());
     let list: Vec<AnyChannel<FlatSamples>> = channels
         .iter()
         .map(|(name, data)| {
             ensure!(data.len() == width * height, "channel {name}: {} values for a {width}×{height} image", data.len());
-            Ok(AnyChannel::new(*name, FlatSamples::F32(data.to_vec())))
+            let samples = if half {
+                FlatSamples::F16(data.iter().map(|&v| exr::prelude::f16::from_f32(v)).collect())
+            } else {
+                FlatSamples::F32(data.to_vec())
+            };
+            Ok(AnyChannel::new(*name, samples))
         })
         .collect::<Result<_>>()?;
     let encoding = Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };

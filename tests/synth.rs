@@ -172,3 +172,75 @@ fn mesh_energy_under_a_white_sky() {
         }
     }
 }
+
+// ---------------------------------------------------------------- dataset
+
+use tnvs::synth::dataset::{make_dataset, view_file, DatasetSpec};
+
+fn tiny_spec(out: &std::path::Path, envs: Vec<std::path::PathBuf>) -> DatasetSpec {
+    DatasetSpec {
+        out: out.to_path_buf(),
+        count: 12,
+        seed: 5,
+        width: 16,
+        height: 12,
+        spp: 1,
+        depth: 6,
+        ior: DEFAULT_IOR,
+        fov: DEFAULT_FOV_DEG,
+        views: vec![-1.0, 0.0, 1.0],
+        envs,
+        test_fraction: 0.3,
+        threads: 2,
+    }
+}
+
+#[test]
+fn dataset_splits_by_shape_and_by_map_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/env_sky.exr");
+    let envs: Vec<_> = (0..4)
+        .map(|k| {
+            let p = dir.path().join(format!("env{k}.exr"));
+            std::fs::copy(&golden, &p).unwrap();
+            p
+        })
+        .collect();
+    let out = dir.path().join("ds");
+    let spec = tiny_spec(&out, envs.clone());
+    make_dataset(&spec, true).unwrap();
+    let manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let env_split: Vec<&str> = manifest["envs"].as_array().unwrap().iter().map(|e| e["split"].as_str().unwrap()).collect();
+    assert!(env_split.contains(&"test") && env_split.contains(&"train"));
+    let objects = manifest["objects"].as_array().unwrap();
+    assert_eq!(objects.len(), 12);
+    for o in objects {
+        // An object sees only maps of its own split.
+        assert_eq!(o["split"].as_str().unwrap(), env_split[o["env"].as_u64().unwrap() as usize]);
+        let d = out.join(o["dir"].as_str().unwrap());
+        assert!(d.join("done.json").exists());
+        for t in [-1.0, 0.0, 1.0] {
+            let (n, rest) = tnvs::NormalMaps::read_exr(&d.join(view_file(t))).unwrap();
+            assert_eq!((n.width, n.height), (16, 12));
+            assert!(rest.get("twobounce.G").is_some() && rest.get("tir.Y").is_some());
+        }
+    }
+    assert!(objects.iter().any(|o| o["split"] == "test") && objects.iter().any(|o| o["split"] == "train"));
+    // Test shapes never appear in training.
+    let shapes = |split: &str| objects.iter().filter(|o| o["split"] == split).map(|o| o["shape"].as_str().unwrap().to_string()).collect::<std::collections::HashSet<_>>();
+    assert!(shapes("test").is_disjoint(&shapes("train")));
+
+    // Resume: a finished object is skipped (its files are not rewritten), a missing one redone.
+    let first = out.join("objects/00000").join(view_file(0.0));
+    let stamp = std::fs::metadata(&first).unwrap().modified().unwrap();
+    std::fs::remove_file(out.join("objects/00003/done.json")).unwrap();
+    make_dataset(&spec, true).unwrap();
+    assert_eq!(std::fs::metadata(&first).unwrap().modified().unwrap(), stamp);
+    assert!(out.join("objects/00003/done.json").exists());
+
+    // Other parameters on the same folder are refused.
+    let mut other = spec.clone();
+    other.seed = 6;
+    let e = format!("{:#}", make_dataset(&other, true).unwrap_err());
+    assert!(e.contains("other parameters"), "{e}");
+}

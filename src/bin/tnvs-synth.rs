@@ -22,6 +22,95 @@ struct Cli {
 enum Command {
     /// Trace one view to a multi-layer EXR (N1 N2 mask R G B twobounce tir).
     Render(RenderArgs),
+    /// Make (or resume) a dataset: views of many objects, manifest, train/test splits.
+    Dataset(DatasetArgs),
+}
+
+#[derive(Debug, Args)]
+struct DatasetArgs {
+    /// Output folder (created; a rerun resumes it).
+    #[arg(long)]
+    out: PathBuf,
+    /// Number of objects.
+    #[arg(long)]
+    count: usize,
+    /// Seed: every object's shape, split, environment, yaw and exposure follow from it.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Folder of environment maps (.exr, .hdr, .png, .jpg), e.g. assets/envmaps from
+    /// models/data/fetch_assets.py.
+    #[arg(long)]
+    envs: PathBuf,
+    /// Image size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "256x192")]
+    size: String,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 4)]
+    spp: usize,
+    /// Interfaces a path may meet before it is cut.
+    #[arg(long, default_value_t = 16)]
+    depth: u32,
+    /// Refractive index of every object.
+    #[arg(long, default_value_t = DEFAULT_IOR)]
+    ior: f32,
+    /// Horizontal field of view, degrees.
+    #[arg(long, default_value_t = DEFAULT_FOV_DEG)]
+    fov: f32,
+    /// View angles START:END:STEP in degrees.
+    #[arg(long, default_value = "-9:9:1", allow_hyphen_values = true)]
+    views: String,
+    /// Fraction of objects and of environment maps kept for the test split.
+    #[arg(long, default_value_t = 0.1)]
+    test_fraction: f32,
+    /// Worker threads (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// No progress lines.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn parse_angles(s: &str) -> Result<Vec<f32>> {
+    let parts: Vec<f32> = s.split(':').map(|p| p.trim().parse::<f32>()).collect::<std::result::Result<_, _>>().ok().unwrap_or_default();
+    let [start, end, step] = parts[..] else { bail!("--views: expected START:END:STEP in degrees such as -9:9:1, got {s:?}") };
+    ensure!(step > 0.0 && step.is_finite(), "--views: step must be > 0, got {step}");
+    ensure!(start.is_finite() && end.is_finite() && end >= start, "--views: expected START ≤ END, got {s:?}");
+    let n = ((end - start) / step + 1e-4).floor() as usize + 1;
+    ensure!(n <= 3600, "--views: {n} views is more than 3600");
+    Ok((0..n).map(|k| start + k as f32 * step).collect())
+}
+
+fn dataset(a: DatasetArgs) -> Result<()> {
+    let (width, height) = parse_size(&a.size)?;
+    ensure!((1..=4096).contains(&a.spp), "--spp: expected 1 to 4096 samples per pixel, got {}", a.spp);
+    ensure!((1..=1000).contains(&a.depth), "--depth: expected 1 to 1000, got {}", a.depth);
+    ensure!(a.count >= 1, "--count: expected at least 1 object");
+    ensure!(a.test_fraction > 0.0 && a.test_fraction < 1.0, "--test-fraction: expected a fraction in (0, 1), got {}", a.test_fraction);
+    tnvs::render::check_ior(a.ior)?;
+    tnvs::camera::check_fov(a.fov)?;
+    let views = parse_angles(&a.views)?;
+    let mut envs: Vec<PathBuf> = std::fs::read_dir(&a.envs)
+        .with_context(|| format!("--envs {}: cannot read the folder", a.envs.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| ["exr", "hdr", "png", "jpg", "jpeg"].contains(&e.to_ascii_lowercase().as_str())))
+        .collect();
+    envs.sort();
+    let spec = tnvs::synth::dataset::DatasetSpec {
+        out: a.out,
+        count: a.count,
+        seed: a.seed,
+        width,
+        height,
+        spp: a.spp,
+        depth: a.depth,
+        ior: a.ior,
+        fov: a.fov,
+        views,
+        envs,
+        test_fraction: a.test_fraction,
+        threads: a.threads,
+    };
+    tnvs::synth::dataset::make_dataset(&spec, a.quiet)
 }
 
 #[derive(Debug, Args)]
@@ -100,6 +189,7 @@ fn render(a: RenderArgs) -> Result<()> {
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::Render(a) => render(a),
+        Command::Dataset(a) => dataset(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -16,3 +16,4 @@ pub mod rng;
 pub mod families;
 pub mod meshio;
 pub mod spec;
+pub mod dataset;
