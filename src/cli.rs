@@ -27,7 +27,7 @@ pub enum Command {
 pub enum TirArg {
     /// Reflection only, refracted term dropped (the paper's choice).
     Drop,
-    /// Follow the internally reflected ray out of the object.
+    /// Follow the internally reflected ray out of the object (measured closer to ray tracing).
     ReflectInside,
 }
 
@@ -54,7 +54,7 @@ pub struct ShadeArgs {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub yaw: f32,
     /// Shading of total-internal-reflection pixels.
-    #[arg(long, value_enum, default_value_t = TirArg::Drop)]
+    #[arg(long, value_enum, default_value_t = TirArg::ReflectInside)]
     pub tir: TirArg,
     /// Use libm atan2/acos instead of the ≤ 6e-7 rad polynomials.
     #[arg(long)]

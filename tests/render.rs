@@ -363,7 +363,7 @@ fn tir_pixels_follow_the_chosen_shading() {
     let slab = analytic::wavy_slab(w, h);
     let cam = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG).unwrap();
     let env = sky();
-    let drop = render_with(&slab, &cam, &env, exact(1.8), 1);
+    let drop = render_with(&slab, &cam, &env, exact(1.8).with_tir(TirShading::Drop), 1);
     let inside = render_with(&slab, &cam, &env, exact(1.8).with_tir(TirShading::ReflectInside), 1);
     assert!(drop.tir_pixels() > 0, "the slab at IoR 1.8 has TIR pixels");
     assert_eq!(drop.err, inside.err);

@@ -7,7 +7,7 @@ use glam::Vec3;
 use tnvs::analytic;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::{procedural, EnvMap};
-use tnvs::render::{render, Frame, MathMode, RenderInputs, ShadeParams, DEFAULT_IOR};
+use tnvs::render::{render, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR};
 use tnvs::synth::shape::{Hit, Shape, UnitSphere};
 use tnvs::synth::trace::TraceParams;
 use tnvs::synth::view::render_view;
@@ -48,7 +48,7 @@ fn two_bounce_layer_is_the_rendering_layer_on_its_own_normals() {
         let cam = Camera::orbit(theta, 80, 60, DEFAULT_FOV_DEG).unwrap();
         let inputs_level = env.level_for_footprint(cam.pixel_footprint_rad());
         let v = render_view(&UnitSphere, &cam, &env, &params(ior, inputs_level), 9, 2);
-        let p = ShadeParams::new(ior, 1.0).unwrap().with_math(MathMode::Exact);
+        let p = ShadeParams::new(ior, 1.0).unwrap().with_math(MathMode::Exact).with_tir(TirShading::Drop);
         let inp = RenderInputs::new(&v.normals, &cam, &env, p);
         let mut f = Frame::new(80, 60);
         render(&inp, &mut f, 2).unwrap();
@@ -144,7 +144,7 @@ fn mesh_two_bounce_layer_is_the_rendering_layer_on_its_own_normals() {
         let cam = Camera::orbit(theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
         let level = env.level_for_footprint(cam.pixel_footprint_rad());
         let v = render_view(&shape, &cam, &env, &params(DEFAULT_IOR, level), 4, 2);
-        let p = ShadeParams::new(DEFAULT_IOR, 1.0).unwrap().with_math(MathMode::Exact);
+        let p = ShadeParams::new(DEFAULT_IOR, 1.0).unwrap().with_math(MathMode::Exact).with_tir(TirShading::Drop);
         let mut f = Frame::new(64, 48);
         render(&RenderInputs::new(&v.normals, &cam, &env, p), &mut f, 2).unwrap();
         let worst = f.rgb.iter().zip(&v.twobounce).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);

@@ -15,11 +15,12 @@
 //! - output is finite: NaN → 0, +Inf → `f32::MAX` (it can only come from an absurd exposure).
 //!
 //! **`M_err` pixels** (TIR at either interface; object pixels only). What they are shaded
-//! with is [`TirShading`]: by default `Drop`, the paper's choice, which keeps the reflection
-//! `F1·E(r)` and drops the refracted term (no light is known to leave). `ReflectInside`
-//! instead follows the internally reflected ray out as if it left the object there, with
-//! weight `1 − F1`. Which one is closer to ray-traced ground truth is measured in the
-//! synthesizer issue; until then the default is the paper's.
+//! with is [`TirShading`]: `Drop`, the paper's choice, keeps the reflection `F1·E(r)` and
+//! drops the refracted term (no light is known to leave); `ReflectInside`, the default,
+//! follows the internally reflected ray out as if it left the object there, with weight
+//! `1 − F1`. Measured against full-path ray tracing (`cargo run --release --example
+//! synth_report`), `ReflectInside` is closer in every shape family, by 2.1 dB of masked PSNR
+//! on average (README, "Figures").
 //!
 //! The work is split into bands of rows ([`TILE_ROWS`]) pulled by scoped worker threads; the
 //! kernel ([`lanes`]) shades [`lanes::LANES`] pixels at a time in structure-of-arrays form so
@@ -44,9 +45,9 @@ pub const TILE_ROWS: usize = 8;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum TirShading {
     /// The paper's choice: reflection only, the refracted term is dropped.
-    #[default]
     Drop,
-    /// Follow the internally reflected ray out, weighted by `1 − F1`.
+    /// Follow the internally reflected ray out, weighted by `1 − F1` (closer to ground truth).
+    #[default]
     ReflectInside,
 }
 

@@ -204,8 +204,17 @@ fn glass_profile(name: &str, rng: &mut Rng) -> Vec<Vec2> {
 
 /// Revolves a closed cross-section about +Y with `segments` around. The first and last
 /// points must lie on the axis (ρ = 0); each becomes a pole shared by its fan of triangles, so
-/// the result is closed. Vertex normals average the two adjacent profile edges' normals.
+/// the result is closed. Vertex normals average the two adjacent profile edges' normals;
+/// edges are first cut into pieces of at most 0.02 so that corners stay sharp.
 pub fn revolve(profile: &[Vec2], segments: usize) -> Mesh {
+    // Subdivide long edges: a vertex normal averages its two edges, so at a corner (the rim,
+    // the bottom) only the short last piece is bent, not a whole wall.
+    let mut fine = vec![profile[0]];
+    for w in profile.windows(2) {
+        let pieces = ((w[1] - w[0]).length() / 0.02).ceil().max(1.0) as usize;
+        fine.extend((1..=pieces).map(|k| w[0].lerp(w[1], k as f32 / pieces as f32)));
+    }
+    let profile = &fine[..];
     let m = profile.len();
     // Orientation: the loop (axis → outer → rim → inner → axis, closed along the axis) must
     // enclose the solid counter-clockwise in (ρ, y) for outward normals (ρ-axis right).

@@ -26,15 +26,18 @@ pub struct TraceParams {
 /// Offset along the normal that keeps a new ray off the surface it leaves.
 const EPS: f32 = 1e-4;
 
-/// Radiance arriving along the world ray `o + t·d` (unit `d`, `o` outside the object).
-pub fn radiance(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams) -> [f32; 3] {
+/// Radiance arriving along the world ray `o + t·d` (unit `d`, `o` outside the object), and
+/// the number of rays the path tree cast.
+pub fn radiance(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams) -> ([f32; 3], u32) {
     let mut out = [0.0; 3];
-    trace(shape, env, o, d, false, 0, 1.0, p, &mut out);
-    out
+    let mut rays = 0;
+    trace(shape, env, o, d, false, 0, 1.0, p, &mut out, &mut rays);
+    (out, rays)
 }
 
 #[allow(clippy::too_many_arguments)]
-fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth: u32, weight: f32, p: &TraceParams, out: &mut [f32; 3]) {
+fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth: u32, weight: f32, p: &TraceParams, out: &mut [f32; 3], rays: &mut u32) {
+    *rays += 1;
     let Some(hit) = shape.intersect(o, d, EPS) else {
         // Escaped (from inside only through numerical error on a closed surface).
         let e = env.lookup(p.level, d);
@@ -63,11 +66,11 @@ fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth:
     let t = refract(d, n, eta);
     let f = if t.is_none() { 1.0 } else { f };
     if weight * f >= p.min_weight {
-        trace(shape, env, x + EPS * n, reflect(d, n).normalize(), inside, depth + 1, weight * f, p, out);
+        trace(shape, env, x + EPS * n, reflect(d, n).normalize(), inside, depth + 1, weight * f, p, out, rays);
     }
     if let Some(t) = t {
         if weight * (1.0 - f) >= p.min_weight {
-            trace(shape, env, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, out);
+            trace(shape, env, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, out, rays);
         }
     }
 }

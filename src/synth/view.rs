@@ -25,6 +25,8 @@ pub struct ViewLayers {
     pub rgb: Vec<f32>,
     pub twobounce: Vec<f32>,
     pub tir: Vec<f32>,
+    /// Rays cast for the `R G B` layer (every segment of every path).
+    pub rays: u64,
 }
 
 /// A hash of the pixel index → [0, 1)², the rotation of that pixel's sample pattern.
@@ -67,6 +69,7 @@ pub fn render_view(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TracePa
         rgb: vec![0.0; w * h * 3],
         twobounce: vec![0.0; w * h * 3],
         tir: vec![0.0; w * h],
+        rays: 0,
     };
     for (j, row) in rows {
         for (i, px) in row.into_iter().enumerate() {
@@ -75,6 +78,7 @@ pub fn render_view(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TracePa
             out.rgb[3 * k..3 * k + 3].copy_from_slice(&px.rgb);
             out.twobounce[3 * k..3 * k + 3].copy_from_slice(&px.twobounce);
             out.tir[k] = px.tir as u8 as f32;
+            out.rays += px.rays as u64;
         }
     }
     out
@@ -87,6 +91,7 @@ struct Pixel {
     rgb: [f32; 3],
     twobounce: [f32; 3],
     tir: bool,
+    rays: u32,
 }
 
 fn trace_row(shape: &dyn Shape, cam: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, j: usize) -> Vec<Pixel> {
@@ -94,12 +99,13 @@ fn trace_row(shape: &dyn Shape, cam: &Camera, env: &EnvMap, p: &TraceParams, spp
         .map(|i| {
             let o = cam.eye;
             let rot = pixel_rotation(j * cam.width + i);
-            let (mut rgb, mut hits) = ([0.0_f32; 3], 0usize);
+            let (mut rgb, mut hits, mut rays) = ([0.0_f32; 3], 0usize, 0u32);
             for s in 0..spp {
                 let (sx, sy) = r2(s, rot);
                 let d = cam.to_world(cam.ray_cam_at(i as f32 + sx, j as f32 + sy));
                 hits += shape.intersect(o, d, 1e-4).is_some() as usize;
-                let l = radiance(shape, env, o, d, p);
+                let (l, n) = radiance(shape, env, o, d, p);
+                rays += n;
                 for c in 0..3 {
                     rgb[c] += l[c] / spp as f32;
                 }
@@ -110,10 +116,10 @@ fn trace_row(shape: &dyn Shape, cam: &Camera, env: &EnvMap, p: &TraceParams, spp
             match two_bounce(shape, env, o, d, p) {
                 Some(tb) if coverage > 0.0 => {
                     let twobounce = [0, 1, 2].map(|c| coverage * tb.radiance[c] + (1.0 - coverage) * bg[c]);
-                    Pixel { n1: cam.to_camera(tb.n1), n2: cam.to_camera(tb.n2), coverage, rgb, twobounce, tir: tb.tir }
+                    Pixel { n1: cam.to_camera(tb.n1), n2: cam.to_camera(tb.n2), coverage, rgb, twobounce, tir: tb.tir, rays }
                 }
                 // The centre ray misses: the rendering layer sees background normals here.
-                _ => Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage, rgb, twobounce: bg, tir: false },
+                _ => Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage, rgb, twobounce: bg, tir: false, rays },
             }
         })
         .collect()
