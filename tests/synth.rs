@@ -88,8 +88,23 @@ fn ior_one_is_invisible() {
     let cam = Camera::orbit(4.0, 48, 36, DEFAULT_FOV_DEG).unwrap();
     let glass = render_view(&UnitSphere, &cam, &env, &params(1.0, 0), 4, 2);
     let empty = render_view(&Nothing, &cam, &env, &params(1.0, 0), 4, 2);
-    let worst = glass.rgb.iter().zip(&empty.rgb).map(|(a, b)| (a - b).abs() / b.max(1.0)).fold(0.0, f32::max);
+    // Silhouette pixels are supersampled only where there is a silhouette: compare the
+    // pixels both renders sample once, at their centre (fully covered or empty).
+    let hit = |i: i64, j: i64| {
+        let (i, j) = (i.clamp(0, 47) as usize, j.clamp(0, 35) as usize);
+        UnitSphere.intersect(cam.eye, cam.to_world(cam.ray_cam(i, j)), 1e-4).is_some()
+    };
+    let single = |k: usize| {
+        let (i, j) = ((k % 48) as i64, (k / 48) as i64);
+        (-1..=1).all(|dy| (-1..=1).all(|dx| hit(i + dx, j + dy) == hit(i, j)))
+    };
+    let worst = (0..48 * 36)
+        .filter(|&k| single(k))
+        .flat_map(|k| (0..3).map(move |c| 3 * k + c))
+        .map(|k| (glass.rgb[k] - empty.rgb[k]).abs() / empty.rgb[k].max(1.0))
+        .fold(0.0, f32::max);
     assert!(worst <= 1e-4, "{worst}");
+    assert!(glass.normals.mask.iter().filter(|&&m| m == 1.0).count() > 100);
     assert!(glass.normals.mask.iter().any(|&m| m > 0.0), "the sphere is in frame");
 }
 

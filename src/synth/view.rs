@@ -1,9 +1,10 @@
 //! One ground-truth view: every layer the project's normal-map file carries for a traced
 //! scene (DESIGN §2 conventions, issue "Ground-truth synthesizer"):
 //!
-//! - `R G B`: full dielectric paths ([`super::trace::radiance`]), averaged over `spp`
+//! - `R G B`: full dielectric paths ([`super::trace::radiance`]); on the object's silhouette
+//!   (pixels whose centre ray and a neighbour's disagree about hitting it) averaged over `spp`
 //!   sub-pixel samples (an R2 low-discrepancy pattern, rotated per pixel by a hash of the
-//!   pixel: deterministic, no shared random state);
+//!   pixel: deterministic, no shared random state), elsewhere one sample at the centre;
 //! - `mask.Y`: coverage, the fraction of those samples that hit the object;
 //! - `N1.*`, `N2.*`, `tir.Y`: from the pixel-centre ray (the rendering layer models one pair
 //!   of normals per pixel), in the view's camera space;
@@ -53,12 +54,20 @@ pub fn render_view(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TracePa
     let (w, h) = (camera.width, camera.height);
     let spp = spp.max(1);
     let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    // Which pixel centres see the object: pixels on a silhouette (any of their eight
+    // neighbours differs) get `spp` samples, the others one at their centre.
+    let hit: Vec<bool> = (0..w * h).map(|k| shape.intersect(camera.eye, camera.to_world(camera.ray_cam(k % w, k / w)), 1e-4).is_some()).collect();
+    let edge = |i: usize, j: usize| {
+        let c = hit[j * w + i];
+        (j.saturating_sub(1)..(j + 2).min(h)).any(|y| (i.saturating_sub(1)..(i + 2).min(w)).any(|x| hit[y * w + x] != c))
+    };
+    let edge = &edge;
     // Each row is computed independently; rows are dealt to threads in interleaved order.
     let rows: Vec<_> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads.min(h))
             .map(|t| {
                 s.spawn(move || {
-                    (t..h).step_by(threads).map(|j| (j, trace_row(shape, camera, env, p, spp, j))).collect::<Vec<_>>()
+                    (t..h).step_by(threads).map(|j| (j, trace_row(shape, camera, env, p, spp, j, edge))).collect::<Vec<_>>()
                 })
             })
             .collect();
@@ -94,14 +103,16 @@ struct Pixel {
     rays: u32,
 }
 
-fn trace_row(shape: &dyn Shape, cam: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, j: usize) -> Vec<Pixel> {
+fn trace_row(shape: &dyn Shape, cam: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, j: usize, edge: &dyn Fn(usize, usize) -> bool) -> Vec<Pixel> {
     (0..cam.width)
         .map(|i| {
             let o = cam.eye;
             let rot = pixel_rotation(j * cam.width + i);
             let (mut rgb, mut hits, mut rays) = ([0.0_f32; 3], 0usize, 0u32);
+            let spp = if edge(i, j) { spp } else { 1 };
             for s in 0..spp {
-                let (sx, sy) = r2(s, rot);
+                // One sample sits at the pixel centre; a silhouette pixel's spread over it.
+                let (sx, sy) = if spp == 1 { (0.5, 0.5) } else { r2(s, rot) };
                 let d = cam.to_world(cam.ray_cam_at(i as f32 + sx, j as f32 + sy));
                 hits += shape.intersect(o, d, 1e-4).is_some() as usize;
                 let (l, n) = radiance(shape, env, o, d, p);
