@@ -78,15 +78,20 @@ impl MeshShape {
         let ray = WatertightRay::new(o, d);
         let inv = d.recip();
         let mut best: Option<(f32, usize, [f32; 3])> = None;
-        let mut stack = [0u32; 64];
+        // Entries: node and the distance at which the ray enters its box (tested when pushed).
+        let mut stack = [(0u32, 0.0f32); 64];
+        let root = self.nodes[0];
+        let Some(t0) = slab(root.lo, root.hi, o, inv, f32::INFINITY) else { return None };
+        stack[0] = (0, t0);
         let mut sp = 1;
         while sp > 0 {
             sp -= 1;
-            let node = self.nodes[stack[sp] as usize];
+            let (index, t_enter) = stack[sp];
             let t_max = best.map_or(f32::INFINITY, |b| b.0);
-            if slab(node.lo, node.hi, o, inv, t_max).is_none() {
-                continue;
+            if t_enter > t_max {
+                continue; // a nearer hit was found since this box was pushed
             }
+            let node = self.nodes[index as usize];
             if node.count > 0 {
                 for &tri in &self.order[node.first_or_right as usize..(node.first_or_right + node.count) as usize] {
                     let t = self.mesh.triangles[tri as usize];
@@ -96,24 +101,26 @@ impl MeshShape {
                     }
                 }
             } else {
-                let (l, r) = (stack[sp] + 1, node.first_or_right);
+                let (l, r) = (index + 1, node.first_or_right);
                 let (nl, nr) = (self.nodes[l as usize], self.nodes[r as usize]);
                 let (tl, tr) = (slab(nl.lo, nl.hi, o, inv, t_max), slab(nr.lo, nr.hi, o, inv, t_max));
                 // Push the farther child first so the nearer one is visited next.
-                let (first, second) = match (tl, tr) {
-                    (Some(a), Some(b)) if a > b => (l, Some(r)),
-                    (Some(_), Some(_)) => (r, Some(l)),
-                    (Some(_), None) => (l, None),
-                    (None, Some(_)) => (r, None),
-                    (None, None) => continue,
-                };
-                if let Some(s) = second {
-                    stack[sp] = first;
-                    stack[sp + 1] = s;
-                    sp += 2;
-                } else {
-                    stack[sp] = first;
-                    sp += 1;
+                match (tl, tr) {
+                    (Some(a), Some(b)) => {
+                        let (near, far) = if a <= b { ((l, a), (r, b)) } else { ((r, b), (l, a)) };
+                        stack[sp] = far;
+                        stack[sp + 1] = near;
+                        sp += 2;
+                    }
+                    (Some(a), None) => {
+                        stack[sp] = (l, a);
+                        sp += 1;
+                    }
+                    (None, Some(b)) => {
+                        stack[sp] = (r, b);
+                        sp += 1;
+                    }
+                    (None, None) => {}
                 }
             }
         }

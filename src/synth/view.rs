@@ -114,8 +114,9 @@ fn trace_row(shape: &dyn Shape, cam: &Camera, env: &EnvMap, p: &TraceParams, spp
                 // One sample sits at the pixel centre; a silhouette pixel's spread over it.
                 let (sx, sy) = if spp == 1 { (0.5, 0.5) } else { r2(s, rot) };
                 let d = cam.to_world(cam.ray_cam_at(i as f32 + sx, j as f32 + sy));
-                hits += shape.intersect(o, d, 1e-4).is_some() as usize;
                 let (l, n) = radiance(shape, env, o, d, p);
+                // A path that met the object cast more than its first ray.
+                hits += (n > 1) as usize;
                 rays += n;
                 for c in 0..3 {
                     rgb[c] += l[c] / spp as f32;
