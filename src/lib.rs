@@ -14,7 +14,8 @@
 //! This crate holds the exact half: the camera and orbit ([`camera`]), environment maps
 //! ([`envmap`]), optics ([`optics`]), the rendering layer ([`render`](mod@render)), the normal-map file
 //! format ([`normals`]), file decoding ([`decode`], [`exrio`]), atomic writers ([`encode`]),
-//! image metrics ([`metrics`]) and the `tnvs shade` command ([`shade`]).
+//! image metrics ([`metrics`]), the `tnvs shade` command ([`shade`]) and the ground-truth
+//! synthesizer behind `tnvs-synth` ([`synth`]: shapes, meshes, BVH, path tracer, datasets).
 //! Every convention (frames, normals, environment mapping, colour) is `DESIGN.md` §2.
 
 pub mod analytic;

@@ -19,7 +19,7 @@
 //! drops the refracted term (no light is known to leave); `ReflectInside`, the default,
 //! follows the internally reflected ray out as if it left the object there, with weight
 //! `1 − F1`. Measured against full-path ray tracing (`cargo run --release --example
-//! synth_report`), `ReflectInside` is closer in every shape family, by 2.1 dB of masked PSNR
+//! synth_report`), `ReflectInside` is closer in every shape family, by 2.0 dB of masked PSNR
 //! on average (README, "Figures").
 //!
 //! The work is split into bands of rows ([`TILE_ROWS`]) pulled by scoped worker threads; the
