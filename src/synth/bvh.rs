@@ -81,7 +81,7 @@ impl MeshShape {
         // Entries: node and the distance at which the ray enters its box (tested when pushed).
         let mut stack = [(0u32, 0.0f32); 64];
         let root = self.nodes[0];
-        let Some(t0) = slab(root.lo, root.hi, o, inv, f32::INFINITY) else { return None };
+        let t0 = slab(root.lo, root.hi, o, inv, f32::INFINITY)?;
         stack[0] = (0, t0);
         let mut sp = 1;
         while sp > 0 {
