@@ -200,6 +200,7 @@ fn tiny_spec(out: &std::path::Path, envs: Vec<std::path::PathBuf>) -> DatasetSpe
         width: 16,
         height: 12,
         spp: 1,
+        aa_everywhere: false,
         depth: 6,
         ior: DEFAULT_IOR,
         fov: DEFAULT_FOV_DEG,

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::render::DEFAULT_IOR;
-use tnvs::synth::{spec::ShapeSpec, trace::TraceParams, view::render_view};
+use tnvs::synth::{spec::ShapeSpec, trace::TraceParams};
 
 /// Ground-truth renders of glass objects: multi-bounce dielectric paths plus the layers the
 /// rendering layer and the networks are judged against.
@@ -24,6 +24,28 @@ enum Command {
     Render(RenderArgs),
     /// Make (or resume) a dataset: views of many objects, manifest, train/test splits.
     Dataset(DatasetArgs),
+    /// Export a shape's mesh (normalised to the unit sphere) as binary PLY, for other renderers.
+    Mesh(MeshArgs),
+}
+
+#[derive(Debug, Args)]
+struct MeshArgs {
+    /// `<family>:<seed>` or a mesh file.
+    #[arg(long)]
+    shape: String,
+    /// Output .ply.
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+}
+
+fn mesh(a: MeshArgs) -> Result<()> {
+    use tnvs::synth::{families::family_mesh, meshio};
+    let m = match ShapeSpec::parse(&a.shape)? {
+        ShapeSpec::Sphere => bail!("--shape sphere is analytic; expected <family>:<seed> or a mesh file"),
+        ShapeSpec::Family { name, seed } => family_mesh(&name, seed)?,
+        ShapeSpec::File(p) => meshio::read_mesh(&p)?,
+    };
+    meshio::write_ply(&a.output, &m)
 }
 
 #[derive(Debug, Args)]
@@ -47,6 +69,10 @@ struct DatasetArgs {
     /// Samples per pixel.
     #[arg(long, default_value_t = 4)]
     spp: usize,
+    /// Supersample every pixel, not only the silhouette (slower; interior refraction is then
+    /// antialiased too).
+    #[arg(long)]
+    aa_everywhere: bool,
     /// Interfaces a path may meet before it is cut.
     #[arg(long, default_value_t = 16)]
     depth: u32,
@@ -102,6 +128,7 @@ fn dataset(a: DatasetArgs) -> Result<()> {
         width,
         height,
         spp: a.spp,
+        aa_everywhere: a.aa_everywhere,
         depth: a.depth,
         ior: a.ior,
         fov: a.fov,
@@ -134,6 +161,9 @@ struct RenderArgs {
     /// Samples per pixel (antialiasing of R G B and of the coverage mask).
     #[arg(long, default_value_t = 16)]
     spp: usize,
+    /// Supersample every pixel, not only the silhouette (reference images).
+    #[arg(long)]
+    aa_everywhere: bool,
     /// Refractive index of the object.
     #[arg(long, default_value_t = DEFAULT_IOR)]
     ior: f32,
@@ -178,7 +208,7 @@ fn render(a: RenderArgs) -> Result<()> {
     let env = env.with_yaw(a.yaw)?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
     let params = TraceParams { ior: a.ior, max_depth: a.depth, min_weight: 1e-4, level };
-    let v = render_view(shape.as_ref(), &camera, &env, &params, a.spp, a.threads);
+    let v = tnvs::synth::view::render_view_sampled(shape.as_ref(), &camera, &env, &params, a.spp, a.threads, a.aa_everywhere);
     let [r, g, b] = tnvs::encode::still::planes_of(&v.rgb);
     let [tr, tg, tb] = tnvs::encode::still::planes_of(&v.twobounce);
     v.normals
@@ -190,6 +220,7 @@ fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::Render(a) => render(a),
         Command::Dataset(a) => dataset(a),
+        Command::Mesh(a) => mesh(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

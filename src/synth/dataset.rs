@@ -16,7 +16,7 @@ use super::bvh::MeshShape;
 use super::families::family_mesh;
 use super::rng::Rng;
 use super::trace::TraceParams;
-use super::view::render_view;
+use super::view::render_view_sampled;
 use crate::camera::Camera;
 use crate::encode::atomic::write_atomically;
 use crate::encode::still::planes_of;
@@ -39,6 +39,8 @@ pub struct DatasetSpec {
     pub width: usize,
     pub height: usize,
     pub spp: usize,
+    /// Supersample every pixel, not only silhouettes.
+    pub aa_everywhere: bool,
     pub depth: u32,
     pub ior: f32,
     pub fov: f32,
@@ -108,6 +110,7 @@ impl DatasetSpec {
             "count": self.count,
             "size": [self.width, self.height],
             "spp": self.spp,
+            "aa_everywhere": self.aa_everywhere,
             "depth": self.depth,
             "ior": self.ior,
             "fov_deg": self.fov,
@@ -199,7 +202,7 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path) -> Result<()> {
         let cam = Camera::orbit(theta, spec.width, spec.height, spec.fov)?;
         let level = env.level_for_footprint(cam.pixel_footprint_rad());
         let p = TraceParams { ior: spec.ior, max_depth: spec.depth, min_weight: 1e-4, level };
-        let mut v = render_view(&shape, &cam, &env, &p, spec.spp, spec.threads);
+        let mut v = render_view_sampled(&shape, &cam, &env, &p, spec.spp, spec.threads, spec.aa_everywhere);
         for x in v.rgb.iter_mut().chain(v.twobounce.iter_mut()) {
             *x *= o.exposure;
         }

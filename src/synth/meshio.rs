@@ -32,6 +32,29 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
     Ok(mesh)
 }
 
+/// Writes `mesh` as a binary little-endian PLY with vertex normals (what `tnvs-synth mesh`
+/// exports for other renderers), atomically.
+pub fn write_ply(path: &Path, mesh: &Mesh) -> Result<()> {
+    let mut b = format!(
+        "ply\nformat binary_little_endian 1.0\ncomment written by tnvs-synth\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        mesh.positions.len(),
+        mesh.triangles.len()
+    )
+    .into_bytes();
+    for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
+        for v in [p.x, p.y, p.z, n.x, n.y, n.z] {
+            b.extend(v.to_le_bytes());
+        }
+    }
+    for t in &mesh.triangles {
+        b.push(3);
+        for i in t {
+            b.extend((*i as i32).to_le_bytes());
+        }
+    }
+    crate::encode::atomic::write_atomically(path, |tmp| Ok(std::fs::write(tmp, &b)?))
+}
+
 fn fan(poly: &[u32], out: &mut Vec<[u32; 3]>) {
     for k in 1..poly.len().saturating_sub(1) {
         out.push([poly[0], poly[k], poly[k + 1]]);
@@ -260,6 +283,18 @@ mod tests {
             std::fs::write(&p, b).unwrap();
             check(&read_mesh(&p).unwrap());
         }
+    }
+
+    #[test]
+    fn written_ply_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = crate::synth::families::family_mesh("torus", 3).unwrap();
+        let p = dir.path().join("torus.ply");
+        write_ply(&p, &m).unwrap();
+        let back = read_mesh(&p).unwrap();
+        assert_eq!(back.triangles, m.triangles);
+        let worst = back.positions.iter().zip(&m.positions).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
+        assert!(worst < 1e-5, "{worst}");
     }
 
     #[test]

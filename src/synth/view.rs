@@ -49,8 +49,15 @@ fn r2(s: usize, rot: (f32, f32)) -> (f32, f32) {
     (x, y)
 }
 
-/// Traces one view of `shape` seen by `camera` in `env`, on `threads` threads (0 = all).
+/// Traces one view of `shape` seen by `camera` in `env`, on `threads` threads (0 = all),
+/// supersampling silhouette pixels only.
 pub fn render_view(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize) -> ViewLayers {
+    render_view_sampled(shape, camera, env, p, spp, threads, false)
+}
+
+/// [`render_view`], supersampling every pixel when `everywhere` (reference images: the
+/// refraction inside the object has detail finer than a pixel too).
+pub fn render_view_sampled(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize, everywhere: bool) -> ViewLayers {
     let (w, h) = (camera.width, camera.height);
     let spp = spp.max(1);
     let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
@@ -58,6 +65,9 @@ pub fn render_view(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TracePa
     // neighbours differs) get `spp` samples, the others one at their centre.
     let hit: Vec<bool> = (0..w * h).map(|k| shape.intersect(camera.eye, camera.to_world(camera.ray_cam(k % w, k / w)), 1e-4).is_some()).collect();
     let edge = |i: usize, j: usize| {
+        if everywhere {
+            return true;
+        }
         let c = hit[j * w + i];
         (j.saturating_sub(1)..(j + 2).min(h)).any(|y| (i.saturating_sub(1)..(i + 2).min(w)).any(|x| hit[y * w + x] != c))
     };
