@@ -23,7 +23,7 @@ use std::f32::consts::TAU;
 pub const FAMILIES: [&str; 8] = ["li", "jar", "vase", "bottle", "tumbler", "wineglass", "box", "torus"];
 
 /// Grid cells along each axis for the families meshed from a signed distance.
-pub const SDF_RESOLUTION: usize = 96;
+pub const SDF_RESOLUTION: usize = 72;
 
 /// The mesh of family `name` for `seed`, normalised to the unit sphere.
 pub fn family_mesh(name: &str, seed: u64) -> Result<Mesh> {
