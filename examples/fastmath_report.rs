@@ -29,13 +29,8 @@ fn max_errors() -> (f64, f64) {
 
 fn noisy(w: usize, h: usize) -> NormalMaps {
     let mut m = NormalMaps::background(w, h);
-    let mut s = 0x9e37_79b9_u32;
-    let mut r = || {
-        s ^= s << 13;
-        s ^= s >> 17;
-        s ^= s << 5;
-        s as f32 / u32::MAX as f32 * 2.0 - 1.0
-    };
+    let mut rng = tnvs::synth::rng::Rng::new(0x9e37_79b9);
+    let mut r = || rng.range(-1.0, 1.0);
     for j in 0..h {
         for i in 0..w {
             let n1 = Vec3::new(0.9 * r(), 0.9 * r(), 0.4 + 0.6 * r().abs());

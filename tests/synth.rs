@@ -127,13 +127,8 @@ use tnvs::synth::families::family_mesh;
 fn bvh_finds_the_same_nearest_hit_as_testing_every_triangle() {
     for (name, seed) in [("li", 1), ("wineglass", 1), ("torus", 2)] {
         let shape = MeshShape::new(family_mesh(name, seed).unwrap());
-        let mut s = 12345u32;
-        let mut r = || {
-            s ^= s << 13;
-            s ^= s >> 17;
-            s ^= s << 5;
-            s as f32 / u32::MAX as f32 * 2.0 - 1.0
-        };
+        let mut rng = tnvs::synth::rng::Rng::new(12345);
+        let mut r = || rng.range(-1.0, 1.0);
         let mut hits = 0;
         for _ in 0..300 {
             // From outside towards the middle, and from inside in any direction.
