@@ -38,24 +38,20 @@ pub fn radiance(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TracePara
 #[allow(clippy::too_many_arguments)]
 fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth: u32, weight: f32, p: &TraceParams, out: &mut [f32; 3], rays: &mut u32) {
     *rays += 1;
-    let Some(hit) = shape.intersect(o, d, EPS) else {
-        // Escaped (from inside only through numerical error on a closed surface).
-        let e = env.lookup(p.level, d);
-        for c in 0..3 {
-            out[c] += weight * e[c];
+    let hit = match shape.intersect(o, d, EPS) {
+        Some(hit) if depth < p.max_depth => hit,
+        // Escaped (from inside only through numerical error on a closed surface), or cut at
+        // the depth limit: the weight still carried — mostly light trapped by total internal
+        // reflection in thin walls, which in a real object leaves somewhere after many more
+        // bounces — reads the environment along the ray instead of being lost.
+        _ => {
+            let e = env.lookup(p.level, d);
+            for c in 0..3 {
+                out[c] += weight * e[c];
+            }
+            return;
         }
-        return;
     };
-    if depth >= p.max_depth {
-        // Cut: the weight still carried (mostly light trapped by total internal reflection in
-        // thin walls, which in a real object leaves somewhere after many more bounces) reads
-        // the environment along the ray instead of being lost.
-        let e = env.lookup(p.level, d);
-        for c in 0..3 {
-            out[c] += weight * e[c];
-        }
-        return;
-    }
     let x = o + hit.t * d;
     // The normal on the side the ray comes from, and the ratio of indices across. A mesh's
     // interpolated normal can tip past the ray near a silhouette: face it against the ray,
