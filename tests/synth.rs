@@ -197,6 +197,8 @@ fn tiny_spec(out: &std::path::Path, envs: Vec<std::path::PathBuf>) -> DatasetSpe
         spp: 1,
         aa_everywhere: false,
         depth: 6,
+        min_weight: 1e-2,
+        crop: None,
         ior: DEFAULT_IOR,
         fov: DEFAULT_FOV_DEG,
         views: vec![-1.0, 0.0, 1.0],
@@ -254,4 +256,80 @@ fn dataset_splits_by_shape_and_by_map_and_resumes() {
     other.seed = 6;
     let e = format!("{:#}", make_dataset(&other, true).unwrap_err());
     assert!(e.contains("other parameters"), "{e}");
+}
+
+#[test]
+fn a_window_at_frame_scale_is_that_block_of_the_frame() {
+    use tnvs::synth::view::{render_window, Window};
+    let env = procedural::test_sky(64, 32);
+    let cam = Camera::orbit(3.0, 40, 30, DEFAULT_FOV_DEG).unwrap();
+    let p = params(DEFAULT_IOR, 0);
+    let full = render_view(&UnitSphere, &cam, &env, &p, 1, 2);
+    let win = Window { x0: 7.0, y0: 4.0, scale: 1.0, width: 20, height: 15 };
+    let part = render_window(&UnitSphere, &cam, &win, &env, &p, 1, 2, false);
+    for j in 0..15 {
+        for i in 0..20 {
+            let (k, kf) = (j * 20 + i, (j + 4) * 40 + i + 7);
+            assert_eq!(part.normals.n1_at(k), full.normals.n1_at(kf), "({i}, {j})");
+            assert_eq!(part.normals.mask[k], full.normals.mask[kf]);
+            assert_eq!(part.rgb[3 * k..3 * k + 3], full.rgb[3 * kf..3 * kf + 3]);
+        }
+    }
+}
+
+#[test]
+fn dataset_crops_hold_every_view_around_the_object_and_the_maps_for_training() {
+    let dir = tempfile::tempdir().unwrap();
+    let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/env_sky.exr");
+    let envs: Vec<_> = (0..2)
+        .map(|k| {
+            let p = dir.path().join(format!("env{k}.exr"));
+            std::fs::copy(&golden, &p).unwrap();
+            p
+        })
+        .collect();
+    let out = dir.path().join("ds");
+    let mut spec = tiny_spec(&out, envs);
+    spec.count = 3;
+    spec.width = 48;
+    spec.height = 36;
+    spec.crop = Some(24);
+    make_dataset(&spec, true).unwrap();
+    let c = 24;
+    for i in 0..3 {
+        let d = out.join(format!("objects/{i:05}"));
+        let bytes = std::fs::read(d.join(tnvs::synth::dataset::CROPS_FILE)).unwrap();
+        assert_eq!(bytes.len(), 3 * 10 * c * c * 2, "views × channels × C² half floats");
+        let px: Vec<f32> = bytes.chunks(2).map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()).collect();
+        let done: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("done.json")).unwrap()).unwrap();
+        assert_eq!(done["crop"]["size"], 24);
+        for v in 0..3 {
+            let mask = &px[(v * 10 + 9) * c * c..(v * 10 + 10) * c * c];
+            let covered = mask.iter().filter(|&&m| m > 0.0).count();
+            assert!(covered > c * c / 5, "object {i} view {v}: {covered} covered pixels");
+            // The margin keeps the object off the crop's border.
+            let border = (0..c).flat_map(|t| [t, (c - 1) * c + t, t * c, t * c + c - 1]);
+            assert!(border.into_iter().all(|k| mask[k] == 0.0), "object {i} view {v} touches the border");
+            // Unit normals where covered (zero, the rendering layer's "background", only where
+            // the centre ray's refracted ray slips out of a coarse mesh), finite everywhere.
+            let n1x = &px[(v * 10 + 3) * c * c..];
+            let (mut zero, mut full) = (0, 0);
+            for k in (0..c * c).filter(|&k| mask[k] == 1.0) {
+                let n = Vec3::new(n1x[k], n1x[c * c + k], n1x[2 * c * c + k]);
+                full += 1;
+                if n == Vec3::ZERO {
+                    zero += 1;
+                } else {
+                    assert!((n.length() - 1.0).abs() < 2e-3, "{n}");
+                }
+            }
+            assert!(zero * 20 <= full, "object {i} view {v}: {zero} of {full} covered pixels without normals");
+            assert!(px.iter().all(|x| x.is_finite()));
+        }
+    }
+    // The environment maps, as the training twin reads them.
+    let index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("envs/index.json")).unwrap()).unwrap();
+    assert_eq!(index.as_array().unwrap().len(), 2);
+    let (w, h) = (index[0]["width"].as_u64().unwrap() as usize, index[0]["height"].as_u64().unwrap() as usize);
+    assert_eq!(std::fs::metadata(out.join("envs/00.f32")).unwrap().len() as usize, w * h * 12);
 }

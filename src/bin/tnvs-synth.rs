@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::render::DEFAULT_IOR;
+use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
 use tnvs::synth::{spec::ShapeSpec, trace::TraceParams};
 
 /// Ground-truth renders of glass objects: multi-bounce dielectric paths plus the layers the
@@ -73,9 +74,16 @@ struct DatasetArgs {
     /// antialiased too).
     #[arg(long)]
     aa_everywhere: bool,
-    /// Interfaces a path may meet before it is cut.
-    #[arg(long, default_value_t = 16)]
+    /// Interfaces a path may meet before it is cut (cut paths read the environment).
+    #[arg(long, default_value_t = DATASET_DEPTH)]
     depth: u32,
+    /// Tracer branches weighing less than this are dropped.
+    #[arg(long, default_value_t = DATASET_MIN_WEIGHT)]
+    min_weight: f32,
+    /// Store each view as a C×C crop around the object (what training reads); 0 = whole-frame
+    /// multi-layer EXRs at --size.
+    #[arg(long, default_value_t = 128)]
+    crop: usize,
     /// Refractive index of every object.
     #[arg(long, default_value_t = DEFAULT_IOR)]
     ior: f32,
@@ -111,6 +119,8 @@ fn dataset(a: DatasetArgs) -> Result<()> {
     ensure!((1..=4096).contains(&a.spp), "--spp: expected 1 to 4096 samples per pixel, got {}", a.spp);
     ensure!((1..=1000).contains(&a.depth), "--depth: expected 1 to 1000, got {}", a.depth);
     ensure!(a.count >= 1, "--count: expected at least 1 object");
+    ensure!(a.min_weight > 0.0 && a.min_weight < 1.0, "--min-weight: expected a weight in (0, 1), got {}", a.min_weight);
+    ensure!(a.crop == 0 || (8..=1024).contains(&a.crop), "--crop: expected 0 (whole frames) or 8 to 1024 pixels, got {}", a.crop);
     ensure!(a.test_fraction > 0.0 && a.test_fraction < 1.0, "--test-fraction: expected a fraction in (0, 1), got {}", a.test_fraction);
     tnvs::render::check_ior(a.ior)?;
     tnvs::camera::check_fov(a.fov)?;
@@ -130,6 +140,8 @@ fn dataset(a: DatasetArgs) -> Result<()> {
         spp: a.spp,
         aa_everywhere: a.aa_everywhere,
         depth: a.depth,
+        min_weight: a.min_weight,
+        crop: (a.crop > 0).then_some(a.crop),
         ior: a.ior,
         fov: a.fov,
         views,

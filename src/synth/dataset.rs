@@ -16,7 +16,7 @@ use super::bvh::MeshShape;
 use super::families::family_mesh;
 use super::rng::Rng;
 use super::trace::TraceParams;
-use super::view::render_view_sampled;
+use super::view::{render_window, Window};
 use crate::camera::Camera;
 use crate::encode::atomic::write_atomically;
 use crate::encode::still::planes_of;
@@ -24,7 +24,16 @@ use crate::envmap;
 use anyhow::{bail, ensure, Context, Result};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
+
+/// The dataset's tracer depth and pruning threshold. Measured with
+/// `cargo run --release --example prune_report -- assets/envmaps 1` against depth 32 and
+/// threshold 1e-5: light trapped by total internal reflection needs depth far more than faint
+/// branches need keeping (1e-2 / depth 32: 38.2 dB masked PSNR in 0.46 of the time of
+/// 1e-4 / depth 16, which scores 33.4 dB).
+pub const DATASET_DEPTH: u32 = 32;
+pub const DATASET_MIN_WEIGHT: f32 = 1e-2;
 
 /// Shape families and their share of the objects.
 pub const MIX: [(&str, f32); 8] =
@@ -42,6 +51,11 @@ pub struct DatasetSpec {
     /// Supersample every pixel, not only silhouettes.
     pub aa_everywhere: bool,
     pub depth: u32,
+    /// Tracer branches whose weight falls below this are dropped.
+    pub min_weight: f32,
+    /// `Some(C)`: store each view as a C×C crop around the object (what training reads,
+    /// DESIGN §5); `None`: whole-frame multi-layer EXRs.
+    pub crop: Option<usize>,
     pub ior: f32,
     pub fov: f32,
     /// View angles, degrees.
@@ -105,13 +119,16 @@ impl DatasetSpec {
     fn manifest(&self) -> Value {
         let test_envs = self.test_envs();
         json!({
-            "format": "tnvs-synth dataset 1",
+            "format": "tnvs-synth dataset 2",
             "seed": self.seed,
             "count": self.count,
             "size": [self.width, self.height],
             "spp": self.spp,
             "aa_everywhere": self.aa_everywhere,
             "depth": self.depth,
+            "min_weight": self.min_weight,
+            "crop": self.crop,
+            "crop_channels": CROP_CHANNELS,
             "ior": self.ior,
             "fov_deg": self.fov,
             "views_deg": self.views,
@@ -156,70 +173,181 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
     } else {
         write_atomically(&mpath, |tmp| Ok(std::fs::write(tmp, &text)?))?;
     }
+    export_envs(spec)?;
     let test_envs = spec.test_envs();
     let start = Instant::now();
-    let (mut done, mut skipped) = (0usize, 0usize);
-    for i in 0..spec.count {
-        let dir = spec.out.join(format!("objects/{i:05}"));
-        if dir.join("done.json").exists() {
-            skipped += 1;
-            continue;
-        }
-        let t0 = Instant::now();
-        let o = spec.object(i, &test_envs);
-        render_object(spec, &o, &dir).with_context(|| format!("object {i} ({}:{})", o.family, o.shape_seed))?;
-        done += 1;
-        if !quiet {
-            let per = start.elapsed().as_secs_f64() / done as f64;
-            eprintln!(
-                "[{}/{}] object {i:05} {}:{} ({}) {} views in {:.1} s; about {:.0} s left",
-                i + 1,
-                spec.count,
-                o.family,
-                o.shape_seed,
-                if o.test { "test" } else { "train" },
-                spec.views.len(),
-                t0.elapsed().as_secs_f64(),
-                per * (spec.count - i - 1) as f64
-            );
-        }
+    let todo: Vec<usize> = (0..spec.count).filter(|i| !spec.out.join(format!("objects/{i:05}/done.json")).exists()).collect();
+    let skipped = spec.count - todo.len();
+    // Objects, not pixels, are dealt to the workers: each object renders on one thread, so
+    // meshing, BVH building and EXR compression (serial within an object) overlap too.
+    let workers = if spec.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { spec.threads };
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let errors: Vec<anyhow::Error> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..workers.min(todo.len()).max(1))
+            .map(|_| {
+                s.spawn(|| -> Result<()> {
+                    loop {
+                        let k = next.fetch_add(1, Ordering::Relaxed);
+                        if k >= todo.len() || failed.load(Ordering::Relaxed) {
+                            return Ok(());
+                        }
+                        let i = todo[k];
+                        let dir = spec.out.join(format!("objects/{i:05}"));
+                        let t0 = Instant::now();
+                        let o = spec.object(i, &test_envs);
+                        if let Err(e) = render_object(spec, &o, &dir, 1) {
+                            failed.store(true, Ordering::Relaxed);
+                            return Err(e.context(format!("object {i} ({}:{})", o.family, o.shape_seed)));
+                        }
+                        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+                        if !quiet {
+                            let per = start.elapsed().as_secs_f64() / n as f64;
+                            eprintln!(
+                                "[{}/{}] object {i:05} {}:{} ({}) {} views in {:.1} s; about {:.0} s left",
+                                n + skipped,
+                                spec.count,
+                                o.family,
+                                o.shape_seed,
+                                if o.test { "test" } else { "train" },
+                                spec.views.len(),
+                                t0.elapsed().as_secs_f64(),
+                                per * (todo.len() - n) as f64
+                            );
+                        }
+                    }
+                })
+            })
+            .collect();
+        handles.into_iter().filter_map(|h| h.join().expect("a dataset worker panicked").err()).collect()
+    });
+    if let Some(e) = errors.into_iter().next() {
+        return Err(e);
     }
     if !quiet {
-        eprintln!("dataset: {done} object(s) rendered, {skipped} already there, in {:.1} s", start.elapsed().as_secs_f64());
+        eprintln!("dataset: {} object(s) rendered, {skipped} already there, in {:.1} s", done.into_inner(), start.elapsed().as_secs_f64());
     }
     Ok(())
 }
 
-fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path) -> Result<()> {
+fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let shape = MeshShape::new(family_mesh(o.family, o.shape_seed)?);
     let (env, _) = envmap::load(&spec.envs[o.env])?;
     let env = env.with_yaw(o.yaw_deg)?;
     let t0 = Instant::now();
-    let mut tir_pixels = 0usize;
-    let mut object_pixels = 0usize;
-    for &theta in &spec.views {
-        let cam = Camera::orbit(theta, spec.width, spec.height, spec.fov)?;
-        let level = env.level_for_footprint(cam.pixel_footprint_rad());
-        let p = TraceParams { ior: spec.ior, max_depth: spec.depth, min_weight: 1e-4, level };
-        let mut v = render_view_sampled(&shape, &cam, &env, &p, spec.spp, spec.threads, spec.aa_everywhere);
+    let cams: Vec<Camera> = spec.views.iter().map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov)).collect::<Result<_>>()?;
+    let windows: Vec<Window> = match spec.crop {
+        Some(c) => vec![crop_window(&shape, &cams, c); cams.len()],
+        None => cams.iter().map(Window::full).collect(),
+    };
+    let (mut tir_pixels, mut object_pixels, mut rays) = (0usize, 0usize, 0u64);
+    let mut crops: Vec<u8> = Vec::new();
+    for ((&theta, cam), win) in spec.views.iter().zip(&cams).zip(&windows) {
+        // The mip level follows the traced pixel's footprint, so a crop reads a coarser level.
+        let level = env.level_for_footprint(cam.pixel_footprint_rad() * win.scale);
+        let p = TraceParams { ior: spec.ior, max_depth: spec.depth, min_weight: spec.min_weight, level };
+        let mut v = render_window(&shape, cam, win, &env, &p, spec.spp, threads, spec.aa_everywhere);
         for x in v.rgb.iter_mut().chain(v.twobounce.iter_mut()) {
             *x *= o.exposure;
         }
         tir_pixels += v.tir.iter().filter(|&&t| t != 0.0).count();
         object_pixels += v.normals.mask.iter().filter(|&&m| m > 0.0).count();
+        rays += v.rays;
         let [r, g, b] = planes_of(&v.rgb);
+        if spec.crop.is_some() {
+            let n = v.normals.planes();
+            for plane in [&r[..], &g[..], &b[..], n[0], n[1], n[2], n[3], n[4], n[5], n[6]] {
+                crops.extend(plane.iter().flat_map(|&x| half::f16::from_f32(x).to_le_bytes()));
+            }
+            continue;
+        }
         let [tr, tg, tb] = planes_of(&v.twobounce);
         let mut ch: Vec<(&str, &[f32])> = crate::normals::CHANNELS.iter().copied().zip(v.normals.planes()).collect();
         ch.extend([("R", &r[..]), ("G", &g[..]), ("B", &b[..]), ("twobounce.R", &tr[..]), ("twobounce.G", &tg[..]), ("twobounce.B", &tb[..]), ("tir.Y", &v.tir[..])]);
         let path = dir.join(view_file(theta));
-        write_atomically(&path, |tmp| crate::exrio::write_as(tmp, spec.width, spec.height, &ch, exr::prelude::Compression::ZIP16, true))?;
+        write_atomically(&path, |tmp| crate::exrio::write_as(tmp, win.width, win.height, &ch, exr::prelude::Compression::ZIP16, true))?;
     }
+    if spec.crop.is_some() {
+        write_atomically(&dir.join(CROPS_FILE), |tmp| Ok(std::fs::write(tmp, &crops)?))?;
+    }
+    let w = windows[0];
     let stats = json!({
         "seconds": t0.elapsed().as_secs_f64(),
+        "rays": rays,
         "triangles": shape.triangle_count(),
         "tir_fraction_of_object_pixels": tir_pixels as f64 / object_pixels.max(1) as f64,
+        // Frame pixels: the crop covers [x0, x0 + side) × [y0, y0 + side) of every view.
+        "crop": spec.crop.map(|c| json!({ "x0": w.x0, "y0": w.y0, "side": w.scale * c as f32, "size": c })),
     });
     let text = serde_json::to_string_pretty(&stats)?;
     write_atomically(&dir.join("done.json"), |tmp| Ok(std::fs::write(tmp, &text)?))
+}
+
+/// Writes each environment map as training reads it (the twin of the rendering layer looks
+/// it up): `envs/NN.f32`, level 0 after sanitising, `[row][column][rgb]` little-endian f32,
+/// with `envs/index.json` giving the sizes. Maps already exported are kept.
+fn export_envs(spec: &DatasetSpec) -> Result<()> {
+    let dir = spec.out.join("envs");
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let mut index = Vec::new();
+    for (k, path) in spec.envs.iter().enumerate() {
+        let (env, _) = envmap::load(path)?;
+        let l = env.level(0);
+        let file = dir.join(format!("{k:02}.f32"));
+        if !file.exists() {
+            let mut bytes = Vec::with_capacity(l.width * l.height * 12);
+            for y in 0..l.height {
+                for x in 0..l.width {
+                    bytes.extend(l.texel(x, y).iter().flat_map(|c| c.to_le_bytes()));
+                }
+            }
+            write_atomically(&file, |tmp| Ok(std::fs::write(tmp, &bytes)?))?;
+        }
+        index.push(json!({ "index": k, "file": format!("{k:02}.f32"), "source": path.file_name().map(|f| f.to_string_lossy().into_owned()), "width": l.width, "height": l.height }));
+    }
+    let text = serde_json::to_string_pretty(&index)?;
+    write_atomically(&dir.join("index.json"), |tmp| Ok(std::fs::write(tmp, &text)?))
+}
+
+/// The crop file of an object: `[view][channel][row][column]` little-endian f16, channels
+/// [`CROP_CHANNELS`], views in the manifest's order, C×C each.
+pub const CROPS_FILE: &str = "crops.f16";
+
+/// The channels of a crop, in file order (`R G B` linear with the exposure applied; normals in
+/// each view's camera space, zero off the object; coverage).
+pub const CROP_CHANNELS: [&str; 10] = ["R", "G", "B", "N1.X", "N1.Y", "N1.Z", "N2.X", "N2.Y", "N2.Z", "mask.Y"];
+
+/// Margin around the object's bounding box, as a fraction of its larger side, on each side.
+pub const CROP_MARGIN: f32 = 0.08;
+
+/// One square window for all views of an object: the bounding box of the union of its masks
+/// (found on a half-resolution hit map), plus [`CROP_MARGIN`], sampled at `c`×`c`. One window
+/// for every view, as the networks see it: the crop follows the source mask and stays fixed
+/// while the view moves.
+fn crop_window(shape: &MeshShape, cams: &[Camera], c: usize) -> Window {
+    use super::shape::Shape;
+    let (w, h) = (cams[0].width, cams[0].height);
+    let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
+    for cam in cams {
+        for j in (0..h).step_by(2) {
+            for i in (0..w).step_by(2) {
+                if shape.intersect(cam.eye, cam.to_world(cam.ray_cam(i, j)), 1e-4).is_some() {
+                    // The 2×2 block this sample stands for, widened by one sample either way.
+                    x_lo = x_lo.min(i as f32 - 2.0);
+                    x_hi = x_hi.max(i as f32 + 4.0);
+                    y_lo = y_lo.min(j as f32 - 2.0);
+                    y_hi = y_hi.max(j as f32 + 4.0);
+                }
+            }
+        }
+    }
+    if x_lo > x_hi {
+        // Nothing seen (a degenerate shape): the frame's central square.
+        (x_lo, x_hi, y_lo, y_hi) = ((w as f32 - h as f32) / 2.0, (w as f32 + h as f32) / 2.0, 0.0, h as f32);
+    }
+    let side = (x_hi - x_lo).max(y_hi - y_lo) * (1.0 + 2.0 * CROP_MARGIN);
+    let (cx, cy) = ((x_lo + x_hi) / 2.0, (y_lo + y_hi) / 2.0);
+    Window { x0: cx - side / 2.0, y0: cy - side / 2.0, scale: side / c as f32, width: c, height: c }
 }

@@ -6,7 +6,7 @@
 //! limit (along its last direction). The result is deterministic (no random numbers); only
 //! the pruned faint branches lose energy, which the white-environment tests bound.
 
-use super::shape::Shape;
+use super::shape::{Hit, Shape};
 use crate::envmap::EnvMap;
 use crate::optics::{fresnel_dielectric, reflect, refract};
 use glam::Vec3;
@@ -29,16 +29,32 @@ const EPS: f32 = 1e-4;
 /// Radiance arriving along the world ray `o + t·d` (unit `d`, `o` outside the object), and
 /// the number of rays the path tree cast.
 pub fn radiance(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams) -> ([f32; 3], u32) {
+    radiance_known(shape, env, o, d, p, Known::default())
+}
+
+/// Intersections already found for the first two segments of a path (the pixel-centre ray's
+/// hit map and two-bounce path find them first): the tracer reuses them instead of casting
+/// those rays again. `None` = not known, `Some(None)` = known to miss.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Known {
+    /// The first ray's intersection.
+    pub first: Option<Option<Hit>>,
+    /// The intersection of the ray refracted into the object at the first hit.
+    pub refracted: Option<Option<Hit>>,
+}
+
+/// [`radiance`] reusing intersections already found (same result, fewer rays cast).
+pub fn radiance_known(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams, known: Known) -> ([f32; 3], u32) {
     let mut out = [0.0; 3];
     let mut rays = 0;
-    trace(shape, env, o, d, false, 0, 1.0, p, &mut out, &mut rays);
+    trace(shape, env, o, d, false, 0, 1.0, p, &mut out, &mut rays, known);
     (out, rays)
 }
 
 #[allow(clippy::too_many_arguments)]
-fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth: u32, weight: f32, p: &TraceParams, out: &mut [f32; 3], rays: &mut u32) {
+fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth: u32, weight: f32, p: &TraceParams, out: &mut [f32; 3], rays: &mut u32, known: Known) {
     *rays += 1;
-    let hit = match shape.intersect(o, d, EPS) {
+    let hit = match known.first.unwrap_or_else(|| shape.intersect(o, d, EPS)) {
         Some(hit) if depth < p.max_depth => hit,
         // Escaped (from inside only through numerical error on a closed surface), or cut at
         // the depth limit: the weight still carried — mostly light trapped by total internal
@@ -62,11 +78,12 @@ fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth:
     let t = refract(d, n, eta);
     let f = if t.is_none() { 1.0 } else { f };
     if weight * f >= p.min_weight {
-        trace(shape, env, x + EPS * n, reflect(d, n).normalize(), inside, depth + 1, weight * f, p, out, rays);
+        trace(shape, env, x + EPS * n, reflect(d, n).normalize(), inside, depth + 1, weight * f, p, out, rays, Known::default());
     }
     if let Some(t) = t {
         if weight * (1.0 - f) >= p.min_weight {
-            trace(shape, env, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, out, rays);
+            let known = Known { first: known.refracted, refracted: None };
+            trace(shape, env, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, out, rays, known);
         }
     }
 }
@@ -95,15 +112,23 @@ pub struct TwoBounce {
 
 /// The two-bounce path of the world ray `o + t·d`, or `None` if it misses the object.
 pub fn two_bounce(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams) -> Option<TwoBounce> {
-    let h1 = shape.intersect(o, d, EPS)?;
+    two_bounce_known(shape, env, o, d, p, shape.intersect(o, d, EPS)).0
+}
+
+/// [`two_bounce`] given the first ray's intersection `h1`; also returns the intersection of
+/// the refracted ray (for [`Known::refracted`]), `None` when it was not cast.
+pub fn two_bounce_known(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams, h1: Option<Hit>) -> (Option<TwoBounce>, Option<Option<Hit>>) {
+    let Some(h1) = h1 else { return (None, None) };
     let x1 = o + h1.t * d;
     let n1 = face_against(h1.normal, d);
     let eta = 1.0 / p.ior;
     let f1 = fresnel_dielectric(-d.dot(n1), eta);
     let er = env.lookup(p.level, reflect(d, n1));
     let mut rad = er.map(|c| f1 * c);
-    let t1 = refract(d, n1, eta)?.normalize();
-    let h2 = shape.intersect(x1 - EPS * n1, t1, EPS)?;
+    let Some(t1) = refract(d, n1, eta) else { return (None, None) };
+    let t1 = t1.normalize();
+    let h2 = shape.intersect(x1 - EPS * n1, t1, EPS);
+    let Some(h2) = h2 else { return (None, Some(None)) };
     let n2 = face_against(-h2.normal, t1);
     let tir = match refract(t1, n2, p.ior) {
         Some(t2) => {
@@ -116,5 +141,5 @@ pub fn two_bounce(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TracePa
         }
         None => true,
     };
-    Some(TwoBounce { n1, n2, radiance: rad, tir })
+    (Some(TwoBounce { n1, n2, radiance: rad, tir }), Some(Some(h2)))
 }

@@ -14,7 +14,8 @@
 //!   this file's own `N1`/`N2`/`mask` reproduces it.
 
 use super::shape::Shape;
-use super::trace::{radiance, two_bounce, TraceParams};
+use super::shape::Hit;
+use super::trace::{radiance, radiance_known, two_bounce_known, Known, TraceParams};
 use crate::camera::Camera;
 use crate::envmap::EnvMap;
 use crate::normals::NormalMaps;
@@ -49,6 +50,31 @@ fn r2(s: usize, rot: (f32, f32)) -> (f32, f32) {
     (x, y)
 }
 
+/// The part of a camera's frame that is traced: window pixel (i, j) spans the frame positions
+/// `x0 + [i, i+1)·scale`, `y0 + [j, j+1)·scale` (frame pixels, continuous). The whole frame is
+/// `x0 = y0 = 0`, `scale = 1`; a dataset crop is a square around the object sampled at the
+/// network's resolution, so only what training reads is traced (DESIGN §3, §5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    pub x0: f32,
+    pub y0: f32,
+    pub scale: f32,
+    pub width: usize,
+    pub height: usize,
+}
+
+impl Window {
+    /// The whole frame of `camera`, one window pixel per frame pixel.
+    pub fn full(camera: &Camera) -> Self {
+        Window { x0: 0.0, y0: 0.0, scale: 1.0, width: camera.width, height: camera.height }
+    }
+
+    /// The world direction through window position (x, y) (window pixels, continuous).
+    fn ray(&self, camera: &Camera, x: f32, y: f32) -> glam::Vec3 {
+        camera.to_world(camera.ray_cam_at(self.x0 + x * self.scale, self.y0 + y * self.scale))
+    }
+}
+
 /// Traces one view of `shape` seen by `camera` in `env`, on `threads` threads (0 = all),
 /// supersampling silhouette pixels only.
 pub fn render_view(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize) -> ViewLayers {
@@ -58,12 +84,20 @@ pub fn render_view(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TracePa
 /// [`render_view`], supersampling every pixel when `everywhere` (reference images: the
 /// refraction inside the object has detail finer than a pixel too).
 pub fn render_view_sampled(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize, everywhere: bool) -> ViewLayers {
-    let (w, h) = (camera.width, camera.height);
+    render_window(shape, camera, &Window::full(camera), env, p, spp, threads, everywhere)
+}
+
+/// [`render_view_sampled`] over a window of the frame (see [`Window`]).
+#[allow(clippy::too_many_arguments)]
+pub fn render_window(shape: &dyn Shape, camera: &Camera, win: &Window, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize, everywhere: bool) -> ViewLayers {
+    let (w, h) = (win.width, win.height);
     let spp = spp.max(1);
     let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
     // Which pixel centres see the object: pixels on a silhouette (any of their eight
     // neighbours differs) get `spp` samples, the others one at their centre.
-    let hit: Vec<bool> = (0..w * h).map(|k| shape.intersect(camera.eye, camera.to_world(camera.ray_cam(k % w, k / w)), 1e-4).is_some()).collect();
+    let hits: Vec<Option<Hit>> = (0..w * h).map(|k| shape.intersect(camera.eye, win.ray(camera, (k % w) as f32 + 0.5, (k / w) as f32 + 0.5), 1e-4)).collect();
+    let hit: Vec<bool> = hits.iter().map(Option::is_some).collect();
+    let hits = &hits;
     let edge = |i: usize, j: usize| {
         if everywhere {
             return true;
@@ -77,7 +111,7 @@ pub fn render_view_sampled(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: 
         let handles: Vec<_> = (0..threads.min(h))
             .map(|t| {
                 s.spawn(move || {
-                    (t..h).step_by(threads).map(|j| (j, trace_row(shape, camera, env, p, spp, j, edge))).collect::<Vec<_>>()
+                    (t..h).step_by(threads).map(|j| (j, trace_row(shape, camera, win, env, p, spp, j, edge, &hits[j * w..(j + 1) * w]))).collect::<Vec<_>>()
                 })
             })
             .collect();
@@ -113,18 +147,26 @@ struct Pixel {
     rays: u32,
 }
 
-fn trace_row(shape: &dyn Shape, cam: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, j: usize, edge: &dyn Fn(usize, usize) -> bool) -> Vec<Pixel> {
-    (0..cam.width)
+#[allow(clippy::too_many_arguments)]
+fn trace_row(shape: &dyn Shape, cam: &Camera, win: &Window, env: &EnvMap, p: &TraceParams, spp: usize, j: usize, edge: &dyn Fn(usize, usize) -> bool, centre_hits: &[Option<Hit>]) -> Vec<Pixel> {
+    (0..win.width)
         .map(|i| {
             let o = cam.eye;
-            let rot = pixel_rotation(j * cam.width + i);
+            let rot = pixel_rotation(j * win.width + i);
             let (mut rgb, mut hits, mut rays) = ([0.0_f32; 3], 0usize, 0u32);
             let spp = if edge(i, j) { spp } else { 1 };
+            // The pixel-centre ray's two-bounce path first: its intersections (and the hit
+            // map's) are the first two segments of the centre sample's full path too.
+            let d = win.ray(cam, i as f32 + 0.5, j as f32 + 0.5);
+            let (tb, refracted) = two_bounce_known(shape, env, o, d, p, centre_hits[i]);
             for s in 0..spp {
                 // One sample sits at the pixel centre; a silhouette pixel's spread over it.
-                let (sx, sy) = if spp == 1 { (0.5, 0.5) } else { r2(s, rot) };
-                let d = cam.to_world(cam.ray_cam_at(i as f32 + sx, j as f32 + sy));
-                let (l, n) = radiance(shape, env, o, d, p);
+                let (l, n) = if spp == 1 {
+                    radiance_known(shape, env, o, d, p, Known { first: Some(centre_hits[i]), refracted })
+                } else {
+                    let (sx, sy) = r2(s, rot);
+                    radiance(shape, env, o, win.ray(cam, i as f32 + sx, j as f32 + sy), p)
+                };
                 // A path that met the object cast more than its first ray.
                 hits += (n > 1) as usize;
                 rays += n;
@@ -133,9 +175,8 @@ fn trace_row(shape: &dyn Shape, cam: &Camera, env: &EnvMap, p: &TraceParams, spp
                 }
             }
             let coverage = hits as f32 / spp as f32;
-            let d = cam.to_world(cam.ray_cam(i, j));
             let bg = env.lookup(p.level, d);
-            match two_bounce(shape, env, o, d, p) {
+            match tb {
                 Some(tb) if coverage > 0.0 => {
                     let twobounce = [0, 1, 2].map(|c| coverage * tb.radiance[c] + (1.0 - coverage) * bg[c]);
                     Pixel { n1: cam.to_camera(tb.n1), n2: cam.to_camera(tb.n2), coverage, rgb, twobounce, tir: tb.tir, rays }

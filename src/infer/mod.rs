@@ -1,0 +1,201 @@
+//! The two networks, run with tract: **S1** (photo crop + mask → `N1`, `N2`) and **S2** split
+//! in two, an **encoder** (source `N1`, `N2` + mask → five skip tensors, [`S2Features`]) that runs
+//! once per input and a **decoder** (features + view change `Δθ` → target `tN1`, `tN2` and
+//! coverage mask) that runs once per target angle (DESIGN §3: only the view-dependent work is
+//! repeated).
+//!
+//! Terms. A *crop* is the S×S square ([`SIZE`]) the networks see, resized from the frame around
+//! the mask. Tensors cross this API as plain planar f32 slices in row-major order, batch 1:
+//! an image is `3·S·S` (linear RGB planes, ≥ 0), a mask `S·S` (coverage in [0, 1]), a normal map
+//! `6·S·S` (N1 x, y, z then N2 x, y, z planes; unit vectors in the source camera space, DESIGN
+//! §2; zero off the object). `Δθ` is the orbit angle target − source in degrees. A *variant* is
+//! one folder of the three graphs (`f32/`, `int8w/`, `int8/`, see `models/train/export.py`,
+//! whose docstring is the I/O contract; [`Networks::from_dir`] checks every graph against it).
+//!
+//! Each graph is parsed, checked, optimized and planned once ([`Networks::from_bytes`]); a call
+//! then only builds input tensors and runs the plan. [`Networks`] is `Send + Sync`, so pipeline
+//! stages on different threads can share one (each call makes its own tract state).
+//!
+//! Threads: tract runs a plan on the calling thread unless the plan is given a thread pool;
+//! [`Options::threads`] > 1 gives all three plans one pool of that many threads for their
+//! matrix products (tract's `multithread-mm`). The default is 1: on two cores the pipeline's
+//! other stages (rendering, encoding) run beside the networks.
+
+mod embedded;
+mod fixed;
+mod graphs;
+
+use std::path::Path;
+
+use anyhow::{ensure, Context, Result};
+use tract_onnx::prelude::*;
+
+pub use fixed::{fixed_inputs, FixedInputs};
+use graphs::{GraphSpec, Io, Plan, DECODER, DTHETA, ENCODER, IMAGE, MASK, NORMALS, S1, SKIPS};
+
+/// Side of the square crop every network takes and returns (`nets.SIZE`).
+pub const SIZE: usize = 128;
+
+/// The file names of one variant folder, in [`Networks::from_bytes`] order.
+pub const FILES: [&str; 3] = [S1.file, ENCODER.file, DECODER.file];
+
+/// How the plans are built.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Threads for tract's matrix products, shared by the three plans; 1 runs on the caller's
+    /// thread.
+    pub threads: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options { threads: 1 }
+    }
+}
+
+/// S1, the S2 encoder and the S2 decoder, optimized and runnable.
+#[derive(Debug, Clone)]
+pub struct Networks {
+    s1: Plan,
+    enc: Plan,
+    dec: Plan,
+}
+
+/// The S2 encoder's output for one input view: the five skip tensors the decoder takes at every
+/// target angle. Cloning is cheap (the tensors are shared).
+#[derive(Debug, Clone)]
+pub struct S2Features {
+    skips: [TValue; 5],
+}
+
+impl Networks {
+    /// Loads the three graphs from ONNX bytes (S1, S2 encoder, S2 decoder) with default
+    /// [`Options`].
+    pub fn from_bytes(s1: &[u8], enc: &[u8], dec: &[u8]) -> Result<Networks> {
+        Self::from_bytes_with(s1, enc, dec, &Options::default())
+    }
+
+    /// Loads the three graphs from ONNX bytes with the given options.
+    pub fn from_bytes_with(s1: &[u8], enc: &[u8], dec: &[u8], options: &Options) -> Result<Networks> {
+        ensure!(options.threads >= 1, "threads: must be at least 1, got 0");
+        // One pool for the three plans: they never run at once inside one pipeline stage, and
+        // separate pools would oversubscribe two cores.
+        let executor = (options.threads > 1).then(|| {
+            tract_onnx::prelude::multithread::Executor::multithread_with_name(options.threads, "tnvs-infer")
+        });
+        let load = |spec: &GraphSpec, bytes: &[u8]| graphs::load(spec, bytes, executor.as_ref());
+        Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)? })
+    }
+
+    /// Loads `s1.onnx`, `s2_encoder.onnx` and `s2_decoder.onnx` from a variant folder.
+    pub fn from_dir(dir: &Path) -> Result<Networks> {
+        Self::from_dir_with(dir, &Options::default())
+    }
+
+    /// [`Networks::from_dir`] with the given options.
+    pub fn from_dir_with(dir: &Path, options: &Options) -> Result<Networks> {
+        let read = |name: &str| {
+            let path = dir.join(name);
+            std::fs::read(&path).with_context(|| format!("reading {} (the {name} of a tnvs model folder)", path.display()))
+        };
+        let [s1, enc, dec] = FILES.map(read);
+        let (s1, enc, dec) = (s1?, enc?, dec?);
+        Self::from_bytes_with(&s1, &enc, &dec, options)
+            .with_context(|| format!("loading the networks in {}", dir.display()))
+    }
+
+    /// The networks compiled into the binary (DESIGN §4).
+    pub fn embedded() -> Result<Networks> {
+        let [s1, enc, dec] = embedded::models().context(
+            "this build of tnvs has no embedded networks: point it to a model folder (s1.onnx, \
+             s2_encoder.onnx, s2_decoder.onnx)",
+        )?;
+        Self::from_bytes(s1, enc, dec).context("loading the embedded networks")
+    }
+
+    /// S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → `N1`, `N2` (`6·S·S`).
+    pub fn s1(&self, image: &[f32], mask: &[f32]) -> Result<Vec<f32>> {
+        let out = run(&self.s1, &S1, &[tensor(&IMAGE, image)?, tensor(&MASK, mask)?])?;
+        to_vec(&S1, &NORMALS, &out[0])
+    }
+
+    /// The view-independent half of S2: source normals (`6·S·S`) and mask (`S·S`) → features.
+    pub fn s2_encode(&self, normals: &[f32], mask: &[f32]) -> Result<S2Features> {
+        let out = run(&self.enc, &ENCODER, &[tensor(&NORMALS, normals)?, tensor(&MASK, mask)?])?;
+        let skips: [TValue; 5] = out
+            .into_iter()
+            .collect::<Vec<_>>()
+            .try_into()
+            .map_err(|v: Vec<TValue>| anyhow::anyhow!("{}: gave {} outputs, expected 5", ENCODER.file, v.len()))?;
+        Ok(S2Features { skips })
+    }
+
+    /// The per-angle half of S2: features and `Δθ` (degrees, target − source) → the target
+    /// view's `tN1`, `tN2` (`6·S·S`) and coverage mask (`S·S`, in [0, 1]).
+    pub fn s2_decode(&self, features: &S2Features, dtheta_deg: f32) -> Result<(Vec<f32>, Vec<f32>)> {
+        ensure!(dtheta_deg.is_finite(), "S2 decoder: Δθ must be a finite angle in degrees, got {dtheta_deg}");
+        let mut inputs: Vec<TValue> = features.skips.to_vec();
+        inputs.push(tensor(&DTHETA, &[dtheta_deg])?);
+        let out = run(&self.dec, &DECODER, &inputs)?;
+        Ok((to_vec(&DECODER, &NORMALS, &out[0])?, to_vec(&DECODER, &MASK, &out[1])?))
+    }
+}
+
+/// A batch-1 tensor of the contract shape from a planar slice, refusing a wrong length.
+fn tensor(io: &Io, data: &[f32]) -> Result<TValue> {
+    ensure!(
+        data.len() == io.len(),
+        "`{}`: expected {} values ({:?} planar f32), got {}",
+        io.name,
+        io.len(),
+        io.shape,
+        data.len()
+    );
+    Ok(Tensor::from_shape(io.shape, data)?.into())
+}
+
+fn run(plan: &Plan, spec: &GraphSpec, inputs: &[TValue]) -> Result<TVec<TValue>> {
+    let out = plan.run(inputs.iter().cloned().collect()).with_context(|| format!("running {}", spec.file))?;
+    ensure!(out.len() == spec.outputs.len(), "{}: gave {} outputs, expected {}", spec.file, out.len(), spec.outputs.len());
+    Ok(out)
+}
+
+fn to_vec(spec: &GraphSpec, io: &Io, value: &TValue) -> Result<Vec<f32>> {
+    let view = value.try_as_plain_ram().with_context(|| format!("{}: reading output `{}`", spec.file, io.name))?;
+    let data = view.as_slice::<f32>().with_context(|| format!("{}: output `{}` is not f32", spec.file, io.name))?;
+    ensure!(
+        data.len() == io.len(),
+        "{}: output `{}` has {} values, expected {} ({:?})",
+        spec.file,
+        io.name,
+        data.len(),
+        io.len(),
+        io.shape
+    );
+    Ok(data.to_vec())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn contract_lengths() {
+        assert_eq!(IMAGE.len(), 3 * SIZE * SIZE);
+        assert_eq!(NORMALS.len(), 6 * SIZE * SIZE);
+        assert_eq!(SKIPS.iter().map(Io::len).sum::<usize>(), 16 * 128 * 128 + 32 * 64 * 64 + 64 * 32 * 32 + 96 * 16 * 16 + 128 * 8 * 8);
+    }
+
+    #[test]
+    fn wrong_length_names_the_tensor() {
+        let err = tensor(&MASK, &[0.0; 10]).unwrap_err().to_string();
+        assert!(err.contains("`mask`") && err.contains("16384") && err.contains("got 10"), "{err}");
+    }
+
+    #[test]
+    fn networks_are_shareable_across_threads() {
+        fn send_sync<T: Send + Sync>() {}
+        send_sync::<Networks>();
+        send_sync::<S2Features>();
+    }
+}
