@@ -46,6 +46,16 @@ impl Camera {
         Self::look_at(eye, Vec3::ZERO, Vec3::Y, width, height, fov_deg)
     }
 
+    /// The source camera (θ = 0) turned by `theta_deg` about the vertical axis through
+    /// `pivot` (world space): the orbit of an object that is not at the frame's centre. With
+    /// `pivot` at the origin this is [`Camera::orbit`] (up to rounding).
+    pub fn orbit_about(pivot: Vec3, theta_deg: f32, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
+        ensure!(theta_deg.is_finite(), "view angle: expected a finite number of degrees, got {theta_deg}");
+        let source = Self::orbit(0.0, width, height, fov_deg)?;
+        let r = Mat3::from_rotation_y(theta_deg.to_radians());
+        Ok(Camera { eye: pivot + r * (source.eye - pivot), to_world: r * source.to_world, ..source })
+    }
+
     /// A camera at `eye` looking at `centre`; columns `x = normalize(up × z)`, `y = z × x`,
     /// `z = normalize(eye − centre)`.
     pub fn look_at(eye: Vec3, centre: Vec3, up: Vec3, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
@@ -109,6 +119,21 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn orbit_about_the_origin_is_the_orbit() {
+        for theta in [-9.0f32, 0.0, 4.5] {
+            let a = Camera::orbit(theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
+            let b = Camera::orbit_about(Vec3::ZERO, theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
+            assert!((a.eye - b.eye).length() < 1e-5 && a.to_world.abs_diff_eq(b.to_world, 1e-5), "θ = {theta}");
+        }
+        // About another pivot the pivot stays where it is in every view's image.
+        let pivot = Vec3::new(0.4, -0.2, 0.3);
+        let src = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        let want = src.to_camera(pivot - src.eye).normalize();
+        let c = Camera::orbit_about(pivot, 7.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        assert!((c.to_camera(pivot - c.eye).normalize() - want).length() < 1e-5);
+    }
 
     fn close(a: Vec3, b: Vec3) -> bool {
         (a - b).length() < 1e-6

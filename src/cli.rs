@@ -8,18 +8,128 @@ use anyhow::{ensure, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
-/// Novel views of a transparent object from a single photo.
+/// Novel views of a transparent object from a single photo:
+/// `tnvs in.png --mask m.png --env room.exr -o out.gif`.
 #[derive(Debug, Parser)]
-#[command(name = "tnvs", version, about, long_about = None)]
+#[command(name = "tnvs", version, about, long_about = None, args_conflicts_with_subcommands = true)]
 pub struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub clip: ClipArgs,
 }
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Render one view from a normal-map EXR with the two-bounce rendering layer.
     Shade(ShadeArgs),
+    /// Write the predicted normal maps (S1, or S1 + S2 at --angle) as a normal-map EXR.
+    Normals(NormalsArgs),
+    /// Run many clips from a job file, the networks loaded once.
+    Batch(BatchArgs),
+}
+
+/// The main job: a clip of novel views (or an IoR sweep, or a relighting sequence).
+#[derive(Debug, Clone, Args)]
+pub struct ClipArgs {
+    /// The photo: PNG, JPEG, WebP or OpenEXR; `-` reads standard input.
+    pub input: Option<String>,
+    /// The object's mask (white on black, same size as the photo); default: the photo's alpha.
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Environment map(s) to render in (equirectangular EXR/HDR/PNG/JPEG); several give a
+    /// relighting sequence at one view; default: an embedded procedural sky.
+    #[arg(long)]
+    pub env: Vec<PathBuf>,
+    /// Output: .gif, .mp4, frames/%03d.png, frames/%03d.exr (linear), or - (with --format).
+    #[arg(short = 'o', long = "output")]
+    pub output: Option<String>,
+    /// Format on standard output (-o -): gif, mp4 or png.
+    #[arg(long)]
+    pub format: Option<String>,
+    /// View angles START:END:STEP in degrees (or one angle); frame k is START + k·STEP.
+    #[arg(long, allow_hyphen_values = true)]
+    pub angles: Option<String>,
+    /// Play the angles forward then back (a seamless loop).
+    #[arg(long)]
+    pub pingpong: bool,
+    /// Frames per second.
+    #[arg(long, default_value_t = 12.0)]
+    pub fps: f32,
+    /// Refractive index; several (1.3,1.5,1.7) or a range (1.2:1.8:0.1) sweep it at one view.
+    #[arg(long, default_value = "1.4723")]
+    pub ior: String,
+    /// Horizontal field of view of the photo, degrees.
+    #[arg(long, default_value_t = DEFAULT_FOV_DEG)]
+    pub fov: f32,
+    /// Linear factor on the rendered radiance; default: the environment made as bright as the
+    /// photo's background.
+    #[arg(long)]
+    pub exposure: Option<f32>,
+    /// Output size WIDTHxHEIGHT (default: the photo's).
+    #[arg(long)]
+    pub size: Option<String>,
+    /// Shading of total-internal-reflection pixels.
+    #[arg(long, value_enum, default_value_t = TirArg::ReflectInside)]
+    pub tir: TirArg,
+    /// Threads for rendering and inference (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Folder with s1.onnx, s2_encoder.onnx, s2_decoder.onnx to use instead of the embedded ones.
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// GIF through the built-in encoder even when ffmpeg is there.
+    #[arg(long)]
+    pub no_ffmpeg: bool,
+    /// No progress and no notes on stderr (errors still).
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// Print a JSON summary (frames, timings per stage, output): on stdout, or on stderr when
+    /// the clip itself goes to stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct NormalsArgs {
+    /// The photo (PNG, JPEG, WebP, EXR, or - for standard input).
+    pub input: String,
+    /// The object's mask; default: the photo's alpha.
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Predict the normals at this view (S1 + S2); 0 = the photo's view (S1 only).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub angle: f32,
+    /// Horizontal field of view of the photo, degrees.
+    #[arg(long, default_value_t = DEFAULT_FOV_DEG)]
+    pub fov: f32,
+    /// Models folder (default: embedded).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// Output normal-map EXR (N1, N2, mask), readable by `tnvs shade`.
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BatchArgs {
+    /// Job file: one job per line, tab-separated `input mask env output [options]` (`-` for
+    /// no mask / the default environment; options as on the command line); `#` comments.
+    #[arg(value_name = "JOBS.tsv")]
+    pub file: PathBuf,
+    /// Jobs run at once.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Run only slice I of N (1-based, `I/N`): lines I, I+N, I+2N, … of the job file.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Models folder (default: embedded).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    #[arg(short, long)]
+    pub quiet: bool,
 }
 
 /// What total-internal-reflection (M_err) pixels are shaded with.
@@ -31,7 +141,7 @@ pub enum TirArg {
     ReflectInside,
 }
 
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct ShadeArgs {
     /// Normal-map EXR with channels N1.X N1.Y N1.Z N2.X N2.Y N2.Z mask.Y (camera space of the view).
     pub normals: PathBuf,
@@ -111,4 +221,47 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
             quiet: a.quiet,
         })
     }
+}
+
+/// Parses `WIDTHxHEIGHT` (each 1 to 16384) for `flag`.
+pub fn parse_size(flag: &str, s: &str) -> Result<(usize, usize)> {
+    let parsed = s.split_once(['x', 'X']).and_then(|(w, h)| Some((w.trim().parse::<usize>().ok()?, h.trim().parse::<usize>().ok()?)));
+    match parsed {
+        Some((w, h)) if (1..=16384).contains(&w) && (1..=16384).contains(&h) => Ok((w, h)),
+        _ => anyhow::bail!("{flag}: expected WIDTHxHEIGHT with each side 1 to 16384, such as 480x360; got {s:?}"),
+    }
+}
+
+/// The most frames one clip may have.
+pub const MAX_FRAMES: usize = 1000;
+
+/// Parses `START:END:STEP` (degrees, STEP > 0, START ≤ END, at most [`MAX_FRAMES`] values)
+/// or a single number, for `flag`.
+pub fn parse_range(flag: &str, s: &str, example: &str) -> Result<Vec<f32>> {
+    let parts: Option<Vec<f32>> = s.split(':').map(|p| p.trim().parse::<f32>().ok().filter(|v| v.is_finite())).collect();
+    let Some(parts) = parts else { anyhow::bail!("{flag}: expected START:END:STEP such as {example}, or one number; got {s:?}") };
+    match parts[..] {
+        [one] => Ok(vec![one]),
+        [start, end, step] => {
+            ensure!(step > 0.0, "{flag}: STEP must be > 0, got {step} in {s:?}");
+            ensure!(end >= start, "{flag}: expected START ≤ END, got {s:?}");
+            let n = ((end - start) / step + 1e-4).floor() + 1.0;
+            ensure!(n <= MAX_FRAMES as f32, "{flag}: {s:?} gives {n} frames; at most {MAX_FRAMES} are allowed");
+            Ok((0..n as usize).map(|k| start + k as f32 * step).collect())
+        }
+        _ => anyhow::bail!("{flag}: expected START:END:STEP such as {example}, or one number; got {s:?}"),
+    }
+}
+
+/// Parses `--ior`: one value, a comma-separated list, or `START:END:STEP`.
+pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
+    let v = if s.contains(',') {
+        s.split(',').map(|p| p.trim().parse::<f32>().map_err(|_| anyhow::anyhow!("--ior: expected numbers such as 1.3,1.5,1.7; got {s:?}"))).collect::<Result<Vec<_>>>()?
+    } else {
+        parse_range("--ior", s, "1.2:1.8:0.1")?
+    };
+    for &ior in &v {
+        crate::render::check_ior(ior)?;
+    }
+    Ok(v)
 }

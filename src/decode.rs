@@ -35,12 +35,37 @@ pub fn decode_linear(path: &Path) -> Result<LinearImage> {
     if is_exr(path)? {
         return from_exr(path);
     }
-    let mut reader = image::ImageReader::open(path)
+    let reader = image::ImageReader::open(path)
         .with_context(|| format!("{}: cannot open", path.display()))?
         .with_guessed_format()
         .with_context(|| format!("{}: cannot read", path.display()))?;
+    decode_with_limits(reader, &path.display().to_string())
+}
+
+/// [`decode_linear`] of an image held in memory (standard input); `what` names it in errors.
+pub fn decode_linear_bytes(bytes: &[u8], what: &str) -> Result<LinearImage> {
+    if bytes.starts_with(&EXR_MAGIC) {
+        // The EXR reader wants a file: a private temporary one, removed whatever happens.
+        let dir = tempfile_dir()?;
+        let path = dir.join("stdin.exr");
+        std::fs::write(&path, bytes).with_context(|| format!("{what}: cannot spool to {}", path.display()))?;
+        let r = from_exr(&path).map_err(|e| anyhow::anyhow!("{what}: {e:#}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        return r;
+    }
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().with_context(|| format!("{what}: cannot read"))?;
+    decode_with_limits(reader, what)
+}
+
+fn tempfile_dir() -> Result<std::path::PathBuf> {
+    let dir = std::env::temp_dir().join(format!("tnvs-{}-{}", std::process::id(), std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos())));
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create a temporary folder", dir.display()))?;
+    Ok(dir)
+}
+
+fn decode_with_limits<R: std::io::BufRead + std::io::Seek>(mut reader: image::ImageReader<R>, what: &str) -> Result<LinearImage> {
     if reader.format().is_none() {
-        bail!("{}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR", path.display());
+        bail!("{what}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR");
     }
     let mut limits = image::Limits::default();
     let side = 16384;
@@ -50,7 +75,7 @@ pub fn decode_linear(path: &Path) -> Result<LinearImage> {
     reader.limits(limits);
     let img = reader
         .decode()
-        .with_context(|| format!("{}: could not decode the image (corrupt, truncated or larger than {side}×{side}?)", path.display()))?;
+        .with_context(|| format!("{what}: could not decode the image (corrupt, truncated or larger than {side}×{side}?)"))?;
     Ok(from_dynamic(img))
 }
 

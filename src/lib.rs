@@ -19,17 +19,22 @@
 //! Every convention (frames, normals, environment mapping, colour) is `DESIGN.md` §2.
 
 pub mod analytic;
+pub mod batch;
 pub mod camera;
 pub mod cli;
+pub mod clip;
 pub mod colour;
+pub mod crop;
 pub mod decode;
 pub mod encode;
 pub mod envmap;
 pub mod exrio;
 pub mod fastmath;
+pub mod infer;
 pub mod metrics;
 pub mod normals;
 pub mod optics;
+pub mod pipeline;
 pub mod render;
 pub mod shade;
 pub mod synth;

@@ -1,15 +1,65 @@
-//! The `tnvs` command: parse the arguments, validate them into a configuration, run, and
-//! print any error with its chain of causes (`{:#}`). Exit codes: 0 success, 1 failure,
-//! 2 usage errors (from clap).
+//! The `tnvs` command: parse the arguments, validate them into a job, run, and print any
+//! error with its chain of causes (`{:#}`). Exit codes: 0 success, 1 failure, 2 usage errors
+//! (from clap), 130 interrupted; a reader that closes standard output early ends the run
+//! quietly with 0 (`tnvs … -o - | head -c 100`).
 
 use clap::Parser;
+use std::io::IsTerminal;
 use std::process::ExitCode;
 use tnvs::cli::{Cli, Command, ShadeConfig};
 
+fn networks(models: Option<&std::path::Path>) -> anyhow::Result<tnvs::infer::Networks> {
+    match models {
+        Some(dir) => tnvs::infer::Networks::from_dir(dir),
+        None => tnvs::infer::Networks::embedded(),
+    }
+}
+
+/// A one-line progress display on stderr, only when stderr is a terminal.
+fn progress(total: usize, quiet: bool) -> impl Fn(usize) + Sync {
+    let show = !quiet && std::io::stderr().is_terminal();
+    move |k| {
+        if show {
+            eprint!("\rtnvs: frame {}/{total}", k + 1);
+            if k + 1 == total {
+                eprintln!();
+            }
+        }
+    }
+}
+
+fn clip(args: &tnvs::cli::ClipArgs) -> anyhow::Result<()> {
+    let job = tnvs::clip::ClipJob::try_from(args)?;
+    let nets = networks(args.models.as_deref())?;
+    let summary = tnvs::clip::run(&job, &nets, &progress(job.frames.len(), job.quiet))?;
+    if job.json {
+        let text = serde_json::to_string_pretty(&summary.to_json())?;
+        if matches!(job.output, tnvs::encode::spec::OutputSpec::Stdout(_)) {
+            eprintln!("{text}");
+        } else {
+            println!("{text}");
+        }
+    } else if !job.quiet {
+        eprintln!(
+            "tnvs: wrote {} ({} frames, {}×{}, {:.2} s)",
+            summary.output,
+            summary.frames,
+            summary.width,
+            summary.height,
+            summary.decode_s + summary.timings.total.as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Shade(args) => ShadeConfig::try_from(args).and_then(|cfg| {
+    if let Err(e) = tnvs::encode::interrupt::install() {
+        eprintln!("tnvs: warning: {e:#}");
+    }
+    let result = match &cli.command {
+        None => clip(&cli.clip),
+        Some(Command::Shade(args)) => ShadeConfig::try_from(args.clone()).and_then(|cfg| {
             let s = tnvs::shade::run(&cfg)?;
             if !cfg.quiet {
                 eprintln!(
@@ -23,9 +73,12 @@ fn main() -> ExitCode {
             }
             Ok(())
         }),
+        Some(Command::Normals(args)) => networks(args.models.as_deref()).and_then(|nets| tnvs::clip::write_normals(args, &nets)),
+        Some(Command::Batch(args)) => networks(args.models.as_deref()).and_then(|nets| tnvs::batch::run(args, &nets)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.chain().any(|c| c.is::<tnvs::encode::output::StdoutClosed>()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("tnvs: error: {e:#}");
             ExitCode::FAILURE

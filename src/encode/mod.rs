@@ -1,5 +1,22 @@
-//! Writing results: atomic file replacement ([`atomic`]) and single-frame writers
-//! ([`still`]: linear EXR, tone-mapped 8-bit PNG).
+//! Writing results. Single frames ([`still`]: linear EXR, tone-mapped 8-bit PNG) and clips
+//! ([`clip`]: GIF, MP4, PNG/EXR sequences, or a stream on standard output, chosen by an
+//! [`OutputSpec`] parsed from `-o`/`--format` in [`spec`]). Every file is written atomically
+//! ([`atomic`]): under a temporary name beside the target, renamed on success, deleted on
+//! failure or interrupt ([`interrupt`]). Clip encoders: ffmpeg ([`ffmpeg`]) when it is on
+//! PATH, else pure Rust ([`gif`], [`sequence`]); frames that must be seen twice are spooled
+//! to disk ([`spool`]) so memory does not grow with the clip's length.
 
 pub mod atomic;
+pub mod clip;
+pub mod ffmpeg;
+pub mod gif;
+pub mod interrupt;
+pub mod output;
+pub mod sequence;
+pub mod spec;
+pub mod spool;
 pub mod still;
+
+pub use clip::{open_sink, open_sink_with, open_stream_sink, ClipFrame, Encoders, FrameSink};
+pub use output::{is_stdout_closed, StdoutClosed};
+pub use spec::{Format, OutputSpec, SequenceKind};

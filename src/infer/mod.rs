@@ -31,7 +31,7 @@ use anyhow::{ensure, Context, Result};
 use tract_onnx::prelude::*;
 
 pub use fixed::{fixed_inputs, FixedInputs};
-use graphs::{GraphSpec, Io, Plan, DECODER, DTHETA, ENCODER, IMAGE, MASK, NORMALS, S1, SKIPS};
+use graphs::{GraphSpec, Io, Plan, DECODER, DTHETA, ENCODER, IMAGE, MASK, NORMALS, S1};
 
 /// Side of the square crop every network takes and returns (`nets.SIZE`).
 pub const SIZE: usize = 128;
@@ -76,12 +76,20 @@ impl Networks {
     }
 
     /// Loads the three graphs from ONNX bytes with the given options.
-    pub fn from_bytes_with(s1: &[u8], enc: &[u8], dec: &[u8], options: &Options) -> Result<Networks> {
+    pub fn from_bytes_with(
+        s1: &[u8],
+        enc: &[u8],
+        dec: &[u8],
+        options: &Options,
+    ) -> Result<Networks> {
         ensure!(options.threads >= 1, "threads: must be at least 1, got 0");
-        // One pool for the three plans: they never run at once inside one pipeline stage, and
-        // separate pools would oversubscribe two cores.
+        // One pool for the three plans, so stages that run S1 and S2 at the same time share its
+        // threads instead of each bringing its own and oversubscribing two cores.
         let executor = (options.threads > 1).then(|| {
-            tract_onnx::prelude::multithread::Executor::multithread_with_name(options.threads, "tnvs-infer")
+            tract_onnx::prelude::multithread::Executor::multithread_with_name(
+                options.threads,
+                "tnvs-infer",
+            )
         });
         let load = |spec: &GraphSpec, bytes: &[u8]| graphs::load(spec, bytes, executor.as_ref());
         Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)? })
@@ -96,7 +104,9 @@ impl Networks {
     pub fn from_dir_with(dir: &Path, options: &Options) -> Result<Networks> {
         let read = |name: &str| {
             let path = dir.join(name);
-            std::fs::read(&path).with_context(|| format!("reading {} (the {name} of a tnvs model folder)", path.display()))
+            std::fs::read(&path).with_context(|| {
+                format!("reading {}: a model folder holds {}", path.display(), FILES.join(", "))
+            })
         };
         let [s1, enc, dec] = FILES.map(read);
         let (s1, enc, dec) = (s1?, enc?, dec?);
@@ -115,37 +125,49 @@ impl Networks {
 
     /// S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → `N1`, `N2` (`6·S·S`).
     pub fn s1(&self, image: &[f32], mask: &[f32]) -> Result<Vec<f32>> {
-        let out = run(&self.s1, &S1, &[tensor(&IMAGE, image)?, tensor(&MASK, mask)?])?;
+        let out = run(&self.s1, &S1, &[tensor(&S1, &IMAGE, image)?, tensor(&S1, &MASK, mask)?])?;
         to_vec(&S1, &NORMALS, &out[0])
     }
 
     /// The view-independent half of S2: source normals (`6·S·S`) and mask (`S·S`) → features.
     pub fn s2_encode(&self, normals: &[f32], mask: &[f32]) -> Result<S2Features> {
-        let out = run(&self.enc, &ENCODER, &[tensor(&NORMALS, normals)?, tensor(&MASK, mask)?])?;
-        let skips: [TValue; 5] = out
-            .into_iter()
-            .collect::<Vec<_>>()
-            .try_into()
-            .map_err(|v: Vec<TValue>| anyhow::anyhow!("{}: gave {} outputs, expected 5", ENCODER.file, v.len()))?;
+        let out = run(
+            &self.enc,
+            &ENCODER,
+            &[tensor(&ENCODER, &NORMALS, normals)?, tensor(&ENCODER, &MASK, mask)?],
+        )?;
+        let skips: [TValue; 5] =
+            out.into_iter().collect::<Vec<_>>().try_into().map_err(|v: Vec<TValue>| {
+                anyhow::anyhow!("{}: gave {} outputs, expected 5", ENCODER.file, v.len())
+            })?;
         Ok(S2Features { skips })
     }
 
     /// The per-angle half of S2: features and `Δθ` (degrees, target − source) → the target
     /// view's `tN1`, `tN2` (`6·S·S`) and coverage mask (`S·S`, in [0, 1]).
-    pub fn s2_decode(&self, features: &S2Features, dtheta_deg: f32) -> Result<(Vec<f32>, Vec<f32>)> {
-        ensure!(dtheta_deg.is_finite(), "S2 decoder: Δθ must be a finite angle in degrees, got {dtheta_deg}");
+    pub fn s2_decode(
+        &self,
+        features: &S2Features,
+        dtheta_deg: f32,
+    ) -> Result<(Vec<f32>, Vec<f32>)> {
+        ensure!(
+            dtheta_deg.is_finite(),
+            "{} input `dtheta`: expected a finite angle in degrees, got {dtheta_deg}",
+            DECODER.file
+        );
         let mut inputs: Vec<TValue> = features.skips.to_vec();
-        inputs.push(tensor(&DTHETA, &[dtheta_deg])?);
+        inputs.push(tensor(&DECODER, &DTHETA, &[dtheta_deg])?);
         let out = run(&self.dec, &DECODER, &inputs)?;
         Ok((to_vec(&DECODER, &NORMALS, &out[0])?, to_vec(&DECODER, &MASK, &out[1])?))
     }
 }
 
 /// A batch-1 tensor of the contract shape from a planar slice, refusing a wrong length.
-fn tensor(io: &Io, data: &[f32]) -> Result<TValue> {
+fn tensor(spec: &GraphSpec, io: &Io, data: &[f32]) -> Result<TValue> {
     ensure!(
         data.len() == io.len(),
-        "`{}`: expected {} values ({:?} planar f32), got {}",
+        "{} input `{}`: expected {} values ({:?} planar f32), got {}",
+        spec.file,
         io.name,
         io.len(),
         io.shape,
@@ -155,14 +177,26 @@ fn tensor(io: &Io, data: &[f32]) -> Result<TValue> {
 }
 
 fn run(plan: &Plan, spec: &GraphSpec, inputs: &[TValue]) -> Result<TVec<TValue>> {
-    let out = plan.run(inputs.iter().cloned().collect()).with_context(|| format!("running {}", spec.file))?;
-    ensure!(out.len() == spec.outputs.len(), "{}: gave {} outputs, expected {}", spec.file, out.len(), spec.outputs.len());
+    let out = plan
+        .run(inputs.iter().cloned().collect())
+        .with_context(|| format!("running {}", spec.file))?;
+    ensure!(
+        out.len() == spec.outputs.len(),
+        "{}: gave {} outputs, expected {}",
+        spec.file,
+        out.len(),
+        spec.outputs.len()
+    );
     Ok(out)
 }
 
 fn to_vec(spec: &GraphSpec, io: &Io, value: &TValue) -> Result<Vec<f32>> {
-    let view = value.try_as_plain_ram().with_context(|| format!("{}: reading output `{}`", spec.file, io.name))?;
-    let data = view.as_slice::<f32>().with_context(|| format!("{}: output `{}` is not f32", spec.file, io.name))?;
+    let view = value
+        .try_as_plain_ram()
+        .with_context(|| format!("{}: reading output `{}`", spec.file, io.name))?;
+    let data = view
+        .as_slice::<f32>()
+        .with_context(|| format!("{}: output `{}` is not f32", spec.file, io.name))?;
     ensure!(
         data.len() == io.len(),
         "{}: output `{}` has {} values, expected {} ({:?})",
@@ -173,29 +207,4 @@ fn to_vec(spec: &GraphSpec, io: &Io, value: &TValue) -> Result<Vec<f32>> {
         io.shape
     );
     Ok(data.to_vec())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn contract_lengths() {
-        assert_eq!(IMAGE.len(), 3 * SIZE * SIZE);
-        assert_eq!(NORMALS.len(), 6 * SIZE * SIZE);
-        assert_eq!(SKIPS.iter().map(Io::len).sum::<usize>(), 16 * 128 * 128 + 32 * 64 * 64 + 64 * 32 * 32 + 96 * 16 * 16 + 128 * 8 * 8);
-    }
-
-    #[test]
-    fn wrong_length_names_the_tensor() {
-        let err = tensor(&MASK, &[0.0; 10]).unwrap_err().to_string();
-        assert!(err.contains("`mask`") && err.contains("16384") && err.contains("got 10"), "{err}");
-    }
-
-    #[test]
-    fn networks_are_shareable_across_threads() {
-        fn send_sync<T: Send + Sync>() {}
-        send_sync::<Networks>();
-        send_sync::<S2Features>();
-    }
 }

@@ -1,0 +1,237 @@
+"""Exports trained weights to the ONNX files the `tnvs` binary embeds (DESIGN §4), in three
+numeric variants, and writes the fixed-input reference outputs the Rust tract test compares
+against.
+
+    .venv-train/bin/python models/train/export.py                       # models/weights/{s1,s2}.pt
+    .venv-train/bin/python models/train/export.py --random --out tests/fixtures/models
+
+Graphs (opset 17, static shapes, batch 1, S = nets.SIZE):
+
+| file | inputs | outputs |
+|---|---|---|
+| `s1.onnx` | `image` [1,3,S,S] linear RGB ≥ 0, `mask` [1,1,S,S] in [0,1] | `normals` [1,6,S,S]: N1 xyz, N2 xyz, unit, source camera space |
+| `s2_encoder.onnx` | `normals` [1,6,S,S], `mask` [1,1,S,S] | `skip0`…`skip4` (16@S, 32@S/2, 64@S/4, 96@S/8, 128@S/16) |
+| `s2_decoder.onnx` | `skip0`…`skip4`, `dtheta` [1] degrees (target − source orbit angle) | `normals` [1,6,S,S] tN1, tN2; `mask` [1,1,S,S] coverage in [0,1] |
+
+Variants, each in its own folder under `--out`: `f32/` (BatchNorm folded into the convolutions);
+`int8w/` (every convolution weight stored as per-output-channel int8 with a `DequantizeLinear`
+on the constant: 4× smaller, folded back to f32 when tract loads it); `int8/` (int8
+convolutions, QOperator `QLinearConv`, by onnxruntime's static quantizer calibrated on training
+crops; the other ops stay f32 because tract has no QOperator versions of them).
+`--random` exports seeded random weights instead of trained ones: test fixtures only, so named.
+
+`reference/` beside them holds the PyTorch outputs of the f32 graphs on `fixed_inputs()`.
+"""
+
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+import onnx
+import torch
+from onnx import helper, numpy_helper
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import nets  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+OPSET = 17
+SKIPS = [f"skip{k}" for k in range(5)]
+
+
+class S2DecoderGraph(torch.nn.Module):
+    """The decoder with the view code inside the graph, so Rust passes the angle itself."""
+
+    def __init__(self, dec: nets.S2Decoder):
+        super().__init__()
+        self.dec = dec
+
+    def forward(self, s0, s1, s2, s3, s4, dtheta):
+        return self.dec(s0, s1, s2, s3, s4, nets.view_code(dtheta))
+
+
+def fixed_inputs():
+    """Deterministic inputs defined in closed form (computed in f64, rounded to f32), so the
+    Rust test (`tests/models.rs`) makes the same ones without a file: pixel (i, j) (column,
+    row) of S×S, x = −1 + 2i/(S−1), y = −1 + 2j/(S−1); mask = [x² + y² < 0.6];
+    image_c = (0.25 + 0.2·(1 + sin(0.11 i + 0.07 j + 1.3 c)))·(0.5 + 0.5|x|);
+    N1 = unit(x, −y, z), N2 = unit(−x, y, z) with z = √max(1 − x² − y², 0.05), zero off the mask."""
+    s = nets.SIZE
+    j, i = np.meshgrid(np.arange(s, dtype=np.float64), np.arange(s, dtype=np.float64), indexing="ij")
+    x, y = -1 + 2 * i / (s - 1), -1 + 2 * j / (s - 1)
+    mask = (x * x + y * y < 0.6).astype(np.float64)
+    image = np.stack([(0.25 + 0.2 * (1 + np.sin(0.11 * i + 0.07 * j + 1.3 * c))) * (0.5 + 0.5 * np.abs(x)) for c in range(3)])
+    z = np.sqrt(np.maximum(1 - x * x - y * y, 0.05))
+    unit = lambda v: v / np.sqrt((v * v).sum(0, keepdims=True))  # noqa: E731
+    n = np.concatenate([unit(np.stack([x, -y, z])), unit(np.stack([-x, y, z]))]) * mask
+    t = lambda a: torch.from_numpy(a.astype(np.float32))[None]  # noqa: E731
+    return t(image), t(mask[None]), t(n)
+
+
+def export(model, args, path, input_names, output_names):
+    model.eval()
+    torch.onnx.export(model, args, path, opset_version=OPSET, input_names=input_names, output_names=output_names,
+                      do_constant_folding=True)
+    m = onnx.load(path)
+    onnx.checker.check_model(m)
+    ops = sorted({n.op_type for n in m.graph.node})
+    if "BatchNormalization" in ops:
+        raise SystemExit(f"{path}: BatchNormalization was not folded")
+    return ops
+
+
+def int8_weights(src: str, dst: str):
+    """Conv/ConvTranspose weights → int8 per output channel + DequantizeLinear (f32 compute)."""
+    m = onnx.load(src)
+    inits = {i.name: i for i in m.graph.initializer}
+    new_nodes = []
+    for node in m.graph.node:
+        if node.op_type in ("Conv", "ConvTranspose") and node.input[1] in inits:
+            name = node.input[1]
+            w = numpy_helper.to_array(inits[name]).astype(np.float32)
+            axis = 0 if node.op_type == "Conv" else 1
+            red = tuple(k for k in range(w.ndim) if k != axis)
+            scale = np.maximum(np.abs(w).max(axis=red), 1e-12) / 127.0
+            shape = [1] * w.ndim
+            shape[axis] = -1
+            q = np.clip(np.round(w / scale.reshape(shape)), -127, 127).astype(np.int8)
+            m.graph.initializer.remove(inits[name])
+            m.graph.initializer.extend([
+                numpy_helper.from_array(q, name + "_q"),
+                numpy_helper.from_array(scale.astype(np.float32), name + "_scale"),
+                numpy_helper.from_array(np.zeros_like(scale, dtype=np.int8), name + "_zp"),
+            ])
+            new_nodes.append(helper.make_node("DequantizeLinear", [name + "_q", name + "_scale", name + "_zp"], [name], axis=axis))
+        new_nodes.append(node)
+    del m.graph.node[:]
+    m.graph.node.extend(new_nodes)
+    onnx.checker.check_model(m)
+    onnx.save(m, dst)
+
+
+def int8_full(src: str, dst: str, feeds: list):
+    """Static QOperator quantization (QLinearConv), calibrated on `feeds`."""
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    class Reader(CalibrationDataReader):
+        def __init__(self):
+            self.it = iter(feeds)
+
+        def get_next(self):
+            return next(self.it, None)
+
+    pre = dst + ".pre.onnx"
+    quant_pre_process(src, pre, skip_symbolic_shape=True)
+    # Convolutions only: onnxruntime's QOperator versions of Mul/Add/Concat/Sigmoid/Gemm are
+    # com.microsoft ops that tract does not implement (it then cannot load the graph at all).
+    quantize_static(pre, dst, Reader(), quant_format=QuantFormat.QOperator, per_channel=True,
+                    weight_type=QuantType.QInt8, activation_type=QuantType.QUInt8, op_types_to_quantize=["Conv"])
+    os.remove(pre)
+
+
+def calibration_feeds(s1, enc, n=16):
+    """Inputs for int8 calibration: real training crops when the dataset is there."""
+    feeds = {"s1": [], "enc": [], "dec": []}
+    try:
+        import data
+
+        ds = data.Dataset(os.path.join(REPO, "assets", "dataset"), "train")
+        sampler = data.Sampler(ds, seed=99)
+        samples = [sampler.s1_batch(1) for _ in range(n)]
+    except (AssertionError, FileNotFoundError):
+        samples = [fixed_inputs()[:2] + (None,)]
+    with torch.no_grad():
+        for k, (img, mask, _) in enumerate(samples):
+            feeds["s1"].append({"image": img.numpy(), "mask": mask.numpy()})
+            normals = s1(img, mask)
+            feeds["enc"].append({"normals": normals.numpy(), "mask": mask.numpy()})
+            skips = enc(normals, mask)
+            d = {name: t.numpy() for name, t in zip(SKIPS, skips)}
+            d["dtheta"] = np.array([float(k % 19) - 9.0], dtype=np.float32)
+            feeds["dec"].append(d)
+    return feeds
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--s1", default=os.path.join(REPO, "models", "checkpoints", "s1.pt"))
+    ap.add_argument("--s2", default=os.path.join(REPO, "models", "checkpoints", "s2.pt"))
+    ap.add_argument("--out", default=os.path.join(REPO, "models"))
+    ap.add_argument("--random", action="store_true", help="seeded random weights (test fixtures)")
+    ap.add_argument("--no-texture", action="store_true")
+    ap.add_argument("--variants", default="f32,int8w,int8")
+    args = ap.parse_args()
+
+    torch.manual_seed(0)
+    s1 = nets.S1(texture=not args.no_texture)
+    enc, dec = nets.S2Encoder(), nets.S2Decoder()
+    if args.random:
+        # Non-trivial BatchNorm statistics, so the folding is exercised.
+        for mod in (s1, enc, dec):
+            for m in mod.modules():
+                if isinstance(m, torch.nn.BatchNorm2d):
+                    m.running_mean.uniform_(-0.1, 0.1)
+                    m.running_var.uniform_(0.5, 1.5)
+                if isinstance(m, torch.nn.Linear):
+                    torch.nn.init.normal_(m.weight, std=0.05)
+    else:
+        st1 = nets.load_state(args.s1)
+        s1.load_state_dict({k.removeprefix("s1."): v for k, v in st1.items()})
+        st2 = nets.load_state(args.s2)
+        enc.load_state_dict({k.removeprefix("enc."): v for k, v in st2.items() if k.startswith("enc.")})
+        dec.load_state_dict({k.removeprefix("dec."): v for k, v in st2.items() if k.startswith("dec.")})
+    for m in (s1, enc, dec):
+        m.eval()
+    decg = S2DecoderGraph(dec).eval()
+
+    image, mask, normals = fixed_inputs()
+    dtheta = torch.tensor([4.0])
+    with torch.no_grad():
+        skips = enc(normals, mask)
+        dn, dm = decg(*skips, dtheta)
+        ref = {"s1_normals": s1(image, mask), "dec_normals": dn, "dec_mask": dm}
+    # Raw little-endian f32 (shapes in index.json): what tests/models.rs compares tract against.
+    rdir = os.path.join(args.out, "reference")
+    os.makedirs(rdir, exist_ok=True)
+    index = {}
+    for k, v in ref.items():
+        v.numpy().astype("<f4").tofile(os.path.join(rdir, f"{k}.f32"))
+        index[k] = list(v.shape)
+    index["dtheta_deg"] = float(dtheta[0])
+    with open(os.path.join(rdir, "index.json"), "w") as f:
+        json.dump(index, f, indent=1)
+
+    variants = args.variants.split(",")
+    f32 = os.path.join(args.out, "f32")
+    os.makedirs(f32, exist_ok=True)
+    ops = {}
+    ops["s1"] = export(s1, (image, mask), os.path.join(f32, "s1.onnx"), ["image", "mask"], ["normals"])
+    ops["enc"] = export(enc, (normals, mask), os.path.join(f32, "s2_encoder.onnx"), ["normals", "mask"], SKIPS)
+    ops["dec"] = export(decg, (*skips, dtheta), os.path.join(f32, "s2_decoder.onnx"), SKIPS + ["dtheta"], ["normals", "mask"])
+    np.savez(os.path.join(args.out, "reference.npz"), **ref)
+    for k, v in ops.items():
+        print(f"{k}: ops {', '.join(v)}")
+    names = ["s1.onnx", "s2_encoder.onnx", "s2_decoder.onnx"]
+    if "int8w" in variants:
+        d = os.path.join(args.out, "int8w")
+        os.makedirs(d, exist_ok=True)
+        for n in names:
+            int8_weights(os.path.join(f32, n), os.path.join(d, n))
+    if "int8" in variants:
+        d = os.path.join(args.out, "int8")
+        os.makedirs(d, exist_ok=True)
+        feeds = calibration_feeds(s1, enc)
+        for n, key in zip(names, ["s1", "enc", "dec"]):
+            int8_full(os.path.join(f32, n), os.path.join(d, n), feeds[key])
+    for v in variants:
+        for n in names:
+            p = os.path.join(args.out, v, n)
+            print(f"{os.path.relpath(p, REPO)}: {os.path.getsize(p) / 1e6:.2f} MB")
+
+
+if __name__ == "__main__":
+    main()

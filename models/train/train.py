@@ -1,0 +1,331 @@
+"""Trains S1 or S2 on the synthesizer's train split, for a wall-clock budget, resumably.
+
+    .venv-train/bin/python models/train/train.py --stage s1 --name s1 --minutes 45
+    .venv-train/bin/python models/train/train.py --stage s2 --name s2 --minutes 50
+
+State lives in `models/train/runs/NAME/` (git-ignored): `ckpt.pt` (weights, optimiser, step,
+elapsed seconds, generator states; written atomically every few minutes and at the end) and
+`log.csv` (loss per step, validation angular errors on held-out test-split samples). Rerunning
+the same command resumes from `ckpt.pt`; a finished run exits at once. The final checkpoint is
+also copied to `models/checkpoints/NAME.pt` (committed), which a fresh clone resumes from
+(give a larger `--minutes` to train on). The weights of the
+finished run are written to `models/weights/NAME.pt` (small, committed), and `--snapshot-step K`
+also saves the weights as they were after K steps (`NAME@K.pt`: the texture ablation compares
+runs of equal length, `--max-steps K`, on the same learning-rate schedule).
+
+The learning rate follows a cosine over the *time* budget, so a run stopped and resumed ends
+the same way. Seeds are fixed; on a CUDA machine the same script runs there unchanged, and
+under `torchrun` it trains with DistributedDataParallel (each rank its own sample stream).
+
+Losses (paper §3.5): S1 — L2 between predicted and true unit normals over the mask, for N1 and
+N2 (L_in). S2 — the same for tN1/tN2 over the target mask (L_nn), binary cross-entropy on the
+target coverage, and the rendering loss L_r: the twin of the rendering layer
+(`models/train/twin.py`) renders the target view from the predicted and from the true target
+normals in the object's own environment, and L_r is the mean absolute difference of the two
+tone-mapped images over the target mask.
+"""
+
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import data  # noqa: E402
+import nets  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+
+
+def angular_error_deg(pred: torch.Tensor, true: torch.Tensor, mask: torch.Tensor) -> float:
+    """DESIGN §6: mean over the mask of acos(clamp(n̂·n, −1, 1)), degrees. pred/true [B,3,H,W]."""
+    dot = (pred * true).sum(1, keepdim=True).clamp(-1.0, 1.0)
+    m = mask.gt(0.5).float()
+    return float((torch.rad2deg(torch.acos(dot)) * m).sum() / m.sum().clamp(min=1.0))
+
+
+def normal_loss(pred, true, mask):
+    m = mask.gt(0.5).float()
+    return ((pred - true) ** 2).sum(1, keepdim=True).mul(m).sum() / m.sum().clamp(min=1.0)
+
+
+class RenderLoss:
+    """L_r through the twin of the rendering layer, on crops."""
+
+    def __init__(self, ds: data.Dataset):
+        import twin
+
+        self.twin = twin
+        self.ds = ds
+        self.levels = {}
+        w, h = ds.frame
+        self.frame_w, self.frame_h = w, h
+
+    def env_level(self, k: int, mirror: bool, footprint: float):
+        key = (k, mirror)
+        if key not in self.levels:
+            tex = self.ds.env(k)
+            if mirror:
+                # u → −u: texel i ↔ W−1−i (x → −x in the world).
+                tex = torch.flip(tex, dims=[1])
+            self.levels[key] = self.twin.env_pyramid(tex)
+        levels = self.levels[key]
+        return levels[self.twin.level_for_footprint(levels, footprint)]
+
+    def setup(self, batch, k):
+        """Camera rays [C·C, 3], camera-to-world, map level and yaw of sample k."""
+        c = self.ds.crop
+        win = batch["window"][k]
+        scale = win["side"] / c
+        # A mirrored sample sees the mirrored window of the frame.
+        x0 = self.frame_w - (win["x0"] + win["side"]) if batch["mirror"][k] else win["x0"]
+        d = self.twin.camera_rays(self.frame_w, self.frame_h, self.ds.fov, x0=x0, y0=win["y0"], scale=scale, out_width=c, out_height=c)
+        footprint = self.twin.pixel_footprint_rad(self.frame_w, self.ds.fov, scale)
+        tex = self.env_level(batch["env"][k], batch["mirror"][k], footprint)
+        return d.reshape(-1, 3), self.twin.orbit_to_world(batch["theta_t"][k]), tex, batch["yaw"][k]
+
+    def __call__(self, pred_n, true_n, mask, batch, pixels=1024):
+        """Mean absolute difference of tone-mapped renders over `pixels` random object pixels
+        per sample (the layer is per-pixel, so a subset is an unbiased estimate of the
+        masked mean at a fraction of the cost)."""
+        total, count = 0.0, 0
+        tm = lambda x: x / (1.0 + x)  # noqa: E731
+        for k in range(pred_n.shape[0]):
+            on = torch.nonzero(mask[k, 0].reshape(-1) > 0.5).squeeze(1)
+            if on.numel() == 0:
+                continue
+            idx = on[torch.randint(on.numel(), (min(pixels, on.numel()),))]
+            dirs, to_world, tex, yaw = self.setup(batch, k)
+            d = dirs[idx][None]  # [1, N, 3]: one row of N pixels
+            ones = torch.ones(1, 1, 1, idx.numel())
+
+            def pick(n):
+                return n[k].reshape(6, -1)[:, idx].reshape(1, 6, 1, -1)
+
+            def shade(n):
+                return self.twin.shade(n[:, 0:3], n[:, 3:6], ones, d, to_world, tex, yaw_deg=yaw, ior=self.ds.ior, exposure=batch["exposure"][k])
+
+            with torch.no_grad():
+                target = shade(pick(true_n))
+            out = shade(pick(pred_n))
+            total = total + (tm(out) - tm(target)).abs().sum() / 3.0
+            count += idx.numel()
+        return total / max(count, 1)
+
+
+class S1Stage(torch.nn.Module):
+    """What one S1 training step runs (one module, so DistributedDataParallel can wrap it)."""
+
+    def __init__(self, texture: bool):
+        super().__init__()
+        self.s1 = nets.S1(texture=texture)
+
+    def forward(self, img, mask):
+        return self.s1(img, mask)
+
+
+class S2Stage(torch.nn.Module):
+    """Encoder then decoder: normals and coverage logit at the target view."""
+
+    def __init__(self):
+        super().__init__()
+        self.enc = nets.S2Encoder()
+        self.dec = nets.S2Decoder()
+
+    def forward(self, src_n, src_m, view):
+        return self.dec.logits(self.enc(src_n, src_m), view)
+
+
+def build(stage: str, texture: bool):
+    return S1Stage(texture) if stage == "s1" else S2Stage()
+
+
+def s1_step(model, sampler, batch_size, device):
+    img, mask, n = (t.to(device) for t in sampler.s1_batch(batch_size))
+    pred = model(img, mask)
+    loss = normal_loss(pred[:, 0:3], n[:, 0:3], mask) + normal_loss(pred[:, 3:6], n[:, 3:6], mask)
+    return loss, {}
+
+
+def s2_step(model, sampler, batch_size, device, render_loss, render_weight):
+    b = sampler.s2_batch(batch_size)
+    src_m, tgt_m, tgt_n = b["src_m"].to(device), b["tgt_m"].to(device), b["tgt_n"].to(device)
+    src_n = data.perturb_normals(b["src_n"], b["src_m"], sampler.rng).to(device)
+    pred, logit = model(src_n, src_m, nets.view_code(b["dtheta"]).to(device))
+    ln = normal_loss(pred[:, 0:3], tgt_n[:, 0:3], tgt_m) + normal_loss(pred[:, 3:6], tgt_n[:, 3:6], tgt_m)
+    lm = F.binary_cross_entropy_with_logits(logit, tgt_m)
+    loss = ln + 0.5 * lm
+    parts = {"l_nn": float(ln), "l_mask": float(lm)}
+    if render_loss is not None and render_weight > 0:
+        lr_ = render_loss(pred.cpu(), tgt_n.cpu(), tgt_m.cpu(), b)
+        loss = loss + render_weight * lr_.to(device)
+        parts["l_r"] = float(lr_)
+    return loss, parts
+
+
+@torch.no_grad()
+def validate(model, stage, val, device):
+    model.eval()
+    errs = []
+    if stage == "s1":
+        img, mask, n = val
+        pred = model(img.to(device), mask.to(device)).cpu()
+        errs = [angular_error_deg(pred[:, 0:3], n[:, 0:3], mask), angular_error_deg(pred[:, 3:6], n[:, 3:6], mask)]
+    else:
+        b, src_n = val
+        pred, _ = model(src_n.to(device), b["src_m"].to(device), nets.view_code(b["dtheta"]).to(device))
+        pred = pred.cpu()
+        errs = [angular_error_deg(pred[:, 0:3], b["tgt_n"][:, 0:3], b["tgt_m"]), angular_error_deg(pred[:, 3:6], b["tgt_n"][:, 3:6], b["tgt_m"])]
+    model.train()
+    return errs
+
+
+def save_atomic(obj, path):
+    tmp = path + ".tmp"
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
+    ap.add_argument("--stage", choices=["s1", "s2"], required=True)
+    ap.add_argument("--name", required=True)
+    ap.add_argument("--minutes", type=float, required=True)
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--no-texture", action="store_true", help="S1 without the texture branch (ablation)")
+    ap.add_argument("--render-weight", type=float, default=1.0, help="weight of L_r (S2)")
+    ap.add_argument("--snapshot-step", type=int, default=None, help="also keep the weights after this many steps (NAME@STEP.pt)")
+    ap.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (the learning rate still follows --minutes)")
+    ap.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
+    args = ap.parse_args()
+
+    distributed = int(os.environ.get("WORLD_SIZE", "1")) > 1
+    rank = 0
+    if distributed:
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        torch.distributed.init_process_group(backend)
+        rank = torch.distributed.get_rank()
+    device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if torch.cuda.is_available() else "cpu")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed + rank)
+
+    run = os.path.join(HERE, "runs", args.name)
+    os.makedirs(run, exist_ok=True)
+    weights_dir = os.path.join(REPO, "models", "weights")
+    os.makedirs(weights_dir, exist_ok=True)
+    final = os.path.join(weights_dir, f"{args.name}.pt")
+    committed = os.path.join(REPO, "models", "checkpoints", f"{args.name}.pt")
+
+    train = data.Dataset(args.data, "train")
+    test = data.Dataset(args.data, "test")
+    sampler = data.Sampler(train, seed=args.seed * 1000 + rank)
+    # Validation: fixed held-out samples (test shapes, test maps), the same every time.
+    vs = data.Sampler(test, seed=12345)
+    if args.stage == "s1":
+        val = vs.s1_batch(32)
+    else:
+        vb = vs.s2_batch(32)
+        val = (vb, data.perturb_normals(vb["src_n"], vb["src_m"], vs.rng))
+
+    model = build(args.stage, not args.no_texture).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    step, elapsed, snap_done = 0, 0.0, False
+    ckpt_path = os.path.join(run, "ckpt.pt")
+    # A fresh clone has no run folder: resume from the committed checkpoint of this run.
+    start_from = ckpt_path if os.path.exists(ckpt_path) else committed if os.path.exists(committed) else None
+    if start_from:
+        ck = torch.load(start_from, map_location=device, weights_only=False)
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["opt"])
+        step, elapsed, snap_done = ck["step"], ck["elapsed"], ck.get("snap_done", False)
+        sampler.rng.bit_generator.state = ck["rng"]
+        torch.set_rng_state(ck["torch_rng"])
+        print(f"resumed {args.name} at step {step}, {elapsed / 60:.1f} min", flush=True)
+    if (elapsed >= args.minutes * 60 or (args.max_steps is not None and step >= args.max_steps)) and os.path.exists(final):
+        print(f"{args.name}: already finished ({elapsed / 60:.1f} min)")
+        return
+    net = model
+    if distributed:
+        net = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+    render_loss = RenderLoss(train) if args.stage == "s2" and args.render_weight > 0 else None
+
+    log_path = os.path.join(run, "log.csv")
+    new_log = not os.path.exists(log_path)
+    log = open(log_path, "a", newline="")
+    writer = csv.writer(log)
+    if new_log:
+        writer.writerow(["step", "minutes", "lr", "loss", "l_nn", "l_mask", "l_r", "val_n1_deg", "val_n2_deg"])
+    budget = args.minutes * 60
+    t_start = time.time() - elapsed
+    last_ckpt = last_val = time.time()
+    warmup = 100
+
+    def checkpoint():
+        if rank != 0:
+            return
+        save_atomic(
+            {"model": model.state_dict(), "opt": opt.state_dict(), "step": step, "elapsed": time.time() - t_start,
+             "snap_done": snap_done, "rng": sampler.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+             "args": vars(args)},
+            ckpt_path,
+        )
+
+    model.train()
+    while time.time() - t_start < budget:
+        frac = (time.time() - t_start) / budget
+        lr = args.lr * 0.5 * (1.0 + math.cos(math.pi * frac)) * min(1.0, (step + 1) / warmup)
+        for g in opt.param_groups:
+            g["lr"] = lr
+        if args.stage == "s1":
+            loss, parts = s1_step(net, sampler, args.batch, device)
+        else:
+            loss, parts = s2_step(net, sampler, args.batch, device, render_loss, args.render_weight)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
+        opt.step()
+        step += 1
+        row = [step, f"{(time.time() - t_start) / 60:.3f}", f"{lr:.2e}", f"{float(loss):.5f}",
+               parts.get("l_nn", ""), parts.get("l_mask", ""), parts.get("l_r", ""), "", ""]
+        if time.time() - last_val > 180 or step == 1:
+            e1, e2 = validate(model, args.stage, val, device)
+            row[-2:] = [f"{e1:.3f}", f"{e2:.3f}"]
+            last_val = time.time()
+            if rank == 0:
+                print(f"{args.name} step {step} {(time.time() - t_start) / 60:.1f} min loss {float(loss):.4f} val {e1:.2f}° {e2:.2f}°", flush=True)
+        if rank == 0:
+            writer.writerow(row)
+        if args.snapshot_step is not None and not snap_done and step >= args.snapshot_step:
+            snap_done = True
+            if rank == 0:
+                save_atomic(model.state_dict(), os.path.join(weights_dir, f"{args.name}@{args.snapshot_step}.pt"))
+        if args.max_steps is not None and step >= args.max_steps:
+            break
+        if time.time() - last_ckpt > 120:
+            checkpoint()
+            log.flush()
+            last_ckpt = time.time()
+    e1, e2 = validate(model, args.stage, val, device)
+    if rank == 0:
+        writer.writerow([step, f"{(time.time() - t_start) / 60:.3f}", "", "", "", "", "", f"{e1:.3f}", f"{e2:.3f}"])
+        log.close()
+        checkpoint()
+        save_atomic(model.state_dict(), final)
+        os.makedirs(os.path.dirname(committed), exist_ok=True)
+        save_atomic(torch.load(ckpt_path, weights_only=False), committed)
+        print(f"{args.name}: finished at step {step}; validation {e1:.2f}° {e2:.2f}°; weights in models/weights/{args.name}.pt", flush=True)
+
+
+if __name__ == "__main__":
+    main()

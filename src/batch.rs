@@ -1,0 +1,174 @@
+//! `tnvs batch JOBS.tsv`: many clips, the networks loaded once. One job per line,
+//! tab-separated `input  mask  env  output  [options]` (`-` for "no mask: the photo's alpha" and
+//! "the default environment"; options exactly as on the command line, e.g.
+//! `--angles -3:3:1 --fps 8`); blank lines and `#` comments are skipped.
+//!
+//! Made for cron and for schedulers: a job whose output already exists is skipped (a rerun
+//! after a crash does only what is left; outputs are written atomically, so an existing file
+//! is a finished one), a failing job does not stop the others, every failure is listed at the
+//! end and the exit status is non-zero if any failed. `--shard I/N` keeps the lines
+//! I, I+N, I+2N, … (1-based, counting job lines only), so N machines (a Slurm array, a
+//! Kubernetes indexed Job, GNU parallel over ssh) split one file without coordinating.
+
+use crate::cli::{BatchArgs, Cli};
+use crate::clip::{run as run_clip, ClipJob};
+use crate::encode::spec::OutputSpec;
+use crate::infer::Networks;
+use anyhow::{bail, ensure, Context, Result};
+use clap::Parser;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// One parsed line of a job file.
+#[derive(Debug, Clone)]
+pub struct JobLine {
+    /// 1-based line number in the file.
+    pub line: usize,
+    pub job: ClipJob,
+}
+
+/// Parses `I/N` (1 ≤ I ≤ N).
+pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let parsed = s.split_once('/').and_then(|(i, n)| Some((i.trim().parse::<usize>().ok()?, n.trim().parse::<usize>().ok()?)));
+    match parsed {
+        Some((i, n)) if n >= 1 && (1..=n).contains(&i) => Ok((i, n)),
+        _ => bail!("--shard: expected I/N with 1 ≤ I ≤ N, such as 2/8; got {s:?}"),
+    }
+}
+
+/// Parses the text of a job file (`name` for messages). Every line is validated before any
+/// job runs, so a typo on line 900 is found at once.
+pub fn parse_jobs(text: &str, name: &str) -> Result<Vec<JobLine>> {
+    let mut jobs = Vec::new();
+    for (k, raw) in text.lines().enumerate() {
+        let line = raw.trim_end_matches('\r');
+        if line.trim().is_empty() || line.trim_start().starts_with('#') {
+            continue;
+        }
+        let fields: Vec<&str> = line.split('\t').collect();
+        ensure!(
+            fields.len() >= 4,
+            "{name}:{}: expected at least 4 tab-separated fields (input, mask, env, output), found {}",
+            k + 1,
+            fields.len()
+        );
+        let mut argv: Vec<String> = vec!["tnvs".into(), fields[0].trim().into()];
+        let (mask, env, out) = (fields[1].trim(), fields[2].trim(), fields[3].trim());
+        if mask != "-" && !mask.is_empty() {
+            argv.extend(["--mask".into(), mask.into()]);
+        }
+        if env != "-" && !env.is_empty() {
+            argv.extend(["--env".into(), env.into()]);
+        }
+        argv.extend(["-o".into(), out.into()]);
+        for extra in &fields[4..] {
+            argv.extend(extra.split_whitespace().map(String::from));
+        }
+        let cli = Cli::try_parse_from(&argv).map_err(|e| anyhow::anyhow!("{name}:{}: {}", k + 1, e.to_string().lines().next().unwrap_or("bad options")))?;
+        ensure!(cli.command.is_none(), "{name}:{}: expected a clip job, not a subcommand", k + 1);
+        let job = ClipJob::try_from(&cli.clip).with_context(|| format!("{name}:{}", k + 1))?;
+        ensure!(!matches!(job.output, OutputSpec::Stdout(_)), "{name}:{}: a batch job cannot write to standard output", k + 1);
+        ensure!(job.input != "-", "{name}:{}: a batch job cannot read standard input", k + 1);
+        jobs.push(JobLine { line: k + 1, job });
+    }
+    Ok(jobs)
+}
+
+/// Whether the job's output is already there (a sequence: its first frame).
+fn done(job: &ClipJob) -> bool {
+    match &job.output {
+        OutputSpec::Gif(p) | OutputSpec::Mp4(p) => p.exists(),
+        OutputSpec::Sequence { pattern, .. } => crate::encode::sequence::Pattern::parse(pattern).is_ok_and(|p| p.path(0).exists()),
+        OutputSpec::Stdout(_) => false,
+    }
+}
+
+/// Runs the batch; `Err` lists every failed job.
+pub fn run(a: &BatchArgs, nets: &Networks) -> Result<()> {
+    ensure!((1..=64).contains(&a.jobs), "--jobs: expected 1 to 64, got {}", a.jobs);
+    let name = a.file.display().to_string();
+    let text = std::fs::read_to_string(&a.file).with_context(|| format!("{name}: cannot read the job file"))?;
+    let mut jobs = parse_jobs(&text, &name)?;
+    if let Some(s) = &a.shard {
+        let (i, n) = parse_shard(s)?;
+        jobs = jobs.into_iter().enumerate().filter(|(k, _)| k % n == i - 1).map(|(_, j)| j).collect();
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let per_job_threads = (cores / a.jobs).max(1);
+    let next = AtomicUsize::new(0);
+    let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
+    let (ran, skipped) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    std::thread::scope(|s| {
+        for _ in 0..a.jobs.min(jobs.len()).max(1) {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(j) = jobs.get(k) else { return };
+                if done(&j.job) {
+                    skipped.fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
+                let mut job = j.job.clone();
+                job.quiet = true;
+                if job.threads == 0 {
+                    job.threads = per_job_threads;
+                }
+                match run_clip(&job, nets, &|_| {}) {
+                    Ok(sum) => {
+                        ran.fetch_add(1, Ordering::Relaxed);
+                        if !a.quiet {
+                            eprintln!("tnvs batch: {name}:{}: wrote {} ({} frames)", j.line, sum.output, sum.frames);
+                        }
+                    }
+                    Err(e) => {
+                        let msg = format!("{name}:{}: {e:#}", j.line);
+                        if !a.quiet {
+                            eprintln!("tnvs batch: failed: {msg}");
+                        }
+                        failures.lock().unwrap_or_else(|p| p.into_inner()).push(msg);
+                    }
+                }
+            });
+        }
+    });
+    let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
+    if !a.quiet {
+        eprintln!(
+            "tnvs batch: {} job(s): {} made, {} already there, {} failed",
+            jobs.len(),
+            ran.load(Ordering::Relaxed),
+            skipped.load(Ordering::Relaxed),
+            failures.len()
+        );
+    }
+    if !failures.is_empty() {
+        bail!("{} of {} job(s) failed:\n  {}", failures.len(), jobs.len(), failures.join("\n  "));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn job_lines_parse_and_bad_lines_name_their_line() {
+        let dir = std::env::temp_dir();
+        let out = dir.join("tnvs-batch-test.gif");
+        let text = format!("# photos\n\na.png\tm.png\t-\t{}\t--angles -3:3:1 --fps 8\n", out.display());
+        let jobs = parse_jobs(&text, "jobs.tsv").unwrap();
+        assert_eq!(jobs.len(), 1);
+        assert_eq!(jobs[0].line, 3);
+        assert_eq!(jobs[0].job.frames.len(), 7);
+        assert_eq!(jobs[0].job.fps, 8.0);
+        let e = format!("{:#}", parse_jobs("a.png\tm.png\n", "jobs.tsv").unwrap_err());
+        assert!(e.contains("jobs.tsv:1") && e.contains("4 tab-separated"), "{e}");
+        let e = format!("{:#}", parse_jobs(&format!("a.png\t-\t-\t{}\t--angles 0:1:0\n", out.display()), "jobs.tsv").unwrap_err());
+        assert!(e.contains("jobs.tsv:1") && e.contains("STEP"), "{e}");
+    }
+
+    #[test]
+    fn shards_are_checked() {
+        assert_eq!(parse_shard("2/8").unwrap(), (2, 8));
+        assert!(parse_shard("0/8").is_err() && parse_shard("9/8").is_err() && parse_shard("x").is_err());
+    }
+}

@@ -1,0 +1,240 @@
+//! `tnvs IN --mask M --env E -o OUT`: the validated job ([`ClipJob`], everything checked that
+//! can be checked before a file is read), the inputs it reads ([`load_scene`], [`load_envs`]),
+//! and [`run`], which hands them to the pipeline and returns a [`Summary`].
+
+use crate::cli::{parse_iors, parse_range, parse_size, ClipArgs, TirArg};
+use crate::crop::CropWindow;
+use crate::encode::clip::{open_sink_with, Encoders};
+use crate::encode::spec::OutputSpec;
+use crate::envmap::{self, EnvMap};
+use crate::infer::Networks;
+use crate::pipeline::{auto_exposure, run_clip, ClipConfig, FramePlan, Scene, Timings};
+use crate::render::TirShading;
+use anyhow::{bail, ensure, Context, Result};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// Size of the embedded default environment (the procedural sky of `envmap::procedural`:
+/// made by the program, so nothing downloaded is embedded).
+pub const DEFAULT_ENV_SIZE: (usize, usize) = (512, 256);
+
+/// The most bytes read from standard input.
+const STDIN_LIMIT: u64 = 1 << 30;
+
+/// A validated clip job.
+#[derive(Debug, Clone)]
+pub struct ClipJob {
+    pub input: String,
+    pub mask: Option<PathBuf>,
+    pub envs: Vec<PathBuf>,
+    pub output: OutputSpec,
+    pub frames: Vec<FramePlan>,
+    pub fps: f32,
+    pub fov: f32,
+    pub exposure: Option<f32>,
+    pub size: Option<(usize, usize)>,
+    pub tir: TirShading,
+    pub threads: usize,
+    pub no_ffmpeg: bool,
+    pub quiet: bool,
+    pub json: bool,
+}
+
+impl TryFrom<&ClipArgs> for ClipJob {
+    type Error = anyhow::Error;
+
+    fn try_from(a: &ClipArgs) -> Result<Self> {
+        let Some(input) = a.input.clone() else {
+            bail!("expected an input photo: tnvs IN --mask MASK --env ENV -o OUT (see tnvs --help)")
+        };
+        let Some(out) = &a.output else { bail!("{input}: expected an output, -o OUT (.gif, .mp4, frames/%03d.png, or - with --format)") };
+        let output = OutputSpec::parse(out, a.format.as_deref())?;
+        crate::camera::check_fov(a.fov)?;
+        ensure!(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 120.0, "--fps: expected a frame rate in (0, 120], got {}", a.fps);
+        if let Some(e) = a.exposure {
+            ensure!(e.is_finite() && e > 0.0, "--exposure: expected a positive linear factor, got {e}");
+        }
+        ensure!(a.threads <= 1024, "--threads: expected at most 1024, got {}", a.threads);
+        let size = a.size.as_deref().map(|s| parse_size("--size", s)).transpose()?;
+        let iors = parse_iors(&a.ior)?;
+        let angles = parse_range("--angles", a.angles.as_deref().unwrap_or("-9:9:1"), "-9:9:1")?;
+        let n_envs = a.env.len().max(1);
+        ensure!(iors.len() == 1 || n_envs == 1, "--ior with several values and --env given several times: expected one sweep at a time");
+        let sweep = iors.len() > 1 || n_envs > 1;
+        ensure!(
+            !sweep || a.angles.is_none() || angles.len() == 1,
+            "--angles: an IoR sweep or a relighting sequence is shown at one view; expected one angle such as --angles 5, got {:?}",
+            a.angles.as_deref().unwrap_or("")
+        );
+        let mut frames: Vec<FramePlan> = if iors.len() > 1 {
+            let angle = if a.angles.is_some() { angles[0] } else { 0.0 };
+            iors.iter().map(|&ior| FramePlan { angle, ior, env: 0 }).collect()
+        } else if n_envs > 1 {
+            let angle = if a.angles.is_some() { angles[0] } else { 0.0 };
+            (0..n_envs).map(|env| FramePlan { angle, ior: iors[0], env }).collect()
+        } else {
+            angles.iter().map(|&angle| FramePlan { angle, ior: iors[0], env: 0 }).collect()
+        };
+        for f in &frames {
+            ensure!(f.angle.abs() <= 45.0, "--angles: {}° is beyond ±45°, far outside the ±9° the networks were trained for", f.angle);
+        }
+        if a.pingpong && frames.len() > 2 {
+            let back: Vec<FramePlan> = frames[1..frames.len() - 1].iter().rev().copied().collect();
+            frames.extend(back);
+        }
+        ensure!(frames.len() <= crate::cli::MAX_FRAMES, "the clip would have {} frames; at most {} are allowed", frames.len(), crate::cli::MAX_FRAMES);
+        let tir = match a.tir {
+            TirArg::Drop => TirShading::Drop,
+            TirArg::ReflectInside => TirShading::ReflectInside,
+        };
+        Ok(ClipJob {
+            input,
+            mask: a.mask.clone(),
+            envs: a.env.clone(),
+            output,
+            frames,
+            fps: a.fps,
+            fov: a.fov,
+            exposure: a.exposure,
+            size,
+            tir,
+            threads: a.threads,
+            no_ffmpeg: a.no_ffmpeg,
+            quiet: a.quiet,
+            json: a.json,
+        })
+    }
+}
+
+/// The photo and its mask as a [`Scene`]. `input` is a path or `-` (standard input); the mask
+/// is `mask`'s first channel (undoing the sRGB decoding of 8/16-bit files: a mask is data) or,
+/// without one, the photo's alpha.
+pub fn load_scene(input: &str, mask: Option<&Path>) -> Result<Scene> {
+    let photo = if input == "-" {
+        let mut bytes = Vec::new();
+        std::io::stdin().take(STDIN_LIMIT).read_to_end(&mut bytes).context("-: cannot read standard input")?;
+        ensure!(!bytes.is_empty(), "-: standard input is empty; expected a PNG, JPEG, WebP or OpenEXR image");
+        crate::decode::decode_linear_bytes(&bytes, "standard input")?
+    } else {
+        crate::decode::decode_linear(Path::new(input))?
+    };
+    let (w, h) = (photo.width, photo.height);
+    let what = mask.map_or_else(|| format!("{input} (alpha)"), |p| p.display().to_string());
+    let rgb: Vec<f32> = photo.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let mask = match mask {
+        Some(path) => {
+            let m = crate::decode::decode_linear(path)?;
+            ensure!(
+                (m.width, m.height) == (w, h),
+                "{}: the mask is {}×{} but {input} is {w}×{h}; expected the same size",
+                path.display(),
+                m.width,
+                m.height
+            );
+            let exr = crate::decode::is_exr(path)?;
+            m.rgba.chunks_exact(4).map(|p| if exr { p[0].clamp(0.0, 1.0) } else { crate::colour::linear_to_srgb(p[0].clamp(0.0, 1.0)) }).collect()
+        }
+        None => {
+            ensure!(photo.has_alpha, "{input}: no --mask given and the image has no alpha channel; expected a mask (--mask m.png) or an image with the object in its alpha");
+            photo.rgba.chunks_exact(4).map(|p| p[3].clamp(0.0, 1.0)).collect::<Vec<f32>>()
+        }
+    };
+    let window = CropWindow::from_mask(&mask, w, h, &what)?;
+    Ok(Scene { width: w, height: h, rgb, mask, window })
+}
+
+/// The environment maps (the embedded procedural sky when none is given); sanitised texels
+/// are reported on stderr unless `quiet`.
+pub fn load_envs(paths: &[PathBuf], quiet: bool) -> Result<Vec<EnvMap>> {
+    if paths.is_empty() {
+        let (w, h) = DEFAULT_ENV_SIZE;
+        return Ok(vec![envmap::procedural::test_sky(w, h)]);
+    }
+    paths
+        .iter()
+        .map(|p| {
+            let (env, sanitized) = envmap::load(p)?;
+            if let Some(msg) = sanitized.warning(&p.display().to_string()) {
+                if !quiet {
+                    eprintln!("tnvs: {msg}");
+                }
+            }
+            Ok(env)
+        })
+        .collect()
+}
+
+/// What a finished clip reports.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    pub output: String,
+    pub frames: usize,
+    pub width: usize,
+    pub height: usize,
+    pub exposure: f32,
+    pub decode_s: f64,
+    pub timings: Timings,
+}
+
+impl Summary {
+    pub fn to_json(&self) -> serde_json::Value {
+        let t = &self.timings;
+        serde_json::json!({
+            "output": self.output,
+            "frames": self.frames,
+            "size": [self.width, self.height],
+            "exposure": self.exposure,
+            "seconds": {
+                "decode": self.decode_s,
+                "s1": t.s1.as_secs_f64(),
+                "s2": t.s2.as_secs_f64(),
+                "render": t.render.as_secs_f64(),
+                "encode": t.encode.as_secs_f64(),
+                "first_frame": t.first_frame.as_secs_f64(),
+                "pipeline": t.total.as_secs_f64(),
+            },
+        })
+    }
+}
+
+/// Reads the job's inputs and makes the clip.
+pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
+    let t0 = std::time::Instant::now();
+    let scene = load_scene(&job.input, job.mask.as_deref())?;
+    let envs = load_envs(&job.envs, job.quiet)?;
+    let (width, height) = job.size.unwrap_or((scene.width, scene.height));
+    let exposure = match job.exposure {
+        Some(e) => e,
+        None => auto_exposure(&scene, &envs[0], job.fov)?,
+    };
+    let decode_s = t0.elapsed().as_secs_f64();
+    let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, exposure, tir: job.tir, width, height, threads: job.threads };
+    let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::detect(true) };
+    let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
+    let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;
+    Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, timings })
+}
+
+/// `tnvs normals`: S1's normal maps (or S1 + S2's at `--angle`) at the photo's size, in the
+/// project's normal-map EXR, so that `tnvs shade` renders them.
+pub fn write_normals(a: &crate::cli::NormalsArgs, nets: &Networks) -> Result<()> {
+    crate::camera::check_fov(a.fov)?;
+    ensure!(a.angle.is_finite() && a.angle.abs() <= 45.0, "--angle: expected degrees within ±45, got {}", a.angle);
+    ensure!(a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")), "{}: expected an output ending in .exr", a.output.display());
+    let scene = load_scene(&a.input, a.mask.as_deref())?;
+    let (image, mask) = scene.crop();
+    let n1 = nets.s1(&image, &mask).context("S1")?;
+    let (normals, cmask, source) = if a.angle == 0.0 {
+        (n1, mask, true)
+    } else {
+        let f = nets.s2_encode(&n1, &mask).context("S2 encoder")?;
+        let (n, m) = nets.s2_decode(&f, a.angle).context("S2 decoder")?;
+        (n, m, false)
+    };
+    let maps = crate::pipeline::paste_normals(&scene, &normals, &cmask, source);
+    maps.write_exr(&a.output, &[])?;
+    if !a.quiet {
+        eprintln!("tnvs normals: wrote {} ({}×{}, view {}°)", a.output.display(), scene.width, scene.height, a.angle);
+    }
+    Ok(())
+}

@@ -1,0 +1,140 @@
+//! The square window of the frame the networks see (DESIGN §3 "model only what a scene
+//! needs"): the mask's bounding box plus a margin, made square, sampled at the network's size.
+//! The same window serves every target view, as in training (`src/synth/dataset.rs` crops
+//! each object's views with one window). Sampling is bilinear at the crop pixels' centres, the
+//! way the training crops were traced (one ray per pixel centre); positions outside the photo
+//! repeat its edge for the image and read 0 for the mask.
+
+use anyhow::{bail, Result};
+
+/// Margin around the mask's bounding box, per side, as a fraction of its larger side
+/// (the dataset's [`crate::synth::dataset::CROP_MARGIN`]).
+pub const MARGIN: f32 = crate::synth::dataset::CROP_MARGIN;
+
+/// A square window in frame pixels: `[x0, x0 + side) × [y0, y0 + side)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CropWindow {
+    pub x0: f32,
+    pub y0: f32,
+    pub side: f32,
+}
+
+impl CropWindow {
+    /// The window around the pixels of `mask` (`w`×`h`, coverage in [0, 1]) at ≥ 0.5. An
+    /// empty mask, or one that fills the frame (no background to see the object against, and
+    /// nothing like what the networks were trained on), is an error naming `what`.
+    pub fn from_mask(mask: &[f32], w: usize, h: usize, what: &str) -> Result<Self> {
+        let (mut x_lo, mut x_hi, mut y_lo, mut y_hi, mut n) = (usize::MAX, 0, usize::MAX, 0, 0usize);
+        for y in 0..h {
+            for x in 0..w {
+                if mask[y * w + x] >= 0.5 {
+                    x_lo = x_lo.min(x);
+                    x_hi = x_hi.max(x);
+                    y_lo = y_lo.min(y);
+                    y_hi = y_hi.max(y);
+                    n += 1;
+                }
+            }
+        }
+        if n == 0 {
+            bail!("{what}: the mask is empty (no pixel at or above 0.5); expected the object's silhouette in white on black");
+        }
+        if n == w * h {
+            bail!("{what}: the mask covers the whole frame; expected the object's silhouette with background around it");
+        }
+        let (bw, bh) = ((x_hi + 1 - x_lo) as f32, (y_hi + 1 - y_lo) as f32);
+        let side = bw.max(bh).max(2.0) * (1.0 + 2.0 * MARGIN);
+        let (cx, cy) = (x_lo as f32 + bw / 2.0, y_lo as f32 + bh / 2.0);
+        Ok(CropWindow { x0: cx - side / 2.0, y0: cy - side / 2.0, side })
+    }
+
+    /// Frame pixels per crop pixel at crop size `size`.
+    pub fn scale(&self, size: usize) -> f32 {
+        self.side / size as f32
+    }
+
+    /// The window's centre in frame pixels (continuous).
+    pub fn centre(&self) -> (f32, f32) {
+        (self.x0 + self.side / 2.0, self.y0 + self.side / 2.0)
+    }
+
+    /// `plane` (`w`×`h`) sampled at the centres of a `size`×`size` crop; `outside` is the value
+    /// off the frame (`None`: repeat the edge).
+    pub fn sample(&self, plane: &[f32], w: usize, h: usize, size: usize, outside: Option<f32>) -> Vec<f32> {
+        let s = self.scale(size);
+        let mut out = Vec::with_capacity(size * size);
+        for j in 0..size {
+            for i in 0..size {
+                let x = self.x0 + (i as f32 + 0.5) * s;
+                let y = self.y0 + (j as f32 + 0.5) * s;
+                out.push(match outside {
+                    Some(v) if x < 0.0 || y < 0.0 || x > w as f32 || y > h as f32 => v,
+                    _ => bilinear(plane, w, h, x - 0.5, y - 0.5),
+                });
+            }
+        }
+        out
+    }
+
+    /// The inverse: a `size`×`size` crop plane sampled at the centres of the frame's pixels
+    /// inside the window (bilinear, edge repeated); `None` outside it.
+    pub fn frame_to_crop(&self, x: usize, y: usize, size: usize) -> Option<(f32, f32)> {
+        let (fx, fy) = (x as f32 + 0.5, y as f32 + 0.5);
+        if fx < self.x0 || fy < self.y0 || fx >= self.x0 + self.side || fy >= self.y0 + self.side {
+            return None;
+        }
+        let s = self.scale(size);
+        Some(((fx - self.x0) / s - 0.5, (fy - self.y0) / s - 0.5))
+    }
+}
+
+/// Bilinear sample of `plane` at continuous pixel coordinates (pixel k's centre at k),
+/// clamped to the edge.
+pub fn bilinear(plane: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
+    let x = x.clamp(0.0, (w - 1) as f32);
+    let y = y.clamp(0.0, (h - 1) as f32);
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    let top = plane[y0 * w + x0] * (1.0 - fx) + plane[y0 * w + x1] * fx;
+    let bottom = plane[y1 * w + x0] * (1.0 - fx) + plane[y1 * w + x1] * fx;
+    top * (1.0 - fy) + bottom * fy
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_window_is_the_boxed_mask_plus_margin_and_round_trips() {
+        let (w, h) = (40, 30);
+        let mut mask = vec![0.0; w * h];
+        for y in 10..20 {
+            for x in 5..25 {
+                mask[y * w + x] = 1.0;
+            }
+        }
+        let c = CropWindow::from_mask(&mask, w, h, "m.png").unwrap();
+        assert!((c.side - 20.0 * (1.0 + 2.0 * MARGIN)).abs() < 1e-4);
+        assert_eq!(c.centre(), (15.0, 15.0));
+        // A crop at the window's own resolution reproduces the pixels it covers.
+        let size = c.side.round() as usize;
+        let c = CropWindow { side: size as f32, x0: c.x0.round(), y0: c.y0.round() };
+        let crop = c.sample(&mask, w, h, size, Some(0.0));
+        for y in 0..h {
+            for x in 0..w {
+                if let Some((u, v)) = c.frame_to_crop(x, y, size) {
+                    assert!((bilinear(&crop, size, size, u, v) - mask[y * w + x]).abs() < 1e-5);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn empty_and_full_masks_are_errors_naming_the_file() {
+        let e = CropWindow::from_mask(&[0.0; 12], 4, 3, "m.png").unwrap_err().to_string();
+        assert!(e.contains("m.png") && e.contains("empty"), "{e}");
+        let e = CropWindow::from_mask(&[1.0; 12], 4, 3, "m.png").unwrap_err().to_string();
+        assert!(e.contains("m.png") && e.contains("whole frame"), "{e}");
+    }
+}

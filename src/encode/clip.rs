@@ -1,0 +1,162 @@
+//! Clip output: frames go one by one into a [`FrameSink`] opened for an [`OutputSpec`].
+//! A [`ClipFrame`] is a borrowed view of one rendered frame (linear RGB, f32, interleaved;
+//! exposure already applied); EXR sequences keep it linear, every 8-bit output (GIF, MP4,
+//! PNG) gets `sRGB_OETF(clamp(x))` (DESIGN §2 "Colour").
+//!
+//! Which encoder serves which output ([`Encoders`]): with ffmpeg on PATH, GIF (palettegen /
+//! paletteuse) and MP4 (H.264, yuv420p) go through ffmpeg; without it GIF is written in pure
+//! Rust and MP4 fails saying how to install ffmpeg. PNG/EXR sequences and the PNG stream are
+//! always pure Rust. Nothing appears at the output until [`FrameSink::finish`] succeeds;
+//! dropping a sink unfinished deletes everything it wrote.
+
+use super::output::{Output, Stream};
+use super::spec::{Format, OutputSpec};
+use super::{ffmpeg, gif, sequence};
+use crate::render::Frame;
+use anyhow::{bail, ensure, Result};
+use std::io::BufWriter;
+use std::path::PathBuf;
+
+/// One frame of a clip, borrowed from the renderer.
+#[derive(Debug, Clone, Copy)]
+pub struct ClipFrame<'a> {
+    pub width: usize,
+    pub height: usize,
+    /// Linear RGB, interleaved, row 0 at the top: `width · height · 3` values.
+    pub rgb: &'a [f32],
+    /// `M_err` (1 = total internal reflection), written as the `err.Y` layer of EXR frames.
+    pub err: Option<&'a [u8]>,
+}
+
+impl<'a> ClipFrame<'a> {
+    pub fn new(width: usize, height: usize, rgb: &'a [f32]) -> ClipFrame<'a> {
+        ClipFrame { width, height, rgb, err: None }
+    }
+
+    /// 8-bit sRGB, interleaved RGB, into `out` (resized), so a sink reuses one buffer.
+    pub fn srgb8_into(&self, out: &mut Vec<u8>) {
+        out.clear();
+        out.extend(self.rgb.iter().map(|&v| crate::colour::linear_to_srgb8(v)));
+    }
+
+    /// 8-bit sRGB, interleaved RGB.
+    pub fn srgb8(&self) -> Vec<u8> {
+        let mut v = Vec::with_capacity(self.rgb.len());
+        self.srgb8_into(&mut v);
+        v
+    }
+
+    /// Fails unless the frame is `width × height` with buffers of matching lengths.
+    pub fn check(&self, width: usize, height: usize, target: &str) -> Result<()> {
+        ensure!(
+            (self.width, self.height) == (width, height),
+            "{target}: frame is {}×{}, but the clip was opened at {width}×{height}; expected every frame at one size",
+            self.width,
+            self.height
+        );
+        ensure!(self.rgb.len() == width * height * 3, "{target}: frame holds {} RGB values, expected {}", self.rgb.len(), width * height * 3);
+        if let Some(err) = self.err {
+            ensure!(err.len() == width * height, "{target}: frame mask holds {} values, expected {}", err.len(), width * height);
+        }
+        Ok(())
+    }
+}
+
+impl<'a> From<&'a Frame> for ClipFrame<'a> {
+    fn from(f: &'a Frame) -> ClipFrame<'a> {
+        ClipFrame { width: f.width, height: f.height, rgb: &f.rgb, err: Some(&f.err) }
+    }
+}
+
+/// A clip encoder. Frames arrive in order; `finish` completes the output and moves it into
+/// place. Dropping a sink without `finish` (an error upstream, a panic) removes its files.
+pub trait FrameSink: Send {
+    fn push(&mut self, frame: &ClipFrame<'_>) -> Result<()>;
+    fn finish(self: Box<Self>) -> Result<()>;
+}
+
+/// The encoders available to [`open_sink_with`].
+#[derive(Debug, Clone, Default)]
+pub struct Encoders {
+    /// The ffmpeg executable, if one runs.
+    pub ffmpeg: Option<PathBuf>,
+    /// Use ffmpeg for GIF when it is there (else the pure-Rust encoder). MP4 always needs it.
+    pub prefer_ffmpeg: bool,
+}
+
+impl Encoders {
+    /// Looks for ffmpeg (beside the tnvs executable, then on PATH) without downloading it.
+    pub fn detect(prefer_ffmpeg: bool) -> Encoders {
+        Encoders { ffmpeg: ffmpeg::locate(), prefer_ffmpeg }
+    }
+
+    /// Pure Rust only, as on a machine without ffmpeg.
+    pub fn without_ffmpeg() -> Encoders {
+        Encoders { ffmpeg: None, prefer_ffmpeg: false }
+    }
+
+    fn ffmpeg_for_gif(&self) -> Option<&PathBuf> {
+        self.ffmpeg.as_ref().filter(|_| self.prefer_ffmpeg)
+    }
+
+    fn ffmpeg_for_mp4(&self, target: &str) -> Result<&PathBuf> {
+        match &self.ffmpeg {
+            Some(p) => Ok(p),
+            None => bail!(
+                "{target}: writing MP4 needs ffmpeg, which was not found on PATH. Install it \
+                 (Debian/Ubuntu: apt-get install ffmpeg; Fedora: dnf install ffmpeg; macOS: brew install ffmpeg; \
+                 Windows: winget install ffmpeg) or write a .gif or a PNG/EXR sequence, which work without ffmpeg"
+            ),
+        }
+    }
+}
+
+/// Opens a sink for `spec`, detecting ffmpeg. `prefer_ffmpeg` picks ffmpeg over the pure-Rust
+/// GIF encoder when both are available.
+pub fn open_sink(spec: &OutputSpec, width: usize, height: usize, fps: f32, prefer_ffmpeg: bool) -> Result<Box<dyn FrameSink>> {
+    open_sink_with(spec, width, height, fps, &Encoders::detect(prefer_ffmpeg))
+}
+
+/// Opens a sink for `spec` with the given encoders.
+pub fn open_sink_with(spec: &OutputSpec, width: usize, height: usize, fps: f32, enc: &Encoders) -> Result<Box<dyn FrameSink>> {
+    let target = spec.target();
+    check_clip(&target, width, height, fps)?;
+    spec.check_folder()?;
+    Ok(match spec {
+        OutputSpec::Gif(path) => {
+            if let Some(ff) = enc.ffmpeg_for_gif() {
+                Box::new(ffmpeg::GifSink::new(ff, Output::file(path)?, width, height, fps)?)
+            } else {
+                Box::new(gif::GifSink::new(Output::file(path)?, width, height, fps)?)
+            }
+        }
+        OutputSpec::Mp4(path) => Box::new(ffmpeg::Mp4Sink::new(enc.ffmpeg_for_mp4(&target)?, Output::file(path)?, width, height, fps)?),
+        OutputSpec::Sequence { pattern, kind } => Box::new(sequence::SequenceSink::new(pattern, *kind, width, height)?),
+        OutputSpec::Stdout(format) => {
+            let out = BufWriter::with_capacity(1 << 16, std::io::stdout());
+            return open_stream_sink(*format, Box::new(out), width, height, fps, enc);
+        }
+    })
+}
+
+/// Opens a sink that streams `format` to `out` (standard output in the program, any writer in
+/// tests). A reader that closes early makes `push`/`finish` fail with
+/// [`StdoutClosed`](super::output::StdoutClosed).
+pub fn open_stream_sink(format: Format, out: Stream, width: usize, height: usize, fps: f32, enc: &Encoders) -> Result<Box<dyn FrameSink>> {
+    check_clip("standard output", width, height, fps)?;
+    let output = Output::stream(out);
+    Ok(match format {
+        Format::Gif => match enc.ffmpeg_for_gif() {
+            Some(ff) => Box::new(ffmpeg::GifSink::new(ff, output, width, height, fps)?),
+            None => Box::new(gif::GifSink::new(output, width, height, fps)?),
+        },
+        Format::Mp4 => Box::new(ffmpeg::Mp4Sink::new(enc.ffmpeg_for_mp4("-o - --format mp4")?, output, width, height, fps)?),
+        Format::Png => Box::new(sequence::PngStreamSink::new(output, width, height)?),
+    })
+}
+
+fn check_clip(target: &str, width: usize, height: usize, fps: f32) -> Result<()> {
+    ensure!(width > 0 && height > 0, "{target}: frame size must be at least 1×1, got {width}×{height}");
+    ensure!(fps.is_finite() && fps > 0.0, "{target}: frame rate must be > 0, got {fps}");
+    Ok(())
+}

@@ -1,0 +1,152 @@
+//! Where an encoder's bytes go: a file (written under a [`TempFile`] beside the target and
+//! renamed onto it only by [`Output::commit`]) or a stream (standard output, or any writer in
+//! tests). A stream whose reader has gone away (`tnvs … -o - | head -c 100`) is not a failure
+//! of tnvs: writers report it as [`StdoutClosed`], which `main` turns into a quiet exit.
+
+use super::atomic::TempFile;
+use anyhow::{Context, Result};
+use std::ffi::OsString;
+use std::fmt;
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// The reader of the output stream closed it before the clip was complete.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StdoutClosed;
+
+impl fmt::Display for StdoutClosed {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("standard output was closed by its reader before the clip was complete")
+    }
+}
+
+impl std::error::Error for StdoutClosed {}
+
+/// Whether `e` (or any error in its chain) is a [`StdoutClosed`].
+pub fn is_stdout_closed(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.is::<StdoutClosed>())
+}
+
+/// A writer for a stream destination.
+pub type Stream = Box<dyn Write + Send>;
+
+enum Target {
+    File { path: PathBuf, temp: TempFile },
+    Stream(Option<Stream>),
+}
+
+/// One encoder's destination.
+pub struct Output {
+    target: Target,
+}
+
+impl Output {
+    /// A file output at `path` (its folder must exist); nothing is created yet.
+    pub fn file(path: &Path) -> Result<Output> {
+        Ok(Output { target: Target::File { path: path.to_path_buf(), temp: TempFile::beside(path)? } })
+    }
+
+    /// A stream output.
+    pub fn stream(w: Stream) -> Output {
+        Output { target: Target::Stream(Some(w)) }
+    }
+
+    /// The target's name for messages.
+    pub fn name(&self) -> String {
+        match &self.target {
+            Target::File { path, .. } => path.display().to_string(),
+            Target::Stream(_) => "standard output".to_string(),
+        }
+    }
+
+    /// A scratch file (a frame spool, a palette) with extension `suffix`: beside the target
+    /// file, or in the system's temporary folder for a stream.
+    pub fn temp_file(&self, suffix: &str) -> Result<TempFile> {
+        match &self.target {
+            Target::File { path, .. } => TempFile::beside_with_suffix(path, suffix),
+            Target::Stream(_) => Ok(TempFile::in_dir(&std::env::temp_dir(), "tnvs-scratch", suffix)),
+        }
+    }
+
+    /// The output argument for ffmpeg: the temporary file, or `pipe:1` for a stream (whose
+    /// bytes the caller copies from ffmpeg's stdout to [`Output::take_stream`]).
+    pub fn ffmpeg_arg(&self) -> OsString {
+        match &self.target {
+            Target::File { temp, .. } => temp.path().as_os_str().to_owned(),
+            Target::Stream(_) => OsString::from("pipe:1"),
+        }
+    }
+
+    pub fn is_stream(&self) -> bool {
+        matches!(self.target, Target::Stream(_))
+    }
+
+    /// The stream writer, once (`None` for a file).
+    pub fn take_stream(&mut self) -> Option<Stream> {
+        match &mut self.target {
+            Target::Stream(w) => w.take(),
+            Target::File { .. } => None,
+        }
+    }
+
+    /// Runs `write` on a writer to the output and commits it. A broken pipe seen by the
+    /// stream while `write` ran becomes [`StdoutClosed`], whatever `write` made of it.
+    pub fn write_with(mut self, write: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<()> {
+        let name = self.name();
+        match &mut self.target {
+            Target::File { temp, .. } => {
+                let file = File::create(temp.path()).with_context(|| format!("{name}: cannot create its temporary file"))?;
+                let mut w = BufWriter::new(file);
+                write(&mut w)?;
+                let file = w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("writing {name}"))?;
+                // Durable before the rename, so a crash cannot leave an empty file in place.
+                file.sync_all().with_context(|| format!("writing {name}"))?;
+            }
+            Target::Stream(w) => {
+                let inner = w.as_mut().context("internal: the output stream was already taken")?;
+                let mut watch = PipeWatch { inner, broken: false };
+                let r = write(&mut watch).and_then(|()| watch.flush().map_err(|e| anyhow::Error::new(e).context("writing standard output")));
+                if watch.broken {
+                    return Err(StdoutClosed.into());
+                }
+                r?;
+            }
+        }
+        self.commit()
+    }
+
+    /// Moves a finished file into place (no-op for a stream).
+    pub fn commit(self) -> Result<()> {
+        match self.target {
+            Target::File { path, temp } => temp.persist(&path),
+            Target::Stream(_) => Ok(()),
+        }
+    }
+}
+
+/// Maps an error writing to a stream: a broken pipe is [`StdoutClosed`].
+pub fn stream_error(e: io::Error) -> anyhow::Error {
+    if e.kind() == io::ErrorKind::BrokenPipe {
+        StdoutClosed.into()
+    } else {
+        anyhow::Error::new(e).context("writing standard output")
+    }
+}
+
+/// Remembers whether the writer beneath ever reported a broken pipe, because encoders (the
+/// `gif` crate's, `image`'s) wrap I/O errors in their own types.
+pub struct PipeWatch<'a> {
+    pub inner: &'a mut (dyn Write + Send),
+    pub broken: bool,
+}
+
+impl Write for PipeWatch<'_> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.inner.write(buf).inspect_err(|e| self.broken |= e.kind() == io::ErrorKind::BrokenPipe)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush().inspect_err(|e| self.broken |= e.kind() == io::ErrorKind::BrokenPipe)
+    }
+}

@@ -1,0 +1,285 @@
+//! The `tnvs` filter from the outside (issue "The `tnvs` filter"): photo + mask → clip on the
+//! embedded models, every output kind, batch files, and each kind of bad input, which must
+//! give a message naming the file and what was expected, a non-zero exit and nothing written.
+
+use assert_cmd::Command;
+use std::path::{Path, PathBuf};
+
+fn tnvs() -> Command {
+    Command::cargo_bin("tnvs").unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A small test photo: a glass-ish disc (darker, tinted) in front of a horizontal gradient,
+/// its mask, and the same photo with the mask as alpha.
+fn scene(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
+    let (w, h) = (64u32, 48u32);
+    let inside = |x: u32, y: u32| {
+        let (dx, dy) = (x as f32 - 30.5, y as f32 - 24.5);
+        dx * dx + dy * dy < 15.0 * 15.0
+    };
+    let photo = image::RgbImage::from_fn(w, h, |x, y| {
+        let g = (60 + x * 2) as u8;
+        if inside(x, y) {
+            image::Rgb([g / 2, g / 2 + 20, g / 2 + 30])
+        } else {
+            image::Rgb([g, g, 200 - y as u8])
+        }
+    });
+    let mask = image::GrayImage::from_fn(w, h, |x, y| image::Luma([if inside(x, y) { 255 } else { 0 }]));
+    let rgba = image::RgbaImage::from_fn(w, h, |x, y| {
+        let p = photo.get_pixel(x, y);
+        image::Rgba([p[0], p[1], p[2], mask.get_pixel(x, y)[0]])
+    });
+    let (p, m, a) = (dir.join("photo.png"), dir.join("mask.png"), dir.join("alpha.png"));
+    photo.save(&p).unwrap();
+    mask.save(&m).unwrap();
+    rgba.save(&a).unwrap();
+    (p, m, a)
+}
+
+/// Runs tnvs and returns (success, stdout, stderr).
+fn run(args: &[&str]) -> (bool, Vec<u8>, String) {
+    let out = tnvs().args(args).output().unwrap();
+    (out.status.success(), out.stdout, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn gif_frames(path: &Path) -> (usize, u16, u16) {
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::RGBA);
+    let mut d = opts.read_info(std::fs::File::open(path).unwrap()).unwrap();
+    let (w, h) = (d.width(), d.height());
+    let mut n = 0;
+    while d.read_next_frame().unwrap().is_some() {
+        n += 1;
+    }
+    (n, w, h)
+}
+
+#[test]
+fn a_photo_and_mask_become_a_gif_of_the_asked_angles() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let out = dir.path().join("out.gif");
+    let (ok, stdout, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--angles", "-2:2:1", "--no-ffmpeg", "--json"]);
+    assert!(ok, "{err}");
+    assert_eq!(gif_frames(&out), (5, 64, 48));
+    // --json: a summary on stdout, nothing else there.
+    let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+    assert_eq!(v["frames"], 5);
+    assert!(v["seconds"]["s2"].as_f64().unwrap() >= 0.0 && v["seconds"]["first_frame"].as_f64().unwrap() > 0.0);
+    // Nothing left beside it but the inputs.
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names.len(), 4, "{names:?}");
+}
+
+#[test]
+fn the_alpha_channel_is_the_mask_when_none_is_given_and_frames_can_be_a_sequence() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, _, alpha) = scene(dir.path());
+    std::fs::create_dir(dir.path().join("frames")).unwrap();
+    let pattern = dir.path().join("frames/%03d.png");
+    let (ok, _, err) = run(&[s(&alpha), "-o", s(&pattern), "--angles", "0:2:1", "--pingpong", "--size", "32x24"]);
+    assert!(ok, "{err}");
+    // 0, 1, 2 then back 1: four frames.
+    for k in 0..4 {
+        let img = image::open(dir.path().join(format!("frames/{k:03}.png"))).unwrap();
+        assert_eq!((img.width(), img.height()), (32, 24));
+    }
+    assert!(!dir.path().join("frames/004.png").exists());
+}
+
+#[test]
+fn stdin_to_stdout_and_a_reader_that_stops_early_is_a_quiet_exit() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, _, alpha) = scene(dir.path());
+    let bytes = std::fs::read(&alpha).unwrap();
+    let out = tnvs().args(["-", "-o", "-", "--format", "gif", "--angles", "-1:1:1", "--no-ffmpeg", "-q"]).write_stdin(bytes.clone()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.stdout.starts_with(b"GIF89a"), "stdout is the clip");
+    // `| head -c 100`: the pipe closes after 100 bytes.
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("tnvs"))
+        .args([s(&alpha), "-o", "-", "--format", "png", "--angles", "-9:9:1", "-q"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    let mut first = [0u8; 100];
+    std::io::Read::read_exact(&mut stdout, &mut first).unwrap();
+    drop(stdout);
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "exit {:?}: {}", out.status, String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn ior_sweeps_and_relighting_sequences_are_one_frame_per_value() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let out = dir.path().join("ior.gif");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--ior", "1.2:1.8:0.2", "--no-ffmpeg"]);
+    assert!(ok, "{err}");
+    assert_eq!(gif_frames(&out).0, 4);
+    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/env_sky.exr");
+    let out = dir.path().join("relit.gif");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "--env", s(&env), "--env", s(&env), "--env", s(&env), "-o", s(&out), "--no-ffmpeg"]);
+    assert!(ok, "{err}");
+    assert_eq!(gif_frames(&out).0, 3);
+}
+
+/// Expects failure, a message containing every `needle`, and no output file.
+fn fails(args: &[&str], needles: &[&str], output: &Path) {
+    let (ok, _, err) = run(args);
+    assert!(!ok, "expected failure: {args:?}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: {err:?} does not mention {n:?}");
+    }
+    assert!(!output.exists(), "{args:?} wrote {}", output.display());
+}
+
+#[test]
+fn bad_inputs_are_named_with_what_was_expected_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (photo, mask, _) = scene(d);
+    let out = d.join("out.gif");
+    let o = s(&out);
+    let missing = d.join("missing.png");
+    fails(&[s(&missing), "--mask", s(&mask), "-o", o], &["missing.png"], &out);
+    let text = d.join("notes.png");
+    std::fs::write(&text, "not an image at all").unwrap();
+    fails(&[s(&text), "--mask", s(&mask), "-o", o], &["notes.png", "not an image"], &out);
+    let truncated = d.join("truncated.png");
+    let bytes = std::fs::read(&photo).unwrap();
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    fails(&[s(&truncated), "--mask", s(&mask), "-o", o], &["truncated.png"], &out);
+    // No mask and no alpha.
+    fails(&[s(&photo), "-o", o], &["photo.png", "alpha"], &out);
+    // Mask of another size.
+    let small = d.join("small.png");
+    image::GrayImage::new(10, 10).save(&small).unwrap();
+    fails(&[s(&photo), "--mask", s(&small), "-o", o], &["small.png", "10×10", "same size"], &out);
+    // Empty and full masks.
+    let empty = d.join("empty.png");
+    image::GrayImage::new(64, 48).save(&empty).unwrap();
+    fails(&[s(&photo), "--mask", s(&empty), "-o", o], &["empty"], &out);
+    let full = d.join("full.png");
+    image::GrayImage::from_pixel(64, 48, image::Luma([255])).save(&full).unwrap();
+    fails(&[s(&photo), "--mask", s(&full), "-o", o], &["whole frame"], &out);
+    // Angles.
+    fails(&[s(&photo), "--mask", s(&mask), "-o", o, "--angles", "0:5:0"], &["--angles", "STEP"], &out);
+    fails(&[s(&photo), "--mask", s(&mask), "-o", o, "--angles", "5:-5:1"], &["--angles", "START ≤ END"], &out);
+    fails(&[s(&photo), "--mask", s(&mask), "-o", o, "--angles", "-9:9:0.001"], &["--angles", "at most 1000"], &out);
+    // Output: unknown extension, missing folder.
+    let bad = d.join("out.bmp");
+    fails(&[s(&photo), "--mask", s(&mask), "-o", s(&bad)], &["out.bmp", ".gif"], &bad);
+    let nowhere = d.join("no/such/folder/out.gif");
+    fails(&[s(&photo), "--mask", s(&mask), "-o", s(&nowhere)], &["no/such/folder"], &nowhere);
+    // An unreadable environment map.
+    fails(&[s(&photo), "--mask", s(&mask), "--env", s(&text), "-o", o], &["notes.png"], &out);
+    // Huge declared dimensions: a PNG header claiming 100000×100000 pixels.
+    let huge = d.join("huge.png");
+    let mut png = b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR".to_vec();
+    png.extend(100_000u32.to_be_bytes());
+    png.extend(100_000u32.to_be_bytes());
+    png.extend([8, 2, 0, 0, 0]);
+    let crc = crc32(&png[12..]);
+    png.extend(crc.to_be_bytes());
+    std::fs::write(&huge, &png).unwrap();
+    fails(&[s(&huge), "--mask", s(&mask), "-o", o], &["huge.png"], &out);
+}
+
+fn crc32(data: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in data {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+        }
+    }
+    !c
+}
+
+#[test]
+fn a_failed_run_never_clobbers_an_existing_output_and_nan_maps_only_warn() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let out = dir.path().join("keep.gif");
+    std::fs::write(&out, b"precious").unwrap();
+    let empty = dir.path().join("empty.png");
+    image::GrayImage::new(64, 48).save(&empty).unwrap();
+    let (ok, _, _) = run(&[s(&photo), "--mask", s(&empty), "-o", s(&out)]);
+    assert!(!ok);
+    assert_eq!(std::fs::read(&out).unwrap(), b"precious");
+    // An environment map with NaN and infinite texels is sanitised with a warning.
+    let env = dir.path().join("nan.exr");
+    let (w, h) = (32, 16);
+    let mut rgb = vec![0.5f32; w * h * 3];
+    rgb[7] = f32::NAN;
+    rgb[40] = f32::INFINITY;
+    let plane = |c: usize| rgb.iter().skip(c).step_by(3).copied().collect::<Vec<f32>>();
+    let (r, g, b) = (plane(0), plane(1), plane(2));
+    tnvs::exrio::write(&env, w, h, &[("R", &r[..]), ("G", &g[..]), ("B", &b[..])]).unwrap();
+    let gif = dir.path().join("nan.gif");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "--env", s(&env), "-o", s(&gif), "--angles", "0:1:1", "--no-ffmpeg"]);
+    assert!(ok, "{err}");
+    assert!(err.contains("warning") && err.contains("NaN"), "{err}");
+}
+
+#[test]
+fn batch_runs_every_job_skips_finished_ones_and_reports_every_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (photo, mask, alpha) = scene(d);
+    let (a, b, c) = (d.join("a.gif"), d.join("b.gif"), d.join("c.gif"));
+    let jobs = d.join("jobs.tsv");
+    let text = format!(
+        "# input\tmask\tenv\toutput\toptions\n{}\t{}\t-\t{}\t--angles -1:1:1 --no-ffmpeg\n{}\t-\t-\t{}\t--angles 0:1:1 --no-ffmpeg\n{}\t{}\t-\t{}\n",
+        s(&photo),
+        s(&mask),
+        s(&a),
+        s(&alpha),
+        s(&b),
+        s(&d.join("missing.png")),
+        s(&mask),
+        s(&c)
+    );
+    std::fs::write(&jobs, text).unwrap();
+    let (ok, _, err) = run(&["batch", s(&jobs), "--jobs", "2"]);
+    assert!(!ok, "one job fails");
+    assert!(err.contains("jobs.tsv:4") && err.contains("missing.png") && err.contains("1 of 3"), "{err}");
+    assert_eq!(gif_frames(&a).0, 3);
+    assert_eq!(gif_frames(&b).0, 2);
+    assert!(!c.exists());
+    // A rerun skips what is there (its files are untouched).
+    let stamp = std::fs::metadata(&a).unwrap().modified().unwrap();
+    let (_, _, err) = run(&["batch", s(&jobs)]);
+    assert!(err.contains("2 already there"), "{err}");
+    assert_eq!(std::fs::metadata(&a).unwrap().modified().unwrap(), stamp);
+    // Shards split the job lines.
+    std::fs::remove_file(&a).unwrap();
+    std::fs::remove_file(&b).unwrap();
+    let (_, _, err) = run(&["batch", s(&jobs), "--shard", "2/3"]);
+    assert!(err.contains("1 job(s)"), "{err}");
+    assert!(b.exists() && !a.exists());
+}
+
+#[test]
+fn normals_writes_a_file_that_shade_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let n = dir.path().join("n.exr");
+    let (ok, _, err) = run(&["normals", s(&photo), "--mask", s(&mask), "--angle", "4", "-o", s(&n)]);
+    assert!(ok, "{err}");
+    let (maps, _) = tnvs::NormalMaps::read_exr(&n).unwrap();
+    assert_eq!((maps.width, maps.height), (64, 48));
+    assert!(maps.mask.iter().any(|&m| m > 0.5));
+    let png = dir.path().join("v.png");
+    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/env_sky.exr");
+    let (ok, _, err) = run(&["shade", s(&n), "--env", s(&env), "--angle", "4", "-o", s(&png)]);
+    assert!(ok, "{err}");
+}

@@ -1,0 +1,61 @@
+//! The fuzz targets' properties (`fuzz/`, libFuzzer on nightly) on stable, in every test run:
+//! seeded random mutations of real inputs — bit flips, truncations, spliced bytes, huge
+//! declared sizes — must decode or fail with an error, never panic; the same for job files.
+
+use tnvs::synth::rng::Rng;
+
+fn mutate(rng: &mut Rng, base: &[u8]) -> Vec<u8> {
+    let mut b = base.to_vec();
+    match rng.below(4) {
+        0 => {
+            for _ in 0..1 + rng.below(8) {
+                let k = rng.below(b.len());
+                b[k] ^= 1 << rng.below(8);
+            }
+        }
+        1 => b.truncate(rng.below(b.len())),
+        2 => {
+            let k = rng.below(b.len());
+            let n = rng.below(64);
+            b.splice(k..k, (0..n).map(|_| rng.below(256) as u8));
+        }
+        _ => {
+            // Overwrite four bytes in the header with a large number (sizes live there).
+            let k = rng.below(b.len().min(64).saturating_sub(4).max(1));
+            b[k..k + 4].copy_from_slice(&0x7fff_fff0u32.to_be_bytes());
+        }
+    }
+    b
+}
+
+#[test]
+fn mutated_images_never_panic_the_decoder() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let seeds = [root.join("tests/fixtures/bottle.png"), root.join("tests/fixtures/bottle_mask.png"), root.join("tests/golden/env_sky.exr")];
+    let mut rng = Rng::new(7);
+    let mut errors = 0;
+    for seed in &seeds {
+        let base = std::fs::read(seed).unwrap();
+        assert!(tnvs::decode::decode_linear_bytes(&base, "seed").is_ok(), "{} decodes", seed.display());
+        for _ in 0..150 {
+            let b = mutate(&mut rng, &base);
+            if tnvs::decode::decode_linear_bytes(&b, "mutant").is_err() {
+                errors += 1;
+            }
+        }
+    }
+    // Most mutants of compressed files are refused; what matters is that none panicked.
+    assert!(errors > 0);
+}
+
+#[test]
+fn mutated_job_files_never_panic_the_parser() {
+    let base = "# jobs\nin.png\tm.png\t-\tout.gif\t--angles -3:3:1 --fps 8\nb.png\t-\tenv.exr\tframes/%03d.png\n";
+    let mut rng = Rng::new(11);
+    for _ in 0..500 {
+        let b = mutate(&mut rng, base.as_bytes());
+        if let Ok(text) = std::str::from_utf8(&b) {
+            let _ = tnvs::batch::parse_jobs(text, "fuzz.tsv");
+        }
+    }
+}

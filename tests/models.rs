@@ -1,0 +1,267 @@
+//! The ONNX networks under tract against PyTorch (DESIGN §4): `models/train/export.py` writes
+//! PyTorch's outputs on its closed-form `fixed_inputs()` to `reference/`; this test makes the
+//! same inputs ([`tnvs::infer::fixed_inputs`]), runs S1 and S2 (encode, then decode at the
+//! reference's Δθ) with tract, and compares.
+//!
+//! The models folder is `$TNVS_MODELS_DIR` when set (e.g. the random-weight fixtures:
+//! `TNVS_MODELS_DIR=target/fixture-models`, made by
+//! `.venv-train/bin/python models/train/export.py --random --out target/fixture-models`), else
+//! `models/` once trained models are there; without either the model tests print a note and
+//! pass. `f32/` must match within [`F32_TOL`]; `int8w/` and `int8/` are quantized, so only
+//! their distance to the f32 reference is printed, with sanity bars (finite; unit normals for
+//! `int8w`).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use anyhow::{Context, Result};
+use tnvs::infer::{fixed_inputs, Networks, FILES, SIZE};
+
+/// Max abs difference allowed between tract's f32 graphs and PyTorch.
+const F32_TOL: f32 = 1e-4;
+
+fn models_dir() -> Option<PathBuf> {
+    if let Some(dir) = std::env::var_os("TNVS_MODELS_DIR") {
+        return Some(PathBuf::from(dir));
+    }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    dir.join("f32").join("s1.onnx").exists().then_some(dir)
+}
+
+fn models_or_skip(test: &str) -> Option<PathBuf> {
+    let dir = models_dir();
+    if dir.is_none() {
+        eprintln!(
+            "{test}: skipped, no models (set TNVS_MODELS_DIR, e.g. to target/fixture-models from \
+             `export.py --random`, or train models into models/)"
+        );
+    }
+    dir
+}
+
+/// The f32 networks, loaded once for all tests of this binary.
+fn f32_networks(dir: &Path) -> &'static Networks {
+    static NETS: OnceLock<Networks> = OnceLock::new();
+    NETS.get_or_init(|| match Networks::from_dir(&dir.join("f32")) {
+        Ok(nets) => nets,
+        Err(e) => panic!("{e:#}"),
+    })
+}
+
+struct Reference {
+    dtheta_deg: f32,
+    s1_normals: Vec<f32>,
+    dec_normals: Vec<f32>,
+    dec_mask: Vec<f32>,
+}
+
+fn read_reference(dir: &Path) -> Result<Reference> {
+    let rdir = dir.join("reference");
+    let index_path = rdir.join("index.json");
+    let index: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&index_path)
+            .with_context(|| format!("reading {}", index_path.display()))?,
+    )
+    .with_context(|| format!("parsing {}", index_path.display()))?;
+    let read = |key: &str| -> Result<Vec<f32>> {
+        let shape: Vec<usize> = serde_json::from_value(index[key].clone())
+            .with_context(|| format!("{}: `{key}` is not a shape", index_path.display()))?;
+        let path = rdir.join(format!("{key}.f32"));
+        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        anyhow::ensure!(
+            bytes.len() == 4 * shape.iter().product::<usize>(),
+            "{}: {} bytes, expected shape {shape:?} of f32",
+            path.display(),
+            bytes.len()
+        );
+        Ok(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+    };
+    let dtheta_deg = index["dtheta_deg"]
+        .as_f64()
+        .with_context(|| format!("{}: no number `dtheta_deg`", index_path.display()))?
+        as f32;
+    Ok(Reference {
+        dtheta_deg,
+        s1_normals: read("s1_normals")?,
+        dec_normals: read("dec_normals")?,
+        dec_mask: read("dec_mask")?,
+    })
+}
+
+/// Outputs of one variant on the fixed inputs.
+struct Outputs {
+    s1_normals: Vec<f32>,
+    dec_normals: Vec<f32>,
+    dec_mask: Vec<f32>,
+}
+
+fn run_fixed(nets: &Networks, dtheta_deg: f32) -> Result<Outputs> {
+    let input = fixed_inputs();
+    let s1_normals = nets.s1(&input.image, &input.mask)?;
+    let features = nets.s2_encode(&input.normals, &input.mask)?;
+    let (dec_normals, dec_mask) = nets.s2_decode(&features, dtheta_deg)?;
+    Ok(Outputs { s1_normals, dec_normals, dec_mask })
+}
+
+fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+}
+
+/// Largest | |n| − 1 | over the mask pixels, for both normal maps of a `6·S·S` tensor.
+fn max_unit_error(normals: &[f32], mask: &[f32]) -> f32 {
+    let plane = SIZE * SIZE;
+    let mut worst = 0.0f32;
+    for p in (0..plane).filter(|&p| mask[p] > 0.5) {
+        for map in 0..2 {
+            let n: f32 =
+                (0..3).map(|c| normals[(3 * map + c) * plane + p].powi(2)).sum::<f32>().sqrt();
+            worst = worst.max((n - 1.0).abs());
+        }
+    }
+    worst
+}
+
+/// Max abs differences to the reference: S1 normals, decoder normals, decoder mask.
+fn diffs(out: &Outputs, reference: &Reference) -> [f32; 3] {
+    [
+        max_abs_diff(&out.s1_normals, &reference.s1_normals),
+        max_abs_diff(&out.dec_normals, &reference.dec_normals),
+        max_abs_diff(&out.dec_mask, &reference.dec_mask),
+    ]
+}
+
+#[test]
+fn f32_graphs_match_pytorch() {
+    let Some(dir) = models_or_skip("f32_graphs_match_pytorch") else { return };
+    let reference = read_reference(&dir).unwrap_or_else(|e| panic!("{e:#}"));
+    let out =
+        run_fixed(f32_networks(&dir), reference.dtheta_deg).unwrap_or_else(|e| panic!("{e:#}"));
+    let [s1, dec_n, dec_m] = diffs(&out, &reference);
+    eprintln!(
+        "f32 vs PyTorch ({}): max |Δ| S1 normals {s1:.2e}, S2 normals {dec_n:.2e}, S2 mask {dec_m:.2e} (Δθ = {}°)",
+        dir.display(),
+        reference.dtheta_deg
+    );
+    for (what, d) in [("S1 normals", s1), ("S2 decoder normals", dec_n), ("S2 decoder mask", dec_m)]
+    {
+        assert!(d <= F32_TOL, "{what}: max abs difference to PyTorch {d:.3e} > {F32_TOL:.0e}");
+    }
+}
+
+#[test]
+fn quantized_graphs_stay_sane() {
+    let Some(dir) = models_or_skip("quantized_graphs_stay_sane") else { return };
+    let reference = read_reference(&dir).unwrap_or_else(|e| panic!("{e:#}"));
+    let mask = fixed_inputs().mask;
+    for variant in ["int8w", "int8"] {
+        let vdir = dir.join(variant);
+        if !vdir.join(FILES[0]).exists() {
+            eprintln!("{variant}: not present in {}", dir.display());
+            continue;
+        }
+        let nets = match Networks::from_dir(&vdir) {
+            Ok(nets) => nets,
+            // The full-int8 QOperator graphs use onnxruntime's com.microsoft operators, which
+            // tract may not implement: reported, not failed, because the f32 and int8w graphs
+            // are the ones the binary can embed.
+            Err(e) if variant == "int8" => {
+                eprintln!("int8: tract cannot load it: {e:#}");
+                continue;
+            }
+            Err(e) => panic!("{e:#}"),
+        };
+        let out =
+            run_fixed(&nets, reference.dtheta_deg).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
+        let [s1, dec_n, dec_m] = diffs(&out, &reference);
+        eprintln!("{variant} vs f32 PyTorch: max |Δ| S1 normals {s1:.3e}, S2 normals {dec_n:.3e}, S2 mask {dec_m:.3e}");
+        for (what, v) in [
+            ("S1 normals", &out.s1_normals),
+            ("S2 normals", &out.dec_normals),
+            ("S2 mask", &out.dec_mask),
+        ] {
+            assert!(v.iter().all(|x| x.is_finite()), "{variant}: {what} has non-finite values");
+        }
+        if variant == "int8w" {
+            for (what, n) in [("S1", &out.s1_normals), ("S2", &out.dec_normals)] {
+                let e = max_unit_error(n, &mask);
+                assert!(
+                    e <= 1e-3,
+                    "{variant}: {what} normals are not unit on the mask (max ||n| − 1| = {e:.3e})"
+                );
+            }
+        }
+    }
+}
+
+/// Pipeline stages on different threads share one `Networks` and pass features along.
+#[test]
+fn networks_are_shareable_across_threads() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<Networks>();
+    send_sync::<tnvs::infer::S2Features>();
+}
+
+#[test]
+fn wrong_input_lengths_are_errors() {
+    let Some(dir) = models_or_skip("wrong_input_lengths_are_errors") else { return };
+    let nets = f32_networks(&dir);
+    let input = fixed_inputs();
+    let err = nets.s1(&input.image[1..], &input.mask).unwrap_err();
+    assert!(format!("{err:#}").contains("`image`"), "{err:#}");
+    let err = nets.s2_encode(&input.normals, &input.mask[..SIZE]).unwrap_err();
+    assert!(format!("{err:#}").contains("`mask`"), "{err:#}");
+    let features = nets.s2_encode(&input.normals, &input.mask).unwrap_or_else(|e| panic!("{e:#}"));
+    assert!(nets.s2_decode(&features, f32::NAN).is_err());
+}
+
+/// A folder whose three files are `files` (name, bytes).
+fn folder(files: &[(&str, Vec<u8>)]) -> tempfile::TempDir {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    for (name, bytes) in files {
+        std::fs::write(tmp.path().join(name), bytes).expect("writing a fixture file");
+    }
+    tmp
+}
+
+#[test]
+fn garbage_onnx_error_names_the_file() {
+    let tmp = folder(&FILES.map(|name| (name, b"not an onnx graph".to_vec())));
+    let err = format!("{:#}", Networks::from_dir(tmp.path()).unwrap_err());
+    eprintln!("{err}");
+    assert!(err.contains("s1.onnx") && err.contains(&tmp.path().display().to_string()), "{err}");
+}
+
+#[test]
+fn missing_file_error_names_the_path() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let err = format!("{:#}", Networks::from_dir(tmp.path()).unwrap_err());
+    eprintln!("{err}");
+    assert!(err.contains(&tmp.path().join("s1.onnx").display().to_string()), "{err}");
+}
+
+#[test]
+fn truncated_onnx_error_names_the_file() {
+    let Some(dir) = models_or_skip("truncated_onnx_error_names_the_file") else { return };
+    let read = |name: &str| std::fs::read(dir.join("f32").join(name)).expect("reading a model");
+    let mut enc = read(FILES[1]);
+    enc.truncate(enc.len() / 2);
+    let tmp = folder(&[(FILES[0], read(FILES[0])), (FILES[1], enc), (FILES[2], read(FILES[2]))]);
+    let err = format!("{:#}", Networks::from_dir(tmp.path()).unwrap_err());
+    eprintln!("{err}");
+    assert!(err.contains("s2_encoder.onnx"), "{err}");
+}
+
+/// The contract check at load: a graph in the wrong slot is refused, naming what was expected.
+#[test]
+fn graph_with_other_interface_is_refused() {
+    let Some(dir) = models_or_skip("graph_with_other_interface_is_refused") else { return };
+    let read = |name: &str| std::fs::read(dir.join("f32").join(name)).expect("reading a model");
+    let (s1, enc, dec) = (read(FILES[0]), read(FILES[1]), read(FILES[2]));
+    let err = format!("{:#}", Networks::from_bytes(&enc, &enc, &dec).unwrap_err());
+    eprintln!("{err}");
+    assert!(err.contains("s1.onnx") && err.contains("image f32 [1, 3, 128, 128]"), "{err}");
+    let err = format!("{:#}", Networks::from_bytes(&s1, &enc, &enc).unwrap_err());
+    eprintln!("{err}");
+    assert!(err.contains("s2_decoder.onnx") && err.contains("dtheta"), "{err}");
+}
