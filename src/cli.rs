@@ -75,12 +75,19 @@ pub struct ClipArgs {
     /// Threads for rendering and inference (0 = one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Threads for the networks' matrix products (they run beside the renderer).
+    #[arg(long, default_value_t = 1)]
+    pub infer_threads: usize,
     /// Folder with s1.onnx, s2_encoder.onnx, s2_decoder.onnx to use instead of the embedded ones.
     #[arg(long)]
     pub models: Option<PathBuf>,
-    /// GIF through the built-in encoder even when ffmpeg is there.
+    /// Never run ffmpeg (MP4 then fails; GIF and sequences need no ffmpeg).
     #[arg(long)]
     pub no_ffmpeg: bool,
+    /// GIF through ffmpeg's palettegen/paletteuse instead of the built-in encoder (measured
+    /// about 2× slower for the same clip: benches/clip_speed.py).
+    #[arg(long, conflicts_with = "no_ffmpeg")]
+    pub ffmpeg_gif: bool,
     /// No progress and no notes on stderr (errors still).
     #[arg(short, long)]
     pub quiet: bool,

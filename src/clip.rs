@@ -36,6 +36,7 @@ pub struct ClipJob {
     pub tir: TirShading,
     pub threads: usize,
     pub no_ffmpeg: bool,
+    pub ffmpeg_gif: bool,
     pub quiet: bool,
     pub json: bool,
 }
@@ -55,6 +56,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             ensure!(e.is_finite() && e > 0.0, "--exposure: expected a positive linear factor, got {e}");
         }
         ensure!(a.threads <= 1024, "--threads: expected at most 1024, got {}", a.threads);
+        ensure!((1..=64).contains(&a.infer_threads), "--infer-threads: expected 1 to 64, got {}", a.infer_threads);
         let size = a.size.as_deref().map(|s| parse_size("--size", s)).transpose()?;
         let iors = parse_iors(&a.ior)?;
         let angles = parse_range("--angles", a.angles.as_deref().unwrap_or("-9:9:1"), "-9:9:1")?;
@@ -100,6 +102,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             tir,
             threads: a.threads,
             no_ffmpeg: a.no_ffmpeg,
+            ffmpeg_gif: a.ffmpeg_gif,
             quiet: a.quiet,
             json: a.json,
         })
@@ -209,7 +212,7 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
     };
     let decode_s = t0.elapsed().as_secs_f64();
     let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, exposure, tir: job.tir, width, height, threads: job.threads };
-    let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::detect(true) };
+    let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::detect(job.ffmpeg_gif) };
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
     let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;
     Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, timings })

@@ -35,6 +35,9 @@ pub fn decode_linear(path: &Path) -> Result<LinearImage> {
     if is_exr(path)? {
         return from_exr(path);
     }
+    let mut head = [0u8; 64];
+    let n = std::fs::File::open(path).and_then(|mut f| f.read(&mut head)).with_context(|| format!("{}: cannot open", path.display()))?;
+    check_magic(&head[..n], &path.display().to_string())?;
     let reader = image::ImageReader::open(path)
         .with_context(|| format!("{}: cannot open", path.display()))?
         .with_guessed_format()
@@ -53,8 +56,18 @@ pub fn decode_linear_bytes(bytes: &[u8], what: &str) -> Result<LinearImage> {
         let _ = std::fs::remove_dir_all(&dir);
         return r;
     }
+    check_magic(&bytes[..bytes.len().min(64)], what)?;
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().with_context(|| format!("{what}: cannot read"))?;
     decode_with_limits(reader, what)
+}
+
+/// The format comes from the content: a file whose first bytes are no image format's is
+/// "not an image" (an extension says nothing).
+fn check_magic(head: &[u8], what: &str) -> Result<()> {
+    if image::guess_format(head).is_err() {
+        bail!("{what}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR");
+    }
+    Ok(())
 }
 
 fn tempfile_dir() -> Result<std::path::PathBuf> {

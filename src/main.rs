@@ -8,10 +8,13 @@ use std::io::IsTerminal;
 use std::process::ExitCode;
 use tnvs::cli::{Cli, Command, ShadeConfig};
 
-fn networks(models: Option<&std::path::Path>) -> anyhow::Result<tnvs::infer::Networks> {
+/// The networks, from `models` or embedded, with `threads` for tract's matrix products (1 by
+/// default: in a clip S2 runs beside the renderer, which takes the cores).
+fn networks(models: Option<&std::path::Path>, threads: usize) -> anyhow::Result<tnvs::infer::Networks> {
+    let options = tnvs::infer::Options { threads: threads.max(1) };
     match models {
-        Some(dir) => tnvs::infer::Networks::from_dir(dir),
-        None => tnvs::infer::Networks::embedded(),
+        Some(dir) => tnvs::infer::Networks::from_dir_with(dir, &options),
+        None => tnvs::infer::Networks::embedded_with(&options),
     }
 }
 
@@ -30,7 +33,7 @@ fn progress(total: usize, quiet: bool) -> impl Fn(usize) + Sync {
 
 fn clip(args: &tnvs::cli::ClipArgs) -> anyhow::Result<()> {
     let job = tnvs::clip::ClipJob::try_from(args)?;
-    let nets = networks(args.models.as_deref())?;
+    let nets = networks(args.models.as_deref(), args.infer_threads)?;
     let summary = tnvs::clip::run(&job, &nets, &progress(job.frames.len(), job.quiet))?;
     if job.json {
         let text = serde_json::to_string_pretty(&summary.to_json())?;
@@ -73,8 +76,8 @@ fn main() -> ExitCode {
             }
             Ok(())
         }),
-        Some(Command::Normals(args)) => networks(args.models.as_deref()).and_then(|nets| tnvs::clip::write_normals(args, &nets)),
-        Some(Command::Batch(args)) => networks(args.models.as_deref()).and_then(|nets| tnvs::batch::run(args, &nets)),
+        Some(Command::Normals(args)) => networks(args.models.as_deref(), 1).and_then(|nets| tnvs::clip::write_normals(args, &nets)),
+        Some(Command::Batch(args)) => networks(args.models.as_deref(), 1).and_then(|nets| tnvs::batch::run(args, &nets)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

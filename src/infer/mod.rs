@@ -116,11 +116,16 @@ impl Networks {
 
     /// The networks compiled into the binary (DESIGN §4).
     pub fn embedded() -> Result<Networks> {
+        Self::embedded_with(&Options::default())
+    }
+
+    /// [`Networks::embedded`] with other plan options.
+    pub fn embedded_with(options: &Options) -> Result<Networks> {
         let [s1, enc, dec] = embedded::models().context(
             "this build of tnvs has no embedded networks: point it to a model folder (s1.onnx, \
              s2_encoder.onnx, s2_decoder.onnx)",
         )?;
-        Self::from_bytes(s1, enc, dec).context("loading the embedded networks")
+        Self::from_bytes_with(s1, enc, dec, options).context("loading the embedded networks")
     }
 
     /// S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → `N1`, `N2` (`6·S·S`).

@@ -1,0 +1,74 @@
+"""The filter's speed and footprint (issue "The `tnvs` filter", "Speed and footprint"):
+wall time, time to first frame and peak RSS of `tnvs` making a 480×360 GIF from the repository's
+fixture photo on the embedded models, median of N runs; the same for a 361-frame clip (memory
+must not grow with the number of frames); the release binary's size.
+
+    cargo build --release && python3 benches/clip_speed.py [RUNS]
+
+Uses only the Python standard library (resource.getrusage of the children for peak RSS).
+"""
+
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BIN = os.path.join(REPO, "target", "release", "tnvs")
+
+
+def run_once(angles, out_dir, extra=()):
+    out = os.path.join(out_dir, "clip.gif")
+    if os.path.exists(out):
+        os.remove(out)
+    cmd = [BIN, os.path.join(REPO, "tests/fixtures/bottle.png"), "--mask", os.path.join(REPO, "tests/fixtures/bottle_mask.png"),
+           "--size", "480x360", "--angles", angles, "-o", out, "--json", "-q", *extra]
+    t = time.perf_counter()
+    # A fresh child each run, so ru_maxrss of RUSAGE_CHILDREN after it is its peak (the max
+    # over children so far: runs go from small to large, see main).
+    p = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - t
+    summary = json.loads(p.stdout)
+    return wall, summary
+
+
+def peak_rss_mb(angles, out_dir, extra=()):
+    """Peak RSS of one run, measured in a fresh Python child so earlier runs do not count."""
+    code = (
+        "import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, capture_output=True); "
+        "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"
+    )
+    out = os.path.join(out_dir, "rss.gif")
+    if os.path.exists(out):
+        os.remove(out)
+    cmd = [BIN, os.path.join(REPO, "tests/fixtures/bottle.png"), "--mask", os.path.join(REPO, "tests/fixtures/bottle_mask.png"),
+           "--size", "480x360", "--angles", angles, "-o", out, "-q", *extra]
+    kb = int(subprocess.run([sys.executable, "-c", code, *cmd], capture_output=True, text=True, check=True).stdout)
+    return kb / 1024
+
+
+def main():
+    runs = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+    with tempfile.TemporaryDirectory() as d:
+        for label, extra in (("GIF, built-in encoder (default)", ()), ("GIF, ffmpeg palettegen/paletteuse (--ffmpeg-gif)", ("--ffmpeg-gif",))):
+            walls, firsts, stages = [], [], []
+            for _ in range(runs):
+                w, s = run_once("-9:9:1", d, extra)
+                walls.append(w)
+                firsts.append(s["seconds"]["first_frame"])
+                stages.append(s["seconds"])
+            med = {k: statistics.median(st[k] for st in stages) for k in stages[0]}
+            print(f"19 frames 480×360, {label}: wall median {statistics.median(walls):.3f} s "
+                  f"(min {min(walls):.3f}, max {max(walls):.3f}, {runs} runs); first frame {statistics.median(firsts):.3f} s; "
+                  f"stages (median s): " + ", ".join(f"{k} {v:.3f}" for k, v in med.items()))
+        for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
+            print(f"peak RSS, {frames} frames 480×360 GIF (built-in encoder): {peak_rss_mb(angles, d):.1f} MB")
+    print(f"release binary: {os.path.getsize(BIN) / 1e6:.1f} MB ({os.path.relpath(BIN, REPO)})")
+
+
+if __name__ == "__main__":
+    main()
