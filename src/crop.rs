@@ -20,6 +20,15 @@ pub struct CropWindow {
 }
 
 impl CropWindow {
+    /// The square around the box `[x_lo, x_hi) × [y_lo, y_hi)` (frame pixels): its larger side
+    /// plus [`MARGIN`] on each side, centred on the box. The rule the dataset's crops and the
+    /// filter's share, so the networks see at run time what they were trained on.
+    pub fn around_box(x_lo: f32, x_hi: f32, y_lo: f32, y_hi: f32) -> Self {
+        let side = (x_hi - x_lo).max(y_hi - y_lo) * (1.0 + 2.0 * MARGIN);
+        let (cx, cy) = ((x_lo + x_hi) / 2.0, (y_lo + y_hi) / 2.0);
+        CropWindow { x0: cx - side / 2.0, y0: cy - side / 2.0, side }
+    }
+
     /// The window around the pixels of `mask` (`w`×`h`, coverage in [0, 1]) at ≥ 0.5. An
     /// empty mask, or one that fills the frame (no background to see the object against, and
     /// nothing like what the networks were trained on), is an error naming `what`.
@@ -42,9 +51,10 @@ impl CropWindow {
         if n == w * h {
             bail!("{what}: the mask covers the whole frame; expected the object's silhouette with background around it");
         }
-        let (bw, bh) = ((x_hi + 1 - x_lo) as f32, (y_hi + 1 - y_lo) as f32);
-        let side = bw.max(bh).max(2.0) * (1.0 + 2.0 * MARGIN);
-        let (cx, cy) = (x_lo as f32 + bw / 2.0, y_lo as f32 + bh / 2.0);
+        let w = Self::around_box(x_lo as f32, (x_hi + 1) as f32, y_lo as f32, (y_hi + 1) as f32);
+        // At least a 2-pixel box, so a one-pixel mask still gives a window to sample.
+        let side = w.side.max(2.0 * (1.0 + 2.0 * MARGIN));
+        let (cx, cy) = w.centre();
         Ok(CropWindow { x0: cx - side / 2.0, y0: cy - side / 2.0, side })
     }
 

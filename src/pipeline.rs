@@ -174,6 +174,7 @@ fn output_geometry(scene: &Scene, cfg: &ClipConfig) -> (CropWindow, Vec<f32>) {
     (win, mask)
 }
 
+#[derive(Clone)]
 struct CropFrame {
     plan: FramePlan,
     normals: std::sync::Arc<Vec<f32>>,
@@ -191,22 +192,22 @@ pub fn run_clip(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipConfi
     let (crop_image, crop_mask) = scene.crop();
     let mut timings = Timings::default();
     let (crop_tx, crop_rx) = bounded::<CropFrame>(2);
-    let (frame_tx, frame_rx) = bounded::<(FramePlan, Frame)>(2);
+    let (frame_tx, frame_rx) = bounded::<Frame>(2);
 
-    let result: Result<(Duration, Duration, Duration)> = std::thread::scope(|s| {
+    let result: Result<(Duration, Duration)> = std::thread::scope(|s| {
         let s2 = std::thread::Builder::new()
             .name("s2".into())
             .spawn_scoped(s, || -> Result<(Duration, Duration)> {
                 let t = Instant::now();
                 let n_src = std::sync::Arc::new(nets.s1(&crop_image, &crop_mask).context("S1")?);
                 let t_s1 = t.elapsed();
-                let t = Instant::now();
                 let mut t_s2 = Duration::ZERO;
                 let mut features = None;
-                let mut last: Option<(f32, CropFrame)> = None;
+                let mut last: Option<CropFrame> = None;
                 for plan in &cfg.frames {
                     let frame = match &last {
-                        Some((a, f)) if *a == plan.angle => CropFrame { plan: *plan, normals: f.normals.clone(), mask: f.mask.clone(), source: f.source },
+                        // An IoR sweep or a relighting sequence repeats the angle: reuse its normals.
+                        Some(f) if f.plan.angle == plan.angle => CropFrame { plan: *plan, ..f.clone() },
                         // The source view needs no S2: S1's normals and the photo's mask.
                         _ if plan.angle == 0.0 => CropFrame { plan: *plan, normals: n_src.clone(), mask: std::sync::Arc::new(crop_mask.clone()), source: true },
                         _ => {
@@ -220,14 +221,12 @@ pub fn run_clip(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipConfi
                             CropFrame { plan: *plan, normals: std::sync::Arc::new(n), mask: std::sync::Arc::new(m), source: false }
                         }
                     };
-                    let copy = CropFrame { plan: frame.plan, normals: frame.normals.clone(), mask: frame.mask.clone(), source: frame.source };
-                    last = Some((plan.angle, copy));
+                    last = Some(frame.clone());
                     if crop_tx.send(frame).is_err() {
                         break; // the renderer stopped; its error is the one to report
                     }
                 }
                 drop(crop_tx);
-                let _ = t;
                 Ok((t_s1, t_s2))
             })
             .context("cannot start the S2 thread")?;
@@ -244,7 +243,7 @@ pub fn run_clip(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipConfi
                     let mut frame = Frame::new(cfg.width, cfg.height);
                     render(&RenderInputs::new(&normals, &camera, env, params), &mut frame, cfg.threads)?;
                     spent += t.elapsed();
-                    if frame_tx.send((f.plan, frame)).is_err() {
+                    if frame_tx.send(frame).is_err() {
                         break;
                     }
                 }
@@ -256,7 +255,7 @@ pub fn run_clip(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipConfi
         let mut encode = Duration::ZERO;
         let mut enc_result = Ok(());
         let mut first = None;
-        for (k, (_plan, frame)) in frame_rx.iter().enumerate() {
+        for (k, frame) in frame_rx.iter().enumerate() {
             first.get_or_insert_with(|| t0.elapsed());
             let t = Instant::now();
             let clip_frame = ClipFrame::from(&frame);
@@ -277,9 +276,9 @@ pub fn run_clip(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipConfi
         timings.first_frame = first.unwrap_or_default();
         timings.s1 = t_s1;
         timings.s2 = t_s2;
-        Ok((t_render, encode, Duration::ZERO))
+        Ok((t_render, encode))
     });
-    let (t_render, t_encode, _) = result?;
+    let (t_render, t_encode) = result?;
     let t = Instant::now();
     sink.finish()?;
     timings.render = t_render;

@@ -347,7 +347,6 @@ fn crop_window(shape: &MeshShape, cams: &[Camera], c: usize) -> Window {
         // Nothing seen (a degenerate shape): the frame's central square.
         (x_lo, x_hi, y_lo, y_hi) = ((w as f32 - h as f32) / 2.0, (w as f32 + h as f32) / 2.0, 0.0, h as f32);
     }
-    let side = (x_hi - x_lo).max(y_hi - y_lo) * (1.0 + 2.0 * CROP_MARGIN);
-    let (cx, cy) = ((x_lo + x_hi) / 2.0, (y_lo + y_hi) / 2.0);
-    Window { x0: cx - side / 2.0, y0: cy - side / 2.0, scale: side / c as f32, width: c, height: c }
+    let w = crate::crop::CropWindow::around_box(x_lo, x_hi, y_lo, y_hi);
+    Window { x0: w.x0, y0: w.y0, scale: w.side / c as f32, width: c, height: c }
 }
