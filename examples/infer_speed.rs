@@ -1,73 +1,108 @@
 //! Milliseconds per call of S1, the S2 encoder and the S2 decoder under tract, for each variant
 //! folder (`f32/`, `int8w/`, `int8/`) of a models folder, on `export.py`'s fixed inputs: the
-//! median of 10 runs after one warm-up run, plus the load (parse + optimize + plan) time.
+//! median of 10 runs (`--runs`) after one warm-up run, plus the load (parse + optimize + plan)
+//! time.
 //!
-//!     cargo run --release --example infer_speed -- target/fixture-models [--threads N]
+//!     cargo run --release --example infer_speed -- target/fixture-models [--threads N] [--runs R] [--json]
+//!
+//! `--json` prints one JSON object instead of the markdown table (what `benches/peers.py`
+//! reads): `{"models", "threads", "runs", "variants": {NAME: {"load_s", "s1_ms", "enc_ms",
+//! "dec_ms"} | {"absent": true} | {"error": "..."}}}`.
 //!
 //! A variant tract cannot load is reported with the error, not skipped silently.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, ensure, Context, Result};
+use serde_json::json;
 use tnvs::infer::{fixed_inputs, Networks, Options, FILES};
 
-const RUNS: usize = 10;
+const USAGE: &str = "usage: infer_speed MODELS_DIR [--threads N] [--runs R] [--json]";
 
-fn median_ms(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     f()?; // warm-up: first-touch allocations and caches
-    let mut ms = Vec::with_capacity(RUNS);
-    for _ in 0..RUNS {
+    let mut ms = Vec::with_capacity(runs);
+    for _ in 0..runs {
         let t = Instant::now();
         f()?;
         ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
     ms.sort_by(f64::total_cmp);
-    Ok((ms[RUNS / 2 - 1] + ms[RUNS / 2]) / 2.0)
+    Ok(if runs % 2 == 0 { (ms[runs / 2 - 1] + ms[runs / 2]) / 2.0 } else { ms[runs / 2] })
+}
+
+fn number(args: &mut impl Iterator<Item = String>, flag: &str) -> Result<usize> {
+    let n = args.next().with_context(|| format!("{flag}: expected a number"))?;
+    n.parse().with_context(|| format!("{flag}: expected a number, got {n:?}"))
 }
 
 fn main() -> Result<()> {
     let mut args = std::env::args().skip(1);
     let mut dir = None;
     let mut options = Options::default();
+    let mut runs = 10;
+    let mut as_json = false;
     while let Some(arg) = args.next() {
         match arg.as_str() {
-            "--threads" => {
-                let n = args.next().context("--threads: expected a number")?;
-                options.threads = n
-                    .parse()
-                    .with_context(|| format!("--threads: expected a number, got {n:?}"))?;
-            }
+            "--threads" => options.threads = number(&mut args, "--threads")?,
+            "--runs" => runs = number(&mut args, "--runs")?,
+            "--json" => as_json = true,
             _ if dir.is_none() => dir = Some(PathBuf::from(arg)),
-            _ => bail!("unexpected argument {arg:?}; usage: infer_speed MODELS_DIR [--threads N]"),
+            _ => bail!("unexpected argument {arg:?}; {USAGE}"),
         }
     }
-    let dir = dir.context("usage: infer_speed MODELS_DIR [--threads N]")?;
+    ensure!(runs >= 1, "--runs: must be at least 1");
+    let dir = dir.context(USAGE)?;
     let input = fixed_inputs();
-    println!("models: {}, threads: {}, median of {RUNS} runs", dir.display(), options.threads);
-    println!("| variant | load s | S1 ms | S2 encode ms | S2 decode ms |");
-    println!("|---|---:|---:|---:|---:|");
+    if !as_json {
+        println!("models: {}, threads: {}, median of {runs} runs", dir.display(), options.threads);
+        println!("| variant | load s | S1 ms | S2 encode ms | S2 decode ms |");
+        println!("|---|---:|---:|---:|---:|");
+    }
+    let mut variants = serde_json::Map::new();
     for variant in ["f32", "int8w", "int8"] {
         let vdir = dir.join(variant);
         if !vdir.join(FILES[0]).exists() {
-            println!("| {variant} | absent | | | |");
+            if !as_json {
+                println!("| {variant} | absent | | | |");
+            }
+            variants.insert(variant.into(), json!({ "absent": true }));
             continue;
         }
         let t = Instant::now();
         let nets = match Networks::from_dir_with(&vdir, &options) {
             Ok(nets) => nets,
             Err(e) => {
-                println!("| {variant} | does not load | | | |");
+                if !as_json {
+                    println!("| {variant} | does not load | | | |");
+                }
                 eprintln!("{variant}: {e:#}");
+                variants.insert(variant.into(), json!({ "error": format!("{e:#}") }));
                 continue;
             }
         };
         let load_s = t.elapsed().as_secs_f64();
-        let s1 = median_ms(|| nets.s1(&input.image, &input.mask).map(drop))?;
-        let enc = median_ms(|| nets.s2_encode(&input.normals, &input.mask).map(drop))?;
+        let s1 = median_ms(runs, || nets.s1(&input.image, &input.mask).map(drop))?;
+        let enc = median_ms(runs, || nets.s2_encode(&input.normals, &input.mask).map(drop))?;
         let features = nets.s2_encode(&input.normals, &input.mask)?;
-        let dec = median_ms(|| nets.s2_decode(&features, 4.0).map(drop))?;
-        println!("| {variant} | {load_s:.2} | {s1:.1} | {enc:.1} | {dec:.1} |");
+        let dec = median_ms(runs, || nets.s2_decode(&features, 4.0).map(drop))?;
+        if !as_json {
+            println!("| {variant} | {load_s:.2} | {s1:.1} | {enc:.1} | {dec:.1} |");
+        }
+        variants.insert(
+            variant.into(),
+            json!({ "load_s": load_s, "s1_ms": s1, "enc_ms": enc, "dec_ms": dec }),
+        );
+    }
+    if as_json {
+        let out = json!({
+            "models": dir.display().to_string(),
+            "threads": options.threads,
+            "runs": runs,
+            "variants": variants,
+        });
+        println!("{out}");
     }
     Ok(())
 }

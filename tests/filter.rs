@@ -283,3 +283,44 @@ fn normals_writes_a_file_that_shade_renders() {
     let (ok, _, err) = run(&["shade", s(&n), "--env", s(&env), "--angle", "4", "-o", s(&png)]);
     assert!(ok, "{err}");
 }
+
+/// Ctrl-C (SIGINT) and SIGTERM sent to a running clip: the conventional exit status, no file at
+/// the target, no hidden temporary beside it, and the file that was there before untouched.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_run_leaves_nothing_and_clobbers_nothing() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let out_dir = dir.path().join("out");
+    std::fs::create_dir(&out_dir).unwrap();
+    let kept = out_dir.join("kept.gif");
+    std::fs::write(&kept, b"the previous clip").unwrap();
+    for (signal, status) in [(libc::SIGINT, 130), (libc::SIGTERM, 130)] {
+        for target in [out_dir.join("new.gif"), kept.clone()] {
+            // A long clip (721 frames at 640×480) so that the signal lands mid-run.
+            let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("tnvs"))
+                .args([s(&photo), "--mask", s(&mask), "--size", "640x480", "--angles=-45:45:0.125", "-q", "-o", s(&target)])
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            // Wait until the run is writing (a hidden temporary beside the target: the GIF
+            // encoder's frame spool, later the GIF itself), then interrupt it.
+            let start = Instant::now();
+            let writing = || std::fs::read_dir(&out_dir).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().starts_with('.'));
+            while !writing() {
+                assert!(start.elapsed() < Duration::from_secs(60), "no temporary file appeared");
+                assert!(child.try_wait().unwrap().is_none(), "the run ended before it could be interrupted");
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            std::thread::sleep(Duration::from_millis(200));
+            unsafe { libc::kill(child.id() as i32, signal) };
+            let out = child.wait_with_output().unwrap();
+            assert_eq!(out.status.code(), Some(status), "signal {signal}: {}", String::from_utf8_lossy(&out.stderr));
+            let mut names: Vec<String> = std::fs::read_dir(&out_dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+            names.sort();
+            assert_eq!(names, ["kept.gif"], "signal {signal}, target {}", target.display());
+            assert_eq!(std::fs::read(&kept).unwrap(), b"the previous clip");
+        }
+    }
+}

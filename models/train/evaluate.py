@@ -3,6 +3,7 @@ protocol of DESIGN §6, and prints the tables of the model card (`models/README.
 
     .venv-train/bin/python models/train/evaluate.py                      # PyTorch, trained weights
     .venv-train/bin/python models/train/evaluate.py --onnx models/int8w   # a quantized variant (onnxruntime)
+    .venv-train/bin/python models/train/evaluate.py --size 96             # the networks run at 96² (`Resized`)
 
 Each test object is seen from the source view θ = 0°; S1 predicts N1/N2 from its image crop and
 mask; S2 predicts tN1, tN2 and the coverage at every target view −9…9° (every view the dataset
@@ -164,6 +165,42 @@ class OrtNets:
         return out
 
 
+class Resized:
+    """Runs `inner` (TorchNets or OrtNets) at `size`² instead of the crop's side (issue "Speed
+    against error": the nets are fully convolutional, so the input size trades speed for error).
+    The network inputs are resampled from the crop (area when shrinking, bilinear when growing;
+    normals renormalised, masks kept in [0,1]) and the outputs resampled back to the crop
+    (bilinear, normals renormalised), so every metric stays on the same crop-sized ground truth.
+    `size` must be a multiple of 16 (four stride-2 levels)."""
+
+    def __init__(self, inner, size, crop):
+        assert size % 16 == 0, f"--size {size}: must be a multiple of 16"
+        self.inner, self.size, self.crop = inner, size, crop
+
+    @staticmethod
+    def _resample(x, s, mode=None):
+        mode = mode or ("area" if s < x.shape[-1] else "bilinear")
+        return F.interpolate(x, size=(s, s), mode=mode, **({"align_corners": False} if mode == "bilinear" else {}))
+
+    @staticmethod
+    def _unit(n):
+        return torch.cat([nets.unit(n[:, 0:3]), nets.unit(n[:, 3:6])], dim=1)
+
+    def _in(self, x):
+        return self._resample(x, self.size)
+
+    def _out(self, x):
+        return self._resample(x, self.crop, "bilinear")
+
+    def run_s1(self, img, mask):
+        n = self.inner.run_s1(self._in(img), self._in(mask).clamp(0, 1))
+        return self._unit(self._out(n))
+
+    def run_s2(self, n, mask, dthetas):
+        out = self.inner.run_s2(self._unit(self._in(n)), self._in(mask).clamp(0, 1), dthetas)
+        return [(self._unit(self._out(tn)), self._out(tm).clamp(0, 1)) for tn, tm in out]
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
@@ -174,6 +211,8 @@ def main():
     ap.add_argument("--limit", type=int, default=0, help="first N test objects only")
     ap.add_argument("--json", default=None, help="write every figure here")
     ap.add_argument("--s1-only", action="store_true", help="normals of S1 only (the texture ablation)")
+    ap.add_argument("--size", type=int, default=nets.SIZE,
+                    help="run the networks at this input size (multiple of 16); metrics stay on the crop")
     args = ap.parse_args()
     torch.set_grad_enabled(False)
 
@@ -183,6 +222,8 @@ def main():
     src = views.index(0.0)
     c = ds.crop
     fw, fh = ds.frame
+    if args.size != c:
+        model = Resized(model, args.size, c)
     objects = ds.objects[: args.limit] if args.limit else ds.objects
     acc = defaultdict(list)  # key → list of values
     levels_cache = {}
@@ -256,7 +297,8 @@ def main():
     angles = sorted({int(round(v)) for v in views})
     fams = sorted({o["family"] for o in objects})
     out = []
-    out.append(f"Test split: {len(objects)} objects (unseen shapes and environment maps), source view 0°, crops {c}×{c}.\n")
+    out.append(f"Test split: {len(objects)} objects (unseen shapes and environment maps), source view 0°, crops {c}×{c}"
+               + (f", networks run at {args.size}×{args.size} (resampled)" if args.size != c else "") + ".\n")
     out.append("| normals (mean angular error, °, over the mask) | N1 | N2 |\n|---|---|---|")
     out.append(f"| S1 | {mean['s1_n1']:.2f} | {mean['s1_n2']:.2f} |")
     out.append(f"| silhouette prior (fitted ellipsoid) | {mean['prior_n1']:.2f} | {mean['prior_n2']:.2f} |\n")

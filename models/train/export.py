@@ -4,8 +4,11 @@ against.
 
     .venv-train/bin/python models/train/export.py                       # models/weights/{s1,s2}.pt
     .venv-train/bin/python models/train/export.py --random --out tests/fixtures/models
+    .venv-train/bin/python models/train/export.py --size 96 --out target/size-models/96 --variants f32,int8w
 
-Graphs (opset 17, static shapes, batch 1, S = nets.SIZE):
+Graphs (opset 17, static shapes, batch 1, S = nets.SIZE, or `--size`: the nets are fully
+convolutional, so other sizes (multiples of 16) are for speed/error studies only; the `tnvs`
+binary checks S = 128):
 
 | file | inputs | outputs |
 |---|---|---|
@@ -53,13 +56,12 @@ class S2DecoderGraph(torch.nn.Module):
         return self.dec(s0, s1, s2, s3, s4, nets.view_code(dtheta))
 
 
-def fixed_inputs():
+def fixed_inputs(s=nets.SIZE):
     """Deterministic inputs defined in closed form (computed in f64, rounded to f32), so the
     Rust test (`tests/models.rs`) makes the same ones without a file: pixel (i, j) (column,
     row) of S×S, x = −1 + 2i/(S−1), y = −1 + 2j/(S−1); mask = [x² + y² < 0.6];
     image_c = (0.25 + 0.2·(1 + sin(0.11 i + 0.07 j + 1.3 c)))·(0.5 + 0.5|x|);
     N1 = unit(x, −y, z), N2 = unit(−x, y, z) with z = √max(1 − x² − y², 0.05), zero off the mask."""
-    s = nets.SIZE
     j, i = np.meshgrid(np.arange(s, dtype=np.float64), np.arange(s, dtype=np.float64), indexing="ij")
     x, y = -1 + 2 * i / (s - 1), -1 + 2 * j / (s - 1)
     mask = (x * x + y * y < 0.6).astype(np.float64)
@@ -164,6 +166,7 @@ def main():
     ap.add_argument("--random", action="store_true", help="seeded random weights (test fixtures)")
     ap.add_argument("--no-texture", action="store_true")
     ap.add_argument("--variants", default="f32,int8w,int8")
+    ap.add_argument("--size", type=int, default=nets.SIZE, help="network input size S (multiple of 16)")
     args = ap.parse_args()
 
     torch.manual_seed(0)
@@ -188,7 +191,11 @@ def main():
         m.eval()
     decg = S2DecoderGraph(dec).eval()
 
-    image, mask, normals = fixed_inputs()
+    assert args.size % 16 == 0, f"--size {args.size}: must be a multiple of 16"
+    variants = args.variants.split(",")
+    # int8 calibration samples training crops at nets.SIZE: no other size for that variant.
+    assert args.size == nets.SIZE or "int8" not in variants, "--size: only the f32 and int8w variants"
+    image, mask, normals = fixed_inputs(args.size)
     dtheta = torch.tensor([4.0])
     with torch.no_grad():
         skips = enc(normals, mask)
@@ -205,7 +212,6 @@ def main():
     with open(os.path.join(rdir, "index.json"), "w") as f:
         json.dump(index, f, indent=1)
 
-    variants = args.variants.split(",")
     f32 = os.path.join(args.out, "f32")
     os.makedirs(f32, exist_ok=True)
     ops = {}

@@ -44,7 +44,18 @@ pub const INTERRUPTED_EXIT: i32 = 130;
 
 /// Installs the cleanup handler; call once, early in `main`. The handler runs on its own
 /// thread (the `ctrlc` crate's), where deleting files is safe, unlike in a signal handler.
+/// Where panics abort (the `dist` profile of the shipped binary), no destructor runs after a
+/// panic, so a panic hook does the same cleanup after printing the panic message.
 pub fn install() -> Result<()> {
+    #[cfg(panic = "abort")]
+    {
+        let report = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            report(info);
+            kill_children();
+            super::atomic::remove_all_temporaries();
+        }));
+    }
     ctrlc::set_handler(|| {
         kill_children();
         super::atomic::remove_all_temporaries();

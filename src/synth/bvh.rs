@@ -1,14 +1,19 @@
-//! A bounding-volume hierarchy over a mesh's triangles: binned surface-area-heuristic build
-//! (12 bins on the longest centroid axis), nodes flattened depth-first, nearest-hit traversal
-//! near child first. Intersections use the watertight test of [`super::mesh`] and return the
-//! interpolated (smooth) outward normal, so a [`MeshShape`] is a [`super::shape::Shape`].
+//! A bounding-volume hierarchy over a mesh's triangles: a binned surface-area-heuristic build
+//! (16 bins on each of the three centroid axes) of a binary tree, collapsed into a 4-wide tree
+//! whose nodes hold their children's boxes side by side, so one node visit tests four boxes in
+//! one vectorised pass (the traversal, not the triangle test, was two thirds of the tracer's
+//! time with the binary tree). Leaf triangles are stored by value in tree order, so a leaf
+//! reads one contiguous block. Nearest-hit traversal visits children near first.
+//! Intersections use the watertight test of [`super::mesh`] and return the interpolated
+//! (smooth) outward normal, so a [`MeshShape`] is a [`super::shape::Shape`].
 
 use super::mesh::{Mesh, WatertightRay};
 use super::shape::{Hit, Shape};
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
+/// A node of the binary build tree.
 #[derive(Debug, Clone, Copy)]
-struct Node {
+struct Node2 {
     lo: Vec3,
     hi: Vec3,
     /// Leaf: first index into `order`; inner: index of the right child (left is next).
@@ -17,15 +22,37 @@ struct Node {
     count: u32,
 }
 
+/// A 4-wide node: per axis, the four children's bounds side by side.
+#[derive(Debug, Clone, Copy)]
+struct Node4 {
+    lo: [Vec4; 3],
+    hi: [Vec4; 3],
+    /// Inner child: index of its node; leaf child: first triangle in `tris`; unused: [`NONE`].
+    child: [u32; 4],
+    /// Triangles of a leaf child; 0 for an inner child.
+    count: [u32; 4],
+    /// Bit k set when slot k holds a child.
+    used: u32,
+}
+
+const NONE: u32 = u32::MAX;
+
 /// A mesh with its BVH.
 #[derive(Debug, Clone)]
 pub struct MeshShape {
     pub mesh: Mesh,
-    nodes: Vec<Node>,
-    order: Vec<u32>,
+    nodes: Vec<Node4>,
+    /// Leaf triangles by value, in tree order.
+    tris: Vec<[Vec3; 3]>,
+    /// For each entry of `tris`, its index in `mesh.triangles`.
+    tri_ids: Vec<u32>,
+    /// For each entry of `tris`, its vertex normals (read right after the hit, so kept beside).
+    tri_normals: Vec<[Vec3; 3]>,
+    /// The root as a leaf (meshes of at most a leaf's size have no inner node): its count.
+    root_leaf: u32,
 }
 
-const BINS: usize = 12;
+const BINS: usize = 16;
 const LEAF_MAX: usize = 4;
 
 fn area(lo: Vec3, hi: Vec3) -> f32 {
@@ -46,11 +73,22 @@ impl MeshShape {
             .collect();
         let centroids: Vec<Vec3> = bounds.iter().map(|(lo, hi)| 0.5 * (*lo + *hi)).collect();
         let mut order: Vec<u32> = (0..tris.len() as u32).collect();
-        let mut nodes = Vec::with_capacity(2 * tris.len().max(1));
+        let mut bin = Vec::with_capacity(2 * tris.len().max(1));
         if !tris.is_empty() {
-            build(&mut nodes, &mut order, 0, tris.len(), &bounds, &centroids);
+            build(&mut bin, &mut order, 0, tris.len(), &bounds, &centroids);
         }
-        MeshShape { mesh, nodes, order }
+        let tri_v = order.iter().map(|&t| tris[t as usize].map(|i| mesh.positions[i as usize])).collect();
+        let mut nodes = Vec::with_capacity(bin.len() / 2 + 1);
+        let root_leaf = match bin.first() {
+            Some(root) if root.count == 0 => {
+                collapse(&bin, 0, &mut nodes);
+                0
+            }
+            Some(root) => root.count,
+            None => 0,
+        };
+        let tri_normals = order.iter().map(|&t| tris[t as usize].map(|i| mesh.normals[i as usize])).collect();
+        MeshShape { mesh, nodes, tris: tri_v, tri_ids: order, tri_normals, root_leaf }
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -70,82 +108,148 @@ impl MeshShape {
         best
     }
 
-    /// Nearest hit through the BVH: distance, triangle, barycentrics.
-    pub fn intersect_triangle(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<(f32, usize, [f32; 3])> {
-        if self.nodes.is_empty() {
-            return None;
+    /// Tests the leaf block `first..first + count` of `tris`, keeping the nearest hit.
+    #[inline]
+    fn test_leaf(&self, ray: &WatertightRay, first: u32, count: u32, t_min: f32, best: &mut Option<(f32, usize, [f32; 3])>) {
+        for k in first as usize..(first + count) as usize {
+            let [a, b, c] = self.tris[k];
+            if let Some(h) = ray.hit(a, b, c, t_min, best.map_or(f32::INFINITY, |b| b.0)) {
+                *best = Some((h.t, k, h.b));
+            }
         }
+    }
+
+    /// Nearest hit through the BVH: distance, triangle (its index in `mesh.triangles`),
+    /// barycentrics.
+    pub fn intersect_triangle(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<(f32, usize, [f32; 3])> {
+        self.intersect_slot(o, d, t_min).map(|(t, k, b)| (t, self.tri_ids[k] as usize, b))
+    }
+
+    /// [`Self::intersect_triangle`] with the triangle as its slot in `tris` (tree order).
+    fn intersect_slot(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<(f32, usize, [f32; 3])> {
         let ray = WatertightRay::new(o, d);
-        let inv = d.recip();
         let mut best: Option<(f32, usize, [f32; 3])> = None;
-        // Entries: node and the distance at which the ray enters its box (tested when pushed).
-        let mut stack = [(0u32, 0.0f32); 64];
-        let root = self.nodes[0];
-        let t0 = slab(root.lo, root.hi, o, inv, f32::INFINITY)?;
-        stack[0] = (0, t0);
+        if self.nodes.is_empty() {
+            self.test_leaf(&ray, 0, self.root_leaf, t_min, &mut best);
+            return best;
+        }
+        let inv = safe_recip(d);
+        // Entries: child (node or leaf), its triangle count (0 = node) and the distance at
+        // which the ray enters its box (tested when pushed). A visit adds at most 3 entries,
+        // so 256 holds a tree 85 levels deep, far beyond any mesh here. Left uninitialised:
+        // zeroing 3 KB per ray was 4 % of the tracer's time; only written entries are read.
+        let mut stack = [std::mem::MaybeUninit::<(u32, u32, f32)>::uninit(); 256];
+        stack[0].write((0, 0, 0.0));
         let mut sp = 1;
         while sp > 0 {
             sp -= 1;
-            let (index, t_enter) = stack[sp];
+            // SAFETY: entries below `sp` were all written by the pushes below.
+            let (index, count, t_enter) = unsafe { stack[sp].assume_init() };
             let t_max = best.map_or(f32::INFINITY, |b| b.0);
             if t_enter > t_max {
                 continue; // a nearer hit was found since this box was pushed
             }
-            let node = self.nodes[index as usize];
-            if node.count > 0 {
-                for &tri in &self.order[node.first_or_right as usize..(node.first_or_right + node.count) as usize] {
-                    let t = self.mesh.triangles[tri as usize];
-                    let [a, b, c] = t.map(|i| self.mesh.positions[i as usize]);
-                    if let Some(h) = ray.hit(a, b, c, t_min, best.map_or(f32::INFINITY, |b| b.0)) {
-                        best = Some((h.t, tri as usize, h.b));
+            if count > 0 {
+                self.test_leaf(&ray, index, count, t_min, &mut best);
+                continue;
+            }
+            let node = &self.nodes[index as usize];
+            let (near, far) = slab4(node, o, inv, t_max);
+            let enters = near.cmple(far * (1.0 + 4.0 * f32::EPSILON)).bitmask() & node.used;
+            if enters == 0 {
+                continue;
+            }
+            // The children the ray enters, sorted far to near so the nearest is popped first.
+            let mut hit = [(0usize, 0.0f32); 4];
+            let mut n = 0;
+            for k in 0..4 {
+                if enters & (1 << k) != 0 {
+                    let mut j = n;
+                    while j > 0 && hit[j - 1].1 < near[k] {
+                        hit[j] = hit[j - 1];
+                        j -= 1;
                     }
+                    hit[j] = (k, near[k]);
+                    n += 1;
                 }
-            } else {
-                let (l, r) = (index + 1, node.first_or_right);
-                let (nl, nr) = (self.nodes[l as usize], self.nodes[r as usize]);
-                let (tl, tr) = (slab(nl.lo, nl.hi, o, inv, t_max), slab(nr.lo, nr.hi, o, inv, t_max));
-                // Push the farther child first so the nearer one is visited next.
-                match (tl, tr) {
-                    (Some(a), Some(b)) => {
-                        let (near, far) = if a <= b { ((l, a), (r, b)) } else { ((r, b), (l, a)) };
-                        stack[sp] = far;
-                        stack[sp + 1] = near;
-                        sp += 2;
-                    }
-                    (Some(a), None) => {
-                        stack[sp] = (l, a);
-                        sp += 1;
-                    }
-                    (None, Some(b)) => {
-                        stack[sp] = (r, b);
-                        sp += 1;
-                    }
-                    (None, None) => {}
-                }
+            }
+            for &(k, t) in &hit[..n] {
+                stack[sp].write((node.child[k], node.count[k], t));
+                sp += 1;
             }
         }
         best
     }
 }
 
-/// Entry distance of the ray into the box, if it enters before `t_max`.
+/// Entry and exit distances of the ray into a node's four child boxes, clipped to [0, t_max],
+/// four lanes at once. `inv` has no infinities ([`safe_recip`]), so no lane is ever NaN and the
+/// SIMD min/max need no NaN rules.
 #[inline]
-fn slab(lo: Vec3, hi: Vec3, o: Vec3, inv: Vec3, t_max: f32) -> Option<f32> {
-    let t0 = (lo - o) * inv;
-    let t1 = (hi - o) * inv;
-    // NaN (0·∞ on a box face) is dropped by min/max, which is what a grazing ray needs.
-    let near = t0.min(t1).max_element().max(0.0);
-    let far = t0.max(t1).min_element().min(t_max);
-    (near <= far * (1.0 + 4.0 * f32::EPSILON)).then_some(near)
+fn slab4(node: &Node4, o: Vec3, inv: Vec3, t_max: f32) -> (Vec4, Vec4) {
+    let mut near = Vec4::ZERO;
+    let mut far = Vec4::splat(t_max);
+    for a in 0..3 {
+        let (oa, ia) = (Vec4::splat(o[a]), Vec4::splat(inv[a]));
+        let t0 = (node.lo[a] - oa) * ia;
+        let t1 = (node.hi[a] - oa) * ia;
+        near = near.max(t0.min(t1));
+        far = far.min(t0.max(t1));
+    }
+    (near, far)
 }
 
-fn build(nodes: &mut Vec<Node>, order: &mut [u32], first: usize, count: usize, bounds: &[(Vec3, Vec3)], centroids: &[Vec3]) -> usize {
+/// `1/d` with zero (or denormal) components replaced by ±1e-20 first: an axis-parallel ray
+/// then gets slab distances of ±1e20·(bound − origin), the limit of the exact ones, finite, and
+/// exactly 0 on a face through the origin, where `1/0 = ∞` would give `0·∞ = NaN`.
+#[inline]
+fn safe_recip(d: Vec3) -> Vec3 {
+    let tiny = |x: f32| if x.abs() < 1e-20 { 1e-20f32.copysign(x) } else { x };
+    Vec3::new(tiny(d.x), tiny(d.y), tiny(d.z)).recip()
+}
+
+/// Turns the binary subtree at `b` (an inner node) into 4-wide nodes appended to `out`;
+/// returns the index of the node made for `b`. The children are gathered by opening the
+/// largest inner child until there are four (or only leaves are left).
+fn collapse(bin: &[Node2], b: usize, out: &mut Vec<Node4>) -> u32 {
+    let node = bin[b];
+    let mut kids: Vec<usize> = vec![b + 1, node.first_or_right as usize];
+    while kids.len() < 4 {
+        let open = kids
+            .iter()
+            .enumerate()
+            .filter(|(_, &k)| bin[k].count == 0)
+            .max_by(|(_, &x), (_, &y)| area(bin[x].lo, bin[x].hi).total_cmp(&area(bin[y].lo, bin[y].hi)))
+            .map(|(i, _)| i);
+        let Some(i) = open else { break };
+        let k = kids.swap_remove(i);
+        kids.push(k + 1);
+        kids.push(bin[k].first_or_right as usize);
+    }
+    let idx = out.len();
+    out.push(Node4 { lo: [Vec4::ZERO; 3], hi: [Vec4::ZERO; 3], child: [NONE; 4], count: [0; 4], used: 0 });
+    for (slot, &k) in kids.iter().enumerate() {
+        let c = bin[k];
+        let (child, count) = if c.count > 0 { (c.first_or_right, c.count) } else { (collapse(bin, k, out), 0) };
+        let n = &mut out[idx];
+        for a in 0..3 {
+            n.lo[a][slot] = c.lo[a];
+            n.hi[a][slot] = c.hi[a];
+        }
+        n.child[slot] = child;
+        n.count[slot] = count;
+        n.used |= 1 << slot;
+    }
+    idx as u32
+}
+
+fn build(nodes: &mut Vec<Node2>, order: &mut [u32], first: usize, count: usize, bounds: &[(Vec3, Vec3)], centroids: &[Vec3]) -> usize {
     let idx = nodes.len();
     let slice = &order[first..first + count];
     let (lo, hi) = slice.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &t| {
         (lo.min(bounds[t as usize].0), hi.max(bounds[t as usize].1))
     });
-    nodes.push(Node { lo, hi, first_or_right: first as u32, count: count as u32 });
+    nodes.push(Node2 { lo, hi, first_or_right: first as u32, count: count as u32 });
     if count <= LEAF_MAX {
         return idx;
     }
@@ -153,41 +257,52 @@ fn build(nodes: &mut Vec<Node>, order: &mut [u32], first: usize, count: usize, b
         (lo.min(centroids[t as usize]), hi.max(centroids[t as usize]))
     });
     let ext = chi - clo;
-    let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
-    if ext[axis] <= 0.0 {
-        return idx; // all centroids coincide: a leaf, however large
-    }
-    let bin_of = |t: u32| (((centroids[t as usize][axis] - clo[axis]) / ext[axis] * BINS as f32) as usize).min(BINS - 1);
-    let mut bins = [(0usize, Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)); BINS];
-    for &t in slice.iter() {
-        let b = &mut bins[bin_of(t)];
-        b.0 += 1;
-        b.1 = b.1.min(bounds[t as usize].0);
-        b.2 = b.2.max(bounds[t as usize].1);
-    }
-    // Cost of splitting after bin k: area-weighted counts on both sides.
-    let mut best = (f32::INFINITY, 0);
-    for k in 0..BINS - 1 {
-        let side = |r: std::ops::Range<usize>| {
-            bins[r].iter().fold((0, Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |a, b| (a.0 + b.0, a.1.min(b.1), a.2.max(b.2)))
-        };
-        let (nl, ll, lh) = side(0..k + 1);
-        let (nr, rl, rh) = side(k + 1..BINS);
-        if nl == 0 || nr == 0 {
+    let bin_of = |t: u32, axis: usize| (((centroids[t as usize][axis] - clo[axis]) / ext[axis] * BINS as f32) as usize).min(BINS - 1);
+    // Cost of splitting after bin k of an axis: area-weighted counts on both sides; the
+    // cheapest over all three axes.
+    let mut best = (f32::INFINITY, 0, 0);
+    for axis in 0..3 {
+        if ext[axis] <= 0.0 {
             continue;
         }
-        let cost = nl as f32 * area(ll, lh) + nr as f32 * area(rl, rh);
-        if cost < best.0 {
-            best = (cost, k);
+        let mut bins = [(0usize, Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)); BINS];
+        for &t in slice.iter() {
+            let b = &mut bins[bin_of(t, axis)];
+            b.0 += 1;
+            b.1 = b.1.min(bounds[t as usize].0);
+            b.2 = b.2.max(bounds[t as usize].1);
         }
+        // Sweep: prefix from the left, suffix from the right.
+        let mut right = [(0usize, 0.0f32); BINS];
+        let mut acc = (0usize, Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for k in (1..BINS).rev() {
+            acc = (acc.0 + bins[k].0, acc.1.min(bins[k].1), acc.2.max(bins[k].2));
+            right[k] = (acc.0, area(acc.1, acc.2));
+        }
+        let mut acc = (0usize, Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for k in 0..BINS - 1 {
+            acc = (acc.0 + bins[k].0, acc.1.min(bins[k].1), acc.2.max(bins[k].2));
+            let (nr, ar) = right[k + 1];
+            if acc.0 == 0 || nr == 0 {
+                continue;
+            }
+            let cost = acc.0 as f32 * area(acc.1, acc.2) + nr as f32 * ar;
+            if cost < best.0 {
+                best = (cost, axis, k);
+            }
+        }
+    }
+    if best.0 == f32::INFINITY {
+        return idx; // all centroids coincide: a leaf, however large
     }
     if best.0 >= count as f32 * area(lo, hi) && count <= 16 {
         return idx; // splitting does not pay
     }
+    let (_, axis, split) = best;
     let slice = &mut order[first..first + count];
     let mut mid = 0;
     for i in 0..slice.len() {
-        if bin_of(slice[i]) <= best.1 {
+        if bin_of(slice[i], axis) <= split {
             slice.swap(i, mid);
             mid += 1;
         }
@@ -204,13 +319,14 @@ fn build(nodes: &mut Vec<Node>, order: &mut [u32], first: usize, count: usize, b
 
 impl Shape for MeshShape {
     fn intersect(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<Hit> {
-        let (t, tri, b) = self.intersect_triangle(o, d, t_min)?;
-        let [i0, i1, i2] = self.mesh.triangles[tri].map(|i| i as usize);
-        let n = self.mesh.normals[i0] * b[0] + self.mesh.normals[i1] * b[1] + self.mesh.normals[i2] * b[2];
-        let (p0, p1, p2) = (self.mesh.positions[i0], self.mesh.positions[i1], self.mesh.positions[i2]);
-        let geometric = (p1 - p0).cross(p2 - p0);
+        let (t, k, b) = self.intersect_slot(o, d, t_min)?;
+        let [n0, n1, n2] = self.tri_normals[k];
+        let n = n0 * b[0] + n1 * b[1] + n2 * b[2];
         // Interpolated normals of a coarse mesh can tip over; the face normal never does.
-        let normal = n.try_normalize().unwrap_or_else(|| geometric.normalize());
+        let normal = n.try_normalize().unwrap_or_else(|| {
+            let [p0, p1, p2] = self.tris[k];
+            (p1 - p0).cross(p2 - p0).normalize()
+        });
         Some(Hit { t, normal })
     }
 }

@@ -99,7 +99,8 @@ impl WatertightRay {
     #[inline]
     pub fn hit(&self, v0: Vec3, v1: Vec3, v2: Vec3, t_min: f32, t_max: f32) -> Option<TriHit> {
         let [kx, ky, kz] = self.k;
-        let (a, b, c) = (v0 - self.o, v1 - self.o, v2 - self.o);
+        // As arrays: indexing a glam vector by a runtime axis is a branch per access.
+        let (a, b, c) = ((v0 - self.o).to_array(), (v1 - self.o).to_array(), (v2 - self.o).to_array());
         let ax = a[kx] - self.s.x * a[kz];
         let ay = a[ky] - self.s.y * a[kz];
         let bx = b[kx] - self.s.x * b[kz];
