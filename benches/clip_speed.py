@@ -3,7 +3,10 @@ wall time, time to first frame and peak RSS of `tnvs` making a 480×360 GIF from
 fixture photo on the embedded models, median of N runs; the same for a 361-frame clip (memory
 must not grow with the number of frames); the release binary's size.
 
-    cargo build --release && python3 benches/clip_speed.py [RUNS]
+    cargo build --profile dist --bin tnvs && python3 benches/clip_speed.py [RUNS] [BINARY]
+
+BINARY defaults to the shipped build, target/dist/tnvs (`[profile.dist]` in Cargo.toml: fat LTO,
+panics abort), else target/release/tnvs.
 
 Uses only the Python standard library (resource.getrusage of the children for peak RSS).
 """
@@ -18,7 +21,7 @@ import tempfile
 import time
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BIN = os.path.join(REPO, "target", "release", "tnvs")
+BIN = next((p for p in (os.path.join(REPO, "target", d, "tnvs") for d in ("dist", "release")) if os.path.exists(p)), "")
 
 
 def run_once(angles, out_dir, extra=()):
@@ -52,7 +55,13 @@ def peak_rss_mb(angles, out_dir, extra=()):
 
 
 def main():
+    global BIN
     runs = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+    if len(sys.argv) > 2:
+        BIN = os.path.abspath(sys.argv[2])
+    if not os.path.exists(BIN):
+        sys.exit("clip_speed.py: no tnvs binary; run `cargo build --profile dist --bin tnvs` first")
+    print(f"binary: {os.path.relpath(BIN, REPO)}")
     with tempfile.TemporaryDirectory() as d:
         for label, extra in (("GIF, built-in encoder (default)", ()), ("GIF, ffmpeg palettegen/paletteuse (--ffmpeg-gif)", ("--ffmpeg-gif",))):
             walls, firsts, stages = [], [], []
@@ -67,7 +76,7 @@ def main():
                   f"stages (median s): " + ", ".join(f"{k} {v:.3f}" for k, v in med.items()))
         for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
             print(f"peak RSS, {frames} frames 480×360 GIF (built-in encoder): {peak_rss_mb(angles, d):.1f} MB")
-    print(f"release binary: {os.path.getsize(BIN) / 1e6:.1f} MB ({os.path.relpath(BIN, REPO)})")
+    print(f"binary size: {os.path.getsize(BIN) / 1e6:.1f} MB ({os.path.getsize(BIN)} bytes, {os.path.relpath(BIN, REPO)})")
 
 
 if __name__ == "__main__":
