@@ -31,7 +31,6 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data  # noqa: E402
 import evaluate as E  # noqa: E402
-import twin  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -47,27 +46,12 @@ def main():
     views = [float(v) for v in ds.views]
     src = views.index(0.0)
     c = ds.crop
-    fw, fh = ds.frame
     acc = defaultdict(list)
     cache = {}
     for oi, o in enumerate(ds.objects[:limit]):
-        crops = torch.from_numpy(np.asarray(ds.crops(ds.objects.index(o)), dtype=np.float32))
-        win = o["crop_window"]
-        scale = win["side"] / c
-        dirs = twin.camera_rays(fw, fh, ds.fov, x0=win["x0"], y0=win["y0"], scale=scale, out_width=c, out_height=c)
-        if o["env"] not in cache:
-            cache[o["env"]] = twin.env_pyramid(ds.env(o["env"]))
-        lv = cache[o["env"]]
-        tex = lv[twin.level_for_footprint(lv, twin.pixel_footprint_rad(fw, ds.fov, scale))]
-        yaw, expo, fam = o["yaw_deg"], o["exposure"], o["family"]
+        scene = E.ObjectScene(ds, o, cache)
+        crops, fam, render, background = scene.crops, o["family"], scene.render, scene.background
         ones = torch.ones(1, 1, c, c)
-
-        def render(n, m, th):
-            return twin.shade(n[:, 0:3], n[:, 3:6], m, dirs, twin.orbit_to_world(th), tex, yaw_deg=yaw, ior=ds.ior, exposure=expo)
-
-        def background(th):
-            d = dirs.reshape(-1, 3) @ twin.orbit_to_world(th).T
-            return twin.env_lookup(tex, d, yaw_deg=yaw).reshape(c, c, 3).permute(2, 0, 1)[None] * expo
 
         img, nt, m0 = crops[src, 0:3][None], crops[src, 3:9][None], crops[src, 9:10][None]
         npred = model.run_s1(img, m0)
@@ -107,7 +91,7 @@ def main():
     for k in keys:
         line = " ".join(f"{a:+d}:{np.mean(acc[f'{k}|{a}']):5.2f}/{np.mean(acc[f'{k}|s{a}']):.3f}" for a in shown)
         per_fam = " ".join(f"{f}:{np.mean(acc[f'{k}|{f}']):.2f}" for f in fams) if bg_mode else ""
-        print(f"{k:16s} {line} {'| ' + per_fam if per_fam else ''}")
+        print(f"{k:16s} {line}" + (f" | {per_fam}" if per_fam else ""))
 
 
 if __name__ == "__main__":

@@ -121,6 +121,35 @@ def silhouette_prior(mask, ior=1.4723):
     return torch.cat([n1 * flip, n2 * flip]).reshape(1, 6, h, w).float()
 
 
+class ObjectScene:
+    """One test object as the metrics see it: its crops [views, 10, C, C], and the rendering
+    layer (`render`) and the exact background (`background`) at any orbit angle over its crop
+    window, in its environment map (mip level for the crop's pixel footprint), yaw and
+    exposure. `levels_cache` keeps each map's pyramid across objects."""
+
+    def __init__(self, ds, o, levels_cache):
+        c = ds.crop
+        fw, fh = ds.frame
+        self.ds, self.c = ds, c
+        self.crops = torch.from_numpy(np.asarray(ds.crops(ds.objects.index(o)), dtype=np.float32))
+        win = o["crop_window"]
+        scale = win["side"] / c
+        self.dirs = twin.camera_rays(fw, fh, ds.fov, x0=win["x0"], y0=win["y0"], scale=scale, out_width=c, out_height=c)
+        if o["env"] not in levels_cache:
+            levels_cache[o["env"]] = twin.env_pyramid(ds.env(o["env"]))
+        levels = levels_cache[o["env"]]
+        self.tex = levels[twin.level_for_footprint(levels, twin.pixel_footprint_rad(fw, ds.fov, scale))]
+        self.yaw, self.expo = o["yaw_deg"], o["exposure"]
+
+    def render(self, n, m, theta):
+        return twin.shade(n[:, 0:3], n[:, 3:6], m, self.dirs, twin.orbit_to_world(theta), self.tex, yaw_deg=self.yaw, ior=self.ds.ior, exposure=self.expo)
+
+    def background(self, theta):
+        d = self.dirs.reshape(-1, 3) @ twin.orbit_to_world(theta).T
+        c = self.c
+        return twin.env_lookup(self.tex, d, yaw_deg=self.yaw).reshape(c, c, 3).permute(2, 0, 1)[None] * self.expo
+
+
 class TorchNets:
     def __init__(self, s1_path, s2_path, texture=True):
         self.s1 = nets.S1(texture=texture).eval()
@@ -221,29 +250,14 @@ def main():
     views = [float(v) for v in ds.views]
     src = views.index(0.0)
     c = ds.crop
-    fw, fh = ds.frame
     if args.size != c:
         model = Resized(model, args.size, c)
     objects = ds.objects[: args.limit] if args.limit else ds.objects
     acc = defaultdict(list)  # key → list of values
     levels_cache = {}
     for oi, o in enumerate(objects):
-        crops = torch.from_numpy(np.asarray(ds.crops(ds.objects.index(o)), dtype=np.float32))
-        win = o["crop_window"]
-        scale = win["side"] / c
-        dirs = twin.camera_rays(fw, fh, ds.fov, x0=win["x0"], y0=win["y0"], scale=scale, out_width=c, out_height=c)
-        if o["env"] not in levels_cache:
-            levels_cache[o["env"]] = twin.env_pyramid(ds.env(o["env"]))
-        levels = levels_cache[o["env"]]
-        tex = levels[twin.level_for_footprint(levels, twin.pixel_footprint_rad(fw, ds.fov, scale))]
-        yaw, expo, fam = o["yaw_deg"], o["exposure"], o["family"]
-
-        def render(n, m, theta):
-            return twin.shade(n[:, 0:3], n[:, 3:6], m, dirs, twin.orbit_to_world(theta), tex, yaw_deg=yaw, ior=ds.ior, exposure=expo)
-
-        def background(theta):
-            d = dirs.reshape(-1, 3) @ twin.orbit_to_world(theta).T
-            return twin.env_lookup(tex, d, yaw_deg=yaw).reshape(c, c, 3).permute(2, 0, 1)[None] * expo
+        scene = ObjectScene(ds, o, levels_cache)
+        crops, fam, render, background = scene.crops, o["family"], scene.render, scene.background
 
         img, n_true, m_src = crops[src, 0:3][None], crops[src, 3:9][None], crops[src, 9:10][None]
         n_pred = model.run_s1(img, m_src)
