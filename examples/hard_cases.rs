@@ -88,18 +88,6 @@ fn trace_params(ior: f32, env: &EnvMap, cam: &Camera) -> TraceParams {
     TraceParams { ior, max_depth: 16, min_weight: 1e-4, level: env.level_for_footprint(cam.pixel_footprint_rad()) }
 }
 
-fn mean_radiance(env: &EnvMap) -> f32 {
-    let l = env.levels().last().unwrap();
-    let mut s = 0.0;
-    for y in 0..l.height {
-        for x in 0..l.width {
-            let t = l.texel(x, y);
-            s += (t[0] + t[1] + t[2]) / 3.0;
-        }
-    }
-    s / (l.width * l.height) as f32
-}
-
 fn sci(x: f32) -> String {
     format!("{x:.1e}")
 }
@@ -269,7 +257,7 @@ fn traced(shape: &dyn Shape, env: &EnvMap, ior: f32) -> Traced {
     let inside_exact = shade(&v.normals, &cam, env, params(ior, MathMode::Exact, TirShading::ReflectInside));
     let finite = [&drop_exact, &drop_fast, &inside_fast, &inside_exact].iter().all(|f| all_finite(&f.rgb)) && all_finite(&v.rgb);
     let object_px = v.normals.mask.iter().filter(|&&m| m > 0.0).count();
-    let exposure = 0.18 / mean_radiance(env).max(1e-6);
+    let exposure = 0.18 / env.mean_radiance().max(1e-6);
     let scaled = |x: &[f32]| x.iter().map(|v| v * exposure).collect::<Vec<f32>>();
     let full = scaled(&v.rgb);
     Traced {

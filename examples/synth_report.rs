@@ -18,18 +18,6 @@ use tnvs::synth::families::{family_mesh, FAMILIES};
 use tnvs::synth::trace::TraceParams;
 use tnvs::synth::view::render_view;
 
-fn mean_radiance(env: &EnvMap) -> f32 {
-    let l = env.levels().last().unwrap();
-    let mut s = 0.0;
-    for y in 0..l.height {
-        for x in 0..l.width {
-            let t = l.texel(x, y);
-            s += (t[0] + t[1] + t[2]) / 3.0;
-        }
-    }
-    s / (l.width * l.height) as f32
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let dir = args.get(1).map(String::as_str).unwrap_or("assets/envmaps");
@@ -48,7 +36,7 @@ fn main() {
             let shape = MeshShape::new(family_mesh(family, seed).unwrap());
             let k = (seed as usize * 7 + family.len()) % envs.len();
             let env = envs[k].clone().with_yaw(37.0 * seed as f32).unwrap();
-            let exposure = 0.18 / mean_radiance(&env).max(1e-6);
+            let exposure = 0.18 / env.mean_radiance().max(1e-6);
             for theta in [0.0, 6.0] {
                 let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG).unwrap();
                 let level = env.level_for_footprint(cam.pixel_footprint_rad());

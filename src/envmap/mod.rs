@@ -266,6 +266,20 @@ impl EnvMap {
         &self.levels[i.min(self.levels.len() - 1)]
     }
 
+    /// Mean radiance (of the three channels) over the coarsest level's texels: the map's
+    /// brightness, for choosing an exposure (the reports expose so that it reads 0.18).
+    pub fn mean_radiance(&self) -> f32 {
+        let l = self.levels.last().expect("an environment map has at least one level");
+        let mut s = 0.0;
+        for y in 0..l.height {
+            for x in 0..l.width {
+                let t = l.texel(x, y);
+                s += (t[0] + t[1] + t[2]) / 3.0;
+            }
+        }
+        s / (l.width * l.height) as f32
+    }
+
     /// The coarsest level whose texel angle (2π / width) is at most `footprint_rad`; level 0
     /// when even the map's own texels are larger than the footprint.
     pub fn level_for_footprint(&self, footprint_rad: f32) -> usize {
