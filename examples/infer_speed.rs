@@ -18,6 +18,9 @@ use anyhow::{bail, ensure, Context, Result};
 use serde_json::json;
 use tnvs::infer::{fixed_inputs, Networks, Options, FILES};
 
+mod common;
+use common::number;
+
 const USAGE: &str = "usage: infer_speed MODELS_DIR [--threads N] [--runs R] [--json]";
 
 fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
@@ -30,11 +33,6 @@ fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     }
     ms.sort_by(f64::total_cmp);
     Ok(if runs % 2 == 0 { (ms[runs / 2 - 1] + ms[runs / 2]) / 2.0 } else { ms[runs / 2] })
-}
-
-fn number(args: &mut impl Iterator<Item = String>, flag: &str) -> Result<usize> {
-    let n = args.next().with_context(|| format!("{flag}: expected a number"))?;
-    n.parse().with_context(|| format!("{flag}: expected a number, got {n:?}"))
 }
 
 fn main() -> Result<()> {

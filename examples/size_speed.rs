@@ -19,40 +19,15 @@ use std::time::Instant;
 use anyhow::{bail, ensure, Context, Result};
 use serde_json::json;
 use tract_onnx::prelude::*;
-use tract_onnx::tract_hir::infer::Factoid;
+use tnvs::infer::FILES;
+
+mod common;
+use common::{load_static as load, number};
 
 const USAGE: &str =
     "usage: size_speed ROOT [--variants f32,int8w] [--threads N] [--runs R] [--json]";
-const FILES: [&str; 3] = ["s1.onnx", "s2_encoder.onnx", "s2_decoder.onnx"];
 
 type Plan = Arc<TypedRunnableModel>;
-
-fn number(args: &mut impl Iterator<Item = String>, flag: &str) -> Result<usize> {
-    let n = args.next().with_context(|| format!("{flag}: expected a number"))?;
-    n.parse().with_context(|| format!("{flag}: expected a number, got {n:?}"))
-}
-
-/// Parses one graph, fixes its declared static input shapes as facts, optimizes and plans it.
-fn load(path: &Path, executor: Option<&multithread::Executor>) -> Result<(Plan, Vec<Vec<usize>>)> {
-    let mut model = tract_onnx::onnx()
-        .model_for_path(path)
-        .with_context(|| format!("reading {}", path.display()))?;
-    let mut shapes = Vec::new();
-    for ix in 0..model.inputs.len() {
-        let fact = model.input_fact(ix)?.clone();
-        let shape: Vec<usize> = fact
-            .shape
-            .dims()
-            .map(|d| d.concretize().and_then(|d| d.as_i64()).map(|d| d as usize))
-            .collect::<Option<_>>()
-            .with_context(|| format!("{}: input {ix} has no static shape", path.display()))?;
-        model.set_input_fact(ix, InferenceFact::dt_shape(f32::datum_type(), shape.clone()))?;
-        shapes.push(shape);
-    }
-    let optimized = model.into_typed()?.into_optimized()?;
-    let options = RunOptions { executor: executor.cloned(), ..RunOptions::default() };
-    Ok((optimized.into_runnable_with_options(&options)?, shapes))
-}
 
 /// A [1, C, S, S] tensor from a closed-form pixel function of (channel, x, y), x, y in [−1, 1].
 fn field(c: usize, s: usize, f: impl Fn(usize, f32, f32) -> f32) -> Tensor {

@@ -19,39 +19,13 @@ use anyhow::{bail, Context, Result};
 use tract_onnx::prelude::*;
 use tract_onnx::tract_core::ops::Cost;
 use tract_onnx::tract_core::plan::{self, SimpleState};
-use tract_onnx::tract_hir::infer::Factoid;
 
 use tnvs::infer::{fixed_inputs, FILES};
 
+mod common;
+use common::{load_static, number};
+
 const USAGE: &str = "usage: tract_profile VARIANT_DIR [--threads N] [--runs R] [--top K]";
-
-fn number(args: &mut impl Iterator<Item = String>, flag: &str) -> Result<usize> {
-    let n = args.next().with_context(|| format!("{flag}: expected a number"))?;
-    n.parse().with_context(|| format!("{flag}: expected a number, got {n:?}"))
-}
-
-fn load(
-    path: &std::path::Path,
-    executor: Option<&multithread::Executor>,
-) -> Result<Arc<TypedSimplePlan>> {
-    let mut model = tract_onnx::onnx()
-        .model_for_path(path)
-        .with_context(|| format!("reading {}", path.display()))?;
-    // The graphs declare static input shapes; fix them as facts, as the loader does.
-    for ix in 0..model.inputs.len() {
-        let fact = model.input_fact(ix)?.clone();
-        let shape: Vec<usize> = fact
-            .shape
-            .dims()
-            .map(|d| d.concretize().and_then(|d| d.as_i64()).map(|d| d as usize))
-            .collect::<Option<_>>()
-            .with_context(|| format!("{}: input {ix} has no static shape", path.display()))?;
-        model.set_input_fact(ix, InferenceFact::dt_shape(f32::datum_type(), shape))?;
-    }
-    let optimized = model.into_typed()?.into_optimized()?;
-    let options = RunOptions { executor: executor.cloned(), ..RunOptions::default() };
-    Ok(optimized.into_runnable_with_options(&options)?)
-}
 
 struct Profile {
     /// Per node id: (op name, node name, total time).
@@ -160,7 +134,7 @@ fn main() -> Result<()> {
     let executor = (threads > 1)
         .then(|| multithread::Executor::multithread_with_name(threads, "tract-profile"));
     let plans: Vec<Arc<TypedSimplePlan>> =
-        FILES.iter().map(|f| load(&dir.join(f), executor.as_ref())).collect::<Result<_>>()?;
+        FILES.iter().map(|f| load_static(&dir.join(f), executor.as_ref()).map(|(plan, _)| plan)).collect::<Result<_>>()?;
 
     let fixed = fixed_inputs();
     let s = tnvs::infer::SIZE;
