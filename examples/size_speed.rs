@@ -39,6 +39,7 @@ fn field(c: usize, s: usize, f: impl Fn(usize, f32, f32) -> f32) -> Tensor {
 }
 
 struct Graphs {
+    label: String,
     size: usize,
     variant: String,
     s1: Plan,
@@ -52,16 +53,17 @@ struct Graphs {
 impl Graphs {
     fn load(
         dir: &Path,
-        size: usize,
+        label: &str,
         variant: &str,
         ex: Option<&multithread::Executor>,
     ) -> Result<Self> {
         let (s1, s1_shapes) = load(&dir.join(FILES[0]), ex)?;
         let (enc, _) = load(&dir.join(FILES[1]), ex)?;
         let (dec, _) = load(&dir.join(FILES[2]), ex)?;
+        let size = s1_shapes[0][3];
         ensure!(
             s1_shapes[0] == [1, 3, size, size],
-            "{}: image input is {:?}",
+            "{}: image input is {:?}, expected [1, 3, S, S]",
             dir.display(),
             s1_shapes[0]
         );
@@ -83,7 +85,7 @@ impl Graphs {
         let enc_in: TVec<TValue> = tvec!(normals.into(), mask.into());
         let mut dec_in = enc.run(enc_in.clone())?;
         dec_in.push(tensor1(&[4.0f32]).into());
-        Ok(Graphs { size, variant: variant.to_owned(), s1, enc, dec, s1_in, enc_in, dec_in })
+        Ok(Graphs { label: label.to_owned(), size, variant: variant.to_owned(), s1, enc, dec, s1_in, enc_in, dec_in })
     }
 
     /// One call of each graph: milliseconds [S1, encoder, decoder].
@@ -134,23 +136,25 @@ fn main() -> Result<()> {
     let executor =
         (threads > 1).then(|| multithread::Executor::multithread_with_name(threads, "size-speed"));
 
-    let mut sizes: Vec<usize> = std::fs::read_dir(&root)
+    // Every subfolder is one configuration: a size (`export.py --size S --out ROOT/S`) or any
+    // other label (a network design); numeric labels sort as numbers, the others by name.
+    let mut labels: Vec<String> = std::fs::read_dir(&root)
         .with_context(|| format!("reading {}", root.display()))?
-        .filter_map(|e| e.ok()?.file_name().to_str()?.parse().ok())
+        .filter_map(|e| Some(e.ok()?.file_name().to_str()?.to_owned()))
         .collect();
-    sizes.sort_unstable();
+    labels.sort_by_key(|l| (l.parse::<usize>().unwrap_or(usize::MAX), l.clone()));
     let mut all = Vec::new();
-    for &size in &sizes {
+    for label in &labels {
         for variant in &variants {
-            let dir = root.join(size.to_string()).join(variant);
+            let dir = root.join(label).join(variant);
             if dir.join(FILES[0]).exists() {
-                all.push(Graphs::load(&dir, size, variant, executor.as_ref())?);
+                all.push(Graphs::load(&dir, label, variant, executor.as_ref())?);
             }
         }
     }
     ensure!(
         !all.is_empty(),
-        "{}: no SIZE/VARIANT folders with {}",
+        "{}: no LABEL/VARIANT folders with {}",
         root.display(),
         FILES.join(", ")
     );
@@ -171,13 +175,15 @@ fn main() -> Result<()> {
         .iter()
         .zip(times)
         .map(|(g, [s1, enc, dec])| {
-            (g.size, g.variant.clone(), median(s1), median(enc), median(dec))
+            (&g.label, g.size, g.variant.clone(), median(s1), median(enc), median(dec))
         })
         .collect();
     if as_json {
         let rows: Vec<_> = rows
             .iter()
-            .map(|(s, v, a, b, c)| json!({"size": s, "variant": v, "s1_ms": a, "enc_ms": b, "dec_ms": c}))
+            .map(|(l, s, v, a, b, c)| {
+                json!({"label": l, "size": s, "variant": v, "s1_ms": a, "enc_ms": b, "dec_ms": c})
+            })
             .collect();
         println!(
             "{}",
@@ -185,10 +191,10 @@ fn main() -> Result<()> {
         );
     } else {
         println!("{}, threads {threads}, median of {runs} interleaved rounds", root.display());
-        println!("| size | variant | S1 ms | S2 encode ms | S2 decode ms |");
-        println!("|---:|---|---:|---:|---:|");
-        for (s, v, a, b, c) in rows {
-            println!("| {s} | {v} | {a:.1} | {b:.1} | {c:.1} |");
+        println!("| folder | size | variant | S1 ms | S2 encode ms | S2 decode ms |");
+        println!("|---|---:|---|---:|---:|---:|");
+        for (l, s, v, a, b, c) in rows {
+            println!("| {l} | {s} | {v} | {a:.1} | {b:.1} | {c:.1} |");
         }
     }
     Ok(())

@@ -149,6 +149,72 @@ class Sampler:
         return out
 
 
+class AppearanceSampler:
+    """Batches for the appearance network (`nets.Appearance`): for a random object, source view
+    s and target view t (|t − s| ≤ max_delta), the source crop and mask, the target crop (the
+    full-path ground truth), and the exact target-view background behind every crop pixel (the
+    object's environment map at the crop's mip level, `twin.env_lookup`), at one random exposure
+    (two stops either way) for all three; half the samples mirrored left–right (Δθ negated,
+    still a physically consistent scene); sensor noise on half the source crops."""
+
+    def __init__(self, ds: Dataset, seed: int, max_delta: float = 9.0):
+        import twin
+
+        self.ds, self.twin = ds, twin
+        self.rng = np.random.default_rng(seed)
+        self.max_delta = max_delta
+        self._levels, self._scene = {}, {}
+
+    def _scene_of(self, i: int):
+        if i not in self._scene:
+            ds, o, tw = self.ds, self.ds.objects[i], self.twin
+            fw, fh = ds.frame
+            win = o["crop_window"]
+            scale = win["side"] / ds.crop
+            dirs = tw.camera_rays(fw, fh, ds.fov, x0=win["x0"], y0=win["y0"], scale=scale, out_width=ds.crop, out_height=ds.crop)
+            if o["env"] not in self._levels:
+                self._levels[o["env"]] = tw.env_pyramid(ds.env(o["env"]))
+            levels = self._levels[o["env"]]
+            tex = levels[tw.level_for_footprint(levels, tw.pixel_footprint_rad(fw, ds.fov, scale))]
+            self._scene[i] = (dirs.reshape(-1, 3), tex)
+        return self._scene[i]
+
+    def background(self, i: int, theta: float) -> torch.Tensor:
+        """[3, C, C] linear target-view background of object i (its exposure applied)."""
+        dirs, tex = self._scene_of(i)
+        o, c = self.ds.objects[i], self.ds.crop
+        d = dirs @ self.twin.orbit_to_world(theta).T
+        return self.twin.env_lookup(tex, d, yaw_deg=o["yaw_deg"]).reshape(c, c, 3).permute(2, 0, 1) * float(o["exposure"])
+
+    def batch(self, b: int):
+        out = {k: [] for k in ("src", "src_m", "bg", "tgt", "tgt_m", "dtheta")}
+        views = self.ds.views
+        for _ in range(b):
+            i = int(self.rng.integers(len(self.ds)))
+            s = int(self.rng.integers(len(views)))
+            ok = np.nonzero(np.abs(views - views[s]) <= self.max_delta + 1e-3)[0]
+            t = int(ok[self.rng.integers(len(ok))])
+            c = self.ds.crops(i)
+            a_s = torch.from_numpy(np.asarray(c[s], dtype=np.float32))
+            a_t = torch.from_numpy(np.asarray(c[t], dtype=np.float32))
+            gain = float(2.0 ** self.rng.uniform(-1.0, 1.0))
+            src, src_m, tgt, tgt_m = a_s[0:3] * gain, a_s[9:10], a_t[0:3] * gain, a_t[9:10]
+            bg = self.background(i, float(views[t])) * gain
+            if self.rng.random() < 0.5:
+                src = (src * (1.0 + float(self.rng.uniform(0.0, 0.03)) * torch.randn_like(src))).clamp(min=0.0)
+            dtheta = float(views[t] - views[s])
+            if self.rng.random() < 0.5:
+                src, src_m, bg, tgt, tgt_m = (torch.flip(x, dims=[-1]) for x in (src, src_m, bg, tgt, tgt_m))
+                dtheta = -dtheta
+            for k, v in (("src", src), ("src_m", src_m), ("bg", bg), ("tgt", tgt), ("tgt_m", tgt_m), ("dtheta", dtheta)):
+                out[k].append(v)
+        for k in ("src", "src_m", "bg", "tgt", "tgt_m"):
+            out[k] = torch.stack(out[k])
+        out["dtheta"] = torch.tensor(out["dtheta"])
+        out["copy"] = out["src_m"] * out["src"] + (1.0 - out["src_m"]) * out["bg"]
+        return out
+
+
 def perturb_normals(n: torch.Tensor, m: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
     """Source normals as S1 might predict them: smooth low-frequency error plus pixel noise,
     renormalised (S2 learns to cope with S1's errors without S1 in the loop)."""

@@ -21,6 +21,11 @@ the true target coverage.
   camera sees; issue "beyond two bounces"). Beside the model always: *copy* (the source view's
   object pixels — two-bounce or full-path, matching the ground truth — pasted over the exact
   target background) and *oracle* (true tN1/tN2 and coverage through the rendering layer).
+- `--bounces all` (the appearance network, `nets.Appearance`, when `--app` exists): copy plus
+  the network's residual, against full-path (exact copy at θ = 0°); `--appearance-only` skips
+  S1 and S2 and prints only the copy / all table (per angle and per family).
+
+    .venv-train/bin/python models/train/evaluate.py --appearance-only     # copy vs --bounces all
 """
 
 import argparse
@@ -170,6 +175,28 @@ class TorchNets:
         return out
 
 
+class TorchAppearance:
+    def __init__(self, path):
+        self.app = nets.Appearance().eval()
+        self.app.load_state_dict({k.removeprefix("app."): v for k, v in nets.load_state(path).items()})
+
+    def __call__(self, copy, bg, mask, dtheta):
+        return self.app(copy, bg, mask, nets.view_code(torch.tensor([float(dtheta)])))
+
+
+class OrtAppearance:
+    def __init__(self, path):
+        import onnxruntime as ort
+
+        o = ort.SessionOptions()
+        o.intra_op_num_threads = 2
+        self.sess = ort.InferenceSession(path, o)
+
+    def __call__(self, copy, bg, mask, dtheta):
+        feed = {"copy": copy.numpy(), "bg": bg.numpy(), "mask": mask.numpy(), "dtheta": np.array([float(dtheta)], dtype=np.float32)}
+        return torch.from_numpy(self.sess.run(None, feed)[0])
+
+
 class OrtNets:
     def __init__(self, folder):
         import onnxruntime as ort
@@ -240,6 +267,9 @@ def main():
     ap.add_argument("--limit", type=int, default=0, help="first N test objects only")
     ap.add_argument("--json", default=None, help="write every figure here")
     ap.add_argument("--s1-only", action="store_true", help="normals of S1 only (the texture ablation)")
+    ap.add_argument("--app", default=os.path.join(REPO, "models", "checkpoints", "app.pt"),
+                    help="appearance network checkpoint (--bounces all); with --onnx, DIR/appearance.onnx")
+    ap.add_argument("--appearance-only", action="store_true", help="only copy against --bounces all (no S1, S2)")
     ap.add_argument("--size", type=int, default=nets.SIZE,
                     help="run the networks at this input size (multiple of 16); metrics stay on the crop")
     args = ap.parse_args()
@@ -247,6 +277,9 @@ def main():
 
     ds = data.Dataset(args.data, "test")
     model = OrtNets(args.onnx) if args.onnx else TorchNets(args.s1, args.s2, texture=not args.no_texture)
+    app_path = os.path.join(args.onnx, "appearance.onnx") if args.onnx else args.app
+    app = (OrtAppearance if args.onnx else TorchAppearance)(app_path) if os.path.exists(app_path) else None
+    assert app is not None or not args.appearance_only, f"--appearance-only: {app_path} does not exist"
     views = [float(v) for v in ds.views]
     src = views.index(0.0)
     c = ds.crop
@@ -260,6 +293,22 @@ def main():
         crops, fam, render, background = scene.crops, o["family"], scene.render, scene.background
 
         img, n_true, m_src = crops[src, 0:3][None], crops[src, 3:9][None], crops[src, 9:10][None]
+        if app is not None:
+            for t, theta in enumerate(views):
+                full, tm_true = crops[t, 0:3][None], crops[t, 9:10][None]
+                bg = background(theta)
+                copy_full = m_src * img + (1 - m_src) * bg
+                im = copy_full if t == src else copy_full + app(copy_full, bg, m_src, theta - views[src])
+                a = int(round(theta))
+                for name, x in (("copy", copy_full), ("all", im)):
+                    acc[f"app_{name}_psnr_mask_{a}"].append(psnr(x, full, tm_true))
+                    acc[f"app_{name}_ssim_crop_{a}"].append(ssim(x, full))
+                    if abs(a) >= 3:
+                        acc[f"app_{name}_psnr_mask_{fam}"].append(acc[f"app_{name}_psnr_mask_{a}"][-1])
+                        acc[f"app_{name}_ssim_crop_{fam}"].append(acc[f"app_{name}_ssim_crop_{a}"][-1])
+        if args.appearance_only:
+            print(f"[{oi + 1}/{len(objects)}] {o['shape']}", file=sys.stderr, flush=True)
+            continue
         n_pred = model.run_s1(img, m_src)
         prior = silhouette_prior(m_src, ds.ior)
         for key, n in (("s1", n_pred), ("prior", prior)):
@@ -302,14 +351,37 @@ def main():
         print(f"[{oi + 1}/{len(objects)}] {o['shape']}: N1 {acc['s1_n1'][-1]:.2f}° N2 {acc['s1_n2'][-1]:.2f}°", file=sys.stderr, flush=True)
 
     mean = {k: float(np.mean(v)) for k, v in acc.items()}
+    angles = sorted({int(round(v)) for v in views})
+    fams = sorted({o["family"] for o in objects})
+    app_table = []
+    if app is not None:
+        app_table.append(f"--bounces all against copy, {len(objects)} test objects, full-path ground truth "
+                         f"(masked PSNR over the true target coverage, dB; SSIM over the crop):\n")
+        app_table.append("| θ (°) | PSNR masked: copy | PSNR masked: --bounces all | SSIM crop: copy | SSIM crop: --bounces all |\n|---|---|---|---|---|")
+        for a in angles:
+            app_table.append(f"| {a} | {mean[f'app_copy_psnr_mask_{a}']:.2f} | {mean[f'app_all_psnr_mask_{a}']:.2f} "
+                             f"| {mean[f'app_copy_ssim_crop_{a}']:.3f} | {mean[f'app_all_ssim_crop_{a}']:.3f} |")
+        app_table.append("\nPer shape family, |θ| ≥ 3°:\n")
+        app_table.append("| family | objects | PSNR masked: copy | --bounces all | SSIM crop: copy | --bounces all |\n|---|---|---|---|---|---|")
+        for f in fams:
+            n = sum(1 for o in objects if o["family"] == f)
+            app_table.append(f"| {f} | {n} | {mean[f'app_copy_psnr_mask_{f}']:.2f} | {mean[f'app_all_psnr_mask_{f}']:.2f} "
+                             f"| {mean[f'app_copy_ssim_crop_{f}']:.3f} | {mean[f'app_all_ssim_crop_{f}']:.3f} |")
+        worst = min(mean[f"app_all_psnr_mask_{a}"] - mean[f"app_copy_psnr_mask_{a}"] for a in angles if abs(a) >= 3)
+        worst_s = min(mean[f"app_all_ssim_crop_{a}"] - mean[f"app_copy_ssim_crop_{a}"] for a in angles if abs(a) >= 3)
+        app_table.append(f"\nSmallest margin over copy at |θ| ≥ 3°: {worst:+.2f} dB masked PSNR, {worst_s:+.3f} crop SSIM.")
+    if args.appearance_only:
+        print("\n".join(app_table))
+        if args.json:
+            with open(args.json, "w") as fh_:
+                json.dump({"objects": len(objects), "mean": mean}, fh_, indent=1, sort_keys=True)
+        return
     if args.s1_only:
         print(f"S1 on {len(objects)} test objects: N1 {mean['s1_n1']:.2f}°, N2 {mean['s1_n2']:.2f}° (prior {mean['prior_n1']:.2f}°, {mean['prior_n2']:.2f}°)")
         if args.json:
             with open(args.json, "w") as fh_:
                 json.dump({"objects": len(objects), "mean": mean}, fh_, indent=1, sort_keys=True)
         return
-    angles = sorted({int(round(v)) for v in views})
-    fams = sorted({o["family"] for o in objects})
     out = []
     out.append(f"Test split: {len(objects)} objects (unseen shapes and environment maps), source view 0°, crops {c}×{c}"
                + (f", networks run at {args.size}×{args.size} (resampled)" if args.size != c else "") + ".\n")
@@ -348,7 +420,7 @@ def main():
             f"| {mean[f'tb_ours_psnr_mask_{f}']:.2f} / {mean[f'tb_copy_psnr_mask_{f}']:.2f} "
             f"| {mean[f'full_ours_psnr_mask_{f}']:.2f} / {mean[f'full_copy_psnr_mask_{f}']:.2f} / {mean[f'full_oracle_psnr_mask_{f}']:.2f} |"
         )
-    text = "\n".join(out)
+    text = "\n".join(out + ([""] + app_table if app_table else []))
     print(text)
     if args.json:
         with open(args.json, "w") as fh_:

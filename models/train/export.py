@@ -15,6 +15,11 @@ binary checks S = 128):
 | `s1.onnx` | `image` [1,3,S,S] linear RGB ≥ 0, `mask` [1,1,S,S] in [0,1] | `normals` [1,6,S,S]: N1 xyz, N2 xyz, unit, source camera space |
 | `s2_encoder.onnx` | `normals` [1,6,S,S], `mask` [1,1,S,S] | `skip0`…`skip4` (16@S, 32@S/2, 64@S/4, 96@S/8, 128@S/16) |
 | `s2_decoder.onnx` | `skip0`…`skip4`, `dtheta` [1] degrees (target − source orbit angle) | `normals` [1,6,S,S] tN1, tN2; `mask` [1,1,S,S] coverage in [0,1] |
+| `appearance.onnx` | `copy` [1,3,S,S], `bg` [1,3,S,S] linear RGB, `mask` [1,1,S,S], `dtheta` [1] degrees | `residual` [1,3,S,S] linear RGB (target ≈ copy + residual) |
+
+`appearance.onnx` (`nets.Appearance`, `--bounces all`) comes from `--app` (default
+`models/checkpoints/app.pt`); without that file it is skipped with a note. It has no full-int8
+variant.
 
 Variants, each in its own folder under `--out`: `f32/` (BatchNorm folded into the convolutions);
 `int8w/` (every convolution weight stored as per-output-channel int8 with a `DequantizeLinear`
@@ -54,6 +59,24 @@ class S2DecoderGraph(torch.nn.Module):
 
     def forward(self, s0, s1, s2, s3, s4, dtheta):
         return self.dec(s0, s1, s2, s3, s4, nets.view_code(dtheta))
+
+
+class AppearanceGraph(torch.nn.Module):
+    """The appearance network with the view code inside the graph (Rust passes Δθ itself)."""
+
+    def __init__(self, app: nets.Appearance):
+        super().__init__()
+        self.app = app
+
+    def forward(self, copy, bg, mask, dtheta):
+        return self.app(copy, bg, mask, nets.view_code(dtheta))
+
+
+def appearance_inputs(image, mask):
+    """The appearance graph's fixed inputs from `fixed_inputs()`' image and mask (the Rust test
+    makes the same): background bg = 0.5·image + 0.1, copy = mask·image + (1 − mask)·bg."""
+    bg = 0.5 * image + 0.1
+    return mask * image + (1 - mask) * bg, bg
 
 
 def fixed_inputs(s=nets.SIZE):
@@ -162,6 +185,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--s1", default=os.path.join(REPO, "models", "checkpoints", "s1.pt"))
     ap.add_argument("--s2", default=os.path.join(REPO, "models", "checkpoints", "s2.pt"))
+    ap.add_argument("--app", default=os.path.join(REPO, "models", "checkpoints", "app.pt"),
+                    help="appearance network checkpoint (skipped with a note when absent)")
     ap.add_argument("--out", default=os.path.join(REPO, "models"))
     ap.add_argument("--random", action="store_true", help="seeded random weights (test fixtures)")
     ap.add_argument("--no-texture", action="store_true")
@@ -172,9 +197,13 @@ def main():
     torch.manual_seed(0)
     s1 = nets.S1(texture=not args.no_texture)
     enc, dec = nets.S2Encoder(), nets.S2Decoder()
+    app = nets.Appearance()
     if args.random:
+        # The trained head starts at zero; a random fixture must not give a zero residual.
+        torch.nn.init.normal_(app.decoder.head.weight, std=0.02)
+        torch.nn.init.normal_(app.decoder.head.bias, std=0.02)
         # Non-trivial BatchNorm statistics, so the folding is exercised.
-        for mod in (s1, enc, dec):
+        for mod in (s1, enc, dec, app):
             for m in mod.modules():
                 if isinstance(m, torch.nn.BatchNorm2d):
                     m.running_mean.uniform_(-0.1, 0.1)
@@ -187,9 +216,15 @@ def main():
         st2 = nets.load_state(args.s2)
         enc.load_state_dict({k.removeprefix("enc."): v for k, v in st2.items() if k.startswith("enc.")})
         dec.load_state_dict({k.removeprefix("dec."): v for k, v in st2.items() if k.startswith("dec.")})
-    for m in (s1, enc, dec):
+        if os.path.exists(args.app):
+            app.load_state_dict({k.removeprefix("app."): v for k, v in nets.load_state(args.app).items()})
+        else:
+            print(f"{args.app}: absent, no appearance.onnx exported", file=sys.stderr)
+            app = None
+    for m in (s1, enc, dec) + ((app,) if app is not None else ()):
         m.eval()
     decg = S2DecoderGraph(dec).eval()
+    appg = AppearanceGraph(app).eval() if app is not None else None
 
     assert args.size % 16 == 0, f"--size {args.size}: must be a multiple of 16"
     variants = args.variants.split(",")
@@ -201,6 +236,9 @@ def main():
         skips = enc(normals, mask)
         dn, dm = decg(*skips, dtheta)
         ref = {"s1_normals": s1(image, mask), "dec_normals": dn, "dec_mask": dm}
+        if appg is not None:
+            copy, bg = appearance_inputs(image, mask)
+            ref["app_residual"] = appg(copy, bg, mask, dtheta)
     # Raw little-endian f32 (shapes in index.json): what tests/models.rs compares tract against.
     rdir = os.path.join(args.out, "reference")
     os.makedirs(rdir, exist_ok=True)
@@ -218,6 +256,8 @@ def main():
     ops["s1"] = export(s1, (image, mask), os.path.join(f32, "s1.onnx"), ["image", "mask"], ["normals"])
     ops["enc"] = export(enc, (normals, mask), os.path.join(f32, "s2_encoder.onnx"), ["normals", "mask"], SKIPS)
     ops["dec"] = export(decg, (*skips, dtheta), os.path.join(f32, "s2_decoder.onnx"), SKIPS + ["dtheta"], ["normals", "mask"])
+    if appg is not None:
+        ops["app"] = export(appg, (copy, bg, mask, dtheta), os.path.join(f32, "appearance.onnx"), ["copy", "bg", "mask", "dtheta"], ["residual"])
     np.savez(os.path.join(args.out, "reference.npz"), **ref)
     for k, v in ops.items():
         print(f"{k}: ops {', '.join(v)}")
@@ -225,7 +265,7 @@ def main():
     if "int8w" in variants:
         d = os.path.join(args.out, "int8w")
         os.makedirs(d, exist_ok=True)
-        for n in names:
+        for n in names + (["appearance.onnx"] if appg is not None else []):
             int8_weights(os.path.join(f32, n), os.path.join(d, n))
     if "int8" in variants:
         d = os.path.join(args.out, "int8")
@@ -234,7 +274,7 @@ def main():
         for n, key in zip(names, ["s1", "enc", "dec"]):
             int8_full(os.path.join(f32, n), os.path.join(d, n), feeds[key])
     for v in variants:
-        for n in names:
+        for n in names + (["appearance.onnx"] if appg is not None and v != "int8" else []):
             p = os.path.join(args.out, v, n)
             print(f"{os.path.relpath(p, REPO)}: {os.path.getsize(p) / 1e6:.2f} MB")
 

@@ -28,7 +28,25 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 SIZE = 128  # network input: a square crop around the mask, resized to SIZE×SIZE
-WIDTHS = (16, 32, 64, 96, 128)  # channels at 128, 64, 32, 16, 8 pixels
+WIDTHS = (16, 32, 64, 96, 128)  # channels at 128, 64, 32, 16, 8 pixels ("full")
+# The designs: channel widths per level (finest first) and whether the finest level is a
+# space-to-depth stem at S/2 (then the levels are at S/2 … S/32). "full" is S1's and S2's
+# design (full-resolution 16-channel layers); "s2d" replaces those by the stem (measured for
+# issue "Speed against error": 0.6× the time in tract, but tract/onnxruntime stays at 1.9–2.3×:
+# benches/README.md); "app" is the appearance network's (`Appearance`).
+ARCHS = {
+    "full": {"widths": WIDTHS, "stem": False},
+    "s2d": {"widths": (32, 64, 96, 128, 128), "stem": True},
+    "app": {"widths": (32, 48, 64, 96, 128), "stem": True},
+}
+DEFAULT_ARCH = "full"
+
+
+def skip_shapes(arch: str = DEFAULT_ARCH, s: int = SIZE):
+    """[(channels, side)] of S2's five skip tensors, finest first."""
+    a = ARCHS[arch]
+    first = s // 2 if a["stem"] else s
+    return [(w, first >> k) for k, w in enumerate(a["widths"])]
 VIEW_DIMS = 4
 MAX_ANGLE_DEG = 9.0
 
@@ -48,15 +66,31 @@ def conv_block(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
     )
 
 
-class Encoder(nn.Module):
-    """VGG-style: two 3×3 convolutions per scale, stride-2 convolution between scales."""
+def stem_block(cin: int, cout: int) -> nn.Sequential:
+    """Space-to-depth stem: a 2×2 stride-2 convolution (each 2×2 block of pixels, all channels,
+    to `cout` features at half resolution; no padding), then one 3×3 convolution there."""
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 2, stride=2, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+        conv_block(cout, cout),
+    )
 
-    def __init__(self, cin: int, widths=WIDTHS):
+
+class Encoder(nn.Module):
+    """VGG-style: two 3×3 convolutions per scale, stride-2 convolution between scales. With
+    `stem=True` the full-resolution level is a space-to-depth stem instead (`stem_block`) and
+    `widths` start at S/2."""
+
+    def __init__(self, cin: int, widths=WIDTHS, stem: bool = False):
         super().__init__()
         self.levels = nn.ModuleList()
         prev = cin
         for k, w in enumerate(widths):
-            self.levels.append(nn.Sequential(conv_block(prev, w, stride=1 if k == 0 else 2), conv_block(w, w)))
+            if k == 0 and stem:
+                self.levels.append(stem_block(prev, w))
+            else:
+                self.levels.append(nn.Sequential(conv_block(prev, w, stride=1 if k == 0 else 2), conv_block(w, w)))
             prev = w
 
     def forward(self, x):
@@ -70,7 +104,7 @@ class Encoder(nn.Module):
 class Decoder(nn.Module):
     """Transposed-convolution upsampling, concatenated skips; optional FiLM by a view code."""
 
-    def __init__(self, cout: int, widths=WIDTHS, film: bool = False):
+    def __init__(self, cout: int, widths=WIDTHS, film: bool = False, stem: bool = False):
         super().__init__()
         self.film = film
         rev = list(reversed(widths))  # coarsest first
@@ -79,7 +113,9 @@ class Decoder(nn.Module):
         for k in range(1, len(rev)):
             self.ups.append(nn.ConvTranspose2d(rev[k - 1], rev[k], 2, stride=2))
             self.blocks.append(nn.Sequential(conv_block(2 * rev[k], rev[k]), conv_block(rev[k], rev[k])))
-        self.head = nn.Conv2d(rev[-1], cout, 3, padding=1)
+        # With a space-to-depth stem the last level is at S/2: a 2×2 stride-2 transposed
+        # convolution (depth-to-space) gives the full-resolution output.
+        self.head = nn.ConvTranspose2d(rev[-1], cout, 2, stride=2) if stem else nn.Conv2d(rev[-1], cout, 3, padding=1)
         if film:
             # One (scale, shift) pair per channel at the bottleneck and after each up block.
             self.films = nn.ModuleList([nn.Linear(VIEW_DIMS, 2 * c) for c in rev])
@@ -152,12 +188,12 @@ def normalise_image(image: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 class S1(nn.Module):
     """image [B,3,S,S] linear RGB, mask [B,1,S,S] in [0,1] → normals [B,6,S,S] (N1 then N2, unit)."""
 
-    def __init__(self, texture: bool = True):
+    def __init__(self, texture: bool = True, arch: str = DEFAULT_ARCH):
         super().__init__()
         self.texture = TextureBank() if texture else None
         cin = 3 + 1 + (TextureBank.CHANNELS if texture else 0)
-        self.encoder = Encoder(cin)
-        self.decoder = Decoder(6)
+        self.encoder = Encoder(cin, **ARCHS[arch])
+        self.decoder = Decoder(6, **ARCHS[arch])
 
     def forward(self, image, mask):
         y = normalise_image(image, mask)
@@ -172,9 +208,9 @@ class S1(nn.Module):
 class S2Encoder(nn.Module):
     """normals [B,6,S,S] (source N1, N2), mask [B,1,S,S] → five skip tensors (finest first)."""
 
-    def __init__(self):
+    def __init__(self, arch: str = DEFAULT_ARCH):
         super().__init__()
-        self.encoder = Encoder(7)
+        self.encoder = Encoder(7, **ARCHS[arch])
 
     def forward(self, normals, mask):
         return tuple(self.encoder(torch.cat([normals * mask, mask * 2.0 - 1.0], dim=1)))
@@ -183,9 +219,9 @@ class S2Encoder(nn.Module):
 class S2Decoder(nn.Module):
     """five skips + view [B,VIEW_DIMS] → normals [B,6,S,S] (tN1, tN2 unit), mask [B,1,S,S] in [0,1]."""
 
-    def __init__(self):
+    def __init__(self, arch: str = DEFAULT_ARCH):
         super().__init__()
-        self.decoder = Decoder(7, film=True)
+        self.decoder = Decoder(7, film=True, **ARCHS[arch])
 
     def logits(self, skips, view):
         out = self.decoder(list(skips), view)
@@ -194,6 +230,51 @@ class S2Decoder(nn.Module):
     def forward(self, s0, s1, s2, s3, s4, view):
         normals, logit = self.logits((s0, s1, s2, s3, s4), view)
         return normals, torch.sigmoid(logit)
+
+
+def luminance(x: torch.Tensor) -> torch.Tensor:
+    return 0.2126 * x[:, 0:1] + 0.7152 * x[:, 1:2] + 0.0722 * x[:, 2:3]
+
+
+class Appearance(nn.Module):
+    """The learned residual over *copy* (issue "beyond two bounces"): what a camera sees at the
+    target view, as a correction of the source photo's object pixels pasted over the target
+    view's background.
+
+    copy [B,3,S,S] linear (source pixels where the source mask is, target background
+    elsewhere), bg [B,3,S,S] linear target-view background (the environment behind every crop
+    pixel), mask [B,1,S,S] source coverage, view [B,VIEW_DIMS] (`view_code(Δθ)`) →
+    residual [B,3,S,S] linear: target ≈ copy + residual.
+
+    Inside, both images are divided by the background's mean luminance and tone-mapped
+    x/(x+1) (exposure-free, as S1's input); the network adds its output to the tone-mapped
+    copy, and the residual is the difference of the two back in linear units. Its last layer
+    starts at zero, so training starts from copy exactly. The residual is zero farther than
+    `REACH` crop pixels from the source mask (a max-pool of the mask): there copy's background is
+    exact, and a silhouette moves less than that over ±9° (crop pixels are ~1/100 of the
+    object), so the network cannot add noise to the background at all."""
+
+    T_MAX = 0.995  # tone-mapped ceiling (199 × the background's mean luminance)
+    REACH = 5
+
+    def __init__(self, arch: str = "app"):
+        super().__init__()
+        self.encoder = Encoder(7, **ARCHS[arch])
+        self.decoder = Decoder(3, film=True, **ARCHS[arch])
+        nn.init.zeros_(self.decoder.head.weight)
+        nn.init.zeros_(self.decoder.head.bias)
+
+    def forward(self, copy, bg, mask, view):
+        scale = luminance(bg).mean(dim=(2, 3), keepdim=True) + 1e-4
+        xc = torch.clamp(copy, min=0.0) / scale
+        tc = xc / (xc + 1.0)
+        xb = torch.clamp(bg, min=0.0) / scale
+        tb = xb / (xb + 1.0)
+        r = self.decoder(self.encoder(torch.cat([tc * 2.0 - 1.0, tb * 2.0 - 1.0, mask * 2.0 - 1.0], dim=1)), view)
+        near = F.max_pool2d(mask, 2 * self.REACH + 1, stride=1, padding=self.REACH)
+        t1 = torch.clamp(tc + r * near, 0.0, self.T_MAX)
+        t0 = torch.clamp(tc, 0.0, self.T_MAX)
+        return (t1 / (1.0 - t1) - t0 / (1.0 - t0)) * scale
 
 
 def flops(model: nn.Module, *inputs) -> int:

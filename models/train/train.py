@@ -1,7 +1,9 @@
-"""Trains S1 or S2 on the synthesizer's train split, for a wall-clock budget, resumably.
+"""Trains S1, S2 or the appearance network on the synthesizer's train split, for a wall-clock
+budget, resumably.
 
     .venv-train/bin/python models/train/train.py --stage s1 --name s1 --minutes 45
     .venv-train/bin/python models/train/train.py --stage s2 --name s2 --minutes 50
+    .venv-train/bin/python models/train/train.py --stage app --name app --minutes 95 --threads 2
 
 State lives in `models/train/runs/NAME/` (git-ignored): `ckpt.pt` (weights, optimiser, step,
 elapsed seconds, generator states; written atomically every few minutes and at the end) and
@@ -22,7 +24,13 @@ N2 (L_in). S2 — the same for tN1/tN2 over the target mask (L_nn), binary cross
 target coverage, and the rendering loss L_r: the twin of the rendering layer
 (`models/train/twin.py`) renders the target view from the predicted and from the true target
 normals in the object's own environment, and L_r is the mean absolute difference of the two
-tone-mapped images over the target mask.
+tone-mapped images over the target mask. Appearance (`--stage app`, `nets.Appearance`,
+issue "beyond two bounces") — from copy (the source crop's object pixels over the exact
+target-view background, `data.AppearanceSampler`), its residual is trained so that copy +
+residual matches the *full-path* target crop: squared error of the tone-mapped images over the
+true target coverage + ¼ of it over the crop + 0.05 × (1 − crop SSIM); its validation columns
+hold the held-out masked PSNR (dB) of copy + residual and of copy alone, where S1 and S2 log
+N1/N2 degrees.
 """
 
 import argparse
@@ -143,8 +151,65 @@ class S2Stage(torch.nn.Module):
         return self.dec.logits(self.enc(src_n, src_m), view)
 
 
+class AppStage(torch.nn.Module):
+    """The appearance network (`nets.Appearance`): residual over copy at the target view."""
+
+    def __init__(self):
+        super().__init__()
+        self.app = nets.Appearance()
+
+    def forward(self, copy, bg, src_m, view):
+        return self.app(copy, bg, src_m, view)
+
+
 def build(stage: str, texture: bool):
-    return S1Stage(texture) if stage == "s1" else S2Stage()
+    return {"s1": lambda: S1Stage(texture), "s2": S2Stage, "app": AppStage}[stage]()
+
+
+def tone(x):
+    """The metrics' tone map (`evaluate.tone`): clamp to [0, 1], sRGB OETF."""
+    x = torch.clamp(x, 0.0, 1.0)
+    return torch.where(x <= 0.0031308, 12.92 * x, 1.055 * x.clamp(min=1e-6) ** (1 / 2.4) - 0.055)
+
+
+_GAUSS = None
+
+
+def ssim_map(x, y):
+    """SSIM map of two tone-mapped images, `evaluate.ssim`'s (11-tap Gaussian, σ 1.5)."""
+    global _GAUSS
+    if _GAUSS is None:
+        g = torch.exp(-((torch.arange(11) - 5.0) ** 2) / (2 * 1.5**2))
+        g = g / g.sum()
+        _GAUSS = (g[:, None] * g[None, :]).expand(3, 1, 11, 11).contiguous()
+    f = lambda t: F.conv2d(F.pad(t, (5, 5, 5, 5), mode="reflect"), _GAUSS, groups=3)  # noqa: E731
+    mx, my = f(x), f(y)
+    sxx, syy, sxy = f(x * x) - mx * mx, f(y * y) - my * my, f(x * y) - mx * my
+    c1, c2 = 0.01**2, 0.03**2
+    return ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1) * (sxx + syy + c2))
+
+
+def app_loss(pred, tgt, tgt_m):
+    """Squared error of the tone-mapped images (what PSNR measures) over the true target
+    coverage, plus a quarter of it over the whole crop, plus 0.05 × (1 − crop SSIM): the two
+    figures the issue's bars are on."""
+    a, b = tone(pred), tone(tgt)
+    d = (a - b) ** 2
+    w = tgt_m.expand_as(d)
+    return (d * w).sum() / w.sum().clamp(min=1.0) + 0.25 * d.mean() + 0.05 * (1.0 - ssim_map(a, b).mean())
+
+
+def app_step(model, sampler, batch_size, device):
+    b = sampler.batch(batch_size)
+    copy = b["copy"].to(device)
+    r = model(copy, b["bg"].to(device), b["src_m"].to(device), nets.view_code(b["dtheta"]).to(device))
+    loss = app_loss(copy + r, b["tgt"].to(device), b["tgt_m"].to(device))
+    return loss, {}
+
+
+def masked_psnr(a, b, m):
+    d = ((tone(a) - tone(b)) ** 2 * m).sum(dim=(1, 2, 3)) / (3 * m.sum(dim=(1, 2, 3))).clamp(min=1e-9)
+    return -10.0 * torch.log10(d.clamp(min=1e-12))
 
 
 def s1_step(model, sampler, batch_size, device):
@@ -178,6 +243,12 @@ def validate(model, stage, val, device):
         img, mask, n = val
         pred = model(img.to(device), mask.to(device)).cpu()
         errs = [angular_error_deg(pred[:, 0:3], n[:, 0:3], mask), angular_error_deg(pred[:, 3:6], n[:, 3:6], mask)]
+    elif stage == "app":
+        # Mean masked PSNR (dB) of ours and of copy on the held-out samples (the two columns
+        # that hold N1/N2 degrees for s1 and s2).
+        b = val
+        r = model(b["copy"].to(device), b["bg"].to(device), b["src_m"].to(device), nets.view_code(b["dtheta"]).to(device)).cpu()
+        errs = [float(masked_psnr(b["copy"] + r, b["tgt"], b["tgt_m"]).mean()), float(masked_psnr(b["copy"], b["tgt"], b["tgt_m"]).mean())]
     else:
         b, src_n = val
         pred, _ = model(src_n.to(device), b["src_m"].to(device), nets.view_code(b["dtheta"]).to(device))
@@ -196,7 +267,7 @@ def save_atomic(obj, path):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
-    ap.add_argument("--stage", choices=["s1", "s2"], required=True)
+    ap.add_argument("--stage", choices=["s1", "s2", "app"], required=True)
     ap.add_argument("--name", required=True)
     ap.add_argument("--minutes", type=float, required=True)
     ap.add_argument("--batch", type=int, default=8)
@@ -229,11 +300,14 @@ def main():
 
     train = data.Dataset(args.data, "train")
     test = data.Dataset(args.data, "test")
-    sampler = data.Sampler(train, seed=args.seed * 1000 + rank)
+    make_sampler = data.AppearanceSampler if args.stage == "app" else data.Sampler
+    sampler = make_sampler(train, seed=args.seed * 1000 + rank)
     # Validation: fixed held-out samples (test shapes, test maps), the same every time.
-    vs = data.Sampler(test, seed=12345)
+    vs = make_sampler(test, seed=12345)
     if args.stage == "s1":
         val = vs.s1_batch(32)
+    elif args.stage == "app":
+        val = vs.batch(48)
     else:
         vb = vs.s2_batch(32)
         val = (vb, data.perturb_normals(vb["src_n"], vb["src_m"], vs.rng))
@@ -289,6 +363,8 @@ def main():
             g["lr"] = lr
         if args.stage == "s1":
             loss, parts = s1_step(net, sampler, args.batch, device)
+        elif args.stage == "app":
+            loss, parts = app_step(net, sampler, args.batch, device)
         else:
             loss, parts = s2_step(net, sampler, args.batch, device, render_loss, args.render_weight)
         opt.zero_grad(set_to_none=True)
@@ -303,7 +379,8 @@ def main():
             row[-2:] = [f"{e1:.3f}", f"{e2:.3f}"]
             last_val = time.time()
             if rank == 0:
-                print(f"{args.name} step {step} {(time.time() - t_start) / 60:.1f} min loss {float(loss):.4f} val {e1:.2f}° {e2:.2f}°", flush=True)
+                unit = " dB" if args.stage == "app" else "°"
+                print(f"{args.name} step {step} {(time.time() - t_start) / 60:.1f} min loss {float(loss):.4f} val {e1:.2f}{unit} {e2:.2f}{unit}", flush=True)
         if rank == 0:
             writer.writerow(row)
         if args.snapshot_step is not None and not snap_done and step >= args.snapshot_step:
