@@ -6,7 +6,9 @@
 //! (`tnvs IN --mask M --size 480x360 -o OUT.gif -q`: rendering on all cores, one inference
 //! thread). Networks: the embedded default (int8w), then the `f32` and `int8` variants from
 //! `models/` (`--models DIR`; skipped with a note when a folder is absent); loading is outside
-//! the timing. Ten samples a variant (30 s each): the run takes about two and a half minutes.
+//! the timing; and `--bounces all` on the embedded networks (the appearance network instead of
+//! S1 and S2, issue "beyond two bounces"). Ten samples each (30 s each): the run takes about
+//! three minutes.
 //! `benches/clip_speed.py` measures the binary (wall time, first frame, peak RSS) instead.
 //!
 //! `cargo bench --bench clip`
@@ -18,7 +20,7 @@ use std::time::Duration;
 use tnvs::clip::ClipJob;
 use tnvs::infer::{Networks, Options, FILES};
 
-fn job(out: &Path) -> ClipJob {
+fn job(out: &Path, extra: &[&str]) -> ClipJob {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let photo = root.join("tests/fixtures/bottle.png");
     let mask = root.join("tests/fixtures/bottle_mask.png");
@@ -33,6 +35,7 @@ fn job(out: &Path) -> ClipJob {
         out.as_os_str().to_owned(),
         "-q".into(),
     ];
+    let args = args.into_iter().chain(extra.iter().map(|a| a.into()));
     let cli = tnvs::cli::Cli::try_parse_from(args).expect("the clip arguments parse");
     let job = ClipJob::try_from(&cli.clip).expect("a valid clip job");
     assert_eq!(job.frames.len(), 19);
@@ -55,7 +58,7 @@ fn variant(name: &str) -> Option<Networks> {
 fn clip(c: &mut Criterion) {
     let tmp = tempfile::tempdir().expect("a temporary folder");
     let out = tmp.path().join("bottle.gif");
-    let job = job(&out);
+    let job = job(&out, &[]);
     let mut g = c.benchmark_group("clip_bottle_480x360_19_frames_gif");
     g.sample_size(10).sampling_mode(SamplingMode::Flat).warm_up_time(Duration::from_secs(2)).measurement_time(Duration::from_secs(30));
     for name in ["embedded", "f32", "int8"] {
@@ -67,6 +70,14 @@ fn clip(c: &mut Criterion) {
             })
         });
     }
+    let all = self::job(&out, &["--bounces", "all"]);
+    let nets = variant("embedded").expect("the embedded networks");
+    g.bench_function("embedded, --bounces all", |b| {
+        b.iter(|| {
+            let summary = tnvs::clip::run(&all, &nets, &|_| {}).expect("the clip runs");
+            assert_eq!(summary.frames, 19);
+        })
+    });
     g.finish();
     assert!(out.exists(), "the clip was written");
 }

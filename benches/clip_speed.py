@@ -1,7 +1,8 @@
 """The filter's speed and footprint (issue "The `tnvs` filter", "Speed and footprint"):
 wall time, time to first frame and peak RSS of `tnvs` making a 480×360 GIF from the repository's
-fixture photo on the embedded models, median of N runs; the same for a 361-frame clip (memory
-must not grow with the number of frames); the release binary's size.
+fixture photo on the embedded models, median of N runs, for `--bounces 2` (the default) and
+`--bounces all` (the appearance network, issue "beyond two bounces"); the same for a 361-frame
+clip (memory must not grow with the number of frames); the release binary's size.
 
     cargo build --profile dist --bin tnvs && python3 benches/clip_speed.py [RUNS] [BINARY]
 
@@ -63,7 +64,8 @@ def main():
         sys.exit("clip_speed.py: no tnvs binary; run `cargo build --profile dist --bin tnvs` first")
     print(f"binary: {os.path.relpath(BIN, REPO)}")
     with tempfile.TemporaryDirectory() as d:
-        for label, extra in (("GIF, built-in encoder (default)", ()), ("GIF, ffmpeg palettegen/paletteuse (--ffmpeg-gif)", ("--ffmpeg-gif",))):
+        for label, extra in (("GIF, built-in encoder (default)", ()), ("GIF, ffmpeg palettegen/paletteuse (--ffmpeg-gif)", ("--ffmpeg-gif",)),
+                             ("GIF, built-in encoder, --bounces all", ("--bounces", "all"))):
             walls, firsts, stages = [], [], []
             for _ in range(runs):
                 w, s = run_once("-9:9:1", d, extra)
@@ -76,6 +78,8 @@ def main():
                   f"stages (median s): " + ", ".join(f"{k} {v:.3f}" for k, v in med.items()))
         for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
             print(f"peak RSS, {frames} frames 480×360 GIF (built-in encoder): {peak_rss_mb(angles, d):.1f} MB")
+        for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
+            print(f"peak RSS, {frames} frames 480×360 GIF, --bounces all: {peak_rss_mb(angles, d, ('--bounces', 'all')):.1f} MB")
     print(f"binary size: {os.path.getsize(BIN) / 1e6:.1f} MB ({os.path.getsize(BIN)} bytes, {os.path.relpath(BIN, REPO)})")
 
 

@@ -22,7 +22,8 @@
 //!   slab, against the tracer on the same (sanitised) map;
 //! - **the whole filter** (S1 → S2 → render → EXR frames, `tnvs::clip::run` on the embedded
 //!   networks, frames read back): masks of one pixel (centre, corner), of the whole frame and
-//!   of all but one pixel; the sun and NaN maps; an IoR sweep 1.2, 1.8 at 6°.
+//!   of all but one pixel; the sun and NaN maps; an IoR sweep 1.2, 1.8 at 6°; the masks and
+//!   maps again with `--bounces all` (the appearance network instead of S1 → S2).
 //!
 //! Errors: `max |Δ|` is the largest absolute difference of any linear RGB value; `rel` is
 //! `max |Δ| / max(1, |truth|)` (the golden set's measure); PSNR is DESIGN §6's (tone-mapped,
@@ -492,16 +493,21 @@ fn filter(rows: &mut Vec<Row>, dir: &Path, sun: &Path, nan: &Path) -> Result<()>
     ] {
         let p = masks.join(format!("{}.png", name.replace([' ', '(', ')', ','], "_")));
         write_mask(&p, w, h, on);
-        cases.push((format!("mask: {name}"), p, vec!["--angles", "-9:9:9"]));
+        cases.push((format!("mask: {name}"), p.clone(), vec!["--angles", "-9:9:9"]));
+        cases.push((format!("mask: {name}, --bounces all"), p, vec!["--angles", "-9:9:9", "--bounces", "all"]));
     }
     let (sun, nan) = (sun.display().to_string(), nan.display().to_string());
     cases.push(("env: sun of radiance 30 000 (--env sun.exr)".into(), bottle_mask.clone(), vec!["--angles", "-9:9:9", "--env", sun.as_str()]));
     cases.push(("env: NaN texels (--env nan.exr)".into(), bottle_mask.clone(), vec!["--angles", "-9:9:9", "--env", nan.as_str()]));
+    for (what, env) in [("sun of radiance 30 000", sun.as_str()), ("NaN texels", nan.as_str())] {
+        cases.push((format!("env: {what}, --bounces all"), bottle_mask.clone(), vec!["--angles", "-9:9:9", "--env", env, "--bounces", "all"]));
+    }
     cases.push(("IoR sweep 1.2, 1.8 at 6° (--ior 1.2,1.8 --angles 6)".into(), bottle_mask, vec!["--ior", "1.2,1.8", "--angles", "6"]));
     for (k, (name, mask, extra)) in cases.iter().enumerate() {
         let t = Instant::now();
         let tmp = dir.display().to_string();
-        let what = format!("bottle.png {w}×{h} → 480×360 EXR frames `{}`, embedded networks, S1 → S2 → render; frames read back", extra.join(" ").replace(&tmp, "$TMP"));
+        let stages = if extra.contains(&"all") { "appearance network → copy + residual over the rendered background" } else { "S1 → S2 → render" };
+        let what = format!("bottle.png {w}×{h} → 480×360 EXR frames `{}`, embedded networks, {stages}; frames read back", extra.join(" ").replace(&tmp, "$TMP"));
         match clip(&nets, dir, &format!("clip{k}"), mask, extra) {
             Ok((finite, frames, max)) => row(rows, format!("filter: {name}"), what, finite, format!("clean result: {frames} frames, largest value {max:.1} ({:.1} s); no ground truth", t.elapsed().as_secs_f64())),
             Err(e) => {

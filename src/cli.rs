@@ -72,6 +72,11 @@ pub struct ClipArgs {
     /// Shading of total-internal-reflection pixels.
     #[arg(long, value_enum, default_value_t = TirArg::ReflectInside)]
     pub tir: TirArg,
+    /// Light inside the object: `2`, the rendering layer (two refractions and a reflection, on
+    /// the predicted normals, any environment); `all`, the photo's own appearance moved to each
+    /// view by the appearance network (every bounce; --env must be where the photo was taken).
+    #[arg(long, value_enum, default_value_t = BouncesArg::Two)]
+    pub bounces: BouncesArg,
     /// Threads for rendering and inference (0 = one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -139,6 +144,16 @@ pub struct BatchArgs {
     pub quiet: bool,
 }
 
+/// `--bounces`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BouncesArg {
+    /// The paper's two-bounce rendering layer on S1 + S2's normals.
+    #[value(name = "2")]
+    Two,
+    /// The photo's appearance at each view: copy plus the appearance network's residual.
+    All,
+}
+
 /// What total-internal-reflection (M_err) pixels are shaded with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum TirArg {
@@ -173,6 +188,11 @@ pub struct ShadeArgs {
     /// Shading of total-internal-reflection pixels.
     #[arg(long, value_enum, default_value_t = TirArg::ReflectInside)]
     pub tir: TirArg,
+    /// Light inside the object: `2`, the rendering layer (two refractions and a reflection, on
+    /// the predicted normals, any environment); `all`, the photo's own appearance moved to each
+    /// view by the appearance network (every bounce; --env must be where the photo was taken).
+    #[arg(long, value_enum, default_value_t = BouncesArg::Two)]
+    pub bounces: BouncesArg,
     /// Use libm atan2/acos instead of the ≤ 6e-7 rad polynomials.
     #[arg(long)]
     pub exact_math: bool,

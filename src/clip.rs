@@ -2,13 +2,13 @@
 //! can be checked before a file is read), the inputs it reads ([`load_scene`], [`load_envs`]),
 //! and [`run`], which hands them to the pipeline and returns a [`Summary`].
 
-use crate::cli::{parse_iors, parse_range, parse_size, ClipArgs, TirArg};
+use crate::cli::{parse_iors, parse_range, parse_size, BouncesArg, ClipArgs, TirArg};
 use crate::crop::CropWindow;
 use crate::encode::clip::{open_sink_with, Encoders};
 use crate::encode::spec::OutputSpec;
 use crate::envmap::{self, EnvMap};
 use crate::infer::Networks;
-use crate::pipeline::{auto_exposure, run_clip, ClipConfig, FramePlan, Scene, Timings};
+use crate::pipeline::{auto_exposure, run_clip, Bounces, ClipConfig, FramePlan, Scene, Timings};
 use crate::render::TirShading;
 use anyhow::{bail, ensure, Context, Result};
 use std::io::Read;
@@ -34,6 +34,7 @@ pub struct ClipJob {
     pub exposure: Option<f32>,
     pub size: Option<(usize, usize)>,
     pub tir: TirShading,
+    pub bounces: Bounces,
     pub threads: usize,
     pub no_ffmpeg: bool,
     pub ffmpeg_gif: bool,
@@ -63,6 +64,15 @@ impl TryFrom<&ClipArgs> for ClipJob {
         let n_envs = a.env.len().max(1);
         ensure!(iors.len() == 1 || n_envs == 1, "--ior with several values and --env given several times: expected one sweep at a time");
         let sweep = iors.len() > 1 || n_envs > 1;
+        let bounces = match a.bounces {
+            BouncesArg::Two => Bounces::Two,
+            BouncesArg::All => Bounces::All,
+        };
+        ensure!(
+            bounces == Bounces::Two || !sweep,
+            "--bounces all shows the photo's own light, which has one refractive index and one environment; \
+             an IoR sweep (--ior with several values) or a relighting sequence (several --env) needs --bounces 2"
+        );
         ensure!(
             !sweep || a.angles.is_none() || angles.len() == 1,
             "--angles: an IoR sweep or a relighting sequence is shown at one view; expected one angle such as --angles 5, got {:?}",
@@ -100,6 +110,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             exposure: a.exposure,
             size,
             tir,
+            bounces,
             threads: a.threads,
             no_ffmpeg: a.no_ffmpeg,
             ffmpeg_gif: a.ffmpeg_gif,
@@ -191,6 +202,7 @@ impl Summary {
                 "decode": self.decode_s,
                 "s1": t.s1.as_secs_f64(),
                 "s2": t.s2.as_secs_f64(),
+                "appearance": t.appearance.as_secs_f64(),
                 "render": t.render.as_secs_f64(),
                 "encode": t.encode.as_secs_f64(),
                 "first_frame": t.first_frame.as_secs_f64(),
@@ -211,7 +223,7 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
         None => auto_exposure(&scene, &envs[0], job.fov)?,
     };
     let decode_s = t0.elapsed().as_secs_f64();
-    let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, exposure, tir: job.tir, width, height, threads: job.threads };
+    let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, exposure, tir: job.tir, width, height, threads: job.threads, bounces: job.bounces };
     let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::detect(job.ffmpeg_gif) };
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
     let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;

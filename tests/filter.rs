@@ -324,3 +324,58 @@ fn an_interrupted_run_leaves_nothing_and_clobbers_nothing() {
         }
     }
 }
+
+/// `--bounces all` (issue "beyond two bounces"): at the photo's own view the frame is the photo
+/// on the object and the environment around it (exact by construction, no network runs); at
+/// another view nothing changes outside the crop window, where both modes show the environment;
+/// an IoR sweep is refused, and a models folder without the appearance network is named.
+#[test]
+fn bounces_all_is_the_photo_at_its_view_and_needs_the_appearance_network() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let frames = |mode: &str| {
+        let d = dir.path().join(format!("b{mode}"));
+        std::fs::create_dir(&d).unwrap();
+        let pattern = d.join("%03d.exr");
+        let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&pattern), "--angles", "0:6:6", "--bounces", mode]);
+        assert!(ok, "--bounces {mode}: {err}");
+        (0..2).map(|k| tnvs::decode::decode_linear(&d.join(format!("{k:03}.exr"))).unwrap()).collect::<Vec<_>>()
+    };
+    let (all, two) = (frames("all"), frames("2"));
+    let p = tnvs::decode::decode_linear(&photo).unwrap();
+    let m = tnvs::decode::decode_linear(&mask).unwrap();
+    let (w, h) = (p.width, p.height);
+    let m: Vec<f32> = m.rgba.chunks_exact(4).map(|q| tnvs::colour::linear_to_srgb(q[0])).collect();
+    let win = tnvs::crop::CropWindow::from_mask(&m, w, h, "mask").unwrap();
+    let close = |a: f32, b: f32| (a - b).abs() <= 2e-3 * b.abs().max(1e-2);
+    let (mut on_object, mut around) = (0, 0);
+    for k in 0..w * h {
+        for c in 0..3 {
+            let (got, rendered) = (all[0].rgba[4 * k + c], two[0].rgba[4 * k + c]);
+            if m[k] > 0.999 {
+                assert!(close(got, p.rgba[4 * k + c]), "pixel {k}: {got} is not the photo's {}", p.rgba[4 * k + c]);
+                on_object += 1;
+            } else if m[k] < 0.001 {
+                assert!(close(got, rendered), "pixel {k}: {got} is not the environment's {rendered}");
+                around += 1;
+            }
+            let (x, y) = (k % w, k / w);
+            let v = all[1].rgba[4 * k + c];
+            assert!(v.is_finite() && v >= 0.0, "6°, pixel {k}: {v}");
+            if win.frame_to_crop(x, y, 128).is_none() {
+                assert!(close(v, two[1].rgba[4 * k + c]), "6°, pixel ({x}, {y}) outside the window: {v} vs {}", two[1].rgba[4 * k + c]);
+            }
+        }
+    }
+    assert!(on_object > 300 && around > 300, "{on_object} object and {around} background values checked");
+
+    let out = dir.path().join("sweep.gif");
+    fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "all", "--ior", "1.3,1.5"], &["--bounces all", "--bounces 2"], &out);
+    let models = dir.path().join("models");
+    std::fs::create_dir(&models).unwrap();
+    for f in tnvs::infer::FILES {
+        std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("models/int8w").join(f), models.join(f)).unwrap();
+    }
+    let out = dir.path().join("noapp.gif");
+    fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "all", "--models", s(&models), "--angles", "3"], &["appearance.onnx", "--bounces 2"], &out);
+}

@@ -194,6 +194,62 @@ fn quantized_graphs_stay_sane() {
     }
 }
 
+/// The appearance graph (`--bounces all`) under tract against PyTorch, f32 and int8w, on
+/// `export.appearance_inputs()`: bg = 0.5·image + 0.1, copy = mask·image + (1 − mask)·bg.
+/// f32 within [`F32_TOL`]; int8w (rounded weights) within a tenth of the largest residual, a
+/// sanity bar: its accuracy is measured on the test split (`evaluate.py --onnx models/int8w`).
+#[test]
+fn appearance_graph_matches_pytorch() {
+    let Some(dir) = models_or_skip("appearance_graph_matches_pytorch") else { return };
+    let rdir = dir.join("reference");
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rdir.join("index.json")).unwrap()).unwrap();
+    assert!(
+        index.get("app_residual").is_some() && dir.join("f32/appearance.onnx").exists(),
+        "{}: no appearance graph or reference (export.py writes both)",
+        dir.display()
+    );
+    let bytes = std::fs::read(rdir.join("app_residual.f32")).unwrap();
+    let want: Vec<f32> =
+        bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let dtheta = index["dtheta_deg"].as_f64().unwrap() as f32;
+    let input = fixed_inputs();
+    let n = SIZE * SIZE;
+    let bg: Vec<f32> = input.image.iter().map(|v| 0.5 * v + 0.1).collect();
+    let copy: Vec<f32> =
+        (0..3 * n).map(|k| input.mask[k % n] * input.image[k] + (1.0 - input.mask[k % n]) * bg[k]).collect();
+    let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    assert!(scale > 1e-4, "the reference residual is zero: nothing would be compared");
+    for (variant, tol) in [("f32", F32_TOL), ("int8w", 0.1 * scale)] {
+        let nets = Networks::from_dir(&dir.join(variant)).unwrap_or_else(|e| panic!("{e:#}"));
+        assert!(nets.has_appearance());
+        let got = nets.appearance(&copy, &bg, &input.mask, dtheta).unwrap_or_else(|e| panic!("{e:#}"));
+        assert!(got.iter().all(|v| v.is_finite()), "{variant}: non-finite residual");
+        let d = max_abs_diff(&got, &want);
+        eprintln!("appearance {variant} vs PyTorch f32: max |Δ| {d:.2e} (largest |residual| {scale:.2e})");
+        assert!(d <= tol, "{variant}: appearance residual differs from PyTorch by {d:.3e} > {tol:.1e}");
+    }
+}
+
+/// A models folder without `appearance.onnx` still serves S1 and S2; asking it for the
+/// appearance network is an error that names the file and the way out.
+#[test]
+fn missing_appearance_graph_is_a_clear_error() {
+    let Some(dir) = models_or_skip("missing_appearance_graph_is_a_clear_error") else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    for f in FILES {
+        std::fs::copy(dir.join("f32").join(f), tmp.path().join(f)).unwrap();
+    }
+    let nets = Networks::from_dir(tmp.path()).unwrap_or_else(|e| panic!("{e:#}"));
+    assert!(!nets.has_appearance());
+    let input = fixed_inputs();
+    let n = SIZE * SIZE;
+    let err = nets.appearance(&vec![0.1; 3 * n], &vec![0.1; 3 * n], &input.mask, 3.0).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(msg.contains("appearance.onnx") && msg.contains("--bounces 2"), "{msg}");
+    assert!(msg.contains(&tmp.path().display().to_string()), "{msg}");
+}
+
 /// Pipeline stages on different threads share one `Networks` and pass features along.
 #[test]
 fn networks_are_shareable_across_threads() {

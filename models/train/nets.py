@@ -37,7 +37,7 @@ WIDTHS = (16, 32, 64, 96, 128)  # channels at 128, 64, 32, 16, 8 pixels ("full")
 ARCHS = {
     "full": {"widths": WIDTHS, "stem": False},
     "s2d": {"widths": (32, 64, 96, 128, 128), "stem": True},
-    "app": {"widths": (32, 48, 64, 96, 128), "stem": True},
+    "app": {"widths": (24, 32, 48, 64), "stem": True},
 }
 DEFAULT_ARCH = "full"
 

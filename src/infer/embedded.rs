@@ -13,3 +13,8 @@ pub(crate) fn models() -> Option<[&'static [u8]; 3]> {
         include_bytes!("../../models/int8w/s2_decoder.onnx"),
     ])
 }
+
+/// The appearance network (`--bounces all`), same variant.
+pub(crate) fn appearance() -> &'static [u8] {
+    include_bytes!("../../models/int8w/appearance.onnx")
+}

@@ -21,15 +21,19 @@
 //! matrix products (tract's `multithread-mm`). The default is 1: on two cores the pipeline's
 //! other stages (rendering, encoding) run beside the networks.
 
+mod appearance;
 mod embedded;
 mod fixed;
 mod graphs;
 
+use std::borrow::Cow;
 use std::path::Path;
+use std::sync::Arc;
 
 use anyhow::{ensure, Context, Result};
 use tract_onnx::prelude::*;
 
+use appearance::{LazyAppearance, APPEARANCE, BACKGROUND, COPY, RESIDUAL};
 pub use fixed::{fixed_inputs, FixedInputs};
 use graphs::{GraphSpec, Io, Plan, DECODER, DTHETA, ENCODER, IMAGE, MASK, NORMALS, S1};
 
@@ -38,6 +42,9 @@ pub const SIZE: usize = 128;
 
 /// The file names of one variant folder, in [`Networks::from_bytes`] order.
 pub const FILES: [&str; 3] = [S1.file, ENCODER.file, DECODER.file];
+
+/// The appearance network's file in a variant folder (optional: only `--bounces all` needs it).
+pub const APPEARANCE_FILE: &str = APPEARANCE.file;
 
 /// How the plans are built.
 #[derive(Debug, Clone)]
@@ -53,12 +60,15 @@ impl Default for Options {
     }
 }
 
-/// S1, the S2 encoder and the S2 decoder, optimized and runnable.
+/// S1, the S2 encoder and the S2 decoder, optimized and runnable; and the appearance network,
+/// loaded when first used.
 #[derive(Debug, Clone)]
 pub struct Networks {
     s1: Plan,
     enc: Plan,
     dec: Plan,
+    app: Arc<LazyAppearance>,
+    executor: Option<tract_onnx::prelude::multithread::Executor>,
 }
 
 /// The S2 encoder's output for one input view: the five skip tensors the decoder takes at every
@@ -92,7 +102,20 @@ impl Networks {
             )
         });
         let load = |spec: &GraphSpec, bytes: &[u8]| graphs::load(spec, bytes, executor.as_ref());
-        Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)? })
+        let app = Arc::new(LazyAppearance::new(None, "these networks".into(), None));
+        Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)?, app, executor })
+    }
+
+    /// These networks with the appearance graph's bytes (parsed when first used; `origin`
+    /// names them in errors).
+    pub fn with_appearance(mut self, bytes: Cow<'static, [u8]>, origin: &str) -> Networks {
+        self.app = Arc::new(LazyAppearance::new(Some(bytes), origin.to_owned(), self.executor.clone()));
+        self
+    }
+
+    /// Whether an appearance graph was given (it may still fail to load).
+    pub fn has_appearance(&self) -> bool {
+        self.app.is_present()
     }
 
     /// Loads `s1.onnx`, `s2_encoder.onnx` and `s2_decoder.onnx` from a variant folder.
@@ -110,8 +133,17 @@ impl Networks {
         };
         let [s1, enc, dec] = FILES.map(read);
         let (s1, enc, dec) = (s1?, enc?, dec?);
-        Self::from_bytes_with(&s1, &enc, &dec, options)
-            .with_context(|| format!("loading the networks in {}", dir.display()))
+        let mut nets = Self::from_bytes_with(&s1, &enc, &dec, options)
+            .with_context(|| format!("loading the networks in {}", dir.display()))?;
+        let app = dir.join(APPEARANCE.file);
+        let origin = format!("the networks in {}", dir.display());
+        if app.exists() {
+            let bytes = std::fs::read(&app).with_context(|| format!("reading {}", app.display()))?;
+            nets = nets.with_appearance(Cow::Owned(bytes), &origin);
+        } else {
+            nets.app = Arc::new(LazyAppearance::new(None, origin, None));
+        }
+        Ok(nets)
     }
 
     /// The networks compiled into the binary (DESIGN §4).
@@ -125,7 +157,8 @@ impl Networks {
             "this build of tnvs has no embedded networks: point it to a model folder (s1.onnx, \
              s2_encoder.onnx, s2_decoder.onnx)",
         )?;
-        Self::from_bytes_with(s1, enc, dec, options).context("loading the embedded networks")
+        let nets = Self::from_bytes_with(s1, enc, dec, options).context("loading the embedded networks")?;
+        Ok(nets.with_appearance(Cow::Borrowed(embedded::appearance()), "the embedded networks"))
     }
 
     /// S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → `N1`, `N2` (`6·S·S`).
@@ -164,6 +197,29 @@ impl Networks {
         inputs.push(tensor(&DECODER, &DTHETA, &[dtheta_deg])?);
         let out = run(&self.dec, &DECODER, &inputs)?;
         Ok((to_vec(&DECODER, &NORMALS, &out[0])?, to_vec(&DECODER, &MASK, &out[1])?))
+    }
+}
+
+impl Networks {
+    /// The appearance network: `copy` (`3·S·S`, linear RGB: the photo's object pixels over the
+    /// target view's background), that background `bg` (`3·S·S`), the photo's mask (`S·S`)
+    /// and `Δθ` (degrees) → the residual to add to `copy` (`3·S·S`, linear RGB).
+    pub fn appearance(&self, copy: &[f32], bg: &[f32], mask: &[f32], dtheta_deg: f32) -> Result<Vec<f32>> {
+        ensure!(
+            dtheta_deg.is_finite(),
+            "{} input `dtheta`: expected a finite angle in degrees, got {dtheta_deg}",
+            APPEARANCE.file
+        );
+        let plan = self.app.plan()?;
+        let spec = &APPEARANCE;
+        let inputs = [
+            tensor(spec, &COPY, copy)?,
+            tensor(spec, &BACKGROUND, bg)?,
+            tensor(spec, &MASK, mask)?,
+            tensor(spec, &DTHETA, &[dtheta_deg])?,
+        ];
+        let out = run(plan, spec, &inputs)?;
+        to_vec(spec, &RESIDUAL, &out[0])
     }
 }
 
