@@ -18,6 +18,7 @@ Designs (`nets.ARCHS` plus two built here):
 | `s2d` | space-to-depth stem (2×2 stride-2 convolution), widths 32/64/96/128/128 from 64² down |
 | `s2d48`, `s2d64` | the stem with 48 or 64 channels at 64² |
 | `sep-full`, `sep-s2d` | every 3×3 block as 1×1 expand (2×) → 3×3 depthwise → 1×1 project |
+| `pw-s2d` | the stem, then only 1×1 convolutions within a scale and 2×2 stride-2 ones between |
 
     cargo build --release --example size_speed
     .venv-train/bin/python benches/arch_sweep.py [--runs 20] [--rounds 3] [--json target/arch_sweep.json]
@@ -55,6 +56,13 @@ def separable_block(cin, cout, stride=1):
     )
 
 
+def pointwise_block(cin, cout, stride=1):
+    """Spatial mixing only by the resolution changes: 1×1 convolutions at a scale, 2×2
+    stride-2 convolutions between scales (no overlapping windows, nothing to pad)."""
+    k = 2 if stride == 2 else 1
+    return nn.Sequential(nn.Conv2d(cin, cout, k, stride=stride, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+
 DESIGNS = {
     "full": ("full", None),
     "s2d": ("s2d", None),
@@ -62,6 +70,7 @@ DESIGNS = {
     "s2d64": ({"widths": (64, 64, 96, 128, 128), "stem": True}, None),
     "sep-full": ("full", separable_block),
     "sep-s2d": ("s2d", separable_block),
+    "pw-s2d": ("s2d", pointwise_block),
 }
 
 

@@ -196,8 +196,9 @@ fn quantized_graphs_stay_sane() {
 
 /// The appearance graph (`--bounces all`) under tract against PyTorch, f32 and int8w, on
 /// `export.appearance_inputs()`: bg = 0.5·image + 0.1, copy = mask·image + (1 − mask)·bg.
-/// f32 within [`F32_TOL`]; int8w (rounded weights) within a tenth of the largest residual, a
-/// sanity bar: its accuracy is measured on the test split (`evaluate.py --onnx models/int8w`).
+/// f32 within [`F32_TOL`]; int8w (rounded weights) within 1 % of the image's largest value, a
+/// sanity bar on these made-up inputs: its accuracy is measured on the test split
+/// (`evaluate.py --appearance-only --onnx models/int8w`, `models/README.md`).
 #[test]
 fn appearance_graph_matches_pytorch() {
     let Some(dir) = models_or_skip("appearance_graph_matches_pytorch") else { return };
@@ -220,7 +221,8 @@ fn appearance_graph_matches_pytorch() {
         (0..3 * n).map(|k| input.mask[k % n] * input.image[k] + (1.0 - input.mask[k % n]) * bg[k]).collect();
     let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     assert!(scale > 1e-4, "the reference residual is zero: nothing would be compared");
-    for (variant, tol) in [("f32", F32_TOL), ("int8w", 0.1 * scale)] {
+    let image_max = copy.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    for (variant, tol) in [("f32", F32_TOL), ("int8w", 0.01 * image_max)] {
         let nets = Networks::from_dir(&dir.join(variant)).unwrap_or_else(|e| panic!("{e:#}"));
         assert!(nets.has_appearance());
         let got = nets.appearance(&copy, &bg, &input.mask, dtheta).unwrap_or_else(|e| panic!("{e:#}"));

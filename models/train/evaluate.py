@@ -176,8 +176,8 @@ class TorchNets:
 
 
 class TorchAppearance:
-    def __init__(self, path):
-        self.app = nets.Appearance().eval()
+    def __init__(self, path, reach=0):
+        self.app = nets.Appearance(reach=reach).eval()
         self.app.load_state_dict({k.removeprefix("app."): v for k, v in nets.load_state(path).items()})
 
     def __call__(self, copy, bg, mask, dtheta):
@@ -264,11 +264,13 @@ def main():
     ap.add_argument("--s2", default=os.path.join(REPO, "models", "checkpoints", "s2.pt"))
     ap.add_argument("--onnx", default=None, help="evaluate these ONNX files (onnxruntime) instead of the PyTorch weights")
     ap.add_argument("--no-texture", action="store_true")
-    ap.add_argument("--limit", type=int, default=0, help="first N test objects only")
+    ap.add_argument("--limit", type=int, default=0, help="first N test objects only (after --offset)")
+    ap.add_argument("--offset", type=int, default=0, help="skip the first N test objects")
     ap.add_argument("--json", default=None, help="write every figure here")
     ap.add_argument("--s1-only", action="store_true", help="normals of S1 only (the texture ablation)")
     ap.add_argument("--app", default=os.path.join(REPO, "models", "checkpoints", "app.pt"),
                     help="appearance network checkpoint (--bounces all); with --onnx, DIR/appearance.onnx")
+    ap.add_argument("--app-reach", type=int, default=0, help="the appearance residual's reach beyond the mask, crop pixels (PyTorch only; the graph has 0)")
     ap.add_argument("--appearance-only", action="store_true", help="only copy against --bounces all (no S1, S2)")
     ap.add_argument("--size", type=int, default=nets.SIZE,
                     help="run the networks at this input size (multiple of 16); metrics stay on the crop")
@@ -278,14 +280,17 @@ def main():
     ds = data.Dataset(args.data, "test")
     model = OrtNets(args.onnx) if args.onnx else TorchNets(args.s1, args.s2, texture=not args.no_texture)
     app_path = os.path.join(args.onnx, "appearance.onnx") if args.onnx else args.app
-    app = (OrtAppearance if args.onnx else TorchAppearance)(app_path) if os.path.exists(app_path) else None
+    app = None
+    if os.path.exists(app_path):
+        app = OrtAppearance(app_path) if args.onnx else TorchAppearance(app_path, args.app_reach)
     assert app is not None or not args.appearance_only, f"--appearance-only: {app_path} does not exist"
     views = [float(v) for v in ds.views]
     src = views.index(0.0)
     c = ds.crop
     if args.size != c:
         model = Resized(model, args.size, c)
-    objects = ds.objects[: args.limit] if args.limit else ds.objects
+    objects = ds.objects[args.offset:]
+    objects = objects[: args.limit] if args.limit else objects
     acc = defaultdict(list)  # key → list of values
     levels_cache = {}
     for oi, o in enumerate(objects):

@@ -249,20 +249,26 @@ class Appearance(nn.Module):
     Inside, both images are divided by the background's mean luminance and tone-mapped
     x/(x+1) (exposure-free, as S1's input); the network adds its output to the tone-mapped
     copy, and the residual is the difference of the two back in linear units. Its last layer
-    starts at zero, so training starts from copy exactly. The residual is zero farther than
-    `REACH` crop pixels from the source mask (a max-pool of the mask): there copy's background is
-    exact, and a silhouette moves less than that over ±9° (crop pixels are ~1/100 of the
-    object), so the network cannot add noise to the background at all."""
+    starts at zero, so training starts from copy exactly. The residual is kept only within
+    `reach` crop pixels of the source mask (a max-pool of the mask; 0: on the mask itself):
+    elsewhere copy's background is already exact. Training used `reach` = 5 (a silhouette
+    moves less than that over ±9°); the exported graph uses 0, which measured better on crop
+    SSIM for the same masked PSNR (`models/README.md`, "Beyond two bounces"). The head's 2×2
+    transposed convolution can leave a pattern of period two pixels (seen as stripes once the
+    crop is resized to the frame), so the residual goes through a fixed 3×3 tent filter
+    ([1, 2, 1]/4 each way), which is zero at that frequency."""
 
     T_MAX = 0.995  # tone-mapped ceiling (199 × the background's mean luminance)
-    REACH = 5
 
-    def __init__(self, arch: str = "app"):
+    def __init__(self, arch: str = "app", reach: int = 0):
         super().__init__()
+        self.reach = reach
         self.encoder = Encoder(7, **ARCHS[arch])
         self.decoder = Decoder(3, film=True, **ARCHS[arch])
         nn.init.zeros_(self.decoder.head.weight)
         nn.init.zeros_(self.decoder.head.bias)
+        t = torch.tensor([1.0, 2.0, 1.0]) / 4.0
+        self.register_buffer("tent", (t[:, None] * t[None, :]).expand(3, 1, 3, 3).contiguous(), persistent=False)
 
     def forward(self, copy, bg, mask, view):
         scale = luminance(bg).mean(dim=(2, 3), keepdim=True) + 1e-4
@@ -271,7 +277,8 @@ class Appearance(nn.Module):
         xb = torch.clamp(bg, min=0.0) / scale
         tb = xb / (xb + 1.0)
         r = self.decoder(self.encoder(torch.cat([tc * 2.0 - 1.0, tb * 2.0 - 1.0, mask * 2.0 - 1.0], dim=1)), view)
-        near = F.max_pool2d(mask, 2 * self.REACH + 1, stride=1, padding=self.REACH)
+        r = F.conv2d(F.pad(r, (1, 1, 1, 1), mode="replicate"), self.tent, groups=3)
+        near = F.max_pool2d(mask, 2 * self.reach + 1, stride=1, padding=self.reach) if self.reach else mask
         t1 = torch.clamp(tc + r * near, 0.0, self.T_MAX)
         t0 = torch.clamp(tc, 0.0, self.T_MAX)
         return (t1 / (1.0 - t1) - t0 / (1.0 - t0)) * scale

@@ -156,7 +156,9 @@ class AppStage(torch.nn.Module):
 
     def __init__(self):
         super().__init__()
-        self.app = nets.Appearance()
+        # The runs behind models/checkpoints/app*.pt trained the residual within 5 pixels of
+        # the mask; the exported graph keeps it on the mask (nets.Appearance).
+        self.app = nets.Appearance(reach=5)
 
     def forward(self, copy, bg, src_m, view):
         return self.app(copy, bg, src_m, view)
@@ -189,21 +191,22 @@ def ssim_map(x, y):
     return ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1) * (sxx + syy + c2))
 
 
-def app_loss(pred, tgt, tgt_m):
+def app_loss(pred, tgt, tgt_m, ssim_weight):
     """Squared error of the tone-mapped images (what PSNR measures) over the true target
-    coverage, plus a quarter of it over the whole crop, plus 0.05 × (1 − crop SSIM): the two
-    figures the issue's bars are on."""
+    coverage, plus a quarter of it over the whole crop, plus `ssim_weight` × (1 − crop SSIM):
+    the two figures the issue's bars are on (squared error alone pulls the residual towards a
+    blur that loses SSIM)."""
     a, b = tone(pred), tone(tgt)
     d = (a - b) ** 2
     w = tgt_m.expand_as(d)
-    return (d * w).sum() / w.sum().clamp(min=1.0) + 0.25 * d.mean() + 0.05 * (1.0 - ssim_map(a, b).mean())
+    return (d * w).sum() / w.sum().clamp(min=1.0) + 0.25 * d.mean() + ssim_weight * (1.0 - ssim_map(a, b).mean())
 
 
-def app_step(model, sampler, batch_size, device):
+def app_step(model, sampler, batch_size, device, ssim_weight):
     b = sampler.batch(batch_size)
     copy = b["copy"].to(device)
     r = model(copy, b["bg"].to(device), b["src_m"].to(device), nets.view_code(b["dtheta"]).to(device))
-    loss = app_loss(copy + r, b["tgt"].to(device), b["tgt_m"].to(device))
+    loss = app_loss(copy + r, b["tgt"].to(device), b["tgt_m"].to(device), ssim_weight)
     return loss, {}
 
 
@@ -275,6 +278,7 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--no-texture", action="store_true", help="S1 without the texture branch (ablation)")
     ap.add_argument("--render-weight", type=float, default=1.0, help="weight of L_r (S2)")
+    ap.add_argument("--ssim-weight", type=float, default=0.05, help="weight of 1 − crop SSIM in the appearance loss")
     ap.add_argument("--snapshot-step", type=int, default=None, help="also keep the weights after this many steps (NAME@STEP.pt)")
     ap.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (the learning rate still follows --minutes)")
     ap.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
@@ -364,7 +368,7 @@ def main():
         if args.stage == "s1":
             loss, parts = s1_step(net, sampler, args.batch, device)
         elif args.stage == "app":
-            loss, parts = app_step(net, sampler, args.batch, device)
+            loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
             loss, parts = s2_step(net, sampler, args.batch, device, render_loss, args.render_weight)
         opt.zero_grad(set_to_none=True)
@@ -401,7 +405,8 @@ def main():
         save_atomic(model.state_dict(), final)
         os.makedirs(os.path.dirname(committed), exist_ok=True)
         save_atomic(torch.load(ckpt_path, weights_only=False), committed)
-        print(f"{args.name}: finished at step {step}; validation {e1:.2f}° {e2:.2f}°; weights in models/weights/{args.name}.pt", flush=True)
+        unit = " dB" if args.stage == "app" else "°"
+        print(f"{args.name}: finished at step {step}; validation {e1:.2f}{unit} {e2:.2f}{unit}; weights in models/weights/{args.name}.pt", flush=True)
 
 
 if __name__ == "__main__":
