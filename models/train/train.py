@@ -3,7 +3,7 @@ budget, resumably.
 
     .venv-train/bin/python models/train/train.py --stage s1 --name s1 --minutes 45
     .venv-train/bin/python models/train/train.py --stage s2 --name s2 --minutes 50
-    .venv-train/bin/python models/train/train.py --stage app --name app --minutes 95 --threads 2
+    .venv-train/bin/python models/train/train.py --stage app --name app --minutes 85 --threads 2
 
 State lives in `models/train/runs/NAME/` (git-ignored): `ckpt.pt` (weights, optimiser, step,
 elapsed seconds, generator states; written atomically every few minutes and at the end) and
