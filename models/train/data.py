@@ -149,6 +149,33 @@ class Sampler:
         return out
 
 
+class CropView:
+    """What one object's crop window sees of its environment: the camera rays through the crop
+    pixels (`twin.camera_rays`), its map at the mip level of a crop pixel's footprint, yaw and
+    exposure. `levels_cache` keeps each map's pyramid across objects. Shared by the metrics'
+    scenes (`evaluate.ObjectScene`) and the appearance network's sampler."""
+
+    def __init__(self, ds: Dataset, o: dict, levels_cache: dict):
+        import twin
+
+        self.twin, self.c = twin, ds.crop
+        fw, fh = ds.frame
+        win = o["crop_window"]
+        scale = win["side"] / ds.crop
+        self.dirs = twin.camera_rays(fw, fh, ds.fov, x0=win["x0"], y0=win["y0"], scale=scale, out_width=ds.crop, out_height=ds.crop)
+        if o["env"] not in levels_cache:
+            levels_cache[o["env"]] = twin.env_pyramid(ds.env(o["env"]))
+        levels = levels_cache[o["env"]]
+        self.tex = levels[twin.level_for_footprint(levels, twin.pixel_footprint_rad(fw, ds.fov, scale))]
+        self.yaw, self.expo = o["yaw_deg"], o["exposure"]
+
+    def background(self, theta: float) -> torch.Tensor:
+        """[3, C, C] linear: the environment behind every crop pixel at orbit angle `theta`."""
+        d = self.dirs.reshape(-1, 3) @ self.twin.orbit_to_world(theta).T
+        c = self.c
+        return self.twin.env_lookup(self.tex, d, yaw_deg=self.yaw).reshape(c, c, 3).permute(2, 0, 1) * self.expo
+
+
 class AppearanceSampler:
     """Batches for the appearance network (`nets.Appearance`): for a random object, source view
     s and target view t (|t − s| ≤ max_delta), the source crop and mask, the target crop (the
@@ -158,33 +185,16 @@ class AppearanceSampler:
     still a physically consistent scene); sensor noise on half the source crops."""
 
     def __init__(self, ds: Dataset, seed: int, max_delta: float = 9.0):
-        import twin
-
-        self.ds, self.twin = ds, twin
+        self.ds = ds
         self.rng = np.random.default_rng(seed)
         self.max_delta = max_delta
-        self._levels, self._scene = {}, {}
-
-    def _scene_of(self, i: int):
-        if i not in self._scene:
-            ds, o, tw = self.ds, self.ds.objects[i], self.twin
-            fw, fh = ds.frame
-            win = o["crop_window"]
-            scale = win["side"] / ds.crop
-            dirs = tw.camera_rays(fw, fh, ds.fov, x0=win["x0"], y0=win["y0"], scale=scale, out_width=ds.crop, out_height=ds.crop)
-            if o["env"] not in self._levels:
-                self._levels[o["env"]] = tw.env_pyramid(ds.env(o["env"]))
-            levels = self._levels[o["env"]]
-            tex = levels[tw.level_for_footprint(levels, tw.pixel_footprint_rad(fw, ds.fov, scale))]
-            self._scene[i] = (dirs.reshape(-1, 3), tex)
-        return self._scene[i]
+        self._levels, self._views = {}, {}
 
     def background(self, i: int, theta: float) -> torch.Tensor:
         """[3, C, C] linear target-view background of object i (its exposure applied)."""
-        dirs, tex = self._scene_of(i)
-        o, c = self.ds.objects[i], self.ds.crop
-        d = dirs @ self.twin.orbit_to_world(theta).T
-        return self.twin.env_lookup(tex, d, yaw_deg=o["yaw_deg"]).reshape(c, c, 3).permute(2, 0, 1) * float(o["exposure"])
+        if i not in self._views:
+            self._views[i] = CropView(self.ds, self.ds.objects[i], self._levels)
+        return self._views[i].background(theta)
 
     def batch(self, b: int):
         out = {k: [] for k in ("src", "src_m", "bg", "tgt", "tgt_m", "dtheta")}

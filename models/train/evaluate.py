@@ -133,26 +133,16 @@ class ObjectScene:
     exposure. `levels_cache` keeps each map's pyramid across objects."""
 
     def __init__(self, ds, o, levels_cache):
-        c = ds.crop
-        fw, fh = ds.frame
-        self.ds, self.c = ds, c
+        self.ds = ds
         self.crops = torch.from_numpy(np.asarray(ds.crops(ds.objects.index(o)), dtype=np.float32))
-        win = o["crop_window"]
-        scale = win["side"] / c
-        self.dirs = twin.camera_rays(fw, fh, ds.fov, x0=win["x0"], y0=win["y0"], scale=scale, out_width=c, out_height=c)
-        if o["env"] not in levels_cache:
-            levels_cache[o["env"]] = twin.env_pyramid(ds.env(o["env"]))
-        levels = levels_cache[o["env"]]
-        self.tex = levels[twin.level_for_footprint(levels, twin.pixel_footprint_rad(fw, ds.fov, scale))]
-        self.yaw, self.expo = o["yaw_deg"], o["exposure"]
+        self.view = data.CropView(ds, o, levels_cache)
 
     def render(self, n, m, theta):
-        return twin.shade(n[:, 0:3], n[:, 3:6], m, self.dirs, twin.orbit_to_world(theta), self.tex, yaw_deg=self.yaw, ior=self.ds.ior, exposure=self.expo)
+        v = self.view
+        return twin.shade(n[:, 0:3], n[:, 3:6], m, v.dirs, twin.orbit_to_world(theta), v.tex, yaw_deg=v.yaw, ior=self.ds.ior, exposure=v.expo)
 
     def background(self, theta):
-        d = self.dirs.reshape(-1, 3) @ twin.orbit_to_world(theta).T
-        c = self.c
-        return twin.env_lookup(self.tex, d, yaw_deg=self.yaw).reshape(c, c, 3).permute(2, 0, 1)[None] * self.expo
+        return self.view.background(theta)[None]
 
 
 class TorchNets:
