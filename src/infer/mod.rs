@@ -43,9 +43,6 @@ pub const SIZE: usize = 128;
 /// The file names of one variant folder, in [`Networks::from_bytes`] order.
 pub const FILES: [&str; 3] = [S1.file, ENCODER.file, DECODER.file];
 
-/// The appearance network's file in a variant folder (optional: only `--bounces all` needs it).
-pub const APPEARANCE_FILE: &str = APPEARANCE.file;
-
 /// How the plans are built.
 #[derive(Debug, Clone)]
 pub struct Options {
@@ -188,11 +185,7 @@ impl Networks {
         features: &S2Features,
         dtheta_deg: f32,
     ) -> Result<(Vec<f32>, Vec<f32>)> {
-        ensure!(
-            dtheta_deg.is_finite(),
-            "{} input `dtheta`: expected a finite angle in degrees, got {dtheta_deg}",
-            DECODER.file
-        );
+        check_angle(&DECODER, dtheta_deg)?;
         let mut inputs: Vec<TValue> = features.skips.to_vec();
         inputs.push(tensor(&DECODER, &DTHETA, &[dtheta_deg])?);
         let out = run(&self.dec, &DECODER, &inputs)?;
@@ -205,11 +198,7 @@ impl Networks {
     /// target view's background), that background `bg` (`3·S·S`), the photo's mask (`S·S`)
     /// and `Δθ` (degrees) → the residual to add to `copy` (`3·S·S`, linear RGB).
     pub fn appearance(&self, copy: &[f32], bg: &[f32], mask: &[f32], dtheta_deg: f32) -> Result<Vec<f32>> {
-        ensure!(
-            dtheta_deg.is_finite(),
-            "{} input `dtheta`: expected a finite angle in degrees, got {dtheta_deg}",
-            APPEARANCE.file
-        );
+        check_angle(&APPEARANCE, dtheta_deg)?;
         let plan = self.app.plan()?;
         let spec = &APPEARANCE;
         let inputs = [
@@ -221,6 +210,16 @@ impl Networks {
         let out = run(plan, spec, &inputs)?;
         to_vec(spec, &RESIDUAL, &out[0])
     }
+}
+
+/// The `dtheta` input of `spec` must be a finite angle (a NaN would run and give NaN normals).
+fn check_angle(spec: &GraphSpec, dtheta_deg: f32) -> Result<()> {
+    ensure!(
+        dtheta_deg.is_finite(),
+        "{} input `dtheta`: expected a finite angle in degrees, got {dtheta_deg}",
+        spec.file
+    );
+    Ok(())
 }
 
 /// A batch-1 tensor of the contract shape from a planar slice, refusing a wrong length.
