@@ -61,10 +61,19 @@ pub fn parse_jobs(text: &str, name: &str) -> Result<Vec<JobLine>> {
             argv.extend(["--env".into(), env.into()]);
         }
         argv.extend(["-o".into(), out.into()]);
-        for extra in &fields[4..] {
+        for (f, extra) in fields[4..].iter().enumerate() {
+            let extra = extra.trim();
+            // Options only: a stray word would be taken for a photo or a subcommand, and clap's
+            // message about that would not name the field.
+            ensure!(
+                extra.is_empty() || extra.starts_with('-'),
+                "{name}:{}: field {} is {extra:?}; expected options after the 4 fields (input, mask, env, output), such as --angles -3:3:1 --fps 8",
+                k + 1,
+                f + 5
+            );
             argv.extend(extra.split_whitespace().map(String::from));
         }
-        let cli = Cli::try_parse_from(&argv).map_err(|e| anyhow::anyhow!("{name}:{}: {}", k + 1, e.to_string().lines().next().unwrap_or("bad options")))?;
+        let cli = Cli::try_parse_from(&argv).map_err(|e| anyhow::anyhow!("{name}:{}: {}", k + 1, clap_reason(&e)))?;
         ensure!(cli.command.is_none(), "{name}:{}: expected a clip job, not a subcommand", k + 1);
         let job = ClipJob::try_from(&cli.clip).with_context(|| format!("{name}:{}", k + 1))?;
         ensure!(!matches!(job.output, OutputSpec::Stdout(_)), "{name}:{}: a batch job cannot write to standard output", k + 1);
@@ -72,6 +81,20 @@ pub fn parse_jobs(text: &str, name: &str) -> Result<Vec<JobLine>> {
         jobs.push(JobLine { line: k + 1, job });
     }
     Ok(jobs)
+}
+
+/// The whole of clap's message, on one line, without its "error:" prefix, usage and help hint
+/// (they describe the command line, not a job file).
+fn clap_reason(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let lines: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty())
+        .collect();
+    let joined = lines.join(" ");
+    joined.strip_prefix("error: ").unwrap_or(&joined).to_string()
 }
 
 /// Whether the job's output is already there (a sequence: its first frame).
@@ -120,7 +143,7 @@ pub fn run(a: &BatchArgs, nets: &Networks) -> Result<()> {
                         }
                     }
                     Err(e) => {
-                        let msg = format!("{name}:{}: {e:#}", j.line);
+                        let msg = format!("{name}:{}: {}", j.line, crate::errors::chain_text(&e));
                         if !a.quiet {
                             eprintln!("tnvs batch: failed: {msg}");
                         }

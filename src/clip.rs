@@ -8,8 +8,9 @@ use crate::encode::clip::{open_sink_with, Encoders};
 use crate::encode::spec::OutputSpec;
 use crate::envmap::{self, EnvMap};
 use crate::infer::Networks;
-use crate::pipeline::{auto_exposure, run_clip, Bounces, ClipConfig, FramePlan, Scene, Timings};
-use crate::render::TirShading;
+use crate::pipeline::{run_clip, Bounces, ClipConfig, FramePlan, Timings};
+use crate::scene::{auto_exposure, Scene};
+use crate::render::{ShadeParams, TirShading};
 use anyhow::{bail, ensure, Context, Result};
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -54,7 +55,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
         crate::camera::check_fov(a.fov)?;
         ensure!(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 120.0, "--fps: expected a frame rate in (0, 120], got {}", a.fps);
         if let Some(e) = a.exposure {
-            ensure!(e.is_finite() && e > 0.0, "--exposure: expected a positive linear factor, got {e}");
+            crate::render::check_exposure(e)?;
         }
         ensure!(a.threads <= 1024, "--threads: expected at most 1024, got {}", a.threads);
         ensure!((1..=64).contains(&a.infer_threads), "--infer-threads: expected 1 to 64, got {}", a.infer_threads);
@@ -120,46 +121,64 @@ impl TryFrom<&ClipArgs> for ClipJob {
     }
 }
 
+/// Reads standard input whole (at most [`STDIN_LIMIT`] bytes); `what` names it in errors.
+fn read_stdin(what: &str) -> Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    std::io::stdin().take(STDIN_LIMIT).read_to_end(&mut bytes).with_context(|| format!("{what}: cannot read standard input"))?;
+    ensure!(!bytes.is_empty(), "{what}: standard input is empty; expected a PNG, JPEG, WebP or OpenEXR image");
+    Ok(bytes)
+}
+
 /// The photo and its mask as a [`Scene`]. `input` is a path or `-` (standard input); the mask
 /// is `mask`'s first channel (undoing the sRGB decoding of 8/16-bit files: a mask is data) or,
-/// without one, the photo's alpha.
-pub fn load_scene(input: &str, mask: Option<&Path>) -> Result<Scene> {
+/// without one, the photo's alpha. `--mask -` reads the mask from standard input, which works
+/// only when the photo comes from a file. Non-finite or negative photo values (an EXR can hold
+/// them) are replaced where they are read and reported on stderr unless `quiet`, so nothing
+/// later (the crop, the exposure) computes with them.
+pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool) -> Result<Scene> {
+    crate::fault::check(crate::fault::Stage::Decode, 0).with_context(|| format!("{input}: cannot decode"))?;
     let photo = if input == "-" {
-        let mut bytes = Vec::new();
-        std::io::stdin().take(STDIN_LIMIT).read_to_end(&mut bytes).context("-: cannot read standard input")?;
-        ensure!(!bytes.is_empty(), "-: standard input is empty; expected a PNG, JPEG, WebP or OpenEXR image");
-        crate::decode::decode_linear_bytes(&bytes, "standard input")?
+        crate::decode::decode_linear_bytes(&read_stdin("-")?, "standard input")?
     } else {
         crate::decode::decode_linear(Path::new(input))?
     };
     let (w, h) = (photo.width, photo.height);
-    let what = mask.map_or_else(|| format!("{input} (alpha)"), |p| p.display().to_string());
-    let rgb: Vec<f32> = photo.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let mask_from_stdin = mask.is_some_and(|m| m.as_os_str() == "-");
+    ensure!(
+        !(mask_from_stdin && input == "-"),
+        "--mask -: standard input already carries the photo (IN is -); expected a mask file, or no --mask to use the photo's alpha"
+    );
+    let what = mask.map_or_else(|| format!("{input} (alpha)"), |p| if mask_from_stdin { "--mask - (standard input)".to_string() } else { p.display().to_string() });
+    let mut rgb: Vec<f32> = photo.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let replaced = crate::scene::sanitise_photo(&mut rgb);
+    if replaced > 0 && !quiet {
+        eprintln!("tnvs: warning: {input}: replaced {replaced} NaN, infinite or negative pixel value(s) (NaN and negative with 0, +Inf with the channel's largest finite value)");
+    }
     let mask = match mask {
         Some(path) => {
-            let m = crate::decode::decode_linear(path)?;
-            ensure!(
-                (m.width, m.height) == (w, h),
-                "{}: the mask is {}×{} but {input} is {w}×{h}; expected the same size",
-                path.display(),
-                m.width,
-                m.height
-            );
-            let exr = crate::decode::is_exr(path)?;
-            m.rgba.chunks_exact(4).map(|p| if exr { p[0].clamp(0.0, 1.0) } else { crate::colour::linear_to_srgb(p[0].clamp(0.0, 1.0)) }).collect()
+            let (m, exr) = if mask_from_stdin {
+                let bytes = read_stdin("--mask -")?;
+                (crate::decode::decode_linear_bytes(&bytes, &what)?, crate::decode::is_exr_bytes(&bytes))
+            } else {
+                (crate::decode::decode_linear(path)?, crate::decode::is_exr(path)?)
+            };
+            ensure!((m.width, m.height) == (w, h), "{what}: the mask is {}×{} but {input} is {w}×{h}; expected the same size", m.width, m.height);
+            // `f32::clamp` keeps NaN: `max(0)` first maps it to 0.
+            m.rgba.chunks_exact(4).map(|p| if exr { p[0].max(0.0).min(1.0) } else { crate::colour::linear_to_srgb(p[0].max(0.0).min(1.0)) }).collect()
         }
         None => {
             ensure!(photo.has_alpha, "{input}: no --mask given and the image has no alpha channel; expected a mask (--mask m.png) or an image with the object in its alpha");
-            photo.rgba.chunks_exact(4).map(|p| p[3].clamp(0.0, 1.0)).collect::<Vec<f32>>()
+            photo.rgba.chunks_exact(4).map(|p| p[3].max(0.0).min(1.0)).collect::<Vec<f32>>()
         }
     };
     let window = CropWindow::from_mask(&mask, w, h, &what)?;
     Ok(Scene { width: w, height: h, rgb, mask, window })
 }
 
-/// The environment maps (the embedded procedural sky when none is given); sanitised texels
-/// are reported on stderr unless `quiet`.
-pub fn load_envs(paths: &[PathBuf], quiet: bool) -> Result<Vec<EnvMap>> {
+/// The environment maps (the embedded procedural sky when none is given), without the mip
+/// levels finer than `footprint_rad` (see [`Scene::finest_footprint`]), which nothing reads;
+/// sanitised texels are reported on stderr unless `quiet`.
+pub fn load_envs(paths: &[PathBuf], quiet: bool, footprint_rad: f32) -> Result<Vec<EnvMap>> {
     if paths.is_empty() {
         let (w, h) = DEFAULT_ENV_SIZE;
         return Ok(vec![envmap::procedural::test_sky(w, h)]);
@@ -167,7 +186,7 @@ pub fn load_envs(paths: &[PathBuf], quiet: bool) -> Result<Vec<EnvMap>> {
     paths
         .iter()
         .map(|p| {
-            let (env, sanitized) = envmap::load(p)?;
+            let (env, sanitized) = envmap::load_for_footprint(p, footprint_rad)?;
             if let Some(msg) = sanitized.warning(&p.display().to_string()) {
                 if !quiet {
                     eprintln!("tnvs: {msg}");
@@ -212,21 +231,33 @@ impl Summary {
     }
 }
 
-/// Reads the job's inputs and makes the clip.
+/// Reads the job's inputs and makes the clip. Everything computed from the inputs (the
+/// exposure, the shading parameters) is checked before the output is opened.
 pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
     let t0 = std::time::Instant::now();
-    let scene = load_scene(&job.input, job.mask.as_deref())?;
-    let envs = load_envs(&job.envs, job.quiet)?;
+    let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet)?;
     let (width, height) = job.size.unwrap_or((scene.width, scene.height));
+    let envs = load_envs(&job.envs, job.quiet, scene.finest_footprint(width, height, job.fov)?)?;
     let exposure = match job.exposure {
         Some(e) => e,
-        None => auto_exposure(&scene, &envs[0], job.fov)?,
+        None => {
+            let env_name = job.envs.first().map_or_else(|| "the default environment".to_string(), |p| p.display().to_string());
+            let (e, note) = auto_exposure(&scene, &envs[0], job.fov, &job.input, &env_name)?;
+            if let Some(note) = note.filter(|_| !job.quiet) {
+                eprintln!("tnvs: note: {note}");
+            }
+            e
+        }
     };
+    let params = ShadeParams::new(job.frames[0].ior, exposure)?.with_tir(job.tir);
     let decode_s = t0.elapsed().as_secs_f64();
-    let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, exposure, tir: job.tir, width, height, threads: job.threads, bounces: job.bounces };
+    let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, params, width, height, threads: job.threads, bounces: job.bounces };
     let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::detect(job.ffmpeg_gif) };
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
     let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;
+    if matches!(job.output, OutputSpec::Stdout(_)) && crate::encode::output::stdout_reader_gone() {
+        return Err(crate::encode::StdoutClosed.into());
+    }
     Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, timings })
 }
 
@@ -236,7 +267,7 @@ pub fn write_normals(a: &crate::cli::NormalsArgs, nets: &Networks) -> Result<()>
     crate::camera::check_fov(a.fov)?;
     ensure!(a.angle.is_finite() && a.angle.abs() <= 45.0, "--angle: expected degrees within ±45, got {}", a.angle);
     ensure!(a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")), "{}: expected an output ending in .exr", a.output.display());
-    let scene = load_scene(&a.input, a.mask.as_deref())?;
+    let scene = load_scene(&a.input, a.mask.as_deref(), a.quiet)?;
     let (image, mask) = scene.crop();
     let n1 = nets.s1(&image, &mask).context("S1")?;
     let (normals, cmask, source) = if a.angle == 0.0 {
@@ -246,7 +277,7 @@ pub fn write_normals(a: &crate::cli::NormalsArgs, nets: &Networks) -> Result<()>
         let (n, m) = nets.s2_decode(&f, a.angle).context("S2 decoder")?;
         (n, m, false)
     };
-    let maps = crate::pipeline::paste_normals(&scene, &normals, &cmask, source);
+    let maps = crate::scene::paste_normals(&scene, &normals, &cmask, source);
     maps.write_exr(&a.output, &[])?;
     if !a.quiet {
         eprintln!("tnvs normals: wrote {} ({}×{}, view {}°)", a.output.display(), scene.width, scene.height, a.angle);

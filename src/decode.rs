@@ -30,6 +30,11 @@ pub fn is_exr(path: &Path) -> Result<bool> {
     Ok(n == 4 && magic == EXR_MAGIC)
 }
 
+/// Whether `bytes` start with the OpenEXR magic number.
+pub fn is_exr_bytes(bytes: &[u8]) -> bool {
+    bytes.starts_with(&EXR_MAGIC)
+}
+
 /// Decodes the image at `path` to linear RGBA.
 pub fn decode_linear(path: &Path) -> Result<LinearImage> {
     if is_exr(path)? {
@@ -47,7 +52,7 @@ pub fn decode_linear(path: &Path) -> Result<LinearImage> {
 
 /// [`decode_linear`] of an image held in memory (standard input); `what` names it in errors.
 pub fn decode_linear_bytes(bytes: &[u8], what: &str) -> Result<LinearImage> {
-    if bytes.starts_with(&EXR_MAGIC) {
+    if is_exr_bytes(bytes) {
         // The EXR reader wants a file: a private temporary one, removed whatever happens.
         let dir = tempfile_dir()?;
         let path = dir.join("stdin.exr");

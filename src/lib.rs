@@ -28,14 +28,17 @@ pub mod crop;
 pub mod decode;
 pub mod encode;
 pub mod envmap;
+pub mod errors;
 pub mod exrio;
 pub mod fastmath;
+pub mod fault;
 pub mod infer;
 pub mod metrics;
 pub mod normals;
 pub mod optics;
 pub mod pipeline;
 pub mod render;
+pub mod scene;
 pub mod shade;
 pub mod synth;
 

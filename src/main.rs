@@ -83,7 +83,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.chain().any(|c| c.is::<tnvs::encode::output::StdoutClosed>()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("tnvs: error: {e:#}");
+            eprintln!("tnvs: error: {}", tnvs::errors::chain_text(&e));
             ExitCode::FAILURE
         }
     }

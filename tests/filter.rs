@@ -2,50 +2,10 @@
 //! embedded models, every output kind, batch files, and each kind of bad input, which must
 //! give a message naming the file and what was expected, a non-zero exit and nothing written.
 
-use assert_cmd::Command;
-use std::path::{Path, PathBuf};
+mod common;
 
-fn tnvs() -> Command {
-    Command::cargo_bin("tnvs").unwrap()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-/// A small test photo: a glass-ish disc (darker, tinted) in front of a horizontal gradient,
-/// its mask, and the same photo with the mask as alpha.
-fn scene(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
-    let (w, h) = (64u32, 48u32);
-    let inside = |x: u32, y: u32| {
-        let (dx, dy) = (x as f32 - 30.5, y as f32 - 24.5);
-        dx * dx + dy * dy < 15.0 * 15.0
-    };
-    let photo = image::RgbImage::from_fn(w, h, |x, y| {
-        let g = (60 + x * 2) as u8;
-        if inside(x, y) {
-            image::Rgb([g / 2, g / 2 + 20, g / 2 + 30])
-        } else {
-            image::Rgb([g, g, 200 - y as u8])
-        }
-    });
-    let mask = image::GrayImage::from_fn(w, h, |x, y| image::Luma([if inside(x, y) { 255 } else { 0 }]));
-    let rgba = image::RgbaImage::from_fn(w, h, |x, y| {
-        let p = photo.get_pixel(x, y);
-        image::Rgba([p[0], p[1], p[2], mask.get_pixel(x, y)[0]])
-    });
-    let (p, m, a) = (dir.join("photo.png"), dir.join("mask.png"), dir.join("alpha.png"));
-    photo.save(&p).unwrap();
-    mask.save(&m).unwrap();
-    rgba.save(&a).unwrap();
-    (p, m, a)
-}
-
-/// Runs tnvs and returns (success, stdout, stderr).
-fn run(args: &[&str]) -> (bool, Vec<u8>, String) {
-    let out = tnvs().args(args).output().unwrap();
-    (out.status.success(), out.stdout, String::from_utf8_lossy(&out.stderr).into_owned())
-}
+use common::{run, s, scene, tnvs};
+use std::path::Path;
 
 fn gif_frames(path: &Path) -> (usize, u16, u16) {
     let mut opts = gif::DecodeOptions::new();

@@ -4,8 +4,11 @@
 //! The temporary file sits in the target's own folder because `rename` is atomic only within
 //! one file system. Live temporary paths are registered so that an interrupt handler can
 //! delete them ([`remove_all_temporaries`], installed by [`super::interrupt`]); a run killed
-//! with SIGKILL cannot clean up and may leave a hidden `.NAME.tnvs-PID-N.tmp` beside the
-//! target, but never a truncated file at the target itself.
+//! with SIGKILL cannot clean up and leaves a hidden `.NAME.tnvs-HOST-PID-N.EXT` beside the
+//! target, but never a truncated file at the target itself. The next run that writes into
+//! that folder removes it ([`remove_stale`]): a temporary is stale when it was made on this
+//! host (the name says which: a folder shared between machines holds other hosts' live
+//! temporaries, which are left alone) by a process that no longer runs.
 
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeSet;
@@ -41,13 +44,17 @@ impl TempFile {
     /// As [`TempFile::beside`], with the given extension: ffmpeg picks formats by extension.
     pub fn beside_with_suffix(target: &Path, suffix: &str) -> Result<TempFile> {
         check_folder(target)?;
-        Ok(Self::register(temp_path_for(target).with_extension(suffix)))
+        let path = temp_path_for(target).with_extension(suffix);
+        sweep_once(&path);
+        Ok(Self::register(path))
     }
 
     /// A fresh temporary path in `dir` (e.g. the system's temporary folder for a spool that has
     /// no target file, as when writing to standard output).
     pub fn in_dir(dir: &Path, stem: &str, suffix: &str) -> TempFile {
-        Self::register(temp_path_for(&dir.join(stem)).with_extension(suffix))
+        let path = temp_path_for(&dir.join(stem)).with_extension(suffix);
+        sweep_once(&path);
+        Self::register(path)
     }
 
     fn register(path: PathBuf) -> TempFile {
@@ -121,15 +128,93 @@ pub fn check_folder(target: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The temporary path used for `target`: hidden, unique per process and call.
+/// The temporary path used for `target`: hidden, unique per host, process and call
+/// (`.NAME.tnvs-HOST-PID-N.tmp`).
 pub fn temp_path_for(target: &Path) -> PathBuf {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let name = target.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = format!(".{name}.tnvs-{}-{n}.tmp", std::process::id());
+    let tmp = format!(".{name}.tnvs-{}-{}-{n}.tmp", host(), std::process::id());
     match target.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir.join(tmp),
         _ => PathBuf::from(tmp),
+    }
+}
+
+/// This machine's name as it appears in temporary names: letters, digits, `_` and `-` only
+/// (other characters become `_`), at most 32 of them; `localhost` where it has none.
+fn host() -> &'static str {
+    static HOST: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    HOST.get_or_init(|| {
+        let raw = hostname().unwrap_or_default();
+        let clean: String = raw.chars().take(32).map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
+        if clean.is_empty() { "localhost".to_string() } else { clean }
+    })
+}
+
+#[cfg(unix)]
+fn hostname() -> Option<String> {
+    let mut buf = [0u8; 256];
+    // SAFETY: the buffer is valid for its length; gethostname NUL-terminates within it when it fits.
+    let r = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+    (r == 0).then(|| String::from_utf8_lossy(&buf[..buf.iter().position(|&b| b == 0).unwrap_or(buf.len())]).into_owned())
+}
+
+#[cfg(not(unix))]
+fn hostname() -> Option<String> {
+    std::env::var("COMPUTERNAME").ok()
+}
+
+/// The process id in a temporary's file name, if the name is one of this host's
+/// (`.NAME.tnvs-HOST-PID-N.EXT`, HOST being [`host`]).
+fn temporary_pid(file_name: &str) -> Option<u32> {
+    let rest = &file_name[file_name.strip_prefix('.')?.rfind(".tnvs-")? + 1 + ".tnvs-".len()..];
+    let (rest, ext) = rest.rsplit_once('.')?;
+    let (rest, n) = rest.rsplit_once('-')?;
+    let (h, pid) = rest.rsplit_once('-')?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    (h == host() && digits(n) && digits(pid) && !ext.is_empty()).then(|| pid.parse().ok()).flatten()
+}
+
+/// Whether a process with this id runs on this host (it may be another program that got the
+/// id later: then the file is kept, which is the safe mistake).
+fn process_runs(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        // SAFETY: kill(2) with signal 0 sends nothing; it only checks that the process exists.
+        let r = unsafe { libc::kill(pid as libc::pid_t, 0) };
+        r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// Removes the stale temporaries in `dir`: this host's `.NAME.tnvs-HOST-PID-N.EXT` files whose
+/// process no longer runs (a run killed with SIGKILL). Returns how many were removed.
+pub fn remove_stale(dir: &Path) -> usize {
+    let Ok(entries) = std::fs::read_dir(if dir.as_os_str().is_empty() { Path::new(".") } else { dir }) else { return 0 };
+    let me = std::process::id();
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(temporary_pid) else { continue };
+        if pid != me && !process_runs(pid) && entry.file_type().is_ok_and(|t| t.is_file()) && std::fs::remove_file(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// [`remove_stale`] in the folder of `temp`, the first time this process makes a temporary
+/// there.
+fn sweep_once(temp: &Path) {
+    static SWEPT: Mutex<BTreeSet<PathBuf>> = Mutex::new(BTreeSet::new());
+    let dir = temp.parent().map(Path::to_path_buf).unwrap_or_default();
+    if SWEPT.lock().unwrap_or_else(|p| p.into_inner()).insert(dir.clone()) {
+        remove_stale(&dir);
     }
 }
 
@@ -187,6 +272,24 @@ mod tests {
         assert!(format!("{e:#}").contains("000.png: already exists"), "{e:#}");
         assert_eq!(std::fs::read(&target).unwrap(), b"old");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn stale_temporaries_of_this_host_are_removed_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        // A process id that cannot be running: above the largest Linux allows (2^22).
+        let dead = 4_999_999u32;
+        let stale = dir.path().join(format!(".a.gif.tnvs-{}-{dead}-3.tmp", host()));
+        let mine = dir.path().join(format!(".a.gif.tnvs-{}-{}-0.tmp", host(), std::process::id()));
+        let other_host = dir.path().join(format!(".a.gif.tnvs-{}x-{dead}-3.tmp", host()));
+        let plain = dir.path().join(format!("a.gif.tnvs-{}-{dead}-3.tmp", host()));
+        for p in [&stale, &mine, &other_host, &plain] {
+            std::fs::write(p, b"x").unwrap();
+        }
+        assert_eq!(temporary_pid(&format!(".x.png.tnvs-{}-12-0.png", host())), Some(12));
+        assert_eq!(temporary_pid(".x.png.tnvs-12-0.png"), None, "a name without this host is not ours");
+        assert_eq!(remove_stale(dir.path()), 1);
+        assert!(!stale.exists() && mine.exists() && other_host.exists() && plain.exists());
     }
 
     #[test]

@@ -313,7 +313,9 @@ impl FrameSink for Mp4Sink {
         } else {
             &self.buf
         };
-        self.process.as_mut().context("internal: MP4 encoder already finished")?.send(bytes)
+        let process = self.process.as_mut().context("internal: MP4 encoder already finished")?;
+        crate::fault::check_write(process.frames).with_context(|| format!("{}: writing frame {} to ffmpeg", self.name, process.frames))?;
+        process.send(bytes)
     }
 
     fn finish(mut self: Box<Self>) -> Result<()> {

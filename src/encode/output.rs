@@ -125,6 +125,24 @@ impl Output {
     }
 }
 
+/// Whether the reader of standard output has closed it. For a run that has written
+/// everything: bytes still in a pipe's buffer when its reader left (`| head -c 100` on a
+/// clip smaller than the buffer) were never read, so the run is not a complete write and is
+/// reported as [`StdoutClosed`]. A reader that leaves after this check has read what it wanted.
+pub fn stdout_reader_gone() -> bool {
+    #[cfg(unix)]
+    {
+        let mut fd = libc::pollfd { fd: libc::STDOUT_FILENO, events: libc::POLLOUT, revents: 0 };
+        // SAFETY: poll(2) on one valid pollfd, no timeout; it only writes `revents`.
+        let n = unsafe { libc::poll(&mut fd, 1, 0) };
+        n == 1 && fd.revents & libc::POLLERR != 0
+    }
+    #[cfg(not(unix))]
+    {
+        false
+    }
+}
+
 /// Maps an error writing to a stream: a broken pipe is [`StdoutClosed`].
 pub fn stream_error(e: io::Error) -> anyhow::Error {
     if e.kind() == io::ErrorKind::BrokenPipe {

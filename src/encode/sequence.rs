@@ -136,6 +136,7 @@ impl FrameSink for SequenceSink {
                 crate::exrio::write(temp.path(), frame.width, frame.height, &ch)
             }
         }
+        .and_then(|()| Ok(crate::fault::check_write(self.written.len())?))
         .with_context(|| format!("writing {}", path.display()))?;
         self.written.push((path, temp));
         Ok(())
@@ -170,6 +171,7 @@ impl FrameSink for PngStreamSink {
     fn push(&mut self, frame: &ClipFrame<'_>) -> Result<()> {
         frame.check(self.width, self.height, "standard output")?;
         frame.srgb8_into(&mut self.buf);
+        crate::fault::check_write(self.frames).map_err(stream_error)?;
         let mut watch = PipeWatch { inner: &mut *self.out, broken: false };
         let r = image::codecs::png::PngEncoder::new(&mut watch).write_image(&self.buf, self.width as u32, self.height as u32, image::ExtendedColorType::Rgb8);
         if watch.broken {

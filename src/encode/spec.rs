@@ -73,6 +73,12 @@ impl OutputSpec {
         }
         ensure!(!out.is_empty(), "-o: the output is empty; {ACCEPTED}");
         let path = Path::new(out);
+        ensure!(
+            !path.is_dir(),
+            "{out}: is a folder; expected an output file, such as {}, or a frame pattern in it, such as {}",
+            path.join("clip.gif").display(),
+            path.join("%03d.png").display()
+        );
         let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
         let spec = match (ext.as_deref(), out.contains('%')) {
             (Some(e @ ("png" | "exr")), true) => {

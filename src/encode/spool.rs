@@ -37,7 +37,7 @@ impl Spool {
     pub fn push(&mut self, rgb8: &[u8]) -> Result<()> {
         ensure!(rgb8.len() == self.frame_bytes, "internal: spool frame of {} bytes, expected {}", rgb8.len(), self.frame_bytes);
         let w = self.writer.as_mut().context("internal: spool already closed for writing")?;
-        w.write_all(rgb8).with_context(|| format!("{}: cannot write the temporary frame spool", self.temp.path().display()))?;
+        crate::fault::check_write(self.frames).and_then(|()| w.write_all(rgb8)).with_context(|| format!("{}: cannot write the temporary frame spool", self.temp.path().display()))?;
         self.frames += 1;
         Ok(())
     }

@@ -1,9 +1,11 @@
 //! Loading an environment map from a file: OpenEXR (any compression the `exr` crate reads,
-//! DWAB included), Radiance `.hdr`, and PNG/JPEG/WebP (sRGB, decoded to linear).
+//! DWAB included), Radiance `.hdr`, and PNG/JPEG/WebP (sRGB, decoded to linear). A caller that
+//! knows the finest footprint its lookups take ([`load_for_footprint`]) gets the map without
+//! the levels it would never read; an OpenEXR map is then never held at full resolution.
 
-use super::{EnvMap, Sanitized};
+use super::{stream, EnvMap, Sanitized};
 use crate::decode::{decode_linear, is_exr, read_exr_rgb};
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use std::path::Path;
 
 /// Loads, sanitises and builds the mip levels of the environment map at `path`.
@@ -16,5 +18,39 @@ pub fn load(path: &Path) -> Result<(EnvMap, Sanitized)> {
         let img = decode_linear(path).context("reading environment map")?;
         EnvMap::from_interleaved(img.width, img.height, &img.rgba, 4)
     };
-    built.with_context(|| format!("reading environment map: {}", path.display()))
+    let (env, sanitized) = built.with_context(|| format!("reading environment map: {}", path.display()))?;
+    check_light(path, env, sanitized)
+}
+
+/// [`load`] for lookups no finer than `footprint_rad` (radians per output pixel, the least
+/// of every camera that reads the map): the same map with the mip levels finer than that
+/// dropped, and for OpenEXR never read at full resolution (`stream.rs`), so memory follows
+/// the output's size rather than the file's. Other formats are decoded whole, then reduced.
+pub fn load_for_footprint(path: &Path, footprint_rad: f32) -> Result<(EnvMap, Sanitized)> {
+    if is_exr(path).context("reading environment map")? {
+        let meta = exr::meta::MetaData::read_from_file(path, false).with_context(|| format!("reading environment map: {}: not a readable OpenEXR file", path.display()))?;
+        let width = meta.headers.iter().map(|h| h.layer_size.width()).max().unwrap_or(0);
+        let skip = EnvMap::levels_finer_than(width, footprint_rad);
+        if skip > 0 {
+            if let Some((env, sanitized)) = stream::load_reduced(path, skip).context("reading environment map")? {
+                return check_light(path, env, sanitized);
+            }
+        }
+    }
+    let (mut env, sanitized) = load(path)?;
+    env.keep_from_level(env.level_for_footprint(footprint_rad));
+    Ok((env, sanitized))
+}
+
+/// A map without light renders every frame black: say so instead of writing them.
+fn check_light(path: &Path, env: EnvMap, sanitized: Sanitized) -> Result<(EnvMap, Sanitized)> {
+    if env.is_black() {
+        let why = if sanitized.total() > 0 {
+            format!(" after replacing {} NaN and {} +Inf sample(s) (there is no finite light to replace +Inf with)", sanitized.nan, sanitized.pos_inf)
+        } else {
+            String::new()
+        };
+        bail!("{}: the environment map is black (every texel is 0{why}); expected a map with light in it", path.display());
+    }
+    Ok((env, sanitized))
 }

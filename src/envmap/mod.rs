@@ -19,8 +19,9 @@
 
 mod load;
 pub mod procedural;
+mod stream;
 
-pub use load::load;
+pub use load::{load, load_for_footprint};
 
 use anyhow::{ensure, Result};
 use glam::Vec3;
@@ -116,24 +117,85 @@ impl EnvLevel {
     }
 
     fn downsample(&self) -> EnvLevel {
-        let width = self.width.div_ceil(2).max(1);
         let height = self.height.div_ceil(2).max(1);
-        let mut texels = Vec::with_capacity(width * height);
+        let mut texels = Vec::with_capacity(self.width.div_ceil(2) * height);
+        let row = |y: usize| &self.texels[y * self.width..(y + 1) * self.width];
         for y in 0..height {
-            let (ya, yb) = (2 * y, (2 * y + 1).min(self.height - 1));
-            for x in 0..width {
-                let (xa, xb) = (2 * x, (2 * x + 1).min(self.width - 1));
-                let mut t = [0.0; 4];
-                for (xx, yy) in [(xa, ya), (xb, ya), (xa, yb), (xb, yb)] {
-                    let s = self.texels[yy * self.width + xx];
-                    for k in 0..3 {
-                        t[k] += 0.25 * s[k];
-                    }
-                }
-                texels.push(t);
+            halve_rows(row(2 * y), row((2 * y + 1).min(self.height - 1)), &mut texels);
+        }
+        EnvLevel { width: self.width.div_ceil(2).max(1), height, texels }
+    }
+}
+
+/// One row of the next mip level from two rows of this one (`bottom` is `top` again at the
+/// last row of an odd height): 2×2 box filter, the last column repeated at an odd width.
+/// The one place the filter is written, so that a map reduced while it is read
+/// (`stream.rs`) has exactly the texels of the mip level it stands for.
+fn halve_rows(top: &[[f32; 4]], bottom: &[[f32; 4]], out: &mut Vec<[f32; 4]>) {
+    let w = top.len();
+    for x in 0..w.div_ceil(2).max(1) {
+        let (xa, xb) = (2 * x, (2 * x + 1).min(w - 1));
+        let mut t = [0.0; 4];
+        for s in [top[xa], top[xb], bottom[xa], bottom[xb]] {
+            for k in 0..3 {
+                t[k] += 0.25 * s[k];
             }
         }
-        EnvLevel { width, height, texels }
+        out.push(t);
+    }
+}
+
+/// What sanitising learns from a first look at every texel: the counts, each channel's
+/// largest finite value and the map's mean blue (for the blue-sun threshold).
+#[derive(Debug, Default)]
+struct Survey {
+    report: Sanitized,
+    max_finite: [f32; 3],
+    blue_sum: f64,
+    texels: usize,
+}
+
+impl Survey {
+    fn add(&mut self, p: [f32; 3]) {
+        for c in 0..3 {
+            let s = p[c];
+            self.report.nan += s.is_nan() as usize;
+            self.report.pos_inf += (s == f32::INFINITY) as usize;
+            self.report.negative += (s < 0.0) as usize;
+            self.max_finite[c] = if s.is_finite() && s > self.max_finite[c] { s } else { self.max_finite[c] };
+        }
+        self.blue_sum += if p[2].is_finite() && p[2] > 0.0 { p[2] as f64 } else { 0.0 };
+        self.texels += 1;
+    }
+
+    fn sanitiser(self) -> Sanitiser {
+        let blue_sun = 16.0 * (self.blue_sum / self.texels.max(1) as f64) as f32;
+        Sanitiser { report: Sanitized { blue_sun: 0, ..self.report }, max_finite: self.max_finite, blue_sun }
+    }
+}
+
+/// The second look: each texel made finite, non-negative and, if a blue sun, grey.
+#[derive(Debug)]
+struct Sanitiser {
+    report: Sanitized,
+    max_finite: [f32; 3],
+    blue_sun: f32,
+}
+
+impl Sanitiser {
+    fn texel(&mut self, p: [f32; 3]) -> [f32; 4] {
+        let mut t = [0.0; 4];
+        for c in 0..3 {
+            let s = if p[c] == f32::INFINITY { self.max_finite[c] } else { p[c] };
+            // Negative and NaN both fail `s >= 0`.
+            t[c] = if s >= 0.0 { s } else { 0.0 };
+        }
+        if is_blue_sun(t, self.blue_sun) {
+            self.report.blue_sun += 1;
+            t[0] = t[2];
+            t[1] = t[2];
+        }
+        t
     }
 }
 
@@ -205,45 +267,39 @@ impl EnvMap {
     fn build(width: usize, height: usize, pixel: impl Fn(usize) -> [f32; 3]) -> Result<(EnvMap, Sanitized)> {
         ensure!(width >= 1 && height >= 1, "environment map: expected at least 1×1 texels, got {width}×{height}");
         let n = width * height;
-        // Two passes, both branch-free: count and find each channel's largest finite value,
-        // then replace.
-        let mut report = Sanitized::default();
-        let mut max_finite = [0.0_f32; 3];
-        let mut blue_sum = 0.0_f64;
-        for k in 0..n {
-            let p = pixel(k);
-            for c in 0..3 {
-                let s = p[c];
-                report.nan += s.is_nan() as usize;
-                report.pos_inf += (s == f32::INFINITY) as usize;
-                report.negative += (s < 0.0) as usize;
-                max_finite[c] = if s.is_finite() && s > max_finite[c] { s } else { max_finite[c] };
-            }
-            blue_sum += if p[2].is_finite() && p[2] > 0.0 { p[2] as f64 } else { 0.0 };
-        }
-        let blue_sun = 16.0 * (blue_sum / n as f64) as f32;
-        let mut texels = Vec::with_capacity(n);
-        for k in 0..n {
-            let p = pixel(k);
-            let mut t = [0.0; 4];
-            for c in 0..3 {
-                let s = if p[c] == f32::INFINITY { max_finite[c] } else { p[c] };
-                // Negative and NaN both fail `s >= 0`.
-                t[c] = if s >= 0.0 { s } else { 0.0 };
-            }
-            if is_blue_sun(t, blue_sun) {
-                report.blue_sun += 1;
-                t[0] = t[2];
-                t[1] = t[2];
-            }
-            texels.push(t);
-        }
-        let mut levels = vec![EnvLevel { width, height, texels }];
+        // Two passes: count and find each channel's largest finite value, then replace.
+        let mut survey = Survey::default();
+        (0..n).for_each(|k| survey.add(pixel(k)));
+        let mut sanitiser = survey.sanitiser();
+        let texels = (0..n).map(|k| sanitiser.texel(pixel(k))).collect();
+        Ok((EnvMap::from_level(EnvLevel { width, height, texels }), sanitiser.report))
+    }
+
+    /// A map whose finest level is `level`, with the coarser ones made from it.
+    fn from_level(level: EnvLevel) -> EnvMap {
+        let mut levels = vec![level];
         while levels.last().unwrap().width > MIN_MIP_WIDTH {
             let next = levels.last().unwrap().downsample();
             levels.push(next);
         }
-        Ok((EnvMap { levels, yaw_u: 0.0 }, report))
+        EnvMap { levels, yaw_u: 0.0 }
+    }
+
+    /// How many mip levels of a `width`-texel-wide map are finer than any lookup at
+    /// `footprint_rad` reads (the level [`EnvMap::level_for_footprint`] would pick): a loader
+    /// can skip them ([`load_for_footprint`]).
+    pub fn levels_finer_than(width: usize, footprint_rad: f32) -> usize {
+        let (mut w, mut level, mut best) = (width, 0, 0);
+        loop {
+            if TAU / w as f32 <= footprint_rad {
+                best = level;
+            }
+            if w <= MIN_MIP_WIDTH {
+                return best;
+            }
+            w = w.div_ceil(2).max(1);
+            level += 1;
+        }
     }
 
     /// Sets the yaw (degrees) that rotates the map about +Y.
@@ -278,6 +334,11 @@ impl EnvMap {
             }
         }
         s / (l.width * l.height) as f32
+    }
+
+    /// Whether every texel of the full-resolution map is 0 (no light at all).
+    pub fn is_black(&self) -> bool {
+        self.levels[0].texels.iter().all(|t| t[0] == 0.0 && t[1] == 0.0 && t[2] == 0.0)
     }
 
     /// The coarsest level whose texel angle (2π / width) is at most `footprint_rad`; level 0

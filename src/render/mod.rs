@@ -76,14 +76,23 @@ pub struct ShadeParams {
     pub math: MathMode,
 }
 
+/// The largest linear exposure factor accepted (`--exposure`, or one computed from a photo).
+pub const MAX_EXPOSURE: f32 = 1e6;
+
+/// Checks a linear exposure factor, with the message a user of `--exposure` needs.
+pub fn check_exposure(exposure: f32) -> Result<()> {
+    ensure!(
+        exposure.is_finite() && exposure > 0.0 && exposure <= MAX_EXPOSURE,
+        "--exposure: expected a positive factor up to {MAX_EXPOSURE:e}, got {exposure}"
+    );
+    Ok(())
+}
+
 impl ShadeParams {
     /// Checks the IoR and exposure; the other fields take their defaults.
     pub fn new(ior: f32, exposure: f32) -> Result<Self> {
         check_ior(ior)?;
-        ensure!(
-            exposure.is_finite() && exposure > 0.0 && exposure <= 1e6,
-            "--exposure: expected a positive factor up to 1e6, got {exposure}"
-        );
+        check_exposure(exposure)?;
         Ok(ShadeParams { ior, exposure, tir: TirShading::default(), math: MathMode::default() })
     }
 

@@ -1,0 +1,98 @@
+//! Failures injected on purpose, so that the error path of every stage can be tested from
+//! outside the process (`tests/reliability.rs`): a run whose environment has
+//! `TNVS_FAULT=STAGE@FRAME` fails in `STAGE` when that stage reaches frame `FRAME` (0-based),
+//! exactly as a real error there would (same `Result` path, same cleanup). Without the
+//! variable nothing changes; it is read once per process.
+//!
+//! Stages: `decode` (reading the photo; before any frame), `s1` (the one S1 call, frame 0),
+//! `s2` (the per-angle stage at frame k, whether or not it calls a network for it), `render`,
+//! `encode` (the encoder given frame k) and `write` (the encoder's bytes for frame k hitting the
+//! disk or the pipe: an `ENOSPC` error, as from a full disk).
+
+use anyhow::{bail, Result};
+use std::sync::OnceLock;
+
+/// The environment variable that arms a fault.
+pub const VAR: &str = "TNVS_FAULT";
+
+/// Where a fault can be injected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    Decode,
+    S1,
+    S2,
+    Render,
+    Encode,
+    Write,
+}
+
+impl Stage {
+    const ALL: [(Stage, &'static str); 6] =
+        [(Stage::Decode, "decode"), (Stage::S1, "s1"), (Stage::S2, "s2"), (Stage::Render, "render"), (Stage::Encode, "encode"), (Stage::Write, "write")];
+
+    pub fn name(self) -> &'static str {
+        Self::ALL.iter().find(|(s, _)| *s == self).map_or("?", |(_, n)| n)
+    }
+}
+
+/// An armed fault: `stage` fails at `frame`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fault {
+    pub stage: Stage,
+    pub frame: usize,
+}
+
+impl Fault {
+    /// Parses `STAGE@FRAME` (or `STAGE`, frame 0).
+    pub fn parse(s: &str) -> Result<Fault> {
+        let (name, frame) = s.split_once('@').unwrap_or((s, "0"));
+        let stage = Stage::ALL.iter().find(|(_, n)| *n == name.trim()).map(|(s, _)| *s);
+        match (stage, frame.trim().parse::<usize>()) {
+            (Some(stage), Ok(frame)) => Ok(Fault { stage, frame }),
+            _ => bail!("{VAR}: expected STAGE@FRAME with STAGE one of decode, s1, s2, render, encode, write; got {s:?}"),
+        }
+    }
+}
+
+fn armed() -> Option<Fault> {
+    static ARMED: OnceLock<Option<Fault>> = OnceLock::new();
+    *ARMED.get_or_init(|| {
+        let v = std::env::var(VAR).ok()?;
+        // A malformed value is a mistake in a test, not something to run past silently.
+        Some(Fault::parse(&v).unwrap_or_else(|e| panic!("{e:#}")))
+    })
+}
+
+/// Fails with an "injected failure" error when the armed fault is `stage` at `frame`.
+pub fn check(stage: Stage, frame: usize) -> Result<()> {
+    match armed() {
+        Some(f) if f.stage == stage && f.frame == frame => bail!("injected failure ({VAR}): {} at frame {frame}", stage.name()),
+        _ => Ok(()),
+    }
+}
+
+/// For a writer about to write frame `frame`'s bytes: the I/O error a full disk gives when
+/// the armed fault is `write` at that frame.
+pub fn check_write(frame: usize) -> std::io::Result<()> {
+    match armed() {
+        Some(f) if f.stage == Stage::Write && f.frame == frame => Err(std::io::Error::from_raw_os_error(libc::ENOSPC)),
+        _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faults_parse_and_bad_ones_are_refused() {
+        assert_eq!(Fault::parse("render@5").unwrap(), Fault { stage: Stage::Render, frame: 5 });
+        assert_eq!(Fault::parse("s1").unwrap(), Fault { stage: Stage::S1, frame: 0 });
+        for bad in ["", "paint@1", "render@x", "render@-1"] {
+            assert!(Fault::parse(bad).is_err(), "{bad:?} was accepted");
+        }
+        for (s, n) in Stage::ALL {
+            assert_eq!(s.name(), n);
+        }
+    }
+}

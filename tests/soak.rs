@@ -1,0 +1,245 @@
+//! A seeded random soak of the `tnvs` command line (issue "Reliability"): random valid and
+//! invalid combinations of inputs, flags, outputs and injected faults, each run with a time
+//! limit. A hang, a panic, an exit status other than 0/1/2, a temporary left behind or an
+//! earlier output changed by a failed run is a failure that prints its reproduction (the
+//! command line and environment).
+//!
+//! CI runs `TNVS_SOAK_CASES` cases (default 48) from `TNVS_SOAK_SEED` (default 1); the long
+//! run is `benches/soak.sh` (2 000 cases).
+
+mod common;
+
+use common::{s, scene};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use tnvs::synth::rng::Rng;
+
+const LIMIT: Duration = Duration::from_secs(30);
+
+fn env_number(name: &str, default: u64) -> u64 {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+/// The inputs every case may pick from, made once per worker folder.
+struct Inputs {
+    photo: PathBuf,
+    mask: PathBuf,
+    alpha: PathBuf,
+    bad: Vec<PathBuf>,
+    env: PathBuf,
+    dark_env: PathBuf,
+}
+
+fn inputs(dir: &Path) -> Inputs {
+    let (photo, mask, alpha) = scene(dir);
+    let text = dir.join("notes.png");
+    std::fs::write(&text, "not an image").unwrap();
+    let bytes = std::fs::read(&photo).unwrap();
+    let truncated = dir.join("truncated.png");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 3]).unwrap();
+    let small = dir.join("small.png");
+    image::GrayImage::new(9, 7).save(&small).unwrap();
+    let empty = dir.join("empty.png");
+    image::GrayImage::new(64, 48).save(&empty).unwrap();
+    let px: Vec<f32> = (0..64 * 32).map(|k| 0.2 + (k % 64) as f32 / 64.0).collect();
+    let env = dir.join("sky.exr");
+    tnvs::exrio::write(&env, 64, 32, &[("R", &px), ("G", &px), ("B", &px)]).unwrap();
+    let zero = vec![0f32; 64 * 32];
+    let dark_env = dir.join("black.exr");
+    tnvs::exrio::write(&dark_env, 64, 32, &[("R", &zero), ("G", &zero), ("B", &zero)]).unwrap();
+    Inputs { photo, mask, alpha, bad: vec![text, truncated, small, empty, dir.join("missing.png")], env, dark_env }
+}
+
+fn pick<'a, T>(rng: &mut Rng, items: &'a [T]) -> &'a T {
+    &items[rng.below(items.len())]
+}
+
+/// One random case: its arguments, environment, and where it writes.
+struct Case {
+    args: Vec<String>,
+    fault: Option<String>,
+    stdin: Option<PathBuf>,
+    /// The output file or pattern, `None` for standard output.
+    target: Option<PathBuf>,
+}
+
+fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
+    let mut args: Vec<String> = Vec::new();
+    let mut stdin = None;
+    // The photo and mask: mostly good, sometimes broken or from standard input.
+    match rng.below(10) {
+        0 => args.push(s(pick(rng, &inp.bad)).into()),
+        1 => {
+            args.push("-".into());
+            stdin = Some(inp.alpha.clone());
+        }
+        2 => args.push(s(&inp.alpha).into()),
+        _ => args.push(s(&inp.photo).into()),
+    }
+    match rng.below(8) {
+        0 => args.extend(["--mask".into(), s(pick(rng, &inp.bad)).into()]),
+        1 => {
+            args.extend(["--mask".into(), "-".into()]);
+            stdin = stdin.or(Some(inp.mask.clone()));
+        }
+        2 => {}
+        _ => args.extend(["--mask".into(), s(&inp.mask).into()]),
+    }
+    match rng.below(6) {
+        0 => args.extend(["--env".into(), s(&inp.env).into()]),
+        1 => args.extend(["--env".into(), s(pick(rng, &[inp.dark_env.clone(), inp.bad[0].clone()])).into()]),
+        2 => args.extend(["--env".into(), s(&inp.env).into(), "--env".into(), s(&inp.env).into(), "--angles".into(), "2".into()]),
+        _ => {}
+    }
+    // The output.
+    let target = match rng.below(9) {
+        0 => {
+            args.extend(["-o".into(), "-".into(), "--format".into(), pick(rng, &["png", "gif", "mp4", "bmp"]).to_string()]);
+            None
+        }
+        1 => Some(work.join("%03d.png")),
+        2 => Some(work.join("%03d.exr")),
+        3 => Some(work.join(pick(rng, &["out.bmp", "no/such/dir/out.gif", "out"]))),
+        4 => Some(work.to_path_buf()),
+        5 => Some(work.join("out.mp4")),
+        _ => Some(work.join("out.gif")),
+    };
+    if let Some(t) = &target {
+        args.extend(["-o".into(), s(t).into()]);
+    }
+    // Flags, valid and not.
+    let angles = ["-9:9:1", "-3:3:1", "0", "-2:2:0.5", "5:-5:1", "0:1:0", "x", "-90:90:1", "-1:1:0.002"];
+    if rng.below(3) > 0 {
+        args.push(format!("--angles={}", pick(rng, &angles)));
+    }
+    let flags: [&[&str]; 14] = [
+        &["--ior", "1.3,1.5"],
+        &["--ior", "0.5"],
+        &["--ior", "1.2:1.8:0.2"],
+        &["--exposure", "2"],
+        &["--exposure", "1e30"],
+        &["--exposure", "-1"],
+        &["--size", "40x30"],
+        &["--size", "0x5"],
+        &["--fps", "0"],
+        &["--pingpong"],
+        &["--tir", "drop"],
+        &["--bounces", "all"],
+        &["--threads", "1"],
+        &["--no-ffmpeg"],
+    ];
+    for _ in 0..rng.below(4) {
+        args.extend(pick(rng, &flags).iter().map(|a| a.to_string()));
+    }
+    if !args.iter().any(|a| a == "--size") && rng.below(4) > 0 {
+        args.extend(["--size".into(), "48x36".into()]);
+    }
+    args.push("--quiet".into());
+    let stages = ["decode", "s1", "s2", "render", "encode", "write"];
+    let fault = (rng.below(3) == 0).then(|| format!("{}@{}", pick(rng, &stages), rng.below(20)));
+    Case { args, fault, stdin, target }
+}
+
+/// What is wrong with one run of `case`, if anything.
+fn check(case: &Case, work: &Path) -> Option<String> {
+    // An earlier result where the case writes, which a failed run must leave as it was.
+    let old = work.join("out.gif");
+    std::fs::write(&old, b"an earlier clip").unwrap();
+    let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("tnvs"));
+    cmd.args(&case.args).env("TMPDIR", work).stdout(Stdio::null()).stderr(Stdio::piped());
+    cmd.env_remove(tnvs::fault::VAR);
+    if let Some(f) = &case.fault {
+        cmd.env(tnvs::fault::VAR, f);
+    }
+    cmd.stdin(match &case.stdin {
+        Some(p) => Stdio::from(std::fs::File::open(p).unwrap()),
+        None => Stdio::null(),
+    });
+    let mut child = cmd.spawn().unwrap();
+    let t = Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
+        }
+        if t.elapsed() > LIMIT {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Some(format!("did not end within {LIMIT:?} (hang)"));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    let code = status.code();
+    if err.contains("panicked") || !matches!(code, Some(0..=2)) {
+        return Some(format!("exit status {code:?} (panic or crash): {err}"));
+    }
+    if code != Some(0) && !err.contains("error") {
+        return Some(format!("failed (status {code:?}) without saying why: {err:?}"));
+    }
+    let litter: Vec<String> = std::fs::read_dir(work)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tnvs-") || n.starts_with("tnvs-"))
+        .collect();
+    if !litter.is_empty() {
+        return Some(format!("left temporaries: {litter:?}"));
+    }
+    let wrote_gif = code == Some(0) && case.target.as_deref() == Some(old.as_path());
+    if !wrote_gif && std::fs::read(&old).unwrap() != b"an earlier clip" {
+        return Some("changed an earlier output it did not write".to_string());
+    }
+    None
+}
+
+/// Empties `work` for the next case.
+fn clear(work: &Path) {
+    for e in std::fs::read_dir(work).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            std::fs::remove_dir_all(&p).unwrap();
+        } else {
+            std::fs::remove_file(&p).unwrap();
+        }
+    }
+}
+
+#[test]
+fn random_command_lines_never_hang_panic_litter_or_clobber() {
+    let cases = env_number("TNVS_SOAK_CASES", 48) as usize;
+    let seed = env_number("TNVS_SOAK_SEED", 1);
+    let workers = std::thread::available_parallelism().map_or(2, |n| n.get()).clamp(1, 4);
+    let t = Instant::now();
+    let problems: Vec<String> = std::thread::scope(|sc| {
+        let handles: Vec<_> = (0..workers)
+            .map(|w| {
+                sc.spawn(move || {
+                    let dir = tempfile::tempdir().unwrap();
+                    let inp = inputs(dir.path());
+                    let work = dir.path().join("work");
+                    std::fs::create_dir(&work).unwrap();
+                    let mut found = Vec::new();
+                    for k in (w..cases).step_by(workers) {
+                        // Each case has its own seed, so a failure reproduces alone.
+                        let mut rng = Rng::new(seed.wrapping_mul(1_000_003).wrapping_add(k as u64));
+                        let case = make_case(&mut rng, &inp, &work);
+                        if let Some(why) = check(&case, &work) {
+                            found.push(format!(
+                                "case {k} (seed {seed}): {why}\n  reproduce: {}tnvs {}{}",
+                                case.fault.as_ref().map_or(String::new(), |f| format!("{}={f} ", tnvs::fault::VAR)),
+                                case.args.join(" "),
+                                case.stdin.as_ref().map_or(String::new(), |p| format!(" < {}", p.display()))
+                            ));
+                        }
+                        clear(&work);
+                    }
+                    found
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    eprintln!("soak: {cases} cases from seed {seed} on {workers} workers in {:.1} s, {} problem(s)", t.elapsed().as_secs_f64(), problems.len());
+    assert!(problems.is_empty(), "{} of {cases} case(s) failed:\n{}", problems.len(), problems.join("\n"));
+}
