@@ -100,7 +100,7 @@ fn clap_reason(e: &clap::Error) -> String {
 /// Whether the job's output is already there (a sequence: its first frame).
 fn done(job: &ClipJob) -> bool {
     match &job.output {
-        OutputSpec::Gif(p) | OutputSpec::Mp4(p) => p.exists(),
+        OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => p.exists(),
         OutputSpec::Sequence { pattern, .. } => crate::encode::sequence::Pattern::parse(pattern).is_ok_and(|p| p.path(0).exists()),
         OutputSpec::Stdout(_) => false,
     }

@@ -188,11 +188,8 @@ pub struct ShadeArgs {
     /// Shading of total-internal-reflection pixels.
     #[arg(long, value_enum, default_value_t = TirArg::ReflectInside)]
     pub tir: TirArg,
-    /// Light inside the object: `2`, the rendering layer (two refractions and a reflection, on
-    /// the predicted normals, any environment); `all`, the photo's own appearance moved to each
-    /// view by the appearance network (every bounce; --env must be where the photo was taken).
-    #[arg(long, value_enum, default_value_t = BouncesArg::Two)]
-    pub bounces: BouncesArg,
+    // No `--bounces`: shade renders normal maps with the rendering layer; `--bounces all`
+    // carries a photo's appearance, and shade has no photo.
     /// Use libm atan2/acos instead of the ≤ 6e-7 rad polynomials.
     #[arg(long)]
     pub exact_math: bool,

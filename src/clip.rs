@@ -95,6 +95,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             let back: Vec<FramePlan> = frames[1..frames.len() - 1].iter().rev().copied().collect();
             frames.extend(back);
         }
+        output.check_frames(frames.len())?;
         ensure!(frames.len() <= crate::cli::MAX_FRAMES, "the clip would have {} frames; at most {} are allowed", frames.len(), crate::cli::MAX_FRAMES);
         let tir = match a.tir {
             TirArg::Drop => TirShading::Drop,

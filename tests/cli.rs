@@ -217,3 +217,15 @@ fn synth_render_names_what_it_expected() {
     let (ok, err) = run(&["--shape", "sphere", "--env", "missing.exr", "--angle", "0", "-o", "x.exr"]);
     assert!(!ok && err.contains("missing.exr"), "{err}");
 }
+
+#[test]
+fn flags_shade_cannot_honour_are_refused() {
+    // `--bounces all` carries a photo's appearance; shade renders normal maps and has no photo.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("v.png");
+    let o = tnvs().args(["shade", s(&golden("sphere_normals.exr")), "--env", s(&golden("env_sky.exr")), "--bounces", "all", "-o", s(&out)]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--bounces"), "{err}");
+    assert!(!out.exists());
+}

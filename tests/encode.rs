@@ -236,8 +236,11 @@ fn unknown_extensions_are_named_with_what_is_accepted() {
         let msg = format!("{:#}", OutputSpec::parse(out, None).unwrap_err());
         assert!(msg.contains(out) && msg.contains(".gif") && msg.contains(".mp4") && msg.contains("%03d.png") && msg.contains("--format"), "{msg}");
     }
-    let msg = format!("{:#}", OutputSpec::parse("still.png", None).unwrap_err());
-    assert!(msg.contains("still.png") && msg.contains("%03d.png"), "{msg}");
+    // A single .png/.exr file holds one view; the job refuses it for a clip of several.
+    let still = OutputSpec::parse("still.png", None).unwrap();
+    assert!(still.check_frames(1).is_ok());
+    let msg = format!("{:#}", still.check_frames(19).unwrap_err());
+    assert!(msg.contains("still.png") && msg.contains("19") && msg.contains("still_%03d.png"), "{msg}");
     let msg = format!("{:#}", OutputSpec::parse("-", None).unwrap_err());
     assert!(msg.contains("--format gif, mp4 or png"), "{msg}");
     let msg = format!("{:#}", OutputSpec::parse("-", Some("webm")).unwrap_err());

@@ -339,3 +339,25 @@ fn bounces_all_is_the_photo_at_its_view_and_needs_the_appearance_network() {
     let out = dir.path().join("noapp.gif");
     fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "all", "--models", s(&models), "--angles", "3"], &["appearance.onnx", "--bounces 2"], &out);
 }
+
+#[test]
+fn one_view_to_one_file_and_several_views_need_a_pattern() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    for (name, angle) in [("view.png", "5"), ("view.exr", "0")] {
+        let out = dir.path().join(name);
+        let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--angles", angle]);
+        assert!(ok, "{name}: {err}");
+        let size = if name.ends_with(".png") {
+            let img = image::open(&out).unwrap_or_else(|e| panic!("{name}: {e}"));
+            (img.width() as usize, img.height() as usize)
+        } else {
+            let p = tnvs::exrio::read(&out).unwrap();
+            assert!(p.get("R").is_some() && p.get("err.Y").is_some(), "{name}: linear RGB and the TIR mask");
+            (p.width, p.height)
+        };
+        assert_eq!(size, (64, 48), "{name}");
+    }
+    let many = dir.path().join("many.png");
+    fails(&[s(&photo), "--mask", s(&mask), "-o", s(&many)], &["many.png", "one frame", "19", "many_%03d.png"], &many);
+}

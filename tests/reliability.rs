@@ -246,7 +246,11 @@ fn standard_output_errors_end_the_run_full_disk_fails_and_a_closed_pipe_is_quiet
     // A reader that takes 100 bytes and goes: the run ends by itself, status 0, no "wrote".
     // Frames of 480×360 are larger than a pipe's buffer, so the clip cannot have been
     // written whole before the reader left.
-    for format in ["png", "gif"] {
+    let mut formats = vec!["png", "gif"];
+    if tnvs::encode::ffmpeg::locate().is_some() {
+        formats.push("mp4");
+    }
+    for format in formats {
         let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("tnvs"))
             .args([s(&photo), "--mask", s(&mask), "-o", "-", "--format", format, "--angles=-9:9:1", "--size", "480x360"])
             .stdout(std::process::Stdio::piped())

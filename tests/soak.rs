@@ -69,7 +69,7 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
     let mut stdin = None;
     // The photo and mask: mostly good, sometimes broken or from standard input.
     match rng.below(10) {
-        0 => args.push(s(pick(rng, &inp.bad)).into()),
+        0 => args.push(s(pick(rng, &inp.bad).as_path()).into()),
         1 => {
             args.push("-".into());
             stdin = Some(inp.alpha.clone());
@@ -78,7 +78,7 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
         _ => args.push(s(&inp.photo).into()),
     }
     match rng.below(8) {
-        0 => args.extend(["--mask".into(), s(pick(rng, &inp.bad)).into()]),
+        0 => args.extend(["--mask".into(), s(pick(rng, &inp.bad).as_path()).into()]),
         1 => {
             args.extend(["--mask".into(), "-".into()]);
             stdin = stdin.or(Some(inp.mask.clone()));
@@ -88,7 +88,10 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
     }
     match rng.below(6) {
         0 => args.extend(["--env".into(), s(&inp.env).into()]),
-        1 => args.extend(["--env".into(), s(pick(rng, &[inp.dark_env.clone(), inp.bad[0].clone()])).into()]),
+        1 => {
+            let env = if rng.below(2) == 0 { &inp.dark_env } else { &inp.bad[0] };
+            args.extend(["--env".into(), s(env).into()]);
+        }
         2 => args.extend(["--env".into(), s(&inp.env).into(), "--env".into(), s(&inp.env).into(), "--angles".into(), "2".into()]),
         _ => {}
     }
@@ -141,8 +144,8 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
     Case { args, fault, stdin, target }
 }
 
-/// What is wrong with one run of `case`, if anything.
-fn check(case: &Case, work: &Path) -> Option<String> {
+/// The exit status of one run of `case`, or what is wrong with it.
+fn check(case: &Case, work: &Path) -> Result<i32, String> {
     // An earlier result where the case writes, which a failed run must leave as it was.
     let old = work.join("out.gif");
     std::fs::write(&old, b"an earlier clip").unwrap();
@@ -165,7 +168,7 @@ fn check(case: &Case, work: &Path) -> Option<String> {
         if t.elapsed() > LIMIT {
             let _ = child.kill();
             let _ = child.wait();
-            return Some(format!("did not end within {LIMIT:?} (hang)"));
+            return Err(format!("did not end within {LIMIT:?} (hang)"));
         }
         std::thread::sleep(Duration::from_millis(10));
     };
@@ -173,10 +176,10 @@ fn check(case: &Case, work: &Path) -> Option<String> {
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
     let code = status.code();
     if err.contains("panicked") || !matches!(code, Some(0..=2)) {
-        return Some(format!("exit status {code:?} (panic or crash): {err}"));
+        return Err(format!("exit status {code:?} (panic or crash): {err}"));
     }
     if code != Some(0) && !err.contains("error") {
-        return Some(format!("failed (status {code:?}) without saying why: {err:?}"));
+        return Err(format!("failed (status {code:?}) without saying why: {err:?}"));
     }
     let litter: Vec<String> = std::fs::read_dir(work)
         .unwrap()
@@ -184,13 +187,13 @@ fn check(case: &Case, work: &Path) -> Option<String> {
         .filter(|n| n.contains(".tnvs-") || n.starts_with("tnvs-"))
         .collect();
     if !litter.is_empty() {
-        return Some(format!("left temporaries: {litter:?}"));
+        return Err(format!("left temporaries: {litter:?}"));
     }
     let wrote_gif = code == Some(0) && case.target.as_deref() == Some(old.as_path());
     if !wrote_gif && std::fs::read(&old).unwrap() != b"an earlier clip" {
-        return Some("changed an earlier output it did not write".to_string());
+        return Err("changed an earlier output it did not write".to_string());
     }
-    None
+    Ok(code.unwrap_or(-1))
 }
 
 /// Empties `work` for the next case.
@@ -211,7 +214,7 @@ fn random_command_lines_never_hang_panic_litter_or_clobber() {
     let seed = env_number("TNVS_SOAK_SEED", 1);
     let workers = std::thread::available_parallelism().map_or(2, |n| n.get()).clamp(1, 4);
     let t = Instant::now();
-    let problems: Vec<String> = std::thread::scope(|sc| {
+    let results: Vec<(Vec<String>, usize)> = std::thread::scope(|sc| {
         let handles: Vec<_> = (0..workers)
             .map(|w| {
                 sc.spawn(move || {
@@ -219,27 +222,35 @@ fn random_command_lines_never_hang_panic_litter_or_clobber() {
                     let inp = inputs(dir.path());
                     let work = dir.path().join("work");
                     std::fs::create_dir(&work).unwrap();
-                    let mut found = Vec::new();
+                    let (mut found, mut made) = (Vec::new(), 0usize);
                     for k in (w..cases).step_by(workers) {
                         // Each case has its own seed, so a failure reproduces alone.
                         let mut rng = Rng::new(seed.wrapping_mul(1_000_003).wrapping_add(k as u64));
                         let case = make_case(&mut rng, &inp, &work);
-                        if let Some(why) = check(&case, &work) {
-                            found.push(format!(
+                        match check(&case, &work) {
+                            Ok(code) => made += (code == 0) as usize,
+                            Err(why) => found.push(format!(
                                 "case {k} (seed {seed}): {why}\n  reproduce: {}tnvs {}{}",
                                 case.fault.as_ref().map_or(String::new(), |f| format!("{}={f} ", tnvs::fault::VAR)),
                                 case.args.join(" "),
                                 case.stdin.as_ref().map_or(String::new(), |p| format!(" < {}", p.display()))
-                            ));
+                            )),
                         }
                         clear(&work);
                     }
-                    found
+                    (found, made)
                 })
             })
             .collect();
-        handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    eprintln!("soak: {cases} cases from seed {seed} on {workers} workers in {:.1} s, {} problem(s)", t.elapsed().as_secs_f64(), problems.len());
+    let made: usize = results.iter().map(|r| r.1).sum();
+    let problems: Vec<String> = results.into_iter().flat_map(|r| r.0).collect();
+    eprintln!(
+        "soak: {cases} cases from seed {seed} on {workers} workers in {:.1} s: {made} succeeded, {} refused or failed as expected, {} problem(s)",
+        t.elapsed().as_secs_f64(),
+        cases - made - problems.len(),
+        problems.len()
+    );
     assert!(problems.is_empty(), "{} of {cases} case(s) failed:\n{}", problems.len(), problems.join("\n"));
 }

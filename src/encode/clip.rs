@@ -132,6 +132,7 @@ pub fn open_sink_with(spec: &OutputSpec, width: usize, height: usize, fps: f32, 
         }
         OutputSpec::Mp4(path) => Box::new(ffmpeg::Mp4Sink::new(enc.ffmpeg_for_mp4(&target)?, Output::file(path)?, width, height, fps)?),
         OutputSpec::Sequence { pattern, kind } => Box::new(sequence::SequenceSink::new(pattern, *kind, width, height)?),
+        OutputSpec::Still { path, kind } => Box::new(sequence::StillSink::new(path, *kind, width, height)?),
         OutputSpec::Stdout(format) => {
             let out = BufWriter::with_capacity(1 << 16, std::io::stdout());
             return open_stream_sink(*format, Box::new(out), width, height, fps, enc);

@@ -123,21 +123,7 @@ impl FrameSink for SequenceSink {
         frame.check(self.width, self.height, &self.source)?;
         let path = self.pattern.path(self.written.len());
         ensure!(!path.exists(), "{}: already exists; tnvs does not overwrite sequence frames", path.display());
-        let temp = TempFile::beside(&path)?;
-        match self.kind {
-            SequenceKind::Png => write_png_rgb(temp.path(), frame.width, frame.height, frame.rgb),
-            SequenceKind::Exr => {
-                let [r, g, b] = planes_of(frame.rgb);
-                let err: Option<Vec<f32>> = frame.err.map(|e| e.iter().map(|&v| v as f32).collect());
-                let mut ch: Vec<(&str, &[f32])> = vec![("R", &r), ("G", &g), ("B", &b)];
-                if let Some(e) = &err {
-                    ch.push(("err.Y", e));
-                }
-                crate::exrio::write(temp.path(), frame.width, frame.height, &ch)
-            }
-        }
-        .and_then(|()| Ok(crate::fault::check_write(self.written.len())?))
-        .with_context(|| format!("writing {}", path.display()))?;
+        let temp = write_frame(&path, self.kind, frame, self.written.len())?;
         self.written.push((path, temp));
         Ok(())
     }
@@ -148,6 +134,57 @@ impl FrameSink for SequenceSink {
             temp.persist_new(&path)?;
         }
         Ok(())
+    }
+}
+
+/// Writes `frame` (number `index` of its clip) as a `kind` file under a temporary name
+/// beside `path`, to be renamed onto it by the caller.
+fn write_frame(path: &Path, kind: SequenceKind, frame: &ClipFrame<'_>, index: usize) -> Result<TempFile> {
+    let temp = TempFile::beside(path)?;
+    match kind {
+        SequenceKind::Png => write_png_rgb(temp.path(), frame.width, frame.height, frame.rgb),
+        SequenceKind::Exr => {
+            let [r, g, b] = planes_of(frame.rgb);
+            let err: Option<Vec<f32>> = frame.err.map(|e| e.iter().map(|&v| v as f32).collect());
+            let mut ch: Vec<(&str, &[f32])> = vec![("R", &r), ("G", &g), ("B", &b)];
+            if let Some(e) = &err {
+                ch.push(("err.Y", e));
+            }
+            crate::exrio::write(temp.path(), frame.width, frame.height, &ch)
+        }
+    }
+    .and_then(|()| Ok(crate::fault::check_write(index)?))
+    .with_context(|| format!("writing {}", path.display()))?;
+    Ok(temp)
+}
+
+/// One frame to one file (`-o view.png`), replacing what is there once it is complete.
+pub struct StillSink {
+    path: PathBuf,
+    kind: SequenceKind,
+    width: usize,
+    height: usize,
+    written: Option<TempFile>,
+}
+
+impl StillSink {
+    pub fn new(path: &Path, kind: SequenceKind, width: usize, height: usize) -> Result<StillSink> {
+        super::atomic::check_folder(path)?;
+        Ok(StillSink { path: path.to_path_buf(), kind, width, height, written: None })
+    }
+}
+
+impl FrameSink for StillSink {
+    fn push(&mut self, frame: &ClipFrame<'_>) -> Result<()> {
+        frame.check(self.width, self.height, &self.path.display().to_string())?;
+        ensure!(self.written.is_none(), "{}: one file holds one frame; a second one arrived", self.path.display());
+        self.written = Some(write_frame(&self.path, self.kind, frame, 0)?);
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<()> {
+        let temp = self.written.with_context(|| format!("{}: no frame to write", self.path.display()))?;
+        temp.persist(&self.path)
     }
 }
 

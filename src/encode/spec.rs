@@ -1,5 +1,6 @@
 //! What `-o` (and `--format`) ask for: an [`OutputSpec`]. `OUT` is a `.gif` or `.mp4` file, a
-//! frame sequence pattern (`frames/%03d.png` 8-bit sRGB, `frames/%03d.exr` linear), or `-`
+//! frame sequence pattern (`frames/%03d.png` 8-bit sRGB, `frames/%03d.exr` linear), one
+//! `.png`/`.exr` file for a clip of one view, or `-`
 //! for standard output together with `--format gif|mp4|png` (PNG on standard output is a
 //! stream of concatenated PNG files, as ffmpeg's `image2pipe` reads). Parsing validates
 //! everything that can be checked before any work: the extension, the pattern's placeholder,
@@ -11,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 /// What is accepted, quoted by every parse error.
 pub const ACCEPTED: &str = "expected a .gif or .mp4 file, a sequence pattern such as frames/%03d.png \
-     (8-bit sRGB) or frames/%03d.exr (linear), or - with --format gif|mp4|png for standard output";
+     (8-bit sRGB) or frames/%03d.exr (linear), a .png or .exr file for one view, or - with --format gif|mp4|png for standard output";
 
 /// A format that can be streamed to standard output.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,6 +58,9 @@ pub enum OutputSpec {
     Mp4(PathBuf),
     /// `pattern` holds exactly one `%d` or `%0Nd` in its file name; frames are numbered from 0.
     Sequence { pattern: String, kind: SequenceKind },
+    /// One frame to one `.png` or `.exr` file (a clip of one view: `-o view.png --angles 5`);
+    /// the job refuses it for several frames.
+    Still { path: PathBuf, kind: SequenceKind },
     Stdout(Format),
 }
 
@@ -86,10 +90,7 @@ impl OutputSpec {
                 let kind = if e == "png" { SequenceKind::Png } else { SequenceKind::Exr };
                 OutputSpec::Sequence { pattern: out.to_string(), kind }
             }
-            (Some(e @ ("png" | "exr")), false) => bail!(
-                "{out}: a .{e} output is a frame sequence and needs a frame-number placeholder, \
-                 such as frames/%03d.{e}"
-            ),
+            (Some(e @ ("png" | "exr")), false) => OutputSpec::Still { path: path.to_path_buf(), kind: if e == "png" { SequenceKind::Png } else { SequenceKind::Exr } },
             (Some("gif"), _) => OutputSpec::Gif(path.to_path_buf()),
             (Some("mp4"), _) => OutputSpec::Mp4(path.to_path_buf()),
             (Some(e), _) => bail!("{out}: unknown output extension .{e}; {ACCEPTED}"),
@@ -100,7 +101,7 @@ impl OutputSpec {
                 (f, &spec),
                 (Format::Gif, OutputSpec::Gif(_))
                     | (Format::Mp4, OutputSpec::Mp4(_))
-                    | (Format::Png, OutputSpec::Sequence { kind: SequenceKind::Png, .. })
+                    | (Format::Png, OutputSpec::Sequence { kind: SequenceKind::Png, .. } | OutputSpec::Still { kind: SequenceKind::Png, .. })
             );
             ensure!(agrees, "--format {}: does not match the output {out} (--format is for -o -)", f.name());
         }
@@ -108,10 +109,24 @@ impl OutputSpec {
         Ok(spec)
     }
 
+    /// Fails unless the output can hold `frames` frames: a single `.png`/`.exr` file holds one.
+    pub fn check_frames(&self, frames: usize) -> Result<()> {
+        if let OutputSpec::Still { path, .. } = self {
+            let p = path.display().to_string();
+            let pattern = path.with_file_name(format!("{}_%03d.{}", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default(), path.extension().map(|s| s.to_string_lossy()).unwrap_or_default()));
+            ensure!(
+                frames == 1,
+                "{p}: one file holds one frame, but the clip has {frames}; expected one view (such as --angles 5), or a frame pattern such as {}",
+                pattern.display()
+            );
+        }
+        Ok(())
+    }
+
     /// The file or pattern written, for messages ("standard output" for `-`).
     pub fn target(&self) -> String {
         match self {
-            OutputSpec::Gif(p) | OutputSpec::Mp4(p) => p.display().to_string(),
+            OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => p.display().to_string(),
             OutputSpec::Sequence { pattern, .. } => pattern.clone(),
             OutputSpec::Stdout(_) => "standard output".to_string(),
         }
@@ -120,7 +135,7 @@ impl OutputSpec {
     /// Fails naming the folder when the output's folder does not exist.
     pub fn check_folder(&self) -> Result<()> {
         let path = match self {
-            OutputSpec::Gif(p) | OutputSpec::Mp4(p) => p.as_path(),
+            OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => p.as_path(),
             OutputSpec::Sequence { pattern, .. } => Path::new(pattern),
             OutputSpec::Stdout(_) => return Ok(()),
         };
