@@ -44,7 +44,11 @@ fn noisy(w: usize, h: usize) -> NormalMaps {
 fn main() {
     let (ea, ec) = max_errors();
     println!("max |fast atan2 − f64 atan2| = {ea:.3e} rad, max |fast acos − f64 acos| = {ec:.3e} rad (2e6 samples each)");
-    println!("a texel of a 1024-wide map is {:.3e} rad, so the worst error is {:.2e} texel\n", std::f64::consts::TAU / 1024.0, ea.max(ec) / (std::f64::consts::TAU / 1024.0));
+    println!(
+        "a texel of a 1024-wide map is {:.3e} rad, so the worst error is {:.2e} texel\n",
+        std::f64::consts::TAU / 1024.0,
+        ea.max(ec) / (std::f64::consts::TAU / 1024.0)
+    );
     let (w, h) = (480, 360);
     let env = procedural::test_sky(1024, 512);
     println!("| scene (480×360, 1024×512 test sky) | PSNR fast vs exact, full frame (dB) | max |Δ| linear | 8-bit values that differ |");
@@ -63,11 +67,7 @@ fn main() {
             let [exact, fast] = &frames;
             let max_d = exact.rgb.iter().zip(&fast.rgb).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
             let diff8 = exact.rgb.iter().zip(&fast.rgb).filter(|(a, b)| linear_to_srgb8(**a) != linear_to_srgb8(**b)).count();
-            println!(
-                "| {name}, θ = {theta}° | {:.1} | {max_d:.2e} | {diff8} of {} |",
-                psnr(&exact.rgb, &fast.rgb, None),
-                exact.rgb.len()
-            );
+            println!("| {name}, θ = {theta}° | {:.1} | {max_d:.2e} | {diff8} of {} |", psnr(&exact.rgb, &fast.rgb, None), exact.rgb.len());
         }
     }
 }

@@ -411,7 +411,13 @@ fn env_maps(rows: &mut Vec<Row>, dir: &Path) -> Result<(std::path::PathBuf, std:
     let sun_path = dir.join("sun.exr");
     write_env(&sun_path, w, h, &rgb);
     let (sun, report) = envmap::load(&sun_path)?;
-    env_rows(rows, "env: sun of radiance 30 000", &format!("{w}×{h} EXR, {sun_texels} sun texels, loaded ({} texels sanitised)", report.total()), &sun, Some(1000.0));
+    env_rows(
+        rows,
+        "env: sun of radiance 30 000",
+        &format!("{w}×{h} EXR, {sun_texels} sun texels, loaded ({} texels sanitised)", report.total()),
+        &sun,
+        Some(1000.0),
+    );
 
     // NaN texels, all channels: every 37th texel, and a 24×12 block on the horizon behind the
     // camera (+Z), where the sphere's reflections look.
@@ -507,13 +513,25 @@ fn filter(rows: &mut Vec<Row>, dir: &Path, sun: &Path, nan: &Path) -> Result<()>
         let t = Instant::now();
         let tmp = dir.display().to_string();
         let stages = if extra.contains(&"all") { "appearance network → copy + residual over the rendered background" } else { "S1 → S2 → render" };
-        let what = format!("bottle.png {w}×{h} → 480×360 EXR frames `{}`, embedded networks, {stages}; frames read back", extra.join(" ").replace(&tmp, "$TMP"));
+        let what =
+            format!("bottle.png {w}×{h} → 480×360 EXR frames `{}`, embedded networks, {stages}; frames read back", extra.join(" ").replace(&tmp, "$TMP"));
         match clip(&nets, dir, &format!("clip{k}"), mask, extra) {
-            Ok((finite, frames, max)) => row(rows, format!("filter: {name}"), what, finite, format!("clean result: {frames} frames, largest value {max:.1} ({:.1} s); no ground truth", t.elapsed().as_secs_f64())),
+            Ok((finite, frames, max)) => row(
+                rows,
+                format!("filter: {name}"),
+                what,
+                finite,
+                format!("clean result: {frames} frames, largest value {max:.1} ({:.1} s); no ground truth", t.elapsed().as_secs_f64()),
+            ),
             Err(e) => {
                 let left = std::fs::read_dir(dir.join(format!("clip{k}")))?.count();
                 let written = if left == 0 { "nothing written".to_string() } else { format!("**{left} file(s) left behind**") };
-                rows.push(Row { case: format!("filter: {name}"), measured: what, finite: "no output".into(), error: format!("clear error, {written}: “{}”", e.replace(&tmp, "$TMP")) })
+                rows.push(Row {
+                    case: format!("filter: {name}"),
+                    measured: what,
+                    finite: "no output".into(),
+                    error: format!("clear error, {written}: “{}”", e.replace(&tmp, "$TMP")),
+                })
             }
         }
     }

@@ -32,7 +32,7 @@ fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
         ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
     ms.sort_by(f64::total_cmp);
-    Ok(if runs % 2 == 0 { (ms[runs / 2 - 1] + ms[runs / 2]) / 2.0 } else { ms[runs / 2] })
+    Ok(if runs.is_multiple_of(2) { (ms[runs / 2 - 1] + ms[runs / 2]) / 2.0 } else { ms[runs / 2] })
 }
 
 fn main() -> Result<()> {
@@ -88,10 +88,7 @@ fn main() -> Result<()> {
         if !as_json {
             println!("| {variant} | {load_s:.2} | {s1:.1} | {enc:.1} | {dec:.1} |");
         }
-        variants.insert(
-            variant.into(),
-            json!({ "load_s": load_s, "s1_ms": s1, "enc_ms": enc, "dec_ms": dec }),
-        );
+        variants.insert(variant.into(), json!({ "load_s": load_s, "s1_ms": s1, "enc_ms": enc, "dec_ms": dec }));
     }
     if as_json {
         let out = json!({

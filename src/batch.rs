@@ -46,12 +46,7 @@ pub fn parse_jobs(text: &str, name: &str) -> Result<Vec<JobLine>> {
             continue;
         }
         let fields: Vec<&str> = line.split('\t').collect();
-        ensure!(
-            fields.len() >= 4,
-            "{name}:{}: expected at least 4 tab-separated fields (input, mask, env, output), found {}",
-            k + 1,
-            fields.len()
-        );
+        ensure!(fields.len() >= 4, "{name}:{}: expected at least 4 tab-separated fields (input, mask, env, output), found {}", k + 1, fields.len());
         let mut argv: Vec<String> = vec!["tnvs".into(), fields[0].trim().into()];
         let (mask, env, out) = (fields[1].trim(), fields[2].trim(), fields[3].trim());
         if mask != "-" && !mask.is_empty() {
@@ -87,12 +82,8 @@ pub fn parse_jobs(text: &str, name: &str) -> Result<Vec<JobLine>> {
 /// (they describe the command line, not a job file).
 fn clap_reason(e: &clap::Error) -> String {
     let text = e.render().to_string();
-    let lines: Vec<&str> = text
-        .lines()
-        .map(str::trim)
-        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
-        .filter(|l| !l.is_empty())
-        .collect();
+    let lines: Vec<&str> =
+        text.lines().map(str::trim).take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information")).filter(|l| !l.is_empty()).collect();
     let joined = lines.join(" ");
     joined.strip_prefix("error: ").unwrap_or(&joined).to_string()
 }
@@ -101,7 +92,7 @@ fn clap_reason(e: &clap::Error) -> String {
 fn done(job: &ClipJob) -> bool {
     match &job.output {
         OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => p.exists(),
-        OutputSpec::Sequence { pattern, .. } => crate::encode::sequence::Pattern::parse(pattern).is_ok_and(|p| p.path(0).exists()),
+        OutputSpec::Sequence { pattern, .. } => crate::encode::pattern::Pattern::parse(pattern).is_ok_and(|p| p.path(0).exists()),
         OutputSpec::Stdout(_) => false,
     }
 }

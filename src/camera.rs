@@ -16,10 +16,7 @@ pub const ORBIT_RADIUS: f32 = 3.0;
 
 /// Checks a horizontal field of view (degrees), with the message a user of `--fov` needs.
 pub fn check_fov(fov_deg: f32) -> Result<()> {
-    ensure!(
-        fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 179.0,
-        "--fov: expected a horizontal field of view in (0, 179) degrees, got {fov_deg}"
-    );
+    ensure!(fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 179.0, "--fov: expected a horizontal field of view in (0, 179) degrees, got {fov_deg}");
     Ok(())
 }
 
@@ -65,14 +62,7 @@ impl Camera {
         let x = up.cross(z).normalize();
         ensure!(x.is_finite(), "camera: the up vector is parallel to the viewing direction");
         let y = z.cross(x);
-        Ok(Camera {
-            width,
-            height,
-            fov_deg,
-            eye,
-            to_world: Mat3::from_cols(x, y, z),
-            tan_half: (fov_deg.to_radians() * 0.5).tan(),
-        })
+        Ok(Camera { width, height, fov_deg, eye, to_world: Mat3::from_cols(x, y, z), tan_half: (fov_deg.to_radians() * 0.5).tan() })
     }
 
     /// `a_i`: the camera-space x of pixel column `i`'s ray before normalisation (z = −1).
@@ -82,8 +72,7 @@ impl Camera {
 
     /// `b_j`: the camera-space y of pixel row `j`'s ray before normalisation (z = −1).
     pub fn ndc_y(&self, j: usize) -> f32 {
-        -(2.0 * (j as f32 + 0.5) / self.height as f32 - 1.0) * self.tan_half * self.height as f32
-            / self.width as f32
+        -(2.0 * (j as f32 + 0.5) / self.height as f32 - 1.0) * self.tan_half * self.height as f32 / self.width as f32
     }
 
     /// Unit camera-space direction through the centre of pixel (i, j).

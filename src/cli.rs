@@ -233,17 +233,7 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
         };
         let math = if a.exact_math { MathMode::Exact } else { MathMode::Fast };
         let params = ShadeParams::new(a.ior, a.exposure)?.with_tir(tir).with_math(math);
-        Ok(ShadeConfig {
-            normals: a.normals,
-            env: a.env,
-            angle: a.angle,
-            fov: a.fov,
-            yaw: a.yaw,
-            params,
-            threads: a.threads,
-            output: a.output,
-            quiet: a.quiet,
-        })
+        Ok(ShadeConfig { normals: a.normals, env: a.env, angle: a.angle, fov: a.fov, yaw: a.yaw, params, threads: a.threads, output: a.output, quiet: a.quiet })
     }
 }
 
@@ -280,7 +270,9 @@ pub fn parse_range(flag: &str, s: &str, example: &str) -> Result<Vec<f32>> {
 /// Parses `--ior`: one value, a comma-separated list, or `START:END:STEP`.
 pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
     let v = if s.contains(',') {
-        s.split(',').map(|p| p.trim().parse::<f32>().map_err(|_| anyhow::anyhow!("--ior: expected numbers such as 1.3,1.5,1.7; got {s:?}"))).collect::<Result<Vec<_>>>()?
+        s.split(',')
+            .map(|p| p.trim().parse::<f32>().map_err(|_| anyhow::anyhow!("--ior: expected numbers such as 1.3,1.5,1.7; got {s:?}")))
+            .collect::<Result<Vec<_>>>()?
     } else {
         parse_range("--ior", s, "1.2:1.8:0.1")?
     };

@@ -9,8 +9,8 @@ use crate::encode::spec::OutputSpec;
 use crate::envmap::{self, EnvMap};
 use crate::infer::Networks;
 use crate::pipeline::{run_clip, Bounces, ClipConfig, FramePlan, Timings};
-use crate::scene::{auto_exposure, Scene};
 use crate::render::{ShadeParams, TirShading};
+use crate::scene::{auto_exposure, Scene};
 use anyhow::{bail, ensure, Context, Result};
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -47,9 +47,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
     type Error = anyhow::Error;
 
     fn try_from(a: &ClipArgs) -> Result<Self> {
-        let Some(input) = a.input.clone() else {
-            bail!("expected an input photo: tnvs IN --mask MASK --env ENV -o OUT (see tnvs --help)")
-        };
+        let Some(input) = a.input.clone() else { bail!("expected an input photo: tnvs IN --mask MASK --env ENV -o OUT (see tnvs --help)") };
         let Some(out) = &a.output else { bail!("{input}: expected an output, -o OUT (.gif, .mp4, frames/%03d.png, or - with --format)") };
         let output = OutputSpec::parse(out, a.format.as_deref())?;
         crate::camera::check_fov(a.fov)?;
@@ -130,6 +128,15 @@ fn read_stdin(what: &str) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
+/// A coverage value in [0, 1]; NaN (which `f32::clamp` would keep) is 0.
+fn unit(v: f32) -> f32 {
+    if v >= 0.0 {
+        v.min(1.0)
+    } else {
+        0.0
+    }
+}
+
 /// The photo and its mask as a [`Scene`]. `input` is a path or `-` (standard input); the mask
 /// is `mask`'s first channel (undoing the sRGB decoding of 8/16-bit files: a mask is data) or,
 /// without one, the photo's alpha. `--mask -` reads the mask from standard input, which works
@@ -138,18 +145,16 @@ fn read_stdin(what: &str) -> Result<Vec<u8>> {
 /// later (the crop, the exposure) computes with them.
 pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool) -> Result<Scene> {
     crate::fault::check(crate::fault::Stage::Decode, 0).with_context(|| format!("{input}: cannot decode"))?;
-    let photo = if input == "-" {
-        crate::decode::decode_linear_bytes(&read_stdin("-")?, "standard input")?
-    } else {
-        crate::decode::decode_linear(Path::new(input))?
-    };
+    let photo =
+        if input == "-" { crate::decode::decode_linear_bytes(&read_stdin("-")?, "standard input")? } else { crate::decode::decode_linear(Path::new(input))? };
     let (w, h) = (photo.width, photo.height);
     let mask_from_stdin = mask.is_some_and(|m| m.as_os_str() == "-");
     ensure!(
         !(mask_from_stdin && input == "-"),
         "--mask -: standard input already carries the photo (IN is -); expected a mask file, or no --mask to use the photo's alpha"
     );
-    let what = mask.map_or_else(|| format!("{input} (alpha)"), |p| if mask_from_stdin { "--mask - (standard input)".to_string() } else { p.display().to_string() });
+    let what =
+        mask.map_or_else(|| format!("{input} (alpha)"), |p| if mask_from_stdin { "--mask - (standard input)".to_string() } else { p.display().to_string() });
     let mut rgb: Vec<f32> = photo.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
     let replaced = crate::scene::sanitise_photo(&mut rgb);
     if replaced > 0 && !quiet {
@@ -164,12 +169,14 @@ pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool) -> Result<Scene
                 (crate::decode::decode_linear(path)?, crate::decode::is_exr(path)?)
             };
             ensure!((m.width, m.height) == (w, h), "{what}: the mask is {}×{} but {input} is {w}×{h}; expected the same size", m.width, m.height);
-            // `f32::clamp` keeps NaN: `max(0)` first maps it to 0.
-            m.rgba.chunks_exact(4).map(|p| if exr { p[0].max(0.0).min(1.0) } else { crate::colour::linear_to_srgb(p[0].max(0.0).min(1.0)) }).collect()
+            m.rgba.chunks_exact(4).map(|p| if exr { unit(p[0]) } else { crate::colour::linear_to_srgb(unit(p[0])) }).collect()
         }
         None => {
-            ensure!(photo.has_alpha, "{input}: no --mask given and the image has no alpha channel; expected a mask (--mask m.png) or an image with the object in its alpha");
-            photo.rgba.chunks_exact(4).map(|p| p[3].max(0.0).min(1.0)).collect::<Vec<f32>>()
+            ensure!(
+                photo.has_alpha,
+                "{input}: no --mask given and the image has no alpha channel; expected a mask (--mask m.png) or an image with the object in its alpha"
+            );
+            photo.rgba.chunks_exact(4).map(|p| unit(p[3])).collect::<Vec<f32>>()
         }
     };
     let window = CropWindow::from_mask(&mask, w, h, &what)?;

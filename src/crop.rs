@@ -7,9 +7,10 @@
 
 use anyhow::{bail, Result};
 
-/// Margin around the mask's bounding box, per side, as a fraction of its larger side
-/// (the dataset's [`crate::synth::dataset::CROP_MARGIN`]).
-pub const MARGIN: f32 = crate::synth::dataset::CROP_MARGIN;
+/// Margin around the mask's bounding box, per side, as a fraction of its larger side: one
+/// value for the networks' crop here and the training crops the dataset writer traces
+/// (`synth::dataset` takes it from here).
+pub const MARGIN: f32 = 0.08;
 
 /// A square window in frame pixels: `[x0, x0 + side) × [y0, y0 + side)`.
 #[derive(Debug, Clone, Copy, PartialEq)]

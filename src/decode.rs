@@ -24,9 +24,7 @@ const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
 /// Whether the file at `path` starts with the OpenEXR magic number.
 pub fn is_exr(path: &Path) -> Result<bool> {
     let mut magic = [0u8; 4];
-    let n = std::fs::File::open(path)
-        .and_then(|mut f| f.read(&mut magic))
-        .with_context(|| format!("{}: cannot open", path.display()))?;
+    let n = std::fs::File::open(path).and_then(|mut f| f.read(&mut magic)).with_context(|| format!("{}: cannot open", path.display()))?;
     Ok(n == 4 && magic == EXR_MAGIC)
 }
 
@@ -76,7 +74,11 @@ fn check_magic(head: &[u8], what: &str) -> Result<()> {
 }
 
 fn tempfile_dir() -> Result<std::path::PathBuf> {
-    let dir = std::env::temp_dir().join(format!("tnvs-{}-{}", std::process::id(), std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos())));
+    let dir = std::env::temp_dir().join(format!(
+        "tnvs-{}-{}",
+        std::process::id(),
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos())
+    ));
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create a temporary folder", dir.display()))?;
     Ok(dir)
 }
@@ -91,9 +93,7 @@ fn decode_with_limits<R: std::io::BufRead + std::io::Seek>(mut reader: image::Im
     limits.max_image_height = Some(side);
     limits.max_alloc = Some(4 << 30);
     reader.limits(limits);
-    let img = reader
-        .decode()
-        .with_context(|| format!("{what}: could not decode the image (corrupt, truncated or larger than {side}×{side}?)"))?;
+    let img = reader.decode().with_context(|| format!("{what}: could not decode the image (corrupt, truncated or larger than {side}×{side}?)"))?;
     Ok(from_dynamic(img))
 }
 
@@ -102,10 +102,7 @@ fn from_dynamic(img: DynamicImage) -> LinearImage {
     let has_alpha = img.color().has_alpha();
     let rgba: Vec<f32> = match &img {
         DynamicImage::ImageRgb32F(_) | DynamicImage::ImageRgba32F(_) => img.to_rgba32f().into_raw(),
-        DynamicImage::ImageLuma16(_)
-        | DynamicImage::ImageLumaA16(_)
-        | DynamicImage::ImageRgb16(_)
-        | DynamicImage::ImageRgba16(_) => img
+        DynamicImage::ImageLuma16(_) | DynamicImage::ImageLumaA16(_) | DynamicImage::ImageRgb16(_) | DynamicImage::ImageRgba16(_) => img
             .to_rgba16()
             .into_raw()
             .chunks_exact(4)
@@ -116,11 +113,7 @@ fn from_dynamic(img: DynamicImage) -> LinearImage {
             .collect(),
         _ => {
             let lut = crate::colour::srgb8_table();
-            img.to_rgba8()
-                .into_raw()
-                .chunks_exact(4)
-                .flat_map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize], p[3] as f32 / 255.0])
-                .collect()
+            img.to_rgba8().into_raw().chunks_exact(4).flat_map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize], p[3] as f32 / 255.0]).collect()
         }
     };
     LinearImage { width, height, rgba, has_alpha }

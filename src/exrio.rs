@@ -48,18 +48,12 @@ impl Planes {
 pub fn read(path: &Path) -> Result<Planes> {
     // Opened here first so a missing file reads "cannot open: <the OS's reason>" once.
     std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let meta = exr::meta::MetaData::read_from_file(path, false)
-        .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+    let meta = exr::meta::MetaData::read_from_file(path, false).with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
     for h in meta.headers.iter() {
         let (w, hh) = (h.layer_size.width(), h.layer_size.height());
-        ensure!(
-            w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS),
-            "{}: declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit",
-            path.display()
-        );
+        ensure!(w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS), "{}: declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit", path.display());
     }
-    let image = read_all_flat_layers_from_file(path)
-        .with_context(|| format!("{}: could not decode the OpenEXR pixels", path.display()))?;
+    let image = read_all_flat_layers_from_file(path).with_context(|| format!("{}: could not decode the OpenEXR pixels", path.display()))?;
     let mut size: Option<(usize, usize, String)> = None;
     let mut planes = BTreeMap::new();
     for layer in image.layer_data {
@@ -103,18 +97,11 @@ pub fn write_as(path: &Path, width: usize, height: usize, channels: &[(&str, &[f
         .iter()
         .map(|(name, data)| {
             ensure!(data.len() == width * height, "channel {name}: {} values for a {width}×{height} image", data.len());
-            let samples = if half {
-                FlatSamples::F16(data.iter().map(|&v| exr::prelude::f16::from_f32(v)).collect())
-            } else {
-                FlatSamples::F32(data.to_vec())
-            };
+            let samples = if half { FlatSamples::F16(data.iter().map(|&v| exr::prelude::f16::from_f32(v)).collect()) } else { FlatSamples::F32(data.to_vec()) };
             Ok(AnyChannel::new(*name, samples))
         })
         .collect::<Result<_>>()?;
     let encoding = Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
     let layer = Layer::new((width, height), LayerAttributes::default(), encoding, AnyChannels::sort(SmallVec::from_vec(list)));
-    Image::from_layer(layer)
-        .write()
-        .to_file(path)
-        .with_context(|| format!("{}: could not write OpenEXR", path.display()))
+    Image::from_layer(layer).write().to_file(path).with_context(|| format!("{}: could not write OpenEXR", path.display()))
 }

@@ -76,8 +76,7 @@ impl NormalMaps {
             ensure!(data.len() == self.width * self.height, "layer {name}: size does not match the normal maps");
             ch.push((name, data));
         }
-        write_atomically(path, |tmp| exrio::write(tmp, self.width, self.height, &ch))
-            .with_context(|| format!("writing normal maps {}", path.display()))
+        write_atomically(path, |tmp| exrio::write(tmp, self.width, self.height, &ch)).with_context(|| format!("writing normal maps {}", path.display()))
     }
 }
 

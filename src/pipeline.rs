@@ -26,7 +26,7 @@
 
 use crate::camera::Camera;
 use crate::crop::CropWindow;
-use crate::encode::clip::{ClipFrame, FrameSink};
+use crate::encode::frame::{ClipFrame, FrameSink};
 use crate::envmap::EnvMap;
 use crate::fault::{self, Stage};
 use crate::infer::Networks;
@@ -249,7 +249,14 @@ fn joined<T>(handle: std::io::Result<std::thread::ScopedJoinHandle<'_, Result<T>
 /// Runs the clip: S1 once, S2 per distinct angle, the rendering layer per frame, every frame
 /// into `sink` in order; `progress(k)` after frame k is encoded. `finish`es the sink on
 /// success (an error drops it, which removes its temporary output).
-pub fn run_clip(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipConfig, mut sink: Box<dyn FrameSink>, progress: &(dyn Fn(usize) + Sync)) -> Result<Timings> {
+pub fn run_clip(
+    scene: &Scene,
+    envs: &[EnvMap],
+    nets: &Networks,
+    cfg: &ClipConfig,
+    mut sink: Box<dyn FrameSink>,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Timings> {
     let t0 = Instant::now();
     let all = cfg.bounces == Bounces::All;
     let (window, mask, photo) = output_geometry(scene, cfg.width, cfg.height, all);

@@ -111,7 +111,9 @@ pub fn auto_exposure(scene: &Scene, env: &EnvMap, fov: f32, photo: &str, env_nam
     }
     // Both inputs are sanitised when read (finite, non-negative), so the sums are too.
     if photo_sum <= 0.0 {
-        let note = format!("{photo}: the background around the object is black, so the environment is shown at its own brightness (exposure 1); give --exposure to choose");
+        let note = format!(
+            "{photo}: the background around the object is black, so the environment is shown at its own brightness (exposure 1); give --exposure to choose"
+        );
         return Ok((1.0, Some(note)));
     }
     if map_sum <= 0.0 {
@@ -220,8 +222,7 @@ pub fn output_geometry(scene: &Scene, width: usize, height: usize, with_photo: b
         side: w.side * s,
     };
     let mut mask = vec![0.0; width * height];
-    let planes: Vec<Vec<f32>> =
-        if with_photo { (0..3).map(|c| scene.rgb.iter().skip(c).step_by(3).copied().collect()).collect() } else { Vec::new() };
+    let planes: Vec<Vec<f32>> = if with_photo { (0..3).map(|c| scene.rgb.iter().skip(c).step_by(3).copied().collect()).collect() } else { Vec::new() };
     let mut photo = vec![0.0; if with_photo { 3 * width * height } else { 0 }];
     for y in 0..height {
         for x in 0..width {

@@ -114,9 +114,8 @@ fn pure_rust_gif_with_many_colours_is_close() {
     let (w, h) = (40, 30);
     let mut sink = open_sink_with(&OutputSpec::Gif(out.clone()), w, h, 10.0, &Encoders::without_ffmpeg()).unwrap();
     // A smooth gradient: every 8-bit value of red, so more than 256 colours over the clip.
-    let frames: Vec<Vec<f32>> = (0..3)
-        .map(|k| (0..w * h).flat_map(|i| [(i % w) as f32 / w as f32, (i / w) as f32 / h as f32, k as f32 / 3.0]).collect())
-        .collect();
+    let frames: Vec<Vec<f32>> =
+        (0..3).map(|k| (0..w * h).flat_map(|i| [(i % w) as f32 / w as f32, (i / w) as f32 / h as f32, k as f32 / 3.0]).collect()).collect();
     for f in &frames {
         sink.push(&ClipFrame::new(w, h, f)).unwrap();
     }
@@ -133,7 +132,8 @@ fn pure_rust_gif_with_many_colours_is_close() {
         for by in (0..h).step_by(5) {
             for bx in (0..w).step_by(5) {
                 for c in 0..3 {
-                    let at = |v: &[u8]| (by..by + 5).flat_map(|y| (bx..bx + 5).map(move |x| (y, x))).map(|(y, x)| v[3 * (y * w + x) + c] as f64).sum::<f64>() / 25.0;
+                    let at =
+                        |v: &[u8]| (by..by + 5).flat_map(|y| (bx..bx + 5).map(move |x| (y, x))).map(|(y, x)| v[3 * (y * w + x) + c] as f64).sum::<f64>() / 25.0;
                     worst_block = worst_block.max((at(&want) - at(g)).abs());
                 }
             }
@@ -311,9 +311,7 @@ fn mp4_pads_an_odd_size_to_even() {
 fn fake_ffmpeg(dir: &Path, body: &str) -> PathBuf {
     use std::os::unix::fs::PermissionsExt;
     let path = dir.join("fake-ffmpeg");
-    let script = format!(
-        "#!/bin/sh\ncase \"$*\" in *-encoders*) echo ' V....D libx264  libx264 H.264'; exit 0;; esac\n{body}\n"
-    );
+    let script = format!("#!/bin/sh\ncase \"$*\" in *-encoders*) echo ' V....D libx264  libx264 H.264'; exit 0;; esac\n{body}\n");
     std::fs::write(&path, script).unwrap();
     std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
     path

@@ -309,13 +309,13 @@ fn bounces_all_is_the_photo_at_its_view_and_needs_the_appearance_network() {
     let win = tnvs::crop::CropWindow::from_mask(&m, w, h, "mask").unwrap();
     let close = |a: f32, b: f32| (a - b).abs() <= 2e-3 * b.abs().max(1e-2);
     let (mut on_object, mut around) = (0, 0);
-    for k in 0..w * h {
+    for (k, &mk) in m.iter().enumerate() {
         for c in 0..3 {
             let (got, rendered) = (all[0].rgba[4 * k + c], two[0].rgba[4 * k + c]);
-            if m[k] > 0.999 {
+            if mk > 0.999 {
                 assert!(close(got, p.rgba[4 * k + c]), "pixel {k}: {got} is not the photo's {}", p.rgba[4 * k + c]);
                 on_object += 1;
-            } else if m[k] < 0.001 {
+            } else if mk < 0.001 {
                 assert!(close(got, rendered), "pixel {k}: {got} is not the environment's {rendered}");
                 around += 1;
             }
@@ -337,7 +337,11 @@ fn bounces_all_is_the_photo_at_its_view_and_needs_the_appearance_network() {
         std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("models/int8w").join(f), models.join(f)).unwrap();
     }
     let out = dir.path().join("noapp.gif");
-    fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "all", "--models", s(&models), "--angles", "3"], &["appearance.onnx", "--bounces 2"], &out);
+    fails(
+        &[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "all", "--models", s(&models), "--angles", "3"],
+        &["appearance.onnx", "--bounces 2"],
+        &out,
+    );
 }
 
 #[test]

@@ -58,34 +58,17 @@ struct Reference {
 fn read_reference(dir: &Path) -> Result<Reference> {
     let rdir = dir.join("reference");
     let index_path = rdir.join("index.json");
-    let index: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(&index_path)
-            .with_context(|| format!("reading {}", index_path.display()))?,
-    )
-    .with_context(|| format!("parsing {}", index_path.display()))?;
+    let index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&index_path).with_context(|| format!("reading {}", index_path.display()))?)
+        .with_context(|| format!("parsing {}", index_path.display()))?;
     let read = |key: &str| -> Result<Vec<f32>> {
-        let shape: Vec<usize> = serde_json::from_value(index[key].clone())
-            .with_context(|| format!("{}: `{key}` is not a shape", index_path.display()))?;
+        let shape: Vec<usize> = serde_json::from_value(index[key].clone()).with_context(|| format!("{}: `{key}` is not a shape", index_path.display()))?;
         let path = rdir.join(format!("{key}.f32"));
         let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-        anyhow::ensure!(
-            bytes.len() == 4 * shape.iter().product::<usize>(),
-            "{}: {} bytes, expected shape {shape:?} of f32",
-            path.display(),
-            bytes.len()
-        );
+        anyhow::ensure!(bytes.len() == 4 * shape.iter().product::<usize>(), "{}: {} bytes, expected shape {shape:?} of f32", path.display(), bytes.len());
         Ok(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
     };
-    let dtheta_deg = index["dtheta_deg"]
-        .as_f64()
-        .with_context(|| format!("{}: no number `dtheta_deg`", index_path.display()))?
-        as f32;
-    Ok(Reference {
-        dtheta_deg,
-        s1_normals: read("s1_normals")?,
-        dec_normals: read("dec_normals")?,
-        dec_mask: read("dec_mask")?,
-    })
+    let dtheta_deg = index["dtheta_deg"].as_f64().with_context(|| format!("{}: no number `dtheta_deg`", index_path.display()))? as f32;
+    Ok(Reference { dtheta_deg, s1_normals: read("s1_normals")?, dec_normals: read("dec_normals")?, dec_mask: read("dec_mask")? })
 }
 
 /// Outputs of one variant on the fixed inputs.
@@ -114,8 +97,7 @@ fn max_unit_error(normals: &[f32], mask: &[f32]) -> f32 {
     let mut worst = 0.0f32;
     for p in (0..plane).filter(|&p| mask[p] > 0.5) {
         for map in 0..2 {
-            let n: f32 =
-                (0..3).map(|c| normals[(3 * map + c) * plane + p].powi(2)).sum::<f32>().sqrt();
+            let n: f32 = (0..3).map(|c| normals[(3 * map + c) * plane + p].powi(2)).sum::<f32>().sqrt();
             worst = worst.max((n - 1.0).abs());
         }
     }
@@ -135,16 +117,10 @@ fn diffs(out: &Outputs, reference: &Reference) -> [f32; 3] {
 fn f32_graphs_match_pytorch() {
     let Some(dir) = models_or_skip("f32_graphs_match_pytorch") else { return };
     let reference = read_reference(&dir).unwrap_or_else(|e| panic!("{e:#}"));
-    let out =
-        run_fixed(f32_networks(&dir), reference.dtheta_deg).unwrap_or_else(|e| panic!("{e:#}"));
+    let out = run_fixed(f32_networks(&dir), reference.dtheta_deg).unwrap_or_else(|e| panic!("{e:#}"));
     let [s1, dec_n, dec_m] = diffs(&out, &reference);
-    eprintln!(
-        "f32 vs PyTorch ({}): max |Δ| S1 normals {s1:.2e}, S2 normals {dec_n:.2e}, S2 mask {dec_m:.2e} (Δθ = {}°)",
-        dir.display(),
-        reference.dtheta_deg
-    );
-    for (what, d) in [("S1 normals", s1), ("S2 decoder normals", dec_n), ("S2 decoder mask", dec_m)]
-    {
+    eprintln!("f32 vs PyTorch ({}): max |Δ| S1 normals {s1:.2e}, S2 normals {dec_n:.2e}, S2 mask {dec_m:.2e} (Δθ = {}°)", dir.display(), reference.dtheta_deg);
+    for (what, d) in [("S1 normals", s1), ("S2 decoder normals", dec_n), ("S2 decoder mask", dec_m)] {
         assert!(d <= F32_TOL, "{what}: max abs difference to PyTorch {d:.3e} > {F32_TOL:.0e}");
     }
 }
@@ -171,24 +147,16 @@ fn quantized_graphs_stay_sane() {
             }
             Err(e) => panic!("{e:#}"),
         };
-        let out =
-            run_fixed(&nets, reference.dtheta_deg).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
+        let out = run_fixed(&nets, reference.dtheta_deg).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
         let [s1, dec_n, dec_m] = diffs(&out, &reference);
         eprintln!("{variant} vs f32 PyTorch: max |Δ| S1 normals {s1:.3e}, S2 normals {dec_n:.3e}, S2 mask {dec_m:.3e}");
-        for (what, v) in [
-            ("S1 normals", &out.s1_normals),
-            ("S2 normals", &out.dec_normals),
-            ("S2 mask", &out.dec_mask),
-        ] {
+        for (what, v) in [("S1 normals", &out.s1_normals), ("S2 normals", &out.dec_normals), ("S2 mask", &out.dec_mask)] {
             assert!(v.iter().all(|x| x.is_finite()), "{variant}: {what} has non-finite values");
         }
         if variant == "int8w" {
             for (what, n) in [("S1", &out.s1_normals), ("S2", &out.dec_normals)] {
                 let e = max_unit_error(n, &mask);
-                assert!(
-                    e <= 1e-3,
-                    "{variant}: {what} normals are not unit on the mask (max ||n| − 1| = {e:.3e})"
-                );
+                assert!(e <= 1e-3, "{variant}: {what} normals are not unit on the mask (max ||n| − 1| = {e:.3e})");
             }
         }
     }
@@ -203,22 +171,19 @@ fn quantized_graphs_stay_sane() {
 fn appearance_graph_matches_pytorch() {
     let Some(dir) = models_or_skip("appearance_graph_matches_pytorch") else { return };
     let rdir = dir.join("reference");
-    let index: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(rdir.join("index.json")).unwrap()).unwrap();
+    let index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(rdir.join("index.json")).unwrap()).unwrap();
     assert!(
         index.get("app_residual").is_some() && dir.join("f32/appearance.onnx").exists(),
         "{}: no appearance graph or reference (export.py writes both)",
         dir.display()
     );
     let bytes = std::fs::read(rdir.join("app_residual.f32")).unwrap();
-    let want: Vec<f32> =
-        bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let want: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
     let dtheta = index["dtheta_deg"].as_f64().unwrap() as f32;
     let input = fixed_inputs();
     let n = SIZE * SIZE;
     let bg: Vec<f32> = input.image.iter().map(|v| 0.5 * v + 0.1).collect();
-    let copy: Vec<f32> =
-        (0..3 * n).map(|k| input.mask[k % n] * input.image[k] + (1.0 - input.mask[k % n]) * bg[k]).collect();
+    let copy: Vec<f32> = (0..3 * n).map(|k| input.mask[k % n] * input.image[k] + (1.0 - input.mask[k % n]) * bg[k]).collect();
     let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     assert!(scale > 1e-4, "the reference residual is zero: nothing would be compared");
     let image_max = copy.iter().fold(0.0f32, |m, v| m.max(v.abs()));

@@ -66,7 +66,8 @@ fn case(stage: &str, frame: usize, clip: &Clip, out: Out) -> Option<String> {
     let err = String::from_utf8_lossy(&o.stderr);
     let what = format!("{stage}@{frame}, {} frames, {out:?}", clip.frames);
     // A failed write is the disk's error (ENOSPC), the others say what was injected.
-    let expected = if stage == "write" { "No space left on device (os error 28)".to_string() } else { format!("injected failure (TNVS_FAULT): {stage} at frame {frame}") };
+    let expected =
+        if stage == "write" { "No space left on device (os error 28)".to_string() } else { format!("injected failure (TNVS_FAULT): {stage} at frame {frame}") };
     if took >= LIMIT || o.status.code().is_none() {
         return Some(format!("{what}: did not end within {LIMIT:?} (hang); stderr: {err}"));
     }
@@ -129,7 +130,8 @@ fn a_failed_write_at_any_frame_ends_the_run_cleanly_and_says_so_once() {
     let dir = tempfile::tempdir().unwrap();
     let (photo, mask, _) = scene(dir.path());
     let pattern = dir.path().join("%03d.png");
-    let o = tnvs().args([s(&photo), "--mask", s(&mask), "-o", s(&pattern), "--angles", "0:2:1"]).env(tnvs::fault::VAR, "write@1").timeout(LIMIT).output().unwrap();
+    let o =
+        tnvs().args([s(&photo), "--mask", s(&mask), "-o", s(&pattern), "--angles", "0:2:1"]).env(tnvs::fault::VAR, "write@1").timeout(LIMIT).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert_eq!(err.matches("os error 28").count(), 1, "{err}");
@@ -143,7 +145,7 @@ fn exr_photo(dir: &Path, poison: f32) -> PathBuf {
     let img = image::open(&photo).unwrap().to_rgb32f();
     let a = image::open(&alpha).unwrap().to_rgba8();
     let (w, h) = (img.width() as usize, img.height() as usize);
-    let mut planes = vec![Vec::with_capacity(w * h); 4];
+    let mut planes: Vec<Vec<f32>> = (0..4).map(|_| Vec::with_capacity(w * h)).collect();
     for (k, (p, q)) in img.pixels().zip(a.pixels()).enumerate() {
         for c in 0..3 {
             planes[c].push(if k == 2 * w + 2 { poison } else { p[c] });
@@ -236,7 +238,8 @@ fn standard_output_errors_end_the_run_full_disk_fails_and_a_closed_pipe_is_quiet
     // /dev/full: every write fails with ENOSPC.
     if Path::new("/dev/full").exists() {
         let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
-        let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("tnvs")).args(base).stdout(full).stderr(std::process::Stdio::piped()).spawn().unwrap();
+        let mut child =
+            std::process::Command::new(assert_cmd::cargo::cargo_bin("tnvs")).args(base).stdout(full).stderr(std::process::Stdio::piped()).spawn().unwrap();
         let status = wait_limited(&mut child, "-o - > /dev/full");
         let mut err = String::new();
         std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
@@ -278,7 +281,9 @@ fn a_killed_runs_temporaries_are_removed_by_the_next_run_into_that_folder() {
         .args([s(&photo), "--mask", s(&mask), "-o", s(&out), "--angles", "1", "--ior", "1:4.90234375:0.00390625", "--size", "640x480", "--quiet"])
         .spawn()
         .unwrap();
-    let hidden = |d: &Path| -> Vec<PathBuf> { std::fs::read_dir(d).unwrap().map(|e| e.unwrap().path()).filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(".long.gif.tnvs-")).collect() };
+    let hidden = |d: &Path| -> Vec<PathBuf> {
+        std::fs::read_dir(d).unwrap().map(|e| e.unwrap().path()).filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(".long.gif.tnvs-")).collect()
+    };
     let t = Instant::now();
     while hidden(dir.path()).is_empty() {
         assert!(t.elapsed() < LIMIT && child.try_wait().unwrap().is_none(), "no temporary appeared while the clip ran");

@@ -160,11 +160,7 @@ fn golden_set_reproduces() {
         let err_ok = frame.err.iter().zip(&planes[3]).all(|(&a, &b)| a as f32 == b);
         if e > tol || !err_ok {
             let out = write_diff_images(name, cam.width, cam.height, &frame.rgb, &expected);
-            panic!(
-                "{name}: max relative error {e:e} at pixel {} (tolerance {tol:e}); M_err equal: {err_ok}; diff images in {}",
-                at / 3,
-                out.display()
-            );
+            panic!("{name}: max relative error {e:e} at pixel {} (tolerance {tol:e}); M_err equal: {err_ok}; diff images in {}", at / 3, out.display());
         }
         // The reference agrees with the golden too: the golden is not just the kernel's output.
         let mut refr = Frame::new(cam.width, cam.height);
@@ -277,11 +273,7 @@ fn coverage_blends_object_and_background_linearly() {
     let mut half = full.clone();
     half.mask.iter_mut().for_each(|m| *m = 0.25);
     let p = exact(1.4723);
-    let (a, b, c) = (
-        render_with(&full, &cam, &env, p, 1),
-        render_with(&NormalMaps::background(w, h), &cam, &env, p, 1),
-        render_with(&half, &cam, &env, p, 1),
-    );
+    let (a, b, c) = (render_with(&full, &cam, &env, p, 1), render_with(&NormalMaps::background(w, h), &cam, &env, p, 1), render_with(&half, &cam, &env, p, 1));
     for k in 0..w * h * 3 {
         let want = 0.25 * a.rgb[k] + 0.75 * b.rgb[k];
         assert!((c.rgb[k] - want).abs() <= 1e-5 * want.max(1.0), "{k}");

@@ -240,7 +240,9 @@ fn dataset_splits_by_shape_and_by_map_and_resumes() {
     }
     assert!(objects.iter().any(|o| o["split"] == "test") && objects.iter().any(|o| o["split"] == "train"));
     // Test shapes never appear in training.
-    let shapes = |split: &str| objects.iter().filter(|o| o["split"] == split).map(|o| o["shape"].as_str().unwrap().to_string()).collect::<std::collections::HashSet<_>>();
+    let shapes = |split: &str| {
+        objects.iter().filter(|o| o["split"] == split).map(|o| o["shape"].as_str().unwrap().to_string()).collect::<std::collections::HashSet<_>>()
+    };
     assert!(shapes("test").is_disjoint(&shapes("train")));
 
     // Resume: a finished object is skipped (its files are not rewritten), a missing one redone.

@@ -86,8 +86,7 @@ impl TempFile {
             drop(set);
             bail!("{}: already exists; tnvs does not overwrite it", target.display());
         }
-        std::fs::rename(&self.path, target)
-            .with_context(|| format!("moving the finished file into place at {}", target.display()))?;
+        std::fs::rename(&self.path, target).with_context(|| format!("moving the finished file into place at {}", target.display()))?;
         set.remove(&self.path);
         drop(set);
         std::mem::forget(self);
@@ -118,12 +117,7 @@ pub fn remove_all_temporaries() {
 /// Fails naming the folder when `target`'s folder does not exist.
 pub fn check_folder(target: &Path) -> Result<()> {
     if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
-        anyhow::ensure!(
-            dir.is_dir(),
-            "{}: cannot write there: folder {} does not exist",
-            target.display(),
-            dir.display()
-        );
+        anyhow::ensure!(dir.is_dir(), "{}: cannot write there: folder {} does not exist", target.display(), dir.display());
     }
     Ok(())
 }
@@ -148,7 +142,11 @@ fn host() -> &'static str {
     HOST.get_or_init(|| {
         let raw = hostname().unwrap_or_default();
         let clean: String = raw.chars().take(32).map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
-        if clean.is_empty() { "localhost".to_string() } else { clean }
+        if clean.is_empty() {
+            "localhost".to_string()
+        } else {
+            clean
+        }
     })
 }
 

@@ -1,7 +1,5 @@
-//! Clip output: frames go one by one into a [`FrameSink`] opened for an [`OutputSpec`].
-//! A [`ClipFrame`] is a borrowed view of one rendered frame (linear RGB, f32, interleaved;
-//! exposure already applied); EXR sequences keep it linear, every 8-bit output (GIF, MP4,
-//! PNG) gets `sRGB_OETF(clamp(x))` (DESIGN §2 "Colour").
+//! Clip output: frames go one by one into a [`FrameSink`] (`frame.rs`) opened here for an
+//! [`OutputSpec`].
 //!
 //! Which encoder serves which output ([`Encoders`]): with ffmpeg on PATH, GIF (palettegen /
 //! paletteuse) and MP4 (H.264, yuv420p) go through ffmpeg; without it GIF is written in pure
@@ -9,71 +7,13 @@
 //! always pure Rust. Nothing appears at the output until [`FrameSink::finish`] succeeds;
 //! dropping a sink unfinished deletes everything it wrote.
 
+use super::frame::FrameSink;
 use super::output::{Output, Stream};
 use super::spec::{Format, OutputSpec};
 use super::{ffmpeg, gif, sequence};
-use crate::render::Frame;
 use anyhow::{bail, ensure, Result};
 use std::io::BufWriter;
 use std::path::PathBuf;
-
-/// One frame of a clip, borrowed from the renderer.
-#[derive(Debug, Clone, Copy)]
-pub struct ClipFrame<'a> {
-    pub width: usize,
-    pub height: usize,
-    /// Linear RGB, interleaved, row 0 at the top: `width · height · 3` values.
-    pub rgb: &'a [f32],
-    /// `M_err` (1 = total internal reflection), written as the `err.Y` layer of EXR frames.
-    pub err: Option<&'a [u8]>,
-}
-
-impl<'a> ClipFrame<'a> {
-    pub fn new(width: usize, height: usize, rgb: &'a [f32]) -> ClipFrame<'a> {
-        ClipFrame { width, height, rgb, err: None }
-    }
-
-    /// 8-bit sRGB, interleaved RGB, into `out` (resized), so a sink reuses one buffer.
-    pub fn srgb8_into(&self, out: &mut Vec<u8>) {
-        out.clear();
-        out.extend(self.rgb.iter().map(|&v| crate::colour::linear_to_srgb8(v)));
-    }
-
-    /// 8-bit sRGB, interleaved RGB.
-    pub fn srgb8(&self) -> Vec<u8> {
-        let mut v = Vec::with_capacity(self.rgb.len());
-        self.srgb8_into(&mut v);
-        v
-    }
-
-    /// Fails unless the frame is `width × height` with buffers of matching lengths.
-    pub fn check(&self, width: usize, height: usize, target: &str) -> Result<()> {
-        ensure!(
-            (self.width, self.height) == (width, height),
-            "{target}: frame is {}×{}, but the clip was opened at {width}×{height}; expected every frame at one size",
-            self.width,
-            self.height
-        );
-        ensure!(self.rgb.len() == width * height * 3, "{target}: frame holds {} RGB values, expected {}", self.rgb.len(), width * height * 3);
-        if let Some(err) = self.err {
-            ensure!(err.len() == width * height, "{target}: frame mask holds {} values, expected {}", err.len(), width * height);
-        }
-        Ok(())
-    }
-}
-
-impl<'a> From<&'a Frame> for ClipFrame<'a> {
-    fn from(f: &'a Frame) -> ClipFrame<'a> {
-        ClipFrame { width: f.width, height: f.height, rgb: &f.rgb, err: Some(&f.err) }
-    }
-}
-
-/// A clip encoder. Frames arrive in order; `finish` completes the output and moves it into
-/// place. Dropping a sink without `finish` (an error upstream, a panic) removes its files.
-pub trait FrameSink: Send {
-    fn push(&mut self, frame: &ClipFrame<'_>) -> Result<()>;
-    fn finish(self: Box<Self>) -> Result<()>;
-}
 
 /// The encoders available to [`open_sink_with`].
 #[derive(Debug, Clone, Default)]

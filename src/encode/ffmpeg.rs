@@ -15,7 +15,7 @@
 //!   (paletteuse) reads the spool at `finish`, so memory stays flat however long the clip.
 
 use super::atomic::TempFile;
-use super::clip::{ClipFrame, FrameSink};
+use super::frame::{ClipFrame, FrameSink};
 use super::output::{Output, Stream};
 use super::spool::Spool;
 use anyhow::{anyhow, bail, Context, Result};
@@ -39,13 +39,7 @@ pub fn locate() -> Option<PathBuf> {
 }
 
 fn runs(path: &Path) -> bool {
-    std::process::Command::new(path)
-        .arg("-version")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
+    std::process::Command::new(path).arg("-version").stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok_and(|s| s.success())
 }
 
 /// H.264 encoders in order of preference; hardware ones are left out because their
@@ -63,11 +57,7 @@ pub fn h264_encoder(ffmpeg: &Path) -> Result<&'static str> {
     let text = String::from_utf8_lossy(&out.stdout);
     let have: Vec<&str> = text.lines().filter_map(|l| l.split_whitespace().nth(1)).collect();
     H264_ENCODERS.into_iter().find(|e| have.contains(e)).with_context(|| {
-        format!(
-            "{} has no usable H.264 encoder (looked for {}); install an ffmpeg built with libx264",
-            ffmpeg.display(),
-            H264_ENCODERS.join(", ")
-        )
+        format!("{} has no usable H.264 encoder (looked for {}); install an ffmpeg built with libx264", ffmpeg.display(), H264_ENCODERS.join(", "))
     })
 }
 

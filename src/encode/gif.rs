@@ -9,7 +9,7 @@
 //! are mapped to it with Floyd–Steinberg dithering (as ffmpeg's paletteuse dithers with
 //! sierra2_4a), since rendered backgrounds are smooth gradients that would otherwise band.
 
-use super::clip::{ClipFrame, FrameSink};
+use super::frame::{ClipFrame, FrameSink};
 use super::output::Output;
 use super::spool::Spool;
 use anyhow::{ensure, Context, Result};
@@ -111,7 +111,11 @@ impl Nearest {
             let c = [p[0] & !3 | 2, p[1] & !3 | 2, p[2] & !3 | 2];
             let (best, _) = self.rgb.chunks_exact(3).enumerate().fold((0, i32::MAX), |(bi, bd), (i, e)| {
                 let d: i32 = (0..3).map(|j| (e[j] as i32 - c[j] as i32).pow(2)).sum();
-                if d < bd { (i, d) } else { (bi, bd) }
+                if d < bd {
+                    (i, d)
+                } else {
+                    (bi, bd)
+                }
             });
             self.cache[key] = best as u16;
         }
@@ -232,10 +236,7 @@ pub struct GifSink {
 impl GifSink {
     pub fn new(output: Output, width: usize, height: usize, fps: f32) -> Result<GifSink> {
         let name = output.name();
-        ensure!(
-            width <= u16::MAX as usize && height <= u16::MAX as usize,
-            "{name}: a GIF is at most 65535×65535 pixels, got {width}×{height}"
-        );
+        ensure!(width <= u16::MAX as usize && height <= u16::MAX as usize, "{name}: a GIF is at most 65535×65535 pixels, got {width}×{height}");
         let spool = Spool::create(output.temp_file("rgb")?, width * height * 3)?;
         Ok(GifSink { output, spool, sampler: Sampler::new(), width, height, fps, buf: Vec::new() })
     }
@@ -323,11 +324,8 @@ mod tests {
         let pal = p.rgb();
         let mut idx = Vec::new();
         p.indices_into(&rgb, &mut idx);
-        let errs: Vec<i32> = rgb
-            .chunks_exact(3)
-            .zip(&idx)
-            .map(|(c, &k)| (0..3).map(|j| (c[j] as i32 - pal[3 * k as usize + j] as i32).abs()).max().unwrap())
-            .collect();
+        let errs: Vec<i32> =
+            rgb.chunks_exact(3).zip(&idx).map(|(c, &k)| (0..3).map(|j| (c[j] as i32 - pal[3 * k as usize + j] as i32).abs()).max().unwrap()).collect();
         let worst = *errs.iter().max().unwrap();
         let mean = errs.iter().sum::<i32>() as f64 / errs.len() as f64;
         // 4096 colours in 256 entries: a perfect 16×16 grid would be off by up to 8.

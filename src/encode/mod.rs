@@ -9,14 +9,17 @@
 pub mod atomic;
 pub mod clip;
 pub mod ffmpeg;
+pub mod frame;
 pub mod gif;
 pub mod interrupt;
 pub mod output;
+pub mod pattern;
 pub mod sequence;
 pub mod spec;
 pub mod spool;
 pub mod still;
 
-pub use clip::{open_sink, open_sink_with, open_stream_sink, ClipFrame, Encoders, FrameSink};
+pub use clip::{open_sink, open_sink_with, open_stream_sink, Encoders};
+pub use frame::{ClipFrame, FrameSink};
 pub use output::{is_stdout_closed, StdoutClosed};
 pub use spec::{Format, OutputSpec, SequenceKind};

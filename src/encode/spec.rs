@@ -57,10 +57,16 @@ pub enum OutputSpec {
     Gif(PathBuf),
     Mp4(PathBuf),
     /// `pattern` holds exactly one `%d` or `%0Nd` in its file name; frames are numbered from 0.
-    Sequence { pattern: String, kind: SequenceKind },
+    Sequence {
+        pattern: String,
+        kind: SequenceKind,
+    },
     /// One frame to one `.png` or `.exr` file (a clip of one view: `-o view.png --angles 5`);
     /// the job refuses it for several frames.
-    Still { path: PathBuf, kind: SequenceKind },
+    Still {
+        path: PathBuf,
+        kind: SequenceKind,
+    },
     Stdout(Format),
 }
 
@@ -86,11 +92,13 @@ impl OutputSpec {
         let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
         let spec = match (ext.as_deref(), out.contains('%')) {
             (Some(e @ ("png" | "exr")), true) => {
-                crate::encode::sequence::Pattern::parse(out)?;
+                crate::encode::pattern::Pattern::parse(out)?;
                 let kind = if e == "png" { SequenceKind::Png } else { SequenceKind::Exr };
                 OutputSpec::Sequence { pattern: out.to_string(), kind }
             }
-            (Some(e @ ("png" | "exr")), false) => OutputSpec::Still { path: path.to_path_buf(), kind: if e == "png" { SequenceKind::Png } else { SequenceKind::Exr } },
+            (Some(e @ ("png" | "exr")), false) => {
+                OutputSpec::Still { path: path.to_path_buf(), kind: if e == "png" { SequenceKind::Png } else { SequenceKind::Exr } }
+            }
             (Some("gif"), _) => OutputSpec::Gif(path.to_path_buf()),
             (Some("mp4"), _) => OutputSpec::Mp4(path.to_path_buf()),
             (Some(e), _) => bail!("{out}: unknown output extension .{e}; {ACCEPTED}"),
@@ -113,7 +121,11 @@ impl OutputSpec {
     pub fn check_frames(&self, frames: usize) -> Result<()> {
         if let OutputSpec::Still { path, .. } = self {
             let p = path.display().to_string();
-            let pattern = path.with_file_name(format!("{}_%03d.{}", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default(), path.extension().map(|s| s.to_string_lossy()).unwrap_or_default()));
+            let pattern = path.with_file_name(format!(
+                "{}_%03d.{}",
+                path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default(),
+                path.extension().map(|s| s.to_string_lossy()).unwrap_or_default()
+            ));
             ensure!(
                 frames == 1,
                 "{p}: one file holds one frame, but the clip has {frames}; expected one view (such as --angles 5), or a frame pattern such as {}",
@@ -140,12 +152,7 @@ impl OutputSpec {
             OutputSpec::Stdout(_) => return Ok(()),
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            ensure!(
-                dir.is_dir(),
-                "{}: output folder {} does not exist (tnvs does not create folders)",
-                path.display(),
-                dir.display()
-            );
+            ensure!(dir.is_dir(), "{}: output folder {} does not exist (tnvs does not create folders)", path.display(), dir.display());
         }
         Ok(())
     }

@@ -28,7 +28,8 @@ pub fn load(path: &Path) -> Result<(EnvMap, Sanitized)> {
 /// the output's size rather than the file's. Other formats are decoded whole, then reduced.
 pub fn load_for_footprint(path: &Path, footprint_rad: f32) -> Result<(EnvMap, Sanitized)> {
     if is_exr(path).context("reading environment map")? {
-        let meta = exr::meta::MetaData::read_from_file(path, false).with_context(|| format!("reading environment map: {}: not a readable OpenEXR file", path.display()))?;
+        let meta = exr::meta::MetaData::read_from_file(path, false)
+            .with_context(|| format!("reading environment map: {}: not a readable OpenEXR file", path.display()))?;
         let width = meta.headers.iter().map(|h| h.layer_size.width()).max().unwrap_or(0);
         let skip = EnvMap::levels_finer_than(width, footprint_rad);
         if skip > 0 {

@@ -90,14 +90,7 @@ impl EnvLevel {
         let y0 = if yi > 0 { yi } else { 0 };
         let y1 = if yi + 1 < h { yi + 1 } else { h - 1 };
         let (r0, r1) = (y0 * w, y1 * w);
-        Taps {
-            i00: (r0 + x0) as u32,
-            i01: (r0 + x1) as u32,
-            i10: (r1 + x0) as u32,
-            i11: (r1 + x1) as u32,
-            fx: x - xf,
-            fy: y - yf,
-        }
+        Taps { i00: (r0 + x0) as u32, i01: (r0 + x1) as u32, i10: (r1 + x0) as u32, i11: (r1 + x1) as u32, fx: x - xf, fy: y - yf }
     }
 
     /// The bilinear blend of the four texels `t` names.
@@ -157,8 +150,7 @@ struct Survey {
 
 impl Survey {
     fn add(&mut self, p: [f32; 3]) {
-        for c in 0..3 {
-            let s = p[c];
+        for (c, &s) in p.iter().enumerate() {
             self.report.nan += s.is_nan() as usize;
             self.report.pos_inf += (s == f32::INFINITY) as usize;
             self.report.negative += (s < 0.0) as usize;
@@ -411,9 +403,7 @@ mod tests {
     fn the_seam_is_continuous() {
         // Either side of −Z (u = 0 ≡ 1) the bilinear value of a smooth map agrees.
         let w = 64;
-        let rgb: Vec<f32> = (0..32)
-            .flat_map(|_| (0..w).flat_map(move |x| [((x as f32 + 0.5) / w as f32 * TAU).cos(); 3]))
-            .collect();
+        let rgb: Vec<f32> = (0..32).flat_map(|_| (0..w).flat_map(move |x| [((x as f32 + 0.5) / w as f32 * TAU).cos(); 3])).collect();
         let m = EnvMap::from_rgb(w, 32, &rgb).unwrap().0;
         let eps = 1e-4;
         let a = m.lookup(0, Vec3::new(eps, 0.1, -1.0));

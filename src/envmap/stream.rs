@@ -112,9 +112,9 @@ fn for_each_row(path: &Path, lay: &Layout, mut each: impl FnMut(&[f32]) -> Resul
             }
             Ok(())
         })
-        .or_else(|e| match (e, failure.take()) {
-            (exr::error::Error::Aborted, Some(f)) => Err(f),
-            (e, _) => Err(anyhow::Error::new(e).context(format!("{}: could not decode the OpenEXR pixels", path.display()))),
+        .map_err(|e| match (e, failure.take()) {
+            (exr::error::Error::Aborted, Some(f)) => f,
+            (e, _) => anyhow::Error::new(e).context(format!("{}: could not decode the OpenEXR pixels", path.display())),
         })?;
     ensure!(next_y == lay.height, "{}: the OpenEXR file holds {next_y} complete rows of {}; expected all of them", path.display(), lay.height);
     Ok(())

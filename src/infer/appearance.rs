@@ -27,11 +27,7 @@ pub(crate) const BACKGROUND: Io = Io { name: "bg", shape: &[1, 3, S, S] };
 /// What to add to `copy`, linear RGB, 3 planes.
 pub(crate) const RESIDUAL: Io = Io { name: "residual", shape: &[1, 3, S, S] };
 
-pub(crate) const APPEARANCE: GraphSpec = GraphSpec {
-    file: "appearance.onnx",
-    inputs: &[COPY, BACKGROUND, MASK, DTHETA],
-    outputs: &[RESIDUAL],
-};
+pub(crate) const APPEARANCE: GraphSpec = GraphSpec { file: "appearance.onnx", inputs: &[COPY, BACKGROUND, MASK, DTHETA], outputs: &[RESIDUAL] };
 
 /// The appearance graph's bytes and, once asked for, its plan.
 pub(crate) struct LazyAppearance {
@@ -72,10 +68,7 @@ impl LazyAppearance {
             ));
         };
         self.plan
-            .get_or_init(|| {
-                graphs::load(&APPEARANCE, bytes, self.executor.as_ref())
-                    .map_err(|e| format!("loading {}: {e:#}", self.origin))
-            })
+            .get_or_init(|| graphs::load(&APPEARANCE, bytes, self.executor.as_ref()).map_err(|e| format!("loading {}: {e:#}", self.origin)))
             .as_ref()
             .map_err(|e| anyhow!("{e}"))
     }

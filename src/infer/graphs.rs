@@ -63,15 +63,10 @@ pub(crate) const SKIPS: [Io; 5] = [
     Io { name: "skip4", shape: &[1, 128, S / 16, S / 16] },
 ];
 
-pub(crate) const S1: GraphSpec =
-    GraphSpec { file: "s1.onnx", inputs: &[IMAGE, MASK], outputs: &[NORMALS] };
-pub(crate) const ENCODER: GraphSpec =
-    GraphSpec { file: "s2_encoder.onnx", inputs: &[NORMALS, MASK], outputs: &SKIPS };
-pub(crate) const DECODER: GraphSpec = GraphSpec {
-    file: "s2_decoder.onnx",
-    inputs: &[SKIPS[0], SKIPS[1], SKIPS[2], SKIPS[3], SKIPS[4], DTHETA],
-    outputs: &[NORMALS, MASK],
-};
+pub(crate) const S1: GraphSpec = GraphSpec { file: "s1.onnx", inputs: &[IMAGE, MASK], outputs: &[NORMALS] };
+pub(crate) const ENCODER: GraphSpec = GraphSpec { file: "s2_encoder.onnx", inputs: &[NORMALS, MASK], outputs: &SKIPS };
+pub(crate) const DECODER: GraphSpec =
+    GraphSpec { file: "s2_decoder.onnx", inputs: &[SKIPS[0], SKIPS[1], SKIPS[2], SKIPS[3], SKIPS[4], DTHETA], outputs: &[NORMALS, MASK] };
 
 fn list(ios: &[Io]) -> String {
     ios.iter().map(|io| io.to_string()).collect::<Vec<_>>().join(", ")
@@ -79,15 +74,9 @@ fn list(ios: &[Io]) -> String {
 
 /// Parses, checks, optimizes and plans one graph. Errors name the graph (`spec.file`); the
 /// caller adds where the bytes came from.
-pub(crate) fn load(
-    spec: &GraphSpec,
-    bytes: &[u8],
-    executor: Option<&multithread::Executor>,
-) -> Result<Plan> {
+pub(crate) fn load(spec: &GraphSpec, bytes: &[u8], executor: Option<&multithread::Executor>) -> Result<Plan> {
     let mut reader = bytes;
-    let mut model = tract_onnx::onnx()
-        .model_for_read(&mut reader)
-        .with_context(|| format!("{}: not a readable ONNX graph", spec.file))?;
+    let mut model = tract_onnx::onnx().model_for_read(&mut reader).with_context(|| format!("{}: not a readable ONNX graph", spec.file))?;
     check_names(spec, &model)?;
 
     // The declared input types must agree with the contract (a symbolic or unknown dimension,
@@ -97,23 +86,14 @@ pub(crate) fn load(
     for (ix, io) in spec.inputs.iter().enumerate() {
         let declared = model.input_fact(ix)?;
         if !agrees(declared, io) {
-            bail!(
-                "{}: input `{}` is declared as {}, expected {io}",
-                spec.file,
-                io.name,
-                declared.format_dt_shape()
-            );
+            bail!("{}: input `{}` is declared as {}, expected {io}", spec.file, io.name, declared.format_dt_shape());
         }
         model.set_input_fact(ix, InferenceFact::dt_shape(f32::datum_type(), io.shape))?;
     }
 
-    let typed = model.into_typed().with_context(|| {
-        format!("{}: tract could not type the graph (an operator it does not support?)", spec.file)
-    })?;
+    let typed = model.into_typed().with_context(|| format!("{}: tract could not type the graph (an operator it does not support?)", spec.file))?;
     check_output_facts(spec, &typed)?;
-    let optimized = typed
-        .into_optimized()
-        .with_context(|| format!("{}: tract could not optimize the graph", spec.file))?;
+    let optimized = typed.into_optimized().with_context(|| format!("{}: tract could not optimize the graph", spec.file))?;
     let plan = match executor {
         Some(executor) => {
             let options = RunOptions { executor: Some(executor.clone()), ..RunOptions::default() };
@@ -129,41 +109,22 @@ pub(crate) fn load(
 fn agrees(declared: &InferenceFact, io: &Io) -> bool {
     let dt = declared.datum_type.concretize().is_none_or(|dt| dt == f32::datum_type());
     let rank = declared.shape.is_open() || declared.shape.dims().count() == io.shape.len();
-    let dims = declared.shape.dims().zip(io.shape).all(|(dim, &want)| {
-        dim.concretize().and_then(|d| d.as_i64()).is_none_or(|d| d == want as i64)
-    });
+    let dims = declared.shape.dims().zip(io.shape).all(|(dim, &want)| dim.concretize().and_then(|d| d.as_i64()).is_none_or(|d| d == want as i64));
     dt && rank && dims
 }
 
 /// Input and output names, in order: inputs are fed and outputs read by position.
 fn check_names(spec: &GraphSpec, model: &InferenceModel) -> Result<()> {
-    let inputs: Vec<String> =
-        model.input_outlets()?.iter().map(|o| model.node(o.node).name.clone()).collect();
-    let outputs: Vec<String> = model
-        .output_outlets()?
-        .iter()
-        .map(|o| {
-            model
-                .outlet_label(*o)
-                .map(str::to_owned)
-                .unwrap_or_else(|| model.node(o.node).name.clone())
-        })
-        .collect();
+    let inputs: Vec<String> = model.input_outlets()?.iter().map(|o| model.node(o.node).name.clone()).collect();
+    let outputs: Vec<String> =
+        model.output_outlets()?.iter().map(|o| model.outlet_label(*o).map(str::to_owned).unwrap_or_else(|| model.node(o.node).name.clone())).collect();
     let want_in: Vec<&str> = spec.inputs.iter().map(|io| io.name).collect();
     let want_out: Vec<&str> = spec.outputs.iter().map(|io| io.name).collect();
     if inputs != want_in {
-        bail!(
-            "{}: graph inputs are {inputs:?}, expected {} (in this order)",
-            spec.file,
-            list(spec.inputs)
-        );
+        bail!("{}: graph inputs are {inputs:?}, expected {} (in this order)", spec.file, list(spec.inputs));
     }
     if outputs != want_out {
-        bail!(
-            "{}: graph outputs are {outputs:?}, expected {} (in this order)",
-            spec.file,
-            list(spec.outputs)
-        );
+        bail!("{}: graph outputs are {outputs:?}, expected {} (in this order)", spec.file, list(spec.outputs));
     }
     Ok(())
 }

@@ -83,21 +83,11 @@ impl Networks {
     }
 
     /// Loads the three graphs from ONNX bytes with the given options.
-    pub fn from_bytes_with(
-        s1: &[u8],
-        enc: &[u8],
-        dec: &[u8],
-        options: &Options,
-    ) -> Result<Networks> {
+    pub fn from_bytes_with(s1: &[u8], enc: &[u8], dec: &[u8], options: &Options) -> Result<Networks> {
         ensure!(options.threads >= 1, "threads: must be at least 1, got 0");
         // One pool for the three plans, so stages that run S1 and S2 at the same time share its
         // threads instead of each bringing its own and oversubscribing two cores.
-        let executor = (options.threads > 1).then(|| {
-            tract_onnx::prelude::multithread::Executor::multithread_with_name(
-                options.threads,
-                "tnvs-infer",
-            )
-        });
+        let executor = (options.threads > 1).then(|| tract_onnx::prelude::multithread::Executor::multithread_with_name(options.threads, "tnvs-infer"));
         let load = |spec: &GraphSpec, bytes: &[u8]| graphs::load(spec, bytes, executor.as_ref());
         let app = Arc::new(LazyAppearance::new(None, "these networks".into(), None));
         Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)?, app, executor })
@@ -124,14 +114,11 @@ impl Networks {
     pub fn from_dir_with(dir: &Path, options: &Options) -> Result<Networks> {
         let read = |name: &str| {
             let path = dir.join(name);
-            std::fs::read(&path).with_context(|| {
-                format!("reading {}: a model folder holds {}", path.display(), FILES.join(", "))
-            })
+            std::fs::read(&path).with_context(|| format!("reading {}: a model folder holds {}", path.display(), FILES.join(", ")))
         };
         let [s1, enc, dec] = FILES.map(read);
         let (s1, enc, dec) = (s1?, enc?, dec?);
-        let mut nets = Self::from_bytes_with(&s1, &enc, &dec, options)
-            .with_context(|| format!("loading the networks in {}", dir.display()))?;
+        let mut nets = Self::from_bytes_with(&s1, &enc, &dec, options).with_context(|| format!("loading the networks in {}", dir.display()))?;
         let app = dir.join(APPEARANCE.file);
         let origin = format!("the networks in {}", dir.display());
         if app.exists() {
@@ -166,25 +153,18 @@ impl Networks {
 
     /// The view-independent half of S2: source normals (`6·S·S`) and mask (`S·S`) → features.
     pub fn s2_encode(&self, normals: &[f32], mask: &[f32]) -> Result<S2Features> {
-        let out = run(
-            &self.enc,
-            &ENCODER,
-            &[tensor(&ENCODER, &NORMALS, normals)?, tensor(&ENCODER, &MASK, mask)?],
-        )?;
-        let skips: [TValue; 5] =
-            out.into_iter().collect::<Vec<_>>().try_into().map_err(|v: Vec<TValue>| {
-                anyhow::anyhow!("{}: gave {} outputs, expected 5", ENCODER.file, v.len())
-            })?;
+        let out = run(&self.enc, &ENCODER, &[tensor(&ENCODER, &NORMALS, normals)?, tensor(&ENCODER, &MASK, mask)?])?;
+        let skips: [TValue; 5] = out
+            .into_iter()
+            .collect::<Vec<_>>()
+            .try_into()
+            .map_err(|v: Vec<TValue>| anyhow::anyhow!("{}: gave {} outputs, expected 5", ENCODER.file, v.len()))?;
         Ok(S2Features { skips })
     }
 
     /// The per-angle half of S2: features and `Δθ` (degrees, target − source) → the target
     /// view's `tN1`, `tN2` (`6·S·S`) and coverage mask (`S·S`, in [0, 1]).
-    pub fn s2_decode(
-        &self,
-        features: &S2Features,
-        dtheta_deg: f32,
-    ) -> Result<(Vec<f32>, Vec<f32>)> {
+    pub fn s2_decode(&self, features: &S2Features, dtheta_deg: f32) -> Result<(Vec<f32>, Vec<f32>)> {
         check_angle(&DECODER, dtheta_deg)?;
         let mut inputs: Vec<TValue> = features.skips.to_vec();
         inputs.push(tensor(&DECODER, &DTHETA, &[dtheta_deg])?);
@@ -201,12 +181,7 @@ impl Networks {
         check_angle(&APPEARANCE, dtheta_deg)?;
         let plan = self.app.plan()?;
         let spec = &APPEARANCE;
-        let inputs = [
-            tensor(spec, &COPY, copy)?,
-            tensor(spec, &BACKGROUND, bg)?,
-            tensor(spec, &MASK, mask)?,
-            tensor(spec, &DTHETA, &[dtheta_deg])?,
-        ];
+        let inputs = [tensor(spec, &COPY, copy)?, tensor(spec, &BACKGROUND, bg)?, tensor(spec, &MASK, mask)?, tensor(spec, &DTHETA, &[dtheta_deg])?];
         let out = run(plan, spec, &inputs)?;
         to_vec(spec, &RESIDUAL, &out[0])
     }
@@ -214,57 +189,25 @@ impl Networks {
 
 /// The `dtheta` input of `spec` must be a finite angle (a NaN would run and give NaN normals).
 fn check_angle(spec: &GraphSpec, dtheta_deg: f32) -> Result<()> {
-    ensure!(
-        dtheta_deg.is_finite(),
-        "{} input `dtheta`: expected a finite angle in degrees, got {dtheta_deg}",
-        spec.file
-    );
+    ensure!(dtheta_deg.is_finite(), "{} input `dtheta`: expected a finite angle in degrees, got {dtheta_deg}", spec.file);
     Ok(())
 }
 
 /// A batch-1 tensor of the contract shape from a planar slice, refusing a wrong length.
 fn tensor(spec: &GraphSpec, io: &Io, data: &[f32]) -> Result<TValue> {
-    ensure!(
-        data.len() == io.len(),
-        "{} input `{}`: expected {} values ({:?} planar f32), got {}",
-        spec.file,
-        io.name,
-        io.len(),
-        io.shape,
-        data.len()
-    );
+    ensure!(data.len() == io.len(), "{} input `{}`: expected {} values ({:?} planar f32), got {}", spec.file, io.name, io.len(), io.shape, data.len());
     Ok(Tensor::from_shape(io.shape, data)?.into())
 }
 
 fn run(plan: &Plan, spec: &GraphSpec, inputs: &[TValue]) -> Result<TVec<TValue>> {
-    let out = plan
-        .run(inputs.iter().cloned().collect())
-        .with_context(|| format!("running {}", spec.file))?;
-    ensure!(
-        out.len() == spec.outputs.len(),
-        "{}: gave {} outputs, expected {}",
-        spec.file,
-        out.len(),
-        spec.outputs.len()
-    );
+    let out = plan.run(inputs.iter().cloned().collect()).with_context(|| format!("running {}", spec.file))?;
+    ensure!(out.len() == spec.outputs.len(), "{}: gave {} outputs, expected {}", spec.file, out.len(), spec.outputs.len());
     Ok(out)
 }
 
 fn to_vec(spec: &GraphSpec, io: &Io, value: &TValue) -> Result<Vec<f32>> {
-    let view = value
-        .try_as_plain_ram()
-        .with_context(|| format!("{}: reading output `{}`", spec.file, io.name))?;
-    let data = view
-        .as_slice::<f32>()
-        .with_context(|| format!("{}: output `{}` is not f32", spec.file, io.name))?;
-    ensure!(
-        data.len() == io.len(),
-        "{}: output `{}` has {} values, expected {} ({:?})",
-        spec.file,
-        io.name,
-        data.len(),
-        io.len(),
-        io.shape
-    );
+    let view = value.try_as_plain_ram().with_context(|| format!("{}: reading output `{}`", spec.file, io.name))?;
+    let data = view.as_slice::<f32>().with_context(|| format!("{}: output `{}` is not f32", spec.file, io.name))?;
+    ensure!(data.len() == io.len(), "{}: output `{}` has {} values, expected {} ({:?})", spec.file, io.name, data.len(), io.len(), io.shape);
     Ok(data.to_vec())
 }

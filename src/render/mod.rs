@@ -160,12 +160,7 @@ fn check_sizes(inp: &RenderInputs, frame: &Frame) -> Result<()> {
         frame.height
     );
     let len = n.width * n.height;
-    ensure!(
-        n.n1.iter().chain(&n.n2).all(|p| p.len() == len) && n.mask.len() == len,
-        "normal maps: planes do not hold {}×{} values",
-        n.width,
-        n.height
-    );
+    ensure!(n.n1.iter().chain(&n.n2).all(|p| p.len() == len) && n.mask.len() == len, "normal maps: planes do not hold {}×{} values", n.width, n.height);
     ensure!(frame.rgb.len() == len * 3 && frame.err.len() == len, "frame buffers do not match its size");
     Ok(())
 }
@@ -201,10 +196,7 @@ pub fn render_with_kernel(inp: &RenderInputs, frame: &mut Frame, threads: usize,
         // The calling thread is one of the workers: one spawn fewer per frame.
         for k in 1..threads.min(tiles) {
             let work = &work;
-            std::thread::Builder::new()
-                .name(format!("render-{k}"))
-                .spawn_scoped(s, work)
-                .expect("spawning a render thread");
+            std::thread::Builder::new().name(format!("render-{k}")).spawn_scoped(s, work).expect("spawning a render thread");
         }
         work();
     });

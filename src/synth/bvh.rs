@@ -246,16 +246,16 @@ fn collapse(bin: &[Node2], b: usize, out: &mut Vec<Node4>) -> u32 {
 fn build(nodes: &mut Vec<Node2>, order: &mut [u32], first: usize, count: usize, bounds: &[(Vec3, Vec3)], centroids: &[Vec3]) -> usize {
     let idx = nodes.len();
     let slice = &order[first..first + count];
-    let (lo, hi) = slice.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &t| {
-        (lo.min(bounds[t as usize].0), hi.max(bounds[t as usize].1))
-    });
+    let (lo, hi) = slice
+        .iter()
+        .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &t| (lo.min(bounds[t as usize].0), hi.max(bounds[t as usize].1)));
     nodes.push(Node2 { lo, hi, first_or_right: first as u32, count: count as u32 });
     if count <= LEAF_MAX {
         return idx;
     }
-    let (clo, chi) = slice.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &t| {
-        (lo.min(centroids[t as usize]), hi.max(centroids[t as usize]))
-    });
+    let (clo, chi) = slice
+        .iter()
+        .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &t| (lo.min(centroids[t as usize]), hi.max(centroids[t as usize])));
     let ext = chi - clo;
     let bin_of = |t: u32, axis: usize| (((centroids[t as usize][axis] - clo[axis]) / ext[axis] * BINS as f32) as usize).min(BINS - 1);
     // Cost of splitting after bin k of an axis: area-weighted counts on both sides; the

@@ -265,7 +265,15 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
         }
         let [tr, tg, tb] = planes_of(&v.twobounce);
         let mut ch: Vec<(&str, &[f32])> = crate::normals::CHANNELS.iter().copied().zip(v.normals.planes()).collect();
-        ch.extend([("R", &r[..]), ("G", &g[..]), ("B", &b[..]), ("twobounce.R", &tr[..]), ("twobounce.G", &tg[..]), ("twobounce.B", &tb[..]), ("tir.Y", &v.tir[..])]);
+        ch.extend([
+            ("R", &r[..]),
+            ("G", &g[..]),
+            ("B", &b[..]),
+            ("twobounce.R", &tr[..]),
+            ("twobounce.G", &tg[..]),
+            ("twobounce.B", &tb[..]),
+            ("tir.Y", &v.tir[..]),
+        ]);
         let path = dir.join(view_file(theta));
         write_atomically(&path, |tmp| crate::exrio::write_as(tmp, win.width, win.height, &ch, exr::prelude::Compression::ZIP16, true))?;
     }
@@ -319,8 +327,9 @@ pub const CROPS_FILE: &str = "crops.f16";
 /// each view's camera space, zero off the object; coverage).
 pub const CROP_CHANNELS: [&str; 10] = ["R", "G", "B", "N1.X", "N1.Y", "N1.Z", "N2.X", "N2.Y", "N2.Z", "mask.Y"];
 
-/// Margin around the object's bounding box, as a fraction of its larger side, on each side.
-pub const CROP_MARGIN: f32 = 0.08;
+/// Margin around the object's bounding box, as a fraction of its larger side, on each side:
+/// the runtime crop's ([`crate::crop::MARGIN`]), so training and inference see one window.
+pub const CROP_MARGIN: f32 = crate::crop::MARGIN;
 
 /// One square window for all views of an object: the bounding box of the union of its masks
 /// (found on a half-resolution hit map), plus [`CROP_MARGIN`], sampled at `c`×`c`. One window

@@ -99,7 +99,15 @@ impl SubShape {
 
 fn li_shape(rng: &mut Rng) -> Mesh {
     let r = rng.below(16);
-    let count = if r < 1 { 1 } else if r < 5 { 2 } else if r < 12 { 3 } else { 4 };
+    let count = if r < 1 {
+        1
+    } else if r < 5 {
+        2
+    } else if r < 12 {
+        3
+    } else {
+        4
+    };
     let subs: Vec<SubShape> = (0..count)
         .map(|_| {
             let kind = rng.below(3);
@@ -263,10 +271,13 @@ mod tests {
 
     /// Signed volume by the divergence theorem: positive for outward-facing triangles.
     fn volume(m: &Mesh) -> f32 {
-        m.triangles.iter().map(|t| {
-            let [a, b, c] = t.map(|i| m.positions[i as usize]);
-            a.dot(b.cross(c)) / 6.0
-        }).sum()
+        m.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| m.positions[i as usize]);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum()
     }
 
     #[test]
@@ -281,11 +292,15 @@ mod tests {
                 assert!((r - 1.0).abs() < 1e-4, "{name}:{seed} radius {r}");
                 assert!(m.normals.iter().all(|n| (n.length() - 1.0).abs() < 1e-3), "{name}:{seed} normals");
                 // Vertex normals agree with the faces they belong to.
-                let agree = m.triangles.iter().filter(|t| {
-                    let [a, b, c] = t.map(|i| m.positions[i as usize]);
-                    let n: Vec3 = t.iter().map(|&i| m.normals[i as usize]).sum();
-                    (b - a).cross(c - a).dot(n) > 0.0
-                }).count();
+                let agree = m
+                    .triangles
+                    .iter()
+                    .filter(|t| {
+                        let [a, b, c] = t.map(|i| m.positions[i as usize]);
+                        let n: Vec3 = t.iter().map(|&i| m.normals[i as usize]).sum();
+                        (b - a).cross(c - a).dot(n) > 0.0
+                    })
+                    .count();
                 assert!(agree as f32 > 0.99 * m.triangles.len() as f32, "{name}:{seed}: {agree} of {}", m.triangles.len());
             }
         }

@@ -107,7 +107,8 @@ fn parse_off(text: &str) -> Result<Mesh> {
     let mut tokens = text.lines().map(|l| l.split('#').next().unwrap_or("")).flat_map(str::split_whitespace);
     let head = tokens.next().context("empty file")?;
     ensure!(head.ends_with("OFF"), "expected the OFF header, got {head:?}");
-    let mut next = |what: &str| -> Result<f64> { tokens.next().with_context(|| format!("file ends before {what}"))?.parse().with_context(|| format!("bad {what}")) };
+    let mut next =
+        |what: &str| -> Result<f64> { tokens.next().with_context(|| format!("file ends before {what}"))?.parse().with_context(|| format!("bad {what}")) };
     let (nv, nf) = (next("the vertex count")? as usize, next("the face count")? as usize);
     next("the edge count")?;
     ensure!(nv <= 50_000_000 && nf <= 50_000_000, "{nv} vertices, {nf} faces: larger than this reader accepts");
@@ -171,7 +172,9 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
         match w.as_slice() {
             ["format", f, ..] => format = f,
             ["element", name, n] => elements.push((name.to_string(), n.parse().context("bad element count")?, Vec::new())),
-            ["property", "list", c, i, name] => elements.last_mut().context("property before element")?.2.push(Prop::List(c.to_string(), i.to_string(), name.to_string())),
+            ["property", "list", c, i, name] => {
+                elements.last_mut().context("property before element")?.2.push(Prop::List(c.to_string(), i.to_string(), name.to_string()))
+            }
             ["property", t, name] => elements.last_mut().context("property before element")?.2.push(Prop::Scalar(t.to_string(), name.to_string())),
             _ => {}
         }
@@ -251,10 +254,17 @@ mod tests {
     #[test]
     fn reads_obj_off_and_ply_in_every_encoding() {
         let dir = tempfile::tempdir().unwrap();
-        let obj: String = TETRA.iter().map(|v| format!("v {} {} {}\n", v[0], v[1], v[2])).chain(FACES.iter().map(|f| format!("f {}/1 {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1))).collect();
+        let obj: String = TETRA
+            .iter()
+            .map(|v| format!("v {} {} {}\n", v[0], v[1], v[2]))
+            .chain(FACES.iter().map(|f| format!("f {}/1 {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1)))
+            .collect();
         std::fs::write(dir.path().join("t.obj"), obj).unwrap();
         check(&read_mesh(&dir.path().join("t.obj")).unwrap());
-        let off: String = std::iter::once("OFF\n4 4 6\n".to_string()).chain(TETRA.iter().map(|v| format!("{} {} {}\n", v[0], v[1], v[2]))).chain(FACES.iter().map(|f| format!("3 {} {} {}\n", f[0], f[1], f[2]))).collect();
+        let off: String = std::iter::once("OFF\n4 4 6\n".to_string())
+            .chain(TETRA.iter().map(|v| format!("{} {} {}\n", v[0], v[1], v[2])))
+            .chain(FACES.iter().map(|f| format!("3 {} {} {}\n", f[0], f[1], f[2])))
+            .collect();
         std::fs::write(dir.path().join("t.off"), off).unwrap();
         check(&read_mesh(&dir.path().join("t.off")).unwrap());
         for format in ["ascii", "binary_little_endian", "binary_big_endian"] {
@@ -305,7 +315,11 @@ mod tests {
         let e = format!("{:#}", read_mesh(&p).unwrap_err());
         assert!(e.contains("bad_index.obj") && e.contains("out of range"), "{e}");
         let p = dir.path().join("truncated.ply");
-        std::fs::write(&p, "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00").unwrap();
+        std::fs::write(
+            &p,
+            "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00",
+        )
+        .unwrap();
         let e = format!("{:#}", read_mesh(&p).unwrap_err());
         assert!(e.contains("truncated.ply") && e.contains("ends early"), "{e}");
         let e = format!("{:#}", read_mesh(&dir.path().join("x.stl")).unwrap_err());

@@ -6,14 +6,14 @@
 //! view with all layers ([`view`]); the random shapes, glassware, meshes, BVH and the dataset
 //! writer are still to come.
 
+pub mod bvh;
+pub mod dataset;
+pub mod families;
+pub mod mesh;
+pub mod meshio;
+pub mod rng;
 pub mod shape;
+pub mod spec;
+pub mod tets;
 pub mod trace;
 pub mod view;
-pub mod bvh;
-pub mod mesh;
-pub mod tets;
-pub mod rng;
-pub mod families;
-pub mod meshio;
-pub mod spec;
-pub mod dataset;

@@ -32,7 +32,13 @@ impl Shape for UnitSphere {
         let q = -b - b.signum() * disc.sqrt();
         let (t0, t1) = if q != 0.0 { (q, c / q) } else { (0.0, 0.0) };
         let (near, far) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
-        let t = if near > t_min { near } else if far > t_min { far } else { return None };
+        let t = if near > t_min {
+            near
+        } else if far > t_min {
+            far
+        } else {
+            return None;
+        };
         Some(Hit { t, normal: (o + t * d).normalize() })
     }
 }

@@ -36,9 +36,10 @@ impl ShapeSpec {
         Ok(match self {
             ShapeSpec::Sphere => Box::new(UnitSphere),
             ShapeSpec::Family { name, seed } => Box::new(MeshShape::new(family_mesh(name, *seed)?)),
-            ShapeSpec::File(p) => Box::new(MeshShape::new(read_mesh(p).with_context(|| {
-                format!("--shape: expected sphere, <family>:<seed> with family one of {}, or a mesh file", FAMILIES.join(", "))
-            })?)),
+            ShapeSpec::File(p) => Box::new(MeshShape::new(
+                read_mesh(p)
+                    .with_context(|| format!("--shape: expected sphere, <family>:<seed> with family one of {}, or a mesh file", FAMILIES.join(", ")))?,
+            )),
         })
     }
 }

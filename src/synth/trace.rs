@@ -52,7 +52,19 @@ pub fn radiance_known(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &Tra
 }
 
 #[allow(clippy::too_many_arguments)]
-fn trace(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, inside: bool, depth: u32, weight: f32, p: &TraceParams, out: &mut [f32; 3], rays: &mut u32, known: Known) {
+fn trace(
+    shape: &dyn Shape,
+    env: &EnvMap,
+    o: Vec3,
+    d: Vec3,
+    inside: bool,
+    depth: u32,
+    weight: f32,
+    p: &TraceParams,
+    out: &mut [f32; 3],
+    rays: &mut u32,
+    known: Known,
+) {
     *rays += 1;
     let hit = match known.first.unwrap_or_else(|| shape.intersect(o, d, EPS)) {
         Some(hit) if depth < p.max_depth => hit,

@@ -13,8 +13,8 @@
 //!   background exactly as the rendering layer blends, so that running the rendering layer on
 //!   this file's own `N1`/`N2`/`mask` reproduces it.
 
-use super::shape::Shape;
 use super::shape::Hit;
+use super::shape::Shape;
 use super::trace::{radiance, radiance_known, two_bounce_known, Known, TraceParams};
 use crate::camera::Camera;
 use crate::envmap::EnvMap;
@@ -89,7 +89,16 @@ pub fn render_view_sampled(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: 
 
 /// [`render_view_sampled`] over a window of the frame (see [`Window`]).
 #[allow(clippy::too_many_arguments)]
-pub fn render_window(shape: &dyn Shape, camera: &Camera, win: &Window, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize, everywhere: bool) -> ViewLayers {
+pub fn render_window(
+    shape: &dyn Shape,
+    camera: &Camera,
+    win: &Window,
+    env: &EnvMap,
+    p: &TraceParams,
+    spp: usize,
+    threads: usize,
+    everywhere: bool,
+) -> ViewLayers {
     let (w, h) = (win.width, win.height);
     let spp = spp.max(1);
     let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
@@ -117,13 +126,8 @@ pub fn render_window(shape: &dyn Shape, camera: &Camera, win: &Window, env: &Env
             .collect();
         handles.into_iter().flat_map(|h| h.join().expect("a tracing thread panicked")).collect()
     });
-    let mut out = ViewLayers {
-        normals: NormalMaps::background(w, h),
-        rgb: vec![0.0; w * h * 3],
-        twobounce: vec![0.0; w * h * 3],
-        tir: vec![0.0; w * h],
-        rays: 0,
-    };
+    let mut out =
+        ViewLayers { normals: NormalMaps::background(w, h), rgb: vec![0.0; w * h * 3], twobounce: vec![0.0; w * h * 3], tir: vec![0.0; w * h], rays: 0 };
     for (j, row) in rows {
         for (i, px) in row.into_iter().enumerate() {
             let k = j * w + i;
@@ -148,7 +152,17 @@ struct Pixel {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn trace_row(shape: &dyn Shape, cam: &Camera, win: &Window, env: &EnvMap, p: &TraceParams, spp: usize, j: usize, edge: &dyn Fn(usize, usize) -> bool, centre_hits: &[Option<Hit>]) -> Vec<Pixel> {
+fn trace_row(
+    shape: &dyn Shape,
+    cam: &Camera,
+    win: &Window,
+    env: &EnvMap,
+    p: &TraceParams,
+    spp: usize,
+    j: usize,
+    edge: &dyn Fn(usize, usize) -> bool,
+    centre_hits: &[Option<Hit>],
+) -> Vec<Pixel> {
     (0..win.width)
         .map(|i| {
             let o = cam.eye;

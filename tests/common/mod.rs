@@ -46,4 +46,3 @@ pub fn run(args: &[&str]) -> (bool, Vec<u8>, String) {
     let out = tnvs().args(args).output().unwrap();
     (out.status.success(), out.stdout, String::from_utf8_lossy(&out.stderr).into_owned())
 }
-
