@@ -59,3 +59,19 @@ fn mutated_job_files_never_panic_the_parser() {
         }
     }
 }
+
+#[test]
+fn mutated_environment_maps_never_panic_the_reduced_reader() {
+    // The fuzz target `envmap`'s property: OpenEXR maps read reduced (src/envmap/stream.rs)
+    // or whole, mutated, load or fail with an error.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let base = std::fs::read(root.join("tests/golden/env_sky.exr")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.exr");
+    let mut rng = Rng::new(13);
+    for k in 0..200 {
+        std::fs::write(&path, mutate(&mut rng, &base)).unwrap();
+        let footprint = std::f32::consts::TAU / (8u32 << (k % 8)) as f32;
+        let _ = tnvs::envmap::load_for_footprint(&path, footprint);
+    }
+}
