@@ -97,23 +97,42 @@ fn done(job: &ClipJob) -> bool {
     }
 }
 
-/// Runs the batch; `Err` lists every failed job.
-pub fn run(a: &BatchArgs, nets: &Networks) -> Result<()> {
-    ensure!((1..=64).contains(&a.jobs), "--jobs: expected 1 to 64, got {}", a.jobs);
-    let name = a.file.display().to_string();
-    let text = std::fs::read_to_string(&a.file).with_context(|| format!("{name}: cannot read the job file"))?;
-    let mut jobs = parse_jobs(&text, &name)?;
-    if let Some(s) = &a.shard {
-        let (i, n) = parse_shard(s)?;
-        jobs = jobs.into_iter().enumerate().filter(|(k, _)| k % n == i - 1).map(|(_, j)| j).collect();
+/// A validated batch: the flags checked, the job file read and every line of this shard
+/// parsed into a [`ClipJob`], all before the networks are loaded.
+pub struct BatchJob {
+    /// The job file's name, for messages.
+    pub name: String,
+    pub jobs: Vec<JobLine>,
+    /// Jobs run at once (1 to 64).
+    pub workers: usize,
+    pub quiet: bool,
+}
+
+impl BatchJob {
+    pub fn load(a: &BatchArgs) -> Result<BatchJob> {
+        ensure!((1..=64).contains(&a.jobs), "--jobs: expected 1 to 64, got {}", a.jobs);
+        let shard = a.shard.as_deref().map(parse_shard).transpose()?;
+        let name = a.file.display().to_string();
+        let text = std::fs::read_to_string(&a.file).with_context(|| format!("{name}: cannot read the job file"))?;
+        let mut jobs = parse_jobs(&text, &name)?;
+        if let Some((i, n)) = shard {
+            jobs = jobs.into_iter().enumerate().filter(|(k, _)| k % n == i - 1).map(|(_, j)| j).collect();
+        }
+        Ok(BatchJob { name, jobs, workers: a.jobs, quiet: a.quiet })
     }
+}
+
+/// Runs the batch; `Err` lists every failed job.
+pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
+    let BatchJob { name, jobs, workers, quiet } = batch;
+    let (workers, quiet) = (*workers, *quiet);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let per_job_threads = (cores / a.jobs).max(1);
+    let per_job_threads = (cores / workers).max(1);
     let next = AtomicUsize::new(0);
     let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
     let (ran, skipped) = (AtomicUsize::new(0), AtomicUsize::new(0));
     std::thread::scope(|s| {
-        for _ in 0..a.jobs.min(jobs.len()).max(1) {
+        for _ in 0..workers.min(jobs.len()).max(1) {
             s.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 let Some(j) = jobs.get(k) else { return };
@@ -129,13 +148,13 @@ pub fn run(a: &BatchArgs, nets: &Networks) -> Result<()> {
                 match run_clip(&job, nets, &|_| {}) {
                     Ok(sum) => {
                         ran.fetch_add(1, Ordering::Relaxed);
-                        if !a.quiet {
+                        if !quiet {
                             eprintln!("tnvs batch: {name}:{}: wrote {} ({} frames)", j.line, sum.output, sum.frames);
                         }
                     }
                     Err(e) => {
                         let msg = format!("{name}:{}: {}", j.line, crate::errors::chain_text(&e));
-                        if !a.quiet {
+                        if !quiet {
                             eprintln!("tnvs batch: failed: {msg}");
                         }
                         failures.lock().unwrap_or_else(|p| p.into_inner()).push(msg);
@@ -145,7 +164,7 @@ pub fn run(a: &BatchArgs, nets: &Networks) -> Result<()> {
         }
     });
     let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
-    if !a.quiet {
+    if !quiet {
         eprintln!(
             "tnvs batch: {} job(s): {} made, {} already there, {} failed",
             jobs.len(),

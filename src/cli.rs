@@ -57,7 +57,7 @@ pub struct ClipArgs {
     #[arg(long, default_value_t = 12.0)]
     pub fps: f32,
     /// Refractive index; several (1.3,1.5,1.7) or a range (1.2:1.8:0.1) sweep it at one view.
-    #[arg(long, default_value = "1.4723")]
+    #[arg(long, default_value_t = DEFAULT_IOR.to_string())]
     pub ior: String,
     /// Horizontal field of view of the photo, degrees.
     #[arg(long, default_value_t = DEFAULT_FOV_DEG)]
@@ -235,49 +235,4 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
         let params = ShadeParams::new(a.ior, a.exposure)?.with_tir(tir).with_math(math);
         Ok(ShadeConfig { normals: a.normals, env: a.env, angle: a.angle, fov: a.fov, yaw: a.yaw, params, threads: a.threads, output: a.output, quiet: a.quiet })
     }
-}
-
-/// Parses `WIDTHxHEIGHT` (each 1 to 16384) for `flag`.
-pub fn parse_size(flag: &str, s: &str) -> Result<(usize, usize)> {
-    let parsed = s.split_once(['x', 'X']).and_then(|(w, h)| Some((w.trim().parse::<usize>().ok()?, h.trim().parse::<usize>().ok()?)));
-    match parsed {
-        Some((w, h)) if (1..=16384).contains(&w) && (1..=16384).contains(&h) => Ok((w, h)),
-        _ => anyhow::bail!("{flag}: expected WIDTHxHEIGHT with each side 1 to 16384, such as 480x360; got {s:?}"),
-    }
-}
-
-/// The most frames one clip may have.
-pub const MAX_FRAMES: usize = 1000;
-
-/// Parses `START:END:STEP` (degrees, STEP > 0, START ≤ END, at most [`MAX_FRAMES`] values)
-/// or a single number, for `flag`.
-pub fn parse_range(flag: &str, s: &str, example: &str) -> Result<Vec<f32>> {
-    let parts: Option<Vec<f32>> = s.split(':').map(|p| p.trim().parse::<f32>().ok().filter(|v| v.is_finite())).collect();
-    let Some(parts) = parts else { anyhow::bail!("{flag}: expected START:END:STEP such as {example}, or one number; got {s:?}") };
-    match parts[..] {
-        [one] => Ok(vec![one]),
-        [start, end, step] => {
-            ensure!(step > 0.0, "{flag}: STEP must be > 0, got {step} in {s:?}");
-            ensure!(end >= start, "{flag}: expected START ≤ END, got {s:?}");
-            let n = ((end - start) / step + 1e-4).floor() + 1.0;
-            ensure!(n <= MAX_FRAMES as f32, "{flag}: {s:?} gives {n} frames; at most {MAX_FRAMES} are allowed");
-            Ok((0..n as usize).map(|k| start + k as f32 * step).collect())
-        }
-        _ => anyhow::bail!("{flag}: expected START:END:STEP such as {example}, or one number; got {s:?}"),
-    }
-}
-
-/// Parses `--ior`: one value, a comma-separated list, or `START:END:STEP`.
-pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
-    let v = if s.contains(',') {
-        s.split(',')
-            .map(|p| p.trim().parse::<f32>().map_err(|_| anyhow::anyhow!("--ior: expected numbers such as 1.3,1.5,1.7; got {s:?}")))
-            .collect::<Result<Vec<_>>>()?
-    } else {
-        parse_range("--ior", s, "1.2:1.8:0.1")?
-    };
-    for &ior in &v {
-        crate::render::check_ior(ior)?;
-    }
-    Ok(v)
 }

@@ -1,8 +1,30 @@
 //! `tnvs IN --mask M --env E -o OUT`: the validated job ([`ClipJob`], everything checked that
 //! can be checked before a file is read), the inputs it reads ([`load_scene`], [`load_envs`]),
-//! and [`run`], which hands them to the pipeline and returns a [`Summary`].
+//! and [`run`], which hands them to the pipeline and returns a [`Summary`]; `tnvs normals`
+//! ([`NormalsJob`]) likewise.
+//!
+//! Where each value a user gives is checked — once, each with its range in the message:
+//!
+//! | value | checked by | when |
+//! |---|---|---|
+//! | `IN` | `decode::decode_linear*` (format from the content, decoder limits) | [`load_scene`] |
+//! | `--mask` | [`load_scene`] (same size as `IN`), `crop::CropWindow::from_mask` (not empty, not the whole frame) | [`load_scene`] |
+//! | `--env` | `envmap::load_for_footprint` (readable, sanitised, not black) | [`load_envs`] |
+//! | `-o`, `--format` | `encode::spec::OutputSpec::parse`, `check_frames` | [`ClipJob::try_from`] |
+//! | `--angles` | `args::parse_range`, then ±45° | [`ClipJob::try_from`] |
+//! | `--ior` | `args::parse_iors` → `render::check_ior` | [`ClipJob::try_from`] |
+//! | `--fov` | `camera::check_fov` | [`ClipJob::try_from`] |
+//! | `--fps`, `--threads`, `--infer-threads`, sweeps against `--bounces all`, frame count | here | [`ClipJob::try_from`] |
+//! | `--exposure` | `render::check_exposure` | [`ClipJob::try_from`] |
+//! | the exposure made without `--exposure` | `scene::auto_exposure` (blames the map or the photo) | [`run`], before the output is opened |
+//! | `--size` | `args::parse_size` | [`ClipJob::try_from`] |
+//!
+//! What the pipeline receives is validated once per clip: `render::ShadeParams` (IoR,
+//! exposure, TIR) and one `camera::Camera` per frame are built before the stages start; the
+//! library's constructors keep their own invariants for other callers.
 
-use crate::cli::{parse_iors, parse_range, parse_size, BouncesArg, ClipArgs, TirArg};
+use crate::args::{parse_iors, parse_range, parse_size, DEFAULT_VIEWS, MAX_FRAMES};
+use crate::cli::{BouncesArg, ClipArgs, TirArg};
 use crate::crop::CropWindow;
 use crate::encode::clip::{open_sink_with, Encoders};
 use crate::encode::spec::OutputSpec;
@@ -59,7 +81,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
         ensure!((1..=64).contains(&a.infer_threads), "--infer-threads: expected 1 to 64, got {}", a.infer_threads);
         let size = a.size.as_deref().map(|s| parse_size("--size", s)).transpose()?;
         let iors = parse_iors(&a.ior)?;
-        let angles = parse_range("--angles", a.angles.as_deref().unwrap_or("-9:9:1"), "-9:9:1")?;
+        let angles = parse_range("--angles", a.angles.as_deref().unwrap_or(DEFAULT_VIEWS), DEFAULT_VIEWS, MAX_FRAMES)?;
         let n_envs = a.env.len().max(1);
         ensure!(iors.len() == 1 || n_envs == 1, "--ior with several values and --env given several times: expected one sweep at a time");
         let sweep = iors.len() > 1 || n_envs > 1;
@@ -94,7 +116,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             frames.extend(back);
         }
         output.check_frames(frames.len())?;
-        ensure!(frames.len() <= crate::cli::MAX_FRAMES, "the clip would have {} frames; at most {} are allowed", frames.len(), crate::cli::MAX_FRAMES);
+        ensure!(frames.len() <= MAX_FRAMES, "the clip would have {} frames; at most {} are allowed", frames.len(), MAX_FRAMES);
         let tir = match a.tir {
             TirArg::Drop => TirShading::Drop,
             TirArg::ReflectInside => TirShading::ReflectInside,
@@ -269,12 +291,32 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
     Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, timings })
 }
 
+/// A validated `tnvs normals` job.
+#[derive(Debug, Clone)]
+pub struct NormalsJob {
+    pub input: String,
+    pub mask: Option<PathBuf>,
+    /// The view to predict, degrees within ±45 (0: the photo's, S1 only).
+    pub angle: f32,
+    pub fov: f32,
+    pub output: PathBuf,
+    pub quiet: bool,
+}
+
+impl TryFrom<&crate::cli::NormalsArgs> for NormalsJob {
+    type Error = anyhow::Error;
+
+    fn try_from(a: &crate::cli::NormalsArgs) -> Result<Self> {
+        crate::camera::check_fov(a.fov)?;
+        ensure!(a.angle.is_finite() && a.angle.abs() <= 45.0, "--angle: expected degrees within ±45, got {}", a.angle);
+        ensure!(a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")), "{}: expected an output ending in .exr", a.output.display());
+        Ok(NormalsJob { input: a.input.clone(), mask: a.mask.clone(), angle: a.angle, fov: a.fov, output: a.output.clone(), quiet: a.quiet })
+    }
+}
+
 /// `tnvs normals`: S1's normal maps (or S1 + S2's at `--angle`) at the photo's size, in the
 /// project's normal-map EXR, so that `tnvs shade` renders them.
-pub fn write_normals(a: &crate::cli::NormalsArgs, nets: &Networks) -> Result<()> {
-    crate::camera::check_fov(a.fov)?;
-    ensure!(a.angle.is_finite() && a.angle.abs() <= 45.0, "--angle: expected degrees within ±45, got {}", a.angle);
-    ensure!(a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")), "{}: expected an output ending in .exr", a.output.display());
+pub fn write_normals(a: &NormalsJob, nets: &Networks) -> Result<()> {
     let scene = load_scene(&a.input, a.mask.as_deref(), a.quiet)?;
     let (image, mask) = scene.crop();
     let n1 = nets.s1(&image, &mask).context("S1")?;

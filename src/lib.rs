@@ -19,6 +19,7 @@
 //! Every convention (frames, normals, environment mapping, colour) is `DESIGN.md` §2.
 
 pub mod analytic;
+pub mod args;
 pub mod batch;
 pub mod camera;
 pub mod cli;
@@ -33,6 +34,7 @@ pub mod exrio;
 pub mod fastmath;
 pub mod fault;
 pub mod infer;
+pub mod layers;
 pub mod metrics;
 pub mod normals;
 pub mod optics;

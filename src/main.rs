@@ -76,8 +76,10 @@ fn main() -> ExitCode {
             }
             Ok(())
         }),
-        Some(Command::Normals(args)) => networks(args.models.as_deref(), 1).and_then(|nets| tnvs::clip::write_normals(args, &nets)),
-        Some(Command::Batch(args)) => networks(args.models.as_deref(), 1).and_then(|nets| tnvs::batch::run(args, &nets)),
+        Some(Command::Normals(args)) => {
+            tnvs::clip::NormalsJob::try_from(args).and_then(|job| tnvs::clip::write_normals(&job, &networks(args.models.as_deref(), 1)?))
+        }
+        Some(Command::Batch(args)) => tnvs::batch::BatchJob::load(args).and_then(|job| tnvs::batch::run(&job, &networks(args.models.as_deref(), 1)?)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -192,6 +192,8 @@ struct OutputGeometry {
     /// The photo at output size (interleaved RGB; [`Bounces::All`] only, else empty).
     photo: Vec<f32>,
     pivot: Vec3,
+    /// Frame k's camera, made (and so checked) once for the clip.
+    cameras: Vec<Camera>,
 }
 
 /// The "render" stage: per frame the crop's normals pasted into the frame and the rendering
@@ -209,10 +211,10 @@ fn render_stage(envs: &[EnvMap], cfg: &ClipConfig, geo: &OutputGeometry, rx: Rec
         } else {
             paste(&geo.window, &f.normals, &f.mask, cfg.width, cfg.height, f.source.then_some(&geo.mask[..]))
         };
-        let camera = Camera::orbit_about(geo.pivot, f.plan.angle, cfg.width, cfg.height, cfg.fov)?;
+        let camera = geo.cameras.get(k).context("internal: more frames than planned")?;
         let params = ShadeParams { ior: f.plan.ior, ..cfg.params };
         let mut frame = Frame::new(cfg.width, cfg.height);
-        render(&RenderInputs::new(&normals, &camera, &envs[f.plan.env], params), &mut frame, cfg.threads)?;
+        render(&RenderInputs::new(&normals, camera, &envs[f.plan.env], params), &mut frame, cfg.threads)?;
         if all {
             transfer(&mut frame, &geo.photo, &geo.mask, f.residual.as_deref().map(|r| &r[..]), &geo.window);
         }
@@ -260,7 +262,9 @@ pub fn run_clip(
     let t0 = Instant::now();
     let all = cfg.bounces == Bounces::All;
     let (window, mask, photo) = output_geometry(scene, cfg.width, cfg.height, all);
-    let geo = OutputGeometry { window, mask, photo, pivot: scene.pivot(cfg.fov)? };
+    let pivot = scene.pivot(cfg.fov)?;
+    let cameras = cfg.frames.iter().map(|f| Camera::orbit_about(pivot, f.angle, cfg.width, cfg.height, cfg.fov)).collect::<Result<_>>()?;
+    let geo = OutputGeometry { window, mask, photo, pivot, cameras };
     let (crop_image, crop_mask) = scene.crop();
     let crop = Crop { image: &crop_image, mask: &crop_mask };
     let (crop_tx, crop_rx) = bounded::<CropFrame>(2);

@@ -5,6 +5,7 @@ use anyhow::{bail, ensure, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use tnvs::args::{parse_range, parse_size, DEFAULT_VIEWS};
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::render::DEFAULT_IOR;
 use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
@@ -91,7 +92,7 @@ struct DatasetArgs {
     #[arg(long, default_value_t = DEFAULT_FOV_DEG)]
     fov: f32,
     /// View angles START:END:STEP in degrees.
-    #[arg(long, default_value = "-9:9:1", allow_hyphen_values = true)]
+    #[arg(long, default_value = DEFAULT_VIEWS, allow_hyphen_values = true)]
     views: String,
     /// Fraction of objects and of environment maps kept for the test split.
     #[arg(long, default_value_t = 0.1)]
@@ -104,18 +105,8 @@ struct DatasetArgs {
     quiet: bool,
 }
 
-fn parse_angles(s: &str) -> Result<Vec<f32>> {
-    let parts: Vec<f32> = s.split(':').map(|p| p.trim().parse::<f32>()).collect::<std::result::Result<_, _>>().ok().unwrap_or_default();
-    let [start, end, step] = parts[..] else { bail!("--views: expected START:END:STEP in degrees such as -9:9:1, got {s:?}") };
-    ensure!(step > 0.0 && step.is_finite(), "--views: step must be > 0, got {step}");
-    ensure!(start.is_finite() && end.is_finite() && end >= start, "--views: expected START ≤ END, got {s:?}");
-    let n = ((end - start) / step + 1e-4).floor() as usize + 1;
-    ensure!(n <= 3600, "--views: {n} views is more than 3600");
-    Ok((0..n).map(|k| start + k as f32 * step).collect())
-}
-
 fn dataset(a: DatasetArgs) -> Result<()> {
-    let (width, height) = parse_size(&a.size)?;
+    let (width, height) = parse_size("--size", &a.size)?;
     ensure!((1..=4096).contains(&a.spp), "--spp: expected 1 to 4096 samples per pixel, got {}", a.spp);
     ensure!((1..=1000).contains(&a.depth), "--depth: expected 1 to 1000, got {}", a.depth);
     ensure!(a.count >= 1, "--count: expected at least 1 object");
@@ -124,7 +115,7 @@ fn dataset(a: DatasetArgs) -> Result<()> {
     ensure!(a.test_fraction > 0.0 && a.test_fraction < 1.0, "--test-fraction: expected a fraction in (0, 1), got {}", a.test_fraction);
     tnvs::render::check_ior(a.ior)?;
     tnvs::camera::check_fov(a.fov)?;
-    let views = parse_angles(&a.views)?;
+    let views = parse_range("--views", &a.views, DEFAULT_VIEWS, 3600)?;
     let mut envs: Vec<PathBuf> = std::fs::read_dir(&a.envs)
         .with_context(|| format!("--envs {}: cannot read the folder", a.envs.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -193,19 +184,8 @@ struct RenderArgs {
     output: PathBuf,
 }
 
-fn parse_size(s: &str) -> Result<(usize, usize)> {
-    let parse = || -> Option<(usize, usize)> {
-        let (w, h) = s.split_once(['x', 'X', '×'])?;
-        Some((w.trim().parse().ok()?, h.trim().parse().ok()?))
-    };
-    match parse() {
-        Some((w, h)) if w >= 1 && h >= 1 && w * h <= 1 << 26 => Ok((w, h)),
-        _ => bail!("--size: expected WIDTHxHEIGHT such as 256x192, got {s:?}"),
-    }
-}
-
 fn render(a: RenderArgs) -> Result<()> {
-    let (w, h) = parse_size(&a.size)?;
+    let (w, h) = parse_size("--size", &a.size)?;
     ensure!((1..=4096).contains(&a.spp), "--spp: expected 1 to 4096 samples per pixel, got {}", a.spp);
     tnvs::render::check_ior(a.ior)?;
     tnvs::camera::check_fov(a.fov)?;

@@ -11,6 +11,7 @@ pub mod dataset;
 pub mod families;
 pub mod mesh;
 pub mod meshio;
+pub mod peel;
 pub mod rng;
 pub mod shape;
 pub mod spec;
