@@ -1,11 +1,12 @@
 //! The layers as a surface (issue "Layered scene model", the meshed tracer): layer k of every
 //! pixel is a vertex on that pixel's centre ray at distance `Lk.Z` from the source eye, with
-//! the layer's normal; neighbouring pixels' vertices of the same layer are joined into
-//! triangles (a 2×2 block gives two, three present pixels one) unless their depths differ by
-//! more than a few pixels' width at that distance (a depth discontinuity: the layer index
-//! jumps from one surface to another there, as where a bottle's cavity ends); where a layer
-//! pair (k entering, k+1 leaving) ends at a silhouette, the front and back boundary edges are
-//! stitched with a wall, so that the pair is closed. The result is a [`MeshShape`] in the
+//! the layer's normal; in each 2×2 block of pixels, vertices of the same parity (entering or
+//! leaving) whose depths are within a few pixels' width of each other are one surface and are
+//! joined into triangles (two for four corners, one for three) — matched by depth rather than
+//! by index, since the index of one surface changes where another ends (a bottle's back wall
+//! is L4 behind its cavity and L2 beside it); where a layer and the next one at the same
+//! pixels both end along an edge (the rim of a glass wall or of a cavity), a wall joins them,
+//! so that the piece between them is closed. The result is a [`MeshShape`] in the
 //! source camera's world, which the synthesizer's path tracer (`synth::trace`) renders from
 //! any orbit view, with Fresnel splitting at every interface, TIR included, until a path
 //! leaves the object or its weight falls under the threshold.
@@ -51,41 +52,81 @@ pub fn mesh_layers(layers: &Layers, camera: &Camera) -> Result<(MeshShape, MeshS
         }
     }
     let mut stats = MeshStats::default();
-    // Boundary edges per layer: an edge used by one triangle of that layer.
-    let mut edges: Vec<HashMap<(usize, usize), u32>> = vec![HashMap::new(); layers.depth.len()];
-    for k in 0..layers.depth.len() {
-        let z = &layers.depth[k];
-        for j in 0..h.saturating_sub(1) {
-            for i in 0..w.saturating_sub(1) {
-                let quad = [j * w + i, j * w + i + 1, (j + 1) * w + i + 1, (j + 1) * w + i];
-                let present: Vec<usize> = quad.iter().copied().filter(|&p| z[p] > 0.0).collect();
-                let tris: Vec<[usize; 3]> = match present.len() {
-                    4 => vec![[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]],
-                    3 => vec![[present[0], present[1], present[2]]],
-                    _ => continue,
-                };
-                for t in tris {
-                    let (lo, hi) = t.iter().fold((f32::MAX, 0.0f32), |(lo, hi), &p| (lo.min(z[p]), hi.max(z[p])));
-                    if hi - lo > MAX_STEP_PIXELS * footprint * hi {
-                        continue;
-                    }
-                    mesh.triangles.push(t.map(|p| vertex[k][p]));
-                    stats.triangles += 1;
-                    for e in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                        *edges[k].entry((e.0.min(e.1), e.0.max(e.1))).or_default() += 1;
+    // The surfaces through each 2×2 block of pixels: from every layer at every corner, the
+    // layer of the same parity (entering or leaving) nearest in depth at each other corner,
+    // if near enough. Matching by depth, not by index, follows a surface where the index
+    // changes under it (a bottle's back wall is L4 behind the cavity and L2 beside it).
+    let mut seen: std::collections::HashSet<[u32; 3]> = std::collections::HashSet::new();
+    let mut edges: HashMap<(u32, u32), u32> = HashMap::new();
+    let count = |p: usize| layers.count(p);
+    let mut add = |mesh: &mut Mesh, t: [u32; 3], edges: &mut HashMap<(u32, u32), u32>| {
+        let mut key = t;
+        key.sort_unstable();
+        if seen.insert(key) {
+            mesh.triangles.push(t);
+            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+            }
+            true
+        } else {
+            false
+        }
+    };
+    for j in 0..h.saturating_sub(1) {
+        for i in 0..w.saturating_sub(1) {
+            let quad = [j * w + i, j * w + i + 1, (j + 1) * w + i + 1, (j + 1) * w + i];
+            for (ci, &seed) in quad.iter().enumerate() {
+                for l in 0..count(seed) {
+                    let z0 = layers.depth[l][seed];
+                    let reach = MAX_STEP_PIXELS * footprint * z0;
+                    let corners: Vec<u32> = quad
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(cj, &q)| {
+                            if cj == ci {
+                                return Some(vertex[l][q]);
+                            }
+                            (0..count(q))
+                                .filter(|m| m % 2 == l % 2)
+                                .map(|m| (m, (layers.depth[m][q] - z0).abs()))
+                                .filter(|&(_, dz)| dz <= reach)
+                                .min_by(|a, b| a.1.total_cmp(&b.1))
+                                .map(|(m, _)| vertex[m][q])
+                        })
+                        .collect();
+                    let tris: Vec<[u32; 3]> = match corners.len() {
+                        4 => vec![[corners[0], corners[1], corners[2]], [corners[0], corners[2], corners[3]]],
+                        3 => vec![[corners[0], corners[1], corners[2]]],
+                        _ => continue,
+                    };
+                    for t in tris {
+                        stats.triangles += add(&mut mesh, t, &mut edges) as usize;
                     }
                 }
             }
         }
     }
-    // Close each entering/leaving pair where both end along the same edge.
-    for k in (0..layers.depth.len().saturating_sub(1)).step_by(2) {
-        let mut boundary: Vec<(usize, usize)> = edges[k].iter().filter(|(e, &n)| n == 1 && edges[k + 1].get(e) == Some(&1)).map(|(e, _)| *e).collect();
-        boundary.sort_unstable();
-        for (a, b) in boundary {
-            let (a0, b0, a1, b1) = (vertex[k][a], vertex[k][b], vertex[k + 1][a], vertex[k + 1][b]);
-            mesh.triangles.push([a0, b0, b1]);
-            mesh.triangles.push([a0, b1, a1]);
+    // Where a layer and the next one at the same pixels both end along an edge (a glass
+    // wall's rim, a cavity's rim), join them with a wall so the piece between them is closed.
+    let mut owner: Vec<(usize, usize)> = vec![(0, 0); mesh.positions.len()];
+    for (l, plane) in vertex.iter().enumerate() {
+        for (p, &v) in plane.iter().enumerate() {
+            if v != u32::MAX {
+                owner[v as usize] = (p, l);
+            }
+        }
+    }
+    let next = |v: u32| -> Option<u32> {
+        let (p, l) = owner[v as usize];
+        vertex.get(l + 1).map(|plane| plane[p]).filter(|&u| u != u32::MAX)
+    };
+    let mut boundary: Vec<(u32, u32)> = edges.iter().filter(|(_, &n)| n == 1).map(|(e, _)| *e).collect();
+    boundary.sort_unstable();
+    for (a, b) in boundary {
+        let (Some(a1), Some(b1)) = (next(a), next(b)) else { continue };
+        if edges.get(&(a1.min(b1), a1.max(b1))) == Some(&1) {
+            mesh.triangles.push([a, b, b1]);
+            mesh.triangles.push([a, b1, a1]);
             stats.stitches += 2;
             stats.triangles += 2;
         }

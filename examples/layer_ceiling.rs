@@ -1,0 +1,246 @@
+//! The ceiling of the layered scene model (issue "Layered scene model", item 3): how close
+//! the true layers of the source view (orbit angle 0°), meshed (`src/layers/mesh.rs`) and path
+//! traced, come to the full-path truth at the other views — beside *copy* (the photo's object
+//! pixels over the new view's background) and the two-bounce oracle (the rendering layer on the
+//! true normals of that view) — and in a second environment the photo was not taken in, where
+//! copy cannot go. Masked PSNR (DESIGN §6) over the truth's coverage at each view.
+//!
+//! Objects: the test split of the dataset `tnvs-synth dataset --count COUNT --seed SEED --envs
+//! ENVS` (the same objects, maps, yaws and exposures; none is traced here but what is
+//! measured), the first PER_FAMILY of each family; with `--meshes DIR`, every mesh file there
+//! too (measuring only: the figurines are never trained on). Each view is traced at the
+//! dataset's size with `--spp` samples in every pixel, truth and layers alike.
+//!
+//!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
+//!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
+
+use anyhow::{ensure, Context, Result};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
+use tnvs::envmap::EnvMap;
+use tnvs::synth::bvh::MeshShape;
+use tnvs::synth::dataset::{DatasetSpec, DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
+use tnvs::synth::shape::Shape;
+use tnvs::synth::trace::TraceParams;
+use tnvs::synth::view::{render_view_sampled, ViewLayers};
+
+const ANGLES: [f32; 6] = [-9.0, -6.0, -3.0, 3.0, 6.0, 9.0];
+
+struct Opts {
+    envs: PathBuf,
+    count: usize,
+    seed: u64,
+    per_family: usize,
+    meshes: Option<PathBuf>,
+    size: (usize, usize),
+    spp: usize,
+}
+
+fn opts() -> Result<Opts> {
+    let mut o = Opts { envs: PathBuf::new(), count: 1200, seed: 1, per_family: 3, meshes: None, size: (256, 192), spp: 4 };
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut v = || args.next().with_context(|| format!("{a}: expected a value"));
+        match a.as_str() {
+            "--envs" => o.envs = v()?.into(),
+            "--count" => o.count = v()?.parse()?,
+            "--seed" => o.seed = v()?.parse()?,
+            "--per-family" => o.per_family = v()?.parse()?,
+            "--meshes" => o.meshes = Some(v()?.into()),
+            "--size" => o.size = tnvs::args::parse_size("--size", &v()?)?,
+            "--spp" => o.spp = v()?.parse()?,
+            _ => anyhow::bail!("unknown argument {a}"),
+        }
+    }
+    ensure!(!o.envs.as_os_str().is_empty(), "--envs DIR is required");
+    Ok(o)
+}
+
+/// One object to measure: its shape, the photo's environment and a second one.
+struct Object {
+    name: String,
+    family: String,
+    shape: MeshShape,
+    env: EnvMap,
+    relight: EnvMap,
+    exposure: f32,
+}
+
+fn trace(shape: &dyn Shape, cam: &Camera, env: &EnvMap, o: &Opts, exposure: f32) -> ViewLayers {
+    let p = TraceParams {
+        ior: tnvs::render::DEFAULT_IOR,
+        max_depth: DATASET_DEPTH,
+        min_weight: DATASET_MIN_WEIGHT,
+        level: env.level_for_footprint(cam.pixel_footprint_rad()),
+    };
+    let mut v = render_view_sampled(shape, cam, env, &p, o.spp, 0, true);
+    for x in v.rgb.iter_mut().chain(v.twobounce.iter_mut()) {
+        *x *= exposure;
+    }
+    v
+}
+
+/// The background the camera sees through each pixel centre (exposure applied).
+fn background(cam: &Camera, env: &EnvMap, exposure: f32) -> Vec<f32> {
+    let level = env.level_for_footprint(cam.pixel_footprint_rad());
+    (0..cam.width * cam.height).flat_map(|p| env.lookup(level, cam.to_world(cam.ray_cam(p % cam.width, p / cam.width))).map(|c| c * exposure)).collect()
+}
+
+#[derive(Default)]
+struct Sums {
+    n: usize,
+    values: BTreeMap<&'static str, f64>,
+}
+
+impl Sums {
+    fn add(&mut self, row: &[(&'static str, f64)]) {
+        self.n += 1;
+        for (k, v) in row {
+            *self.values.entry(k).or_default() += v;
+        }
+    }
+    fn mean(&self, k: &str) -> f64 {
+        self.values.get(k).map_or(f64::NAN, |v| v / self.n as f64)
+    }
+}
+
+fn load_env(path: &Path, yaw: f32) -> Result<EnvMap> {
+    Ok(tnvs::envmap::load(path)?.0.with_yaw(yaw)?)
+}
+
+fn main() -> Result<()> {
+    let o = opts()?;
+    let mut envs: Vec<PathBuf> = std::fs::read_dir(&o.envs)?.map(|e| e.map(|e| e.path())).collect::<std::io::Result<_>>()?;
+    envs.retain(|p| p.extension().is_some_and(|e| e == "exr" || e == "hdr"));
+    envs.sort();
+    ensure!(envs.len() >= 2, "{}: expected at least 2 environment maps", o.envs.display());
+    let spec = DatasetSpec {
+        out: PathBuf::new(),
+        count: o.count,
+        seed: o.seed,
+        width: o.size.0,
+        height: o.size.1,
+        spp: o.spp,
+        aa_everywhere: true,
+        depth: DATASET_DEPTH,
+        min_weight: DATASET_MIN_WEIGHT,
+        crop: None,
+        ior: tnvs::render::DEFAULT_IOR,
+        fov: DEFAULT_FOV_DEG,
+        views: vec![0.0],
+        envs: envs.clone(),
+        test_fraction: 0.1,
+        threads: 0,
+    };
+    let test_envs = spec.test_envs();
+    let test_maps: Vec<usize> = (0..envs.len()).filter(|&k| test_envs[k]).collect();
+    let mut objects = Vec::new();
+    let mut taken: BTreeMap<&str, usize> = BTreeMap::new();
+    for i in 0..o.count {
+        let ob = spec.object(i, &test_envs);
+        if !ob.test || taken.get(ob.family).copied().unwrap_or(0) >= o.per_family {
+            continue;
+        }
+        *taken.entry(ob.family).or_default() += 1;
+        // The second environment: another test map, same yaw.
+        let other = test_maps.iter().copied().find(|&k| k != ob.env).unwrap_or((ob.env + 1) % envs.len());
+        objects.push(Object {
+            name: format!("{}:{} (object {i})", ob.family, ob.shape_seed),
+            family: ob.family.to_string(),
+            shape: MeshShape::new(tnvs::synth::families::family_mesh(ob.family, ob.shape_seed)?),
+            env: load_env(&envs[ob.env], ob.yaw_deg)?,
+            relight: load_env(&envs[other], ob.yaw_deg)?,
+            exposure: ob.exposure,
+        });
+    }
+    if let Some(dir) = &o.meshes {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?.map(|e| e.map(|e| e.path())).collect::<std::io::Result<_>>()?;
+        files.sort();
+        for f in files {
+            let mut mesh = tnvs::synth::meshio::read_mesh(&f)?;
+            mesh.normalise_to_unit_sphere();
+            objects.push(Object {
+                name: f.file_name().unwrap_or_default().to_string_lossy().into_owned(),
+                family: "mesh files".into(),
+                shape: MeshShape::new(mesh),
+                env: load_env(&envs[test_maps[0]], 0.0)?,
+                relight: load_env(&envs[test_maps[test_maps.len().min(2) - 1]], 90.0)?,
+                exposure: 1.0,
+            });
+        }
+    }
+    let families: Vec<String> = MIX.iter().map(|(f, _)| f.to_string()).chain(["mesh files".to_string()]).collect();
+    let mut by_family: BTreeMap<String, Sums> = BTreeMap::new();
+    let mut by_angle: BTreeMap<i32, Sums> = BTreeMap::new();
+    let mut source: BTreeMap<String, Sums> = BTreeMap::new();
+    let t0 = std::time::Instant::now();
+    let (w, h) = o.size;
+    for ob in &objects {
+        let cam0 = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG)?;
+        let photo = trace(&ob.shape, &cam0, &ob.env, &o, ob.exposure);
+        let layers = tnvs::synth::peel::peel(&ob.shape, &cam0, &photo.normals.mask);
+        let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam0)?;
+        let again = trace(&mesh, &cam0, &ob.env, &o, ob.exposure);
+        let src_db = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&photo.normals.mask));
+        source.entry(ob.family.clone()).or_default().add(&[("source", src_db)]);
+        let k_max = (0..w * h).map(|p| layers.count(p)).max().unwrap_or(0);
+        let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB |", ob.name, stats.triangles);
+        for &theta in &ANGLES {
+            let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
+            let truth = trace(&ob.shape, &cam, &ob.env, &o, ob.exposure);
+            let ours = trace(&mesh, &cam, &ob.env, &o, ob.exposure);
+            let bg = background(&cam, &ob.env, ob.exposure);
+            let m0 = &photo.normals.mask;
+            let copy: Vec<f32> = (0..w * h * 3).map(|k| m0[k / 3] * photo.rgb[k] + (1.0 - m0[k / 3]) * bg[k]).collect();
+            let mask = Some(&truth.normals.mask[..]);
+            let re_truth = trace(&ob.shape, &cam, &ob.relight, &o, ob.exposure);
+            let re_ours = trace(&mesh, &cam, &ob.relight, &o, ob.exposure);
+            let re_mask = Some(&re_truth.normals.mask[..]);
+            let row = [
+                ("layers", tnvs::metrics::psnr(&ours.rgb, &truth.rgb, mask)),
+                ("copy", tnvs::metrics::psnr(&copy, &truth.rgb, mask)),
+                ("oracle", tnvs::metrics::psnr(&truth.twobounce, &truth.rgb, mask)),
+                ("relit layers", tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask)),
+                ("relit oracle", tnvs::metrics::psnr(&re_truth.twobounce, &re_truth.rgb, re_mask)),
+            ];
+            line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[0].1, row[1].1, row[2].1);
+            by_family.entry(ob.family.clone()).or_default().add(&row);
+            by_angle.entry(theta as i32).or_default().add(&row);
+        }
+        println!("{line}");
+    }
+    let cols = ["layers", "copy", "oracle", "relit layers", "relit oracle"];
+    println!(
+        "\nmasked PSNR (dB) against full paths, |θ| ≥ 3°, {} objects, {}×{} at {} spp everywhere, {:.0} s",
+        objects.len(),
+        w,
+        h,
+        o.spp,
+        t0.elapsed().as_secs_f64()
+    );
+    println!("| family | n | source view | {} |", cols.join(" | "));
+    println!("|---|---|---|{}", "---|".repeat(cols.len()));
+    let mut all = Sums::default();
+    for f in &families {
+        let Some(s) = by_family.get(f) else { continue };
+        let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", s.mean(c))).collect();
+        println!("| {f} | {} | {:.2} | {} |", s.n / ANGLES.len(), source[f].mean("source"), vals.join(" | "));
+    }
+    for s in by_family.values() {
+        all.n += s.n;
+        for (k, v) in &s.values {
+            *all.values.entry(k).or_default() += v;
+        }
+    }
+    let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", all.mean(c))).collect();
+    let src_all: f64 = source.values().map(|s| s.values["source"]).sum::<f64>() / source.values().map(|s| s.n).sum::<usize>() as f64;
+    println!("| all | {} | {src_all:.2} | {} |", all.n / ANGLES.len(), vals.join(" | "));
+    println!("\n| θ | {} |", cols.join(" | "));
+    println!("|---|{}", "---|".repeat(cols.len()));
+    for (theta, s) in &by_angle {
+        let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", s.mean(c))).collect();
+        println!("| {theta:+}° | {} |", vals.join(" | "));
+    }
+    Ok(())
+}
