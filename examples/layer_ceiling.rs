@@ -13,6 +13,10 @@
 //!
 //!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
+//!         [--layer-scale 1]
+//!
+//! `--layer-scale S` peels the layers at S× the output's resolution each way (the layer file
+//! finer than the frames it renders).
 
 use anyhow::{ensure, Context, Result};
 use std::collections::BTreeMap;
@@ -35,10 +39,12 @@ struct Opts {
     meshes: Option<PathBuf>,
     size: (usize, usize),
     spp: usize,
+    /// The layers are peeled at this many times the output's size each way.
+    layer_scale: usize,
 }
 
 fn opts() -> Result<Opts> {
-    let mut o = Opts { envs: PathBuf::new(), count: 1200, seed: 1, per_family: 3, meshes: None, size: (256, 192), spp: 4 };
+    let mut o = Opts { envs: PathBuf::new(), count: 1200, seed: 1, per_family: 3, meshes: None, size: (256, 192), spp: 4, layer_scale: 1 };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut v = || args.next().with_context(|| format!("{a}: expected a value"));
@@ -50,6 +56,7 @@ fn opts() -> Result<Opts> {
             "--meshes" => o.meshes = Some(v()?.into()),
             "--size" => o.size = tnvs::args::parse_size("--size", &v()?)?,
             "--spp" => o.spp = v()?.parse()?,
+            "--layer-scale" => o.layer_scale = v()?.parse()?,
             _ => anyhow::bail!("unknown argument {a}"),
         }
     }
@@ -179,12 +186,15 @@ fn main() -> Result<()> {
     for ob in &objects {
         let cam0 = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG)?;
         let photo = trace(&ob.shape, &cam0, &ob.env, &o, ob.exposure);
-        let layers = tnvs::synth::peel::peel(&ob.shape, &cam0, &photo.normals.mask);
-        let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam0)?;
+        // The layers at `layer_scale` × the output's resolution (coverage is not needed to mesh).
+        let (lw, lh) = (w * o.layer_scale, h * o.layer_scale);
+        let cam_l = Camera::orbit(0.0, lw, lh, DEFAULT_FOV_DEG)?;
+        let layers = tnvs::synth::peel::peel(&ob.shape, &cam_l, &vec![1.0; lw * lh]);
+        let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let again = trace(&mesh, &cam0, &ob.env, &o, ob.exposure);
         let src_db = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&photo.normals.mask));
         source.entry(ob.family.clone()).or_default().add(&[("source", src_db)]);
-        let k_max = (0..w * h).map(|p| layers.count(p)).max().unwrap_or(0);
+        let k_max = (0..lw * lh).map(|p| layers.count(p)).max().unwrap_or(0);
         let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB |", ob.name, stats.triangles);
         for &theta in &ANGLES {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;

@@ -165,12 +165,15 @@ pub enum TirArg {
 
 #[derive(Debug, Clone, Args)]
 pub struct ShadeArgs {
-    /// Normal-map EXR with channels N1.X N1.Y N1.Z N2.X N2.Y N2.Z mask.Y (camera space of the view).
+    /// Normal-map EXR (N1.X N1.Y N1.Z N2.X N2.Y N2.Z mask.Y, camera space of the view at
+    /// --angle) or layer file (mask.Y, L1.Z L1.NX L1.NY L1.NZ, …: the source view, traced to
+    /// the view at --angle); which one is recognised by the channels (see --model).
     pub normals: PathBuf,
     /// Environment map: OpenEXR, Radiance .hdr, PNG or JPEG (equirectangular).
     #[arg(long)]
     pub env: PathBuf,
-    /// View angle on the orbit, degrees (the normals are in this view's camera space).
+    /// View angle on the orbit, degrees (a normal-map file's normals are in this view's camera
+    /// space; a layer file is the view at 0° and is traced to this one).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub angle: f32,
     /// Refractive index of the object.
@@ -185,14 +188,22 @@ pub struct ShadeArgs {
     /// Rotation of the environment map about +Y, degrees.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub yaw: f32,
-    /// Shading of total-internal-reflection pixels.
-    #[arg(long, value_enum, default_value_t = TirArg::ReflectInside)]
-    pub tir: TirArg,
-    // No `--bounces`: shade renders normal maps with the rendering layer; `--bounces all`
-    // carries a photo's appearance, and shade has no photo.
-    /// Use libm atan2/acos instead of the ≤ 6e-7 rad polynomials.
+    /// Shading of total-internal-reflection pixels by the rendering layer (normal-map files;
+    /// default reflect-inside). A layer file is traced with TIR followed exactly.
+    #[arg(long, value_enum)]
+    pub tir: Option<TirArg>,
+    // No `--bounces`: shade renders a scene model; `--bounces all` carries a photo's
+    // appearance, and shade has no photo.
+    /// Use libm atan2/acos instead of the ≤ 6e-7 rad polynomials (the rendering layer).
     #[arg(long)]
     pub exact_math: bool,
+    /// Which scene model the file is read as: `auto` (a layer file if it has L1.Z, else a
+    /// normal-map file), `normals` (the rendering layer on N1/N2), `layers` (the layered tracer).
+    #[arg(long, value_enum, default_value_t = ShadeModel::Auto)]
+    pub model: ShadeModel,
+    /// Samples in every pixel of a traced layer file (1 to 1024; default 4, as the dataset).
+    #[arg(long)]
+    pub spp: Option<usize>,
     /// Worker threads (0 = one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -204,9 +215,28 @@ pub struct ShadeArgs {
     pub quiet: bool,
 }
 
+/// How `tnvs shade` reads its file (`--model`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ShadeModel {
+    /// A layer file if it has `L1.Z`, else a normal-map file.
+    Auto,
+    /// The rendering layer on the file's N1/N2 (the paper's two bounces).
+    Normals,
+    /// The layered tracer on the file's layers (every bounce).
+    Layers,
+}
+
+/// Samples per pixel of a traced layer file unless `--spp` says otherwise (the dataset's).
+pub const DEFAULT_LAYER_SPP: usize = 4;
+
 /// A validated `tnvs shade` job.
 #[derive(Debug, Clone)]
 pub struct ShadeConfig {
+    pub model: ShadeModel,
+    /// Flags that only the rendering layer honours, named if given (refused for layer files).
+    pub rendering_layer_flags: Vec<&'static str>,
+    /// `--spp` if given (refused for normal-map files).
+    pub spp: Option<usize>,
     pub normals: PathBuf,
     pub env: PathBuf,
     pub angle: f32,
@@ -227,12 +257,35 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
         crate::camera::check_fov(a.fov)?;
         ensure!(a.threads <= 1024, "--threads: expected at most 1024, got {}", a.threads);
         StillFormat::from_path(&a.output)?;
-        let tir = match a.tir {
+        if let Some(n) = a.spp {
+            ensure!((1..=1024).contains(&n), "--spp: expected 1 to 1024 samples per pixel, got {n}");
+        }
+        let tir = match a.tir.unwrap_or(TirArg::ReflectInside) {
             TirArg::Drop => TirShading::Drop,
             TirArg::ReflectInside => TirShading::ReflectInside,
         };
         let math = if a.exact_math { MathMode::Exact } else { MathMode::Fast };
         let params = ShadeParams::new(a.ior, a.exposure)?.with_tir(tir).with_math(math);
-        Ok(ShadeConfig { normals: a.normals, env: a.env, angle: a.angle, fov: a.fov, yaw: a.yaw, params, threads: a.threads, output: a.output, quiet: a.quiet })
+        let mut rendering_layer_flags = Vec::new();
+        if a.tir.is_some() {
+            rendering_layer_flags.push("--tir");
+        }
+        if a.exact_math {
+            rendering_layer_flags.push("--exact-math");
+        }
+        Ok(ShadeConfig {
+            model: a.model,
+            rendering_layer_flags,
+            spp: a.spp,
+            normals: a.normals,
+            env: a.env,
+            angle: a.angle,
+            fov: a.fov,
+            yaw: a.yaw,
+            params,
+            threads: a.threads,
+            output: a.output,
+            quiet: a.quiet,
+        })
     }
 }

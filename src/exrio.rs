@@ -44,6 +44,21 @@ impl Planes {
     }
 }
 
+/// The channel names of every part of the EXR at `path` (`layer.channel` for a part with a
+/// layer name), from its header alone.
+pub fn channel_names(path: &Path) -> Result<Vec<String>> {
+    std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+    let meta = exr::meta::MetaData::read_from_file(path, false).with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+    Ok(meta
+        .headers
+        .iter()
+        .flat_map(|h| {
+            let prefix = h.own_attributes.layer_name.as_ref().map(|t| format!("{t}."));
+            h.channels.list.iter().map(move |c| format!("{}{}", prefix.as_deref().unwrap_or(""), c.name))
+        })
+        .collect())
+}
+
 /// Reads every channel of every part of the EXR at `path` as f32 planes.
 pub fn read(path: &Path) -> Result<Planes> {
     // Opened here first so a missing file reads "cannot open: <the OS's reason>" once.

@@ -65,14 +65,8 @@ fn main() -> ExitCode {
         Some(Command::Shade(args)) => ShadeConfig::try_from(args.clone()).and_then(|cfg| {
             let s = tnvs::shade::run(&cfg)?;
             if !cfg.quiet {
-                eprintln!(
-                    "tnvs shade: wrote {} ({}×{}, {} TIR pixel(s), environment mip level {})",
-                    cfg.output.display(),
-                    s.width,
-                    s.height,
-                    s.tir_pixels,
-                    s.env_level
-                );
+                let model = s.tir_pixels.map_or_else(|| "layers traced".to_string(), |n| format!("{n} TIR pixel(s)"));
+                eprintln!("tnvs shade: wrote {} ({}×{}, {model}, environment mip level {})", cfg.output.display(), s.width, s.height, s.env_level);
             }
             Ok(())
         }),

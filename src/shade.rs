@@ -1,8 +1,10 @@
-//! `tnvs shade`: one view from a normal-map file — read the normals and the environment map,
-//! place the camera on the orbit, run the rendering layer, write the image atomically.
+//! `tnvs shade`: one view from a scene model — a normal-map file through the rendering layer
+//! (the camera on the orbit at `--angle`, the normals in its space), or a layer file through
+//! the layered tracer (the file is the view at 0°, traced to the view at `--angle`, every
+//! bounce, `--spp` samples in every pixel) — written atomically.
 
 use crate::camera::Camera;
-use crate::cli::ShadeConfig;
+use crate::cli::{ShadeConfig, ShadeModel, DEFAULT_LAYER_SPP};
 use crate::encode::still::write_frame;
 use crate::envmap;
 use crate::normals::NormalMaps;
@@ -14,7 +16,9 @@ use anyhow::{Context, Result};
 pub struct ShadeSummary {
     pub width: usize,
     pub height: usize,
-    pub tir_pixels: usize,
+    /// Pixels the rendering layer shaded as total internal reflection (`None` for a traced
+    /// layer file, which follows TIR exactly).
+    pub tir_pixels: Option<usize>,
     pub env_level: usize,
     /// The one-line warning about sanitised environment texels, if any.
     pub env_warning: Option<String>,
@@ -22,6 +26,19 @@ pub struct ShadeSummary {
 
 /// Runs a validated shade job.
 pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
+    let what = cfg.normals.display().to_string();
+    let layered = match cfg.model {
+        ShadeModel::Auto => crate::layers::is_layer_file(crate::exrio::channel_names(&cfg.normals)?),
+        ShadeModel::Normals => false,
+        ShadeModel::Layers => true,
+    };
+    if layered {
+        if let Some(flag) = cfg.rendering_layer_flags.first() {
+            anyhow::bail!("{flag}: applies to the rendering layer, but {what} is read as a layer file, which is traced with every bounce (TIR exactly); leave it out, or give --model normals");
+        }
+        return run_layers(cfg);
+    }
+    anyhow::ensure!(cfg.spp.is_none(), "--spp: applies to layer files, but {what} is read as a normal-map file (the rendering layer samples each pixel once)");
     let (normals, _) = NormalMaps::read_exr(&cfg.normals).context("reading normal maps")?;
     let (env, sanitized) = envmap::load(&cfg.env)?;
     let env_warning = sanitized.warning(&cfg.env.display().to_string());
@@ -37,5 +54,37 @@ pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     let mut frame = Frame::new(normals.width, normals.height);
     render(&inputs, &mut frame, cfg.threads)?;
     write_frame(&cfg.output, &frame)?;
-    Ok(ShadeSummary { width: frame.width, height: frame.height, tir_pixels: frame.tir_pixels(), env_level: level, env_warning })
+    Ok(ShadeSummary { width: frame.width, height: frame.height, tir_pixels: Some(frame.tir_pixels()), env_level: level, env_warning })
+}
+
+/// A layer file traced to the view at `--angle` (the file's own view is 0°).
+fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
+    let (layers, repairs) = crate::layers::Layers::read_exr(&cfg.normals).context("reading layers")?;
+    if let (Some(w), false) = (repairs.warning(&cfg.normals.display().to_string()), cfg.quiet) {
+        eprintln!("tnvs: {w}");
+    }
+    let (env, sanitized) = envmap::load(&cfg.env)?;
+    let env_warning = sanitized.warning(&cfg.env.display().to_string());
+    if let (Some(w), false) = (&env_warning, cfg.quiet) {
+        eprintln!("{w}");
+    }
+    let env = env.with_yaw(cfg.yaw)?;
+    let (w, h) = (layers.width, layers.height);
+    let source = Camera::orbit(0.0, w, h, cfg.fov)?;
+    let (shape, _) = crate::layers::mesh::mesh_layers(&layers, &source).with_context(|| format!("meshing the layers of {}", cfg.normals.display()))?;
+    let camera = Camera::orbit(cfg.angle, w, h, cfg.fov)?;
+    let level = env.level_for_footprint(camera.pixel_footprint_rad());
+    let p = crate::synth::trace::TraceParams {
+        ior: cfg.params.ior,
+        max_depth: crate::synth::dataset::DATASET_DEPTH,
+        min_weight: crate::synth::dataset::DATASET_MIN_WEIGHT,
+        level,
+    };
+    let v = crate::synth::view::render_view_sampled(&shape, &camera, &env, &p, cfg.spp.unwrap_or(DEFAULT_LAYER_SPP), cfg.threads, true);
+    let mut frame = Frame::new(w, h);
+    for (o, x) in frame.rgb.iter_mut().zip(&v.rgb) {
+        *o = x * cfg.params.exposure;
+    }
+    write_frame(&cfg.output, &frame)?;
+    Ok(ShadeSummary { width: w, height: h, tir_pixels: None, env_level: level, env_warning })
 }

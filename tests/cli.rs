@@ -229,3 +229,41 @@ fn flags_shade_cannot_honour_are_refused() {
     assert!(err.contains("--bounces"), "{err}");
     assert!(!out.exists());
 }
+
+#[test]
+fn a_synthesized_view_is_a_layer_file_that_shade_traces_to_any_view() {
+    let dir = tempfile::tempdir().unwrap();
+    let traced = dir.path().join("sphere.exr");
+    let env = golden("env_sky.exr");
+    let out = Command::cargo_bin("tnvs-synth")
+        .unwrap()
+        .args(["render", "--shape", "sphere", "--env", s(&env), "--angle", "0", "--size", "64x48", "--spp", "4", "--aa-everywhere", "-o", s(&traced)])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let truth = tnvs::exrio::read(&traced).unwrap();
+    assert!(tnvs::layers::is_layer_file(truth.planes.keys()), "the true layers are written beside the normal maps");
+    let (layers, repairs) = tnvs::layers::Layers::read_exr(&traced).unwrap();
+    assert_eq!(repairs.odd_pixels, 0);
+    assert_eq!(layers.depth.len(), 2, "a sphere is crossed twice");
+    // Traced from its own layers at its own view, the sphere agrees with the synthesizer.
+    let again = dir.path().join("again.exr");
+    let (ok, err) = shade(&[s(&traced), "--env", s(&env), "--angle", "0", "-o", s(&again)]);
+    assert!(ok, "{err}");
+    assert!(err.contains("layers traced"), "{err}");
+    let a = tnvs::exrio::read(&again).unwrap();
+    let interleave = |p: &tnvs::exrio::Planes| -> Vec<f32> { (0..64 * 48).flat_map(|k| ["R", "G", "B"].map(|c| p.get(c).unwrap()[k])).collect() };
+    let db = tnvs::metrics::psnr(&interleave(&a), &interleave(&truth), Some(truth.get("mask.Y").unwrap()));
+    assert!(db >= 26.0, "source view from the true layers: {db:.1} dB against the synthesizer");
+    // Another view and the rendering layer on the same file both render.
+    let (ok, err) = shade(&[s(&traced), "--env", s(&env), "--angle", "6", "-o", s(&dir.path().join("six.png"))]);
+    assert!(ok, "{err}");
+    let (ok, err) = shade(&[s(&traced), "--env", s(&env), "--model", "normals", "-o", s(&dir.path().join("two.png"))]);
+    assert!(ok && err.contains("TIR pixel(s)"), "{err}");
+    // Flags of the other model are refused, naming why.
+    let (ok, err) = shade(&[s(&traced), "--env", s(&env), "--tir", "drop", "-o", s(&dir.path().join("x.png"))]);
+    assert!(!ok && err.contains("--tir") && err.contains("layer file"), "{err}");
+    let (ok, err) = shade(&[s(&golden("sphere_normals.exr")), "--env", s(&env), "--spp", "8", "-o", s(&dir.path().join("y.png"))]);
+    assert!(!ok && err.contains("--spp") && err.contains("normal-map file"), "{err}");
+    assert!(!dir.path().join("x.png").exists() && !dir.path().join("y.png").exists());
+}

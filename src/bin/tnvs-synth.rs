@@ -203,9 +203,12 @@ fn render(a: RenderArgs) -> Result<()> {
     let v = tnvs::synth::view::render_view_sampled(shape.as_ref(), &camera, &env, &params, a.spp, a.threads, a.aa_everywhere);
     let [r, g, b] = tnvs::encode::still::planes_of(&v.rgb);
     let [tr, tg, tb] = tnvs::encode::still::planes_of(&v.twobounce);
-    v.normals
-        .write_exr(&a.output, &[("R", &r), ("G", &g), ("B", &b), ("twobounce.R", &tr), ("twobounce.G", &tg), ("twobounce.B", &tb), ("tir.Y", &v.tir)])
-        .context("writing the traced view")
+    // The true layers of this view beside its normal maps: the file is also a layer file.
+    let layers = tnvs::synth::peel::peel(shape.as_ref(), &camera, &v.normals.mask).layer_planes();
+    let mut extra: Vec<(&str, &[f32])> =
+        vec![("R", &r), ("G", &g), ("B", &b), ("twobounce.R", &tr), ("twobounce.G", &tg), ("twobounce.B", &tb), ("tir.Y", &v.tir)];
+    extra.extend(layers.iter().map(|(name, plane)| (name.as_str(), plane.as_slice())));
+    v.normals.write_exr(&a.output, &extra).context("writing the traced view")
 }
 
 fn main() -> ExitCode {

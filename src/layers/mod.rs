@@ -154,23 +154,31 @@ impl Layers {
         Ok((layers, repairs))
     }
 
-    /// Writes the layer file atomically (K = the most layers any pixel has, at least 1), plus
-    /// `extra` planes of the same size.
-    pub fn write_exr(&self, path: &Path, extra: &[(&str, &[f32])]) -> Result<()> {
+    /// The layer channels (not `mask.Y`) by name, K = the most layers any pixel has (at
+    /// least 1): what a file holds beside its mask.
+    pub fn layer_planes(&self) -> Vec<(String, Vec<f32>)> {
         let n = self.width * self.height;
         let k = (0..n).map(|p| self.count(p)).max().unwrap_or(0).max(1).min(self.depth.len());
+        let mut out = Vec::with_capacity(4 * k);
+        for l in 0..k {
+            let [z, nx, ny, nz] = channels(l + 1);
+            out.push((z, self.depth[l].clone()));
+            for (c, name) in [nx, ny, nz].into_iter().enumerate() {
+                out.push((name, self.normal[l].iter().map(|v| v[c]).collect()));
+            }
+        }
+        out
+    }
+
+    /// Writes the layer file atomically, plus `extra` planes of the same size.
+    pub fn write_exr(&self, path: &Path, extra: &[(&str, &[f32])]) -> Result<()> {
+        let n = self.width * self.height;
         if self.depth.is_empty() {
             bail!("{}: no layers to write", path.display());
         }
-        let names: Vec<[String; 4]> = (1..=k).map(channels).collect();
-        let comps: Vec<[Vec<f32>; 3]> = (0..k).map(|l| std::array::from_fn(|c| self.normal[l].iter().map(|v| v[c]).collect())).collect();
+        let planes = self.layer_planes();
         let mut ch: Vec<(&str, &[f32])> = vec![("mask.Y", &self.mask)];
-        for l in 0..k {
-            ch.push((&names[l][0], &self.depth[l]));
-            for c in 0..3 {
-                ch.push((&names[l][1 + c], &comps[l][c]));
-            }
-        }
+        ch.extend(planes.iter().map(|(name, v)| (name.as_str(), v.as_slice())));
         for (name, data) in extra {
             ensure!(data.len() == n, "layer {name}: size does not match the layer file");
             ch.push((name, data));
