@@ -30,27 +30,23 @@ edges = {m: set() for m in files}
 for mod, p in files.items():
     text = re.sub(r"#\[cfg\(test\)\]\s*mod tests \{.*", "", p.read_text(), flags=re.S)
     text = re.sub(r"//.*", "", text)
-    here = list(mod) if p.name == "mod.rs" else list(mod[:-1])
+    # `super` is the parent module, for a `mod.rs` as for any other file.
+    parent = list(mod[:-1])
     for m in re.finditer(r"\b(crate|super)((?:::\w+)+)", text):
         segs = m.group(2).split("::")[1:]
-        base = [] if m.group(1) == "crate" else here[:-1] if p.name == "mod.rs" else here
-        if m.group(1) == "super" and p.name == "mod.rs":
-            base = list(mod[:-1])
-        elif m.group(1) == "super":
-            base = list(mod[:-1])
-        target = resolve(base + segs)
-        # A parent module re-exporting its children is not an upward arrow.
-        if target and target != mod and not (target[: len(mod)] == mod):
+        target = resolve(([] if m.group(1) == "crate" else parent) + segs)
+        # A parent module naming its own children is not an upward arrow.
+        if target and target != mod and target[: len(mod)] != mod:
             edges[mod].add(target)
-        # `use super::{a, b}` groups.
+    # `use crate::a::{b, c}` and `use super::{a, b}` groups.
     for m in re.finditer(r"\b(crate|super)((?:::\w+)*)::\{([^}]*)\}", text):
         segs = [s for s in m.group(2).split("::") if s]
-        base = [] if m.group(1) == "crate" else list(mod[:-1])
+        base = [] if m.group(1) == "crate" else parent
         for item in m.group(3).split(","):
             name = item.strip().split("::")[0].split(" ")[0]
             if name and name != "self":
                 target = resolve(base + segs + [name])
-                if target and target != mod and not (target[: len(mod)] == mod):
+                if target and target != mod and target[: len(mod)] != mod:
                     edges[mod].add(target)
 
 # Tarjan's strongly connected components.
