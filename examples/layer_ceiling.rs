@@ -113,7 +113,7 @@ impl Sums {
 }
 
 fn load_env(path: &Path, yaw: f32) -> Result<EnvMap> {
-    Ok(tnvs::envmap::load(path)?.0.with_yaw(yaw)?)
+    tnvs::envmap::load(path)?.0.with_yaw(yaw)
 }
 
 fn main() -> Result<()> {

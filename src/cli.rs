@@ -34,14 +34,16 @@ pub enum Command {
 pub struct ClipArgs {
     /// The photo: PNG, JPEG, WebP or OpenEXR; `-` reads standard input.
     pub input: Option<String>,
-    /// The object's mask (white on black, same size as the photo); default: the photo's alpha.
+    /// The object's mask (white on black, same size as the photo; `-` reads it from standard
+    /// input when the photo is a file); default: the photo's alpha.
     #[arg(long)]
     pub mask: Option<PathBuf>,
     /// Environment map(s) to render in (equirectangular EXR/HDR/PNG/JPEG); several give a
     /// relighting sequence at one view; default: an embedded procedural sky.
     #[arg(long)]
     pub env: Vec<PathBuf>,
-    /// Output: .gif, .mp4, frames/%03d.png, frames/%03d.exr (linear), or - (with --format).
+    /// Output: .gif, .mp4, frames/%03d.png, frames/%03d.exr (linear), view.png or view.exr
+    /// (one view), or - (with --format).
     #[arg(short = 'o', long = "output")]
     pub output: Option<String>,
     /// Format on standard output (-o -): gif, mp4 or png.

@@ -66,6 +66,6 @@ fn an_object_of_one_pixel_is_a_clear_error() {
     layers.depth[1][p] = 3.5;
     layers.normal[0][p] = glam::Vec3::Z;
     layers.normal[1][p] = -glam::Vec3::Z;
-    let e = mesh_layers(&layers, &source).err().expect("nothing to mesh");
+    let Err(e) = mesh_layers(&layers, &source) else { panic!("a one-pixel object was meshed") };
     assert!(format!("{e:#}").contains("no surface"), "{e:#}");
 }

@@ -58,6 +58,6 @@ mod tests {
         let bottle = crate::synth::spec::ShapeSpec::parse("bottle:3").unwrap().build().unwrap();
         let l = peel(bottle.as_ref(), &cam, &vec![1.0; 64 * 48]);
         assert!((0..64 * 48).any(|p| l.count(p) == 4), "a hollow bottle's middle is crossed four times");
-        assert!((0..64 * 48).all(|p| l.count(p) % 2 == 0), "a closed mesh is crossed an even number of times");
+        assert!((0..64 * 48).all(|p| l.count(p).is_multiple_of(2)), "a closed mesh is crossed an even number of times");
     }
 }
