@@ -193,9 +193,28 @@ fn main() -> Result<()> {
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let again = trace(&mesh, &cam0, &ob.env, &o, ob.exposure);
         let src_db = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&photo.normals.mask));
-        source.entry(ob.family.clone()).or_default().add(&[("source", src_db)]);
+        // The same away from the silhouette: pixels whose 3×3 neighbourhood is all object.
+        let m = &photo.normals.mask;
+        let inner: Vec<f32> = (0..w * h)
+            .map(|p| {
+                let (x, y) = ((p % w) as i64, (p / w) as i64);
+                let all = (-1..=1).all(|dy| {
+                    (-1..=1).all(|dx| {
+                        let (u, v) = (x + dx, y + dy);
+                        u >= 0 && v >= 0 && u < w as i64 && v < h as i64 && m[v as usize * w + u as usize] >= 1.0
+                    })
+                });
+                if all {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let src_inner = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&inner));
+        source.entry(ob.family.clone()).or_default().add(&[("source", src_db), ("source inside", src_inner)]);
         let k_max = (0..lw * lh).map(|p| layers.count(p)).max().unwrap_or(0);
-        let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB |", ob.name, stats.triangles);
+        let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB (inside {src_inner:5.1}) |", ob.name, stats.triangles);
         for &theta in &ANGLES {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
             let truth = trace(&ob.shape, &cam, &ob.env, &o, ob.exposure);
@@ -229,13 +248,13 @@ fn main() -> Result<()> {
         o.spp,
         t0.elapsed().as_secs_f64()
     );
-    println!("| family | n | source view | {} |", cols.join(" | "));
-    println!("|---|---|---|{}", "---|".repeat(cols.len()));
+    println!("| family | n | source view | source, inside | {} |", cols.join(" | "));
+    println!("|---|---|---|---|{}", "---|".repeat(cols.len()));
     let mut all = Sums::default();
     for f in &families {
         let Some(s) = by_family.get(f) else { continue };
         let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", s.mean(c))).collect();
-        println!("| {f} | {} | {:.2} | {} |", s.n / ANGLES.len(), source[f].mean("source"), vals.join(" | "));
+        println!("| {f} | {} | {:.2} | {:.2} | {} |", s.n / ANGLES.len(), source[f].mean("source"), source[f].mean("source inside"), vals.join(" | "));
     }
     for s in by_family.values() {
         all.n += s.n;
@@ -244,8 +263,10 @@ fn main() -> Result<()> {
         }
     }
     let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", all.mean(c))).collect();
-    let src_all: f64 = source.values().map(|s| s.values["source"]).sum::<f64>() / source.values().map(|s| s.n).sum::<usize>() as f64;
-    println!("| all | {} | {src_all:.2} | {} |", all.n / ANGLES.len(), vals.join(" | "));
+    let src_n = source.values().map(|s| s.n).sum::<usize>() as f64;
+    let src_all: f64 = source.values().map(|s| s.values["source"]).sum::<f64>() / src_n;
+    let src_inside: f64 = source.values().map(|s| s.values["source inside"]).sum::<f64>() / src_n;
+    println!("| all | {} | {src_all:.2} | {src_inside:.2} | {} |", all.n / ANGLES.len(), vals.join(" | "));
     println!("\n| θ | {} |", cols.join(" | "));
     println!("|---|{}", "---|".repeat(cols.len()));
     for (theta, s) in &by_angle {
