@@ -130,7 +130,7 @@ pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
     let per_job_threads = (cores / workers).max(1);
     let next = AtomicUsize::new(0);
     let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
-    let (ran, skipped) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let (ran, skipped, finished) = (AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0));
     std::thread::scope(|s| {
         for _ in 0..workers.min(jobs.len()).max(1) {
             s.spawn(|| loop {
@@ -145,17 +145,20 @@ pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
                 if job.threads == 0 {
                     job.threads = per_job_threads;
                 }
-                match run_clip(&job, nets, &|_| {}) {
+                let result = run_clip(&job, nets, &|_| {});
+                // Each job's line says how far the batch is: [jobs finished/jobs in the file].
+                let at = format!("[{}/{}]", finished.fetch_add(1, Ordering::Relaxed) + 1 + skipped.load(Ordering::Relaxed), jobs.len());
+                match result {
                     Ok(sum) => {
                         ran.fetch_add(1, Ordering::Relaxed);
                         if !quiet {
-                            eprintln!("tnvs batch: {name}:{}: wrote {} ({} frames)", j.line, sum.output, sum.frames);
+                            eprintln!("tnvs batch: {at} {name}:{}: wrote {} ({} frames)", j.line, sum.output, sum.frames);
                         }
                     }
                     Err(e) => {
                         let msg = format!("{name}:{}: {}", j.line, crate::errors::chain_text(&e));
                         if !quiet {
-                            eprintln!("tnvs batch: failed: {msg}");
+                            eprintln!("tnvs batch: {at} failed: {msg}");
                         }
                         failures.lock().unwrap_or_else(|p| p.into_inner()).push(msg);
                     }
