@@ -16,7 +16,9 @@
 //!         [--layer-scale 1]
 //!
 //! `--layer-scale S` peels the layers at S× the output's resolution each way (the layer file
-//! finer than the frames it renders).
+//! finer than the frames it renders). `--prior` also measures the balloon prior of the photo's
+//! mask (`src/layers/prior.rs`): its normals' mean angle to the true first and last layers'
+//! at the source view, and its two layers traced like the true ones.
 
 use anyhow::{ensure, Context, Result};
 use std::collections::BTreeMap;
@@ -41,10 +43,12 @@ struct Opts {
     spp: usize,
     /// The layers are peeled at this many times the output's size each way.
     layer_scale: usize,
+    /// Also measure the balloon prior of the mask (`src/layers/prior.rs`) traced as layers.
+    prior: bool,
 }
 
 fn opts() -> Result<Opts> {
-    let mut o = Opts { envs: PathBuf::new(), count: 1200, seed: 1, per_family: 3, meshes: None, size: (256, 192), spp: 4, layer_scale: 1 };
+    let mut o = Opts { envs: PathBuf::new(), count: 1200, seed: 1, per_family: 3, meshes: None, size: (256, 192), spp: 4, layer_scale: 1, prior: false };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut v = || args.next().with_context(|| format!("{a}: expected a value"));
@@ -57,6 +61,7 @@ fn opts() -> Result<Opts> {
             "--size" => o.size = tnvs::args::parse_size("--size", &v()?)?,
             "--spp" => o.spp = v()?.parse()?,
             "--layer-scale" => o.layer_scale = v()?.parse()?,
+            "--prior" => o.prior = true,
             _ => anyhow::bail!("unknown argument {a}"),
         }
     }
@@ -212,8 +217,30 @@ fn main() -> Result<()> {
             })
             .collect();
         let src_inner = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&inner));
-        source.entry(ob.family.clone()).or_default().add(&[("source", src_db), ("source inside", src_inner)]);
+        let mut src_row = vec![("source", src_db), ("source inside", src_inner)];
         let k_max = (0..lw * lh).map(|p| layers.count(p)).max().unwrap_or(0);
+        // The balloon prior of the photo's mask, and its normals' error against the truth's
+        // first and last layers at the source view (degrees, over the object).
+        let prior = if o.prior {
+            let truth1 = tnvs::synth::peel::peel(&ob.shape, &cam0, &photo.normals.mask);
+            let balloon = tnvs::layers::prior::balloon(&photo.normals.mask, &cam0);
+            let (mut e1, mut e2, mut n) = (0.0f64, 0.0f64, 0usize);
+            for p in 0..w * h {
+                let c = truth1.count(p);
+                if photo.normals.mask[p] >= 0.5 && c >= 2 && balloon.count(p) == 2 {
+                    let ang = |a: glam::Vec3, b: glam::Vec3| (a.dot(b).clamp(-1.0, 1.0) as f64).acos().to_degrees();
+                    e1 += ang(balloon.normal[0][p], truth1.normal[0][p]);
+                    e2 += ang(balloon.normal[1][p], truth1.normal[c - 1][p]);
+                    n += 1;
+                }
+            }
+            let (mesh, _) = tnvs::layers::mesh::mesh_layers(&balloon, &cam0)?;
+            src_row.extend([("prior first", e1 / n.max(1) as f64), ("prior last", e2 / n.max(1) as f64)]);
+            Some(mesh)
+        } else {
+            None
+        };
+        source.entry(ob.family.clone()).or_default().add(&src_row);
         let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB (inside {src_inner:5.1}) |", ob.name, stats.triangles);
         for &theta in &ANGLES {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
@@ -226,20 +253,22 @@ fn main() -> Result<()> {
             let re_truth = trace(&ob.shape, &cam, &ob.relight, &o, ob.exposure);
             let re_ours = trace(&mesh, &cam, &ob.relight, &o, ob.exposure);
             let re_mask = Some(&re_truth.normals.mask[..]);
+            let prior_db = prior.as_ref().map_or(f64::NAN, |m| tnvs::metrics::psnr(&trace(m, &cam, &ob.env, &o, ob.exposure).rgb, &truth.rgb, mask));
             let row = [
+                ("prior", prior_db),
                 ("layers", tnvs::metrics::psnr(&ours.rgb, &truth.rgb, mask)),
                 ("copy", tnvs::metrics::psnr(&copy, &truth.rgb, mask)),
                 ("oracle", tnvs::metrics::psnr(&truth.twobounce, &truth.rgb, mask)),
                 ("relit layers", tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask)),
                 ("relit oracle", tnvs::metrics::psnr(&re_truth.twobounce, &re_truth.rgb, re_mask)),
             ];
-            line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[0].1, row[1].1, row[2].1);
+            line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[1].1, row[2].1, row[3].1);
             by_family.entry(ob.family.clone()).or_default().add(&row);
             by_angle.entry(theta as i32).or_default().add(&row);
         }
         println!("{line}");
     }
-    let cols = ["layers", "copy", "oracle", "relit layers", "relit oracle"];
+    let cols: Vec<&str> = ["prior", "layers", "copy", "oracle", "relit layers", "relit oracle"].into_iter().filter(|c| o.prior || *c != "prior").collect();
     println!(
         "\nmasked PSNR (dB) against full paths, |θ| ≥ 3°, {} objects, {}×{} at {} spp everywhere, {:.0} s",
         objects.len(),
@@ -248,13 +277,22 @@ fn main() -> Result<()> {
         o.spp,
         t0.elapsed().as_secs_f64()
     );
-    println!("| family | n | source view | source, inside | {} |", cols.join(" | "));
-    println!("|---|---|---|---|{}", "---|".repeat(cols.len()));
+    println!("| family | n | source view | source, inside | prior N1 error ° | prior last-layer error ° | {} |", cols.join(" | "));
+    println!("|---|---|---|---|---|---|{}", "---|".repeat(cols.len()));
     let mut all = Sums::default();
     for f in &families {
         let Some(s) = by_family.get(f) else { continue };
         let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", s.mean(c))).collect();
-        println!("| {f} | {} | {:.2} | {:.2} | {} |", s.n / ANGLES.len(), source[f].mean("source"), source[f].mean("source inside"), vals.join(" | "));
+        let sf = &source[f];
+        println!(
+            "| {f} | {} | {:.2} | {:.2} | {:.1} | {:.1} | {} |",
+            s.n / ANGLES.len(),
+            sf.mean("source"),
+            sf.mean("source inside"),
+            sf.mean("prior first"),
+            sf.mean("prior last"),
+            vals.join(" | ")
+        );
     }
     for s in by_family.values() {
         all.n += s.n;
@@ -266,7 +304,14 @@ fn main() -> Result<()> {
     let src_n = source.values().map(|s| s.n).sum::<usize>() as f64;
     let src_all: f64 = source.values().map(|s| s.values["source"]).sum::<f64>() / src_n;
     let src_inside: f64 = source.values().map(|s| s.values["source inside"]).sum::<f64>() / src_n;
-    println!("| all | {} | {src_all:.2} | {src_inside:.2} | {} |", all.n / ANGLES.len(), vals.join(" | "));
+    let mean_of = |k: &str| source.values().map(|s| s.values.get(k).copied().unwrap_or(f64::NAN)).sum::<f64>() / src_n;
+    println!(
+        "| all | {} | {src_all:.2} | {src_inside:.2} | {:.1} | {:.1} | {} |",
+        all.n / ANGLES.len(),
+        mean_of("prior first"),
+        mean_of("prior last"),
+        vals.join(" | ")
+    );
     println!("\n| θ | {} |", cols.join(" | "));
     println!("|---|{}", "---|".repeat(cols.len()));
     for (theta, s) in &by_angle {

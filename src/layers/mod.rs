@@ -22,6 +22,7 @@
 //! [`Repairs`] so the caller can say so.
 
 pub mod mesh;
+pub mod prior;
 
 use crate::encode::atomic::write_atomically;
 use crate::exrio;
