@@ -93,6 +93,11 @@ fn for_each_row(path: &Path, lay: &Layout, mut each: impl FnMut(&[f32]) -> Resul
                     SampleType::F32 => samples.extend(line.read_samples::<f32>().collect::<exr::error::Result<Vec<f32>>>()?),
                     SampleType::U32 => samples.extend(line.read_samples::<u32>().map(|v| v.map(|u| u as f32)).collect::<exr::error::Result<Vec<f32>>>()?),
                 }
+                // The reader checks blocks against the data window; a line that still falls
+                // outside the image is refused here rather than indexed.
+                if y >= lay.height || x0 + samples.len() > lay.width || samples.len() != n {
+                    return Err(exr::error::Error::Invalid("a pixel line outside the image".into()));
+                }
                 let row = pending.entry(y).or_insert_with(|| (vec![0.0; 3 * lay.width], 0));
                 for (i, &v) in samples.iter().enumerate() {
                     for &c in slots {
