@@ -59,15 +59,23 @@ pub fn channel_names(path: &Path) -> Result<Vec<String>> {
         .collect())
 }
 
+/// Refuses a file whose parts declare more than [`MAX_PIXELS`] pixels, from the header alone:
+/// every reader checks this before a block is decompressed (a decompressor sizes its buffer
+/// from the declared size).
+pub fn check_declared_sizes(meta: &exr::meta::MetaData, path: &Path) -> Result<()> {
+    for h in meta.headers.iter() {
+        let (w, hh) = (h.layer_size.width(), h.layer_size.height());
+        ensure!(w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS), "{}: declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit", path.display());
+    }
+    Ok(())
+}
+
 /// Reads every channel of every part of the EXR at `path` as f32 planes.
 pub fn read(path: &Path) -> Result<Planes> {
     // Opened here first so a missing file reads "cannot open: <the OS's reason>" once.
     std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
     let meta = exr::meta::MetaData::read_from_file(path, false).with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
-    for h in meta.headers.iter() {
-        let (w, hh) = (h.layer_size.width(), h.layer_size.height());
-        ensure!(w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS), "{}: declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit", path.display());
-    }
+    check_declared_sizes(&meta, path)?;
     let image = read_all_flat_layers_from_file(path).with_context(|| format!("{}: could not decode the OpenEXR pixels", path.display()))?;
     let mut size: Option<(usize, usize, String)> = None;
     let mut planes = BTreeMap::new();

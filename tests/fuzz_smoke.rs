@@ -75,3 +75,16 @@ fn mutated_environment_maps_never_panic_the_reduced_reader() {
         let _ = tnvs::envmap::load_for_footprint(&path, footprint);
     }
 }
+
+#[test]
+fn a_map_declaring_a_huge_size_is_refused_before_any_block_is_decompressed() {
+    // Found by the `envmap` fuzz target: the reduced reader sized a ZIP block's buffer from a
+    // declared data window of billions of pixels (141 GB). Skip selector 2 in the fuzz input.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let path = root.join("tests/fixtures/fuzz/envmap_oom.exr");
+    for k in 0..8 {
+        let footprint = std::f32::consts::TAU / (8u32 << k) as f32;
+        let e = tnvs::envmap::load_for_footprint(&path, footprint).err().map(|e| format!("{e:#}")).unwrap_or_default();
+        assert!(e.contains("declared size"), "skip selector {k}: {e}");
+    }
+}

@@ -173,6 +173,7 @@ impl Cascade {
 /// arrangement needs the whole-file reader.
 pub fn load_reduced(path: &Path, skip: usize) -> Result<Option<(EnvMap, Sanitized)>> {
     let meta = exr::meta::MetaData::read_from_file(path, false).with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+    crate::exrio::check_declared_sizes(&meta, path)?;
     let Some(lay) = layout(&meta) else { return Ok(None) };
     if lay.width == 0 || lay.height == 0 {
         bail!("{}: expected at least 1×1 texels, got {}×{}", path.display(), lay.width, lay.height);
