@@ -40,12 +40,7 @@ pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     }
     anyhow::ensure!(cfg.spp.is_none(), "--spp: applies to layer files, but {what} is read as a normal-map file (the rendering layer samples each pixel once)");
     let (normals, _) = NormalMaps::read_exr(&cfg.normals).context("reading normal maps")?;
-    let (env, sanitized) = envmap::load(&cfg.env)?;
-    let env_warning = sanitized.warning(&cfg.env.display().to_string());
-    if let (Some(w), false) = (&env_warning, cfg.quiet) {
-        eprintln!("{w}");
-    }
-    let mut env = env.with_yaw(cfg.yaw)?;
+    let (mut env, env_warning) = load_env(cfg)?;
     let camera = Camera::orbit(cfg.angle, normals.width, normals.height, cfg.fov)?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
     // Finer levels are never read for this output size.
@@ -57,18 +52,24 @@ pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     Ok(ShadeSummary { width: frame.width, height: frame.height, tir_pixels: Some(frame.tir_pixels()), env_level: level, env_warning })
 }
 
+/// The job's environment map with its yaw, and the warning about sanitised texels (printed
+/// here unless quiet, returned for the summary): one loader for both scene models.
+fn load_env(cfg: &ShadeConfig) -> Result<(envmap::EnvMap, Option<String>)> {
+    let (env, sanitized) = envmap::load(&cfg.env)?;
+    let warning = sanitized.warning(&cfg.env.display().to_string());
+    if let (Some(w), false) = (&warning, cfg.quiet) {
+        eprintln!("{w}");
+    }
+    Ok((env.with_yaw(cfg.yaw)?, warning))
+}
+
 /// A layer file traced to the view at `--angle` (the file's own view is 0°).
 fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     let (layers, repairs) = crate::layers::Layers::read_exr(&cfg.normals).context("reading layers")?;
     if let (Some(w), false) = (repairs.warning(&cfg.normals.display().to_string()), cfg.quiet) {
         eprintln!("tnvs: {w}");
     }
-    let (env, sanitized) = envmap::load(&cfg.env)?;
-    let env_warning = sanitized.warning(&cfg.env.display().to_string());
-    if let (Some(w), false) = (&env_warning, cfg.quiet) {
-        eprintln!("{w}");
-    }
-    let env = env.with_yaw(cfg.yaw)?;
+    let (env, env_warning) = load_env(cfg)?;
     let (w, h) = (layers.width, layers.height);
     let source = Camera::orbit(0.0, w, h, cfg.fov)?;
     let (shape, _) = crate::layers::mesh::mesh_layers(&layers, &source).with_context(|| format!("meshing the layers of {}", cfg.normals.display()))?;
