@@ -96,7 +96,10 @@ class Sampler:
         self.rng = np.random.default_rng(seed)
         self.max_delta = max_delta
 
-    def s1_batch(self, b: int):
+    def s1_batch(self, b: int, prior: bool = False):
+        """Images, masks, true N1/N2; with `prior`, also the balloon prior of each (augmented)
+        mask (`prior.prior_n1n2`) as a fourth tensor. The prior draws nothing from the
+        generator, so the sample stream is the same either way."""
         imgs, masks, normals = [], [], []
         for _ in range(b):
             i = self.rng.integers(len(self.ds))
@@ -108,7 +111,12 @@ class Sampler:
             imgs.append(img)
             masks.append(m)
             normals.append(n)
-        return torch.stack(imgs), torch.stack(masks), torch.stack(normals)
+        out = (torch.stack(imgs), torch.stack(masks), torch.stack(normals))
+        if prior:
+            import prior as prior_  # noqa: PLC0415 (scipy only where the prior is used)
+
+            out = out + (prior_.prior_batch(out[1]),)
+        return out
 
     def s2_batch(self, b: int):
         """Source normals + mask, orbit angle, target normals + mask, and what the rendering

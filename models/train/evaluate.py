@@ -42,6 +42,7 @@ import torch.nn.functional as F
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data  # noqa: E402
 import nets  # noqa: E402
+import prior as balloon_prior  # noqa: E402
 import twin  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -145,9 +146,16 @@ class ObjectScene:
         return self.view.background(theta)[None]
 
 
+def checkpoint_args(path):
+    """The training arguments stored in a checkpoint (`train.py`), or {} for a bare state_dict."""
+    st = torch.load(path, map_location="cpu", weights_only=False)
+    return st.get("args", {}) if isinstance(st, dict) and "model" in st else {}
+
+
 class TorchNets:
-    def __init__(self, s1_path, s2_path, texture=True):
-        self.s1 = nets.S1(texture=texture).eval()
+    def __init__(self, s1_path, s2_path, texture=True, prior=False):
+        self.prior = prior
+        self.s1 = nets.S1(texture=texture, prior=prior).eval()
         self.s1.load_state_dict({k.removeprefix("s1."): v for k, v in nets.load_state(s1_path).items()})
         self.enc, self.dec = nets.S2Encoder().eval(), nets.S2Decoder().eval()
         st = nets.load_state(s2_path)
@@ -155,7 +163,7 @@ class TorchNets:
         self.dec.load_state_dict({k.removeprefix("dec."): v for k, v in st.items() if k.startswith("dec.")})
 
     def run_s1(self, img, mask):
-        return self.s1(img, mask)
+        return self.s1(img, mask, balloon_prior.prior_batch(mask) if self.prior else None)
 
     def run_s2(self, n, mask, dthetas):
         skips = self.enc(n, mask)
@@ -254,6 +262,8 @@ def main():
     ap.add_argument("--s2", default=os.path.join(REPO, "models", "checkpoints", "s2.pt"))
     ap.add_argument("--onnx", default=None, help="evaluate these ONNX files (onnxruntime) instead of the PyTorch weights")
     ap.add_argument("--no-texture", action="store_true")
+    ap.add_argument("--s1-prior", action="store_true",
+                    help="S1 takes the balloon prior as input (train.py --prior); read from the checkpoint's arguments when it has them")
     ap.add_argument("--limit", type=int, default=0, help="first N test objects only (after --offset)")
     ap.add_argument("--offset", type=int, default=0, help="skip the first N test objects")
     ap.add_argument("--json", default=None, help="write every figure here")
@@ -268,7 +278,10 @@ def main():
     torch.set_grad_enabled(False)
 
     ds = data.Dataset(args.data, "test")
-    model = OrtNets(args.onnx) if args.onnx else TorchNets(args.s1, args.s2, texture=not args.no_texture)
+    ck_args = {} if args.onnx else checkpoint_args(args.s1)
+    use_prior = args.s1_prior or bool(ck_args.get("prior", False))
+    texture = not (args.no_texture or bool(ck_args.get("no_texture", False)))
+    model = OrtNets(args.onnx) if args.onnx else TorchNets(args.s1, args.s2, texture=texture, prior=use_prior)
     app_path = os.path.join(args.onnx, "appearance.onnx") if args.onnx else args.app
     app = None
     if os.path.exists(app_path):
@@ -306,7 +319,11 @@ def main():
             continue
         n_pred = model.run_s1(img, m_src)
         prior = silhouette_prior(m_src, ds.ior)
-        for key, n in (("s1", n_pred), ("prior", prior)):
+        # The balloon prior (src/layers/prior.rs, models/train/prior.py), N2 with the sign of
+        # the dataset's convention (inward) and, to check that sign, the other one.
+        bal = torch.from_numpy(balloon_prior.prior_n1n2(m_src[0, 0].numpy()))[None]
+        bal_other = torch.cat([bal[:, 0:3], -bal[:, 3:6]], dim=1)
+        for key, n in (("s1", n_pred), ("prior", prior), ("balloon", bal), ("balloon_other", bal_other)):
             acc[f"{key}_n1"].append(ang(n[:, 0:3], n_true[:, 0:3], m_src))
             acc[f"{key}_n2"].append(ang(n[:, 3:6], n_true[:, 3:6], m_src))
             acc[f"{key}_n1_{fam}"].append(acc[f"{key}_n1"][-1])
@@ -373,6 +390,15 @@ def main():
         return
     if args.s1_only:
         print(f"S1 on {len(objects)} test objects: N1 {mean['s1_n1']:.2f}°, N2 {mean['s1_n2']:.2f}° (prior {mean['prior_n1']:.2f}°, {mean['prior_n2']:.2f}°)")
+        print(f"\nS1 ({'with the balloon prior as input' if use_prior else 'no prior input'}) and the priors per shape family "
+              f"(mean angular error, °, over the mask; balloon N2 = {balloon_prior.N2_SIGN:+.0f} × back normal, "
+              f"and with the other sign):\n")
+        print("| family | objects | S1 N1 | S1 N2 | ellipsoid N1 | ellipsoid N2 | balloon N1 | balloon N2 | balloon N2, other sign |\n|---|---|---|---|---|---|---|---|---|")
+        for f in fams + ["all"]:
+            n = len(objects) if f == "all" else sum(1 for o in objects if o["family"] == f)
+            sfx = "" if f == "all" else f"_{f}"
+            print(f"| {f} | {n} | {mean['s1_n1' + sfx]:.2f} | {mean['s1_n2' + sfx]:.2f} | {mean['prior_n1' + sfx]:.2f} | {mean['prior_n2' + sfx]:.2f} "
+                  f"| {mean['balloon_n1' + sfx]:.2f} | {mean['balloon_n2' + sfx]:.2f} | {mean['balloon_other_n2' + sfx]:.2f} |")
         if args.json:
             with open(args.json, "w") as fh_:
                 json.dump({"objects": len(objects), "mean": mean}, fh_, indent=1, sort_keys=True)

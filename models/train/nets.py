@@ -186,22 +186,40 @@ def normalise_image(image: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 
 
 class S1(nn.Module):
-    """image [B,3,S,S] linear RGB, mask [B,1,S,S] in [0,1] → normals [B,6,S,S] (N1 then N2, unit)."""
+    """image [B,3,S,S] linear RGB, mask [B,1,S,S] in [0,1] → normals [B,6,S,S] (N1 then N2, unit).
 
-    def __init__(self, texture: bool = True, arch: str = DEFAULT_ARCH):
+    `prior=True` (issue 14 item 2): a third input, prior [B,6,S,S] — the balloon prior's N1/N2
+    of the mask (`prior.prior_n1n2`, mirroring `src/layers/prior.rs`; zero off the silhouette) —
+    is fed to the encoder beside the image and mask, and the network predicts a correction of
+    it: output = normalise(prior + decoder output). The decoder's last convolution starts at
+    zero, so an untrained network outputs the prior exactly. `S1()` (no prior) is the graph of
+    `models/checkpoints/s1.pt` and `s1.onnx`, unchanged."""
+
+    PRIOR_CHANNELS = 6
+
+    def __init__(self, texture: bool = True, arch: str = DEFAULT_ARCH, prior: bool = False):
         super().__init__()
         self.texture = TextureBank() if texture else None
-        cin = 3 + 1 + (TextureBank.CHANNELS if texture else 0)
+        self.prior = prior
+        cin = 3 + 1 + (TextureBank.CHANNELS if texture else 0) + (self.PRIOR_CHANNELS if prior else 0)
         self.encoder = Encoder(cin, **ARCHS[arch])
         self.decoder = Decoder(6, **ARCHS[arch])
+        if prior:
+            nn.init.zeros_(self.decoder.head.weight)
+            nn.init.zeros_(self.decoder.head.bias)
 
-    def forward(self, image, mask):
+    def forward(self, image, mask, prior=None):
         y = normalise_image(image, mask)
         parts = [y * 2.0 - 1.0, mask * 2.0 - 1.0]
         if self.texture is not None:
             lum = 0.2126 * y[:, 0:1] + 0.7152 * y[:, 1:2] + 0.0722 * y[:, 2:3]
             parts.append(self.texture(lum))
+        if self.prior:
+            assert prior is not None, "S1(prior=True) needs the prior's normals"
+            parts.append(prior)
         out = self.decoder(self.encoder(torch.cat(parts, dim=1)))
+        if self.prior:
+            out = out + prior
         return torch.cat([unit(out[:, 0:3]), unit(out[:, 3:6])], dim=1)
 
 

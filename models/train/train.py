@@ -15,8 +15,17 @@ finished run are written to `models/weights/NAME.pt` (small, committed), and `--
 also saves the weights as they were after K steps (`NAME@K.pt`: the texture ablation compares
 runs of equal length, `--max-steps K`, on the same learning-rate schedule).
 
-The learning rate follows a cosine over the *time* budget, so a run stopped and resumed ends
-the same way. Seeds are fixed; on a CUDA machine the same script runs there unchanged, and
+The learning rate follows a cosine over the *time* budget (`--schedule linear`: straight to
+zero over it instead), so a run stopped and resumed ends the same way.
+
+Issue 14 levers: `--prior` (S1 with the balloon prior's N1/N2 as input channels and a
+residual head over it, `nets.S1(prior=True)`, `prior.py`), `--channels-last`, `--threads 2`,
+and `--publish-minutes M` (the checkpoint and log also copied to `models/checkpoints/NAME.pt`
+and `NAME.log.csv` every M minutes, so a run left in the background can be committed as it
+goes). The balloon-prior S1:
+
+    OMP_NUM_THREADS=2 nice -n 19 .venv-train/bin/python models/train/train.py --stage s1 --name s1p --prior --no-texture \
+        --channels-last --schedule linear --minutes 240 --threads 2 --publish-minutes 10 Seeds are fixed; on a CUDA machine the same script runs there unchanged, and
 under `torchrun` it trains with DistributedDataParallel (each rank its own sample stream).
 
 Losses (paper §3.5): S1 — L2 between predicted and true unit normals over the mask, for N1 and
@@ -129,14 +138,15 @@ class RenderLoss:
 
 
 class S1Stage(torch.nn.Module):
-    """What one S1 training step runs (one module, so DistributedDataParallel can wrap it)."""
+    """What one S1 training step runs (one module, so DistributedDataParallel can wrap it).
+    `prior`: the balloon prior as input channels and a residual head over it (issue 14)."""
 
-    def __init__(self, texture: bool):
+    def __init__(self, texture: bool, prior: bool = False):
         super().__init__()
-        self.s1 = nets.S1(texture=texture)
+        self.s1 = nets.S1(texture=texture, prior=prior)
 
-    def forward(self, img, mask):
-        return self.s1(img, mask)
+    def forward(self, img, mask, prior=None):
+        return self.s1(img, mask, prior)
 
 
 class S2Stage(torch.nn.Module):
@@ -164,8 +174,23 @@ class AppStage(torch.nn.Module):
         return self.app(copy, bg, src_m, view)
 
 
-def build(stage: str, texture: bool):
-    return {"s1": lambda: S1Stage(texture), "s2": S2Stage, "app": AppStage}[stage]()
+def build(stage: str, texture: bool, prior: bool = False):
+    return {"s1": lambda: S1Stage(texture, prior), "s2": S2Stage, "app": AppStage}[stage]()
+
+
+def to_memory_format(x, channels_last: bool):
+    """4-D tensors to channels-last when asked (the `--channels-last` lever); others as they are."""
+    return x.contiguous(memory_format=torch.channels_last) if channels_last and x.dim() == 4 else x
+
+
+def learning_rate(schedule: str, base: float, frac: float, step: int, warmup: int = 100) -> float:
+    """The learning rate at fraction `frac` of the time budget: `cosine` (half a cosine to zero,
+    the recipe of models/checkpoints/s1.pt, s2.pt, app.pt) or `linear` (straight to zero at the
+    end of the budget, "Budgeted Training", Li, Yumer, Ramanan, ICLR 2020); both after a linear
+    warm-up over the first `warmup` steps."""
+    frac = min(max(frac, 0.0), 1.0)
+    shape = 0.5 * (1.0 + math.cos(math.pi * frac)) if schedule == "cosine" else 1.0 - frac
+    return base * shape * min(1.0, (step + 1) / warmup)
 
 
 def tone(x):
@@ -215,9 +240,11 @@ def masked_psnr(a, b, m):
     return -10.0 * torch.log10(d.clamp(min=1e-12))
 
 
-def s1_step(model, sampler, batch_size, device):
-    img, mask, n = (t.to(device) for t in sampler.s1_batch(batch_size))
-    pred = model(img, mask)
+def s1_step(model, sampler, batch_size, device, prior=False, channels_last=False):
+    b = sampler.s1_batch(batch_size, prior=prior)
+    img, mask, n = (t.to(device) for t in b[:3])
+    p = to_memory_format(b[3].to(device), channels_last) if prior else None
+    pred = model(to_memory_format(img, channels_last), to_memory_format(mask, channels_last), p)
     loss = normal_loss(pred[:, 0:3], n[:, 0:3], mask) + normal_loss(pred[:, 3:6], n[:, 3:6], mask)
     return loss, {}
 
@@ -243,8 +270,9 @@ def validate(model, stage, val, device):
     model.eval()
     errs = []
     if stage == "s1":
-        img, mask, n = val
-        pred = model(img.to(device), mask.to(device)).cpu()
+        img, mask, n = val[:3]
+        p = val[3].to(device) if len(val) > 3 else None
+        pred = model(img.to(device), mask.to(device), p).cpu()
         errs = [angular_error_deg(pred[:, 0:3], n[:, 0:3], mask), angular_error_deg(pred[:, 3:6], n[:, 3:6], mask)]
     elif stage == "app":
         # Mean masked PSNR (dB) of ours and of copy on the held-out samples (the two columns
@@ -282,7 +310,16 @@ def main():
     ap.add_argument("--snapshot-step", type=int, default=None, help="also keep the weights after this many steps (NAME@STEP.pt)")
     ap.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (the learning rate still follows --minutes)")
     ap.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
+    ap.add_argument("--prior", action="store_true",
+                    help="S1 with the balloon prior's N1/N2 as input channels and a residual head over it (issue 14)")
+    ap.add_argument("--channels-last", action="store_true", help="model and inputs in channels-last memory format")
+    ap.add_argument("--schedule", choices=["cosine", "linear"], default="cosine",
+                    help="learning rate over the --minutes budget: cosine (the old recipe) or linear to zero")
+    ap.add_argument("--publish-minutes", type=float, default=0.0,
+                    help="also copy the checkpoint and log to models/checkpoints/NAME.pt, NAME.log.csv this often "
+                         "(0: the checkpoint only at the end)")
     args = ap.parse_args()
+    assert not args.prior or args.stage == "s1", "--prior is for --stage s1"
 
     distributed = int(os.environ.get("WORLD_SIZE", "1")) > 1
     rank = 0
@@ -301,6 +338,7 @@ def main():
     os.makedirs(weights_dir, exist_ok=True)
     final = os.path.join(weights_dir, f"{args.name}.pt")
     committed = os.path.join(REPO, "models", "checkpoints", f"{args.name}.pt")
+    committed_log = os.path.join(REPO, "models", "checkpoints", f"{args.name}.log.csv")
 
     train = data.Dataset(args.data, "train")
     test = data.Dataset(args.data, "test")
@@ -309,14 +347,16 @@ def main():
     # Validation: fixed held-out samples (test shapes, test maps), the same every time.
     vs = make_sampler(test, seed=12345)
     if args.stage == "s1":
-        val = vs.s1_batch(32)
+        val = vs.s1_batch(32, prior=args.prior)
     elif args.stage == "app":
         val = vs.batch(48)
     else:
         vb = vs.s2_batch(32)
         val = (vb, data.perturb_normals(vb["src_n"], vb["src_m"], vs.rng))
 
-    model = build(args.stage, not args.no_texture).to(device)
+    model = build(args.stage, not args.no_texture, args.prior).to(device)
+    if args.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     step, elapsed, snap_done = 0, 0.0, False
     ckpt_path = os.path.join(run, "ckpt.pt")
@@ -346,7 +386,7 @@ def main():
         writer.writerow(["step", "minutes", "lr", "loss", "l_nn", "l_mask", "l_r", "val_n1_deg", "val_n2_deg"])
     budget = args.minutes * 60
     t_start = time.time() - elapsed
-    last_ckpt = last_val = time.time()
+    last_ckpt = last_val = last_pub = time.time()
     warmup = 100
 
     def checkpoint():
@@ -359,14 +399,26 @@ def main():
             ckpt_path,
         )
 
+    def publish():
+        """The current checkpoint and log where they are committed (one file each, replaced)."""
+        if rank != 0:
+            return
+        os.makedirs(os.path.dirname(committed), exist_ok=True)
+        log.flush()
+        save_atomic(torch.load(ckpt_path, weights_only=False), committed)
+        tmp = committed_log + ".tmp"
+        with open(log_path, "rb") as src_, open(tmp, "wb") as dst_:
+            dst_.write(src_.read())
+        os.replace(tmp, committed_log)
+
     model.train()
     while time.time() - t_start < budget:
         frac = (time.time() - t_start) / budget
-        lr = args.lr * 0.5 * (1.0 + math.cos(math.pi * frac)) * min(1.0, (step + 1) / warmup)
+        lr = learning_rate(args.schedule, args.lr, frac, step, warmup)
         for g in opt.param_groups:
             g["lr"] = lr
         if args.stage == "s1":
-            loss, parts = s1_step(net, sampler, args.batch, device)
+            loss, parts = s1_step(net, sampler, args.batch, device, args.prior, args.channels_last)
         elif args.stage == "app":
             loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
@@ -397,6 +449,9 @@ def main():
             checkpoint()
             log.flush()
             last_ckpt = time.time()
+            if args.publish_minutes > 0 and time.time() - last_pub > args.publish_minutes * 60:
+                publish()
+                last_pub = time.time()
     e1, e2 = validate(model, args.stage, val, device)
     if rank == 0:
         writer.writerow([step, f"{(time.time() - t_start) / 60:.3f}", "", "", "", "", "", f"{e1:.3f}", f"{e2:.3f}"])
@@ -405,6 +460,11 @@ def main():
         save_atomic(model.state_dict(), final)
         os.makedirs(os.path.dirname(committed), exist_ok=True)
         save_atomic(torch.load(ckpt_path, weights_only=False), committed)
+        if args.publish_minutes > 0:
+            tmp = committed_log + ".tmp"
+            with open(log_path, "rb") as src_, open(tmp, "wb") as dst_:
+                dst_.write(src_.read())
+            os.replace(tmp, committed_log)
         unit = " dB" if args.stage == "app" else "°"
         print(f"{args.name}: finished at step {step}; validation {e1:.2f}{unit} {e2:.2f}{unit}; weights in models/weights/{args.name}.pt", flush=True)
 

@@ -1,0 +1,120 @@
+"""Checks the balloon prior (`models/train/prior.py`, the Python mirror of `src/layers/prior.rs`)
+and S1's prior variant (`nets.S1(prior=True)`).
+
+Run from the repository root: `.venv-train/bin/python models/train/test_prior.py` (exits
+non-zero on failure); pytest collects the same `test_*` functions.
+
+- the distances and the disc's balloon pass the same checks as `prior.rs`'s own unit tests;
+- the prior is mirror-equivariant (the mirrored mask's prior is the mirrored prior, x negated),
+  which the training sampler's left–right flips rely on;
+- an untrained `S1(prior=True)` outputs the prior on the silhouette (its head starts at zero, so
+  the correction is exactly 0 and the output is the prior renormalised, equal to 1e-6), in
+  training and evaluation mode, and one optimiser step moves it;
+- the old S1 (`models/checkpoints/s1.pt`) still loads, strictly, into `nets.S1()`.
+"""
+
+import os
+import sys
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import data  # noqa: E402
+import nets  # noqa: E402
+import prior  # noqa: E402
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def disc(n=64, r=20.0):
+    yy, xx = np.mgrid[0:n, 0:n]
+    return (np.hypot(xx - 31.5, yy - 31.5) < r).astype(np.float32)
+
+
+def test_distances_are_euclidean():
+    w, h = 9, 7
+    p = np.arange(w * h)
+    inside = ((p % w >= 1) & (p % w <= 7) & (p // w >= 1) & (p // w <= 5)).reshape(h, w)
+    d = prior.distance_to_outside(inside)
+    assert d[3, 4] == 3.0, "the centre of a 7×5 block is 3 from its edge"
+    assert d[1, 1] == 1.0
+    assert d[0, 0] == 0.0
+    # The image's border is a boundary: a full image's corner pixel is 1 from outside.
+    assert prior.distance_to_outside(np.ones((5, 5), bool))[0, 0] == 1.0
+
+
+def test_a_discs_balloon_tilts_to_its_contour():
+    b = prior.balloon(disc())
+    centre = b[0:3, 32, 32]
+    assert centre[2] > 0.99, centre
+    rim = b[0:3, 32, 51]
+    assert rim[0] > 0.6 and rim[2] < 0.8, f"near the right contour the normal points right: {rim}"
+    # Image y down, camera y up: near the top contour the front normal points up.
+    top = b[0:3, 13, 32]
+    assert top[1] > 0.6, top
+    # Back layer: the front mirrored in depth (outward, away from the camera).
+    assert np.allclose(b[3:5], b[0:2]) and np.allclose(b[5], -b[2])
+    n = np.linalg.norm(b[0:3], axis=0)
+    m = disc() >= 0.5
+    assert np.allclose(n[m], 1.0, atol=1e-6) and np.all(b[:, ~m] == 0)
+
+
+def test_n2_is_the_inward_back_normal():
+    b, n = prior.balloon(disc()), prior.prior_n1n2(disc())
+    assert prior.N2_SIGN == -1.0
+    assert np.array_equal(n[0:3], b[0:3]) and np.array_equal(n[3:6], -b[3:6])
+    assert n[5, 32, 32] > 0.99, "inward at the back: towards the camera"
+
+
+def test_mirror_equivariant():
+    rng = np.random.default_rng(3)
+    m = (rng.random((128, 128)) < 0.5).astype(np.float32)
+    m[30:100, 20:90] = 1.0
+    a = torch.from_numpy(prior.prior_n1n2(np.ascontiguousarray(m[:, ::-1])))
+    b = data.mirror_normals(torch.from_numpy(prior.prior_n1n2(m)))
+    assert torch.allclose(a, b, atol=1e-6)
+
+
+def test_untrained_prior_s1_outputs_the_prior():
+    torch.manual_seed(0)
+    net = nets.S1(texture=False, prior=True)
+    assert net.encoder.levels[0][0][0].in_channels == 3 + 1 + 6
+    m = torch.from_numpy(disc(128, 50.0))[None, None]
+    p = prior.prior_batch(m)
+    img = torch.rand(1, 3, 128, 128)
+    on = (m >= 0.5).expand(1, 6, 128, 128)
+    for mode in (net.train, net.eval):
+        mode()
+        # The correction is exactly zero; the output is the prior renormalised (f32 rounding).
+        seen = []
+        h = net.decoder.head.register_forward_hook(lambda mod, i, o: seen.append(o))
+        out = net(img, m, p)
+        h.remove()
+        assert torch.count_nonzero(seen[0]) == 0
+        assert torch.allclose(out[on], p[on], rtol=0, atol=1e-6), float((out - p)[on].abs().max())
+    net.train()
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    loss = ((net(img, m, p) - torch.roll(p, 3, dims=-1)) ** 2).mean()
+    loss.backward()
+    opt.step()
+    assert not torch.equal(net(img, m, p)[on], p[on]), "one step moves the output off the prior"
+
+
+def test_old_s1_checkpoint_loads():
+    path = os.path.join(REPO, "models", "checkpoints", "s1.pt")
+    net = nets.S1()
+    net.load_state_dict({k.removeprefix("s1."): v for k, v in nets.load_state(path).items()}, strict=True)
+
+
+if __name__ == "__main__":
+    failed = 0
+    for name, fn in sorted(globals().items()):
+        if name.startswith("test_") and callable(fn):
+            try:
+                fn()
+                print(f"ok   {name}")
+            except Exception as e:  # noqa: BLE001
+                failed += 1
+                print(f"FAIL {name}: {e!r}")
+    sys.exit(1 if failed else 0)
