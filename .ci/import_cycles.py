@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Finds import cycles between the crate's source files (issue "One validated job": no arrows
+"""Finds import cycles between the source files of each crate (`src/`, the model; `cli/src/`, the programs) (issue "One validated job": no arrows
 running upwards). A file's edges are the modules it names through `crate::a::b` or
 `super::x` paths (in `use` lines and in code); each path is resolved to the deepest file that
 exists. Prints every cycle (strongly connected group of files) and exits 1 if there is one.
@@ -8,75 +8,84 @@ exists. Prints every cycle (strongly connected group of files) and exits 1 if th
 """
 import pathlib, re, sys
 
-root = pathlib.Path(__file__).resolve().parent.parent / "src"
-files = {}
-for p in root.rglob("*.rs"):
-    rel = p.relative_to(root).with_suffix("")
-    parts = list(rel.parts)
-    if parts[-1] in ("mod", "lib", "main"):
-        parts = parts[:-1]
-    if parts and parts[0] == "bin":
-        continue
-    files[tuple(parts)] = p
+repo = pathlib.Path(__file__).resolve().parent.parent
 
-def resolve(path):
-    """The deepest module file a path like ('encode', 'clip', 'FrameSink') names."""
-    for n in range(len(path), 0, -1):
-        if tuple(path[:n]) in files:
-            return tuple(path[:n])
-    return None
 
-edges = {m: set() for m in files}
-for mod, p in files.items():
-    text = re.sub(r"#\[cfg\(test\)\]\s*mod tests \{.*", "", p.read_text(), flags=re.S)
-    text = re.sub(r"//.*", "", text)
-    # `super` is the parent module, for a `mod.rs` as for any other file.
-    parent = list(mod[:-1])
-    for m in re.finditer(r"\b(crate|super)((?:::\w+)+)", text):
-        segs = m.group(2).split("::")[1:]
-        target = resolve(([] if m.group(1) == "crate" else parent) + segs)
-        # A parent module naming its own children is not an upward arrow.
-        if target and target != mod and target[: len(mod)] != mod:
-            edges[mod].add(target)
-    # `use crate::a::{b, c}` and `use super::{a, b}` groups.
-    for m in re.finditer(r"\b(crate|super)((?:::\w+)*)::\{([^}]*)\}", text):
-        segs = [s for s in m.group(2).split("::") if s]
-        base = [] if m.group(1) == "crate" else parent
-        for item in m.group(3).split(","):
-            name = item.strip().split("::")[0].split(" ")[0]
-            if name and name != "self":
-                target = resolve(base + segs + [name])
-                if target and target != mod and target[: len(mod)] != mod:
-                    edges[mod].add(target)
+def check(root):
+    """Prints the cycles among the library files under `root`; returns how many."""
+    files = {}
+    for p in root.rglob("*.rs"):
+        rel = p.relative_to(root).with_suffix("")
+        parts = list(rel.parts)
+        if parts == ["main"] or parts[0] == "bin":
+            continue
+        if parts[-1] in ("mod", "lib"):
+            parts = parts[:-1]
+        files[tuple(parts)] = p
 
-# Tarjan's strongly connected components.
-index, low, stack, on, sccs, counter = {}, {}, [], set(), [], [0]
-def visit(v):
-    index[v] = low[v] = counter[0]; counter[0] += 1
-    stack.append(v); on.add(v)
-    for w in edges[v]:
-        if w not in index:
-            visit(w); low[v] = min(low[v], low[w])
-        elif w in on:
-            low[v] = min(low[v], index[w])
-    if low[v] == index[v]:
-        comp = []
-        while True:
-            w = stack.pop(); on.discard(w); comp.append(w)
-            if w == v:
-                break
-        if len(comp) > 1:
-            sccs.append(comp)
-sys.setrecursionlimit(10000)
-for v in sorted(edges):
-    if v not in index:
-        visit(v)
-name = lambda m: "::".join(m) or "crate"
-for comp in sccs:
-    members = set(comp)
-    print("cycle:", ", ".join(sorted(name(m) for m in comp)))
-    for m in sorted(comp):
-        for t in sorted(edges[m] & members):
-            print(f"    {name(m)} -> {name(t)}")
-print(f"{len(files)} files, {sum(len(e) for e in edges.values())} imports, {len(sccs)} cycle(s)")
-sys.exit(1 if sccs else 0)
+    def resolve(path):
+        """The deepest module file a path like ('encode', 'clip', 'FrameSink') names."""
+        for n in range(len(path), 0, -1):
+            if tuple(path[:n]) in files:
+                return tuple(path[:n])
+        return None
+
+    edges = {m: set() for m in files}
+    for mod, p in files.items():
+        text = re.sub(r"#\[cfg\(test\)\]\s*mod tests \{.*", "", p.read_text(), flags=re.S)
+        text = re.sub(r"//.*", "", text)
+        # `super` is the parent module, for a `mod.rs` as for any other file.
+        parent = list(mod[:-1])
+        for m in re.finditer(r"\b(crate|super)((?:::\w+)+)", text):
+            segs = m.group(2).split("::")[1:]
+            target = resolve(([] if m.group(1) == "crate" else parent) + segs)
+            # A parent module naming its own children is not an upward arrow.
+            if target and target != mod and target[: len(mod)] != mod:
+                edges[mod].add(target)
+        # `use crate::a::{b, c}` and `use super::{a, b}` groups.
+        for m in re.finditer(r"\b(crate|super)((?:::\w+)*)::\{([^}]*)\}", text):
+            segs = [s for s in m.group(2).split("::") if s]
+            base = [] if m.group(1) == "crate" else parent
+            for item in m.group(3).split(","):
+                name = item.strip().split("::")[0].split(" ")[0]
+                if name and name != "self":
+                    target = resolve(base + segs + [name])
+                    if target and target != mod and target[: len(mod)] != mod:
+                        edges[mod].add(target)
+
+    # Tarjan's strongly connected components.
+    index, low, stack, on, sccs, counter = {}, {}, [], set(), [], [0]
+    def visit(v):
+        index[v] = low[v] = counter[0]; counter[0] += 1
+        stack.append(v); on.add(v)
+        for w in edges[v]:
+            if w not in index:
+                visit(w); low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop(); on.discard(w); comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                sccs.append(comp)
+    sys.setrecursionlimit(10000)
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    name = lambda m: "::".join(m) or "crate"
+    for comp in sccs:
+        members = set(comp)
+        print("cycle:", ", ".join(sorted(name(m) for m in comp)))
+        for m in sorted(comp):
+            for t in sorted(edges[m] & members):
+                print(f"    {name(m)} -> {name(t)}")
+    print(f"{root.relative_to(repo)}: {len(files)} files, {sum(len(e) for e in edges.values())} imports, {len(sccs)} cycle(s)")
+    return len(sccs)
+
+
+# `main.rs` and `bin/` are the binaries' roots, outside the library's module tree.
+cycles = sum(check(repo / crate) for crate in ("src", "cli/src"))
+sys.exit(1 if cycles else 0)

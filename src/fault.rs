@@ -1,5 +1,5 @@
 //! Failures injected on purpose, so that the error path of every stage can be tested from
-//! outside the process (`tests/reliability.rs`): a run whose environment has
+//! outside the process (`cli/tests/reliability.rs`): a run whose environment has
 //! `TNVS_FAULT=STAGE@FRAME` fails in `STAGE` when that stage reaches frame `FRAME` (0-based),
 //! exactly as a real error there would (same `Result` path, same cleanup). Without the
 //! variable nothing changes; it is read once per process.

@@ -11,19 +11,19 @@
 //!   └─ env map, mip levels ──┴──────────── background ────────────────┘
 //! ```
 //!
-//! This crate holds the exact half: the camera and orbit ([`camera`]), environment maps
-//! ([`envmap`]), optics ([`optics`]), the rendering layer ([`render`](mod@render)), the normal-map file
-//! format ([`normals`]), file decoding ([`decode`], [`exrio`]), atomic writers ([`encode`]),
-//! image metrics ([`metrics`]), the `tnvs shade` command ([`shade`]) and the ground-truth
-//! synthesizer behind `tnvs-synth` ([`synth`]: shapes, meshes, BVH, path tracer, datasets).
+//! This crate is the model, with no command line: the camera and orbit ([`camera`]),
+//! environment maps ([`envmap`]), optics ([`optics`]), the rendering layer
+//! ([`render`](mod@render)), the normal-map and layer file formats ([`normals`], [`layers`],
+//! which also traces layers), the networks ([`infer`]), the clip's stage threads
+//! ([`pipeline`]) and the per-pixel work between them ([`scene`], [`crop`]), file decoding
+//! ([`decode`], [`exrio`]), atomic writers and encoders ([`encode`]), image metrics
+//! ([`metrics`]) and the ground-truth synthesizer ([`synth`]: shapes, meshes, BVH, path
+//! tracer, datasets). The programs `tnvs` and `tnvs-synth` — their flags and validated jobs —
+//! are the crate `tnvs-cli` in `cli/`.
 //! Every convention (frames, normals, environment mapping, colour) is `DESIGN.md` §2.
 
 pub mod analytic;
-pub mod args;
-pub mod batch;
 pub mod camera;
-pub mod cli;
-pub mod clip;
 pub mod colour;
 pub mod crop;
 pub mod decode;
@@ -41,7 +41,6 @@ pub mod optics;
 pub mod pipeline;
 pub mod render;
 pub mod scene;
-pub mod shade;
 pub mod synth;
 
 pub use camera::Camera;

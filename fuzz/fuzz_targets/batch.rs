@@ -4,6 +4,6 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(text) = std::str::from_utf8(data) {
-        let _ = tnvs::batch::parse_jobs(text, "fuzz.tsv");
+        let _ = tnvs_cli::batch::parse_jobs(text, "fuzz.tsv");
     }
 });

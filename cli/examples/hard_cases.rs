@@ -20,7 +20,7 @@
 //! - **environment maps** written to EXR and read back through `tnvs::envmap::load`
 //!   (sanitising): a sun of radiance 30 000, and NaN texels; rendered on the sphere and the
 //!   slab, against the tracer on the same (sanitised) map;
-//! - **the whole filter** (S1 → S2 → render → EXR frames, `tnvs::clip::run` on the embedded
+//! - **the whole filter** (S1 → S2 → render → EXR frames, `tnvs_cli::clip::run` on the embedded
 //!   networks, frames read back): masks of one pixel (centre, corner), of the whole frame and
 //!   of all but one pixel; the sun and NaN maps; an IoR sweep 1.2, 1.8 at 6°; the masks and
 //!   maps again with `--bounces all` (the appearance network instead of S1 → S2).
@@ -461,16 +461,16 @@ fn write_mask(path: &Path, w: u32, h: u32, on: impl Fn(u32, u32) -> bool) {
 /// One clip through the library, EXR frames read back: (finite, frames, largest value) or
 /// the error as the user sees it.
 fn clip(nets: &Networks, dir: &Path, name: &str, mask: &Path, extra: &[&str]) -> Result<(bool, usize, f32), String> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let out = dir.join(name);
     std::fs::create_dir_all(&out).unwrap();
     let pattern = out.join("%03d.exr");
     let mut args: Vec<String> = vec!["tnvs".into(), root.join("tests/fixtures/bottle.png").display().to_string(), "--mask".into(), mask.display().to_string()];
     args.extend(["--size", "480x360", "-o", &pattern.display().to_string(), "-q"].map(String::from));
     args.extend(extra.iter().map(|s| s.to_string()));
-    let cli = tnvs::cli::Cli::try_parse_from(&args).map_err(|e| e.to_string())?;
-    let job = tnvs::clip::ClipJob::try_from(&cli.clip).map_err(|e| format!("{e:#}"))?;
-    let summary = tnvs::clip::run(&job, nets, &|_| {}).map_err(|e| format!("{e:#}"))?;
+    let cli = tnvs_cli::flags::Cli::try_parse_from(&args).map_err(|e| e.to_string())?;
+    let job = tnvs_cli::clip::ClipJob::try_from(&cli.clip).map_err(|e| format!("{e:#}"))?;
+    let summary = tnvs_cli::clip::run(&job, nets, &|_| {}).map_err(|e| format!("{e:#}"))?;
     let (mut finite, mut max) = (true, 0.0f32);
     for k in 0..summary.frames {
         let p = tnvs::exrio::read(&out.join(format!("{k:03}.exr"))).map_err(|e| format!("{e:#}"))?;
@@ -485,7 +485,7 @@ fn clip(nets: &Networks, dir: &Path, name: &str, mask: &Path, extra: &[&str]) ->
 
 fn filter(rows: &mut Vec<Row>, dir: &Path, sun: &Path, nan: &Path) -> Result<()> {
     let nets = Networks::embedded().context("the embedded networks")?;
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let (w, h) = image::image_dimensions(root.join("tests/fixtures/bottle.png"))?;
     let masks = dir.join("masks");
     std::fs::create_dir_all(&masks)?;

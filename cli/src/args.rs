@@ -41,7 +41,7 @@ pub fn parse_range(flag: &str, s: &str, example: &str, max: usize) -> Result<Vec
 }
 
 /// Parses `--ior`: one value, a comma-separated list, or `START:END:STEP`, each checked by
-/// [`crate::render::check_ior`].
+/// [`tnvs::render::check_ior`].
 pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
     let v = if s.contains(',') {
         s.split(',')
@@ -51,7 +51,7 @@ pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
         parse_range("--ior", s, "1.2:1.8:0.1", MAX_FRAMES)?
     };
     for &ior in &v {
-        crate::render::check_ior(ior)?;
+        tnvs::render::check_ior(ior)?;
     }
     Ok(v)
 }

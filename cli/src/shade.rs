@@ -3,13 +3,13 @@
 //! the layered tracer (the file is the view at 0°, traced to the view at `--angle`, every
 //! bounce, `--spp` samples in every pixel) — written atomically.
 
-use crate::camera::Camera;
-use crate::cli::{ShadeConfig, ShadeModel, DEFAULT_LAYER_SPP};
-use crate::encode::still::write_frame;
-use crate::envmap;
-use crate::normals::NormalMaps;
-use crate::render::{render, Frame, RenderInputs};
+use crate::flags::{ShadeConfig, ShadeModel, DEFAULT_LAYER_SPP};
 use anyhow::{Context, Result};
+use tnvs::camera::Camera;
+use tnvs::encode::still::write_frame;
+use tnvs::envmap;
+use tnvs::normals::NormalMaps;
+use tnvs::render::{render, Frame, RenderInputs};
 
 /// What a shade run did, for the caller to report.
 #[derive(Debug, Clone)]
@@ -28,7 +28,7 @@ pub struct ShadeSummary {
 pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     let what = cfg.normals.display().to_string();
     let layered = match cfg.model {
-        ShadeModel::Auto => crate::layers::is_layer_file(crate::exrio::channel_names(&cfg.normals)?),
+        ShadeModel::Auto => tnvs::layers::is_layer_file(tnvs::exrio::channel_names(&cfg.normals)?),
         ShadeModel::Normals => false,
         ShadeModel::Layers => true,
     };
@@ -65,23 +65,23 @@ fn load_env(cfg: &ShadeConfig) -> Result<(envmap::EnvMap, Option<String>)> {
 
 /// A layer file traced to the view at `--angle` (the file's own view is 0°).
 fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
-    let (layers, repairs) = crate::layers::Layers::read_exr(&cfg.normals).context("reading layers")?;
+    let (layers, repairs) = tnvs::layers::Layers::read_exr(&cfg.normals).context("reading layers")?;
     if let (Some(w), false) = (repairs.warning(&cfg.normals.display().to_string()), cfg.quiet) {
         eprintln!("tnvs: {w}");
     }
     let (env, env_warning) = load_env(cfg)?;
     let (w, h) = (layers.width, layers.height);
     let source = Camera::orbit(0.0, w, h, cfg.fov)?;
-    let (shape, _) = crate::layers::mesh::mesh_layers(&layers, &source).with_context(|| format!("meshing the layers of {}", cfg.normals.display()))?;
+    let (shape, _) = tnvs::layers::mesh::mesh_layers(&layers, &source).with_context(|| format!("meshing the layers of {}", cfg.normals.display()))?;
     let camera = Camera::orbit(cfg.angle, w, h, cfg.fov)?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
-    let p = crate::synth::trace::TraceParams {
+    let p = tnvs::synth::trace::TraceParams {
         ior: cfg.params.ior,
-        max_depth: crate::synth::dataset::DATASET_DEPTH,
-        min_weight: crate::synth::dataset::DATASET_MIN_WEIGHT,
+        max_depth: tnvs::synth::dataset::DATASET_DEPTH,
+        min_weight: tnvs::synth::dataset::DATASET_MIN_WEIGHT,
         level,
     };
-    let v = crate::synth::view::render_view_sampled(&shape, &camera, &env, &p, cfg.spp.unwrap_or(DEFAULT_LAYER_SPP), cfg.threads, true);
+    let v = tnvs::synth::view::render_view_sampled(&shape, &camera, &env, &p, cfg.spp.unwrap_or(DEFAULT_LAYER_SPP), cfg.threads, true);
     let mut frame = Frame::new(w, h);
     for (o, x) in frame.rgb.iter_mut().zip(&v.rgb) {
         *o = x * cfg.params.exposure;

@@ -84,7 +84,7 @@ fn ior_sweeps_and_relighting_sequences_are_one_frame_per_value() {
     let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--ior", "1.2:1.8:0.2", "--no-ffmpeg"]);
     assert!(ok, "{err}");
     assert_eq!(gif_frames(&out).0, 4);
-    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/env_sky.exr");
+    let env = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("tests/golden/env_sky.exr");
     let out = dir.path().join("relit.gif");
     let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "--env", s(&env), "--env", s(&env), "--env", s(&env), "-o", s(&out), "--no-ffmpeg"]);
     assert!(ok, "{err}");
@@ -239,7 +239,7 @@ fn normals_writes_a_file_that_shade_renders() {
     assert_eq!((maps.width, maps.height), (64, 48));
     assert!(maps.mask.iter().any(|&m| m > 0.5));
     let png = dir.path().join("v.png");
-    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/env_sky.exr");
+    let env = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("tests/golden/env_sky.exr");
     let (ok, _, err) = run(&["shade", s(&n), "--env", s(&env), "--angle", "4", "-o", s(&png)]);
     assert!(ok, "{err}");
 }
@@ -334,7 +334,7 @@ fn bounces_all_is_the_photo_at_its_view_and_needs_the_appearance_network() {
     let models = dir.path().join("models");
     std::fs::create_dir(&models).unwrap();
     for f in tnvs::infer::FILES {
-        std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("models/int8w").join(f), models.join(f)).unwrap();
+        std::fs::copy(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("models/int8w").join(f), models.join(f)).unwrap();
     }
     let out = dir.path().join("noapp.gif");
     fails(

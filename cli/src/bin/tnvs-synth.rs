@@ -5,11 +5,11 @@ use anyhow::{bail, ensure, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use tnvs::args::{parse_range, parse_size, DEFAULT_VIEWS};
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::render::DEFAULT_IOR;
 use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
 use tnvs::synth::{spec::ShapeSpec, trace::TraceParams};
+use tnvs_cli::args::{parse_range, parse_size, DEFAULT_VIEWS};
 
 /// Ground-truth renders of glass objects: multi-bounce dielectric paths plus the layers the
 /// rendering layer and the networks are judged against.

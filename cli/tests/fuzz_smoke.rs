@@ -30,7 +30,7 @@ fn mutate(rng: &mut Rng, base: &[u8]) -> Vec<u8> {
 
 #[test]
 fn mutated_images_never_panic_the_decoder() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let seeds = [root.join("tests/fixtures/bottle.png"), root.join("tests/fixtures/bottle_mask.png"), root.join("tests/golden/env_sky.exr")];
     let mut rng = Rng::new(7);
     let mut errors = 0;
@@ -55,7 +55,7 @@ fn mutated_job_files_never_panic_the_parser() {
     for _ in 0..500 {
         let b = mutate(&mut rng, base.as_bytes());
         if let Ok(text) = std::str::from_utf8(&b) {
-            let _ = tnvs::batch::parse_jobs(text, "fuzz.tsv");
+            let _ = tnvs_cli::batch::parse_jobs(text, "fuzz.tsv");
         }
     }
 }
@@ -64,7 +64,7 @@ fn mutated_job_files_never_panic_the_parser() {
 fn mutated_environment_maps_never_panic_the_reduced_reader() {
     // The fuzz target `envmap`'s property: OpenEXR maps read reduced (src/envmap/stream.rs)
     // or whole, mutated, load or fail with an error.
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let base = std::fs::read(root.join("tests/golden/env_sky.exr")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.exr");
@@ -80,7 +80,7 @@ fn mutated_environment_maps_never_panic_the_reduced_reader() {
 fn a_map_declaring_a_huge_size_is_refused_before_any_block_is_decompressed() {
     // Found by the `envmap` fuzz target: the reduced reader sized a ZIP block's buffer from a
     // declared data window of billions of pixels (141 GB). Skip selector 2 in the fuzz input.
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let path = root.join("tests/fixtures/fuzz/envmap_oom.exr");
     for k in 0..8 {
         let footprint = std::f32::consts::TAU / (8u32 << k) as f32;

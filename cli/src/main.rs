@@ -4,9 +4,8 @@
 //! quietly with 0 (`tnvs … -o - | head -c 100`).
 
 use clap::Parser;
-use std::io::IsTerminal;
 use std::process::ExitCode;
-use tnvs::cli::{Cli, Command, ShadeConfig};
+use tnvs_cli::flags::{Cli, Command, ShadeConfig};
 
 /// The networks, from `models` or embedded, with `threads` for tract's matrix products (1 by
 /// default: in a clip S2 runs beside the renderer, which takes the cores).
@@ -18,23 +17,10 @@ fn networks(models: Option<&std::path::Path>, threads: usize) -> anyhow::Result<
     }
 }
 
-/// A one-line progress display on stderr, only when stderr is a terminal.
-fn progress(total: usize, quiet: bool) -> impl Fn(usize) + Sync {
-    let show = !quiet && std::io::stderr().is_terminal();
-    move |k| {
-        if show {
-            eprint!("\rtnvs: frame {}/{total}", k + 1);
-            if k + 1 == total {
-                eprintln!();
-            }
-        }
-    }
-}
-
-fn clip(args: &tnvs::cli::ClipArgs) -> anyhow::Result<()> {
-    let job = tnvs::clip::ClipJob::try_from(args)?;
+fn clip(args: &tnvs_cli::flags::ClipArgs) -> anyhow::Result<()> {
+    let job = tnvs_cli::clip::ClipJob::try_from(args)?;
     let nets = networks(args.models.as_deref(), args.infer_threads)?;
-    let summary = tnvs::clip::run(&job, &nets, &progress(job.frames.len(), job.quiet))?;
+    let summary = tnvs_cli::clip::run(&job, &nets, &tnvs_cli::progress::reporter(job.frames.len(), job.quiet))?;
     if job.json {
         let text = serde_json::to_string_pretty(&summary.to_json())?;
         if matches!(job.output, tnvs::encode::spec::OutputSpec::Stdout(_)) {
@@ -63,7 +49,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         None => clip(&cli.clip),
         Some(Command::Shade(args)) => ShadeConfig::try_from(args.clone()).and_then(|cfg| {
-            let s = tnvs::shade::run(&cfg)?;
+            let s = tnvs_cli::shade::run(&cfg)?;
             if !cfg.quiet {
                 let model = s.tir_pixels.map_or_else(|| "layers traced".to_string(), |n| format!("{n} TIR pixel(s)"));
                 eprintln!("tnvs shade: wrote {} ({}×{}, {model}, environment mip level {})", cfg.output.display(), s.width, s.height, s.env_level);
@@ -71,9 +57,9 @@ fn main() -> ExitCode {
             Ok(())
         }),
         Some(Command::Normals(args)) => {
-            tnvs::clip::NormalsJob::try_from(args).and_then(|job| tnvs::clip::write_normals(&job, &networks(args.models.as_deref(), 1)?))
+            tnvs_cli::clip::NormalsJob::try_from(args).and_then(|job| tnvs_cli::clip::write_normals(&job, &networks(args.models.as_deref(), 1)?))
         }
-        Some(Command::Batch(args)) => tnvs::batch::BatchJob::load(args).and_then(|job| tnvs::batch::run(&job, &networks(args.models.as_deref(), 1)?)),
+        Some(Command::Batch(args)) => tnvs_cli::batch::BatchJob::load(args).and_then(|job| tnvs_cli::batch::run(&job, &networks(args.models.as_deref(), 1)?)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

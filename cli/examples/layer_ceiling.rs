@@ -58,7 +58,7 @@ fn opts() -> Result<Opts> {
             "--seed" => o.seed = v()?.parse()?,
             "--per-family" => o.per_family = v()?.parse()?,
             "--meshes" => o.meshes = Some(v()?.into()),
-            "--size" => o.size = tnvs::args::parse_size("--size", &v()?)?,
+            "--size" => o.size = tnvs_cli::args::parse_size("--size", &v()?)?,
             "--spp" => o.spp = v()?.parse()?,
             "--layer-scale" => o.layer_scale = v()?.parse()?,
             "--prior" => o.prior = true,

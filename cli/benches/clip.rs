@@ -1,4 +1,4 @@
-//! The whole filter in-process: one `tnvs::clip::run` of the main job — the 19-frame −9…9°
+//! The whole filter in-process: one `tnvs_cli::clip::run` of the main job — the 19-frame −9…9°
 //! clip of `tests/fixtures/bottle.png` with `tests/fixtures/bottle_mask.png` at 480×360, in
 //! the embedded default environment, written by the built-in GIF encoder into a temporary
 //! folder (decode, S1, S2 encoder, 18 S2 decoder calls, 19 renders, encode, atomic rename) —
@@ -17,11 +17,11 @@ use clap::Parser;
 use criterion::{criterion_group, criterion_main, Criterion, SamplingMode};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-use tnvs::clip::ClipJob;
 use tnvs::infer::{Networks, Options, FILES};
+use tnvs_cli::clip::ClipJob;
 
 fn job(out: &Path, extra: &[&str]) -> ClipJob {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let photo = root.join("tests/fixtures/bottle.png");
     let mask = root.join("tests/fixtures/bottle_mask.png");
     let args = [
@@ -36,7 +36,7 @@ fn job(out: &Path, extra: &[&str]) -> ClipJob {
         "-q".into(),
     ];
     let args = args.into_iter().chain(extra.iter().map(|a| a.into()));
-    let cli = tnvs::cli::Cli::try_parse_from(args).expect("the clip arguments parse");
+    let cli = tnvs_cli::flags::Cli::try_parse_from(args).expect("the clip arguments parse");
     let job = ClipJob::try_from(&cli.clip).expect("a valid clip job");
     assert_eq!(job.frames.len(), 19);
     job
@@ -47,7 +47,7 @@ fn variant(name: &str) -> Option<Networks> {
     if name == "embedded" {
         return Some(Networks::embedded_with(&options).expect("the embedded networks load"));
     }
-    let dir: PathBuf = Path::new(env!("CARGO_MANIFEST_DIR")).join("models").join(name);
+    let dir: PathBuf = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("models").join(name);
     if !FILES.iter().all(|f| dir.join(f).exists()) {
         println!("note: {} holds no {}: variant {name} skipped", dir.display(), FILES.join(", "));
         return None;
@@ -65,7 +65,7 @@ fn clip(c: &mut Criterion) {
         let Some(nets) = variant(name) else { continue };
         g.bench_function(name, |b| {
             b.iter(|| {
-                let summary = tnvs::clip::run(&job, &nets, &|_| {}).expect("the clip runs");
+                let summary = tnvs_cli::clip::run(&job, &nets, &|_| {}).expect("the clip runs");
                 assert_eq!(summary.frames, 19);
             })
         });
@@ -74,7 +74,7 @@ fn clip(c: &mut Criterion) {
     let nets = variant("embedded").expect("the embedded networks");
     g.bench_function("embedded, --bounces all", |b| {
         b.iter(|| {
-            let summary = tnvs::clip::run(&all, &nets, &|_| {}).expect("the clip runs");
+            let summary = tnvs_cli::clip::run(&all, &nets, &|_| {}).expect("the clip runs");
             assert_eq!(summary.frames, 19);
         })
     });

@@ -10,14 +10,14 @@
 //! I, I+N, I+2N, … (1-based, counting job lines only), so N machines (a Slurm array, a
 //! Kubernetes indexed Job, GNU parallel over ssh) split one file without coordinating.
 
-use crate::cli::{BatchArgs, Cli};
 use crate::clip::{run as run_clip, ClipJob};
-use crate::encode::spec::OutputSpec;
-use crate::infer::Networks;
+use crate::flags::{BatchArgs, Cli};
 use anyhow::{bail, ensure, Context, Result};
 use clap::Parser;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
+use tnvs::encode::spec::OutputSpec;
+use tnvs::infer::Networks;
 
 /// One parsed line of a job file.
 #[derive(Debug, Clone)]
@@ -92,7 +92,7 @@ fn clap_reason(e: &clap::Error) -> String {
 fn done(job: &ClipJob) -> bool {
     match &job.output {
         OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => p.exists(),
-        OutputSpec::Sequence { pattern, .. } => crate::encode::pattern::Pattern::parse(pattern).is_ok_and(|p| p.path(0).exists()),
+        OutputSpec::Sequence { pattern, .. } => tnvs::encode::pattern::Pattern::parse(pattern).is_ok_and(|p| p.path(0).exists()),
         OutputSpec::Stdout(_) => false,
     }
 }
@@ -156,7 +156,7 @@ pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
                         }
                     }
                     Err(e) => {
-                        let msg = format!("{name}:{}: {}", j.line, crate::errors::chain_text(&e));
+                        let msg = format!("{name}:{}: {}", j.line, tnvs::errors::chain_text(&e));
                         if !quiet {
                             eprintln!("tnvs batch: {at} failed: {msg}");
                         }

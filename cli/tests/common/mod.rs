@@ -1,5 +1,5 @@
-//! Helpers shared by the tests that run `tnvs` from outside (`tests/filter.rs`,
-//! `tests/reliability.rs`): the binary, a small test photo, and a run's outcome.
+//! Helpers shared by the tests that run `tnvs` from outside (`cli/tests/filter.rs`,
+//! `cli/tests/reliability.rs`): the binary, a small test photo, and a run's outcome.
 #![allow(dead_code)] // each test file uses its own subset
 
 use assert_cmd::Command;

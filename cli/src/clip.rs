@@ -24,18 +24,18 @@
 //! library's constructors keep their own invariants for other callers.
 
 use crate::args::{parse_iors, parse_range, parse_size, DEFAULT_VIEWS, MAX_FRAMES};
-use crate::cli::{BouncesArg, ClipArgs, TirArg};
-use crate::crop::CropWindow;
-use crate::encode::clip::{open_sink_with, Encoders};
-use crate::encode::spec::OutputSpec;
-use crate::envmap::{self, EnvMap};
-use crate::infer::Networks;
-use crate::pipeline::{run_clip, Bounces, ClipConfig, FramePlan, Timings};
-use crate::render::{ShadeParams, TirShading};
-use crate::scene::{auto_exposure, Scene};
+use crate::flags::{BouncesArg, ClipArgs, TirArg};
 use anyhow::{bail, ensure, Context, Result};
 use std::io::Read;
 use std::path::{Path, PathBuf};
+use tnvs::crop::CropWindow;
+use tnvs::encode::clip::{open_sink_with, Encoders};
+use tnvs::encode::spec::OutputSpec;
+use tnvs::envmap::{self, EnvMap};
+use tnvs::infer::Networks;
+use tnvs::pipeline::{run_clip, Bounces, ClipConfig, FramePlan, Timings};
+use tnvs::render::{ShadeParams, TirShading};
+use tnvs::scene::{auto_exposure, Scene};
 
 /// Size of the embedded default environment (the procedural sky of `envmap::procedural`:
 /// made by the program, so nothing downloaded is embedded).
@@ -72,10 +72,10 @@ impl TryFrom<&ClipArgs> for ClipJob {
         let Some(input) = a.input.clone() else { bail!("expected an input photo: tnvs IN --mask MASK --env ENV -o OUT (see tnvs --help)") };
         let Some(out) = &a.output else { bail!("{input}: expected an output, -o OUT (.gif, .mp4, frames/%03d.png, or - with --format)") };
         let output = OutputSpec::parse(out, a.format.as_deref())?;
-        crate::camera::check_fov(a.fov)?;
+        tnvs::camera::check_fov(a.fov)?;
         ensure!(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 120.0, "--fps: expected a frame rate in (0, 120], got {}", a.fps);
         if let Some(e) = a.exposure {
-            crate::render::check_exposure(e)?;
+            tnvs::render::check_exposure(e)?;
         }
         ensure!(a.threads <= 1024, "--threads: expected at most 1024, got {}", a.threads);
         ensure!((1..=64).contains(&a.infer_threads), "--infer-threads: expected 1 to 64, got {}", a.infer_threads);
@@ -166,9 +166,9 @@ fn unit(v: f32) -> f32 {
 /// them) are replaced where they are read and reported on stderr unless `quiet`, so nothing
 /// later (the crop, the exposure) computes with them.
 pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool) -> Result<Scene> {
-    crate::fault::check(crate::fault::Stage::Decode, 0).with_context(|| format!("{input}: cannot decode"))?;
+    tnvs::fault::check(tnvs::fault::Stage::Decode, 0).with_context(|| format!("{input}: cannot decode"))?;
     let photo =
-        if input == "-" { crate::decode::decode_linear_bytes(&read_stdin("-")?, "standard input")? } else { crate::decode::decode_linear(Path::new(input))? };
+        if input == "-" { tnvs::decode::decode_linear_bytes(&read_stdin("-")?, "standard input")? } else { tnvs::decode::decode_linear(Path::new(input))? };
     let (w, h) = (photo.width, photo.height);
     let mask_from_stdin = mask.is_some_and(|m| m.as_os_str() == "-");
     ensure!(
@@ -178,7 +178,7 @@ pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool) -> Result<Scene
     let what =
         mask.map_or_else(|| format!("{input} (alpha)"), |p| if mask_from_stdin { "--mask - (standard input)".to_string() } else { p.display().to_string() });
     let mut rgb: Vec<f32> = photo.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
-    let replaced = crate::scene::sanitise_photo(&mut rgb);
+    let replaced = tnvs::scene::sanitise_photo(&mut rgb);
     if replaced > 0 && !quiet {
         eprintln!("tnvs: warning: {input}: replaced {replaced} NaN, infinite or negative pixel value(s) (NaN and negative with 0, +Inf with the channel's largest finite value)");
     }
@@ -186,12 +186,12 @@ pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool) -> Result<Scene
         Some(path) => {
             let (m, exr) = if mask_from_stdin {
                 let bytes = read_stdin("--mask -")?;
-                (crate::decode::decode_linear_bytes(&bytes, &what)?, crate::decode::is_exr_bytes(&bytes))
+                (tnvs::decode::decode_linear_bytes(&bytes, &what)?, tnvs::decode::is_exr_bytes(&bytes))
             } else {
-                (crate::decode::decode_linear(path)?, crate::decode::is_exr(path)?)
+                (tnvs::decode::decode_linear(path)?, tnvs::decode::is_exr(path)?)
             };
             ensure!((m.width, m.height) == (w, h), "{what}: the mask is {}×{} but {input} is {w}×{h}; expected the same size", m.width, m.height);
-            m.rgba.chunks_exact(4).map(|p| if exr { unit(p[0]) } else { crate::colour::linear_to_srgb(unit(p[0])) }).collect()
+            m.rgba.chunks_exact(4).map(|p| if exr { unit(p[0]) } else { tnvs::colour::linear_to_srgb(unit(p[0])) }).collect()
         }
         None => {
             ensure!(
@@ -285,8 +285,8 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
     let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::detect(job.ffmpeg_gif) };
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
     let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;
-    if matches!(job.output, OutputSpec::Stdout(_)) && crate::encode::output::stdout_reader_gone() {
-        return Err(crate::encode::StdoutClosed.into());
+    if matches!(job.output, OutputSpec::Stdout(_)) && tnvs::encode::output::stdout_reader_gone() {
+        return Err(tnvs::encode::StdoutClosed.into());
     }
     Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, timings })
 }
@@ -303,11 +303,11 @@ pub struct NormalsJob {
     pub quiet: bool,
 }
 
-impl TryFrom<&crate::cli::NormalsArgs> for NormalsJob {
+impl TryFrom<&crate::flags::NormalsArgs> for NormalsJob {
     type Error = anyhow::Error;
 
-    fn try_from(a: &crate::cli::NormalsArgs) -> Result<Self> {
-        crate::camera::check_fov(a.fov)?;
+    fn try_from(a: &crate::flags::NormalsArgs) -> Result<Self> {
+        tnvs::camera::check_fov(a.fov)?;
         ensure!(a.angle.is_finite() && a.angle.abs() <= 45.0, "--angle: expected degrees within ±45, got {}", a.angle);
         ensure!(a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")), "{}: expected an output ending in .exr", a.output.display());
         Ok(NormalsJob { input: a.input.clone(), mask: a.mask.clone(), angle: a.angle, fov: a.fov, output: a.output.clone(), quiet: a.quiet })
@@ -327,7 +327,7 @@ pub fn write_normals(a: &NormalsJob, nets: &Networks) -> Result<()> {
         let (n, m) = nets.s2_decode(&f, a.angle).context("S2 decoder")?;
         (n, m, false)
     };
-    let maps = crate::scene::paste_normals(&scene, &normals, &cmask, source);
+    let maps = tnvs::scene::paste_normals(&scene, &normals, &cmask, source);
     maps.write_exr(&a.output, &[])?;
     if !a.quiet {
         eprintln!("tnvs normals: wrote {} ({}×{}, view {}°)", a.output.display(), scene.width, scene.height, a.angle);

@@ -1,12 +1,12 @@
 //! Command-line definitions (clap derive; the doc comments are the help text) and their
 //! conversion, once, into validated configurations. Nothing here reads a file.
 
-use crate::camera::DEFAULT_FOV_DEG;
-use crate::encode::still::StillFormat;
-use crate::render::{MathMode, ShadeParams, TirShading, DEFAULT_IOR};
 use anyhow::{ensure, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
+use tnvs::camera::DEFAULT_FOV_DEG;
+use tnvs::encode::still::StillFormat;
+use tnvs::render::{MathMode, ShadeParams, TirShading, DEFAULT_IOR};
 
 /// Novel views of a transparent object from a single photo:
 /// `tnvs in.png --mask m.png --env room.exr -o out.gif`.
@@ -256,7 +256,7 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
     fn try_from(a: ShadeArgs) -> Result<Self> {
         ensure!(a.angle.is_finite(), "--angle: expected a finite number of degrees, got {}", a.angle);
         ensure!(a.yaw.is_finite(), "--yaw: expected a finite number of degrees, got {}", a.yaw);
-        crate::camera::check_fov(a.fov)?;
+        tnvs::camera::check_fov(a.fov)?;
         ensure!(a.threads <= 1024, "--threads: expected at most 1024, got {}", a.threads);
         StillFormat::from_path(&a.output)?;
         if let Some(n) = a.spp {

@@ -1,0 +1,24 @@
+//! The programs of tnvs: what a user types, checked once, and handed to the model.
+//!
+//! ```text
+//! argv ─▶ flags (clap) ─▶ a validated job (TryFrom, every value checked once) ─▶ tnvs::pipeline / tnvs::synth
+//! ```
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`flags`] | the `tnvs` command line: clap's types, `tnvs shade`'s config |
+//! | [`args`] | the value parsers and defaults shared by `tnvs` and `tnvs-synth` (ranges, sizes, IoRs) |
+//! | [`clip`] | `tnvs IN …` and `tnvs normals`: the validated jobs, reading their inputs, running them |
+//! | [`batch`] | `tnvs batch JOBS.tsv`: the job-file format, shards, many clips on one set of networks |
+//! | [`progress`] | the clip's progress line on a terminal |
+//! | [`shade`] | `tnvs shade`: a normal-map or layer file rendered in an environment |
+//!
+//! The binaries are `src/main.rs` (`tnvs`) and `src/bin/tnvs-synth.rs`. Nothing in the
+//! `tnvs` library depends on this crate: the model can be used without a command line.
+
+pub mod args;
+pub mod batch;
+pub mod clip;
+pub mod flags;
+pub mod progress;
+pub mod shade;
