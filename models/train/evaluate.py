@@ -147,9 +147,12 @@ class ObjectScene:
 
 
 def checkpoint_args(path):
-    """The training arguments stored in a checkpoint (`train.py`), or {} for a bare state_dict."""
+    """The training arguments stored in a checkpoint (`train.py`), with its `step` and `elapsed`
+    (seconds) added, or {} for a bare state_dict."""
     st = torch.load(path, map_location="cpu", weights_only=False)
-    return st.get("args", {}) if isinstance(st, dict) and "model" in st else {}
+    if not (isinstance(st, dict) and "model" in st):
+        return {}
+    return dict(st.get("args", {}), step=st.get("step"), elapsed=st.get("elapsed"))
 
 
 class TorchNets:
@@ -323,7 +326,9 @@ def main():
         # the dataset's convention (inward) and, to check that sign, the other one.
         bal = torch.from_numpy(balloon_prior.prior_n1n2(m_src[0, 0].numpy()))[None]
         bal_other = torch.cat([bal[:, 0:3], -bal[:, 3:6]], dim=1)
-        for key, n in (("s1", n_pred), ("prior", prior), ("balloon", bal), ("balloon_other", bal_other)):
+        # N2 by the paper's definition on the balloon: the refracted ray traced to its back.
+        bal_traced = torch.cat([bal[:, 0:3], torch.from_numpy(balloon_prior.traced_n2(m_src[0, 0].numpy(), ds.ior))[None]], dim=1)
+        for key, n in (("s1", n_pred), ("prior", prior), ("balloon", bal), ("balloon_other", bal_other), ("balloon_traced", bal_traced)):
             acc[f"{key}_n1"].append(ang(n[:, 0:3], n_true[:, 0:3], m_src))
             acc[f"{key}_n2"].append(ang(n[:, 3:6], n_true[:, 3:6], m_src))
             acc[f"{key}_n1_{fam}"].append(acc[f"{key}_n1"][-1])
@@ -389,16 +394,18 @@ def main():
                 json.dump({"objects": len(objects), "mean": mean}, fh_, indent=1, sort_keys=True)
         return
     if args.s1_only:
+        if ck_args.get("step") is not None:
+            print(f"{args.s1}: step {ck_args['step']}, {ck_args['elapsed'] / 60:.1f} min of training")
         print(f"S1 on {len(objects)} test objects: N1 {mean['s1_n1']:.2f}°, N2 {mean['s1_n2']:.2f}° (prior {mean['prior_n1']:.2f}°, {mean['prior_n2']:.2f}°)")
         print(f"\nS1 ({'with the balloon prior as input' if use_prior else 'no prior input'}) and the priors per shape family "
               f"(mean angular error, °, over the mask; balloon N2 = {balloon_prior.N2_SIGN:+.0f} × back normal, "
-              f"and with the other sign):\n")
-        print("| family | objects | S1 N1 | S1 N2 | ellipsoid N1 | ellipsoid N2 | balloon N1 | balloon N2 | balloon N2, other sign |\n|---|---|---|---|---|---|---|---|---|")
+              f"and with the other sign; traced: the refracted ray's exit, `prior.traced_n2`):\n")
+        print("| family | objects | S1 N1 | S1 N2 | ellipsoid N1 | ellipsoid N2 | balloon N1 | balloon N2 | balloon N2, other sign | balloon N2, traced |\n|---|---|---|---|---|---|---|---|---|---|")
         for f in fams + ["all"]:
             n = len(objects) if f == "all" else sum(1 for o in objects if o["family"] == f)
             sfx = "" if f == "all" else f"_{f}"
             print(f"| {f} | {n} | {mean['s1_n1' + sfx]:.2f} | {mean['s1_n2' + sfx]:.2f} | {mean['prior_n1' + sfx]:.2f} | {mean['prior_n2' + sfx]:.2f} "
-                  f"| {mean['balloon_n1' + sfx]:.2f} | {mean['balloon_n2' + sfx]:.2f} | {mean['balloon_other_n2' + sfx]:.2f} |")
+                  f"| {mean['balloon_n1' + sfx]:.2f} | {mean['balloon_n2' + sfx]:.2f} | {mean['balloon_other_n2' + sfx]:.2f} | {mean['balloon_traced_n2' + sfx]:.2f} |")
         if args.json:
             with open(args.json, "w") as fh_:
                 json.dump({"objects": len(objects), "mean": mean}, fh_, indent=1, sort_keys=True)

@@ -71,3 +71,65 @@ def prior_batch(mask: torch.Tensor, n2_sign: float = N2_SIGN) -> torch.Tensor:
     """[B, 1, H, W] coverage → [B, 6, H, W] prior N1/N2 (`prior_n1n2` per sample)."""
     m = mask.detach().cpu().numpy()
     return torch.from_numpy(np.stack([prior_n1n2(m[k, 0], n2_sign) for k in range(m.shape[0])])).to(mask.device)
+
+
+def _bilinear(a: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """a [H, W] at (x, y) (column, row; pixel centres at integers), 0 beyond the image."""
+    h, w = a.shape
+    p = np.pad(a, 1)
+    x, y = np.clip(x + 1.0, 0.0, w + 0.999), np.clip(y + 1.0, 0.0, h + 0.999)
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    x1, y1 = np.minimum(x0 + 1, w + 1), np.minimum(y0 + 1, h + 1)
+    fx, fy = x - x0, y - y0
+    return (p[y0, x0] * (1 - fx) + p[y0, x1] * fx) * (1 - fy) + (p[y1, x0] * (1 - fx) + p[y1, x1] * fx) * fy
+
+
+def traced_n2(mask: np.ndarray, ior: float = 1.4723, step: float = 0.25) -> np.ndarray:
+    """An N2 of the balloon by the paper's definition (an evaluation baseline, not an input
+    channel, and not in `prior.rs`): each pixel's ray (orthographic, as `evaluate.py`'s
+    ellipsoid prior) refracts at the balloon's front surface z = h, travels inside until it
+    meets the back surface z = −h (marched in `step`-pixel steps, then bisected), and N2 is the
+    inward normal there, camera space. [3, H, W] float32, zero off the silhouette."""
+    inside = np.asarray(mask) >= 0.5
+    d = distance_to_outside(inside)
+    dmax = max(float(d.max()), 1.0)
+    e = np.maximum(d - 0.5, 0.0)
+    hgt = np.where(d > 0.0, np.sqrt(np.maximum(e * (2.0 * dmax - e), 0.0)), 0.0)
+    hp = np.pad(hgt, 1)
+    gx = (hp[1:-1, 2:] - hp[1:-1, :-2]) / 2.0
+    gy = (hp[2:, 1:-1] - hp[:-2, 1:-1]) / 2.0
+    ys, xs = np.nonzero(inside)
+    # Image coordinates: x right, y down, z towards the camera; the ray is (0, 0, −1).
+    n1 = np.stack([-gx[ys, xs], -gy[ys, xs], np.ones(len(xs))])
+    n1 /= np.linalg.norm(n1, axis=0, keepdims=True)
+    eta = 1.0 / ior
+    cosi = n1[2]
+    t = np.array([0.0, 0.0, -eta])[:, None] + (eta * cosi - np.sqrt(1.0 - eta * eta * (1.0 - cosi * cosi))) * n1
+    p0 = np.stack([xs.astype(float), ys.astype(float), hgt[ys, xs]])
+
+    def below(s):  # inside the back surface's far side: z ≤ −h(x, y)
+        p = p0 + s * t
+        return p[2] <= -_bilinear(hgt, p[0], p[1])
+
+    lo = np.zeros(len(xs))
+    hi = np.full(len(xs), np.nan)
+    for k in range(1, int(np.ceil(8.0 * dmax / step)) + 2):
+        s = np.full(len(xs), k * step)
+        hit = np.isnan(hi) & below(s)
+        hi[hit] = s[hit]
+        lo[np.isnan(hi)] = k * step
+        if not np.isnan(hi).any():
+            break
+    hi = np.where(np.isnan(hi), lo, hi)
+    lo = np.maximum(hi - step, 0.0)
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        b = below(mid)
+        hi, lo = np.where(b, mid, hi), np.where(b, lo, mid)
+    p = p0 + hi * t
+    ex, ey = _bilinear(gx, p[0], p[1]), _bilinear(gy, p[0], p[1])
+    n2 = np.stack([ex, -ey, np.ones(len(xs))])  # inward (hx, −hy, 1), camera space (y up)
+    n2 /= np.linalg.norm(n2, axis=0, keepdims=True)
+    out = np.zeros((3,) + inside.shape, dtype=np.float32)
+    out[:, ys, xs] = n2
+    return out
