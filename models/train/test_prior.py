@@ -5,6 +5,7 @@ Run from the repository root: `.venv-train/bin/python models/train/test_prior.py
 non-zero on failure); pytest collects the same `test_*` functions.
 
 - the distances and the disc's balloon pass the same checks as `prior.rs`'s own unit tests;
+- `traced_n2` on a disc gives the sphere's refracted exit normal;
 - the prior is mirror-equivariant (the mirrored mask's prior is the mirrored prior, x negated),
   which the training sampler's left–right flips rely on;
 - an untrained `S1(prior=True)` outputs the prior on the silhouette (its head starts at zero, so
@@ -65,6 +66,26 @@ def test_n2_is_the_inward_back_normal():
     assert prior.N2_SIGN == -1.0
     assert np.array_equal(n[0:3], b[0:3]) and np.array_equal(n[3:6], -b[3:6])
     assert n[5, 32, 32] > 0.99, "inward at the back: towards the camera"
+
+
+def test_traced_n2_of_a_discs_balloon_is_the_spheres():
+    """The balloon of a disc is (nearly) a sphere: the traced N2 is the sphere's refracted exit
+    normal within a few degrees inside 0.9 of the radius; the straight back normal is not."""
+    n, r, ior = 128, 50.0, 1.4723
+    yy, xx = np.mgrid[0:n, 0:n]
+    x, y = xx - 63.5, yy - 63.5
+    m = (np.hypot(x, y) < r).astype(np.float32)
+    z = np.sqrt(np.maximum(r * r - x * x - y * y, 0.0))
+    n1 = np.stack([x, y, z]) / r  # image coordinates (y down)
+    eta, ci = 1.0 / ior, n1[2]
+    t = np.array([0.0, 0.0, -eta])[:, None, None] + (eta * ci - np.sqrt(1 - eta * eta * (1 - ci * ci))) * n1
+    p = np.stack([x, y, z])
+    q = p - 2 * (p * t).sum(0) / (t * t).sum(0) * t
+    true = np.stack([-q[0], q[1], -q[2]]) / r  # inward, camera space (y up)
+    sel = np.hypot(x, y) < 0.9 * r
+    err = lambda a: np.degrees(np.arccos(np.clip((a * true).sum(0), -1, 1)))[sel].mean()  # noqa: E731
+    assert err(prior.traced_n2(m, ior)) < 3.0
+    assert err(prior.prior_n1n2(m)[3:6]) > 20.0
 
 
 def test_mirror_equivariant():
