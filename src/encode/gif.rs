@@ -82,7 +82,10 @@ impl Sampler {
 /// gradient, mean 8.7 → 6.1 levels and worst 28 → 16, see the unit test).
 const REFINE_ROUNDS: usize = 3;
 
-/// The clip's palette and the map from colours to palette indices.
+/// The clip's palette and the map from colours to palette indices. Cloned once per encoding
+/// thread: a clone's cache fills on its own, and since each cached entry depends only on its
+/// cell, every clone maps a colour to the same index.
+#[derive(Clone)]
 pub enum Palette {
     /// Every colour of the clip, exactly.
     Exact { rgb: Vec<u8>, index: HashMap<[u8; 3], u8> },
@@ -93,6 +96,7 @@ pub enum Palette {
 /// Nearest palette entry (squared RGB distance) per 6-bit-per-channel colour cell, computed
 /// on first use: at most 2^18 searches of 256 entries however many pixels the clip has, at
 /// the cost of deciding for the cell's centre (at most 2 levels per channel away).
+#[derive(Clone)]
 pub struct Nearest {
     rgb: Vec<u8>,
     cache: Vec<u16>,
@@ -254,28 +258,70 @@ impl FrameSink for GifSink {
         let GifSink { output, mut spool, sampler, width, height, fps, .. } = *self;
         let name = output.name();
         ensure!(spool.frames() > 0, "{name}: no frames to write");
-        let mut palette = Palette::from_sample(&sampler);
+        let palette = Palette::from_sample(&sampler);
+        // Mapping and LZW are independent per frame (the palette is global), so they run on
+        // every core, a batch of frames at a time; frames are written in order. Memory: a
+        // batch of frames, not the clip.
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, MAX_ENCODE_THREADS);
+        let mut workers: Vec<Palette> = vec![palette.clone(); threads];
         output.write_with(|w: &mut dyn Write| {
             let mut enc = gif::Encoder::new(w, width as u16, height as u16, &palette.rgb()).with_context(|| format!("writing {name}"))?;
             enc.set_repeat(gif::Repeat::Infinite).with_context(|| format!("writing {name}"))?;
-            let mut indices = Vec::new();
-            let mut i = 0;
+            let mut batch: Vec<Vec<u8>> = Vec::with_capacity(threads);
+            let mut written = 0;
+            let mut flush = |batch: &mut Vec<Vec<u8>>| -> Result<()> {
+                let encoded = encode_batch(batch, &mut workers, width, height)?;
+                for lzw in encoded {
+                    let frame = gif::Frame {
+                        width: width as u16,
+                        height: height as u16,
+                        delay: delay_cs(written, fps),
+                        buffer: Cow::Owned(lzw),
+                        ..gif::Frame::default()
+                    };
+                    enc.write_lzw_pre_encoded_frame(&frame).with_context(|| format!("writing {name}: frame {written}"))?;
+                    written += 1;
+                }
+                batch.clear();
+                Ok(())
+            };
             spool.for_each(|rgb8| {
-                palette.dithered_indices_into(rgb8, width, &mut indices);
-                let frame = gif::Frame {
-                    width: width as u16,
-                    height: height as u16,
-                    delay: delay_cs(i, fps),
-                    buffer: Cow::Borrowed(&indices),
-                    ..gif::Frame::default()
-                };
-                i += 1;
-                enc.write_frame(&frame).with_context(|| format!("writing {name}: frame {}", i - 1))
+                batch.push(rgb8.to_vec());
+                if batch.len() == threads {
+                    flush(&mut batch)?;
+                }
+                Ok(())
             })?;
+            flush(&mut batch)?;
+            drop(flush);
             enc.into_inner().with_context(|| format!("writing {name}"))?;
             Ok(())
         })
     }
+}
+
+/// Most threads mapping and compressing frames at once.
+const MAX_ENCODE_THREADS: usize = 8;
+
+/// One frame's pixels mapped to `palette` (dithered) and LZW-compressed, as GIF image data.
+pub fn encode_frame(palette: &mut Palette, rgb8: &[u8], width: usize, height: usize) -> Vec<u8> {
+    let mut indices = Vec::with_capacity(width * height);
+    palette.dithered_indices_into(rgb8, width, &mut indices);
+    let mut frame = gif::Frame { width: width as u16, height: height as u16, buffer: Cow::Owned(indices), ..gif::Frame::default() };
+    frame.make_lzw_pre_encoded();
+    frame.buffer.into_owned()
+}
+
+/// `frames` encoded by [`encode_frame`] on one thread each (`workers` holds a palette per
+/// thread), in order.
+fn encode_batch(frames: &[Vec<u8>], workers: &mut [Palette], width: usize, height: usize) -> Result<Vec<Vec<u8>>> {
+    if frames.len() <= 1 {
+        return Ok(frames.iter().map(|f| encode_frame(&mut workers[0], f, width, height)).collect());
+    }
+    std::thread::scope(|s| {
+        let handles: Vec<_> = frames.iter().zip(workers.iter_mut()).map(|(f, p)| s.spawn(move || encode_frame(p, f, width, height))).collect();
+        handles.into_iter().map(|h| h.join().map_err(|_| anyhow::anyhow!("internal: a GIF encoding thread panicked"))).collect()
+    })
 }
 
 #[cfg(test)]
@@ -313,6 +359,23 @@ mod tests {
         let mut idx = Vec::new();
         p.indices_into(&rgb, &mut idx);
         assert_eq!(idx, vec![0, 1, 2, 0]);
+    }
+
+    #[test]
+    fn frames_encoded_on_threads_equal_frames_encoded_in_turn() {
+        // Colourful frames (more than 256 colours: a quantised palette and dithering).
+        let (w, h) = (40, 30);
+        let frames: Vec<Vec<u8>> =
+            (0..5u32).map(|f| (0..w * h).flat_map(|i| [(i * 7 + f * 31) as u8, (i / 3 + f * 5) as u8, (i * i + f) as u8]).collect()).collect();
+        let mut s = Sampler::new();
+        frames.iter().for_each(|f| s.add(f));
+        let mut one = Palette::from_sample(&s);
+        assert!(matches!(one, Palette::Quantized(_)));
+        let in_turn: Vec<Vec<u8>> = frames.iter().map(|f| encode_frame(&mut one, f, w as usize, h as usize)).collect();
+        let mut workers = vec![Palette::from_sample(&s); 3];
+        let mut threaded = encode_batch(&frames[..3], &mut workers, w as usize, h as usize).unwrap();
+        threaded.extend(encode_batch(&frames[3..], &mut workers, w as usize, h as usize).unwrap());
+        assert_eq!(threaded, in_turn);
     }
 
     #[test]

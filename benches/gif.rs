@@ -1,0 +1,71 @@
+//! The built-in GIF encoder (`src/encode/gif.rs`) on a clip like the main job's: 19 frames of
+//! 480×360, the unit sphere over the procedural sky at −9…9° (smooth gradients and a refracting
+//! object, so the palette is quantised and dithered). Groups: the whole sink (push every frame,
+//! then finish: palette, mapping, LZW, write) and its parts in one run — the palette from the
+//! sample, mapping one frame with dithering, and LZW-compressing one frame.
+//!
+//! `cargo bench --bench gif && python3 benches/medians.py gif_`
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::borrow::Cow;
+use std::time::Duration;
+use tnvs::analytic::sphere;
+use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
+use tnvs::encode::gif::{GifSink, Palette, Sampler};
+use tnvs::encode::output::Output;
+use tnvs::encode::{ClipFrame, FrameSink};
+use tnvs::envmap::procedural;
+use tnvs::render::{render, Frame, RenderInputs, ShadeParams, DEFAULT_IOR};
+
+const W: usize = 480;
+const H: usize = 360;
+
+/// The clip's 19 frames, linear RGB.
+fn frames() -> Vec<Frame> {
+    let env = procedural::test_sky(1024, 512);
+    let params = ShadeParams::new(DEFAULT_IOR, 1.0).unwrap();
+    (-9..=9)
+        .map(|a| {
+            let cam = Camera::orbit(a as f32, W, H, DEFAULT_FOV_DEG).unwrap();
+            let normals = sphere(&cam, DEFAULT_IOR);
+            let mut f = Frame::new(W, H);
+            render(&RenderInputs::new(&normals, &cam, &env, params), &mut f, 2).unwrap();
+            f
+        })
+        .collect()
+}
+
+fn gif(c: &mut Criterion) {
+    let frames = frames();
+    let srgb: Vec<Vec<u8>> = frames.iter().map(|f| ClipFrame::new(W, H, &f.rgb).srgb8()).collect();
+    let dir = tempfile::tempdir().unwrap();
+    let mut g = c.benchmark_group("gif_19x480x360");
+    g.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(1));
+    g.bench_function("sink_push_and_finish", |b| {
+        b.iter(|| {
+            let out = Output::file(&dir.path().join("clip.gif")).unwrap();
+            let mut sink: Box<dyn FrameSink> = Box::new(GifSink::new(out, W, H, 12.0).unwrap());
+            for f in &frames {
+                sink.push(&ClipFrame::new(W, H, &f.rgb)).unwrap();
+            }
+            sink.finish().unwrap();
+        })
+    });
+    let mut sampler = Sampler::new();
+    srgb.iter().for_each(|f| sampler.add(f));
+    g.bench_function("palette_from_sample", |b| b.iter(|| Palette::from_sample(&sampler)));
+    let mut palette = Palette::from_sample(&sampler);
+    let mut indices = Vec::new();
+    g.bench_function("map_one_frame_dithered", |b| b.iter(|| palette.dithered_indices_into(&srgb[9], W, &mut indices)));
+    g.bench_function("lzw_one_frame", |b| {
+        b.iter(|| {
+            let mut f = gif::Frame { width: W as u16, height: H as u16, buffer: Cow::Borrowed(&indices), ..gif::Frame::default() };
+            f.make_lzw_pre_encoded();
+            f.buffer.len()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, gif);
+criterion_main!(benches);
