@@ -3,7 +3,8 @@
 //! kernel (fast and exact math, dispatched AVX2 and portable builds, one and two threads)
 //! beside the plain scalar per-pixel reference (`tnvs::render::reference`), all in one run.
 //! Then the same frame with 512×256 and 2048×1024 maps (cache effects of the gathers), and
-//! the unit sphere (about 10 % of the frame is object: background lanes take the short path).
+//! the unit sphere (about 10 % of the frame is object: background lanes take the short path),
+//! and a frame with no object (background only).
 //!
 //! `cargo bench --bench render`
 
@@ -65,6 +66,15 @@ fn env_sizes_and_sphere(c: &mut Criterion) {
     g.bench_function("sphere_env1024x512/lanes_fast/threads=2", |b| {
         b.iter(|| render_with_kernel(&inp, &mut frame, 2, lanes::select_kernel(MathMode::Fast)).unwrap())
     });
+    // No object at all: what every background pixel of a clip costs (issue "Speed":
+    // background-only against object-covered Mpix/s), one thread and two.
+    let empty = tnvs::NormalMaps::background(W, H);
+    let inp = RenderInputs::new(&empty, &cam, &env, params(MathMode::Fast));
+    for threads in [1, 2] {
+        g.bench_function(format!("background_only_env1024x512/lanes_fast/threads={threads}"), |b| {
+            b.iter(|| render_with_kernel(&inp, &mut frame, threads, lanes::select_kernel(MathMode::Fast)).unwrap())
+        });
+    }
     g.finish();
 }
 

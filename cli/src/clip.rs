@@ -235,7 +235,10 @@ pub struct Summary {
     pub width: usize,
     pub height: usize,
     pub exposure: f32,
+    /// Reading the inputs (from the start of the run).
     pub decode_s: f64,
+    /// Loading the networks, before the run (0 when the caller did not time it, as in a batch).
+    pub networks_s: f64,
     pub timings: Timings,
 }
 
@@ -249,6 +252,7 @@ impl Summary {
             "exposure": self.exposure,
             "seconds": {
                 "decode": self.decode_s,
+                "networks": self.networks_s,
                 "s1": t.s1.as_secs_f64(),
                 "s2": t.s2.as_secs_f64(),
                 "appearance": t.appearance.as_secs_f64(),
@@ -261,10 +265,19 @@ impl Summary {
     }
 }
 
-/// Reads the job's inputs and makes the clip. Everything computed from the inputs (the
-/// exposure, the shading parameters) is checked before the output is opened.
-pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
-    let t0 = std::time::Instant::now();
+/// What a clip reads and computes from its inputs before any network runs.
+struct Inputs {
+    scene: Scene,
+    envs: Vec<EnvMap>,
+    width: usize,
+    height: usize,
+    exposure: f32,
+    params: ShadeParams,
+}
+
+/// Reads the job's inputs. Everything computed from them (the exposure, the shading
+/// parameters) is checked here, before the output is opened.
+fn read_inputs(job: &ClipJob) -> Result<Inputs> {
     let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet)?;
     let (width, height) = job.size.unwrap_or((scene.width, scene.height));
     let envs = load_envs(&job.envs, job.quiet, scene.finest_footprint(width, height, job.fov)?)?;
@@ -280,7 +293,22 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
         }
     };
     let params = ShadeParams::new(job.frames[0].ior, exposure)?.with_tir(job.tir);
-    let decode_s = t0.elapsed().as_secs_f64();
+    Ok(Inputs { scene, envs, width, height, exposure, params })
+}
+
+/// Reads the job's inputs and makes the clip with networks already loaded (a batch loads
+/// them once for all its clips). Loading them on a second thread while the inputs are read
+/// was tried: no measurable gain (the photo and map take about 0.06 s beside the networks'
+/// 0.17 s) and 6 MB more peak RSS (another allocator arena).
+pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
+    let t0 = std::time::Instant::now();
+    let inputs = read_inputs(job)?;
+    make(job, inputs, nets, t0.elapsed().as_secs_f64(), progress)
+}
+
+/// Opens the output and runs the pipeline on read inputs.
+fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
+    let Inputs { scene, envs, width, height, exposure, params } = inputs;
     let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, params, width, height, threads: job.threads, bounces: job.bounces };
     let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::detect(job.ffmpeg_gif) };
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
@@ -288,7 +316,7 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
     if matches!(job.output, OutputSpec::Stdout(_)) && tnvs::encode::output::stdout_reader_gone() {
         return Err(tnvs::encode::StdoutClosed.into());
     }
-    Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, timings })
+    Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, networks_s: 0.0, timings })
 }
 
 /// A validated `tnvs normals` job.

@@ -19,8 +19,10 @@ fn networks(models: Option<&std::path::Path>, threads: usize) -> anyhow::Result<
 
 fn clip(args: &tnvs_cli::flags::ClipArgs) -> anyhow::Result<()> {
     let job = tnvs_cli::clip::ClipJob::try_from(args)?;
+    let t = std::time::Instant::now();
     let nets = networks(args.models.as_deref(), args.infer_threads)?;
-    let summary = tnvs_cli::clip::run(&job, &nets, &tnvs_cli::progress::reporter(job.frames.len(), job.quiet))?;
+    let networks_s = t.elapsed().as_secs_f64();
+    let summary = tnvs_cli::clip::Summary { networks_s, ..tnvs_cli::clip::run(&job, &nets, &tnvs_cli::progress::reporter(job.frames.len(), job.quiet))? };
     if job.json {
         let text = serde_json::to_string_pretty(&summary.to_json())?;
         if matches!(job.output, tnvs::encode::spec::OutputSpec::Stdout(_)) {

@@ -293,7 +293,6 @@ impl FrameSink for GifSink {
                 Ok(())
             })?;
             flush(&mut batch)?;
-            drop(flush);
             enc.into_inner().with_context(|| format!("writing {name}"))?;
             Ok(())
         })
