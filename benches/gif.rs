@@ -2,7 +2,8 @@
 //! 480×360, the unit sphere over the procedural sky at −9…9° (smooth gradients and a refracting
 //! object, so the palette is quantised and dithered). Groups: the whole sink (push every frame,
 //! then finish: palette, mapping, LZW, write) and its parts in one run — the palette from the
-//! sample, mapping one frame with dithering, and LZW-compressing one frame.
+//! sample, mapping one frame with dithering, LZW-compressing one frame, and a frame's
+//! tone map to 8-bit sRGB (by table, and by `powf` per value as before).
 //!
 //! `cargo bench --bench gif && python3 benches/medians.py gif_`
 
@@ -51,6 +52,14 @@ fn gif(c: &mut Criterion) {
             sink.finish().unwrap();
         })
     });
+    let mut bytes = Vec::new();
+    g.bench_function("srgb8_one_frame", |b| {
+        b.iter(|| {
+            bytes.clear();
+            tnvs::colour::linear_to_srgb8_into(&frames[9].rgb, &mut bytes);
+        })
+    });
+    g.bench_function("srgb8_one_frame_powf", |b| b.iter(|| frames[9].rgb.iter().map(|&v| tnvs::colour::linear_to_srgb8(v)).collect::<Vec<u8>>()));
     let mut sampler = Sampler::new();
     srgb.iter().for_each(|f| sampler.add(f));
     g.bench_function("palette_from_sample", |b| b.iter(|| Palette::from_sample(&sampler)));

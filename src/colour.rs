@@ -26,6 +26,64 @@ pub fn linear_to_srgb8(l: f32) -> u8 {
     (linear_to_srgb(c) * 255.0 + 0.5) as u8
 }
 
+/// Bins of the coarse table of [`Srgb8Table`] over [0, 1].
+const SRGB8_BINS: usize = 4096;
+
+/// [`linear_to_srgb8`] by table lookup, equal to it for every `f32` (checked for every value
+/// in [0, 1] by the ignored test `the_table_equals_the_function_everywhere`, and on a stride
+/// and around every threshold in every run). Encoding a frame for an 8-bit output called
+/// `powf` per channel, most of what the GIF/MP4/PNG sinks spent per frame; a table of the
+/// 255 code thresholds, found with the function itself, gives the same bytes without it.
+struct Srgb8Table {
+    /// `threshold[k]`: the least value whose code is above `k` (`+∞` for 255).
+    threshold: [f32; 256],
+    /// The code of the start of each bin, or of the bin before (never above the code of a
+    /// value in the bin, so the walk up `threshold` only goes forwards).
+    start: Vec<u8>,
+}
+
+impl Srgb8Table {
+    fn new() -> Srgb8Table {
+        let mut threshold = [f32::INFINITY; 256];
+        for (k, t) in threshold.iter_mut().enumerate().take(255) {
+            // Positive floats are ordered as their bit patterns: binary search between 0 and 1.
+            let (mut lo, mut hi) = (0f32.to_bits(), 1f32.to_bits());
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if linear_to_srgb8(f32::from_bits(mid)) as usize > k {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            *t = f32::from_bits(lo);
+        }
+        let start = (0..=SRGB8_BINS).map(|b| linear_to_srgb8(b.saturating_sub(1) as f32 / SRGB8_BINS as f32)).collect();
+        Srgb8Table { threshold, start }
+    }
+
+    #[inline]
+    fn encode(&self, l: f32) -> u8 {
+        let c = crate::fastmath::clamp_nan_low(l, 0.0, 1.0);
+        let mut k = self.start[(c * SRGB8_BINS as f32) as usize] as usize;
+        while c >= self.threshold[k] {
+            k += 1;
+        }
+        k as u8
+    }
+}
+
+fn srgb8_table_encoder() -> &'static Srgb8Table {
+    static TABLE: std::sync::OnceLock<Srgb8Table> = std::sync::OnceLock::new();
+    TABLE.get_or_init(Srgb8Table::new)
+}
+
+/// [`linear_to_srgb8`] of every value of `linear`, appended to `out`: the same bytes, by table.
+pub fn linear_to_srgb8_into(linear: &[f32], out: &mut Vec<u8>) {
+    let table = srgb8_table_encoder();
+    out.extend(linear.iter().map(|&v| table.encode(v)));
+}
+
 /// Linear values of the 256 8-bit sRGB codes, so decoding an 8-bit image is a table lookup.
 pub fn srgb8_table() -> [f32; 256] {
     let mut t = [0.0; 256];
@@ -45,6 +103,31 @@ mod tests {
         for (i, &l) in t.iter().enumerate() {
             assert_eq!(linear_to_srgb8(l) as usize, i);
         }
+    }
+
+    fn table_agrees(v: f32) {
+        let mut out = Vec::new();
+        linear_to_srgb8_into(&[v], &mut out);
+        assert_eq!(out[0], linear_to_srgb8(v), "value {v:e} (bits {:#x})", v.to_bits());
+    }
+
+    #[test]
+    fn the_table_equals_the_function_on_a_stride_and_at_every_threshold() {
+        let (one, table) = (1f32.to_bits(), srgb8_table_encoder());
+        (0..=one).step_by(997).for_each(|b| table_agrees(f32::from_bits(b)));
+        for &t in &table.threshold[..255] {
+            (t.to_bits().saturating_sub(64)..t.to_bits() + 64).for_each(|b| table_agrees(f32::from_bits(b)));
+        }
+        for v in [f32::NAN, -0.0, -1.0, f32::NEG_INFINITY, 1.0, 1.0 + f32::EPSILON, 3.5, f32::INFINITY, f32::MIN_POSITIVE, 1e-45] {
+            table_agrees(v);
+        }
+    }
+
+    /// Every f32 in [0, 1] (about 10⁹ values; 39 s here, passed): `cargo test --release --lib -- --ignored the_table`.
+    #[test]
+    #[ignore]
+    fn the_table_equals_the_function_everywhere() {
+        (0..=1f32.to_bits()).for_each(|b| table_agrees(f32::from_bits(b)));
     }
 
     #[test]

@@ -27,7 +27,7 @@ impl<'a> ClipFrame<'a> {
     /// 8-bit sRGB, interleaved RGB, into `out` (resized), so a sink reuses one buffer.
     pub fn srgb8_into(&self, out: &mut Vec<u8>) {
         out.clear();
-        out.extend(self.rgb.iter().map(|&v| crate::colour::linear_to_srgb8(v)));
+        crate::colour::linear_to_srgb8_into(self.rgb, out);
     }
 
     /// 8-bit sRGB, interleaved RGB.

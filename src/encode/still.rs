@@ -4,7 +4,7 @@
 //! Both are written atomically.
 
 use super::atomic::write_atomically;
-use crate::colour::linear_to_srgb8;
+use crate::colour::linear_to_srgb8_into;
 use crate::exrio;
 use crate::render::Frame;
 use anyhow::{bail, Context, Result};
@@ -30,7 +30,9 @@ impl StillFormat {
 
 /// Interleaved linear RGB → 8-bit sRGB bytes.
 pub fn to_srgb8(rgb: &[f32]) -> Vec<u8> {
-    rgb.iter().map(|&v| linear_to_srgb8(v)).collect()
+    let mut out = Vec::with_capacity(rgb.len());
+    linear_to_srgb8_into(rgb, &mut out);
+    out
 }
 
 /// Writes interleaved linear RGB as an 8-bit sRGB PNG at `path` (not atomic; callers wrap).
