@@ -1,15 +1,21 @@
 """Training throughput of S1 (issue 14 item 4): steps per second of `train.py`'s S1 step under
-one setting, measured on the real data stream, and how busy the machine was meanwhile.
+several settings, measured *interleaved* in one process so that every setting sees the same
+machine (a shared machine's load changes by the minute: measured one after the other, the same
+setting gave 0.9 and 4.0 steps/s ten minutes apart here).
 
-    .venv-train/bin/python models/train/throughput.py --threads 2 --steps 300
-    .venv-train/bin/python models/train/throughput.py --threads 2 --steps 300 --prior --no-texture --channels-last
+    .venv-train/bin/python models/train/throughput.py --rounds 10 --block 20 t1 t2 t2,cl t2,prior t2,prior,cl
 
-Each step is what `train.py --stage s1` runs (sample a batch, forward, loss, backward, clip,
-Adam), at a constant learning rate (the schedule costs nothing per step). Prints the median
-step time as steps/s, the median time of the sampling part (data and, with `--prior`, the
-balloon prior of each mask), and the CPU that *other* processes used over the measurement, in
-cores (from /proc/stat minus this process), so a figure says whether the machine was idle.
-Nothing is written unless `--json`.
+A setting is a comma-separated list: `tN` (torch threads), `cl` (channels-last model and
+inputs), `prior` (S1 with the balloon prior as input, `train.py --prior`; implies no texture
+branch, as the s1p run), `notex` (no texture branch). Each setting has its own model, Adam and
+sampler (same seeds); each round runs a block of `--block` steps of every setting, the order
+rotated every round. A step is what `train.py --stage s1` runs (sample a batch, forward, loss,
+backward, clip, Adam) at a constant learning rate (the schedule costs one scalar per step).
+
+Printed per setting: the median step time as steps/s over all measured steps, and over the
+*idle* blocks only (blocks during which other processes used < `--idle` cores, from /proc/stat
+minus this process), with their count, and the median sampling time (data and, with `prior`,
+the balloon prior of each mask). The first block of every setting is warm-up, not measured.
 """
 
 import argparse
@@ -33,8 +39,7 @@ def busy_seconds():
     """CPU seconds all processes have spent busy (user, nice, system, irq, softirq, steal)."""
     with open("/proc/stat") as f:
         v = [int(x) for x in f.readline().split()[1:]]
-    hz = os.sysconf("SC_CLK_TCK")
-    return (v[0] + v[1] + v[2] + v[5] + v[6] + v[7]) / hz
+    return (v[0] + v[1] + v[2] + v[5] + v[6] + v[7]) / os.sysconf("SC_CLK_TCK")
 
 
 def own_seconds():
@@ -42,73 +47,87 @@ def own_seconds():
     return t.user + t.system
 
 
+class Setting:
+    def __init__(self, spec, ds, batch, seed):
+        self.spec = spec
+        parts = spec.split(",")
+        self.threads = next((int(p[1:]) for p in parts if p.startswith("t")), 0)
+        self.cl = "cl" in parts
+        self.prior = "prior" in parts
+        texture = not (self.prior or "notex" in parts)
+        torch.manual_seed(seed)
+        self.model = train.build("s1", texture, self.prior)
+        if self.cl:
+            self.model = self.model.to(memory_format=torch.channels_last)
+        self.model.train()
+        self.opt = torch.optim.Adam(self.model.parameters(), lr=1e-3)
+        self.sampler = data.Sampler(ds, seed=seed * 1000)
+        self.batch = batch
+        self.steps, self.sampling, self.idle_steps = [], [], []
+
+    def step(self):
+        t0 = time.perf_counter()
+        b = self.sampler.s1_batch(self.batch, prior=self.prior)
+        t1 = time.perf_counter()
+        img, mask, n = b[:3]
+        cl = self.cl
+        p = train.to_memory_format(b[3], cl) if self.prior else None
+        pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
+        loss = train.normal_loss(pred[:, 0:3], n[:, 0:3], mask) + train.normal_loss(pred[:, 3:6], n[:, 3:6], mask)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.model.parameters(), 5.0)
+        self.opt.step()
+        return time.perf_counter() - t0, t1 - t0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("settings", nargs="+")
     ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
-    ap.add_argument("--steps", type=int, default=300)
-    ap.add_argument("--warmup", type=int, default=20, help="steps run before measuring")
+    ap.add_argument("--rounds", type=int, default=10)
+    ap.add_argument("--block", type=int, default=20, help="steps per setting per round")
     ap.add_argument("--batch", type=int, default=8)
-    ap.add_argument("--threads", type=int, default=0)
-    ap.add_argument("--prior", action="store_true")
-    ap.add_argument("--no-texture", action="store_true")
-    ap.add_argument("--channels-last", action="store_true")
+    ap.add_argument("--idle", type=float, default=0.2, help="a block is idle if other processes used fewer cores than this")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
+    default_threads = torch.get_num_threads()
     ds = data.Dataset(args.data, "train")
-    sampler = data.Sampler(ds, seed=args.seed * 1000)
-    model = train.build("s1", not args.no_texture, args.prior)
-    if args.channels_last:
-        model = model.to(memory_format=torch.channels_last)
-    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
-    model.train()
-    cl = args.channels_last
-    step_t, data_t = [], []
-    b0 = o0 = w0 = None
-    for i in range(args.warmup + args.steps):
-        if i == args.warmup:
+    settings = [Setting(s, ds, args.batch, args.seed) for s in args.settings]
+    blocks = []
+    for r in range(args.rounds + 1):
+        k = r % len(settings)
+        for s in settings[k:] + settings[:k]:
+            torch.set_num_threads(s.threads or default_threads)
             b0, o0, w0 = busy_seconds(), own_seconds(), time.perf_counter()
-        t0 = time.perf_counter()
-        b = sampler.s1_batch(args.batch, prior=args.prior)
-        t1 = time.perf_counter()
-        img, mask, n = b[:3]
-        p = train.to_memory_format(b[3], cl) if args.prior else None
-        pred = model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
-        loss = train.normal_loss(pred[:, 0:3], n[:, 0:3], mask) + train.normal_loss(pred[:, 3:6], n[:, 3:6], mask)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 5.0)
-        opt.step()
-        t2 = time.perf_counter()
-        if i >= args.warmup:
-            step_t.append(t2 - t0)
-            data_t.append(t1 - t0)
-    wall = time.perf_counter() - w0
-    others = ((busy_seconds() - b0) - (own_seconds() - o0)) / wall
-    med = statistics.median(step_t)
-    res = {
-        "setting": {k: v for k, v in vars(args).items() if k not in ("data", "json")},
-        "torch_threads": torch.get_num_threads(),
-        "steps": args.steps,
-        "median_step_s": med,
-        "steps_per_s": 1.0 / med,
-        "mean_steps_per_s": args.steps / sum(step_t),
-        "median_sampling_ms": 1000 * statistics.median(data_t),
-        "other_processes_cores": others,
-        "loadavg_end": open("/proc/loadavg").read().split()[:3],
-    }
-    print(
-        f"threads {res['torch_threads']} prior {args.prior} texture {not args.no_texture} channels_last {cl}: "
-        f"{res['steps_per_s']:.3f} steps/s (median of {args.steps}; mean {res['mean_steps_per_s']:.3f}), "
-        f"sampling {res['median_sampling_ms']:.1f} ms/step; other processes used {others:.2f} cores meanwhile",
-        flush=True,
-    )
+            times = [s.step() for _ in range(args.block)]
+            wall = time.perf_counter() - w0
+            others = ((busy_seconds() - b0) - (own_seconds() - o0)) / wall
+            if r == 0:
+                continue  # warm-up
+            st = [t for t, _ in times]
+            s.steps += st
+            s.sampling += [d for _, d in times]
+            if others < args.idle:
+                s.idle_steps += st
+            blocks.append({"round": r, "setting": s.spec, "others_cores": others, "median_step_s": statistics.median(st)})
+            print(f"round {r} {s.spec}: {1 / statistics.median(st):.3f} steps/s, others {others:.2f} cores", file=sys.stderr, flush=True)
+    res = []
+    print(f"| setting | steps/s, all {args.rounds * args.block} steps (median) | steps/s, idle blocks only (median) | idle steps | sampling ms/step |")
+    print("|---|---|---|---|---|")
+    for s in settings:
+        idle = f"{1 / statistics.median(s.idle_steps):.3f}" if s.idle_steps else "—"
+        row = {"setting": s.spec, "steps_per_s": 1 / statistics.median(s.steps), "idle_steps_per_s": 1 / statistics.median(s.idle_steps) if s.idle_steps else None,
+               "idle_steps": len(s.idle_steps), "sampling_ms": 1000 * statistics.median(s.sampling)}
+        res.append(row)
+        print(f"| {s.spec} | {row['steps_per_s']:.3f} | {idle} | {len(s.idle_steps)} | {row['sampling_ms']:.1f} |")
+    oth = [b["others_cores"] for b in blocks]
+    print(f"\nOther processes over the measurement: median {statistics.median(oth):.2f} cores, max {max(oth):.2f}; "
+          f"{sum(o < args.idle for o in oth)} of {len(oth)} blocks idle (< {args.idle} cores).")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(res, f, indent=1)
+            json.dump({"args": vars(args), "settings": res, "blocks": blocks}, f, indent=1)
 
 
 if __name__ == "__main__":

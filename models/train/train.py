@@ -25,7 +25,7 @@ and `NAME.log.csv` every M minutes, so a run left in the background can be commi
 goes). The balloon-prior S1:
 
     OMP_NUM_THREADS=2 nice -n 19 .venv-train/bin/python models/train/train.py --stage s1 --name s1p --prior --no-texture \
-        --channels-last --schedule linear --minutes 240 --threads 2 --publish-minutes 10 Seeds are fixed; on a CUDA machine the same script runs there unchanged, and
+        --channels-last --schedule linear --minutes 240 --threads 2 --threads-auto --publish-minutes 10 Seeds are fixed; on a CUDA machine the same script runs there unchanged, and
 under `torchrun` it trains with DistributedDataParallel (each rank its own sample stream).
 
 Losses (paper §3.5): S1 — L2 between predicted and true unit normals over the mask, for N1 and
@@ -289,6 +289,31 @@ def validate(model, stage, val, device):
     return errs
 
 
+class ThreadGovernor:
+    """`--threads-auto`: `most` torch threads while the rest of the machine is idle, one while
+    other processes use at least half a core (from /proc/stat minus this process, over the
+    interval since the last call)."""
+
+    def __init__(self, most: int):
+        self.most = most
+        self.last = self._sample()
+
+    @staticmethod
+    def _sample():
+        with open("/proc/stat") as f:
+            v = [int(x) for x in f.readline().split()[1:]]
+        t = os.times()
+        return (v[0] + v[1] + v[2] + v[5] + v[6] + v[7]) / os.sysconf("SC_CLK_TCK"), t.user + t.system, time.perf_counter()
+
+    def update(self):
+        now = self._sample()
+        busy, own, wall = (a - b for a, b in zip(now, self.last))
+        self.last = now
+        if wall > 0:
+            others = (busy - own) / wall
+            torch.set_num_threads(1 if others >= 0.5 else self.most)
+
+
 def save_atomic(obj, path):
     tmp = path + ".tmp"
     torch.save(obj, tmp)
@@ -310,6 +335,9 @@ def main():
     ap.add_argument("--snapshot-step", type=int, default=None, help="also keep the weights after this many steps (NAME@STEP.pt)")
     ap.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (the learning rate still follows --minutes)")
     ap.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
+    ap.add_argument("--threads-auto", action="store_true",
+                    help="on a shared machine: every 20 steps, use --threads threads while other processes use under "
+                         "half a core, one thread otherwise (two starved threads are slower than one: models/README.md)")
     ap.add_argument("--prior", action="store_true",
                     help="S1 with the balloon prior's N1/N2 as input channels and a residual head over it (issue 14)")
     ap.add_argument("--channels-last", action="store_true", help="model and inputs in channels-last memory format")
@@ -412,7 +440,10 @@ def main():
         os.replace(tmp, committed_log)
 
     model.train()
+    auto = ThreadGovernor(args.threads or torch.get_num_threads()) if args.threads_auto else None
     while time.time() - t_start < budget:
+        if auto is not None and step % 20 == 0:
+            auto.update()
         frac = (time.time() - t_start) / budget
         lr = learning_rate(args.schedule, args.lr, frac, step, warmup)
         for g in opt.param_groups:
