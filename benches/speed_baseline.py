@@ -1,7 +1,7 @@
 """Issue "Speed": today's binary against the baseline's, same inputs, one run. The baseline is
-commit 3d138c1 (the issue's "today"), built once into target/baseline-COMMIT/ (a source
-export and its own target folder, so the working tree's build is untouched; `--fresh` rebuilds
-it). Both binaries make the 19-frame 480×360 GIF of the README's fixture (`--bounces 2`,
+commit 3d138c1 (the issue's "today"), built once into the system's temporary folder,
+tnvs-baseline-COMMIT/ (a source export with its own target folder, outside this workspace so
+the working tree's build is untouched; `--fresh` rebuilds it). Both binaries make the 19-frame 480×360 GIF of the README's fixture (`--bounces 2`,
 built-in encoder) RUNS times each, alternating, so both see the same machine; then:
 
 * wall time: medians, and new/baseline (the bar: ≤ 0.4);
@@ -34,7 +34,7 @@ COMMON = ["--size", "480x360", "--angles", "-9:9:1", "--bounces", "2"]
 
 def baseline_binary(fresh):
     """The baseline's release `tnvs`, built from a `git archive` of BASE unless already there."""
-    root = os.path.join(REPO, "target", f"baseline-{BASE}")
+    root = os.path.join(tempfile.gettempdir(), f"tnvs-baseline-{BASE}")
     binary = os.path.join(root, "target", "release", "tnvs")
     if fresh and os.path.exists(root):
         shutil.rmtree(root)
@@ -43,7 +43,7 @@ def baseline_binary(fresh):
         os.makedirs(src, exist_ok=True)
         archive = subprocess.run(["git", "-C", REPO, "archive", BASE], check=True, capture_output=True).stdout
         subprocess.run(["tar", "-x", "-C", src], input=archive, check=True)
-        print(f"building the baseline {BASE} (release) in {os.path.relpath(root, REPO)} …", flush=True)
+        print(f"building the baseline {BASE} (release) in {root} …", flush=True)
         env = dict(os.environ, CARGO_TARGET_DIR=os.path.join(root, "target"))
         subprocess.run(["cargo", "build", "--release", "--locked", "--bin", "tnvs", "--manifest-path", os.path.join(src, "Cargo.toml")], check=True, env=env)
     return binary
@@ -79,7 +79,7 @@ def main():
         new = os.path.abspath(args[args.index("--new") + 1])
     runs = next((int(a) for a in args if a.isdigit()), 5)
     base = baseline_binary(fresh)
-    print(f"new: {os.path.relpath(new, REPO)}; baseline: {BASE} ({os.path.relpath(base, REPO)})")
+    print(f"new: {os.path.relpath(new, REPO)}; baseline: {BASE} ({base})")
     with tempfile.TemporaryDirectory() as d:
         walls = {"baseline": [], "new": []}
         stages = {"baseline": [], "new": []}
@@ -104,7 +104,7 @@ def main():
         for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
             print(f"peak RSS, new, {frames} frames: {peak_rss_mb(new, angles, os.path.join(d, 'rss.gif')):.1f} MB (bar ≤ 80)")
     for label, b in (("baseline", base), ("new", new)):
-        print(f"binary size, {label}: {os.path.getsize(b) / 1e6:.1f} MB ({os.path.relpath(b, REPO)})")
+        print(f"binary size, {label}: {os.path.getsize(b) / 1e6:.1f} MB ({b})")
 
 
 if __name__ == "__main__":
