@@ -88,6 +88,18 @@ impl Camera {
         Vec3::new(a, b, -1.0).normalize()
     }
 
+    /// Where a world point falls in the image, in pixels (`ray_cam_at`'s coordinates: pixel
+    /// `(i, j)` spans `[i, i+1) × [j, j+1)`); `None` for a point not in front of the eye.
+    pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
+        let c = self.to_camera(p - self.eye);
+        if c.z > -1e-6 {
+            return None;
+        }
+        let (a, b) = (c.x / -c.z, c.y / -c.z);
+        let (w, h) = (self.width as f32, self.height as f32);
+        Some(((a / self.tan_half + 1.0) * w / 2.0, (1.0 - b / (self.tan_half * h / w)) * h / 2.0))
+    }
+
     /// A camera-space vector in world space.
     pub fn to_world(&self, v: Vec3) -> Vec3 {
         self.to_world * v
@@ -122,6 +134,17 @@ mod tests {
         let want = src.to_camera(pivot - src.eye).normalize();
         let c = Camera::orbit_about(pivot, 7.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
         assert!((c.to_camera(pivot - c.eye).normalize() - want).length() < 1e-5);
+    }
+
+    #[test]
+    fn projection_inverts_the_pixel_rays() {
+        let c = Camera::orbit(5.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        for (x, y) in [(0.5, 0.5), (31.25, 17.5), (63.9, 47.2)] {
+            let p = c.eye + 2.7 * c.to_world(c.ray_cam_at(x, y));
+            let (u, v) = c.project(p).unwrap();
+            assert!((u - x).abs() < 1e-3 && (v - y).abs() < 1e-3, "({x}, {y}) → ({u}, {v})");
+        }
+        assert_eq!(c.project(c.eye - c.to_world(Vec3::NEG_Z)), None, "behind the eye");
     }
 
     fn close(a: Vec3, b: Vec3) -> bool {

@@ -13,7 +13,7 @@
 //!
 //!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
-//!         [--layer-scale 1]
+//!         [--layer-scale 1] [--tracer mesh|ldi]
 //!
 //! `--layer-scale S` peels the layers at S× the output's resolution each way (the layer file
 //! finer than the frames it renders). `--prior` also measures the balloon prior of the photo's
@@ -45,10 +45,14 @@ struct Opts {
     layer_scale: usize,
     /// Also measure the balloon prior of the mask (`src/layers/prior.rs`) traced as layers.
     prior: bool,
+    /// How the layers are traced: meshed (`src/layers/mesh.rs`) or marched as a layered depth
+    /// image (`src/layers/ldi.rs`).
+    ldi: bool,
 }
 
 fn opts() -> Result<Opts> {
-    let mut o = Opts { envs: PathBuf::new(), count: 1200, seed: 1, per_family: 3, meshes: None, size: (256, 192), spp: 4, layer_scale: 1, prior: false };
+    let mut o =
+        Opts { envs: PathBuf::new(), count: 1200, seed: 1, per_family: 3, meshes: None, size: (256, 192), spp: 4, layer_scale: 1, prior: false, ldi: false };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut v = || args.next().with_context(|| format!("{a}: expected a value"));
@@ -62,6 +66,13 @@ fn opts() -> Result<Opts> {
             "--spp" => o.spp = v()?.parse()?,
             "--layer-scale" => o.layer_scale = v()?.parse()?,
             "--prior" => o.prior = true,
+            "--tracer" => {
+                o.ldi = match v()?.as_str() {
+                    "mesh" => false,
+                    "ldi" => true,
+                    other => anyhow::bail!("--tracer: expected mesh or ldi, got {other:?}"),
+                }
+            }
             _ => anyhow::bail!("unknown argument {a}"),
         }
     }
@@ -188,6 +199,8 @@ fn main() -> Result<()> {
     let mut source: BTreeMap<String, Sums> = BTreeMap::new();
     let t0 = std::time::Instant::now();
     let (w, h) = o.size;
+    // Time spent meshing, and tracing the layers in the photo's environment (for speed).
+    let (mut build_s, mut trace_s, mut traced) = (0.0f64, 0.0f64, 0usize);
     for ob in &objects {
         let cam0 = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG)?;
         let photo = trace(&ob.shape, &cam0, &ob.env, &o, ob.exposure);
@@ -195,8 +208,12 @@ fn main() -> Result<()> {
         let (lw, lh) = (w * o.layer_scale, h * o.layer_scale);
         let cam_l = Camera::orbit(0.0, lw, lh, DEFAULT_FOV_DEG)?;
         let layers = tnvs::synth::peel::peel(&ob.shape, &cam_l, &vec![1.0; lw * lh]);
+        let tb = std::time::Instant::now();
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
-        let again = trace(&mesh, &cam0, &ob.env, &o, ob.exposure);
+        let ldi = tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?;
+        let layered: &dyn Shape = if o.ldi { &ldi } else { &mesh };
+        build_s += if o.ldi { 0.0 } else { tb.elapsed().as_secs_f64() };
+        let again = trace(layered, &cam0, &ob.env, &o, ob.exposure);
         let src_db = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&photo.normals.mask));
         // The same away from the silhouette: pixels whose 3×3 neighbourhood is all object.
         let m = &photo.normals.mask;
@@ -245,13 +262,16 @@ fn main() -> Result<()> {
         for &theta in &ANGLES {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
             let truth = trace(&ob.shape, &cam, &ob.env, &o, ob.exposure);
-            let ours = trace(&mesh, &cam, &ob.env, &o, ob.exposure);
+            let tt = std::time::Instant::now();
+            let ours = trace(layered, &cam, &ob.env, &o, ob.exposure);
+            trace_s += tt.elapsed().as_secs_f64();
+            traced += 1;
             let bg = background(&cam, &ob.env, ob.exposure);
             let m0 = &photo.normals.mask;
             let copy: Vec<f32> = (0..w * h * 3).map(|k| m0[k / 3] * photo.rgb[k] + (1.0 - m0[k / 3]) * bg[k]).collect();
             let mask = Some(&truth.normals.mask[..]);
             let re_truth = trace(&ob.shape, &cam, &ob.relight, &o, ob.exposure);
-            let re_ours = trace(&mesh, &cam, &ob.relight, &o, ob.exposure);
+            let re_ours = trace(layered, &cam, &ob.relight, &o, ob.exposure);
             let re_mask = Some(&re_truth.normals.mask[..]);
             let prior_db = prior.as_ref().map_or(f64::NAN, |m| tnvs::metrics::psnr(&trace(m, &cam, &ob.env, &o, ob.exposure).rgb, &truth.rgb, mask));
             let row = [
@@ -276,6 +296,13 @@ fn main() -> Result<()> {
         h,
         o.spp,
         t0.elapsed().as_secs_f64()
+    );
+    println!(
+        "tracer: {}; meshing {:.3} s per object; tracing the layers {:.3} s per view ({} views, machine's all cores)",
+        if o.ldi { "layered depth image (src/layers/ldi.rs)" } else { "mesh + BVH (src/layers/mesh.rs)" },
+        build_s / objects.len().max(1) as f64,
+        trace_s / traced.max(1) as f64,
+        traced
     );
     println!("| family | n | source view | source, inside | prior N1 error ° | prior last-layer error ° | {} |", cols.join(" | "));
     println!("|---|---|---|---|---|---|{}", "---|".repeat(cols.len()));

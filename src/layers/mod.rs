@@ -21,6 +21,7 @@
 //! grazing ray can touch a surface once) is *repaired* by dropping its last layer, counted in
 //! [`Repairs`] so the caller can say so.
 
+pub mod ldi;
 pub mod mesh;
 pub mod prior;
 
