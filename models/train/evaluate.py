@@ -271,6 +271,8 @@ def main():
     ap.add_argument("--offset", type=int, default=0, help="skip the first N test objects")
     ap.add_argument("--json", default=None, help="write every figure here")
     ap.add_argument("--s1-only", action="store_true", help="normals of S1 only (the texture ablation)")
+    ap.add_argument("--no-traced", action="store_true",
+                    help="skip the traced balloon N2 baseline (prior.traced_n2, the slow one; its columns then read nan)")
     ap.add_argument("--app", default=os.path.join(REPO, "models", "checkpoints", "app.pt"),
                     help="appearance network checkpoint (--bounces all); with --onnx, DIR/appearance.onnx")
     ap.add_argument("--app-reach", type=int, default=0, help="the appearance residual's reach beyond the mask, crop pixels (PyTorch only; the graph has 0)")
@@ -327,7 +329,9 @@ def main():
         bal = torch.from_numpy(balloon_prior.prior_n1n2(m_src[0, 0].numpy()))[None]
         bal_other = torch.cat([bal[:, 0:3], -bal[:, 3:6]], dim=1)
         # N2 by the paper's definition on the balloon: the refracted ray traced to its back.
-        bal_traced = torch.cat([bal[:, 0:3], torch.from_numpy(balloon_prior.traced_n2(m_src[0, 0].numpy(), ds.ior))[None]], dim=1)
+        n2_traced = (torch.full_like(bal[0, 3:6], float("nan")) if args.no_traced
+                     else torch.from_numpy(balloon_prior.traced_n2(m_src[0, 0].numpy(), ds.ior)))
+        bal_traced = torch.cat([bal[:, 0:3], n2_traced[None]], dim=1)
         for key, n in (("s1", n_pred), ("prior", prior), ("balloon", bal), ("balloon_other", bal_other), ("balloon_traced", bal_traced)):
             acc[f"{key}_n1"].append(ang(n[:, 0:3], n_true[:, 0:3], m_src))
             acc[f"{key}_n2"].append(ang(n[:, 3:6], n_true[:, 3:6], m_src))
