@@ -15,6 +15,10 @@
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
 //!         [--layer-scale 1] [--tracer mesh|ldi]
 //!
+//! "unseen %" is the share of each view's object pixels whose first surface the source layers
+//! do not hold (disocclusion; see `unseen_percent`): the tracer lets such a ray pass through
+//! the gap, on to whatever layer lies behind.
+//!
 //! `--layer-scale S` peels the layers at S× the output's resolution each way (the layer file
 //! finer than the frames it renders). `--prior` also measures the balloon prior of the photo's
 //! mask (`src/layers/prior.rs`): its normals' mean angle to the true first and last layers'
@@ -105,6 +109,35 @@ fn trace(shape: &dyn Shape, cam: &Camera, env: &EnvMap, o: &Opts, exposure: f32)
 }
 
 /// The background the camera sees through each pixel centre (exposure applied).
+/// Disocclusion: the share of the object's pixels in the view `cam` whose first surface (the
+/// true shape's) the source layers do not hold — its point, projected into the source camera,
+/// has no layer within three pixel widths in depth at that pixel or its eight neighbours.
+fn unseen_percent(shape: &dyn Shape, cam: &Camera, mask: &[f32], layers: &tnvs::layers::Layers, source: &Camera) -> f64 {
+    let (lw, lh) = (layers.width as i64, layers.height as i64);
+    let (mut object, mut unseen) = (0usize, 0usize);
+    for (p, _) in mask.iter().enumerate().filter(|(_, &m)| m >= 0.5) {
+        let d = cam.to_world(cam.ray_cam(p % cam.width, p / cam.width));
+        let Some(hit) = shape.intersect(cam.eye, d, 1e-4) else { continue };
+        object += 1;
+        let x = cam.eye + hit.t * d;
+        let r = (x - source.eye).length();
+        let tol = 3.0 * source.pixel_footprint_rad() * r;
+        let seen = source.project(x).is_some_and(|(u, v)| {
+            (-1..=1).any(|dy| {
+                (-1..=1).any(|dx| {
+                    let (i, j) = (u as i64 + dx, v as i64 + dy);
+                    i >= 0 && j >= 0 && i < lw && j < lh && {
+                        let q = (j * lw + i) as usize;
+                        (0..layers.count(q)).any(|k| (layers.depth[k][q] - r).abs() <= tol)
+                    }
+                })
+            })
+        });
+        unseen += usize::from(!seen);
+    }
+    100.0 * unseen as f64 / object.max(1) as f64
+}
+
 fn background(cam: &Camera, env: &EnvMap, exposure: f32) -> Vec<f32> {
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
     (0..cam.width * cam.height).flat_map(|p| env.lookup(level, cam.to_world(cam.ray_cam(p % cam.width, p / cam.width))).map(|c| c * exposure)).collect()
@@ -275,6 +308,7 @@ fn main() -> Result<()> {
             let re_mask = Some(&re_truth.normals.mask[..]);
             let prior_db = prior.as_ref().map_or(f64::NAN, |m| tnvs::metrics::psnr(&trace(m, &cam, &ob.env, &o, ob.exposure).rgb, &truth.rgb, mask));
             let row = [
+                ("unseen %", unseen_percent(&ob.shape, &cam, &truth.normals.mask, &layers, &cam_l)),
                 ("prior", prior_db),
                 ("layers", tnvs::metrics::psnr(&ours.rgb, &truth.rgb, mask)),
                 ("copy", tnvs::metrics::psnr(&copy, &truth.rgb, mask)),
@@ -282,13 +316,14 @@ fn main() -> Result<()> {
                 ("relit layers", tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask)),
                 ("relit oracle", tnvs::metrics::psnr(&re_truth.twobounce, &re_truth.rgb, re_mask)),
             ];
-            line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[1].1, row[2].1, row[3].1);
+            line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[2].1, row[3].1, row[4].1);
             by_family.entry(ob.family.clone()).or_default().add(&row);
             by_angle.entry(theta as i32).or_default().add(&row);
         }
         println!("{line}");
     }
-    let cols: Vec<&str> = ["prior", "layers", "copy", "oracle", "relit layers", "relit oracle"].into_iter().filter(|c| o.prior || *c != "prior").collect();
+    let cols: Vec<&str> =
+        ["unseen %", "prior", "layers", "copy", "oracle", "relit layers", "relit oracle"].into_iter().filter(|c| o.prior || *c != "prior").collect();
     println!(
         "\nmasked PSNR (dB) against full paths, |θ| ≥ 3°, {} objects, {}×{} at {} spp everywhere, {:.0} s",
         objects.len(),
