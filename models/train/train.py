@@ -407,6 +407,13 @@ def main():
     render_loss = RenderLoss(train) if args.stage == "s2" and args.render_weight > 0 else None
 
     log_path = os.path.join(run, "log.csv")
+    if start_from == committed and not os.path.exists(log_path) and os.path.exists(committed_log):
+        # Resuming a fresh clone from the committed checkpoint: the log goes on from the
+        # committed one (rows up to the checkpoint's step), so publishing never shortens it.
+        with open(committed_log, newline="") as f:
+            rows = [r for r in csv.reader(f)]
+        with open(log_path, "w", newline="") as f:
+            csv.writer(f).writerows(rows[:1] + [r for r in rows[1:] if r and int(r[0]) <= step])
     new_log = not os.path.exists(log_path)
     log = open(log_path, "a", newline="")
     writer = csv.writer(log)
