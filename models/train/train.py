@@ -19,13 +19,15 @@ The learning rate follows a cosine over the *time* budget (`--schedule linear`: 
 zero over it instead), so a run stopped and resumed ends the same way.
 
 Issue 14 levers: `--prior` (S1 with the balloon prior's N1/N2 as input channels and a
-residual head over it, `nets.S1(prior=True)`, `prior.py`), `--channels-last`, `--threads 2`,
-and `--publish-minutes M` (the checkpoint and log also copied to `models/checkpoints/NAME.pt`
+residual head over it, `nets.S1(prior=True)`, `prior.py`), `--channels-last`, `--threads 2`
+with `--threads-auto` (one thread while other processes hold a core), and `--publish-minutes M` (the checkpoint and log also copied to `models/checkpoints/NAME.pt`
 and `NAME.log.csv` every M minutes, so a run left in the background can be committed as it
 goes). The balloon-prior S1:
 
     OMP_NUM_THREADS=2 nice -n 19 .venv-train/bin/python models/train/train.py --stage s1 --name s1p --prior --no-texture \
-        --channels-last --schedule linear --minutes 240 --threads 2 --threads-auto --publish-minutes 10 Seeds are fixed; on a CUDA machine the same script runs there unchanged, and
+        --channels-last --schedule linear --minutes 240 --threads 2 --threads-auto --publish-minutes 10
+
+Seeds are fixed; on a CUDA machine the same script runs there unchanged, and
 under `torchrun` it trains with DistributedDataParallel (each rank its own sample stream).
 
 Losses (paper §3.5): S1 — L2 between predicted and true unit normals over the mask, for N1 and
