@@ -28,6 +28,19 @@ def distance_to_outside(inside: np.ndarray) -> np.ndarray:
     return ndimage.distance_transform_edt(padded)[1:-1, 1:-1]
 
 
+def _height(mask: np.ndarray):
+    """The balloon's height field of `mask` and its central differences (0 beyond the image):
+    (inside, D, h, hx, hy), as `balloon`'s docstring defines them; shared by `balloon` and
+    `traced_n2`."""
+    inside = np.asarray(mask) >= 0.5
+    d = distance_to_outside(inside)
+    dmax = max(float(d.max()), 1.0)
+    e = np.maximum(d - 0.5, 0.0)
+    h = np.where(d > 0.0, np.sqrt(np.maximum(e * (2.0 * dmax - e), 0.0)), 0.0)
+    hp = np.pad(h, 1)
+    return inside, dmax, h, (hp[1:-1, 2:] - hp[1:-1, :-2]) / 2.0, (hp[2:, 1:-1] - hp[:-2, 1:-1]) / 2.0
+
+
 def balloon(mask: np.ndarray) -> np.ndarray:
     """The balloon prior of a coverage mask [H, W] (image rows top to bottom): [6, H, W] float32,
     the front layer's outward normal then the back layer's outward normal, unit, camera space
@@ -40,14 +53,7 @@ def balloon(mask: np.ndarray) -> np.ndarray:
     differences of h (0 beyond the image), image y down; front (−hx, hy, 1) and back
     (−hx, hy, −1), normalised, on inside pixels only. (Rust computes in f32; this in f64, so
     the two agree to f32 rounding.)"""
-    inside = np.asarray(mask) >= 0.5
-    d = distance_to_outside(inside)
-    dmax = max(float(d.max()), 1.0)
-    e = np.maximum(d - 0.5, 0.0)
-    height = np.where(d > 0.0, np.sqrt(np.maximum(e * (2.0 * dmax - e), 0.0)), 0.0)
-    hp = np.pad(height, 1)
-    hx = (hp[1:-1, 2:] - hp[1:-1, :-2]) / 2.0
-    hy = (hp[2:, 1:-1] - hp[:-2, 1:-1]) / 2.0
+    inside, _, _, hx, hy = _height(mask)
     ones = np.ones_like(hx)
     front = np.stack([-hx, hy, ones])
     back = np.stack([-hx, hy, -ones])
@@ -90,14 +96,7 @@ def traced_n2(mask: np.ndarray, ior: float = 1.4723, step: float = 0.25) -> np.n
     ellipsoid prior) refracts at the balloon's front surface z = h, travels inside until it
     meets the back surface z = −h (marched in `step`-pixel steps, then bisected), and N2 is the
     inward normal there, camera space. [3, H, W] float32, zero off the silhouette."""
-    inside = np.asarray(mask) >= 0.5
-    d = distance_to_outside(inside)
-    dmax = max(float(d.max()), 1.0)
-    e = np.maximum(d - 0.5, 0.0)
-    hgt = np.where(d > 0.0, np.sqrt(np.maximum(e * (2.0 * dmax - e), 0.0)), 0.0)
-    hp = np.pad(hgt, 1)
-    gx = (hp[1:-1, 2:] - hp[1:-1, :-2]) / 2.0
-    gy = (hp[2:, 1:-1] - hp[:-2, 1:-1]) / 2.0
+    inside, dmax, hgt, gx, gy = _height(mask)
     ys, xs = np.nonzero(inside)
     # Image coordinates: x right, y down, z towards the camera; the ray is (0, 0, −1).
     n1 = np.stack([-gx[ys, xs], -gy[ys, xs], np.ones(len(xs))])
