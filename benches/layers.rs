@@ -24,7 +24,7 @@ fn layers_against_two_bounces(c: &mut Criterion) {
     let source = Camera::orbit(0.0, W, H, DEFAULT_FOV_DEG).unwrap();
     let cam = Camera::orbit(3.0, W, H, DEFAULT_FOV_DEG).unwrap();
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
-    let p = TraceParams { ior: DEFAULT_IOR, max_depth: DATASET_DEPTH, min_weight: DATASET_MIN_WEIGHT, level };
+    let p = TraceParams { ior: DEFAULT_IOR, max_depth: DATASET_DEPTH, min_weight: DATASET_MIN_WEIGHT, level, faint: tnvs::synth::trace::Faint::Drop };
     // The view's true normals (for the rendering layer) and the source view's true layers.
     let normals = render_view_sampled(shape.as_ref(), &cam, &env, &p, 1, 2, false).normals;
     let layers = tnvs::synth::peel::peel(shape.as_ref(), &source, &vec![1.0; W * H]);

@@ -35,13 +35,27 @@ fn main() {
             let env = tnvs::envmap::load(&envs[k]).unwrap().0.with_yaw(53.0 * seed as f32).unwrap();
             let cam = Camera::orbit(3.0, w, h, DEFAULT_FOV_DEG).unwrap();
             let level = env.level_for_footprint(cam.pixel_footprint_rad());
-            let reference = render_view(&shape, &cam, &env, &TraceParams { ior: DEFAULT_IOR, max_depth: 32, min_weight: 1e-5, level }, 1, 1);
+            let reference = render_view(
+                &shape,
+                &cam,
+                &env,
+                &TraceParams { ior: DEFAULT_IOR, max_depth: 32, min_weight: 1e-5, level, faint: tnvs::synth::trace::Faint::Drop },
+                1,
+                1,
+            );
             let mask = reference.normals.mask.clone();
             obj_px += mask.iter().filter(|&&m| m > 0.0).count();
             n += 1;
             for (r, &(mw, depth)) in rows.iter_mut().zip(&settings) {
                 let t0 = Instant::now();
-                let v = render_view(&shape, &cam, &env, &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: mw, level }, 1, 1);
+                let v = render_view(
+                    &shape,
+                    &cam,
+                    &env,
+                    &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: mw, level, faint: tnvs::synth::trace::Faint::Drop },
+                    1,
+                    1,
+                );
                 r.3 += t0.elapsed().as_secs_f64();
                 let p = psnr(&v.rgb, &reference.rgb, Some(&mask));
                 r.0 += p;

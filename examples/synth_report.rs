@@ -41,7 +41,14 @@ fn main() {
                 let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG).unwrap();
                 let level = env.level_for_footprint(cam.pixel_footprint_rad());
                 let t0 = Instant::now();
-                let v = render_view(&shape, &cam, &env, &TraceParams { ior: DEFAULT_IOR, max_depth: 16, min_weight: 1e-4, level }, 4, 0);
+                let v = render_view(
+                    &shape,
+                    &cam,
+                    &env,
+                    &TraceParams { ior: DEFAULT_IOR, max_depth: 16, min_weight: 1e-4, level, faint: tnvs::synth::trace::Faint::Drop },
+                    4,
+                    0,
+                );
                 secs += t0.elapsed().as_secs_f64();
                 rays += v.rays;
                 let full: Vec<f32> = v.rgb.iter().map(|x| x * exposure).collect();

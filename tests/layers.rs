@@ -20,7 +20,7 @@ fn finite_views(layers: &tnvs::layers::Layers, what: &str) {
         for theta in [0.0, 9.0, -30.0] {
             let cam = Camera::orbit(theta, W, H, DEFAULT_FOV_DEG).unwrap();
             // A deep path limit and no pruning: TIR loops run until the depth cut.
-            let p = TraceParams { ior, max_depth: 64, min_weight: 1e-6, level: 0 };
+            let p = TraceParams { ior, max_depth: 64, min_weight: 1e-6, level: 0, faint: tnvs::synth::trace::Faint::Drop };
             let v = render_view_sampled(&mesh, &cam, &env, &p, 2, 2, true);
             let bad = v.rgb.iter().filter(|x| !x.is_finite() || **x < 0.0).count();
             assert_eq!(bad, 0, "{what}, IoR {ior}, {theta}°: {bad} values not finite and non-negative");

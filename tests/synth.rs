@@ -13,7 +13,7 @@ use tnvs::synth::trace::TraceParams;
 use tnvs::synth::view::render_view;
 
 fn params(ior: f32, level: usize) -> TraceParams {
-    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level }
+    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level, faint: tnvs::synth::trace::Faint::Drop }
 }
 
 fn angle_deg(a: Vec3, b: Vec3) -> f64 {
@@ -64,13 +64,33 @@ fn white_sky_energy_is_conserved_with_deep_paths() {
     let env = EnvMap::from_rgb(8, 4, &[1.0; 96]).unwrap().0;
     let cam = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
     for ior in [1.2, DEFAULT_IOR, 1.8] {
-        let v = render_view(&UnitSphere, &cam, &env, &TraceParams { ior, max_depth: 10, min_weight: 1e-4, level: 0 }, 4, 2);
+        let v =
+            render_view(&UnitSphere, &cam, &env, &TraceParams { ior, max_depth: 10, min_weight: 1e-4, level: 0, faint: tnvs::synth::trace::Faint::Drop }, 4, 2);
         let worst = v.rgb.iter().map(|&x| (x - 1.0).abs()).fold(0.0, f32::max);
         assert!(worst <= 0.01, "ior {ior}: worst |L − 1| = {worst}");
         // Two bounces alone lose energy to internal reflection: the full paths must not.
         let object: Vec<usize> = (0..64 * 48).filter(|&k| v.normals.mask[k] == 1.0).collect();
         let tb_mean = object.iter().map(|&k| v.twobounce[3 * k]).sum::<f32>() / object.len() as f32;
         assert!(tb_mean < 0.99, "ior {ior}: two-bounce mean {tb_mean}");
+    }
+}
+
+/// Faint branches read from the environment instead of dropped (`Faint::Environment`, the
+/// product's option): nothing is lost, however coarse the threshold, while dropping them at the
+/// same threshold loses a visible share.
+#[test]
+fn faint_branches_read_from_the_environment_lose_no_energy() {
+    use tnvs::synth::trace::Faint;
+    let env = EnvMap::from_rgb(8, 4, &[1.0; 96]).unwrap().0;
+    let cam = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+    for ior in [1.2, DEFAULT_IOR, 1.8] {
+        let p = |faint| TraceParams { ior, max_depth: 6, min_weight: 0.2, level: 0, faint };
+        let kept = render_view(&UnitSphere, &cam, &env, &p(Faint::Environment), 1, 2);
+        let worst = kept.rgb.iter().map(|&x| (x - 1.0).abs()).fold(0.0, f32::max);
+        assert!(worst <= 1e-4, "ior {ior}: worst |L − 1| = {worst} with faint branches read from the environment");
+        let dropped = render_view(&UnitSphere, &cam, &env, &p(Faint::Drop), 1, 2);
+        let lost = dropped.rgb.iter().map(|&x| 1.0 - x).fold(0.0, f32::max);
+        assert!(lost >= 0.02, "ior {ior}: dropping branches under 0.2 lost only {lost}: the test would not see a leak");
     }
 }
 
@@ -172,7 +192,14 @@ fn mesh_energy_under_a_white_sky() {
     for (name, seed) in [("li", 4), ("vase", 1), ("box", 2)] {
         let shape = MeshShape::new(family_mesh(name, seed).unwrap());
         for depth in [10, 16] {
-            let v = render_view(&shape, &cam, &env, &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: 1e-4, level: 0 }, 2, 2);
+            let v = render_view(
+                &shape,
+                &cam,
+                &env,
+                &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: 1e-4, level: 0, faint: tnvs::synth::trace::Faint::Drop },
+                2,
+                2,
+            );
             let obj: Vec<f32> = (0..32 * 24).filter(|&k| v.normals.mask[k] == 1.0).map(|k| v.rgb[3 * k]).collect();
             let mean = obj.iter().sum::<f32>() / obj.len() as f32;
             let worst = obj.iter().map(|x| (x - 1.0).abs()).fold(0.0, f32::max);

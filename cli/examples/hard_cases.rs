@@ -86,7 +86,7 @@ fn shade(normals: &NormalMaps, cam: &Camera, env: &EnvMap, p: ShadeParams) -> Fr
 }
 
 fn trace_params(ior: f32, env: &EnvMap, cam: &Camera) -> TraceParams {
-    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level: env.level_for_footprint(cam.pixel_footprint_rad()) }
+    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level: env.level_for_footprint(cam.pixel_footprint_rad()), faint: tnvs::synth::trace::Faint::Drop }
 }
 
 fn sci(x: f32) -> String {

@@ -13,7 +13,7 @@
 //!
 //!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
-//!         [--layer-scale 1] [--tracer mesh|ldi]
+//!         [--layer-scale 1] [--tracer mesh|ldi] [--layer-trace W:D:F:SPP:AA ...]
 //!
 //! "unseen %" is the share of each view's object pixels whose first surface the source layers
 //! do not hold (disocclusion; see `unseen_percent`): the tracer lets such a ray pass through
@@ -23,6 +23,13 @@
 //! finer than the frames it renders). `--prior` also measures the balloon prior of the photo's
 //! mask (`src/layers/prior.rs`): its normals' mean angle to the true first and last layers'
 //! at the source view, and its two layers traced like the true ones.
+//!
+//! `--layer-trace W:D:F:SPP:AA` (repeatable) sets how the layers are traced, the truth staying
+//! as it is: branch threshold W, depth D, faint branches F (`drop`, or `env`: read from the
+//! environment, `synth::trace::Faint`), SPP samples in every pixel (AA `all`) or on the
+//! silhouette only (`edge`). The first is the main tables'; a last table gives each one's
+//! error beside its cost (rays per object pixel, seconds per view). Default: the truth's own
+//! `0.01:32:drop:SPP:all`.
 
 use anyhow::{ensure, Context, Result};
 use std::collections::BTreeMap;
@@ -32,7 +39,7 @@ use tnvs::envmap::EnvMap;
 use tnvs::synth::bvh::MeshShape;
 use tnvs::synth::dataset::{DatasetSpec, DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
 use tnvs::synth::shape::Shape;
-use tnvs::synth::trace::TraceParams;
+use tnvs::synth::trace::{Faint, TraceParams};
 use tnvs::synth::view::{render_view_sampled, ViewLayers};
 
 const ANGLES: [f32; 6] = [-9.0, -6.0, -3.0, 3.0, 6.0, 9.0];
@@ -52,11 +59,63 @@ struct Opts {
     /// How the layers are traced: meshed (`src/layers/mesh.rs`) or marched as a layered depth
     /// image (`src/layers/ldi.rs`).
     ldi: bool,
+    /// How the layers are traced; the first one also feeds the main tables.
+    layer_traces: Vec<Tracing>,
+}
+
+/// How one set of rays is traced: branch threshold, depth, faint branches, samples per pixel
+/// and whether every pixel gets them (else the silhouette only).
+#[derive(Debug, Clone, Copy)]
+struct Tracing {
+    min_weight: f32,
+    depth: u32,
+    faint: Faint,
+    spp: usize,
+    everywhere: bool,
+}
+
+impl Tracing {
+    /// The truth's: the dataset's threshold and depth, faint branches dropped, `spp` everywhere.
+    fn truth(spp: usize) -> Self {
+        Tracing { min_weight: DATASET_MIN_WEIGHT, depth: DATASET_DEPTH, faint: Faint::Drop, spp, everywhere: true }
+    }
+
+    fn parse(s: &str) -> Result<Self> {
+        let f: Vec<&str> = s.split(':').collect();
+        ensure!(f.len() == 5, "--layer-trace: expected W:D:F:SPP:AA, got {s:?}");
+        let faint = match f[2] {
+            "drop" => Faint::Drop,
+            "env" => Faint::Environment,
+            other => anyhow::bail!("--layer-trace: faint branches are drop or env, got {other:?}"),
+        };
+        let everywhere = match f[4] {
+            "all" => true,
+            "edge" => false,
+            other => anyhow::bail!("--layer-trace: AA is all or edge, got {other:?}"),
+        };
+        Ok(Tracing { min_weight: f[0].parse()?, depth: f[1].parse()?, faint, spp: f[3].parse()?, everywhere })
+    }
+
+    fn label(&self) -> String {
+        let faint = if self.faint == Faint::Drop { "drop" } else { "env" };
+        format!("{}:{}:{faint}:{}:{}", self.min_weight, self.depth, self.spp, if self.everywhere { "all" } else { "edge" })
+    }
 }
 
 fn opts() -> Result<Opts> {
-    let mut o =
-        Opts { envs: PathBuf::new(), count: 1200, seed: 1, per_family: 3, meshes: None, size: (256, 192), spp: 4, layer_scale: 1, prior: false, ldi: false };
+    let mut o = Opts {
+        envs: PathBuf::new(),
+        count: 1200,
+        seed: 1,
+        per_family: 3,
+        meshes: None,
+        size: (256, 192),
+        spp: 4,
+        layer_scale: 1,
+        prior: false,
+        ldi: false,
+        layer_traces: Vec::new(),
+    };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut v = || args.next().with_context(|| format!("{a}: expected a value"));
@@ -70,6 +129,7 @@ fn opts() -> Result<Opts> {
             "--spp" => o.spp = v()?.parse()?,
             "--layer-scale" => o.layer_scale = v()?.parse()?,
             "--prior" => o.prior = true,
+            "--layer-trace" => o.layer_traces.push(Tracing::parse(&v()?)?),
             "--tracer" => {
                 o.ldi = match v()?.as_str() {
                     "mesh" => false,
@@ -81,6 +141,9 @@ fn opts() -> Result<Opts> {
         }
     }
     ensure!(!o.envs.as_os_str().is_empty(), "--envs DIR is required");
+    if o.layer_traces.is_empty() {
+        o.layer_traces.push(Tracing::truth(o.spp));
+    }
     Ok(o)
 }
 
@@ -94,14 +157,15 @@ struct Object {
     exposure: f32,
 }
 
-fn trace(shape: &dyn Shape, cam: &Camera, env: &EnvMap, o: &Opts, exposure: f32) -> ViewLayers {
+fn trace(shape: &dyn Shape, cam: &Camera, env: &EnvMap, t: &Tracing, exposure: f32) -> ViewLayers {
     let p = TraceParams {
         ior: tnvs::render::DEFAULT_IOR,
-        max_depth: DATASET_DEPTH,
-        min_weight: DATASET_MIN_WEIGHT,
+        max_depth: t.depth,
+        min_weight: t.min_weight,
         level: env.level_for_footprint(cam.pixel_footprint_rad()),
+        faint: t.faint,
     };
-    let mut v = render_view_sampled(shape, cam, env, &p, o.spp, 0, true);
+    let mut v = render_view_sampled(shape, cam, env, &p, t.spp, 0, t.everywhere);
     for x in v.rgb.iter_mut().chain(v.twobounce.iter_mut()) {
         *x *= exposure;
     }
@@ -234,9 +298,13 @@ fn main() -> Result<()> {
     let (w, h) = o.size;
     // Time spent meshing, and tracing the layers in the photo's environment (for speed).
     let (mut build_s, mut trace_s, mut traced) = (0.0f64, 0.0f64, 0usize);
+    let truth_tracing = Tracing::truth(o.spp);
+    // Per `--layer-trace`: source view, layers and relit layers (dB), rays per object pixel and
+    // seconds per view (the photo's environment).
+    let mut per_tracing: Vec<Sums> = o.layer_traces.iter().map(|_| Sums::default()).collect();
     for ob in &objects {
         let cam0 = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG)?;
-        let photo = trace(&ob.shape, &cam0, &ob.env, &o, ob.exposure);
+        let photo = trace(&ob.shape, &cam0, &ob.env, &truth_tracing, ob.exposure);
         // The layers at `layer_scale` × the output's resolution (coverage is not needed to mesh).
         let (lw, lh) = (w * o.layer_scale, h * o.layer_scale);
         let cam_l = Camera::orbit(0.0, lw, lh, DEFAULT_FOV_DEG)?;
@@ -246,8 +314,10 @@ fn main() -> Result<()> {
         let ldi = tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?;
         let layered: &dyn Shape = if o.ldi { &ldi } else { &mesh };
         build_s += if o.ldi { 0.0 } else { tb.elapsed().as_secs_f64() };
-        let again = trace(layered, &cam0, &ob.env, &o, ob.exposure);
-        let src_db = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&photo.normals.mask));
+        let again: Vec<ViewLayers> = o.layer_traces.iter().map(|t| trace(layered, &cam0, &ob.env, t, ob.exposure)).collect();
+        let src_dbs: Vec<f64> = again.iter().map(|a| tnvs::metrics::psnr(&a.rgb, &photo.rgb, Some(&photo.normals.mask))).collect();
+        let src_db = src_dbs[0];
+        let again = &again[0];
         // The same away from the silhouette: pixels whose 3×3 neighbourhood is all object.
         let m = &photo.normals.mask;
         let inner: Vec<f32> = (0..w * h)
@@ -294,19 +364,34 @@ fn main() -> Result<()> {
         let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB (inside {src_inner:5.1}) |", ob.name, stats.triangles);
         for &theta in &ANGLES {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
-            let truth = trace(&ob.shape, &cam, &ob.env, &o, ob.exposure);
-            let tt = std::time::Instant::now();
-            let ours = trace(layered, &cam, &ob.env, &o, ob.exposure);
-            trace_s += tt.elapsed().as_secs_f64();
+            let truth = trace(&ob.shape, &cam, &ob.env, &truth_tracing, ob.exposure);
+            let re_truth = trace(&ob.shape, &cam, &ob.relight, &truth_tracing, ob.exposure);
+            let mask = Some(&truth.normals.mask[..]);
+            let re_mask = Some(&re_truth.normals.mask[..]);
+            let object_px = truth.normals.mask.iter().map(|&m| m as f64).sum::<f64>().max(1.0);
+            let mut layered_views = Vec::new();
+            for (k, t) in o.layer_traces.iter().enumerate() {
+                let tt = std::time::Instant::now();
+                let ours = trace(layered, &cam, &ob.env, t, ob.exposure);
+                let seconds = tt.elapsed().as_secs_f64();
+                let re_ours = trace(layered, &cam, &ob.relight, t, ob.exposure);
+                per_tracing[k].add(&[
+                    ("source", src_dbs[k]),
+                    ("layers", tnvs::metrics::psnr(&ours.rgb, &truth.rgb, mask)),
+                    ("relit", tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask)),
+                    ("rays", ours.rays as f64 / object_px),
+                    ("seconds", seconds),
+                ]);
+                layered_views.push((ours, re_ours, seconds));
+            }
+            let (ours, re_ours, seconds) = layered_views.swap_remove(0);
+            trace_s += seconds;
             traced += 1;
             let bg = background(&cam, &ob.env, ob.exposure);
             let m0 = &photo.normals.mask;
             let copy: Vec<f32> = (0..w * h * 3).map(|k| m0[k / 3] * photo.rgb[k] + (1.0 - m0[k / 3]) * bg[k]).collect();
-            let mask = Some(&truth.normals.mask[..]);
-            let re_truth = trace(&ob.shape, &cam, &ob.relight, &o, ob.exposure);
-            let re_ours = trace(layered, &cam, &ob.relight, &o, ob.exposure);
-            let re_mask = Some(&re_truth.normals.mask[..]);
-            let prior_db = prior.as_ref().map_or(f64::NAN, |m| tnvs::metrics::psnr(&trace(m, &cam, &ob.env, &o, ob.exposure).rgb, &truth.rgb, mask));
+            let prior_db =
+                prior.as_ref().map_or(f64::NAN, |m| tnvs::metrics::psnr(&trace(m, &cam, &ob.env, &o.layer_traces[0], ob.exposure).rgb, &truth.rgb, mask));
             let row = [
                 ("unseen %", unseen_percent(&ob.shape, &cam, &truth.normals.mask, &layers, &cam_l)),
                 ("prior", prior_db),
@@ -379,6 +464,19 @@ fn main() -> Result<()> {
     for (theta, s) in &by_angle {
         let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", s.mean(c))).collect();
         println!("| {theta:+}° | {} |", vals.join(" | "));
+    }
+    println!("\n| layer tracing W:D:F:SPP:AA | source view | layers, |θ| ≥ 3° | relit layers | rays per object pixel | s per view |");
+    println!("|---|---|---|---|---|---|");
+    for (t, s) in o.layer_traces.iter().zip(&per_tracing) {
+        println!(
+            "| {} | {:.2} | {:.2} | {:.2} | {:.1} | {:.3} |",
+            t.label(),
+            s.mean("source"),
+            s.mean("layers"),
+            s.mean("relit"),
+            s.mean("rays"),
+            s.mean("seconds")
+        );
     }
     Ok(())
 }

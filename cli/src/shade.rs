@@ -80,6 +80,7 @@ fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
         max_depth: tnvs::synth::dataset::DATASET_DEPTH,
         min_weight: tnvs::synth::dataset::DATASET_MIN_WEIGHT,
         level,
+        faint: tnvs::synth::trace::Faint::Drop,
     };
     let v = tnvs::synth::view::render_view_sampled(&shape, &camera, &env, &p, cfg.spp.unwrap_or(DEFAULT_LAYER_SPP), cfg.threads, true);
     let mut frame = Frame::new(w, h);

@@ -247,7 +247,7 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
     for ((&theta, cam), win) in spec.views.iter().zip(&cams).zip(&windows) {
         // The mip level follows the traced pixel's footprint, so a crop reads a coarser level.
         let level = env.level_for_footprint(cam.pixel_footprint_rad() * win.scale);
-        let p = TraceParams { ior: spec.ior, max_depth: spec.depth, min_weight: spec.min_weight, level };
+        let p = TraceParams { ior: spec.ior, max_depth: spec.depth, min_weight: spec.min_weight, level, faint: super::trace::Faint::Drop };
         let mut v = render_window(&shape, cam, win, &env, &p, spec.spp, threads, spec.aa_everywhere);
         for x in v.rgb.iter_mut().chain(v.twobounce.iter_mut()) {
             *x *= o.exposure;

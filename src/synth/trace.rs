@@ -3,8 +3,12 @@
 //! internal reflection), each weighted by its Fresnel factor, until the accumulated weight
 //! falls below [`TraceParams::min_weight`] or the depth reaches [`TraceParams::max_depth`];
 //! rays that leave the object read the environment map, and so does a path cut at the depth
-//! limit (along its last direction). The result is deterministic (no random numbers); only
-//! the pruned faint branches lose energy, which the white-environment tests bound.
+//! limit (along its last direction). The result is deterministic (no random numbers). What a
+//! branch under the threshold does is [`Faint`]: dropped (ground truth: only the pruned faint
+//! branches lose energy, which the white-environment tests bound), or read from the
+//! environment along its direction without being traced further (the product's layered
+//! frames: no energy lost, a few rays per pixel instead of a tree, measured against full
+//! paths in `cli/examples/layer_ceiling.rs`).
 
 use super::shape::{Hit, Shape};
 use crate::envmap::EnvMap;
@@ -21,6 +25,20 @@ pub struct TraceParams {
     pub min_weight: f32,
     /// Mip level of the environment map that escaping rays read.
     pub level: usize,
+    /// What happens to a branch whose weight falls below `min_weight`.
+    pub faint: Faint,
+}
+
+/// The fate of a branch too faint to trace.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Faint {
+    /// Dropped, with its energy (the synthesizer's ground truth).
+    #[default]
+    Drop,
+    /// Not traced, but its weight reads the environment along its direction, as a path cut at
+    /// the depth limit does: exact for a reflection that leaves the object, the same
+    /// approximation as the depth cut for one inside it.
+    Environment,
 }
 
 /// Offset along the normal that keeps a new ray off the surface it leaves.
@@ -89,13 +107,29 @@ fn trace(
     let f = fresnel_dielectric(-d.dot(n), eta);
     let t = refract(d, n, eta);
     let f = if t.is_none() { 1.0 } else { f };
+    let r = reflect(d, n).normalize();
     if weight * f >= p.min_weight {
-        trace(shape, env, x + EPS * n, reflect(d, n).normalize(), inside, depth + 1, weight * f, p, out, rays, Known::default());
+        trace(shape, env, x + EPS * n, r, inside, depth + 1, weight * f, p, out, rays, Known::default());
+    } else {
+        faint(env, r, weight * f, p, out);
     }
     if let Some(t) = t {
+        let t = t.normalize();
         if weight * (1.0 - f) >= p.min_weight {
             let known = Known { first: known.refracted, refracted: None };
-            trace(shape, env, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, out, rays, known);
+            trace(shape, env, x - EPS * n, t, !inside, depth + 1, weight * (1.0 - f), p, out, rays, known);
+        } else {
+            faint(env, t, weight * (1.0 - f), p, out);
+        }
+    }
+}
+
+/// A branch of weight `w` along `d` too faint to trace (see [`Faint`]).
+fn faint(env: &EnvMap, d: Vec3, w: f32, p: &TraceParams, out: &mut [f32; 3]) {
+    if p.faint == Faint::Environment && w > 0.0 {
+        let e = env.lookup(p.level, d);
+        for c in 0..3 {
+            out[c] += w * e[c];
         }
     }
 }

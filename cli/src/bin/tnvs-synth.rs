@@ -199,7 +199,7 @@ fn render(a: RenderArgs) -> Result<()> {
     }
     let env = env.with_yaw(a.yaw)?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
-    let params = TraceParams { ior: a.ior, max_depth: a.depth, min_weight: 1e-4, level };
+    let params = TraceParams { ior: a.ior, max_depth: a.depth, min_weight: 1e-4, level, faint: tnvs::synth::trace::Faint::Drop };
     let v = tnvs::synth::view::render_view_sampled(shape.as_ref(), &camera, &env, &params, a.spp, a.threads, a.aa_everywhere);
     let [r, g, b] = tnvs::encode::still::planes_of(&v.rgb);
     let [tr, tg, tb] = tnvs::encode::still::planes_of(&v.twobounce);
