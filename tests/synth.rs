@@ -362,3 +362,71 @@ fn dataset_crops_hold_every_view_around_the_object_and_the_maps_for_training() {
     let (w, h) = (index[0]["width"].as_u64().unwrap() as usize, index[0]["height"].as_u64().unwrap() as usize);
     assert_eq!(std::fs::metadata(out.join("envs/00.f32")).unwrap().len() as usize, w * h * 12);
 }
+
+/// The crops' layer file: every 3° view's straight-ray layers through the crop window — an
+/// even count on a closed mesh, depths inside the object's sphere, unit normals whose first
+/// one is the crop's N1 — and a rerun on a dataset without them adds the same bytes.
+#[test]
+fn dataset_crops_carry_the_true_layers_and_a_rerun_adds_missing_ones() {
+    use tnvs::synth::dataset::{crop_layer_channels, CROPS_FILE, CROP_LAYERS, LAYERS_FILE};
+    let dir = tempfile::tempdir().unwrap();
+    let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/env_sky.exr");
+    let envs: Vec<_> = (0..2)
+        .map(|k| {
+            let p = dir.path().join(format!("env{k}.exr"));
+            std::fs::copy(&golden, &p).unwrap();
+            p
+        })
+        .collect();
+    let out = dir.path().join("ds");
+    let mut spec = tiny_spec(&out, envs);
+    (spec.count, spec.width, spec.height, spec.crop) = (3, 48, 36, Some(24));
+    spec.views = vec![-3.0, 0.0, 1.0, 3.0];
+    make_dataset(&spec, true).unwrap();
+    let (c, nch) = (24, crop_layer_channels().len());
+    assert_eq!(nch, 1 + 4 * CROP_LAYERS);
+    let index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("layers.json")).unwrap()).unwrap();
+    assert_eq!(index["views_deg"], serde_json::json!([-3.0, 0.0, 3.0]));
+    let half = |b: &[u8]| -> Vec<f32> { b.chunks(2).map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()).collect() };
+    let mut first = Vec::new();
+    for i in 0..3 {
+        let d = out.join(format!("objects/{i:05}"));
+        let bytes = std::fs::read(d.join(LAYERS_FILE)).unwrap();
+        assert_eq!(bytes.len(), 3 * nch * c * c * 2, "layer views × channels × C² half floats");
+        let l = half(&bytes);
+        let crops = half(&std::fs::read(d.join(CROPS_FILE)).unwrap());
+        // Layer view k is crop view [0, 1, 3][k].
+        for (k, v) in [0usize, 1, 3].into_iter().enumerate() {
+            let plane = |ch: usize| &l[(k * nch + ch) * c * c..(k * nch + ch + 1) * c * c];
+            let crop = |ch: usize| &crops[(v * 10 + ch) * c * c..(v * 10 + ch + 1) * c * c];
+            let (mut agree, mut hit) = (0, 0);
+            for p in 0..c * c {
+                let count = plane(0)[p] as usize;
+                assert!(count % 2 == 0, "object {i} view {v}: a closed mesh crossed {count} times");
+                for layer in 0..count.min(CROP_LAYERS) {
+                    let z = plane(1 + 4 * layer)[p];
+                    let n = Vec3::new(plane(2 + 4 * layer)[p], plane(3 + 4 * layer)[p], plane(4 + 4 * layer)[p]);
+                    assert!((2.0 - 1e-2..=4.0 + 1e-2).contains(&z), "depth {z} outside the unit sphere at distance 3");
+                    assert!((n.length() - 1.0).abs() < 2e-3, "{n}");
+                }
+                if count > 0 && crop(9)[p] == 1.0 {
+                    hit += 1;
+                    let n1 = Vec3::new(crop(3)[p], crop(4)[p], crop(5)[p]);
+                    let l1 = Vec3::new(plane(2)[p], plane(3)[p], plane(4)[p]);
+                    agree += usize::from(n1.dot(l1) > 0.999);
+                }
+                if crop(9)[p] == 0.0 {
+                    assert_eq!(count, 0, "object {i} view {v}: layers where the crop has no coverage");
+                }
+            }
+            assert!(hit > 0 && agree * 20 >= hit * 19, "object {i} view {v}: L1 is N1 at {agree} of {hit} covered pixels");
+        }
+        first.push(bytes);
+    }
+    // A dataset made before layers existed: the rerun adds them, the same bytes, crops untouched.
+    let crops_before = std::fs::read(out.join("objects/00001").join(CROPS_FILE)).unwrap();
+    std::fs::remove_file(out.join("objects/00001").join(LAYERS_FILE)).unwrap();
+    make_dataset(&spec, true).unwrap();
+    assert_eq!(std::fs::read(out.join("objects/00001").join(LAYERS_FILE)).unwrap(), first[1]);
+    assert_eq!(std::fs::read(out.join("objects/00001").join(CROPS_FILE)).unwrap(), crops_before);
+}

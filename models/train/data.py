@@ -1,7 +1,11 @@
 """Reads the synthesizer's dataset (`tnvs-synth dataset`, `src/synth/dataset.rs`) for training
 and evaluation: `manifest.json`, each finished object's `crops.f16` (views × 10 channels ×
 C × C, channels `R G B N1.xyz N2.xyz mask`) and `done.json` (the crop window in frame pixels),
-and `envs/NN.f32` (each environment map, sanitised, level 0) for the rendering loss.
+and `envs/NN.f32` (each environment map, sanitised, level 0) for the rendering loss; where the
+dataset has them (`layers.json`), each object's true layers `layers.f16` (issue "Layered scene
+model": every 3° view × `L.count` then `Lk.Z Lk.NX Lk.NY Lk.NZ` for k = 1…6 × C × C, the
+straight-ray interfaces through the same crop window: distance from the view's eye, outward
+normal in its camera space, 0 beyond the count).
 
 Samples are drawn on the fly with the augmentations the data allows: exposure (log-uniform,
 two stops either way, on top of the object's own), photo-like clipping at 1 with 8-bit
@@ -45,6 +49,18 @@ class Dataset:
         assert self.objects, f"{root}: no finished {split} objects"
         self._maps = {}
         self._env_index = None
+        # The true layers, where the dataset has them (`src/synth/dataset.rs`, `layers.json`).
+        self.layer_views = None
+        lpath = os.path.join(root, "layers.json")
+        if os.path.exists(lpath):
+            with open(lpath) as f:
+                li = json.load(f)
+            assert li["format"] == "tnvs-synth crop layers 1", f"{lpath}: unknown format {li['format']!r}"
+            self.layer_views = np.array(li["views_deg"], dtype=np.float32)
+            self.max_layers = li["max_layers"]
+            self.layer_channels = li["channels"]
+            # Index into `views` of each layer view.
+            self.layer_view_index = np.array([int(np.nonzero(np.isclose(self.views, t))[0][0]) for t in self.layer_views])
 
     def __len__(self):
         return len(self.objects)
@@ -53,6 +69,14 @@ class Dataset:
         """[views, 10, C, C] float16, memory-mapped."""
         c = self.crop
         return np.memmap(self.objects[i]["path"], dtype="<f2", mode="r", shape=(len(self.views), CHANNELS, c, c))
+
+    def layers(self, i: int) -> np.ndarray:
+        """[layer views, 1 + 4·max_layers, C, C] float16, memory-mapped: `L.count`, then each
+        layer's `Z NX NY NZ`; layer view j is view `layer_view_index[j]` of `crops(i)`."""
+        assert self.layer_views is not None, f"{self.root}: no layers.json (rerun the dataset command to add the layers)"
+        c = self.crop
+        path = os.path.join(os.path.dirname(self.objects[i]["path"]), "layers.f16")
+        return np.memmap(path, dtype="<f2", mode="r", shape=(len(self.layer_views), len(self.layer_channels), c, c))
 
     def env(self, k: int) -> torch.Tensor:
         """Environment map k, level 0, [H, W, 3] float32 (cached)."""

@@ -11,9 +11,16 @@
 //! and `twobounce.*` already multiplied by the object's exposure); `DIR/objects/NNNNN/done.json`
 //! written last, atomically. A rerun skips objects that have their `done.json` (resume after a
 //! crash), and refuses a folder whose manifest was made with other parameters.
+//!
+//! With crops (the default), each object also gets its true layers (issue "Layered scene
+//! model"): `layers.f16` ([`LAYERS_FILE`]), the straight-ray layers of every [`is_layer_view`]
+//! view through the same crop window, described by the dataset's `layers.json`. Peeling needs
+//! no path tracing, so a rerun on a dataset made before layers existed adds them to every
+//! finished object in minutes (the manifest is unchanged: the crops are the same).
 
 use super::bvh::MeshShape;
 use super::families::family_mesh;
+use super::peel::peel_window;
 use super::rng::Rng;
 use super::trace::TraceParams;
 use super::view::{render_window, Window};
@@ -174,9 +181,18 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
         write_atomically(&mpath, |tmp| Ok(std::fs::write(tmp, &text)?))?;
     }
     export_envs(spec)?;
+    if spec.crop.is_some() {
+        let text = serde_json::to_string_pretty(&layers_index(spec))?;
+        write_atomically(&spec.out.join("layers.json"), |tmp| Ok(std::fs::write(tmp, &text)?))?;
+    }
     let test_envs = spec.test_envs();
     let start = Instant::now();
-    let todo: Vec<usize> = (0..spec.count).filter(|i| !spec.out.join(format!("objects/{i:05}/done.json")).exists()).collect();
+    // Objects not rendered yet, and (crops) rendered ones without their layer file.
+    let missing = |i: usize| {
+        let dir = spec.out.join(format!("objects/{i:05}"));
+        !dir.join("done.json").exists() || (spec.crop.is_some() && !dir.join(LAYERS_FILE).exists())
+    };
+    let todo: Vec<usize> = (0..spec.count).filter(|&i| missing(i)).collect();
     let skipped = spec.count - todo.len();
     // Objects, not pixels, are dealt to the workers: each object renders on one thread, so
     // meshing, BVH building and EXR compression (serial within an object) overlap too.
@@ -197,7 +213,9 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
                         let dir = spec.out.join(format!("objects/{i:05}"));
                         let t0 = Instant::now();
                         let o = spec.object(i, &test_envs);
-                        if let Err(e) = render_object(spec, &o, &dir, 1) {
+                        let only_layers = dir.join("done.json").exists();
+                        let made = if only_layers { add_layers(spec, &o, &dir) } else { render_object(spec, &o, &dir, 1) };
+                        if let Err(e) = made {
                             failed.store(true, Ordering::Relaxed);
                             return Err(e.context(format!("object {i} ({}:{})", o.family, o.shape_seed)));
                         }
@@ -205,13 +223,13 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
                         if !quiet {
                             let per = start.elapsed().as_secs_f64() / n as f64;
                             eprintln!(
-                                "[{}/{}] object {i:05} {}:{} ({}) {} views in {:.1} s; about {:.0} s left",
+                                "[{}/{}] object {i:05} {}:{} ({}) {} in {:.1} s; about {:.0} s left",
                                 n + skipped,
                                 spec.count,
                                 o.family,
                                 o.shape_seed,
                                 if o.test { "test" } else { "train" },
-                                spec.views.len(),
+                                if only_layers { "layers added".to_string() } else { format!("{} views", spec.views.len()) },
                                 t0.elapsed().as_secs_f64(),
                                 per * (todo.len() - n) as f64
                             );
@@ -279,6 +297,7 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
     }
     if spec.crop.is_some() {
         write_atomically(&dir.join(CROPS_FILE), |tmp| Ok(std::fs::write(tmp, &crops)?))?;
+        write_layers(spec, &shape, &cams, &windows[0], dir)?;
     }
     let w = windows[0];
     let stats = json!({
@@ -291,6 +310,82 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
     });
     let text = serde_json::to_string_pretty(&stats)?;
     write_atomically(&dir.join("done.json"), |tmp| Ok(std::fs::write(tmp, &text)?))
+}
+
+/// The layer file of an object already rendered: the same window (recomputed, and checked
+/// against the one its `done.json` records), peeled.
+fn add_layers(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path) -> Result<()> {
+    let c = spec.crop.context("layers are added to crop datasets only")?;
+    let shape = MeshShape::new(family_mesh(o.family, o.shape_seed)?);
+    let cams: Vec<Camera> = spec.views.iter().map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov)).collect::<Result<_>>()?;
+    let win = crop_window(&shape, &cams, c);
+    let done = dir.join("done.json");
+    let stats: Value = serde_json::from_str(&std::fs::read_to_string(&done).with_context(|| format!("{}: cannot read", done.display()))?)
+        .with_context(|| format!("{}: not JSON", done.display()))?;
+    let recorded = |k: &str| stats["crop"][k].as_f64().unwrap_or(f64::NAN) as f32;
+    let same = (recorded("x0") - win.x0).abs() <= 1e-3 && (recorded("y0") - win.y0).abs() <= 1e-3 && (recorded("side") - win.scale * c as f32).abs() <= 1e-3;
+    ensure!(same, "{}: its crop window is not the one this version computes; regenerate the object (delete its folder)", done.display());
+    write_layers(spec, &shape, &cams, &win, dir)
+}
+
+/// Most layers per pixel a crop layer file keeps (the training families cross at most six;
+/// the count channel gives the true number where a ray crosses more).
+pub const CROP_LAYERS: usize = 6;
+
+/// The layer file of an object (crops only): `[layer view][channel][row][column]` little-endian
+/// f16, channels [`crop_layer_channels`], layer views ([`is_layer_view`]) in the manifest's
+/// order, C×C each, through the object's crop window.
+pub const LAYERS_FILE: &str = "layers.f16";
+
+/// Whether the view at `theta` degrees has its layers in the layer file: every 3° (7 of the
+/// 19 views of −9…9), enough photos for S1 and a third of the space.
+pub fn is_layer_view(theta: f32) -> bool {
+    theta.rem_euclid(3.0) == 0.0
+}
+
+/// `L.count` (the interfaces the pixel-centre ray crosses, all of them, an odd count of a
+/// grazing ray repaired to even as `Layers::validate` does), then for k = 1…
+/// [`CROP_LAYERS`] the layer file's `Lk.Z Lk.NX Lk.NY Lk.NZ` (distance from the view's eye,
+/// world units, and the outward normal in the view's camera space; 0 beyond the count).
+pub fn crop_layer_channels() -> Vec<String> {
+    std::iter::once("L.count".to_string()).chain((1..=CROP_LAYERS).flat_map(crate::layers::channels)).collect()
+}
+
+/// What `layers.json` says of the layer files.
+fn layers_index(spec: &DatasetSpec) -> Value {
+    json!({
+        "format": "tnvs-synth crop layers 1",
+        "file": LAYERS_FILE,
+        "views_deg": spec.views.iter().copied().filter(|&t| is_layer_view(t)).collect::<Vec<f32>>(),
+        "max_layers": CROP_LAYERS,
+        "channels": crop_layer_channels(),
+        "crop": spec.crop,
+    })
+}
+
+/// Peels the layer views through `win` and writes the object's layer file.
+fn write_layers(spec: &DatasetSpec, shape: &MeshShape, cams: &[Camera], win: &Window, dir: &Path) -> Result<()> {
+    let n = win.width * win.height;
+    let mut bytes: Vec<u8> = Vec::new();
+    let mut put = |plane: &mut dyn Iterator<Item = f32>| bytes.extend(plane.flat_map(|x| half::f16::from_f32(x).to_le_bytes()));
+    for (&theta, cam) in spec.views.iter().zip(cams) {
+        if !is_layer_view(theta) {
+            continue;
+        }
+        let mut layers = peel_window(shape, cam, win, &vec![1.0; n]);
+        // A grazing ray can cross a closed mesh an odd number of times: repaired as the layer
+        // file's reader repairs it (its last layer dropped), so every count here is even.
+        layers.validate(&format!("{}: layers at {theta}°", dir.display()))?;
+        put(&mut (0..n).map(|p| layers.count(p) as f32));
+        for k in 0..CROP_LAYERS {
+            let kept = k < layers.depth.len();
+            put(&mut (0..n).map(|p| if kept { layers.depth[k][p] } else { 0.0 }));
+            for c in 0..3 {
+                put(&mut (0..n).map(|p| if kept { layers.normal[k][p][c] } else { 0.0 }));
+            }
+        }
+    }
+    write_atomically(&dir.join(LAYERS_FILE), |tmp| Ok(std::fs::write(tmp, &bytes)?))
 }
 
 /// Writes each environment map as training reads it (the twin of the rendering layer looks

@@ -4,6 +4,7 @@
 //! ([`crate::layers::Layers`]: distances from the eye, outward normals in camera space).
 
 use super::shape::Shape;
+use super::view::Window;
 use crate::camera::Camera;
 use crate::layers::{Layers, MAX_LAYERS};
 
@@ -13,10 +14,23 @@ const STEP: f32 = 1e-4;
 
 /// The layers of `shape` seen by `camera`, with `coverage` (one value a pixel) as their mask.
 pub fn peel(shape: &dyn Shape, camera: &Camera, coverage: &[f32]) -> Layers {
-    let (w, h) = (camera.width, camera.height);
+    let w = camera.width;
+    peel_rays(shape, camera, w, camera.height, coverage, |p| camera.to_world(camera.ray_cam(p % w, p / w)))
+}
+
+/// The layers along the pixel-centre rays of `window` (a part of `camera`'s frame at its own
+/// sampling, such as a dataset crop), with `coverage` as their mask: depths from the eye,
+/// normals in `camera`'s space, as for the whole frame.
+pub fn peel_window(shape: &dyn Shape, camera: &Camera, window: &Window, coverage: &[f32]) -> Layers {
+    let w = window.width;
+    peel_rays(shape, camera, w, window.height, coverage, |p| window.ray(camera, (p % w) as f32 + 0.5, (p / w) as f32 + 0.5))
+}
+
+/// The layers of a `w`×`h` grid whose pixel `p` looks along the world direction `ray(p)`.
+fn peel_rays(shape: &dyn Shape, camera: &Camera, w: usize, h: usize, coverage: &[f32], ray: impl Fn(usize) -> glam::Vec3) -> Layers {
     let mut hits: Vec<Vec<(f32, glam::Vec3)>> = Vec::with_capacity(w * h);
     for p in 0..w * h {
-        let d = camera.to_world(camera.ray_cam(p % w, p / w));
+        let d = ray(p);
         let mut along = Vec::new();
         let mut t = STEP;
         while along.len() < MAX_LAYERS {
@@ -59,5 +73,21 @@ mod tests {
         let l = peel(bottle.as_ref(), &cam, &vec![1.0; 64 * 48]);
         assert!((0..64 * 48).any(|p| l.count(p) == 4), "a hollow bottle's middle is crossed four times");
         assert!((0..64 * 48).all(|p| l.count(p).is_multiple_of(2)), "a closed mesh is crossed an even number of times");
+    }
+
+    #[test]
+    fn a_window_at_the_frame_sampling_peels_what_the_frame_does() {
+        let cam = Camera::orbit(3.0, 64, 48, crate::camera::DEFAULT_FOV_DEG).unwrap();
+        let whole = peel(&UnitSphere, &cam, &vec![1.0; 64 * 48]);
+        // The 16×16 window at frame pixel (24, 16), one window pixel per frame pixel.
+        let win = Window { x0: 24.0, y0: 16.0, scale: 1.0, width: 16, height: 16 };
+        let part = peel_window(&UnitSphere, &cam, &win, &vec![1.0; 256]);
+        for p in 0..256 {
+            let q = (16 + p / 16) * 64 + 24 + p % 16;
+            assert_eq!(part.count(p), whole.count(q));
+            for k in 0..part.count(p) {
+                assert!((part.depth[k][p] - whole.depth[k][q]).abs() < 1e-5 && part.normal[k][p].dot(whole.normal[k][q]) > 0.99999);
+            }
+        }
     }
 }

@@ -70,7 +70,7 @@ impl Window {
     }
 
     /// The world direction through window position (x, y) (window pixels, continuous).
-    fn ray(&self, camera: &Camera, x: f32, y: f32) -> glam::Vec3 {
+    pub(crate) fn ray(&self, camera: &Camera, x: f32, y: f32) -> glam::Vec3 {
         camera.to_world(camera.ray_cam_at(self.x0 + x * self.scale, self.y0 + y * self.scale))
     }
 }

@@ -1,0 +1,60 @@
+"""Checks the dataset's true layers as training reads them (`data.Dataset.layers`, written by
+`src/synth/dataset.rs`) on `assets/dataset` (or the folder given): every count even, depths
+inside the unit sphere seen from distance 3, unit normals, no layer off the crop's mask, and
+the first layer's normal equal to the crop's N1 — two files written by different code paths
+agreeing. Prints what it measured; exits non-zero on a failure.
+
+    .venv-train/bin/python models/train/test_layers.py [assets/dataset] [--objects 40]
+"""
+
+import argparse
+import sys
+
+import numpy as np
+
+from data import Dataset
+
+
+def check(root: str, objects: int) -> int:
+    failures = 0
+    for split in ("train", "test"):
+        ds = Dataset(root, split)
+        counts = np.zeros(16, dtype=np.int64)
+        agree = hit = 0
+        for i in range(min(objects, len(ds))):
+            lay = ds.layers(i).astype(np.float32)
+            crops = ds.crops(i).astype(np.float32)
+            for j, v in enumerate(ds.layer_view_index):
+                count = lay[j, 0]
+                mask = crops[v, 9]
+                if np.any(count % 2 != 0) or np.any(count[mask == 0] != 0):
+                    print(f"{split} object {i} view {ds.views[v]}: odd count or layers off the mask")
+                    failures += 1
+                counts += np.bincount(count.astype(np.int64).ravel(), minlength=16)[:16]
+                for k in range(ds.max_layers):
+                    z, n = lay[j, 1 + 4 * k], lay[j, 2 + 4 * k:5 + 4 * k]
+                    there = count > k
+                    if np.any((z[there] < 1.99) | (z[there] > 4.01)) or np.any(np.abs(np.linalg.norm(n[:, there], axis=0) - 1) > 3e-3):
+                        print(f"{split} object {i} view {ds.views[v]} layer {k + 1}: depth or normal out of range")
+                        failures += 1
+                full = (mask == 1) & (count > 0)
+                n1, l1 = crops[v, 3:6][:, full], lay[j, 2:5][:, full]
+                hit += int(full.sum())
+                agree += int(((n1 * l1).sum(axis=0) > 0.999).sum())
+        share = counts / max(counts.sum(), 1)
+        print(f"{split}: {min(objects, len(ds))} objects, layer views {ds.layer_views.tolist()}; pixels by count "
+              + ", ".join(f"{k}: {100 * share[k]:.2f} %" for k in range(16) if counts[k]))
+        print(f"{split}: L1 normal = crop N1 (cos > 0.999) on {100 * agree / max(hit, 1):.2f} % of {hit} covered pixels")
+        if agree < 0.95 * hit:
+            failures += 1
+    return failures
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("root", nargs="?", default="assets/dataset")
+    ap.add_argument("--objects", type=int, default=40)
+    a = ap.parse_args()
+    f = check(a.root, a.objects)
+    print("ok" if f == 0 else f"{f} failure(s)")
+    sys.exit(1 if f else 0)
