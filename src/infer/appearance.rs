@@ -5,7 +5,8 @@
 //! (every bounce of light, not only the two the rendering layer follows).
 //!
 //! The graph is loaded the first time a clip asks for it ([`LazyAppearance::plan`]), so a
-//! two-bounce clip never parses it, and a models folder without `appearance.onnx` still serves
+//! two-bounce clip never parses it, and a models folder without `appearance.onnx` (or
+//! `appearance.nnef.tar`) still serves
 //! `--bounces 2`.
 
 use std::borrow::Cow;
@@ -13,9 +14,10 @@ use std::fmt;
 use std::sync::OnceLock;
 
 use anyhow::{anyhow, Result};
-use tract_onnx::prelude::*;
+use tract_nnef::prelude::*;
 
-use super::graphs::{self, GraphSpec, Io, Plan, DTHETA, MASK};
+use super::contract::{GraphSpec, Io, DTHETA, MASK};
+use super::graphs::{self, Plan};
 use super::SIZE;
 
 const S: usize = SIZE;
@@ -27,7 +29,8 @@ pub(crate) const BACKGROUND: Io = Io { name: "bg", shape: &[1, 3, S, S] };
 /// What to add to `copy`, linear RGB, 3 planes.
 pub(crate) const RESIDUAL: Io = Io { name: "residual", shape: &[1, 3, S, S] };
 
-pub(crate) const APPEARANCE: GraphSpec = GraphSpec { file: "appearance.onnx", inputs: &[COPY, BACKGROUND, MASK, DTHETA], outputs: &[RESIDUAL] };
+pub(crate) const APPEARANCE: GraphSpec =
+    GraphSpec { file: "appearance.onnx", nnef: "appearance.nnef.tar", inputs: &[COPY, BACKGROUND, MASK, DTHETA], outputs: &[RESIDUAL] };
 
 /// The appearance graph's bytes and, once asked for, its plan.
 pub(crate) struct LazyAppearance {

@@ -22,26 +22,50 @@
 //! other stages (rendering, encoding) run beside the networks.
 
 mod appearance;
+mod contract;
+#[cfg(feature = "onnx")]
+mod convert;
 mod embedded;
 mod fixed;
 mod graphs;
+mod nnef;
+#[cfg(feature = "onnx")]
+mod onnx;
 
 use std::borrow::Cow;
 use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::{ensure, Context, Result};
-use tract_onnx::prelude::*;
+use tract_nnef::prelude::*;
 
 use appearance::{LazyAppearance, APPEARANCE, BACKGROUND, COPY, RESIDUAL};
+use contract::{GraphSpec, Io, DECODER, DTHETA, ENCODER, IMAGE, MASK, NORMALS, S1};
 pub use fixed::{fixed_inputs, FixedInputs};
-use graphs::{GraphSpec, Io, Plan, DECODER, DTHETA, ENCODER, IMAGE, MASK, NORMALS, S1};
+use graphs::Plan;
 
 /// Side of the square crop every network takes and returns (`nets.SIZE`).
 pub const SIZE: usize = 128;
 
 /// The file names of one variant folder, in [`Networks::from_bytes`] order.
 pub const FILES: [&str; 3] = [S1.file, ENCODER.file, DECODER.file];
+
+/// The same graphs converted to NNEF ([`onnx_to_nnef`]): a folder holding these is read instead.
+pub const NNEF_FILES: [&str; 3] = [S1.nnef, ENCODER.nnef, DECODER.nnef];
+
+/// Every graph of a variant folder, the appearance network's last: (ONNX name, NNEF name).
+pub const GRAPH_FILES: [(&str, &str); 4] = [(S1.file, S1.nnef), (ENCODER.file, ENCODER.nnef), (DECODER.file, DECODER.nnef), (APPEARANCE.file, APPEARANCE.nnef)];
+
+/// The NNEF archive of one of the [`GRAPH_FILES`] given by its ONNX name, converted from its
+/// ONNX bytes (checked against the contract first); the same bytes every time.
+#[cfg(feature = "onnx")]
+pub fn onnx_to_nnef(onnx_file: &str, onnx: &[u8]) -> Result<Vec<u8>> {
+    let spec = [S1, ENCODER, DECODER, APPEARANCE]
+        .into_iter()
+        .find(|s| s.file == onnx_file)
+        .with_context(|| format!("{onnx_file}: not a graph of the contract (expected one of {:?})", GRAPH_FILES.map(|g| g.0)))?;
+    convert::onnx_to_nnef(&spec, onnx)
+}
 
 /// How the plans are built.
 #[derive(Debug, Clone)]
@@ -65,7 +89,7 @@ pub struct Networks {
     enc: Plan,
     dec: Plan,
     app: Arc<LazyAppearance>,
-    executor: Option<tract_onnx::prelude::multithread::Executor>,
+    executor: Option<multithread::Executor>,
 }
 
 /// The S2 encoder's output for one input view: the five skip tensors the decoder takes at every
@@ -76,18 +100,18 @@ pub struct S2Features {
 }
 
 impl Networks {
-    /// Loads the three graphs from ONNX bytes (S1, S2 encoder, S2 decoder) with default
-    /// [`Options`].
+    /// Loads the three graphs from their bytes (S1, S2 encoder, S2 decoder; each ONNX or NNEF)
+    /// with default [`Options`].
     pub fn from_bytes(s1: &[u8], enc: &[u8], dec: &[u8]) -> Result<Networks> {
         Self::from_bytes_with(s1, enc, dec, &Options::default())
     }
 
-    /// Loads the three graphs from ONNX bytes with the given options.
+    /// Loads the three graphs from their bytes with the given options.
     pub fn from_bytes_with(s1: &[u8], enc: &[u8], dec: &[u8], options: &Options) -> Result<Networks> {
         ensure!(options.threads >= 1, "threads: must be at least 1, got 0");
         // One pool for the three plans, so stages that run S1 and S2 at the same time share its
         // threads instead of each bringing its own and oversubscribing two cores.
-        let executor = (options.threads > 1).then(|| tract_onnx::prelude::multithread::Executor::multithread_with_name(options.threads, "tnvs-infer"));
+        let executor = (options.threads > 1).then(|| multithread::Executor::multithread_with_name(options.threads, "tnvs-infer"));
         let load = |spec: &GraphSpec, bytes: &[u8]| graphs::load(spec, bytes, executor.as_ref());
         let app = Arc::new(LazyAppearance::new(None, "these networks".into(), None));
         Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)?, app, executor })
@@ -105,21 +129,24 @@ impl Networks {
         self.app.is_present()
     }
 
-    /// Loads `s1.onnx`, `s2_encoder.onnx` and `s2_decoder.onnx` from a variant folder.
+    /// Loads `s1.onnx`, `s2_encoder.onnx` and `s2_decoder.onnx` from a variant folder, or their
+    /// NNEF archives ([`NNEF_FILES`]) where the folder holds all three.
     pub fn from_dir(dir: &Path) -> Result<Networks> {
         Self::from_dir_with(dir, &Options::default())
     }
 
     /// [`Networks::from_dir`] with the given options.
     pub fn from_dir_with(dir: &Path, options: &Options) -> Result<Networks> {
+        let nnef = NNEF_FILES.iter().all(|f| dir.join(f).is_file());
         let read = |name: &str| {
             let path = dir.join(name);
-            std::fs::read(&path).with_context(|| format!("reading {}: a model folder holds {}", path.display(), FILES.join(", ")))
+            std::fs::read(&path)
+                .with_context(|| format!("reading {}: a model folder holds {} (or {})", path.display(), FILES.join(", "), NNEF_FILES.join(", ")))
         };
-        let [s1, enc, dec] = FILES.map(read);
+        let [s1, enc, dec] = if nnef { NNEF_FILES } else { FILES }.map(read);
         let (s1, enc, dec) = (s1?, enc?, dec?);
         let mut nets = Self::from_bytes_with(&s1, &enc, &dec, options).with_context(|| format!("loading the networks in {}", dir.display()))?;
-        let app = dir.join(APPEARANCE.file);
+        let app = dir.join(if nnef { APPEARANCE.nnef } else { APPEARANCE.file });
         let origin = format!("the networks in {}", dir.display());
         if app.exists() {
             let bytes = std::fs::read(&app).with_context(|| format!("reading {}", app.display()))?;
@@ -138,8 +165,8 @@ impl Networks {
     /// [`Networks::embedded`] with other plan options.
     pub fn embedded_with(options: &Options) -> Result<Networks> {
         let [s1, enc, dec] = embedded::models().context(
-            "this build of tnvs has no embedded networks: point it to a model folder (s1.onnx, \
-             s2_encoder.onnx, s2_decoder.onnx)",
+            "this build of tnvs has no embedded networks: point it to a model folder (s1.nnef.tar, \
+             s2_encoder.nnef.tar, s2_decoder.nnef.tar, or their ONNX files)",
         )?;
         let nets = Self::from_bytes_with(s1, enc, dec, options).context("loading the embedded networks")?;
         Ok(nets.with_appearance(Cow::Borrowed(embedded::appearance()), "the embedded networks"))
