@@ -402,7 +402,7 @@ fn dataset_crops_carry_the_true_layers_and_a_rerun_adds_missing_ones() {
             let (mut agree, mut hit) = (0, 0);
             for p in 0..c * c {
                 let count = plane(0)[p] as usize;
-                assert!(count % 2 == 0, "object {i} view {v}: a closed mesh crossed {count} times");
+                assert!(count.is_multiple_of(2), "object {i} view {v}: a closed mesh crossed {count} times");
                 for layer in 0..count.min(CROP_LAYERS) {
                     let z = plane(1 + 4 * layer)[p];
                     let n = Vec3::new(plane(2 + 4 * layer)[p], plane(3 + 4 * layer)[p], plane(4 + 4 * layer)[p]);

@@ -1,6 +1,7 @@
 """Checks the dataset's true layers as training reads them (`data.Dataset.layers`, written by
 `src/synth/dataset.rs`) on `assets/dataset` (or the folder given): every count even, depths
-inside the unit sphere seen from distance 3, unit normals, no layer off the crop's mask, and
+inside the unit sphere seen from distance 3, unit normals, layers off the crop's mask only on
+a few silhouette pixels (the centre ray grazes what the pixel's coverage samples missed), and
 the first layer's normal equal to the crop's N1 — two files written by different code paths
 agreeing. Prints what it measured; exits non-zero on a failure.
 
@@ -20,16 +21,18 @@ def check(root: str, objects: int) -> int:
     for split in ("train", "test"):
         ds = Dataset(root, split)
         counts = np.zeros(16, dtype=np.int64)
-        agree = hit = 0
+        agree = hit = off = covered = 0
         for i in range(min(objects, len(ds))):
             lay = ds.layers(i).astype(np.float32)
             crops = ds.crops(i).astype(np.float32)
             for j, v in enumerate(ds.layer_view_index):
                 count = lay[j, 0]
                 mask = crops[v, 9]
-                if np.any(count % 2 != 0) or np.any(count[mask == 0] != 0):
-                    print(f"{split} object {i} view {ds.views[v]}: odd count or layers off the mask")
+                if np.any(count % 2 != 0):
+                    print(f"{split} object {i} view {ds.views[v]}: odd count")
                     failures += 1
+                off += int((count[mask == 0] != 0).sum())
+                covered += int((mask > 0).sum())
                 counts += np.bincount(count.astype(np.int64).ravel(), minlength=16)[:16]
                 for k in range(ds.max_layers):
                     z, n = lay[j, 1 + 4 * k], lay[j, 2 + 4 * k:5 + 4 * k]
@@ -45,7 +48,8 @@ def check(root: str, objects: int) -> int:
         print(f"{split}: {min(objects, len(ds))} objects, layer views {ds.layer_views.tolist()}; pixels by count "
               + ", ".join(f"{k}: {100 * share[k]:.2f} %" for k in range(16) if counts[k]))
         print(f"{split}: L1 normal = crop N1 (cos > 0.999) on {100 * agree / max(hit, 1):.2f} % of {hit} covered pixels")
-        if agree < 0.95 * hit:
+        print(f"{split}: {off} pixels with layers but no coverage ({100 * off / max(covered, 1):.4f} % of the covered ones)")
+        if agree < 0.95 * hit or off > 1e-3 * covered:
             failures += 1
     return failures
 
