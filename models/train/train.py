@@ -27,6 +27,14 @@ goes). The balloon-prior S1:
     OMP_NUM_THREADS=2 nice -n 19 .venv-train/bin/python models/train/train.py --stage s1 --name s1p --prior --no-texture \
         --channels-last --schedule linear --minutes 240 --threads 2 --threads-auto --publish-minutes 10
 
+S1 predicting the layers (issue 14 item 1, `--stage s1l`, `layers.py`: existence, depth and
+normal of six layers per pixel, trained on the dataset's `layers.f16`; the log's l_nn / l_mask /
+l_r columns hold its normal / existence / depth losses, and the validation columns the first
+layer's normal error in degrees and the mean depth error × 100):
+
+    OMP_NUM_THREADS=2 nice -n 19 .venv-train/bin/python models/train/train.py --stage s1l --name s1l --prior \
+        --channels-last --schedule linear --minutes 110 --threads 2 --threads-auto --publish-minutes 10
+
 Seeds are fixed; on a CUDA machine the same script runs there unchanged, and
 under `torchrun` it trains with DistributedDataParallel (each rank its own sample stream).
 
@@ -57,6 +65,7 @@ import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data  # noqa: E402
+import layers as layers_  # noqa: E402
 import nets  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -177,7 +186,7 @@ class AppStage(torch.nn.Module):
 
 
 def build(stage: str, texture: bool, prior: bool = False):
-    return {"s1": lambda: S1Stage(texture, prior), "s2": S2Stage, "app": AppStage}[stage]()
+    return {"s1": lambda: S1Stage(texture, prior), "s1l": lambda: layers_.S1Layers(prior), "s2": S2Stage, "app": AppStage}[stage]()
 
 
 def to_memory_format(x, channels_last: bool):
@@ -251,6 +260,17 @@ def s1_step(model, sampler, batch_size, device, prior=False, channels_last=False
     return loss, {}
 
 
+def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False):
+    """S1 predicting the layers (`layers.py`): existence, depth and normal of every layer."""
+    b = layers_.batch(sampler, batch_size, prior=prior)
+    img, mask, lay = (t.to(device) for t in b[:3])
+    p = to_memory_format(b[3].to(device), channels_last) if prior else None
+    pred = model(to_memory_format(img, channels_last), to_memory_format(mask, channels_last), p)
+    loss, parts = layers_.loss(pred, lay)
+    # The log's l_nn / l_mask / l_r columns hold normals / existence / depth for this stage.
+    return loss, {"l_nn": parts["l_normal"], "l_mask": parts["l_exist"], "l_r": parts["l_depth"]}
+
+
 def s2_step(model, sampler, batch_size, device, render_loss, render_weight):
     b = sampler.s2_batch(batch_size)
     src_m, tgt_m, tgt_n = b["src_m"].to(device), b["tgt_m"].to(device), b["tgt_n"].to(device)
@@ -276,6 +296,14 @@ def validate(model, stage, val, device):
         p = val[3].to(device) if len(val) > 3 else None
         pred = model(img.to(device), mask.to(device), p).cpu()
         errs = [angular_error_deg(pred[:, 0:3], n[:, 0:3], mask), angular_error_deg(pred[:, 3:6], n[:, 3:6], mask)]
+    elif stage == "s1l":
+        # First-layer normal error (°) and mean depth error ×100 (scene units / 100), in the
+        # log's two validation columns; the layer count's accuracy is printed.
+        img, mask, lay = val[:3]
+        p = val[3].to(device) if len(val) > 3 else None
+        pred = tuple(t.cpu() for t in model(img.to(device), mask.to(device), p))
+        e1, ez, right = layers_.metrics(pred, lay, mask)
+        errs = [e1, 100.0 * ez, right]
     elif stage == "app":
         # Mean masked PSNR (dB) of ours and of copy on the held-out samples (the two columns
         # that hold N1/N2 degrees for s1 and s2).
@@ -325,7 +353,7 @@ def save_atomic(obj, path):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
-    ap.add_argument("--stage", choices=["s1", "s2", "app"], required=True)
+    ap.add_argument("--stage", choices=["s1", "s1l", "s2", "app"], required=True)
     ap.add_argument("--name", required=True)
     ap.add_argument("--minutes", type=float, required=True)
     ap.add_argument("--batch", type=int, default=8)
@@ -349,7 +377,7 @@ def main():
                     help="also copy the checkpoint and log to models/checkpoints/NAME.pt, NAME.log.csv this often "
                          "(0: the checkpoint only at the end)")
     args = ap.parse_args()
-    assert not args.prior or args.stage == "s1", "--prior is for --stage s1"
+    assert not args.prior or args.stage in ("s1", "s1l"), "--prior is for --stage s1 and s1l"
 
     distributed = int(os.environ.get("WORLD_SIZE", "1")) > 1
     rank = 0
@@ -378,6 +406,8 @@ def main():
     vs = make_sampler(test, seed=12345)
     if args.stage == "s1":
         val = vs.s1_batch(32, prior=args.prior)
+    elif args.stage == "s1l":
+        val = layers_.batch(vs, 32, prior=args.prior)
     elif args.stage == "app":
         val = vs.batch(48)
     else:
@@ -459,6 +489,8 @@ def main():
             g["lr"] = lr
         if args.stage == "s1":
             loss, parts = s1_step(net, sampler, args.batch, device, args.prior, args.channels_last)
+        elif args.stage == "s1l":
+            loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last)
         elif args.stage == "app":
             loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
@@ -471,12 +503,14 @@ def main():
         row = [step, f"{(time.time() - t_start) / 60:.3f}", f"{lr:.2e}", f"{float(loss):.5f}",
                parts.get("l_nn", ""), parts.get("l_mask", ""), parts.get("l_r", ""), "", ""]
         if time.time() - last_val > 180 or step == 1:
-            e1, e2 = validate(model, args.stage, val, device)
+            errs = validate(model, args.stage, val, device)
+            e1, e2 = errs[:2]
             row[-2:] = [f"{e1:.3f}", f"{e2:.3f}"]
             last_val = time.time()
             if rank == 0:
                 unit = " dB" if args.stage == "app" else "°"
-                print(f"{args.name} step {step} {(time.time() - t_start) / 60:.1f} min loss {float(loss):.4f} val {e1:.2f}{unit} {e2:.2f}{unit}", flush=True)
+                shown = f"L1 normal {e1:.2f}° depth {e2 / 100:.4f} count right {errs[2]:.1f} %" if args.stage == "s1l" else f"{e1:.2f}{unit} {e2:.2f}{unit}"
+                print(f"{args.name} step {step} {(time.time() - t_start) / 60:.1f} min loss {float(loss):.4f} val {shown}", flush=True)
         if rank == 0:
             writer.writerow(row)
         if args.snapshot_step is not None and not snap_done and step >= args.snapshot_step:
@@ -492,7 +526,7 @@ def main():
             if args.publish_minutes > 0 and time.time() - last_pub > args.publish_minutes * 60:
                 publish()
                 last_pub = time.time()
-    e1, e2 = validate(model, args.stage, val, device)
+    e1, e2 = validate(model, args.stage, val, device)[:2]
     if rank == 0:
         writer.writerow([step, f"{(time.time() - t_start) / 60:.3f}", "", "", "", "", "", f"{e1:.3f}", f"{e2:.3f}"])
         log.close()

@@ -1,0 +1,140 @@
+"""S1 predicting the layers (issue 14 item 1): from the photo crop and mask (and, with
+`prior=True`, the balloon prior of the mask), every interface the straight camera ray crosses —
+for k = 1…K: whether it exists, its distance from the eye along the pixel-centre ray (world
+units; the object inside the unit sphere at distance 3) and its outward unit normal in the
+camera space of DESIGN §2 — the layer file's convention (`src/layers/mod.rs`), trained on the
+dataset's true layers (`layers.f16`, `data.Dataset.layers`).
+
+Construction, not only losses, keeps the output a valid layer stack: depths increase along the
+ray by construction (the first in [2, 4], each next one a positive step further), normals are
+unit, and the count is the number of leading layers whose existence probability is over ½ (a
+layer after a missing one does not count). With the prior, layer k's normal is a residual over
+the balloon's front normal (odd k, entering) or back normal (even k, leaving), with the head
+initialised to zero, so the untrained network outputs the balloon.
+
+    .venv-train/bin/python models/train/train.py --stage s1l --name s1l --prior --channels-last ...
+"""
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+import nets
+
+K = 6  # layers predicted: what the dataset keeps (`src/synth/dataset.rs` CROP_LAYERS)
+FIRST_DEPTH, FIRST_RANGE, STEP_SCALE = 3.0, 1.0, 0.25
+
+
+class S1Layers(nn.Module):
+    """image [B,3,S,S], mask [B,1,S,S] (, prior [B,6,S,S] N1/N2 of the balloon) →
+    (exist logits [B,K,S,S], depth [B,K,S,S], normals [B,K,3,S,S])."""
+
+    def __init__(self, prior: bool = False, arch: str = nets.DEFAULT_ARCH, k: int = K):
+        super().__init__()
+        self.k, self.prior = k, prior
+        cin = 4 + (6 if prior else 0)
+        self.encoder = nets.Encoder(cin, **nets.ARCHS[arch])
+        self.decoder = nets.Decoder(5 * k, **nets.ARCHS[arch])
+        if prior:
+            nn.init.zeros_(self.decoder.head.weight)
+            nn.init.zeros_(self.decoder.head.bias)
+
+    def forward(self, image, mask, prior=None):
+        y = nets.normalise_image(image, mask)
+        parts = [y * 2.0 - 1.0, mask * 2.0 - 1.0]
+        if self.prior:
+            assert prior is not None, "S1Layers(prior=True) needs the prior's normals"
+            parts.append(prior)
+        out = self.decoder(self.encoder(torch.cat(parts, dim=1)))
+        k = self.k
+        exist = out[:, 0:k]
+        first = FIRST_DEPTH + FIRST_RANGE * torch.tanh(out[:, k:k + 1])
+        steps = STEP_SCALE * F.softplus(out[:, k + 1:2 * k])
+        depth = torch.cumsum(torch.cat([first, steps], dim=1), dim=1)
+        raw = out[:, 2 * k:5 * k].reshape(out.shape[0], k, 3, *out.shape[2:])
+        if self.prior:
+            # Entering layers start at the balloon's front normal, leaving ones at its back
+            # normal (outward: minus the prior's inward N2).
+            front, back = prior[:, 0:3], -prior[:, 3:6]
+            base = torch.stack([front if j % 2 == 0 else back for j in range(k)], dim=1)
+            raw = raw + base
+        return exist, depth, unit3(raw)
+
+
+def unit3(v: torch.Tensor) -> torch.Tensor:
+    """[B,K,3,H,W] → unit along dim 2 (zero stays zero)."""
+    return v / v.norm(dim=2, keepdim=True).clamp(min=1e-6)
+
+
+def count(exist_logits: torch.Tensor) -> torch.Tensor:
+    """[B,K,H,W] logits → [B,H,W] leading layers with probability over ½."""
+    present = (exist_logits > 0).float()
+    return torch.cumprod(present, dim=1).sum(dim=1)
+
+
+def targets(layers: torch.Tensor, k: int = K):
+    """The dataset's layer channels [B, 1+4·Kd, H, W] → (count [B,H,W], depth [B,k,H,W],
+    normals [B,k,3,H,W], valid [B,k,H,W]) for the first k layers."""
+    n = layers[:, 0]
+    kd = (layers.shape[1] - 1) // 4
+    assert kd >= k, f"the dataset keeps {kd} layers, the network predicts {k}"
+    per = layers[:, 1:1 + 4 * k].reshape(layers.shape[0], k, 4, *layers.shape[2:])
+    valid = (torch.arange(k, device=layers.device).view(1, k, 1, 1) < n.unsqueeze(1)).float()
+    return n, per[:, :, 0], per[:, :, 1:4], valid
+
+
+def loss(pred, layers, depth_weight: float = 5.0):
+    """Existence (BCE over every pixel), normals (squared difference, as the paper's S1 loss) and
+    depths (L1) over the layers that exist; returns (total, parts)."""
+    exist, depth, normals = pred
+    n, z, nrm, valid = targets(layers, exist.shape[1])
+    le = F.binary_cross_entropy_with_logits(exist, valid)
+    w = valid.sum().clamp(min=1.0)
+    ln = (((normals - nrm) ** 2).sum(dim=2) * valid).sum() / w
+    lz = ((depth - z).abs() * valid).sum() / w
+    return le + ln + depth_weight * lz, {"l_exist": float(le), "l_normal": float(ln), "l_depth": float(lz)}
+
+
+@torch.no_grad()
+def metrics(pred, layers, mask):
+    """The issue's figures on a batch: first-layer normal error (°, over covered pixels with a
+    layer), mean depth error over the layers that exist (scene units), share of covered pixels
+    whose layer count is right (%)."""
+    exist, depth, normals = pred
+    n, z, nrm, valid = targets(layers, exist.shape[1])
+    cover = (mask[:, 0] > 0.5).float()
+    first = cover * (n > 0).float()
+    dot = (normals[:, 0] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)
+    e1 = float((torch.rad2deg(torch.acos(dot)) * first).sum() / first.sum().clamp(min=1.0))
+    ez = float(((depth - z).abs() * valid).sum() / valid.sum().clamp(min=1.0))
+    right = ((count(exist) == n.clamp(max=exist.shape[1])).float() * cover).sum() / cover.sum().clamp(min=1.0)
+    return e1, ez, 100.0 * float(right)
+
+
+def batch(sampler, b: int, prior: bool = False):
+    """Images, masks, true layer channels (and the prior) of `b` random (object, layer view)
+    pairs, with the S1 augmentations (photo-like exposure, clipping, noise; mirroring with every
+    layer's x negated)."""
+    import data  # noqa: PLC0415
+
+    ds, rng = sampler.ds, sampler.rng
+    imgs, masks, lays = [], [], []
+    for _ in range(b):
+        i = rng.integers(len(ds))
+        j = rng.integers(len(ds.layer_views))
+        a = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index[j]], dtype=np.float32))
+        lay = torch.from_numpy(np.asarray(ds.layers(i)[j], dtype=np.float32))
+        img, m = data.photo_like(a[0:3], rng), a[9:10]
+        if rng.random() < 0.5:
+            img, m, lay = torch.flip(img, dims=[-1]), torch.flip(m, dims=[-1]), torch.flip(lay, dims=[-1]).clone()
+            lay[2::4] *= -1  # every layer's NX (channels 2, 6, 10, …)
+        imgs.append(img)
+        masks.append(m)
+        lays.append(lay)
+    out = (torch.stack(imgs), torch.stack(masks), torch.stack(lays))
+    if prior:
+        import prior as prior_  # noqa: PLC0415
+
+        out = out + (prior_.prior_batch(out[1]),)
+    return out
