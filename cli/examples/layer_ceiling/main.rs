@@ -31,7 +31,7 @@
 //! error beside its cost (rays per object pixel, seconds per view). Default: the truth's own
 //! `0.01:32:drop:SPP:all`.
 
-use anyhow::{ensure, Context, Result};
+use anyhow::{ensure, Result};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
@@ -39,113 +39,13 @@ use tnvs::envmap::EnvMap;
 use tnvs::synth::bvh::MeshShape;
 use tnvs::synth::dataset::{DatasetSpec, DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
 use tnvs::synth::shape::Shape;
-use tnvs::synth::trace::{Faint, TraceParams};
+use tnvs::synth::trace::TraceParams;
 use tnvs::synth::view::{render_view_sampled, ViewLayers};
 
+mod options;
+use options::{opts, Tracing};
+
 const ANGLES: [f32; 6] = [-9.0, -6.0, -3.0, 3.0, 6.0, 9.0];
-
-struct Opts {
-    envs: PathBuf,
-    count: usize,
-    seed: u64,
-    per_family: usize,
-    meshes: Option<PathBuf>,
-    size: (usize, usize),
-    spp: usize,
-    /// The layers are peeled at this many times the output's size each way.
-    layer_scale: usize,
-    /// Also measure the balloon prior of the mask (`src/layers/prior.rs`) traced as layers.
-    prior: bool,
-    /// How the layers are traced: meshed (`src/layers/mesh.rs`) or marched as a layered depth
-    /// image (`src/layers/ldi.rs`).
-    ldi: bool,
-    /// How the layers are traced; the first one also feeds the main tables.
-    layer_traces: Vec<Tracing>,
-}
-
-/// How one set of rays is traced: branch threshold, depth, faint branches, samples per pixel
-/// and whether every pixel gets them (else the silhouette only).
-#[derive(Debug, Clone, Copy)]
-struct Tracing {
-    min_weight: f32,
-    depth: u32,
-    faint: Faint,
-    spp: usize,
-    everywhere: bool,
-}
-
-impl Tracing {
-    /// The truth's: the dataset's threshold and depth, faint branches dropped, `spp` everywhere.
-    fn truth(spp: usize) -> Self {
-        Tracing { min_weight: DATASET_MIN_WEIGHT, depth: DATASET_DEPTH, faint: Faint::Drop, spp, everywhere: true }
-    }
-
-    fn parse(s: &str) -> Result<Self> {
-        let f: Vec<&str> = s.split(':').collect();
-        ensure!(f.len() == 5, "--layer-trace: expected W:D:F:SPP:AA, got {s:?}");
-        let faint = match f[2] {
-            "drop" => Faint::Drop,
-            "env" => Faint::Environment,
-            other => anyhow::bail!("--layer-trace: faint branches are drop or env, got {other:?}"),
-        };
-        let everywhere = match f[4] {
-            "all" => true,
-            "edge" => false,
-            other => anyhow::bail!("--layer-trace: AA is all or edge, got {other:?}"),
-        };
-        Ok(Tracing { min_weight: f[0].parse()?, depth: f[1].parse()?, faint, spp: f[3].parse()?, everywhere })
-    }
-
-    fn label(&self) -> String {
-        let faint = if self.faint == Faint::Drop { "drop" } else { "env" };
-        format!("{}:{}:{faint}:{}:{}", self.min_weight, self.depth, self.spp, if self.everywhere { "all" } else { "edge" })
-    }
-}
-
-fn opts() -> Result<Opts> {
-    let mut o = Opts {
-        envs: PathBuf::new(),
-        count: 1200,
-        seed: 1,
-        per_family: 3,
-        meshes: None,
-        size: (256, 192),
-        spp: 4,
-        layer_scale: 1,
-        prior: false,
-        ldi: false,
-        layer_traces: Vec::new(),
-    };
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut v = || args.next().with_context(|| format!("{a}: expected a value"));
-        match a.as_str() {
-            "--envs" => o.envs = v()?.into(),
-            "--count" => o.count = v()?.parse()?,
-            "--seed" => o.seed = v()?.parse()?,
-            "--per-family" => o.per_family = v()?.parse()?,
-            "--meshes" => o.meshes = Some(v()?.into()),
-            "--size" => o.size = tnvs_cli::args::parse_size("--size", &v()?)?,
-            "--spp" => o.spp = v()?.parse()?,
-            "--layer-scale" => o.layer_scale = v()?.parse()?,
-            "--prior" => o.prior = true,
-            "--layer-trace" => o.layer_traces.push(Tracing::parse(&v()?)?),
-            "--tracer" => {
-                o.ldi = match v()?.as_str() {
-                    "mesh" => false,
-                    "ldi" => true,
-                    other => anyhow::bail!("--tracer: expected mesh or ldi, got {other:?}"),
-                }
-            }
-            _ => anyhow::bail!("unknown argument {a}"),
-        }
-    }
-    ensure!(!o.envs.as_os_str().is_empty(), "--envs DIR is required");
-    if o.layer_traces.is_empty() {
-        o.layer_traces.push(Tracing::truth(o.spp));
-    }
-    Ok(o)
-}
 
 /// One object to measure: its shape, the photo's environment and a second one.
 struct Object {
@@ -172,7 +72,6 @@ fn trace(shape: &dyn Shape, cam: &Camera, env: &EnvMap, t: &Tracing, exposure: f
     v
 }
 
-/// The background the camera sees through each pixel centre (exposure applied).
 /// Disocclusion: the share of the object's pixels in the view `cam` whose first surface (the
 /// true shape's) the source layers do not hold — its point, projected into the source camera,
 /// has no layer within three pixel widths in depth at that pixel or its eight neighbours.
@@ -202,6 +101,7 @@ fn unseen_percent(shape: &dyn Shape, cam: &Camera, mask: &[f32], layers: &tnvs::
     100.0 * unseen as f64 / object.max(1) as f64
 }
 
+/// The background the camera sees through each pixel centre (exposure applied).
 fn background(cam: &Camera, env: &EnvMap, exposure: f32) -> Vec<f32> {
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
     (0..cam.width * cam.height).flat_map(|p| env.lookup(level, cam.to_world(cam.ray_cam(p % cam.width, p / cam.width))).map(|c| c * exposure)).collect()
@@ -222,6 +122,15 @@ impl Sums {
     }
     fn mean(&self, k: &str) -> f64 {
         self.values.get(k).map_or(f64::NAN, |v| v / self.n as f64)
+    }
+}
+
+/// A table cell: SSIM to three decimals, dB and percentages to two.
+fn cell(column: &str, v: f64) -> String {
+    if column.starts_with("SSIM") {
+        format!("{v:.3}")
+    } else {
+        format!("{v:.2}")
     }
 }
 
@@ -400,6 +309,11 @@ fn main() -> Result<()> {
                 ("oracle", tnvs::metrics::psnr(&truth.twobounce, &truth.rgb, mask)),
                 ("relit layers", tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask)),
                 ("relit oracle", tnvs::metrics::psnr(&re_truth.twobounce, &re_truth.rgb, re_mask)),
+                ("SSIM layers", tnvs::metrics::ssim(&ours.rgb, &truth.rgb, w, h, mask)),
+                ("SSIM copy", tnvs::metrics::ssim(&copy, &truth.rgb, w, h, mask)),
+                ("SSIM oracle", tnvs::metrics::ssim(&truth.twobounce, &truth.rgb, w, h, mask)),
+                ("SSIM relit layers", tnvs::metrics::ssim(&re_ours.rgb, &re_truth.rgb, w, h, re_mask)),
+                ("SSIM relit oracle", tnvs::metrics::ssim(&re_truth.twobounce, &re_truth.rgb, w, h, re_mask)),
             ];
             line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[2].1, row[3].1, row[4].1);
             by_family.entry(ob.family.clone()).or_default().add(&row);
@@ -407,10 +321,25 @@ fn main() -> Result<()> {
         }
         println!("{line}");
     }
-    let cols: Vec<&str> =
-        ["unseen %", "prior", "layers", "copy", "oracle", "relit layers", "relit oracle"].into_iter().filter(|c| o.prior || *c != "prior").collect();
+    let cols: Vec<&str> = [
+        "unseen %",
+        "prior",
+        "layers",
+        "copy",
+        "oracle",
+        "relit layers",
+        "relit oracle",
+        "SSIM layers",
+        "SSIM copy",
+        "SSIM oracle",
+        "SSIM relit layers",
+        "SSIM relit oracle",
+    ]
+    .into_iter()
+    .filter(|c| o.prior || *c != "prior")
+    .collect();
     println!(
-        "\nmasked PSNR (dB) against full paths, |θ| ≥ 3°, {} objects, {}×{} at {} spp everywhere, {:.0} s",
+        "\nmasked PSNR (dB) and masked SSIM against full paths, |θ| ≥ 3°, {} objects, {}×{} at {} spp everywhere, {:.0} s",
         objects.len(),
         w,
         h,
@@ -429,7 +358,7 @@ fn main() -> Result<()> {
     let mut all = Sums::default();
     for f in &families {
         let Some(s) = by_family.get(f) else { continue };
-        let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", s.mean(c))).collect();
+        let vals: Vec<String> = cols.iter().map(|c| cell(c, s.mean(c))).collect();
         let sf = &source[f];
         println!(
             "| {f} | {} | {:.2} | {:.2} | {:.1} | {:.1} | {} |",
@@ -447,7 +376,7 @@ fn main() -> Result<()> {
             *all.values.entry(k).or_default() += v;
         }
     }
-    let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", all.mean(c))).collect();
+    let vals: Vec<String> = cols.iter().map(|c| cell(c, all.mean(c))).collect();
     let src_n = source.values().map(|s| s.n).sum::<usize>() as f64;
     let src_all: f64 = source.values().map(|s| s.values["source"]).sum::<f64>() / src_n;
     let src_inside: f64 = source.values().map(|s| s.values["source inside"]).sum::<f64>() / src_n;
@@ -462,7 +391,7 @@ fn main() -> Result<()> {
     println!("\n| θ | {} |", cols.join(" | "));
     println!("|---|{}", "---|".repeat(cols.len()));
     for (theta, s) in &by_angle {
-        let vals: Vec<String> = cols.iter().map(|c| format!("{:.2}", s.mean(c))).collect();
+        let vals: Vec<String> = cols.iter().map(|c| cell(c, s.mean(c))).collect();
         println!("| {theta:+}° | {} |", vals.join(" | "));
     }
     println!("\n| layer tracing W:D:F:SPP:AA | source view | layers, |θ| ≥ 3° | relit layers | rays per object pixel | s per view |");
