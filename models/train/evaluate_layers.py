@@ -1,0 +1,72 @@
+"""Evaluates an S1 that predicts the layers (`layers.S1Layers`, `train.py --stage s1l`) on the
+test split (unseen shapes, unseen maps), by the figures of issue 14's bars: per family, the
+first layer's normal error (degrees, over covered pixels the true first layer exists at), the
+mean depth error over the layers that exist (scene units), and the share of covered pixels
+whose layer count is right; beside it the balloon prior's (the network's input and, untrained,
+its normals): its front normal against the first layer, and its count (two layers inside the
+silhouette). Every 3° view of every test object is a photo (`layers.json`'s views); figures are
+means over the objects of a family.
+
+    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N]
+"""
+
+import argparse
+import os
+import sys
+from collections import defaultdict
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import data  # noqa: E402
+import layers  # noqa: E402
+import prior as prior_  # noqa: E402
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+@torch.no_grad()
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
+    ap.add_argument("--ckpt", default=os.path.join(REPO, "models", "checkpoints", "s1l.pt"))
+    ap.add_argument("--limit", type=int, default=0, help="first N test objects only")
+    a = ap.parse_args()
+    ck = torch.load(a.ckpt, map_location="cpu", weights_only=False)
+    use_prior = bool(ck.get("args", {}).get("prior", False))
+    net = layers.S1Layers(prior=use_prior)
+    net.load_state_dict(ck["model"])
+    net.eval()
+    ds = data.Dataset(a.data, "test")
+    n = len(ds) if a.limit <= 0 else min(a.limit, len(ds))
+    sums = defaultdict(lambda: np.zeros(6))
+    for i in range(n):
+        fam = ds.objects[i]["family"]
+        lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
+        crops = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index], dtype=np.float32))
+        img, mask = crops[:, 0:3], crops[:, 9:10]
+        p = prior_.prior_batch(mask)
+        pred = net(img, mask, p if use_prior else None)
+        e1, ez, right = layers.metrics(pred, lay, mask)
+        # The balloon: its front normal for the first layer, two layers inside the silhouette.
+        count, _, nrm, _ = layers.targets(lay)
+        cover = mask[:, 0] > 0.5
+        first = cover & (count > 0)
+        dot = (p[:, 0:3] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)
+        b1 = float(torch.rad2deg(torch.acos(dot))[first].mean())
+        bright = 100.0 * float((count[cover] == 2).float().mean())
+        sums[fam] += [1, e1, ez, right, b1, bright]
+        sums["all"] += [1, e1, ez, right, b1, bright]
+        print(f"[{i + 1}/{n}] {ds.objects[i]['shape']}: L1 normal {e1:.2f}° depth {ez:.4f} count right {right:.1f} %", flush=True)
+    print(f"\n{a.ckpt} (step {ck.get('step')}, {ck.get('elapsed', 0) / 60:.1f} min), test split, {len(ds.layer_views)} views per object")
+    print("| family | objects | L1 normal ° | depth error | count right % | balloon L1 normal ° | balloon count right % |")
+    print("|---|---|---|---|---|---|---|")
+    for fam in sorted(k for k in sums if k != "all") + ["all"]:
+        s = sums[fam]
+        m = s[1:] / s[0]
+        print(f"| {fam} | {int(s[0])} | {m[0]:.2f} | {m[1]:.4f} | {m[2]:.1f} | {m[3]:.2f} | {m[4]:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
