@@ -1,5 +1,5 @@
 //! Milliseconds per call of S1, the S2 encoder and the S2 decoder under tract, for each variant
-//! folder (`f32/`, `int8w/`, `int8/`) of a models folder, on `export.py`'s fixed inputs: the
+//! folder (`f32/`, `int8w/`, `int8/`, and `nnef/`: int8w converted to NNEF) of a models folder, on `export.py`'s fixed inputs: the
 //! median of 10 runs (`--runs`) after one warm-up run, plus the load (parse + optimize + plan)
 //! time.
 //!
@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::{bail, ensure, Context, Result};
 use serde_json::json;
-use tnvs::infer::{fixed_inputs, Networks, Options, FILES};
+use tnvs::infer::{fixed_inputs, Networks, Options, FILES, NNEF_FILES};
 
 mod common;
 use common::number;
@@ -59,9 +59,10 @@ fn main() -> Result<()> {
         println!("|---|---:|---:|---:|---:|");
     }
     let mut variants = serde_json::Map::new();
-    for variant in ["f32", "int8w", "int8"] {
+    // `nnef/`: the int8w graphs in the NNEF form the binary embeds (`examples/export_nnef.rs`).
+    for variant in ["f32", "int8w", "int8", "nnef"] {
         let vdir = dir.join(variant);
-        if !vdir.join(FILES[0]).exists() {
+        if !vdir.join(FILES[0]).exists() && !vdir.join(NNEF_FILES[0]).exists() {
             if !as_json {
                 println!("| {variant} | absent | | | |");
             }

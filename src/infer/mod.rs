@@ -111,7 +111,7 @@ impl Networks {
         ensure!(options.threads >= 1, "threads: must be at least 1, got 0");
         // One pool for the three plans, so stages that run S1 and S2 at the same time share its
         // threads instead of each bringing its own and oversubscribing two cores.
-        let executor = (options.threads > 1).then(|| multithread::Executor::multithread_with_name(options.threads, "tnvs-infer"));
+        let executor = executor(options.threads)?;
         let load = |spec: &GraphSpec, bytes: &[u8]| graphs::load(spec, bytes, executor.as_ref());
         let app = Arc::new(LazyAppearance::new(None, "these networks".into(), None));
         Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)?, app, executor })
@@ -212,6 +212,23 @@ impl Networks {
         let out = run(plan, spec, &inputs)?;
         to_vec(spec, &RESIDUAL, &out[0])
     }
+}
+
+/// The thread pool of `threads` > 1 threads for tract's matrix products, or none for 1.
+#[cfg(feature = "infer-threads")]
+fn executor(threads: usize) -> Result<Option<multithread::Executor>> {
+    Ok((threads > 1).then(|| multithread::Executor::multithread_with_name(threads, "tnvs-infer")))
+}
+
+/// One thread only: this build has no thread pool for the networks.
+#[cfg(not(feature = "infer-threads"))]
+fn executor(threads: usize) -> Result<Option<multithread::Executor>> {
+    ensure!(
+        threads == 1,
+        "{threads} threads for the networks: this build of tnvs runs them on one thread (built without the \
+         `infer-threads` feature; more measured no faster on two cores); use 1"
+    );
+    Ok(None)
 }
 
 /// The `dtheta` input of `spec` must be a finite angle (a NaN would run and give NaN normals).
