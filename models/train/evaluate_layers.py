@@ -7,6 +7,11 @@ its normals): its front normal against the first layer, and its count (two layer
 silhouette). Every 3° view of every test object is a photo (`layers.json`'s views); figures are
 means over the objects of a family.
 
+N2 (the paper's: the inward normal where the *refracted* ray leaves) is approximated here by
+the straight ray's: minus the second layer's normal. "N2, straight, true layers" measures that
+approximation on the true layers against the dataset's N2, so the predicted layers' N2 can be
+read beside its floor (tracing the refracted ray through the layers, `src/layers/`, removes it).
+
     .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N]
 """
 
@@ -40,7 +45,7 @@ def main():
     net.eval()
     ds = data.Dataset(a.data, "test")
     n = len(ds) if a.limit <= 0 else min(a.limit, len(ds))
-    sums = defaultdict(lambda: np.zeros(6))
+    sums = defaultdict(lambda: np.zeros(8))
     for i in range(n):
         fam = ds.objects[i]["family"]
         lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
@@ -56,16 +61,26 @@ def main():
         dot = (p[:, 0:3] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)
         b1 = float(torch.rad2deg(torch.acos(dot))[first].mean())
         bright = 100.0 * float((count[cover] == 2).float().mean())
-        sums[fam] += [1, e1, ez, right, b1, bright]
-        sums["all"] += [1, e1, ez, right, b1, bright]
+        # N2 by the straight ray: minus the second layer's normal, against the dataset's N2,
+        # over covered pixels whose true ray crosses at least two interfaces.
+        n2 = crops[:, 6:9]
+        two = cover & (count >= 2)
+
+        def ang(a_, b_):
+            return float(torch.rad2deg(torch.acos((a_ * b_).sum(dim=1).clamp(-1.0, 1.0)))[two].mean())
+
+        e2 = ang(-pred[2][:, 1], n2)
+        t2 = ang(-nrm[:, 1], n2)
+        sums[fam] += [1, e1, ez, right, b1, bright, e2, t2]
+        sums["all"] += [1, e1, ez, right, b1, bright, e2, t2]
         print(f"[{i + 1}/{n}] {ds.objects[i]['shape']}: L1 normal {e1:.2f}° depth {ez:.4f} count right {right:.1f} %", flush=True)
     print(f"\n{a.ckpt} (step {ck.get('step')}, {ck.get('elapsed', 0) / 60:.1f} min), test split, {len(ds.layer_views)} views per object")
-    print("| family | objects | L1 normal ° | depth error | count right % | balloon L1 normal ° | balloon count right % |")
-    print("|---|---|---|---|---|---|---|")
+    print("| family | objects | L1 normal ° | depth error | count right % | N2, straight ° | balloon L1 normal ° | balloon count right % | N2, straight, true layers ° |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for fam in sorted(k for k in sums if k != "all") + ["all"]:
         s = sums[fam]
         m = s[1:] / s[0]
-        print(f"| {fam} | {int(s[0])} | {m[0]:.2f} | {m[1]:.4f} | {m[2]:.1f} | {m[3]:.2f} | {m[4]:.1f} |")
+        print(f"| {fam} | {int(s[0])} | {m[0]:.2f} | {m[1]:.4f} | {m[2]:.1f} | {m[5]:.2f} | {m[3]:.2f} | {m[4]:.1f} | {m[6]:.2f} |")
 
 
 if __name__ == "__main__":
