@@ -7,7 +7,8 @@ setting gave 0.9 and 4.0 steps/s ten minutes apart here).
 
 A setting is a comma-separated list: `tN` (torch threads), `cl` (channels-last model and
 inputs), `prior` (S1 with the balloon prior as input, `train.py --prior`; implies no texture
-branch, as the s1p run), `notex` (no texture branch). Each setting has its own model, Adam and
+branch, as the s1p run), `notex` (no texture branch), `layers` (the layered S1 of
+`train.py --stage s1l`, `layers.py`: its batch, network and loss). Each setting has its own model, Adam and
 sampler (same seeds); each round runs a block of `--block` steps of every setting, the order
 rotated every round. A step is what `train.py --stage s1` runs (sample a batch, forward, loss,
 backward, clip, Adam) at a constant learning rate (the schedule costs one scalar per step).
@@ -29,6 +30,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data  # noqa: E402
+import layers as layers_  # noqa: E402
 import train  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -54,9 +56,10 @@ class Setting:
         self.threads = next((int(p[1:]) for p in parts if p.startswith("t")), 0)
         self.cl = "cl" in parts
         self.prior = "prior" in parts
+        self.layers = "layers" in parts
         texture = not (self.prior or "notex" in parts)
         torch.manual_seed(seed)
-        self.model = train.build("s1", texture, self.prior)
+        self.model = train.build("s1l" if self.layers else "s1", texture, self.prior)
         if self.cl:
             self.model = self.model.to(memory_format=torch.channels_last)
         self.model.train()
@@ -67,13 +70,16 @@ class Setting:
 
     def step(self):
         t0 = time.perf_counter()
-        b = self.sampler.s1_batch(self.batch, prior=self.prior)
+        b = layers_.batch(self.sampler, self.batch, prior=self.prior) if self.layers else self.sampler.s1_batch(self.batch, prior=self.prior)
         t1 = time.perf_counter()
         img, mask, n = b[:3]
         cl = self.cl
         p = train.to_memory_format(b[3], cl) if self.prior else None
         pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
-        loss = train.normal_loss(pred[:, 0:3], n[:, 0:3], mask) + train.normal_loss(pred[:, 3:6], n[:, 3:6], mask)
+        if self.layers:
+            loss = layers_.loss(pred, n)[0]
+        else:
+            loss = train.normal_loss(pred[:, 0:3], n[:, 0:3], mask) + train.normal_loss(pred[:, 3:6], n[:, 3:6], mask)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), 5.0)
