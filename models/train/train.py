@@ -540,7 +540,8 @@ def main():
                 dst_.write(src_.read())
             os.replace(tmp, committed_log)
         unit = " dB" if args.stage == "app" else "°"
-        print(f"{args.name}: finished at step {step}; validation {e1:.2f}{unit} {e2:.2f}{unit}; weights in models/weights/{args.name}.pt", flush=True)
+        shown = f"L1 normal {e1:.2f}° depth {e2 / 100:.4f}" if args.stage == "s1l" else f"{e1:.2f}{unit} {e2:.2f}{unit}"
+        print(f"{args.name}: finished at step {step}; validation {shown}; weights in models/weights/{args.name}.pt", flush=True)
 
 
 if __name__ == "__main__":
