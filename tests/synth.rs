@@ -306,23 +306,27 @@ fn a_window_at_frame_scale_is_that_block_of_the_frame() {
     }
 }
 
-#[test]
-fn dataset_crops_hold_every_view_around_the_object_and_the_maps_for_training() {
-    let dir = tempfile::tempdir().unwrap();
+/// A 3-object crop dataset (48×36 frames, 24² crops) in `dir/ds`, over two copies of the
+/// golden test map.
+fn tiny_crop_spec(dir: &std::path::Path) -> DatasetSpec {
     let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/env_sky.exr");
     let envs: Vec<_> = (0..2)
         .map(|k| {
-            let p = dir.path().join(format!("env{k}.exr"));
+            let p = dir.join(format!("env{k}.exr"));
             std::fs::copy(&golden, &p).unwrap();
             p
         })
         .collect();
-    let out = dir.path().join("ds");
-    let mut spec = tiny_spec(&out, envs);
-    spec.count = 3;
-    spec.width = 48;
-    spec.height = 36;
-    spec.crop = Some(24);
+    let mut spec = tiny_spec(&dir.join("ds"), envs);
+    (spec.count, spec.width, spec.height, spec.crop) = (3, 48, 36, Some(24));
+    spec
+}
+
+#[test]
+fn dataset_crops_hold_every_view_around_the_object_and_the_maps_for_training() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = tiny_crop_spec(dir.path());
+    let out = spec.out.clone();
     make_dataset(&spec, true).unwrap();
     let c = 24;
     for i in 0..3 {
@@ -370,18 +374,9 @@ fn dataset_crops_hold_every_view_around_the_object_and_the_maps_for_training() {
 fn dataset_crops_carry_the_true_layers_and_a_rerun_adds_missing_ones() {
     use tnvs::synth::dataset::{crop_layer_channels, CROPS_FILE, CROP_LAYERS, LAYERS_FILE};
     let dir = tempfile::tempdir().unwrap();
-    let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/env_sky.exr");
-    let envs: Vec<_> = (0..2)
-        .map(|k| {
-            let p = dir.path().join(format!("env{k}.exr"));
-            std::fs::copy(&golden, &p).unwrap();
-            p
-        })
-        .collect();
-    let out = dir.path().join("ds");
-    let mut spec = tiny_spec(&out, envs);
-    (spec.count, spec.width, spec.height, spec.crop) = (3, 48, 36, Some(24));
+    let mut spec = tiny_crop_spec(dir.path());
     spec.views = vec![-3.0, 0.0, 1.0, 3.0];
+    let out = spec.out.clone();
     make_dataset(&spec, true).unwrap();
     let (c, nch) = (24, crop_layer_channels().len());
     assert_eq!(nch, 1 + 4 * CROP_LAYERS);
