@@ -12,6 +12,12 @@ the straight ray's: minus the second layer's normal. "N2, straight, true layers"
 approximation on the true layers against the dataset's N2, so the predicted layers' N2 can be
 read beside its floor (tracing the refracted ray through the layers, `src/layers/`, removes it).
 
+Depth–normal agreement (item 1: "normals and depths must agree"): the first layer's normal
+against the normal of the surface its depths describe (the points depth × pixel-centre ray,
+`twin.camera_rays` through the crop window; central differences, pixels whose 3×3
+neighbourhood all has the layer), for the prediction and, as the floor the pixel grid allows,
+for the true layers.
+
     .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N]
 """
 
@@ -27,6 +33,23 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data  # noqa: E402
 import layers  # noqa: E402
 import prior as prior_  # noqa: E402
+import twin  # noqa: E402
+
+
+def depth_normal_angle(depth, normals, present, dirs):
+    """Mean angle (°) between `normals` [B,3,H,W] and the normals of the points depth·dirs
+    (dirs [H,W,3] camera space, depth [B,H,W]) over interior pixels of `present` [B,H,W]."""
+    p = depth.unsqueeze(-1) * dirs  # [B,H,W,3]
+    dx = p[:, 1:-1, 2:] - p[:, 1:-1, :-2]
+    dy = p[:, :-2, 1:-1] - p[:, 2:, 1:-1]  # image rows go down, camera y up
+    g = torch.cross(dx, dy, dim=-1)
+    g = g / g.norm(dim=-1, keepdim=True).clamp(min=1e-12)
+    g = torch.where((g * dirs[1:-1, 1:-1]).sum(-1, keepdim=True) > 0, -g, g)  # facing the eye
+    n = normals.permute(0, 2, 3, 1)[:, 1:-1, 1:-1]
+    inner = present.float()
+    inner = (inner[:, 1:-1, 1:-1] * inner[:, 1:-1, 2:] * inner[:, 1:-1, :-2] * inner[:, 2:, 1:-1] * inner[:, :-2, 1:-1]) > 0
+    ang = torch.rad2deg(torch.acos((g * n).sum(-1).clamp(-1.0, 1.0)))
+    return float(ang[inner].mean()) if inner.any() else float("nan")
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -45,7 +68,7 @@ def main():
     net.eval()
     ds = data.Dataset(a.data, "test")
     n = len(ds) if a.limit <= 0 else min(a.limit, len(ds))
-    sums = defaultdict(lambda: np.zeros(8))
+    sums = defaultdict(lambda: np.zeros(10))
     for i in range(n):
         fam = ds.objects[i]["family"]
         lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
@@ -71,16 +94,22 @@ def main():
 
         e2 = ang(-pred[2][:, 1], n2)
         t2 = ang(-nrm[:, 1], n2)
-        sums[fam] += [1, e1, ez, right, b1, bright, e2, t2]
-        sums["all"] += [1, e1, ez, right, b1, bright, e2, t2]
+        win = ds.objects[i]["crop_window"]
+        dirs = twin.camera_rays(ds.frame[0], ds.frame[1], ds.fov, x0=win["x0"], y0=win["y0"], scale=win["side"] / ds.crop, out_width=ds.crop, out_height=ds.crop)
+        pred_count = layers.count(pred[0])
+        c1 = depth_normal_angle(pred[1][:, 0], pred[2][:, 0], cover & (pred_count > 0), dirs)
+        ct = depth_normal_angle(layers.targets(lay)[1][:, 0], nrm[:, 0], cover & (count > 0), dirs)
+        row = [1, e1, ez, right, b1, bright, e2, t2, c1, ct]
+        sums[fam] += row
+        sums["all"] += row
         print(f"[{i + 1}/{n}] {ds.objects[i]['shape']}: L1 normal {e1:.2f}° depth {ez:.4f} count right {right:.1f} %", flush=True)
     print(f"\n{a.ckpt} (step {ck.get('step')}, {ck.get('elapsed', 0) / 60:.1f} min), test split, {len(ds.layer_views)} views per object")
-    print("| family | objects | L1 normal ° | depth error | count right % | N2, straight ° | balloon L1 normal ° | balloon count right % | N2, straight, true layers ° |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| family | objects | L1 normal ° | depth error | count right % | N2, straight ° | L1 normal vs its depths ° | balloon L1 normal ° | balloon count right % | N2, straight, true layers ° | true L1 normal vs its depths ° |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for fam in sorted(k for k in sums if k != "all") + ["all"]:
         s = sums[fam]
         m = s[1:] / s[0]
-        print(f"| {fam} | {int(s[0])} | {m[0]:.2f} | {m[1]:.4f} | {m[2]:.1f} | {m[5]:.2f} | {m[3]:.2f} | {m[4]:.1f} | {m[6]:.2f} |")
+        print(f"| {fam} | {int(s[0])} | {m[0]:.2f} | {m[1]:.4f} | {m[2]:.1f} | {m[5]:.2f} | {m[7]:.2f} | {m[3]:.2f} | {m[4]:.1f} | {m[6]:.2f} | {m[8]:.2f} |")
 
 
 if __name__ == "__main__":
