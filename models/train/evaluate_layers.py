@@ -14,8 +14,8 @@ read beside its floor (tracing the refracted ray through the layers, `src/layers
 
 Depth–normal agreement (item 1: "normals and depths must agree"): the first layer's normal
 against the normal of the surface its depths describe (the points depth × pixel-centre ray,
-`twin.camera_rays` through the crop window; central differences, pixels whose 3×3
-neighbourhood all has the layer), for the prediction and, as the floor the pixel grid allows,
+`layers.crop_rays` through the crop window; `layers.depth_normals`, pixels whose four
+neighbours have the layer too), for the prediction and, as the floor the pixel grid allows,
 for the true layers.
 
     .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N]
@@ -33,25 +33,18 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data  # noqa: E402
 import layers  # noqa: E402
 import prior as prior_  # noqa: E402
-import twin  # noqa: E402
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def depth_normal_angle(depth, normals, present, dirs):
-    """Mean angle (°) between `normals` [B,3,H,W] and the normals of the points depth·dirs
-    (dirs [H,W,3] camera space, depth [B,H,W]) over interior pixels of `present` [B,H,W]."""
-    p = depth.unsqueeze(-1) * dirs  # [B,H,W,3]
-    dx = p[:, 1:-1, 2:] - p[:, 1:-1, :-2]
-    dy = p[:, :-2, 1:-1] - p[:, 2:, 1:-1]  # image rows go down, camera y up
-    g = torch.cross(dx, dy, dim=-1)
-    g = g / g.norm(dim=-1, keepdim=True).clamp(min=1e-12)
-    g = torch.where((g * dirs[1:-1, 1:-1]).sum(-1, keepdim=True) > 0, -g, g)  # facing the eye
-    n = normals.permute(0, 2, 3, 1)[:, 1:-1, 1:-1]
-    inner = present.float()
-    inner = (inner[:, 1:-1, 1:-1] * inner[:, 1:-1, 2:] * inner[:, 1:-1, :-2] * inner[:, 2:, 1:-1] * inner[:, :-2, 1:-1]) > 0
-    ang = torch.rad2deg(torch.acos((g * n).sum(-1).clamp(-1.0, 1.0)))
+    """Mean angle (°) between the first layer's `normals` [B,3,H,W] and the normals of the
+    surface its `depth` [B,H,W] describes along `dirs` [H,W,3] (`layers.depth_normals`), over
+    pixels where `present` [B,H,W] holds at the pixel and its four neighbours."""
+    g = layers.depth_normals(depth.unsqueeze(1), dirs.expand(depth.shape[0], -1, -1, -1))[:, 0]
+    inner = layers.interior(present.float().unsqueeze(1))[:, 0] > 0
+    ang = torch.rad2deg(torch.acos((g * normals).sum(dim=1).clamp(-1.0, 1.0)))
     return float(ang[inner].mean()) if inner.any() else float("nan")
-
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 @torch.no_grad()
@@ -94,8 +87,7 @@ def main():
 
         e2 = ang(-pred[2][:, 1], n2)
         t2 = ang(-nrm[:, 1], n2)
-        win = ds.objects[i]["crop_window"]
-        dirs = twin.camera_rays(ds.frame[0], ds.frame[1], ds.fov, x0=win["x0"], y0=win["y0"], scale=win["side"] / ds.crop, out_width=ds.crop, out_height=ds.crop)
+        dirs = layers.crop_rays(ds, i)
         pred_count = layers.count(pred[0])
         c1 = depth_normal_angle(pred[1][:, 0], pred[2][:, 0], cover & (pred_count > 0), dirs)
         ct = depth_normal_angle(layers.targets(lay)[1][:, 0], nrm[:, 0], cover & (count > 0), dirs)

@@ -84,16 +84,53 @@ def targets(layers: torch.Tensor, k: int = K):
     return n, per[:, :, 0], per[:, :, 1:4], valid
 
 
-def loss(pred, layers, depth_weight: float = 5.0):
+def depth_normals(depth, dirs):
+    """The normals of the surfaces the depths describe: depth [B,K,H,W] along the unit
+    camera-space pixel-centre rays dirs [B,H,W,3] → [B,K,3,H,W] by central differences (zero on
+    the crop's border), oriented as the layers' outward normals are: odd layers (entering)
+    towards the eye, even ones (leaving) away from it."""
+    p = depth.unsqueeze(-1) * dirs.unsqueeze(1)  # [B,K,H,W,3]
+    dx = F.pad((p[:, :, 1:-1, 2:] - p[:, :, 1:-1, :-2]).permute(0, 1, 4, 2, 3), (1, 1, 1, 1))
+    dy = F.pad((p[:, :, :-2, 1:-1] - p[:, :, 2:, 1:-1]).permute(0, 1, 4, 2, 3), (1, 1, 1, 1))  # rows go down, y up
+    g = torch.cross(dx, dy, dim=2)
+    g = g / g.norm(dim=2, keepdim=True).clamp(min=1e-12)
+    towards = (g * dirs.permute(0, 3, 1, 2).unsqueeze(1)).sum(dim=2, keepdim=True) < 0
+    entering = (torch.arange(depth.shape[1], device=depth.device) % 2 == 0).view(1, -1, 1, 1, 1)
+    return torch.where(towards == entering, g, -g)
+
+
+def interior(valid):
+    """[B,K,H,W] → where the layer exists at the pixel and its four neighbours."""
+    v = F.pad(valid, (1, 1, 1, 1))
+    return valid * v[..., 2:, 1:-1] * v[..., :-2, 1:-1] * v[..., 1:-1, 2:] * v[..., 1:-1, :-2]
+
+
+def consistency(pred, valid, dirs):
+    """Depth–normal agreement: 1 − cos between each layer's predicted normal and the normal
+    of the surface its predicted depths describe, over interior pixels of the true layers."""
+    _, depth, normals = pred
+    inner = interior(valid)
+    cos = (normals * depth_normals(depth, dirs)).sum(dim=2)
+    return ((1.0 - cos) * inner).sum() / inner.sum().clamp(min=1.0)
+
+
+def loss(pred, layers, depth_weight: float = 5.0, dirs=None, consistency_weight: float = 0.0):
     """Existence (BCE over every pixel), normals (squared difference, as the paper's S1 loss) and
-    depths (L1) over the layers that exist; returns (total, parts)."""
+    depths (L1) over the layers that exist, and with `consistency_weight` > 0 the depth–normal
+    agreement ([`consistency`], needs the rays `dirs`); returns (total, parts)."""
     exist, depth, normals = pred
     n, z, nrm, valid = targets(layers, exist.shape[1])
     le = F.binary_cross_entropy_with_logits(exist, valid)
     w = valid.sum().clamp(min=1.0)
     ln = (((normals - nrm) ** 2).sum(dim=2) * valid).sum() / w
     lz = ((depth - z).abs() * valid).sum() / w
-    return le + ln + depth_weight * lz, {"l_exist": float(le), "l_normal": float(ln), "l_depth": float(lz)}
+    total = le + ln + depth_weight * lz
+    parts = {"l_exist": float(le), "l_normal": float(ln), "l_depth": float(lz)}
+    if consistency_weight > 0:
+        lc = consistency(pred, valid, dirs)
+        total = total + consistency_weight * lc
+        parts["l_consistency"] = float(lc)
+    return total, parts
 
 
 @torch.no_grad()
@@ -112,29 +149,42 @@ def metrics(pred, layers, mask):
     return e1, ez, 100.0 * float(right)
 
 
+def crop_rays(ds, i: int) -> torch.Tensor:
+    """[C,C,3] unit camera-space pixel-centre rays of object i's crop window."""
+    import twin  # noqa: PLC0415
+
+    win = ds.objects[i]["crop_window"]
+    return twin.camera_rays(ds.frame[0], ds.frame[1], ds.fov, x0=win["x0"], y0=win["y0"], scale=win["side"] / ds.crop, out_width=ds.crop, out_height=ds.crop)
+
+
 def batch(sampler, b: int, prior: bool = False):
-    """Images, masks, true layer channels (and the prior) of `b` random (object, layer view)
-    pairs, with the S1 augmentations (photo-like exposure, clipping, noise; mirroring with every
-    layer's x negated)."""
+    """Images, masks, true layer channels, the prior (None without `prior`) and the crops'
+    camera rays [B,C,C,3] of `b` random (object, layer view) pairs, with the S1 augmentations
+    (photo-like exposure, clipping, noise; mirroring with every layer's x and the rays' x
+    negated)."""
     import data  # noqa: PLC0415
 
     ds, rng = sampler.ds, sampler.rng
-    imgs, masks, lays = [], [], []
+    imgs, masks, lays, rays = [], [], [], []
     for _ in range(b):
         i = rng.integers(len(ds))
         j = rng.integers(len(ds.layer_views))
         a = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index[j]], dtype=np.float32))
         lay = torch.from_numpy(np.asarray(ds.layers(i)[j], dtype=np.float32))
-        img, m = data.photo_like(a[0:3], rng), a[9:10]
+        img, m, d = data.photo_like(a[0:3], rng), a[9:10], crop_rays(ds, i)
         if rng.random() < 0.5:
             img, m, lay = torch.flip(img, dims=[-1]), torch.flip(m, dims=[-1]), torch.flip(lay, dims=[-1]).clone()
             lay[2::4] *= -1  # every layer's NX (channels 2, 6, 10, …)
+            d = torch.flip(d, dims=[1]).clone()
+            d[..., 0] *= -1
         imgs.append(img)
         masks.append(m)
         lays.append(lay)
-    out = (torch.stack(imgs), torch.stack(masks), torch.stack(lays))
+        rays.append(d)
+    img, mask = torch.stack(imgs), torch.stack(masks)
+    p = None
     if prior:
         import prior as prior_  # noqa: PLC0415
 
-        out = out + (prior_.prior_batch(out[1]),)
-    return out
+        p = prior_.prior_batch(mask)
+    return img, mask, torch.stack(lays), p, torch.stack(rays)

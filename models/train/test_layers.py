@@ -3,7 +3,8 @@
 inside the unit sphere seen from distance 3, unit normals, layers off the crop's mask only on
 a few silhouette pixels (the centre ray grazes what the pixel's coverage samples missed), and
 the first layer's normal equal to the crop's N1 — two files written by different code paths
-agreeing. Prints what it measured; exits non-zero on a failure.
+agreeing; and the depth–normal agreement term of the layered S1 (`layers.consistency`) near
+zero on the true layers (under 0.05; the same mirrored) and far from it on wrong normals. Prints what it measured; exits non-zero on a failure.
 
     .venv-train/bin/python models/train/test_layers.py [assets/dataset] [--objects 40]
 """
@@ -13,6 +14,9 @@ import sys
 
 import numpy as np
 
+import torch
+
+import layers
 from data import Dataset
 
 
@@ -54,11 +58,34 @@ def check(root: str, objects: int) -> int:
     return failures
 
 
+def check_consistency(root: str, objects: int) -> int:
+    ds = Dataset(root, "train")
+    true_terms, wrong_terms, mirrored_terms = [], [], []
+    for i in range(min(objects, len(ds))):
+        lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
+        dirs = layers.crop_rays(ds, i).expand(lay.shape[0], -1, -1, -1)
+        _, z, nrm, valid = layers.targets(lay)
+        true_terms.append(float(layers.consistency((None, z, nrm), valid, dirs)))
+        wrong_terms.append(float(layers.consistency((None, z, torch.roll(nrm, 7, dims=-1)), valid, dirs)))
+        # Mirrored as `layers.batch` mirrors: flipped, every NX and the rays' x negated.
+        m = torch.flip(lay, dims=[-1]).clone()
+        m[:, 2::4] *= -1
+        md = torch.flip(dirs, dims=[2]).clone()
+        md[..., 0] *= -1
+        _, mz, mn, mv = layers.targets(m)
+        mirrored_terms.append(float(layers.consistency((None, mz, mn), mv, md)))
+    t, w, mt = (float(np.mean(v)) for v in (true_terms, wrong_terms, mirrored_terms))
+    print(f"consistency (1 − cos), {len(true_terms)} objects: true layers {t:.4f}, mirrored {mt:.4f}, normals shifted 7 pixels {w:.4f}")
+    # Not zero on the true layers: a layer's neighbours can lie on another surface (a wall's
+    # inner and outer sides where the count changes), and the pixel grid steps steep walls.
+    return int(not (t < 0.05 and abs(mt - t) < 1e-3 and w > 5 * t))
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check(a.root, a.objects)
+    f = check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

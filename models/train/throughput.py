@@ -74,7 +74,7 @@ class Setting:
         t1 = time.perf_counter()
         img, mask, n = b[:3]
         cl = self.cl
-        p = train.to_memory_format(b[3], cl) if self.prior else None
+        p = train.to_memory_format(b[3], cl) if self.prior else None  # layers.batch: None without prior
         pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
         if self.layers:
             loss = layers_.loss(pred, n)[0]

@@ -260,13 +260,14 @@ def s1_step(model, sampler, batch_size, device, prior=False, channels_last=False
     return loss, {}
 
 
-def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False):
-    """S1 predicting the layers (`layers.py`): existence, depth and normal of every layer."""
+def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False, consistency=0.0):
+    """S1 predicting the layers (`layers.py`): existence, depth and normal of every layer, and
+    with `consistency` > 0 the depth–normal agreement term."""
     b = layers_.batch(sampler, batch_size, prior=prior)
-    img, mask, lay = (t.to(device) for t in b[:3])
+    img, mask, lay, dirs = (t.to(device) for t in (b[0], b[1], b[2], b[4]))
     p = to_memory_format(b[3].to(device), channels_last) if prior else None
     pred = model(to_memory_format(img, channels_last), to_memory_format(mask, channels_last), p)
-    loss, parts = layers_.loss(pred, lay)
+    loss, parts = layers_.loss(pred, lay, dirs=dirs, consistency_weight=consistency)
     # The log's l_nn / l_mask / l_r columns hold normals / existence / depth for this stage.
     return loss, {"l_nn": parts["l_normal"], "l_mask": parts["l_exist"], "l_r": parts["l_depth"]}
 
@@ -299,8 +300,8 @@ def validate(model, stage, val, device):
     elif stage == "s1l":
         # First-layer normal error (°) and mean depth error ×100 (scene units / 100), in the
         # log's two validation columns; the layer count's accuracy is printed.
-        img, mask, lay = val[:3]
-        p = val[3].to(device) if len(val) > 3 else None
+        img, mask, lay, p = val[:4]
+        p = p.to(device) if p is not None else None
         pred = tuple(t.cpu() for t in model(img.to(device), mask.to(device), p))
         e1, ez, right = layers_.metrics(pred, lay, mask)
         errs = [e1, 100.0 * ez, right]
@@ -371,6 +372,8 @@ def main():
     ap.add_argument("--prior", action="store_true",
                     help="S1 with the balloon prior's N1/N2 as input channels and a residual head over it (issue 14)")
     ap.add_argument("--channels-last", action="store_true", help="model and inputs in channels-last memory format")
+    ap.add_argument("--consistency", type=float, default=0.0,
+                    help="--stage s1l: weight of the depth–normal agreement term (layers.consistency); 0 = off")
     ap.add_argument("--schedule", choices=["cosine", "linear"], default="cosine",
                     help="learning rate over the --minutes budget: cosine (the old recipe) or linear to zero")
     ap.add_argument("--publish-minutes", type=float, default=0.0,
@@ -490,7 +493,7 @@ def main():
         if args.stage == "s1":
             loss, parts = s1_step(net, sampler, args.batch, device, args.prior, args.channels_last)
         elif args.stage == "s1l":
-            loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last)
+            loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency)
         elif args.stage == "app":
             loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
