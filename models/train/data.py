@@ -78,6 +78,14 @@ class Dataset:
         path = os.path.join(os.path.dirname(self.objects[i]["path"]), "layers.f16")
         return np.memmap(path, dtype="<f2", mode="r", shape=(len(self.layer_views), len(self.layer_channels), c, c))
 
+    def crop_rays(self, o: dict) -> torch.Tensor:
+        """[C, C, 3] unit camera-space pixel-centre rays through object `o`'s crop window
+        (`twin.camera_rays`, as `Window::ray` in Rust)."""
+        import twin  # noqa: PLC0415
+
+        win = o["crop_window"]
+        return twin.camera_rays(self.frame[0], self.frame[1], self.fov, x0=win["x0"], y0=win["y0"], scale=win["side"] / self.crop, out_width=self.crop, out_height=self.crop)
+
     def env(self, k: int) -> torch.Tensor:
         """Environment map k, level 0, [H, W, 3] float32 (cached)."""
         if self._env_index is None:
@@ -191,10 +199,9 @@ class CropView:
         import twin
 
         self.twin, self.c = twin, ds.crop
-        fw, fh = ds.frame
-        win = o["crop_window"]
-        scale = win["side"] / ds.crop
-        self.dirs = twin.camera_rays(fw, fh, ds.fov, x0=win["x0"], y0=win["y0"], scale=scale, out_width=ds.crop, out_height=ds.crop)
+        fw = ds.frame[0]
+        scale = o["crop_window"]["side"] / ds.crop
+        self.dirs = ds.crop_rays(o)
         if o["env"] not in levels_cache:
             levels_cache[o["env"]] = twin.env_pyramid(ds.env(o["env"]))
         levels = levels_cache[o["env"]]

@@ -151,10 +151,7 @@ def metrics(pred, layers, mask):
 
 def crop_rays(ds, i: int) -> torch.Tensor:
     """[C,C,3] unit camera-space pixel-centre rays of object i's crop window."""
-    import twin  # noqa: PLC0415
-
-    win = ds.objects[i]["crop_window"]
-    return twin.camera_rays(ds.frame[0], ds.frame[1], ds.fov, x0=win["x0"], y0=win["y0"], scale=win["side"] / ds.crop, out_width=ds.crop, out_height=ds.crop)
+    return ds.crop_rays(ds.objects[i])
 
 
 def batch(sampler, b: int, prior: bool = False):

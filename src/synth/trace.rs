@@ -107,27 +107,27 @@ fn trace(
     let f = fresnel_dielectric(-d.dot(n), eta);
     let t = refract(d, n, eta);
     let f = if t.is_none() { 1.0 } else { f };
-    let r = reflect(d, n).normalize();
+    let r = reflect(d, n);
     if weight * f >= p.min_weight {
-        trace(shape, env, x + EPS * n, r, inside, depth + 1, weight * f, p, out, rays, Known::default());
+        trace(shape, env, x + EPS * n, r.normalize(), inside, depth + 1, weight * f, p, out, rays, Known::default());
     } else {
         faint(env, r, weight * f, p, out);
     }
     if let Some(t) = t {
-        let t = t.normalize();
         if weight * (1.0 - f) >= p.min_weight {
             let known = Known { first: known.refracted, refracted: None };
-            trace(shape, env, x - EPS * n, t, !inside, depth + 1, weight * (1.0 - f), p, out, rays, known);
+            trace(shape, env, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, out, rays, known);
         } else {
             faint(env, t, weight * (1.0 - f), p, out);
         }
     }
 }
 
-/// A branch of weight `w` along `d` too faint to trace (see [`Faint`]).
+/// A branch of weight `w` along `d` (not yet normalized: a dropped branch costs nothing) too
+/// faint to trace (see [`Faint`]).
 fn faint(env: &EnvMap, d: Vec3, w: f32, p: &TraceParams, out: &mut [f32; 3]) {
     if p.faint == Faint::Environment && w > 0.0 {
-        let e = env.lookup(p.level, d);
+        let e = env.lookup(p.level, d.normalize());
         for c in 0..3 {
             out[c] += w * e[c];
         }
