@@ -14,8 +14,10 @@
 //!
 //! With [`Bounces::All`] the "s2" stage runs the appearance network instead of S1 and S2
 //! ([`appearance_stage`]: the photo's own pixels, moved to each view), and the renderer draws
-//! only the background under them. The per-pixel work is `src/scene.rs`; this file is the
-//! thread plan.
+//! only the background under them. With [`Bounces::Layers`] it runs the layered S1 once and
+//! meshes its layers ([`layers_stage`]), and the renderer traces every frame through that mesh
+//! (`src/synth/view.rs`), background included. The per-pixel work is `src/scene.rs`; this file
+//! is the thread plan.
 //!
 //! **Stopping.** Each stage owns its channel ends *by value*, so whatever way a stage returns
 //! (done, error, panic) its ends are dropped: a stage upstream of it then fails to send and
@@ -29,10 +31,15 @@ use crate::crop::CropWindow;
 use crate::encode::frame::{ClipFrame, FrameSink};
 use crate::envmap::EnvMap;
 use crate::fault::{self, Stage};
-use crate::infer::Networks;
+use crate::infer::{Networks, SIZE};
+use crate::layers::mesh::mesh_crop_layers;
 use crate::normals::NormalMaps;
 use crate::render::{render, Frame, RenderInputs, ShadeParams};
 use crate::scene::{crop_background, crop_copy, output_geometry, paste, transfer, Scene};
+use crate::synth::bvh::MeshShape;
+use crate::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
+use crate::synth::trace::{Faint, TraceParams};
+use crate::synth::view::render_view_sampled;
 use anyhow::{anyhow, Context, Result};
 use crossbeam_channel::{bounded, Receiver, Sender};
 use glam::Vec3;
@@ -61,6 +68,10 @@ pub enum Bounces {
     /// background) plus the appearance network's residual; every bounce the photo holds, right
     /// when the environment is the one the photo was taken in (issue "beyond two bounces").
     All,
+    /// The layered scene model (issue "Layered scene model"): the layered S1's interfaces of
+    /// every crop pixel, meshed once and traced in each frame with every bounce a path needs
+    /// (Fresnel at each interface, TIR included), in any environment.
+    Layers,
 }
 
 /// Everything but the scene, the networks and the maps.
@@ -77,6 +88,8 @@ pub struct ClipConfig {
     /// Threads for the rendering layer (0 = all cores).
     pub threads: usize,
     pub bounces: Bounces,
+    /// Samples in each silhouette pixel of a traced frame ([`Bounces::Layers`]; ≥ 1).
+    pub spp: usize,
 }
 
 /// Time spent in each stage, summed over frames.
@@ -103,6 +116,8 @@ struct CropFrame {
     source: bool,
     /// The appearance network's residual ([`Bounces::All`], not at the source view).
     residual: Option<Arc<Vec<f32>>>,
+    /// The layered S1's layers as a mesh in the source view's world ([`Bounces::Layers`]).
+    mesh: Option<Arc<MeshShape>>,
 }
 
 /// Times of the "s2" stage.
@@ -136,7 +151,7 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
         let frame = match &last {
             // An IoR sweep or a relighting sequence repeats the angle: reuse its normals.
             Some(f) if f.plan.angle == plan.angle => CropFrame { plan: *plan, ..f.clone() },
-            _ if plan.angle == 0.0 => CropFrame { plan: *plan, normals: n_src.clone(), mask: src_mask.clone(), source: true, residual: None },
+            _ if plan.angle == 0.0 => CropFrame { plan: *plan, normals: n_src.clone(), mask: src_mask.clone(), source: true, residual: None, mesh: None },
             _ => {
                 let t = Instant::now();
                 let f = match &features {
@@ -145,7 +160,7 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
                 };
                 let (n, m) = nets.s2_decode(f, plan.angle).with_context(|| format!("S2 decoder at {}°", plan.angle))?;
                 times.s2 += t.elapsed();
-                CropFrame { plan: *plan, normals: Arc::new(n), mask: Arc::new(m), source: false, residual: None }
+                CropFrame { plan: *plan, normals: Arc::new(n), mask: Arc::new(m), source: false, residual: None, mesh: None }
             }
         };
         last = Some(frame.clone());
@@ -166,14 +181,14 @@ fn appearance_stage(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipC
         fault::check(Stage::S2, k)?;
         let frame = match &last {
             Some(f) if f.plan.angle == plan.angle && f.plan.env == plan.env => CropFrame { plan: *plan, ..f.clone() },
-            _ if plan.angle == 0.0 => CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: true, residual: None },
+            _ if plan.angle == 0.0 => CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: true, residual: None, mesh: None },
             _ => {
                 let t = Instant::now();
                 let bg = crop_background(scene, pivot, plan.angle, cfg.fov, &envs[plan.env], cfg.params.exposure)?;
                 let copy = crop_copy(crop.image, crop.mask, &bg);
                 let r = nets.appearance(&copy, &bg, crop.mask, plan.angle).with_context(|| format!("appearance network at {}°", plan.angle))?;
                 times.appearance += t.elapsed();
-                CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: false, residual: Some(Arc::new(r)) }
+                CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: false, residual: Some(Arc::new(r)), mesh: None }
             }
         };
         last = Some(frame.clone());
@@ -182,6 +197,47 @@ fn appearance_stage(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipC
         }
     }
     Ok(times)
+}
+
+/// The "s2" stage of a [`Bounces::Layers`] clip: the layered S1 once, its layers made a valid
+/// stack (`src/layers/predicted.rs`) and meshed in the crop's window of the source view; every
+/// frame gets the one mesh.
+fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &Crop, tx: Sender<CropFrame>) -> Result<S2Times> {
+    let mut times = S2Times::default();
+    let t = Instant::now();
+    fault::check(Stage::S1, 0)?;
+    let pred = nets.s1_layers(crop.image, crop.mask).context("layered S1")?;
+    let (layers, _) = crate::layers::predicted::to_layers(&pred, crop.mask, SIZE)?;
+    let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
+    let (shape, _) = mesh_crop_layers(&layers, &source, &geo.window).context("meshing the predicted layers")?;
+    let mesh = Arc::new(shape);
+    times.s1 = t.elapsed();
+    let empty = Arc::new(Vec::new());
+    for (k, plan) in cfg.frames.iter().enumerate() {
+        fault::check(Stage::S2, k)?;
+        let frame = CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: plan.angle == 0.0, residual: None, mesh: Some(mesh.clone()) };
+        if tx.send(frame).is_err() {
+            break; // the renderer stopped; its error (or the encoder's) is the one to report
+        }
+    }
+    Ok(times)
+}
+
+/// One frame traced through the layers' mesh, every bounce, background included.
+fn trace_frame(mesh: &MeshShape, camera: &Camera, env: &EnvMap, cfg: &ClipConfig, plan: &FramePlan) -> Frame {
+    let p = TraceParams {
+        ior: plan.ior,
+        max_depth: DATASET_DEPTH,
+        min_weight: DATASET_MIN_WEIGHT,
+        level: env.level_for_footprint(camera.pixel_footprint_rad()),
+        faint: Faint::Drop,
+    };
+    let v = render_view_sampled(mesh, camera, env, &p, cfg.spp, cfg.threads, false);
+    let mut frame = Frame::new(cfg.width, cfg.height);
+    for (o, x) in frame.rgb.iter_mut().zip(&v.rgb) {
+        *o = x * cfg.params.exposure;
+    }
+    frame
 }
 
 /// The scene's geometry at the output size, shared by every frame of the renderer.
@@ -205,13 +261,21 @@ fn render_stage(envs: &[EnvMap], cfg: &ClipConfig, geo: &OutputGeometry, rx: Rec
     for (k, f) in rx.iter().enumerate() {
         fault::check(Stage::Render, k)?;
         let t = Instant::now();
+        let camera = geo.cameras.get(k).context("internal: more frames than planned")?;
+        if let Some(mesh) = &f.mesh {
+            let frame = trace_frame(mesh, camera, &envs[f.plan.env], cfg, &f.plan);
+            spent += t.elapsed();
+            if tx.send(frame).is_err() {
+                break; // the encoder stopped; its error is the one to report
+            }
+            continue;
+        }
         // With every bounce from the photo the renderer draws only the background.
         let normals = if all {
             NormalMaps::background(cfg.width, cfg.height)
         } else {
             paste(&geo.window, &f.normals, &f.mask, cfg.width, cfg.height, f.source.then_some(&geo.mask[..]))
         };
-        let camera = geo.cameras.get(k).context("internal: more frames than planned")?;
         let params = ShadeParams { ior: f.plan.ior, ..cfg.params };
         let mut frame = Frame::new(cfg.width, cfg.height);
         render(&RenderInputs::new(&normals, camera, &envs[f.plan.env], params), &mut frame, cfg.threads)?;
@@ -272,12 +336,10 @@ pub fn run_clip(
 
     let (s2_res, render_res, encode_res) = std::thread::scope(|s| {
         // Each stage gets its channel ends moved in (see "Stopping" above).
-        let s2 = std::thread::Builder::new().name("s2".into()).spawn_scoped(s, || {
-            if all {
-                appearance_stage(scene, envs, nets, cfg, geo.pivot, &crop, crop_tx)
-            } else {
-                normals_stage(nets, cfg, &crop, crop_tx)
-            }
+        let s2 = std::thread::Builder::new().name("s2".into()).spawn_scoped(s, || match cfg.bounces {
+            Bounces::All => appearance_stage(scene, envs, nets, cfg, geo.pivot, &crop, crop_tx),
+            Bounces::Layers => layers_stage(nets, cfg, &geo, &crop, crop_tx),
+            Bounces::Two => normals_stage(nets, cfg, &crop, crop_tx),
         });
         let renderer = std::thread::Builder::new().name("render".into()).spawn_scoped(s, || render_stage(envs, cfg, &geo, crop_rx, frame_tx));
         // A stage that could not start has dropped its channel ends with its closure, so the

@@ -162,6 +162,59 @@ fn quantized_graphs_stay_sane() {
     }
 }
 
+/// A reference tensor of `export.py` (raw little-endian f32).
+fn reference_f32(rdir: &Path, name: &str) -> Vec<f32> {
+    let bytes = std::fs::read(rdir.join(format!("{name}.f32"))).unwrap_or_else(|e| panic!("{}: {e}", rdir.join(name).display()));
+    bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
+}
+
+/// The layered S1 (`--bounces layers`) under tract against PyTorch on `fixed_inputs()` and
+/// training's own balloon prior of that mask (`export.s1l_prior`); the prior Rust makes from
+/// the mask (`prior_n1n2`) is training's to f32 rounding, so what the binary feeds the graph
+/// is what training fed it. f32 within [`F32_TOL`]; int8w: existence logits keep their sign
+/// where PyTorch's are clear of 0, depths within 0.005 on average (0.05 at most) and normals
+/// within 1° on average, a sanity bar on made-up inputs (its accuracy is measured on the test
+/// split, `models/README.md`).
+#[test]
+fn layered_s1_matches_pytorch() {
+    let Some(dir) = models_or_skip("layered_s1_matches_pytorch") else { return };
+    let rdir = dir.join("reference");
+    assert!(dir.join("f32/s1l.onnx").exists() && rdir.join("s1l_exist.f32").exists(), "{}: no layered S1 or reference (export.py writes both)", dir.display());
+    let input = fixed_inputs();
+    let prior = reference_f32(&rdir, "s1l_prior");
+    let ours = tnvs::layers::prior::prior_n1n2(&input.mask, SIZE, SIZE);
+    let dp = max_abs_diff(&ours, &prior);
+    assert!(dp <= 1e-5, "Rust's balloon prior differs from training's by {dp:.2e}");
+    assert!(prior.iter().any(|&v| v != 0.0), "the reference prior is empty");
+    let (exist, depth, normal) = (reference_f32(&rdir, "s1l_exist"), reference_f32(&rdir, "s1l_depth"), reference_f32(&rdir, "s1l_normal"));
+    for variant in ["f32", "int8w"] {
+        let nets = Networks::from_dir(&dir.join(variant)).unwrap_or_else(|e| panic!("{e:#}"));
+        assert!(nets.has_layers());
+        let got = nets.s1_layers(&input.image, &input.mask).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
+        let d = [max_abs_diff(&got.exist, &exist), max_abs_diff(&got.depth, &depth), max_abs_diff(&got.normal, &normal)];
+        eprintln!("layered S1 {variant} vs PyTorch f32: max |Δ| exist {:.2e}, depth {:.2e}, normal {:.2e}", d[0], d[1], d[2]);
+        if variant == "f32" {
+            assert!(d.iter().all(|&d| d <= F32_TOL), "{variant}: layered S1 differs from PyTorch by {d:?} > {F32_TOL:e}");
+        } else {
+            let flipped = got.exist.iter().zip(&exist).filter(|(a, b)| b.abs() > 0.5 && a.signum() != b.signum()).count();
+            let mean_dz = got.depth.iter().zip(&depth).map(|(a, b)| (a - b).abs() as f64).sum::<f64>() / depth.len() as f64;
+            let angles: Vec<f32> = (0..got.normal.len() / 3)
+                .map(|i| {
+                    let (l, p) = (i / (SIZE * SIZE), i % (SIZE * SIZE));
+                    let at = |v: &[f32], c: usize| v[(3 * l + c) * SIZE * SIZE + p];
+                    let dot: f32 = (0..3).map(|c| at(&got.normal, c) * at(&normal, c)).sum();
+                    dot.clamp(-1.0, 1.0).acos().to_degrees()
+                })
+                .collect();
+            let mean_angle = angles.iter().map(|&a| a as f64).sum::<f64>() / angles.len() as f64;
+            eprintln!("layered S1 {variant}: {flipped} clear logits flipped, mean |Δdepth| {mean_dz:.2e}, mean normal angle {mean_angle:.3}°");
+            assert_eq!(flipped, 0, "{variant}: {flipped} existence logits changed sign");
+            assert!(mean_dz <= 5e-3 && d[1] <= 0.05, "{variant}: depths differ by {mean_dz:.2e} on average, {} at most", d[1]);
+            assert!(mean_angle <= 1.0, "{variant}: normals {mean_angle:.2}° off on average");
+        }
+    }
+}
+
 /// The appearance graph (`--bounces all`) under tract against PyTorch, f32 and int8w, on
 /// `export.appearance_inputs()`: bg = 0.5·image + 0.1, copy = mask·image + (1 − mask)·bg.
 /// f32 within [`F32_TOL`]; int8w (rounded weights) within 1 % of the image's largest value, a

@@ -41,14 +41,15 @@ fn nnef_and_onnx_forms_give_the_same_bits() {
         let features = nets.s2_encode(&input.normals, &input.mask).unwrap();
         let (dec, mask) = nets.s2_decode(&features, 4.5).unwrap();
         let app = nets.appearance(&copy, &bg, &input.mask, -3.0).unwrap();
-        [s1, dec, mask, app]
+        let layers = nets.s1_layers(&input.image, &input.mask).unwrap();
+        [s1, dec, mask, app, layers.exist, layers.depth, layers.normal]
     };
     let want = run(&onnx);
     for (name, nets) in [("models/nnef", &nnef), ("embedded", &embedded)] {
         for (k, (got, want)) in run(nets).iter().zip(&want).enumerate() {
             assert!(got.iter().all(|v| v.is_finite()), "{name}: output {k} not finite");
             let same = got.iter().zip(want).all(|(a, b)| a.to_bits() == b.to_bits());
-            assert!(same, "{name}: output {k} (S1, S2 normals, S2 mask, appearance) differs from the ONNX graphs'");
+            assert!(same, "{name}: output {k} (S1, S2 normals, S2 mask, appearance, layered S1 exist, depth, normal) differs from the ONNX graphs'");
         }
     }
 }

@@ -41,6 +41,13 @@ use tnvs::scene::{auto_exposure, Scene};
 /// made by the program, so nothing downloaded is embedded).
 pub const DEFAULT_ENV_SIZE: (usize, usize) = (512, 256);
 
+/// Samples in a traced frame's silhouette pixels by default (`--bounces layers`); the
+/// others take one at their centre.
+pub const DEFAULT_CLIP_SPP: usize = 4;
+
+/// The most `--spp`.
+pub const MAX_SPP: usize = 64;
+
 /// The most bytes read from standard input.
 const STDIN_LIMIT: u64 = 1 << 30;
 
@@ -58,6 +65,8 @@ pub struct ClipJob {
     pub size: Option<(usize, usize)>,
     pub tir: TirShading,
     pub bounces: Bounces,
+    /// Samples in each silhouette pixel of a traced frame (`--bounces layers`).
+    pub spp: usize,
     pub threads: usize,
     pub no_ffmpeg: bool,
     pub ffmpeg_gif: bool,
@@ -88,11 +97,16 @@ impl TryFrom<&ClipArgs> for ClipJob {
         let bounces = match a.bounces {
             BouncesArg::Two => Bounces::Two,
             BouncesArg::All => Bounces::All,
+            BouncesArg::Layers => Bounces::Layers,
         };
+        if let Some(spp) = a.spp {
+            ensure!(bounces == Bounces::Layers, "--spp: applies to traced frames (--bounces layers); the other scene models sample each pixel once");
+            ensure!((1..=MAX_SPP).contains(&spp), "--spp: expected 1 to {MAX_SPP} samples, got {spp}");
+        }
         ensure!(
-            bounces == Bounces::Two || !sweep,
+            bounces != Bounces::All || !sweep,
             "--bounces all shows the photo's own light, which has one refractive index and one environment; \
-             an IoR sweep (--ior with several values) or a relighting sequence (several --env) needs --bounces 2"
+             an IoR sweep (--ior with several values) or a relighting sequence (several --env) needs --bounces 2 or --bounces layers"
         );
         ensure!(
             !sweep || a.angles.is_none() || angles.len() == 1,
@@ -133,6 +147,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             size,
             tir,
             bounces,
+            spp: a.spp.unwrap_or(DEFAULT_CLIP_SPP),
             threads: a.threads,
             no_ffmpeg: a.no_ffmpeg,
             ffmpeg_gif: a.ffmpeg_gif,
@@ -309,7 +324,7 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
 /// Opens the output and runs the pipeline on read inputs.
 fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
     let Inputs { scene, envs, width, height, exposure, params } = inputs;
-    let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, params, width, height, threads: job.threads, bounces: job.bounces };
+    let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, params, width, height, threads: job.threads, bounces: job.bounces, spp: job.spp };
     let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::detect(job.ffmpeg_gif) };
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
     let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;

@@ -76,9 +76,13 @@ pub struct ClipArgs {
     pub tir: TirArg,
     /// Light inside the object: `2`, the rendering layer (two refractions and a reflection, on
     /// the predicted normals, any environment); `all`, the photo's own appearance moved to each
-    /// view by the appearance network (every bounce; --env must be where the photo was taken).
+    /// view by the appearance network (every bounce; --env must be where the photo was taken);
+    /// `layers`, the layered S1's interfaces traced with every bounce, any environment.
     #[arg(long, value_enum, default_value_t = BouncesArg::Two)]
     pub bounces: BouncesArg,
+    /// Samples in each silhouette pixel of a traced frame (`--bounces layers`).
+    #[arg(long)]
+    pub spp: Option<usize>,
     /// Threads for rendering and inference (0 = one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -154,6 +158,8 @@ pub enum BouncesArg {
     Two,
     /// The photo's appearance at each view: copy plus the appearance network's residual.
     All,
+    /// The layered scene model: the layered S1's interfaces, traced with every bounce.
+    Layers,
 }
 
 /// What total-internal-reflection (M_err) pixels are shaded with.

@@ -344,6 +344,65 @@ fn bounces_all_is_the_photo_at_its_view_and_needs_the_appearance_network() {
     );
 }
 
+/// `--bounces layers` (issue "Layered scene model"): the layered S1's layers traced in every
+/// frame. Clear of the crop window no ray meets the mesh, so there the frame is the environment
+/// the two-bounce frame shows too (one sample at each pixel centre either way); on the object
+/// the frames are finite and differ from the two-bounce ones; a relighting sequence is
+/// allowed (the layers hold the geometry, not the light); a models folder without the
+/// layered S1 is named.
+#[test]
+fn bounces_layers_traces_the_predicted_layers() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let frames = |mode: &str| {
+        let d = dir.path().join(format!("b{mode}"));
+        std::fs::create_dir(&d).unwrap();
+        let pattern = d.join("%03d.exr");
+        let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&pattern), "--angles", "0:6:6", "--bounces", mode]);
+        assert!(ok, "--bounces {mode}: {err}");
+        (0..2).map(|k| tnvs::decode::decode_linear(&d.join(format!("{k:03}.exr"))).unwrap()).collect::<Vec<_>>()
+    };
+    let (layers, two) = (frames("layers"), frames("2"));
+    let m = tnvs::decode::decode_linear(&mask).unwrap();
+    let (w, h) = (m.width, m.height);
+    let m: Vec<f32> = m.rgba.chunks_exact(4).map(|q| tnvs::colour::linear_to_srgb(q[0])).collect();
+    let win = tnvs::crop::CropWindow::from_mask(&m, w, h, "mask").unwrap();
+    let close = |a: f32, b: f32| (a - b).abs() <= 2e-3 * b.abs().max(1e-2);
+    // At 6° the object moves: count as outside only pixels well clear of the window.
+    let clear = |x: usize, y: usize, margin: f32| {
+        let (x, y) = (x as f32 + 0.5, y as f32 + 0.5);
+        x < win.x0 - margin || y < win.y0 - margin || x > win.x0 + win.side + margin || y > win.y0 + win.side + margin
+    };
+    for f in 0..2 {
+        let (mut outside, mut differ) = (0, 0);
+        for (k, &mk) in m.iter().enumerate() {
+            for c in 0..3 {
+                let (v, r) = (layers[f].rgba[4 * k + c], two[f].rgba[4 * k + c]);
+                assert!(v.is_finite() && v >= 0.0, "frame {f}, pixel {k}: {v}");
+                if clear(k % w, k / w, 6.0 * f as f32) {
+                    assert!(close(v, r), "frame {f}, pixel {k} outside the window: {v} vs the environment's {r}");
+                    outside += 1;
+                } else if mk > 0.999 && !close(v, r) {
+                    differ += 1;
+                }
+            }
+        }
+        assert!(outside > 300 && differ > 300, "frame {f}: {outside} values outside the window, {differ} object values differ");
+    }
+    let out = dir.path().join("relit.gif");
+    let env = dir.path().join("env.exr");
+    tnvs::exrio::write(&env, 4, 2, &[("R", &[1.0; 8]), ("G", &[0.5; 8]), ("B", &[0.25; 8])]).unwrap();
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "layers", "--env", s(&env), "--env", s(&env), "--spp", "1"]);
+    assert!(ok && out.exists(), "a relighting sequence with --bounces layers: {err}");
+    let models = dir.path().join("models");
+    std::fs::create_dir(&models).unwrap();
+    for f in tnvs::infer::FILES {
+        std::fs::copy(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("models/int8w").join(f), models.join(f)).unwrap();
+    }
+    let out = dir.path().join("nolayers.gif");
+    fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "layers", "--models", s(&models), "--angles", "3"], &["s1l.onnx", "--bounces 2"], &out);
+}
+
 #[test]
 fn one_view_to_one_file_and_several_views_need_a_pattern() {
     let dir = tempfile::tempdir().unwrap();

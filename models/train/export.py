@@ -16,10 +16,12 @@ binary checks S = 128):
 | `s2_encoder.onnx` | `normals` [1,6,S,S], `mask` [1,1,S,S] | `skip0`…`skip4` (16@S, 32@S/2, 64@S/4, 96@S/8, 128@S/16) |
 | `s2_decoder.onnx` | `skip0`…`skip4`, `dtheta` [1] degrees (target − source orbit angle) | `normals` [1,6,S,S] tN1, tN2; `mask` [1,1,S,S] coverage in [0,1] |
 | `appearance.onnx` | `copy` [1,3,S,S], `bg` [1,3,S,S] linear RGB, `mask` [1,1,S,S], `dtheta` [1] degrees | `residual` [1,3,S,S] linear RGB (target ≈ copy + residual) |
+| `s1l.onnx` | `image` [1,3,S,S], `mask` [1,1,S,S], `prior` [1,6,S,S]: the balloon's N1/N2 of the mask (`prior.prior_n1n2`, `src/layers/prior.rs`) | `exist` [1,K,S,S] logits (layer k exists where > 0; the count is the leading layers that exist), `depth` [1,K,S,S] distance from the eye along the crop pixel's ray (world units, increasing in k), `normal` [1,3K,S,S] layer k's outward unit normal at channels 3k…3k+2, source camera space; K = 6 |
 
 `appearance.onnx` (`nets.Appearance`, `--bounces all`) comes from `--app` (default
-`models/checkpoints/app.pt`); without that file it is skipped with a note. It has no full-int8
-variant.
+`models/checkpoints/app.pt`), `s1l.onnx` (`layers.S1Layers` with the prior, `--bounces layers`)
+from `--s1l` (default `models/checkpoints/s1l.pt`); without its file each is skipped with a
+note. Neither has a full-int8 variant.
 
 Variants, each in its own folder under `--out`: `f32/` (BatchNorm folded into the convolutions);
 `int8w/` (every convolution weight stored as per-output-channel int8 with a `DequantizeLinear`
@@ -70,6 +72,25 @@ class AppearanceGraph(torch.nn.Module):
 
     def forward(self, copy, bg, mask, dtheta):
         return self.app(copy, bg, mask, nets.view_code(dtheta))
+
+
+class S1LayersGraph(torch.nn.Module):
+    """The layered S1 with its normals as one [1, 3K, S, S] tensor (layer-major, xyz)."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, image, mask, prior):
+        exist, depth, normals = self.net(image, mask, prior)
+        return exist, depth, normals.reshape(normals.shape[0], -1, *normals.shape[3:])
+
+
+def s1l_prior(mask):
+    """The layered S1's `prior` input for a [1, 1, S, S] mask (what Rust computes itself)."""
+    import prior  # noqa: PLC0415 (scipy only where the layered S1 is exported)
+
+    return torch.from_numpy(prior.prior_n1n2(mask[0, 0].numpy()))[None]
 
 
 def appearance_inputs(image, mask):
@@ -187,6 +208,8 @@ def main():
     ap.add_argument("--s2", default=os.path.join(REPO, "models", "checkpoints", "s2.pt"))
     ap.add_argument("--app", default=os.path.join(REPO, "models", "checkpoints", "app.pt"),
                     help="appearance network checkpoint (skipped with a note when absent)")
+    ap.add_argument("--s1l", default=os.path.join(REPO, "models", "checkpoints", "s1l.pt"),
+                    help="layered S1 checkpoint (skipped with a note when absent)")
     ap.add_argument("--out", default=os.path.join(REPO, "models"))
     ap.add_argument("--random", action="store_true", help="seeded random weights (test fixtures)")
     ap.add_argument("--no-texture", action="store_true")
@@ -198,12 +221,16 @@ def main():
     s1 = nets.S1(texture=not args.no_texture)
     enc, dec = nets.S2Encoder(), nets.S2Decoder()
     app = nets.Appearance()
+    import layers  # noqa: PLC0415
+
+    s1l = layers.S1Layers(prior=True)
     if args.random:
         # The trained head starts at zero; a random fixture must not give a zero residual.
         torch.nn.init.normal_(app.decoder.head.weight, std=0.02)
         torch.nn.init.normal_(app.decoder.head.bias, std=0.02)
         # Non-trivial BatchNorm statistics, so the folding is exercised.
-        for mod in (s1, enc, dec, app):
+        torch.nn.init.normal_(s1l.decoder.head.weight, std=0.02)
+        for mod in (s1, enc, dec, app, s1l):
             for m in mod.modules():
                 if isinstance(m, torch.nn.BatchNorm2d):
                     m.running_mean.uniform_(-0.1, 0.1)
@@ -221,8 +248,14 @@ def main():
         else:
             print(f"{args.app}: absent, no appearance.onnx exported", file=sys.stderr)
             app = None
-    for m in (s1, enc, dec) + ((app,) if app is not None else ()):
+        if os.path.exists(args.s1l):
+            s1l.load_state_dict(nets.load_state(args.s1l))
+        else:
+            print(f"{args.s1l}: absent, no s1l.onnx exported", file=sys.stderr)
+            s1l = None
+    for m in (s1, enc, dec) + ((app,) if app is not None else ()) + ((s1l,) if s1l is not None else ()):
         m.eval()
+    s1lg = S1LayersGraph(s1l).eval() if s1l is not None else None
     decg = S2DecoderGraph(dec).eval()
     appg = AppearanceGraph(app).eval() if app is not None else None
 
@@ -239,6 +272,10 @@ def main():
         if appg is not None:
             copy, bg = appearance_inputs(image, mask)
             ref["app_residual"] = appg(copy, bg, mask, dtheta)
+        if s1lg is not None:
+            prior_in = s1l_prior(mask)
+            ref["s1l_prior"] = prior_in
+            ref["s1l_exist"], ref["s1l_depth"], ref["s1l_normal"] = s1lg(image, mask, prior_in)
     # Raw little-endian f32 (shapes in index.json): what tests/models.rs compares tract against.
     rdir = os.path.join(args.out, "reference")
     os.makedirs(rdir, exist_ok=True)
@@ -258,14 +295,17 @@ def main():
     ops["dec"] = export(decg, (*skips, dtheta), os.path.join(f32, "s2_decoder.onnx"), SKIPS + ["dtheta"], ["normals", "mask"])
     if appg is not None:
         ops["app"] = export(appg, (copy, bg, mask, dtheta), os.path.join(f32, "appearance.onnx"), ["copy", "bg", "mask", "dtheta"], ["residual"])
+    if s1lg is not None:
+        ops["s1l"] = export(s1lg, (image, mask, prior_in), os.path.join(f32, "s1l.onnx"), ["image", "mask", "prior"], ["exist", "depth", "normal"])
     np.savez(os.path.join(args.out, "reference.npz"), **ref)
     for k, v in ops.items():
         print(f"{k}: ops {', '.join(v)}")
     names = ["s1.onnx", "s2_encoder.onnx", "s2_decoder.onnx"]
+    extra = (["appearance.onnx"] if appg is not None else []) + (["s1l.onnx"] if s1lg is not None else [])
     if "int8w" in variants:
         d = os.path.join(args.out, "int8w")
         os.makedirs(d, exist_ok=True)
-        for n in names + (["appearance.onnx"] if appg is not None else []):
+        for n in names + extra:
             int8_weights(os.path.join(f32, n), os.path.join(d, n))
     if "int8" in variants:
         d = os.path.join(args.out, "int8")
@@ -274,7 +314,7 @@ def main():
         for n, key in zip(names, ["s1", "enc", "dec"]):
             int8_full(os.path.join(f32, n), os.path.join(d, n), feeds[key])
     for v in variants:
-        for n in names + (["appearance.onnx"] if appg is not None and v != "int8" else []):
+        for n in names + (extra if v != "int8" else []):
             p = os.path.join(args.out, v, n)
             print(f"{os.path.relpath(p, REPO)}: {os.path.getsize(p) / 1e6:.2f} MB")
 

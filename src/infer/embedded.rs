@@ -21,3 +21,8 @@ pub(crate) fn models() -> Option<[&'static [u8]; 3]> {
 pub(crate) fn appearance() -> &'static [u8] {
     include_bytes!("../../models/nnef/appearance.nnef.tar")
 }
+
+/// The layered S1 (`--bounces layers`), same variant and form.
+pub(crate) fn layers() -> &'static [u8] {
+    include_bytes!("../../models/nnef/s1l.nnef.tar")
+}

@@ -28,6 +28,8 @@ mod convert;
 mod embedded;
 mod fixed;
 mod graphs;
+mod layered;
+mod lazy;
 mod nnef;
 #[cfg(feature = "onnx")]
 mod onnx;
@@ -39,10 +41,13 @@ use std::sync::Arc;
 use anyhow::{ensure, Context, Result};
 use tract_nnef::prelude::*;
 
-use appearance::{LazyAppearance, APPEARANCE, BACKGROUND, COPY, RESIDUAL};
+use appearance::{APPEARANCE, BACKGROUND, COPY, RESIDUAL};
 use contract::{GraphSpec, Io, DECODER, DTHETA, ENCODER, IMAGE, MASK, NORMALS, S1};
 pub use fixed::{fixed_inputs, FixedInputs};
 use graphs::Plan;
+pub use layered::{LayerPrediction, K as LAYERS};
+use layered::{DEPTH, EXIST, NORMAL, PRIOR, S1_LAYERS};
+use lazy::LazyGraph;
 
 /// Side of the square crop every network takes and returns (`nets.SIZE`).
 pub const SIZE: usize = 128;
@@ -53,14 +58,16 @@ pub const FILES: [&str; 3] = [S1.file, ENCODER.file, DECODER.file];
 /// The same graphs converted to NNEF ([`onnx_to_nnef`]): a folder holding these is read instead.
 pub const NNEF_FILES: [&str; 3] = [S1.nnef, ENCODER.nnef, DECODER.nnef];
 
-/// Every graph of a variant folder, the appearance network's last: (ONNX name, NNEF name).
-pub const GRAPH_FILES: [(&str, &str); 4] = [(S1.file, S1.nnef), (ENCODER.file, ENCODER.nnef), (DECODER.file, DECODER.nnef), (APPEARANCE.file, APPEARANCE.nnef)];
+/// Every graph of a variant folder, the two optional ones (appearance network, layered S1)
+/// last: (ONNX name, NNEF name).
+pub const GRAPH_FILES: [(&str, &str); 5] =
+    [(S1.file, S1.nnef), (ENCODER.file, ENCODER.nnef), (DECODER.file, DECODER.nnef), (APPEARANCE.file, APPEARANCE.nnef), (S1_LAYERS.file, S1_LAYERS.nnef)];
 
 /// The NNEF archive of one of the [`GRAPH_FILES`] given by its ONNX name, converted from its
 /// ONNX bytes (checked against the contract first); the same bytes every time.
 #[cfg(feature = "onnx")]
 pub fn onnx_to_nnef(onnx_file: &str, onnx: &[u8]) -> Result<Vec<u8>> {
-    let spec = [S1, ENCODER, DECODER, APPEARANCE]
+    let spec = [S1, ENCODER, DECODER, APPEARANCE, S1_LAYERS]
         .into_iter()
         .find(|s| s.file == onnx_file)
         .with_context(|| format!("{onnx_file}: not a graph of the contract (expected one of {:?})", GRAPH_FILES.map(|g| g.0)))?;
@@ -81,14 +88,15 @@ impl Default for Options {
     }
 }
 
-/// S1, the S2 encoder and the S2 decoder, optimized and runnable; and the appearance network,
-/// loaded when first used.
+/// S1, the S2 encoder and the S2 decoder, optimized and runnable; and the appearance network
+/// and the layered S1, each loaded when first used.
 #[derive(Debug, Clone)]
 pub struct Networks {
     s1: Plan,
     enc: Plan,
     dec: Plan,
-    app: Arc<LazyAppearance>,
+    app: Arc<LazyGraph>,
+    s1l: Arc<LazyGraph>,
     executor: Option<multithread::Executor>,
 }
 
@@ -113,20 +121,33 @@ impl Networks {
         // threads instead of each bringing its own and oversubscribing two cores.
         let executor = executor(options.threads)?;
         let load = |spec: &GraphSpec, bytes: &[u8]| graphs::load(spec, bytes, executor.as_ref());
-        let app = Arc::new(LazyAppearance::new(None, "these networks".into(), None));
-        Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)?, app, executor })
+        let app = Arc::new(LazyGraph::new(&APPEARANCE, appearance::NEEDED_BY, None, "these networks".into(), None));
+        let s1l = Arc::new(LazyGraph::new(&S1_LAYERS, layered::NEEDED_BY, None, "these networks".into(), None));
+        Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)?, app, s1l, executor })
     }
 
     /// These networks with the appearance graph's bytes (parsed when first used; `origin`
     /// names them in errors).
     pub fn with_appearance(mut self, bytes: Cow<'static, [u8]>, origin: &str) -> Networks {
-        self.app = Arc::new(LazyAppearance::new(Some(bytes), origin.to_owned(), self.executor.clone()));
+        self.app = Arc::new(LazyGraph::new(&APPEARANCE, appearance::NEEDED_BY, Some(bytes), origin.to_owned(), self.executor.clone()));
+        self
+    }
+
+    /// These networks with the layered S1's bytes (parsed when first used; `origin` names
+    /// them in errors).
+    pub fn with_layers(mut self, bytes: Cow<'static, [u8]>, origin: &str) -> Networks {
+        self.s1l = Arc::new(LazyGraph::new(&S1_LAYERS, layered::NEEDED_BY, Some(bytes), origin.to_owned(), self.executor.clone()));
         self
     }
 
     /// Whether an appearance graph was given (it may still fail to load).
     pub fn has_appearance(&self) -> bool {
         self.app.is_present()
+    }
+
+    /// Whether a layered S1 was given (it may still fail to load).
+    pub fn has_layers(&self) -> bool {
+        self.s1l.is_present()
     }
 
     /// Loads `s1.onnx`, `s2_encoder.onnx` and `s2_decoder.onnx` from a variant folder, or their
@@ -146,13 +167,21 @@ impl Networks {
         let [s1, enc, dec] = if nnef { NNEF_FILES } else { FILES }.map(read);
         let (s1, enc, dec) = (s1?, enc?, dec?);
         let mut nets = Self::from_bytes_with(&s1, &enc, &dec, options).with_context(|| format!("loading the networks in {}", dir.display()))?;
-        let app = dir.join(if nnef { APPEARANCE.nnef } else { APPEARANCE.file });
         let origin = format!("the networks in {}", dir.display());
-        if app.exists() {
-            let bytes = std::fs::read(&app).with_context(|| format!("reading {}", app.display()))?;
-            nets = nets.with_appearance(Cow::Owned(bytes), &origin);
-        } else {
-            nets.app = Arc::new(LazyAppearance::new(None, origin, None));
+        // The optional graphs: read if the folder has them, else an error naming the folder
+        // when a clip asks for one.
+        for (spec, needed_by) in [(&APPEARANCE, appearance::NEEDED_BY), (&S1_LAYERS, layered::NEEDED_BY)] {
+            let path = dir.join(if nnef { spec.nnef } else { spec.file });
+            let bytes = match path.exists() {
+                true => Some(Cow::Owned(std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?)),
+                false => None,
+            };
+            let graph = Arc::new(LazyGraph::new(spec, needed_by, bytes, origin.clone(), nets.executor.clone()));
+            if spec.file == APPEARANCE.file {
+                nets.app = graph;
+            } else {
+                nets.s1l = graph;
+            }
         }
         Ok(nets)
     }
@@ -169,7 +198,9 @@ impl Networks {
              s2_encoder.nnef.tar, s2_decoder.nnef.tar, or their ONNX files)",
         )?;
         let nets = Self::from_bytes_with(s1, enc, dec, options).context("loading the embedded networks")?;
-        Ok(nets.with_appearance(Cow::Borrowed(embedded::appearance()), "the embedded networks"))
+        Ok(nets
+            .with_appearance(Cow::Borrowed(embedded::appearance()), "the embedded networks")
+            .with_layers(Cow::Borrowed(embedded::layers()), "the embedded networks"))
     }
 
     /// S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → `N1`, `N2` (`6·S·S`).
@@ -211,6 +242,25 @@ impl Networks {
         let inputs = [tensor(spec, &COPY, copy)?, tensor(spec, &BACKGROUND, bg)?, tensor(spec, &MASK, mask)?, tensor(spec, &DTHETA, &[dtheta_deg])?];
         let out = run(plan, spec, &inputs)?;
         to_vec(spec, &RESIDUAL, &out[0])
+    }
+}
+
+impl Networks {
+    /// The layered S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → every
+    /// layer's existence logit, depth and normal ([`LayerPrediction`]); the balloon prior it
+    /// also takes is made here from the mask.
+    pub fn s1_layers(&self, image: &[f32], mask: &[f32]) -> Result<LayerPrediction> {
+        ensure!(mask.len() == MASK.len(), "{} input `mask`: expected {} values, got {}", S1_LAYERS.file, MASK.len(), mask.len());
+        self.s1_layers_with_prior(image, mask, &crate::layers::prior::prior_n1n2(mask, SIZE, SIZE))
+    }
+
+    /// [`Networks::s1_layers`] with the prior given (the graph's raw interface: tests feed
+    /// training's own prior to compare with PyTorch).
+    pub fn s1_layers_with_prior(&self, image: &[f32], mask: &[f32], prior: &[f32]) -> Result<LayerPrediction> {
+        let plan = self.s1l.plan()?;
+        let spec = &S1_LAYERS;
+        let out = run(plan, spec, &[tensor(spec, &IMAGE, image)?, tensor(spec, &MASK, mask)?, tensor(spec, &PRIOR, prior)?])?;
+        Ok(LayerPrediction { exist: to_vec(spec, &EXIST, &out[0])?, depth: to_vec(spec, &DEPTH, &out[1])?, normal: to_vec(spec, &NORMAL, &out[2])? })
     }
 }
 

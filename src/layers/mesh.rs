@@ -16,8 +16,10 @@
 
 use super::Layers;
 use crate::camera::Camera;
+use crate::crop::CropWindow;
 use crate::synth::bvh::MeshShape;
 use crate::synth::mesh::Mesh;
+use crate::synth::view::Window;
 use anyhow::{ensure, Result};
 use std::collections::HashMap;
 
@@ -37,14 +39,37 @@ pub struct MeshStats {
 pub fn mesh_layers(layers: &Layers, camera: &Camera) -> Result<(MeshShape, MeshStats)> {
     let (w, h) = (layers.width, layers.height);
     ensure!((camera.width, camera.height) == (w, h), "layers of {w}×{h} seen by a camera of {}×{}", camera.width, camera.height);
-    let footprint = camera.pixel_footprint_rad();
+    mesh_with(layers, camera, camera.pixel_footprint_rad(), |p| camera.to_world(camera.ray_cam(p % w, p / w)))
+}
+
+/// Meshes `layers` given in a window of the source `camera`'s frame: layer pixel (i, j) is
+/// window pixel (i, j), whose centre ray carries its depths (a network's crop, `src/crop.rs`,
+/// is such a window: a square around the object at the network's resolution).
+pub fn mesh_layers_in(layers: &Layers, camera: &Camera, window: &Window) -> Result<(MeshShape, MeshStats)> {
+    let (w, h) = (layers.width, layers.height);
+    ensure!((window.width, window.height) == (w, h), "layers of {w}×{h} in a window of {}×{}", window.width, window.height);
+    ensure!(window.scale.is_finite() && window.scale > 0.0, "a window of scale {}: expected frame pixels per layer pixel > 0", window.scale);
+    mesh_with(layers, camera, camera.pixel_footprint_rad() * window.scale, |p| window.ray(camera, (p % w) as f32 + 0.5, (p / w) as f32 + 0.5))
+}
+
+/// Meshes the layers of a network's crop (`layers` of `size`×`size`, the square `crop` of
+/// the source `camera`'s frame, `src/crop.rs`).
+pub fn mesh_crop_layers(layers: &Layers, camera: &Camera, crop: &CropWindow) -> Result<(MeshShape, MeshStats)> {
+    let window = Window { x0: crop.x0, y0: crop.y0, scale: crop.scale(layers.width), width: layers.width, height: layers.height };
+    mesh_layers_in(layers, camera, &window)
+}
+
+/// The mesher over layer pixels whose world ray direction is `ray(p)` (from the eye) and
+/// whose footprint is `footprint` radians.
+fn mesh_with(layers: &Layers, camera: &Camera, footprint: f32, ray: impl Fn(usize) -> glam::Vec3) -> Result<(MeshShape, MeshStats)> {
+    let (w, h) = (layers.width, layers.height);
     let mut mesh = Mesh::default();
     // Vertex of (layer, pixel), where the layer exists.
     let mut vertex: Vec<Vec<u32>> = vec![vec![u32::MAX; w * h]; layers.depth.len()];
     for (k, plane) in layers.depth.iter().enumerate() {
         for (p, &z) in plane.iter().enumerate() {
             if z > 0.0 {
-                let d = camera.to_world(camera.ray_cam(p % w, p / w));
+                let d = ray(p);
                 vertex[k][p] = mesh.positions.len() as u32;
                 mesh.positions.push(camera.eye + z * d);
                 mesh.normals.push(camera.to_world(layers.normal[k][p]).normalize_or_zero());

@@ -23,6 +23,7 @@
 
 pub mod ldi;
 pub mod mesh;
+pub mod predicted;
 pub mod prior;
 
 use crate::encode::atomic::write_atomically;

@@ -77,52 +77,88 @@ pub fn distance_to_outside(inside: &[bool], w: usize, h: usize) -> Vec<f32> {
     out
 }
 
+/// The balloon's height field over a `w`×`h` coverage mask: which pixels are inside
+/// (coverage ≥ ½) and each pixel's height in pixels (0 outside).
+struct Height {
+    w: usize,
+    h: usize,
+    inside: Vec<bool>,
+    height: Vec<f32>,
+}
+
+impl Height {
+    fn of(mask: &[f32], w: usize, h: usize) -> Height {
+        let inside: Vec<bool> = mask.iter().map(|&m| m >= 0.5).collect();
+        let d = distance_to_outside(&inside, w, h);
+        let dmax = d.iter().copied().fold(0.0f32, f32::max).max(1.0);
+        // Half a pixel inside the contour so the first ring is not flat.
+        let height = d
+            .iter()
+            .map(|&d| {
+                if d > 0.0 {
+                    let e = (d - 0.5).max(0.0);
+                    (e * (2.0 * dmax - e)).max(0.0).sqrt()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Height { w, h, inside, height }
+    }
+
+    fn at(&self, x: isize, y: isize) -> f32 {
+        if x < 0 || y < 0 || x >= self.w as isize || y >= self.h as isize {
+            0.0
+        } else {
+            self.height[y as usize * self.w + x as usize]
+        }
+    }
+
+    /// The front and back layers' outward normals at inside pixel `p`, camera space.
+    fn normals(&self, p: usize) -> (Vec3, Vec3) {
+        let (x, y) = ((p % self.w) as isize, (p / self.w) as isize);
+        let (hx, hy) = ((self.at(x + 1, y) - self.at(x - 1, y)) / 2.0, (self.at(x, y + 1) - self.at(x, y - 1)) / 2.0);
+        // Image y grows downwards, camera y upwards.
+        (Vec3::new(-hx, hy, 1.0).normalize(), Vec3::new(-hx, hy, -1.0).normalize())
+    }
+}
+
 /// The balloon prior of a coverage `mask` seen by `camera` (the source view): two layers.
 pub fn balloon(mask: &[f32], camera: &Camera) -> Layers {
     let (w, h) = (camera.width, camera.height);
-    let inside: Vec<bool> = mask.iter().map(|&m| m >= 0.5).collect();
-    let d = distance_to_outside(&inside, w, h);
-    let dmax = d.iter().copied().fold(0.0f32, f32::max).max(1.0);
-    // Height in pixels; half a pixel inside the contour so the first ring is not flat.
-    let height: Vec<f32> = d
-        .iter()
-        .map(|&d| {
-            if d > 0.0 {
-                let e = (d - 0.5).max(0.0);
-                (e * (2.0 * dmax - e)).max(0.0).sqrt()
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    let hat = |x: isize, y: isize| -> f32 {
-        if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
-            0.0
-        } else {
-            height[y as usize * w + x as usize]
-        }
-    };
+    let hf = Height::of(mask, w, h);
     let mut layers = Layers::empty(w, h, 2);
     layers.mask.copy_from_slice(mask);
     // World size of a pixel at the orbit's centre.
     let pixel = camera.pixel_footprint_rad() * ORBIT_RADIUS;
-    for p in 0..w * h {
-        if !inside[p] {
-            continue;
-        }
-        let (x, y) = ((p % w) as isize, (p / w) as isize);
-        let (hx, hy) = ((hat(x + 1, y) - hat(x - 1, y)) / 2.0, (hat(x, y + 1) - hat(x, y - 1)) / 2.0);
+    for p in (0..w * h).filter(|&p| hf.inside[p]) {
         let ray = camera.ray_cam(p % w, p / w);
         // The ray's distance to the plane through the orbit's centre facing the camera.
         let centre = ORBIT_RADIUS / (-ray.z);
-        let dz = height[p] * pixel / (-ray.z);
+        let dz = hf.height[p] * pixel / (-ray.z);
         layers.depth[0][p] = (centre - dz).max(1e-3);
         layers.depth[1][p] = centre + dz.max(1e-4);
-        // Image y grows downwards, camera y upwards.
-        layers.normal[0][p] = Vec3::new(-hx, hy, 1.0).normalize();
-        layers.normal[1][p] = Vec3::new(-hx, hy, -1.0).normalize();
+        (layers.normal[0][p], layers.normal[1][p]) = hf.normals(p);
     }
     layers
+}
+
+/// The balloon prior as the paper's normal maps (what the S1 networks with a prior take as
+/// input, `models/train/prior.py::prior_n1n2`): 6 planes of `w`×`h`, N1 = the front normal,
+/// N2 = minus the back layer's outward normal (the dataset's inward N2, DESIGN §2), zero off
+/// the silhouette. Normals depend on the mask's pixels only, not on a camera.
+pub fn prior_n1n2(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let n = w * h;
+    let hf = Height::of(mask, w, h);
+    let mut out = vec![0.0f32; 6 * n];
+    for p in (0..n).filter(|&p| hf.inside[p]) {
+        let (front, back) = hf.normals(p);
+        for c in 0..3 {
+            out[c * n + p] = front[c];
+            out[(3 + c) * n + p] = -back[c];
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -150,5 +186,13 @@ mod tests {
         let rim = l.normal[0][32 * 64 + 51];
         assert!(rim.x > 0.6 && rim.z < 0.8, "near the right contour the normal points right: {rim}");
         assert!(l.depth[0][32 * 64 + 32] < l.depth[1][32 * 64 + 32]);
+        // The paper's maps of the same balloon: N1 the front normal, N2 the inward back one.
+        let n = 64 * 64;
+        let maps = prior_n1n2(&mask, 64, 64);
+        let p = 32 * 64 + 51;
+        let back = l.normal[1][p];
+        assert_eq!([maps[p], maps[n + p], maps[2 * n + p]], [rim.x, rim.y, rim.z]);
+        assert_eq!([maps[3 * n + p], maps[4 * n + p], maps[5 * n + p]], [-back.x, -back.y, -back.z]);
+        assert!(maps.iter().skip(5).step_by(64 * 64).all(|&v| v == 0.0), "zero off the silhouette");
     }
 }

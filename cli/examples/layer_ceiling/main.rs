@@ -24,6 +24,13 @@
 //! mask (`src/layers/prior.rs`): its normals' mean angle to the true first and last layers'
 //! at the source view, and its two layers traced like the true ones.
 //!
+//! `--predicted` (the embedded networks) or `--models DIR` measures the *predicted* layers
+//! instead (issue "Networks that predict the layers"): the layered S1 on the photo's crop, its
+//! layers made a stack (`src/layers/predicted.rs`) and meshed in the crop's window — what
+//! `tnvs --bounces layers` does — beside today's `--bounces 2` (S1, S2 and the rendering
+//! layer on their normals, pasted into the frame as the clip does), both seen by the truth's
+//! cameras (the orbit about the object's centre), and the source view against the photo.
+//!
 //! `--layer-trace W:D:F:SPP:AA` (repeatable) sets how the layers are traced, the truth staying
 //! as it is: branch threshold W, depth D, faint branches F (`drop`, or `env`: read from the
 //! environment, `synth::trace::Faint`), SPP samples in every pixel (AA `all`) or on the
@@ -134,6 +141,49 @@ fn cell(column: &str, v: f64) -> String {
     }
 }
 
+/// What the networks make of one object's photo (`--predicted`): the layered S1's layers as
+/// a mesh, and S1's normals and S2's features for the two-bounce frames.
+struct Predicted<'a> {
+    nets: &'a tnvs::infer::Networks,
+    mesh: MeshShape,
+    window: tnvs::crop::CropWindow,
+    crop_mask: Vec<f32>,
+    s1: Vec<f32>,
+    features: tnvs::infer::S2Features,
+    photo_mask: Vec<f32>,
+}
+
+impl<'a> Predicted<'a> {
+    fn new(nets: &'a tnvs::infer::Networks, photo: &ViewLayers, cam0: &Camera) -> Result<Self> {
+        let (w, h) = (cam0.width, cam0.height);
+        let mask = photo.normals.mask.clone();
+        let window = tnvs::crop::CropWindow::from_mask(&mask, w, h, "the photo")?;
+        let scene = tnvs::scene::Scene { width: w, height: h, rgb: photo.rgb.clone(), mask: mask.clone(), window };
+        let (image, crop_mask) = scene.crop();
+        let pred = nets.s1_layers(&image, &crop_mask)?;
+        let (layers, _) = tnvs::layers::predicted::to_layers(&pred, &crop_mask, tnvs::infer::SIZE)?;
+        let (mesh, _) = tnvs::layers::mesh::mesh_crop_layers(&layers, cam0, &window)?;
+        let s1 = nets.s1(&image, &crop_mask)?;
+        let features = nets.s2_encode(&s1, &crop_mask)?;
+        Ok(Predicted { nets, mesh, window, crop_mask, s1, features, photo_mask: mask })
+    }
+
+    /// Today's `--bounces 2` frame at `cam` (orbit angle `theta`) in `env`.
+    fn two_bounce(&self, cam: &Camera, theta: f32, env: &EnvMap, exposure: f32) -> Result<Vec<f32>> {
+        let (w, h) = (cam.width, cam.height);
+        let maps = if theta == 0.0 {
+            tnvs::scene::paste(&self.window, &self.s1, &self.crop_mask, w, h, Some(&self.photo_mask))
+        } else {
+            let (n, m) = self.nets.s2_decode(&self.features, theta)?;
+            tnvs::scene::paste(&self.window, &n, &m, w, h, None)
+        };
+        let params = tnvs::render::ShadeParams::new(tnvs::render::DEFAULT_IOR, exposure)?;
+        let mut frame = tnvs::render::Frame::new(w, h);
+        tnvs::render::render(&tnvs::render::RenderInputs::new(&maps, cam, env, params), &mut frame, 0)?;
+        Ok(frame.rgb)
+    }
+}
+
 fn load_env(path: &Path, yaw: f32) -> Result<EnvMap> {
     tnvs::envmap::load(path)?.0.with_yaw(yaw)
 }
@@ -211,6 +261,11 @@ fn main() -> Result<()> {
     // Per `--layer-trace`: source view, layers and relit layers (dB), rays per object pixel and
     // seconds per view (the photo's environment).
     let mut per_tracing: Vec<Sums> = o.layer_traces.iter().map(|_| Sums::default()).collect();
+    let nets = match &o.predicted {
+        None => None,
+        Some(None) => Some(tnvs::infer::Networks::embedded()?),
+        Some(Some(dir)) => Some(tnvs::infer::Networks::from_dir(dir)?),
+    };
     for ob in &objects {
         let cam0 = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG)?;
         let photo = trace(&ob.shape, &cam0, &ob.env, &truth_tracing, ob.exposure);
@@ -221,7 +276,12 @@ fn main() -> Result<()> {
         let tb = std::time::Instant::now();
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let ldi = tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?;
-        let layered: &dyn Shape = if o.ldi { &ldi } else { &mesh };
+        let predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0)).transpose()?;
+        let layered: &dyn Shape = match &predicted {
+            Some(p) => &p.mesh,
+            None if o.ldi => &ldi,
+            None => &mesh,
+        };
         build_s += if o.ldi { 0.0 } else { tb.elapsed().as_secs_f64() };
         let again: Vec<ViewLayers> = o.layer_traces.iter().map(|t| trace(layered, &cam0, &ob.env, t, ob.exposure)).collect();
         let src_dbs: Vec<f64> = again.iter().map(|a| tnvs::metrics::psnr(&a.rgb, &photo.rgb, Some(&photo.normals.mask))).collect();
@@ -299,6 +359,12 @@ fn main() -> Result<()> {
             let bg = background(&cam, &ob.env, ob.exposure);
             let m0 = &photo.normals.mask;
             let copy: Vec<f32> = (0..w * h * 3).map(|k| m0[k / 3] * photo.rgb[k] + (1.0 - m0[k / 3]) * bg[k]).collect();
+            let (two, re_two) = match &predicted {
+                Some(p) => (Some(p.two_bounce(&cam, theta, &ob.env, ob.exposure)?), Some(p.two_bounce(&cam, theta, &ob.relight, ob.exposure)?)),
+                None => (None, None),
+            };
+            let db = |x: &Option<Vec<f32>>, truth: &ViewLayers, m: Option<&[f32]>| x.as_ref().map_or(f64::NAN, |x| tnvs::metrics::psnr(x, &truth.rgb, m));
+            let two_ssim = two.as_ref().map_or(f64::NAN, |x| tnvs::metrics::ssim(x, &truth.rgb, w, h, mask));
             let prior_db =
                 prior.as_ref().map_or(f64::NAN, |m| tnvs::metrics::psnr(&trace(m, &cam, &ob.env, &o.layer_traces[0], ob.exposure).rgb, &truth.rgb, mask));
             let row = [
@@ -314,6 +380,9 @@ fn main() -> Result<()> {
                 ("SSIM oracle", tnvs::metrics::ssim(&truth.twobounce, &truth.rgb, w, h, mask)),
                 ("SSIM relit layers", tnvs::metrics::ssim(&re_ours.rgb, &re_truth.rgb, w, h, re_mask)),
                 ("SSIM relit oracle", tnvs::metrics::ssim(&re_truth.twobounce, &re_truth.rgb, w, h, re_mask)),
+                ("bounces 2", db(&two, &truth, mask)),
+                ("relit bounces 2", db(&re_two, &re_truth, re_mask)),
+                ("SSIM bounces 2", two_ssim),
             ];
             line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[2].1, row[3].1, row[4].1);
             by_family.entry(ob.family.clone()).or_default().add(&row);
@@ -334,9 +403,13 @@ fn main() -> Result<()> {
         "SSIM oracle",
         "SSIM relit layers",
         "SSIM relit oracle",
+        "bounces 2",
+        "relit bounces 2",
+        "SSIM bounces 2",
     ]
     .into_iter()
     .filter(|c| o.prior || *c != "prior")
+    .filter(|c| o.predicted.is_some() || !c.contains("bounces 2"))
     .collect();
     println!(
         "\nmasked PSNR (dB) and masked SSIM against full paths, |θ| ≥ 3°, {} objects, {}×{} at {} spp everywhere, {:.0} s",
@@ -346,6 +419,12 @@ fn main() -> Result<()> {
         o.spp,
         t0.elapsed().as_secs_f64()
     );
+    if let Some(m) = &o.predicted {
+        println!(
+            "layers: PREDICTED by the layered S1 of {} (\"layers\", \"source view\" columns); \"bounces 2\": S1 + S2 + the rendering layer",
+            m.as_ref().map_or("the embedded networks".to_string(), |d| d.display().to_string())
+        );
+    }
     println!(
         "tracer: {}; meshing {:.3} s per object; tracing the layers {:.3} s per view ({} views, machine's all cores)",
         if o.ldi { "layered depth image (src/layers/ldi.rs)" } else { "mesh + BVH (src/layers/mesh.rs)" },

@@ -23,6 +23,10 @@ pub struct Opts {
     pub ldi: bool,
     /// How the layers are traced; the first one also feeds the main tables.
     pub layer_traces: Vec<Tracing>,
+    /// Trace the layered S1's layers of the photo instead of the true ones, beside today's
+    /// `--bounces 2` (S1 + S2 + the rendering layer): `Some(None)` the embedded networks,
+    /// `Some(Some(dir))` a models folder.
+    pub predicted: Option<Option<PathBuf>>,
 }
 
 /// How one set of rays is traced: branch threshold, depth, faint branches, samples per pixel
@@ -77,6 +81,7 @@ pub fn opts() -> Result<Opts> {
         prior: false,
         ldi: false,
         layer_traces: Vec::new(),
+        predicted: None,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -91,6 +96,8 @@ pub fn opts() -> Result<Opts> {
             "--spp" => o.spp = v()?.parse()?,
             "--layer-scale" => o.layer_scale = v()?.parse()?,
             "--prior" => o.prior = true,
+            "--predicted" => o.predicted = Some(None),
+            "--models" => o.predicted = Some(Some(v()?.into())),
             "--layer-trace" => o.layer_traces.push(Tracing::parse(&v()?)?),
             "--tracer" => {
                 o.ldi = match v()?.as_str() {

@@ -1,0 +1,32 @@
+//! The layered S1 (`models/train/layers.py::S1Layers`, issue "Networks that predict the
+//! layers"): from the photo crop, its mask and the balloon prior of the mask, every interface
+//! the straight ray of each crop pixel crosses — whether it exists, its distance from the eye
+//! and its outward normal — for K = [`K`] layers. What the layers mean, and how they become a
+//! layer stack the tracer can mesh, is `src/layers/predicted.rs`; this file is the graph's
+//! interface.
+//!
+//! The prior is computed here from the mask (`src/layers/prior.rs`, the function training's
+//! `models/train/prior.py` mirrors), so callers pass what S1 takes.
+
+use super::contract::{GraphSpec, Io, IMAGE, MASK};
+use super::SIZE;
+pub use crate::layers::predicted::LayerPrediction;
+
+const S: usize = SIZE;
+
+/// Layers the graph predicts per pixel (`layers.K`, what the dataset keeps).
+pub const K: usize = 6;
+
+/// The balloon prior's N1 and N2 (6 planes, `prior::prior_n1n2`).
+pub(crate) const PRIOR: Io = Io { name: "prior", shape: &[1, 6, S, S] };
+/// Per layer the existence logit (> 0: the layer exists).
+pub(crate) const EXIST: Io = Io { name: "exist", shape: &[1, K, S, S] };
+/// Per layer the distance from the eye along the crop pixel's ray, world units.
+pub(crate) const DEPTH: Io = Io { name: "depth", shape: &[1, K, S, S] };
+/// Per layer the outward unit normal, x y z planes layer after layer.
+pub(crate) const NORMAL: Io = Io { name: "normal", shape: &[1, 3 * K, S, S] };
+
+pub(crate) const S1_LAYERS: GraphSpec = GraphSpec { file: "s1l.onnx", nnef: "s1l.nnef.tar", inputs: &[IMAGE, MASK, PRIOR], outputs: &[EXIST, DEPTH, NORMAL] };
+
+/// What the layered S1 is for, in the error when a models folder lacks it.
+pub(crate) const NEEDED_BY: &str = "the layered S1 `--bounces layers` runs";

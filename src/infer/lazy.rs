@@ -1,0 +1,64 @@
+//! A graph loaded the first time a clip asks for it: the appearance network (`--bounces all`)
+//! and the layered S1 (`--bounces layers`) are each needed by one scene model only, so a
+//! two-bounce clip never parses them, and a models folder without their files still serves
+//! `--bounces 2`. A failure to load is kept and repeated, not retried per frame.
+
+use std::borrow::Cow;
+use std::fmt;
+use std::sync::OnceLock;
+
+use anyhow::{anyhow, Result};
+use tract_nnef::prelude::*;
+
+use super::contract::GraphSpec;
+use super::graphs::{self, Plan};
+
+/// One optional graph's bytes and, once asked for, its plan.
+pub(crate) struct LazyGraph {
+    spec: &'static GraphSpec,
+    /// What needs this graph, for the error when it is absent ("`--bounces all` runs").
+    needed_by: &'static str,
+    bytes: Option<Cow<'static, [u8]>>,
+    /// Where the bytes came from, for errors ("the embedded networks", a folder).
+    origin: String,
+    executor: Option<multithread::Executor>,
+    plan: OnceLock<std::result::Result<Plan, String>>,
+}
+
+impl fmt::Debug for LazyGraph {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("LazyGraph")
+            .field("graph", &self.spec.file)
+            .field("bytes", &self.bytes.as_ref().map(|b| b.len()))
+            .field("origin", &self.origin)
+            .field("loaded", &self.plan.get().is_some())
+            .finish()
+    }
+}
+
+impl LazyGraph {
+    pub(crate) fn new(
+        spec: &'static GraphSpec,
+        needed_by: &'static str,
+        bytes: Option<Cow<'static, [u8]>>,
+        origin: String,
+        executor: Option<multithread::Executor>,
+    ) -> Self {
+        LazyGraph { spec, needed_by, bytes, origin, executor, plan: OnceLock::new() }
+    }
+
+    pub(crate) fn is_present(&self) -> bool {
+        self.bytes.is_some()
+    }
+
+    /// The plan, parsed, checked and optimized on first use (a failure is kept and repeated).
+    pub(crate) fn plan(&self) -> Result<&Plan> {
+        let Some(bytes) = &self.bytes else {
+            return Err(anyhow!("{} hold no {} ({}); use --bounces 2 or a models folder that has it", self.origin, self.spec.file, self.needed_by));
+        };
+        self.plan
+            .get_or_init(|| graphs::load(self.spec, bytes, self.executor.as_ref()).map_err(|e| format!("loading {}: {e:#}", self.origin)))
+            .as_ref()
+            .map_err(|e| anyhow!("{e}"))
+    }
+}

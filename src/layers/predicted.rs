@@ -1,0 +1,130 @@
+//! The layered S1's output made a layer stack (issue "Networks that predict the layers"): the
+//! network (`src/infer/layered.rs`) predicts, per crop pixel, K layers' existence logits,
+//! depths and normals; the tracer needs a stack that obeys the layer file's invariants
+//! (`src/layers/mod.rs`): an even count per pixel (a closed object is entered as often as it
+//! is left), depths strictly increasing, unit normals.
+//!
+//! The rules, applied once here, where the prediction enters the scene model:
+//! - the photo's mask decides *where* the object is: a crop pixel under ½ coverage has no
+//!   layers whatever the network says, and a covered pixel whose prediction has none gets
+//!   two (entering and leaving at the first two predicted depths), counted as *filled*;
+//! - the count is the leading layers whose logit is over 0; an odd count is made even by
+//!   taking the next predicted layer (or, with all K present, dropping the last), counted as
+//!   *evened*;
+//! - depths are lifted to at least [`MIN_GAP`] beyond the previous one (the graph's steps are
+//!   a softplus, positive but able to underflow); normals are normalised, and one the graph
+//!   gave as zero faces the eye (entering) or away from it (leaving);
+//! - a non-finite value is an error naming the layer and pixel: it means the graph is broken,
+//!   and nothing downstream can repair it.
+
+use super::Layers;
+use anyhow::{ensure, Result};
+use glam::Vec3;
+
+/// The layered S1's output for one crop (`src/infer/layered.rs`), planar row-major planes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LayerPrediction {
+    /// K planes of existence logits (> 0: the layer exists).
+    pub exist: Vec<f32>,
+    /// K planes of distances from the eye along each crop pixel's ray, world units.
+    pub depth: Vec<f32>,
+    /// 3K planes: layer k's outward normal x, y, z at planes 3k, 3k+1, 3k+2, camera space.
+    pub normal: Vec<f32>,
+}
+
+/// The least distance between successive layers along a ray, world units.
+pub const MIN_GAP: f32 = 1e-4;
+
+/// What [`to_layers`] changed in the prediction, for the caller to report.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PredictionRepairs {
+    /// Covered pixels the network gave no layer, given two.
+    pub filled: usize,
+    /// Pixels with an odd predicted count, made even.
+    pub evened: usize,
+}
+
+/// The layer stack of one `size`×`size` crop: `pred` from the layered S1 and the crop's
+/// coverage `mask` (what the network was given).
+pub fn to_layers(pred: &LayerPrediction, mask: &[f32], size: usize) -> Result<(Layers, PredictionRepairs)> {
+    let n = size * size;
+    ensure!(mask.len() == n, "layered S1: a mask of {} values for a {size}×{size} crop", mask.len());
+    let k = pred.exist.len() / n.max(1);
+    ensure!(
+        k >= 2 && pred.exist.len() == k * n && pred.depth.len() == k * n && pred.normal.len() == 3 * k * n,
+        "layered S1: output sizes {}, {}, {} do not hold K ≥ 2 layers of {size}×{size}",
+        pred.exist.len(),
+        pred.depth.len(),
+        pred.normal.len()
+    );
+    let mut layers = Layers::empty(size, size, k);
+    layers.mask.copy_from_slice(mask);
+    let mut repairs = PredictionRepairs::default();
+    for (p, _) in mask.iter().enumerate().filter(|(_, &m)| m >= 0.5) {
+        let mut count = (0..k).take_while(|&l| pred.exist[l * n + p] > 0.0).count();
+        if count == 0 {
+            count = 2;
+            repairs.filled += 1;
+        } else if count % 2 == 1 {
+            count = if count < k { count + 1 } else { count - 1 };
+            repairs.evened += 1;
+        }
+        let mut last = 0.0f32;
+        for l in 0..count {
+            let z = pred.depth[l * n + p];
+            let raw = Vec3::new(pred.normal[3 * l * n + p], pred.normal[(3 * l + 1) * n + p], pred.normal[(3 * l + 2) * n + p]);
+            let (x, y) = (p % size, p / size);
+            ensure!(z.is_finite() && raw.is_finite(), "layered S1: layer {} at crop pixel ({x}, {y}) is not finite (depth {z}, normal {raw})", l + 1);
+            let z = z.max(last + MIN_GAP);
+            layers.depth[l][p] = z;
+            let facing = if l % 2 == 0 { Vec3::Z } else { -Vec3::Z };
+            layers.normal[l][p] = raw.try_normalize().unwrap_or(facing);
+            last = z;
+        }
+    }
+    Ok((layers, repairs))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two pixels of a 2×1 "crop" (size is square, so 2×2 with two pixels unused).
+    fn prediction(exist: [[f32; 4]; 4], depth: [[f32; 4]; 4]) -> LayerPrediction {
+        let n = 4;
+        let mut normal = vec![0.0; 12 * n];
+        for l in 0..4 {
+            for p in 0..n {
+                normal[(3 * l + 2) * n + p] = if l % 2 == 0 { 2.0 } else { -2.0 };
+            }
+        }
+        LayerPrediction { exist: exist.concat(), depth: depth.concat(), normal }
+    }
+
+    #[test]
+    fn the_mask_decides_where_and_counts_are_even() {
+        // Layer-major: exist[l][p]. Pixel 0: layers 1–3 exist (odd → 4); pixel 1: none but
+        // covered (filled → 2); pixel 2: uncovered with layers (→ none); pixel 3: all four (→ 4).
+        let exist = [[1.0, -1.0, 1.0, 1.0], [1.0, -1.0, 1.0, 1.0], [1.0, -1.0, 1.0, 1.0], [-1.0, -1.0, -1.0, 1.0]];
+        let depth = [[2.5; 4], [3.0; 4], [3.0; 4], [3.5; 4]];
+        let pred = prediction(exist, depth);
+        let (l, r) = to_layers(&pred, &[1.0, 1.0, 0.2, 1.0], 2).unwrap();
+        assert_eq!([l.count(0), l.count(1), l.count(2), l.count(3)], [4, 2, 0, 4]);
+        assert_eq!(r, PredictionRepairs { filled: 1, evened: 1 });
+        // Equal predicted depths are pulled apart, normals made unit.
+        assert!(l.depth[2][0] > l.depth[1][0] && l.depth[2][0] - l.depth[1][0] <= 2.0 * MIN_GAP);
+        assert_eq!(l.normal[0][0], Vec3::Z);
+        assert_eq!(l.normal[1][0], -Vec3::Z);
+        let mut l = l;
+        assert_eq!(l.validate("predicted").unwrap(), crate::layers::Repairs::default(), "a valid stack needs no file repair");
+    }
+
+    #[test]
+    fn a_broken_graph_is_an_error_naming_the_pixel() {
+        let mut pred = prediction([[1.0; 4]; 4], [[2.5; 4], [3.0; 4], [3.2; 4], [3.4; 4]]);
+        pred.depth[4 + 3] = f32::NAN; // layer 2, pixel 3 = (1, 1)
+        let e = format!("{:#}", to_layers(&pred, &[1.0; 4], 2).unwrap_err());
+        assert!(e.contains("layer 2 at crop pixel (1, 1)"), "{e}");
+        assert!(to_layers(&pred, &[1.0; 3], 2).is_err(), "a mask of the wrong size");
+    }
+}
