@@ -31,6 +31,10 @@
 //! layer on their normals, pasted into the frame as the clip does), both seen by the truth's
 //! cameras (the orbit about the object's centre), and the source view against the photo.
 //!
+//! "carried" is the photo's own residual carried to each view: copy plus the change the
+//! layers make to what the object adds over its background, photo + R(θ) − R(0°) where the
+//! object is (issue "Networks that predict the layers"); in the photo's environment only.
+//!
 //! `--layer-trace W:D:F:SPP:AA` (repeatable) sets how the layers are traced, the truth staying
 //! as it is: branch threshold W, depth D, faint branches F (`drop`, or `env`: read from the
 //! environment, `synth::trace::Faint`), SPP samples in every pixel (AA `all`) or on the
@@ -154,14 +158,22 @@ struct Predicted<'a> {
 }
 
 impl<'a> Predicted<'a> {
-    fn new(nets: &'a tnvs::infer::Networks, photo: &ViewLayers, cam0: &Camera) -> Result<Self> {
+    /// With `truth` the true layers of `shape` peeled through the crop window replace the
+    /// network's.
+    fn new(nets: &'a tnvs::infer::Networks, photo: &ViewLayers, cam0: &Camera, truth: Option<&dyn Shape>) -> Result<Self> {
         let (w, h) = (cam0.width, cam0.height);
         let mask = photo.normals.mask.clone();
         let window = tnvs::crop::CropWindow::from_mask(&mask, w, h, "the photo")?;
         let scene = tnvs::scene::Scene { width: w, height: h, rgb: photo.rgb.clone(), mask: mask.clone(), window };
         let (image, crop_mask) = scene.crop();
-        let pred = nets.s1_layers(&image, &crop_mask)?;
-        let (layers, _) = tnvs::layers::predicted::to_layers(&pred, &crop_mask, tnvs::infer::SIZE)?;
+        let size = tnvs::infer::SIZE;
+        let layers = match truth {
+            Some(shape) => {
+                let win = tnvs::synth::view::Window { x0: window.x0, y0: window.y0, scale: window.scale(size), width: size, height: size };
+                tnvs::synth::peel::peel_window(shape, cam0, &win, &crop_mask)
+            }
+            None => tnvs::layers::predicted::to_layers(&nets.s1_layers(&image, &crop_mask)?, &crop_mask, size)?.0,
+        };
         let (mesh, _) = tnvs::layers::mesh::mesh_crop_layers(&layers, cam0, &window)?;
         let s1 = nets.s1(&image, &crop_mask)?;
         let features = nets.s2_encode(&s1, &crop_mask)?;
@@ -276,7 +288,8 @@ fn main() -> Result<()> {
         let tb = std::time::Instant::now();
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let ldi = tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?;
-        let predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0)).transpose()?;
+        let truth_in_crop = o.truth_in_crop.then_some(&ob.shape as &dyn Shape);
+        let predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop)).transpose()?;
         let layered: &dyn Shape = match &predicted {
             Some(p) => &p.mesh,
             None if o.ldi => &ldi,
@@ -306,6 +319,7 @@ fn main() -> Result<()> {
             })
             .collect();
         let src_inner = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&inner));
+        let bg0 = background(&cam0, &ob.env, ob.exposure);
         let mut src_row = vec![("source", src_db), ("source inside", src_inner)];
         let k_max = (0..lw * lh).map(|p| layers.count(p)).max().unwrap_or(0);
         // The balloon prior of the photo's mask, and its normals' error against the truth's
@@ -359,6 +373,10 @@ fn main() -> Result<()> {
             let bg = background(&cam, &ob.env, ob.exposure);
             let m0 = &photo.normals.mask;
             let copy: Vec<f32> = (0..w * h * 3).map(|k| m0[k / 3] * photo.rgb[k] + (1.0 - m0[k / 3]) * bg[k]).collect();
+            // The photo's own residual carried to the view (issue 14): copy plus the change
+            // the layers make to what the object adds over its background, photo + R(θ) − R(0°)
+            // where the object is.
+            let carried: Vec<f32> = (0..w * h * 3).map(|k| (copy[k] + (ours.rgb[k] - bg[k]) - (again.rgb[k] - bg0[k])).max(0.0)).collect();
             let (two, re_two) = match &predicted {
                 Some(p) => (Some(p.two_bounce(&cam, theta, &ob.env, ob.exposure)?), Some(p.two_bounce(&cam, theta, &ob.relight, ob.exposure)?)),
                 None => (None, None),
@@ -372,6 +390,7 @@ fn main() -> Result<()> {
                 ("prior", prior_db),
                 ("layers", tnvs::metrics::psnr(&ours.rgb, &truth.rgb, mask)),
                 ("copy", tnvs::metrics::psnr(&copy, &truth.rgb, mask)),
+                ("carried", tnvs::metrics::psnr(&carried, &truth.rgb, mask)),
                 ("oracle", tnvs::metrics::psnr(&truth.twobounce, &truth.rgb, mask)),
                 ("relit layers", tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask)),
                 ("relit oracle", tnvs::metrics::psnr(&re_truth.twobounce, &re_truth.rgb, re_mask)),
@@ -395,6 +414,7 @@ fn main() -> Result<()> {
         "prior",
         "layers",
         "copy",
+        "carried",
         "oracle",
         "relit layers",
         "relit oracle",
@@ -421,7 +441,8 @@ fn main() -> Result<()> {
     );
     if let Some(m) = &o.predicted {
         println!(
-            "layers: PREDICTED by the layered S1 of {} (\"layers\", \"source view\" columns); \"bounces 2\": S1 + S2 + the rendering layer",
+            "layers: {} (\"layers\", \"source view\" columns); \"bounces 2\": S1 + S2 + the rendering layer of {}",
+            if o.truth_in_crop { "TRUE, peeled through the network's crop window" } else { "PREDICTED by the layered S1" },
             m.as_ref().map_or("the embedded networks".to_string(), |d| d.display().to_string())
         );
     }

@@ -27,6 +27,10 @@ pub struct Opts {
     /// `--bounces 2` (S1 + S2 + the rendering layer): `Some(None)` the embedded networks,
     /// `Some(Some(dir))` a models folder.
     pub predicted: Option<Option<PathBuf>>,
+    /// With `--predicted`: the true layers peeled through the network's crop window in place
+    /// of the layered S1's (the same stack, mesher and tracer: the ceiling at the crop's
+    /// resolution, and a check of the plumbing).
+    pub truth_in_crop: bool,
 }
 
 /// How one set of rays is traced: branch threshold, depth, faint branches, samples per pixel
@@ -82,6 +86,7 @@ pub fn opts() -> Result<Opts> {
         ldi: false,
         layer_traces: Vec::new(),
         predicted: None,
+        truth_in_crop: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -97,6 +102,7 @@ pub fn opts() -> Result<Opts> {
             "--layer-scale" => o.layer_scale = v()?.parse()?,
             "--prior" => o.prior = true,
             "--predicted" => o.predicted = Some(None),
+            "--truth-in-crop" => o.truth_in_crop = true,
             "--models" => o.predicted = Some(Some(v()?.into())),
             "--layer-trace" => o.layer_traces.push(Tracing::parse(&v()?)?),
             "--tracer" => {
@@ -110,6 +116,7 @@ pub fn opts() -> Result<Opts> {
         }
     }
     ensure!(!o.envs.as_os_str().is_empty(), "--envs DIR is required");
+    ensure!(!o.truth_in_crop || o.predicted.is_some(), "--truth-in-crop: goes with --predicted or --models DIR");
     if o.layer_traces.is_empty() {
         o.layer_traces.push(Tracing::truth(o.spp));
     }
