@@ -1,7 +1,9 @@
 """The filter's speed and footprint (issue "The `tnvs` filter", "Speed and footprint"):
 wall time, time to first frame and peak RSS of `tnvs` making a 480×360 GIF from the repository's
 fixture photo on the embedded models, median of N runs, for `--bounces 2` (the default) and
-`--bounces all` (the appearance network, issue "beyond two bounces"); the same for a 361-frame
+`--bounces all` (the appearance network, issue "beyond two bounces") and `--bounces layers`
+(the layered S1's layers traced, issue "Layered scene model": its wall time over the
+default's, same run, is that issue's clip bar, ≤ 1.5); the same for a 361-frame
 clip (memory must not grow with the number of frames); the release binary's size.
 
     cargo build --profile dist --bin tnvs && python3 benches/clip_speed.py [RUNS] [BINARY]
@@ -63,9 +65,11 @@ def main():
     if not os.path.exists(BIN):
         sys.exit("clip_speed.py: no tnvs binary; run `cargo build --profile dist --bin tnvs` first")
     print(f"binary: {os.path.relpath(BIN, REPO)}")
+    medians = {}
     with tempfile.TemporaryDirectory() as d:
         for label, extra in (("GIF, built-in encoder (default)", ()), ("GIF, ffmpeg palettegen/paletteuse (--ffmpeg-gif)", ("--ffmpeg-gif",)),
-                             ("GIF, built-in encoder, --bounces all", ("--bounces", "all"))):
+                             ("GIF, built-in encoder, --bounces all", ("--bounces", "all")),
+                             ("GIF, built-in encoder, --bounces layers", ("--bounces", "layers"))):
             walls, firsts, stages = [], [], []
             for _ in range(runs):
                 w, s = run_once("-9:9:1", d, extra)
@@ -73,13 +77,18 @@ def main():
                 firsts.append(s["seconds"]["first_frame"])
                 stages.append(s["seconds"])
             med = {k: statistics.median(st[k] for st in stages) for k in stages[0]}
+            medians[label] = statistics.median(walls)
             print(f"19 frames 480×360, {label}: wall median {statistics.median(walls):.3f} s "
                   f"(min {min(walls):.3f}, max {max(walls):.3f}, {runs} runs); first frame {statistics.median(firsts):.3f} s; "
                   f"stages (median s): " + ", ".join(f"{k} {v:.3f}" for k, v in med.items()))
+        base, layered = medians["GIF, built-in encoder (default)"], medians["GIF, built-in encoder, --bounces layers"]
+        print(f"--bounces layers / --bounces 2 wall time (medians, this run): {layered / base:.2f}")
         for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
             print(f"peak RSS, {frames} frames 480×360 GIF (built-in encoder): {peak_rss_mb(angles, d):.1f} MB")
         for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
             print(f"peak RSS, {frames} frames 480×360 GIF, --bounces all: {peak_rss_mb(angles, d, ('--bounces', 'all')):.1f} MB")
+        for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
+            print(f"peak RSS, {frames} frames 480×360 GIF, --bounces layers: {peak_rss_mb(angles, d, ('--bounces', 'layers')):.1f} MB")
     print(f"binary size: {os.path.getsize(BIN) / 1e6:.1f} MB ({os.path.getsize(BIN)} bytes, {os.path.relpath(BIN, REPO)})")
 
 

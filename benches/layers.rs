@@ -2,7 +2,9 @@
 //! one 480×360 frame of a hollow bottle (`bottle:3`) at θ = 3°, in one run —
 //! the rendering layer (two bounces) on the view's true normals, and the meshed true layers of
 //! the source view traced with every bounce at 1 sample per pixel and at 4 in every pixel
-//! (the sampling the ceiling figures use). Mesh building is timed too (once per clip).
+//! (the sampling the ceiling figures use), and as a `--bounces layers` clip traces a frame
+//! (`pipeline::CLIP_TRACE_*`, radiance only, 4 samples on the silhouette). Mesh building is
+//! timed too (once per clip).
 //!
 //! `cargo bench --bench layers`
 
@@ -38,6 +40,15 @@ fn layers_against_two_bounces(c: &mut Criterion) {
     g.bench_function("layers_mesh_build", |b| b.iter(|| tnvs::layers::mesh::mesh_layers(&layers, &source).unwrap()));
     g.bench_function("layers_traced_1spp/threads=2", |b| b.iter(|| render_view_sampled(&mesh, &cam, &env, &p, 1, 2, false)));
     g.bench_function("layers_traced_4spp_everywhere/threads=2", |b| b.iter(|| render_view_sampled(&mesh, &cam, &env, &p, 4, 2, true)));
+    // What a `--bounces layers` clip traces per frame: its path policy, radiance only, the
+    // silhouette at 4 samples.
+    let clip = TraceParams {
+        max_depth: tnvs::pipeline::CLIP_TRACE_DEPTH,
+        min_weight: tnvs::pipeline::CLIP_TRACE_MIN_WEIGHT,
+        faint: tnvs::synth::trace::Faint::Environment,
+        ..p
+    };
+    g.bench_function("layers_clip_frame/threads=2", |b| b.iter(|| tnvs::synth::view::render_radiance(&mesh, &cam, &env, &clip, 4, 2)));
     g.finish();
 }
 

@@ -37,9 +37,8 @@ use crate::normals::NormalMaps;
 use crate::render::{render, Frame, RenderInputs, ShadeParams};
 use crate::scene::{crop_background, crop_copy, output_geometry, paste, transfer, Scene};
 use crate::synth::bvh::MeshShape;
-use crate::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
 use crate::synth::trace::{Faint, TraceParams};
-use crate::synth::view::render_view_sampled;
+use crate::synth::view::render_radiance;
 use anyhow::{anyhow, Context, Result};
 use crossbeam_channel::{bounded, Receiver, Sender};
 use glam::Vec3;
@@ -223,16 +222,28 @@ fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &
     Ok(times)
 }
 
+/// How a clip's frames trace the layers: branches under 0.2 of the path's weight, and paths
+/// past 4 interfaces, read the environment along their direction instead of being followed
+/// (`Faint::Environment`). Measured on the predicted layers it costs nothing (one object per
+/// family and the 6 mesh files, `layer_ceiling --predicted --layer-trace …`: 14.59 dB at
+/// |θ| ≥ 3° against 14.60 with the ground truth's 0.01 and 32, at 13.1 rays per object pixel
+/// instead of 22.8), and it is what makes the traced clip fit its budget; on *true* layers
+/// it gives up about 2.5 dB (README, "What a layered frame costs"), the next thing to buy
+/// back once the networks' layers are good enough for it to show.
+pub const CLIP_TRACE_MIN_WEIGHT: f32 = 0.2;
+/// See [`CLIP_TRACE_MIN_WEIGHT`].
+pub const CLIP_TRACE_DEPTH: u32 = 4;
+
 /// One frame traced through the layers' mesh, every bounce, background included.
 fn trace_frame(mesh: &MeshShape, camera: &Camera, env: &EnvMap, cfg: &ClipConfig, plan: &FramePlan) -> Frame {
     let p = TraceParams {
         ior: plan.ior,
-        max_depth: DATASET_DEPTH,
-        min_weight: DATASET_MIN_WEIGHT,
+        max_depth: CLIP_TRACE_DEPTH,
+        min_weight: CLIP_TRACE_MIN_WEIGHT,
         level: env.level_for_footprint(camera.pixel_footprint_rad()),
-        faint: Faint::Drop,
+        faint: Faint::Environment,
     };
-    let v = render_view_sampled(mesh, camera, env, &p, cfg.spp, cfg.threads, false);
+    let v = render_radiance(mesh, camera, env, &p, cfg.spp, cfg.threads);
     let mut frame = Frame::new(cfg.width, cfg.height);
     for (o, x) in frame.rgb.iter_mut().zip(&v.rgb) {
         *o = x * cfg.params.exposure;

@@ -138,6 +138,22 @@ fn same_layers_on_any_thread_count() {
     assert_eq!(a.normals, b.normals);
 }
 
+/// A clip's traced frame (`render_radiance`: radiance only) is the ground truth's `rgb` to
+/// the bit, on a hollow mesh (reflections inside, TIR) with silhouette supersampling.
+#[test]
+fn radiance_only_frames_are_the_full_views_rgb() {
+    let env = procedural::test_sky(64, 32);
+    let cam = Camera::orbit(4.0, 48, 36, DEFAULT_FOV_DEG).unwrap();
+    let shape = tnvs::synth::bvh::MeshShape::new(tnvs::synth::families::family_mesh("bottle", 3).unwrap());
+    for faint in [tnvs::synth::trace::Faint::Drop, tnvs::synth::trace::Faint::Environment] {
+        let p = TraceParams { faint, min_weight: 0.05, ..params(DEFAULT_IOR, 0) };
+        let full = tnvs::synth::view::render_view_sampled(&shape, &cam, &env, &p, 4, 2, false);
+        let fast = tnvs::synth::view::render_radiance(&shape, &cam, &env, &p, 4, 2);
+        assert!(full.rgb.iter().zip(&fast.rgb).all(|(a, b)| a.to_bits() == b.to_bits()), "{faint:?}: the radiance differs");
+        assert!(full.rays > 0 && fast.rays > 0);
+    }
+}
+
 // ---------------------------------------------------------------- meshes
 
 use tnvs::synth::bvh::MeshShape;

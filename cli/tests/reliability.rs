@@ -24,8 +24,14 @@ struct Clip {
 
 /// 19 views (the README's clip), and 361 frames at one view (an IoR sweep, so the case costs
 /// one S2 call, not 360; the per-frame stages run 361 times all the same). The IoR step
-/// 1/128 is exact in binary floating point, so the sweep has exactly 361 values.
-const CLIPS: [Clip; 2] = [Clip { frames: 19, args: &["--angles", "-9:9:1"] }, Clip { frames: 361, args: &["--angles", "1", "--ior", "1:3.8125:0.0078125"] }];
+/// 1/128 is exact in binary floating point, so the sweep has exactly 361 values. And the 19
+/// views traced through the layered S1's layers (`--bounces layers`: its own per-angle stage
+/// and renderer).
+const CLIPS: [Clip; 3] = [
+    Clip { frames: 19, args: &["--angles", "-9:9:1"] },
+    Clip { frames: 361, args: &["--angles", "1", "--ior", "1:3.8125:0.0078125"] },
+    Clip { frames: 19, args: &["--angles", "-9:9:1", "--bounces", "layers", "--spp", "1"] },
+];
 
 /// Where a case writes: the kinds of sink in turn (the built-in GIF through its spool, PNG and
 /// EXR sequences, the PNG stream on standard output).

@@ -107,7 +107,29 @@ def interior(valid):
 
 def consistency(pred, valid, dirs):
     """Depth–normal agreement: 1 − cos between each layer's predicted normal and the normal
-    of the surface its predicted depths describe, over interior pixels of the true layers."""
+    of the surface its predicted depths describe ([`depth_normals`]), over interior pixels of
+    the true layers. Computed on the crop's inner pixels with the vector components as
+    separate [B,K,H−2,W−2] planes: the same value as through `depth_normals` (which pads the
+    border, where no pixel is interior), without its strided 3-vector operations, which
+    made this term cost more than the rest of the step (`throughput.py … layers,cons`)."""
+    _, depth, normals = pred
+    inner = interior(valid)[..., 1:-1, 1:-1]
+    d = [dirs[..., c].unsqueeze(1) for c in range(3)]  # [B,1,H,W] each
+    p = [depth * dc for dc in d]
+    dx = [pc[..., 1:-1, 2:] - pc[..., 1:-1, :-2] for pc in p]
+    dy = [pc[..., :-2, 1:-1] - pc[..., 2:, 1:-1] for pc in p]  # rows go down, y up
+    g = [dx[1] * dy[2] - dx[2] * dy[1], dx[2] * dy[0] - dx[0] * dy[2], dx[0] * dy[1] - dx[1] * dy[0]]
+    norm = torch.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).clamp(min=1e-12)
+    towards = (g[0] * d[0][..., 1:-1, 1:-1] + g[1] * d[1][..., 1:-1, 1:-1] + g[2] * d[2][..., 1:-1, 1:-1]) < 0
+    entering = (torch.arange(depth.shape[1], device=depth.device) % 2 == 0).view(1, -1, 1, 1)
+    sign = torch.where(towards == entering, 1.0, -1.0)
+    n = normals[..., 1:-1, 1:-1]
+    cos = sign * (n[:, :, 0] * g[0] + n[:, :, 1] * g[1] + n[:, :, 2] * g[2]) / norm
+    return ((1.0 - cos) * inner).sum() / inner.sum().clamp(min=1.0)
+
+
+def consistency_reference(pred, valid, dirs):
+    """[`consistency`] the direct way, through [`depth_normals`] (for tests)."""
     _, depth, normals = pred
     inner = interior(valid)
     cos = (normals * depth_normals(depth, dirs)).sum(dim=2)

@@ -60,13 +60,15 @@ def check(root: str, objects: int) -> int:
 
 def check_consistency(root: str, objects: int) -> int:
     ds = Dataset(root, "train")
-    true_terms, wrong_terms, mirrored_terms = [], [], []
+    true_terms, wrong_terms, mirrored_terms, worst = [], [], [], 0.0
     for i in range(min(objects, len(ds))):
         lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
         dirs = layers.crop_rays(ds, i).expand(lay.shape[0], -1, -1, -1)
         _, z, nrm, valid = layers.targets(lay)
         true_terms.append(float(layers.consistency((None, z, nrm), valid, dirs)))
         wrong_terms.append(float(layers.consistency((None, z, torch.roll(nrm, 7, dims=-1)), valid, dirs)))
+        # The fast form (component planes, inner pixels) is the direct one's value.
+        worst = max(worst, abs(true_terms[-1] - float(layers.consistency_reference((None, z, nrm), valid, dirs))))
         # Mirrored as `layers.batch` mirrors: flipped, every NX and the rays' x negated.
         m = torch.flip(lay, dims=[-1]).clone()
         m[:, 2::4] *= -1
@@ -75,10 +77,11 @@ def check_consistency(root: str, objects: int) -> int:
         _, mz, mn, mv = layers.targets(m)
         mirrored_terms.append(float(layers.consistency((None, mz, mn), mv, md)))
     t, w, mt = (float(np.mean(v)) for v in (true_terms, wrong_terms, mirrored_terms))
-    print(f"consistency (1 − cos), {len(true_terms)} objects: true layers {t:.4f}, mirrored {mt:.4f}, normals shifted 7 pixels {w:.4f}")
+    print(f"consistency (1 − cos), {len(true_terms)} objects: true layers {t:.4f}, mirrored {mt:.4f}, normals shifted 7 pixels {w:.4f}; "
+          f"fast form against direct: {worst:.1e}")
     # Not zero on the true layers: a layer's neighbours can lie on another surface (a wall's
     # inner and outer sides where the count changes), and the pixel grid steps steep walls.
-    return int(not (t < 0.05 and abs(mt - t) < 1e-3 and w > 5 * t))
+    return int(not (t < 0.05 and abs(mt - t) < 1e-3 and w > 5 * t and worst < 1e-5))
 
 
 if __name__ == "__main__":

@@ -8,7 +8,8 @@ setting gave 0.9 and 4.0 steps/s ten minutes apart here).
 A setting is a comma-separated list: `tN` (torch threads), `cl` (channels-last model and
 inputs), `prior` (S1 with the balloon prior as input, `train.py --prior`; implies no texture
 branch, as the s1p run), `notex` (no texture branch), `layers` (the layered S1 of
-`train.py --stage s1l`, `layers.py`: its batch, network and loss). Each setting has its own model, Adam and
+`train.py --stage s1l`, `layers.py`: its batch, network and loss), `cons` (with `layers`: the
+depth–normal agreement term at weight 1, `train.py --consistency 1`). Each setting has its own model, Adam and
 sampler (same seeds); each round runs a block of `--block` steps of every setting, the order
 rotated every round. A step is what `train.py --stage s1` runs (sample a batch, forward, loss,
 backward, clip, Adam) at a constant learning rate (the schedule costs one scalar per step).
@@ -57,6 +58,7 @@ class Setting:
         self.cl = "cl" in parts
         self.prior = "prior" in parts
         self.layers = "layers" in parts
+        self.consistency = 1.0 if "cons" in parts else 0.0
         texture = not (self.prior or "notex" in parts)
         torch.manual_seed(seed)
         self.model = train.build("s1l" if self.layers else "s1", texture, self.prior)
@@ -77,7 +79,7 @@ class Setting:
         p = train.to_memory_format(b[3], cl) if self.prior else None  # layers.batch: None without prior
         pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
         if self.layers:
-            loss = layers_.loss(pred, n)[0]
+            loss = layers_.loss(pred, n, dirs=b[4], consistency_weight=self.consistency)[0]
         else:
             loss = train.normal_loss(pred[:, 0:3], n[:, 0:3], mask) + train.normal_loss(pred[:, 3:6], n[:, 3:6], mask)
         self.opt.zero_grad(set_to_none=True)

@@ -87,6 +87,16 @@ pub fn render_view_sampled(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: 
     render_window(shape, camera, &Window::full(camera), env, p, spp, threads, everywhere)
 }
 
+/// What a traced view computes besides its radiance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Outputs {
+    /// Every layer of [`ViewLayers`] (ground truth).
+    All,
+    /// `rgb` and `rays` only (a clip's frames): no two-bounce path, no normals, no TIR map,
+    /// which saves their shading and the background lookup they take.
+    Radiance,
+}
+
 /// [`render_view_sampled`] over a window of the frame (see [`Window`]).
 #[allow(clippy::too_many_arguments)]
 pub fn render_window(
@@ -98,6 +108,28 @@ pub fn render_window(
     spp: usize,
     threads: usize,
     everywhere: bool,
+) -> ViewLayers {
+    render_window_with(shape, camera, win, env, p, spp, threads, everywhere, Outputs::All)
+}
+
+/// The radiance of a whole frame (`rgb`, interleaved), silhouette pixels at `spp` samples:
+/// [`render_view`]'s `rgb` to the bit, without the other layers (`normals`, `twobounce` and
+/// `tir` are left empty).
+pub fn render_radiance(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize) -> ViewLayers {
+    render_window_with(shape, camera, &Window::full(camera), env, p, spp, threads, false, Outputs::Radiance)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_window_with(
+    shape: &dyn Shape,
+    camera: &Camera,
+    win: &Window,
+    env: &EnvMap,
+    p: &TraceParams,
+    spp: usize,
+    threads: usize,
+    everywhere: bool,
+    outputs: Outputs,
 ) -> ViewLayers {
     let (w, h) = (win.width, win.height);
     let spp = spp.max(1);
@@ -120,7 +152,10 @@ pub fn render_window(
         let handles: Vec<_> = (0..threads.min(h))
             .map(|t| {
                 s.spawn(move || {
-                    (t..h).step_by(threads).map(|j| (j, trace_row(shape, camera, win, env, p, spp, j, edge, &hits[j * w..(j + 1) * w]))).collect::<Vec<_>>()
+                    (t..h)
+                        .step_by(threads)
+                        .map(|j| (j, trace_row(shape, camera, win, env, p, spp, j, edge, &hits[j * w..(j + 1) * w], outputs)))
+                        .collect::<Vec<_>>()
                 })
             })
             .collect();
@@ -162,6 +197,7 @@ fn trace_row(
     j: usize,
     edge: &dyn Fn(usize, usize) -> bool,
     centre_hits: &[Option<Hit>],
+    outputs: Outputs,
 ) -> Vec<Pixel> {
     (0..win.width)
         .map(|i| {
@@ -172,7 +208,10 @@ fn trace_row(
             // The pixel-centre ray's two-bounce path first: its intersections (and the hit
             // map's) are the first two segments of the centre sample's full path too.
             let d = win.ray(cam, i as f32 + 0.5, j as f32 + 0.5);
-            let (tb, refracted) = two_bounce_known(shape, env, o, d, p, centre_hits[i]);
+            let (tb, refracted) = match outputs {
+                Outputs::All => two_bounce_known(shape, env, o, d, p, centre_hits[i]),
+                Outputs::Radiance => (None, None),
+            };
             for s in 0..spp {
                 // One sample sits at the pixel centre; a silhouette pixel's spread over it.
                 let (l, n) = if spp == 1 {
@@ -189,6 +228,9 @@ fn trace_row(
                 }
             }
             let coverage = hits as f32 / spp as f32;
+            if outputs == Outputs::Radiance {
+                return Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage, rgb, twobounce: [0.0; 3], tir: false, rays };
+            }
             let bg = env.lookup(p.level, d);
             match tb {
                 Some(tb) if coverage > 0.0 => {

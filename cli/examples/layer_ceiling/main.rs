@@ -180,6 +180,43 @@ impl<'a> Predicted<'a> {
         Ok(Predicted { nets, mesh, window, crop_mask, s1, features, photo_mask: mask })
     }
 
+    /// The paper's N1 and N2 of the predicted layers at the source view (the first hit's
+    /// normal, and the inward normal where the ray refracted there leaves: N2 traced through
+    /// the layers, issue 14 item 1) against the truth's, mean angles in degrees over the
+    /// photo's pixels where both exist; beside them S1's own N1 and N2 (pasted, as the clip
+    /// does), the two-bounce method's.
+    fn normal_errors(&self, photo: &ViewLayers, cam0: &Camera, env: &EnvMap) -> [f64; 4] {
+        let (w, h) = (cam0.width, cam0.height);
+        let s1 = tnvs::scene::paste(&self.window, &self.s1, &self.crop_mask, w, h, Some(&self.photo_mask));
+        let p = TraceParams {
+            ior: tnvs::render::DEFAULT_IOR,
+            max_depth: DATASET_DEPTH,
+            min_weight: DATASET_MIN_WEIGHT,
+            level: 0,
+            faint: tnvs::synth::trace::Faint::Drop,
+        };
+        let ang = |a: glam::Vec3, b: glam::Vec3| (a.dot(b).clamp(-1.0, 1.0) as f64).acos().to_degrees();
+        let (mut sums, mut n) = ([0.0f64; 4], 0usize);
+        for k in 0..w * h {
+            let (t1, t2) = (photo.normals.n1_at(k), photo.normals.n2_at(k));
+            if photo.normals.mask[k] < 0.5 || t1 == glam::Vec3::ZERO || t2 == glam::Vec3::ZERO {
+                continue;
+            }
+            let d = cam0.to_world(cam0.ray_cam(k % w, k / w));
+            let Some(tb) = tnvs::synth::trace::two_bounce(&self.mesh, env, cam0.eye, d, &p) else { continue };
+            let (p1, p2) = (s1.n1_at(k), s1.n2_at(k));
+            if p1 == glam::Vec3::ZERO || p2 == glam::Vec3::ZERO {
+                continue;
+            }
+            let e = [ang(cam0.to_camera(tb.n1), t1), ang(cam0.to_camera(tb.n2), t2), ang(p1.normalize(), t1), ang(p2.normalize(), t2)];
+            for (s, e) in sums.iter_mut().zip(e) {
+                *s += e;
+            }
+            n += 1;
+        }
+        sums.map(|s| s / n.max(1) as f64)
+    }
+
     /// Today's `--bounces 2` frame at `cam` (orbit angle `theta`) in `env`.
     fn two_bounce(&self, cam: &Camera, theta: f32, env: &EnvMap, exposure: f32) -> Result<Vec<f32>> {
         let (w, h) = (cam.width, cam.height);
@@ -321,6 +358,10 @@ fn main() -> Result<()> {
         let src_inner = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&inner));
         let bg0 = background(&cam0, &ob.env, ob.exposure);
         let mut src_row = vec![("source", src_db), ("source inside", src_inner)];
+        if let Some(p) = &predicted {
+            let [l1, l2, s1, s2] = p.normal_errors(&photo, &cam0, &ob.env);
+            src_row.extend([("layers N1", l1), ("layers N2", l2), ("S1 N1", s1), ("S1 N2", s2)]);
+        }
         let k_max = (0..lw * lh).map(|p| layers.count(p)).max().unwrap_or(0);
         // The balloon prior of the photo's mask, and its normals' error against the truth's
         // first and last layers at the source view (degrees, over the object).
@@ -488,6 +529,15 @@ fn main() -> Result<()> {
         mean_of("prior last"),
         vals.join(" | ")
     );
+    if o.predicted.is_some() {
+        println!("\n| family | layers N1 ° | layers N2 (traced) ° | S1 N1 ° | S1 N2 ° |");
+        println!("|---|---|---|---|---|");
+        for f in &families {
+            let Some(sf) = source.get(f) else { continue };
+            println!("| {f} | {:.2} | {:.2} | {:.2} | {:.2} |", sf.mean("layers N1"), sf.mean("layers N2"), sf.mean("S1 N1"), sf.mean("S1 N2"));
+        }
+        println!("| all | {:.2} | {:.2} | {:.2} | {:.2} |", mean_of("layers N1"), mean_of("layers N2"), mean_of("S1 N1"), mean_of("S1 N2"));
+    }
     println!("\n| θ | {} |", cols.join(" | "));
     println!("|---|{}", "---|".repeat(cols.len()));
     for (theta, s) in &by_angle {
