@@ -5,7 +5,7 @@
 mod common;
 
 use common::{run, s, scene, tnvs};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 fn gif_frames(path: &Path) -> (usize, u16, u16) {
     let mut opts = gif::DecodeOptions::new();
@@ -285,6 +285,26 @@ fn an_interrupted_run_leaves_nothing_and_clobbers_nothing() {
     }
 }
 
+/// The clip's frames at 0° and 6° with `--bounces mode`, as linear EXRs read back.
+fn views_0_and_6(dir: &Path, photo: &Path, mask: &Path, mode: &str) -> Vec<tnvs::decode::LinearImage> {
+    let d = dir.join(format!("b{mode}"));
+    std::fs::create_dir(&d).unwrap();
+    let pattern = d.join("%03d.exr");
+    let (ok, _, err) = run(&[s(photo), "--mask", s(mask), "-o", s(&pattern), "--angles", "0:6:6", "--bounces", mode]);
+    assert!(ok, "--bounces {mode}: {err}");
+    (0..2).map(|k| tnvs::decode::decode_linear(&d.join(format!("{k:03}.exr"))).unwrap()).collect()
+}
+
+/// A models folder under `dir` with S1 and S2 only (no appearance network, no layered S1).
+fn models_without_optional_graphs(dir: &Path) -> PathBuf {
+    let models = dir.join("models");
+    std::fs::create_dir(&models).unwrap();
+    for f in tnvs::infer::FILES {
+        std::fs::copy(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("models/int8w").join(f), models.join(f)).unwrap();
+    }
+    models
+}
+
 /// `--bounces all` (issue "beyond two bounces"): at the photo's own view the frame is the photo
 /// on the object and the environment around it (exact by construction, no network runs); at
 /// another view nothing changes outside the crop window, where both modes show the environment;
@@ -293,14 +313,7 @@ fn an_interrupted_run_leaves_nothing_and_clobbers_nothing() {
 fn bounces_all_is_the_photo_at_its_view_and_needs_the_appearance_network() {
     let dir = tempfile::tempdir().unwrap();
     let (photo, mask, _) = scene(dir.path());
-    let frames = |mode: &str| {
-        let d = dir.path().join(format!("b{mode}"));
-        std::fs::create_dir(&d).unwrap();
-        let pattern = d.join("%03d.exr");
-        let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&pattern), "--angles", "0:6:6", "--bounces", mode]);
-        assert!(ok, "--bounces {mode}: {err}");
-        (0..2).map(|k| tnvs::decode::decode_linear(&d.join(format!("{k:03}.exr"))).unwrap()).collect::<Vec<_>>()
-    };
+    let frames = |mode: &str| views_0_and_6(dir.path(), &photo, &mask, mode);
     let (all, two) = (frames("all"), frames("2"));
     let p = tnvs::decode::decode_linear(&photo).unwrap();
     let m = tnvs::decode::decode_linear(&mask).unwrap();
@@ -331,11 +344,7 @@ fn bounces_all_is_the_photo_at_its_view_and_needs_the_appearance_network() {
 
     let out = dir.path().join("sweep.gif");
     fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "all", "--ior", "1.3,1.5"], &["--bounces all", "--bounces 2"], &out);
-    let models = dir.path().join("models");
-    std::fs::create_dir(&models).unwrap();
-    for f in tnvs::infer::FILES {
-        std::fs::copy(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("models/int8w").join(f), models.join(f)).unwrap();
-    }
+    let models = models_without_optional_graphs(dir.path());
     let out = dir.path().join("noapp.gif");
     fails(
         &[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "all", "--models", s(&models), "--angles", "3"],
@@ -354,14 +363,7 @@ fn bounces_all_is_the_photo_at_its_view_and_needs_the_appearance_network() {
 fn bounces_layers_traces_the_predicted_layers() {
     let dir = tempfile::tempdir().unwrap();
     let (photo, mask, _) = scene(dir.path());
-    let frames = |mode: &str| {
-        let d = dir.path().join(format!("b{mode}"));
-        std::fs::create_dir(&d).unwrap();
-        let pattern = d.join("%03d.exr");
-        let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&pattern), "--angles", "0:6:6", "--bounces", mode]);
-        assert!(ok, "--bounces {mode}: {err}");
-        (0..2).map(|k| tnvs::decode::decode_linear(&d.join(format!("{k:03}.exr"))).unwrap()).collect::<Vec<_>>()
-    };
+    let frames = |mode: &str| views_0_and_6(dir.path(), &photo, &mask, mode);
     let (layers, two) = (frames("layers"), frames("2"));
     let m = tnvs::decode::decode_linear(&mask).unwrap();
     let (w, h) = (m.width, m.height);
@@ -394,11 +396,7 @@ fn bounces_layers_traces_the_predicted_layers() {
     tnvs::exrio::write(&env, 4, 2, &[("R", &[1.0; 8]), ("G", &[0.5; 8]), ("B", &[0.25; 8])]).unwrap();
     let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "layers", "--env", s(&env), "--env", s(&env), "--spp", "1"]);
     assert!(ok && out.exists(), "a relighting sequence with --bounces layers: {err}");
-    let models = dir.path().join("models");
-    std::fs::create_dir(&models).unwrap();
-    for f in tnvs::infer::FILES {
-        std::fs::copy(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("models/int8w").join(f), models.join(f)).unwrap();
-    }
+    let models = models_without_optional_graphs(dir.path());
     let out = dir.path().join("nolayers.gif");
     fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--bounces", "layers", "--models", s(&models), "--angles", "3"], &["s1l.onnx", "--bounces 2"], &out);
 }
