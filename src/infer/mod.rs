@@ -254,9 +254,8 @@ impl Networks {
         self.s1_layers_with_prior(image, mask, &crate::layers::prior::prior_n1n2(mask, SIZE, SIZE))
     }
 
-    /// [`Networks::s1_layers`] with the prior given (the graph's raw interface: tests feed
-    /// training's own prior to compare with PyTorch).
-    pub fn s1_layers_with_prior(&self, image: &[f32], mask: &[f32], prior: &[f32]) -> Result<LayerPrediction> {
+    /// [`Networks::s1_layers`] with the prior given (the graph's raw interface).
+    fn s1_layers_with_prior(&self, image: &[f32], mask: &[f32], prior: &[f32]) -> Result<LayerPrediction> {
         let plan = self.s1l.plan()?;
         let spec = &S1_LAYERS;
         let out = run(plan, spec, &[tensor(spec, &IMAGE, image)?, tensor(spec, &MASK, mask)?, tensor(spec, &PRIOR, prior)?])?;
