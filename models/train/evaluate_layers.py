@@ -18,7 +18,11 @@ against the normal of the surface its depths describe (the points depth × pixel
 neighbours have the layer too), for the prediction and, as the floor the pixel grid allows,
 for the true layers.
 
-    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N]
+`--mirror` averages each prediction with the network's on the mirrored photo, mirrored back
+(existence logits and depths averaged, normals' x negated and the two normals' mean made unit):
+a test-time ensemble of the mirroring the training already augments with.
+
+    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N] [--mirror]
 """
 
 import argparse
@@ -47,12 +51,29 @@ def depth_normal_angle(depth, normals, present, dirs):
     return float(ang[inner].mean()) if inner.any() else float("nan")
 
 
+def predict(net, img, mask, use_prior, mirror):
+    """The network's layers of `img`/`mask` and the balloon prior it was fed; with `mirror`,
+    averaged with its layers of the mirrored photo, mirrored back."""
+    p = prior_.prior_batch(mask)
+    pred = net(img, mask, p if use_prior else None)
+    if not mirror:
+        return pred, p
+    fi, fm = torch.flip(img, dims=[-1]), torch.flip(mask, dims=[-1])
+    q = net(fi, fm, prior_.prior_batch(fm) if use_prior else None)
+    exist = 0.5 * (pred[0] + torch.flip(q[0], dims=[-1]))
+    depth = 0.5 * (pred[1] + torch.flip(q[1], dims=[-1]))
+    nq = torch.flip(q[2], dims=[-1]).clone()
+    nq[:, :, 0] = -nq[:, :, 0]
+    return (exist, depth, layers.unit3(pred[2] + nq)), p
+
+
 @torch.no_grad()
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
     ap.add_argument("--ckpt", default=os.path.join(REPO, "models", "checkpoints", "s1l.pt"))
     ap.add_argument("--limit", type=int, default=0, help="first N test objects only")
+    ap.add_argument("--mirror", action="store_true", help="average with the prediction on the mirrored photo")
     a = ap.parse_args()
     ck = torch.load(a.ckpt, map_location="cpu", weights_only=False)
     use_prior = bool(ck.get("args", {}).get("prior", False))
@@ -67,8 +88,7 @@ def main():
         lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
         crops = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index], dtype=np.float32))
         img, mask = crops[:, 0:3], crops[:, 9:10]
-        p = prior_.prior_batch(mask)
-        pred = net(img, mask, p if use_prior else None)
+        pred, p = predict(net, img, mask, use_prior, a.mirror)
         e1, ez, right = layers.metrics(pred, lay, mask)
         # The balloon: its front normal for the first layer, two layers inside the silhouette.
         count, _, nrm, _ = layers.targets(lay)
@@ -95,7 +115,8 @@ def main():
         sums[fam] += row
         sums["all"] += row
         print(f"[{i + 1}/{n}] {ds.objects[i]['shape']}: L1 normal {e1:.2f}° depth {ez:.4f} count right {right:.1f} %", flush=True)
-    print(f"\n{a.ckpt} (step {ck.get('step')}, {ck.get('elapsed', 0) / 60:.1f} min), test split, {len(ds.layer_views)} views per object")
+    print(f"\n{a.ckpt} (step {ck.get('step')}, {ck.get('elapsed', 0) / 60:.1f} min), test split, {len(ds.layer_views)} views per object"
+          + (", mirrored and averaged" if a.mirror else ""))
     print("| family | objects | L1 normal ° | depth error | count right % | N2, straight ° | L1 normal vs its depths ° | balloon L1 normal ° | balloon count right % | N2, straight, true layers ° | true L1 normal vs its depths ° |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for fam in sorted(k for k in sums if k != "all") + ["all"]:

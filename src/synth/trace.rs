@@ -84,8 +84,12 @@ fn trace(
     known: Known,
 ) {
     *rays += 1;
-    let hit = match known.first.unwrap_or_else(|| shape.intersect(o, d, EPS)) {
-        Some(hit) if depth < p.max_depth => hit,
+    // At the depth limit the ray reads the environment whether it hits or not, so it is not
+    // intersected (a bottle's paths reach the clip's limit of 4 after its four walls: that
+    // intersection was a sixth of the clip's rays).
+    let hit = if depth >= p.max_depth { None } else { known.first.unwrap_or_else(|| shape.intersect(o, d, EPS)) };
+    let hit = match hit {
+        Some(hit) => hit,
         // Escaped (from inside only through numerical error on a closed surface), or cut at
         // the depth limit: the weight still carried — mostly light trapped by total internal
         // reflection in thin walls, which in a real object leaves somewhere after many more

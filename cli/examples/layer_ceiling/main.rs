@@ -13,7 +13,7 @@
 //!
 //!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
-//!         [--layer-scale 1] [--tracer mesh|ldi] [--layer-trace W:D:F:SPP:AA ...]
+//!         [--layer-scale 1] [--tracer mesh|ldi] [--layer-trace W:D:F:SPP:AA ...] [--source-only]
 //!
 //! "unseen %" is the share of each view's object pixels whose first surface the source layers
 //! do not hold (disocclusion; see `unseen_percent`): the tracer lets such a ray pass through
@@ -324,13 +324,15 @@ fn main() -> Result<()> {
         let layers = tnvs::synth::peel::peel(&ob.shape, &cam_l, &vec![1.0; lw * lh]);
         let tb = std::time::Instant::now();
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
-        let ldi = tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?;
+        let ldi = if o.ldi { Some(tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?) } else { None };
         let truth_in_crop = o.truth_in_crop.then_some(&ob.shape as &dyn Shape);
         let predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop)).transpose()?;
         let layered: &dyn Shape = match &predicted {
             Some(p) => &p.mesh,
-            None if o.ldi => &ldi,
-            None => &mesh,
+            None => match &ldi {
+                Some(ldi) => ldi,
+                None => &mesh,
+            },
         };
         build_s += if o.ldi { 0.0 } else { tb.elapsed().as_secs_f64() };
         let again: Vec<ViewLayers> = o.layer_traces.iter().map(|t| trace(layered, &cam0, &ob.env, t, ob.exposure)).collect();
@@ -386,7 +388,8 @@ fn main() -> Result<()> {
         };
         source.entry(ob.family.clone()).or_default().add(&src_row);
         let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB (inside {src_inner:5.1}) |", ob.name, stats.triangles);
-        for &theta in &ANGLES {
+        let angles: &[f32] = if o.source_only { &[] } else { &ANGLES };
+        for &theta in angles {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
             let truth = trace(&ob.shape, &cam, &ob.env, &truth_tracing, ob.exposure);
             let re_truth = trace(&ob.shape, &cam, &ob.relight, &truth_tracing, ob.exposure);
@@ -471,6 +474,7 @@ fn main() -> Result<()> {
     .into_iter()
     .filter(|c| o.prior || *c != "prior")
     .filter(|c| o.predicted.is_some() || !c.contains("bounces 2"))
+    .filter(|_| !o.source_only)
     .collect();
     println!(
         "\nmasked PSNR (dB) and masked SSIM against full paths, |θ| ≥ 3°, {} objects, {}×{} at {} spp everywhere, {:.0} s",
@@ -497,13 +501,15 @@ fn main() -> Result<()> {
     println!("| family | n | source view | source, inside | prior N1 error ° | prior last-layer error ° | {} |", cols.join(" | "));
     println!("|---|---|---|---|---|---|{}", "---|".repeat(cols.len()));
     let mut all = Sums::default();
+    let no_views = Sums::default();
     for f in &families {
-        let Some(s) = by_family.get(f) else { continue };
+        let Some(sf) = source.get(f) else { continue };
+        // Empty (NaN cells) with --source-only.
+        let s = by_family.get(f).unwrap_or(&no_views);
         let vals: Vec<String> = cols.iter().map(|c| cell(c, s.mean(c))).collect();
-        let sf = &source[f];
         println!(
             "| {f} | {} | {:.2} | {:.2} | {:.1} | {:.1} | {} |",
-            s.n / ANGLES.len(),
+            sf.n,
             sf.mean("source"),
             sf.mean("source inside"),
             sf.mean("prior first"),
@@ -522,13 +528,7 @@ fn main() -> Result<()> {
     let src_all: f64 = source.values().map(|s| s.values["source"]).sum::<f64>() / src_n;
     let src_inside: f64 = source.values().map(|s| s.values["source inside"]).sum::<f64>() / src_n;
     let mean_of = |k: &str| source.values().map(|s| s.values.get(k).copied().unwrap_or(f64::NAN)).sum::<f64>() / src_n;
-    println!(
-        "| all | {} | {src_all:.2} | {src_inside:.2} | {:.1} | {:.1} | {} |",
-        all.n / ANGLES.len(),
-        mean_of("prior first"),
-        mean_of("prior last"),
-        vals.join(" | ")
-    );
+    println!("| all | {} | {src_all:.2} | {src_inside:.2} | {:.1} | {:.1} | {} |", src_n, mean_of("prior first"), mean_of("prior last"), vals.join(" | "));
     if o.predicted.is_some() {
         println!("\n| family | layers N1 ° | layers N2 (traced) ° | S1 N1 ° | S1 N2 ° |");
         println!("|---|---|---|---|---|");
@@ -537,6 +537,9 @@ fn main() -> Result<()> {
             println!("| {f} | {:.2} | {:.2} | {:.2} | {:.2} |", sf.mean("layers N1"), sf.mean("layers N2"), sf.mean("S1 N1"), sf.mean("S1 N2"));
         }
         println!("| all | {:.2} | {:.2} | {:.2} | {:.2} |", mean_of("layers N1"), mean_of("layers N2"), mean_of("S1 N1"), mean_of("S1 N2"));
+    }
+    if o.source_only {
+        return Ok(());
     }
     println!("\n| θ | {} |", cols.join(" | "));
     println!("|---|{}", "---|".repeat(cols.len()));

@@ -31,6 +31,9 @@ pub struct Opts {
     /// of the layered S1's (the same stack, mesher and tracer: the ceiling at the crop's
     /// resolution, and a check of the plumbing).
     pub truth_in_crop: bool,
+    /// Measure the source view (0°) only: the other views and the relit ones are skipped
+    /// (issue 13's source-view bar at a layer scale where the whole table would take hours).
+    pub source_only: bool,
 }
 
 /// How one set of rays is traced: branch threshold, depth, faint branches, samples per pixel
@@ -87,6 +90,7 @@ pub fn opts() -> Result<Opts> {
         layer_traces: Vec::new(),
         predicted: None,
         truth_in_crop: false,
+        source_only: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -103,6 +107,7 @@ pub fn opts() -> Result<Opts> {
             "--prior" => o.prior = true,
             "--predicted" => o.predicted = Some(None),
             "--truth-in-crop" => o.truth_in_crop = true,
+            "--source-only" => o.source_only = true,
             "--models" => o.predicted = Some(Some(v()?.into())),
             "--layer-trace" => o.layer_traces.push(Tracing::parse(&v()?)?),
             "--tracer" => {
