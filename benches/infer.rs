@@ -36,7 +36,7 @@ fn networks(c: &mut Criterion) {
         // Calls of 10–100 ms: few samples, one call each.
         g.sample_size(20).sampling_mode(SamplingMode::Flat).warm_up_time(Duration::from_secs(2)).measurement_time(Duration::from_secs(6));
         for threads in [1, 2] {
-            let Some(nets) = load(variant, &Options { threads }) else { break };
+            let Some(nets) = load(variant, &Options { threads, ..Options::default() }) else { break };
             g.bench_function(format!("s1/threads={threads}"), |b| b.iter(|| nets.s1(&input.image, &input.mask).unwrap()));
             g.bench_function(format!("s2_encode/threads={threads}"), |b| b.iter(|| nets.s2_encode(&input.normals, &input.mask).unwrap()));
             let features = nets.s2_encode(&input.normals, &input.mask).unwrap();

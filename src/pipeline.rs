@@ -198,14 +198,16 @@ fn appearance_stage(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipC
     Ok(times)
 }
 
-/// The "s2" stage of a [`Bounces::Layers`] clip: the layered S1 once, its layers made a valid
-/// stack (`src/layers/predicted.rs`) and meshed in the crop's window of the source view; every
-/// frame gets the one mesh.
+/// The "s2" stage of a [`Bounces::Layers`] clip: the layered S1 once per clip (run on the photo
+/// and on its mirror, averaged), its layers made a valid stack (`src/layers/predicted.rs`) and
+/// meshed in the crop's window of the source view; every frame gets the one mesh.
 fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &Crop, tx: Sender<CropFrame>) -> Result<S2Times> {
     let mut times = S2Times::default();
     let t = Instant::now();
     fault::check(Stage::S1, 0)?;
-    let pred = nets.s1_layers(crop.image, crop.mask).context("layered S1")?;
+    // The network and its mirrored run averaged: better layers on every measure for one more
+    // run (`models/README.md`, "Mirrored and averaged").
+    let pred = nets.s1_layers_mirror_mean(crop.image, crop.mask).context("layered S1")?;
     let (layers, _) = crate::layers::predicted::to_layers(&pred, crop.mask, SIZE)?;
     let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
     let (shape, _) = mesh_crop_layers(&layers, &source, &geo.window).context("meshing the predicted layers")?;

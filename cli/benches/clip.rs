@@ -43,7 +43,7 @@ fn job(out: &Path, extra: &[&str]) -> ClipJob {
 }
 
 fn variant(name: &str) -> Option<Networks> {
-    let options = Options { threads: 1 }; // the command line's default --infer-threads
+    let options = Options { threads: 1, ..Options::default() }; // the command line's default --infer-threads
     if name == "embedded" {
         return Some(Networks::embedded_with(&options).expect("the embedded networks load"));
     }

@@ -8,9 +8,10 @@ use std::process::ExitCode;
 use tnvs_cli::flags::{Cli, Command, ShadeConfig};
 
 /// The networks, from `models` or embedded, with `threads` for tract's matrix products (1 by
-/// default: in a clip S2 runs beside the renderer, which takes the cores).
-fn networks(models: Option<&std::path::Path>, threads: usize) -> anyhow::Result<tnvs::infer::Networks> {
-    let options = tnvs::infer::Options { threads: threads.max(1) };
+/// default: in a clip S2 runs beside the renderer, which takes the cores); S1 and S2 loaded at
+/// once when `two_bounce` (the job runs them), else only if something asks for them.
+fn networks(models: Option<&std::path::Path>, threads: usize, two_bounce: bool) -> anyhow::Result<tnvs::infer::Networks> {
+    let options = tnvs::infer::Options { threads: threads.max(1), two_bounce };
     match models {
         Some(dir) => tnvs::infer::Networks::from_dir_with(dir, &options),
         None => tnvs::infer::Networks::embedded_with(&options),
@@ -20,7 +21,8 @@ fn networks(models: Option<&std::path::Path>, threads: usize) -> anyhow::Result<
 fn clip(args: &tnvs_cli::flags::ClipArgs) -> anyhow::Result<()> {
     let job = tnvs_cli::clip::ClipJob::try_from(args)?;
     let t = std::time::Instant::now();
-    let nets = networks(args.models.as_deref(), args.infer_threads)?;
+    // `--bounces all` and `--bounces layers` run neither S1 nor S2: not parsed.
+    let nets = networks(args.models.as_deref(), args.infer_threads, job.bounces == tnvs::pipeline::Bounces::Two)?;
     let networks_s = t.elapsed().as_secs_f64();
     let summary = tnvs_cli::clip::Summary { networks_s, ..tnvs_cli::clip::run(&job, &nets, &tnvs_cli::progress::reporter(job.frames.len(), job.quiet))? };
     if job.json {
@@ -59,9 +61,11 @@ fn main() -> ExitCode {
             Ok(())
         }),
         Some(Command::Normals(args)) => {
-            tnvs_cli::clip::NormalsJob::try_from(args).and_then(|job| tnvs_cli::clip::write_normals(&job, &networks(args.models.as_deref(), 1)?))
+            tnvs_cli::clip::NormalsJob::try_from(args).and_then(|job| tnvs_cli::clip::write_normals(&job, &networks(args.models.as_deref(), 1, true)?))
         }
-        Some(Command::Batch(args)) => tnvs_cli::batch::BatchJob::load(args).and_then(|job| tnvs_cli::batch::run(&job, &networks(args.models.as_deref(), 1)?)),
+        Some(Command::Batch(args)) => {
+            tnvs_cli::batch::BatchJob::load(args).and_then(|job| tnvs_cli::batch::run(&job, &networks(args.models.as_deref(), 1, true)?))
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -12,8 +12,9 @@
 //! one folder of the three graphs (`f32/`, `int8w/`, `int8/`, see `models/train/export.py`,
 //! whose docstring is the I/O contract; [`Networks::from_dir`] checks every graph against it).
 //!
-//! Each graph is parsed, checked, optimized and planned once ([`Networks::from_bytes`]); a call
-//! then only builds input tensors and runs the plan. [`Networks`] is `Send + Sync`, so pipeline
+//! Each graph is parsed, checked, optimized and planned once: S1 and the S2 halves when the
+//! networks are loaded ([`Networks::from_bytes`]; or on first use, [`Options::two_bounce`]),
+//! the optional graphs on first use; a call then only builds input tensors and runs the plan. [`Networks`] is `Send + Sync`, so pipeline
 //! stages on different threads can share one (each call makes its own tract state).
 //!
 //! Threads: tract runs a plan on the calling thread unless the plan is given a thread pool;
@@ -49,6 +50,10 @@ pub use layered::{LayerPrediction, K as LAYERS};
 use layered::{DEPTH, EXIST, NORMAL, PRIOR, S1_LAYERS};
 use lazy::LazyGraph;
 
+/// What S1 and the S2 halves are needed by (for [`LazyGraph`]'s error; their bytes are never
+/// absent).
+const TWO_BOUNCE: &str = "the two-bounce model (`--bounces 2`) runs it";
+
 /// Side of the square crop every network takes and returns (`nets.SIZE`).
 pub const SIZE: usize = 128;
 
@@ -80,21 +85,26 @@ pub struct Options {
     /// Threads for tract's matrix products, shared by the three plans; 1 runs on the caller's
     /// thread.
     pub threads: usize,
+    /// Load S1 and the two S2 halves at once (the default: a two-bounce clip needs all three,
+    /// and a broken graph is then reported before any work). `false` leaves each to its first
+    /// use, for the scene models that run none of them (`--bounces all`, `--bounces layers`):
+    /// their clips then parse only their own graph.
+    pub two_bounce: bool,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { threads: 1 }
+        Options { threads: 1, two_bounce: true }
     }
 }
 
-/// S1, the S2 encoder and the S2 decoder, optimized and runnable; and the appearance network
-/// and the layered S1, each loaded when first used.
+/// S1, the S2 encoder and the S2 decoder (loaded at once unless [`Options::two_bounce`] is
+/// off); and the appearance network and the layered S1, each loaded when first used.
 #[derive(Debug, Clone)]
 pub struct Networks {
-    s1: Plan,
-    enc: Plan,
-    dec: Plan,
+    s1: Arc<LazyGraph>,
+    enc: Arc<LazyGraph>,
+    dec: Arc<LazyGraph>,
     app: Arc<LazyGraph>,
     s1l: Arc<LazyGraph>,
     executor: Option<multithread::Executor>,
@@ -116,14 +126,27 @@ impl Networks {
 
     /// Loads the three graphs from their bytes with the given options.
     pub fn from_bytes_with(s1: &[u8], enc: &[u8], dec: &[u8], options: &Options) -> Result<Networks> {
+        Self::from_cows([s1, enc, dec].map(|b| Cow::Owned(b.to_vec())), "these networks", options)
+    }
+
+    /// The three graphs' bytes as lazy graphs (`origin` names them in errors), loaded now
+    /// with [`Options::two_bounce`].
+    fn from_cows(bytes: [Cow<'static, [u8]>; 3], origin: &str, options: &Options) -> Result<Networks> {
         ensure!(options.threads >= 1, "threads: must be at least 1, got 0");
         // One pool for the three plans, so stages that run S1 and S2 at the same time share its
         // threads instead of each bringing its own and oversubscribing two cores.
         let executor = executor(options.threads)?;
-        let load = |spec: &GraphSpec, bytes: &[u8]| graphs::load(spec, bytes, executor.as_ref());
+        let [s1, enc, dec] = bytes;
+        let graph = |spec: &'static GraphSpec, bytes| Arc::new(LazyGraph::new(spec, TWO_BOUNCE, Some(bytes), origin.to_owned(), executor.clone()));
         let app = Arc::new(LazyGraph::new(&APPEARANCE, appearance::NEEDED_BY, None, "these networks".into(), None));
         let s1l = Arc::new(LazyGraph::new(&S1_LAYERS, layered::NEEDED_BY, None, "these networks".into(), None));
-        Ok(Networks { s1: load(&S1, s1)?, enc: load(&ENCODER, enc)?, dec: load(&DECODER, dec)?, app, s1l, executor })
+        let nets = Networks { s1: graph(&S1, s1), enc: graph(&ENCODER, enc), dec: graph(&DECODER, dec), app, s1l, executor };
+        if options.two_bounce {
+            for g in [&nets.s1, &nets.enc, &nets.dec] {
+                g.plan()?;
+            }
+        }
+        Ok(nets)
     }
 
     /// These networks with the appearance graph's bytes (parsed when first used; `origin`
@@ -165,9 +188,8 @@ impl Networks {
                 .with_context(|| format!("reading {}: a model folder holds {} (or {})", path.display(), FILES.join(", "), NNEF_FILES.join(", ")))
         };
         let [s1, enc, dec] = if nnef { NNEF_FILES } else { FILES }.map(read);
-        let (s1, enc, dec) = (s1?, enc?, dec?);
-        let mut nets = Self::from_bytes_with(&s1, &enc, &dec, options).with_context(|| format!("loading the networks in {}", dir.display()))?;
         let origin = format!("the networks in {}", dir.display());
+        let mut nets = Self::from_cows([Cow::Owned(s1?), Cow::Owned(enc?), Cow::Owned(dec?)], &origin, options)?;
         // The optional graphs: read if the folder has them, else an error naming the folder
         // when a clip asks for one.
         for (spec, needed_by) in [(&APPEARANCE, appearance::NEEDED_BY), (&S1_LAYERS, layered::NEEDED_BY)] {
@@ -197,7 +219,7 @@ impl Networks {
             "this build of tnvs has no embedded networks: point it to a model folder (s1.nnef.tar, \
              s2_encoder.nnef.tar, s2_decoder.nnef.tar, or their ONNX files)",
         )?;
-        let nets = Self::from_bytes_with(s1, enc, dec, options).context("loading the embedded networks")?;
+        let nets = Self::from_cows([s1, enc, dec].map(Cow::Borrowed), "the embedded networks", options)?;
         Ok(nets
             .with_appearance(Cow::Borrowed(embedded::appearance()), "the embedded networks")
             .with_layers(Cow::Borrowed(embedded::layers()), "the embedded networks"))
@@ -205,13 +227,13 @@ impl Networks {
 
     /// S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → `N1`, `N2` (`6·S·S`).
     pub fn s1(&self, image: &[f32], mask: &[f32]) -> Result<Vec<f32>> {
-        let out = run(&self.s1, &S1, &[tensor(&S1, &IMAGE, image)?, tensor(&S1, &MASK, mask)?])?;
+        let out = run(self.s1.plan()?, &S1, &[tensor(&S1, &IMAGE, image)?, tensor(&S1, &MASK, mask)?])?;
         to_vec(&S1, &NORMALS, &out[0])
     }
 
     /// The view-independent half of S2: source normals (`6·S·S`) and mask (`S·S`) → features.
     pub fn s2_encode(&self, normals: &[f32], mask: &[f32]) -> Result<S2Features> {
-        let out = run(&self.enc, &ENCODER, &[tensor(&ENCODER, &NORMALS, normals)?, tensor(&ENCODER, &MASK, mask)?])?;
+        let out = run(self.enc.plan()?, &ENCODER, &[tensor(&ENCODER, &NORMALS, normals)?, tensor(&ENCODER, &MASK, mask)?])?;
         let skips: [TValue; 5] = out
             .into_iter()
             .collect::<Vec<_>>()
@@ -226,7 +248,7 @@ impl Networks {
         check_angle(&DECODER, dtheta_deg)?;
         let mut inputs: Vec<TValue> = features.skips.to_vec();
         inputs.push(tensor(&DECODER, &DTHETA, &[dtheta_deg])?);
-        let out = run(&self.dec, &DECODER, &inputs)?;
+        let out = run(self.dec.plan()?, &DECODER, &inputs)?;
         Ok((to_vec(&DECODER, &NORMALS, &out[0])?, to_vec(&DECODER, &MASK, &out[1])?))
     }
 }
@@ -252,6 +274,17 @@ impl Networks {
     pub fn s1_layers(&self, image: &[f32], mask: &[f32]) -> Result<LayerPrediction> {
         ensure!(mask.len() == MASK.len(), "{} input `mask`: expected {} values, got {}", S1_LAYERS.file, MASK.len(), mask.len());
         self.s1_layers_with_prior(image, mask, &crate::layers::prior::prior_n1n2(mask, SIZE, SIZE))
+    }
+
+    /// [`Networks::s1_layers`] averaged with the layers of the mirrored crop, mirrored back
+    /// ([`LayerPrediction::mean`]): the network run twice, a test-time ensemble of the
+    /// mirroring it was trained with (`models/README.md`: 0.3° better first-layer normals on
+    /// the test split). What `--bounces layers` runs.
+    pub fn s1_layers_mirror_mean(&self, image: &[f32], mask: &[f32]) -> Result<LayerPrediction> {
+        use crate::layers::predicted::mirror_planes;
+        let direct = self.s1_layers(image, mask)?;
+        let mirrored = self.s1_layers(&mirror_planes(image, SIZE), &mirror_planes(mask, SIZE))?;
+        Ok(direct.mean(&mirrored.mirrored(SIZE)))
     }
 
     /// [`Networks::s1_layers`] with the prior given (the graph's raw interface).

@@ -32,6 +32,38 @@ pub struct LayerPrediction {
     pub normal: Vec<f32>,
 }
 
+impl LayerPrediction {
+    /// The prediction seen in a mirror (left and right swapped, `size`² planes): the layers
+    /// of the mirrored photo, as the network's prediction on the mirrored photo would be if it
+    /// were exactly symmetric. Normals' x components change sign.
+    pub fn mirrored(&self, size: usize) -> LayerPrediction {
+        let mut normal = mirror_planes(&self.normal, size);
+        for x in normal.chunks_exact_mut(size * size).step_by(3) {
+            x.iter_mut().for_each(|v| *v = -*v);
+        }
+        LayerPrediction { exist: mirror_planes(&self.exist, size), depth: mirror_planes(&self.depth, size), normal }
+    }
+
+    /// The mean of two predictions of the same crop (the network's, and its mirrored one's
+    /// [`Self::mirrored`] back: a test-time ensemble of the mirroring training augments with):
+    /// logits and depths averaged, each layer's two normals summed (made unit by
+    /// [`to_layers`]; opposite ones sum to zero, which it repairs as it repairs a zero normal).
+    /// Depths stay increasing: the mean of two increasing sequences is one.
+    pub fn mean(&self, other: &LayerPrediction) -> LayerPrediction {
+        let avg = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| 0.5 * (x + y)).collect();
+        LayerPrediction { exist: avg(&self.exist, &other.exist), depth: avg(&self.depth, &other.depth), normal: avg(&self.normal, &other.normal) }
+    }
+}
+
+/// Planes of `size`² values (row-major), each mirrored left to right.
+pub fn mirror_planes(planes: &[f32], size: usize) -> Vec<f32> {
+    let mut out = planes.to_vec();
+    for row in out.chunks_exact_mut(size) {
+        row.reverse();
+    }
+    out
+}
+
 /// The least distance between successive layers along a ray, world units.
 pub const MIN_GAP: f32 = 1e-4;
 
@@ -99,6 +131,25 @@ mod tests {
             }
         }
         LayerPrediction { exist: exist.concat(), depth: depth.concat(), normal }
+    }
+
+    #[test]
+    fn a_mirrored_prediction_swaps_left_and_right_and_negates_x() {
+        // 2×2 planes, K = 1: pixel (x, y) at y·2 + x.
+        let pred = LayerPrediction {
+            exist: vec![1.0, 2.0, 3.0, 4.0],
+            depth: vec![2.1, 2.2, 2.3, 2.4],
+            normal: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2],
+        };
+        let m = pred.mirrored(2);
+        assert_eq!(m.exist, [2.0, 1.0, 4.0, 3.0]);
+        assert_eq!(m.depth, [2.2, 2.1, 2.4, 2.3]);
+        assert_eq!(m.normal, [-0.2, -0.1, -0.4, -0.3, 0.6, 0.5, 0.8, 0.7, 1.0, 0.9, 1.2, 1.1]);
+        assert_eq!(m.mirrored(2), pred);
+        // The mean of a prediction and itself is itself; of it and its mirror, symmetric.
+        assert_eq!(pred.mean(&pred), pred);
+        let sym = pred.mean(&m);
+        assert_eq!(sym.mirrored(2), sym);
     }
 
     #[test]

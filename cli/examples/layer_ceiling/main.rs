@@ -14,6 +14,7 @@
 //!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
 //!         [--layer-scale 1] [--tracer mesh|ldi] [--layer-trace W:D:F:SPP:AA ...] [--source-only]
+//!         [--predicted | --models DIR] [--truth-in-crop] [--mirror-mean]
 //!
 //! "unseen %" is the share of each view's object pixels whose first surface the source layers
 //! do not hold (disocclusion; see `unseen_percent`): the tracer lets such a ray pass through
@@ -30,6 +31,8 @@
 //! `tnvs --bounces layers` does — beside today's `--bounces 2` (S1, S2 and the rendering
 //! layer on their normals, pasted into the frame as the clip does), both seen by the truth's
 //! cameras (the orbit about the object's centre), and the source view against the photo.
+//! `--mirror-mean` averages the network's layers with its layers of the mirrored photo
+//! (`Networks::s1_layers_mirror_mean`). `--source-only` measures the source view alone.
 //!
 //! "carried" is the photo's own residual carried to each view: copy plus the change the
 //! layers make to what the object adds over its background, photo + R(θ) − R(0°) where the
@@ -160,7 +163,7 @@ struct Predicted<'a> {
 impl<'a> Predicted<'a> {
     /// With `truth` the true layers of `shape` peeled through the crop window replace the
     /// network's.
-    fn new(nets: &'a tnvs::infer::Networks, photo: &ViewLayers, cam0: &Camera, truth: Option<&dyn Shape>) -> Result<Self> {
+    fn new(nets: &'a tnvs::infer::Networks, photo: &ViewLayers, cam0: &Camera, truth: Option<&dyn Shape>, mirror_mean: bool) -> Result<Self> {
         let (w, h) = (cam0.width, cam0.height);
         let mask = photo.normals.mask.clone();
         let window = tnvs::crop::CropWindow::from_mask(&mask, w, h, "the photo")?;
@@ -172,7 +175,10 @@ impl<'a> Predicted<'a> {
                 let win = tnvs::synth::view::Window { x0: window.x0, y0: window.y0, scale: window.scale(size), width: size, height: size };
                 tnvs::synth::peel::peel_window(shape, cam0, &win, &crop_mask)
             }
-            None => tnvs::layers::predicted::to_layers(&nets.s1_layers(&image, &crop_mask)?, &crop_mask, size)?.0,
+            None => {
+                let pred = if mirror_mean { nets.s1_layers_mirror_mean(&image, &crop_mask)? } else { nets.s1_layers(&image, &crop_mask)? };
+                tnvs::layers::predicted::to_layers(&pred, &crop_mask, size)?.0
+            }
         };
         let (mesh, _) = tnvs::layers::mesh::mesh_crop_layers(&layers, cam0, &window)?;
         let s1 = nets.s1(&image, &crop_mask)?;
@@ -326,7 +332,7 @@ fn main() -> Result<()> {
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let ldi = if o.ldi { Some(tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?) } else { None };
         let truth_in_crop = o.truth_in_crop.then_some(&ob.shape as &dyn Shape);
-        let predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop)).transpose()?;
+        let predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop, o.mirror_mean)).transpose()?;
         let layered: &dyn Shape = match &predicted {
             Some(p) => &p.mesh,
             None => match &ldi {

@@ -34,6 +34,9 @@ pub struct Opts {
     /// Measure the source view (0°) only: the other views and the relit ones are skipped
     /// (issue 13's source-view bar at a layer scale where the whole table would take hours).
     pub source_only: bool,
+    /// With `--predicted`: the layered S1's layers averaged with its layers of the mirrored
+    /// photo (`Networks::s1_layers_mirror_mean`) instead of one run's.
+    pub mirror_mean: bool,
 }
 
 /// How one set of rays is traced: branch threshold, depth, faint branches, samples per pixel
@@ -91,6 +94,7 @@ pub fn opts() -> Result<Opts> {
         predicted: None,
         truth_in_crop: false,
         source_only: false,
+        mirror_mean: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -108,6 +112,7 @@ pub fn opts() -> Result<Opts> {
             "--predicted" => o.predicted = Some(None),
             "--truth-in-crop" => o.truth_in_crop = true,
             "--source-only" => o.source_only = true,
+            "--mirror-mean" => o.mirror_mean = true,
             "--models" => o.predicted = Some(Some(v()?.into())),
             "--layer-trace" => o.layer_traces.push(Tracing::parse(&v()?)?),
             "--tracer" => {
