@@ -7,7 +7,15 @@
 //! (`tnvs::infer::Options { threads }`). Loading (parse, optimise, plan) is outside the timing.
 //! `examples/infer_speed.rs` prints the same calls as a table with load times.
 //!
-//! `cargo bench --bench infer` (quick check: `cargo bench --bench infer -- --warm-up-time 1 --measurement-time 3`)
+//!
+//! `clip_networks`: the tract time of one 19-frame clip's networks (issue "Networks that
+//! predict the layers": no more than today's), embedded int8w, one thread as the clip runs
+//! them: `--bounces 2` (S1, the S2 encoder, the decoder at the 18 angles other than the
+//! photo's) against `--bounces layers` (the layered S1 on the photo and its mirror,
+//! `Networks::s1_layers_mirror_mean`), same run.
+//!
+//! `cargo bench --bench infer` (quick check: `cargo bench --bench infer -- --warm-up-time 1 --measurement-time 3`;
+//! the clip's networks only: `cargo bench --bench infer -- clip_networks`)
 
 use criterion::{criterion_group, criterion_main, Criterion, SamplingMode};
 use std::path::Path;
@@ -46,5 +54,23 @@ fn networks(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, networks);
+fn clip_networks(c: &mut Criterion) {
+    let input = fixed_inputs();
+    let nets = Networks::embedded().expect("the embedded networks load");
+    let mut g = c.benchmark_group("clip_networks");
+    g.sample_size(10).sampling_mode(SamplingMode::Flat).warm_up_time(Duration::from_secs(2)).measurement_time(Duration::from_secs(10));
+    g.bench_function("bounces_2/s1+encoder+18_decoder", |b| {
+        b.iter(|| {
+            let n = nets.s1(&input.image, &input.mask).unwrap();
+            let f = nets.s2_encode(&n, &input.mask).unwrap();
+            for k in (-9..=9).filter(|&k| k != 0) {
+                nets.s2_decode(&f, k as f32).unwrap();
+            }
+        })
+    });
+    g.bench_function("bounces_layers/s1l_mirror_mean", |b| b.iter(|| nets.s1_layers_mirror_mean(&input.image, &input.mask).unwrap()));
+    g.finish();
+}
+
+criterion_group!(benches, networks, clip_networks);
 criterion_main!(benches);
