@@ -18,6 +18,11 @@ against the normal of the surface its depths describe (the points depth × pixel
 neighbours have the layer too), for the prediction and, as the floor the pixel grid allows,
 for the true layers.
 
+A second table splits the normal and depth errors by layer (the k-th interface along the ray,
+over covered pixels where the true ray crosses at least k; the predicted k-th layer whether the
+network says it exists or not), means over the objects that have such pixels: where along the
+ray the error is.
+
 `--mirror` averages each prediction with the network's on the mirrored photo, mirrored back
 (existence logits and depths averaged, normals' x negated and the two normals' mean made unit):
 a test-time ensemble of the mirroring the training already augments with.
@@ -37,6 +42,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data  # noqa: E402
 import layers  # noqa: E402
 import prior as prior_  # noqa: E402
+
+# Layers reported one by one in the second table.
+LAYER_ROWS = 4
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -83,6 +91,8 @@ def main():
     ds = data.Dataset(a.data, "test")
     n = len(ds) if a.limit <= 0 else min(a.limit, len(ds))
     sums = defaultdict(lambda: np.zeros(10))
+    # Per layer k < LAYER_ROWS: [objects, normal error sum, depth error sum].
+    per_layer = defaultdict(lambda: np.zeros((LAYER_ROWS, 3)))
     for i in range(n):
         fam = ds.objects[i]["family"]
         lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
@@ -111,6 +121,15 @@ def main():
         pred_count = layers.count(pred[0])
         c1 = depth_normal_angle(pred[1][:, 0], pred[2][:, 0], cover & (pred_count > 0), dirs)
         ct = depth_normal_angle(layers.targets(lay)[1][:, 0], nrm[:, 0], cover & (count > 0), dirs)
+        _, tz, _, valid = layers.targets(lay)
+        for k in range(LAYER_ROWS):
+            at = cover & (valid[:, k] > 0)
+            if at.any():
+                dk = (pred[2][:, k] * nrm[:, k]).sum(dim=1).clamp(-1.0, 1.0)
+                ek = float(torch.rad2deg(torch.acos(dk))[at].mean())
+                zk = float((pred[1][:, k] - tz[:, k]).abs()[at].mean())
+                for key in (fam, "all"):
+                    per_layer[key][k] += [1, ek, zk]
         row = [1, e1, ez, right, b1, bright, e2, t2, c1, ct]
         sums[fam] += row
         sums["all"] += row
@@ -123,6 +142,14 @@ def main():
         s = sums[fam]
         m = s[1:] / s[0]
         print(f"| {fam} | {int(s[0])} | {m[0]:.2f} | {m[1]:.4f} | {m[2]:.1f} | {m[5]:.2f} | {m[7]:.2f} | {m[3]:.2f} | {m[4]:.1f} | {m[6]:.2f} | {m[8]:.2f} |")
+    print("\nBy layer along the ray (normal error ° / depth error; objects with such pixels):")
+    print("| family | " + " | ".join(f"L{k + 1}" for k in range(LAYER_ROWS)) + " |")
+    print("|---|" + "---|" * LAYER_ROWS)
+    for fam in sorted(k for k in per_layer if k != "all") + ["all"]:
+        cells = []
+        for n_obj, en, ez in per_layer[fam]:
+            cells.append(f"{en / n_obj:.2f} / {ez / n_obj:.4f} ({int(n_obj)})" if n_obj else "—")
+        print(f"| {fam} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":
