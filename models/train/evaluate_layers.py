@@ -85,7 +85,7 @@ def main():
     a = ap.parse_args()
     ck = torch.load(a.ckpt, map_location="cpu", weights_only=False)
     use_prior = bool(ck.get("args", {}).get("prior", False))
-    net = layers.S1Layers(prior=use_prior)
+    net = layers.S1Layers(prior=use_prior, thin_gate=layers.has_thin_gate(ck["model"]))
     net.load_state_dict(ck["model"])
     net.eval()
     ds = data.Dataset(a.data, "test")

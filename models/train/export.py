@@ -249,7 +249,9 @@ def main():
             print(f"{args.app}: absent, no appearance.onnx exported", file=sys.stderr)
             app = None
         if os.path.exists(args.s1l):
-            s1l.load_state_dict(nets.load_state(args.s1l))
+            state = nets.load_state(args.s1l)
+            s1l = layers.S1Layers(prior=True, thin_gate=layers.has_thin_gate(state))
+            s1l.load_state_dict(state)
         else:
             print(f"{args.s1l}: absent, no s1l.onnx exported", file=sys.stderr)
             s1l = None

@@ -12,6 +12,17 @@ layer after a missing one does not count). With the prior, layer k's normal is a
 the balloon's front normal (odd k, entering) or back normal (even k, leaving), with the head
 initialised to zero, so the untrained network outputs the balloon.
 
+`thin_gate=True` (with the prior; `train.py --thin-gate`): a leaving layer's base is a gated
+mix of minus the normal of the entering layer just before it (a thin wall: a hollow object's
+ray leaves the front wall a wall's thickness behind where it entered, the two faces nearly
+parallel) and the balloon's back normal (a solid: it leaves through the back), the gate one
+more head channel per leaving layer. The second interface is where the plain residual fails
+most (`evaluate_layers.py`'s by-layer table: 15° on bottles against 8° for the first, 28° on
+vases), and its target flips the balloon back normal's tilt for a hollow object: a large
+residual near the silhouette, which the gate turns into one choice. The gates start at
+sigmoid(GATE_BIAS) (mostly the balloon), so a network migrated from one without gates
+(`train.py --init-from`) starts close to where it was.
+
     .venv-train/bin/python models/train/train.py --stage s1l --name s1l --prior --channels-last ...
 """
 
@@ -24,21 +35,26 @@ import nets
 
 K = 6  # layers predicted: what the dataset keeps (`src/synth/dataset.rs` CROP_LAYERS)
 FIRST_DEPTH, FIRST_RANGE, STEP_SCALE = 3.0, 1.0, 0.25
+GATE_BIAS = -2.0  # thin_gate: the gates' initial logit (sigmoid ≈ 0.12)
 
 
 class S1Layers(nn.Module):
     """image [B,3,S,S], mask [B,1,S,S] (, prior [B,6,S,S] N1/N2 of the balloon) →
     (exist logits [B,K,S,S], depth [B,K,S,S], normals [B,K,3,S,S])."""
 
-    def __init__(self, prior: bool = False, arch: str = nets.DEFAULT_ARCH, k: int = K):
+    def __init__(self, prior: bool = False, arch: str = nets.DEFAULT_ARCH, k: int = K, thin_gate: bool = False):
         super().__init__()
-        self.k, self.prior = k, prior
+        assert prior or not thin_gate, "thin_gate mixes the prior's back normal: it needs prior=True"
+        self.k, self.prior, self.thin_gate = k, prior, thin_gate
         cin = 4 + (6 if prior else 0)
         self.encoder = nets.Encoder(cin, **nets.ARCHS[arch])
-        self.decoder = nets.Decoder(5 * k, **nets.ARCHS[arch])
+        self.decoder = nets.Decoder(5 * k + (k // 2 if thin_gate else 0), **nets.ARCHS[arch])
         if prior:
             nn.init.zeros_(self.decoder.head.weight)
             nn.init.zeros_(self.decoder.head.bias)
+        if thin_gate:
+            with torch.no_grad():
+                self.decoder.head.bias[5 * k:] = GATE_BIAS
 
     def forward(self, image, mask, prior=None):
         y = nets.normalise_image(image, mask)
@@ -57,9 +73,53 @@ class S1Layers(nn.Module):
             # Entering layers start at the balloon's front normal, leaving ones at its back
             # normal (outward: minus the prior's inward N2).
             front, back = prior[:, 0:3], -prior[:, 3:6]
+            if self.thin_gate:
+                return exist, depth, self.gated_normals(raw, front, back, torch.sigmoid(out[:, 5 * k:]))
             base = torch.stack([front if j % 2 == 0 else back for j in range(k)], dim=1)
             raw = raw + base
         return exist, depth, unit3(raw)
+
+    def gated_normals(self, raw, front, back, gates):
+        """raw [B,K,3,H,W] residuals, front/back [B,3,H,W], gates [B,K/2,H,W] → unit normals:
+        entering layers over `front`, leaving layer j over gate·(−normal of layer j−1) +
+        (1 − gate)·`back`."""
+        normals = []
+        for j in range(self.k):
+            if j % 2 == 0:
+                base = front
+            else:
+                g = gates[:, j // 2:j // 2 + 1]
+                base = g * -normals[j - 1] + (1.0 - g) * back
+            v = raw[:, j] + base
+            normals.append(v / v.norm(dim=1, keepdim=True).clamp(min=1e-6))
+        return torch.stack(normals, dim=1)
+
+
+def has_thin_gate(state: dict, k: int = K) -> bool:
+    """Whether a `S1Layers` state dict has the thin-wall gates (its head has more than the
+    5·K plain channels)."""
+    return state["decoder.head.bias"].shape[0] > 5 * k
+
+
+def migrate(model: nn.Module, state: dict) -> list:
+    """Loads `state` into `model` where the shapes agree; a tensor of `model` larger than its
+    `state` counterpart along one dimension (the head of a network given more output channels)
+    gets the old values in its leading part and keeps its own initial values in the rest.
+    Returns the names migrated so."""
+    own = model.state_dict()
+    grown = []
+    with torch.no_grad():
+        for name, old in state.items():
+            new = own[name]
+            if new.shape == old.shape:
+                new.copy_(old)
+                continue
+            diff = [d for d in range(new.dim()) if new.shape[d] != old.shape[d]]
+            assert len(diff) == 1 and new.shape[diff[0]] > old.shape[diff[0]], f"{name}: {tuple(old.shape)} cannot grow into {tuple(new.shape)}"
+            new.narrow(diff[0], 0, old.shape[diff[0]]).copy_(old)
+            grown.append(name)
+    model.load_state_dict(own)
+    return grown
 
 
 def unit3(v: torch.Tensor) -> torch.Tensor:

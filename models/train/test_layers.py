@@ -4,7 +4,9 @@ inside the unit sphere seen from distance 3, unit normals, layers off the crop's
 a few silhouette pixels (the centre ray grazes what the pixel's coverage samples missed), and
 the first layer's normal equal to the crop's N1 — two files written by different code paths
 agreeing; and the depth–normal agreement term of the layered S1 (`layers.consistency`) near
-zero on the true layers (under 0.05; the same mirrored) and far from it on wrong normals. Prints what it measured; exits non-zero on a failure.
+zero on the true layers (under 0.05; the same mirrored) and far from it on wrong normals; and
+the thin-wall gates of `S1Layers(thin_gate=True)` (`check_thin_gate`). Prints what it
+measured; exits non-zero on a failure.
 
     .venv-train/bin/python models/train/test_layers.py [assets/dataset] [--objects 40]
 """
@@ -84,11 +86,40 @@ def check_consistency(root: str, objects: int) -> int:
     return int(not (t < 0.05 and abs(mt - t) < 1e-3 and w > 5 * t and worst < 1e-5))
 
 
+def check_thin_gate() -> int:
+    """The gated network (`S1Layers(thin_gate=True)`) migrated from a plain one
+    (`layers.migrate`): with its gates shut (logit −30) it is the plain network to float
+    precision; with them open and no residual, each leaving layer's normal is minus the
+    entering one's before it (the thin wall)."""
+    torch.manual_seed(3)
+    plain = layers.S1Layers(prior=True).eval()
+    with torch.no_grad():
+        for p in plain.parameters():
+            p.add_(0.02 * torch.randn_like(p))
+    gated = layers.S1Layers(prior=True, thin_gate=True).eval()
+    grown = layers.migrate(gated, plain.state_dict())
+    failures = int(sorted(grown) != ["decoder.head.bias", "decoder.head.weight"])
+    img, mask = torch.rand(2, 3, 32, 32), (torch.rand(2, 1, 32, 32) > 0.3).float()
+    prior = torch.randn(2, 6, 32, 32)
+    with torch.no_grad():
+        gated.decoder.head.bias[5 * layers.K:] = -30.0
+        a, b = plain(img, mask, prior), gated(img, mask, prior)
+        shut = max(float((x - y).abs().max()) for x, y in zip(a, b))
+        gated.decoder.head.bias[5 * layers.K:] = 30.0
+        gated.decoder.head.weight.zero_()
+        gated.decoder.head.bias[:5 * layers.K] = 0.0
+        n = gated(img, mask, prior)[2]
+        wall = float((n[:, 1::2] + n[:, 0::2]).abs().max())
+    print(f"thin gate: migrated {grown}; shut gates against the plain network {shut:.2e}; open gates, no residual: |n_leave + n_enter| ≤ {wall:.2e}")
+    failures += int(shut > 1e-5) + int(wall > 1e-5)
+    return failures
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
+    f = check_thin_gate() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

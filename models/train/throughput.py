@@ -9,7 +9,8 @@ A setting is a comma-separated list: `tN` (torch threads), `cl` (channels-last m
 inputs), `prior` (S1 with the balloon prior as input, `train.py --prior`; implies no texture
 branch, as the s1p run), `notex` (no texture branch), `layers` (the layered S1 of
 `train.py --stage s1l`, `layers.py`: its batch, network and loss), `cons` (with `layers`: the
-depth–normal agreement term at weight 1, `train.py --consistency 1`). Each setting has its own model, Adam and
+depth–normal agreement term at weight 1, `train.py --consistency 1`), `gate` (with `layers`
+and `prior`: the thin-wall gates, `train.py --thin-gate`). Each setting has its own model, Adam and
 sampler (same seeds); each round runs a block of `--block` steps of every setting, the order
 rotated every round. A step is what `train.py --stage s1` runs (sample a batch, forward, loss,
 backward, clip, Adam) at a constant learning rate (the schedule costs one scalar per step).
@@ -61,7 +62,7 @@ class Setting:
         self.consistency = 1.0 if "cons" in parts else 0.0
         texture = not (self.prior or "notex" in parts)
         torch.manual_seed(seed)
-        self.model = train.build("s1l" if self.layers else "s1", texture, self.prior)
+        self.model = train.build("s1l" if self.layers else "s1", texture, self.prior, "gate" in parts)
         if self.cl:
             self.model = self.model.to(memory_format=torch.channels_last)
         self.model.train()

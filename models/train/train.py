@@ -185,8 +185,8 @@ class AppStage(torch.nn.Module):
         return self.app(copy, bg, src_m, view)
 
 
-def build(stage: str, texture: bool, prior: bool = False):
-    return {"s1": lambda: S1Stage(texture, prior), "s1l": lambda: layers_.S1Layers(prior), "s2": S2Stage, "app": AppStage}[stage]()
+def build(stage: str, texture: bool, prior: bool = False, thin_gate: bool = False):
+    return {"s1": lambda: S1Stage(texture, prior), "s1l": lambda: layers_.S1Layers(prior, thin_gate=thin_gate), "s2": S2Stage, "app": AppStage}[stage]()
 
 
 def to_memory_format(x, channels_last: bool):
@@ -374,6 +374,12 @@ def main():
     ap.add_argument("--channels-last", action="store_true", help="model and inputs in channels-last memory format")
     ap.add_argument("--consistency", type=float, default=0.0,
                     help="--stage s1l: weight of the depth–normal agreement term (layers.consistency); 0 = off")
+    ap.add_argument("--thin-gate", action="store_true",
+                    help="--stage s1l with --prior: leaving layers' normals over a gated mix of the thin wall's and the "
+                         "balloon's back normal (layers.S1Layers thin_gate)")
+    ap.add_argument("--init-from", default=None,
+                    help="a run with no checkpoint yet starts from these weights (layers.migrate: a head with more "
+                         "channels keeps the old ones), with a fresh optimiser, step 0")
     ap.add_argument("--schedule", choices=["cosine", "linear"], default="cosine",
                     help="learning rate over the --minutes budget: cosine (the old recipe) or linear to zero")
     ap.add_argument("--publish-minutes", type=float, default=0.0,
@@ -381,6 +387,7 @@ def main():
                          "(0: the checkpoint only at the end)")
     args = ap.parse_args()
     assert not args.prior or args.stage in ("s1", "s1l"), "--prior is for --stage s1 and s1l"
+    assert not args.thin_gate or (args.stage == "s1l" and args.prior), "--thin-gate is for --stage s1l --prior"
 
     distributed = int(os.environ.get("WORLD_SIZE", "1")) > 1
     rank = 0
@@ -417,7 +424,7 @@ def main():
         vb = vs.s2_batch(32)
         val = (vb, data.perturb_normals(vb["src_n"], vb["src_m"], vs.rng))
 
-    model = build(args.stage, not args.no_texture, args.prior).to(device)
+    model = build(args.stage, not args.no_texture, args.prior, args.thin_gate).to(device)
     if args.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
@@ -433,6 +440,9 @@ def main():
         sampler.rng.bit_generator.state = ck["rng"]
         torch.set_rng_state(ck["torch_rng"])
         print(f"resumed {args.name} at step {step}, {elapsed / 60:.1f} min", flush=True)
+    elif args.init_from:
+        grown = layers_.migrate(model, nets.load_state(args.init_from))
+        print(f"{args.name}: starting from the weights of {args.init_from} (grown: {', '.join(grown) or 'none'})", flush=True)
     if (elapsed >= args.minutes * 60 or (args.max_steps is not None and step >= args.max_steps)) and os.path.exists(final):
         print(f"{args.name}: already finished ({elapsed / 60:.1f} min)")
         return
