@@ -14,8 +14,9 @@
 //!
 //! Each graph is parsed, checked, optimized and planned once: S1 and the S2 halves when the
 //! networks are loaded ([`Networks::from_bytes`]; or on first use, [`Options::two_bounce`]),
-//! the optional graphs on first use; a call then only builds input tensors and runs the plan. [`Networks`] is `Send + Sync`, so pipeline
-//! stages on different threads can share one (each call makes its own tract state).
+//! the optional graphs on first use; a call then only builds input tensors and runs the plan.
+//! [`Networks`] is `Send + Sync`, so pipeline stages on different threads can share one (each
+//! call makes its own tract state).
 //!
 //! Threads: tract runs a plan on the calling thread unless the plan is given a thread pool;
 //! [`Options::threads`] > 1 gives all three plans one pool of that many threads for their

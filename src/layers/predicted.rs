@@ -46,8 +46,8 @@ impl LayerPrediction {
 
     /// The mean of two predictions of the same crop (the network's, and its mirrored one's
     /// [`Self::mirrored`] back: a test-time ensemble of the mirroring training augments with):
-    /// logits and depths averaged, each layer's two normals summed (made unit by
-    /// [`to_layers`]; opposite ones sum to zero, which it repairs as it repairs a zero normal).
+    /// logits, depths and normals averaged (normals made unit by [`to_layers`]; opposite ones
+    /// average to zero, which it repairs as it repairs a zero normal).
     /// Depths stay increasing: the mean of two increasing sequences is one.
     pub fn mean(&self, other: &LayerPrediction) -> LayerPrediction {
         let avg = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| 0.5 * (x + y)).collect();
