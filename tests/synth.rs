@@ -154,6 +154,44 @@ fn radiance_only_frames_are_the_full_views_rgb() {
     }
 }
 
+/// A shape that hides its bounds: every pixel's ray is intersected.
+struct Unbounded<'a>(&'a dyn Shape);
+
+impl Shape for Unbounded<'_> {
+    fn intersect(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<Hit> {
+        self.0.intersect(o, d, t_min)
+    }
+}
+
+/// Culling the rays that cannot reach the mesh's box changes no pixel: a small object in a
+/// corner of the frame, one cut by the frame's edge, one seen whole, a dataset-style crop
+/// window and a camera inside the box (no culling possible).
+#[test]
+fn rays_culled_by_the_bounds_change_no_pixel() {
+    use tnvs::synth::view::{render_window, Window};
+    let env = procedural::test_sky(64, 32);
+    let shape = MeshShape::new(family_mesh("wineglass", 2).unwrap());
+    let p = params(DEFAULT_IOR, 0);
+    let cams = [
+        Camera::look_at(Vec3::new(0.0, 0.0, 3.0), Vec3::new(0.9, 0.6, 0.0), Vec3::Y, 60, 45, DEFAULT_FOV_DEG).unwrap(),
+        Camera::look_at(Vec3::new(0.0, 0.0, 3.0), Vec3::new(0.25, 0.0, 0.0), Vec3::Y, 60, 45, DEFAULT_FOV_DEG).unwrap(),
+        Camera::orbit(7.0, 60, 45, DEFAULT_FOV_DEG).unwrap(),
+        Camera::look_at(Vec3::new(0.05, 0.1, 0.2), Vec3::new(0.0, 0.0, -1.0), Vec3::Y, 30, 20, DEFAULT_FOV_DEG).unwrap(),
+    ];
+    for (c, cam) in cams.iter().enumerate() {
+        let wins = [Window::full(cam), Window { x0: 17.0, y0: 9.0, scale: 0.75, width: 32, height: 32 }];
+        for win in wins {
+            let culled = render_window(&shape, cam, &win, &env, &p, 4, 2, false);
+            let all = render_window(&Unbounded(&shape), cam, &win, &env, &p, 4, 2, false);
+            assert!(culled.rgb.iter().zip(&all.rgb).all(|(a, b)| a.to_bits() == b.to_bits()), "camera {c}: the radiance differs");
+            assert_eq!(culled.normals, all.normals, "camera {c}");
+            if c < 3 && win.scale == 1.0 {
+                assert!(all.rays > (win.width * win.height) as u64, "camera {c} sees the object");
+            }
+        }
+    }
+}
+
 // ---------------------------------------------------------------- meshes
 
 use tnvs::synth::bvh::MeshShape;

@@ -367,6 +367,17 @@ impl EnvMap {
         let (u, v) = Self::dir_to_uv(d);
         self.level(level).sample(u + self.yaw_u, v)
     }
+
+    /// [`EnvMap::lookup`] with the polynomial `atan2`/`acos` of [`crate::fastmath`] (≤ 6e-7 rad
+    /// from libm's, about 1/20 000 of a texel of a 512-wide map) instead of libm's calls,
+    /// which were two fifths of a lookup's time in the path tracer.
+    pub fn lookup_fast(&self, level: usize, d: Vec3) -> [f32; 3] {
+        let len = d.length();
+        let u = crate::fastmath::atan2(d.x, -d.z) * (0.5 * FRAC_1_PI);
+        let u = if u < 0.0 { u + 1.0 } else { u };
+        let v = crate::fastmath::acos(d.y / len) * FRAC_1_PI;
+        self.level(level).sample(u + self.yaw_u, v)
+    }
 }
 
 #[cfg(test)]
@@ -400,6 +411,30 @@ mod tests {
     }
 
     #[test]
+    fn the_fast_lookup_reads_where_the_exact_one_does() {
+        // On the coordinate map a lookup returns its continuous texel position, so the two
+        // agree to within the polynomials' angle error times texels per radian.
+        let (w, h) = (512, 256);
+        let m = coordinate_map(w, h);
+        let mut worst = 0.0f32;
+        for k in 0..20_000u32 {
+            let a = k as f32 * 2.399_963; // golden angle: directions spread over the sphere
+            let y = 1.0 - 2.0 * (k as f32 + 0.5) / 20_000.0;
+            let r = (1.0 - y * y).sqrt();
+            let d = Vec3::new(r * a.cos(), y, r * a.sin()) * (0.5 + (k % 7) as f32);
+            let (e, f) = (m.lookup(0, d), m.lookup_fast(0, d));
+            // Within two texels of the seam the bilinear value jumps across the whole row.
+            let u = EnvMap::dir_to_uv(d).0 * w as f32;
+            if u > 2.0 && u < w as f32 - 2.0 {
+                worst = worst.max((e[0] - f[0]).abs()).max((e[1] - f[1]).abs());
+            }
+        }
+        // 6e-7 rad is 5e-5 texels of a 512-wide map, and f32 rounding of a position near 500
+        // is 3e-5 (measured worst: 6.1e-5).
+        assert!(worst < 2e-4, "fast and exact lookups differ by {worst} texels");
+    }
+
+    #[test]
     fn the_seam_is_continuous() {
         // Either side of −Z (u = 0 ≡ 1) the bilinear value of a smooth map agrees.
         let w = 64;
@@ -420,6 +455,8 @@ mod tests {
         for d in [Vec3::Y, Vec3::NEG_Y, Vec3::new(0.0, 1.0, -0.0), Vec3::new(1e-30, 1.0, 0.0), Vec3::ZERO, Vec3::splat(f32::NAN)] {
             let s = m.lookup(0, d);
             assert!(s.iter().all(|c| c.is_finite()), "{d} → {s:?}");
+            let s = m.lookup_fast(0, d);
+            assert!(s.iter().all(|c| c.is_finite()), "fast: {d} → {s:?}");
         }
         for (u, v) in [(f32::NAN, 0.5), (0.5, f32::INFINITY), (1e30, -1e30), (-3.7, 2.0)] {
             assert!(m.level(0).sample(u, v).iter().all(|c| c.is_finite()));

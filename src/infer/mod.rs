@@ -40,7 +40,7 @@ use std::borrow::Cow;
 use std::path::Path;
 use std::sync::Arc;
 
-use anyhow::{ensure, Context, Result};
+use anyhow::{anyhow, ensure, Context, Result};
 use tract_nnef::prelude::*;
 
 use appearance::{APPEARANCE, BACKGROUND, COPY, RESIDUAL};
@@ -281,11 +281,22 @@ impl Networks {
     /// ([`LayerPrediction::mean`]): the network run twice, a test-time ensemble of the
     /// mirroring it was trained with (`models/README.md`: 0.3° better first-layer normals on
     /// the test split). What `--bounces layers` runs.
+    ///
+    /// The two runs go on two threads (each is one thread of tract's): nothing else of a
+    /// layered clip can start before its layers, so the second core would otherwise wait.
     pub fn s1_layers_mirror_mean(&self, image: &[f32], mask: &[f32]) -> Result<LayerPrediction> {
         use crate::layers::predicted::mirror_planes;
-        let direct = self.s1_layers(image, mask)?;
-        let mirrored = self.s1_layers(&mirror_planes(image, SIZE), &mirror_planes(mask, SIZE))?;
-        Ok(direct.mean(&mirrored.mirrored(SIZE)))
+        // Parsed once here, before two threads ask for it (the second would wait anyway).
+        self.s1l.plan()?;
+        let (m_image, m_mask) = (mirror_planes(image, SIZE), mirror_planes(mask, SIZE));
+        let (direct, mirrored) = std::thread::scope(|s| {
+            let mirrored = std::thread::Builder::new().name("s1-mirror".into()).spawn_scoped(s, || self.s1_layers(&m_image, &m_mask));
+            let direct = self.s1_layers(image, mask);
+            (direct, mirrored.map(|h| h.join()))
+        });
+        let mirrored =
+            mirrored.context("cannot start the mirrored layered S1's thread")?.map_err(|_| anyhow!("the mirrored layered S1's thread panicked"))??;
+        Ok(direct?.mean(&mirrored.mirrored(SIZE)))
     }
 
     /// [`Networks::s1_layers`] with the prior given (the graph's raw interface).

@@ -50,6 +50,8 @@ pub struct MeshShape {
     tri_normals: Vec<[Vec3; 3]>,
     /// The root as a leaf (meshes of at most a leaf's size have no inner node): its count.
     root_leaf: u32,
+    /// The box around every triangle; `None` for an empty mesh.
+    bounds: Option<(Vec3, Vec3)>,
 }
 
 const BINS: usize = 16;
@@ -72,6 +74,7 @@ impl MeshShape {
             })
             .collect();
         let centroids: Vec<Vec3> = bounds.iter().map(|(lo, hi)| 0.5 * (*lo + *hi)).collect();
+        let whole = bounds.iter().copied().reduce(|(a, b), (c, d)| (a.min(c), b.max(d)));
         let mut order: Vec<u32> = (0..tris.len() as u32).collect();
         let mut bin = Vec::with_capacity(2 * tris.len().max(1));
         if !tris.is_empty() {
@@ -88,7 +91,7 @@ impl MeshShape {
             None => 0,
         };
         let tri_normals = order.iter().map(|&t| tris[t as usize].map(|i| mesh.normals[i as usize])).collect();
-        MeshShape { mesh, nodes, tris: tri_v, tri_ids: order, tri_normals, root_leaf }
+        MeshShape { mesh, nodes, tris: tri_v, tri_ids: order, tri_normals, root_leaf, bounds: whole }
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -328,5 +331,9 @@ impl Shape for MeshShape {
             (p1 - p0).cross(p2 - p0).normalize()
         });
         Some(Hit { t, normal })
+    }
+
+    fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        self.bounds
     }
 }

@@ -14,6 +14,12 @@ pub struct Hit {
 pub trait Shape: Sync {
     /// The nearest intersection of `o + t·d` (unit `d`) with `t > t_min`.
     fn intersect(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<Hit>;
+
+    /// An axis-aligned box (lowest, highest corner) that holds the whole surface, where the
+    /// shape knows one: a view then casts no ray at pixels whose ray cannot reach it.
+    fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        None
+    }
 }
 
 /// The unit sphere at the origin, intersected in closed form.

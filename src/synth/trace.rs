@@ -8,7 +8,9 @@
 //! branches lose energy, which the white-environment tests bound), or read from the
 //! environment along its direction without being traced further (the product's layered
 //! frames: no energy lost, a few rays per pixel instead of a tree, measured against full
-//! paths in `cli/examples/layer_ceiling.rs`).
+//! paths in `cli/examples/layer_ceiling.rs`). Escaping rays read the map through
+//! [`EnvMap::lookup_fast`] (polynomial angles, ≤ 6e-7 rad from libm's): libm's `atan2f` and
+//! `acosf` calls were 7 % of a traced frame's time.
 
 use super::shape::{Hit, Shape};
 use crate::envmap::EnvMap;
@@ -95,7 +97,7 @@ fn trace(
         // reflection in thin walls, which in a real object leaves somewhere after many more
         // bounces — reads the environment along the ray instead of being lost.
         _ => {
-            let e = env.lookup(p.level, d);
+            let e = env.lookup_fast(p.level, d);
             for c in 0..3 {
                 out[c] += weight * e[c];
             }
@@ -131,7 +133,7 @@ fn trace(
 /// faint to trace (see [`Faint`]).
 fn faint(env: &EnvMap, d: Vec3, w: f32, p: &TraceParams, out: &mut [f32; 3]) {
     if p.faint == Faint::Environment && w > 0.0 {
-        let e = env.lookup(p.level, d.normalize());
+        let e = env.lookup_fast(p.level, d.normalize());
         for c in 0..3 {
             out[c] += w * e[c];
         }
