@@ -2,12 +2,15 @@
 //! (16 bins on each of the three centroid axes) of a binary tree, collapsed into a 4-wide tree
 //! whose nodes hold their children's boxes side by side, so one node visit tests four boxes in
 //! one vectorised pass (the traversal, not the triangle test, was two thirds of the tracer's
-//! time with the binary tree). Leaf triangles are stored by value in tree order, so a leaf
-//! reads one contiguous block. Nearest-hit traversal visits children near first.
+//! time with the binary tree). Leaf triangles are stored by value, four side by side
+//! ([`TriPacket`]), so a leaf reads one contiguous block and tests four triangles in one
+//! vectorised pass (one thread's layered frame 145 → 122 ms, the fixture's predicted layers,
+//! `cargo run --release -p tnvs-cli --example layer_frame_cost`). Nearest-hit traversal visits
+//! children near first.
 //! Intersections use the watertight test of [`super::mesh`] and return the interpolated
 //! (smooth) outward normal, so a [`MeshShape`] is a [`super::shape::Shape`].
 
-use super::mesh::{Mesh, WatertightRay};
+use super::mesh::{Mesh, TriPacket, WatertightRay};
 use super::shape::{Hit, Shape};
 use glam::{Vec3, Vec4};
 
@@ -27,7 +30,7 @@ struct Node2 {
 struct Node4 {
     lo: [Vec4; 3],
     hi: [Vec4; 3],
-    /// Inner child: index of its node; leaf child: first triangle in `tris`; unused: [`NONE`].
+    /// Inner child: index of its node; leaf child: its packet in `leaves`; unused: [`NONE`].
     child: [u32; 4],
     /// Triangles of a leaf child; 0 for an inner child.
     count: [u32; 4],
@@ -42,11 +45,13 @@ const NONE: u32 = u32::MAX;
 pub struct MeshShape {
     pub mesh: Mesh,
     nodes: Vec<Node4>,
-    /// Leaf triangles by value, in tree order.
-    tris: Vec<[Vec3; 3]>,
-    /// For each entry of `tris`, its index in `mesh.triangles`.
+    /// Leaf triangles by value, four side by side (one vectorised test for four), each
+    /// packet with the slot of its first triangle in the tree order; a leaf of n triangles is
+    /// ⌈n/4⌉ consecutive packets.
+    leaves: Vec<(TriPacket, u32)>,
+    /// For each slot of the tree order, its index in `mesh.triangles`.
     tri_ids: Vec<u32>,
-    /// For each entry of `tris`, its vertex normals (read right after the hit, so kept beside).
+    /// For each slot, its vertex normals (read right after the hit, so kept beside).
     tri_normals: Vec<[Vec3; 3]>,
     /// The root as a leaf (meshes of at most a leaf's size have no inner node): its count.
     root_leaf: u32,
@@ -80,18 +85,22 @@ impl MeshShape {
         if !tris.is_empty() {
             build(&mut bin, &mut order, 0, tris.len(), &bounds, &centroids);
         }
-        let tri_v = order.iter().map(|&t| tris[t as usize].map(|i| mesh.positions[i as usize])).collect();
+        let tri_v: Vec<[Vec3; 3]> = order.iter().map(|&t| tris[t as usize].map(|i| mesh.positions[i as usize])).collect();
         let mut nodes = Vec::with_capacity(bin.len() / 2 + 1);
+        let mut leaves = Vec::with_capacity(tris.len() / 2 + 1);
         let root_leaf = match bin.first() {
             Some(root) if root.count == 0 => {
-                collapse(&bin, 0, &mut nodes);
+                collapse(&bin, 0, &tri_v, &mut nodes, &mut leaves);
                 0
             }
-            Some(root) => root.count,
+            Some(root) => {
+                push_packets(&tri_v, 0, &mut leaves);
+                root.count
+            }
             None => 0,
         };
         let tri_normals = order.iter().map(|&t| tris[t as usize].map(|i| mesh.normals[i as usize])).collect();
-        MeshShape { mesh, nodes, tris: tri_v, tri_ids: order, tri_normals, root_leaf, bounds: whole }
+        MeshShape { mesh, nodes, leaves, tri_ids: order, tri_normals, root_leaf, bounds: whole }
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -111,13 +120,15 @@ impl MeshShape {
         best
     }
 
-    /// Tests the leaf block `first..first + count` of `tris`, keeping the nearest hit.
+    /// Tests the leaf of `count` triangles whose first packet is `leaf`, keeping the nearest
+    /// hit (as its slot).
     #[inline]
-    fn test_leaf(&self, ray: &WatertightRay, first: u32, count: u32, t_min: f32, best: &mut Option<(f32, usize, [f32; 3])>) {
-        for k in first as usize..(first + count) as usize {
-            let [a, b, c] = self.tris[k];
-            if let Some(h) = ray.hit(a, b, c, t_min, best.map_or(f32::INFINITY, |b| b.0)) {
-                *best = Some((h.t, k, h.b));
+    fn test_leaf(&self, ray: &WatertightRay, leaf: u32, count: u32, t_min: f32, best: &mut Option<(f32, usize, [f32; 3])>) {
+        let (leaf, count) = (leaf as usize, count as usize);
+        for (k, (packet, first)) in self.leaves[leaf..leaf + count.div_ceil(4)].iter().enumerate() {
+            let n = (count - 4 * k).min(4);
+            if let Some((lane, h)) = ray.hit4(packet, n, t_min, best.map_or(f32::INFINITY, |b| b.0)) {
+                *best = Some((h.t, *first as usize + lane, h.b));
             }
         }
     }
@@ -128,12 +139,14 @@ impl MeshShape {
         self.intersect_slot(o, d, t_min).map(|(t, k, b)| (t, self.tri_ids[k] as usize, b))
     }
 
-    /// [`Self::intersect_triangle`] with the triangle as its slot in `tris` (tree order).
+    /// [`Self::intersect_triangle`] with the triangle as its slot in the tree order.
     fn intersect_slot(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<(f32, usize, [f32; 3])> {
         let ray = WatertightRay::new(o, d);
         let mut best: Option<(f32, usize, [f32; 3])> = None;
         if self.nodes.is_empty() {
-            self.test_leaf(&ray, 0, self.root_leaf, t_min, &mut best);
+            if self.root_leaf > 0 {
+                self.test_leaf(&ray, 0, self.root_leaf, t_min, &mut best);
+            }
             return best;
         }
         let inv = safe_recip(d);
@@ -214,7 +227,17 @@ fn safe_recip(d: Vec3) -> Vec3 {
 /// Turns the binary subtree at `b` (an inner node) into 4-wide nodes appended to `out`;
 /// returns the index of the node made for `b`. The children are gathered by opening the
 /// largest inner child until there are four (or only leaves are left).
-fn collapse(bin: &[Node2], b: usize, out: &mut Vec<Node4>) -> u32 {
+/// Appends the packets of one leaf's triangles (slots `first..`), four at a time; returns
+/// the index of its first packet.
+fn push_packets(tris: &[[Vec3; 3]], first: usize, leaves: &mut Vec<(TriPacket, u32)>) -> u32 {
+    let start = leaves.len() as u32;
+    for (k, chunk) in tris.chunks(4).enumerate() {
+        leaves.push((TriPacket::new(chunk), (first + 4 * k) as u32));
+    }
+    start
+}
+
+fn collapse(bin: &[Node2], b: usize, tri_v: &[[Vec3; 3]], out: &mut Vec<Node4>, leaves: &mut Vec<(TriPacket, u32)>) -> u32 {
     let node = bin[b];
     let mut kids: Vec<usize> = vec![b + 1, node.first_or_right as usize];
     while kids.len() < 4 {
@@ -233,7 +256,12 @@ fn collapse(bin: &[Node2], b: usize, out: &mut Vec<Node4>) -> u32 {
     out.push(Node4 { lo: [Vec4::ZERO; 3], hi: [Vec4::ZERO; 3], child: [NONE; 4], count: [0; 4], used: 0 });
     for (slot, &k) in kids.iter().enumerate() {
         let c = bin[k];
-        let (child, count) = if c.count > 0 { (c.first_or_right, c.count) } else { (collapse(bin, k, out), 0) };
+        let (child, count) = if c.count > 0 {
+            let (first, n) = (c.first_or_right as usize, c.count as usize);
+            (push_packets(&tri_v[first..first + n], first, leaves), c.count)
+        } else {
+            (collapse(bin, k, tri_v, out, leaves), 0)
+        };
         let n = &mut out[idx];
         for a in 0..3 {
             n.lo[a][slot] = c.lo[a];
@@ -327,7 +355,7 @@ impl Shape for MeshShape {
         let n = n0 * b[0] + n1 * b[1] + n2 * b[2];
         // Interpolated normals of a coarse mesh can tip over; the face normal never does.
         let normal = n.try_normalize().unwrap_or_else(|| {
-            let [p0, p1, p2] = self.tris[k];
+            let [p0, p1, p2] = self.mesh.triangles[self.tri_ids[k] as usize].map(|i| self.mesh.positions[i as usize]);
             (p1 - p0).cross(p2 - p0).normalize()
         });
         Some(Hit { t, normal })
@@ -335,5 +363,50 @@ impl Shape for MeshShape {
 
     fn bounds(&self) -> Option<(Vec3, Vec3)> {
         self.bounds
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `n` ≤ 24 different triangles with one and the same bounding box (three corners of a
+    /// square, the z values −0.1, 0, 0.1 in some order): their centroids coincide, no split
+    /// separates them, so the build makes one leaf of `n` (several packets), or for n ≤ 4 the
+    /// root is that leaf.
+    fn same_box(n: usize) -> Mesh {
+        let corners = [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)];
+        let zs = [[-0.1, 0.0, 0.1], [-0.1, 0.1, 0.0], [0.0, -0.1, 0.1], [0.0, 0.1, -0.1], [0.1, -0.1, 0.0], [0.1, 0.0, -0.1]];
+        let mut positions = Vec::new();
+        let mut triangles = Vec::new();
+        for k in 0..n {
+            let (missing, z) = (k % 4, zs[k / 4]);
+            let base = positions.len() as u32;
+            for (q, &(x, y)) in corners.iter().enumerate().filter(|(q, _)| *q != missing).map(|(_, c)| c).enumerate() {
+                positions.push(Vec3::new(x, y, z[q]));
+            }
+            triangles.push([base, base + 1, base + 2]);
+        }
+        let normals = vec![Vec3::Z; positions.len()];
+        Mesh { positions, normals, triangles }
+    }
+
+    #[test]
+    fn big_and_tiny_leaves_find_what_every_triangle_finds() {
+        for n in [1, 3, 4, 5, 9, 23] {
+            let shape = MeshShape::new(same_box(n));
+            assert_eq!(shape.leaves.len(), n.div_ceil(4), "{n} triangles: one leaf");
+            let mut hits = 0;
+            for k in 0..400 {
+                let (x, y) = ((k % 20) as f32 / 19.0 - 0.5, (k / 20) as f32 / 19.0 - 0.5);
+                for (o, d) in [(Vec3::new(x, y, 2.0), Vec3::NEG_Z), (Vec3::new(x, y, -2.0), Vec3::new(0.1, 0.0, 1.0).normalize())] {
+                    let got = shape.intersect_triangle(o, d, 1e-4).map(|(t, k, _)| (t, k));
+                    let want = shape.intersect_brute_force(o, d, 1e-4);
+                    assert_eq!(got.map(|g| g.0), want.map(|w| w.0), "{n} triangles, ray {k}");
+                    hits += want.is_some() as usize;
+                }
+            }
+            assert!(hits > 200, "{n} triangles: {hits} hits");
+        }
     }
 }

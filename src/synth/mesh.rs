@@ -4,7 +4,7 @@
 //! test of Woop, Benthin and Wald (JCGT 2013), which never lets a ray slip between two
 //! triangles that share an edge.
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 /// An indexed triangle mesh.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -140,6 +140,77 @@ impl WatertightRay {
         }
         Some(TriHit { t, b: [u / det, v / det, w / det] })
     }
+
+    /// The nearest hit among the first `n` (1 to 4) lanes of `p` at `t_min < t < t_max`: the
+    /// lane and its hit. The same arithmetic as [`Self::hit`] lane by lane, so the result is
+    /// the one testing the lanes in order with `hit` (keeping strictly nearer hits) gives, to
+    /// the bit; a lane exactly on an edge in f32 takes that scalar path, f64 decision included.
+    #[inline]
+    pub fn hit4(&self, p: &TriPacket, n: usize, t_min: f32, t_max: f32) -> Option<(usize, TriHit)> {
+        let [kx, ky, kz] = self.k;
+        let o = self.o.to_array();
+        let (ox, oy, oz) = (Vec4::splat(o[kx]), Vec4::splat(o[ky]), Vec4::splat(o[kz]));
+        let (sx, sy, sz) = (Vec4::splat(self.s.x), Vec4::splat(self.s.y), Vec4::splat(self.s.z));
+        // Vertex q translated to the ray's origin and sheared: (x, y, z before the z scale).
+        let shear = |q: usize| {
+            let z = p.v[q][kz] - oz;
+            (p.v[q][kx] - ox - sx * z, p.v[q][ky] - oy - sy * z, z)
+        };
+        let ((ax, ay, az), (bx, by, bz), (cx, cy, cz)) = (shear(0), shear(1), shear(2));
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        let lanes = (1u32 << n) - 1;
+        let zero = Vec4::ZERO;
+        if (u.cmpeq(zero) | v.cmpeq(zero) | w.cmpeq(zero)).bitmask() & lanes != 0 {
+            // Rare: some lane is exactly on an edge; take every lane the scalar way.
+            let mut best: Option<(usize, TriHit)> = None;
+            for l in 0..n {
+                let [a, b, c] = p.lane(l);
+                if let Some(h) = self.hit(a, b, c, t_min, best.map_or(t_max, |b| b.1.t)) {
+                    best = Some((l, h));
+                }
+            }
+            return best;
+        }
+        let neg = (u.cmplt(zero) | v.cmplt(zero) | w.cmplt(zero)).bitmask();
+        let pos = (u.cmpgt(zero) | v.cmpgt(zero) | w.cmpgt(zero)).bitmask();
+        let det = u + v + w;
+        let t = (u * (sz * az) + v * (sz * bz) + w * (sz * cz)) / det;
+        let in_range = (t.cmpgt(Vec4::splat(t_min)) & t.cmplt(Vec4::splat(t_max))).bitmask();
+        let mut hits = !(neg & pos) & det.cmpne(zero).bitmask() & in_range & lanes;
+        let mut best: Option<usize> = None;
+        while hits != 0 {
+            let l = hits.trailing_zeros() as usize;
+            hits &= hits - 1;
+            if best.is_none_or(|b| t[l] < t[b]) {
+                best = Some(l);
+            }
+        }
+        best.map(|l| (l, TriHit { t: t[l], b: [u[l] / det[l], v[l] / det[l], w[l] / det[l]] }))
+    }
+}
+
+/// Up to four triangles side by side, structure of arrays: `v[q][a]` holds axis `a` of vertex
+/// `q` of each lane's triangle, so [`WatertightRay::hit4`] tests the four in one vectorised pass.
+#[derive(Debug, Clone, Copy)]
+pub struct TriPacket {
+    pub v: [[Vec4; 3]; 3],
+}
+
+impl TriPacket {
+    /// The packet of 1 to 4 triangles; lanes past them repeat the first (never reported:
+    /// [`WatertightRay::hit4`] is told how many lanes are real).
+    pub fn new(tris: &[[Vec3; 3]]) -> Self {
+        assert!((1..=4).contains(&tris.len()), "a packet holds 1 to 4 triangles, not {}", tris.len());
+        let lane = |l: usize| tris.get(l).unwrap_or(&tris[0]);
+        TriPacket { v: [0, 1, 2].map(|q| [0, 1, 2].map(|a| Vec4::new(lane(0)[q][a], lane(1)[q][a], lane(2)[q][a], lane(3)[q][a]))) }
+    }
+
+    /// Lane `l`'s triangle.
+    pub fn lane(&self, l: usize) -> [Vec3; 3] {
+        [0, 1, 2].map(|q| Vec3::new(self.v[q][0][l], self.v[q][1][l], self.v[q][2][l]))
+    }
 }
 
 #[cfg(test)]
@@ -158,6 +229,42 @@ mod tests {
         // From behind too (dielectrics are hit from inside).
         assert!(WatertightRay::new(Vec3::new(0.0, 0.0, -2.0), Vec3::Z).hit(v0, v1, v2, 1e-4, 10.0).is_some());
         assert!(WatertightRay::new(Vec3::new(2.0, 0.0, 2.0), Vec3::NEG_Z).hit(v0, v1, v2, 1e-4, 10.0).is_none());
+    }
+
+    #[test]
+    fn four_lanes_at_once_are_the_scalar_test_lane_by_lane() {
+        // Random triangles and rays (a small LCG), some through shared vertices and edges:
+        // hit4 must give what the scalar loop gives, to the bit.
+        let mut seed = 12345u64;
+        let mut rnd = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+        };
+        let mut hits = 0;
+        for case in 0..20_000 {
+            let n = 1 + case % 4;
+            let mut tris: Vec<[Vec3; 3]> = (0..n).map(|_| [(); 3].map(|_| Vec3::new(rnd(), rnd(), rnd()))).collect();
+            if case % 5 == 0 && n > 1 {
+                tris[1][0] = tris[0][1]; // a shared edge, where ties and edge cases live
+                tris[1][1] = tris[0][0];
+            }
+            let o = Vec3::new(rnd(), rnd(), 3.0 + rnd());
+            let target = if case % 3 == 0 { tris[0][0].lerp(tris[0][1], 0.5) } else { Vec3::new(rnd(), rnd(), rnd()) * 0.5 };
+            let d = (target - o).normalize();
+            let ray = WatertightRay::new(o, d);
+            let t_max = if case % 7 == 0 { 2.5 } else { f32::INFINITY };
+            let mut want: Option<(usize, TriHit)> = None;
+            for (l, t) in tris.iter().enumerate() {
+                if let Some(h) = ray.hit(t[0], t[1], t[2], 1e-4, want.map_or(t_max, |w| w.1.t)) {
+                    want = Some((l, h));
+                }
+            }
+            let got = ray.hit4(&TriPacket::new(&tris), n, 1e-4, t_max);
+            let bits = |h: Option<(usize, TriHit)>| h.map(|(l, h)| (l, h.t.to_bits(), h.b.map(f32::to_bits)));
+            assert_eq!(bits(got), bits(want), "case {case}");
+            hits += want.is_some() as u32;
+        }
+        assert!(hits > 2_000, "the rays should hit often: {hits}");
     }
 
     #[test]
