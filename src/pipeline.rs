@@ -245,12 +245,12 @@ fn trace_frame(mesh: &MeshShape, camera: &Camera, env: &EnvMap, cfg: &ClipConfig
         level: env.level_for_footprint(camera.pixel_footprint_rad()),
         faint: Faint::Environment,
     };
-    let v = render_radiance(mesh, camera, env, &p, cfg.spp, cfg.threads);
-    let mut frame = Frame::new(cfg.width, cfg.height);
-    for (o, x) in frame.rgb.iter_mut().zip(&v.rgb) {
-        *o = x * cfg.params.exposure;
+    let mut rgb = render_radiance(mesh, camera, env, &p, cfg.spp, cfg.threads).rgb;
+    for x in &mut rgb {
+        *x *= cfg.params.exposure;
     }
-    frame
+    // No TIR shading in a traced frame: every path is followed, none is flagged.
+    Frame { width: cfg.width, height: cfg.height, rgb, err: vec![0; cfg.width * cfg.height] }
 }
 
 /// The scene's geometry at the output size, shared by every frame of the renderer.

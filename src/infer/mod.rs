@@ -269,6 +269,13 @@ impl Networks {
 }
 
 impl Networks {
+    /// Parses and optimizes the layered S1 now (about 55 ms), so that a caller with other work
+    /// to do first (reading the photo) can do it meanwhile on another thread. A failure is
+    /// kept and reported by the first [`Networks::s1_layers`].
+    pub fn prepare_layers(&self) {
+        let _ = self.s1l.plan();
+    }
+
     /// The layered S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → every
     /// layer's existence logit, depth and normal ([`LayerPrediction`]); the balloon prior it
     /// also takes is made here from the mask.

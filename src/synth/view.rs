@@ -114,8 +114,8 @@ pub fn render_window(
 }
 
 /// The radiance of a whole frame (`rgb`, interleaved), silhouette pixels at `spp` samples:
-/// [`render_view`]'s `rgb` to the bit, without the other layers (`normals`, `twobounce` and
-/// `tir` are left empty).
+/// [`render_view`]'s `rgb` to the bit, without the other layers (`normals` is 0×0,
+/// `twobounce` and `tir` are empty).
 pub fn render_radiance(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize) -> ViewLayers {
     render_window_with(shape, camera, &Window::full(camera), env, p, spp, threads, false, Outputs::Radiance)
 }
@@ -162,16 +162,22 @@ fn render_window_with(
             .collect();
         handles.into_iter().flat_map(|h| h.join().expect("a tracing thread panicked")).collect()
     });
+    // A radiance-only frame allocates only its radiance: the other layers of a 480×360 frame
+    // are 7.6 MB of zeroed memory that nothing reads.
+    let all = outputs == Outputs::All;
+    let (wa, ha) = if all { (w, h) } else { (0, 0) };
     let mut out =
-        ViewLayers { normals: NormalMaps::background(w, h), rgb: vec![0.0; w * h * 3], twobounce: vec![0.0; w * h * 3], tir: vec![0.0; w * h], rays: 0 };
+        ViewLayers { normals: NormalMaps::background(wa, ha), rgb: vec![0.0; w * h * 3], twobounce: vec![0.0; wa * ha * 3], tir: vec![0.0; wa * ha], rays: 0 };
     for (j, row) in rows {
         for (i, px) in row.into_iter().enumerate() {
             let k = j * w + i;
-            out.normals.set(i, j, px.n1, px.n2, px.coverage);
             out.rgb[3 * k..3 * k + 3].copy_from_slice(&px.rgb);
-            out.twobounce[3 * k..3 * k + 3].copy_from_slice(&px.twobounce);
-            out.tir[k] = px.tir as u8 as f32;
             out.rays += px.rays as u64;
+            if all {
+                out.normals.set(i, j, px.n1, px.n2, px.coverage);
+                out.twobounce[3 * k..3 * k + 3].copy_from_slice(&px.twobounce);
+                out.tir[k] = px.tir as u8 as f32;
+            }
         }
     }
     out
