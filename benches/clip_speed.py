@@ -3,7 +3,8 @@ wall time, time to first frame and peak RSS of `tnvs` making a 480×360 GIF from
 fixture photo on the embedded models, median of N runs, for `--bounces 2` (the default) and
 `--bounces all` (the appearance network, issue "beyond two bounces") and `--bounces layers`
 (the layered S1's layers traced, issue "Layered scene model": its wall time over the
-default's, same run, is that issue's clip bar, ≤ 1.5); the same for a 361-frame
+default's, same run, is that issue's clip bar, ≤ 1.5; also measured over interleaved pairs of
+clips, which the machine's drift does not bias); the same for a 361-frame
 clip (memory must not grow with the number of frames); the release binary's size.
 
     cargo build --profile dist --bin tnvs && python3 benches/clip_speed.py [RUNS] [BINARY]
@@ -83,6 +84,16 @@ def main():
                   f"stages (median s): " + ", ".join(f"{k} {v:.3f}" for k, v in med.items()))
         base, layered = medians["GIF, built-in encoder (default)"], medians["GIF, built-in encoder, --bounces layers"]
         print(f"--bounces layers / --bounces 2 wall time (medians, this run): {layered / base:.2f}")
+        # The same ratio from interleaved pairs (one clip of each, back to back): this shared
+        # machine's speed drifts by ±15 % over a minute, which the blocks above take into the
+        # ratio and the pairs do not.
+        ratios = []
+        for _ in range(2 * runs):
+            w2, _ = run_once("-9:9:1", d)
+            wl, _ = run_once("-9:9:1", d, ("--bounces", "layers"))
+            ratios.append(wl / w2)
+        print(f"--bounces layers / --bounces 2 wall time, {2 * runs} interleaved pairs: median {statistics.median(ratios):.2f} "
+              f"(min {min(ratios):.2f}, max {max(ratios):.2f})")
         for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
             print(f"peak RSS, {frames} frames 480×360 GIF (built-in encoder): {peak_rss_mb(angles, d):.1f} MB")
         for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):

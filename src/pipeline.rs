@@ -38,7 +38,7 @@ use crate::render::{render, Frame, RenderInputs, ShadeParams};
 use crate::scene::{crop_background, crop_copy, output_geometry, paste, transfer, Scene};
 use crate::synth::bvh::MeshShape;
 use crate::synth::trace::{Faint, TraceParams};
-use crate::synth::view::render_radiance;
+use crate::synth::view::render_radiance_over;
 use anyhow::{anyhow, Context, Result};
 use crossbeam_channel::{bounded, Receiver, Sender};
 use glam::Vec3;
@@ -236,8 +236,10 @@ pub const CLIP_TRACE_MIN_WEIGHT: f32 = 0.2;
 /// See [`CLIP_TRACE_MIN_WEIGHT`].
 pub const CLIP_TRACE_DEPTH: u32 = 4;
 
-/// One frame traced through the layers' mesh, every bounce, background included.
-fn trace_frame(mesh: &MeshShape, camera: &Camera, env: &EnvMap, cfg: &ClipConfig, plan: &FramePlan) -> Frame {
+/// One frame traced through the layers' mesh, every bounce; the background where no ray can
+/// meet the object comes from the rendering layer on `no_object` (background normal maps of
+/// the frame's size), vectorised: a sixth of a traced frame's time was its background rays.
+fn trace_frame(mesh: &MeshShape, camera: &Camera, env: &EnvMap, cfg: &ClipConfig, plan: &FramePlan, no_object: &NormalMaps) -> Result<Frame> {
     let p = TraceParams {
         ior: plan.ior,
         max_depth: CLIP_TRACE_DEPTH,
@@ -245,12 +247,14 @@ fn trace_frame(mesh: &MeshShape, camera: &Camera, env: &EnvMap, cfg: &ClipConfig
         level: env.level_for_footprint(camera.pixel_footprint_rad()),
         faint: Faint::Environment,
     };
-    let mut rgb = render_radiance(mesh, camera, env, &p, cfg.spp, cfg.threads).rgb;
+    let mut background = Frame::new(cfg.width, cfg.height);
+    render(&RenderInputs::new(no_object, camera, env, ShadeParams::new(plan.ior, 1.0)?), &mut background, cfg.threads)?;
+    let mut rgb = render_radiance_over(mesh, camera, env, &p, cfg.spp, cfg.threads, &background.rgb)?.rgb;
     for x in &mut rgb {
         *x *= cfg.params.exposure;
     }
     // No TIR shading in a traced frame: every path is followed, none is flagged.
-    Frame { width: cfg.width, height: cfg.height, rgb, err: vec![0; cfg.width * cfg.height] }
+    Ok(Frame { width: cfg.width, height: cfg.height, rgb, err: background.err })
 }
 
 /// The scene's geometry at the output size, shared by every frame of the renderer.
@@ -271,12 +275,14 @@ struct OutputGeometry {
 fn render_stage(envs: &[EnvMap], cfg: &ClipConfig, geo: &OutputGeometry, rx: Receiver<CropFrame>, tx: Sender<Frame>) -> Result<Duration> {
     let mut spent = Duration::ZERO;
     let all = cfg.bounces == Bounces::All;
+    // A traced frame's background comes from the rendering layer on these (made once).
+    let no_object = if cfg.bounces == Bounces::Layers { NormalMaps::background(cfg.width, cfg.height) } else { NormalMaps::background(0, 0) };
     for (k, f) in rx.iter().enumerate() {
         fault::check(Stage::Render, k)?;
         let t = Instant::now();
         let camera = geo.cameras.get(k).context("internal: more frames than planned")?;
         if let Some(mesh) = &f.mesh {
-            let frame = trace_frame(mesh, camera, &envs[f.plan.env], cfg, &f.plan);
+            let frame = trace_frame(mesh, camera, &envs[f.plan.env], cfg, &f.plan, &no_object)?;
             spent += t.elapsed();
             if tx.send(frame).is_err() {
                 break; // the encoder stopped; its error is the one to report

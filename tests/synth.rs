@@ -192,6 +192,42 @@ fn rays_culled_by_the_bounds_change_no_pixel() {
     }
 }
 
+/// A traced frame over the rendering layer's background (what a `--bounces layers` clip
+/// traces) is the fully traced frame: object and silhouette pixels to the bit (they are traced
+/// the same way), background pixels within the two polynomial lookups' agreement.
+#[test]
+fn a_frame_over_the_rendering_layers_background_is_the_traced_frame() {
+    use tnvs::normals::NormalMaps;
+    let env = procedural::test_sky(128, 64);
+    let shape = MeshShape::new(family_mesh("bottle", 3).unwrap());
+    let p = TraceParams { faint: tnvs::synth::trace::Faint::Environment, min_weight: 0.2, max_depth: 4, ..params(DEFAULT_IOR, 0) };
+    for theta in [-7.0, 0.0, 5.0] {
+        let cam = Camera::orbit(theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        let p = TraceParams { level: env.level_for_footprint(cam.pixel_footprint_rad()), ..p };
+        let mut bg = Frame::new(64, 48);
+        let none = NormalMaps::background(64, 48);
+        render(&RenderInputs::new(&none, &cam, &env, ShadeParams::new(DEFAULT_IOR, 1.0).unwrap()), &mut bg, 2).unwrap();
+        let over = tnvs::synth::view::render_radiance_over(&shape, &cam, &env, &p, 4, 2, &bg.rgb).unwrap();
+        let traced = tnvs::synth::view::render_radiance(&shape, &cam, &env, &p, 4, 2);
+        let (mut same, mut worst) = (0, 0.0f32);
+        for (k, (a, b)) in over.rgb.iter().zip(&traced.rgb).enumerate() {
+            if a.to_bits() == b.to_bits() {
+                same += 1;
+            } else {
+                // Only background pixels may differ, and only by the lookups' rounding.
+                assert_eq!(bg.rgb[k].to_bits(), a.to_bits(), "θ {theta}: value {k} is neither traced nor background");
+                worst = worst.max((a - b).abs() / b.abs().max(1e-3));
+            }
+        }
+        assert!(worst < 1e-4, "θ {theta}: background differs by {worst} (relative)");
+        assert!(same > over.rgb.len() / 10, "θ {theta}: the object is traced the same ({same})");
+        assert_eq!(over.rays, traced.rays, "θ {theta}: the same rays counted (a background pixel's one)");
+    }
+    // A background of the wrong size is an error, not a panic.
+    let cam = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+    assert!(tnvs::synth::view::render_radiance_over(&shape, &cam, &env, &p, 4, 2, &[0.0; 5]).is_err());
+}
+
 // ---------------------------------------------------------------- meshes
 
 use tnvs::synth::bvh::MeshShape;

@@ -318,18 +318,19 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
 /// was tried: no measurable gain (the photo and map take about 0.06 s beside the networks'
 /// 0.17 s) and 6 MB more peak RSS (another allocator arena).
 ///
-/// A layered clip's network is parsed on a second thread while the inputs are read: its
-/// stage can start nothing before it, so the 55 ms were the clip's alone.
+/// A layered clip's network is parsed on a second thread while the inputs are read and the
+/// clip starts: its stage can do nothing before it, so the 55 ms were the clip's alone (the
+/// stage waits for the parse if it gets there first).
 pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
     let t0 = std::time::Instant::now();
-    let inputs = std::thread::scope(|s| {
+    std::thread::scope(|s| {
         if job.bounces == Bounces::Layers {
             // If the thread cannot start, the stage parses the network itself.
             let _ = std::thread::Builder::new().name("prepare".into()).spawn_scoped(s, || nets.prepare_layers());
         }
-        read_inputs(job)
-    })?;
-    make(job, inputs, nets, t0.elapsed().as_secs_f64(), progress)
+        let inputs = read_inputs(job)?;
+        make(job, inputs, nets, t0.elapsed().as_secs_f64(), progress)
+    })
 }
 
 /// Opens the output and runs the pipeline on read inputs.

@@ -19,6 +19,7 @@ use super::trace::{radiance, radiance_known, two_bounce_known, Known, TraceParam
 use crate::camera::Camera;
 use crate::envmap::EnvMap;
 use crate::normals::NormalMaps;
+use anyhow::{ensure, Result};
 use glam::Vec3;
 
 /// All layers of one traced view (RGB planes interleaved, row-major).
@@ -89,13 +90,15 @@ pub fn render_view_sampled(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: 
 }
 
 /// What a traced view computes besides its radiance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Outputs {
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Outputs<'a> {
     /// Every layer of [`ViewLayers`] (ground truth).
     All,
     /// `rgb` and `rays` only (a clip's frames): no two-bounce path, no normals, no TIR map,
-    /// which saves their shading and the background lookup they take.
-    Radiance,
+    /// which saves their shading and the background lookup they take. With a background
+    /// (interleaved RGB of the whole window), pixels off the silhouette whose centre ray
+    /// misses take it instead of a traced lookup.
+    Radiance(Option<&'a [f32]>),
 }
 
 /// [`render_view_sampled`] over a window of the frame (see [`Window`]).
@@ -117,7 +120,28 @@ pub fn render_window(
 /// [`render_view`]'s `rgb` to the bit, without the other layers (`normals` is 0×0,
 /// `twobounce` and `tir` are empty).
 pub fn render_radiance(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize) -> ViewLayers {
-    render_window_with(shape, camera, &Window::full(camera), env, p, spp, threads, false, Outputs::Radiance)
+    render_window_with(shape, camera, &Window::full(camera), env, p, spp, threads, false, Outputs::Radiance(None))
+}
+
+/// [`render_radiance`] over a background already computed for the whole frame (interleaved
+/// RGB, unscaled radiance: the rendering layer's, which shades a lane of background pixels in
+/// SIMD for a tenth of what tracing their rays costs): pixels off the object's silhouette
+/// whose centre ray misses it take their background value; the others are traced. The same
+/// frame as [`render_radiance`] wherever the two lookups of the environment agree (both
+/// polynomial, ≤ 6e-7 rad).
+#[allow(clippy::too_many_arguments)]
+pub fn render_radiance_over(
+    shape: &dyn Shape,
+    camera: &Camera,
+    env: &EnvMap,
+    p: &TraceParams,
+    spp: usize,
+    threads: usize,
+    background: &[f32],
+) -> Result<ViewLayers> {
+    let n = camera.width * camera.height * 3;
+    ensure!(background.len() == n, "internal: a background of {} values for a {}×{} frame", background.len(), camera.width, camera.height);
+    Ok(render_window_with(shape, camera, &Window::full(camera), env, p, spp, threads, false, Outputs::Radiance(Some(background))))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -271,15 +295,21 @@ fn trace_row(
     (0..win.width)
         .map(|i| {
             let o = cam.eye;
+            let spp = if edge(i, j) { spp } else { 1 };
+            if let (Outputs::Radiance(Some(bg)), 1, None) = (outputs, spp, centre_hits[i]) {
+                // Background given by the caller: nothing to trace (its one ray is counted).
+                let k = 3 * (j * win.width + i);
+                let rgb = [bg[k], bg[k + 1], bg[k + 2]];
+                return Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage: 0.0, rgb, twobounce: [0.0; 3], tir: false, rays: 1 };
+            }
             let rot = pixel_rotation(j * win.width + i);
             let (mut rgb, mut hits, mut rays) = ([0.0_f32; 3], 0usize, 0u32);
-            let spp = if edge(i, j) { spp } else { 1 };
             // The pixel-centre ray's two-bounce path first: its intersections (and the hit
             // map's) are the first two segments of the centre sample's full path too.
             let d = win.ray(cam, i as f32 + 0.5, j as f32 + 0.5);
             let (tb, refracted) = match outputs {
                 Outputs::All => two_bounce_known(shape, env, o, d, p, centre_hits[i]),
-                Outputs::Radiance => (None, None),
+                Outputs::Radiance(_) => (None, None),
             };
             for s in 0..spp {
                 // One sample sits at the pixel centre; a silhouette pixel's spread over it.
@@ -297,7 +327,7 @@ fn trace_row(
                 }
             }
             let coverage = hits as f32 / spp as f32;
-            if outputs == Outputs::Radiance {
+            if outputs != Outputs::All {
                 return Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage, rgb, twobounce: [0.0; 3], tir: false, rays };
             }
             let bg = env.lookup(p.level, d);
