@@ -47,6 +47,20 @@ pub struct EnvLevel {
     texels: Vec<[f32; 4]>,
 }
 
+/// `x.floor()` for finite |x| < 1e6 (what [`EnvLevel::taps`] feeds it: a guarded u and pixel
+/// positions inside the map), through a truncating integer conversion; equal to `floor` but for
+/// the sign of a zero result, which the callers only subtract.
+#[inline(always)]
+fn floor_small(x: f32) -> f32 {
+    // SAFETY: |x| < 1e6 is finite and far inside i32 (the callers' ranges, see above).
+    let t = unsafe { x.to_int_unchecked::<i32>() } as f32;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 impl EnvLevel {
     /// The texel at column `x`, row `y` (RGB, linear).
     pub fn texel(&self, x: usize, y: usize) -> [f32; 3] {
@@ -65,10 +79,19 @@ impl EnvLevel {
     /// a lane of these in SIMD and is left with only the loads in its scalar loop.
     #[inline(always)]
     pub fn taps(&self, u: f32, v: f32) -> Taps {
+        self.taps_with::<false>(u, v)
+    }
+
+    /// [`Self::taps`]; with `INT_FLOOR` the floors are taken through an integer conversion
+    /// ([`floor_small`]: the same values) instead of `f32::floor`, which is one instruction in
+    /// the AVX2 kernel but a libm call in scalar code such as the path tracer's lookups.
+    #[inline(always)]
+    fn taps_with<const INT_FLOOR: bool>(&self, u: f32, v: f32) -> Taps {
+        let floor = |x: f32| if INT_FLOOR { floor_small(x) } else { x.floor() };
         // NaN fails the comparison too.
         let u = if u.abs() < 1e6 { u } else { 0.0 };
         // Into [0, 1]; exact for u in [−1, 2), the range yaw-shifted lookups use.
-        let u = u - u.floor();
+        let u = u - floor(u);
         // Clamping v is the vertical clamp: beyond the edge rows both taps are the edge row.
         // Compare-and-select rather than max/min: NaN → 0 falls out of the first compare.
         let v = if v > 0.0 { v } else { 0.0 };
@@ -77,7 +100,7 @@ impl EnvLevel {
         let x = u * self.width as f32 - 0.5;
         let y = v * self.height as f32 - 0.5;
         // `floor` is one instruction in the AVX2 kernel (SSE4.1 `round`), a libm call elsewhere.
-        let (xf, yf) = (x.floor(), y.floor());
+        let (xf, yf) = (floor(x), floor(y));
         // SAFETY (both conversions): u ∈ [0, 1] and v ∈ [0, 1] here, so xf ∈ [−1, w] and
         // yf ∈ [−1, h], finite and far inside i32. The unchecked form is a plain conversion
         // that vectorises; `as` adds NaN and overflow fix-ups that keep this loop scalar.
@@ -370,13 +393,14 @@ impl EnvMap {
 
     /// [`EnvMap::lookup`] with the polynomial `atan2`/`acos` of [`crate::fastmath`] (≤ 6e-7 rad
     /// from libm's, about 1/20 000 of a texel of a 512-wide map) instead of libm's calls,
-    /// which were two fifths of a lookup's time in the path tracer.
+    /// which were two fifths of a lookup's time in the path tracer, and floors without libm.
     pub fn lookup_fast(&self, level: usize, d: Vec3) -> [f32; 3] {
         let len = d.length();
         let u = crate::fastmath::atan2(d.x, -d.z) * (0.5 * FRAC_1_PI);
         let u = if u < 0.0 { u + 1.0 } else { u };
         let v = crate::fastmath::acos(d.y / len) * FRAC_1_PI;
-        self.level(level).sample(u + self.yaw_u, v)
+        let l = self.level(level);
+        l.gather(&l.taps_with::<true>(u + self.yaw_u, v))
     }
 }
 
@@ -408,6 +432,16 @@ mod tests {
         assert!((s[0] - 31.5).abs() < 1e-3 && (s[1] - 15.5).abs() < 1e-3, "{s:?}");
         let s = m.lookup(0, Vec3::Y);
         assert_eq!(s[1], 0.0, "top row");
+    }
+
+    #[test]
+    fn the_integer_floor_is_floor() {
+        let mut xs = vec![0.0f32, -0.0, 1.0, -1.0, 0.5, -0.5, 1e-30, -1e-30, 999_999.5, -999_999.5, 8_388_607.5];
+        xs.extend((0..20_000).map(|k| (k as f32 - 10_000.0) * 0.013_7));
+        xs.extend([1.0f32, -1.0, 2.0, 511.0].iter().flat_map(|&x| [x.next_up(), x.next_down()]));
+        for x in xs {
+            assert_eq!(floor_small(x), x.floor(), "{x}");
+        }
     }
 
     #[test]
