@@ -393,7 +393,8 @@ impl EnvMap {
 
     /// [`EnvMap::lookup`] with the polynomial `atan2`/`acos` of [`crate::fastmath`] (≤ 6e-7 rad
     /// from libm's, about 1/20 000 of a texel of a 512-wide map) instead of libm's calls,
-    /// which were two fifths of a lookup's time in the path tracer, and floors without libm.
+    /// which were two fifths of a lookup's time in the path tracer, and floors without libm; `d`
+    /// need not be unit.
     pub fn lookup_fast(&self, level: usize, d: Vec3) -> [f32; 3] {
         let len = d.length();
         let u = crate::fastmath::atan2(d.x, -d.z) * (0.5 * FRAC_1_PI);

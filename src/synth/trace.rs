@@ -129,11 +129,11 @@ fn trace(
     }
 }
 
-/// A branch of weight `w` along `d` (not yet normalized: a dropped branch costs nothing) too
-/// faint to trace (see [`Faint`]).
+/// A branch of weight `w` along `d` (not normalized: a dropped branch costs nothing, and the
+/// lookup takes any length) too faint to trace (see [`Faint`]).
 fn faint(env: &EnvMap, d: Vec3, w: f32, p: &TraceParams, out: &mut [f32; 3]) {
     if p.faint == Faint::Environment && w > 0.0 {
-        let e = env.lookup_fast(p.level, d.normalize());
+        let e = env.lookup_fast(p.level, d);
         for c in 0..3 {
             out[c] += w * e[c];
         }
