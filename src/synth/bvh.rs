@@ -62,6 +62,20 @@ pub struct MeshShape {
 const BINS: usize = 16;
 const LEAF_MAX: usize = 4;
 
+/// Each triangle's bounding box and the box's centre (what the build splits on).
+fn triangle_boxes(mesh: &Mesh) -> (Vec<(Vec3, Vec3)>, Vec<Vec3>) {
+    let bounds: Vec<(Vec3, Vec3)> = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+            (a.min(b).min(c), a.max(b).max(c))
+        })
+        .collect();
+    let centroids = bounds.iter().map(|(lo, hi)| 0.5 * (*lo + *hi)).collect();
+    (bounds, centroids)
+}
+
 fn area(lo: Vec3, hi: Vec3) -> f32 {
     let e = (hi - lo).max(Vec3::ZERO);
     2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
@@ -71,14 +85,7 @@ impl MeshShape {
     /// Builds the hierarchy. The mesh should be closed (a dielectric needs an inside).
     pub fn new(mesh: Mesh) -> Self {
         let tris = &mesh.triangles;
-        let bounds: Vec<(Vec3, Vec3)> = tris
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
-                (a.min(b).min(c), a.max(b).max(c))
-            })
-            .collect();
-        let centroids: Vec<Vec3> = bounds.iter().map(|(lo, hi)| 0.5 * (*lo + *hi)).collect();
+        let (bounds, centroids) = triangle_boxes(&mesh);
         let whole = bounds.iter().copied().reduce(|(a, b), (c, d)| (a.min(c), b.max(d)));
         let mut order: Vec<u32> = (0..tris.len() as u32).collect();
         let mut bin = Vec::with_capacity(2 * tris.len().max(1));
@@ -144,9 +151,8 @@ impl MeshShape {
         let ray = WatertightRay::new(o, d);
         let mut best: Option<(f32, usize, [f32; 3])> = None;
         if self.nodes.is_empty() {
-            if self.root_leaf > 0 {
-                self.test_leaf(&ray, 0, self.root_leaf, t_min, &mut best);
-            }
+            // An empty mesh: root_leaf 0, no packet to test.
+            self.test_leaf(&ray, 0, self.root_leaf, t_min, &mut best);
             return best;
         }
         let inv = safe_recip(d);
@@ -224,9 +230,6 @@ fn safe_recip(d: Vec3) -> Vec3 {
     Vec3::new(tiny(d.x), tiny(d.y), tiny(d.z)).recip()
 }
 
-/// Turns the binary subtree at `b` (an inner node) into 4-wide nodes appended to `out`;
-/// returns the index of the node made for `b`. The children are gathered by opening the
-/// largest inner child until there are four (or only leaves are left).
 /// Appends the packets of one leaf's triangles (slots `first..`), four at a time; returns
 /// the index of its first packet.
 fn push_packets(tris: &[[Vec3; 3]], first: usize, leaves: &mut Vec<(TriPacket, u32)>) -> u32 {
@@ -237,6 +240,10 @@ fn push_packets(tris: &[[Vec3; 3]], first: usize, leaves: &mut Vec<(TriPacket, u
     start
 }
 
+/// Turns the binary subtree at `b` (an inner node) into 4-wide nodes appended to `out`, its
+/// leaves' triangles (`tri_v`, tree order) into packets appended to `leaves`; returns the index
+/// of the node made for `b`. The children are gathered by opening the largest inner child
+/// until there are four (or only leaves are left).
 fn collapse(bin: &[Node2], b: usize, tri_v: &[[Vec3; 3]], out: &mut Vec<Node4>, leaves: &mut Vec<(TriPacket, u32)>) -> u32 {
     let node = bin[b];
     let mut kids: Vec<usize> = vec![b + 1, node.first_or_right as usize];
@@ -425,15 +432,7 @@ mod tests {
     fn building_on_two_threads_makes_the_one_thread_tree() {
         let mesh = crate::synth::families::family_mesh("bottle", 1).unwrap();
         assert!(mesh.triangles.len() >= 2 * PARALLEL_MIN, "big enough to split: {}", mesh.triangles.len());
-        let bounds: Vec<(Vec3, Vec3)> = mesh
-            .triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
-                (a.min(b).min(c), a.max(b).max(c))
-            })
-            .collect();
-        let centroids: Vec<Vec3> = bounds.iter().map(|(lo, hi)| 0.5 * (*lo + *hi)).collect();
+        let (bounds, centroids) = triangle_boxes(&mesh);
         let tree = |par| {
             let mut order: Vec<u32> = (0..bounds.len() as u32).collect();
             let mut nodes = Vec::new();

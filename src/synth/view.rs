@@ -90,7 +90,7 @@ pub fn render_view_sampled(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: 
 }
 
 /// What a traced view computes besides its radiance.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 enum Outputs<'a> {
     /// Every layer of [`ViewLayers`] (ground truth).
     All,
@@ -188,7 +188,7 @@ fn render_window_with(
     });
     // A radiance-only frame allocates only its radiance: the other layers of a 480×360 frame
     // are 7.6 MB of zeroed memory that nothing reads.
-    let all = outputs == Outputs::All;
+    let all = matches!(outputs, Outputs::All);
     let (wa, ha) = if all { (w, h) } else { (0, 0) };
     let mut out =
         ViewLayers { normals: NormalMaps::background(wa, ha), rgb: vec![0.0; w * h * 3], twobounce: vec![0.0; wa * ha * 3], tir: vec![0.0; wa * ha], rays: 0 };
@@ -327,7 +327,7 @@ fn trace_row(
                 }
             }
             let coverage = hits as f32 / spp as f32;
-            if outputs != Outputs::All {
+            if !matches!(outputs, Outputs::All) {
                 return Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage, rgb, twobounce: [0.0; 3], tir: false, rays };
             }
             let bg = env.lookup(p.level, d);
