@@ -98,9 +98,11 @@ class Dataset:
         return self._maps[k]
 
 
-def photo_like(img: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
-    """Exposure change, and sometimes what a camera does: clip at 1 and quantise to 8 bits."""
-    img = img * float(2.0 ** rng.uniform(-1.0, 1.0))
+def photo_like(img: torch.Tensor, rng: np.random.Generator, with_gain: bool = False):
+    """Exposure change, and sometimes what a camera does: clip at 1 and quantise to 8 bits.
+    With `with_gain`, also the exposure factor drawn (for what is rendered beside the photo)."""
+    gain = float(2.0 ** rng.uniform(-1.0, 1.0))
+    img = img * gain
     if rng.random() < 0.4:
         img = torch.clamp(img, 0.0, 1.0)
         # Quantise in sRGB as an 8-bit file would, back to linear.
@@ -109,7 +111,8 @@ def photo_like(img: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
         img = torch.where(s <= 0.04045, s / 12.92, ((s + 0.055) / 1.055) ** 2.4)
     if rng.random() < 0.5:
         img = img * (1.0 + float(rng.uniform(0.0, 0.03)) * torch.randn_like(img))
-    return img.clamp(min=0.0)
+    img = img.clamp(min=0.0)
+    return (img, gain) if with_gain else img
 
 
 def mirror_normals(n: torch.Tensor) -> torch.Tensor:

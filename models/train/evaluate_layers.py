@@ -27,7 +27,11 @@ ray the error is.
 (existence logits and depths averaged, normals' x negated and the two normals' mean made unit):
 a test-time ensemble of the mirroring the training already augments with.
 
-    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N] [--mirror]
+`--no-physics`: a network with the physics channels (`train.py --physics`) evaluated without
+them, as when the photo's environment is unknown; by default they are given (the prior rendered
+in each test object's own environment, `layers.physics_inputs`).
+
+    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N] [--mirror] [--no-physics]
 """
 
 import argparse
@@ -59,15 +63,17 @@ def depth_normal_angle(depth, normals, present, dirs):
     return float(ang[inner].mean()) if inner.any() else float("nan")
 
 
-def predict(net, img, mask, use_prior, mirror):
-    """The network's layers of `img`/`mask` and the balloon prior it was fed; with `mirror`,
-    averaged with its layers of the mirrored photo, mirrored back."""
+def predict(net, img, mask, use_prior, mirror, phys=None):
+    """The network's layers of `img`/`mask` (and the physics inputs `phys`, None if not given)
+    and the balloon prior it was fed; with `mirror`, averaged with its layers of the mirrored
+    photo, mirrored back."""
     p = prior_.prior_batch(mask)
-    pred = net(img, mask, p if use_prior else None)
+    pred = net(img, mask, p if use_prior else None, phys)
     if not mirror:
         return pred, p
     fi, fm = torch.flip(img, dims=[-1]), torch.flip(mask, dims=[-1])
-    q = net(fi, fm, prior_.prior_batch(fm) if use_prior else None)
+    fp = torch.flip(phys, dims=[-1]) if phys is not None else None
+    q = net(fi, fm, prior_.prior_batch(fm) if use_prior else None, fp)
     exist = 0.5 * (pred[0] + torch.flip(q[0], dims=[-1]))
     depth = 0.5 * (pred[1] + torch.flip(q[1], dims=[-1]))
     nq = torch.flip(q[2], dims=[-1]).clone()
@@ -82,15 +88,19 @@ def main():
     ap.add_argument("--ckpt", default=os.path.join(REPO, "models", "checkpoints", "s1l.pt"))
     ap.add_argument("--limit", type=int, default=0, help="first N test objects only")
     ap.add_argument("--mirror", action="store_true", help="average with the prediction on the mirrored photo")
+    ap.add_argument("--no-physics", action="store_true",
+                    help="a network with the physics channels (train.py --physics) without them: the photo's environment unknown")
     a = ap.parse_args()
     ck = torch.load(a.ckpt, map_location="cpu", weights_only=False)
     use_prior = bool(ck.get("args", {}).get("prior", False))
-    net = layers.S1Layers(prior=use_prior, thin_gate=layers.has_thin_gate(ck["model"]))
+    physics = layers.has_physics(ck["model"])
+    net = layers.S1Layers(prior=use_prior, thin_gate=layers.has_thin_gate(ck["model"]), physics=physics)
     net.load_state_dict(ck["model"])
     net.eval()
     ds = data.Dataset(a.data, "test")
     n = len(ds) if a.limit <= 0 else min(a.limit, len(ds))
     sums = defaultdict(lambda: np.zeros(10))
+    levels_cache = {}
     # Per layer k < LAYER_ROWS: [objects, normal error sum, depth error sum].
     per_layer = defaultdict(lambda: np.zeros((LAYER_ROWS, 3)))
     for i in range(n):
@@ -98,7 +108,10 @@ def main():
         lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
         crops = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index], dtype=np.float32))
         img, mask = crops[:, 0:3], crops[:, 9:10]
-        pred, p = predict(net, img, mask, use_prior, a.mirror)
+        phys = None
+        if physics and not a.no_physics:
+            phys = torch.stack([layers.physics_inputs(ds, i, int(v), mask[k], 1.0, levels_cache) for k, v in enumerate(ds.layer_view_index)])
+        pred, p = predict(net, img, mask, use_prior, a.mirror, phys)
         e1, ez, right = layers.metrics(pred, lay, mask)
         # The balloon: its front normal for the first layer, two layers inside the silhouette.
         count, _, nrm, _ = layers.targets(lay)
@@ -135,7 +148,8 @@ def main():
         sums["all"] += row
         print(f"[{i + 1}/{n}] {ds.objects[i]['shape']}: L1 normal {e1:.2f}° depth {ez:.4f} count right {right:.1f} %", flush=True)
     print(f"\n{a.ckpt} (step {ck.get('step')}, {ck.get('elapsed', 0) / 60:.1f} min), test split, {len(ds.layer_views)} views per object"
-          + (", mirrored and averaged" if a.mirror else ""))
+          + (", mirrored and averaged" if a.mirror else "")
+          + ("" if not physics else ", physics channels " + ("NOT given (environment unknown)" if a.no_physics else "given (the photo's environment)")))
     print("| family | objects | L1 normal ° | depth error | count right % | N2, straight ° | L1 normal vs its depths ° | balloon L1 normal ° | balloon count right % | N2, straight, true layers ° | true L1 normal vs its depths ° |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for fam in sorted(k for k in sums if k != "all") + ["all"]:

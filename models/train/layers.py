@@ -23,6 +23,17 @@ residual near the silhouette, which the gate turns into one choice. The gates st
 sigmoid(GATE_BIAS) (mostly the balloon), so a network migrated from one without gates
 (`train.py --init-from`) starts close to where it was.
 
+`physics=True` (with the prior; `train.py --physics`, issue 14 item 3): channels that carry the
+physics where the photo's environment is known (`--env` is the photo's own). The input
+`physics` [B, PHYSICS_INPUTS, S, S] holds the balloon prior rendered in that environment by the
+rendering layer (`twin.shade` on the prior's N1/N2, linear RGB at the photo's exposure), the
+layer's TIR mask of that render, and a flag plane (1 where the render is given, 0 where not);
+the network sees the render tone-mapped by the *photo's* scale (`nets.image_scale`), the error
+map photo − render in that tone (Li et al. 2020's), the TIR mask and the flag, all zero where
+the flag is 0. Training drops them at random (`PHYSICS_DROP`) so one network works with and
+without the photo's environment. Grown from a network without them (`migrate`: a grown input's
+new weights are zero), it starts as that network.
+
     .venv-train/bin/python models/train/train.py --stage s1l --name s1l --prior --channels-last ...
 """
 
@@ -36,17 +47,21 @@ import nets
 K = 6  # layers predicted: what the dataset keeps (`src/synth/dataset.rs` CROP_LAYERS)
 FIRST_DEPTH, FIRST_RANGE, STEP_SCALE = 3.0, 1.0, 0.25
 GATE_BIAS = -2.0  # thin_gate: the gates' initial logit (sigmoid ≈ 0.12)
+PHYSICS_INPUTS = 5  # physics: render RGB (linear), TIR mask, flag
+PHYSICS_CHANNELS = 8  # what the network sees of them: render (toned), error, TIR, flag
+PHYSICS_DROP = 0.3  # training: the share of samples without them
 
 
 class S1Layers(nn.Module):
     """image [B,3,S,S], mask [B,1,S,S] (, prior [B,6,S,S] N1/N2 of the balloon) →
     (exist logits [B,K,S,S], depth [B,K,S,S], normals [B,K,3,S,S])."""
 
-    def __init__(self, prior: bool = False, arch: str = nets.DEFAULT_ARCH, k: int = K, thin_gate: bool = False):
+    def __init__(self, prior: bool = False, arch: str = nets.DEFAULT_ARCH, k: int = K, thin_gate: bool = False, physics: bool = False):
         super().__init__()
         assert prior or not thin_gate, "thin_gate mixes the prior's back normal: it needs prior=True"
-        self.k, self.prior, self.thin_gate = k, prior, thin_gate
-        cin = 4 + (6 if prior else 0)
+        assert prior or not physics, "physics renders the prior: it needs prior=True"
+        self.k, self.prior, self.thin_gate, self.physics = k, prior, thin_gate, physics
+        cin = 4 + (6 if prior else 0) + (PHYSICS_CHANNELS if physics else 0)
         self.encoder = nets.Encoder(cin, **nets.ARCHS[arch])
         self.decoder = nets.Decoder(5 * k + (k // 2 if thin_gate else 0), **nets.ARCHS[arch])
         if prior:
@@ -56,12 +71,19 @@ class S1Layers(nn.Module):
             with torch.no_grad():
                 self.decoder.head.bias[5 * k:] = GATE_BIAS
 
-    def forward(self, image, mask, prior=None):
-        y = nets.normalise_image(image, mask)
+    def forward(self, image, mask, prior=None, physics=None):
+        scale = nets.image_scale(image, mask)
+        y = nets.tone(image, scale)
         parts = [y * 2.0 - 1.0, mask * 2.0 - 1.0]
         if self.prior:
             assert prior is not None, "S1Layers(prior=True) needs the prior's normals"
             parts.append(prior)
+        if self.physics:
+            if physics is None:  # no environment known: the flag is 0, so is everything else
+                physics = torch.zeros(image.shape[0], PHYSICS_INPUTS, *image.shape[2:], dtype=image.dtype, device=image.device)
+            flag = physics[:, 4:5]
+            r = nets.tone(physics[:, 0:3], scale)
+            parts += [(r * 2.0 - 1.0) * flag, (y - r) * 2.0 * flag, physics[:, 3:4] * flag, flag]
         out = self.decoder(self.encoder(torch.cat(parts, dim=1)))
         k = self.k
         exist = out[:, 0:k]
@@ -101,10 +123,19 @@ def has_thin_gate(state: dict, k: int = K) -> bool:
     return state["decoder.head.bias"].shape[0] > 5 * k
 
 
+def has_physics(state: dict) -> bool:
+    """Whether a `S1Layers` state dict was made with `physics` (its first convolution reads
+    the 4 + 6 + PHYSICS_CHANNELS inputs)."""
+    w = next(v for k, v in state.items() if k.startswith("encoder.") and v.dim() == 4)
+    return w.shape[1] == 4 + 6 + PHYSICS_CHANNELS
+
+
 def migrate(model: nn.Module, state: dict) -> list:
     """Loads `state` into `model` where the shapes agree; a tensor of `model` larger than its
     `state` counterpart along one dimension (the head of a network given more output channels)
-    gets the old values in its leading part and keeps its own initial values in the rest.
+    gets the old values in its leading part and keeps its own initial values in the rest —
+    except a convolution grown in its inputs (dimension 1: channels appended to the input),
+    whose new weights are zero, so the grown network computes what the old one did.
     Returns the names migrated so."""
     own = model.state_dict()
     grown = []
@@ -116,6 +147,8 @@ def migrate(model: nn.Module, state: dict) -> list:
                 continue
             diff = [d for d in range(new.dim()) if new.shape[d] != old.shape[d]]
             assert len(diff) == 1 and new.shape[diff[0]] > old.shape[diff[0]], f"{name}: {tuple(old.shape)} cannot grow into {tuple(new.shape)}"
+            if diff[0] == 1 and new.dim() == 4:
+                new.zero_()
             new.narrow(diff[0], 0, old.shape[diff[0]]).copy_(old)
             grown.append(name)
     model.load_state_dict(own)
@@ -236,34 +269,76 @@ def crop_rays(ds, i: int) -> torch.Tensor:
     return ds.crop_rays(ds.objects[i])
 
 
-def batch(sampler, b: int, prior: bool = False):
-    """Images, masks, true layer channels, the prior (None without `prior`) and the crops'
-    camera rays [B,C,C,3] of `b` random (object, layer view) pairs, with the S1 augmentations
-    (photo-like exposure, clipping, noise; mirroring with every layer's x and the rays' x
-    negated)."""
+def physics_inputs(ds, i: int, view: int, mask: torch.Tensor, exposure: float, levels_cache: dict) -> torch.Tensor:
+    """[PHYSICS_INPUTS, C, C] for object i's crop at dataset view `view` (unmirrored) and
+    coverage `mask` [1, C, C]: the balloon prior of `mask` rendered by the rendering layer in
+    the object's own environment (its yaw, the view's orbit angle, the dataset's IoR) at
+    `exposure` × the object's exposure, the render's TIR mask, and the flag plane 1."""
+    import data  # noqa: PLC0415
+    import prior as prior_  # noqa: PLC0415
+    import twin  # noqa: PLC0415
+
+    o = ds.objects[i]
+    cv = data.CropView(ds, o, levels_cache)
+    p = torch.from_numpy(prior_.prior_n1n2(mask[0].numpy()))
+    out = twin.shade(p[None, 0:3], p[None, 3:6], mask[None], cv.dirs, twin.orbit_to_world(float(ds.views[view])), cv.tex,
+                     yaw_deg=cv.yaw, ior=ds.ior, exposure=cv.expo * exposure, return_m_err=True)
+    return torch.cat([out.rgb[0], out.m_err[0].float(), torch.ones_like(mask)])
+
+
+def cached_physics(sampler, i: int, view: int, mask: torch.Tensor, gain: float) -> torch.Tensor:
+    """`physics_inputs` of object i at `view` and exposure `gain`, from the sampler's cache of
+    each (object, view)'s render at exposure 1 (the render is linear in the exposure and the
+    TIR mask does not depend on it; float32, as a sun's radiance overflows float16; 2.5 GB
+    if every pair of the training split is drawn): the rendering layer was half a step's
+    sampling."""
+    if not hasattr(sampler, "physics_cache"):
+        sampler.physics_cache, sampler.levels_cache = {}, {}
+    key = (int(i), int(view))
+    if key not in sampler.physics_cache:
+        sampler.physics_cache[key] = physics_inputs(sampler.ds, i, view, mask, 1.0, sampler.levels_cache)
+    ph = sampler.physics_cache[key].clone()
+    ph[0:3] *= gain
+    return ph
+
+
+def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: float = PHYSICS_DROP):
+    """Images, masks, true layer channels, the prior (None without `prior`), the crops'
+    camera rays [B,C,C,3] and the physics inputs (None without `physics`; `physics_inputs`,
+    all zero for a share `drop` of the samples) of `b` random (object, layer view) pairs, with
+    the S1 augmentations (photo-like exposure, clipping, noise — the render at the same
+    exposure; mirroring with every layer's x and the rays' x negated, the render mirrored with
+    the photo). Without `physics` the generator's stream is what it always was."""
     import data  # noqa: PLC0415
 
     ds, rng = sampler.ds, sampler.rng
-    imgs, masks, lays, rays = [], [], [], []
+    imgs, masks, lays, rays, phys = [], [], [], [], []
     for _ in range(b):
         i = rng.integers(len(ds))
         j = rng.integers(len(ds.layer_views))
-        a = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index[j]], dtype=np.float32))
+        view = ds.layer_view_index[j]
+        a = torch.from_numpy(np.asarray(ds.crops(i)[view], dtype=np.float32))
         lay = torch.from_numpy(np.asarray(ds.layers(i)[j], dtype=np.float32))
-        img, m, d = data.photo_like(a[0:3], rng), a[9:10], crop_rays(ds, i)
+        (img, gain), m, d = data.photo_like(a[0:3], rng, with_gain=True), a[9:10], crop_rays(ds, i)
+        ph = None
+        if physics:
+            keep = rng.random() >= drop
+            ph = cached_physics(sampler, i, view, m, gain) if keep else torch.zeros(PHYSICS_INPUTS, *m.shape[1:])
         if rng.random() < 0.5:
             img, m, lay = torch.flip(img, dims=[-1]), torch.flip(m, dims=[-1]), torch.flip(lay, dims=[-1]).clone()
             lay[2::4] *= -1  # every layer's NX (channels 2, 6, 10, …)
             d = torch.flip(d, dims=[1]).clone()
             d[..., 0] *= -1
+            ph = torch.flip(ph, dims=[-1]) if ph is not None else None
         imgs.append(img)
         masks.append(m)
         lays.append(lay)
         rays.append(d)
+        phys.append(ph)
     img, mask = torch.stack(imgs), torch.stack(masks)
     p = None
     if prior:
         import prior as prior_  # noqa: PLC0415
 
         p = prior_.prior_batch(mask)
-    return img, mask, torch.stack(lays), p, torch.stack(rays)
+    return img, mask, torch.stack(lays), p, torch.stack(rays), torch.stack(phys) if physics else None

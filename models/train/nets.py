@@ -172,17 +172,27 @@ class TextureBank(nn.Module):
         return torch.abs(F.conv2d(lum, self.weight, padding=3)) * 4.0
 
 
-def normalise_image(image: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Linear RGB → exposure-free tone-mapped input: divided by the mean background luminance
-    of the crop (pixels off the mask; the whole crop if it has none), then x/(x+1)."""
+def image_scale(image: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """[B,1,1,1]: the mean background luminance of the crop (pixels off the mask; the whole
+    crop if it has too little background), what `normalise_image` divides by."""
     lum = 0.2126 * image[:, 0:1] + 0.7152 * image[:, 1:2] + 0.0722 * image[:, 2:3]
     bg = 1.0 - mask
     mean_bg = (lum * bg).sum(dim=(2, 3), keepdim=True) / (bg.sum(dim=(2, 3), keepdim=True) + 1e-3)
     mean_all = lum.mean(dim=(2, 3), keepdim=True)
     # Mostly-object crops have too little background to measure: fall back to the whole crop.
-    scale = torch.where(bg.mean(dim=(2, 3), keepdim=True) > 0.05, mean_bg, mean_all) + 1e-4
+    return torch.where(bg.mean(dim=(2, 3), keepdim=True) > 0.05, mean_bg, mean_all) + 1e-4
+
+
+def tone(image: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """Linear RGB divided by `scale` ([`image_scale`]), then x/(x+1)."""
     x = torch.clamp(image, min=0.0) / scale
     return x / (x + 1.0)
+
+
+def normalise_image(image: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Linear RGB → exposure-free tone-mapped input: divided by the mean background luminance
+    of the crop (pixels off the mask; the whole crop if it has none), then x/(x+1)."""
+    return tone(image, image_scale(image, mask))
 
 
 class S1(nn.Module):

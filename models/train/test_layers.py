@@ -5,7 +5,8 @@ a few silhouette pixels (the centre ray grazes what the pixel's coverage samples
 the first layer's normal equal to the crop's N1 — two files written by different code paths
 agreeing; and the depth–normal agreement term of the layered S1 (`layers.consistency`) near
 zero on the true layers (under 0.05; the same mirrored) and far from it on wrong normals; and
-the thin-wall gates of `S1Layers(thin_gate=True)` (`check_thin_gate`). Prints what it
+the thin-wall gates of `S1Layers(thin_gate=True)` (`check_thin_gate`) and the physics channels
+of `S1Layers(physics=True)` (`check_physics`). Prints what it
 measured; exits non-zero on a failure.
 
     .venv-train/bin/python models/train/test_layers.py [assets/dataset] [--objects 40]
@@ -115,11 +116,50 @@ def check_thin_gate() -> int:
     return failures
 
 
+def check_physics(root: str) -> int:
+    """The physics channels (`S1Layers(physics=True)`): grown from a network without them
+    (`layers.migrate`, the new input weights zero) it computes what that network did, with the
+    render given or not; a trained-looking change of those weights makes the render matter;
+    and the render of `layers.physics_inputs` is the photo's own background off the object
+    (the environment, yaw, orbit angle and exposure conventions of the dataset)."""
+    torch.manual_seed(4)
+    plain = layers.S1Layers(prior=True).eval()
+    with torch.no_grad():
+        for p in plain.parameters():
+            p.add_(0.02 * torch.randn_like(p))
+    phys = layers.S1Layers(prior=True, physics=True).eval()
+    grown = layers.migrate(phys, plain.state_dict())
+    failures = int(len(grown) != 1 or not layers.has_physics(phys.state_dict()) or layers.has_physics(plain.state_dict()))
+    img, mask = torch.rand(2, 3, 32, 32), (torch.rand(2, 1, 32, 32) > 0.3).float()
+    prior = torch.randn(2, 6, 32, 32)
+    given = torch.cat([torch.rand(2, 4, 32, 32), torch.ones(2, 1, 32, 32)], dim=1)
+    with torch.no_grad():
+        a = plain(img, mask, prior)
+        same = max(max(float((x - y).abs().max()) for x, y in zip(a, phys(img, mask, prior, ph))) for ph in (None, given))
+        w = next(v for k, v in phys.state_dict().items() if k.startswith("encoder.") and v.dim() == 4)
+        w[:, 10:] = 0.1
+        moved = max(float((x - y).abs().max()) for x, y in zip(a, phys(img, mask, prior, given)))
+    print(f"physics: grown {grown}; zero new weights against the plain network {same:.2e}; changed weights move it by {moved:.2e}")
+    failures += int(same > 1e-5) + int(moved < 1e-3)
+    ds = Dataset(root, "train")
+    worst = 0.0
+    for i in range(min(4, len(ds))):
+        view = int(ds.layer_view_index[i % len(ds.layer_views)])
+        a = torch.from_numpy(np.asarray(ds.crops(i)[view], dtype=np.float32))
+        ph = layers.physics_inputs(ds, i, view, a[9:10], 1.0, {})
+        bg = a[9] < 1e-3
+        worst = max(worst, float(((ph[0:3] - a[0:3]).abs()[:, bg]).mean() / a[0:3][:, bg].mean()))
+        failures += int(ph.shape != (layers.PHYSICS_INPUTS, *a.shape[1:]) or not bool(torch.isfinite(ph).all()) or float(ph[4].min()) != 1.0)
+    print(f"physics: the prior's render against the photo's background, mean relative error (worst of 4 crops) {worst:.2e}")
+    failures += int(worst > 1e-3)
+    return failures
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check_thin_gate() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
+    f = check_physics(a.root) + check_thin_gate() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

@@ -10,7 +10,8 @@ inputs), `prior` (S1 with the balloon prior as input, `train.py --prior`; implie
 branch, as the s1p run), `notex` (no texture branch), `layers` (the layered S1 of
 `train.py --stage s1l`, `layers.py`: its batch, network and loss), `cons` (with `layers`: the
 depth–normal agreement term at weight 1, `train.py --consistency 1`), `gate` (with `layers`
-and `prior`: the thin-wall gates, `train.py --thin-gate`). Each setting has its own model, Adam and
+and `prior`: the thin-wall gates, `train.py --thin-gate`), `phys` (with `layers` and `prior`: the
+physics channels, `train.py --physics`). Each setting has its own model, Adam and
 sampler (same seeds); each round runs a block of `--block` steps of every setting, the order
 rotated every round. A step is what `train.py --stage s1` runs (sample a batch, forward, loss,
 backward, clip, Adam) at a constant learning rate (the schedule costs one scalar per step).
@@ -60,9 +61,10 @@ class Setting:
         self.prior = "prior" in parts
         self.layers = "layers" in parts
         self.consistency = 1.0 if "cons" in parts else 0.0
+        self.physics = "phys" in parts
         texture = not (self.prior or "notex" in parts)
         torch.manual_seed(seed)
-        self.model = train.build("s1l" if self.layers else "s1", texture, self.prior, "gate" in parts)
+        self.model = train.build("s1l" if self.layers else "s1", texture, self.prior, "gate" in parts, self.physics)
         if self.cl:
             self.model = self.model.to(memory_format=torch.channels_last)
         self.model.train()
@@ -73,12 +75,15 @@ class Setting:
 
     def step(self):
         t0 = time.perf_counter()
-        b = layers_.batch(self.sampler, self.batch, prior=self.prior) if self.layers else self.sampler.s1_batch(self.batch, prior=self.prior)
+        b = layers_.batch(self.sampler, self.batch, prior=self.prior, physics=self.physics) if self.layers else self.sampler.s1_batch(self.batch, prior=self.prior)
         t1 = time.perf_counter()
         img, mask, n = b[:3]
         cl = self.cl
         p = train.to_memory_format(b[3], cl) if self.prior else None  # layers.batch: None without prior
-        pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
+        if self.physics:
+            pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p, train.to_memory_format(b[5], cl))
+        else:
+            pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
         if self.layers:
             loss = layers_.loss(pred, n, dirs=b[4], consistency_weight=self.consistency)[0]
         else:

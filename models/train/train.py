@@ -185,8 +185,9 @@ class AppStage(torch.nn.Module):
         return self.app(copy, bg, src_m, view)
 
 
-def build(stage: str, texture: bool, prior: bool = False, thin_gate: bool = False):
-    return {"s1": lambda: S1Stage(texture, prior), "s1l": lambda: layers_.S1Layers(prior, thin_gate=thin_gate), "s2": S2Stage, "app": AppStage}[stage]()
+def build(stage: str, texture: bool, prior: bool = False, thin_gate: bool = False, physics: bool = False):
+    return {"s1": lambda: S1Stage(texture, prior), "s1l": lambda: layers_.S1Layers(prior, thin_gate=thin_gate, physics=physics), "s2": S2Stage,
+            "app": AppStage}[stage]()
 
 
 def to_memory_format(x, channels_last: bool):
@@ -260,13 +261,15 @@ def s1_step(model, sampler, batch_size, device, prior=False, channels_last=False
     return loss, {}
 
 
-def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False, consistency=0.0):
+def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False, consistency=0.0, physics=False):
     """S1 predicting the layers (`layers.py`): existence, depth and normal of every layer, and
-    with `consistency` > 0 the depth–normal agreement term."""
-    b = layers_.batch(sampler, batch_size, prior=prior)
+    with `consistency` > 0 the depth–normal agreement term; with `physics`, the prior's render
+    in the photo's environment as input (dropped at random, `layers.PHYSICS_DROP`)."""
+    b = layers_.batch(sampler, batch_size, prior=prior, physics=physics)
     img, mask, lay, dirs = (t.to(device) for t in (b[0], b[1], b[2], b[4]))
     p = to_memory_format(b[3].to(device), channels_last) if prior else None
-    pred = model(to_memory_format(img, channels_last), to_memory_format(mask, channels_last), p)
+    ph = to_memory_format(b[5].to(device), channels_last) if physics else None
+    pred = model(to_memory_format(img, channels_last), to_memory_format(mask, channels_last), p, ph)
     loss, parts = layers_.loss(pred, lay, dirs=dirs, consistency_weight=consistency)
     # The log's l_nn / l_mask / l_r columns hold normals / existence / depth for this stage.
     return loss, {"l_nn": parts["l_normal"], "l_mask": parts["l_exist"], "l_r": parts["l_depth"]}
@@ -302,7 +305,8 @@ def validate(model, stage, val, device):
         # log's two validation columns; the layer count's accuracy is printed.
         img, mask, lay, p = val[:4]
         p = p.to(device) if p is not None else None
-        pred = tuple(t.cpu() for t in model(img.to(device), mask.to(device), p))
+        ph = val[5].to(device) if len(val) > 5 and val[5] is not None else None
+        pred = tuple(t.cpu() for t in model(img.to(device), mask.to(device), p, ph))
         e1, ez, right = layers_.metrics(pred, lay, mask)
         errs = [e1, 100.0 * ez, right]
     elif stage == "app":
@@ -377,6 +381,9 @@ def main():
     ap.add_argument("--thin-gate", action="store_true",
                     help="--stage s1l with --prior: leaving layers' normals over a gated mix of the thin wall's and the "
                          "balloon's back normal (layers.S1Layers thin_gate)")
+    ap.add_argument("--physics", action="store_true",
+                    help="--stage s1l with --prior: the prior rendered in the photo's environment, its error map and TIR "
+                         "mask as input channels, dropped at random (issue 14 item 3; layers.S1Layers physics)")
     ap.add_argument("--init-from", default=None,
                     help="a run with no checkpoint yet starts from these weights (layers.migrate: a head with more "
                          "channels keeps the old ones), with a fresh optimiser, step 0")
@@ -388,6 +395,7 @@ def main():
     args = ap.parse_args()
     assert not args.prior or args.stage in ("s1", "s1l"), "--prior is for --stage s1 and s1l"
     assert not args.thin_gate or (args.stage == "s1l" and args.prior), "--thin-gate is for --stage s1l --prior"
+    assert not args.physics or (args.stage == "s1l" and args.prior), "--physics is for --stage s1l --prior"
 
     distributed = int(os.environ.get("WORLD_SIZE", "1")) > 1
     rank = 0
@@ -417,14 +425,16 @@ def main():
     if args.stage == "s1":
         val = vs.s1_batch(32, prior=args.prior)
     elif args.stage == "s1l":
-        val = layers_.batch(vs, 32, prior=args.prior)
+        # With --physics the held-out samples all carry the render (drop 0): the figure is the
+        # network's with the photo's environment known (`evaluate_layers.py` gives both).
+        val = layers_.batch(vs, 32, prior=args.prior, physics=args.physics, drop=0.0)
     elif args.stage == "app":
         val = vs.batch(48)
     else:
         vb = vs.s2_batch(32)
         val = (vb, data.perturb_normals(vb["src_n"], vb["src_m"], vs.rng))
 
-    model = build(args.stage, not args.no_texture, args.prior, args.thin_gate).to(device)
+    model = build(args.stage, not args.no_texture, args.prior, args.thin_gate, args.physics).to(device)
     if args.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
@@ -503,7 +513,7 @@ def main():
         if args.stage == "s1":
             loss, parts = s1_step(net, sampler, args.batch, device, args.prior, args.channels_last)
         elif args.stage == "s1l":
-            loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency)
+            loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency, args.physics)
         elif args.stage == "app":
             loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
