@@ -34,6 +34,7 @@ pub mod exrio;
 pub mod fastmath;
 pub mod fault;
 pub mod infer;
+pub mod key_angles;
 pub mod layers;
 pub mod metrics;
 pub mod normals;

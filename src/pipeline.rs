@@ -32,6 +32,7 @@ use crate::encode::frame::{ClipFrame, FrameSink};
 use crate::envmap::EnvMap;
 use crate::fault::{self, Stage};
 use crate::infer::{Networks, SIZE};
+use crate::key_angles::{self, KeySource, KeyStep};
 use crate::layers::mesh::mesh_crop_layers;
 use crate::normals::NormalMaps;
 use crate::render::{render, Frame, RenderInputs, ShadeParams};
@@ -89,6 +90,9 @@ pub struct ClipConfig {
     pub bounces: Bounces,
     /// Samples in each silhouette pixel of a traced frame ([`Bounces::Layers`]; ≥ 1).
     pub spp: usize,
+    /// [`Bounces::Two`]: the S2 decoder at key angles this far apart, the frames between
+    /// blended (`src/key_angles.rs`); `None`: at every frame's angle.
+    pub s2_step: Option<KeyStep>,
 }
 
 /// Time spent in each stage, summed over frames.
@@ -133,9 +137,36 @@ struct Crop<'a> {
     mask: &'a [f32],
 }
 
+/// The S2 decoder's normals and coverage at one angle, shared by the frames that use them.
+type Decoded = (Arc<Vec<f32>>, Arc<Vec<f32>>);
+
+/// Decoded key angles kept for the frames between them: the last few, as a clip's frames
+/// move along the orbit.
+struct DecodedKeys(Vec<(f32, Decoded)>);
+
+impl DecodedKeys {
+    const KEPT: usize = 4;
+
+    /// The decoder's normals and coverage at `angle`, decoded by `decode` unless kept.
+    fn get(&mut self, angle: f32, decode: impl FnOnce() -> Result<(Vec<f32>, Vec<f32>)>) -> Result<Decoded> {
+        if let Some((_, d)) = self.0.iter().find(|k| k.0 == angle) {
+            return Ok(d.clone());
+        }
+        let (n, m) = decode()?;
+        let d = (Arc::new(n), Arc::new(m));
+        if self.0.len() == Self::KEPT {
+            self.0.remove(0);
+        }
+        self.0.push((angle, d.clone()));
+        Ok(d)
+    }
+}
+
 /// The "s2" stage of a [`Bounces::Two`] clip: S1 once, the S2 encoder once (only if a frame
-/// leaves the source view), the S2 decoder per distinct angle; the source view takes S1's
-/// normals and the photo's mask. Stops quietly when the renderer has gone.
+/// leaves the source view), the S2 decoder per distinct angle — or, with
+/// [`ClipConfig::s2_step`], at the key angles around each frame, blended
+/// (`src/key_angles.rs`); the source view takes S1's normals and the photo's mask. Stops
+/// quietly when the renderer has gone.
 fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<CropFrame>) -> Result<S2Times> {
     let mut times = S2Times::default();
     let t = Instant::now();
@@ -144,6 +175,9 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
     let src_mask = Arc::new(crop.mask.to_vec());
     times.s1 = t.elapsed();
     let mut features = None;
+    let mut keys = DecodedKeys(Vec::new());
+    let angles: Vec<f32> = cfg.frames.iter().map(|f| f.angle).collect();
+    let step = cfg.s2_step.filter(|s| s.saves_calls(&angles));
     let mut last: Option<CropFrame> = None;
     for (k, plan) in cfg.frames.iter().enumerate() {
         fault::check(Stage::S2, k)?;
@@ -157,9 +191,18 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
                     Some(f) => f,
                     None => features.insert(nets.s2_encode(&n_src, crop.mask).context("S2 encoder")?),
                 };
-                let (n, m) = nets.s2_decode(f, plan.angle).with_context(|| format!("S2 decoder at {}°", plan.angle))?;
+                let decode = |angle: f32| nets.s2_decode(f, angle).with_context(|| format!("S2 decoder at {angle}°"));
+                let (n, m) = match step.map(|s| s.source(plan.angle)) {
+                    None | Some(KeySource::Exact) => keys.get(plan.angle, || decode(plan.angle))?,
+                    Some(KeySource::Between { a, b, w }) => {
+                        let (na, ma) = keys.get(a, || decode(a))?;
+                        let (nb, mb) = keys.get(b, || decode(b))?;
+                        let (n, m) = key_angles::blend(&na, &ma, &nb, &mb, w);
+                        (Arc::new(n), Arc::new(m))
+                    }
+                };
                 times.s2 += t.elapsed();
-                CropFrame { plan: *plan, normals: Arc::new(n), mask: Arc::new(m), source: false, residual: None, mesh: None }
+                CropFrame { plan: *plan, normals: n, mask: m, source: false, residual: None, mesh: None }
             }
         };
         last = Some(frame.clone());

@@ -33,6 +33,7 @@ use tnvs::encode::clip::{open_sink_with, Encoders};
 use tnvs::encode::spec::OutputSpec;
 use tnvs::envmap::{self, EnvMap};
 use tnvs::infer::Networks;
+use tnvs::key_angles::{KeyStep, DEFAULT_STEP_DEG};
 use tnvs::pipeline::{run_clip, Bounces, ClipConfig, FramePlan, Timings};
 use tnvs::render::{ShadeParams, TirShading};
 use tnvs::scene::{auto_exposure, Scene};
@@ -67,6 +68,8 @@ pub struct ClipJob {
     pub bounces: Bounces,
     /// Samples in each silhouette pixel of a traced frame (`--bounces layers`).
     pub spp: usize,
+    /// `--bounces 2`: the S2 decoder's key-angle step (`None`: every angle).
+    pub s2_step: Option<KeyStep>,
     pub threads: usize,
     pub no_ffmpeg: bool,
     pub ffmpeg_gif: bool,
@@ -99,6 +102,10 @@ impl TryFrom<&ClipArgs> for ClipJob {
             BouncesArg::All => Bounces::All,
             BouncesArg::Layers => Bounces::Layers,
         };
+        if a.s2_step.is_some() {
+            ensure!(bounces == Bounces::Two, "--s2-step: applies to the S2 decoder of --bounces 2; the other scene models run no per-angle network");
+        }
+        let s2_step = if bounces == Bounces::Two { KeyStep::new(a.s2_step.unwrap_or(DEFAULT_STEP_DEG), "--s2-step")? } else { None };
         if let Some(spp) = a.spp {
             ensure!(bounces == Bounces::Layers, "--spp: applies to traced frames (--bounces layers); the other scene models sample each pixel once");
             ensure!((1..=MAX_SPP).contains(&spp), "--spp: expected 1 to {MAX_SPP} samples, got {spp}");
@@ -148,6 +155,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             tir,
             bounces,
             spp: a.spp.unwrap_or(DEFAULT_CLIP_SPP),
+            s2_step,
             threads: a.threads,
             no_ffmpeg: a.no_ffmpeg,
             ffmpeg_gif: a.ffmpeg_gif,
@@ -336,7 +344,17 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
 /// Opens the output and runs the pipeline on read inputs.
 fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
     let Inputs { scene, envs, width, height, exposure, params } = inputs;
-    let cfg = ClipConfig { frames: job.frames.clone(), fov: job.fov, params, width, height, threads: job.threads, bounces: job.bounces, spp: job.spp };
+    let cfg = ClipConfig {
+        frames: job.frames.clone(),
+        fov: job.fov,
+        params,
+        width,
+        height,
+        threads: job.threads,
+        bounces: job.bounces,
+        spp: job.spp,
+        s2_step: job.s2_step,
+    };
     let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::detect(job.ffmpeg_gif) };
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
     let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;

@@ -422,3 +422,39 @@ fn one_view_to_one_file_and_several_views_need_a_pattern() {
     let many = dir.path().join("many.png");
     fails(&[s(&photo), "--mask", s(&mask), "-o", s(&many)], &["many.png", "one frame", "19", "many_%03d.png"], &many);
 }
+
+/// `--bounces 2` runs the S2 decoder at key angles (`src/key_angles.rs`, default 2° apart:
+/// ±1°, ±3°, …): a key's frame is the one decoded at its own angle (`--s2-step 0`, every
+/// angle, the paper's way) to the bit, a frame between keys is close to it but not the same,
+/// keys are not used where they would take more decoder calls than the frames' own angles, and
+/// the step is validated and refused where no per-angle network runs.
+#[test]
+fn the_s2_decoder_runs_at_key_angles_and_blends_between() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let frames = |step: &str, angles: &str, n: usize| -> Vec<tnvs::decode::LinearImage> {
+        let d = dir.path().join(format!("step{step}_{angles}"));
+        std::fs::create_dir(&d).unwrap();
+        let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&d.join("%03d.exr")), "--angles", angles, "--s2-step", step]);
+        assert!(ok, "--s2-step {step}: {err}");
+        (0..n).map(|k| tnvs::decode::decode_linear(&d.join(format!("{k:03}.exr"))).unwrap()).collect()
+    };
+    // 1°, 2°, 3°, 4°: the keys 1°, 3°, 5° are fewer calls than the four angles.
+    let (every, keyed) = (frames("0", "1:4:1", 2), frames("2", "1:4:1", 2));
+    assert_eq!(every[0].rgba, keyed[0].rgba, "1° is a key: decoded at its own angle");
+    let (mut se, mut n) = (0.0f64, 0usize);
+    for (a, b) in every[1].rgba.iter().zip(&keyed[1].rgba) {
+        assert!(b.is_finite() && *b >= 0.0);
+        se += ((a - b) as f64).powi(2);
+        n += 1;
+    }
+    let rmse = (se / n as f64).sqrt();
+    assert!(rmse > 0.0 && rmse < 0.02, "2° lies between the keys 1° and 3°: blended, close to decoded (RMSE {rmse})");
+    // One view between keys would take two calls: it is decoded at its own angle.
+    assert_eq!(frames("0", "1:2:1", 2)[1].rgba, frames("2", "1:2:1", 2)[1].rgba, "1° and 2° alone: no keys");
+    let out = dir.path().join("bad.gif");
+    for (step, needle) in [("-1", "--s2-step"), ("12", "--s2-step"), ("nan", "--s2-step")] {
+        fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--s2-step", step], &[needle, "degrees"], &out);
+    }
+    fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--s2-step", "2", "--bounces", "layers"], &["--s2-step", "--bounces 2"], &out);
+}
