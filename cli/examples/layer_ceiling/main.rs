@@ -14,7 +14,7 @@
 //!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
 //!         [--layer-scale 1] [--tracer mesh|ldi] [--layer-trace W:D:F:SPP:AA ...] [--source-only]
-//!         [--predicted | --models DIR] [--truth-in-crop] [--mirror-mean]
+//!         [--predicted | --models DIR] [--truth-in-crop] [--mirror-mean] [--s2-step DEG]
 //!
 //! "unseen %" is the share of each view's object pixels whose first surface the source layers
 //! do not hold (disocclusion; see `unseen_percent`): the tracer lets such a ray pass through
@@ -33,6 +33,10 @@
 //! cameras (the orbit about the object's centre), and the source view against the photo.
 //! `--mirror-mean` averages the network's layers with its layers of the mirrored photo
 //! (`Networks::s1_layers_mirror_mean`). `--source-only` measures the source view alone.
+//! `--s2-step DEG` runs the "bounces 2" columns' S2 decoder at key angles DEG apart, the views
+//! between blended, as a clip at whole degrees does (`tnvs --s2-step`, `src/key_angles.rs`:
+//! with 2, ±3° and ±9° are keys, ±6° is blended from ±5° and ±7°); 0 (the default) decodes
+//! every view at its own angle.
 //!
 //! "carried" is the photo's own residual carried to each view: copy plus the change the
 //! layers make to what the object adds over its background, photo + R(θ) − R(0°) where the
@@ -158,12 +162,14 @@ struct Predicted<'a> {
     s1: Vec<f32>,
     features: tnvs::infer::S2Features,
     photo_mask: Vec<f32>,
+    /// `--s2-step`: the clip's key angles (`None`: each view decoded at its own angle).
+    s2_step: Option<tnvs::key_angles::KeyStep>,
 }
 
 impl<'a> Predicted<'a> {
     /// With `truth` the true layers of `shape` peeled through the crop window replace the
     /// network's.
-    fn new(nets: &'a tnvs::infer::Networks, photo: &ViewLayers, cam0: &Camera, truth: Option<&dyn Shape>, mirror_mean: bool) -> Result<Self> {
+    fn new(nets: &'a tnvs::infer::Networks, photo: &ViewLayers, cam0: &Camera, truth: Option<&dyn Shape>, mirror_mean: bool, s2_step: f32) -> Result<Self> {
         let (w, h) = (cam0.width, cam0.height);
         let mask = photo.normals.mask.clone();
         let window = tnvs::crop::CropWindow::from_mask(&mask, w, h, "the photo")?;
@@ -183,7 +189,8 @@ impl<'a> Predicted<'a> {
         let (mesh, _) = tnvs::layers::mesh::mesh_crop_layers(&layers, cam0, &window)?;
         let s1 = nets.s1(&image, &crop_mask)?;
         let features = nets.s2_encode(&s1, &crop_mask)?;
-        Ok(Predicted { nets, mesh, window, crop_mask, s1, features, photo_mask: mask })
+        let s2_step = tnvs::key_angles::KeyStep::new(s2_step, "--s2-step")?;
+        Ok(Predicted { nets, mesh, window, crop_mask, s1, features, photo_mask: mask, s2_step })
     }
 
     /// The paper's N1 and N2 of the predicted layers at the source view (the first hit's
@@ -229,7 +236,14 @@ impl<'a> Predicted<'a> {
         let maps = if theta == 0.0 {
             tnvs::scene::paste(&self.window, &self.s1, &self.crop_mask, w, h, Some(&self.photo_mask))
         } else {
-            let (n, m) = self.nets.s2_decode(&self.features, theta)?;
+            use tnvs::key_angles::{blend, KeySource};
+            let (n, m) = match self.s2_step.map(|s| s.source(theta)) {
+                None | Some(KeySource::Exact) => self.nets.s2_decode(&self.features, theta)?,
+                Some(KeySource::Between { a, b, w }) => {
+                    let ((na, ma), (nb, mb)) = (self.nets.s2_decode(&self.features, a)?, self.nets.s2_decode(&self.features, b)?);
+                    blend(&na, &ma, &nb, &mb, w)
+                }
+            };
             tnvs::scene::paste(&self.window, &n, &m, w, h, None)
         };
         let params = tnvs::render::ShadeParams::new(tnvs::render::DEFAULT_IOR, exposure)?;
@@ -332,7 +346,7 @@ fn main() -> Result<()> {
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let ldi = if o.ldi { Some(tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?) } else { None };
         let truth_in_crop = o.truth_in_crop.then_some(&ob.shape as &dyn Shape);
-        let predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop, o.mirror_mean)).transpose()?;
+        let predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop, o.mirror_mean, o.s2_step)).transpose()?;
         let layered: &dyn Shape = match &predicted {
             Some(p) => &p.mesh,
             None => match &ldi {

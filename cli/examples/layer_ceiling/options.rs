@@ -37,6 +37,10 @@ pub struct Opts {
     /// With `--predicted`: the layered S1's layers averaged with its layers of the mirrored
     /// photo (`Networks::s1_layers_mirror_mean`) instead of one run's.
     pub mirror_mean: bool,
+    /// With `--predicted`: the "bounces 2" columns with the S2 decoder at key angles this far
+    /// apart and the views between blended, as a 19-frame clip at whole degrees runs it
+    /// (`src/key_angles.rs`; `tnvs --s2-step`); 0 (the default) decodes each view's angle.
+    pub s2_step: f32,
 }
 
 /// How one set of rays is traced: branch threshold, depth, faint branches, samples per pixel
@@ -95,6 +99,7 @@ pub fn opts() -> Result<Opts> {
         truth_in_crop: false,
         source_only: false,
         mirror_mean: false,
+        s2_step: 0.0,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -113,6 +118,7 @@ pub fn opts() -> Result<Opts> {
             "--truth-in-crop" => o.truth_in_crop = true,
             "--source-only" => o.source_only = true,
             "--mirror-mean" => o.mirror_mean = true,
+            "--s2-step" => o.s2_step = v()?.parse()?,
             "--models" => o.predicted = Some(Some(v()?.into())),
             "--layer-trace" => o.layer_traces.push(Tracing::parse(&v()?)?),
             "--tracer" => {
