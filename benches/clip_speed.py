@@ -1,10 +1,11 @@
 """The filter's speed and footprint (issue "The `tnvs` filter", "Speed and footprint"):
 wall time, time to first frame and peak RSS of `tnvs` making a 480×360 GIF from the repository's
 fixture photo on the embedded models, median of N runs, for `--bounces 2` (the default) and
+`--s2-step 0` (the S2 decoder at every angle, as when issue "Layered scene model" was filed),
 `--bounces all` (the appearance network, issue "beyond two bounces") and `--bounces layers`
-(the layered S1's layers traced, issue "Layered scene model": its wall time over the
-default's, same run, is that issue's clip bar, ≤ 1.5; also measured over interleaved pairs of
-clips, which the machine's drift does not bias); the same for a 361-frame
+(the layered S1's layers traced, issue "Layered scene model": its wall time over
+`--s2-step 0`'s, same run, is that issue's clip bar, ≤ 1.5; also measured over interleaved
+pairs of clips, which the machine's drift does not bias); the same for a 361-frame
 clip (memory must not grow with the number of frames); the release binary's size.
 
     cargo build --profile dist --bin tnvs && python3 benches/clip_speed.py [RUNS] [BINARY]
@@ -69,6 +70,7 @@ def main():
     medians = {}
     with tempfile.TemporaryDirectory() as d:
         for label, extra in (("GIF, built-in encoder (default)", ()), ("GIF, ffmpeg palettegen/paletteuse (--ffmpeg-gif)", ("--ffmpeg-gif",)),
+                             ("GIF, built-in encoder, --s2-step 0", ("--s2-step", "0")),
                              ("GIF, built-in encoder, --bounces all", ("--bounces", "all")),
                              ("GIF, built-in encoder, --bounces layers", ("--bounces", "layers"))):
             walls, firsts, stages = [], [], []
@@ -83,16 +85,20 @@ def main():
                   f"(min {min(walls):.3f}, max {max(walls):.3f}, {runs} runs); first frame {statistics.median(firsts):.3f} s; "
                   f"stages (median s): " + ", ".join(f"{k} {v:.3f}" for k, v in med.items()))
         base, layered = medians["GIF, built-in encoder (default)"], medians["GIF, built-in encoder, --bounces layers"]
-        print(f"--bounces layers / --bounces 2 wall time (medians, this run): {layered / base:.2f}")
+        every = medians["GIF, built-in encoder, --s2-step 0"]
+        # Issue 13's bar is against the `--bounces 2` clip of when it was filed, which decoded
+        # every angle: `--s2-step 0` today (issue "Speed" made the default decode key angles).
+        print(f"--bounces layers / --bounces 2 --s2-step 0 wall time (medians, this run): {layered / every:.2f}; "
+              f"/ --bounces 2 (key angles, the default): {layered / base:.2f}")
         # The same ratio from interleaved pairs (one clip of each, back to back): this shared
         # machine's speed drifts by ±15 % over a minute, which the blocks above take into the
         # ratio and the pairs do not.
         ratios = []
         for _ in range(2 * runs):
-            w2, _ = run_once("-9:9:1", d)
+            w2, _ = run_once("-9:9:1", d, ("--s2-step", "0"))
             wl, _ = run_once("-9:9:1", d, ("--bounces", "layers"))
             ratios.append(wl / w2)
-        print(f"--bounces layers / --bounces 2 wall time, {2 * runs} interleaved pairs: median {statistics.median(ratios):.2f} "
+        print(f"--bounces layers / --bounces 2 --s2-step 0 wall time, {2 * runs} interleaved pairs: median {statistics.median(ratios):.2f} "
               f"(min {min(ratios):.2f}, max {max(ratios):.2f})")
         for frames, angles in ((19, "-9:9:1"), (361, "-9:9:0.05")):
             print(f"peak RSS, {frames} frames 480×360 GIF (built-in encoder): {peak_rss_mb(angles, d):.1f} MB")
