@@ -44,10 +44,6 @@ impl KeyStep {
         Ok((deg > 0.0).then_some(KeyStep(deg)))
     }
 
-    pub fn degrees(self) -> f32 {
-        self.0
-    }
-
     /// Where the normals of the frame at orbit angle `theta` (finite, not the source view)
     /// come from.
     pub fn source(self, theta: f32) -> KeySource {
@@ -61,9 +57,7 @@ impl KeyStep {
         let b = a + s;
         KeySource::Between { a, b, w: ((theta - a) / s).clamp(0.0, 1.0) }
     }
-}
 
-impl KeyStep {
     /// Whether decoding at the keys takes fewer decoder calls than decoding each of `angles`
     /// (the frames' orbit angles; 0°, the source view, needs none): a single view at 4°
     /// would otherwise cost the two keys around it instead of one call, and only approximately.

@@ -38,7 +38,7 @@ def main():
     base = torch.load(a.base, map_location="cpu", weights_only=False)
     assert layers.has_physics(phys["model"]), f"{a.physics}: no physics channels"
     assert not layers.has_physics(base["model"]), f"{a.base}: has physics channels"
-    first = next(k for k, v in phys["model"].items() if k.startswith("encoder.") and v.dim() == 4)
+    first = layers.first_conv(phys["model"])
     model = dict(phys["model"])
     model[first] = model[first][:, :PLAIN_INPUTS].contiguous()
     # Adam's state is keyed by parameter index, in the order of the model's parameters.

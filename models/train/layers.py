@@ -123,11 +123,16 @@ def has_thin_gate(state: dict, k: int = K) -> bool:
     return state["decoder.head.bias"].shape[0] > 5 * k
 
 
+def first_conv(state: dict) -> str:
+    """The name of a `S1Layers` state dict's first convolution weight (the one that reads the
+    input channels)."""
+    return next(k for k, v in state.items() if k.startswith("encoder.") and v.dim() == 4)
+
+
 def has_physics(state: dict) -> bool:
     """Whether a `S1Layers` state dict was made with `physics` (its first convolution reads
     the 4 + 6 + PHYSICS_CHANNELS inputs)."""
-    w = next(v for k, v in state.items() if k.startswith("encoder.") and v.dim() == 4)
-    return w.shape[1] == 4 + 6 + PHYSICS_CHANNELS
+    return state[first_conv(state)].shape[1] == 4 + 6 + PHYSICS_CHANNELS
 
 
 def migrate(model: nn.Module, state: dict) -> list:

@@ -87,16 +87,23 @@ def check_consistency(root: str, objects: int) -> int:
     return int(not (t < 0.05 and abs(mt - t) < 1e-3 and w > 5 * t and worst < 1e-5))
 
 
+def perturbed_plain(seed: int) -> torch.nn.Module:
+    """A plain layered S1 with the prior (`S1Layers(prior=True)`), its weights moved off their
+    initial values (a zero-initialised head would hide what migrating into a grown one does)."""
+    torch.manual_seed(seed)
+    plain = layers.S1Layers(prior=True).eval()
+    with torch.no_grad():
+        for p in plain.parameters():
+            p.add_(0.02 * torch.randn_like(p))
+    return plain
+
+
 def check_thin_gate() -> int:
     """The gated network (`S1Layers(thin_gate=True)`) migrated from a plain one
     (`layers.migrate`): with its gates shut (logit −30) it is the plain network to float
     precision; with them open and no residual, each leaving layer's normal is minus the
     entering one's before it (the thin wall)."""
-    torch.manual_seed(3)
-    plain = layers.S1Layers(prior=True).eval()
-    with torch.no_grad():
-        for p in plain.parameters():
-            p.add_(0.02 * torch.randn_like(p))
+    plain = perturbed_plain(3)
     gated = layers.S1Layers(prior=True, thin_gate=True).eval()
     grown = layers.migrate(gated, plain.state_dict())
     failures = int(sorted(grown) != ["decoder.head.bias", "decoder.head.weight"])
@@ -122,11 +129,7 @@ def check_physics(root: str) -> int:
     render given or not; a trained-looking change of those weights makes the render matter;
     and the render of `layers.physics_inputs` is the photo's own background off the object
     (the environment, yaw, orbit angle and exposure conventions of the dataset)."""
-    torch.manual_seed(4)
-    plain = layers.S1Layers(prior=True).eval()
-    with torch.no_grad():
-        for p in plain.parameters():
-            p.add_(0.02 * torch.randn_like(p))
+    plain = perturbed_plain(4)
     phys = layers.S1Layers(prior=True, physics=True).eval()
     grown = layers.migrate(phys, plain.state_dict())
     failures = int(len(grown) != 1 or not layers.has_physics(phys.state_dict()) or layers.has_physics(plain.state_dict()))
@@ -136,7 +139,7 @@ def check_physics(root: str) -> int:
     with torch.no_grad():
         a = plain(img, mask, prior)
         same = max(max(float((x - y).abs().max()) for x, y in zip(a, phys(img, mask, prior, ph))) for ph in (None, given))
-        w = next(v for k, v in phys.state_dict().items() if k.startswith("encoder.") and v.dim() == 4)
+        w = phys.state_dict()[layers.first_conv(phys.state_dict())]
         w[:, 10:] = 0.1
         moved = max(float((x - y).abs().max()) for x, y in zip(a, phys(img, mask, prior, given)))
     print(f"physics: grown {grown}; zero new weights against the plain network {same:.2e}; changed weights move it by {moved:.2e}")
