@@ -12,8 +12,9 @@ use std::borrow::Cow;
 use std::time::Duration;
 use tnvs::analytic::sphere;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
-use tnvs::encode::gif::{GifSink, Palette, Sampler};
+use tnvs::encode::gif::{GifSink, Palette};
 use tnvs::encode::output::Output;
+use tnvs::encode::quantize::Histogram;
 use tnvs::encode::{ClipFrame, FrameSink};
 use tnvs::envmap::procedural;
 use tnvs::render::{render, Frame, RenderInputs, ShadeParams, DEFAULT_IOR};
@@ -60,10 +61,12 @@ fn gif(c: &mut Criterion) {
         })
     });
     g.bench_function("srgb8_one_frame_powf", |b| b.iter(|| frames[9].rgb.iter().map(|&v| tnvs::colour::linear_to_srgb8(v)).collect::<Vec<u8>>()));
-    let mut sampler = Sampler::new();
-    srgb.iter().for_each(|f| sampler.add(f));
-    g.bench_function("palette_from_sample", |b| b.iter(|| Palette::from_sample(&sampler)));
-    let mut palette = Palette::from_sample(&sampler);
+    let mut histogram = Histogram::new();
+    g.bench_function("histogram_one_frame", |b| b.iter(|| histogram.add(&srgb[9])));
+    let mut histogram = Histogram::new();
+    srgb.iter().for_each(|f| histogram.add(f));
+    g.bench_function("palette_from_histogram", |b| b.iter(|| Palette::for_clip(&histogram)));
+    let mut palette = Palette::for_clip(&histogram);
     let mut indices = Vec::new();
     g.bench_function("map_one_frame_dithered", |b| b.iter(|| palette.dithered_indices_into(&srgb[9], W, &mut indices)));
     g.bench_function("lzw_one_frame", |b| {

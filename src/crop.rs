@@ -90,26 +90,52 @@ impl CropWindow {
     /// The inverse: a `size`×`size` crop plane sampled at the centres of the frame's pixels
     /// inside the window (bilinear, edge repeated); `None` outside it.
     pub fn frame_to_crop(&self, x: usize, y: usize, size: usize) -> Option<(f32, f32)> {
-        let (fx, fy) = (x as f32 + 0.5, y as f32 + 0.5);
-        if fx < self.x0 || fy < self.y0 || fx >= self.x0 + self.side || fy >= self.y0 + self.side {
+        Some((self.crop_coord(x, self.x0, size)?, self.crop_coord(y, self.y0, size)?))
+    }
+
+    /// One axis of [`CropWindow::frame_to_crop`]: frame pixel `k`'s centre in crop pixels,
+    /// along the axis whose window edge is at `origin` (`x0` or `y0`); `None` outside. The
+    /// axes are independent, so a per-frame loop computes each column's once.
+    pub fn crop_coord(&self, k: usize, origin: f32, size: usize) -> Option<f32> {
+        let f = k as f32 + 0.5;
+        if f < origin || f >= origin + self.side {
             return None;
         }
-        let s = self.scale(size);
-        Some(((fx - self.x0) / s - 0.5, (fy - self.y0) / s - 0.5))
+        Some((f - origin) / self.scale(size) - 0.5)
     }
+}
+
+/// One axis of a bilinear sample: the two pixels it reads (clamped to the edge) and the
+/// second one's weight. A sample of several planes at one place computes its two taps once.
+#[derive(Debug, Clone, Copy)]
+pub struct Tap {
+    lo: usize,
+    hi: usize,
+    f: f32,
+}
+
+impl Tap {
+    /// The taps at continuous coordinate `x` (pixel k's centre at k) along an axis of `n > 0`
+    /// pixels.
+    pub fn new(x: f32, n: usize) -> Tap {
+        let x = x.clamp(0.0, (n - 1) as f32);
+        // x ≥ 0 (NaN goes to 0 either way), so truncation is the floor, without a libm call.
+        let lo = x as usize;
+        Tap { lo, hi: (lo + 1).min(n - 1), f: x - lo as f32 }
+    }
+}
+
+/// Bilinear sample of `plane` (rows `w` wide) at the taps `tx`, `ty`.
+pub fn bilinear_at(plane: &[f32], w: usize, tx: Tap, ty: Tap) -> f32 {
+    let top = plane[ty.lo * w + tx.lo] * (1.0 - tx.f) + plane[ty.lo * w + tx.hi] * tx.f;
+    let bottom = plane[ty.hi * w + tx.lo] * (1.0 - tx.f) + plane[ty.hi * w + tx.hi] * tx.f;
+    top * (1.0 - ty.f) + bottom * ty.f
 }
 
 /// Bilinear sample of `plane` at continuous pixel coordinates (pixel k's centre at k),
 /// clamped to the edge.
 pub fn bilinear(plane: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
-    let x = x.clamp(0.0, (w - 1) as f32);
-    let y = y.clamp(0.0, (h - 1) as f32);
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-    let top = plane[y0 * w + x0] * (1.0 - fx) + plane[y0 * w + x1] * fx;
-    let bottom = plane[y1 * w + x0] * (1.0 - fx) + plane[y1 * w + x1] * fx;
-    top * (1.0 - fy) + bottom * fy
+    bilinear_at(plane, w, Tap::new(x, w), Tap::new(y, h))
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 //! no I/O here: `src/pipeline.rs` owns the stages that call these.
 
 use crate::camera::{Camera, ORBIT_RADIUS};
-use crate::crop::{bilinear, CropWindow};
+use crate::crop::{bilinear, bilinear_at, CropWindow, Tap};
 use crate::envmap::EnvMap;
 use crate::infer::SIZE;
 use crate::normals::NormalMaps;
@@ -135,16 +135,20 @@ pub fn auto_exposure(scene: &Scene, env: &EnvMap, fov: f32, photo: &str, env_nam
 pub fn paste(win: &CropWindow, crop_normals: &[f32], crop_mask: &[f32], width: usize, height: usize, source_mask: Option<&[f32]>) -> NormalMaps {
     let mut maps = NormalMaps::background(width, height);
     let plane = |c: usize| &crop_normals[c * SIZE * SIZE..(c + 1) * SIZE * SIZE];
+    // Every frame of a clip pastes once, so the taps are computed per column and per row
+    // (the axes are independent) and shared by the seven planes.
+    let columns: Vec<(usize, Tap)> = (0..width).filter_map(|x| Some((x, Tap::new(win.crop_coord(x, win.x0, SIZE)?, SIZE)))).collect();
     for y in 0..height {
-        for x in 0..width {
-            let Some((u, v)) = win.frame_to_crop(x, y, SIZE) else { continue };
-            let p = bilinear(crop_mask, SIZE, SIZE, u, v);
+        let Some(v) = win.crop_coord(y, win.y0, SIZE) else { continue };
+        let ty = Tap::new(v, SIZE);
+        for &(x, tx) in &columns {
+            let p = bilinear_at(crop_mask, SIZE, tx, ty);
             // The network's coverage is a probability; a steep ramp keeps one-pixel soft edges.
             let cov = source_mask.map_or_else(|| ((p - 0.3) / 0.4).clamp(0.0, 1.0), |m| m[y * width + x]);
             if cov <= 0.0 {
                 continue;
             }
-            let s = |c| bilinear(plane(c), SIZE, SIZE, u, v);
+            let s = |c| bilinear_at(plane(c), SIZE, tx, ty);
             let n1 = Vec3::new(s(0), s(1), s(2)).normalize_or_zero();
             let n2 = Vec3::new(s(3), s(4), s(5)).normalize_or_zero();
             maps.set(x, y, n1, n2, cov);

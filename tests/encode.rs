@@ -466,3 +466,20 @@ fn streams_carry_the_clip() {
     let first = image::load_from_memory_with_format(&buf, image::ImageFormat::Png).unwrap().to_rgb8();
     assert_eq!(first.get_pixel(3, 1).0, [255, 0, 0]);
 }
+
+#[test]
+fn ffmpeg_is_looked_for_only_where_the_output_can_run_it() {
+    let gif = OutputSpec::parse("clip.gif", None).unwrap();
+    let png = OutputSpec::parse("%03d.png", None).unwrap();
+    let stream = OutputSpec::parse("-", Some("png")).unwrap();
+    for spec in [&gif, &png, &stream] {
+        assert!(Encoders::for_output(spec, false).ffmpeg.is_none(), "{spec:?}");
+    }
+    assert!(Encoders::for_output(&png, true).ffmpeg.is_none());
+    // Where ffmpeg is installed, the outputs that run it find it.
+    if real_ffmpeg().is_some() {
+        let mp4 = OutputSpec::parse("clip.mp4", None).unwrap();
+        assert!(Encoders::for_output(&mp4, false).ffmpeg.is_some());
+        assert!(Encoders::for_output(&gif, true).ffmpeg.is_some());
+    }
+}

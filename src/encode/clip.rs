@@ -30,6 +30,22 @@ impl Encoders {
         Encoders { ffmpeg: ffmpeg::locate(), prefer_ffmpeg }
     }
 
+    /// What `spec` can use: ffmpeg is looked for only where it would be run (MP4, or GIF
+    /// with `prefer_ffmpeg`). Looking runs `ffmpeg -version`, 70 ms of a 0.7 s clip on two
+    /// cores (`benches/README.md`, "Speed"), which a GIF, PNG or EXR output never needs.
+    pub fn for_output(spec: &OutputSpec, prefer_ffmpeg: bool) -> Encoders {
+        let needs = match spec {
+            OutputSpec::Mp4(_) | OutputSpec::Stdout(Format::Mp4) => true,
+            OutputSpec::Gif(_) | OutputSpec::Stdout(Format::Gif) => prefer_ffmpeg,
+            OutputSpec::Sequence { .. } | OutputSpec::Still { .. } | OutputSpec::Stdout(Format::Png) => false,
+        };
+        if needs {
+            Encoders::detect(prefer_ffmpeg)
+        } else {
+            Encoders::without_ffmpeg()
+        }
+    }
+
     /// Pure Rust only, as on a machine without ffmpeg.
     pub fn without_ffmpeg() -> Encoders {
         Encoders { ffmpeg: None, prefer_ffmpeg: false }
@@ -51,10 +67,10 @@ impl Encoders {
     }
 }
 
-/// Opens a sink for `spec`, detecting ffmpeg. `prefer_ffmpeg` picks ffmpeg over the pure-Rust
+/// Opens a sink for `spec`, detecting ffmpeg where it needs it. `prefer_ffmpeg` picks ffmpeg over the pure-Rust
 /// GIF encoder when both are available.
 pub fn open_sink(spec: &OutputSpec, width: usize, height: usize, fps: f32, prefer_ffmpeg: bool) -> Result<Box<dyn FrameSink>> {
-    open_sink_with(spec, width, height, fps, &Encoders::detect(prefer_ffmpeg))
+    open_sink_with(spec, width, height, fps, &Encoders::for_output(spec, prefer_ffmpeg))
 }
 
 /// Opens a sink for `spec` with the given encoders.

@@ -1,28 +1,22 @@
 //! The pure-Rust GIF encoder, used when ffmpeg is absent (or not preferred): one global
 //! palette for the whole clip, looping forever. A GIF's palette precedes its frames, so the
 //! clip is encoded in two passes: frames are spooled as 8-bit sRGB to a temporary file
-//! ([`Spool`]) while a bounded, evenly strided sample of their pixels is kept in memory
-//! ([`Sampler`], at most [`SAMPLE_CAP`] pixels); at `finish` the palette is built from the
-//! sample and the spool is read back and mapped to it. Memory is therefore constant in the
-//! number of frames. A clip with at most 256 colours, all seen, keeps them exactly; otherwise
-//! NeuQuant (the `color_quant` crate) picks 256, refined by a few k-means rounds, and frames
-//! are mapped to it with Floyd–Steinberg dithering (as ffmpeg's paletteuse dithers with
+//! ([`Spool`]) while every pixel is counted in a fixed-size colour histogram
+//! ([`Histogram`], `quantize.rs`); at `finish` the palette is chosen from the histogram and
+//! the spool is read back and mapped to it. Memory is therefore constant in the number of
+//! frames. A clip with at most 256 colours keeps them exactly; otherwise median cut and
+//! k-means over the histogram pick 256, and frames are mapped to them with Floyd–Steinberg
+//! dithering (as ffmpeg's paletteuse dithers with
 //! sierra2_4a), since rendered backgrounds are smooth gradients that would otherwise band.
 
 use super::frame::{ClipFrame, FrameSink};
 use super::output::Output;
+use super::quantize::Histogram;
 use super::spool::Spool;
 use anyhow::{ensure, Context, Result};
-use color_quant::NeuQuant;
 use std::borrow::Cow;
 use std::collections::HashMap;
 use std::io::Write;
-
-/// Most pixels kept for building the palette (4 MiB of RGBA).
-pub const SAMPLE_CAP: usize = 1 << 20;
-
-/// NeuQuant's sampling factor: 1 is best and slowest, 10 its authors' compromise.
-const NEUQUANT_SAMPLEFAC: i32 = 10;
 
 /// Per-frame GIF delays in centiseconds for `fps`: rounded from the exact frame times so the
 /// clip keeps its average rate (30 fps gives 3, 4, 3, 3, 4, 3 …), at least 2 because
@@ -31,56 +25,6 @@ pub fn delay_cs(index: usize, fps: f32) -> u16 {
     let t = |i: usize| (i as f64 * 100.0 / fps as f64).round();
     (t(index + 1) - t(index)).clamp(2.0, u16::MAX as f64) as u16
 }
-
-/// A bounded, evenly strided sample of the clip's pixels. When it fills up, every other
-/// sample is dropped and the stride doubles, so the sample stays spread over all frames.
-#[derive(Debug, Default)]
-pub struct Sampler {
-    rgba: Vec<u8>,
-    stride: usize,
-    next: usize,
-}
-
-impl Sampler {
-    pub fn new() -> Sampler {
-        Sampler { rgba: Vec::new(), stride: 1, next: 0 }
-    }
-
-    /// Adds the pixels of one RGB frame at the current stride.
-    pub fn add(&mut self, rgb8: &[u8]) {
-        let n = rgb8.len() / 3;
-        // `next` carries the phase across frames so consecutive frames sample different pixels.
-        while self.next < n {
-            let p = &rgb8[3 * self.next..3 * self.next + 3];
-            self.rgba.extend_from_slice(&[p[0], p[1], p[2], 255]);
-            self.next += self.stride;
-            if self.rgba.len() / 4 >= SAMPLE_CAP {
-                self.halve();
-            }
-        }
-        self.next -= n;
-    }
-
-    fn halve(&mut self) {
-        let kept: Vec<u8> = self.rgba.chunks_exact(4).step_by(2).flatten().copied().collect();
-        self.rgba = kept;
-        self.stride *= 2;
-    }
-
-    /// Whether every pixel so far is in the sample.
-    pub fn complete(&self) -> bool {
-        self.stride == 1
-    }
-
-    pub fn pixels(&self) -> &[u8] {
-        &self.rgba
-    }
-}
-
-/// Rounds of k-means (Lloyd) refinement of NeuQuant's palette over the sample: NeuQuant's
-/// network is a good start but leaves entries off their clusters' centres (on a 4096-colour
-/// gradient, mean 8.7 → 6.1 levels and worst 28 → 16, see the unit test).
-const REFINE_ROUNDS: usize = 3;
 
 /// The clip's palette and the map from colours to palette indices. Cloned once per encoding
 /// thread: a clone's cache fills on its own, and since each cached entry depends only on its
@@ -128,53 +72,16 @@ impl Nearest {
 }
 
 impl Palette {
-    pub fn from_sample(s: &Sampler) -> Palette {
-        if s.complete() {
-            let mut index = HashMap::new();
-            let mut rgb = Vec::new();
-            for p in s.pixels().chunks_exact(4) {
-                let c = [p[0], p[1], p[2]];
-                if !index.contains_key(&c) {
-                    if index.len() == 256 {
-                        return Palette::neural(s.pixels());
-                    }
-                    index.insert(c, index.len() as u8);
-                    rgb.extend_from_slice(&c);
-                }
+    /// The clip's palette from every pixel of it: its colours exactly where there are at most
+    /// 256, else 256 chosen by [`Histogram::palette`].
+    pub fn for_clip(histogram: &Histogram) -> Palette {
+        match histogram.exact_colours(256) {
+            Some(colours) => {
+                let index = colours.iter().enumerate().map(|(i, &c)| (c, i as u8)).collect();
+                Palette::Exact { rgb: colours.concat(), index }
             }
-            return Palette::Exact { rgb, index };
+            None => Palette::Quantized(Nearest::new(histogram.palette(256))),
         }
-        Palette::neural(s.pixels())
-    }
-
-    fn neural(pixels: &[u8]) -> Palette {
-        // NeuQuant learns from pixels/samplefac of its input; repeat a small sample so it
-        // gets enough steps to converge (a few-pixel clip otherwise keeps its initial greys).
-        let min = 256 * 4 * NEUQUANT_SAMPLEFAC as usize * 16;
-        let data: Cow<[u8]> = if pixels.len() < min {
-            Cow::Owned(pixels.iter().copied().cycle().take(min.div_ceil(pixels.len()) * pixels.len()).collect())
-        } else {
-            Cow::Borrowed(pixels)
-        };
-        let mut rgb = NeuQuant::new(NEUQUANT_SAMPLEFAC, 256, &data).color_map_rgb();
-        for _ in 0..REFINE_ROUNDS {
-            let mut near = Nearest::new(rgb);
-            let mut sum = vec![[0u64; 4]; 256];
-            for p in pixels.chunks_exact(4) {
-                let s = &mut sum[near.index_of(p) as usize];
-                for j in 0..3 {
-                    s[j] += p[j] as u64;
-                }
-                s[3] += 1;
-            }
-            rgb = near.rgb;
-            for (i, s) in sum.iter().enumerate().filter(|(_, s)| s[3] > 0) {
-                for j in 0..3 {
-                    rgb[3 * i + j] = ((s[j] + s[3] / 2) / s[3]) as u8;
-                }
-            }
-        }
-        Palette::Quantized(Nearest::new(rgb))
     }
 
     /// The palette as RGB triples (at most 256; a GIF pads it to a power of two).
@@ -230,7 +137,7 @@ impl Palette {
 pub struct GifSink {
     output: Output,
     spool: Spool,
-    sampler: Sampler,
+    histogram: Histogram,
     width: usize,
     height: usize,
     fps: f32,
@@ -242,7 +149,7 @@ impl GifSink {
         let name = output.name();
         ensure!(width <= u16::MAX as usize && height <= u16::MAX as usize, "{name}: a GIF is at most 65535×65535 pixels, got {width}×{height}");
         let spool = Spool::create(output.temp_file("rgb")?, width * height * 3)?;
-        Ok(GifSink { output, spool, sampler: Sampler::new(), width, height, fps, buf: Vec::new() })
+        Ok(GifSink { output, spool, histogram: Histogram::new(), width, height, fps, buf: Vec::new() })
     }
 }
 
@@ -250,15 +157,15 @@ impl FrameSink for GifSink {
     fn push(&mut self, frame: &ClipFrame<'_>) -> Result<()> {
         frame.check(self.width, self.height, &self.output.name())?;
         frame.srgb8_into(&mut self.buf);
-        self.sampler.add(&self.buf);
+        self.histogram.add(&self.buf);
         self.spool.push(&self.buf)
     }
 
     fn finish(self: Box<Self>) -> Result<()> {
-        let GifSink { output, mut spool, sampler, width, height, fps, .. } = *self;
+        let GifSink { output, mut spool, histogram, width, height, fps, .. } = *self;
         let name = output.name();
         ensure!(spool.frames() > 0, "{name}: no frames to write");
-        let palette = Palette::from_sample(&sampler);
+        let palette = Palette::for_clip(&histogram);
         // Mapping and LZW are independent per frame (the palette is global), so they run on
         // every core, a batch of frames at a time; frames are written in order. Memory: a
         // batch of frames, not the clip.
@@ -337,27 +244,16 @@ mod tests {
     }
 
     #[test]
-    fn the_sampler_stays_bounded_and_spread() {
-        let mut s = Sampler::new();
-        let frame = vec![7u8; 3 * 700_000];
-        for _ in 0..5 {
-            s.add(&frame);
-        }
-        let n = s.pixels().len() / 4;
-        assert!(n < SAMPLE_CAP && n > SAMPLE_CAP / 4, "{n}");
-        assert!(!s.complete());
-    }
-
-    #[test]
     fn few_colours_are_kept_exactly() {
-        let mut s = Sampler::new();
+        let mut h = Histogram::new();
         let rgb = [255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 0, 0];
-        s.add(&rgb);
-        let mut p = Palette::from_sample(&s);
-        assert_eq!(p.rgb(), vec![255, 0, 0, 0, 255, 0, 0, 0, 255]);
+        h.add(&rgb);
+        let mut p = Palette::for_clip(&h);
+        // In the order of their histogram cells.
+        assert_eq!(p.rgb(), vec![0, 0, 255, 0, 255, 0, 255, 0, 0]);
         let mut idx = Vec::new();
         p.indices_into(&rgb, &mut idx);
-        assert_eq!(idx, vec![0, 1, 2, 0]);
+        assert_eq!(idx, vec![2, 1, 0, 2]);
     }
 
     #[test]
@@ -366,12 +262,12 @@ mod tests {
         let (w, h) = (40, 30);
         let frames: Vec<Vec<u8>> =
             (0..5u32).map(|f| (0..w * h).flat_map(|i| [(i * 7 + f * 31) as u8, (i / 3 + f * 5) as u8, (i * i + f) as u8]).collect()).collect();
-        let mut s = Sampler::new();
-        frames.iter().for_each(|f| s.add(f));
-        let mut one = Palette::from_sample(&s);
+        let mut hist = Histogram::new();
+        frames.iter().for_each(|f| hist.add(f));
+        let mut one = Palette::for_clip(&hist);
         assert!(matches!(one, Palette::Quantized(_)));
         let in_turn: Vec<Vec<u8>> = frames.iter().map(|f| encode_frame(&mut one, f, w as usize, h as usize)).collect();
-        let mut workers = vec![Palette::from_sample(&s); 3];
+        let mut workers = vec![Palette::for_clip(&hist); 3];
         let mut threaded = encode_batch(&frames[..3], &mut workers, w as usize, h as usize).unwrap();
         threaded.extend(encode_batch(&frames[3..], &mut workers, w as usize, h as usize).unwrap());
         assert_eq!(threaded, in_turn);
@@ -379,10 +275,10 @@ mod tests {
 
     #[test]
     fn many_colours_are_approximated_closely() {
-        let mut s = Sampler::new();
+        let mut h = Histogram::new();
         let rgb: Vec<u8> = (0..64 * 64).flat_map(|i| [(i % 64 * 4) as u8, (i / 64 * 4) as u8, 128]).collect();
-        s.add(&rgb);
-        let mut p = Palette::from_sample(&s);
+        h.add(&rgb);
+        let mut p = Palette::for_clip(&h);
         let pal = p.rgb();
         let mut idx = Vec::new();
         p.indices_into(&rgb, &mut idx);
@@ -399,11 +295,11 @@ mod tests {
         let (w, h) = (256, 32);
         // A slow ramp in red over more levels than a sparse palette can hold flat.
         let rgb: Vec<u8> = (0..w * h).flat_map(|i| [(i % w) as u8, 60, 90]).collect();
-        let mut s = Sampler::new();
-        s.add(&rgb);
+        let mut h = Histogram::new();
+        h.add(&rgb);
         let many: Vec<u8> = (0..64 * 64).flat_map(|i| [(i % 64 * 4) as u8, (i / 64 * 4) as u8, 200]).collect();
-        s.add(&many); // more than 256 colours: quantized
-        let mut p = Palette::from_sample(&s);
+        h.add(&many); // more than 256 colours: quantized
+        let mut p = Palette::for_clip(&h);
         let pal = p.rgb();
         let (mut plain, mut dith) = (Vec::new(), Vec::new());
         p.indices_into(&rgb, &mut plain);

@@ -14,6 +14,7 @@ pub mod gif;
 pub mod interrupt;
 pub mod output;
 pub mod pattern;
+pub mod quantize;
 pub mod sequence;
 pub mod spec;
 pub mod spool;

@@ -143,9 +143,19 @@ impl Networks {
         let s1l = Arc::new(LazyGraph::new(&S1_LAYERS, layered::NEEDED_BY, None, "these networks".into(), None));
         let nets = Networks { s1: graph(&S1, s1), enc: graph(&ENCODER, enc), dec: graph(&DECODER, dec), app, s1l, executor };
         if options.two_bounce {
-            for g in [&nets.s1, &nets.enc, &nets.dec] {
-                g.plan()?;
-            }
+            // The decoder takes longest to plan (about 88 of the 158 ms, S1 56, the encoder 13,
+            // shipped build), so it is planned on a second thread while this one plans the
+            // other two: at start-up the second core has nothing else to do.
+            std::thread::scope(|s| -> Result<()> {
+                let dec = std::thread::Builder::new().name("load".into()).spawn_scoped(s, || nets.dec.plan().map(|_| ()));
+                nets.s1.plan()?;
+                nets.enc.plan()?;
+                match dec {
+                    Ok(h) => h.join().map_err(|_| anyhow!("internal: the thread loading the S2 decoder panicked"))?,
+                    // No thread: plan it here.
+                    Err(_) => nets.dec.plan().map(|_| ()),
+                }
+            })?;
         }
         Ok(nets)
     }
