@@ -26,8 +26,12 @@ pub fn linear_to_srgb8(l: f32) -> u8 {
     (linear_to_srgb(c) * 255.0 + 0.5) as u8
 }
 
-/// Bins of the coarse table of [`Srgb8Table`] over [0, 1].
-const SRGB8_BINS: usize = 4096;
+/// Bins of the coarse table of [`Srgb8Table`] over [0, 1]: fine enough that a bin and the one
+/// before it span less than one code anywhere (the OETF's steepest slope, 12.92 at 0, times
+/// 255 · 2 / 65536 is 0.1), so [`Srgb8Table::encode`] steps up at most once, without a loop
+/// (a 480×360 frame's encoding 1.68 ms with 4096 bins and a loop, 1.24 ms so, `cargo bench
+/// --bench gif -- srgb8_one_frame`). 64 KiB.
+const SRGB8_BINS: usize = 65536;
 
 /// [`linear_to_srgb8`] by table lookup, equal to it for every `f32` (checked for every value
 /// in [0, 1] by the ignored test `the_table_equals_the_function_everywhere`, and on a stride
@@ -65,11 +69,9 @@ impl Srgb8Table {
     #[inline]
     fn encode(&self, l: f32) -> u8 {
         let c = crate::fastmath::clamp_nan_low(l, 0.0, 1.0);
-        let mut k = self.start[(c * SRGB8_BINS as f32) as usize] as usize;
-        while c >= self.threshold[k] {
-            k += 1;
-        }
-        k as u8
+        let k = self.start[(c * SRGB8_BINS as f32) as usize] as usize;
+        // One step up at most: no bin pair holds two thresholds (see `SRGB8_BINS`).
+        (k + (c >= self.threshold[k]) as usize) as u8
     }
 }
 

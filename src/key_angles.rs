@@ -3,19 +3,23 @@
 //! per frame). The decoder's output moves smoothly with the angle, so it runs at *key* angles
 //! a step apart and a frame between two keys takes their normals blended by its place between
 //! them (each pixel's N1 and N2 the weighted mean made unit again, the coverage the weighted
-//! mean). Keys sit at odd multiples of half the step (±1°, ±3°, … for 2°), never at 0°: the
+//! mean). Keys sit at odd multiples of half the step (±2°, ±6°, ±10° for the default 4°), never at 0°: the
 //! source view is S1's, which the decoder's views near it do not continue (blending from it
 //! measured 30 dB against decoding at ±1°, from the decoder's ±1° about 47 dB;
 //! `benches/README.md`). A frame within [`EXACT_DEG`] of a key is decoded at its own angle, as
-//! before, so a 19-frame clip at whole degrees decodes its odd angles exactly and blends the
-//! even ones, and a 361-frame clip decodes about as often as a 19-frame one. Keys are used only
+//! before, so a 19-frame clip at whole degrees decodes 6 angles instead of 18 (±2° and ±6° are
+//! its own frames) and blends the rest, and a 361-frame clip decodes as often as a 19-frame
+//! one. The step is 4° because against full-path truth 2°, 4° and 6° measure the same (the
+//! error is the networks', not the blend's), and at 4° a blended frame stays 42–47 dB from
+//! its own angle decoded, under the GIF's own quantisation (43 dB); at 6° it is 40–44
+//! (`benches/README.md`, "Key angles"). Keys are used only
 //! where they take fewer decoder calls than the frames' own angles ([`KeyStep::saves_calls`]):
 //! a single view between keys is decoded at its own angle.
 
 use anyhow::{ensure, Result};
 
 /// The default step between key angles, degrees.
-pub const DEFAULT_STEP_DEG: f32 = 2.0;
+pub const DEFAULT_STEP_DEG: f32 = 4.0;
 
 /// The largest step accepted: the decoder was trained up to 9° from the source view.
 pub const MAX_STEP_DEG: f32 = 9.0;

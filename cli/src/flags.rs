@@ -85,7 +85,7 @@ pub struct ClipArgs {
     pub spp: Option<usize>,
     /// `--bounces 2`: the S2 decoder at key angles this many degrees apart (odd multiples of
     /// half of it), each frame between two keys blended from them; 0 = the decoder at every
-    /// frame's angle (the paper's way). Default 2.
+    /// frame's angle (the paper's way). Default 4.
     #[arg(long, allow_negative_numbers = true)]
     pub s2_step: Option<f32>,
     /// Threads for rendering and inference (0 = one per core).

@@ -43,31 +43,49 @@ pub enum Palette {
 #[derive(Clone)]
 pub struct Nearest {
     rgb: Vec<u8>,
+    /// The entries channel by channel, padded to 256 with entries no colour is near, so a
+    /// search is three fixed-length loops the compiler vectorises (a cache miss was a fifth
+    /// of the GIF's mapping time as a scalar loop over the triples).
+    planes: Box<[[i32; 256]; 3]>,
     cache: Vec<u16>,
 }
 
 impl Nearest {
     const EMPTY: u16 = u16::MAX;
+    /// A padding entry's channels: far from every colour, and its squared distance (at most
+    /// 3 · 16384² ≈ 8e8) still fits an i32.
+    const FAR: i32 = 1 << 14;
 
+    /// At most 256 entries (RGB triples; more are ignored).
     pub fn new(rgb: Vec<u8>) -> Nearest {
-        Nearest { rgb, cache: vec![Self::EMPTY; 1 << 18] }
+        let mut planes = Box::new([[Self::FAR; 256]; 3]);
+        for (i, e) in rgb.chunks_exact(3).take(256).enumerate() {
+            for c in 0..3 {
+                planes[c][i] = e[c] as i32;
+            }
+        }
+        Nearest { rgb, planes, cache: vec![Self::EMPTY; 1 << 18] }
     }
 
     pub fn index_of(&mut self, p: &[u8]) -> u8 {
         let key = ((p[0] as usize >> 2) << 12) | ((p[1] as usize >> 2) << 6) | (p[2] as usize >> 2);
         if self.cache[key] == Self::EMPTY {
-            let c = [p[0] & !3 | 2, p[1] & !3 | 2, p[2] & !3 | 2];
-            let (best, _) = self.rgb.chunks_exact(3).enumerate().fold((0, i32::MAX), |(bi, bd), (i, e)| {
-                let d: i32 = (0..3).map(|j| (e[j] as i32 - c[j] as i32).pow(2)).sum();
-                if d < bd {
-                    (i, d)
-                } else {
-                    (bi, bd)
-                }
-            });
-            self.cache[key] = best as u16;
+            let c = [p[0] & !3 | 2, p[1] & !3 | 2, p[2] & !3 | 2].map(|v| v as i32);
+            self.cache[key] = self.search(c);
         }
         self.cache[key] as u8
+    }
+
+    /// The first entry nearest `c`.
+    fn search(&self, c: [i32; 3]) -> u16 {
+        let mut d = [0i32; 256];
+        for (c, plane) in c.iter().zip(self.planes.iter()) {
+            for (d, &e) in d.iter_mut().zip(plane) {
+                *d += (e - c) * (e - c);
+            }
+        }
+        let min = d.iter().copied().min().unwrap_or(0);
+        d.iter().position(|&v| v == min).unwrap_or(0) as u16
     }
 }
 
@@ -110,25 +128,33 @@ impl Palette {
     pub fn dithered_indices_into(&mut self, rgb8: &[u8], width: usize, out: &mut Vec<u8>) {
         let Palette::Quantized(n) = self else { return self.indices_into(rgb8, out) };
         out.clear();
-        // Error carried to this row and the next, per channel, with one guard cell each side.
-        let mut cur = vec![[0i32; 3]; width + 2];
-        let mut next = vec![[0i32; 3]; width + 2];
+        out.reserve(rgb8.len() / 3);
+        // The palette as i32 triples, read once per pixel for the error.
+        let entries: Vec<[i32; 3]> = n.rgb.chunks_exact(3).map(|e| [e[0] as i32, e[1] as i32, e[2] as i32]).collect();
+        // Error from the row above for this row and from this row for the next, per channel,
+        // in 1/16 steps, with one guard cell each side; the error carried to the right
+        // neighbour stays in `right`.
+        let mut above = vec![[0i32; 3]; width + 2];
+        let mut below = vec![[0i32; 3]; width + 2];
         for row in rgb8.chunks_exact(3 * width) {
+            let mut right = [0i32; 3];
             for (x, p) in row.chunks_exact(3).enumerate() {
-                // Errors are kept in 1/16 steps; `want` is the pixel plus what it inherited.
-                let want: [u8; 3] = std::array::from_fn(|c| (p[c] as i32 + cur[x + 1][c] / 16).clamp(0, 255) as u8);
+                // `want` is the pixel plus what it inherited.
+                let inherited = above[x + 1];
+                let want = [0, 1, 2].map(|c| (p[c] as i32 + (inherited[c] + right[c]) / 16).clamp(0, 255) as u8);
                 let k = n.index_of(&want);
                 out.push(k);
+                let e = entries.get(k as usize).copied().unwrap_or_default();
                 for c in 0..3 {
-                    let e = want[c] as i32 - n.rgb[3 * k as usize + c] as i32;
-                    cur[x + 2][c] += 7 * e;
-                    next[x][c] += 3 * e;
-                    next[x + 1][c] += 5 * e;
-                    next[x + 2][c] += e;
+                    let err = want[c] as i32 - e[c];
+                    right[c] = 7 * err;
+                    below[x][c] += 3 * err;
+                    below[x + 1][c] += 5 * err;
+                    below[x + 2][c] += err;
                 }
             }
-            std::mem::swap(&mut cur, &mut next);
-            next.iter_mut().for_each(|e| *e = [0; 3]);
+            std::mem::swap(&mut above, &mut below);
+            below.iter_mut().for_each(|e| *e = [0; 3]);
         }
     }
 }
