@@ -21,8 +21,12 @@ pub(crate) type Plan = Arc<TypedRunnableModel>;
 /// Parses, checks, optimizes and plans one graph, ONNX or NNEF. Errors name the graph; the
 /// caller adds where the bytes came from.
 pub(crate) fn load(spec: &GraphSpec, bytes: &[u8], executor: Option<&multithread::Executor>) -> Result<Plan> {
-    let typed = typed(spec, bytes)?;
-    let optimized = typed.into_optimized().with_context(|| format!("{}: tract could not optimize the graph", spec.file))?;
+    let mut model = typed(spec, bytes)?;
+    // An NNEF archive was decluttered when it was converted (`src/infer/convert.rs`), so only
+    // the code generation is left (decluttering the decoder again was 37 of its 100 ms of
+    // start-up); an ONNX graph gets both.
+    let optimized = if super::nnef::is_nnef(bytes) { model.optimize().map(|()| model) } else { model.into_optimized() };
+    let optimized = optimized.with_context(|| format!("{}: tract could not optimize the graph", spec.file))?;
     let plan = match executor {
         Some(executor) => {
             let options = RunOptions { executor: Some(executor.clone()), ..RunOptions::default() };

@@ -143,9 +143,10 @@ impl Networks {
         let s1l = Arc::new(LazyGraph::new(&S1_LAYERS, layered::NEEDED_BY, None, "these networks".into(), None));
         let nets = Networks { s1: graph(&S1, s1), enc: graph(&ENCODER, enc), dec: graph(&DECODER, dec), app, s1l, executor };
         if options.two_bounce {
-            // The decoder takes longest to plan (about 88 of the 158 ms, S1 56, the encoder 13,
-            // shipped build), so it is planned on a second thread while this one plans the
-            // other two: at start-up the second core has nothing else to do.
+            // The decoder takes longest to plan (about 67 ms: 43 reading the archive, 24
+            // generating code; S1 51, the encoder 12; release build), so it is planned on a
+            // second thread while this one plans the other two: at start-up the second core
+            // has nothing else to do.
             std::thread::scope(|s| -> Result<()> {
                 let dec = std::thread::Builder::new().name("load".into()).spawn_scoped(s, || nets.dec.plan().map(|_| ()));
                 nets.s1.plan()?;

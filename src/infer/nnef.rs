@@ -77,7 +77,15 @@ fn expand_q8(bytes: &[u8]) -> TractResult<Tensor> {
     let q = take(len)?;
     ensure!(at == bytes.len(), "{} bytes after the values", bytes.len() - at);
     let inner: usize = shape[axis + 1..].iter().product();
-    let values: Vec<f32> = q.iter().enumerate().map(|(k, &v)| (v as i8) as f32 * scales[(k / inner) % n]).collect();
+    // Slice by slice along `axis`: one scale per run of `inner` values (no division per value,
+    // which was most of the archives' read time).
+    let mut values: Vec<f32> = Vec::with_capacity(len);
+    if inner > 0 {
+        for (j, run) in q.chunks_exact(inner).enumerate() {
+            let scale = scales[j % n];
+            values.extend(run.iter().map(|&v| (v as i8) as f32 * scale));
+        }
+    }
     Tensor::from_shape(&shape, &values)
 }
 
