@@ -176,10 +176,11 @@ fn lloyd_round(cells: &[Cell], entries: &mut [[f64; 3]]) {
     for c in cells {
         let nearest = (0..entries.len()).min_by(|&a, &b| dist2(&c.rgb, &entries[a]).total_cmp(&dist2(&c.rgb, &entries[b])));
         let Some(k) = nearest else { return };
-        for j in 0..3 {
-            sums[k][j] += c.weight * c.rgb[j];
+        let s = &mut sums[k];
+        for (s, v) in s.iter_mut().zip(c.rgb) {
+            *s += c.weight * v;
         }
-        sums[k][3] += c.weight;
+        s[3] += c.weight;
     }
     for (e, s) in entries.iter_mut().zip(&sums) {
         if s[3] > 0.0 {

@@ -193,6 +193,22 @@ impl LaneTaps {
     }
 }
 
+/// The background taps of a lane of camera rays, computed only when some pixel of the lane
+/// shows background. A function inlined into the kernel, not a closure: the closure it was
+/// stayed out of line, compiled without AVX2 (its floors libm calls, its math scalar), about
+/// a twelfth of a frame's time.
+#[inline(always)]
+fn background_taps<const FAST: bool>(p: &Prepared, dx: &Lane, dy: &Lane, dz: &Lane, bg: &mut LaneTaps) {
+    let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
+    for l in 0..LANES {
+        let (wx, wy, wz) = to_world(&p.m, dx[l], dy[l], dz[l]);
+        (u[l], v[l]) = dir_uv::<FAST>(wx, wy, wz, p.yaw_u);
+    }
+    for l in 0..LANES {
+        bg.set(l, p.env.taps(u[l], v[l]));
+    }
+}
+
 /// Shades `n ≤ LANES` pixels starting at plane index `k` (column `i0`, row ray y `b`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -214,21 +230,10 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         let c = if cov[l] > 0.0 { cov[l] } else { 0.0 };
         cov[l] = if c < 1.0 { c } else { 1.0 };
     }
-    // The background taps, computed only when some pixel of the lane shows background.
-    let background = |bg: &mut LaneTaps| {
-        let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
-        for l in 0..LANES {
-            let (wx, wy, wz) = to_world(m, dx[l], dy[l], dz[l]);
-            (u[l], v[l]) = dir_uv::<FAST>(wx, wy, wz, yaw);
-        }
-        for l in 0..LANES {
-            bg.set(l, env.taps(u[l], v[l]));
-        }
-    };
     let mut bg = LaneTaps::default();
     // Reductions in loops of their own: folded into the loops above they keep them scalar.
     if !cov.iter().any(|&c| c > 0.0) {
-        background(&mut bg);
+        background_taps::<FAST>(p, &dx, &dy, &dz, &mut bg);
         for l in 0..n {
             let s = env.gather(&bg.get(l));
             for c in 0..3 {
@@ -325,7 +330,7 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         tt.set(l, env.taps(ut[l], vt[l]));
     }
     if cov[..n].iter().any(|&c| c < 1.0) {
-        background(&mut bg);
+        background_taps::<FAST>(p, &dx, &dy, &dz, &mut bg);
     }
 
     for l in 0..n {
