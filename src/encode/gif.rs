@@ -13,9 +13,10 @@ use super::frame::{ClipFrame, FrameSink};
 use super::output::Output;
 use super::quantize::Histogram;
 use super::spool::Spool;
-use anyhow::{ensure, Context, Result};
+use anyhow::{anyhow, ensure, Context, Result};
+use crossbeam_channel::bounded;
 use std::borrow::Cow;
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::io::Write;
 
 /// Per-frame GIF delays in centiseconds for `fps`: rounded from the exact frame times so the
@@ -193,39 +194,19 @@ impl FrameSink for GifSink {
         ensure!(spool.frames() > 0, "{name}: no frames to write");
         let palette = Palette::for_clip(&histogram);
         // Mapping and LZW are independent per frame (the palette is global), so they run on
-        // every core, a batch of frames at a time; frames are written in order. Memory: a
-        // batch of frames, not the clip.
+        // every core while a thread reads the spool and this one writes the frames in order.
+        // Memory: a few frames, not the clip.
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, MAX_ENCODE_THREADS);
         let mut workers: Vec<Palette> = vec![palette.clone(); threads];
         output.write_with(|w: &mut dyn Write| {
             let mut enc = gif::Encoder::new(w, width as u16, height as u16, &palette.rgb()).with_context(|| format!("writing {name}"))?;
             enc.set_repeat(gif::Repeat::Infinite).with_context(|| format!("writing {name}"))?;
-            let mut batch: Vec<Vec<u8>> = Vec::with_capacity(threads);
-            let mut written = 0;
-            let mut flush = |batch: &mut Vec<Vec<u8>>| -> Result<()> {
-                let encoded = encode_batch(batch, &mut workers, width, height)?;
-                for lzw in encoded {
-                    let frame = gif::Frame {
-                        width: width as u16,
-                        height: height as u16,
-                        delay: delay_cs(written, fps),
-                        buffer: Cow::Owned(lzw),
-                        ..gif::Frame::default()
-                    };
-                    enc.write_lzw_pre_encoded_frame(&frame).with_context(|| format!("writing {name}: frame {written}"))?;
-                    written += 1;
-                }
-                batch.clear();
-                Ok(())
-            };
-            spool.for_each(|rgb8| {
-                batch.push(rgb8.to_vec());
-                if batch.len() == threads {
-                    flush(&mut batch)?;
-                }
-                Ok(())
+            let feed = move |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| spool.for_each(|rgb8| send(rgb8.to_vec()));
+            encode_on_threads(&mut workers, width, height, feed, |k, lzw| {
+                let frame =
+                    gif::Frame { width: width as u16, height: height as u16, delay: delay_cs(k, fps), buffer: Cow::Owned(lzw), ..gif::Frame::default() };
+                enc.write_lzw_pre_encoded_frame(&frame).with_context(|| format!("writing {name}: frame {k}"))
             })?;
-            flush(&mut batch)?;
             enc.into_inner().with_context(|| format!("writing {name}"))?;
             Ok(())
         })
@@ -244,15 +225,58 @@ pub fn encode_frame(palette: &mut Palette, rgb8: &[u8], width: usize, height: us
     frame.buffer.into_owned()
 }
 
-/// `frames` encoded by [`encode_frame`] on one thread each (`workers` holds a palette per
-/// thread), in order.
-fn encode_batch(frames: &[Vec<u8>], workers: &mut [Palette], width: usize, height: usize) -> Result<Vec<Vec<u8>>> {
-    if frames.len() <= 1 {
-        return Ok(frames.iter().map(|f| encode_frame(&mut workers[0], f, width, height)).collect());
-    }
+/// The frames `feed` hands over (on a thread of its own), each mapped and compressed by
+/// [`encode_frame`] on one of `workers.len()` threads (each with its palette) and given to
+/// `write` with its index, in order. Returns how many were written. An error anywhere stops
+/// the others: every channel end is owned by one thread, so a thread that stops closes its
+/// ends and the threads beside it see them closed.
+fn encode_on_threads(
+    workers: &mut [Palette],
+    width: usize,
+    height: usize,
+    feed: impl FnOnce(&mut dyn FnMut(Vec<u8>) -> Result<()>) -> Result<()> + Send,
+    mut write: impl FnMut(usize, Vec<u8>) -> Result<()>,
+) -> Result<usize> {
+    let n = workers.len().max(1);
     std::thread::scope(|s| {
-        let handles: Vec<_> = frames.iter().zip(workers.iter_mut()).map(|(f, p)| s.spawn(move || encode_frame(p, f, width, height))).collect();
-        handles.into_iter().map(|h| h.join().map_err(|_| anyhow::anyhow!("internal: a GIF encoding thread panicked"))).collect()
+        let (job_tx, job_rx) = bounded::<(usize, Vec<u8>)>(n);
+        let (done_tx, done_rx) = bounded::<(usize, Vec<u8>)>(n);
+        let mut handles = Vec::new();
+        for palette in workers.iter_mut() {
+            let (jobs, done) = (job_rx.clone(), done_tx.clone());
+            handles.push(s.spawn(move || {
+                for (k, rgb8) in jobs {
+                    if done.send((k, encode_frame(palette, &rgb8, width, height))).is_err() {
+                        break; // the writer stopped; its error is the one to report
+                    }
+                }
+            }));
+        }
+        drop((job_rx, done_tx));
+        let feeder = s.spawn(move || {
+            let mut k = 0;
+            feed(&mut |rgb8| {
+                job_tx.send((k, rgb8)).map_err(|_| anyhow!("internal: the GIF encoding threads stopped"))?;
+                k += 1;
+                Ok(())
+            })
+        });
+        // Frames finish out of order; each waits here until the ones before it are written.
+        let mut pending = BTreeMap::new();
+        let mut next = 0;
+        for (k, lzw) in done_rx {
+            pending.insert(k, lzw);
+            while let Some(lzw) = pending.remove(&next) {
+                write(next, lzw)?;
+                next += 1;
+            }
+        }
+        feeder.join().map_err(|_| anyhow!("internal: the GIF spool reader panicked"))??;
+        for h in handles {
+            h.join().map_err(|_| anyhow!("internal: a GIF encoding thread panicked"))?;
+        }
+        ensure!(pending.is_empty(), "internal: {} GIF frames encoded but not written", pending.len());
+        Ok(next)
     })
 }
 
@@ -294,9 +318,41 @@ mod tests {
         assert!(matches!(one, Palette::Quantized(_)));
         let in_turn: Vec<Vec<u8>> = frames.iter().map(|f| encode_frame(&mut one, f, w as usize, h as usize)).collect();
         let mut workers = vec![Palette::for_clip(&hist); 3];
-        let mut threaded = encode_batch(&frames[..3], &mut workers, w as usize, h as usize).unwrap();
-        threaded.extend(encode_batch(&frames[3..], &mut workers, w as usize, h as usize).unwrap());
+        let mut threaded = Vec::new();
+        let feed = |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| frames.iter().try_for_each(|f| send(f.clone()));
+        let written = encode_on_threads(&mut workers, w as usize, h as usize, feed, |k, lzw| {
+            assert_eq!(k, threaded.len(), "in order");
+            threaded.push(lzw);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(written, frames.len());
         assert_eq!(threaded, in_turn);
+    }
+
+    #[test]
+    fn an_error_on_any_side_stops_the_encoding_threads() {
+        let frames: Vec<Vec<u8>> = (0..9u8).map(|f| vec![f; 3 * 8 * 4]).collect();
+        let mut hist = Histogram::new();
+        frames.iter().for_each(|f| hist.add(f));
+        let mut workers = vec![Palette::for_clip(&hist); 2];
+        // The writer fails at frame 3: the feeder and the workers stop (no hang), the error is its.
+        let feed = |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| frames.iter().try_for_each(|f| send(f.clone()));
+        let e = encode_on_threads(&mut workers, 8, 4, feed, |k, _| if k == 3 { Err(anyhow!("disk full")) } else { Ok(()) }).unwrap_err();
+        assert_eq!(e.to_string(), "disk full");
+        // The feeder fails after two frames: those two are written, then its error.
+        let mut written = 0;
+        let feed = |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| {
+            send(frames[0].clone())?;
+            send(frames[1].clone())?;
+            Err(anyhow!("spool is short"))
+        };
+        let e = encode_on_threads(&mut workers, 8, 4, feed, |_, _| {
+            written += 1;
+            Ok(())
+        })
+        .unwrap_err();
+        assert_eq!((e.to_string(), written), ("spool is short".to_string(), 2));
     }
 
     #[test]
