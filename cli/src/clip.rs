@@ -261,7 +261,8 @@ pub struct Summary {
     /// Reading the inputs (from the start of the run).
     pub decode_s: f64,
     /// Loading the networks, before the run (0 when the caller did not time it, as in a batch).
-    /// Only `--bounces 2` loads its graphs here; the other scene models load theirs when their
+    /// Only `--bounces 2` loads its graphs here (with the embedded networks S1 only: the S2
+    /// halves finish loading beside the run's start, inside the S2 stage's time if it waits); the other scene models load theirs when their
     /// stage first runs, inside that stage's time (`infer::Options::two_bounce`).
     pub networks_s: f64,
     pub timings: Timings,

@@ -9,9 +9,11 @@ use tnvs_cli::flags::{Cli, Command, ShadeConfig};
 
 /// The networks, from `models` or embedded, with `threads` for tract's matrix products (1 by
 /// default: in a clip S2 runs beside the renderer, which takes the cores); S1 and S2 loaded at
-/// once when `two_bounce` (the job runs them), else only if something asks for them.
+/// once when `two_bounce` (the job runs them), else only if something asks for them. The
+/// embedded S2 halves load beside the clip's start (`infer::Options::s2_in_background`); a
+/// models folder's are loaded, and any error in them reported, before the clip starts.
 fn networks(models: Option<&std::path::Path>, threads: usize, two_bounce: bool) -> anyhow::Result<tnvs::infer::Networks> {
-    let options = tnvs::infer::Options { threads: threads.max(1), two_bounce };
+    let options = tnvs::infer::Options { threads: threads.max(1), two_bounce, s2_in_background: models.is_none() };
     match models {
         Some(dir) => tnvs::infer::Networks::from_dir_with(dir, &options),
         None => tnvs::infer::Networks::embedded_with(&options),

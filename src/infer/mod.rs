@@ -91,11 +91,18 @@ pub struct Options {
     /// use, for the scene models that run none of them (`--bounces all`, `--bounces layers`):
     /// their clips then parse only their own graph.
     pub two_bounce: bool,
+    /// With `two_bounce`: S1 is planned at once and the two S2 halves on a thread of their
+    /// own, which the first S2 call waits for if it gets there first, so that they load
+    /// while a clip reads its inputs and runs S1 (about 20 ms of a 0.36 s clip,
+    /// `benches/README.md` §5). A broken S2 graph is then reported by that first call, inside
+    /// the clip, not at load; off by default, so a library caller gets every error at load.
+    /// `tnvs` turns it on for the embedded networks, which the tests hold to their contract.
+    pub s2_in_background: bool,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { threads: 1, two_bounce: true }
+        Options { threads: 1, two_bounce: true, s2_in_background: false }
     }
 }
 
@@ -142,7 +149,17 @@ impl Networks {
         let app = Arc::new(LazyGraph::new(&APPEARANCE, appearance::NEEDED_BY, None, "these networks".into(), None));
         let s1l = Arc::new(LazyGraph::new(&S1_LAYERS, layered::NEEDED_BY, None, "these networks".into(), None));
         let nets = Networks { s1: graph(&S1, s1), enc: graph(&ENCODER, enc), dec: graph(&DECODER, dec), app, s1l, executor };
-        if options.two_bounce {
+        if options.two_bounce && options.s2_in_background {
+            let (enc, dec) = (nets.enc.clone(), nets.dec.clone());
+            // The decoder first: the encoder is quick and needed later. A failure is kept by
+            // each graph and reported when a call asks for it; if the thread cannot start,
+            // the first calls plan them.
+            let _ = std::thread::Builder::new().name("load".into()).spawn(move || {
+                let _ = dec.plan();
+                let _ = enc.plan();
+            });
+            nets.s1.plan()?;
+        } else if options.two_bounce {
             // The decoder takes longest to plan (about 67 ms: 43 reading the archive, 24
             // generating code; S1 51, the encoder 12; release build), so it is planned on a
             // second thread while this one plans the other two: at start-up the second core
