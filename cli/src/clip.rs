@@ -304,7 +304,7 @@ struct Inputs {
 /// Reads the job's inputs. Everything computed from them (the exposure, the shading
 /// parameters) is checked here, before the output is opened.
 fn read_inputs(job: &ClipJob) -> Result<Inputs> {
-    let (scene, envs) = std::thread::scope(|s| -> Result<_> {
+    let (scene, envs, width, height) = std::thread::scope(|s| -> Result<_> {
         // Without --env the default sky (13 ms to make) is made while the photo is read: it
         // needs nothing from it, and the second core is free then.
         let sky = job.envs.is_empty().then(|| s.spawn(|| load_envs(&[], job.quiet, 0.0)));
@@ -314,9 +314,8 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
             Some(h) => h.join().map_err(|_| anyhow::anyhow!("internal: the thread making the default environment panicked"))??,
             None => load_envs(&job.envs, job.quiet, scene.finest_footprint(width, height, job.fov)?)?,
         };
-        Ok((scene, envs))
+        Ok((scene, envs, width, height))
     })?;
-    let (width, height) = job.size.unwrap_or((scene.width, scene.height));
     let exposure = match job.exposure {
         Some(e) => e,
         None => {
