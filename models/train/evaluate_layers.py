@@ -31,7 +31,7 @@ a test-time ensemble of the mirroring the training already augments with.
 them, as when the photo's environment is unknown; by default they are given (the prior rendered
 in each test object's own environment, `layers.physics_inputs`).
 
-    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N] [--mirror] [--no-physics]
+    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N] [--mirror] [--no-physics] [--split train]
 """
 
 import argparse
@@ -63,17 +63,27 @@ def depth_normal_angle(depth, normals, present, dirs):
     return float(ang[inner].mean()) if inner.any() else float("nan")
 
 
-def predict(net, img, mask, use_prior, mirror, phys=None):
-    """The network's layers of `img`/`mask` (and the physics inputs `phys`, None if not given)
-    and the balloon prior it was fed; with `mirror`, averaged with its layers of the mirrored
-    photo, mirrored back."""
-    p = prior_.prior_batch(mask)
+def predict(net, img, mask, use_prior, mirror, phys=None, rays=None):
+    """The network's layers of `img`/`mask` (and the physics inputs `phys`, None if not given;
+    the crop's camera rays [S,S,3] `rays`, which a network with the revolution prior needs)
+    and the prior it was fed (the balloon's N1/N2 first); with `mirror`, averaged with its
+    layers of the mirrored photo, mirrored back."""
+    revolution = getattr(net, "revolution", False)
+
+    def prior_of(m, d):
+        return layers.prior_input(m, d.expand(m.shape[0], -1, -1, -1), revolution) if revolution else prior_.prior_batch(m)
+
+    p = prior_of(mask, rays)
     pred = net(img, mask, p if use_prior else None, phys)
     if not mirror:
         return pred, p
     fi, fm = torch.flip(img, dims=[-1]), torch.flip(mask, dims=[-1])
     fp = torch.flip(phys, dims=[-1]) if phys is not None else None
-    q = net(fi, fm, prior_.prior_batch(fm) if use_prior else None, fp)
+    fd = None
+    if rays is not None:
+        fd = torch.flip(rays, dims=[1]).clone()
+        fd[..., 0] *= -1
+    q = net(fi, fm, prior_of(fm, fd) if use_prior else None, fp)
     exist = 0.5 * (pred[0] + torch.flip(q[0], dims=[-1]))
     depth = 0.5 * (pred[1] + torch.flip(q[1], dims=[-1]))
     nq = torch.flip(q[2], dims=[-1]).clone()
@@ -86,7 +96,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
     ap.add_argument("--ckpt", default=os.path.join(REPO, "models", "checkpoints", "s1l.pt"))
-    ap.add_argument("--limit", type=int, default=0, help="first N test objects only")
+    ap.add_argument("--limit", type=int, default=0, help="first N objects only")
+    ap.add_argument("--split", choices=["test", "train"], default="test",
+                    help="the split to measure (train: how far the network fits what it saw, beside the test figure)")
     ap.add_argument("--mirror", action="store_true", help="average with the prediction on the mirrored photo")
     ap.add_argument("--no-physics", action="store_true",
                     help="a network with the physics channels (train.py --physics) without them: the photo's environment unknown")
@@ -94,10 +106,10 @@ def main():
     ck = torch.load(a.ckpt, map_location="cpu", weights_only=False)
     use_prior = bool(ck.get("args", {}).get("prior", False))
     physics = layers.has_physics(ck["model"])
-    net = layers.S1Layers(prior=use_prior, thin_gate=layers.has_thin_gate(ck["model"]), physics=physics)
+    net = layers.S1Layers(prior=use_prior, thin_gate=layers.has_thin_gate(ck["model"]), physics=physics, revolution=layers.has_revolution(ck["model"]))
     net.load_state_dict(ck["model"])
     net.eval()
-    ds = data.Dataset(a.data, "test")
+    ds = data.Dataset(a.data, a.split)
     n = len(ds) if a.limit <= 0 else min(a.limit, len(ds))
     sums = defaultdict(lambda: np.zeros(10))
     levels_cache = {}
@@ -111,7 +123,7 @@ def main():
         phys = None
         if physics and not a.no_physics:
             phys = torch.stack([layers.physics_inputs(ds, i, int(v), mask[k], 1.0, levels_cache) for k, v in enumerate(ds.layer_view_index)])
-        pred, p = predict(net, img, mask, use_prior, a.mirror, phys)
+        pred, p = predict(net, img, mask, use_prior, a.mirror, phys, layers.crop_rays(ds, i))
         e1, ez, right = layers.metrics(pred, lay, mask)
         # The balloon: its front normal for the first layer, two layers inside the silhouette.
         count, _, nrm, _ = layers.targets(lay)
@@ -147,7 +159,7 @@ def main():
         sums[fam] += row
         sums["all"] += row
         print(f"[{i + 1}/{n}] {ds.objects[i]['shape']}: L1 normal {e1:.2f}° depth {ez:.4f} count right {right:.1f} %", flush=True)
-    print(f"\n{a.ckpt} (step {ck.get('step')}, {ck.get('elapsed', 0) / 60:.1f} min), test split, {len(ds.layer_views)} views per object"
+    print(f"\n{a.ckpt} (step {ck.get('step')}, {ck.get('elapsed', 0) / 60:.1f} min), {a.split} split, {len(ds.layer_views)} views per object"
           + (", mirrored and averaged" if a.mirror else "")
           + ("" if not physics else ", physics channels " + ("NOT given (environment unknown)" if a.no_physics else "given (the photo's environment)")))
     print("| family | objects | L1 normal ° | depth error | count right % | N2, straight ° | L1 normal vs its depths ° | balloon L1 normal ° | balloon count right % | N2, straight, true layers ° | true L1 normal vs its depths ° |")

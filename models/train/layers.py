@@ -49,19 +49,28 @@ FIRST_DEPTH, FIRST_RANGE, STEP_SCALE = 3.0, 1.0, 0.25
 GATE_BIAS = -2.0  # thin_gate: the gates' initial logit (sigmoid ≈ 0.12)
 PHYSICS_INPUTS = 5  # physics: render RGB (linear), TIR mask, flag
 PHYSICS_CHANNELS = 8  # what the network sees of them: render (toned), error, TIR, flag
+PRIOR_CHANNELS = 6  # the balloon's N1 and N2 (`prior.prior_n1n2`)
+REVOLUTION_CHANNELS = 6  # the surface of revolution's N1 and N2 (`prior.revolution_n1n2`)
 PHYSICS_DROP = 0.3  # training: the share of samples without them
 
 
 class S1Layers(nn.Module):
-    """image [B,3,S,S], mask [B,1,S,S] (, prior [B,6,S,S] N1/N2 of the balloon) →
+    """image [B,3,S,S], mask [B,1,S,S] (, prior [B,6,S,S] N1/N2 of the balloon, or [B,12,S,S]
+    the balloon's then the surface of revolution's with `revolution`) →
     (exist logits [B,K,S,S], depth [B,K,S,S], normals [B,K,3,S,S])."""
 
-    def __init__(self, prior: bool = False, arch: str = nets.DEFAULT_ARCH, k: int = K, thin_gate: bool = False, physics: bool = False):
+    def __init__(self, prior: bool = False, arch: str = nets.DEFAULT_ARCH, k: int = K, thin_gate: bool = False, physics: bool = False,
+                 revolution: bool = False):
         super().__init__()
         assert prior or not thin_gate, "thin_gate mixes the prior's back normal: it needs prior=True"
         assert prior or not physics, "physics renders the prior: it needs prior=True"
-        self.k, self.prior, self.thin_gate, self.physics = k, prior, thin_gate, physics
-        cin = 4 + (6 if prior else 0) + (PHYSICS_CHANNELS if physics else 0)
+        assert prior or not revolution, "revolution is a second prior beside the balloon: it needs prior=True"
+        assert not (physics and revolution), "physics and revolution together: not built"
+        self.k, self.prior, self.thin_gate, self.physics, self.revolution = k, prior, thin_gate, physics, revolution
+        # With `revolution` the prior tensor is 12 channels: the balloon's N1/N2, then the
+        # surface-of-revolution prior's (`prior.revolution_n1n2`), appended after the balloon's
+        # so that `migrate` grows a plain network into this one with zero weights on them.
+        cin = 4 + (PRIOR_CHANNELS if prior else 0) + (REVOLUTION_CHANNELS if revolution else 0) + (PHYSICS_CHANNELS if physics else 0)
         self.encoder = nets.Encoder(cin, **nets.ARCHS[arch])
         self.decoder = nets.Decoder(5 * k + (k // 2 if thin_gate else 0), **nets.ARCHS[arch])
         if prior:
@@ -129,10 +138,30 @@ def first_conv(state: dict) -> str:
     return next(k for k, v in state.items() if k.startswith("encoder.") and v.dim() == 4)
 
 
+def has_revolution(state: dict) -> bool:
+    """Whether a `S1Layers` state dict was made with `revolution` (its first convolution reads
+    the 4 + 6 + 6 inputs)."""
+    return state[first_conv(state)].shape[1] == 4 + PRIOR_CHANNELS + REVOLUTION_CHANNELS
+
+
+def prior_input(mask: torch.Tensor, rays: torch.Tensor, revolution: bool) -> torch.Tensor:
+    """The prior channels `S1Layers` takes for coverage `mask` [B,1,S,S] seen along camera-space
+    `rays` [B,S,S,3]: the balloon's N1/N2 (`prior.prior_batch`), with `revolution` followed by
+    the surface of revolution's (`prior.revolution_n1n2`)."""
+    import prior as prior_  # noqa: PLC0415
+
+    p = prior_.prior_batch(mask)
+    if not revolution:
+        return p
+    m, d = mask.detach().cpu().numpy(), rays.detach().cpu().numpy()
+    r = np.stack([prior_.revolution_n1n2(m[k, 0], d[k]) for k in range(m.shape[0])])
+    return torch.cat([p, torch.from_numpy(r).to(p.device)], dim=1)
+
+
 def has_physics(state: dict) -> bool:
     """Whether a `S1Layers` state dict was made with `physics` (its first convolution reads
     the 4 + 6 + PHYSICS_CHANNELS inputs)."""
-    return state[first_conv(state)].shape[1] == 4 + 6 + PHYSICS_CHANNELS
+    return state[first_conv(state)].shape[1] == 4 + PRIOR_CHANNELS + PHYSICS_CHANNELS
 
 
 def migrate(model: nn.Module, state: dict) -> list:
@@ -307,7 +336,7 @@ def cached_physics(sampler, i: int, view: int, mask: torch.Tensor, gain: float) 
     return ph
 
 
-def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: float = PHYSICS_DROP):
+def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: float = PHYSICS_DROP, revolution: bool = False):
     """Images, masks, true layer channels, the prior (None without `prior`), the crops'
     camera rays [B,C,C,3] and the physics inputs (None without `physics`; `physics_inputs`,
     all zero for a share `drop` of the samples) of `b` random (object, layer view) pairs, with
@@ -341,9 +370,6 @@ def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: flo
         rays.append(d)
         phys.append(ph)
     img, mask = torch.stack(imgs), torch.stack(masks)
-    p = None
-    if prior:
-        import prior as prior_  # noqa: PLC0415
-
-        p = prior_.prior_batch(mask)
-    return img, mask, torch.stack(lays), p, torch.stack(rays), torch.stack(phys) if physics else None
+    rays = torch.stack(rays)
+    p = prior_input(mask, rays, revolution) if prior else None
+    return img, mask, torch.stack(lays), p, rays, torch.stack(phys) if physics else None

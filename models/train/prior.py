@@ -132,3 +132,107 @@ def traced_n2(mask: np.ndarray, ior: float = 1.4723, step: float = 0.25) -> np.n
     out = np.zeros((3,) + inside.shape, dtype=np.float32)
     out[:, ys, xs] = n2
     return out
+
+
+# The source camera's distance to the orbit's vertical axis (src/camera.rs ORBIT_RADIUS): the
+# pivot of a photo's orbit is 3 units along the ray through the object's centre (scene.rs).
+AXIS_DISTANCE = 3.0
+# Rows either side over which `revolution` fits the profile's slope.
+SLOPE_ROWS = 3
+
+
+def revolution(mask: np.ndarray, rays: np.ndarray, axis_distance: float = AXIS_DISTANCE) -> np.ndarray:
+    """The surface-of-revolution prior of a coverage mask [H, W] seen along camera-space unit
+    pixel-centre `rays` [H, W, 3] (x right, y up, z towards the camera; the camera level, so
+    the world's vertical is camera y): [6, H, W] float32, the front layer's outward normal then
+    the back layer's, unit, zero off the silhouette.
+
+    Each row is read as a horizontal cross-section of a solid of revolution about a vertical
+    axis: the row's outer edges (sub-pixel: the outermost pixels with coverage ≥ ½, reached
+    into by as much as they are uncovered, and the runs of partly covered pixels beyond them by
+    their coverage) are the two tangents from the eye to a circle; their bisector points at the
+    axis, which is taken `axis_distance` away horizontally (the orbit's pivot), so the circle's
+    radius is R = axis_distance · sin(half the angle between them). Each covered pixel's ray
+    meets that circle at the front and the back (a ray that passes outside it, as a row with an
+    asymmetric span gives, touches it at its nearest point); the normal there is the circle's
+    outward radius tilted by the profile's slope dR/dy, fitted by least squares over the
+    covered rows within SLOPE_ROWS (the surface ρ = R(y) has gradient (∂ρ/∂x, −R′, ∂ρ/∂z)).
+    Upright glassware and tori seen from the side are exactly this, but where a horizontal
+    face (a rim, a foot) shows; what is not (the random unions) gets a prior as wrong as its
+    silhouette is asymmetric, which the network learns to weigh. Mirror-equivariant exactly
+    (each edge reads its own side only). `src/layers/prior.rs::revolution` is the same in f32."""
+    inside = np.asarray(mask) >= 0.5
+    rays = np.asarray(rays, dtype=np.float64)
+    h, w = inside.shape
+    out = np.zeros((6, h, w), dtype=np.float64)
+    rows = np.nonzero(inside.any(axis=1))[0]
+    if len(rows) == 0:
+        return out.astype(np.float32)
+    az = np.arctan2(rays[..., 0], -rays[..., 2])  # horizontal azimuth of each ray [H, W]
+    cover = np.clip(np.asarray(mask, dtype=np.float64), 0.0, 1.0)[rows]
+    ins = inside[rows]
+    first = ins.argmax(axis=1)
+    last = w - 1 - ins[:, ::-1].argmax(axis=1)
+    # Sub-pixel edges from the coverage (pixel i spans [i, i + 1)): the outermost pixels with
+    # coverage ≥ ½ and the run of partly covered pixels just beyond each, whose coverage is
+    # how far the edge reaches into them. Mirror-exact: each edge reads its own side only.
+    def run_beyond(c, start):  # c [R, W] partial coverage, start [R]: summed run left of start
+        idx = np.arange(w)[None, :]
+        before = idx < start[:, None]
+        gap = before & (c <= 0.0)
+        # The last uncovered pixel before start bounds the run.
+        stop = np.where(gap.any(axis=1), np.where(gap, idx, -1).max(axis=1), -1)
+        return (c * (before & (idx > stop[:, None]))).sum(axis=1)
+    part = np.where(ins, 0.0, cover)
+    x_lo = first + (1.0 - cover[np.arange(len(rows)), first]) - run_beyond(part, first)
+    x_hi = last + cover[np.arange(len(rows)), last] + run_beyond(part[:, ::-1], w - 1 - last)
+    # The azimuth at a continuous position, linear between pixel centres (i + 0.5) and
+    # extrapolated beyond the outermost ones.
+    a_row = az[rows]
+    slope_az = (a_row[:, -1] - a_row[:, 0]) / max(w - 1, 1)
+    def az_at(x):
+        f = np.clip(x - 0.5, 0.0, w - 1.0)
+        i0 = np.minimum(np.floor(f).astype(int), max(w - 2, 0))
+        i1 = np.minimum(i0 + 1, w - 1)
+        t = f - i0
+        v = a_row[np.arange(len(rows)), i0] * (1 - t) + a_row[np.arange(len(rows)), i1] * t
+        return v + (x - 0.5 - f) * slope_az
+    lo, hi = az_at(x_lo), az_at(x_hi)
+    centre = 0.5 * (lo + hi)
+    radius = axis_distance * np.sin(0.5 * (hi - lo))
+    # Each row's height where its plane passes the axis: a camera row's rays share their rise
+    # per unit of depth, b = y / −z, so the one at the axis's azimuth c rises D·b·cos c there.
+    d = rays[rows, 0]
+    height = axis_distance * d[:, 1] / np.maximum(-d[:, 2], 1e-9) * np.cos(centre)
+    # dR/dy: the least-squares slope of R over the covered rows within SLOPE_ROWS (the
+    # silhouette's steps of a pixel are noise at one row's distance).
+    slope = np.zeros(len(rows))
+    for n, j in enumerate(rows):
+        near = (rows >= j - SLOPE_ROWS) & (rows <= j + SLOPE_ROWS)
+        y, r = height[near], radius[near]
+        var = ((y - y.mean()) ** 2).sum()
+        if var > 0:
+            slope[n] = ((y - y.mean()) * (r - r.mean())).sum() / var
+    # In the horizontal plane, the eye at 0 and the axis D away along azimuth c, a ray of
+    # azimuth φ passes the axis at D·|sin δ| (δ = φ − c), D·cos δ along it; it meets the
+    # circle ρ = R at D·cos δ ∓ √(R² − D² sin² δ) (at its closest approach where it misses).
+    delta = a_row - centre[:, None]
+    miss = axis_distance * np.sin(delta)
+    half = np.sqrt(np.maximum(radius[:, None] ** 2 - miss**2, 0.0))
+    along = axis_distance * np.cos(delta)
+    ax, az_axis = axis_distance * np.sin(centre)[:, None], -axis_distance * np.cos(centre)[:, None]
+    for k, u in ((0, along - half), (3, along + half)):
+        nx, nz = u * np.sin(a_row) - ax, -u * np.cos(a_row) - az_axis
+        norm = np.maximum(np.hypot(nx, nz), 1e-12)
+        n = np.stack([nx / norm, np.broadcast_to(-slope[:, None], nx.shape), nz / norm])
+        n /= np.linalg.norm(n, axis=0, keepdims=True)
+        out[k:k + 3, rows] = n * ins[None]
+    return out.astype(np.float32)
+
+
+def revolution_n1n2(mask: np.ndarray, rays: np.ndarray, n2_sign: float = N2_SIGN) -> np.ndarray:
+    """[6, H, W]: `revolution`'s front normal (N1) and `n2_sign` × its back normal (N2, the
+    balloon's convention in `prior_n1n2`)."""
+    b = revolution(mask, rays)
+    b[3:6] *= n2_sign
+    return b

@@ -128,6 +128,61 @@ def test_old_s1_checkpoint_loads():
     net.load_state_dict({k.removeprefix("s1."): v for k, v in nets.load_state(path).items()}, strict=True)
 
 
+def frustum(w=96, h=72):
+    """`prior.rs`'s `an_upright_frustum_is_read_as_one`: a vertical frustum (R(y) = 0.4 − 0.2 y,
+    |y| ≤ ½) about the orbit's axis seen by the source camera, its coverage from 8×8 samples a
+    pixel; returns (mask, rays, the front surface's true normal per pixel or NaN, its hit y)."""
+    import twin  # noqa: PLC0415
+
+    def hits(d):  # d [..., 3] unit camera-space rays from the eye at (0, 0, 3) world
+        o = np.array([0.0, 0.0, 3.0])
+        t = np.full(d.shape[:-1], np.nan)
+        inside = np.zeros(d.shape[:-1], dtype=bool)
+        for tt in np.arange(2.0, 4.0, 1e-3):
+            p = o + tt * d
+            now = (np.abs(p[..., 1]) <= 0.5) & (np.hypot(p[..., 0], p[..., 2]) <= 0.4 - 0.2 * p[..., 1])
+            t[now & ~inside & np.isnan(t)] = tt
+            inside |= now
+        return o + t[..., None] * d
+
+    sub = twin.camera_rays(w, h, scale=1.0 / 8.0, out_width=8 * w, out_height=8 * h).numpy().astype(np.float64)
+    q = hits(sub)
+    mask = (~np.isnan(q[..., 0])).reshape(h, 8, w, 8).mean(axis=(1, 3))
+    rays = twin.camera_rays(w, h).numpy()
+    qc = hits(rays.astype(np.float64))
+    rho = np.hypot(qc[..., 0], qc[..., 2])
+    truth = np.stack([qc[..., 0] / rho, np.full(rho.shape, 0.2), qc[..., 2] / rho], axis=-1)
+    truth /= np.linalg.norm(truth, axis=-1, keepdims=True)
+    return mask, rays, truth, qc[..., 1]
+
+
+def test_an_upright_frustum_is_read_as_one():
+    mask, rays, truth, y = frustum()
+    r = prior.revolution(mask, rays)
+    full = mask >= 1.0
+    inner = full & np.roll(full, 1, 0) & np.roll(full, -1, 0) & np.roll(full, 1, 1) & np.roll(full, -1, 1) & (np.abs(y) <= 0.3)
+    err = np.degrees(np.arccos(np.clip((np.moveaxis(r[0:3], 0, -1) * truth).sum(-1), -1, 1)))[inner]
+    assert inner.sum() > 250, inner.sum()
+    assert err.max() < 2.0, err.max()
+    assert ((np.abs(r[0:3]).sum(0) > 0) == (mask >= 0.5)).all(), "normals on the silhouette only"
+    assert (r[2][inner] > 0).all() and (r[5][inner] < 0).all(), "front faces the camera, back away"
+    n = prior.revolution_n1n2(mask, rays)
+    assert np.array_equal(n[3:6], -r[3:6])
+
+
+def test_revolution_is_mirror_equivariant():
+    mask, rays, _, _ = frustum()
+    mask = mask.copy()
+    mask[40:44, 50:60] = 1.0  # an asymmetric bump: the equivariance must not rest on symmetry
+    r = prior.revolution(mask, rays)
+    mr = rays[:, ::-1].copy()
+    mr[..., 0] *= -1
+    f = prior.revolution(mask[:, ::-1], mr)[:, :, ::-1].copy()
+    f[0] *= -1
+    f[3] *= -1
+    assert np.abs(f - r).max() < 1e-4, np.abs(f - r).max()
+
+
 if __name__ == "__main__":
     failed = 0
     for name, fn in sorted(globals().items()):

@@ -185,8 +185,8 @@ class AppStage(torch.nn.Module):
         return self.app(copy, bg, src_m, view)
 
 
-def build(stage: str, texture: bool, prior: bool = False, thin_gate: bool = False, physics: bool = False):
-    return {"s1": lambda: S1Stage(texture, prior), "s1l": lambda: layers_.S1Layers(prior, thin_gate=thin_gate, physics=physics), "s2": S2Stage,
+def build(stage: str, texture: bool, prior: bool = False, thin_gate: bool = False, physics: bool = False, revolution: bool = False):
+    return {"s1": lambda: S1Stage(texture, prior), "s1l": lambda: layers_.S1Layers(prior, thin_gate=thin_gate, physics=physics, revolution=revolution), "s2": S2Stage,
             "app": AppStage}[stage]()
 
 
@@ -261,11 +261,12 @@ def s1_step(model, sampler, batch_size, device, prior=False, channels_last=False
     return loss, {}
 
 
-def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False, consistency=0.0, physics=False):
+def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False, consistency=0.0, physics=False, revolution=False):
     """S1 predicting the layers (`layers.py`): existence, depth and normal of every layer, and
     with `consistency` > 0 the depth–normal agreement term; with `physics`, the prior's render
-    in the photo's environment as input (dropped at random, `layers.PHYSICS_DROP`)."""
-    b = layers_.batch(sampler, batch_size, prior=prior, physics=physics)
+    in the photo's environment as input (dropped at random, `layers.PHYSICS_DROP`); with
+    `revolution`, the surface-of-revolution prior beside the balloon (`layers.prior_input`)."""
+    b = layers_.batch(sampler, batch_size, prior=prior, physics=physics, revolution=revolution)
     img, mask, lay, dirs = (t.to(device) for t in (b[0], b[1], b[2], b[4]))
     p = to_memory_format(b[3].to(device), channels_last) if prior else None
     ph = to_memory_format(b[5].to(device), channels_last) if physics else None
@@ -381,6 +382,8 @@ def main():
     ap.add_argument("--thin-gate", action="store_true",
                     help="--stage s1l with --prior: leaving layers' normals over a gated mix of the thin wall's and the "
                          "balloon's back normal (layers.S1Layers thin_gate)")
+    ap.add_argument("--revolution", action="store_true",
+                    help="the surface-of-revolution prior of the mask as input channels beside the balloon's (--stage s1l --prior; prior.revolution)")
     ap.add_argument("--physics", action="store_true",
                     help="--stage s1l with --prior: the prior rendered in the photo's environment, its error map and TIR "
                          "mask as input channels, dropped at random (issue 14 item 3; layers.S1Layers physics)")
@@ -396,6 +399,7 @@ def main():
     assert not args.prior or args.stage in ("s1", "s1l"), "--prior is for --stage s1 and s1l"
     assert not args.thin_gate or (args.stage == "s1l" and args.prior), "--thin-gate is for --stage s1l --prior"
     assert not args.physics or (args.stage == "s1l" and args.prior), "--physics is for --stage s1l --prior"
+    assert not args.revolution or (args.stage == "s1l" and args.prior), "--revolution is for --stage s1l --prior"
 
     distributed = int(os.environ.get("WORLD_SIZE", "1")) > 1
     rank = 0
@@ -427,14 +431,14 @@ def main():
     elif args.stage == "s1l":
         # With --physics the held-out samples all carry the render (drop 0): the figure is the
         # network's with the photo's environment known (`evaluate_layers.py` gives both).
-        val = layers_.batch(vs, 32, prior=args.prior, physics=args.physics, drop=0.0)
+        val = layers_.batch(vs, 32, prior=args.prior, physics=args.physics, drop=0.0, revolution=args.revolution)
     elif args.stage == "app":
         val = vs.batch(48)
     else:
         vb = vs.s2_batch(32)
         val = (vb, data.perturb_normals(vb["src_n"], vb["src_m"], vs.rng))
 
-    model = build(args.stage, not args.no_texture, args.prior, args.thin_gate, args.physics).to(device)
+    model = build(args.stage, not args.no_texture, args.prior, args.thin_gate, args.physics, args.revolution).to(device)
     if args.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
@@ -513,7 +517,7 @@ def main():
         if args.stage == "s1":
             loss, parts = s1_step(net, sampler, args.batch, device, args.prior, args.channels_last)
         elif args.stage == "s1l":
-            loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency, args.physics)
+            loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency, args.physics, args.revolution)
         elif args.stage == "app":
             loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
