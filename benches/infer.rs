@@ -68,7 +68,7 @@ fn clip_networks(c: &mut Criterion) {
             }
         })
     });
-    g.bench_function("bounces_layers/s1l_mirror_mean", |b| b.iter(|| nets.s1_layers_mirror_mean(&input.image, &input.mask).unwrap()));
+    g.bench_function("bounces_layers/s1l_mirror_mean", |b| b.iter(|| nets.s1_layers_mirror_mean(&input.image, &input.mask, &input.rays).unwrap()));
     g.finish();
 }
 

@@ -64,6 +64,13 @@ impl CropWindow {
         self.side / size as f32
     }
 
+    /// The camera-space unit rays through the centres of a `size`×`size` crop of this window
+    /// in `camera`'s frame, row-major (what `models/train/data.py::crop_rays` gives training).
+    pub fn rays(&self, camera: &crate::camera::Camera, size: usize) -> Vec<glam::Vec3> {
+        let s = self.scale(size);
+        (0..size * size).map(|p| camera.ray_cam_at(self.x0 + ((p % size) as f32 + 0.5) * s, self.y0 + ((p / size) as f32 + 0.5) * s)).collect()
+    }
+
     /// The window's centre in frame pixels (continuous).
     pub fn centre(&self) -> (f32, f32) {
         (self.x0 + self.side / 2.0, self.y0 + self.side / 2.0)

@@ -332,9 +332,9 @@ fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &
     fault::check(Stage::S1, 0)?;
     // The network and its mirrored run averaged: better layers on every measure for one more
     // run (`models/README.md`, "Mirrored and averaged").
-    let pred = nets.s1_layers_mirror_mean(crop.image, crop.mask).context("layered S1")?;
-    let (layers, _) = crate::layers::predicted::to_layers(&pred, crop.mask, SIZE)?;
     let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
+    let pred = nets.s1_layers_mirror_mean(crop.image, crop.mask, &geo.window.rays(&source, SIZE)).context("layered S1")?;
+    let (layers, _) = crate::layers::predicted::to_layers(&pred, crop.mask, SIZE)?;
     let (shape, _) = mesh_crop_layers(&layers, &source, &geo.window).context("meshing the predicted layers")?;
     let mesh = Arc::new(shape);
     times.s1 = t.elapsed();

@@ -169,9 +169,10 @@ fn reference_f32(rdir: &Path, name: &str) -> Vec<f32> {
 }
 
 /// The layered S1 (`--bounces layers`) under tract against PyTorch on `fixed_inputs()` and
-/// training's own balloon prior of that mask (`export.s1l_prior`); the prior Rust makes from
-/// the mask (`prior_n1n2`) is training's to f32 rounding, so what the binary feeds the graph
-/// is what training fed it. f32 within [`F32_TOL`]; int8w: existence logits keep their sign
+/// training's own prior of that mask (`export.s1l_prior`); the prior Rust makes from the mask
+/// and the crop's rays (`Networks::s1_layers_prior`) is training's to f32 rounding, and the
+/// rays are training's (`export.fixed_rays`, where the reference has them), so what the
+/// binary feeds the graph is what training fed it. f32 within [`F32_TOL`]; int8w: existence logits keep their sign
 /// where PyTorch's are clear of 0, depths within 0.005 on average (0.05 at most) and normals
 /// within 1° on average, a sanity bar on made-up inputs (its accuracy is measured on the test
 /// split, `models/README.md`).
@@ -181,16 +182,23 @@ fn layered_s1_matches_pytorch() {
     let rdir = dir.join("reference");
     assert!(dir.join("f32/s1l.onnx").exists() && rdir.join("s1l_exist.f32").exists(), "{}: no layered S1 or reference (export.py writes both)", dir.display());
     let input = fixed_inputs();
+    if rdir.join("s1l_rays.f32").exists() {
+        let rays = reference_f32(&rdir, "s1l_rays");
+        let ours: Vec<f32> = input.rays.iter().flat_map(|r| r.to_array()).collect();
+        let dr = max_abs_diff(&ours, &rays);
+        assert!(dr <= 1e-6, "Rust's crop rays differ from training's by {dr:.2e}");
+    }
     let prior = reference_f32(&rdir, "s1l_prior");
-    let ours = tnvs::layers::prior::prior_n1n2(&input.mask, SIZE, SIZE);
+    let ours = Networks::s1_layers_prior(&input.mask, &input.rays);
+    assert_eq!(ours.len(), prior.len(), "the prior Rust makes has {} values, training's {}", ours.len(), prior.len());
     let dp = max_abs_diff(&ours, &prior);
-    assert!(dp <= 1e-5, "Rust's balloon prior differs from training's by {dp:.2e}");
+    assert!(dp <= 1e-5, "Rust's prior differs from training's by {dp:.2e}");
     assert!(prior.iter().any(|&v| v != 0.0), "the reference prior is empty");
     let (exist, depth, normal) = (reference_f32(&rdir, "s1l_exist"), reference_f32(&rdir, "s1l_depth"), reference_f32(&rdir, "s1l_normal"));
     for variant in ["f32", "int8w"] {
         let nets = Networks::from_dir(&dir.join(variant)).unwrap_or_else(|e| panic!("{e:#}"));
         assert!(nets.has_layers());
-        let got = nets.s1_layers(&input.image, &input.mask).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
+        let got = nets.s1_layers(&input.image, &input.mask, &input.rays).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
         let d = [max_abs_diff(&got.exist, &exist), max_abs_diff(&got.depth, &depth), max_abs_diff(&got.normal, &normal)];
         eprintln!("layered S1 {variant} vs PyTorch f32: max |Δ| exist {:.2e}, depth {:.2e}, normal {:.2e}", d[0], d[1], d[2]);
         if variant == "f32" {

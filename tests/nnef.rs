@@ -41,7 +41,7 @@ fn nnef_and_onnx_forms_give_the_same_bits() {
         let features = nets.s2_encode(&input.normals, &input.mask).unwrap();
         let (dec, mask) = nets.s2_decode(&features, 4.5).unwrap();
         let app = nets.appearance(&copy, &bg, &input.mask, -3.0).unwrap();
-        let layers = nets.s1_layers(&input.image, &input.mask).unwrap();
+        let layers = nets.s1_layers(&input.image, &input.mask, &input.rays).unwrap();
         [s1, dec, mask, app, layers.exist, layers.depth, layers.normal]
     };
     let want = run(&onnx);

@@ -39,11 +39,11 @@ fn main() -> Result<()> {
     let (window, out_mask, _) = tnvs::scene::output_geometry(&scene, w, h, false);
     let pivot = scene.pivot(DEFAULT_FOV_DEG)?;
     let (image, crop_mask) = scene.crop();
+    let source = Camera::orbit_about(pivot, 0.0, w, h, DEFAULT_FOV_DEG)?;
     let t = Instant::now();
-    let pred = nets.s1_layers(&image, &crop_mask)?;
+    let pred = nets.s1_layers(&image, &crop_mask, &window.rays(&source, tnvs::infer::SIZE))?;
     let t_net = t.elapsed();
     let (layers, _) = tnvs::layers::predicted::to_layers(&pred, &crop_mask, tnvs::infer::SIZE)?;
-    let source = Camera::orbit_about(pivot, 0.0, w, h, DEFAULT_FOV_DEG)?;
     let t = Instant::now();
     let (mesh, stats) = tnvs::layers::mesh::mesh_crop_layers(&layers, &source, &window)?;
     let t_mesh = t.elapsed();

@@ -16,7 +16,7 @@ binary checks S = 128):
 | `s2_encoder.onnx` | `normals` [1,6,S,S], `mask` [1,1,S,S] | `skip0`…`skip4` (16@S, 32@S/2, 64@S/4, 96@S/8, 128@S/16) |
 | `s2_decoder.onnx` | `skip0`…`skip4`, `dtheta` [1] degrees (target − source orbit angle) | `normals` [1,6,S,S] tN1, tN2; `mask` [1,1,S,S] coverage in [0,1] |
 | `appearance.onnx` | `copy` [1,3,S,S], `bg` [1,3,S,S] linear RGB, `mask` [1,1,S,S], `dtheta` [1] degrees | `residual` [1,3,S,S] linear RGB (target ≈ copy + residual) |
-| `s1l.onnx` | `image` [1,3,S,S], `mask` [1,1,S,S], `prior` [1,6,S,S]: the balloon's N1/N2 of the mask (`prior.prior_n1n2`, `src/layers/prior.rs`) | `exist` [1,K,S,S] logits (layer k exists where > 0; the count is the leading layers that exist), `depth` [1,K,S,S] distance from the eye along the crop pixel's ray (world units, increasing in k), `normal` [1,3K,S,S] layer k's outward unit normal at channels 3k…3k+2, source camera space; K = 6 |
+| `s1l.onnx` | `image` [1,3,S,S], `mask` [1,1,S,S], `prior` [1,6,S,S]: the balloon's N1/N2 of the mask (`prior.prior_n1n2`, `src/layers/prior.rs`), or [1,12,S,S] for a network trained with `--revolution`: then also the surface of revolution's N1/N2 of the mask seen along the crop's rays (`prior.revolution_n1n2`) | `exist` [1,K,S,S] logits (layer k exists where > 0; the count is the leading layers that exist), `depth` [1,K,S,S] distance from the eye along the crop pixel's ray (world units, increasing in k), `normal` [1,3K,S,S] layer k's outward unit normal at channels 3k…3k+2, source camera space; K = 6 |
 
 `appearance.onnx` (`nets.Appearance`, `--bounces all`) comes from `--app` (default
 `models/checkpoints/app.pt`), `s1l.onnx` (`layers.S1Layers` with the prior, `--bounces layers`)
@@ -86,11 +86,26 @@ class S1LayersGraph(torch.nn.Module):
         return exist, depth, normals.reshape(normals.shape[0], -1, *normals.shape[3:])
 
 
-def s1l_prior(mask):
-    """The layered S1's `prior` input for a [1, 1, S, S] mask (what Rust computes itself)."""
-    import prior  # noqa: PLC0415 (scipy only where the layered S1 is exported)
+# The window of `fixed_rays` (src/infer/fixed.rs FIXED_FRAME, FIXED_WINDOW): the S×S crop at
+# (64, 32) of the source camera's 256×192 frame, one crop pixel per frame pixel.
+FIXED_FRAME = (256, 192)
+FIXED_WINDOW = (64.0, 32.0)
 
-    return torch.from_numpy(prior.prior_n1n2(mask[0, 0].numpy()))[None]
+
+def fixed_rays(s=nets.SIZE):
+    """[S, S, 3] camera-space pixel rays of the fixed inputs' crop (`FixedInputs::rays`)."""
+    import twin  # noqa: PLC0415
+
+    return twin.camera_rays(*FIXED_FRAME, x0=FIXED_WINDOW[0], y0=FIXED_WINDOW[1], scale=1.0, out_width=s, out_height=s)
+
+
+def s1l_prior(mask, rays, revolution):
+    """The layered S1's `prior` input for a [1, 1, S, S] mask seen along `rays` [S, S, 3]
+    (what Rust computes itself): the balloon's N1/N2, with `revolution` then the surface of
+    revolution's (`layers.prior_input`)."""
+    import layers  # noqa: PLC0415 (scipy only where the layered S1 is exported)
+
+    return layers.prior_input(mask, rays[None], revolution)
 
 
 def appearance_inputs(image, mask):
@@ -250,7 +265,7 @@ def main():
             app = None
         if os.path.exists(args.s1l):
             state = nets.load_state(args.s1l)
-            s1l = layers.S1Layers(prior=True, thin_gate=layers.has_thin_gate(state))
+            s1l = layers.S1Layers(prior=True, thin_gate=layers.has_thin_gate(state), revolution=layers.has_revolution(state))
             s1l.load_state_dict(state)
         else:
             print(f"{args.s1l}: absent, no s1l.onnx exported", file=sys.stderr)
@@ -275,7 +290,9 @@ def main():
             copy, bg = appearance_inputs(image, mask)
             ref["app_residual"] = appg(copy, bg, mask, dtheta)
         if s1lg is not None:
-            prior_in = s1l_prior(mask)
+            rays = fixed_rays()
+            prior_in = s1l_prior(mask, rays, s1l.revolution)
+            ref["s1l_rays"] = rays
             ref["s1l_prior"] = prior_in
             ref["s1l_exist"], ref["s1l_depth"], ref["s1l_normal"] = s1lg(image, mask, prior_in)
     # Raw little-endian f32 (shapes in index.json): what tests/models.rs compares tract against.

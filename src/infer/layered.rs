@@ -5,8 +5,8 @@
 //! layer stack the tracer can mesh, is `src/layers/predicted.rs`; this file is the graph's
 //! interface.
 //!
-//! The prior is computed here from the mask (`src/layers/prior.rs`, the function training's
-//! `models/train/prior.py` mirrors), so callers pass what S1 takes.
+//! The prior is computed here from the mask and the crop's camera rays (`src/layers/prior.rs`,
+//! the functions training's `models/train/prior.py` mirrors), so callers pass what S1 takes.
 
 use super::contract::{GraphSpec, Io, IMAGE, MASK};
 use super::SIZE;
@@ -17,8 +17,23 @@ const S: usize = SIZE;
 /// Layers the graph predicts per pixel (`layers.K`, what the dataset keeps).
 pub const K: usize = 6;
 
-/// The balloon prior's N1 and N2 (6 planes, `prior::prior_n1n2`).
+/// The balloon prior's N1 and N2 (6 planes, `prior::prior_n1n2`), then, for a network trained
+/// with it (`train.py --revolution`), the surface-of-revolution prior's (6 more,
+/// `prior::revolution_n1n2`).
 pub(crate) const PRIOR: Io = Io { name: "prior", shape: &[1, 6, S, S] };
+
+/// Whether the layered S1 takes the surface-of-revolution prior beside the balloon.
+const WITH_REVOLUTION: bool = PRIOR.shape[1] == 12;
+
+/// The graph's `prior` input for a crop's `mask` (`S·S`) seen along its camera-space pixel
+/// rays (`S·S`, `CropWindow::rays`): what training's `layers.prior_input` feeds it.
+pub(crate) fn prior_input(mask: &[f32], rays: &[glam::Vec3]) -> Vec<f32> {
+    let mut p = crate::layers::prior::prior_n1n2(mask, S, S);
+    if WITH_REVOLUTION {
+        p.extend(crate::layers::prior::revolution_n1n2(mask, rays, S, S));
+    }
+    p
+}
 /// Per layer the existence logit (> 0: the layer exists).
 pub(crate) const EXIST: Io = Io { name: "exist", shape: &[1, K, S, S] };
 /// Per layer the distance from the eye along the crop pixel's ray, world units.

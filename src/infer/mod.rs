@@ -304,12 +304,21 @@ impl Networks {
         let _ = self.s1l.plan();
     }
 
-    /// The layered S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → every
-    /// layer's existence logit, depth and normal ([`LayerPrediction`]); the balloon prior it
-    /// also takes is made here from the mask.
-    pub fn s1_layers(&self, image: &[f32], mask: &[f32]) -> Result<LayerPrediction> {
+    /// The layered S1: an image crop (`3·S·S`, linear RGB), its mask (`S·S`) and its pixels'
+    /// camera-space rays (`S·S`, [`crate::crop::CropWindow::rays`]) → every layer's existence
+    /// logit, depth and normal ([`LayerPrediction`]); the prior it also takes is made here from
+    /// the mask and the rays.
+    pub fn s1_layers(&self, image: &[f32], mask: &[f32], rays: &[glam::Vec3]) -> Result<LayerPrediction> {
         ensure!(mask.len() == MASK.len(), "{} input `mask`: expected {} values, got {}", S1_LAYERS.file, MASK.len(), mask.len());
-        self.s1_layers_with_prior(image, mask, &crate::layers::prior::prior_n1n2(mask, SIZE, SIZE))
+        ensure!(rays.len() == MASK.len(), "{}: expected {} crop rays, got {}", S1_LAYERS.file, MASK.len(), rays.len());
+        self.s1_layers_with_prior(image, mask, &layered::prior_input(mask, rays))
+    }
+
+    /// The `prior` input [`Networks::s1_layers`] gives the graph for `mask` seen along `rays`
+    /// (the balloon's N1/N2, and the surface of revolution's where the graph takes it): what
+    /// `tests/models.rs` holds against training's.
+    pub fn s1_layers_prior(mask: &[f32], rays: &[glam::Vec3]) -> Vec<f32> {
+        layered::prior_input(mask, rays)
     }
 
     /// [`Networks::s1_layers`] averaged with the layers of the mirrored crop, mirrored back
@@ -319,14 +328,16 @@ impl Networks {
     ///
     /// The two runs go on two threads (each is one thread of tract's): nothing else of a
     /// layered clip can start before its layers, so the second core would otherwise wait.
-    pub fn s1_layers_mirror_mean(&self, image: &[f32], mask: &[f32]) -> Result<LayerPrediction> {
+    pub fn s1_layers_mirror_mean(&self, image: &[f32], mask: &[f32], rays: &[glam::Vec3]) -> Result<LayerPrediction> {
         use crate::layers::predicted::mirror_planes;
         // Parsed once here, before two threads ask for it (the second would wait anyway).
         self.s1l.plan()?;
         let (m_image, m_mask) = (mirror_planes(image, SIZE), mirror_planes(mask, SIZE));
+        // The mirrored crop's rays: columns reversed, x negated (training's mirroring).
+        let m_rays: Vec<glam::Vec3> = (0..rays.len()).map(|p| rays[p - p % SIZE + (SIZE - 1 - p % SIZE)] * glam::Vec3::new(-1.0, 1.0, 1.0)).collect();
         let (direct, mirrored) = std::thread::scope(|s| {
-            let mirrored = std::thread::Builder::new().name("s1-mirror".into()).spawn_scoped(s, || self.s1_layers(&m_image, &m_mask));
-            let direct = self.s1_layers(image, mask);
+            let mirrored = std::thread::Builder::new().name("s1-mirror".into()).spawn_scoped(s, || self.s1_layers(&m_image, &m_mask, &m_rays));
+            let direct = self.s1_layers(image, mask, rays);
             (direct, mirrored.map(|h| h.join()))
         });
         let mirrored =

@@ -182,7 +182,8 @@ impl<'a> Predicted<'a> {
                 tnvs::synth::peel::peel_window(shape, cam0, &win, &crop_mask)
             }
             None => {
-                let pred = if mirror_mean { nets.s1_layers_mirror_mean(&image, &crop_mask)? } else { nets.s1_layers(&image, &crop_mask)? };
+                let rays = window.rays(cam0, size);
+                let pred = if mirror_mean { nets.s1_layers_mirror_mean(&image, &crop_mask, &rays)? } else { nets.s1_layers(&image, &crop_mask, &rays)? };
                 tnvs::layers::predicted::to_layers(&pred, &crop_mask, size)?.0
             }
         };
