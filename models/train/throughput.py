@@ -11,7 +11,9 @@ branch, as the s1p run), `notex` (no texture branch), `layers` (the layered S1 o
 `train.py --stage s1l`, `layers.py`: its batch, network and loss), `cons` (with `layers`: the
 depth–normal agreement term at weight 1, `train.py --consistency 1`), `gate` (with `layers`
 and `prior`: the thin-wall gates, `train.py --thin-gate`), `phys` (with `layers` and `prior`: the
-physics channels, `train.py --physics`). Each setting has its own model, Adam and
+physics channels, `train.py --physics`), `rev` (with `layers` and `prior`: the
+surface-of-revolution prior beside the balloon, `train.py --revolution`). Each setting has its
+own model, Adam and
 sampler (same seeds); each round runs a block of `--block` steps of every setting, the order
 rotated every round. A step is what `train.py --stage s1` runs (sample a batch, forward, loss,
 backward, clip, Adam) at a constant learning rate (the schedule costs one scalar per step).
@@ -62,9 +64,10 @@ class Setting:
         self.layers = "layers" in parts
         self.consistency = 1.0 if "cons" in parts else 0.0
         self.physics = "phys" in parts
+        self.revolution = "rev" in parts
         texture = not (self.prior or "notex" in parts)
         torch.manual_seed(seed)
-        self.model = train.build("s1l" if self.layers else "s1", texture, self.prior, "gate" in parts, self.physics)
+        self.model = train.build("s1l" if self.layers else "s1", texture, self.prior, "gate" in parts, self.physics, self.revolution)
         if self.cl:
             self.model = self.model.to(memory_format=torch.channels_last)
         self.model.train()
@@ -75,7 +78,7 @@ class Setting:
 
     def step(self):
         t0 = time.perf_counter()
-        b = layers_.batch(self.sampler, self.batch, prior=self.prior, physics=self.physics) if self.layers else self.sampler.s1_batch(self.batch, prior=self.prior)
+        b = layers_.batch(self.sampler, self.batch, prior=self.prior, physics=self.physics, revolution=self.revolution) if self.layers else self.sampler.s1_batch(self.batch, prior=self.prior)
         t1 = time.perf_counter()
         img, mask, n = b[:3]
         cl = self.cl
