@@ -38,10 +38,8 @@ def main():
     ap.add_argument("--ckpt", default=os.path.join(REPO, "models", "checkpoints", "s1l.pt"))
     ap.add_argument("--limit", type=int, default=0, help="first N test objects only")
     a = ap.parse_args()
-    ck = torch.load(a.ckpt, map_location="cpu", weights_only=False)
-    net = layers.S1Layers(prior=True, thin_gate=layers.has_thin_gate(ck["model"]), revolution=layers.has_revolution(ck["model"]))
-    net.load_state_dict(ck["model"])
-    net.eval()
+    net, ck = layers.from_checkpoint(a.ckpt)
+    assert net.prior, f"{a.ckpt}: a layered S1 without the balloon prior; the comparison reads the prior-fed network"
     ds = data.Dataset(a.data, "test")
     n = len(ds) if a.limit <= 0 else min(a.limit, len(ds))
     sums = defaultdict(lambda: np.zeros(7))

@@ -103,12 +103,8 @@ def main():
     ap.add_argument("--no-physics", action="store_true",
                     help="a network with the physics channels (train.py --physics) without them: the photo's environment unknown")
     a = ap.parse_args()
-    ck = torch.load(a.ckpt, map_location="cpu", weights_only=False)
-    use_prior = bool(ck.get("args", {}).get("prior", False))
-    physics = layers.has_physics(ck["model"])
-    net = layers.S1Layers(prior=use_prior, thin_gate=layers.has_thin_gate(ck["model"]), physics=physics, revolution=layers.has_revolution(ck["model"]))
-    net.load_state_dict(ck["model"])
-    net.eval()
+    net, ck = layers.from_checkpoint(a.ckpt)
+    use_prior, physics = net.prior, net.physics
     ds = data.Dataset(a.data, a.split)
     n = len(ds) if a.limit <= 0 else min(a.limit, len(ds))
     sums = defaultdict(lambda: np.zeros(10))

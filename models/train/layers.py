@@ -144,6 +144,19 @@ def has_revolution(state: dict) -> bool:
     return state[first_conv(state)].shape[1] == 4 + PRIOR_CHANNELS + REVOLUTION_CHANNELS
 
 
+def from_checkpoint(path: str):
+    """The `S1Layers` of a `train.py --stage s1l` checkpoint, in eval mode, made with the
+    options its weights show (prior from the stored arguments; thin gates, physics channels and
+    the revolution prior from the shapes), and the checkpoint itself."""
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    state = ck["model"]
+    net = S1Layers(prior=bool(ck.get("args", {}).get("prior", False)), thin_gate=has_thin_gate(state), physics=has_physics(state),
+                   revolution=has_revolution(state))
+    net.load_state_dict(state)
+    net.eval()
+    return net, ck
+
+
 def prior_input(mask: torch.Tensor, rays: torch.Tensor, revolution: bool) -> torch.Tensor:
     """The prior channels `S1Layers` takes for coverage `mask` [B,1,S,S] seen along camera-space
     `rays` [B,S,S,3]: the balloon's N1/N2 (`prior.prior_batch`), with `revolution` followed by
