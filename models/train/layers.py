@@ -34,6 +34,21 @@ the flag is 0. Training drops them at random (`PHYSICS_DROP`) so one network wor
 without the photo's environment. Grown from a network without them (`migrate`: a grown input's
 new weights are zero), it starts as that network.
 
+`prior_mix=True` (with `revolution`; `train.py --prior-mix`): each layer's base normal is a
+predicted mix of the two priors — (1 − g)·balloon + g·revolution, front normals for entering
+layers, back normals for leaving ones — g the sigmoid of one more head channel per layer,
+started at sigmoid(MIX_BIAS) (mostly the balloon). Fed to the encoder as channels, the
+revolution prior was learned only part of the way in 9 000 steps (`compare_priors.py`: the
+per-pixel best of prior and network is 2.5° on bottles where the network reached 6.2°); the
+choice between the two priors is a product of a decision (is this a solid of revolution?) and
+a vector (their difference), which a convolution head computes badly from ReLU features and
+a gate computes exactly.
+
+The normal loss (`loss(normal_loss=…)`): "l2", the squared difference of unit vectors as the
+paper's S1 (≈ θ², so it fits the mean of what the photo leaves open), or "angle", the angle
+itself (atan2 of |n × t| and n · t: finite gradient at 0 and 180°), which is what the bars
+measure (mean angular error) and fits the median instead.
+
     .venv-train/bin/python models/train/train.py --stage s1l --name s1l --prior --channels-last ...
 """
 
@@ -47,6 +62,7 @@ import nets
 K = 6  # layers predicted: what the dataset keeps (`src/synth/dataset.rs` CROP_LAYERS)
 FIRST_DEPTH, FIRST_RANGE, STEP_SCALE = 3.0, 1.0, 0.25
 GATE_BIAS = -2.0  # thin_gate: the gates' initial logit (sigmoid ≈ 0.12)
+MIX_BIAS = -3.0  # prior_mix: the mix gates' initial logit (sigmoid ≈ 0.047, mostly the balloon)
 PHYSICS_INPUTS = 5  # physics: render RGB (linear), TIR mask, flag
 PHYSICS_CHANNELS = 8  # what the network sees of them: render (toned), error, TIR, flag
 PRIOR_CHANNELS = 6  # the balloon's N1 and N2 (`prior.prior_n1n2`)
@@ -60,25 +76,33 @@ class S1Layers(nn.Module):
     (exist logits [B,K,S,S], depth [B,K,S,S], normals [B,K,3,S,S])."""
 
     def __init__(self, prior: bool = False, arch: str = nets.DEFAULT_ARCH, k: int = K, thin_gate: bool = False, physics: bool = False,
-                 revolution: bool = False):
+                 revolution: bool = False, prior_mix: bool = False):
         super().__init__()
+        assert revolution or not prior_mix, "prior_mix mixes the balloon and the revolution prior: it needs revolution=True"
+        assert not (prior_mix and thin_gate), "prior_mix and thin_gate together: not built"
         assert prior or not thin_gate, "thin_gate mixes the prior's back normal: it needs prior=True"
         assert prior or not physics, "physics renders the prior: it needs prior=True"
         assert prior or not revolution, "revolution is a second prior beside the balloon: it needs prior=True"
         assert not (physics and revolution), "physics and revolution together: not built"
         self.k, self.prior, self.thin_gate, self.physics, self.revolution = k, prior, thin_gate, physics, revolution
+        self.prior_mix = prior_mix
         # With `revolution` the prior tensor is 12 channels: the balloon's N1/N2, then the
         # surface-of-revolution prior's (`prior.revolution_n1n2`), appended after the balloon's
         # so that `migrate` grows a plain network into this one with zero weights on them.
         cin = 4 + (PRIOR_CHANNELS if prior else 0) + (REVOLUTION_CHANNELS if revolution else 0) + (PHYSICS_CHANNELS if physics else 0)
         self.encoder = nets.Encoder(cin, **nets.ARCHS[arch])
-        self.decoder = nets.Decoder(5 * k + (k // 2 if thin_gate else 0), **nets.ARCHS[arch])
+        # Head channels: per layer existence, depth, normal (5k), then the thin gates (k/2),
+        # then the mix gates (k): appended in this order so `migrate` grows one into the next.
+        self.mix_at = 5 * k + (k // 2 if thin_gate else 0)
+        self.decoder = nets.Decoder(self.mix_at + (k if prior_mix else 0), **nets.ARCHS[arch])
         if prior:
             nn.init.zeros_(self.decoder.head.weight)
             nn.init.zeros_(self.decoder.head.bias)
-        if thin_gate:
-            with torch.no_grad():
-                self.decoder.head.bias[5 * k:] = GATE_BIAS
+        with torch.no_grad():
+            if thin_gate:
+                self.decoder.head.bias[5 * k:self.mix_at] = GATE_BIAS
+            if prior_mix:
+                self.decoder.head.bias[self.mix_at:] = MIX_BIAS
 
     def forward(self, image, mask, prior=None, physics=None):
         scale = nets.image_scale(image, mask)
@@ -104,8 +128,16 @@ class S1Layers(nn.Module):
             # Entering layers start at the balloon's front normal, leaving ones at its back
             # normal (outward: minus the prior's inward N2).
             front, back = prior[:, 0:3], -prior[:, 3:6]
+            if self.prior_mix:
+                # Per layer: (1 − g)·balloon + g·revolution, [B,K,3,H,W].
+                g = torch.sigmoid(out[:, self.mix_at:self.mix_at + k]).unsqueeze(2)
+                rfront, rback = prior[:, 6:9], -prior[:, 9:12]
+                ball = torch.stack([front if j % 2 == 0 else back for j in range(k)], dim=1)
+                rev = torch.stack([rfront if j % 2 == 0 else rback for j in range(k)], dim=1)
+                mixed = ball + g * (rev - ball)
+                return exist, depth, unit3(raw + mixed)
             if self.thin_gate:
-                return exist, depth, self.gated_normals(raw, front, back, torch.sigmoid(out[:, 5 * k:]))
+                return exist, depth, self.gated_normals(raw, front, back, torch.sigmoid(out[:, 5 * k:self.mix_at]))
             base = torch.stack([front if j % 2 == 0 else back for j in range(k)], dim=1)
             raw = raw + base
         return exist, depth, unit3(raw)
@@ -126,10 +158,20 @@ class S1Layers(nn.Module):
         return torch.stack(normals, dim=1)
 
 
+def head_extra(state: dict, k: int = K) -> int:
+    """How many head channels a `S1Layers` state dict has beyond the 5·K plain ones: K/2 thin
+    gates, K mix gates (the two are not built together)."""
+    return state["decoder.head.bias"].shape[0] - 5 * k
+
+
 def has_thin_gate(state: dict, k: int = K) -> bool:
-    """Whether a `S1Layers` state dict has the thin-wall gates (its head has more than the
-    5·K plain channels)."""
-    return state["decoder.head.bias"].shape[0] > 5 * k
+    """Whether a `S1Layers` state dict has the thin-wall gates."""
+    return head_extra(state, k) == k // 2
+
+
+def has_prior_mix(state: dict, k: int = K) -> bool:
+    """Whether a `S1Layers` state dict has the prior mix gates (`prior_mix`)."""
+    return head_extra(state, k) == k
 
 
 def first_conv(state: dict) -> str:
@@ -146,12 +188,12 @@ def has_revolution(state: dict) -> bool:
 
 def from_checkpoint(path: str):
     """The `S1Layers` of a `train.py --stage s1l` checkpoint, in eval mode, made with the
-    options its weights show (prior from the stored arguments; thin gates, physics channels and
-    the revolution prior from the shapes), and the checkpoint itself."""
+    options its weights show (prior from the stored arguments; thin gates, physics channels,
+    the revolution prior and the prior mix from the shapes), and the checkpoint itself."""
     ck = torch.load(path, map_location="cpu", weights_only=False)
     state = ck["model"]
     net = S1Layers(prior=bool(ck.get("args", {}).get("prior", False)), thin_gate=has_thin_gate(state), physics=has_physics(state),
-                   revolution=has_revolution(state))
+                   revolution=has_revolution(state), prior_mix=has_prior_mix(state))
     net.load_state_dict(state)
     net.eval()
     return net, ck
@@ -276,15 +318,37 @@ def consistency_reference(pred, valid, dirs):
     return ((1.0 - cos) * inner).sum() / inner.sum().clamp(min=1.0)
 
 
-def loss(pred, layers, depth_weight: float = 5.0, dirs=None, consistency_weight: float = 0.0):
-    """Existence (BCE over every pixel), normals (squared difference, as the paper's S1 loss) and
-    depths (L1) over the layers that exist, and with `consistency_weight` > 0 the depth–normal
-    agreement ([`consistency`], needs the rays `dirs`); returns (total, parts)."""
+NORMAL_LOSSES = ("l2", "angle")
+
+
+def normal_error(normals, target, valid, kind: str = "l2"):
+    """Per-pixel normal loss [B,K,H,W] of unit `normals` against `target` (both [B,K,3,H,W]),
+    meaningful where `valid`: "l2" the squared difference, "angle" the angle in radians.
+    For "angle" the target is replaced by the (detached) prediction where it is not valid, so
+    that the zero targets there give a zero angle and no 0/0 in atan2's gradient."""
+    if kind == "l2":
+        return ((normals - target) ** 2).sum(dim=2)
+    assert kind == "angle", f"normal loss {kind!r}: expected one of {NORMAL_LOSSES}"
+    t = torch.where(valid.unsqueeze(2) > 0, target, normals.detach())
+    # Component planes, not torch.cross on the length-3 dimension: strided 3-vector ops cost
+    # more than the rest of the step (see `consistency`).
+    n0, n1, n2 = normals[:, :, 0], normals[:, :, 1], normals[:, :, 2]
+    t0, t1, t2 = t[:, :, 0], t[:, :, 1], t[:, :, 2]
+    c0, c1, c2 = n1 * t2 - n2 * t1, n2 * t0 - n0 * t2, n0 * t1 - n1 * t0
+    sin = torch.sqrt(c0 * c0 + c1 * c1 + c2 * c2 + 1e-12)
+    return torch.atan2(sin, n0 * t0 + n1 * t1 + n2 * t2)
+
+
+def loss(pred, layers, depth_weight: float = 5.0, dirs=None, consistency_weight: float = 0.0, normal_loss: str = "l2"):
+    """Existence (BCE over every pixel), normals ([`normal_error`]: "l2" the squared difference
+    as the paper's S1 loss, "angle" the angle) and depths (L1) over the layers that exist, and
+    with `consistency_weight` > 0 the depth–normal agreement ([`consistency`], needs the rays
+    `dirs`); returns (total, parts)."""
     exist, depth, normals = pred
     n, z, nrm, valid = targets(layers, exist.shape[1])
     le = F.binary_cross_entropy_with_logits(exist, valid)
     w = valid.sum().clamp(min=1.0)
-    ln = (((normals - nrm) ** 2).sum(dim=2) * valid).sum() / w
+    ln = (normal_error(normals, nrm, valid, normal_loss) * valid).sum() / w
     lz = ((depth - z).abs() * valid).sum() / w
     total = le + ln + depth_weight * lz
     parts = {"l_exist": float(le), "l_normal": float(ln), "l_depth": float(lz)}

@@ -5,8 +5,9 @@ a few silhouette pixels (the centre ray grazes what the pixel's coverage samples
 the first layer's normal equal to the crop's N1 — two files written by different code paths
 agreeing; and the depth–normal agreement term of the layered S1 (`layers.consistency`) near
 zero on the true layers (under 0.05; the same mirrored) and far from it on wrong normals; and
-the thin-wall gates of `S1Layers(thin_gate=True)` (`check_thin_gate`) and the physics channels
-of `S1Layers(physics=True)` (`check_physics`). Prints what it
+the thin-wall gates of `S1Layers(thin_gate=True)` (`check_thin_gate`), the prior mix of
+`S1Layers(prior_mix=True)` (`check_prior_mix`), the angular normal loss (`check_angle_loss`)
+and the physics channels of `S1Layers(physics=True)` (`check_physics`). Prints what it
 measured; exits non-zero on a failure.
 
     .venv-train/bin/python models/train/test_layers.py [assets/dataset] [--objects 40]
@@ -87,11 +88,12 @@ def check_consistency(root: str, objects: int) -> int:
     return int(not (t < 0.05 and abs(mt - t) < 1e-3 and w > 5 * t and worst < 1e-5))
 
 
-def perturbed_plain(seed: int) -> torch.nn.Module:
-    """A plain layered S1 with the prior (`S1Layers(prior=True)`), its weights moved off their
-    initial values (a zero-initialised head would hide what migrating into a grown one does)."""
+def perturbed_plain(seed: int, **options) -> torch.nn.Module:
+    """A plain layered S1 with the prior (`S1Layers(prior=True, **options)`), its weights moved
+    off their initial values (a zero-initialised head would hide what migrating into a grown
+    one does)."""
     torch.manual_seed(seed)
-    plain = layers.S1Layers(prior=True).eval()
+    plain = layers.S1Layers(prior=True, **options).eval()
     with torch.no_grad():
         for p in plain.parameters():
             p.add_(0.02 * torch.randn_like(p))
@@ -121,6 +123,61 @@ def check_thin_gate() -> int:
     print(f"thin gate: migrated {grown}; shut gates against the plain network {shut:.2e}; open gates, no residual: |n_leave + n_enter| ≤ {wall:.2e}")
     failures += int(shut > 1e-5) + int(wall > 1e-5)
     return failures
+
+
+def check_prior_mix() -> int:
+    """The prior mix (`S1Layers(prior_mix=True)`) grown from a revolution network without it
+    (`layers.migrate`; `has_prior_mix` tells the two apart): with its gates shut (logit −30)
+    it is that network to float precision; with them open and no residual every layer is the
+    revolution prior's (front normals entering, minus its N2 leaving); `from_checkpoint`'s
+    shape test finds the mix and no thin gate."""
+    plain = perturbed_plain(5, revolution=True)
+    mix = layers.S1Layers(prior=True, revolution=True, prior_mix=True).eval()
+    grown = layers.migrate(mix, plain.state_dict())
+    st = mix.state_dict()
+    failures = int(sorted(grown) != ["decoder.head.bias", "decoder.head.weight"])
+    failures += int(not layers.has_prior_mix(st) or layers.has_thin_gate(st) or layers.has_prior_mix(plain.state_dict()))
+    img, mask = torch.rand(2, 3, 32, 32), (torch.rand(2, 1, 32, 32) > 0.3).float()
+    prior = torch.randn(2, 12, 32, 32)
+    k = layers.K
+    with torch.no_grad():
+        mix.decoder.head.bias[5 * k:] = -30.0
+        a, b = plain(img, mask, prior), mix(img, mask, prior)
+        shut = max(float((x - y).abs().max()) for x, y in zip(a, b))
+        mix.decoder.head.bias[5 * k:] = 30.0
+        mix.decoder.head.weight.zero_()
+        mix.decoder.head.bias[:5 * k] = 0.0
+        n = mix(img, mask, prior)[2]
+        front = prior[:, 6:9] / prior[:, 6:9].norm(dim=1, keepdim=True)
+        back = -prior[:, 9:12] / prior[:, 9:12].norm(dim=1, keepdim=True)
+        rev = max(float((n[:, 0::2] - front.unsqueeze(1)).abs().max()), float((n[:, 1::2] - back.unsqueeze(1)).abs().max()))
+    print(f"prior mix: migrated {grown}; shut gates against the revolution network {shut:.2e}; open gates, no residual: "
+          f"against the revolution prior {rev:.2e}")
+    return failures + int(shut > 1e-5) + int(rev > 1e-5)
+
+
+def check_angle_loss() -> int:
+    """`layers.normal_error(kind="angle")` is the angle between the vectors (against acos of
+    their dot, away from 0 and 180° where acos loses digits), zero where the target is not
+    valid, and its gradient finite there and at a prediction equal to its target."""
+    torch.manual_seed(6)
+    n = torch.randn(2, 3, 3, 8, 8)
+    n = (n / n.norm(dim=2, keepdim=True)).requires_grad_(True)
+    t = torch.randn(2, 3, 3, 8, 8)
+    t = t / t.norm(dim=2, keepdim=True)
+    valid = (torch.rand(2, 3, 8, 8) > 0.3).float()
+    t = torch.where(valid.unsqueeze(2) > 0, t, torch.zeros_like(t))
+    t[0, 0, :, 0, 0] = n[0, 0, :, 0, 0].detach()
+    valid[0, 0, 0, 0] = 1.0
+    e = layers.normal_error(n, t, valid, "angle")
+    ref = torch.acos((n * t).sum(dim=2).clamp(-1.0, 1.0))
+    away = (valid > 0) & (ref > 0.01) & (ref < 3.13)
+    worst = float((e - ref).abs()[away].max())
+    off = float(e[valid == 0].abs().max())
+    (e * valid).sum().backward()
+    finite = bool(torch.isfinite(n.grad).all())
+    print(f"angle loss: against acos {worst:.2e}; where not valid {off:.2e}; gradient finite {finite}")
+    return int(worst > 1e-5) + int(off > 1e-5) + int(not finite)
 
 
 def check_physics(root: str) -> int:
@@ -163,6 +220,6 @@ if __name__ == "__main__":
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check_physics(a.root) + check_thin_gate() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
+    f = check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

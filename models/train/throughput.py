@@ -12,7 +12,9 @@ branch, as the s1p run), `notex` (no texture branch), `layers` (the layered S1 o
 depth–normal agreement term at weight 1, `train.py --consistency 1`), `gate` (with `layers`
 and `prior`: the thin-wall gates, `train.py --thin-gate`), `phys` (with `layers` and `prior`: the
 physics channels, `train.py --physics`), `rev` (with `layers` and `prior`: the
-surface-of-revolution prior beside the balloon, `train.py --revolution`). Each setting has its
+surface-of-revolution prior beside the balloon, `train.py --revolution`), `mix` (with `rev`: the
+prior mix, `train.py --prior-mix`), `angle` (with `layers`: the angular normal loss,
+`train.py --normal-loss angle`). Each setting has its
 own model, Adam and
 sampler (same seeds); each round runs a block of `--block` steps of every setting, the order
 rotated every round. A step is what `train.py --stage s1` runs (sample a batch, forward, loss,
@@ -65,9 +67,11 @@ class Setting:
         self.consistency = 1.0 if "cons" in parts else 0.0
         self.physics = "phys" in parts
         self.revolution = "rev" in parts
+        self.normal_loss = "angle" if "angle" in parts else "l2"
         texture = not (self.prior or "notex" in parts)
         torch.manual_seed(seed)
-        self.model = train.build("s1l" if self.layers else "s1", texture, self.prior, "gate" in parts, self.physics, self.revolution)
+        self.model = train.build("s1l" if self.layers else "s1", texture, self.prior, "gate" in parts, self.physics, self.revolution,
+                                 "mix" in parts)
         if self.cl:
             self.model = self.model.to(memory_format=torch.channels_last)
         self.model.train()
@@ -88,7 +92,7 @@ class Setting:
         else:
             pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
         if self.layers:
-            loss = layers_.loss(pred, n, dirs=b[4], consistency_weight=self.consistency)[0]
+            loss = layers_.loss(pred, n, dirs=b[4], consistency_weight=self.consistency, normal_loss=self.normal_loss)[0]
         else:
             loss = train.normal_loss(pred[:, 0:3], n[:, 0:3], mask) + train.normal_loss(pred[:, 3:6], n[:, 3:6], mask)
         self.opt.zero_grad(set_to_none=True)

@@ -185,8 +185,10 @@ class AppStage(torch.nn.Module):
         return self.app(copy, bg, src_m, view)
 
 
-def build(stage: str, texture: bool, prior: bool = False, thin_gate: bool = False, physics: bool = False, revolution: bool = False):
-    return {"s1": lambda: S1Stage(texture, prior), "s1l": lambda: layers_.S1Layers(prior, thin_gate=thin_gate, physics=physics, revolution=revolution), "s2": S2Stage,
+def build(stage: str, texture: bool, prior: bool = False, thin_gate: bool = False, physics: bool = False, revolution: bool = False,
+          prior_mix: bool = False):
+    return {"s1": lambda: S1Stage(texture, prior),
+            "s1l": lambda: layers_.S1Layers(prior, thin_gate=thin_gate, physics=physics, revolution=revolution, prior_mix=prior_mix), "s2": S2Stage,
             "app": AppStage}[stage]()
 
 
@@ -261,17 +263,19 @@ def s1_step(model, sampler, batch_size, device, prior=False, channels_last=False
     return loss, {}
 
 
-def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False, consistency=0.0, physics=False, revolution=False):
+def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False, consistency=0.0, physics=False, revolution=False,
+             normal_loss="l2"):
     """S1 predicting the layers (`layers.py`): existence, depth and normal of every layer, and
     with `consistency` > 0 the depth–normal agreement term; with `physics`, the prior's render
     in the photo's environment as input (dropped at random, `layers.PHYSICS_DROP`); with
-    `revolution`, the surface-of-revolution prior beside the balloon (`layers.prior_input`)."""
+    `revolution`, the surface-of-revolution prior beside the balloon (`layers.prior_input`);
+    `normal_loss` as `layers.loss`'s."""
     b = layers_.batch(sampler, batch_size, prior=prior, physics=physics, revolution=revolution)
     img, mask, lay, dirs = (t.to(device) for t in (b[0], b[1], b[2], b[4]))
     p = to_memory_format(b[3].to(device), channels_last) if prior else None
     ph = to_memory_format(b[5].to(device), channels_last) if physics else None
     pred = model(to_memory_format(img, channels_last), to_memory_format(mask, channels_last), p, ph)
-    loss, parts = layers_.loss(pred, lay, dirs=dirs, consistency_weight=consistency)
+    loss, parts = layers_.loss(pred, lay, dirs=dirs, consistency_weight=consistency, normal_loss=normal_loss)
     # The log's l_nn / l_mask / l_r columns hold normals / existence / depth for this stage.
     return loss, {"l_nn": parts["l_normal"], "l_mask": parts["l_exist"], "l_r": parts["l_depth"]}
 
@@ -384,6 +388,11 @@ def main():
                          "balloon's back normal (layers.S1Layers thin_gate)")
     ap.add_argument("--revolution", action="store_true",
                     help="the surface-of-revolution prior of the mask as input channels beside the balloon's (--stage s1l --prior; prior.revolution)")
+    ap.add_argument("--prior-mix", action="store_true",
+                    help="each layer's base normal a predicted mix of the balloon and the revolution prior (--revolution; "
+                         "layers.S1Layers prior_mix)")
+    ap.add_argument("--normal-loss", choices=list(layers_.NORMAL_LOSSES), default="l2",
+                    help="s1l: the layers' normal loss, squared difference (l2) or angle (layers.normal_error)")
     ap.add_argument("--physics", action="store_true",
                     help="--stage s1l with --prior: the prior rendered in the photo's environment, its error map and TIR "
                          "mask as input channels, dropped at random (issue 14 item 3; layers.S1Layers physics)")
@@ -400,6 +409,7 @@ def main():
     assert not args.thin_gate or (args.stage == "s1l" and args.prior), "--thin-gate is for --stage s1l --prior"
     assert not args.physics or (args.stage == "s1l" and args.prior), "--physics is for --stage s1l --prior"
     assert not args.revolution or (args.stage == "s1l" and args.prior), "--revolution is for --stage s1l --prior"
+    assert not args.prior_mix or args.revolution, "--prior-mix mixes the balloon and the revolution prior: it needs --revolution"
 
     distributed = int(os.environ.get("WORLD_SIZE", "1")) > 1
     rank = 0
@@ -438,7 +448,7 @@ def main():
         vb = vs.s2_batch(32)
         val = (vb, data.perturb_normals(vb["src_n"], vb["src_m"], vs.rng))
 
-    model = build(args.stage, not args.no_texture, args.prior, args.thin_gate, args.physics, args.revolution).to(device)
+    model = build(args.stage, not args.no_texture, args.prior, args.thin_gate, args.physics, args.revolution, args.prior_mix).to(device)
     if args.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
@@ -517,7 +527,8 @@ def main():
         if args.stage == "s1":
             loss, parts = s1_step(net, sampler, args.batch, device, args.prior, args.channels_last)
         elif args.stage == "s1l":
-            loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency, args.physics, args.revolution)
+            loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency, args.physics, args.revolution,
+                                   args.normal_loss)
         elif args.stage == "app":
             loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
