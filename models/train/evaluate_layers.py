@@ -27,6 +27,10 @@ ray the error is.
 (existence logits and depths averaged, normals' x negated and the two normals' mean made unit):
 a test-time ensemble of the mirroring the training already augments with.
 
+With the prior mix (`train.py --prior-mix`) a last table gives, per family, the first layer's
+mean mix weight g over the pixels the first layer exists at (0: the balloon, 1: the surface of
+revolution; the unmirrored run's): what the network chose.
+
 `--no-physics`: a network with the physics channels (`train.py --physics`) evaluated without
 them, as when the photo's environment is unknown; by default they are given (the prior rendered
 in each test object's own environment, `layers.physics_inputs`).
@@ -111,6 +115,10 @@ def main():
     levels_cache = {}
     # Per layer k < LAYER_ROWS: [objects, normal error sum, depth error sum].
     per_layer = defaultdict(lambda: np.zeros((LAYER_ROWS, 3)))
+    # The prior mix's first-layer gate: the head's output of the first forward run per batch.
+    heads, mix_sums = [], defaultdict(lambda: np.zeros(2))
+    if getattr(net, "prior_mix", False):
+        net.decoder.head.register_forward_hook(lambda _m, _i, out: heads.append(out))
     for i in range(n):
         fam = ds.objects[i]["family"]
         lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
@@ -119,6 +127,7 @@ def main():
         phys = None
         if physics and not a.no_physics:
             phys = torch.stack([layers.physics_inputs(ds, i, int(v), mask[k], 1.0, levels_cache) for k, v in enumerate(ds.layer_view_index)])
+        heads.clear()
         pred, p = predict(net, img, mask, use_prior, a.mirror, phys, layers.crop_rays(ds, i))
         e1, ez, right = layers.metrics(pred, lay, mask)
         # The balloon: its front normal for the first layer, two layers inside the silhouette.
@@ -151,6 +160,10 @@ def main():
                 zk = float((pred[1][:, k] - tz[:, k]).abs()[at].mean())
                 for key in (fam, "all"):
                     per_layer[key][k] += [1, ek, zk]
+        if heads:
+            g = float(torch.sigmoid(heads[0][:, net.mix_at])[first].mean())
+            for key in (fam, "all"):
+                mix_sums[key] += [1, g]
         row = [1, e1, ez, right, b1, bright, e2, t2, c1, ct]
         sums[fam] += row
         sums["all"] += row
@@ -172,6 +185,11 @@ def main():
         for n_obj, en, ez in per_layer[fam]:
             cells.append(f"{en / n_obj:.2f} / {ez / n_obj:.4f} ({int(n_obj)})" if n_obj else "—")
         print(f"| {fam} | " + " | ".join(cells) + " |")
+    if mix_sums:
+        print("\nThe prior mix's first-layer weight (0: balloon, 1: surface of revolution), mean over the first layer's pixels:")
+        print("| family | " + " | ".join(sorted(k for k in mix_sums if k != "all")) + " | all |")
+        print("|---|" + "---|" * len(mix_sums))
+        print("| g | " + " | ".join(f"{mix_sums[k][1] / mix_sums[k][0]:.3f}" for k in sorted(k for k in mix_sums if k != "all") + ["all"]) + " |")
 
 
 if __name__ == "__main__":
