@@ -31,6 +31,10 @@
 //! `tnvs --bounces layers` does — beside today's `--bounces 2` (S1, S2 and the rendering
 //! layer on their normals, pasted into the frame as the clip does), both seen by the truth's
 //! cameras (the orbit about the object's centre), and the source view against the photo.
+//! A table of the new views (issue 14 item 7: does a per-angle S2 still help?) sets the
+//! layers seen from each view — their first hit's normal and the N2 traced through them —
+//! beside S2's normals there, against the truth's, and the share of the view's object each
+//! covers (`Predicted::normal_errors`).
 //! `--mirror-mean` averages the network's layers with its layers of the mirrored photo
 //! (`Networks::s1_layers_mirror_mean`). `--source-only` measures the source view alone.
 //! `--s2-step DEG` runs the "bounces 2" columns' S2 decoder at key angles DEG apart, the views
@@ -194,14 +198,35 @@ impl<'a> Predicted<'a> {
         Ok(Predicted { nets, mesh, window, crop_mask, s1, features, photo_mask: mask, s2_step })
     }
 
-    /// The paper's N1 and N2 of the predicted layers at the source view (the first hit's
-    /// normal, and the inward normal where the ray refracted there leaves: N2 traced through
-    /// the layers, issue 14 item 1) against the truth's, mean angles in degrees over the
-    /// photo's pixels where both exist; beside them S1's own N1 and N2 (pasted, as the clip
-    /// does), the two-bounce method's.
-    fn normal_errors(&self, photo: &ViewLayers, cam0: &Camera, env: &EnvMap) -> [f64; 4] {
-        let (w, h) = (cam0.width, cam0.height);
-        let s1 = tnvs::scene::paste(&self.window, &self.s1, &self.crop_mask, w, h, Some(&self.photo_mask));
+    /// The normal maps today's `--bounces 2` renders at orbit angle `theta`: S1's pasted with
+    /// the photo's mask at the source view, S2's decoded (through the clip's key angles with
+    /// `--s2-step`) elsewhere.
+    fn two_bounce_maps(&self, theta: f32, w: usize, h: usize) -> Result<tnvs::normals::NormalMaps> {
+        if theta == 0.0 {
+            return Ok(tnvs::scene::paste(&self.window, &self.s1, &self.crop_mask, w, h, Some(&self.photo_mask)));
+        }
+        use tnvs::key_angles::{blend, KeySource};
+        let (n, m) = match self.s2_step.map(|s| s.source(theta)) {
+            None | Some(KeySource::Exact) => self.nets.s2_decode(&self.features, theta)?,
+            Some(KeySource::Between { a, b, w }) => {
+                let ((na, ma), (nb, mb)) = (self.nets.s2_decode(&self.features, a)?, self.nets.s2_decode(&self.features, b)?);
+                blend(&na, &ma, &nb, &mb, w)
+            }
+        };
+        Ok(tnvs::scene::paste(&self.window, &n, &m, w, h, None))
+    }
+
+    /// The paper's N1 and N2 at view `cam` (orbit angle `theta`) two ways, against `truth`'s
+    /// (mean angles in degrees over the truth's object pixels where both ways give normals):
+    /// the predicted layers seen from `cam` (the first hit's normal, and the inward normal
+    /// where the ray refracted there leaves, traced through the layers: issue 14 items 1 and
+    /// 7), and `--bounces 2`'s maps (S1's at the source view, S2's elsewhere, pasted as the
+    /// clip does). Also the share (%) of the truth's object pixels each way covers: a view's
+    /// pixels the source view did not see (disocclusion) are where a per-angle S2 could add
+    /// what the layers lack.
+    fn normal_errors(&self, truth: &ViewLayers, cam: &Camera, theta: f32, env: &EnvMap) -> Result<ViewNormals> {
+        let (w, h) = (cam.width, cam.height);
+        let maps = self.two_bounce_maps(theta, w, h)?;
         let p = TraceParams {
             ior: tnvs::render::DEFAULT_IOR,
             max_depth: DATASET_DEPTH,
@@ -210,47 +235,61 @@ impl<'a> Predicted<'a> {
             faint: tnvs::synth::trace::Faint::Drop,
         };
         let ang = |a: glam::Vec3, b: glam::Vec3| (a.dot(b).clamp(-1.0, 1.0) as f64).acos().to_degrees();
-        let (mut sums, mut n) = ([0.0f64; 4], 0usize);
+        let (mut sums, mut both, mut object, mut by_layers, mut by_maps) = ([0.0f64; 4], 0usize, 0usize, 0usize, 0usize);
         for k in 0..w * h {
-            let (t1, t2) = (photo.normals.n1_at(k), photo.normals.n2_at(k));
-            if photo.normals.mask[k] < 0.5 || t1 == glam::Vec3::ZERO || t2 == glam::Vec3::ZERO {
+            let (t1, t2) = (truth.normals.n1_at(k), truth.normals.n2_at(k));
+            if truth.normals.mask[k] < 0.5 || t1 == glam::Vec3::ZERO || t2 == glam::Vec3::ZERO {
                 continue;
             }
-            let d = cam0.to_world(cam0.ray_cam(k % w, k / w));
-            let Some(tb) = tnvs::synth::trace::two_bounce(&self.mesh, env, cam0.eye, d, &p) else { continue };
-            let (p1, p2) = (s1.n1_at(k), s1.n2_at(k));
-            if p1 == glam::Vec3::ZERO || p2 == glam::Vec3::ZERO {
-                continue;
-            }
-            let e = [ang(cam0.to_camera(tb.n1), t1), ang(cam0.to_camera(tb.n2), t2), ang(p1.normalize(), t1), ang(p2.normalize(), t2)];
+            object += 1;
+            let d = cam.to_world(cam.ray_cam(k % w, k / w));
+            let tb = tnvs::synth::trace::two_bounce(&self.mesh, env, cam.eye, d, &p);
+            let (p1, p2) = (maps.n1_at(k), maps.n2_at(k));
+            let mapped = p1 != glam::Vec3::ZERO && p2 != glam::Vec3::ZERO;
+            by_layers += usize::from(tb.is_some());
+            by_maps += usize::from(mapped);
+            let Some(tb) = tb.filter(|_| mapped) else { continue };
+            let e = [ang(cam.to_camera(tb.n1), t1), ang(cam.to_camera(tb.n2), t2), ang(p1.normalize(), t1), ang(p2.normalize(), t2)];
             for (s, e) in sums.iter_mut().zip(e) {
                 *s += e;
             }
-            n += 1;
+            both += 1;
         }
-        sums.map(|s| s / n.max(1) as f64)
+        let [l1, l2, m1, m2] = sums.map(|s| s / both.max(1) as f64);
+        let share = |n: usize| 100.0 * n as f64 / object.max(1) as f64;
+        Ok(ViewNormals { layers: (l1, l2), maps: (m1, m2), layers_cover: share(by_layers), maps_cover: share(by_maps) })
     }
 
     /// Today's `--bounces 2` frame at `cam` (orbit angle `theta`) in `env`.
     fn two_bounce(&self, cam: &Camera, theta: f32, env: &EnvMap, exposure: f32) -> Result<Vec<f32>> {
-        let (w, h) = (cam.width, cam.height);
-        let maps = if theta == 0.0 {
-            tnvs::scene::paste(&self.window, &self.s1, &self.crop_mask, w, h, Some(&self.photo_mask))
-        } else {
-            use tnvs::key_angles::{blend, KeySource};
-            let (n, m) = match self.s2_step.map(|s| s.source(theta)) {
-                None | Some(KeySource::Exact) => self.nets.s2_decode(&self.features, theta)?,
-                Some(KeySource::Between { a, b, w }) => {
-                    let ((na, ma), (nb, mb)) = (self.nets.s2_decode(&self.features, a)?, self.nets.s2_decode(&self.features, b)?);
-                    blend(&na, &ma, &nb, &mb, w)
-                }
-            };
-            tnvs::scene::paste(&self.window, &n, &m, w, h, None)
-        };
+        let maps = self.two_bounce_maps(theta, cam.width, cam.height)?;
         let params = tnvs::render::ShadeParams::new(tnvs::render::DEFAULT_IOR, exposure)?;
-        let mut frame = tnvs::render::Frame::new(w, h);
+        let mut frame = tnvs::render::Frame::new(cam.width, cam.height);
         tnvs::render::render(&tnvs::render::RenderInputs::new(&maps, cam, env, params), &mut frame, 0)?;
         Ok(frame.rgb)
+    }
+}
+
+/// [`Predicted::normal_errors`] at one view: (N1, N2) mean errors in degrees of the layers'
+/// and of `--bounces 2`'s maps, and the share (%) of the truth's object pixels each covers.
+struct ViewNormals {
+    layers: (f64, f64),
+    maps: (f64, f64),
+    layers_cover: f64,
+    maps_cover: f64,
+}
+
+impl ViewNormals {
+    /// As a table row's cells.
+    fn cells(&self) -> [(&'static str, f64); 6] {
+        [
+            ("layers N1", self.layers.0),
+            ("layers N2", self.layers.1),
+            ("S2 N1", self.maps.0),
+            ("S2 N2", self.maps.1),
+            ("layers cover %", self.layers_cover),
+            ("S2 cover %", self.maps_cover),
+        ]
     }
 }
 
@@ -382,8 +421,8 @@ fn main() -> Result<()> {
         let bg0 = background(&cam0, &ob.env, ob.exposure);
         let mut src_row = vec![("source", src_db), ("source inside", src_inner)];
         if let Some(p) = &predicted {
-            let [l1, l2, s1, s2] = p.normal_errors(&photo, &cam0, &ob.env);
-            src_row.extend([("layers N1", l1), ("layers N2", l2), ("S1 N1", s1), ("S1 N2", s2)]);
+            let v = p.normal_errors(&photo, &cam0, 0.0, &ob.env)?;
+            src_row.extend([("layers N1", v.layers.0), ("layers N2", v.layers.1), ("S1 N1", v.maps.0), ("S1 N2", v.maps.1)]);
         }
         let k_max = (0..lw * lh).map(|p| layers.count(p)).max().unwrap_or(0);
         // The balloon prior of the photo's mask, and its normals' error against the truth's
@@ -450,7 +489,7 @@ fn main() -> Result<()> {
             let two_ssim = two.as_ref().map_or(f64::NAN, |x| tnvs::metrics::ssim(x, &truth.rgb, w, h, mask));
             let prior_db =
                 prior.as_ref().map_or(f64::NAN, |m| tnvs::metrics::psnr(&trace(m, &cam, &ob.env, &o.layer_traces[0], ob.exposure).rgb, &truth.rgb, mask));
-            let row = [
+            let mut row = vec![
                 ("unseen %", unseen_percent(&ob.shape, &cam, &truth.normals.mask, &layers, &cam_l)),
                 ("prior", prior_db),
                 ("layers", tnvs::metrics::psnr(&ours.rgb, &truth.rgb, mask)),
@@ -469,6 +508,9 @@ fn main() -> Result<()> {
                 ("SSIM bounces 2", two_ssim),
             ];
             line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[2].1, row[3].1, row[4].1);
+            if let Some(p) = &predicted {
+                row.extend(p.normal_errors(&truth, &cam, theta, &ob.env)?.cells());
+            }
             by_family.entry(ob.family.clone()).or_default().add(&row);
             by_angle.entry(theta as i32).or_default().add(&row);
         }
@@ -561,6 +603,23 @@ fn main() -> Result<()> {
     }
     if o.source_only {
         return Ok(());
+    }
+    if o.predicted.is_some() {
+        // Issue 14 item 7: at the new views, the layers seen from there against a per-angle S2.
+        println!("\nAt the new views (|θ| ≥ 3°): N1 and N2 of the layers seen from there (traced) and of S2 (`--bounces 2`), mean ° over pixels both cover; share of the truth's object pixels covered");
+        let view_cols = ["layers N1", "S2 N1", "layers N2", "S2 N2", "layers cover %", "S2 cover %"];
+        println!("| family | {} |", view_cols.join(" | "));
+        println!("|---|{}", "---|".repeat(view_cols.len()));
+        for f in &families {
+            let Some(s) = by_family.get(f) else { continue };
+            println!("| {f} | {} |", view_cols.iter().map(|c| cell(c, s.mean(c))).collect::<Vec<_>>().join(" | "));
+        }
+        println!("| all | {} |", view_cols.iter().map(|c| cell(c, all.mean(c))).collect::<Vec<_>>().join(" | "));
+        println!("| θ | {} |", view_cols.join(" | "));
+        println!("|---|{}", "---|".repeat(view_cols.len()));
+        for (theta, s) in &by_angle {
+            println!("| {theta:+}° | {} |", view_cols.iter().map(|c| cell(c, s.mean(c))).collect::<Vec<_>>().join(" | "));
+        }
     }
     println!("\n| θ | {} |", cols.join(" | "));
     println!("|---|{}", "---|".repeat(cols.len()));
