@@ -419,11 +419,12 @@ def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: flo
     all zero for a share `drop` of the samples) of `b` random (object, layer view) pairs, with
     the S1 augmentations (photo-like exposure, clipping, noise — the render at the same
     exposure; mirroring with every layer's x and the rays' x negated, the render mirrored with
-    the photo). Without `physics` the generator's stream is what it always was."""
+    the photo, the prior taken from the sampler's cache and mirrored, `cached_prior`). Without
+    `physics` the generator's stream is what it always was."""
     import data  # noqa: PLC0415
 
     ds, rng = sampler.ds, sampler.rng
-    imgs, masks, lays, rays, phys = [], [], [], [], []
+    imgs, masks, lays, rays, phys, priors = [], [], [], [], [], []
     for _ in range(b):
         i = rng.integers(len(ds))
         j = rng.integers(len(ds.layer_views))
@@ -435,18 +436,46 @@ def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: flo
         if physics:
             keep = rng.random() >= drop
             ph = cached_physics(sampler, i, view, m, gain) if keep else torch.zeros(PHYSICS_INPUTS, *m.shape[1:])
+        pr = cached_prior(sampler, i, j, m, d, revolution) if prior else None
         if rng.random() < 0.5:
             img, m, lay = torch.flip(img, dims=[-1]), torch.flip(m, dims=[-1]), torch.flip(lay, dims=[-1]).clone()
             lay[2::4] *= -1  # every layer's NX (channels 2, 6, 10, …)
             d = torch.flip(d, dims=[1]).clone()
             d[..., 0] *= -1
             ph = torch.flip(ph, dims=[-1]) if ph is not None else None
+            pr = mirrored_prior(pr) if pr is not None else None
         imgs.append(img)
         masks.append(m)
         lays.append(lay)
         rays.append(d)
         phys.append(ph)
+        priors.append(pr)
     img, mask = torch.stack(imgs), torch.stack(masks)
     rays = torch.stack(rays)
-    p = prior_input(mask, rays, revolution) if prior else None
+    p = torch.stack(priors) if prior else None
     return img, mask, torch.stack(lays), p, rays, torch.stack(phys) if physics else None
+
+
+def cached_prior(sampler, i: int, j: int, mask: torch.Tensor, rays: torch.Tensor, revolution: bool) -> torch.Tensor:
+    """[`prior_input`]'s channels [6 or 12, C, C] for object i's layer view j (unmirrored
+    coverage `mask` [1, C, C] and rays [C, C, 3]), from the sampler's cache: the prior depends
+    on nothing else, and in numpy it was half a step's sampling (the revolution prior 5 ms a
+    crop). float32, 0.79 MB a view with the revolution prior (5.9 GB if every view of the
+    training split is drawn). A mirrored sample takes it mirrored ([`mirrored_prior`]: the
+    priors are mirror-equivariant to 1e-6, `test_layers.py check_prior_cache`)."""
+    if getattr(sampler, "no_prior_cache", False):  # `throughput.py … nocache`: as before the cache
+        return prior_input(mask[None], rays[None], revolution)[0]
+    if not hasattr(sampler, "prior_cache"):
+        sampler.prior_cache = {}
+    key = (int(i), int(j), bool(revolution))
+    if key not in sampler.prior_cache:
+        sampler.prior_cache[key] = prior_input(mask[None], rays[None], revolution)[0]
+    return sampler.prior_cache[key]
+
+
+def mirrored_prior(p: torch.Tensor) -> torch.Tensor:
+    """Prior channels [C, H, W] (3-vectors, x first) of a mirrored crop: columns reversed and
+    every vector's x negated."""
+    q = torch.flip(p, dims=[-1]).clone()
+    q[0::3] *= -1
+    return q

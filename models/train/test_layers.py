@@ -6,7 +6,8 @@ the first layer's normal equal to the crop's N1 — two files written by differe
 agreeing; and the depth–normal agreement term of the layered S1 (`layers.consistency`) near
 zero on the true layers (under 0.05; the same mirrored) and far from it on wrong normals; and
 the thin-wall gates of `S1Layers(thin_gate=True)` (`check_thin_gate`), the prior mix of
-`S1Layers(prior_mix=True)` (`check_prior_mix`), the angular normal loss (`check_angle_loss`)
+`S1Layers(prior_mix=True)` (`check_prior_mix`), the angular normal loss (`check_angle_loss`),
+the training batch's cached prior (`check_prior_cache`)
 and the physics channels of `S1Layers(physics=True)` (`check_physics`). Prints what it
 measured; exits non-zero on a failure.
 
@@ -180,6 +181,27 @@ def check_angle_loss() -> int:
     return int(worst > 1e-5) + int(off > 1e-5) + int(not finite)
 
 
+def check_prior_cache(root: str) -> int:
+    """`layers.batch`'s prior from the sampler's cache (`layers.cached_prior`, mirrored by
+    `layers.mirrored_prior` for a mirrored sample) against the prior computed on the batch's
+    own masks and rays (`layers.prior_input`, as before the cache): the same to 1e-5, with and
+    without the revolution prior, the cache filled and reused."""
+    import data  # noqa: PLC0415
+
+    ds = Dataset(root, "train")
+    failures, worst = 0, 0.0
+    for revolution in (False, True):
+        sampler = data.Sampler(ds, seed=7)
+        for _ in range(3):
+            b = layers.batch(sampler, 8, prior=True, revolution=revolution)
+            direct = layers.prior_input(b[1], b[4], revolution)
+            worst = max(worst, float((b[3] - direct).abs().max()))
+            failures += int(b[3].shape != direct.shape)
+        failures += int(len(sampler.prior_cache) == 0)
+    print(f"prior cache: cached (and mirrored) against computed on the batch {worst:.2e}")
+    return failures + int(worst > 1e-5)
+
+
 def check_physics(root: str) -> int:
     """The physics channels (`S1Layers(physics=True)`): grown from a network without them
     (`layers.migrate`, the new input weights zero) it computes what that network did, with the
@@ -220,6 +242,6 @@ if __name__ == "__main__":
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
+    f = check_prior_cache(a.root) + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

@@ -14,7 +14,10 @@ and `prior`: the thin-wall gates, `train.py --thin-gate`), `phys` (with `layers`
 physics channels, `train.py --physics`), `rev` (with `layers` and `prior`: the
 surface-of-revolution prior beside the balloon, `train.py --revolution`), `mix` (with `rev`: the
 prior mix, `train.py --prior-mix`), `angle` (with `layers`: the angular normal loss,
-`train.py --normal-loss angle`). Each setting has its
+`train.py --normal-loss angle`), `nocache` (with `layers` and `prior`: the prior computed for
+every sample, as before `layers.cached_prior`), `warm` (with `layers` and `prior`: the
+sampler's prior cache filled for every view of the split before the rounds, as a run finds it
+after its first passes; a minute and 0.8 MB a view). Each setting has its
 own model, Adam and
 sampler (same seeds); each round runs a block of `--block` steps of every setting, the order
 rotated every round. A step is what `train.py --stage s1` runs (sample a batch, forward, loss,
@@ -33,6 +36,7 @@ import statistics
 import sys
 import time
 
+import numpy as np
 import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -77,6 +81,13 @@ class Setting:
         self.model.train()
         self.opt = torch.optim.Adam(self.model.parameters(), lr=1e-3)
         self.sampler = data.Sampler(ds, seed=seed * 1000)
+        self.sampler.no_prior_cache = "nocache" in parts
+        if "warm" in parts:
+            for i in range(len(ds)):
+                d = layers_.crop_rays(ds, i)
+                for j, view in enumerate(ds.layer_view_index):
+                    m = torch.from_numpy(np.asarray(ds.crops(i)[view][9:10], dtype=np.float32))
+                    layers_.cached_prior(self.sampler, i, j, m, d, self.revolution)
         self.batch = batch
         self.steps, self.sampling, self.idle_steps = [], [], []
 
