@@ -265,8 +265,8 @@ def main():
             app = None
         if os.path.exists(args.s1l):
             state = nets.load_state(args.s1l)
-            s1l = layers.S1Layers(prior=True, thin_gate=layers.has_thin_gate(state), revolution=layers.has_revolution(state),
-                                  prior_mix=layers.has_prior_mix(state))
+            s1l = layers.S1Layers(prior=True, arch=layers.arch_of(state), thin_gate=layers.has_thin_gate(state),
+                                  revolution=layers.has_revolution(state), prior_mix=layers.has_prior_mix(state))
             s1l.load_state_dict(state)
         else:
             print(f"{args.s1l}: absent, no s1l.onnx exported", file=sys.stderr)

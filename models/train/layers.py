@@ -188,12 +188,12 @@ def has_revolution(state: dict) -> bool:
 
 def from_checkpoint(path: str):
     """The `S1Layers` of a `train.py --stage s1l` checkpoint, in eval mode, made with the
-    options its weights show (prior from the stored arguments; thin gates, physics channels,
-    the revolution prior and the prior mix from the shapes), and the checkpoint itself."""
+    options its weights show (prior from the stored arguments; the design, thin gates, physics
+    channels, the revolution prior and the prior mix from the shapes), and the checkpoint itself."""
     ck = torch.load(path, map_location="cpu", weights_only=False)
     state = ck["model"]
-    net = S1Layers(prior=bool(ck.get("args", {}).get("prior", False)), thin_gate=has_thin_gate(state), physics=has_physics(state),
-                   revolution=has_revolution(state), prior_mix=has_prior_mix(state))
+    net = S1Layers(prior=bool(ck.get("args", {}).get("prior", False)), arch=arch_of(state), thin_gate=has_thin_gate(state),
+                   physics=has_physics(state), revolution=has_revolution(state), prior_mix=has_prior_mix(state))
     net.load_state_dict(state)
     net.eval()
     return net, ck
@@ -221,11 +221,14 @@ def has_physics(state: dict) -> bool:
 
 def migrate(model: nn.Module, state: dict) -> list:
     """Loads `state` into `model` where the shapes agree; a tensor of `model` larger than its
-    `state` counterpart along one dimension (the head of a network given more output channels)
-    gets the old values in its leading part and keeps its own initial values in the rest —
-    except a convolution grown in its inputs (dimension 1: channels appended to the input),
-    whose new weights are zero, so the grown network computes what the old one did.
-    Returns the names migrated so."""
+    `state` counterpart (a head given more output channels, a first convolution given more
+    input channels, a level widened: `nets.ARCHS["wide"]`) gets the old values in its leading
+    part and keeps its own initial values in the rest — except a convolution's weights on
+    grown *inputs* (dimension 1 of a `Conv2d`, 0 of a `ConvTranspose2d`), which are zero, so
+    the grown network computes what the old one did (new channels see the old ones through
+    their own random weights, and nothing sees them until training gives them weight). A
+    decoder block's first convolution reads the concatenation [upsampled, skip]: its old
+    input halves go to the two new halves. Returns the names migrated so."""
     own = model.state_dict()
     grown = []
     with torch.no_grad():
@@ -235,13 +238,32 @@ def migrate(model: nn.Module, state: dict) -> list:
                 new.copy_(old)
                 continue
             diff = [d for d in range(new.dim()) if new.shape[d] != old.shape[d]]
-            assert len(diff) == 1 and new.shape[diff[0]] > old.shape[diff[0]], f"{name}: {tuple(old.shape)} cannot grow into {tuple(new.shape)}"
-            if diff[0] == 1 and new.dim() == 4:
-                new.zero_()
-            new.narrow(diff[0], 0, old.shape[diff[0]]).copy_(old)
+            assert new.dim() == old.dim() and all(new.shape[d] > old.shape[d] for d in diff), f"{name}: {tuple(old.shape)} cannot grow into {tuple(new.shape)}"
+            module = model.get_submodule(name.rsplit(".", 1)[0])
+            inputs = 1 if isinstance(module, nn.Conv2d) else 0 if isinstance(module, nn.ConvTranspose2d) else None
+            grown_inputs = inputs is not None and new.dim() == 4 and inputs in diff
+            if grown_inputs and inputs == 1 and ".blocks." in name and name.endswith(".0.0.weight"):
+                # [upsampled, skip]: each old half to its own place, both halves' new inputs zero.
+                h_old, h_new = old.shape[1] // 2, new.shape[1] // 2
+                new[:, h_old:h_new] = 0.0
+                new[:, h_new + h_old:] = 0.0
+                new[:old.shape[0], :h_old] = old[:, :h_old]
+                new[:old.shape[0], h_new:h_new + h_old] = old[:, h_old:]
+            else:
+                if grown_inputs:
+                    new.narrow(inputs, old.shape[inputs], new.shape[inputs] - old.shape[inputs]).zero_()
+                new[tuple(slice(0, n) for n in old.shape)] = old
             grown.append(name)
     model.load_state_dict(own)
     return grown
+
+
+def arch_of(state: dict) -> str:
+    """The `nets.ARCHS` design of a `S1Layers` state dict, by its encoder's level widths."""
+    widths = tuple(int(state[f"encoder.levels.{k}.1.0.weight"].shape[0]) for k in range(5))
+    found = [a for a, spec in nets.ARCHS.items() if not spec["stem"] and tuple(spec["widths"]) == widths]
+    assert found, f"encoder widths {widths}: no design in nets.ARCHS has them"
+    return found[0]
 
 
 def unit3(v: torch.Tensor) -> torch.Tensor:

@@ -38,6 +38,10 @@ ARCHS = {
     "full": {"widths": WIDTHS, "stem": False},
     "s2d": {"widths": (32, 64, 96, 128, 128), "stem": True},
     "app": {"widths": (24, 32, 48, 64), "stem": True},
+    # The layered S1 grown where it is cheap (issue 14: it underfits): the two coarsest levels
+    # widened, 2× the parameters for 1.16× the multiply-adds (`layers.migrate` grows "full"
+    # into it, computing what the narrow network did).
+    "wide": {"widths": (16, 32, 64, 128, 256), "stem": False},
 }
 DEFAULT_ARCH = "full"
 

@@ -7,7 +7,8 @@ agreeing; and the depth–normal agreement term of the layered S1 (`layers.consi
 zero on the true layers (under 0.05; the same mirrored) and far from it on wrong normals; and
 the thin-wall gates of `S1Layers(thin_gate=True)` (`check_thin_gate`), the prior mix of
 `S1Layers(prior_mix=True)` (`check_prior_mix`), the angular normal loss (`check_angle_loss`),
-the training batch's cached prior (`check_prior_cache`)
+the training batch's cached prior (`check_prior_cache`), a network widened by `layers.migrate`
+(`check_widen`)
 and the physics channels of `S1Layers(physics=True)` (`check_physics`). Prints what it
 measured; exits non-zero on a failure.
 
@@ -157,6 +158,32 @@ def check_prior_mix() -> int:
     return failures + int(shut > 1e-5) + int(rev > 1e-5)
 
 
+def check_widen() -> int:
+    """A network widened (`nets.ARCHS["wide"]`, `layers.migrate` from "full"): it computes
+    what the narrow one did (eval mode, to float precision), every widened tensor is among the
+    migrated names, `arch_of` tells the two designs apart, and a change to a new channel's
+    outgoing weights moves the output (the new channels are wired in)."""
+    narrow = perturbed_plain(8, revolution=True, prior_mix=True)
+    wide = layers.S1Layers(prior=True, revolution=True, prior_mix=True, arch="wide").eval()
+    grown = layers.migrate(wide, narrow.state_dict())
+    failures = int(layers.arch_of(narrow.state_dict()) != "full" or layers.arch_of(wide.state_dict()) != "wide")
+    failures += int(not any(n.startswith("encoder.levels.4") for n in grown) or not any(n.startswith("decoder.blocks.0") for n in grown))
+    # In float64, so that the comparison sees the migration and not the convolutions' order
+    # of summation, which the widths change.
+    narrow, wide = narrow.double(), wide.double()
+    img, mask = torch.rand(2, 3, 64, 64, dtype=torch.float64), (torch.rand(2, 1, 64, 64) > 0.3).double()
+    prior = torch.randn(2, 12, 64, 64, dtype=torch.float64)
+    with torch.no_grad():
+        a, b = narrow(img, mask, prior), wide(img, mask, prior)
+        same = max(float((x - y).abs().max()) for x, y in zip(a, b))
+        # The bottleneck's new channels into the decoder (the untrained network's activations
+        # there are about 1e-3, hence the large weight).
+        wide.decoder.ups[0].weight[128:] = 5.0
+        moved = max(float((x - y).abs().max()) for x, y in zip(a, wide(img, mask, prior)))
+    print(f"widen: {len(grown)} tensors grown; against the narrow network {same:.2e} (float64); new channels given weight move it by {moved:.2e}")
+    return failures + int(same > 1e-9) + int(moved < 1e-3)
+
+
 def check_angle_loss() -> int:
     """`layers.normal_error(kind="angle")` is the angle between the vectors (against acos of
     their dot, away from 0 and 180° where acos loses digits), zero where the target is not
@@ -242,6 +269,6 @@ if __name__ == "__main__":
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check_prior_cache(a.root) + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
+    f = check_prior_cache(a.root) + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_widen() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

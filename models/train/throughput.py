@@ -14,7 +14,8 @@ and `prior`: the thin-wall gates, `train.py --thin-gate`), `phys` (with `layers`
 physics channels, `train.py --physics`), `rev` (with `layers` and `prior`: the
 surface-of-revolution prior beside the balloon, `train.py --revolution`), `mix` (with `rev`: the
 prior mix, `train.py --prior-mix`), `angle` (with `layers`: the angular normal loss,
-`train.py --normal-loss angle`), `nocache` (with `layers` and `prior`: the prior computed for
+`train.py --normal-loss angle`), `wide` (with `layers`: the widened design, `train.py --arch
+wide`), `nocache` (with `layers` and `prior`: the prior computed for
 every sample, as before `layers.cached_prior`), `warm` (with `layers` and `prior`: the
 sampler's prior cache filled for every view of the split before the rounds, as a run finds it
 after its first passes; a minute and 0.8 MB a view). Each setting has its
@@ -75,7 +76,7 @@ class Setting:
         texture = not (self.prior or "notex" in parts)
         torch.manual_seed(seed)
         self.model = train.build("s1l" if self.layers else "s1", texture, self.prior, "gate" in parts, self.physics, self.revolution,
-                                 "mix" in parts)
+                                 "mix" in parts, "wide" if "wide" in parts else "full")
         if self.cl:
             self.model = self.model.to(memory_format=torch.channels_last)
         self.model.train()

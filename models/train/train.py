@@ -186,9 +186,10 @@ class AppStage(torch.nn.Module):
 
 
 def build(stage: str, texture: bool, prior: bool = False, thin_gate: bool = False, physics: bool = False, revolution: bool = False,
-          prior_mix: bool = False):
+          prior_mix: bool = False, arch: str = nets.DEFAULT_ARCH):
     return {"s1": lambda: S1Stage(texture, prior),
-            "s1l": lambda: layers_.S1Layers(prior, thin_gate=thin_gate, physics=physics, revolution=revolution, prior_mix=prior_mix), "s2": S2Stage,
+            "s1l": lambda: layers_.S1Layers(prior, arch=arch, thin_gate=thin_gate, physics=physics, revolution=revolution, prior_mix=prior_mix),
+            "s2": S2Stage,
             "app": AppStage}[stage]()
 
 
@@ -391,6 +392,8 @@ def main():
     ap.add_argument("--prior-mix", action="store_true",
                     help="each layer's base normal a predicted mix of the balloon and the revolution prior (--revolution; "
                          "layers.S1Layers prior_mix)")
+    ap.add_argument("--arch", choices=list(nets.ARCHS), default=nets.DEFAULT_ARCH,
+                    help="s1l: the encoder-decoder's design (nets.ARCHS; --init-from a narrower one widens it, layers.migrate)")
     ap.add_argument("--normal-loss", choices=list(layers_.NORMAL_LOSSES), default="l2",
                     help="s1l: the layers' normal loss, squared difference (l2) or angle (layers.normal_error)")
     ap.add_argument("--physics", action="store_true",
@@ -448,7 +451,8 @@ def main():
         vb = vs.s2_batch(32)
         val = (vb, data.perturb_normals(vb["src_n"], vb["src_m"], vs.rng))
 
-    model = build(args.stage, not args.no_texture, args.prior, args.thin_gate, args.physics, args.revolution, args.prior_mix).to(device)
+    assert args.arch == nets.DEFAULT_ARCH or args.stage == "s1l", "--arch is for --stage s1l"
+    model = build(args.stage, not args.no_texture, args.prior, args.thin_gate, args.physics, args.revolution, args.prior_mix, args.arch).to(device)
     if args.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
