@@ -173,9 +173,11 @@ fn reference_f32(rdir: &Path, name: &str) -> Vec<f32> {
 /// and the crop's rays (`Networks::s1_layers_prior`) is training's to f32 rounding, and the
 /// rays are training's (`export.fixed_rays`, where the reference has them), so what the
 /// binary feeds the graph is what training fed it. f32 within [`F32_TOL`]; int8w: existence logits keep their sign
-/// where PyTorch's are clear of 0, depths within 0.005 on average (0.05 at most) and normals
-/// within 1° on average, a sanity bar on made-up inputs (its accuracy is measured on the test
-/// split, `models/README.md`).
+/// where PyTorch's are clear of 0, depths within 0.005 on average (0.05 at most) over the
+/// layers PyTorch's logits say exist (a missing layer's depth is never read: off the mask
+/// one moved by 0.058 with the step-3 071 s1lm weights, where the existing ones moved by
+/// 0.0085 at most) and normals within 1° on average, a sanity bar on made-up inputs (its
+/// accuracy is measured on the test split, `models/README.md`).
 #[test]
 fn layered_s1_matches_pytorch() {
     let Some(dir) = models_or_skip("layered_s1_matches_pytorch") else { return };
@@ -205,7 +207,13 @@ fn layered_s1_matches_pytorch() {
             assert!(d.iter().all(|&d| d <= F32_TOL), "{variant}: layered S1 differs from PyTorch by {d:?} > {F32_TOL:e}");
         } else {
             let flipped = got.exist.iter().zip(&exist).filter(|(a, b)| b.abs() > 0.5 && a.signum() != b.signum()).count();
-            let mean_dz = got.depth.iter().zip(&depth).map(|(a, b)| (a - b).abs() as f64).sum::<f64>() / depth.len() as f64;
+            // Layer l at pixel p exists where PyTorch's logits of layers 0..=l are all > 0.
+            let plane = SIZE * SIZE;
+            let exists: Vec<bool> = (0..depth.len()).map(|i| (0..=i / plane).all(|l| exist[l * plane + i % plane] > 0.0)).collect();
+            let dz: Vec<f64> = got.depth.iter().zip(&depth).zip(&exists).filter(|(_, &e)| e).map(|((a, b), _)| (a - b).abs() as f64).collect();
+            assert!(!dz.is_empty(), "{variant}: the reference has no layer anywhere");
+            let mean_dz = dz.iter().sum::<f64>() / dz.len() as f64;
+            let max_dz = dz.iter().copied().fold(0.0f64, f64::max);
             let angles: Vec<f32> = (0..got.normal.len() / 3)
                 .map(|i| {
                     let (l, p) = (i / (SIZE * SIZE), i % (SIZE * SIZE));
@@ -217,7 +225,8 @@ fn layered_s1_matches_pytorch() {
             let mean_angle = angles.iter().map(|&a| a as f64).sum::<f64>() / angles.len() as f64;
             eprintln!("layered S1 {variant}: {flipped} clear logits flipped, mean |Δdepth| {mean_dz:.2e}, mean normal angle {mean_angle:.3}°");
             assert_eq!(flipped, 0, "{variant}: {flipped} existence logits changed sign");
-            assert!(mean_dz <= 5e-3 && d[1] <= 0.05, "{variant}: depths differ by {mean_dz:.2e} on average, {} at most", d[1]);
+            eprintln!("layered S1 {variant}: over the {} existing layer pixels, mean |Δdepth| {mean_dz:.2e}, max {max_dz:.2e}", dz.len());
+            assert!(mean_dz <= 5e-3 && max_dz <= 0.05, "{variant}: existing layers' depths differ by {mean_dz:.2e} on average, {max_dz:.2e} at most");
             assert!(mean_angle <= 1.0, "{variant}: normals {mean_angle:.2}° off on average");
         }
     }

@@ -25,7 +25,8 @@ note. Neither has a full-int8 variant.
 
 Variants, each in its own folder under `--out`: `f32/` (BatchNorm folded into the convolutions);
 `int8w/` (every convolution weight stored as per-output-channel int8 with a `DequantizeLinear`
-on the constant: 4× smaller, folded back to f32 when tract loads it); `int8/` (int8
+on the constant: 4× smaller, folded back to f32 when tract loads it; the layered S1's head
+stays f32, `F32_HEAD`); `int8/` (int8
 convolutions, QOperator `QLinearConv`, by onnxruntime's static quantizer calibrated on training
 crops; the other ops stay f32 because tract has no QOperator versions of them).
 `--random` exports seeded random weights instead of trained ones: test fixtures only, so named.
@@ -144,13 +145,23 @@ def export(model, args, path, input_names, output_names):
     return ops
 
 
-def int8_weights(src: str, dst: str):
-    """Conv/ConvTranspose weights → int8 per output channel + DequantizeLinear (f32 compute)."""
+# The graphs whose last convolution (the head) keeps f32 weights in `int8w/`: the layered S1's
+# head turns 16 features into every layer's depth, and its int8 rounding alone moved the
+# depths by 5.4e-3 on average (the whole graph's: 7.0e-3; `tests/models.rs` allows 5e-3) for
+# 20 KB saved.
+F32_HEAD = ("s1l.onnx",)
+
+
+def int8_weights(src: str, dst: str, f32_head: bool = False):
+    """Conv/ConvTranspose weights → int8 per output channel + DequantizeLinear (f32 compute);
+    with `f32_head` the graph's last convolution keeps its f32 weights."""
     m = onnx.load(src)
     inits = {i.name: i for i in m.graph.initializer}
+    convs = [n for n in m.graph.node if n.op_type in ("Conv", "ConvTranspose") and n.input[1] in inits]
+    keep = {convs[-1].input[1]} if f32_head and convs else set()
     new_nodes = []
     for node in m.graph.node:
-        if node.op_type in ("Conv", "ConvTranspose") and node.input[1] in inits:
+        if node.op_type in ("Conv", "ConvTranspose") and node.input[1] in inits and node.input[1] not in keep:
             name = node.input[1]
             w = numpy_helper.to_array(inits[name]).astype(np.float32)
             axis = 0 if node.op_type == "Conv" else 1
@@ -326,7 +337,7 @@ def main():
         d = os.path.join(args.out, "int8w")
         os.makedirs(d, exist_ok=True)
         for n in names + extra:
-            int8_weights(os.path.join(f32, n), os.path.join(d, n))
+            int8_weights(os.path.join(f32, n), os.path.join(d, n), f32_head=n in F32_HEAD)
     if "int8" in variants:
         d = os.path.join(args.out, "int8")
         os.makedirs(d, exist_ok=True)
