@@ -20,7 +20,7 @@ pub const K: usize = 6;
 /// The balloon prior's N1 and N2 (6 planes, `prior::prior_n1n2`), then, for a network trained
 /// with it (`train.py --revolution`), the surface-of-revolution prior's (6 more,
 /// `prior::revolution_n1n2`).
-pub(crate) const PRIOR: Io = Io { name: "prior", shape: &[1, 6, S, S] };
+pub(crate) const PRIOR: Io = Io { name: "prior", shape: &[1, 12, S, S] };
 
 /// Whether the layered S1 takes the surface-of-revolution prior beside the balloon.
 const WITH_REVOLUTION: bool = PRIOR.shape[1] == 12;
