@@ -18,6 +18,14 @@ against the normal of the surface its depths describe (the points depth × pixel
 neighbours have the layer too), for the prediction and, as the floor the pixel grid allows,
 for the true layers.
 
+A third table splits the first layer's pixels by where in the image they are: the *rim*
+(within `RIM` pixels of the silhouette, where the contour fixes the normal), the *creases* (a
+pixel band around places where the true first-layer normal turns by more than `CREASE_DEG`
+between 4-neighbours: a union's seams, a box's edges, a wall's lip; a smooth prediction cannot
+follow them) and the *smooth* rest, with each region's share of the pixels and the network's
+and the balloon's error there: whether what is left is the shape's discontinuities or its
+smooth interior.
+
 A second table splits the normal and depth errors by layer (the k-th interface along the ray,
 over covered pixels where the true ray crosses at least k; the predicted k-th layer whether the
 network says it exists or not), means over the objects that have such pixels: where along the
@@ -45,6 +53,7 @@ from collections import defaultdict
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data  # noqa: E402
@@ -53,6 +62,12 @@ import prior as prior_  # noqa: E402
 
 # Layers reported one by one in the second table.
 LAYER_ROWS = 4
+# The third table's regions: the rim's width (pixels from the silhouette) and the turn of the
+# true normal between 4-neighbours that makes a crease (degrees; 10° between pixels of a
+# 128-pixel crop is a radius of curvature under ~6 pixels, no smooth glass wall's).
+RIM = 3
+CREASE_DEG = 10.0
+REGIONS = ("rim", "crease", "smooth")
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -65,6 +80,28 @@ def depth_normal_angle(depth, normals, present, dirs):
     inner = layers.interior(present.float().unsqueeze(1))[:, 0] > 0
     ang = torch.rad2deg(torch.acos((g * normals).sum(dim=1).clamp(-1.0, 1.0)))
     return float(ang[inner].mean()) if inner.any() else float("nan")
+
+
+def regions(first, cover, true_n):
+    """The first layer's pixels [B,H,W] split into `REGIONS`: the rim (within `RIM` pixels of
+    the silhouette `cover`), the creases (a 3×3 band around 4-neighbour pairs whose true
+    normals `true_n` [B,3,H,W] differ by more than `CREASE_DEG`, both on the first layer), the
+    smooth rest."""
+    c = cover.float().unsqueeze(1)
+    inner = -F.max_pool2d(-c, 2 * RIM + 1, stride=1, padding=RIM)[:, 0] > 0.5
+    cos_max = np.cos(np.deg2rad(CREASE_DEG))
+    f = first.float()
+    turn = torch.zeros_like(f)
+    dx = ((true_n[..., :, 1:] * true_n[..., :, :-1]).sum(dim=1) < cos_max).float() * f[..., :, 1:] * f[..., :, :-1]
+    dy = ((true_n[..., 1:, :] * true_n[..., :-1, :]).sum(dim=1) < cos_max).float() * f[..., 1:, :] * f[..., :-1, :]
+    turn[..., :, 1:] += dx
+    turn[..., :, :-1] += dx
+    turn[..., 1:, :] += dy
+    turn[..., :-1, :] += dy
+    band = F.max_pool2d(turn.unsqueeze(1), 3, stride=1, padding=1)[:, 0] > 0
+    rim = first & ~inner
+    crease = first & inner & band
+    return {"rim": rim, "crease": crease, "smooth": first & inner & ~band}
 
 
 def predict(net, img, mask, use_prior, mirror, phys=None, rays=None):
@@ -117,6 +154,8 @@ def main():
     per_layer = defaultdict(lambda: np.zeros((LAYER_ROWS, 3)))
     # The prior mix's first-layer gate: the head's output of the first forward run per batch.
     heads, mix_sums = [], defaultdict(lambda: np.zeros(2))
+    # Per region: [objects, pixel share sum, network error sum, balloon error sum].
+    per_region = defaultdict(lambda: np.zeros((len(REGIONS), 4)))
     if getattr(net, "prior_mix", False):
         net.decoder.head.register_forward_hook(lambda _m, _i, out: heads.append(out))
     for i in range(n):
@@ -137,6 +176,13 @@ def main():
         dot = (p[:, 0:3] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)
         b1 = float(torch.rad2deg(torch.acos(dot))[first].mean())
         bright = 100.0 * float((count[cover] == 2).float().mean())
+        net_err = torch.rad2deg(torch.acos((pred[2][:, 0] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)))
+        prior_err = torch.rad2deg(torch.acos(dot))
+        for r, (name, at) in enumerate(regions(first, cover, nrm[:, 0]).items()):
+            if at.any():
+                share = 100.0 * float(at.sum()) / float(first.sum())
+                for key in (fam, "all"):
+                    per_region[key][r] += [1, share, float(net_err[at].mean()), float(prior_err[at].mean())]
         # N2 by the straight ray: minus the second layer's normal, against the dataset's N2,
         # over covered pixels whose true ray crosses at least two interfaces.
         n2 = crops[:, 6:9]
@@ -184,6 +230,15 @@ def main():
         cells = []
         for n_obj, en, ez in per_layer[fam]:
             cells.append(f"{en / n_obj:.2f} / {ez / n_obj:.4f} ({int(n_obj)})" if n_obj else "—")
+        print(f"| {fam} | " + " | ".join(cells) + " |")
+    print(f"\nWhere in the image the first layer's error is (rim: within {RIM} px of the silhouette; crease: a 3x3 band around"
+          f" 4-neighbours whose true normals turn by > {CREASE_DEG:g}°; share of the first layer's pixels %, network ° / balloon °):")
+    print("| family | " + " | ".join(REGIONS) + " |")
+    print("|---|" + "---|" * len(REGIONS))
+    for fam in sorted(k for k in per_region if k != "all") + ["all"]:
+        cells = []
+        for n_obj, share, en, eb in per_region[fam]:
+            cells.append(f"{share / n_obj:.1f} %: {en / n_obj:.2f} / {eb / n_obj:.2f}" if n_obj else "—")
         print(f"| {fam} | " + " | ".join(cells) + " |")
     if mix_sums:
         print("\nThe prior mix's first-layer weight (0: balloon, 1: surface of revolution), mean over the first layer's pixels:")
