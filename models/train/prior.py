@@ -63,6 +63,38 @@ def balloon(mask: np.ndarray) -> np.ndarray:
     return out.astype(np.float32)
 
 
+def union_of_balls(mask: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """The front normal of the union of the silhouette's maximal balls: [3, H, W] float32, unit,
+    camera space as `balloon`'s, zero off the silhouette. Height h(p) = max over inside pixels
+    c of √(max(e(c)² − |p − c|², 0)), e = max(d − 0.5, 0) the balloon's distance to outside;
+    a ball lying inside a neighbour's (e(n) ≥ e(c) + |n − c|) is dropped first, which changes
+    nothing and leaves about the medial axis. Where the balloon inflates every part of the
+    silhouette with its one largest distance, this gives each lobe its own sphere: exact for a
+    union of spheres whose centres lie in one plane facing the camera (`test_prior.py`). A
+    measurement, not a network input (`compare_priors.py`)."""
+    inside = np.asarray(mask) >= 0.5
+    e = np.maximum(distance_to_outside(inside) - 0.5, 0.0)
+    h_, w_ = e.shape
+    keep = inside.copy()
+    ep = np.pad(e, 1)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dx or dy:
+                keep &= ~(ep[1 + dy:1 + dy + h_, 1 + dx:1 + dx + w_] >= e + np.hypot(dx, dy) - 1e-9)
+    cy, cx = np.nonzero(keep)
+    r2 = e[cy, cx] ** 2
+    yy, xx = np.mgrid[0:h_, 0:w_]
+    h = np.zeros((h_, w_))
+    for s in range(0, len(cy), chunk):
+        d2 = (yy[..., None] - cy[s:s + chunk]) ** 2 + (xx[..., None] - cx[s:s + chunk]) ** 2
+        h = np.maximum(h, np.sqrt(np.maximum(r2[s:s + chunk] - d2, 0.0)).max(axis=-1))
+    hp = np.pad(np.where(inside, h, 0.0), 1)
+    hx, hy = (hp[1:-1, 2:] - hp[1:-1, :-2]) / 2.0, (hp[2:, 1:-1] - hp[:-2, 1:-1]) / 2.0
+    front = np.stack([-hx, hy, np.ones_like(hx)])
+    front /= np.linalg.norm(front, axis=0, keepdims=True)
+    return (front * inside[None]).astype(np.float32)
+
+
 def prior_n1n2(mask: np.ndarray, n2_sign: float = N2_SIGN) -> np.ndarray:
     """[H, W] coverage → [6, H, W] float32: the balloon's N1 (front normal, towards the camera)
     and N2 (`n2_sign` × the back layer's outward normal; −1 gives the inward normal of the

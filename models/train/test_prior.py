@@ -6,6 +6,8 @@ non-zero on failure); pytest collects the same `test_*` functions.
 
 - the distances and the disc's balloon pass the same checks as `prior.rs`'s own unit tests;
 - `traced_n2` on a disc gives the sphere's refracted exit normal;
+- `union_of_balls` on two overlapping discs gives the two spheres' front normals (1.1° mean
+  away from the contour and the seam, where the balloon is 5.9° off);
 - the prior is mirror-equivariant (the mirrored mask's prior is the mirrored prior, x negated),
   which the training sampler's left–right flips rely on;
 - an untrained `S1(prior=True)` outputs the prior on the silhouette (its head starts at zero, so
@@ -86,6 +88,32 @@ def test_traced_n2_of_a_discs_balloon_is_the_spheres():
     err = lambda a: np.degrees(np.arccos(np.clip((a * true).sum(0), -1, 1)))[sel].mean()  # noqa: E731
     assert err(prior.traced_n2(m, ior)) < 3.0
     assert err(prior.prior_n1n2(m)[3:6]) > 20.0
+
+
+def test_union_of_balls_fits_two_spheres():
+    """Two overlapping discs of radii 22 and 12: the union of balls' front normals are the two
+    spheres' (the nearer surface where they overlap, both centred in one plane) to a few
+    degrees away from the contour and the seam, where the balloon, which inflates the small
+    lobe with the large one's radius, is far off."""
+    n, centres = 96, [(40.0, 48.0, 22.0), (70.0, 48.0, 12.0)]
+    yy, xx = np.mgrid[0:n, 0:n] + 0.5
+    height = np.full((n, n), -np.inf)
+    normal = np.zeros((3, n, n))
+    for cx, cy, r in centres:
+        z = np.sqrt(np.maximum(r * r - (xx - cx) ** 2 - (yy - cy) ** 2, 0.0))
+        inside = (xx - cx) ** 2 + (yy - cy) ** 2 < r * r
+        nearer = inside & (z > height)
+        height = np.where(nearer, z, height)
+        for k, v in enumerate([(xx - cx) / r, -(yy - cy) / r, z / r]):
+            normal[k] = np.where(nearer, v, normal[k])
+    mask = np.isfinite(height).astype(np.float32)
+    d = prior.distance_to_outside(mask >= 0.5)
+    seam = np.abs(np.hypot(xx - 40.0, yy - 48.0) - 22.0) < 4.0
+    core = (d > 4.0) & ~seam
+    err = lambda f: np.degrees(np.arccos(np.clip((f * normal).sum(0), -1.0, 1.0)))[core]
+    uob, bal = err(prior.union_of_balls(mask)), err(prior.balloon(mask)[0:3])
+    assert uob.mean() < 2.0 and uob.max() < 10.0, (uob.mean(), uob.max())
+    assert bal.mean() > 3.0 * uob.mean(), (bal.mean(), uob.mean())
 
 
 def test_mirror_equivariant():
