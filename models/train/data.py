@@ -116,10 +116,10 @@ def photo_like(img: torch.Tensor, rng: np.random.Generator, with_gain: bool = Fa
 
 
 def mirror_normals(n: torch.Tensor) -> torch.Tensor:
-    """[..., 6, H, W] → flipped left–right with x components negated."""
+    """[..., 3·k, H, W] (k 3-vectors, x first: N1/N2, or a layered S1's prior planes) → flipped
+    left–right with every x component negated."""
     n = torch.flip(n, dims=[-1]).clone()
-    n[..., 0, :, :] *= -1
-    n[..., 3, :, :] *= -1
+    n[..., 0::3, :, :] *= -1
     return n
 
 

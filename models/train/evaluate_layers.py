@@ -173,12 +173,11 @@ def main():
         count, _, nrm, _ = layers.targets(lay)
         cover = mask[:, 0] > 0.5
         first = cover & (count > 0)
-        dot = (p[:, 0:3] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)
-        b1 = float(torch.rad2deg(torch.acos(dot))[first].mean())
+        prior_err = torch.rad2deg(torch.acos((p[:, 0:3] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)))
+        b1 = float(prior_err[first].mean())
         bright = 100.0 * float((count[cover] == 2).float().mean())
         net_err = torch.rad2deg(torch.acos((pred[2][:, 0] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)))
-        prior_err = torch.rad2deg(torch.acos(dot))
-        for r, (name, at) in enumerate(regions(first, cover, nrm[:, 0]).items()):
+        for r, at in enumerate(regions(first, cover, nrm[:, 0]).values()):
             if at.any():
                 share = 100.0 * float(at.sum()) / float(first.sum())
                 for key in (fam, "all"):

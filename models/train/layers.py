@@ -441,7 +441,7 @@ def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: flo
     all zero for a share `drop` of the samples) of `b` random (object, layer view) pairs, with
     the S1 augmentations (photo-like exposure, clipping, noise — the render at the same
     exposure; mirroring with every layer's x and the rays' x negated, the render mirrored with
-    the photo, the prior taken from the sampler's cache and mirrored, `cached_prior`). Without
+    the photo, the prior taken from the sampler's cache, `cached_prior`, and mirrored). Without
     `physics` the generator's stream is what it always was."""
     import data  # noqa: PLC0415
 
@@ -465,7 +465,7 @@ def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: flo
             d = torch.flip(d, dims=[1]).clone()
             d[..., 0] *= -1
             ph = torch.flip(ph, dims=[-1]) if ph is not None else None
-            pr = mirrored_prior(pr) if pr is not None else None
+            pr = data.mirror_normals(pr) if pr is not None else None
         imgs.append(img)
         masks.append(m)
         lays.append(lay)
@@ -483,7 +483,7 @@ def cached_prior(sampler, i: int, j: int, mask: torch.Tensor, rays: torch.Tensor
     coverage `mask` [1, C, C] and rays [C, C, 3]), from the sampler's cache: the prior depends
     on nothing else, and in numpy it was half a step's sampling (the revolution prior 5 ms a
     crop). float32, 0.79 MB a view with the revolution prior (5.9 GB if every view of the
-    training split is drawn). A mirrored sample takes it mirrored ([`mirrored_prior`]: the
+    training split is drawn). A mirrored sample takes it mirrored (`data.mirror_normals`: the
     priors are mirror-equivariant to 1e-6, `test_layers.py check_prior_cache`)."""
     if getattr(sampler, "no_prior_cache", False):  # `throughput.py … nocache`: as before the cache
         return prior_input(mask[None], rays[None], revolution)[0]
@@ -493,11 +493,3 @@ def cached_prior(sampler, i: int, j: int, mask: torch.Tensor, rays: torch.Tensor
     if key not in sampler.prior_cache:
         sampler.prior_cache[key] = prior_input(mask[None], rays[None], revolution)[0]
     return sampler.prior_cache[key]
-
-
-def mirrored_prior(p: torch.Tensor) -> torch.Tensor:
-    """Prior channels [C, H, W] (3-vectors, x first) of a mirrored crop: columns reversed and
-    every vector's x negated."""
-    q = torch.flip(p, dims=[-1]).clone()
-    q[0::3] *= -1
-    return q

@@ -37,8 +37,13 @@ def _height(mask: np.ndarray):
     dmax = max(float(d.max()), 1.0)
     e = np.maximum(d - 0.5, 0.0)
     h = np.where(d > 0.0, np.sqrt(np.maximum(e * (2.0 * dmax - e), 0.0)), 0.0)
+    return (inside, dmax, h, *_gradient(h))
+
+
+def _gradient(h: np.ndarray):
+    """Central differences (hx, hy) of a height field, 0 beyond the image, image y down."""
     hp = np.pad(h, 1)
-    return inside, dmax, h, (hp[1:-1, 2:] - hp[1:-1, :-2]) / 2.0, (hp[2:, 1:-1] - hp[:-2, 1:-1]) / 2.0
+    return (hp[1:-1, 2:] - hp[1:-1, :-2]) / 2.0, (hp[2:, 1:-1] - hp[:-2, 1:-1]) / 2.0
 
 
 def balloon(mask: np.ndarray) -> np.ndarray:
@@ -88,8 +93,7 @@ def union_of_balls(mask: np.ndarray, chunk: int = 256) -> np.ndarray:
     for s in range(0, len(cy), chunk):
         d2 = (yy[..., None] - cy[s:s + chunk]) ** 2 + (xx[..., None] - cx[s:s + chunk]) ** 2
         h = np.maximum(h, np.sqrt(np.maximum(r2[s:s + chunk] - d2, 0.0)).max(axis=-1))
-    hp = np.pad(np.where(inside, h, 0.0), 1)
-    hx, hy = (hp[1:-1, 2:] - hp[1:-1, :-2]) / 2.0, (hp[2:, 1:-1] - hp[:-2, 1:-1]) / 2.0
+    hx, hy = _gradient(np.where(inside, h, 0.0))
     front = np.stack([-hx, hy, np.ones_like(hx)])
     front /= np.linalg.norm(front, axis=0, keepdims=True)
     return (front * inside[None]).astype(np.float32)

@@ -210,7 +210,7 @@ def check_angle_loss() -> int:
 
 def check_prior_cache(root: str) -> int:
     """`layers.batch`'s prior from the sampler's cache (`layers.cached_prior`, mirrored by
-    `layers.mirrored_prior` for a mirrored sample) against the prior computed on the batch's
+    `data.mirror_normals` for a mirrored sample) against the prior computed on the batch's
     own masks and rays (`layers.prior_input`, as before the cache): the same to 1e-5, with and
     without the revolution prior, the cache filled and reused."""
     import data  # noqa: PLC0415
