@@ -1,5 +1,6 @@
 //! The ONNX networks under tract against PyTorch (DESIGN §4): `models/train/export.py` writes
-//! PyTorch's outputs on its closed-form `fixed_inputs()` to `reference/`; this test makes the
+//! PyTorch's outputs on its closed-form `fixed_inputs()` to `reference/` (the exported weights
+//! computed in float64, rounded once: `export.in_float64`); this test makes the
 //! same inputs ([`tnvs::infer::fixed_inputs`]), runs S1 and S2 (encode, then decode at the
 //! reference's Δθ) with tract, and compares.
 //!
@@ -17,7 +18,7 @@ use std::sync::OnceLock;
 use anyhow::{Context, Result};
 use tnvs::infer::{fixed_inputs, Networks, FILES, SIZE};
 
-/// Max abs difference allowed between tract's f32 graphs and PyTorch.
+/// Max abs difference allowed between tract's f32 graphs and the float64 reference.
 const F32_TOL: f32 = 1e-4;
 
 fn models_dir() -> Option<PathBuf> {
@@ -149,7 +150,7 @@ fn quantized_graphs_stay_sane() {
         };
         let out = run_fixed(&nets, reference.dtheta_deg).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
         let [s1, dec_n, dec_m] = diffs(&out, &reference);
-        eprintln!("{variant} vs f32 PyTorch: max |Δ| S1 normals {s1:.3e}, S2 normals {dec_n:.3e}, S2 mask {dec_m:.3e}");
+        eprintln!("{variant} vs PyTorch (float64): max |Δ| S1 normals {s1:.3e}, S2 normals {dec_n:.3e}, S2 mask {dec_m:.3e}");
         for (what, v) in [("S1 normals", &out.s1_normals), ("S2 normals", &out.dec_normals), ("S2 mask", &out.dec_mask)] {
             assert!(v.iter().all(|x| x.is_finite()), "{variant}: {what} has non-finite values");
         }
@@ -202,7 +203,7 @@ fn layered_s1_matches_pytorch() {
         assert!(nets.has_layers());
         let got = nets.s1_layers(&input.image, &input.mask, &input.rays).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
         let d = [max_abs_diff(&got.exist, &exist), max_abs_diff(&got.depth, &depth), max_abs_diff(&got.normal, &normal)];
-        eprintln!("layered S1 {variant} vs PyTorch f32: max |Δ| exist {:.2e}, depth {:.2e}, normal {:.2e}", d[0], d[1], d[2]);
+        eprintln!("layered S1 {variant} vs PyTorch (float64): max |Δ| exist {:.2e}, depth {:.2e}, normal {:.2e}", d[0], d[1], d[2]);
         if variant == "f32" {
             assert!(d.iter().all(|&d| d <= F32_TOL), "{variant}: layered S1 differs from PyTorch by {d:?} > {F32_TOL:e}");
         } else {
@@ -263,7 +264,7 @@ fn appearance_graph_matches_pytorch() {
         let got = nets.appearance(&copy, &bg, &input.mask, dtheta).unwrap_or_else(|e| panic!("{e:#}"));
         assert!(got.iter().all(|v| v.is_finite()), "{variant}: non-finite residual");
         let d = max_abs_diff(&got, &want);
-        eprintln!("appearance {variant} vs PyTorch f32: max |Δ| {d:.2e} (largest |residual| {scale:.2e})");
+        eprintln!("appearance {variant} vs PyTorch (float64): max |Δ| {d:.2e} (largest |residual| {scale:.2e})");
         assert!(d <= tol, "{variant}: appearance residual differs from PyTorch by {d:.3e} > {tol:.1e}");
     }
 }

@@ -31,7 +31,8 @@ convolutions, QOperator `QLinearConv`, by onnxruntime's static quantizer calibra
 crops; the other ops stay f32 because tract has no QOperator versions of them).
 `--random` exports seeded random weights instead of trained ones: test fixtures only, so named.
 
-`reference/` beside them holds the PyTorch outputs of the f32 graphs on `fixed_inputs()`.
+`reference/` beside them holds the PyTorch outputs of the f32 graphs' weights on `fixed_inputs()`,
+computed in float64 (`in_float64`) and rounded once to f32.
 """
 
 import argparse
@@ -107,6 +108,18 @@ def s1l_prior(mask, rays, revolution):
     import layers  # noqa: PLC0415 (scipy only where the layered S1 is exported)
 
     return layers.prior_input(mask, rays[None], revolution)
+
+
+def in_float64(graph, *inputs):
+    """`graph` on `inputs` computed in float64 and rounded once to float32: the reference
+    `tests/models.rs` holds tract's f32 graph to. An f32 PyTorch reference would carry PyTorch's
+    own rounding, so the test would measure the sum of two libraries' errors against the bar
+    rather than tract's alone (the widened s1lw: 1.07e-4 against f32 PyTorch). The inputs are
+    the f32 tensors tract is fed, widened exactly; the weights are the f32 ones exported."""
+    import copy  # noqa: PLC0415
+
+    out = copy.deepcopy(graph).double()(*(x.double() for x in inputs))
+    return tuple(o.float() for o in out) if isinstance(out, tuple) else out.float()
 
 
 def appearance_inputs(image, mask):
@@ -296,17 +309,17 @@ def main():
     dtheta = torch.tensor([4.0])
     with torch.no_grad():
         skips = enc(normals, mask)
-        dn, dm = decg(*skips, dtheta)
-        ref = {"s1_normals": s1(image, mask), "dec_normals": dn, "dec_mask": dm}
+        dn, dm = in_float64(decg, *skips, dtheta)
+        ref = {"s1_normals": in_float64(s1, image, mask), "dec_normals": dn, "dec_mask": dm}
         if appg is not None:
             copy, bg = appearance_inputs(image, mask)
-            ref["app_residual"] = appg(copy, bg, mask, dtheta)
+            ref["app_residual"] = in_float64(appg, copy, bg, mask, dtheta)
         if s1lg is not None:
             rays = fixed_rays()
             prior_in = s1l_prior(mask, rays, s1l.revolution)
             ref["s1l_rays"] = rays
             ref["s1l_prior"] = prior_in
-            ref["s1l_exist"], ref["s1l_depth"], ref["s1l_normal"] = s1lg(image, mask, prior_in)
+            ref["s1l_exist"], ref["s1l_depth"], ref["s1l_normal"] = in_float64(s1lg, image, mask, prior_in)
     # Raw little-endian f32 (shapes in index.json): what tests/models.rs compares tract against.
     rdir = os.path.join(args.out, "reference")
     os.makedirs(rdir, exist_ok=True)
