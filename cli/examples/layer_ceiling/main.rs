@@ -46,6 +46,11 @@
 //! layers make to what the object adds over its background, photo + R(θ) − R(0°) where the
 //! object is (issue "Networks that predict the layers"); in the photo's environment only.
 //!
+//! `--warp` adds the photo warped along the refraction flow (`warp.rs`): each new view's
+//! object pixel takes the photo's pixel whose exit direction through the layers is nearest its
+//! own ("warped"; "warped ½" moves half the way), the same with the true shape's directions
+//! ("warped truth": the method's ceiling), and the share of pixels that found one.
+//!
 //! `--layer-trace W:D:F:SPP:AA` (repeatable) sets how the layers are traced, the truth staying
 //! as it is: branch threshold W, depth D, faint branches F (`drop`, or `env`: read from the
 //! environment, `synth::trace::Faint`), SPP samples in every pixel (AA `all`) or on the
@@ -65,6 +70,7 @@ use tnvs::synth::trace::TraceParams;
 use tnvs::synth::view::{render_view_sampled, ViewLayers};
 
 mod options;
+mod warp;
 use options::{opts, Tracing};
 
 const ANGLES: [f32; 6] = [-9.0, -6.0, -3.0, 3.0, 6.0, 9.0];
@@ -367,6 +373,7 @@ fn main() -> Result<()> {
     // Time spent meshing, and tracing the layers in the photo's environment (for speed).
     let (mut build_s, mut trace_s, mut traced) = (0.0f64, 0.0f64, 0usize);
     let truth_tracing = Tracing::truth(o.spp);
+    let coding = o.warp.then(warp::direction_maps).transpose()?;
     // Per `--layer-trace`: source view, layers and relit layers (dB), rays per object pixel and
     // seconds per view (the photo's environment).
     let mut per_tracing: Vec<Sums> = o.layer_traces.iter().map(|_| Sums::default()).collect();
@@ -419,6 +426,12 @@ fn main() -> Result<()> {
             .collect();
         let src_inner = tnvs::metrics::psnr(&again.rgb, &photo.rgb, Some(&inner));
         let bg0 = background(&cam0, &ob.env, ob.exposure);
+        // Exit directions at the source view, of the layers and of the truth (`--warp`).
+        let dirs = |shape: &dyn Shape, cam: &Camera, t: &Tracing| {
+            let (coded, white) = coding.as_ref().expect("--warp");
+            warp::exit_directions(&trace(shape, cam, coded, t, 1.0).rgb, &trace(shape, cam, white, t, 1.0).rgb)
+        };
+        let source_dirs = o.warp.then(|| (dirs(layered, &cam0, &o.layer_traces[0]), dirs(&ob.shape, &cam0, &truth_tracing)));
         let mut src_row = vec![("source", src_db), ("source inside", src_inner)];
         if let Some(p) = &predicted {
             let v = p.normal_errors(&photo, &cam0, 0.0, &ob.env)?;
@@ -481,6 +494,30 @@ fn main() -> Result<()> {
             // the layers make to what the object adds over its background, photo + R(θ) − R(0°)
             // where the object is.
             let carried: Vec<f32> = (0..w * h * 3).map(|k| (copy[k] + (ours.rgb[k] - bg[k]) - (again.rgb[k] - bg0[k])).max(0.0)).collect();
+            let mut warped = Vec::new();
+            if let Some((pred0, true0)) = &source_dirs {
+                let views = |source_dirs, dirs, cover| warp::Views {
+                    width: w,
+                    height: h,
+                    photo: &photo.rgb,
+                    photo_mask: m0,
+                    source_dirs,
+                    dirs,
+                    cover,
+                    background: &bg,
+                };
+                let (pred, truth_dirs) = (dirs(layered, &cam, &o.layer_traces[0]), dirs(&ob.shape, &cam, &truth_tracing));
+                let full = warp::warp(&views(pred0, &pred, &ours.normals.mask), &copy, 1.0);
+                let half = warp::warp(&views(pred0, &pred, &ours.normals.mask), &copy, 0.5);
+                let ceiling = warp::warp(&views(true0, &truth_dirs, &truth.normals.mask), &copy, 1.0);
+                warped = vec![
+                    ("warped", tnvs::metrics::psnr(&full.rgb, &truth.rgb, mask)),
+                    ("warped ½", tnvs::metrics::psnr(&half.rgb, &truth.rgb, mask)),
+                    ("warped truth", tnvs::metrics::psnr(&ceiling.rgb, &truth.rgb, mask)),
+                    ("matched %", 100.0 * full.matched),
+                    ("truth matched %", 100.0 * ceiling.matched),
+                ];
+            }
             let (two, re_two) = match &predicted {
                 Some(p) => (Some(p.two_bounce(&cam, theta, &ob.env, ob.exposure)?), Some(p.two_bounce(&cam, theta, &ob.relight, ob.exposure)?)),
                 None => (None, None),
@@ -508,6 +545,10 @@ fn main() -> Result<()> {
                 ("SSIM bounces 2", two_ssim),
             ];
             line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[2].1, row[3].1, row[4].1);
+            if let Some(&(_, db)) = warped.first() {
+                line += &format!("/w{db:.1}");
+            }
+            row.extend(warped);
             if let Some(p) = &predicted {
                 row.extend(p.normal_errors(&truth, &cam, theta, &ob.env)?.cells());
             }
@@ -533,9 +574,15 @@ fn main() -> Result<()> {
         "bounces 2",
         "relit bounces 2",
         "SSIM bounces 2",
+        "warped",
+        "warped ½",
+        "warped truth",
+        "matched %",
+        "truth matched %",
     ]
     .into_iter()
     .filter(|c| o.prior || *c != "prior")
+    .filter(|c| o.warp || !(c.starts_with("warped") || c.contains("matched")))
     .filter(|c| o.predicted.is_some() || !c.contains("bounces 2"))
     .filter(|_| !o.source_only)
     .collect();

@@ -41,6 +41,9 @@ pub struct Opts {
     /// apart and the views between blended, as a 19-frame clip at whole degrees runs it
     /// (`src/key_angles.rs`; `tnvs --s2-step`); 0 (the default) decodes each view's angle.
     pub s2_step: f32,
+    /// Also the photo warped along the refraction flow (`warp.rs`): of the traced layers, and
+    /// of the true shape (its ceiling).
+    pub warp: bool,
 }
 
 /// How one set of rays is traced: branch threshold, depth, faint branches, samples per pixel
@@ -100,6 +103,7 @@ pub fn opts() -> Result<Opts> {
         source_only: false,
         mirror_mean: false,
         s2_step: 0.0,
+        warp: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -118,6 +122,7 @@ pub fn opts() -> Result<Opts> {
             "--truth-in-crop" => o.truth_in_crop = true,
             "--source-only" => o.source_only = true,
             "--mirror-mean" => o.mirror_mean = true,
+            "--warp" => o.warp = true,
             "--s2-step" => o.s2_step = v()?.parse()?,
             "--models" => o.predicted = Some(Some(v()?.into())),
             "--layer-trace" => o.layer_traces.push(Tracing::parse(&v()?)?),
