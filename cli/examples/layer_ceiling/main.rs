@@ -51,6 +51,10 @@
 //! own ("warped"; "warped ½" moves half the way), the same with the true shape's directions
 //! ("warped truth": the method's ceiling), and the share of pixels that found one.
 //!
+//! `--fit` (with `--predicted`) fits the predicted layers to the photo through the tracer
+//! before anything is measured (`fit.rs`: the tilt and spacing whose source view is nearest
+//! the photo in its own environment); the fitted layers are then measured as the network's are.
+//!
 //! `--layer-trace W:D:F:SPP:AA` (repeatable) sets how the layers are traced, the truth staying
 //! as it is: branch threshold W, depth D, faint branches F (`drop`, or `env`: read from the
 //! environment, `synth::trace::Faint`), SPP samples in every pixel (AA `all`) or on the
@@ -69,6 +73,7 @@ use tnvs::synth::shape::Shape;
 use tnvs::synth::trace::TraceParams;
 use tnvs::synth::view::{render_view_sampled, ViewLayers};
 
+mod fit;
 mod options;
 mod warp;
 use options::{opts, Tracing};
@@ -174,6 +179,9 @@ struct Predicted<'a> {
     photo_mask: Vec<f32>,
     /// `--s2-step`: the clip's key angles (`None`: each view decoded at its own angle).
     s2_step: Option<tnvs::key_angles::KeyStep>,
+    /// The layer stack in the crop (what `mesh` was made from) and the crop pixels' rays.
+    layers: tnvs::layers::Layers,
+    rays: Vec<glam::Vec3>,
 }
 
 impl<'a> Predicted<'a> {
@@ -186,13 +194,13 @@ impl<'a> Predicted<'a> {
         let scene = tnvs::scene::Scene { width: w, height: h, rgb: photo.rgb.clone(), mask: mask.clone(), window };
         let (image, crop_mask) = scene.crop();
         let size = tnvs::infer::SIZE;
+        let rays = window.rays(cam0, size);
         let layers = match truth {
             Some(shape) => {
                 let win = tnvs::synth::view::Window { x0: window.x0, y0: window.y0, scale: window.scale(size), width: size, height: size };
                 tnvs::synth::peel::peel_window(shape, cam0, &win, &crop_mask)
             }
             None => {
-                let rays = window.rays(cam0, size);
                 let pred = if mirror_mean { nets.s1_layers_mirror_mean(&image, &crop_mask, &rays)? } else { nets.s1_layers(&image, &crop_mask, &rays)? };
                 tnvs::layers::predicted::to_layers(&pred, &crop_mask, size)?.0
             }
@@ -201,7 +209,31 @@ impl<'a> Predicted<'a> {
         let s1 = nets.s1(&image, &crop_mask)?;
         let features = nets.s2_encode(&s1, &crop_mask)?;
         let s2_step = tnvs::key_angles::KeyStep::new(s2_step, "--s2-step")?;
-        Ok(Predicted { nets, mesh, window, crop_mask, s1, features, photo_mask: mask, s2_step })
+        Ok(Predicted { nets, mesh, window, crop_mask, s1, features, photo_mask: mask, s2_step, layers, rays })
+    }
+
+    /// `--fit`: the layers replaced by the reshaping (`fit.rs`) whose mesh `score`s highest
+    /// (the source view's PSNR against the photo); returns the tilt, the spacing, and the
+    /// score before and after.
+    fn fit(&mut self, cam0: &Camera, score: impl Fn(&MeshShape) -> f64) -> Result<[f64; 4]> {
+        let before = score(&self.mesh);
+        let mut best = (before, 1.0f32, 1.0f32, None);
+        for &tilt in &fit::TILTS {
+            for &spacing in &fit::SPACINGS {
+                if tilt == 1.0 && spacing == 1.0 {
+                    continue;
+                }
+                let (mesh, _) = tnvs::layers::mesh::mesh_crop_layers(&fit::reshape(&self.layers, &self.rays, tilt, spacing), cam0, &self.window)?;
+                let db = score(&mesh);
+                if db > best.0 {
+                    best = (db, tilt, spacing, Some(mesh));
+                }
+            }
+        }
+        if let Some(mesh) = best.3 {
+            self.mesh = mesh;
+        }
+        Ok([best.1 as f64, best.2 as f64, before, best.0])
     }
 
     /// The normal maps today's `--bounces 2` renders at orbit angle `theta`: S1's pasted with
@@ -393,7 +425,18 @@ fn main() -> Result<()> {
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let ldi = if o.ldi { Some(tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?) } else { None };
         let truth_in_crop = o.truth_in_crop.then_some(&ob.shape as &dyn Shape);
-        let predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop, o.mirror_mean, o.s2_step)).transpose()?;
+        let mut predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop, o.mirror_mean, o.s2_step)).transpose()?;
+        let fitted = match predicted.as_mut().filter(|_| o.fit) {
+            Some(p) => {
+                let score = |mesh: &MeshShape| {
+                    tnvs::metrics::psnr(&trace(mesh, &cam0, &ob.env, &o.layer_traces[0], ob.exposure).rgb, &photo.rgb, Some(&photo.normals.mask))
+                };
+                let f = p.fit(&cam0, score)?;
+                println!("{}: fitted tilt {} spacing {}: source view {:.2} -> {:.2} dB", ob.name, f[0], f[1], f[2], f[3]);
+                Some(f)
+            }
+            None => None,
+        };
         let layered: &dyn Shape = match &predicted {
             Some(p) => &p.mesh,
             None => match &ldi {
@@ -459,6 +502,9 @@ fn main() -> Result<()> {
         } else {
             None
         };
+        if let Some(f) = fitted {
+            src_row.extend([("fit tilt", f[0]), ("fit spacing", f[1]), ("source before fit", f[2])]);
+        }
         source.entry(ob.family.clone()).or_default().add(&src_row);
         let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB (inside {src_inner:5.1}) |", ob.name, stats.triangles);
         let angles: &[f32] = if o.source_only { &[] } else { &ANGLES };
@@ -647,6 +693,15 @@ fn main() -> Result<()> {
             println!("| {f} | {:.2} | {:.2} | {:.2} | {:.2} |", sf.mean("layers N1"), sf.mean("layers N2"), sf.mean("S1 N1"), sf.mean("S1 N2"));
         }
         println!("| all | {:.2} | {:.2} | {:.2} | {:.2} |", mean_of("layers N1"), mean_of("layers N2"), mean_of("S1 N1"), mean_of("S1 N2"));
+    }
+    if o.fit {
+        println!("\n| family | source view before the fit | after | tilt γ (mean) | spacing s (mean) |");
+        println!("|---|---|---|---|---|");
+        for f in &families {
+            let Some(sf) = source.get(f) else { continue };
+            println!("| {f} | {:.2} | {:.2} | {:.2} | {:.2} |", sf.mean("source before fit"), sf.mean("source"), sf.mean("fit tilt"), sf.mean("fit spacing"));
+        }
+        println!("| all | {:.2} | {src_all:.2} | {:.2} | {:.2} |", mean_of("source before fit"), mean_of("fit tilt"), mean_of("fit spacing"));
     }
     if o.source_only {
         return Ok(());

@@ -44,6 +44,8 @@ pub struct Opts {
     /// Also the photo warped along the refraction flow (`warp.rs`): of the traced layers, and
     /// of the true shape (its ceiling).
     pub warp: bool,
+    /// With `--predicted`: the layers fitted to the photo through the tracer first (`fit.rs`).
+    pub fit: bool,
 }
 
 /// How one set of rays is traced: branch threshold, depth, faint branches, samples per pixel
@@ -104,6 +106,7 @@ pub fn opts() -> Result<Opts> {
         mirror_mean: false,
         s2_step: 0.0,
         warp: false,
+        fit: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -123,6 +126,7 @@ pub fn opts() -> Result<Opts> {
             "--source-only" => o.source_only = true,
             "--mirror-mean" => o.mirror_mean = true,
             "--warp" => o.warp = true,
+            "--fit" => o.fit = true,
             "--s2-step" => o.s2_step = v()?.parse()?,
             "--models" => o.predicted = Some(Some(v()?.into())),
             "--layer-trace" => o.layer_traces.push(Tracing::parse(&v()?)?),
@@ -138,6 +142,7 @@ pub fn opts() -> Result<Opts> {
     }
     ensure!(!o.envs.as_os_str().is_empty(), "--envs DIR is required");
     ensure!(!o.truth_in_crop || o.predicted.is_some(), "--truth-in-crop: goes with --predicted or --models DIR");
+    ensure!(!o.fit || o.predicted.is_some(), "--fit: goes with --predicted or --models DIR");
     if o.layer_traces.is_empty() {
         o.layer_traces.push(Tracing::truth(o.spp));
     }
