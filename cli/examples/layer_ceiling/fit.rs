@@ -21,12 +21,12 @@ pub const SPACINGS: [f32; 5] = [0.6, 0.8, 1.0, 1.25, 1.6];
 /// `layers` reshaped by `tilt` and `spacing`; `rays` are the crop pixels' camera-space rays.
 pub fn reshape(layers: &Layers, rays: &[Vec3], tilt: f32, spacing: f32) -> Layers {
     let mut out = layers.clone();
-    for p in 0..layers.width * layers.height {
+    for (p, ray) in rays.iter().enumerate().take(layers.width * layers.height) {
         let n = layers.count(p);
         if n == 0 {
             continue;
         }
-        let r = rays[p].normalize();
+        let r = ray.normalize();
         let d0 = layers.depth[0][p];
         for k in 0..n {
             let nk = layers.normal[k][p];
