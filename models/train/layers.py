@@ -478,6 +478,18 @@ def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: flo
     return img, mask, torch.stack(lays), p, rays, torch.stack(phys) if physics else None
 
 
+def halve(b):
+    """A [`batch`] at half the crop's resolution each way (`train.py --half-res`: progressive
+    resizing, a quarter of the convolutions' work per sample): every plane — image, mask, layers,
+    prior, rays, physics inputs — taken at the even pixels, so they stay one another's (the
+    rays still the pixels' own, the prior the mask's, the depths along those rays; the
+    depth–normal term works in 3-D points, so pixel size does not enter it). The network is
+    fully convolutional and is evaluated at the full size."""
+    img, mask, lay, prior, rays, phys = b
+    sub = lambda t: None if t is None else t[..., ::2, ::2].contiguous()  # noqa: E731
+    return sub(img), sub(mask), sub(lay), sub(prior), rays[:, ::2, ::2].contiguous(), sub(phys)
+
+
 def cached_prior(sampler, i: int, j: int, mask: torch.Tensor, rays: torch.Tensor, revolution: bool) -> torch.Tensor:
     """[`prior_input`]'s channels [6 or 12, C, C] for object i's layer view j (unmirrored
     coverage `mask` [1, C, C] and rays [C, C, 3]), from the sampler's cache: the prior depends

@@ -229,6 +229,31 @@ def check_prior_cache(root: str) -> int:
     return failures + int(worst > 1e-5)
 
 
+def check_halve(root: str) -> int:
+    """`layers.halve` (`train.py --half-res`): half the size each way, and the true layers'
+    depths and normals, taken with the rays at the same pixels, still agree (the depth–normal
+    term within twice its full-size value). Printed beside: how far the prior made afresh from
+    the half-size mask is from the full-size prior `halve` keeps (the balloon's discretisation;
+    the full-size one is what the network is given at inference)."""
+    import data  # noqa: PLC0415
+
+    ds = Dataset(root, "train")
+    b = layers.batch(data.Sampler(ds, seed=3), 8, prior=True, revolution=True)
+    h = layers.halve(b)
+    c = b[0].shape[-1]
+    shapes = all(t.shape[-2:] == (c // 2, c // 2) for t in (h[0], h[1], h[2], h[3])) and h[4].shape[1:3] == (c // 2, c // 2)
+    direct = layers.prior_input(h[1], h[4], True)
+    valid = h[1][:, 0] >= 0.5
+    ang = torch.rad2deg(torch.acos((h[3][:, 0:3] * direct[:, 0:3]).sum(1).clamp(-1, 1)))[valid]
+    def term(x):
+        _, z, nrm, v = layers.targets(x[2])
+        return float(layers.consistency((None, z, nrm), v, x[4]))
+    full, half = term(b), term(h)
+    print(f"halve: shapes {'right' if shapes else 'WRONG'}; prior kept vs made afresh at half size {float(ang.mean()):.2f}° mean; "
+          f"depth–normal term of the true layers {full:.4f} full size, {half:.4f} half")
+    return int(not shapes) + int(not half < 2 * full)
+
+
 def check_physics(root: str) -> int:
     """The physics channels (`S1Layers(physics=True)`): grown from a network without them
     (`layers.migrate`, the new input weights zero) it computes what that network did, with the
@@ -269,6 +294,6 @@ if __name__ == "__main__":
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check_prior_cache(a.root) + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_widen() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
+    f = check_prior_cache(a.root) + check_halve(a.root) + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_widen() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

@@ -15,7 +15,8 @@ physics channels, `train.py --physics`), `rev` (with `layers` and `prior`: the
 surface-of-revolution prior beside the balloon, `train.py --revolution`), `mix` (with `rev`: the
 prior mix, `train.py --prior-mix`), `angle` (with `layers`: the angular normal loss,
 `train.py --normal-loss angle`), `wide` (with `layers`: the widened design, `train.py --arch
-wide`), `nocache` (with `layers` and `prior`: the prior computed for
+wide`), `half` (with `layers`: the batch at half the crop's size, `train.py --half-res`),
+`nocache` (with `layers` and `prior`: the prior computed for
 every sample, as before `layers.cached_prior`), `warm` (with `layers` and `prior`: the
 sampler's prior cache filled for every view of the split before the rounds, as a run finds it
 after its first passes; a minute and 0.8 MB a view). Each setting has its
@@ -73,6 +74,7 @@ class Setting:
         self.physics = "phys" in parts
         self.revolution = "rev" in parts
         self.normal_loss = "angle" if "angle" in parts else "l2"
+        self.half = "half" in parts
         texture = not (self.prior or "notex" in parts)
         torch.manual_seed(seed)
         self.model = train.build("s1l" if self.layers else "s1", texture, self.prior, "gate" in parts, self.physics, self.revolution,
@@ -95,6 +97,8 @@ class Setting:
     def step(self):
         t0 = time.perf_counter()
         b = layers_.batch(self.sampler, self.batch, prior=self.prior, physics=self.physics, revolution=self.revolution) if self.layers else self.sampler.s1_batch(self.batch, prior=self.prior)
+        if self.half:
+            b = layers_.halve(b)
         t1 = time.perf_counter()
         img, mask, n = b[:3]
         cl = self.cl

@@ -265,13 +265,16 @@ def s1_step(model, sampler, batch_size, device, prior=False, channels_last=False
 
 
 def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False, consistency=0.0, physics=False, revolution=False,
-             normal_loss="l2"):
+             normal_loss="l2", half_res=False):
     """S1 predicting the layers (`layers.py`): existence, depth and normal of every layer, and
     with `consistency` > 0 the depth–normal agreement term; with `physics`, the prior's render
     in the photo's environment as input (dropped at random, `layers.PHYSICS_DROP`); with
     `revolution`, the surface-of-revolution prior beside the balloon (`layers.prior_input`);
-    `normal_loss` as `layers.loss`'s."""
+    `normal_loss` as `layers.loss`'s; with `half_res` the batch at half the crop's size
+    (`layers.halve`)."""
     b = layers_.batch(sampler, batch_size, prior=prior, physics=physics, revolution=revolution)
+    if half_res:
+        b = layers_.halve(b)
     img, mask, lay, dirs = (t.to(device) for t in (b[0], b[1], b[2], b[4]))
     p = to_memory_format(b[3].to(device), channels_last) if prior else None
     ph = to_memory_format(b[5].to(device), channels_last) if physics else None
@@ -365,6 +368,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
     ap.add_argument("--stage", choices=["s1", "s1l", "s2", "app"], required=True)
+    ap.add_argument("--half-res", action="store_true",
+                    help="--stage s1l: train on crops at half the size each way (layers.halve; validation stays full size)")
     ap.add_argument("--name", required=True)
     ap.add_argument("--minutes", type=float, required=True)
     ap.add_argument("--batch", type=int, default=8)
@@ -409,6 +414,7 @@ def main():
                          "(0: the checkpoint only at the end)")
     args = ap.parse_args()
     assert not args.prior or args.stage in ("s1", "s1l"), "--prior is for --stage s1 and s1l"
+    assert not args.half_res or args.stage == "s1l", "--half-res is for --stage s1l"
     assert not args.thin_gate or (args.stage == "s1l" and args.prior), "--thin-gate is for --stage s1l --prior"
     assert not args.physics or (args.stage == "s1l" and args.prior), "--physics is for --stage s1l --prior"
     assert not args.revolution or (args.stage == "s1l" and args.prior), "--revolution is for --stage s1l --prior"
@@ -532,7 +538,7 @@ def main():
             loss, parts = s1_step(net, sampler, args.batch, device, args.prior, args.channels_last)
         elif args.stage == "s1l":
             loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency, args.physics, args.revolution,
-                                   args.normal_loss)
+                                   args.normal_loss, args.half_res)
         elif args.stage == "app":
             loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
