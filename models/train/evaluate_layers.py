@@ -104,21 +104,28 @@ def regions(first, cover, true_n):
     return {"rim": rim, "crease": crease, "smooth": first & inner & ~band}
 
 
-def predict(net, img, mask, use_prior, mirror, phys=None, rays=None):
+def predict(net, img, mask, use_prior, mirror, phys=None, rays=None, half=False):
     """The network's layers of `img`/`mask` (and the physics inputs `phys`, None if not given;
     the crop's camera rays [S,S,3] `rays`, which a network with the revolution prior needs)
     and the prior it was fed (the balloon's N1/N2 first); with `mirror`, averaged with its
-    layers of the mirrored photo, mirrored back."""
+    layers of the mirrored photo, mirrored back. With `half`, the network is given every plane
+    at the even pixels, the prior made at full size first (as `layers.halve` gives it in
+    training), and what is returned is at half size."""
     revolution = getattr(net, "revolution", False)
 
     def prior_of(m, d):
-        return layers.prior_input(m, d.expand(m.shape[0], -1, -1, -1), revolution) if revolution else prior_.prior_batch(m)
+        p_ = layers.prior_input(m, d.expand(m.shape[0], -1, -1, -1), revolution) if revolution else prior_.prior_batch(m)
+        return p_[..., ::2, ::2] if half else p_
 
     p = prior_of(mask, rays)
+    if half:
+        img, mask, phys = img[..., ::2, ::2], mask[..., ::2, ::2], (phys[..., ::2, ::2] if phys is not None else None)
     pred = net(img, mask, p if use_prior else None, phys)
     if not mirror:
         return pred, p
     fi, fm = torch.flip(img, dims=[-1]), torch.flip(mask, dims=[-1])
+    if half:
+        raise SystemExit("--half-res with --mirror: not measured")
     fp = torch.flip(phys, dims=[-1]) if phys is not None else None
     fd = None
     if rays is not None:
@@ -141,6 +148,8 @@ def main():
     ap.add_argument("--split", choices=["test", "train"], default="test",
                     help="the split to measure (train: how far the network fits what it saw, beside the test figure)")
     ap.add_argument("--mirror", action="store_true", help="average with the prediction on the mirrored photo")
+    ap.add_argument("--half-res", action="store_true",
+                    help="every plane at the even pixels (64×64 crops; the network trained with train.py --half-res sees these)")
     ap.add_argument("--no-physics", action="store_true",
                     help="a network with the physics channels (train.py --physics) without them: the photo's environment unknown")
     a = ap.parse_args()
@@ -167,7 +176,9 @@ def main():
         if physics and not a.no_physics:
             phys = torch.stack([layers.physics_inputs(ds, i, int(v), mask[k], 1.0, levels_cache) for k, v in enumerate(ds.layer_view_index)])
         heads.clear()
-        pred, p = predict(net, img, mask, use_prior, a.mirror, phys, layers.crop_rays(ds, i))
+        pred, p = predict(net, img, mask, use_prior, a.mirror, phys, layers.crop_rays(ds, i), a.half_res)
+        if a.half_res:
+            lay, crops, img, mask = (t[..., ::2, ::2] for t in (lay, crops, img, mask))
         e1, ez, right = layers.metrics(pred, lay, mask)
         # The balloon: its front normal for the first layer, two layers inside the silhouette.
         count, _, nrm, _ = layers.targets(lay)
@@ -193,6 +204,8 @@ def main():
         e2 = ang(-pred[2][:, 1], n2)
         t2 = ang(-nrm[:, 1], n2)
         dirs = layers.crop_rays(ds, i)
+        if a.half_res:
+            dirs = dirs[::2, ::2]
         pred_count = layers.count(pred[0])
         c1 = depth_normal_angle(pred[1][:, 0], pred[2][:, 0], cover & (pred_count > 0), dirs)
         ct = depth_normal_angle(layers.targets(lay)[1][:, 0], nrm[:, 0], cover & (count > 0), dirs)

@@ -278,10 +278,26 @@ def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=Fals
     img, mask, lay, dirs = (t.to(device) for t in (b[0], b[1], b[2], b[4]))
     p = to_memory_format(b[3].to(device), channels_last) if prior else None
     ph = to_memory_format(b[5].to(device), channels_last) if physics else None
+    # A half-size step leaves BatchNorm's running statistics alone (momentum 0 for its forward):
+    # they are what the network is evaluated with, at full size, where the features' statistics
+    # are not the half-size ones.
+    bns = [m for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d)] if half_res else []
+    kept = [m.momentum for m in bns]
+    for m in bns:
+        m.momentum = 0.0
     pred = model(to_memory_format(img, channels_last), to_memory_format(mask, channels_last), p, ph)
+    for m, k in zip(bns, kept):
+        m.momentum = k
     loss, parts = layers_.loss(pred, lay, dirs=dirs, consistency_weight=consistency, normal_loss=normal_loss)
     # The log's l_nn / l_mask / l_r columns hold normals / existence / depth for this stage.
     return loss, {"l_nn": parts["l_normal"], "l_mask": parts["l_exist"], "l_r": parts["l_depth"]}
+
+
+def half_step(step: int, share: float) -> bool:
+    """Whether step `step` runs at half size under `--half-res share`: the steps where
+    ⌊(step + 1)·share⌋ moves, so the share is spread evenly (0.5: every other step) and a
+    resumed run keeps the pattern."""
+    return int((step + 1) * share) > int(step * share)
 
 
 def s2_step(model, sampler, batch_size, device, render_loss, render_weight):
@@ -368,8 +384,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
     ap.add_argument("--stage", choices=["s1", "s1l", "s2", "app"], required=True)
-    ap.add_argument("--half-res", action="store_true",
-                    help="--stage s1l: train on crops at half the size each way (layers.halve; validation stays full size)")
+    ap.add_argument("--half-res", type=float, default=0.0, metavar="SHARE",
+                    help="--stage s1l: this share of the steps (0 to 1, evenly spread) on crops at half the size each way "
+                         "(layers.halve; validation stays full size)")
     ap.add_argument("--name", required=True)
     ap.add_argument("--minutes", type=float, required=True)
     ap.add_argument("--batch", type=int, default=8)
@@ -415,6 +432,7 @@ def main():
     args = ap.parse_args()
     assert not args.prior or args.stage in ("s1", "s1l"), "--prior is for --stage s1 and s1l"
     assert not args.half_res or args.stage == "s1l", "--half-res is for --stage s1l"
+    assert 0.0 <= args.half_res <= 1.0, f"--half-res {args.half_res}: a share of the steps, 0 to 1"
     assert not args.thin_gate or (args.stage == "s1l" and args.prior), "--thin-gate is for --stage s1l --prior"
     assert not args.physics or (args.stage == "s1l" and args.prior), "--physics is for --stage s1l --prior"
     assert not args.revolution or (args.stage == "s1l" and args.prior), "--revolution is for --stage s1l --prior"
@@ -538,7 +556,7 @@ def main():
             loss, parts = s1_step(net, sampler, args.batch, device, args.prior, args.channels_last)
         elif args.stage == "s1l":
             loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency, args.physics, args.revolution,
-                                   args.normal_loss, args.half_res)
+                                   args.normal_loss, half_step(step, args.half_res))
         elif args.stage == "app":
             loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
