@@ -14,7 +14,7 @@
 //!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
 //!         [--layer-scale 1] [--tracer mesh|ldi] [--layer-trace W:D:F:SPP:AA ...] [--source-only]
-//!         [--predicted | --models DIR] [--truth-in-crop] [--mirror-mean] [--s2-step DEG]
+//!         [--predicted | --models DIR] [--truth-in-crop] [--mirror-mean] [--s2-step DEG] [--warp] [--fit]
 //!
 //! "unseen %" is the share of each view's object pixels whose first surface the source layers
 //! do not hold (disocclusion; see `unseen_percent`): the tracer lets such a ray pass through
