@@ -43,7 +43,7 @@ revolution; the unmirrored run's): what the network chose.
 them, as when the photo's environment is unknown; by default they are given (the prior rendered
 in each test object's own environment, `layers.physics_inputs`).
 
-    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N] [--mirror] [--no-physics] [--split train]
+    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N] [--mirror] [--no-physics] [--split train] [--half-res]
 """
 
 import argparse
@@ -110,7 +110,7 @@ def predict(net, img, mask, use_prior, mirror, phys=None, rays=None, half=False)
     and the prior it was fed (the balloon's N1/N2 first); with `mirror`, averaged with its
     layers of the mirrored photo, mirrored back. With `half`, the network is given every plane
     at the even pixels, the prior made at full size first (as `layers.halve` gives it in
-    training), and what is returned is at half size."""
+    training), and what is returned is at half size; not with `mirror`."""
     revolution = getattr(net, "revolution", False)
 
     def prior_of(m, d):
@@ -124,8 +124,6 @@ def predict(net, img, mask, use_prior, mirror, phys=None, rays=None, half=False)
     if not mirror:
         return pred, p
     fi, fm = torch.flip(img, dims=[-1]), torch.flip(mask, dims=[-1])
-    if half:
-        raise SystemExit("--half-res with --mirror: not measured")
     fp = torch.flip(phys, dims=[-1]) if phys is not None else None
     fd = None
     if rays is not None:
@@ -153,6 +151,8 @@ def main():
     ap.add_argument("--no-physics", action="store_true",
                     help="a network with the physics channels (train.py --physics) without them: the photo's environment unknown")
     a = ap.parse_args()
+    if a.half_res and a.mirror:
+        ap.error("--half-res with --mirror: not measured (the mirrored run is made at full size)")
     net, ck = layers.from_checkpoint(a.ckpt)
     use_prior, physics = net.prior, net.physics
     ds = data.Dataset(a.data, a.split)
