@@ -14,7 +14,7 @@
 //!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
 //!         [--layer-scale 1] [--tracer mesh|ldi] [--layer-trace W:D:F:SPP:AA ...] [--source-only]
-//!         [--predicted | --models DIR] [--truth-in-crop] [--mirror-mean] [--s2-step DEG] [--warp] [--fit]
+//!         [--predicted | --models DIR] [--truth-in-crop | --hybrid PART] [--mirror-mean] [--s2-step DEG] [--warp] [--fit]
 //!
 //! "unseen %" is the share of each view's object pixels whose first surface the source layers
 //! do not hold (disocclusion; see `unseen_percent`): the tracer lets such a ray pass through
@@ -51,6 +51,10 @@
 //! own ("warped"; "warped ½" moves half the way), the same with the true shape's directions
 //! ("warped truth": the method's ceiling), and the share of pixels that found one.
 //!
+//! `--hybrid n1|normals|depths|geometry|tilt:DEG` (with `--predicted`) measures the true layers peeled
+//! through the crop window with that part of them the network's (`hybrid.rs`): what each part
+//! of the prediction's error costs.
+//!
 //! `--fit` (with `--predicted`) fits the predicted layers to the photo through the tracer
 //! before anything is measured (`fit.rs`: the tilt and spacing whose source view is nearest
 //! the photo in its own environment); the fitted layers are then measured as the network's are.
@@ -74,6 +78,7 @@ use tnvs::synth::trace::TraceParams;
 use tnvs::synth::view::{render_view_sampled, ViewLayers};
 
 mod fit;
+mod hybrid;
 mod options;
 mod warp;
 use options::{opts, Tracing};
@@ -186,8 +191,16 @@ struct Predicted<'a> {
 
 impl<'a> Predicted<'a> {
     /// With `truth` the true layers of `shape` peeled through the crop window replace the
-    /// network's.
-    fn new(nets: &'a tnvs::infer::Networks, photo: &ViewLayers, cam0: &Camera, truth: Option<&dyn Shape>, mirror_mean: bool, s2_step: f32) -> Result<Self> {
+    /// network's; with `hybrid` too, they keep the network's part of that name (`hybrid.rs`).
+    fn new(
+        nets: &'a tnvs::infer::Networks,
+        photo: &ViewLayers,
+        cam0: &Camera,
+        truth: Option<&dyn Shape>,
+        hybrid: Option<hybrid::Part>,
+        mirror_mean: bool,
+        s2_step: f32,
+    ) -> Result<Self> {
         let (w, h) = (cam0.width, cam0.height);
         let mask = photo.normals.mask.clone();
         let window = tnvs::crop::CropWindow::from_mask(&mask, w, h, "the photo")?;
@@ -195,15 +208,21 @@ impl<'a> Predicted<'a> {
         let (image, crop_mask) = scene.crop();
         let size = tnvs::infer::SIZE;
         let rays = window.rays(cam0, size);
-        let layers = match truth {
-            Some(shape) => {
-                let win = tnvs::synth::view::Window { x0: window.x0, y0: window.y0, scale: window.scale(size), width: size, height: size };
-                tnvs::synth::peel::peel_window(shape, cam0, &win, &crop_mask)
+        let peel = |shape: &dyn Shape| {
+            let win = tnvs::synth::view::Window { x0: window.x0, y0: window.y0, scale: window.scale(size), width: size, height: size };
+            tnvs::synth::peel::peel_window(shape, cam0, &win, &crop_mask)
+        };
+        let predict = || -> Result<tnvs::layers::Layers> {
+            let pred = if mirror_mean { nets.s1_layers_mirror_mean(&image, &crop_mask, &rays)? } else { nets.s1_layers(&image, &crop_mask, &rays)? };
+            Ok(tnvs::layers::predicted::to_layers(&pred, &crop_mask, size)?.0)
+        };
+        let layers = match (truth, hybrid) {
+            (Some(shape), None) => peel(shape),
+            (Some(shape), Some(part)) => {
+                let pred = if part.uses_prediction() { predict()? } else { tnvs::layers::Layers::empty(size, size, 0) };
+                hybrid::merge(&peel(shape), &pred, part)?
             }
-            None => {
-                let pred = if mirror_mean { nets.s1_layers_mirror_mean(&image, &crop_mask, &rays)? } else { nets.s1_layers(&image, &crop_mask, &rays)? };
-                tnvs::layers::predicted::to_layers(&pred, &crop_mask, size)?.0
-            }
+            (None, _) => predict()?,
         };
         let (mesh, _) = tnvs::layers::mesh::mesh_crop_layers(&layers, cam0, &window)?;
         let s1 = nets.s1(&image, &crop_mask)?;
@@ -424,8 +443,8 @@ fn main() -> Result<()> {
         let tb = std::time::Instant::now();
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let ldi = if o.ldi { Some(tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?) } else { None };
-        let truth_in_crop = o.truth_in_crop.then_some(&ob.shape as &dyn Shape);
-        let mut predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop, o.mirror_mean, o.s2_step)).transpose()?;
+        let truth_in_crop = (o.truth_in_crop || o.hybrid.is_some()).then_some(&ob.shape as &dyn Shape);
+        let mut predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop, o.hybrid, o.mirror_mean, o.s2_step)).transpose()?;
         let fitted = match predicted.as_mut().filter(|_| o.fit) {
             Some(p) => {
                 let score = |mesh: &MeshShape| {
@@ -643,7 +662,11 @@ fn main() -> Result<()> {
     if let Some(m) = &o.predicted {
         println!(
             "layers: {} (\"layers\", \"source view\" columns); \"bounces 2\": S1 + S2 + the rendering layer of {}",
-            if o.truth_in_crop { "TRUE, peeled through the network's crop window" } else { "PREDICTED by the layered S1" },
+            match (o.truth_in_crop, o.hybrid) {
+                (_, Some(part)) => format!("TRUE, peeled through the network's crop window, with the layered S1's {}", part.label()),
+                (true, None) => "TRUE, peeled through the network's crop window".to_string(),
+                (false, None) => "PREDICTED by the layered S1".to_string(),
+            },
             m.as_ref().map_or("the embedded networks".to_string(), |d| d.display().to_string())
         );
     }

@@ -31,6 +31,9 @@ pub struct Opts {
     /// of the layered S1's (the same stack, mesher and tracer: the ceiling at the crop's
     /// resolution, and a check of the plumbing).
     pub truth_in_crop: bool,
+    /// With `--predicted`: the true layers as `truth_in_crop`'s with one part of them the
+    /// layered S1's (`hybrid.rs`).
+    pub hybrid: Option<crate::hybrid::Part>,
     /// Measure the source view (0°) only: the other views and the relit ones are skipped
     /// (issue 13's source-view bar at a layer scale where the whole table would take hours).
     pub source_only: bool,
@@ -102,6 +105,7 @@ pub fn opts() -> Result<Opts> {
         layer_traces: Vec::new(),
         predicted: None,
         truth_in_crop: false,
+        hybrid: None,
         source_only: false,
         mirror_mean: false,
         s2_step: 0.0,
@@ -123,6 +127,7 @@ pub fn opts() -> Result<Opts> {
             "--prior" => o.prior = true,
             "--predicted" => o.predicted = Some(None),
             "--truth-in-crop" => o.truth_in_crop = true,
+            "--hybrid" => o.hybrid = Some(crate::hybrid::Part::parse(&v()?)?),
             "--source-only" => o.source_only = true,
             "--mirror-mean" => o.mirror_mean = true,
             "--warp" => o.warp = true,
@@ -142,6 +147,8 @@ pub fn opts() -> Result<Opts> {
     }
     ensure!(!o.envs.as_os_str().is_empty(), "--envs DIR is required");
     ensure!(!o.truth_in_crop || o.predicted.is_some(), "--truth-in-crop: goes with --predicted or --models DIR");
+    ensure!(o.hybrid.is_none() || o.predicted.is_some(), "--hybrid: goes with --predicted or --models DIR");
+    ensure!(!(o.hybrid.is_some() && o.truth_in_crop), "--hybrid: already the true layers; not with --truth-in-crop");
     ensure!(!o.fit || o.predicted.is_some(), "--fit: goes with --predicted or --models DIR");
     if o.layer_traces.is_empty() {
         o.layer_traces.push(Tracing::truth(o.spp));
