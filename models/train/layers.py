@@ -435,20 +435,22 @@ def cached_physics(sampler, i: int, view: int, mask: torch.Tensor, gain: float) 
     return ph
 
 
-def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: float = PHYSICS_DROP, revolution: bool = False):
+def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: float = PHYSICS_DROP, revolution: bool = False,
+          objects=None):
     """Images, masks, true layer channels, the prior (None without `prior`), the crops'
     camera rays [B,C,C,3] and the physics inputs (None without `physics`; `physics_inputs`,
     all zero for a share `drop` of the samples) of `b` random (object, layer view) pairs, with
     the S1 augmentations (photo-like exposure, clipping, noise — the render at the same
     exposure; mirroring with every layer's x and the rays' x negated, the render mirrored with
     the photo, the prior taken from the sampler's cache, `cached_prior`, and mirrored). Without
-    `physics` the generator's stream is what it always was."""
+    `physics` the generator's stream is what it always was. `objects` (indices into the
+    dataset) draws from those objects only (`train.py --half-res-family`); None: every one."""
     import data  # noqa: PLC0415
 
     ds, rng = sampler.ds, sampler.rng
     imgs, masks, lays, rays, phys, priors = [], [], [], [], [], []
     for _ in range(b):
-        i = rng.integers(len(ds))
+        i = rng.integers(len(ds)) if objects is None else objects[rng.integers(len(objects))]
         j = rng.integers(len(ds.layer_views))
         view = ds.layer_view_index[j]
         a = torch.from_numpy(np.asarray(ds.crops(i)[view], dtype=np.float32))

@@ -254,6 +254,24 @@ def check_halve(root: str) -> int:
     return int(not shapes) + int(not half < 2 * full)
 
 
+def check_batch_objects(root: str) -> int:
+    """`layers.batch(objects=…)` (`train.py --half-res-family`): a batch drawn from a family's
+    objects holds that family's crops only (each sample's mask is one of theirs)."""
+    import data  # noqa: PLC0415
+
+    ds = Dataset(root, "train")
+    fam = ds.objects[0]["family"]
+    objects = np.array([i for i, o in enumerate(ds.objects) if o["family"] == fam])
+    b = layers.batch(data.Sampler(ds, seed=5), 8, objects=objects)
+    masks = {int(i): torch.from_numpy(np.asarray(ds.crops(int(i))[ds.layer_view_index, 9], dtype=np.float32)) for i in objects}
+    own = 0
+    for m in b[1][:, 0]:
+        own += int(any(((m - v).abs().amax(dim=(-2, -1)) == 0).any() or ((torch.flip(m, dims=[-1]) - v).abs().amax(dim=(-2, -1)) == 0).any()
+                       for v in masks.values()))
+    print(f"batch objects: {own} of {b[1].shape[0]} samples from the {len(objects)} {fam} objects")
+    return int(own != b[1].shape[0])
+
+
 def check_physics(root: str) -> int:
     """The physics channels (`S1Layers(physics=True)`): grown from a network without them
     (`layers.migrate`, the new input weights zero) it computes what that network did, with the
@@ -294,6 +312,6 @@ if __name__ == "__main__":
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check_prior_cache(a.root) + check_halve(a.root) + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_widen() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
+    f = check_prior_cache(a.root) + check_halve(a.root) + check_batch_objects(a.root) + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_widen() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

@@ -265,14 +265,15 @@ def s1_step(model, sampler, batch_size, device, prior=False, channels_last=False
 
 
 def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=False, consistency=0.0, physics=False, revolution=False,
-             normal_loss="l2", half_res=False):
+             normal_loss="l2", half_res=False, half_objects=None):
     """S1 predicting the layers (`layers.py`): existence, depth and normal of every layer, and
     with `consistency` > 0 the depth–normal agreement term; with `physics`, the prior's render
     in the photo's environment as input (dropped at random, `layers.PHYSICS_DROP`); with
     `revolution`, the surface-of-revolution prior beside the balloon (`layers.prior_input`);
     `normal_loss` as `layers.loss`'s; with `half_res` the batch at half the crop's size
-    (`layers.halve`)."""
-    b = layers_.batch(sampler, batch_size, prior=prior, physics=physics, revolution=revolution)
+    (`layers.halve`), drawn from the objects `half_objects` only where given (`--half-res-family`)."""
+    b = layers_.batch(sampler, batch_size, prior=prior, physics=physics, revolution=revolution,
+                      objects=half_objects if half_res else None)
     if half_res:
         b = layers_.halve(b)
     img, mask, lay, dirs = (t.to(device) for t in (b[0], b[1], b[2], b[4]))
@@ -387,6 +388,9 @@ def main():
     ap.add_argument("--half-res", type=float, default=0.0, metavar="SHARE",
                     help="--stage s1l: this share of the steps (0 to 1, evenly spread) on crops at half the size each way "
                          "(layers.halve; validation stays full size)")
+    ap.add_argument("--half-res-family", default=None, metavar="FAMILY",
+                    help="with --half-res: the half-size steps draw objects of this family only (the full-size steps every "
+                         "family); the unions gained from half-size steps where the thin walls lost (models/README.md)")
     ap.add_argument("--name", required=True)
     ap.add_argument("--minutes", type=float, required=True)
     ap.add_argument("--batch", type=int, default=8)
@@ -433,6 +437,7 @@ def main():
     assert not args.prior or args.stage in ("s1", "s1l"), "--prior is for --stage s1 and s1l"
     assert not args.half_res or args.stage == "s1l", "--half-res is for --stage s1l"
     assert 0.0 <= args.half_res <= 1.0, f"--half-res {args.half_res}: a share of the steps, 0 to 1"
+    assert args.half_res_family is None or args.half_res > 0, "--half-res-family goes with --half-res SHARE"
     assert not args.thin_gate or (args.stage == "s1l" and args.prior), "--thin-gate is for --stage s1l --prior"
     assert not args.physics or (args.stage == "s1l" and args.prior), "--physics is for --stage s1l --prior"
     assert not args.revolution or (args.stage == "s1l" and args.prior), "--revolution is for --stage s1l --prior"
@@ -461,6 +466,11 @@ def main():
     test = data.Dataset(args.data, "test")
     make_sampler = data.AppearanceSampler if args.stage == "app" else data.Sampler
     sampler = make_sampler(train, seed=args.seed * 1000 + rank)
+    half_objects = None
+    if args.half_res_family is not None:
+        half_objects = np.array([i for i, o in enumerate(train.objects) if o["family"] == args.half_res_family])
+        families = sorted({o["family"] for o in train.objects})
+        assert len(half_objects), f"--half-res-family {args.half_res_family}: no such family in the training split ({', '.join(families)})"
     # Validation: fixed held-out samples (test shapes, test maps), the same every time.
     vs = make_sampler(test, seed=12345)
     if args.stage == "s1":
@@ -556,7 +566,7 @@ def main():
             loss, parts = s1_step(net, sampler, args.batch, device, args.prior, args.channels_last)
         elif args.stage == "s1l":
             loss, parts = s1l_step(net, sampler, args.batch, device, args.prior, args.channels_last, args.consistency, args.physics, args.revolution,
-                                   args.normal_loss, half_step(step, args.half_res))
+                                   args.normal_loss, half_step(step, args.half_res), half_objects)
         elif args.stage == "app":
             loss, parts = app_step(net, sampler, args.batch, device, args.ssim_weight)
         else:
