@@ -115,11 +115,11 @@ def predict(net, img, mask, use_prior, mirror, phys=None, rays=None, half=False)
 
     def prior_of(m, d):
         p_ = layers.prior_input(m, d.expand(m.shape[0], -1, -1, -1), revolution) if revolution else prior_.prior_batch(m)
-        return p_[..., ::2, ::2] if half else p_
+        return layers.even_pixels(p_) if half else p_
 
     p = prior_of(mask, rays)
     if half:
-        img, mask, phys = img[..., ::2, ::2], mask[..., ::2, ::2], (phys[..., ::2, ::2] if phys is not None else None)
+        img, mask, phys = layers.even_pixels(img), layers.even_pixels(mask), layers.even_pixels(phys)
     pred = net(img, mask, p if use_prior else None, phys)
     if not mirror:
         return pred, p
@@ -178,7 +178,7 @@ def main():
         heads.clear()
         pred, p = predict(net, img, mask, use_prior, a.mirror, phys, layers.crop_rays(ds, i), a.half_res)
         if a.half_res:
-            lay, crops, img, mask = (t[..., ::2, ::2] for t in (lay, crops, img, mask))
+            lay, crops, img, mask = (layers.even_pixels(t) for t in (lay, crops, img, mask))
         e1, ez, right = layers.metrics(pred, lay, mask)
         # The balloon: its front normal for the first layer, two layers inside the silhouette.
         count, _, nrm, _ = layers.targets(lay)

@@ -480,6 +480,13 @@ def batch(sampler, b: int, prior: bool = False, physics: bool = False, drop: flo
     return img, mask, torch.stack(lays), p, rays, torch.stack(phys) if physics else None
 
 
+def even_pixels(t):
+    """A plane tensor [..., H, W] at its even pixels (half the size each way); None stays None.
+    What `halve` and `evaluate_layers.py --half-res` take of every plane (rays, [..., H, W, 3],
+    are taken by their own two axes)."""
+    return None if t is None else t[..., ::2, ::2].contiguous()
+
+
 def halve(b):
     """A [`batch`] at half the crop's resolution each way (`train.py --half-res`: progressive
     resizing, a quarter of the convolutions' work per sample): every plane — image, mask, layers,
@@ -488,7 +495,7 @@ def halve(b):
     depth–normal term works in 3-D points, so pixel size does not enter it). The network is
     fully convolutional and is evaluated at the full size."""
     img, mask, lay, prior, rays, phys = b
-    sub = lambda t: None if t is None else t[..., ::2, ::2].contiguous()  # noqa: E731
+    sub = even_pixels
     return sub(img), sub(mask), sub(lay), sub(prior), rays[:, ::2, ::2].contiguous(), sub(phys)
 
 

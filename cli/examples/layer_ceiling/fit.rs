@@ -18,6 +18,16 @@ pub const TILTS: [f32; 6] = [0.5, 0.7, 0.85, 1.0, 1.2, 1.5];
 /// The spacings s searched (1: the network's depths).
 pub const SPACINGS: [f32; 5] = [0.6, 0.8, 1.0, 1.25, 1.6];
 
+/// The reshaping a fit chose, and the source view's PSNR against the photo (dB) before and
+/// after it.
+#[derive(Debug, Clone, Copy)]
+pub struct Fitted {
+    pub tilt: f32,
+    pub spacing: f32,
+    pub before_db: f64,
+    pub after_db: f64,
+}
+
 /// `layers` reshaped by `tilt` and `spacing`; `rays` are the crop pixels' camera-space rays.
 pub fn reshape(layers: &Layers, rays: &[Vec3], tilt: f32, spacing: f32) -> Layers {
     let mut out = layers.clone();

@@ -232,9 +232,8 @@ impl<'a> Predicted<'a> {
     }
 
     /// `--fit`: the layers replaced by the reshaping (`fit.rs`) whose mesh `score`s highest
-    /// (the source view's PSNR against the photo); returns the tilt, the spacing, and the
-    /// score before and after.
-    fn fit(&mut self, cam0: &Camera, score: impl Fn(&MeshShape) -> f64) -> Result<[f64; 4]> {
+    /// (the source view's PSNR against the photo).
+    fn fit(&mut self, cam0: &Camera, score: impl Fn(&MeshShape) -> f64) -> Result<fit::Fitted> {
         let before = score(&self.mesh);
         let mut best = (before, 1.0f32, 1.0f32, None);
         for &tilt in &fit::TILTS {
@@ -252,7 +251,7 @@ impl<'a> Predicted<'a> {
         if let Some(mesh) = best.3 {
             self.mesh = mesh;
         }
-        Ok([best.1 as f64, best.2 as f64, before, best.0])
+        Ok(fit::Fitted { tilt: best.1, spacing: best.2, before_db: before, after_db: best.0 })
     }
 
     /// The normal maps today's `--bounces 2` renders at orbit angle `theta`: S1's pasted with
@@ -451,7 +450,7 @@ fn main() -> Result<()> {
                     tnvs::metrics::psnr(&trace(mesh, &cam0, &ob.env, &o.layer_traces[0], ob.exposure).rgb, &photo.rgb, Some(&photo.normals.mask))
                 };
                 let f = p.fit(&cam0, score)?;
-                println!("{}: fitted tilt {} spacing {}: source view {:.2} -> {:.2} dB", ob.name, f[0], f[1], f[2], f[3]);
+                println!("{}: fitted tilt {} spacing {}: source view {:.2} -> {:.2} dB", ob.name, f.tilt, f.spacing, f.before_db, f.after_db);
                 Some(f)
             }
             None => None,
@@ -522,7 +521,7 @@ fn main() -> Result<()> {
             None
         };
         if let Some(f) = fitted {
-            src_row.extend([("fit tilt", f[0]), ("fit spacing", f[1]), ("source before fit", f[2])]);
+            src_row.extend([("fit tilt", f.tilt as f64), ("fit spacing", f.spacing as f64), ("source before fit", f.before_db)]);
         }
         source.entry(ob.family.clone()).or_default().add(&src_row);
         let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB (inside {src_inner:5.1}) |", ob.name, stats.triangles);
