@@ -8,6 +8,8 @@
 //! - `n1`: the first layer's normal;
 //! - `normals`: every layer's normal (the truth's count and depths);
 //! - `depths`: every layer's depth (the truth's count and normals);
+//! - `behind`: the normals and depths of every layer but the first (what the layers behind a
+//!   perfect first layer cost);
 //! - `geometry`: normals and depths both, so only the layer count stays the truth's (against
 //!   the prediction itself this is what the count costs);
 //! - `tilt:DEG`: no network at all, the true first-layer normal tilted by DEG degrees in a
@@ -32,6 +34,7 @@ pub enum Part {
     Normals,
     Depths,
     Geometry,
+    Behind,
     /// Degrees.
     Tilt(f32),
 }
@@ -43,9 +46,10 @@ impl Part {
             "normals" => Part::Normals,
             "depths" => Part::Depths,
             "geometry" => Part::Geometry,
+            "behind" => Part::Behind,
             other => match other.strip_prefix("tilt:").map(str::parse::<f32>) {
                 Some(Ok(deg)) if deg.is_finite() && (0.0..=90.0).contains(&deg) => Part::Tilt(deg),
-                _ => bail!("--hybrid: expected n1, normals, depths, geometry or tilt:DEG (0 to 90), got {other:?}"),
+                _ => bail!("--hybrid: expected n1, normals, depths, geometry, behind or tilt:DEG (0 to 90), got {other:?}"),
             },
         })
     }
@@ -56,6 +60,7 @@ impl Part {
             Part::Normals => "normals".into(),
             Part::Depths => "depths".into(),
             Part::Geometry => "geometry".into(),
+            Part::Behind => "layers behind the first".into(),
             Part::Tilt(deg) => format!("none: the true first normal tilted by {deg}°"),
         }
     }
@@ -66,11 +71,11 @@ impl Part {
     }
 
     fn normals(self, k: usize) -> bool {
-        matches!(self, Part::Normals | Part::Geometry) || (self == Part::N1 && k == 0)
+        matches!(self, Part::Normals | Part::Geometry) || (self == Part::N1 && k == 0) || (self == Part::Behind && k > 0)
     }
 
-    fn depths(self) -> bool {
-        matches!(self, Part::Depths | Part::Geometry)
+    fn depths(self, k: usize) -> bool {
+        matches!(self, Part::Depths | Part::Geometry) || (self == Part::Behind && k > 0)
     }
 }
 
@@ -111,7 +116,7 @@ pub fn merge(truth: &Layers, pred: &Layers, part: Part) -> Result<Layers> {
             if part.normals(k) {
                 out.normal[k][p] = pred.normal[k][p];
             }
-            if part.depths() {
+            if part.depths(k) {
                 out.depth[k][p] = pred.depth[k][p];
             }
         }
@@ -148,6 +153,9 @@ mod tests {
         let depths = merge(&truth, &pred, Part::Depths).unwrap();
         assert_eq!((depths.depth[0][0], depths.depth[1][0], depths.depth[2][0], depths.normal[0][0]), (2.1, 2.4, 3.0, Vec3::Z));
         assert_eq!(merge(&truth, &pred, Part::Geometry).unwrap().count(0), 4);
+        let behind = merge(&truth, &pred, Part::Behind).unwrap();
+        assert_eq!((behind.normal[0][0], behind.depth[0][0], behind.normal[1][0], behind.depth[1][0]), (Vec3::Z, 2.0, -tilted, 2.4));
+        assert_eq!((behind.normal[2][0], behind.depth[2][0]), (Vec3::Z, 3.0));
     }
 
     #[test]

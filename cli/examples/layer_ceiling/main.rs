@@ -14,7 +14,7 @@
 //!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
 //!         [--layer-scale 1] [--tracer mesh|ldi] [--layer-trace W:D:F:SPP:AA ...] [--source-only]
-//!         [--predicted | --models DIR] [--truth-in-crop | --hybrid PART] [--mirror-mean] [--s2-step DEG] [--warp] [--fit]
+//!         [--predicted | --models DIR] [--truth-in-crop | --hybrid PART] [--mirror-mean] [--s2-step DEG] [--warp] [--blend] [--fit]
 //!
 //! "unseen %" is the share of each view's object pixels whose first surface the source layers
 //! do not hold (disocclusion; see `unseen_percent`): the tracer lets such a ray pass through
@@ -51,9 +51,13 @@
 //! own ("warped"; "warped ½" moves half the way), the same with the true shape's directions
 //! ("warped truth": the method's ceiling), and the share of pixels that found one.
 //!
-//! `--hybrid n1|normals|depths|geometry|tilt:DEG` (with `--predicted`) measures the true layers peeled
+//! `--hybrid n1|normals|depths|geometry|behind|tilt:DEG` (with `--predicted`) measures the true layers peeled
 //! through the crop window with that part of them the network's (`hybrid.rs`): what each part
 //! of the prediction's error costs.
+//!
+//! `--blend` adds copy and the layers' render blended pixel by pixel (a·copy + (1 − a)·layers,
+//! a = 0.5, 0.7, 0.85; `BLENDS`): two estimates whose errors differ, averaged. In the photo's
+//! environment only, as copy.
 //!
 //! `--fit` (with `--predicted`) fits the predicted layers to the photo through the tracer
 //! before anything is measured (`fit.rs`: the tilt and spacing whose source view is nearest
@@ -84,6 +88,11 @@ mod warp;
 use options::{opts, Tracing};
 
 const ANGLES: [f32; 6] = [-9.0, -6.0, -3.0, 3.0, 6.0, 9.0];
+
+/// `--blend`: copy's weight in each blend of copy and the layers' render, by column.
+const BLENDS: [(&str, f32); 3] = [("blend 0.5", 0.5), ("blend 0.7", 0.7), ("blend 0.85", 0.85)];
+/// The blend whose SSIM is given too, and its column.
+const BLEND_SSIM: (&str, &str) = ("blend 0.7", "SSIM blend 0.7");
 
 /// One object to measure: its shape, the photo's environment and a second one.
 struct Object {
@@ -613,6 +622,15 @@ fn main() -> Result<()> {
                 line += &format!("/w{db:.1}");
             }
             row.extend(warped);
+            if o.blend {
+                for &(name, a) in &BLENDS {
+                    let mixed: Vec<f32> = copy.iter().zip(&ours.rgb).map(|(c, l)| a * c + (1.0 - a) * l).collect();
+                    row.push((name, tnvs::metrics::psnr(&mixed, &truth.rgb, mask)));
+                    if name == BLEND_SSIM.0 {
+                        row.push((BLEND_SSIM.1, tnvs::metrics::ssim(&mixed, &truth.rgb, w, h, mask)));
+                    }
+                }
+            }
             if let Some(p) = &predicted {
                 row.extend(p.normal_errors(&truth, &cam, theta, &ob.env)?.cells());
             }
@@ -643,10 +661,15 @@ fn main() -> Result<()> {
         "warped truth",
         "matched %",
         "truth matched %",
+        BLENDS[0].0,
+        BLENDS[1].0,
+        BLENDS[2].0,
+        BLEND_SSIM.1,
     ]
     .into_iter()
     .filter(|c| o.prior || *c != "prior")
     .filter(|c| o.warp || !(c.starts_with("warped") || c.contains("matched")))
+    .filter(|c| o.blend || !c.contains("blend"))
     .filter(|c| o.predicted.is_some() || !c.contains("bounces 2"))
     .filter(|_| !o.source_only)
     .collect();

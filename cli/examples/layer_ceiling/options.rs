@@ -47,6 +47,8 @@ pub struct Opts {
     /// Also the photo warped along the refraction flow (`warp.rs`): of the traced layers, and
     /// of the true shape (its ceiling).
     pub warp: bool,
+    /// Also copy and the layers' render blended (`BLENDS` in `main.rs`).
+    pub blend: bool,
     /// With `--predicted`: the layers fitted to the photo through the tracer first (`fit.rs`).
     pub fit: bool,
 }
@@ -110,6 +112,7 @@ pub fn opts() -> Result<Opts> {
         mirror_mean: false,
         s2_step: 0.0,
         warp: false,
+        blend: false,
         fit: false,
     };
     let mut args = std::env::args().skip(1);
@@ -131,6 +134,7 @@ pub fn opts() -> Result<Opts> {
             "--source-only" => o.source_only = true,
             "--mirror-mean" => o.mirror_mean = true,
             "--warp" => o.warp = true,
+            "--blend" => o.blend = true,
             "--fit" => o.fit = true,
             "--s2-step" => o.s2_step = v()?.parse()?,
             "--models" => o.predicted = Some(Some(v()?.into())),
