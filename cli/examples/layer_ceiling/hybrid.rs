@@ -14,7 +14,8 @@
 //!   the prediction itself this is what the count costs);
 //! - `tilt:DEG`: no network at all, the true first-layer normal tilted by DEG degrees in a
 //!   direction that turns slowly across the crop (`tilt_direction`): how close a first layer
-//!   has to be for the clips to come near the truth's.
+//!   has to be for the clips to come near the truth's;
+//! - `tilt-all:DEG`: the same tilt given to every layer's normal.
 //!
 //! A true layer the network has no layer for keeps its own normal and depth. Depths are kept
 //! increasing along each ray (each at least `MIN_GAP` behind the one before), as
@@ -35,8 +36,10 @@ pub enum Part {
     Depths,
     Geometry,
     Behind,
-    /// Degrees.
+    /// The first layer's normal tilted, degrees.
     Tilt(f32),
+    /// Every layer's normal tilted, degrees.
+    TiltAll(f32),
 }
 
 impl Part {
@@ -47,10 +50,23 @@ impl Part {
             "depths" => Part::Depths,
             "geometry" => Part::Geometry,
             "behind" => Part::Behind,
-            other => match other.strip_prefix("tilt:").map(str::parse::<f32>) {
-                Some(Ok(deg)) if deg.is_finite() && (0.0..=90.0).contains(&deg) => Part::Tilt(deg),
-                _ => bail!("--hybrid: expected n1, normals, depths, geometry, behind or tilt:DEG (0 to 90), got {other:?}"),
-            },
+            other => {
+                let (all, deg) = match (other.strip_prefix("tilt:"), other.strip_prefix("tilt-all:")) {
+                    (Some(d), _) => (false, d),
+                    (_, Some(d)) => (true, d),
+                    _ => bail!("--hybrid: expected n1, normals, depths, geometry, behind, tilt:DEG or tilt-all:DEG, got {other:?}"),
+                };
+                match deg.parse::<f32>() {
+                    Ok(deg) if deg.is_finite() && (0.0..=90.0).contains(&deg) => {
+                        if all {
+                            Part::TiltAll(deg)
+                        } else {
+                            Part::Tilt(deg)
+                        }
+                    }
+                    _ => bail!("--hybrid {other}: the tilt is degrees, 0 to 90"),
+                }
+            }
         })
     }
 
@@ -62,12 +78,13 @@ impl Part {
             Part::Geometry => "geometry".into(),
             Part::Behind => "layers behind the first".into(),
             Part::Tilt(deg) => format!("none: the true first normal tilted by {deg}°"),
+            Part::TiltAll(deg) => format!("none: every true normal tilted by {deg}°"),
         }
     }
 
     /// Whether the network's layers are needed at all.
     pub fn uses_prediction(self) -> bool {
-        !matches!(self, Part::Tilt(_))
+        !matches!(self, Part::Tilt(_) | Part::TiltAll(_))
     }
 
     fn normals(self, k: usize) -> bool {
@@ -101,10 +118,12 @@ fn tilt(n: Vec3, deg: f32, phi: f32) -> Vec3 {
 /// `Part::Tilt`); both stacks of the same crop.
 pub fn merge(truth: &Layers, pred: &Layers, part: Part) -> Result<Layers> {
     let mut out = truth.clone();
-    if let Part::Tilt(deg) = part {
+    if let Part::Tilt(deg) | Part::TiltAll(deg) = part {
+        let layers = if matches!(part, Part::TiltAll(_)) { usize::MAX } else { 1 };
         for p in 0..truth.width * truth.height {
-            if truth.count(p) > 0 {
-                out.normal[0][p] = tilt(truth.normal[0][p], deg, tilt_direction(p % truth.width, p / truth.width));
+            let phi = tilt_direction(p % truth.width, p / truth.width);
+            for k in 0..truth.count(p).min(layers) {
+                out.normal[k][p] = tilt(truth.normal[k][p], deg, phi);
             }
         }
         return Ok(out);
@@ -167,6 +186,8 @@ mod tests {
         assert_eq!((t.normal[1][0], t.depth[0][0]), (-n, 2.0));
         assert!(Part::parse("tilt:100").is_err() && Part::parse("tilt:x").is_err());
         assert_eq!(Part::parse("tilt:2").unwrap(), Part::Tilt(2.0));
+        let all = merge(&truth, &Layers::empty(1, 1, 4), Part::parse("tilt-all:4").unwrap()).unwrap();
+        assert!((all.normal[1][0].dot(-n).acos().to_degrees() - 4.0).abs() < 1e-3, "{:?}", all.normal[1][0]);
     }
 
     #[test]

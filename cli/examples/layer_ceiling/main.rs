@@ -51,7 +51,7 @@
 //! own ("warped"; "warped ½" moves half the way), the same with the true shape's directions
 //! ("warped truth": the method's ceiling), and the share of pixels that found one.
 //!
-//! `--hybrid n1|normals|depths|geometry|behind|tilt:DEG` (with `--predicted`) measures the true layers peeled
+//! `--hybrid n1|normals|depths|geometry|behind|tilt:DEG|tilt-all:DEG` (with `--predicted`) measures the true layers peeled
 //! through the crop window with that part of them the network's (`hybrid.rs`): what each part
 //! of the prediction's error costs.
 //!
