@@ -254,6 +254,24 @@ def check_halve(root: str) -> int:
     return int(not shapes) + int(not half < 2 * full)
 
 
+def check_bn_frozen() -> int:
+    """`train.bn_stats_frozen` (a half-size step, `--half-res`): BatchNorm's running statistics
+    stay as they were through a forward inside it, the momentum comes back after, and without
+    it the statistics move."""
+    import train  # noqa: PLC0415
+
+    m = torch.nn.Sequential(torch.nn.Conv2d(3, 4, 3), torch.nn.BatchNorm2d(4)).train()
+    before = m[1].running_mean.clone()
+    with train.bn_stats_frozen(m, True):
+        m(torch.randn(2, 3, 8, 8))
+    kept = torch.equal(before, m[1].running_mean) and m[1].momentum == 0.1
+    with train.bn_stats_frozen(m, False):
+        m(torch.randn(2, 3, 8, 8))
+    moved = not torch.equal(before, m[1].running_mean)
+    print(f"BatchNorm statistics: {'kept' if kept else 'MOVED'} on a frozen forward, {'moved' if moved else 'NOT moved'} otherwise")
+    return int(not kept) + int(not moved)
+
+
 def check_batch_objects(root: str) -> int:
     """`layers.batch(objects=…)` (`train.py --half-res-family`): a batch drawn from a family's
     objects holds that family's crops only (each sample's mask is one of theirs)."""
@@ -312,6 +330,6 @@ if __name__ == "__main__":
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check_prior_cache(a.root) + check_halve(a.root) + check_batch_objects(a.root) + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_widen() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
+    f = check_prior_cache(a.root) + check_halve(a.root) + check_batch_objects(a.root) + check_bn_frozen() + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_widen() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

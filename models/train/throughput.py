@@ -103,10 +103,11 @@ class Setting:
         img, mask, n = b[:3]
         cl = self.cl
         p = train.to_memory_format(b[3], cl) if self.prior else None  # layers.batch: None without prior
-        if self.physics:
-            pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p, train.to_memory_format(b[5], cl))
-        else:
-            pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
+        with train.bn_stats_frozen(self.model, self.half):  # as train.s1l_step's half-size steps
+            if self.physics:
+                pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p, train.to_memory_format(b[5], cl))
+            else:
+                pred = self.model(train.to_memory_format(img, cl), train.to_memory_format(mask, cl), p)
         if self.layers:
             loss = layers_.loss(pred, n, dirs=b[4], consistency_weight=self.consistency, normal_loss=self.normal_loss)[0]
         else:

@@ -53,6 +53,7 @@ N1/N2 degrees.
 """
 
 import argparse
+import contextlib
 import csv
 import math
 import os
@@ -279,19 +280,28 @@ def s1l_step(model, sampler, batch_size, device, prior=False, channels_last=Fals
     img, mask, lay, dirs = (t.to(device) for t in (b[0], b[1], b[2], b[4]))
     p = to_memory_format(b[3].to(device), channels_last) if prior else None
     ph = to_memory_format(b[5].to(device), channels_last) if physics else None
-    # A half-size step leaves BatchNorm's running statistics alone (momentum 0 for its forward):
-    # they are what the network is evaluated with, at full size, where the features' statistics
-    # are not the half-size ones.
-    bns = [m for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d)] if half_res else []
-    kept = [m.momentum for m in bns]
-    for m in bns:
-        m.momentum = 0.0
-    pred = model(to_memory_format(img, channels_last), to_memory_format(mask, channels_last), p, ph)
-    for m, k in zip(bns, kept):
-        m.momentum = k
+    with bn_stats_frozen(model, half_res):
+        pred = model(to_memory_format(img, channels_last), to_memory_format(mask, channels_last), p, ph)
     loss, parts = layers_.loss(pred, lay, dirs=dirs, consistency_weight=consistency, normal_loss=normal_loss)
     # The log's l_nn / l_mask / l_r columns hold normals / existence / depth for this stage.
     return loss, {"l_nn": parts["l_normal"], "l_mask": parts["l_exist"], "l_r": parts["l_depth"]}
+
+
+@contextlib.contextmanager
+def bn_stats_frozen(model, frozen: bool):
+    """With `frozen`, the forwards inside leave BatchNorm's running statistics alone (momentum 0,
+    restored after): a half-size step's (`--half-res`), since those statistics are what the
+    network is evaluated with, at full size, where the features' statistics are not the
+    half-size ones. The batch's own statistics still normalise it."""
+    bns = [m for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d)] if frozen else []
+    kept = [m.momentum for m in bns]
+    for m in bns:
+        m.momentum = 0.0
+    try:
+        yield
+    finally:
+        for m, k in zip(bns, kept):
+            m.momentum = k
 
 
 def half_step(step: int, share: float) -> bool:
