@@ -19,14 +19,16 @@
 //!
 //! A true layer the network has no layer for keeps its own normal and depth. Depths are kept
 //! increasing along each ray (each at least `MIN_GAP` behind the one before), as
-//! `src/layers/predicted.rs` keeps the network's.
+//! `src/layers/predicted.rs` keeps the network's, with a gap of its own (below).
 
 use anyhow::{bail, ensure, Result};
 use glam::Vec3;
 use tnvs::layers::Layers;
 
 /// The least spacing kept between a pixel's interfaces, scene units (the dataset's objects are
-/// about 1 across; their thinnest walls 0.04).
+/// about 1 across; their thinnest walls 0.04). Ten times `tnvs::layers::predicted::MIN_GAP`:
+/// here a network's depth can land behind a *true* layer it was not made with, and the README's
+/// hybrid figures were measured with this value, so it is kept apart rather than shared.
 const MIN_GAP: f32 = 1e-3;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
