@@ -14,11 +14,12 @@
 #
 # MINUTES (the first argument) is the training time added to the checkpoint's own: the linear
 # schedule restarts over the new total (a warm restart, said in the model card). COUNT objects
-# (default 600: about 2 minutes of tracing on 16 cores), NAME (default s1l) and BATCH (default
+# (default 600: about 2 minutes of tracing on 16 cores), NAME (default s1lw, the current
+# run; its committed checkpoint must exist) and BATCH (default
 # 32: the GPU would idle at the CPU recipe's 8) can be set in the environment.
 set -euo pipefail
 MINUTES=${1:?usage: gpu_run.sh MINUTES}
-NAME=${NAME:-s1l}
+NAME=${NAME:-s1lw}
 COUNT=${COUNT:-600}
 BATCH=${BATCH:-32}
 OUT=${OUT:?set by the device machine}
@@ -37,7 +38,9 @@ p = 'models/checkpoints/$NAME.pt'
 print(int(torch.load(p, map_location='cpu', weights_only=False)['elapsed'] // 60) if os.path.exists(p) else 0)")
 total=$(( done_min + MINUTES ))
 echo "gpu_run: $NAME has $done_min minutes; training to $total"
-python3 models/train/train.py --data /tmp/tnvs-ds --stage s1l --name "$NAME" --prior --channels-last --schedule linear \
+# The recipe is the checkpoint's own (`train.py --recipe-of`: network, loss, schedule, learning
+# rate as that run was started), so the GPU's minutes continue the run the CPU trains.
+python3 models/train/train.py --recipe-of "models/checkpoints/$NAME.pt" --data /tmp/tnvs-ds --name "$NAME" \
     --minutes "$total" --batch "$BATCH" --publish-minutes 2 2>&1 | tee "$OUT/$NAME.out"
 cp "models/checkpoints/$NAME.pt" "models/checkpoints/$NAME.log.csv" "$OUT/"
 ls -la "$OUT"

@@ -7,7 +7,7 @@ agreeing; and the depth–normal agreement term of the layered S1 (`layers.consi
 zero on the true layers (under 0.05; the same mirrored) and far from it on wrong normals; and
 the thin-wall gates of `S1Layers(thin_gate=True)` (`check_thin_gate`), the prior mix of
 `S1Layers(prior_mix=True)` (`check_prior_mix`), the angular normal loss (`check_angle_loss`),
-the training batch's cached prior (`check_prior_cache`), a network widened by `layers.migrate`
+the training batch's cached prior (`check_prior_cache`), `train.py --recipe-of` (`check_recipe_of`), a network widened by `layers.migrate`
 (`check_widen`)
 and the physics channels of `S1Layers(physics=True)` (`check_physics`). Prints what it
 measured; exits non-zero on a failure.
@@ -272,6 +272,30 @@ def check_bn_frozen() -> int:
     return int(not kept) + int(not moved)
 
 
+def check_recipe_of() -> int:
+    """`train.recipe_of` (`--recipe-of CKPT`, `gpu_run.sh`): the stored recipe replaces the
+    command line's defaults, the machine's flags stay the command line's, a recipe flag given
+    and agreeing is accepted, one given and disagreeing is refused."""
+    import argparse  # noqa: PLC0415
+
+    import train  # noqa: PLC0415
+
+    defaults = {k: None for k in train.RECIPE} | {"stage": None, "arch": "base", "lr": 2e-3, "prior": False}
+    stored = dict(defaults, stage="s1l", arch="wide", lr=5e-4, prior=True, batch=8, name="s1lw")
+    args = argparse.Namespace(**defaults, batch=32, name="s1lw", minutes=200.0)
+    got = train.recipe_of(args, stored, defaults)
+    ok = (got.stage, got.arch, got.lr, got.prior, got.batch, got.minutes) == ("s1l", "wide", 5e-4, True, 32, 200.0)
+    agreeing = train.recipe_of(argparse.Namespace(**vars(args) | {"arch": "wide"}), stored, defaults).arch == "wide"
+    try:
+        train.recipe_of(argparse.Namespace(**vars(args) | {"lr": 1e-3}), stored, defaults)
+        refused = False
+    except SystemExit as e:
+        refused = "--lr" in str(e)
+    print(f"--recipe-of: recipe {'taken' if ok else 'NOT taken'}, an agreeing flag {'accepted' if agreeing else 'REFUSED'}, "
+          f"a disagreeing one {'refused' if refused else 'NOT refused'}")
+    return int(not ok) + int(not agreeing) + int(not refused)
+
+
 def check_batch_objects(root: str) -> int:
     """`layers.batch(objects=…)` (`train.py --half-res-family`): a batch drawn from a family's
     objects holds that family's crops only (each sample's mask is one of theirs)."""
@@ -330,6 +354,6 @@ if __name__ == "__main__":
     ap.add_argument("root", nargs="?", default="assets/dataset")
     ap.add_argument("--objects", type=int, default=40)
     a = ap.parse_args()
-    f = check_prior_cache(a.root) + check_halve(a.root) + check_batch_objects(a.root) + check_bn_frozen() + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_widen() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
+    f = check_prior_cache(a.root) + check_halve(a.root) + check_batch_objects(a.root) + check_bn_frozen() + check_recipe_of() + check_physics(a.root) + check_thin_gate() + check_prior_mix() + check_widen() + check_angle_loss() + check(a.root, a.objects) + check_consistency(a.root, min(a.objects, 20))
     print("ok" if f == 0 else f"{f} failure(s)")
     sys.exit(1 if f else 0)

@@ -35,6 +35,9 @@ layer's normal error in degrees and the mean depth error × 100):
     OMP_NUM_THREADS=2 nice -n 19 .venv-train/bin/python models/train/train.py --stage s1l --name s1l --prior \
         --channels-last --schedule linear --minutes 110 --threads 2 --threads-auto --publish-minutes 10
 
+`--recipe-of CKPT` trains the recipe a checkpoint stores (`RECIPE`: network, loss, schedule,
+learning rate), so `gpu_run.sh` continues a run without repeating its flags.
+
 Seeds are fixed; on a CUDA machine the same script runs there unchanged, and
 under `torchrun` it trains with DistributedDataParallel (each rank its own sample stream).
 
@@ -385,6 +388,31 @@ class ThreadGovernor:
             torch.set_num_threads(1 if others >= 0.5 else self.most)
 
 
+# What a run *is* (network, loss, schedule, data it draws): `--recipe-of` takes these from a
+# checkpoint's stored args. The rest (where the data lives, how long, batch, threads, name,
+# publishing) belongs to the machine that runs it and stays the command line's.
+RECIPE = ("stage", "prior", "revolution", "prior_mix", "arch", "consistency", "normal_loss", "thin_gate", "physics",
+          "no_texture", "channels_last", "schedule", "lr", "seed", "half_res", "half_res_family", "render_weight",
+          "ssim_weight", "init_from")
+
+
+def recipe_of(args: argparse.Namespace, stored: dict, defaults: dict) -> argparse.Namespace:
+    """`args` with every RECIPE value taken from a checkpoint's stored args (`stored`), so a
+    run continued elsewhere (`gpu_run.sh`) trains exactly the recipe it was started with. A
+    recipe flag also given on the command line (not at its default, `defaults`) must agree:
+    two recipes for one run are refused, naming the flag."""
+    out = argparse.Namespace(**vars(args))
+    for k in RECIPE:
+        if k not in stored:
+            continue  # a checkpoint older than the flag: the parser's default is what it ran with
+        given = getattr(args, k)
+        flag = "--" + k.replace("_", "-")
+        if given != defaults[k] and given != stored[k]:
+            raise SystemExit(f"{flag} {given!r}: --recipe-of's checkpoint was trained with {stored[k]!r}")
+        setattr(out, k, stored[k])
+    return out
+
+
 def save_atomic(obj, path):
     tmp = path + ".tmp"
     torch.save(obj, tmp)
@@ -394,7 +422,10 @@ def save_atomic(obj, path):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=os.path.join(REPO, "assets", "dataset"))
-    ap.add_argument("--stage", choices=["s1", "s1l", "s2", "app"], required=True)
+    ap.add_argument("--stage", choices=["s1", "s1l", "s2", "app"], default=None, help="required unless --recipe-of gives it")
+    ap.add_argument("--recipe-of", default=None, metavar="CKPT",
+                    help="train the recipe this checkpoint was trained with (its stored args: train.RECIPE); the "
+                         "command line gives only --name, --minutes, --data, --batch, threads and publishing")
     ap.add_argument("--half-res", type=float, default=0.0, metavar="SHARE",
                     help="--stage s1l: this share of the steps (0 to 1, evenly spread) on crops at half the size each way "
                          "(layers.halve; validation stays full size)")
@@ -444,6 +475,11 @@ def main():
                     help="also copy the checkpoint and log to models/checkpoints/NAME.pt, NAME.log.csv this often "
                          "(0: the checkpoint only at the end)")
     args = ap.parse_args()
+    if args.recipe_of:
+        stored = torch.load(args.recipe_of, map_location="cpu", weights_only=False).get("args")
+        assert stored, f"--recipe-of {args.recipe_of}: the checkpoint stores no args (written before train.py kept them)"
+        args = recipe_of(args, stored, {k: ap.get_default(k) for k in RECIPE})
+    assert args.stage, "--stage is required (or --recipe-of CKPT)"
     assert not args.prior or args.stage in ("s1", "s1l"), "--prior is for --stage s1 and s1l"
     assert not args.half_res or args.stage == "s1l", "--half-res is for --stage s1l"
     assert 0.0 <= args.half_res <= 1.0, f"--half-res {args.half_res}: a share of the steps, 0 to 1"
