@@ -36,6 +36,7 @@ pub mod fault;
 pub mod infer;
 pub mod key_angles;
 pub mod layers;
+pub mod memory;
 pub mod metrics;
 pub mod normals;
 pub mod optics;

@@ -334,6 +334,9 @@ fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &
     // run (`models/README.md`, "Mirrored and averaged").
     let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
     let pred = nets.s1_layers_mirror_mean(crop.image, crop.mask, &geo.window.rays(&source, SIZE)).context("layered S1")?;
+    // Nothing more is asked of the network: its plan would otherwise stay resident through
+    // the tracing, the clip's peak (`benches/README.md`, "The layered clip's memory").
+    nets.release_layers();
     let (layers, _) = crate::layers::predicted::to_layers(&pred, crop.mask, SIZE)?;
     let (shape, _) = mesh_crop_layers(&layers, &source, &geo.window).context("meshing the predicted layers")?;
     let mesh = Arc::new(shape);

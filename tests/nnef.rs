@@ -86,3 +86,24 @@ fn nnef_graph_with_other_interface_is_refused() {
     let err = load_with_s1(&enc);
     assert!(err.contains("s1.onnx") && err.contains("image f32 [1, 3, 128, 128]"), "{err}");
 }
+
+/// `Networks::release_layers` (a layered clip lets the plan go before it traces): the next
+/// call parses the graph again and gives the same bits, and a graph that failed to load
+/// still fails, with the same error, after a release.
+#[test]
+fn released_layered_s1_reloads_to_the_same_bits() {
+    let input = fixed_inputs();
+    let nets = Networks::embedded().unwrap_or_else(|e| panic!("{e:#}"));
+    let before = nets.s1_layers(&input.image, &input.mask, &input.rays).unwrap();
+    nets.release_layers();
+    let after = nets.s1_layers(&input.image, &input.mask, &input.rays).unwrap();
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert!(bits(&before.exist) == bits(&after.exist) && bits(&before.depth) == bits(&after.depth) && bits(&before.normal) == bits(&after.normal));
+
+    let s1l = std::fs::read(models().join("nnef/s1l.nnef.tar")).unwrap();
+    let broken = nets.with_layers(s1l[..s1l.len() / 2].to_vec().into(), "a truncated archive");
+    let first = format!("{:#}", broken.s1_layers(&input.image, &input.mask, &input.rays).unwrap_err());
+    broken.release_layers();
+    let again = format!("{:#}", broken.s1_layers(&input.image, &input.mask, &input.rays).unwrap_err());
+    assert!(first.contains("s1l.nnef.tar") && first == again, "{first} / {again}");
+}

@@ -338,16 +338,23 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
 ///
 /// A layered clip's network is parsed on a second thread while the inputs are read and the
 /// clip starts: its stage can do nothing before it, so the 55 ms were the clip's alone (the
-/// stage waits for the parse if it gets there first).
+/// stage waits for the parse if it gets there first). The parse is over before the pipeline
+/// starts: the stage lets the network go once it has run it (`Networks::release_layers`), and
+/// a parse still under way then would load it again for nothing. The stage's first step is
+/// that network, so the wait costs the clip nothing.
 pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
     let t0 = std::time::Instant::now();
     std::thread::scope(|s| {
-        if job.bounces == Bounces::Layers {
-            // If the thread cannot start, the stage parses the network itself.
-            let _ = std::thread::Builder::new().name("prepare".into()).spawn_scoped(s, || nets.prepare_layers());
+        // If the thread cannot start, the stage parses the network itself.
+        let prepare = (job.bounces == Bounces::Layers)
+            .then(|| std::thread::Builder::new().name("prepare".into()).spawn_scoped(s, || nets.prepare_layers()).ok())
+            .flatten();
+        let inputs = read_inputs(job);
+        if let Some(prepare) = prepare {
+            // A panic there is the stage's to meet again (the graph's kept failure).
+            let _ = prepare.join();
         }
-        let inputs = read_inputs(job)?;
-        make(job, inputs, nets, t0.elapsed().as_secs_f64(), progress)
+        make(job, inputs?, nets, t0.elapsed().as_secs_f64(), progress)
     })
 }
 

@@ -256,13 +256,13 @@ impl Networks {
 
     /// S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → `N1`, `N2` (`6·S·S`).
     pub fn s1(&self, image: &[f32], mask: &[f32]) -> Result<Vec<f32>> {
-        let out = run(self.s1.plan()?, &S1, &[tensor(&S1, &IMAGE, image)?, tensor(&S1, &MASK, mask)?])?;
+        let out = run(&self.s1.plan()?, &S1, &[tensor(&S1, &IMAGE, image)?, tensor(&S1, &MASK, mask)?])?;
         to_vec(&S1, &NORMALS, &out[0])
     }
 
     /// The view-independent half of S2: source normals (`6·S·S`) and mask (`S·S`) → features.
     pub fn s2_encode(&self, normals: &[f32], mask: &[f32]) -> Result<S2Features> {
-        let out = run(self.enc.plan()?, &ENCODER, &[tensor(&ENCODER, &NORMALS, normals)?, tensor(&ENCODER, &MASK, mask)?])?;
+        let out = run(&self.enc.plan()?, &ENCODER, &[tensor(&ENCODER, &NORMALS, normals)?, tensor(&ENCODER, &MASK, mask)?])?;
         let skips: [TValue; 5] = out
             .into_iter()
             .collect::<Vec<_>>()
@@ -277,7 +277,7 @@ impl Networks {
         check_angle(&DECODER, dtheta_deg)?;
         let mut inputs: Vec<TValue> = features.skips.to_vec();
         inputs.push(tensor(&DECODER, &DTHETA, &[dtheta_deg])?);
-        let out = run(self.dec.plan()?, &DECODER, &inputs)?;
+        let out = run(&self.dec.plan()?, &DECODER, &inputs)?;
         Ok((to_vec(&DECODER, &NORMALS, &out[0])?, to_vec(&DECODER, &MASK, &out[1])?))
     }
 }
@@ -291,7 +291,7 @@ impl Networks {
         let plan = self.app.plan()?;
         let spec = &APPEARANCE;
         let inputs = [tensor(spec, &COPY, copy)?, tensor(spec, &BACKGROUND, bg)?, tensor(spec, &MASK, mask)?, tensor(spec, &DTHETA, &[dtheta_deg])?];
-        let out = run(plan, spec, &inputs)?;
+        let out = run(&plan, spec, &inputs)?;
         to_vec(spec, &RESIDUAL, &out[0])
     }
 }
@@ -302,6 +302,16 @@ impl Networks {
     /// kept and reported by the first [`Networks::s1_layers`].
     pub fn prepare_layers(&self) {
         let _ = self.s1l.plan();
+    }
+
+    /// Lets the layered S1's plan go until it is next asked for, and hands the memory freed
+    /// back to the system: a layered clip runs the network once (twice, mirrored), then
+    /// traces for a second with nothing more to ask of it, and its plan and the runs' scratch
+    /// were about 30 MB of that clip's peak (`benches/README.md`). A later call parses it
+    /// again (about 55 ms).
+    pub fn release_layers(&self) {
+        self.s1l.release();
+        crate::memory::return_freed();
     }
 
     /// The layered S1: an image crop (`3·S·S`, linear RGB), its mask (`S·S`) and its pixels'
@@ -349,7 +359,7 @@ impl Networks {
     fn s1_layers_with_prior(&self, image: &[f32], mask: &[f32], prior: &[f32]) -> Result<LayerPrediction> {
         let plan = self.s1l.plan()?;
         let spec = &S1_LAYERS;
-        let out = run(plan, spec, &[tensor(spec, &IMAGE, image)?, tensor(spec, &MASK, mask)?, tensor(spec, &PRIOR, prior)?])?;
+        let out = run(&plan, spec, &[tensor(spec, &IMAGE, image)?, tensor(spec, &MASK, mask)?, tensor(spec, &PRIOR, prior)?])?;
         Ok(LayerPrediction { exist: to_vec(spec, &EXIST, &out[0])?, depth: to_vec(spec, &DEPTH, &out[1])?, normal: to_vec(spec, &NORMAL, &out[2])? })
     }
 }
