@@ -49,9 +49,7 @@ def main():
     for i in range(n):
         if families is not None and ds.objects[i]["family"] not in families:
             continue
-        lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
-        crops = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index], dtype=np.float32))
-        img, mask = crops[:, 0:3], crops[:, 9:10]
+        lay, crops, img, mask = layers.layer_views(ds, i)
         rays = layers.crop_rays(ds, i)
         pred, _ = evaluate_layers.predict(net, img, mask, True, False, None, rays)
         count, _, nrm, _ = layers.targets(lay)

@@ -169,9 +169,7 @@ def main():
         net.decoder.head.register_forward_hook(lambda _m, _i, out: heads.append(out))
     for i in range(n):
         fam = ds.objects[i]["family"]
-        lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
-        crops = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index], dtype=np.float32))
-        img, mask = crops[:, 0:3], crops[:, 9:10]
+        lay, crops, img, mask = layers.layer_views(ds, i)
         phys = None
         if physics and not a.no_physics:
             phys = torch.stack([layers.physics_inputs(ds, i, int(v), mask[k], 1.0, levels_cache) for k, v in enumerate(ds.layer_view_index)])
@@ -184,10 +182,10 @@ def main():
         count, _, nrm, _ = layers.targets(lay)
         cover = mask[:, 0] > 0.5
         first = cover & (count > 0)
-        prior_err = torch.rad2deg(torch.acos((p[:, 0:3] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)))
+        prior_err = layers.angle_deg(p[:, 0:3], nrm[:, 0])
         b1 = float(prior_err[first].mean())
         bright = 100.0 * float((count[cover] == 2).float().mean())
-        net_err = torch.rad2deg(torch.acos((pred[2][:, 0] * nrm[:, 0]).sum(dim=1).clamp(-1.0, 1.0)))
+        net_err = layers.angle_deg(pred[2][:, 0], nrm[:, 0])
         for r, at in enumerate(regions(first, cover, nrm[:, 0]).values()):
             if at.any():
                 share = 100.0 * float(at.sum()) / float(first.sum())
@@ -199,7 +197,7 @@ def main():
         two = cover & (count >= 2)
 
         def ang(a_, b_):
-            return float(torch.rad2deg(torch.acos((a_ * b_).sum(dim=1).clamp(-1.0, 1.0)))[two].mean())
+            return float(layers.angle_deg(a_, b_)[two].mean())
 
         e2 = ang(-pred[2][:, 1], n2)
         t2 = ang(-nrm[:, 1], n2)

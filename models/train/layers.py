@@ -402,6 +402,20 @@ def crop_rays(ds, i: int) -> torch.Tensor:
     return ds.crop_rays(ds.objects[i])
 
 
+def layer_views(ds, i: int):
+    """Object i's layer views as the evaluation scripts score them: its true layers
+    ([V,K,…], `data.Dataset.layers`), the crops of those views ([V,C,S,S]) and their image and
+    mask planes ([V,3,S,S], [V,1,S,S]), float32 tensors."""
+    lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
+    crops = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index], dtype=np.float32))
+    return lay, crops, crops[:, 0:3], crops[:, 9:10]
+
+
+def angle_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Per pixel, the angle in degrees between two unit normal fields [B,3,H,W] → [B,H,W]."""
+    return torch.rad2deg(torch.acos((a * b).sum(dim=1).clamp(-1.0, 1.0)))
+
+
 def physics_inputs(ds, i: int, view: int, mask: torch.Tensor, exposure: float, levels_cache: dict) -> torch.Tensor:
     """[PHYSICS_INPUTS, C, C] for object i's crop at dataset view `view` (unmirrored) and
     coverage `mask` [1, C, C]: the balloon prior of `mask` rendered by the rendering layer in

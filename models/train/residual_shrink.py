@@ -21,15 +21,11 @@ names = ["net", "mix only", "a=0.5", "a=0.75", "hard gate", "hard gate a=.5", "r
 acc = defaultdict(lambda: np.zeros(len(names) + 1))
 def u(v):
     return layers.unit3(v.unsqueeze(1))[:, 0]
-def ang(a, b):
-    return torch.rad2deg(torch.acos((a * b).sum(dim=1).clamp(-1, 1)))
 k = net.k
 with torch.no_grad():
     for i in range(lim):
         fam = ds.objects[i]["family"]
-        lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
-        crops = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index], dtype=np.float32))
-        img, mask = crops[:, 0:3], crops[:, 9:10]
+        lay, _, img, mask = layers.layer_views(ds, i)
         rays = layers.crop_rays(ds, i)
         p = layers.prior_input(mask, rays.expand(mask.shape[0], -1, -1, -1), True)
         outs.clear()
@@ -46,7 +42,7 @@ with torch.no_grad():
         t = tn[:, 0]
         cands = [u(raw + mixed), u(mixed), u(0.5 * raw + mixed), u(0.75 * raw + mixed),
                  u(raw + mh), u(0.5 * raw + mh), u(rev)]
-        errs = [ang(c, t) for c in cands]
+        errs = [layers.angle_deg(c, t) for c in cands]
         errs.append(torch.minimum(errs[0], errs[6]))
         dmax = float((cands[0] - pred[2][:, 0]).abs().max()); assert dmax < 1e-3, dmax
         row = [1] + [float(e[first].mean()) for e in errs]

@@ -17,25 +17,21 @@ ds = data.Dataset("assets/dataset", "test")
 lim = int(sys.argv[2]) if len(sys.argv) > 2 else len(ds)
 BINS = [0.0, 0.06, 0.1, 0.15, 0.25, 9]
 acc = defaultdict(lambda: np.zeros(5))  # n, true wedge, pred L2 err, snap err, pred wedge
-def ang(a, b):
-    return torch.rad2deg(torch.acos((a * b).sum(dim=1).clamp(-1, 1)))
 with torch.no_grad():
     for i in range(lim):
         fam = ds.objects[i]["family"]
         fam = "li" if fam == "li" else "glass"
-        lay = torch.from_numpy(np.asarray(ds.layers(i), dtype=np.float32))
-        crops = torch.from_numpy(np.asarray(ds.crops(i)[ds.layer_view_index], dtype=np.float32))
-        img, mask = crops[:, 0:3], crops[:, 9:10]
+        lay, _, img, mask = layers.layer_views(ds, i)
         pred, p = ev.predict(net, img, mask, net.prior, True, None, layers.crop_rays(ds, i))
         count, tz, tn, valid = layers.targets(lay)
         cover = mask[:, 0] > 0.5
         for (a, b) in ((0, 1), (2, 3)):
             at = cover & (count >= b + 1)
             gp = pred[1][:, b] - pred[1][:, a]
-            tw = ang(tn[:, b], -tn[:, a])
-            e2 = ang(pred[2][:, b], tn[:, b])
-            es = ang(-pred[2][:, a], tn[:, b])
-            pw = ang(pred[2][:, b], -pred[2][:, a])
+            tw = layers.angle_deg(tn[:, b], -tn[:, a])
+            e2 = layers.angle_deg(pred[2][:, b], tn[:, b])
+            es = layers.angle_deg(-pred[2][:, a], tn[:, b])
+            pw = layers.angle_deg(pred[2][:, b], -pred[2][:, a])
             for k in range(len(BINS) - 1):
                 sel = at & (gp >= BINS[k]) & (gp < BINS[k + 1])
                 if sel.any():
