@@ -1,8 +1,12 @@
 #!/usr/bin/env python3
-"""Finds import cycles between the source files of each crate (`src/`, the model; `cli/src/`, the programs) (issue "One validated job": no arrows
-running upwards). A file's edges are the modules it names through `crate::a::b` or
-`super::x` paths (in `use` lines and in code); each path is resolved to the deepest file that
-exists. Prints every cycle (strongly connected group of files) and exits 1 if there is one.
+"""Finds import cycles between the source files of each crate (`src/`, the model; `cli/src/`,
+the programs), and between its folders (issue "A house"): no arrows running upwards. A file's
+edges are the modules it names through `crate::a::b` or `super::x` paths (in `use` lines and
+in code); each path is resolved to the deepest file that exists. The folder check collapses,
+inside every folder, each child (a file or a sub-folder with everything under it) to one node,
+so `layers/mesh.rs -> trace/bvh.rs` and `trace/peel.rs -> layers/mod.rs` make a cycle between
+`layers` and `trace` although no two files import each other. Test modules are left out.
+Prints every cycle (strongly connected group of files or folders) and exits 1 if there is one.
 
     python3 .ci/import_cycles.py
 """
@@ -53,7 +57,45 @@ def check(root):
                     if target and target != mod and target[: len(mod)] != mod:
                         edges[mod].add(target)
 
-    # Tarjan's strongly connected components.
+    sccs = strongly_connected(edges)
+    name = lambda m: "::".join(m) or "crate"
+    for comp in sccs:
+        members = set(comp)
+        print("cycle:", ", ".join(sorted(name(m) for m in comp)))
+        for m in sorted(comp):
+            for t in sorted(edges[m] & members):
+                print(f"    {name(m)} -> {name(t)}")
+    folder_cycles = 0
+    folders = {m[:n] for m in files for n in range(len(m))}
+    for folder in sorted(folders):
+        # The children of `folder`: each module under it, cut to one segment past the folder.
+        child = lambda m: m[: len(folder) + 1] if m[: len(folder)] == folder and len(m) > len(folder) else None
+        fedges = {}
+        for m, targets in edges.items():
+            a = child(m)
+            if a is None:
+                continue
+            fedges.setdefault(a, set())
+            for t in targets:
+                b = child(t)
+                if b is not None and b != a:
+                    fedges[a].add(b)
+                    fedges.setdefault(b, set())
+        for comp in strongly_connected(fedges):
+            folder_cycles += 1
+            members = set(comp)
+            print(f"folder cycle in {name(folder)}:", ", ".join(sorted(name(m) for m in comp)))
+            for m in sorted(comp):
+                for t in sorted(fedges[m] & members):
+                    why = sorted(name(f) + " -> " + name(g) for f in edges if child(f) == m for g in edges[f] if child(g) == t)
+                    print(f"    {name(m)} -> {name(t)} ({'; '.join(why[:3])})")
+    print(f"{root.relative_to(repo)}: {len(files)} files, {sum(len(e) for e in edges.values())} imports, "
+          f"{len(sccs)} file cycle(s), {len(folders)} folders, {folder_cycles} folder cycle(s)")
+    return len(sccs) + folder_cycles
+
+
+def strongly_connected(edges):
+    """Tarjan's strongly connected components of more than one node."""
     index, low, stack, on, sccs, counter = {}, {}, [], set(), [], [0]
     def visit(v):
         index[v] = low[v] = counter[0]; counter[0] += 1
@@ -75,15 +117,7 @@ def check(root):
     for v in sorted(edges):
         if v not in index:
             visit(v)
-    name = lambda m: "::".join(m) or "crate"
-    for comp in sccs:
-        members = set(comp)
-        print("cycle:", ", ".join(sorted(name(m) for m in comp)))
-        for m in sorted(comp):
-            for t in sorted(edges[m] & members):
-                print(f"    {name(m)} -> {name(t)}")
-    print(f"{root.relative_to(repo)}: {len(files)} files, {sum(len(e) for e in edges.values())} imports, {len(sccs)} cycle(s)")
-    return len(sccs)
+    return sccs
 
 
 # `main.rs` and `bin/` are the binaries' roots, outside the library's module tree.

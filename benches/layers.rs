@@ -14,8 +14,8 @@ use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::procedural;
 use tnvs::render::{render, Frame, RenderInputs, ShadeParams, DEFAULT_IOR};
 use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
-use tnvs::synth::trace::TraceParams;
-use tnvs::synth::view::render_view_sampled;
+use tnvs::trace::path::TraceParams;
+use tnvs::trace::view::render_view_sampled;
 
 const W: usize = 480;
 const H: usize = 360;
@@ -26,10 +26,10 @@ fn layers_against_two_bounces(c: &mut Criterion) {
     let source = Camera::orbit(0.0, W, H, DEFAULT_FOV_DEG).unwrap();
     let cam = Camera::orbit(3.0, W, H, DEFAULT_FOV_DEG).unwrap();
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
-    let p = TraceParams { ior: DEFAULT_IOR, max_depth: DATASET_DEPTH, min_weight: DATASET_MIN_WEIGHT, level, faint: tnvs::synth::trace::Faint::Drop };
+    let p = TraceParams { ior: DEFAULT_IOR, max_depth: DATASET_DEPTH, min_weight: DATASET_MIN_WEIGHT, level, faint: tnvs::trace::path::Faint::Drop };
     // The view's true normals (for the rendering layer) and the source view's true layers.
     let normals = render_view_sampled(shape.as_ref(), &cam, &env, &p, 1, 2, false).normals;
-    let layers = tnvs::synth::peel::peel(shape.as_ref(), &source, &vec![1.0; W * H]);
+    let layers = tnvs::layers::peel::peel(shape.as_ref(), &source, &vec![1.0; W * H]);
     let (mesh, _) = tnvs::layers::mesh::mesh_layers(&layers, &source).unwrap();
     let mut g = c.benchmark_group("frame_480x360_bottle");
     g.throughput(Throughput::Elements((W * H) as u64));
@@ -45,10 +45,10 @@ fn layers_against_two_bounces(c: &mut Criterion) {
     let clip = TraceParams {
         max_depth: tnvs::pipeline::CLIP_TRACE_DEPTH,
         min_weight: tnvs::pipeline::CLIP_TRACE_MIN_WEIGHT,
-        faint: tnvs::synth::trace::Faint::Environment,
+        faint: tnvs::trace::path::Faint::Environment,
         ..p
     };
-    g.bench_function("layers_clip_frame/threads=2", |b| b.iter(|| tnvs::synth::view::render_radiance(&mesh, &cam, &env, &clip, 4, 2)));
+    g.bench_function("layers_clip_frame/threads=2", |b| b.iter(|| tnvs::trace::view::render_radiance(&mesh, &cam, &env, &clip, 4, 2)));
     g.finish();
 }
 

@@ -10,10 +10,10 @@ use std::time::Instant;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::metrics::psnr;
 use tnvs::render::DEFAULT_IOR;
-use tnvs::synth::bvh::MeshShape;
 use tnvs::synth::families::{family_mesh, FAMILIES};
-use tnvs::synth::trace::TraceParams;
-use tnvs::synth::view::render_view;
+use tnvs::trace::bvh::MeshShape;
+use tnvs::trace::path::TraceParams;
+use tnvs::trace::view::render_view;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -39,7 +39,7 @@ fn main() {
                 &shape,
                 &cam,
                 &env,
-                &TraceParams { ior: DEFAULT_IOR, max_depth: 32, min_weight: 1e-5, level, faint: tnvs::synth::trace::Faint::Drop },
+                &TraceParams { ior: DEFAULT_IOR, max_depth: 32, min_weight: 1e-5, level, faint: tnvs::trace::path::Faint::Drop },
                 1,
                 1,
             );
@@ -52,7 +52,7 @@ fn main() {
                     &shape,
                     &cam,
                     &env,
-                    &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: mw, level, faint: tnvs::synth::trace::Faint::Drop },
+                    &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: mw, level, faint: tnvs::trace::path::Faint::Drop },
                     1,
                     1,
                 );

@@ -13,10 +13,10 @@ use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::EnvMap;
 use tnvs::metrics::psnr;
 use tnvs::render::{render, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR};
-use tnvs::synth::bvh::MeshShape;
 use tnvs::synth::families::{family_mesh, FAMILIES};
-use tnvs::synth::trace::TraceParams;
-use tnvs::synth::view::render_view;
+use tnvs::trace::bvh::MeshShape;
+use tnvs::trace::path::TraceParams;
+use tnvs::trace::view::render_view;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -45,7 +45,7 @@ fn main() {
                     &shape,
                     &cam,
                     &env,
-                    &TraceParams { ior: DEFAULT_IOR, max_depth: 16, min_weight: 1e-4, level, faint: tnvs::synth::trace::Faint::Drop },
+                    &TraceParams { ior: DEFAULT_IOR, max_depth: 16, min_weight: 1e-4, level, faint: tnvs::trace::path::Faint::Drop },
                     4,
                     0,
                 );

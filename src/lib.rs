@@ -23,6 +23,7 @@
 //! Every convention (frames, normals, environment mapping, colour) is `DESIGN.md` §2.
 
 pub mod analytic;
+pub mod atomic;
 pub mod camera;
 pub mod colour;
 pub mod crop;
@@ -42,8 +43,10 @@ pub mod normals;
 pub mod optics;
 pub mod pipeline;
 pub mod render;
+pub mod revolution;
 pub mod scene;
 pub mod synth;
+pub mod trace;
 
 pub use camera::Camera;
 pub use envmap::EnvMap;

@@ -10,7 +10,7 @@
 //! (row 0 at the top); other layers may follow (the synthesizer adds `R G B`, `twobounce.*`,
 //! `tir.Y`), and readers ignore what they do not need.
 
-use crate::encode::atomic::write_atomically;
+use crate::atomic::write_atomically;
 use crate::exrio::{self, Planes};
 use anyhow::{ensure, Context, Result};
 use glam::Vec3;

@@ -36,10 +36,11 @@ use crate::key_angles::{self, KeySource, KeyStep};
 use crate::layers::mesh::mesh_crop_layers;
 use crate::normals::NormalMaps;
 use crate::render::{render, Frame, RenderInputs, ShadeParams};
+use crate::revolution::lookup::{ExitTable, Samples};
 use crate::scene::{crop_background, crop_copy, output_geometry, paste, transfer, Scene};
-use crate::synth::bvh::MeshShape;
-use crate::synth::trace::{Faint, TraceParams};
-use crate::synth::view::render_radiance_over;
+use crate::trace::bvh::MeshShape;
+use crate::trace::path::{Faint, TraceParams};
+use crate::trace::view::render_radiance_over;
 use anyhow::{anyhow, Context, Result};
 use crossbeam_channel::{bounded, Receiver, Sender};
 use glam::Vec3;
@@ -72,6 +73,10 @@ pub enum Bounces {
     /// every crop pixel, meshed once and traced in each frame with every bounce a path needs
     /// (Fresnel at each interface, TIR included), in any environment.
     Layers,
+    /// A solid of revolution fitted to the photo (`src/revolution/`, issue "Glassware
+    /// exactly", [`ClipConfig::revolution`]): each pixel's paths traced once per IoR at the
+    /// source view, every frame environment lookups along their exits, turned to its angle.
+    Revolution,
 }
 
 /// Everything but the scene, the networks and the maps.
@@ -93,6 +98,9 @@ pub struct ClipConfig {
     /// [`Bounces::Two`]: the S2 decoder at key angles this far apart, the frames between
     /// blended (`src/key_angles.rs`); `None`: at every frame's angle.
     pub s2_step: Option<KeyStep>,
+    /// [`Bounces::Revolution`]: the fitted solid (its axis is the orbit's pivot), and the
+    /// exits kept per pixel.
+    pub revolution: Option<(Arc<crate::revolution::Solid>, usize)>,
 }
 
 /// Time spent in each stage, summed over frames.
@@ -121,6 +129,8 @@ struct CropFrame {
     residual: Option<Arc<Vec<f32>>>,
     /// The layered S1's layers as a mesh in the source view's world ([`Bounces::Layers`]).
     mesh: Option<Arc<MeshShape>>,
+    /// The fitted solid's exits at the frame's IoR ([`Bounces::Revolution`]).
+    table: Option<Arc<ExitTable>>,
 }
 
 /// Times of the "s2" stage.
@@ -268,7 +278,9 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
             let frame = match &last {
                 // An IoR sweep or a relighting sequence repeats the angle: reuse its normals.
                 Some(f) if f.plan.angle == plan.angle => CropFrame { plan: *plan, ..f.clone() },
-                _ if plan.angle == 0.0 => CropFrame { plan: *plan, normals: n_src.clone(), mask: src_mask.clone(), source: true, residual: None, mesh: None },
+                _ if plan.angle == 0.0 => {
+                    CropFrame { plan: *plan, normals: n_src.clone(), mask: src_mask.clone(), source: true, residual: None, mesh: None, table: None }
+                }
                 _ => {
                     let t = Instant::now();
                     let mut get = |angle: f32| keys.get(angle, || made.next(angle));
@@ -282,7 +294,7 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
                         }
                     };
                     times.s2 += t.elapsed();
-                    CropFrame { plan: *plan, normals: n, mask: m, source: false, residual: None, mesh: None }
+                    CropFrame { plan: *plan, normals: n, mask: m, source: false, residual: None, mesh: None, table: None }
                 }
             };
             last = Some(frame.clone());
@@ -305,14 +317,16 @@ fn appearance_stage(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipC
         fault::check(Stage::S2, k)?;
         let frame = match &last {
             Some(f) if f.plan.angle == plan.angle && f.plan.env == plan.env => CropFrame { plan: *plan, ..f.clone() },
-            _ if plan.angle == 0.0 => CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: true, residual: None, mesh: None },
+            _ if plan.angle == 0.0 => {
+                CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: true, residual: None, mesh: None, table: None }
+            }
             _ => {
                 let t = Instant::now();
                 let bg = crop_background(scene, pivot, plan.angle, cfg.fov, &envs[plan.env], cfg.params.exposure)?;
                 let copy = crop_copy(crop.image, crop.mask, &bg);
                 let r = nets.appearance(&copy, &bg, crop.mask, plan.angle).with_context(|| format!("appearance network at {}°", plan.angle))?;
                 times.appearance += t.elapsed();
-                CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: false, residual: Some(Arc::new(r)), mesh: None }
+                CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: false, residual: Some(Arc::new(r)), mesh: None, table: None }
             }
         };
         last = Some(frame.clone());
@@ -344,7 +358,46 @@ fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &
     let empty = Arc::new(Vec::new());
     for (k, plan) in cfg.frames.iter().enumerate() {
         fault::check(Stage::S2, k)?;
-        let frame = CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: plan.angle == 0.0, residual: None, mesh: Some(mesh.clone()) };
+        let frame = CropFrame {
+            plan: *plan,
+            normals: empty.clone(),
+            mask: empty.clone(),
+            source: plan.angle == 0.0,
+            residual: None,
+            mesh: Some(mesh.clone()),
+            table: None,
+        };
+        if tx.send(frame).is_err() {
+            break; // the renderer stopped; its error (or the encoder's) is the one to report
+        }
+    }
+    Ok(times)
+}
+
+/// The "s2" stage of a [`Bounces::Revolution`] clip: the fitted solid's exits traced once per
+/// IoR at the source view about its axis (an IoR sweep traces once per value; every other clip
+/// once), handed to every frame.
+fn revolution_stage(cfg: &ClipConfig, geo: &OutputGeometry, tx: Sender<CropFrame>) -> Result<S2Times> {
+    let mut times = S2Times::default();
+    let (solid, keep) = cfg.revolution.as_ref().ok_or_else(|| anyhow!("internal: a revolution clip without its fitted solid"))?;
+    let shape = solid.shape();
+    let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
+    let empty = Arc::new(Vec::new());
+    let mut traced: Option<(f32, Arc<ExitTable>)> = None;
+    for (k, plan) in cfg.frames.iter().enumerate() {
+        fault::check(Stage::S2, k)?;
+        let table = match &traced {
+            Some((ior, t)) if *ior == plan.ior => t.clone(),
+            _ => {
+                let t = Instant::now();
+                let table = Arc::new(ExitTable::trace(&shape, &source, plan.ior, Samples::everywhere(cfg.spp), *keep, cfg.threads));
+                times.s1 += t.elapsed();
+                traced = Some((plan.ior, table.clone()));
+                table
+            }
+        };
+        let frame =
+            CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: plan.angle == 0.0, residual: None, mesh: None, table: Some(table) };
         if tx.send(frame).is_err() {
             break; // the renderer stopped; its error (or the encoder's) is the one to report
         }
@@ -404,11 +457,21 @@ fn render_stage(envs: &[EnvMap], cfg: &ClipConfig, geo: &OutputGeometry, rx: Rec
     let mut spent = Duration::ZERO;
     let all = cfg.bounces == Bounces::All;
     // A traced frame's background comes from the rendering layer on these (made once).
-    let no_object = if cfg.bounces == Bounces::Layers { NormalMaps::background(cfg.width, cfg.height) } else { NormalMaps::background(0, 0) };
+    let traced = matches!(cfg.bounces, Bounces::Layers | Bounces::Revolution);
+    let no_object = if traced { NormalMaps::background(cfg.width, cfg.height) } else { NormalMaps::background(0, 0) };
+    let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
     for (k, f) in rx.iter().enumerate() {
         fault::check(Stage::Render, k)?;
         let t = Instant::now();
         let camera = geo.cameras.get(k).context("internal: more frames than planned")?;
+        if let Some(table) = &f.table {
+            let frame = table.frame(Some(&no_object), camera, &source, &envs[f.plan.env], cfg.params, cfg.threads)?;
+            spent += t.elapsed();
+            if tx.send(frame).is_err() {
+                break; // the encoder stopped; its error is the one to report
+            }
+            continue;
+        }
         if let Some(mesh) = &f.mesh {
             let frame = trace_frame(mesh, camera, &envs[f.plan.env], cfg, &f.plan, &no_object)?;
             spent += t.elapsed();
@@ -473,7 +536,11 @@ pub fn run_clip(
     let t0 = Instant::now();
     let all = cfg.bounces == Bounces::All;
     let (window, mask, photo) = output_geometry(scene, cfg.width, cfg.height, all);
-    let pivot = scene.pivot(cfg.fov)?;
+    // A solid of revolution turns about its own axis: on it, every view sees the same glass.
+    let pivot = match (&cfg.revolution, cfg.bounces) {
+        (Some((solid, _)), Bounces::Revolution) => Vec3::new(solid.profile.axis.x, 0.0, solid.profile.axis.y),
+        _ => scene.pivot(cfg.fov)?,
+    };
     let cameras = cfg.frames.iter().map(|f| Camera::orbit_about(pivot, f.angle, cfg.width, cfg.height, cfg.fov)).collect::<Result<_>>()?;
     let geo = OutputGeometry { window, mask, photo, pivot, cameras };
     let (crop_image, crop_mask) = scene.crop();
@@ -486,6 +553,7 @@ pub fn run_clip(
         let s2 = std::thread::Builder::new().name("s2".into()).spawn_scoped(s, || match cfg.bounces {
             Bounces::All => appearance_stage(scene, envs, nets, cfg, geo.pivot, &crop, crop_tx),
             Bounces::Layers => layers_stage(nets, cfg, &geo, &crop, crop_tx),
+            Bounces::Revolution => revolution_stage(cfg, &geo, crop_tx),
             Bounces::Two => normals_stage(nets, cfg, &crop, crop_tx),
         });
         let renderer = std::thread::Builder::new().name("render".into()).spawn_scoped(s, || render_stage(envs, cfg, &geo, crop_rx, frame_tx));

@@ -5,9 +5,9 @@
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::procedural::test_sky;
 use tnvs::layers::mesh::mesh_layers;
-use tnvs::synth::shape::UnitSphere;
-use tnvs::synth::trace::TraceParams;
-use tnvs::synth::view::render_view_sampled;
+use tnvs::trace::path::TraceParams;
+use tnvs::trace::shape::UnitSphere;
+use tnvs::trace::view::render_view_sampled;
 
 const W: usize = 48;
 const H: usize = 36;
@@ -20,7 +20,7 @@ fn finite_views(layers: &tnvs::layers::Layers, what: &str) {
         for theta in [0.0, 9.0, -30.0] {
             let cam = Camera::orbit(theta, W, H, DEFAULT_FOV_DEG).unwrap();
             // A deep path limit and no pruning: TIR loops run until the depth cut.
-            let p = TraceParams { ior, max_depth: 64, min_weight: 1e-6, level: 0, faint: tnvs::synth::trace::Faint::Drop };
+            let p = TraceParams { ior, max_depth: 64, min_weight: 1e-6, level: 0, faint: tnvs::trace::path::Faint::Drop };
             let v = render_view_sampled(&mesh, &cam, &env, &p, 2, 2, true);
             let bad = v.rgb.iter().filter(|x| !x.is_finite() || **x < 0.0).count();
             assert_eq!(bad, 0, "{what}, IoR {ior}, {theta}°: {bad} values not finite and non-negative");
@@ -31,18 +31,18 @@ fn finite_views(layers: &tnvs::layers::Layers, what: &str) {
 #[test]
 fn traced_layers_are_finite_for_grazing_tir_and_extreme_iors() {
     let source = Camera::orbit(0.0, W, H, DEFAULT_FOV_DEG).unwrap();
-    finite_views(&tnvs::synth::peel::peel(&UnitSphere, &source, &vec![1.0; W * H]), "sphere");
+    finite_views(&tnvs::layers::peel::peel(&UnitSphere, &source, &vec![1.0; W * H]), "sphere");
     // A torus seen through its rims grazes at every silhouette; a box reflects totally.
     for spec in ["torus:5", "box:2", "li:7"] {
         let shape = tnvs::synth::spec::ShapeSpec::parse(spec).unwrap().build().unwrap();
-        finite_views(&tnvs::synth::peel::peel(shape.as_ref(), &source, &vec![1.0; W * H]), spec);
+        finite_views(&tnvs::layers::peel::peel(shape.as_ref(), &source, &vec![1.0; W * H]), spec);
     }
 }
 
 #[test]
 fn layers_that_end_inside_the_object_still_trace_finite() {
     let source = Camera::orbit(0.0, W, H, DEFAULT_FOV_DEG).unwrap();
-    let mut layers = tnvs::synth::peel::peel(&UnitSphere, &source, &vec![1.0; W * H]);
+    let mut layers = tnvs::layers::peel::peel(&UnitSphere, &source, &vec![1.0; W * H]);
     // The leaving layer removed on the left half: the front surface ends inside the solid.
     for p in 0..W * H {
         if p % W < W / 2 {

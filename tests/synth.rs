@@ -8,12 +8,12 @@ use tnvs::analytic;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::{procedural, EnvMap};
 use tnvs::render::{render, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR};
-use tnvs::synth::shape::{Hit, Shape, UnitSphere};
-use tnvs::synth::trace::TraceParams;
-use tnvs::synth::view::render_view;
+use tnvs::trace::path::TraceParams;
+use tnvs::trace::shape::{Hit, Shape, UnitSphere};
+use tnvs::trace::view::render_view;
 
 fn params(ior: f32, level: usize) -> TraceParams {
-    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level, faint: tnvs::synth::trace::Faint::Drop }
+    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level, faint: tnvs::trace::path::Faint::Drop }
 }
 
 fn angle_deg(a: Vec3, b: Vec3) -> f64 {
@@ -65,7 +65,7 @@ fn white_sky_energy_is_conserved_with_deep_paths() {
     let cam = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
     for ior in [1.2, DEFAULT_IOR, 1.8] {
         let v =
-            render_view(&UnitSphere, &cam, &env, &TraceParams { ior, max_depth: 10, min_weight: 1e-4, level: 0, faint: tnvs::synth::trace::Faint::Drop }, 4, 2);
+            render_view(&UnitSphere, &cam, &env, &TraceParams { ior, max_depth: 10, min_weight: 1e-4, level: 0, faint: tnvs::trace::path::Faint::Drop }, 4, 2);
         let worst = v.rgb.iter().map(|&x| (x - 1.0).abs()).fold(0.0, f32::max);
         assert!(worst <= 0.01, "ior {ior}: worst |L − 1| = {worst}");
         // Two bounces alone lose energy to internal reflection: the full paths must not.
@@ -80,7 +80,7 @@ fn white_sky_energy_is_conserved_with_deep_paths() {
 /// same threshold loses a visible share.
 #[test]
 fn faint_branches_read_from_the_environment_lose_no_energy() {
-    use tnvs::synth::trace::Faint;
+    use tnvs::trace::path::Faint;
     let env = EnvMap::from_rgb(8, 4, &[1.0; 96]).unwrap().0;
     let cam = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
     for ior in [1.2, DEFAULT_IOR, 1.8] {
@@ -144,11 +144,11 @@ fn same_layers_on_any_thread_count() {
 fn radiance_only_frames_are_the_full_views_rgb() {
     let env = procedural::test_sky(64, 32);
     let cam = Camera::orbit(4.0, 48, 36, DEFAULT_FOV_DEG).unwrap();
-    let shape = tnvs::synth::bvh::MeshShape::new(tnvs::synth::families::family_mesh("bottle", 3).unwrap());
-    for faint in [tnvs::synth::trace::Faint::Drop, tnvs::synth::trace::Faint::Environment] {
+    let shape = tnvs::trace::bvh::MeshShape::new(tnvs::synth::families::family_mesh("bottle", 3).unwrap());
+    for faint in [tnvs::trace::path::Faint::Drop, tnvs::trace::path::Faint::Environment] {
         let p = TraceParams { faint, min_weight: 0.05, ..params(DEFAULT_IOR, 0) };
-        let full = tnvs::synth::view::render_view_sampled(&shape, &cam, &env, &p, 4, 2, false);
-        let fast = tnvs::synth::view::render_radiance(&shape, &cam, &env, &p, 4, 2);
+        let full = tnvs::trace::view::render_view_sampled(&shape, &cam, &env, &p, 4, 2, false);
+        let fast = tnvs::trace::view::render_radiance(&shape, &cam, &env, &p, 4, 2);
         assert!(full.rgb.iter().zip(&fast.rgb).all(|(a, b)| a.to_bits() == b.to_bits()), "{faint:?}: the radiance differs");
         assert!(full.rays > 0 && fast.rays > 0);
     }
@@ -168,7 +168,7 @@ impl Shape for Unbounded<'_> {
 /// window and a camera inside the box (no culling possible).
 #[test]
 fn rays_culled_by_the_bounds_change_no_pixel() {
-    use tnvs::synth::view::{render_window, Window};
+    use tnvs::trace::view::{render_window, Window};
     let env = procedural::test_sky(64, 32);
     let shape = MeshShape::new(family_mesh("wineglass", 2).unwrap());
     let p = params(DEFAULT_IOR, 0);
@@ -200,15 +200,15 @@ fn a_frame_over_the_rendering_layers_background_is_the_traced_frame() {
     use tnvs::normals::NormalMaps;
     let env = procedural::test_sky(128, 64);
     let shape = MeshShape::new(family_mesh("bottle", 3).unwrap());
-    let p = TraceParams { faint: tnvs::synth::trace::Faint::Environment, min_weight: 0.2, max_depth: 4, ..params(DEFAULT_IOR, 0) };
+    let p = TraceParams { faint: tnvs::trace::path::Faint::Environment, min_weight: 0.2, max_depth: 4, ..params(DEFAULT_IOR, 0) };
     for theta in [-7.0, 0.0, 5.0] {
         let cam = Camera::orbit(theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
         let p = TraceParams { level: env.level_for_footprint(cam.pixel_footprint_rad()), ..p };
         let mut bg = Frame::new(64, 48);
         let none = NormalMaps::background(64, 48);
         render(&RenderInputs::new(&none, &cam, &env, ShadeParams::new(DEFAULT_IOR, 1.0).unwrap()), &mut bg, 2).unwrap();
-        let over = tnvs::synth::view::render_radiance_over(&shape, &cam, &env, &p, 4, 2, &bg.rgb).unwrap();
-        let traced = tnvs::synth::view::render_radiance(&shape, &cam, &env, &p, 4, 2);
+        let over = tnvs::trace::view::render_radiance_over(&shape, &cam, &env, &p, 4, 2, &bg.rgb).unwrap();
+        let traced = tnvs::trace::view::render_radiance(&shape, &cam, &env, &p, 4, 2);
         let (mut same, mut worst) = (0, 0.0f32);
         for (k, (a, b)) in over.rgb.iter().zip(&traced.rgb).enumerate() {
             if a.to_bits() == b.to_bits() {
@@ -225,13 +225,13 @@ fn a_frame_over_the_rendering_layers_background_is_the_traced_frame() {
     }
     // A background of the wrong size is an error, not a panic.
     let cam = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
-    assert!(tnvs::synth::view::render_radiance_over(&shape, &cam, &env, &p, 4, 2, &[0.0; 5]).is_err());
+    assert!(tnvs::trace::view::render_radiance_over(&shape, &cam, &env, &p, 4, 2, &[0.0; 5]).is_err());
 }
 
 // ---------------------------------------------------------------- meshes
 
-use tnvs::synth::bvh::MeshShape;
 use tnvs::synth::families::family_mesh;
+use tnvs::trace::bvh::MeshShape;
 
 #[test]
 fn bvh_finds_the_same_nearest_hit_as_testing_every_triangle() {
@@ -286,7 +286,7 @@ fn mesh_energy_under_a_white_sky() {
                 &shape,
                 &cam,
                 &env,
-                &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: 1e-4, level: 0, faint: tnvs::synth::trace::Faint::Drop },
+                &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: 1e-4, level: 0, faint: tnvs::trace::path::Faint::Drop },
                 2,
                 2,
             );
@@ -379,7 +379,7 @@ fn dataset_splits_by_shape_and_by_map_and_resumes() {
 
 #[test]
 fn a_window_at_frame_scale_is_that_block_of_the_frame() {
-    use tnvs::synth::view::{render_window, Window};
+    use tnvs::trace::view::{render_window, Window};
     let env = procedural::test_sky(64, 32);
     let cam = Camera::orbit(3.0, 40, 30, DEFAULT_FOV_DEG).unwrap();
     let p = params(DEFAULT_IOR, 0);
@@ -514,4 +514,15 @@ fn dataset_crops_carry_the_true_layers_and_a_rerun_adds_missing_ones() {
     make_dataset(&spec, true).unwrap();
     assert_eq!(std::fs::read(out.join("objects/00001").join(LAYERS_FILE)).unwrap(), first[1]);
     assert_eq!(std::fs::read(out.join("objects/00001").join(CROPS_FILE)).unwrap(), crops_before);
+}
+
+/// Peeling a hollow family mesh: the middle of a bottle is crossed four times (outer and inner
+/// wall on each side), and a closed mesh always an even number of times.
+#[test]
+fn a_hollow_bottle_peels_into_four_layers() {
+    let cam = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+    let bottle = tnvs::synth::spec::ShapeSpec::parse("bottle:3").unwrap().build().unwrap();
+    let l = tnvs::layers::peel::peel(bottle.as_ref(), &cam, &vec![1.0; 64 * 48]);
+    assert!((0..64 * 48).any(|p| l.count(p) == 4), "a hollow bottle's middle is crossed four times");
+    assert!((0..64 * 48).all(|p| l.count(p).is_multiple_of(2)), "a closed mesh is crossed an even number of times");
 }

@@ -9,7 +9,7 @@
 //!   pixel is `F + (1 − F)²` with `F` the exact Fresnel factor at the ray's true incidence
 //!   angle, f64; also on the same maps computed in f64 and rounded once, which leaves the
 //!   layer's own error) and against the tracer's two-bounce path
-//!   (`tnvs::synth::trace::two_bounce`, procedural sky) on the same pixel-centre ray;
+//!   (`tnvs::trace::path::two_bounce`, procedural sky) on the same pixel-centre ray;
 //! - **TIR-heavy**: the torus and `li` families (the two with most total internal reflection,
 //!   README "Figures") and the wavy slab at IoR 1.8; the rendering layer on the tracer's own
 //!   normals against the tracer's two-bounce layer (the consistency bound, `tests/synth.rs`)
@@ -44,11 +44,11 @@ use tnvs::infer::Networks;
 use tnvs::metrics::psnr;
 use tnvs::normals::NormalMaps;
 use tnvs::render::{reference, render, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR};
-use tnvs::synth::bvh::MeshShape;
 use tnvs::synth::families::family_mesh;
-use tnvs::synth::shape::{Shape, UnitSphere};
-use tnvs::synth::trace::{two_bounce, TraceParams};
-use tnvs::synth::view::render_view;
+use tnvs::trace::bvh::MeshShape;
+use tnvs::trace::path::{two_bounce, TraceParams};
+use tnvs::trace::shape::{Shape, UnitSphere};
+use tnvs::trace::view::render_view;
 
 /// One row of the table.
 struct Row {
@@ -86,7 +86,7 @@ fn shade(normals: &NormalMaps, cam: &Camera, env: &EnvMap, p: ShadeParams) -> Fr
 }
 
 fn trace_params(ior: f32, env: &EnvMap, cam: &Camera) -> TraceParams {
-    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level: env.level_for_footprint(cam.pixel_footprint_rad()), faint: tnvs::synth::trace::Faint::Drop }
+    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level: env.level_for_footprint(cam.pixel_footprint_rad()), faint: tnvs::trace::path::Faint::Drop }
 }
 
 fn sci(x: f32) -> String {

@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use std::time::Instant;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::pipeline::{CLIP_TRACE_DEPTH, CLIP_TRACE_MIN_WEIGHT};
-use tnvs::synth::trace::{Faint, TraceParams};
+use tnvs::trace::path::{Faint, TraceParams};
 
 fn main() -> Result<()> {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
@@ -61,7 +61,7 @@ fn main() -> Result<()> {
     let mut times = Vec::new();
     for _ in 0..runs {
         let t = Instant::now();
-        let n = (0..w * h).filter(|&k| tnvs::synth::shape::Shape::intersect(&mesh, cam.eye, cam.to_world(cam.ray_cam(k % w, k / w)), 1e-4).is_some()).count();
+        let n = (0..w * h).filter(|&k| tnvs::trace::shape::Shape::intersect(&mesh, cam.eye, cam.to_world(cam.ray_cam(k % w, k / w)), 1e-4).is_some()).count();
         times.push(t.elapsed().as_secs_f64());
         std::hint::black_box(n);
     }
@@ -81,7 +81,7 @@ fn main() -> Result<()> {
             let mut rays = 0;
             for _ in 0..runs {
                 let t = Instant::now();
-                let v = tnvs::synth::view::render_radiance(&mesh, &cam, &env, &p, 4, threads);
+                let v = tnvs::trace::view::render_radiance(&mesh, &cam, &env, &p, 4, threads);
                 times.push(t.elapsed().as_secs_f64());
                 rays = v.rays;
             }

@@ -24,7 +24,8 @@
 //! library's constructors keep their own invariants for other callers.
 
 use crate::args::{parse_iors, parse_range, parse_size, DEFAULT_VIEWS, MAX_FRAMES};
-use crate::flags::{BouncesArg, ClipArgs, TirArg};
+use crate::flags::{ClipArgs, ModelArg, TirArg};
+use crate::model::{choose, Choice, Request};
 use anyhow::{bail, ensure, Context, Result};
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -46,6 +47,12 @@ pub const DEFAULT_ENV_SIZE: (usize, usize) = (512, 256);
 /// others take one at their centre.
 pub const DEFAULT_CLIP_SPP: usize = 4;
 
+/// The scene model without `--model` or `--bounces`.
+pub const DEFAULT_MODEL: ModelArg = ModelArg::Paper;
+
+/// Exits kept per pixel by the revolution model (`docs/revolution.md`, "Samples and exits").
+pub const REVOLUTION_EXITS: usize = 16;
+
 /// The most `--spp`.
 pub const MAX_SPP: usize = 64;
 
@@ -65,8 +72,9 @@ pub struct ClipJob {
     pub exposure: Option<f32>,
     pub size: Option<(usize, usize)>,
     pub tir: TirShading,
-    pub bounces: Bounces,
-    /// Samples in each silhouette pixel of a traced frame (`--bounces layers`).
+    /// The scene model asked for (`--model`, or `--bounces`'s spelling of one).
+    pub model: ModelArg,
+    /// Samples in each silhouette pixel of a traced frame (`--model revolution`, `layers`).
     pub spp: usize,
     /// `--bounces 2`: the S2 decoder's key-angle step (`None`: every angle).
     pub s2_step: Option<KeyStep>,
@@ -97,21 +105,24 @@ impl TryFrom<&ClipArgs> for ClipJob {
         let n_envs = a.env.len().max(1);
         ensure!(iors.len() == 1 || n_envs == 1, "--ior with several values and --env given several times: expected one sweep at a time");
         let sweep = iors.len() > 1 || n_envs > 1;
-        let bounces = match a.bounces {
-            BouncesArg::Two => Bounces::Two,
-            BouncesArg::All => Bounces::All,
-            BouncesArg::Layers => Bounces::Layers,
-        };
+        let model = a.bounces.map(ModelArg::of_bounces).or(a.model).unwrap_or(DEFAULT_MODEL);
+        let bounces = model.fixed();
         if a.s2_step.is_some() {
-            ensure!(bounces == Bounces::Two, "--s2-step: applies to the S2 decoder of --bounces 2; the other scene models run no per-angle network");
+            ensure!(
+                bounces == Some(Bounces::Two),
+                "--s2-step: applies to the S2 decoder of --model paper (--bounces 2); the other scene models run no per-angle network"
+            );
         }
-        let s2_step = if bounces == Bounces::Two { KeyStep::new(a.s2_step.unwrap_or(DEFAULT_STEP_DEG), "--s2-step")? } else { None };
+        let s2_step = if bounces == Some(Bounces::Two) { KeyStep::new(a.s2_step.unwrap_or(DEFAULT_STEP_DEG), "--s2-step")? } else { None };
         if let Some(spp) = a.spp {
-            ensure!(bounces == Bounces::Layers, "--spp: applies to traced frames (--bounces layers); the other scene models sample each pixel once");
+            ensure!(
+                !matches!(bounces, Some(Bounces::Two | Bounces::All)),
+                "--spp: applies to traced frames (--model revolution, layers or auto); the other scene models sample each pixel once"
+            );
             ensure!((1..=MAX_SPP).contains(&spp), "--spp: expected 1 to {MAX_SPP} samples, got {spp}");
         }
         ensure!(
-            bounces != Bounces::All || !sweep,
+            bounces != Some(Bounces::All) || !sweep,
             "--bounces all shows the photo's own light, which has one refractive index and one environment; \
              an IoR sweep (--ior with several values) or a relighting sequence (several --env) needs --bounces 2 or --bounces layers"
         );
@@ -129,8 +140,10 @@ impl TryFrom<&ClipArgs> for ClipJob {
         } else {
             angles.iter().map(|&angle| FramePlan { angle, ior: iors[0], env: 0 }).collect()
         };
-        for f in &frames {
-            ensure!(f.angle.abs() <= 45.0, "--angles: {}° is beyond ±45°, far outside the ±9° the networks were trained for", f.angle);
+        // A solid of revolution looks the same from every angle: the revolution model (and
+        // `auto`, which may choose it) takes a whole turntable; the networks' models do not.
+        if bounces.is_some() {
+            check_network_angles(&frames)?;
         }
         if a.pingpong && frames.len() > 2 {
             let back: Vec<FramePlan> = frames[1..frames.len() - 1].iter().rev().copied().collect();
@@ -153,7 +166,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             exposure: a.exposure,
             size,
             tir,
-            bounces,
+            model,
             spp: a.spp.unwrap_or(DEFAULT_CLIP_SPP),
             s2_step,
             threads: a.threads,
@@ -163,6 +176,18 @@ impl TryFrom<&ClipArgs> for ClipJob {
             json: a.json,
         })
     }
+}
+
+/// The networks were trained within ±9°: beyond ±45° is refused for the models that run them.
+fn check_network_angles(frames: &[FramePlan]) -> Result<()> {
+    for f in frames {
+        ensure!(
+            f.angle.abs() <= 45.0,
+            "--angles: {}° is beyond ±45°, far outside the ±9° the networks were trained for (only --model revolution turns further)",
+            f.angle
+        );
+    }
+    Ok(())
 }
 
 /// Reads standard input whole (at most [`STDIN_LIMIT`] bytes); `what` names it in errors.
@@ -266,6 +291,8 @@ pub struct Summary {
     /// stage first runs, inside that stage's time (`infer::Options::two_bounce`).
     pub networks_s: f64,
     pub timings: Timings,
+    /// The scene model the clip rendered, and why.
+    pub model: Choice,
 }
 
 impl Summary {
@@ -276,6 +303,7 @@ impl Summary {
             "frames": self.frames,
             "size": [self.width, self.height],
             "exposure": self.exposure,
+            "model": self.model.to_json(),
             "seconds": {
                 "decode": self.decode_s,
                 "networks": self.networks_s,
@@ -346,7 +374,7 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
     let t0 = std::time::Instant::now();
     std::thread::scope(|s| {
         // If the thread cannot start, the stage parses the network itself.
-        let prepare = (job.bounces == Bounces::Layers)
+        let prepare = (job.model.fixed() == Some(Bounces::Layers))
             .then(|| std::thread::Builder::new().name("prepare".into()).spawn_scoped(s, || nets.prepare_layers()).ok())
             .flatten();
         let inputs = read_inputs(job);
@@ -361,6 +389,19 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
 /// Opens the output and runs the pipeline on read inputs.
 fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
     let Inputs { scene, envs, width, height, exposure, params } = inputs;
+    let sweep = job.frames.iter().any(|f| f.ior != job.frames[0].ior || f.env != 0);
+    let photo_env = (!job.envs.is_empty()).then(|| (&envs[0], exposure));
+    let request = Request { model: job.model, scene: &scene, photo_env, fov: job.fov, ior: job.frames[0].ior, sweep, threads: job.threads };
+    let choice = choose(&request)?;
+    if choice.bounces != Bounces::Revolution {
+        check_network_angles(&job.frames)?;
+    }
+    if !job.quiet && job.model.fixed().is_none() {
+        eprintln!("tnvs: model {}: {}", choice.name(), choice.reason);
+        if let Some(why) = &choice.refused {
+            eprintln!("tnvs: note: not the revolution model: {why}");
+        }
+    }
     let cfg = ClipConfig {
         frames: job.frames.clone(),
         fov: job.fov,
@@ -368,9 +409,10 @@ fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress:
         width,
         height,
         threads: job.threads,
-        bounces: job.bounces,
+        bounces: choice.bounces,
         spp: job.spp,
         s2_step: job.s2_step,
+        revolution: choice.solid.clone().map(|s| (s, REVOLUTION_EXITS)),
     };
     let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::for_output(&job.output, job.ffmpeg_gif) };
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
@@ -378,7 +420,7 @@ fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress:
     if matches!(job.output, OutputSpec::Stdout(_)) && tnvs::encode::output::stdout_reader_gone() {
         return Err(tnvs::encode::StdoutClosed.into());
     }
-    Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, networks_s: 0.0, timings })
+    Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, networks_s: 0.0, timings, model: choice })
 }
 
 /// A validated `tnvs normals` job.

@@ -6,6 +6,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use tnvs::camera::DEFAULT_FOV_DEG;
 use tnvs::encode::still::StillFormat;
+use tnvs::pipeline::Bounces;
 use tnvs::render::{MathMode, ShadeParams, TirShading, DEFAULT_IOR};
 
 /// Novel views of a transparent object from a single photo:
@@ -27,6 +28,40 @@ pub enum Command {
     Normals(NormalsArgs),
     /// Run many clips from a job file, the networks loaded once.
     Batch(BatchArgs),
+    /// Fit a solid of revolution to the photo and write it as a mesh (.obj, .ply or .glb).
+    Mesh(MeshArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct MeshArgs {
+    /// The photo (PNG, JPEG, WebP, EXR, or - for standard input).
+    pub input: String,
+    /// The object's mask; default: the photo's alpha.
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// The environment map the photo was taken in: the inside (solid, hollow, ring) is then
+    /// fitted against the photo; without it the typical vessel is taken.
+    #[arg(long)]
+    pub env: Option<PathBuf>,
+    /// Horizontal field of view of the photo, degrees.
+    #[arg(long, default_value_t = DEFAULT_FOV_DEG)]
+    pub fov: f32,
+    /// Refractive index of the glass (the fit's, and the .glb material's).
+    #[arg(long, default_value_t = DEFAULT_IOR)]
+    pub ior: f32,
+    /// Linear factor on the map's radiance; default: the map made as bright as the photo's
+    /// background.
+    #[arg(long)]
+    pub exposure: Option<f32>,
+    /// Segments around the axis.
+    #[arg(long, default_value_t = 256)]
+    pub segments: usize,
+    /// Output mesh: .obj, .ply or .glb (glTF with a clear-glass material), in world units,
+    /// +Y up, the orbit's centre at the origin.
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+    #[arg(short, long)]
+    pub quiet: bool,
 }
 
 /// The main job: a clip of novel views (or an IoR sweep, or a relighting sequence).
@@ -78,9 +113,14 @@ pub struct ClipArgs {
     /// the predicted normals, any environment); `all`, the photo's own appearance moved to each
     /// view by the appearance network (every bounce; --env must be where the photo was taken);
     /// `layers`, the layered S1's interfaces traced with every bounce, any environment.
-    #[arg(long, value_enum, default_value_t = BouncesArg::Two)]
-    pub bounces: BouncesArg,
-    /// Samples in each silhouette pixel of a traced frame (`--bounces layers`).
+    #[arg(long, value_enum, conflicts_with = "model")]
+    pub bounces: Option<BouncesArg>,
+    /// Scene model: `auto` (default) fits a solid of revolution where the photo is glassware and
+    /// the fit holds, else takes the model measured best for the request (and says which, and
+    /// why); `revolution`, `layers`, `paper` (= `--bounces 2`), `photo` (= `--bounces all`).
+    #[arg(long, value_enum)]
+    pub model: Option<ModelArg>,
+    /// Samples in each silhouette pixel of a traced frame (`--model revolution`, `layers`).
     #[arg(long)]
     pub spp: Option<usize>,
     /// `--bounces 2`: the S2 decoder at key angles this many degrees apart (odd multiples of
@@ -165,6 +205,44 @@ pub enum BouncesArg {
     All,
     /// The layered scene model: the layered S1's interfaces, traced with every bounce.
     Layers,
+}
+
+/// `--model`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    /// The revolution model where the photo is glassware and the fit holds, else the model
+    /// measured best for the request.
+    Auto,
+    /// A solid of revolution fitted to the photo, traced once, looked up per frame.
+    Revolution,
+    /// The layered scene model (`--bounces layers`).
+    Layers,
+    /// The paper's two-bounce rendering layer on S1 + S2's normals (`--bounces 2`).
+    Paper,
+    /// The photo's own light moved to each view (`--bounces all`).
+    Photo,
+}
+
+impl ModelArg {
+    /// The model a `--bounces` spelling names.
+    pub fn of_bounces(b: BouncesArg) -> ModelArg {
+        match b {
+            BouncesArg::Two => ModelArg::Paper,
+            BouncesArg::All => ModelArg::Photo,
+            BouncesArg::Layers => ModelArg::Layers,
+        }
+    }
+
+    /// The pipeline's model for a fixed choice (`None` for `auto` and `revolution`, which
+    /// need the photo first).
+    pub fn fixed(self) -> Option<Bounces> {
+        match self {
+            ModelArg::Paper => Some(Bounces::Two),
+            ModelArg::Photo => Some(Bounces::All),
+            ModelArg::Layers => Some(Bounces::Layers),
+            ModelArg::Auto | ModelArg::Revolution => None,
+        }
+    }
 }
 
 /// What total-internal-reflection (M_err) pixels are shaded with.

@@ -8,8 +8,10 @@
 //! |---|---|
 //! | [`flags`] | the `tnvs` command line: clap's types, `tnvs shade`'s config |
 //! | [`args`] | the value parsers and defaults shared by `tnvs` and `tnvs-synth` (ranges, sizes, IoRs) |
+//! | [`model`] | `--model`: the scene model a clip renders, and `auto`'s choice with its reasons |
 //! | [`clip`] | `tnvs IN …` and `tnvs normals`: the validated jobs, reading their inputs, running them |
 //! | [`batch`] | `tnvs batch JOBS.tsv`: the job-file format, shards, many clips on one set of networks |
+//! | [`mesh`] | `tnvs mesh`: the fitted solid of revolution written as OBJ, PLY or glTF |
 //! | [`progress`] | the clip's progress line on a terminal |
 //! | [`shade`] | `tnvs shade`: a normal-map or layer file rendered in an environment |
 //!
@@ -20,5 +22,7 @@ pub mod args;
 pub mod batch;
 pub mod clip;
 pub mod flags;
+pub mod mesh;
+pub mod model;
 pub mod progress;
 pub mod shade;

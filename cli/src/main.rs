@@ -23,8 +23,8 @@ fn networks(models: Option<&std::path::Path>, threads: usize, two_bounce: bool) 
 fn clip(args: &tnvs_cli::flags::ClipArgs) -> anyhow::Result<()> {
     let job = tnvs_cli::clip::ClipJob::try_from(args)?;
     let t = std::time::Instant::now();
-    // `--bounces all` and `--bounces layers` run neither S1 nor S2: not parsed.
-    let nets = networks(args.models.as_deref(), args.infer_threads, job.bounces == tnvs::pipeline::Bounces::Two)?;
+    // Only the paper's model runs S1 and S2 (the others' networks load when first asked for).
+    let nets = networks(args.models.as_deref(), args.infer_threads, job.model.fixed() == Some(tnvs::pipeline::Bounces::Two))?;
     let networks_s = t.elapsed().as_secs_f64();
     let summary = tnvs_cli::clip::Summary { networks_s, ..tnvs_cli::clip::run(&job, &nets, &tnvs_cli::progress::reporter(job.frames.len(), job.quiet))? };
     if job.json {
@@ -65,6 +65,13 @@ fn main() -> ExitCode {
         Some(Command::Normals(args)) => {
             tnvs_cli::clip::NormalsJob::try_from(args).and_then(|job| tnvs_cli::clip::write_normals(&job, &networks(args.models.as_deref(), 1, true)?))
         }
+        Some(Command::Mesh(args)) => tnvs_cli::mesh::MeshJob::try_from(args).and_then(|job| {
+            let line = tnvs_cli::mesh::run(&job)?;
+            if !job.quiet {
+                eprintln!("{line}");
+            }
+            Ok(())
+        }),
         Some(Command::Batch(args)) => {
             tnvs_cli::batch::BatchJob::load(args).and_then(|job| tnvs_cli::batch::run(&job, &networks(args.models.as_deref(), 1, true)?))
         }

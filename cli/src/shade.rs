@@ -75,14 +75,14 @@ fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     let (shape, _) = tnvs::layers::mesh::mesh_layers(&layers, &source).with_context(|| format!("meshing the layers of {}", cfg.normals.display()))?;
     let camera = Camera::orbit(cfg.angle, w, h, cfg.fov)?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
-    let p = tnvs::synth::trace::TraceParams {
+    let p = tnvs::trace::path::TraceParams {
         ior: cfg.params.ior,
         max_depth: tnvs::synth::dataset::DATASET_DEPTH,
         min_weight: tnvs::synth::dataset::DATASET_MIN_WEIGHT,
         level,
-        faint: tnvs::synth::trace::Faint::Drop,
+        faint: tnvs::trace::path::Faint::Drop,
     };
-    let v = tnvs::synth::view::render_view_sampled(&shape, &camera, &env, &p, cfg.spp.unwrap_or(DEFAULT_LAYER_SPP), cfg.threads, true);
+    let v = tnvs::trace::view::render_view_sampled(&shape, &camera, &env, &p, cfg.spp.unwrap_or(DEFAULT_LAYER_SPP), cfg.threads, true);
     let mut frame = Frame::new(w, h);
     for (o, x) in frame.rgb.iter_mut().zip(&v.rgb) {
         *o = x * cfg.params.exposure;

@@ -62,7 +62,9 @@ fn the_clip_job_refuses_each_bad_value_by_name() {
             (&[P, "-o", "a.gif", "--ffmpeg-gif", "--no-ffmpeg"], &["--no-ffmpeg"], 2),
             (&[P, "-o", "a.gif", "--tir", "sometimes"], &["--tir"], 2),
             (&[P, "-o", "a.gif", "--bounces", "3"], &["--bounces"], 2),
-            (&[P, "-o", "a.gif", "--spp", "4"], &["--spp", "--bounces layers"], 1),
+            (&[P, "-o", "a.gif", "--spp", "4"], &["--spp", "--model revolution, layers"], 1),
+            (&[P, "-o", "a.gif", "--model", "photo", "--spp", "4"], &["--spp", "sample each pixel once"], 1),
+            (&[P, "-o", "a.gif", "--model", "layers", "--bounces", "2"], &["--model", "--bounces"], 2),
             (&[P, "-o", "a.gif", "--bounces", "layers", "--spp", "0"], &["--spp", "1 to 64"], 1),
         ],
     );

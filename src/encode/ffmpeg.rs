@@ -14,10 +14,10 @@
 //!   the piped frames while they are also spooled to a temporary file, and pass 2
 //!   (paletteuse) reads the spool at `finish`, so memory stays flat however long the clip.
 
-use super::atomic::TempFile;
 use super::frame::{ClipFrame, FrameSink};
 use super::output::{Output, Stream};
 use super::spool::Spool;
+use crate::atomic::TempFile;
 use anyhow::{anyhow, bail, Context, Result};
 use ffmpeg_sidecar::child::FfmpegChild;
 use ffmpeg_sidecar::command::FfmpegCommand;

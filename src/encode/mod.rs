@@ -6,7 +6,6 @@
 //! PATH, else pure Rust ([`gif`], [`sequence`]); frames that must be seen twice are spooled
 //! to disk ([`spool`]) so memory does not grow with the clip's length.
 
-pub mod atomic;
 pub mod clip;
 pub mod ffmpeg;
 pub mod frame;

@@ -3,7 +3,7 @@
 //! tests). A stream whose reader has gone away (`tnvs … -o - | head -c 100`) is not a failure
 //! of tnvs: writers report it as [`StdoutClosed`], which `main` turns into a quiet exit.
 
-use super::atomic::TempFile;
+use crate::atomic::TempFile;
 use anyhow::{Context, Result};
 use std::ffi::OsString;
 use std::fmt;

@@ -9,12 +9,12 @@
 //! [`PngStreamSink`] writes the PNG frames back to back to a stream instead (`-o - --format
 //! png`), as ffmpeg's `image2pipe` demuxer reads them.
 
-use super::atomic::TempFile;
 use super::frame::{ClipFrame, FrameSink};
 use super::output::{stream_error, Output, PipeWatch, Stream};
 use super::pattern::Pattern;
 use super::spec::SequenceKind;
 use super::still::{planes_of, write_png_rgb};
+use crate::atomic::TempFile;
 use anyhow::{bail, ensure, Context, Result};
 use image::ImageEncoder;
 use std::io::Write;
@@ -33,7 +33,7 @@ pub struct SequenceSink {
 impl SequenceSink {
     pub fn new(pattern: &str, kind: SequenceKind, width: usize, height: usize) -> Result<SequenceSink> {
         let p = Pattern::parse(pattern)?;
-        super::atomic::check_folder(&p.path(0))?;
+        crate::atomic::check_folder(&p.path(0))?;
         if let Some(existing) = p.first_existing()? {
             bail!("{pattern}: {} already exists; tnvs does not overwrite sequence frames: remove them or choose another pattern", existing.display());
         }
@@ -92,7 +92,7 @@ pub struct StillSink {
 
 impl StillSink {
     pub fn new(path: &Path, kind: SequenceKind, width: usize, height: usize) -> Result<StillSink> {
-        super::atomic::check_folder(path)?;
+        crate::atomic::check_folder(path)?;
         Ok(StillSink { path: path.to_path_buf(), kind, width, height, written: None })
     }
 }

@@ -4,7 +4,7 @@
 //! pass off the heap, so memory does not grow with the number of frames. The file is deleted
 //! when the spool is dropped.
 
-use super::atomic::TempFile;
+use crate::atomic::TempFile;
 use anyhow::{ensure, Context, Result};
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};

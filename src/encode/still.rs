@@ -3,7 +3,7 @@
 //! `sRGB_OETF(clamp(x))` (DESIGN §2 "Colour"; the exposure is already in the frame).
 //! Both are written atomically.
 
-use super::atomic::write_atomically;
+use crate::atomic::write_atomically;
 use crate::colour::linear_to_srgb8_into;
 use crate::exrio;
 use crate::render::Frame;

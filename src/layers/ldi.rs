@@ -18,7 +18,7 @@
 
 use super::Layers;
 use crate::camera::Camera;
-use crate::synth::shape::{Hit, Shape};
+use crate::trace::shape::{Hit, Shape};
 use anyhow::{ensure, Result};
 use glam::Vec3;
 
@@ -157,7 +157,7 @@ impl Shape for LdiShape<'_> {
 mod tests {
     use super::*;
     use crate::camera::DEFAULT_FOV_DEG;
-    use crate::synth::shape::UnitSphere;
+    use crate::trace::shape::UnitSphere;
 
     /// A sphere of radius 0.6, in closed form.
     struct Ball;
@@ -171,7 +171,7 @@ mod tests {
     #[test]
     fn a_peeled_ball_is_hit_where_the_ball_is_from_another_view() {
         let src = Camera::orbit(0.0, 160, 120, DEFAULT_FOV_DEG).unwrap();
-        let layers = crate::synth::peel::peel(&Ball, &src, &vec![1.0; 160 * 120]);
+        let layers = crate::layers::peel::peel(&Ball, &src, &vec![1.0; 160 * 120]);
         let ldi = LdiShape::new(&layers, &src).unwrap();
         let view = Camera::orbit(8.0, 160, 120, DEFAULT_FOV_DEG).unwrap();
         let (mut hits, mut both, mut sum_deg) = (0, 0, 0.0f64);
@@ -204,7 +204,7 @@ mod tests {
     #[test]
     fn a_ray_inside_leaves_through_the_back() {
         let src = Camera::orbit(0.0, 160, 120, DEFAULT_FOV_DEG).unwrap();
-        let layers = crate::synth::peel::peel(&Ball, &src, &vec![1.0; 160 * 120]);
+        let layers = crate::layers::peel::peel(&Ball, &src, &vec![1.0; 160 * 120]);
         let ldi = LdiShape::new(&layers, &src).unwrap();
         // From the ball's centre sideways: leaves at distance 0.6.
         for d in [Vec3::X, Vec3::new(0.3, 0.5, -0.8).normalize(), Vec3::new(-0.6, 0.0, 0.8).normalize()] {

@@ -7,7 +7,7 @@
 //! is L4 behind its cavity and L2 beside it); where a layer and the next one at the same
 //! pixels both end along an edge (the rim of a glass wall or of a cavity), a wall joins them,
 //! so that the piece between them is closed. The result is a [`MeshShape`] in the
-//! source camera's world, which the synthesizer's path tracer (`synth::trace`) renders from
+//! source camera's world, which the synthesizer's path tracer (`trace::path`) renders from
 //! any orbit view, with Fresnel splitting at every interface, TIR included, until a path
 //! leaves the object or its weight falls under the threshold.
 //!
@@ -17,9 +17,9 @@
 use super::Layers;
 use crate::camera::Camera;
 use crate::crop::CropWindow;
-use crate::synth::bvh::MeshShape;
-use crate::synth::mesh::Mesh;
-use crate::synth::view::Window;
+use crate::trace::bvh::MeshShape;
+use crate::trace::mesh::Mesh;
+use crate::trace::view::Window;
 use anyhow::{ensure, Result};
 use std::collections::HashMap;
 
@@ -163,13 +163,13 @@ fn mesh_with(layers: &Layers, camera: &Camera, footprint: f32, ray: impl Fn(usiz
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::shape::{Shape, UnitSphere};
+    use crate::trace::shape::{Shape, UnitSphere};
 
     /// The unit sphere's true layers, meshed, agree with the sphere where a ray meets it.
     #[test]
     fn a_meshed_sphere_is_the_sphere_to_within_a_pixel() {
         let cam = Camera::orbit(0.0, 96, 72, crate::camera::DEFAULT_FOV_DEG).unwrap();
-        let layers = crate::synth::peel::peel(&UnitSphere, &cam, &vec![1.0; 96 * 72]);
+        let layers = crate::layers::peel::peel(&UnitSphere, &cam, &vec![1.0; 96 * 72]);
         let (shape, stats) = mesh_layers(&layers, &cam).unwrap();
         assert!(stats.stitches > 0, "the front and back hemispheres are stitched at the rim");
         // From another view, rays through the middle hit both at nearly the same place.

@@ -23,10 +23,11 @@
 
 pub mod ldi;
 pub mod mesh;
+pub mod peel;
 pub mod predicted;
 pub mod prior;
 
-use crate::encode::atomic::write_atomically;
+use crate::atomic::write_atomically;
 use crate::exrio;
 use anyhow::{bail, ensure, Context, Result};
 use glam::Vec3;

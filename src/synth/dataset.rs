@@ -7,7 +7,7 @@
 //! test objects (a seeded fraction of the objects, so of the shapes) see only those maps.
 //!
 //! Layout: `DIR/manifest.json`; `DIR/objects/NNNNN/theta_T.exr`, one file per view angle in
-//! the normal-map format with every layer of [`super::view`] (16-bit floats, ZIP; `R G B`
+//! the normal-map format with every layer of [`crate::trace::view`] (16-bit floats, ZIP; `R G B`
 //! and `twobounce.*` already multiplied by the object's exposure); `DIR/objects/NNNNN/done.json`
 //! written last, atomically. A rerun skips objects that have their `done.json` (resume after a
 //! crash), and refuses a folder whose manifest was made with other parameters.
@@ -18,16 +18,16 @@
 //! no path tracing, so a rerun on a dataset made before layers existed adds them to every
 //! finished object in minutes (the manifest is unchanged: the crops are the same).
 
-use super::bvh::MeshShape;
 use super::families::family_mesh;
-use super::peel::peel_window;
 use super::rng::Rng;
-use super::trace::TraceParams;
-use super::view::{render_window, Window};
+use crate::atomic::write_atomically;
 use crate::camera::Camera;
-use crate::encode::atomic::write_atomically;
 use crate::encode::still::planes_of;
 use crate::envmap;
+use crate::layers::peel::peel_window;
+use crate::trace::bvh::MeshShape;
+use crate::trace::path::TraceParams;
+use crate::trace::view::{render_window, Window};
 use anyhow::{bail, ensure, Context, Result};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -265,7 +265,7 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
     for ((&theta, cam), win) in spec.views.iter().zip(&cams).zip(&windows) {
         // The mip level follows the traced pixel's footprint, so a crop reads a coarser level.
         let level = env.level_for_footprint(cam.pixel_footprint_rad() * win.scale);
-        let p = TraceParams { ior: spec.ior, max_depth: spec.depth, min_weight: spec.min_weight, level, faint: super::trace::Faint::Drop };
+        let p = TraceParams { ior: spec.ior, max_depth: spec.depth, min_weight: spec.min_weight, level, faint: crate::trace::path::Faint::Drop };
         let mut v = render_window(&shape, cam, win, &env, &p, spec.spp, threads, spec.aa_everywhere);
         for x in v.rgb.iter_mut().chain(v.twobounce.iter_mut()) {
             *x *= o.exposure;
@@ -431,7 +431,7 @@ pub const CROP_MARGIN: f32 = crate::crop::MARGIN;
 /// for every view, as the networks see it: the crop follows the source mask and stays fixed
 /// while the view moves.
 fn crop_window(shape: &MeshShape, cams: &[Camera], c: usize) -> Window {
-    use super::shape::Shape;
+    use crate::trace::shape::Shape;
     let (w, h) = (cams[0].width, cams[0].height);
     let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
     for cam in cams {

@@ -8,13 +8,14 @@
 //!   directions, amplitude up to 0.3 × its smallest semi-axis), randomly rotated and
 //!   shifted. Defined as a signed distance (the union is the minimum) and meshed by
 //!   [`super::tets`], so the union is one closed surface with no internal faces.
-//! - glassware, hollow surfaces of revolution with real wall thickness ([`revolve`]):
+//! - glassware, hollow surfaces of revolution with real wall thickness (`crate::trace::revolve`):
 //!   `jar`, `vase`, `bottle`, `tumbler`, `wineglass` (solid stem and foot);
 //! - `box`: rounded boxes (phone-like slabs); `torus`.
 
-use super::mesh::Mesh;
 use super::rng::Rng;
 use super::tets::polygonise;
+use crate::trace::mesh::Mesh;
+use crate::trace::revolve::revolve;
 use anyhow::{bail, Result};
 use glam::{Quat, Vec2, Vec3};
 use std::f32::consts::TAU;
@@ -208,61 +209,6 @@ fn glass_profile(name: &str, rng: &mut Rng) -> Vec<Vec2> {
     out.push(Vec2::new(outer[0].x - t, tb));
     out.push(Vec2::new(0.0, tb));
     out
-}
-
-/// Revolves a closed cross-section about +Y with `segments` around. The first and last
-/// points must lie on the axis (ρ = 0); each becomes a pole shared by its fan of triangles, so
-/// the result is closed. Vertex normals average the two adjacent profile edges' normals;
-/// edges are first cut into pieces of at most 0.02 so that corners stay sharp.
-pub fn revolve(profile: &[Vec2], segments: usize) -> Mesh {
-    // Subdivide long edges: a vertex normal averages its two edges, so at a corner (the rim,
-    // the bottom) only the short last piece is bent, not a whole wall.
-    let mut fine = vec![profile[0]];
-    for w in profile.windows(2) {
-        let pieces = ((w[1] - w[0]).length() / 0.02).ceil().max(1.0) as usize;
-        fine.extend((1..=pieces).map(|k| w[0].lerp(w[1], k as f32 / pieces as f32)));
-    }
-    let profile = &fine[..];
-    let m = profile.len();
-    // Orientation: the loop (axis → outer → rim → inner → axis, closed along the axis) must
-    // enclose the solid counter-clockwise in (ρ, y) for outward normals (ρ-axis right).
-    let area: f32 = (0..m).map(|k| profile[k].perp_dot(profile[(k + 1) % m])).sum();
-    let pts: Vec<Vec2> = if area < 0.0 { profile.to_vec() } else { profile.iter().rev().copied().collect() };
-    let edge_n = |a: Vec2, b: Vec2| {
-        let e = (b - a).normalize_or_zero();
-        Vec2::new(-e.y, e.x) // left of the walking direction: outside for a clockwise loop
-    };
-    let mut mesh = Mesh::default();
-    let mut ring_start = vec![0u32; m];
-    for k in 0..m {
-        let p = pts[k];
-        let prev = if k == 0 { edge_n(pts[m - 1], p) } else { edge_n(pts[k - 1], p) };
-        let next = if k + 1 == m { edge_n(p, pts[0]) } else { edge_n(p, pts[k + 1]) };
-        // At a cusp the two edge normals cancel: fall back to one of them.
-        let n2 = (prev + next).try_normalize().unwrap_or(prev);
-        ring_start[k] = mesh.positions.len() as u32;
-        let around = if k == 0 || k + 1 == m { 1 } else { segments };
-        for s in 0..around {
-            let a = TAU * s as f32 / segments as f32;
-            let (sa, ca) = a.sin_cos();
-            mesh.positions.push(Vec3::new(p.x * ca, p.y, p.x * sa));
-            let n = Vec3::new(n2.x * ca, n2.y, n2.x * sa);
-            mesh.normals.push(if k == 0 || k + 1 == m { Vec3::new(0.0, n2.y.signum(), 0.0) } else { n.normalize_or_zero() });
-        }
-    }
-    let ring = |k: usize, s: usize| ring_start[k] + if k == 0 || k + 1 == m { 0 } else { (s % segments) as u32 };
-    for k in 0..m - 1 {
-        for s in 0..segments {
-            let (a, b, c, d) = (ring(k, s), ring(k, s + 1), ring(k + 1, s + 1), ring(k + 1, s));
-            if k != 0 {
-                mesh.triangles.push([a, b, c]);
-            }
-            if k + 1 != m - 1 {
-                mesh.triangles.push([a, c, d]);
-            }
-        }
-    }
-    mesh
 }
 
 #[cfg(test)]

@@ -1,20 +1,12 @@
-//! The ground-truth synthesizer (issue "Ground-truth synthesizer"): shapes, a multi-bounce
-//! dielectric path tracer and the per-view layers it writes. It reuses the library's camera,
-//! environment map and optics, so its two-bounce layer is the rendering layer's ground truth.
-//!
-//! So far: the analytic unit sphere ([`shape::UnitSphere`]), the tracer ([`trace`]) and one
-//! view with all layers ([`view`]); the random shapes, glassware, meshes, BVH and the dataset
-//! writer are still to come.
+//! The ground-truth synthesizer: the procedural shape families ([`families`], built from
+//! tetrahedral unions by [`tets`] or revolved), shape specifications ([`spec`]), a seeded RNG
+//! ([`rng`]) and the dataset writer ([`dataset`]). It renders through the library's path
+//! tracer ([`crate::trace`]) and peels layers with [`crate::layers::peel`], the same code the
+//! product traces with, so its images are the ground truth of every scene model; nothing in
+//! the product imports this module.
 
-pub mod bvh;
 pub mod dataset;
 pub mod families;
-pub mod mesh;
-pub mod meshio;
-pub mod peel;
 pub mod rng;
-pub mod shape;
 pub mod spec;
 pub mod tets;
-pub mod trace;
-pub mod view;

@@ -1,10 +1,10 @@
 //! The `--shape` argument: `sphere` (the analytic unit sphere), `<family>:<seed>` (a
 //! procedural shape, see [`super::families`]) or the path of a mesh file (OBJ, PLY, OFF).
 
-use super::bvh::MeshShape;
 use super::families::{family_mesh, FAMILIES};
-use super::meshio::read_mesh;
-use super::shape::{Shape, UnitSphere};
+use crate::trace::bvh::MeshShape;
+use crate::trace::meshio::read_mesh;
+use crate::trace::shape::{Shape, UnitSphere};
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 

@@ -5,7 +5,7 @@
 //! through a map keyed by that edge. Vertex normals are the SDF's normalised gradient
 //! (central differences), the smooth surface the mesh approximates.
 
-use super::mesh::Mesh;
+use crate::trace::mesh::Mesh;
 use glam::Vec3;
 use std::collections::HashMap;
 

@@ -65,7 +65,7 @@
 //!
 //! `--layer-trace W:D:F:SPP:AA` (repeatable) sets how the layers are traced, the truth staying
 //! as it is: branch threshold W, depth D, faint branches F (`drop`, or `env`: read from the
-//! environment, `synth::trace::Faint`), SPP samples in every pixel (AA `all`) or on the
+//! environment, `trace::path::Faint`), SPP samples in every pixel (AA `all`) or on the
 //! silhouette only (`edge`). The first is the main tables'; a last table gives each one's
 //! error beside its cost (rays per object pixel, seconds per view). Default: the truth's own
 //! `0.01:32:drop:SPP:all`.
@@ -75,11 +75,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::EnvMap;
-use tnvs::synth::bvh::MeshShape;
 use tnvs::synth::dataset::{DatasetSpec, DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
-use tnvs::synth::shape::Shape;
-use tnvs::synth::trace::TraceParams;
-use tnvs::synth::view::{render_view_sampled, ViewLayers};
+use tnvs::trace::bvh::MeshShape;
+use tnvs::trace::path::TraceParams;
+use tnvs::trace::shape::Shape;
+use tnvs::trace::view::{render_view_sampled, ViewLayers};
 
 mod fit;
 mod hybrid;
@@ -218,8 +218,8 @@ impl<'a> Predicted<'a> {
         let size = tnvs::infer::SIZE;
         let rays = window.rays(cam0, size);
         let peel = |shape: &dyn Shape| {
-            let win = tnvs::synth::view::Window { x0: window.x0, y0: window.y0, scale: window.scale(size), width: size, height: size };
-            tnvs::synth::peel::peel_window(shape, cam0, &win, &crop_mask)
+            let win = tnvs::trace::view::Window { x0: window.x0, y0: window.y0, scale: window.scale(size), width: size, height: size };
+            tnvs::layers::peel::peel_window(shape, cam0, &win, &crop_mask)
         };
         let predict = || -> Result<tnvs::layers::Layers> {
             let pred = if mirror_mean { nets.s1_layers_mirror_mean(&image, &crop_mask, &rays)? } else { nets.s1_layers(&image, &crop_mask, &rays)? };
@@ -297,7 +297,7 @@ impl<'a> Predicted<'a> {
             max_depth: DATASET_DEPTH,
             min_weight: DATASET_MIN_WEIGHT,
             level: 0,
-            faint: tnvs::synth::trace::Faint::Drop,
+            faint: tnvs::trace::path::Faint::Drop,
         };
         let ang = |a: glam::Vec3, b: glam::Vec3| (a.dot(b).clamp(-1.0, 1.0) as f64).acos().to_degrees();
         let (mut sums, mut both, mut object, mut by_layers, mut by_maps) = ([0.0f64; 4], 0usize, 0usize, 0usize, 0usize);
@@ -308,7 +308,7 @@ impl<'a> Predicted<'a> {
             }
             object += 1;
             let d = cam.to_world(cam.ray_cam(k % w, k / w));
-            let tb = tnvs::synth::trace::two_bounce(&self.mesh, env, cam.eye, d, &p);
+            let tb = tnvs::trace::path::two_bounce(&self.mesh, env, cam.eye, d, &p);
             let (p1, p2) = (maps.n1_at(k), maps.n2_at(k));
             let mapped = p1 != glam::Vec3::ZERO && p2 != glam::Vec3::ZERO;
             by_layers += usize::from(tb.is_some());
@@ -411,7 +411,7 @@ fn main() -> Result<()> {
         let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?.map(|e| e.map(|e| e.path())).collect::<std::io::Result<_>>()?;
         files.sort();
         for f in files {
-            let mut mesh = tnvs::synth::meshio::read_mesh(&f)?;
+            let mut mesh = tnvs::trace::meshio::read_mesh(&f)?;
             mesh.normalise_to_unit_sphere();
             objects.push(Object {
                 name: f.file_name().unwrap_or_default().to_string_lossy().into_owned(),
@@ -447,7 +447,7 @@ fn main() -> Result<()> {
         // The layers at `layer_scale` × the output's resolution (coverage is not needed to mesh).
         let (lw, lh) = (w * o.layer_scale, h * o.layer_scale);
         let cam_l = Camera::orbit(0.0, lw, lh, DEFAULT_FOV_DEG)?;
-        let layers = tnvs::synth::peel::peel(&ob.shape, &cam_l, &vec![1.0; lw * lh]);
+        let layers = tnvs::layers::peel::peel(&ob.shape, &cam_l, &vec![1.0; lw * lh]);
         let tb = std::time::Instant::now();
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let ldi = if o.ldi { Some(tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?) } else { None };
@@ -511,7 +511,7 @@ fn main() -> Result<()> {
         // The balloon prior of the photo's mask, and its normals' error against the truth's
         // first and last layers at the source view (degrees, over the object).
         let prior = if o.prior {
-            let truth1 = tnvs::synth::peel::peel(&ob.shape, &cam0, &photo.normals.mask);
+            let truth1 = tnvs::layers::peel::peel(&ob.shape, &cam0, &photo.normals.mask);
             let balloon = tnvs::layers::prior::balloon(&photo.normals.mask, &cam0);
             let (mut e1, mut e2, mut n) = (0.0f64, 0.0f64, 0usize);
             for p in 0..w * h {

@@ -4,7 +4,7 @@
 use anyhow::{ensure, Context, Result};
 use std::path::PathBuf;
 use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
-use tnvs::synth::trace::Faint;
+use tnvs::trace::path::Faint;
 
 pub struct Opts {
     pub envs: PathBuf,

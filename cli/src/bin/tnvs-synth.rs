@@ -8,7 +8,8 @@ use std::process::ExitCode;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::render::DEFAULT_IOR;
 use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
-use tnvs::synth::{spec::ShapeSpec, trace::TraceParams};
+use tnvs::synth::spec::ShapeSpec;
+use tnvs::trace::path::TraceParams;
 use tnvs_cli::args::{parse_range, parse_size, DEFAULT_VIEWS};
 
 /// Ground-truth renders of glass objects: multi-bounce dielectric paths plus the layers the
@@ -41,7 +42,8 @@ struct MeshArgs {
 }
 
 fn mesh(a: MeshArgs) -> Result<()> {
-    use tnvs::synth::{families::family_mesh, meshio};
+    use tnvs::synth::families::family_mesh;
+    use tnvs::trace::meshio;
     let m = match ShapeSpec::parse(&a.shape)? {
         ShapeSpec::Sphere => bail!("--shape sphere is analytic; expected <family>:<seed> or a mesh file"),
         ShapeSpec::Family { name, seed } => family_mesh(&name, seed)?,
@@ -199,12 +201,12 @@ fn render(a: RenderArgs) -> Result<()> {
     }
     let env = env.with_yaw(a.yaw)?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
-    let params = TraceParams { ior: a.ior, max_depth: a.depth, min_weight: 1e-4, level, faint: tnvs::synth::trace::Faint::Drop };
-    let v = tnvs::synth::view::render_view_sampled(shape.as_ref(), &camera, &env, &params, a.spp, a.threads, a.aa_everywhere);
+    let params = TraceParams { ior: a.ior, max_depth: a.depth, min_weight: 1e-4, level, faint: tnvs::trace::path::Faint::Drop };
+    let v = tnvs::trace::view::render_view_sampled(shape.as_ref(), &camera, &env, &params, a.spp, a.threads, a.aa_everywhere);
     let [r, g, b] = tnvs::encode::still::planes_of(&v.rgb);
     let [tr, tg, tb] = tnvs::encode::still::planes_of(&v.twobounce);
     // The true layers of this view beside its normal maps: the file is also a layer file.
-    let layers = tnvs::synth::peel::peel(shape.as_ref(), &camera, &v.normals.mask).layer_planes();
+    let layers = tnvs::layers::peel::peel(shape.as_ref(), &camera, &v.normals.mask).layer_planes();
     let mut extra: Vec<(&str, &[f32])> =
         vec![("R", &r), ("G", &g), ("B", &b), ("twobounce.R", &tr), ("twobounce.G", &tg), ("twobounce.B", &tb), ("tir.Y", &v.tir)];
     extra.extend(layers.iter().map(|(name, plane)| (name.as_str(), plane.as_slice())));

@@ -1,7 +1,7 @@
 //! One ground-truth view: every layer the project's normal-map file carries for a traced
 //! scene (DESIGN §2 conventions, issue "Ground-truth synthesizer"):
 //!
-//! - `R G B`: full dielectric paths ([`super::trace::radiance`]); on the object's silhouette
+//! - `R G B`: full dielectric paths ([`super::path::radiance`]); on the object's silhouette
 //!   (pixels whose centre ray and a neighbour's disagree about hitting it) averaged over `spp`
 //!   sub-pixel samples (an R2 low-discrepancy pattern, rotated per pixel by a hash of the
 //!   pixel: deterministic, no shared random state), elsewhere one sample at the centre;
@@ -13,9 +13,9 @@
 //!   background exactly as the rendering layer blends, so that running the rendering layer on
 //!   this file's own `N1`/`N2`/`mask` reproduces it.
 
+use super::path::{radiance, radiance_known, two_bounce_known, Known, TraceParams};
 use super::shape::Hit;
 use super::shape::Shape;
-use super::trace::{radiance, radiance_known, two_bounce_known, Known, TraceParams};
 use crate::camera::Camera;
 use crate::envmap::EnvMap;
 use crate::normals::NormalMaps;

@@ -67,21 +67,39 @@ pub struct Known {
 pub fn radiance_known(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams, known: Known) -> ([f32; 3], u32) {
     let mut out = [0.0; 3];
     let mut rays = 0;
-    trace(shape, env, o, d, false, 0, 1.0, p, &mut out, &mut rays, known);
+    let mut look = |w: f32, dir: Vec3| {
+        let e = env.lookup_fast(p.level, dir);
+        for c in 0..3 {
+            out[c] += w * e[c];
+        }
+    };
+    trace(shape, o, d, false, 0, 1.0, p, &mut look, &mut rays, known);
     (out, rays)
 }
 
+/// Where the light of the world ray `o + t·d` comes from: `emit(w, dir)` for every branch of
+/// its path tree that leaves the object (or is cut at the depth limit, or, with
+/// [`Faint::Environment`], is too faint to follow), with the branch's Fresnel weight and its
+/// direction (not always of unit length), in the order [`radiance`] sums them. So
+/// [`radiance`] is `Σ w · E(dir)`, and a scene whose environment turns (a solid of revolution
+/// seen from another orbit angle, `src/revolution/lookup.rs`) is the same exits looked up in
+/// the turned map. Returns the number of rays cast.
+pub fn exits(shape: &dyn Shape, o: Vec3, d: Vec3, p: &TraceParams, mut emit: impl FnMut(f32, Vec3)) -> u32 {
+    let mut rays = 0;
+    trace(shape, o, d, false, 0, 1.0, p, &mut emit, &mut rays, Known::default());
+    rays
+}
+
 #[allow(clippy::too_many_arguments)]
-fn trace(
+fn trace<E: FnMut(f32, Vec3)>(
     shape: &dyn Shape,
-    env: &EnvMap,
     o: Vec3,
     d: Vec3,
     inside: bool,
     depth: u32,
     weight: f32,
     p: &TraceParams,
-    out: &mut [f32; 3],
+    emit: &mut E,
     rays: &mut u32,
     known: Known,
 ) {
@@ -97,10 +115,7 @@ fn trace(
         // reflection in thin walls, which in a real object leaves somewhere after many more
         // bounces — reads the environment along the ray instead of being lost.
         _ => {
-            let e = env.lookup_fast(p.level, d);
-            for c in 0..3 {
-                out[c] += weight * e[c];
-            }
+            emit(weight, d);
             return;
         }
     };
@@ -115,28 +130,25 @@ fn trace(
     let f = if t.is_none() { 1.0 } else { f };
     let r = reflect(d, n);
     if weight * f >= p.min_weight {
-        trace(shape, env, x + EPS * n, r.normalize(), inside, depth + 1, weight * f, p, out, rays, Known::default());
+        trace(shape, x + EPS * n, r.normalize(), inside, depth + 1, weight * f, p, emit, rays, Known::default());
     } else {
-        faint(env, r, weight * f, p, out);
+        faint(r, weight * f, p, emit);
     }
     if let Some(t) = t {
         if weight * (1.0 - f) >= p.min_weight {
             let known = Known { first: known.refracted, refracted: None };
-            trace(shape, env, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, out, rays, known);
+            trace(shape, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, emit, rays, known);
         } else {
-            faint(env, t, weight * (1.0 - f), p, out);
+            faint(t, weight * (1.0 - f), p, emit);
         }
     }
 }
 
 /// A branch of weight `w` along `d` (not normalized: a dropped branch costs nothing, and the
 /// lookup takes any length) too faint to trace (see [`Faint`]).
-fn faint(env: &EnvMap, d: Vec3, w: f32, p: &TraceParams, out: &mut [f32; 3]) {
+fn faint<E: FnMut(f32, Vec3)>(d: Vec3, w: f32, p: &TraceParams, emit: &mut E) {
     if p.faint == Faint::Environment && w > 0.0 {
-        let e = env.lookup_fast(p.level, d);
-        for c in 0..3 {
-            out[c] += w * e[c];
-        }
+        emit(w, d);
     }
 }
 

@@ -3,7 +3,7 @@
 //! never leaves a truncated file at the output path and never destroys the file already there.
 //! The temporary file sits in the target's own folder because `rename` is atomic only within
 //! one file system. Live temporary paths are registered so that an interrupt handler can
-//! delete them ([`remove_all_temporaries`], installed by [`super::interrupt`]); a run killed
+//! delete them ([`remove_all_temporaries`], installed by [`crate::encode::interrupt`]); a run killed
 //! with SIGKILL cannot clean up and leaves a hidden `.NAME.tnvs-HOST-PID-N.EXT` beside the
 //! target, but never a truncated file at the target itself. The next run that writes into
 //! that folder removes it ([`remove_stale`]): a temporary is stale when it was made on this

@@ -1,5 +1,5 @@
-//! Reading meshes from files: Wavefront OBJ, PLY (ASCII and binary, either byte order) and
-//! OFF. Polygons are split into triangle fans; vertex normals come from the file when it has
+//! Mesh files: reading Wavefront OBJ, PLY (ASCII and binary, either byte order) and OFF;
+//! writing PLY, OBJ and binary glTF (`.glb`, a clear-glass material), atomically. Polygons are split into triangle fans; vertex normals come from the file when it has
 //! one per vertex, else they are computed (area-weighted). The mesh is then centred on its
 //! bounding-box centre and scaled so the farthest vertex is at distance 1 (DESIGN §2).
 
@@ -52,7 +52,86 @@ pub fn write_ply(path: &Path, mesh: &Mesh) -> Result<()> {
             b.extend((*i as i32).to_le_bytes());
         }
     }
-    crate::encode::atomic::write_atomically(path, |tmp| Ok(std::fs::write(tmp, &b)?))
+    crate::atomic::write_atomically(path, |tmp| Ok(std::fs::write(tmp, &b)?))
+}
+
+/// Writes `mesh` as a Wavefront OBJ with vertex normals, atomically.
+pub fn write_obj(path: &Path, mesh: &Mesh) -> Result<()> {
+    use std::fmt::Write;
+    let mut s = String::from("# written by tnvs: +Y up, world units (the orbit's centre at the origin)\n");
+    for p in &mesh.positions {
+        let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+    }
+    for n in &mesh.normals {
+        let _ = writeln!(s, "vn {} {} {}", n.x, n.y, n.z);
+    }
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| i + 1);
+        let _ = writeln!(s, "f {a}//{a} {b}//{b} {c}//{c}");
+    }
+    crate::atomic::write_atomically(path, |tmp| Ok(std::fs::write(tmp, s.as_bytes())?))
+}
+
+/// Writes `mesh` as binary glTF 2.0 (`.glb`): one mesh of positions, normals and indices,
+/// with a clear-glass material (`KHR_materials_transmission` 1, `KHR_materials_ior` `ior`,
+/// roughness 0), so a glTF viewer or Blender shows it as glass. Atomically.
+pub fn write_glb(path: &Path, mesh: &Mesh, ior: f32) -> Result<()> {
+    let (lo, hi) = mesh.bounds();
+    let n = mesh.positions.len();
+    let mut bin: Vec<u8> = Vec::with_capacity(n * 24 + mesh.triangles.len() * 12);
+    for p in &mesh.positions {
+        bin.extend([p.x, p.y, p.z].iter().flat_map(|v| v.to_le_bytes()));
+    }
+    for q in &mesh.normals {
+        bin.extend([q.x, q.y, q.z].iter().flat_map(|v| v.to_le_bytes()));
+    }
+    let index_offset = bin.len();
+    for t in &mesh.triangles {
+        bin.extend(t.iter().flat_map(|i| i.to_le_bytes()));
+    }
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
+    let json = serde_json::json!({
+        "asset": { "version": "2.0", "generator": "tnvs" },
+        "extensionsUsed": ["KHR_materials_transmission", "KHR_materials_ior"],
+        "scene": 0,
+        "scenes": [{ "nodes": [0] }],
+        "nodes": [{ "mesh": 0, "name": "glass" }],
+        "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0, "NORMAL": 1 }, "indices": 2, "material": 0, "mode": 4 }] }],
+        "materials": [{
+            "name": "clear glass",
+            "pbrMetallicRoughness": { "baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.0 },
+            "extensions": { "KHR_materials_transmission": { "transmissionFactor": 1.0 }, "KHR_materials_ior": { "ior": ior } }
+        }],
+        "buffers": [{ "byteLength": bin.len() }],
+        "bufferViews": [
+            { "buffer": 0, "byteOffset": 0, "byteLength": n * 12, "target": 34962 },
+            { "buffer": 0, "byteOffset": n * 12, "byteLength": n * 12, "target": 34962 },
+            { "buffer": 0, "byteOffset": index_offset, "byteLength": mesh.triangles.len() * 12, "target": 34963 }
+        ],
+        "accessors": [
+            { "bufferView": 0, "componentType": 5126, "count": n, "type": "VEC3", "min": [lo.x, lo.y, lo.z], "max": [hi.x, hi.y, hi.z] },
+            { "bufferView": 1, "componentType": 5126, "count": n, "type": "VEC3" },
+            { "bufferView": 2, "componentType": 5125, "count": mesh.triangles.len() * 3, "type": "SCALAR" }
+        ]
+    });
+    let mut text = serde_json::to_vec(&json)?;
+    while !text.len().is_multiple_of(4) {
+        text.push(b' ');
+    }
+    let total = 12 + 8 + text.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend(b"glTF");
+    out.extend(2u32.to_le_bytes());
+    out.extend((total as u32).to_le_bytes());
+    out.extend((text.len() as u32).to_le_bytes());
+    out.extend(b"JSON");
+    out.extend(&text);
+    out.extend((bin.len() as u32).to_le_bytes());
+    out.extend(b"BIN\0");
+    out.extend(&bin);
+    crate::atomic::write_atomically(path, |tmp| Ok(std::fs::write(tmp, &out)?))
 }
 
 fn fan(poly: &[u32], out: &mut Vec<[u32; 3]>) {

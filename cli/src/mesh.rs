@@ -1,0 +1,101 @@
+//! `tnvs mesh IN --mask M [--env E] -o glass.obj|.ply|.glb`: the solid of revolution fitted
+//! to the photo (`tnvs::revolution`, as `--model revolution` fits it) written as a watertight
+//! mesh with smooth outward normals, in world units (+Y up, the orbit's centre at the origin,
+//! as `tnvs-synth mesh` writes), so Blender, Mitsuba or a glTF viewer renders it.
+
+use crate::clip::{load_envs, load_scene};
+use crate::flags::{MeshArgs, ModelArg};
+use crate::model::{choose, inside_text, Request};
+use anyhow::{bail, ensure, Result};
+use std::path::PathBuf;
+use tnvs::trace::meshio;
+
+/// The mesh file formats `tnvs mesh` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshFormat {
+    Obj,
+    Ply,
+    Glb,
+}
+
+/// A validated `tnvs mesh` job.
+#[derive(Debug, Clone)]
+pub struct MeshJob {
+    pub input: String,
+    pub mask: Option<PathBuf>,
+    pub env: Option<PathBuf>,
+    pub fov: f32,
+    pub ior: f32,
+    pub exposure: Option<f32>,
+    pub segments: usize,
+    pub output: PathBuf,
+    pub format: MeshFormat,
+    pub quiet: bool,
+}
+
+impl TryFrom<&MeshArgs> for MeshJob {
+    type Error = anyhow::Error;
+
+    fn try_from(a: &MeshArgs) -> Result<Self> {
+        tnvs::camera::check_fov(a.fov)?;
+        tnvs::render::check_ior(a.ior)?;
+        if let Some(e) = a.exposure {
+            tnvs::render::check_exposure(e)?;
+        }
+        ensure!((8..=4096).contains(&a.segments), "--segments: expected 8 to 4096 around the axis, got {}", a.segments);
+        let ext = a.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
+        let format = match ext.as_str() {
+            "obj" => MeshFormat::Obj,
+            "ply" => MeshFormat::Ply,
+            "glb" => MeshFormat::Glb,
+            _ => bail!("{}: expected an output ending in .obj, .ply or .glb", a.output.display()),
+        };
+        Ok(MeshJob {
+            input: a.input.clone(),
+            mask: a.mask.clone(),
+            env: a.env.clone(),
+            fov: a.fov,
+            ior: a.ior,
+            exposure: a.exposure,
+            segments: a.segments,
+            output: a.output.clone(),
+            format,
+            quiet: a.quiet,
+        })
+    }
+}
+
+/// Fits and writes the mesh; returns a line saying what was written.
+pub fn run(job: &MeshJob) -> Result<String> {
+    let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet)?;
+    let paths: Vec<PathBuf> = job.env.iter().cloned().collect();
+    let envs = if paths.is_empty() { Vec::new() } else { load_envs(&paths, job.quiet, scene.finest_footprint(scene.width, scene.height, job.fov)?)? };
+    let exposure = match (job.exposure, envs.first()) {
+        (Some(e), _) => e,
+        (None, Some(env)) => tnvs::scene::auto_exposure(&scene, env, job.fov, &job.input, &paths[0].display().to_string())?.0,
+        (None, None) => 1.0,
+    };
+    let request = Request {
+        model: ModelArg::Revolution,
+        scene: &scene,
+        photo_env: envs.first().map(|e| (e, exposure)),
+        fov: job.fov,
+        ior: job.ior,
+        sweep: false,
+        threads: 0,
+    };
+    let choice = choose(&request)?;
+    let solid = choice.solid.as_ref().ok_or_else(|| anyhow::anyhow!("internal: the revolution model chose no solid"))?;
+    let mesh = solid.mesh(job.segments);
+    match job.format {
+        MeshFormat::Obj => meshio::write_obj(&job.output, &mesh)?,
+        MeshFormat::Ply => meshio::write_ply(&job.output, &mesh)?,
+        MeshFormat::Glb => meshio::write_glb(&job.output, &mesh, job.ior)?,
+    }
+    let fit = choice
+        .fit
+        .as_ref()
+        .and_then(|f| f.psnr_db())
+        .map_or_else(|| "not compared against the photo (no --env)".to_string(), |db| format!("{db:.1} dB from the photo"));
+    Ok(format!("tnvs mesh: wrote {} ({} triangles; {}; {fit})", job.output.display(), mesh.triangles.len(), inside_text(&solid.inside)))
+}

@@ -1,0 +1,145 @@
+//! The revolution model from the outside (issue "Glassware exactly"): `--model revolution` and
+//! `auto` on the fixture bottle (a glass the synthesizer rendered), the choice and its reasons
+//! in `--json`, a whole turntable, masks it must refuse, and `tnvs mesh` read back by readers
+//! other than the one that wrote it.
+
+mod common;
+
+use common::{run, s};
+use std::path::{Path, PathBuf};
+
+fn fixture() -> (PathBuf, PathBuf) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures");
+    (root.join("bottle.png"), root.join("bottle_mask.png"))
+}
+
+#[test]
+fn the_fixture_bottle_is_recognised_and_fitted_and_auto_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = fixture();
+    let out = dir.path().join("rev.gif");
+    let (ok, stdout, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--model", "auto", "--angles", "-4:4:2", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+    assert_eq!(v["model"]["name"], "revolution", "{v}");
+    assert!(v["model"]["mirror_iou"].as_f64().unwrap() > 0.99, "{v}");
+    assert!(v["model"]["outline_error_px"].as_f64().unwrap() < 0.5, "{v}");
+    assert_eq!(v["model"]["inside"]["kind"], "hollow", "no --env: the typical vessel");
+    assert!(err.contains("model revolution") && err.contains("mirror IoU"), "{err}");
+    assert!(std::fs::metadata(&out).unwrap().len() > 1000);
+}
+
+#[test]
+fn a_turntable_goes_all_the_way_round_only_with_the_revolution_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = fixture();
+    let out = dir.path().join("turn.gif");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--model", "revolution", "--angles", "-180:180:30", "--size", "80x60", "-q"]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&dir.path().join("no.gif")), "--bounces", "2", "--angles", "-180:180:30"]);
+    assert!(!ok && err.contains("beyond ±45°"), "{err}");
+    assert!(!dir.path().join("no.gif").exists());
+}
+
+/// The fixture's mask with a blob on one side (no solid of revolution), and with a hole.
+fn spoiled(dir: &Path) -> (PathBuf, PathBuf) {
+    let (_, mask) = fixture();
+    let m = image::open(&mask).unwrap().to_luma8();
+    let mut lopsided = m.clone();
+    for y in 120..170 {
+        for x in 215..250 {
+            lopsided.put_pixel(x, y, image::Luma([255]));
+        }
+    }
+    let mut holed = m.clone();
+    for y in 140..146 {
+        for x in 150..156 {
+            holed.put_pixel(x, y, image::Luma([0]));
+        }
+    }
+    let (a, b) = (dir.join("lopsided.png"), dir.join("holed.png"));
+    lopsided.save(&a).unwrap();
+    holed.save(&b).unwrap();
+    (a, b)
+}
+
+#[test]
+fn a_mask_that_is_no_solid_of_revolution_falls_back_or_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, _) = fixture();
+    let (lopsided, holed) = spoiled(dir.path());
+    // auto: another model, and the reason on stderr and in --json.
+    let out = dir.path().join("auto.gif");
+    let (ok, stdout, err) = run(&[s(&photo), "--mask", s(&lopsided), "-o", s(&out), "--model", "auto", "--angles", "-2:2:2", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+    assert_ne!(v["model"]["name"], "revolution", "{v}");
+    assert!(v["model"]["revolution_refused"].as_str().unwrap().contains("mirror IoU"), "{v}");
+    assert!(err.contains("not the revolution model"), "{err}");
+    // Forced on a mask with a hole: an error naming it, nothing written.
+    let out = dir.path().join("forced.gif");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&holed), "-o", s(&out), "--model", "revolution"]);
+    assert!(!ok && err.contains("--model revolution") && err.contains("hole"), "{err}");
+    assert!(!out.exists());
+}
+
+fn signed_volume(positions: &[[f32; 3]], triangles: &[[usize; 3]]) -> f64 {
+    triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| glam::Vec3::from(positions[i]));
+            a.dot(b.cross(c)) as f64 / 6.0
+        })
+        .sum()
+}
+
+/// Edges not shared by exactly two triangles in opposite directions.
+fn open_edges(triangles: &[[usize; 3]]) -> usize {
+    let mut count = std::collections::HashMap::new();
+    for t in triangles {
+        for k in 0..3 {
+            *count.entry((t[k], t[(k + 1) % 3])).or_insert(0i32) += 1;
+            *count.entry((t[(k + 1) % 3], t[k])).or_insert(0i32) -= 1;
+        }
+    }
+    count.values().filter(|&&c| c != 0).count()
+}
+
+#[test]
+fn tnvs_mesh_writes_a_closed_outward_glass_that_other_readers_load() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = fixture();
+    let obj = dir.path().join("glass.obj");
+    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&obj), "--segments", "64"]);
+    assert!(ok && err.contains("tnvs mesh: wrote"), "{err}");
+    let (models, _) = tobj::load_obj(&obj, &tobj::LoadOptions { single_index: true, triangulate: true, ..Default::default() }).unwrap();
+    let m = &models[0].mesh;
+    let pos: Vec<[f32; 3]> = m.positions.chunks(3).map(|p| [p[0], p[1], p[2]]).collect();
+    let tris: Vec<[usize; 3]> = m.indices.chunks(3).map(|t| [t[0] as usize, t[1] as usize, t[2] as usize]).collect();
+    assert!(tris.len() > 1000 && m.normals.len() == m.positions.len());
+    assert_eq!(open_edges(&tris), 0, "the OBJ is not watertight");
+    assert!(signed_volume(&pos, &tris) > 0.0, "the OBJ faces inwards");
+    // World units: within the unit sphere about the orbit's centre, +Y up (taller than the eye
+    // is above the base: the bottle spans heights either side of 0).
+    assert!(pos.iter().all(|p| glam::Vec3::from(*p).length() < 1.3));
+    assert!(pos.iter().any(|p| p[1] > 0.3) && pos.iter().any(|p| p[1] < -0.3));
+
+    let glb = dir.path().join("glass.glb");
+    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&glb), "--segments", "64", "--ior", "1.5", "-q"]);
+    assert!(ok, "{err}");
+    let g = gltf::Gltf::from_slice(&std::fs::read(&glb).unwrap()).expect("a valid glTF");
+    assert!(g.extensions_used().any(|e| e == "KHR_materials_transmission") && g.extensions_used().any(|e| e == "KHR_materials_ior"));
+    let mat = g.materials().next().unwrap();
+    assert_eq!(mat.ior(), Some(1.5));
+    assert_eq!(mat.transmission().map(|t| t.transmission_factor()), Some(1.0));
+    let prim = g.meshes().next().unwrap().primitives().next().unwrap();
+    assert_eq!(prim.indices().unwrap().count(), 3 * tris.len());
+
+    let ply = dir.path().join("glass.ply");
+    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&ply), "--segments", "64", "-q"]);
+    assert!(ok, "{err}");
+    assert!(tnvs::trace::meshio::read_mesh(&ply).unwrap().open_edges() == 0);
+
+    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&dir.path().join("glass.stl"))]);
+    assert!(!ok && err.contains("expected an output ending in .obj, .ply or .glb"), "{err}");
+}

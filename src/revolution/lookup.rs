@@ -1,0 +1,300 @@
+//! Trace once, look up per frame. A solid of revolution about the orbit's axis is the same
+//! object from every orbit angle, so the frame at θ is the source view's with the environment
+//! turned: every path traced once at the source view serves every frame. [`ExitTable::trace`]
+//! follows each object pixel's path tree once (`spp` samples on the silhouette, one ray
+//! inside it) and keeps, per pixel, its exits — the Fresnel-weighted directions its light
+//! leaves the glass along (`crate::trace::path::exits`), a sample that misses the glass being
+//! one exit straight through — compressed to the `keep` heaviest, each dropped exit's weight
+//! given to the kept one nearest its direction, so no light is lost. [`ExitTable::shade`] is
+//! then `Σ w · E(R(θ)·d)` per pixel: environment lookups only, at any angle, in any map.
+
+use crate::camera::Camera;
+use crate::envmap::EnvMap;
+use crate::normals::NormalMaps;
+use crate::render::{render, Frame, RenderInputs, ShadeParams};
+use crate::trace::path::{exits, Faint, TraceParams};
+use crate::trace::shape::Shape;
+use glam::{Mat3, Vec3};
+
+/// How a table's paths are traced: the ground truth's depth and a branch threshold low enough
+/// to keep what a pixel's few heaviest exits carry (`docs/revolution.md`, "Samples and exits").
+pub fn table_tracing(ior: f32) -> TraceParams {
+    TraceParams { ior, max_depth: 16, min_weight: 0.005, level: 0, faint: Faint::Environment }
+}
+
+/// Rays per pixel: on the glass's silhouette (where a neighbour's centre ray disagrees), and
+/// inside it, where refraction detail finer than a pixel aliases with one ray.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Samples {
+    pub edge: usize,
+    pub inside: usize,
+}
+
+impl Samples {
+    /// `n` rays in every pixel the glass touches.
+    pub fn everywhere(n: usize) -> Samples {
+        Samples { edge: n, inside: n }
+    }
+}
+
+/// The exits of every pixel the glass covers, at one camera and one IoR.
+#[derive(Debug, Clone)]
+pub struct ExitTable {
+    pub width: usize,
+    pub height: usize,
+    /// The pixels the glass covers (row-major index), ascending.
+    pub pixels: Vec<u32>,
+    /// `exits[offsets[k]..offsets[k + 1]]` are pixel k's: direction (source world) and weight.
+    offsets: Vec<u32>,
+    exits: Vec<[f32; 4]>,
+    /// Rays cast to make it.
+    pub rays: u64,
+}
+
+/// R2 low-discrepancy offsets in a pixel (the same sequence `crate::trace::view` samples).
+fn r2(k: usize) -> (f32, f32) {
+    const A1: f64 = 0.754_877_666_246_692_7;
+    const A2: f64 = 0.569_840_290_998_053_3;
+    (((0.5 + A1 * k as f64).fract()) as f32, ((0.5 + A2 * k as f64).fract()) as f32)
+}
+
+impl ExitTable {
+    /// Traces `shape` from `camera` (the source view about the solid's axis): `spp` samples in
+    /// each pixel on the glass's silhouette, one at the centre of the others, at most `keep`
+    /// exits kept per pixel.
+    pub fn trace(shape: &dyn Shape, camera: &Camera, ior: f32, spp: Samples, keep: usize, threads: usize) -> ExitTable {
+        let (w, h) = (camera.width, camera.height);
+        let p = table_tracing(ior);
+        let ray = |x: f32, y: f32| camera.to_world(camera.ray_cam_at(x, y));
+        // The pixels whose rays can meet the glass: its bounds' projection, a pixel wider.
+        let (x0, x1, y0, y1) = match shape.bounds() {
+            Some((lo, hi)) => {
+                let corners =
+                    (0..8).map(|k| Vec3::new(if k & 1 == 0 { lo.x } else { hi.x }, if k & 2 == 0 { lo.y } else { hi.y }, if k & 4 == 0 { lo.z } else { hi.z }));
+                let pts: Vec<(f32, f32)> = corners.filter_map(|c| camera.project(c)).collect();
+                if pts.len() < 8 {
+                    (0, w, 0, h)
+                } else {
+                    let f = |a: f32, lo: usize, hi: usize| (a.max(lo as f32) as usize).clamp(lo, hi);
+                    let (mut ax, mut bx, mut ay, mut by) = (f32::INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::NEG_INFINITY);
+                    for (u, v) in pts {
+                        (ax, bx, ay, by) = (ax.min(u), bx.max(u), ay.min(v), by.max(v));
+                    }
+                    (f(ax - 1.0, 0, w), f(bx + 2.0, 0, w), f(ay - 1.0, 0, h), f(by + 2.0, 0, h))
+                }
+            }
+            None => (0, w, 0, h),
+        };
+        let (bw, bh) = (x1.saturating_sub(x0), y1.saturating_sub(y0));
+        // Centre hits, one pixel of margin around the box, for the silhouette test.
+        let centre_hit: Vec<bool> = (0..(bw + 2) * (bh + 2))
+            .map(|q| {
+                let (i, j) = ((q % (bw + 2)) as i64 + x0 as i64 - 1, (q / (bw + 2)) as i64 + y0 as i64 - 1);
+                i >= 0 && j >= 0 && (i as usize) < w && (j as usize) < h && shape.intersect(camera.eye, ray(i as f32 + 0.5, j as f32 + 0.5), 1e-4).is_some()
+            })
+            .collect();
+        // Pixel (i, j), one outside the box at most (the margin), saw the glass at its centre.
+        let hit_at = |i: i64, j: i64| centre_hit[(j + 1 - y0 as i64) as usize * (bw + 2) + (i + 1 - x0 as i64) as usize];
+        let pixels: Vec<usize> = (y0..y1).flat_map(|j| (x0..x1).map(move |i| (i, j))).map(|(i, j)| j * w + i).collect();
+        let per_pixel = super::par_map(&pixels, threads, |&px| {
+            let (i, j) = (px % w, px / w);
+            let centre = hit_at(i as i64, j as i64);
+            let edge = [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)].iter().any(|&(di, dj)| hit_at(i as i64 + di, j as i64 + dj) != centre);
+            if !centre && !edge {
+                return None;
+            }
+            let n = if edge { spp.edge.max(1) } else { spp.inside.max(1) };
+            // A per-pixel rotation of the sequence, so neighbours do not share a pattern.
+            let shift = r2((px as u64).wrapping_mul(0x9e37_79b9) as usize % 4096);
+            let mut out: Vec<[f32; 4]> = Vec::new();
+            let mut rays = 0u64;
+            let mut any = false;
+            for k in 0..n {
+                let (ox, oy) = if n == 1 {
+                    (0.5, 0.5)
+                } else {
+                    let s = r2(k);
+                    ((s.0 + shift.0).fract(), (s.1 + shift.1).fract())
+                };
+                let d = ray(i as f32 + ox, j as f32 + oy);
+                let wt = 1.0 / n as f32;
+                if shape.intersect(camera.eye, d, 1e-4).is_none() {
+                    out.push([d.x, d.y, d.z, wt]);
+                    continue;
+                }
+                any = true;
+                rays += exits(shape, camera.eye, d, &p, |wgt, dir| {
+                    let dir = dir.normalize_or_zero();
+                    out.push([dir.x, dir.y, dir.z, wgt * wt]);
+                }) as u64;
+            }
+            any.then(|| (px as u32, compress(out, keep), rays))
+        });
+        let mut table = ExitTable { width: w, height: h, pixels: Vec::new(), offsets: vec![0], exits: Vec::new(), rays: 0 };
+        for (px, ex, rays) in per_pixel.into_iter().flatten() {
+            table.pixels.push(px);
+            table.exits.extend(ex);
+            table.offsets.push(table.exits.len() as u32);
+            table.rays += rays;
+        }
+        table
+    }
+
+    /// Exits kept, over all pixels.
+    pub fn exit_count(&self) -> usize {
+        self.exits.len()
+    }
+
+    /// Writes the glass's pixels into `rgb` (the frame, interleaved linear RGB, its background
+    /// already there): each pixel's exits looked up in `env` turned by `turn` (the view's
+    /// rotation of source-world directions: the orbit camera's), times `exposure`.
+    pub fn shade(&self, env: &EnvMap, level: usize, turn: Mat3, exposure: f32, rgb: &mut [f32]) {
+        for (k, &px) in self.pixels.iter().enumerate() {
+            let mut c = [0.0f32; 3];
+            for e in &self.exits[self.offsets[k] as usize..self.offsets[k + 1] as usize] {
+                let v = env.lookup_fast(level, turn * Vec3::new(e[0], e[1], e[2]));
+                for ch in 0..3 {
+                    c[ch] += e[3] * v[ch];
+                }
+            }
+            let q = 3 * px as usize;
+            for ch in 0..3 {
+                rgb[q + ch] = c[ch] * exposure;
+            }
+        }
+    }
+}
+
+impl ExitTable {
+    /// The frame `camera` sees (a view on the orbit about the solid's axis; `source` is the
+    /// table's camera, at 0°): the background from the rendering layer on `no_object` (the
+    /// frame's size, all background; `None` makes one), the glass's pixels its exits looked up
+    /// in `env` turned to the view.
+    pub fn frame(
+        &self,
+        no_object: Option<&NormalMaps>,
+        camera: &Camera,
+        source: &Camera,
+        env: &EnvMap,
+        params: ShadeParams,
+        threads: usize,
+    ) -> anyhow::Result<Frame> {
+        let made;
+        let no_object = match no_object {
+            Some(n) => n,
+            None => {
+                made = NormalMaps::background(camera.width, camera.height);
+                &made
+            }
+        };
+        let mut frame = Frame::new(camera.width, camera.height);
+        render(&RenderInputs::new(no_object, camera, env, params), &mut frame, threads)?;
+        // Source-world directions into this view's world: the orbit's turn about the axis.
+        let turn = camera.to_world * source.to_world.transpose();
+        self.shade(env, env.level_for_footprint(camera.pixel_footprint_rad()), turn, params.exposure, &mut frame.rgb);
+        Ok(frame)
+    }
+}
+
+/// Exits closer than this (radians) are one: their lookups differ by under half a texel of
+/// a 512-wide map.
+const SAME_DIRECTION_RAD: f32 = 0.006;
+
+/// A pixel's exits clustered by direction, heaviest first: each exit joins the kept one
+/// within [`SAME_DIRECTION_RAD`] of it (their directions averaged by weight), or is kept on
+/// its own while fewer than `keep` are, or else gives its weight to the nearest kept one. So
+/// no light is lost, and the samples of a pixel whose paths leave alike cost one lookup.
+fn compress(mut ex: Vec<[f32; 4]>, keep: usize) -> Vec<[f32; 4]> {
+    ex.sort_by(|a, b| b[3].total_cmp(&a[3]));
+    let cos_same = SAME_DIRECTION_RAD.cos();
+    let keep = keep.max(1);
+    // Kept: the weight-summed direction (its length is no weight) and the weight.
+    let mut kept: Vec<(Vec3, f32)> = Vec::with_capacity(keep);
+    for e in ex {
+        let d = Vec3::new(e[0], e[1], e[2]);
+        let nearest = kept.iter().enumerate().map(|(i, k)| (k.0.normalize_or_zero().dot(d), i)).max_by(|a, b| a.0.total_cmp(&b.0));
+        match nearest {
+            Some((dot, i)) if dot >= cos_same || kept.len() == keep => {
+                kept[i].0 += e[3] * d;
+                kept[i].1 += e[3];
+            }
+            _ => kept.push((e[3] * d, e[3])),
+        }
+    }
+    kept.into_iter()
+        .map(|(sum, w)| {
+            let d = sum.normalize_or_zero();
+            [d.x, d.y, d.z, w]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::DEFAULT_FOV_DEG;
+    use crate::revolution::solid::{Inside, Profile, Solid};
+    use glam::Vec2;
+
+    fn glass(inside: Inside) -> Solid {
+        let y: Vec<f32> = (0..=40).map(|k| -0.7 + 1.4 * k as f32 / 40.0).collect();
+        let r = y.iter().map(|&v| 0.35 + 0.12 * (v + 0.7) + 0.05 * (3.0 * v).sin()).collect();
+        Solid { profile: Profile { axis: Vec2::new(0.05, 0.1), y, r }, inside }
+    }
+
+    /// With faint branches read from the map and none dropped, every pixel's exits carry its
+    /// whole weight: no light is lost, in any kind of glass, kept exits or not.
+    #[test]
+    fn every_pixel_keeps_all_its_light() {
+        for inside in [Inside::Solid, Inside::Hollow { wall: 0.04, floor: 0.15 }] {
+            let solid = glass(inside);
+            let pivot = Vec3::new(0.05, 0.0, 0.1);
+            let cam = Camera::orbit_about(pivot, 0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+            for keep in [1, 4, 64] {
+                let t = ExitTable::trace(&solid.shape(), &cam, 1.5, Samples::everywhere(4), keep, 2);
+                assert!(t.pixels.len() > 200, "{inside:?}: {} pixels", t.pixels.len());
+                for k in 0..t.pixels.len() {
+                    let ex = &t.exits[t.offsets[k] as usize..t.offsets[k + 1] as usize];
+                    assert!(!ex.is_empty() && ex.len() <= keep);
+                    let sum: f32 = ex.iter().map(|e| e[3]).sum();
+                    assert!((sum - 1.0).abs() < 1e-4, "{inside:?}, keep {keep}: pixel {} carries {sum}", t.pixels[k]);
+                    assert!(ex.iter().all(|e| e.iter().all(|v| v.is_finite()) && (Vec3::new(e[0], e[1], e[2]).length() - 1.0).abs() < 1e-3));
+                }
+            }
+        }
+    }
+
+    /// The frame at θ looked up from the source view's exits is the solid traced at θ about its
+    /// axis: a solid of revolution is the same from every orbit angle.
+    #[test]
+    fn a_looked_up_view_is_the_view_traced_there() {
+        let solid = glass(Inside::Hollow { wall: 0.05, floor: 0.2 });
+        let shape = solid.shape();
+        let env = crate::envmap::procedural::test_sky(256, 128);
+        let pivot = Vec3::new(0.05, 0.0, 0.1);
+        let src = Camera::orbit_about(pivot, 0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        let table = ExitTable::trace(&shape, &src, 1.5, Samples::everywhere(1), 1000, 2);
+        let params = ShadeParams::new(1.5, 1.0).unwrap();
+        for theta in [-9.0f32, 7.0, 120.0] {
+            let cam = Camera::orbit_about(pivot, theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
+            let looked = table.frame(None, &cam, &src, &env, params, 2).unwrap();
+            let p = TraceParams { level: env.level_for_footprint(cam.pixel_footprint_rad()), ..table_tracing(1.5) };
+            let (mut worst, mut n) = (0.0f32, 0);
+            for &px in &table.pixels {
+                let px = px as usize;
+                let (i, j) = (px % 64, px / 64);
+                let d = cam.to_world(cam.ray_cam(i, j));
+                if shape.intersect(cam.eye, d, 1e-4).is_none() {
+                    continue; // a silhouette pixel whose centre misses: sampled differently
+                }
+                let (rad, _) = crate::trace::path::radiance(&shape, &env, cam.eye, d, &p);
+                for (c, r) in rad.iter().enumerate() {
+                    worst = worst.max((r - looked.rgb[3 * px + c]).abs() / r.max(0.05));
+                }
+                n += 1;
+            }
+            assert!(n > 200);
+            assert!(worst < 0.02, "θ = {theta}: relative difference {worst}");
+        }
+    }
+}

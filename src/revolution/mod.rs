@@ -1,0 +1,130 @@
+//! The revolution scene model (issue "Glassware exactly"): glassware — glasses, tumblers,
+//! bottles, jars, vases — is an upright solid of revolution, so its silhouette fixes its
+//! outside, the photo decides the few numbers inside, and one trace serves every orbit angle.
+//!
+//! - [`silhouette`]: the mask's checks and its mirror plane (recognition's first half);
+//! - [`profile`]: the outer profile r(y) from the outline under perspective;
+//! - [`solid`]: profile + inside as a closed cross-section, intersected in closed form, and
+//!   meshed for export;
+//! - [`inside`]: solid, hollow or ring, with its thicknesses, by render-and-compare against the
+//!   photo in its own map (recognition's second half: the fit must hold);
+//! - [`lookup`]: each pixel's path tree traced once, its exits kept; a frame at any angle is
+//!   environment lookups.
+//!
+//! [`fit`] runs the first four; the clip (`crate::pipeline`, `Bounces::Revolution`) the last.
+
+pub mod inside;
+pub mod lookup;
+pub mod profile;
+pub mod silhouette;
+pub mod solid;
+
+use crate::camera::Camera;
+use crate::envmap::EnvMap;
+pub use inside::Scored;
+pub use silhouette::{Refusal, Silhouette};
+pub use solid::{Inside, Profile, Solid};
+
+/// A mask is a solid of revolution's outline only with a mirror IoU at least this
+/// (`docs/revolution.md`, "Recognition": chosen on the test split).
+pub const MIN_MIRROR_IOU: f64 = 0.985;
+/// ... and only if the fitted solid, traced in the photo's map, comes this close to the photo
+/// (masked PSNR, dB; `docs/revolution.md`, "Recognition").
+pub const MIN_FIT_PSNR_DB: f64 = 22.0;
+/// The inside taken when there is no map to compare in: the test split's typical vessel,
+/// as fractions of the widest radius and of the height.
+pub const TYPICAL_WALL: f32 = 0.085;
+pub const TYPICAL_FLOOR: f32 = 0.12;
+
+/// The photo as the fit reads it.
+pub struct Photo<'a> {
+    /// Linear RGB, interleaved, `camera`'s size.
+    pub rgb: &'a [f32],
+    /// Coverage, one per pixel.
+    pub mask: &'a [f32],
+    /// The photo's camera: the source view (level, on the orbit).
+    pub camera: &'a Camera,
+}
+
+/// The fitted solid, with what the fit measured.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    pub silhouette: Silhouette,
+    pub solid: Solid,
+    /// Mean distance of the fitted solid's outline from the mask's, pixels.
+    pub outline_error_px: f64,
+    /// IoU of the fitted solid's silhouette with the mask, rim and base included.
+    pub silhouette_iou: f64,
+    /// Every inside tried against the photo, best first (`None`: no map to compare in, so
+    /// [`TYPICAL_WALL`] and [`TYPICAL_FLOOR`] were taken).
+    pub candidates: Option<Vec<Scored>>,
+}
+
+impl Fit {
+    /// The render-and-compare PSNR of the chosen inside.
+    pub fn psnr_db(&self) -> Option<f64> {
+        self.candidates.as_ref().and_then(|c| c.first()).map(|s| s.psnr_db)
+    }
+
+    /// Whether the model holds: the mask symmetric enough, and (where it could be tried) the
+    /// fit close enough to the photo; `Err` says why not.
+    pub fn holds(&self) -> Result<(), String> {
+        let iou = self.silhouette.mirror_iou;
+        if iou < MIN_MIRROR_IOU {
+            return Err(format!("the mask's mirror IoU is {iou:.4}, under the {MIN_MIRROR_IOU} of a solid of revolution"));
+        }
+        match self.psnr_db() {
+            Some(db) if db < MIN_FIT_PSNR_DB => Err(format!("the fitted solid traced in the map is {db:.1} dB from the photo, under {MIN_FIT_PSNR_DB} dB")),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Fits a solid of revolution to the photo: its outline, its profile and — with `env`, the
+/// photo's own map (exposure applied as `exposure`) — its inside by render-and-compare.
+pub fn fit(photo: &Photo, env: Option<(&EnvMap, f32)>, ior: f32, threads: usize) -> Result<Fit, Refusal> {
+    let silhouette = Silhouette::find(photo.mask, photo.camera)?;
+    let profile = profile::fit_profile(&silhouette, photo.camera);
+    let outline_error_px = profile::outline_error_px(&profile, &silhouette, photo.camera);
+    let silhouette_iou = profile::silhouette_iou(&profile, photo.mask, photo.camera);
+    let (inside, candidates) = match env {
+        Some((env, exposure)) => {
+            let target = inside::Target { camera: photo.camera, photo: photo.rgb, mask: photo.mask, env, exposure, ior, threads };
+            let c = target.fit(&profile);
+            (c[0].inside, Some(c))
+        }
+        None => (Inside::Hollow { wall: TYPICAL_WALL * profile.max_radius(), floor: TYPICAL_FLOOR * profile.height() }, None),
+    };
+    Ok(Fit { silhouette, solid: Solid { profile, inside }, outline_error_px, silhouette_iou, candidates })
+}
+
+/// `f` over `items` on `threads` threads (0: every core), in order.
+pub(crate) fn par_map<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    if threads <= 1 || items.len() < 64 {
+        return items.iter().map(f).collect();
+    }
+    let chunk = items.len().div_ceil(threads * 8);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut parts: Vec<(usize, Vec<R>)> = std::thread::scope(|s| {
+        let work = || {
+            let mut mine = Vec::new();
+            loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if k * chunk >= items.len() {
+                    break mine;
+                }
+                let part: Vec<R> = items[k * chunk..((k + 1) * chunk).min(items.len())].iter().map(&f).collect();
+                mine.push((k, part));
+            }
+        };
+        let helpers: Vec<_> = (1..threads).map(|_| s.spawn(work)).collect();
+        let mut all = work();
+        for h in helpers {
+            all.extend(h.join().expect("a revolution worker panicked"));
+        }
+        all
+    });
+    parts.sort_by_key(|p| p.0);
+    parts.into_iter().flat_map(|p| p.1).collect()
+}

@@ -1,0 +1,251 @@
+//! The outer profile r(y) from the silhouette, under perspective.
+//!
+//! Each outline pixel's edge (sub-pixel, from coverage) is a ray that grazes the solid. A ray
+//! that grazes a surface of revolution ρ = r(y) touches it where `ρ(t) − r(y(t))` has its
+//! minimum, zero; that point is not the ray's closest approach to the axis once the profile
+//! slopes and the ray is not level (the contour generator of a perspective view is not one
+//! circle per image row). So the fit starts from the closest approaches and moves each ray's
+//! sample to where it touches the current profile, a few times over. The rim and the base are
+//! flat discs seen from below and from above: the outline's top and bottom at the axis's
+//! column are their near (or, past eye level, far) edges, which fixes their heights; rows
+//! whose ray never comes down to the rim's height are the rim's ellipse, not the wall, and
+//! are left out.
+
+use super::silhouette::Silhouette;
+use super::solid::Profile;
+use crate::camera::Camera;
+use glam::{Vec2, Vec3};
+
+/// Heights the profile is sampled at, per object row of the photo.
+const SAMPLES_PER_ROW: f32 = 1.0;
+/// Passes that move each ray's sample to where it touches the profile.
+const PASSES: usize = 4;
+
+/// A grazing ray relative to the axis: origin and direction, world units.
+#[derive(Debug, Clone, Copy)]
+struct Graze {
+    o: Vec3,
+    d: Vec3,
+}
+
+impl Graze {
+    fn rho(&self, t: f32) -> f32 {
+        Vec2::new(self.o.x + t * self.d.x, self.o.z + t * self.d.z).length()
+    }
+    fn y(&self, t: f32) -> f32 {
+        self.o.y + t * self.d.y
+    }
+    /// Distance along the ray of its closest approach to the axis.
+    fn closest(&self) -> f32 {
+        let a = self.d.x * self.d.x + self.d.z * self.d.z;
+        -(self.o.x * self.d.x + self.o.z * self.d.z) / a.max(1e-12)
+    }
+    /// Where along the ray `ρ − r(y)` is least, near the closest approach.
+    fn touch(&self, p: &Profile) -> f32 {
+        let tc = self.closest();
+        let f = |t: f32| self.rho(t) - p.radius_at(self.y(t));
+        let span = 0.6 * p.max_radius().max(1e-3);
+        let mut best = (tc, f(tc));
+        for k in -16i32..=16 {
+            let t = tc + span * k as f32 / 16.0;
+            let v = f(t);
+            if v < best.1 {
+                best = (t, v);
+            }
+        }
+        let (mut a, mut b) = (best.0 - span / 16.0, best.0 + span / 16.0);
+        for _ in 0..20 {
+            let (c, d) = (a + (b - a) / 3.0, b - (b - a) / 3.0);
+            if f(c) < f(d) {
+                b = d;
+            } else {
+                a = c;
+            }
+        }
+        0.5 * (a + b)
+    }
+    /// Where the ray crosses the cylinder of radius `r` about the axis, near side first.
+    fn crossings(&self, r: f32) -> Option<(f32, f32)> {
+        let a = self.d.x * self.d.x + self.d.z * self.d.z;
+        let b = self.o.x * self.d.x + self.o.z * self.d.z;
+        let c = self.o.x * self.o.x + self.o.z * self.o.z - r * r;
+        let disc = b * b - a * c;
+        (disc >= 0.0 && a > 1e-12).then(|| ((-b - disc.sqrt()) / a, (-b + disc.sqrt()) / a))
+    }
+}
+
+/// The outer profile of the solid whose outline `s` is, seen by `camera` (the photo's).
+pub fn fit_profile(s: &Silhouette, camera: &Camera) -> Profile {
+    let rel = |x: f32, y: f32| {
+        let d = camera.to_world(camera.ray_cam_at(x, y));
+        Graze { o: camera.eye - Vec3::new(s.axis.x, 0.0, s.axis.y), d }
+    };
+    let rays: Vec<Graze> = s.rows.iter().flat_map(|r| [rel(r.left, r.row as f32 + 0.5), rel(r.right, r.row as f32 + 0.5)]).collect();
+    let axis_col = camera.project(Vec3::new(s.axis.x, 0.0, s.axis.y)).map_or(camera.width as f32 / 2.0, |p| p.0);
+    let (top_ray, bottom_ray) = (rel(axis_col, s.top), rel(axis_col, s.bottom));
+    let mut samples: Vec<(f32, f32)> = rays.iter().map(|g| (g.y(g.closest()), g.rho(g.closest()))).collect();
+    let bins = ((s.rows.len() as f32 * SAMPLES_PER_ROW) as usize).max(8);
+    let mut profile = resample(&samples, bins, None);
+    for pass in 0..=PASSES {
+        // The rim and the base from the outline's top and bottom at the axis's column.
+        let n = profile.y.len();
+        let disc_height = |g: &Graze, r: f32, top: bool| -> Option<f32> {
+            let (near, far) = g.crossings(r)?;
+            let (yn, yf) = (g.y(near), g.y(far));
+            // Above eye level a disc's outline is its near edge at the top, its far edge at the
+            // bottom; below eye level the other way round.
+            Some(if (yn > 0.0) == top { yn } else { yf })
+        };
+        let y_top = disc_height(&top_ray, profile.r[n - 1], true).unwrap_or(profile.y[n - 1]);
+        let y_bottom = disc_height(&bottom_ray, profile.r[0], false).unwrap_or(profile.y[0]);
+        if pass == PASSES {
+            profile = resample(&samples, bins, Some((y_bottom, y_top)));
+            break;
+        }
+        samples = rays
+            .iter()
+            .map(|g| {
+                let t = g.touch(&profile);
+                (g.y(t), g.rho(t))
+            })
+            .collect();
+        profile = resample(&samples, bins, Some((y_bottom, y_top)));
+    }
+    profile.axis = s.axis;
+    profile
+}
+
+/// Samples `(y, ρ)` binned into `bins` heights (their mean in each bin, empty bins linearly
+/// filled), over `range` (samples outside it dropped) or the samples' own span.
+fn resample(samples: &[(f32, f32)], bins: usize, range: Option<(f32, f32)>) -> Profile {
+    let (lo, hi) = range.unwrap_or_else(|| samples.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), s| (a.min(s.0), b.max(s.0))));
+    let span = (hi - lo).max(1e-6);
+    let mut sum = vec![(0.0f32, 0usize); bins];
+    for &(y, r) in samples {
+        if y < lo || y > hi {
+            continue;
+        }
+        let k = (((y - lo) / span) * bins as f32) as usize;
+        let e = &mut sum[k.min(bins - 1)];
+        e.0 += r;
+        e.1 += 1;
+    }
+    let filled: Vec<(usize, f32)> = sum.iter().enumerate().filter(|(_, e)| e.1 > 0).map(|(k, e)| (k, e.0 / e.1 as f32)).collect();
+    let mut r = vec![0.0; bins];
+    for (k, rk) in r.iter_mut().enumerate() {
+        let after = filled.partition_point(|f| f.0 < k);
+        *rk = match (after.checked_sub(1).map(|i| filled[i]), filled.get(after)) {
+            (_, Some(&(j, v))) if j == k => v,
+            (Some((a, va)), Some(&(b, vb))) => va + (vb - va) * (k - a) as f32 / (b - a) as f32,
+            (Some((_, v)), None) | (None, Some(&(_, v))) => v,
+            (None, None) => 0.0,
+        };
+    }
+    let r = smooth(&r);
+    // Bin centres, with the ends on the range itself so the solid spans it exactly.
+    let y = (0..bins)
+        .map(|k| {
+            if k == 0 {
+                lo
+            } else if k == bins - 1 {
+                hi
+            } else {
+                lo + span * (k as f32 + 0.5) / bins as f32
+            }
+        })
+        .collect();
+    Profile { axis: Vec2::ZERO, y, r }
+}
+
+/// Half-width, in samples, of the local line fitted through each profile sample.
+const SMOOTH: usize = 5;
+
+/// Each radius replaced by a weighted line fitted through it and its [`SMOOTH`] neighbours each
+/// side (triangular weights): an outline quantised to a few coverage levels jitters by a tenth
+/// of a pixel from row to row, and the normals — the profile's slope — would show it as bands.
+/// A local line keeps straight walls straight and slopes sloped, where a mean would bend them.
+/// (Choosing the best of a centred and two one-sided windows, to keep corners sharp, was tried
+/// and measured worse on the test split's curved vases and tori: `docs/revolution.md`.)
+fn smooth(r: &[f32]) -> Vec<f32> {
+    let n = r.len();
+    (0..n)
+        .map(|k| {
+            let (lo, hi) = (k.saturating_sub(SMOOTH), (k + SMOOTH).min(n - 1));
+            let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+            for (j, &rj) in r.iter().enumerate().take(hi + 1).skip(lo) {
+                let x = j as f64 - k as f64;
+                let w = (SMOOTH + 1) as f64 - x.abs();
+                sw += w;
+                sx += w * x;
+                sy += w * rj as f64;
+                sxx += w * x * x;
+                sxy += w * x * rj as f64;
+            }
+            let det = sw * sxx - sx * sx;
+            // The line's value at the sample itself (x = 0): its intercept.
+            (if det.abs() > 1e-12 { (sxx * sy - sx * sxy) / det } else { sy / sw }) as f32
+        })
+        .collect()
+}
+
+/// The outline of `profile`'s solid seen by `camera`: for each of `s`'s rows, the left and
+/// right edge in pixels where a ray through that row first grazes it (a check of the fit:
+/// [`super::Fit::outline_error_px`]).
+pub fn outline_error_px(profile: &Profile, s: &Silhouette, camera: &Camera) -> f64 {
+    let shape = super::solid::Solid { profile: profile.clone(), inside: super::solid::Inside::Solid }.shape();
+    use crate::trace::shape::Shape;
+    let mut err = 0.0f64;
+    let mut n = 0usize;
+    let row_mid = |r: usize| r as f32 + 0.5;
+    for r in s.rows.iter().skip(2).take(s.rows.len().saturating_sub(4)) {
+        let hits = |x: f32| shape.intersect(camera.eye, camera.to_world(camera.ray_cam_at(x, row_mid(r.row))), 1e-4).is_some();
+        for (edge, inward) in [(r.left, 1.0f32), (r.right, -1.0f32)] {
+            // Bisect for the crossing between a pixel outside and one inside the edge.
+            let (mut out, mut inn) = (edge - 2.0 * inward, edge + 2.0 * inward);
+            if hits(out) || !hits(inn) {
+                err += 2.0;
+                n += 1;
+                continue;
+            }
+            for _ in 0..16 {
+                let m = 0.5 * (out + inn);
+                if hits(m) {
+                    inn = m;
+                } else {
+                    out = m;
+                }
+            }
+            err += (0.5 * (out + inn) - edge).abs() as f64;
+            n += 1;
+        }
+    }
+    err / n.max(1) as f64
+}
+
+/// IoU of the fitted solid's silhouette (pixel-centre rays that meet it) with the mask (coverage
+/// ≥ ½), over the mask's box and a margin: unlike the rows' edges this sees the outline's top
+/// and bottom, where a solid of revolution shows its rim and base as ellipses and a box its
+/// straight edges.
+pub fn silhouette_iou(profile: &Profile, mask: &[f32], camera: &Camera) -> f64 {
+    use crate::trace::shape::Shape;
+    let shape = super::solid::Solid { profile: profile.clone(), inside: super::solid::Inside::Solid }.shape();
+    let (w, h) = (camera.width, camera.height);
+    let (mut x0, mut x1, mut y0, mut y1) = (w, 0, h, 0);
+    for (p, _) in mask.iter().enumerate().filter(|(_, &m)| m >= 0.5) {
+        let (i, j) = (p % w, p / w);
+        (x0, x1, y0, y1) = (x0.min(i), x1.max(i), y0.min(j), y1.max(j));
+    }
+    if x1 < x0 {
+        return 0.0;
+    }
+    let (mut inter, mut union) = (0usize, 0usize);
+    for j in y0.saturating_sub(3)..(y1 + 4).min(h) {
+        for i in x0.saturating_sub(3)..(x1 + 4).min(w) {
+            let m = mask[j * w + i] >= 0.5;
+            let s = shape.intersect(camera.eye, camera.to_world(camera.ray_cam(i, j)), 1e-4).is_some();
+            inter += usize::from(m && s);
+            union += usize::from(m || s);
+        }
+    }
+    inter as f64 / union.max(1) as f64
+}

@@ -1,0 +1,371 @@
+//! What the mask says before anything is traced: whether it can be the silhouette of one
+//! upright solid of revolution seen from the orbit's side, and where its axis is.
+//!
+//! The source camera is level (DESIGN: the orbit at the object's height, up +Y), so a vertical
+//! line in the world is a vertical line in the image, and a solid of revolution about a
+//! vertical axis is mirror-symmetric about the vertical plane through the eye and its axis —
+//! exactly, perspective included, wherever the axis stands. [`Silhouette::find`] therefore
+//! reflects every pixel's *ray* in that plane (not the pixel about a column), re-projects it
+//! and compares the mask there: the mirror IoU, searched over the plane's azimuth. A mask cut
+//! by the frame's border, with a hole, with two pieces side by side in a row, or too thin to
+//! fit is no such silhouette, and [`Refusal`] says which.
+
+use crate::camera::{Camera, ORBIT_RADIUS};
+use crate::crop::bilinear;
+use glam::{Vec2, Vec3};
+
+/// Coverage at or above this is the object.
+const INSIDE: f32 = 0.5;
+/// Coverage at or above this covers a pixel wholly.
+const FULL: f32 = 0.99;
+/// Coverage under this is background: a hole, or the gap between two pieces of a row, must
+/// be that empty (a soft outline's pixels between ½ and this are neither).
+const EMPTY: f32 = 0.05;
+/// Narrower than this many pixels anywhere (a stem, a sliver) and the profile cannot be fitted.
+pub const MIN_WIDTH_PX: f32 = 2.0;
+/// Fewer object rows or columns than this and there is no profile to fit.
+pub const MIN_SIZE_PX: usize = 12;
+
+/// Why a mask is not the silhouette of an upright solid of revolution.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Refusal {
+    Empty,
+    TouchesBorder,
+    Hole,
+    TwoPiecesInARow { row: usize },
+    TooSmall { width: usize, height: usize },
+    TooThin { row: usize, width_px: f32 },
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Refusal::Empty => write!(f, "the mask is empty"),
+            Refusal::TouchesBorder => write!(f, "the mask touches the frame's border, so the object's outline is cut"),
+            Refusal::Hole => write!(f, "the mask has a hole, which no solid of revolution seen from the side shows"),
+            Refusal::TwoPiecesInARow { row } => {
+                write!(f, "row {row} of the mask crosses the object twice, which no solid of revolution seen from the side does")
+            }
+            Refusal::TooSmall { width, height } => write!(f, "the mask is {width}×{height} pixels, under the {MIN_SIZE_PX} a profile needs each way"),
+            Refusal::TooThin { row, width_px } => write!(f, "row {row} of the mask is {width_px:.1} pixels wide, under the {MIN_WIDTH_PX} a profile needs"),
+        }
+    }
+}
+
+/// One row's outline: where the mask begins and ends, in pixels (sub-pixel, from coverage).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowEdges {
+    pub row: usize,
+    pub left: f32,
+    pub right: f32,
+}
+
+/// A mask that passed the checks, with its best mirror plane.
+#[derive(Debug, Clone)]
+pub struct Silhouette {
+    /// Azimuth of the axis seen from the eye, radians (0: straight ahead, positive to the right).
+    pub azimuth: f32,
+    /// The axis's position (world x, z) at [`ORBIT_RADIUS`] from the eye along that azimuth.
+    pub axis: Vec2,
+    /// Mirror IoU of the mask about the plane through the eye and the axis (1: symmetric).
+    pub mirror_iou: f64,
+    pub rows: Vec<RowEdges>,
+    /// Object pixels (coverage ≥ ½).
+    pub pixels: usize,
+    /// The topmost and bottommost covered rows' edges, sub-pixel, along the axis's column.
+    pub top: f32,
+    pub bottom: f32,
+}
+
+impl Silhouette {
+    /// Checks `mask` (`camera.width × camera.height` coverage) and finds its mirror plane.
+    pub fn find(mask: &[f32], camera: &Camera) -> Result<Silhouette, Refusal> {
+        let (w, h) = (camera.width, camera.height);
+        let inside = |i: usize, j: usize| mask[j * w + i] >= INSIDE;
+        let pixels = mask.iter().filter(|&&m| m >= INSIDE).count();
+        if pixels == 0 {
+            return Err(Refusal::Empty);
+        }
+        if (0..w).any(|i| inside(i, 0) || inside(i, h - 1)) || (0..h).any(|j| inside(0, j) || inside(w - 1, j)) {
+            return Err(Refusal::TouchesBorder);
+        }
+        if has_hole(mask, w, h) {
+            return Err(Refusal::Hole);
+        }
+        let mut rows = Vec::new();
+        let (mut x_lo, mut x_hi) = (w, 0);
+        for j in 0..h {
+            // A row the outline only grazes (no pixel wholly covered: the slivers at the top
+            // and bottom of a soft mask) says nothing about the walls.
+            if !mask[j * w..(j + 1) * w].iter().any(|&m| m >= FULL) {
+                continue;
+            }
+            let runs = runs(&mask[j * w..(j + 1) * w]);
+            match runs.len() {
+                0 => continue,
+                1 => {}
+                _ => return Err(Refusal::TwoPiecesInARow { row: j }),
+            }
+            let (a, b) = runs[0];
+            x_lo = x_lo.min(a);
+            x_hi = x_hi.max(b);
+            let row = &mask[j * w..(j + 1) * w];
+            rows.push(RowEdges { row: j, left: edge_before(row, a), right: edge_after(row, b) });
+        }
+        let height = rows.len();
+        let width = x_hi + 1 - x_lo;
+        if height < MIN_SIZE_PX || width < MIN_SIZE_PX {
+            return Err(Refusal::TooSmall { width, height });
+        }
+        if let Some(r) = rows.iter().find(|r| r.right - r.left < MIN_WIDTH_PX) {
+            return Err(Refusal::TooThin { row: r.row, width_px: r.right - r.left });
+        }
+        let (azimuth, mirror_iou) = best_mirror(mask, camera, &rows);
+        let axis = axis_at(camera, azimuth);
+        // The axis's column (a vertical line is vertical in a level camera's image).
+        let column = camera.project(Vec3::new(axis.x, 0.0, axis.y)).map_or(w as f32 / 2.0, |p| p.0);
+        let col: Vec<f32> = (0..h).map(|j| bilinear(mask, w, h, column - 0.5, j as f32)).collect();
+        let along = runs(&col);
+        let (Some(first), Some(last)) = (along.first(), along.last()) else {
+            return Err(Refusal::TooThin { row: rows[height / 2].row, width_px: 0.0 });
+        };
+        Ok(Silhouette { azimuth, axis, mirror_iou, rows, pixels, top: edge_before(&col, first.0), bottom: edge_after(&col, last.1) })
+    }
+}
+
+/// The axis's world position (x, z) at the orbit's distance from `camera`'s eye along the
+/// horizontal azimuth `az` (0 = the camera's forward direction).
+pub fn axis_at(camera: &Camera, az: f32) -> Vec2 {
+    let fwd = camera.to_world(Vec3::NEG_Z);
+    let right = camera.to_world(Vec3::X);
+    let dir = (fwd * az.cos() + right * az.sin()) * Vec3::new(1.0, 0.0, 1.0);
+    let p = camera.eye + ORBIT_RADIUS * dir.normalize();
+    Vec2::new(p.x, p.z)
+}
+
+/// The runs of covered pixels of one row, first and last index each; two runs with no empty
+/// pixel between them (a soft outline dipping under ½) are one.
+fn runs(row: &[f32]) -> Vec<(usize, usize)> {
+    let mut out: Vec<(usize, usize)> = Vec::new();
+    for r in covered_runs(row) {
+        match out.last_mut() {
+            Some(last) if row[last.1 + 1..r.0].iter().all(|&m| m >= EMPTY) => last.1 = r.1,
+            _ => out.push(r),
+        }
+    }
+    out
+}
+
+/// The runs of pixels with coverage ≥ ½.
+fn covered_runs(row: &[f32]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (i, &m) in row.iter().enumerate() {
+        match (m >= INSIDE, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                out.push((s, i - 1));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        out.push((s, row.len() - 1));
+    }
+    out
+}
+
+/// Where the object begins, covered pixel `a` being its first: a vertical edge across a pixel
+/// covers that fraction of it, so the edge is at `a + 1` less the coverage of pixel `a` and of
+/// the partly covered pixels just before it (a slanted edge spreads over two or three).
+fn edge_before(row: &[f32], a: usize) -> f32 {
+    let mut sum = row[a].min(1.0);
+    for i in (a.saturating_sub(2)..a).rev() {
+        if row[i] <= 0.0 {
+            break;
+        }
+        sum += row[i].min(1.0);
+    }
+    (a + 1) as f32 - sum
+}
+
+/// Where the object ends, covered pixel `b` being its last ([`edge_before`], mirrored).
+fn edge_after(row: &[f32], b: usize) -> f32 {
+    let mut sum = row[b].min(1.0);
+    for &m in row.iter().skip(b + 1).take(2) {
+        if m <= 0.0 {
+            break;
+        }
+        sum += m.min(1.0);
+    }
+    b as f32 + sum
+}
+
+/// Whether some background pixel cannot reach the border through background.
+fn has_hole(mask: &[f32], w: usize, h: usize) -> bool {
+    let mut seen = vec![false; w * h];
+    let mut stack: Vec<usize> = Vec::new();
+    for j in 0..h {
+        for i in 0..w {
+            if (i == 0 || j == 0 || i == w - 1 || j == h - 1) && mask[j * w + i] < EMPTY {
+                seen[j * w + i] = true;
+                stack.push(j * w + i);
+            }
+        }
+    }
+    while let Some(p) = stack.pop() {
+        let (i, j) = (p % w, p / w);
+        let mut visit = |q: usize| {
+            if !seen[q] && mask[q] < EMPTY {
+                seen[q] = true;
+                stack.push(q);
+            }
+        };
+        if i > 0 {
+            visit(p - 1);
+        }
+        if i + 1 < w {
+            visit(p + 1);
+        }
+        if j > 0 {
+            visit(p - w);
+        }
+        if j + 1 < h {
+            visit(p + w);
+        }
+    }
+    (0..w * h).any(|p| mask[p] < EMPTY && !seen[p])
+}
+
+/// Soft mirror IoU of the mask about the vertical plane through the eye at azimuth `az`.
+pub fn mirror_iou(mask: &[f32], camera: &Camera, rows: &[RowEdges], az: f32) -> f64 {
+    let (w, h) = (camera.width, camera.height);
+    let fwd = camera.to_world(Vec3::NEG_Z);
+    let right = camera.to_world(Vec3::X);
+    let n = (fwd * (-az.sin()) + right * az.cos()).normalize();
+    let (mut inter, mut union) = (0.0f64, 0.0f64);
+    // Every pixel of the rows the mask spans, with a margin for the mirror image's spill.
+    let (mut lo, mut hi) = (w as f32, 0.0f32);
+    for r in rows {
+        lo = lo.min(r.left);
+        hi = hi.max(r.right);
+    }
+    let margin = 0.25 * (hi - lo) + 2.0;
+    let (i0, i1) = ((lo - margin).max(0.0) as usize, ((hi + margin) as usize).min(w - 1));
+    for r in rows {
+        let j = r.row;
+        for i in i0..=i1 {
+            let m = mask[j * w + i];
+            let d = camera.to_world(camera.ray_cam(i, j));
+            let d2 = d - 2.0 * d.dot(n) * n;
+            let m2 = camera.project(camera.eye + d2).map_or(0.0, |(u, v)| bilinear(mask, w, h, u - 0.5, v - 0.5));
+            inter += m.min(m2) as f64;
+            union += m.max(m2) as f64;
+        }
+    }
+    if union > 0.0 {
+        inter / union
+    } else {
+        0.0
+    }
+}
+
+/// The azimuth of the best mirror plane: a scan over the mask's columns, then golden-section
+/// refinement; with its IoU.
+fn best_mirror(mask: &[f32], camera: &Camera, rows: &[RowEdges]) -> (f32, f64) {
+    // The plane through each row's midpoint is a first guess; scan around their median.
+    let mut mids: Vec<f32> = rows.iter().map(|r| 0.5 * (r.left + r.right)).collect();
+    mids.sort_by(f32::total_cmp);
+    let mid = mids[mids.len() / 2];
+    let az_of = |x: f32| {
+        let d = camera.ray_cam_at(x, camera.height as f32 / 2.0);
+        d.x.atan2(-d.z)
+    };
+    let px = camera.pixel_footprint_rad();
+    let centre = az_of(mid);
+    let score = |az: f32| mirror_iou(mask, camera, rows, az);
+    let mut best = (centre, score(centre));
+    for k in -6i32..=6 {
+        let az = centre + k as f32 * px;
+        let s = score(az);
+        if s > best.1 {
+            best = (az, s);
+        }
+    }
+    // Golden section within a pixel either side of the best scan point.
+    let (mut a, mut b) = (best.0 - px, best.0 + px);
+    let g = 0.618_034f32;
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (score(c), score(d));
+    for _ in 0..12 {
+        if fc > fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = score(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = score(d);
+        }
+    }
+    let (az, s) = if fc > fd { (c, fc) } else { (d, fd) };
+    if s > best.1 {
+        (az, s)
+    } else {
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::DEFAULT_FOV_DEG;
+
+    /// A disc's coverage, supersampled: a sphere's silhouette, symmetric about its centre.
+    fn disc(w: usize, h: usize, cx: f32, cy: f32, r: f32) -> Vec<f32> {
+        (0..w * h)
+            .map(|p| {
+                let (i, j) = ((p % w) as f32, (p / w) as f32);
+                let n = 4;
+                let hits = (0..n * n).filter(|s| {
+                    let (x, y) = (i + (s % n) as f32 / n as f32 + 0.125, j + (s / n) as f32 / n as f32 + 0.125);
+                    (x - cx).powi(2) + (y - cy).powi(2) <= r * r
+                });
+                hits.count() as f32 / (n * n) as f32
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_disc_is_symmetric_about_its_centre_and_its_edges_are_sub_pixel() {
+        let cam = Camera::orbit(0.0, 96, 72, DEFAULT_FOV_DEG).unwrap();
+        let s = Silhouette::find(&disc(96, 72, 48.0, 36.0, 20.0), &cam).unwrap();
+        assert!(s.mirror_iou > 0.995, "{}", s.mirror_iou);
+        assert!(s.azimuth.abs() < 0.2 * cam.pixel_footprint_rad(), "azimuth {}", s.azimuth);
+        let mid = s.rows.iter().find(|r| r.row == 36).unwrap();
+        assert!((mid.left - 28.0).abs() < 0.1 && (mid.right - 68.0).abs() < 0.1, "{mid:?}");
+    }
+
+    #[test]
+    fn masks_that_cannot_be_a_side_view_are_refused_with_the_reason() {
+        let cam = Camera::orbit(0.0, 96, 72, DEFAULT_FOV_DEG).unwrap();
+        let mut m = disc(96, 72, 48.0, 36.0, 20.0);
+        assert_eq!(Silhouette::find(&disc(96, 72, 10.0, 36.0, 20.0), &cam).unwrap_err(), Refusal::TouchesBorder);
+        m[36 * 96 + 48] = 0.0;
+        assert_eq!(Silhouette::find(&m, &cam).unwrap_err(), Refusal::Hole);
+        let two: Vec<f32> = disc(96, 72, 25.0, 36.0, 10.0).iter().zip(disc(96, 72, 70.0, 36.0, 10.0)).map(|(a, b)| a.max(b)).collect();
+        assert!(matches!(Silhouette::find(&two, &cam).unwrap_err(), Refusal::TwoPiecesInARow { .. }));
+        // A one-pixel stem under a disc.
+        let mut stem = disc(96, 72, 48.0, 25.0, 12.0);
+        for j in 37..60 {
+            stem[j * 96 + 48] = 1.0;
+        }
+        assert!(matches!(Silhouette::find(&stem, &cam).unwrap_err(), Refusal::TooThin { .. }));
+        assert_eq!(Silhouette::find(&vec![0.0; 96 * 72], &cam).unwrap_err(), Refusal::Empty);
+    }
+}
