@@ -16,7 +16,9 @@
 //! ([`appearance_stage`]: the photo's own pixels, moved to each view), and the renderer draws
 //! only the background under them. With [`Bounces::Layers`] it runs the layered S1 once and
 //! meshes its layers ([`layers_stage`]), and the renderer traces every frame through that mesh
-//! (`src/synth/view.rs`), background included. The per-pixel work is `src/scene.rs`; this file
+//! (`src/trace/view.rs`), background included. With [`Bounces::Revolution`] it traces the
+//! fitted solid's exits once per IoR ([`revolution_stage`], `src/revolution/lookup.rs`), and the
+//! renderer looks them up in each frame's turned map. The per-pixel work is `src/scene.rs`; this file
 //! is the thread plan.
 //!
 //! **Stopping.** Each stage owns its channel ends *by value*, so whatever way a stage returns
@@ -110,6 +112,8 @@ pub struct Timings {
     pub s2: Duration,
     /// The appearance network ([`Bounces::All`]), with the crop backgrounds it takes.
     pub appearance: Duration,
+    /// Tracing the fitted solid's exits ([`Bounces::Revolution`]).
+    pub trace: Duration,
     pub render: Duration,
     pub encode: Duration,
     /// From the start of [`run_clip`] to the first frame handed to the encoder.
@@ -139,6 +143,7 @@ struct S2Times {
     s1: Duration,
     s2: Duration,
     appearance: Duration,
+    trace: Duration,
 }
 
 /// The photo's crop, as the "s2" stage reads it.
@@ -376,7 +381,9 @@ fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &
 
 /// The "s2" stage of a [`Bounces::Revolution`] clip: the fitted solid's exits traced once per
 /// IoR at the source view about its axis (an IoR sweep traces once per value; every other clip
-/// once), handed to every frame.
+/// once), handed to every frame. [`ClipConfig::spp`] rays in each silhouette pixel, one in the
+/// others: four in every pixel bought 0.7 dB for 3.3× the trace (`docs/revolution.md`,
+/// "Samples and exits").
 fn revolution_stage(cfg: &ClipConfig, geo: &OutputGeometry, tx: Sender<CropFrame>) -> Result<S2Times> {
     let mut times = S2Times::default();
     let (solid, keep) = cfg.revolution.as_ref().ok_or_else(|| anyhow!("internal: a revolution clip without its fitted solid"))?;
@@ -390,8 +397,8 @@ fn revolution_stage(cfg: &ClipConfig, geo: &OutputGeometry, tx: Sender<CropFrame
             Some((ior, t)) if *ior == plan.ior => t.clone(),
             _ => {
                 let t = Instant::now();
-                let table = Arc::new(ExitTable::trace(&shape, &source, plan.ior, Samples::everywhere(cfg.spp), *keep, cfg.threads));
-                times.s1 += t.elapsed();
+                let table = Arc::new(ExitTable::trace(&shape, &source, plan.ior, Samples { edge: cfg.spp, inside: 1 }, *keep, cfg.threads));
+                times.trace += t.elapsed();
                 traced = Some((plan.ior, table.clone()));
                 table
             }
@@ -572,6 +579,7 @@ pub fn run_clip(
         s1: s2_times.s1,
         s2: s2_times.s2,
         appearance: s2_times.appearance,
+        trace: s2_times.trace,
         render: t_render,
         encode: t_encode + t.elapsed(),
         first_frame,

@@ -2,20 +2,24 @@
 //! object's photo (the source view traced with every bounce, as the dataset traces it) is
 //! fitted (`tnvs::revolution::fit`: outline, profile, inside by render-and-compare in the
 //! photo's map), its exits traced once, and its views at ±3°, ±6°, ±9° looked up — in the
-//! photo's map and relit in another — against the traced truth (`--truth-spp` samples in every
+//! photo's map and relit in another — as the clip does by default (`--spp` rays in each
+//! silhouette pixel, `--inside-spp` in the others, `--keep` exits) — against the traced truth (`--truth-spp` samples in every
 //! pixel: a photo is not aliased, so the truth should not be); beside copy (the photo's object
 //! pixels over the view's background). Masked PSNR and SSIM here; with `--dump DIR` the
 //! tone-mapped images and masks are written for `benches/flip_report.py` (masked FLIP).
 //!
 //!     cargo run --release -p tnvs-cli --example revolution_report -- --envs assets/envmaps
-//!         [--per-family 3] [--count 1200] [--seed 1] [--size 256x192] [--spp 4] [--truth-spp 16] [--keep 16]
+//!         [--per-family 3] [--count 1200] [--seed 1] [--size 256x192] [--spp 4] [--inside-spp 1] [--truth-spp 16] [--keep 8]
 //!         [--meshes assets/meshes] [--dump DIR] [--sweep]
 //!
 //! Per object: the mirror IoU, the fit's PSNR against the photo and whether the model holds
 //! (recognition), the inside chosen, the first-surface normal's mean angle to the truth at the
 //! source view, the wall's thickness against the truth's (a level ray at 60 % of the height),
 //! and the views' figures. `--sweep` adds the cost table: samples per silhouette pixel and
-//! exits kept against dB and milliseconds per frame.
+//! exits kept against dB and milliseconds per frame. `REV_DIAGNOSE=1` adds, per object, where
+//! the source view's error comes from: the true mesh through the exit table, the fitted solid
+//! traced as the truth is, and the true outer profile with the fitted inside, and the fitted
+//! profile's radius and slope against the true one (`REV_PROFILE=1`: each height on stderr).
 
 use anyhow::{ensure, Context, Result};
 use std::collections::BTreeMap;
@@ -42,6 +46,7 @@ struct Opts {
     seed: u64,
     size: (usize, usize),
     spp: usize,
+    inside_spp: usize,
     truth_spp: usize,
     keep: usize,
     meshes: Option<PathBuf>,
@@ -57,8 +62,9 @@ fn opts() -> Result<Opts> {
         seed: 1,
         size: (256, 192),
         spp: 4,
+        inside_spp: 1,
         truth_spp: 16,
-        keep: 16,
+        keep: tnvs_cli::clip::REVOLUTION_EXITS,
         meshes: None,
         dump: None,
         sweep: false,
@@ -74,6 +80,7 @@ fn opts() -> Result<Opts> {
             "--size" => o.size = tnvs_cli::args::parse_size("--size", &v()?)?,
             "--spp" => o.spp = v()?.parse()?,
             "--truth-spp" => o.truth_spp = v()?.parse()?,
+            "--inside-spp" => o.inside_spp = v()?.parse()?,
             "--keep" => o.keep = v()?.parse()?,
             "--meshes" => o.meshes = Some(v()?.into()),
             "--dump" => o.dump = Some(v()?.into()),
@@ -251,12 +258,14 @@ fn main() -> Result<()> {
             Ok(f) => f,
             Err(why) => {
                 sums.add("recognised %", 0.0);
+                sums.add("auto takes %", 0.0);
                 println!("{} | refused: {why}", ob.name);
                 continue;
             }
         };
         let holds = f.holds().is_ok();
-        sums.add("recognised %", if holds { 100.0 } else { 0.0 });
+        sums.add("recognised %", if f.recognised().is_ok() { 100.0 } else { 0.0 });
+        sums.add("auto takes %", if holds { 100.0 } else { 0.0 });
         sums.add("IoU", f.silhouette.mirror_iou);
         sums.add("fit dB", f.psnr_db().unwrap_or(f64::NAN));
         sums.add("fit s", fit_s);
@@ -291,7 +300,7 @@ fn main() -> Result<()> {
         let pivot = glam::Vec3::new(p.axis.x, 0.0, p.axis.y);
         let source = Camera::orbit_about(pivot, 0.0, w, h, DEFAULT_FOV_DEG)?;
         let t = Instant::now();
-        let table = ExitTable::trace(&shape, &source, DEFAULT_IOR, Samples::everywhere(o.spp), o.keep, 0);
+        let table = ExitTable::trace(&shape, &source, DEFAULT_IOR, Samples { edge: o.spp, inside: o.inside_spp }, o.keep, 0);
         sums.add("table s", t.elapsed().as_secs_f64());
         let params = ShadeParams::new(DEFAULT_IOR, ob.exposure)?;
         if std::env::var_os("REV_DIAGNOSE").is_some() {
@@ -320,7 +329,7 @@ fn main() -> Result<()> {
                 }
             }
             // The true outer profile with the fitted inside: what the outline costs.
-            let true_r: Vec<f32> = p.y.iter().map(|&y| radius(&ob.shape, y).unwrap_or(0.0)).collect();
+            let true_r: Vec<f32> = p.y.iter().zip(&p.r).map(|(&y, &r)| radius(&ob.shape, y).unwrap_or(r)).collect();
             let true_outer = tnvs::revolution::Solid { profile: tnvs::revolution::Profile { r: true_r, ..p.clone() }, inside: f.solid.inside };
             let d = truth(&true_outer.shape(), &cam_src, &ob.env, o.truth_spp, ob.exposure).rgb;
             println!("  true outer profile, fitted inside, traced as truth: {:.2} dB", psnr(&d, &photo.rgb, Some(mask)));
@@ -399,7 +408,9 @@ fn main() -> Result<()> {
     let cols = [
         "objects",
         "recognised %",
+        "auto takes %",
         "IoU",
+        "sil IoU",
         "fit dB",
         "outline px",
         "N1 °",

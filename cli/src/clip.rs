@@ -51,7 +51,7 @@ pub const DEFAULT_CLIP_SPP: usize = 4;
 pub const DEFAULT_MODEL: ModelArg = ModelArg::Paper;
 
 /// Exits kept per pixel by the revolution model (`docs/revolution.md`, "Samples and exits").
-pub const REVOLUTION_EXITS: usize = 16;
+pub const REVOLUTION_EXITS: usize = 8;
 
 /// The most `--spp`.
 pub const MAX_SPP: usize = 64;
@@ -310,6 +310,7 @@ impl Summary {
                 "s1": t.s1.as_secs_f64(),
                 "s2": t.s2.as_secs_f64(),
                 "appearance": t.appearance.as_secs_f64(),
+                "trace": t.trace.as_secs_f64(),
                 "render": t.render.as_secs_f64(),
                 "encode": t.encode.as_secs_f64(),
                 "first_frame": t.first_frame.as_secs_f64(),

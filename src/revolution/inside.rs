@@ -75,6 +75,11 @@ impl Target<'_> {
         -10.0 * mse.max(1e-12).log10()
     }
 
+    /// The score of one solid on the refining pixels.
+    pub fn score_one(&self, solid: &Solid) -> f64 {
+        self.score(solid, &self.pixels(REFINE_PIXELS))
+    }
+
     /// Every kind of inside tried; the best first.
     pub fn fit(&self, profile: &Profile) -> Vec<Scored> {
         let grid_px = self.pixels(GRID_PIXELS);

@@ -147,9 +147,11 @@ impl ExitTable {
 
     /// Writes the glass's pixels into `rgb` (the frame, interleaved linear RGB, its background
     /// already there): each pixel's exits looked up in `env` turned by `turn` (the view's
-    /// rotation of source-world directions: the orbit camera's), times `exposure`.
-    pub fn shade(&self, env: &EnvMap, level: usize, turn: Mat3, exposure: f32, rgb: &mut [f32]) {
-        for (k, &px) in self.pixels.iter().enumerate() {
+    /// rotation of source-world directions: the orbit camera's), times `exposure`, on `threads`
+    /// threads (0: every core).
+    pub fn shade(&self, env: &EnvMap, level: usize, turn: Mat3, exposure: f32, rgb: &mut [f32], threads: usize) {
+        let ks: Vec<usize> = (0..self.pixels.len()).collect();
+        let colours = super::par_map(&ks, threads, |&k| {
             let mut c = [0.0f32; 3];
             for e in &self.exits[self.offsets[k] as usize..self.offsets[k + 1] as usize] {
                 let v = env.lookup_fast(level, turn * Vec3::new(e[0], e[1], e[2]));
@@ -157,6 +159,9 @@ impl ExitTable {
                     c[ch] += e[3] * v[ch];
                 }
             }
+            c
+        });
+        for (&px, c) in self.pixels.iter().zip(colours) {
             let q = 3 * px as usize;
             for ch in 0..3 {
                 rgb[q + ch] = c[ch] * exposure;
@@ -191,7 +196,7 @@ impl ExitTable {
         render(&RenderInputs::new(no_object, camera, env, params), &mut frame, threads)?;
         // Source-world directions into this view's world: the orbit's turn about the axis.
         let turn = camera.to_world * source.to_world.transpose();
-        self.shade(env, env.level_for_footprint(camera.pixel_footprint_rad()), turn, params.exposure, &mut frame.rgb);
+        self.shade(env, env.level_for_footprint(camera.pixel_footprint_rad()), turn, params.exposure, &mut frame.rgb, threads);
         Ok(frame)
     }
 }

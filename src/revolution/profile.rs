@@ -74,8 +74,9 @@ impl Graze {
     }
 }
 
-/// The outer profile of the solid whose outline `s` is, seen by `camera` (the photo's).
-pub fn fit_profile(s: &Silhouette, camera: &Camera) -> Profile {
+/// The outer profile of the solid whose outline `s` is, seen by `camera` (the photo's),
+/// smoothed `how`.
+pub fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Profile {
     let rel = |x: f32, y: f32| {
         let d = camera.to_world(camera.ray_cam_at(x, y));
         Graze { o: camera.eye - Vec3::new(s.axis.x, 0.0, s.axis.y), d }
@@ -85,7 +86,7 @@ pub fn fit_profile(s: &Silhouette, camera: &Camera) -> Profile {
     let (top_ray, bottom_ray) = (rel(axis_col, s.top), rel(axis_col, s.bottom));
     let mut samples: Vec<(f32, f32)> = rays.iter().map(|g| (g.y(g.closest()), g.rho(g.closest()))).collect();
     let bins = ((s.rows.len() as f32 * SAMPLES_PER_ROW) as usize).max(8);
-    let mut profile = resample(&samples, bins, None);
+    let mut profile = resample(&samples, bins, None, how);
     for pass in 0..=PASSES {
         // The rim and the base from the outline's top and bottom at the axis's column.
         let n = profile.y.len();
@@ -99,7 +100,7 @@ pub fn fit_profile(s: &Silhouette, camera: &Camera) -> Profile {
         let y_top = disc_height(&top_ray, profile.r[n - 1], true).unwrap_or(profile.y[n - 1]);
         let y_bottom = disc_height(&bottom_ray, profile.r[0], false).unwrap_or(profile.y[0]);
         if pass == PASSES {
-            profile = resample(&samples, bins, Some((y_bottom, y_top)));
+            profile = resample(&samples, bins, Some((y_bottom, y_top)), how);
             break;
         }
         samples = rays
@@ -109,7 +110,7 @@ pub fn fit_profile(s: &Silhouette, camera: &Camera) -> Profile {
                 (g.y(t), g.rho(t))
             })
             .collect();
-        profile = resample(&samples, bins, Some((y_bottom, y_top)));
+        profile = resample(&samples, bins, Some((y_bottom, y_top)), how);
     }
     profile.axis = s.axis;
     profile
@@ -117,7 +118,7 @@ pub fn fit_profile(s: &Silhouette, camera: &Camera) -> Profile {
 
 /// Samples `(y, ρ)` binned into `bins` heights (their mean in each bin, empty bins linearly
 /// filled), over `range` (samples outside it dropped) or the samples' own span.
-fn resample(samples: &[(f32, f32)], bins: usize, range: Option<(f32, f32)>) -> Profile {
+fn resample(samples: &[(f32, f32)], bins: usize, range: Option<(f32, f32)>, how: Smoothing) -> Profile {
     let (lo, hi) = range.unwrap_or_else(|| samples.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), s| (a.min(s.0), b.max(s.0))));
     let span = (hi - lo).max(1e-6);
     let mut sum = vec![(0.0f32, 0usize); bins];
@@ -141,7 +142,7 @@ fn resample(samples: &[(f32, f32)], bins: usize, range: Option<(f32, f32)>) -> P
             (None, None) => 0.0,
         };
     }
-    let r = smooth(&r);
+    let r = smooth(&r, how);
     // Bin centres, with the ends on the range itself so the solid spans it exactly.
     let y = (0..bins)
         .map(|k| {
@@ -160,13 +161,103 @@ fn resample(samples: &[(f32, f32)], bins: usize, range: Option<(f32, f32)>) -> P
 /// Half-width, in samples, of the local line fitted through each profile sample.
 const SMOOTH: usize = 5;
 
+/// How the binned radii are smoothed: a local line through each (walls and slopes kept, kinks
+/// rounded), or ℓ1 trend filtering (straight pieces between few sharp kinks). The photo picks:
+/// [`super::fit`] scores both profiles against it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Smoothing {
+    Local,
+    /// `lambda_px`: the kink penalty in pixels; `pixel`: world units per pixel at the axis.
+    Kinks {
+        lambda_px: f64,
+        pixel: f64,
+    },
+}
+
+/// The kink penalty of [`Smoothing::Kinks`], pixels (`docs/revolution.md`, "What limits it":
+/// 0.5, 2 and 8 tried, 2 best on the glassware).
+pub const KINK_PENALTY_PX: f64 = 2.0;
+
+/// The binned radii `r` smoothed `how`.
+fn smooth(r: &[f32], how: Smoothing) -> Vec<f32> {
+    match how {
+        Smoothing::Local => smooth_local(r),
+        Smoothing::Kinks { lambda_px, pixel } => trend_filter(r, lambda_px, pixel),
+    }
+}
+
+/// ℓ1 trend filtering: the piecewise-linear profile nearest `r` with few kinks, minimising
+/// `Σ (x − r)² + λ Σ |x[k−1] − 2x[k] + x[k+1]|` (in pixels), by iteratively reweighted least
+/// squares on the pentadiagonal normal equations.
+fn trend_filter(r: &[f32], lambda_px: f64, px: f64) -> Vec<f32> {
+    let n = r.len();
+    if n < 5 {
+        return r.to_vec();
+    }
+    let y: Vec<f64> = r.iter().map(|&v| v as f64 / px).collect();
+    let mut x = y.clone();
+    for _ in 0..30 {
+        // Weights 1/|D2 x| (floored), then (I + λ/2 · D2ᵀ W D2) x = y.
+        let w: Vec<f64> = (0..n - 2).map(|k| 0.5 * lambda_px / (x[k] - 2.0 * x[k + 1] + x[k + 2]).abs().max(1e-3)).collect();
+        // Dense banded build (n is a few hundred at most).
+        let mut a = vec![[0.0, 0.0, 1.0, 0.0, 0.0]; n]; // a[i][d]: entry (i, i + d − 2)
+        for (k, &wk) in w.iter().enumerate() {
+            let idx = [k, k + 1, k + 2];
+            let coef = [1.0, -2.0, 1.0];
+            for a_i in 0..3 {
+                for b_i in 0..3 {
+                    let (i, j) = (idx[a_i], idx[b_i]);
+                    a[i][j + 2 - i] += wk * coef[a_i] * coef[b_i];
+                }
+            }
+        }
+        x = solve_banded(a, y.clone());
+    }
+    x.into_iter().map(|v| (v * px) as f32).collect()
+}
+
+/// Solves a symmetric pentadiagonal system (rows of 5 bands) by Gaussian elimination.
+fn solve_banded(mut a: Vec<[f64; 5]>, mut b: Vec<f64>) -> Vec<f64> {
+    let n = b.len();
+    for i in 0..n {
+        let p = a[i][2];
+        for r in 1..=2 {
+            if i + r >= n {
+                break;
+            }
+            let f = a[i + r][2 - r] / p;
+            if f == 0.0 {
+                continue;
+            }
+            for c in 0..=2 {
+                // Row i's entry at column i + c becomes row (i + r)'s at offset c − r + 2.
+                if i + c < n {
+                    a[i + r][c + 2 - r] -= f * a[i][c + 2];
+                }
+            }
+            b[i + r] -= f * b[i];
+        }
+    }
+    let mut x = vec![0.0; n];
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for c in 1..=2 {
+            if i + c < n {
+                s -= a[i][c + 2] * x[i + c];
+            }
+        }
+        x[i] = s / a[i][2];
+    }
+    x
+}
+
 /// Each radius replaced by a weighted line fitted through it and its [`SMOOTH`] neighbours each
 /// side (triangular weights): an outline quantised to a few coverage levels jitters by a tenth
 /// of a pixel from row to row, and the normals — the profile's slope — would show it as bands.
 /// A local line keeps straight walls straight and slopes sloped, where a mean would bend them.
-/// (Choosing the best of a centred and two one-sided windows, to keep corners sharp, was tried
-/// and measured worse on the test split's curved vases and tori: `docs/revolution.md`.)
-fn smooth(r: &[f32]) -> Vec<f32> {
+/// (A local quadratic, and the best of a centred and two one-sided windows, were tried and
+/// measured no better: `docs/revolution.md`, "What limits it".)
+fn smooth_local(r: &[f32]) -> Vec<f32> {
     let n = r.len();
     (0..n)
         .map(|k| {
