@@ -57,7 +57,8 @@ pub struct MeshArgs {
     #[arg(long, default_value_t = 256)]
     pub segments: usize,
     /// Output mesh: .obj, .ply or .glb (glTF with a clear-glass material), in world units,
-    /// +Y up, the orbit's centre at the origin.
+    /// +Y up, the orbit's centre at the origin; or .exr, the fitted solid's layer file at the
+    /// photo's view (read by `tnvs shade`).
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
     #[arg(short, long)]

@@ -1,7 +1,10 @@
 //! `tnvs mesh IN --mask M [--env E] -o glass.obj|.ply|.glb`: the solid of revolution fitted
 //! to the photo (`tnvs::revolution`, as `--model revolution` fits it) written as a watertight
 //! mesh with smooth outward normals, in world units (+Y up, the orbit's centre at the origin,
-//! as `tnvs-synth mesh` writes), so Blender, Mitsuba or a glTF viewer renders it.
+//! as `tnvs-synth mesh` writes), so Blender, Mitsuba or a glTF viewer renders it; or, to a
+//! `.exr`, the fitted solid's layer file (`src/layers/mod.rs`: every interface of each
+//! pixel's straight ray at the photo's view and size), which `tnvs shade` and the layered
+//! tools read.
 
 use crate::clip::{load_envs, load_scene};
 use crate::flags::{MeshArgs, ModelArg};
@@ -16,6 +19,8 @@ pub enum MeshFormat {
     Obj,
     Ply,
     Glb,
+    /// The layer file of the fitted solid at the photo's view.
+    Layers,
 }
 
 /// A validated `tnvs mesh` job.
@@ -48,7 +53,8 @@ impl TryFrom<&MeshArgs> for MeshJob {
             "obj" => MeshFormat::Obj,
             "ply" => MeshFormat::Ply,
             "glb" => MeshFormat::Glb,
-            _ => bail!("{}: expected an output ending in .obj, .ply or .glb", a.output.display()),
+            "exr" => MeshFormat::Layers,
+            _ => bail!("{}: expected an output ending in .obj, .ply or .glb (a mesh), or .exr (its layer file)", a.output.display()),
         };
         Ok(MeshJob {
             input: a.input.clone(),
@@ -86,11 +92,29 @@ pub fn run(job: &MeshJob) -> Result<String> {
     };
     let choice = choose(&request)?;
     let solid = choice.solid.as_ref().ok_or_else(|| anyhow::anyhow!("internal: the revolution model chose no solid"))?;
+    let fit = choice
+        .fit
+        .as_ref()
+        .and_then(|f| f.psnr_db())
+        .map_or_else(|| "not compared against the photo (no --env)".to_string(), |db| format!("{db:.1} dB from the photo"));
+    if job.format == MeshFormat::Layers {
+        let camera = tnvs::camera::Camera::orbit(0.0, scene.width, scene.height, job.fov)?;
+        let layers = tnvs::layers::peel::peel(&solid.shape(), &camera, &scene.mask);
+        layers.write_exr(&job.output, &[])?;
+        return Ok(format!(
+            "tnvs mesh: wrote {} (layer file, {}×{}, up to {} layers; {}; {fit})",
+            job.output.display(),
+            scene.width,
+            scene.height,
+            layers.depth.len(),
+            inside_text(&solid.inside)
+        ));
+    }
     let mesh = solid.mesh(job.segments);
     match job.format {
         MeshFormat::Obj => meshio::write_obj(&job.output, &mesh)?,
         MeshFormat::Ply => meshio::write_ply(&job.output, &mesh)?,
-        MeshFormat::Glb => meshio::write_glb(&job.output, &mesh, job.ior)?,
+        MeshFormat::Glb | MeshFormat::Layers => meshio::write_glb(&job.output, &mesh, job.ior)?,
     }
     let fit = choice
         .fit

@@ -140,6 +140,76 @@ fn tnvs_mesh_writes_a_closed_outward_glass_that_other_readers_load() {
     assert!(ok, "{err}");
     assert!(tnvs::trace::meshio::read_mesh(&ply).unwrap().open_edges() == 0);
 
+    // The layer file of the same solid: read back by the layer reader, shaded by tnvs shade.
+    let layers = dir.path().join("glass.exr");
+    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&layers), "-q"]);
+    assert!(ok, "{err}");
+    let (l, repairs) = tnvs::layers::Layers::read_exr(&layers).unwrap();
+    assert_eq!((l.width, l.height), (320, 240));
+    assert!((0..l.width * l.height).any(|p| l.count(p) == 4), "a hollow glass's middle is crossed four times");
+    assert!(repairs.odd_pixels < 50, "{repairs:?}");
+    let view = dir.path().join("view.png");
+    let (ok, _, err) = run(&["shade", s(&layers), "--env", s(&env_map()), "--angle", "5", "-o", s(&view)]);
+    assert!(ok && view.exists(), "{err}");
+
     let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&dir.path().join("glass.stl"))]);
     assert!(!ok && err.contains("expected an output ending in .obj, .ply or .glb"), "{err}");
+    assert!(!dir.path().join("glass.stl").exists());
+}
+
+/// The 64×32 test sky of the golden set.
+fn env_map() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden/env_sky.exr")
+}
+
+/// A 32×16 map of its own (a warm gradient), for relighting.
+fn warm_map(dir: &Path) -> PathBuf {
+    let p = dir.join("warm.exr");
+    exr::prelude::write_rgb_file(&p, 32, 16, |x, y| (0.5 + x as f32 / 32.0, 0.4 + 0.02 * y as f32, 0.2)).unwrap();
+    p
+}
+
+/// Frame k of a PNG sequence, 8-bit RGB.
+fn frame(dir: &Path, k: usize) -> Vec<u8> {
+    image::open(dir.join(format!("{k:03}.png"))).unwrap().to_rgb8().into_raw()
+}
+
+#[test]
+fn an_ior_sweep_traces_once_per_index_and_relighting_looks_the_same_exits_up_elsewhere() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = fixture();
+    let sweep = dir.path().join("sweep");
+    std::fs::create_dir(&sweep).unwrap();
+    let pattern = sweep.join("%03d.png");
+    let (ok, _, err) =
+        run(&[s(&photo), "--mask", s(&mask), "--model", "revolution", "--ior", "1.3,1.7", "--angles", "5", "--size", "96x72", "-o", s(&pattern), "-q"]);
+    assert!(ok, "{err}");
+    assert_ne!(frame(&sweep, 0), frame(&sweep, 1), "another IoR bends the light otherwise");
+    let relit = dir.path().join("relit");
+    std::fs::create_dir(&relit).unwrap();
+    let pattern = relit.join("%03d.png");
+    let maps = [s(&env_map()).to_string(), s(&warm_map(dir.path())).to_string()];
+    let (ok, _, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "--model",
+        "revolution",
+        "--env",
+        &maps[0],
+        "--env",
+        &maps[1],
+        "--angles",
+        "5",
+        "--size",
+        "96x72",
+        "-o",
+        s(&pattern),
+        "-q",
+    ]);
+    assert!(ok, "{err}");
+    let (a, b) = (frame(&relit, 0), frame(&relit, 1));
+    // The warm map is red-heavy: the second frame's glass and background are redder.
+    let red = |v: &[u8]| v.chunks(3).map(|p| p[0] as f64 - p[2] as f64).sum::<f64>();
+    assert!(red(&b) > red(&a) + 1000.0, "{} vs {}", red(&b), red(&a));
 }

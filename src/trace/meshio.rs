@@ -36,7 +36,7 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
 /// exports for other renderers), atomically.
 pub fn write_ply(path: &Path, mesh: &Mesh) -> Result<()> {
     let mut b = format!(
-        "ply\nformat binary_little_endian 1.0\ncomment written by tnvs-synth\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        "ply\nformat binary_little_endian 1.0\ncomment written by tnvs\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
         mesh.positions.len(),
         mesh.triangles.len()
     )
