@@ -152,13 +152,13 @@ pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
                     Ok(sum) => {
                         ran.fetch_add(1, Ordering::Relaxed);
                         if !quiet {
-                            eprintln!("tnvs batch: {at} {name}:{}: wrote {} ({} frames)", j.line, sum.output, sum.frames);
+                            crate::say!("tnvs batch: {at} {name}:{}: wrote {} ({} frames)", j.line, sum.output, sum.frames);
                         }
                     }
                     Err(e) => {
                         let msg = format!("{name}:{}: {}", j.line, tnvs::errors::chain_text(&e));
                         if !quiet {
-                            eprintln!("tnvs batch: {at} failed: {msg}");
+                            crate::say!("tnvs batch: {at} failed: {msg}");
                         }
                         failures.lock().unwrap_or_else(|p| p.into_inner()).push(msg);
                     }
@@ -168,7 +168,7 @@ pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
     });
     let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
     if !quiet {
-        eprintln!(
+        crate::say!(
             "tnvs batch: {} job(s): {} made, {} already there, {} failed",
             jobs.len(),
             ran.load(Ordering::Relaxed),

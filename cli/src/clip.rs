@@ -228,7 +228,7 @@ pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool) -> Result<Scene
     let mut rgb: Vec<f32> = photo.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
     let replaced = tnvs::scene::sanitise_photo(&mut rgb);
     if replaced > 0 && !quiet {
-        eprintln!("tnvs: warning: {input}: replaced {replaced} NaN, infinite or negative pixel value(s) (NaN and negative with 0, +Inf with the channel's largest finite value)");
+        crate::say!("tnvs: warning: {input}: replaced {replaced} NaN, infinite or negative pixel value(s) (NaN and negative with 0, +Inf with the channel's largest finite value)");
     }
     let mask = match mask {
         Some(path) => {
@@ -267,7 +267,7 @@ pub fn load_envs(paths: &[PathBuf], quiet: bool, footprint_rad: f32) -> Result<V
             let (env, sanitized) = envmap::load_for_footprint(p, footprint_rad)?;
             if let Some(msg) = sanitized.warning(&p.display().to_string()) {
                 if !quiet {
-                    eprintln!("tnvs: {msg}");
+                    crate::say!("tnvs: {msg}");
                 }
             }
             Ok(env)
@@ -351,7 +351,7 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
             let env_name = job.envs.first().map_or_else(|| "the default environment".to_string(), |p| p.display().to_string());
             let (e, note) = auto_exposure(&scene, &envs[0], job.fov, &job.input, &env_name)?;
             if let Some(note) = note.filter(|_| !job.quiet) {
-                eprintln!("tnvs: note: {note}");
+                crate::say!("tnvs: note: {note}");
             }
             e
         }
@@ -398,9 +398,9 @@ fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress:
         check_network_angles(&job.frames)?;
     }
     if !job.quiet && job.model.fixed().is_none() {
-        eprintln!("tnvs: model {}: {}", choice.name(), choice.reason);
+        crate::say!("tnvs: model {}: {}", choice.name(), choice.reason);
         if let Some(why) = &choice.refused {
-            eprintln!("tnvs: note: not the revolution model: {why}");
+            crate::say!("tnvs: note: not the revolution model: {why}");
         }
     }
     let cfg = ClipConfig {
@@ -463,7 +463,7 @@ pub fn write_normals(a: &NormalsJob, nets: &Networks) -> Result<()> {
     let maps = tnvs::scene::paste_normals(&scene, &normals, &cmask, source);
     maps.write_exr(&a.output, &[])?;
     if !a.quiet {
-        eprintln!("tnvs normals: wrote {} ({}×{}, view {}°)", a.output.display(), scene.width, scene.height, a.angle);
+        crate::say!("tnvs normals: wrote {} ({}×{}, view {}°)", a.output.display(), scene.width, scene.height, a.angle);
     }
     Ok(())
 }

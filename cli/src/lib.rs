@@ -12,6 +12,7 @@
 //! | [`clip`] | `tnvs IN …` and `tnvs normals`: the validated jobs, reading their inputs, running them |
 //! | [`batch`] | `tnvs batch JOBS.tsv`: the job-file format, shards, many clips on one set of networks |
 //! | [`mesh`] | `tnvs mesh`: the fitted solid of revolution written as OBJ, PLY or glTF |
+//! | [`say`] | messages on stderr that never panic when stderr is closed or full |
 //! | [`progress`] | the clip's progress line on a terminal |
 //! | [`shade`] | `tnvs shade`: a normal-map or layer file rendered in an environment |
 //!
@@ -25,4 +26,5 @@ pub mod flags;
 pub mod mesh;
 pub mod model;
 pub mod progress;
+pub mod say;
 pub mod shade;

@@ -30,12 +30,21 @@ fn clip(args: &tnvs_cli::flags::ClipArgs) -> anyhow::Result<()> {
     if job.json {
         let text = serde_json::to_string_pretty(&summary.to_json())?;
         if matches!(job.output, tnvs::encode::spec::OutputSpec::Stdout(_)) {
-            eprintln!("{text}");
+            tnvs_cli::say!("{text}");
         } else {
-            println!("{text}");
+            use std::io::Write as _;
+            let mut out = std::io::stdout().lock();
+            // A reader that went away ends the run quietly, as a clip on stdout does; a full
+            // disk or a closed stdout is an error (the clip itself is already in place).
+            if let Err(e) = writeln!(out, "{text}").and_then(|()| out.flush()) {
+                if e.kind() == std::io::ErrorKind::BrokenPipe {
+                    return Err(tnvs::encode::StdoutClosed.into());
+                }
+                anyhow::bail!("standard output: cannot write the --json summary ({e}); the clip itself was written to {}", summary.output);
+            }
         }
     } else if !job.quiet {
-        eprintln!(
+        tnvs_cli::say!(
             "tnvs: wrote {} ({} frames, {}×{}, {:.2} s)",
             summary.output,
             summary.frames,
@@ -50,7 +59,7 @@ fn clip(args: &tnvs_cli::flags::ClipArgs) -> anyhow::Result<()> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Err(e) = tnvs::encode::interrupt::install() {
-        eprintln!("tnvs: warning: {e:#}");
+        tnvs_cli::say!("tnvs: warning: {e:#}");
     }
     let result = match &cli.command {
         None => clip(&cli.clip),
@@ -58,7 +67,7 @@ fn main() -> ExitCode {
             let s = tnvs_cli::shade::run(&cfg)?;
             if !cfg.quiet {
                 let model = s.tir_pixels.map_or_else(|| "layers traced".to_string(), |n| format!("{n} TIR pixel(s)"));
-                eprintln!("tnvs shade: wrote {} ({}×{}, {model}, environment mip level {})", cfg.output.display(), s.width, s.height, s.env_level);
+                tnvs_cli::say!("tnvs shade: wrote {} ({}×{}, {model}, environment mip level {})", cfg.output.display(), s.width, s.height, s.env_level);
             }
             Ok(())
         }),
@@ -68,7 +77,7 @@ fn main() -> ExitCode {
         Some(Command::Mesh(args)) => tnvs_cli::mesh::MeshJob::try_from(args).and_then(|job| {
             let line = tnvs_cli::mesh::run(&job)?;
             if !job.quiet {
-                eprintln!("{line}");
+                tnvs_cli::say!("{line}");
             }
             Ok(())
         }),
@@ -80,7 +89,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.chain().any(|c| c.is::<tnvs::encode::output::StdoutClosed>()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("tnvs: error: {}", tnvs::errors::chain_text(&e));
+            tnvs_cli::say!("tnvs: error: {}", tnvs::errors::chain_text(&e));
             ExitCode::FAILURE
         }
     }

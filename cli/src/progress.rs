@@ -27,9 +27,9 @@ pub fn reporter(total: usize, quiet: bool) -> impl Fn(usize) + Sync {
             let mut w = width.lock().unwrap_or_else(|p| p.into_inner());
             let pad = w.saturating_sub(text.chars().count());
             *w = (*w).max(text.chars().count());
-            eprint!("\r{text}{:pad$}", "");
+            crate::say_inline!("\r{text}{:pad$}", "");
             if k + 1 == total {
-                eprintln!();
+                crate::say!();
             }
         }
     }

@@ -58,7 +58,7 @@ fn load_env(cfg: &ShadeConfig) -> Result<(envmap::EnvMap, Option<String>)> {
     let (env, sanitized) = envmap::load(&cfg.env)?;
     let warning = sanitized.warning(&cfg.env.display().to_string());
     if let (Some(w), false) = (&warning, cfg.quiet) {
-        eprintln!("{w}");
+        crate::say!("{w}");
     }
     Ok((env.with_yaw(cfg.yaw)?, warning))
 }
@@ -67,7 +67,7 @@ fn load_env(cfg: &ShadeConfig) -> Result<(envmap::EnvMap, Option<String>)> {
 fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     let (layers, repairs) = tnvs::layers::Layers::read_exr(&cfg.normals).context("reading layers")?;
     if let (Some(w), false) = (repairs.warning(&cfg.normals.display().to_string()), cfg.quiet) {
-        eprintln!("tnvs: {w}");
+        crate::say!("tnvs: {w}");
     }
     let (env, env_warning) = load_env(cfg)?;
     let (w, h) = (layers.width, layers.height);

@@ -355,3 +355,34 @@ fn a_batch_goes_on_past_a_job_that_fails_in_the_pipeline() {
     assert!(a.exists() && !b.exists() && c.exists(), "{err}");
     assert!(err.contains("jobs.tsv:2") && err.contains("render at frame 10") && err.contains("1 of 3 job(s) failed"), "{err}");
 }
+
+/// Issue "Reliability, second round", item 3: a full or closed stderr loses the messages, not
+/// the run; a full stdout under `--json` is an error naming it, the clip still written.
+#[test]
+fn a_full_or_closed_stderr_or_stdout_is_no_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = common::scene(dir.path());
+    let full = || std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    // std's Command: assert_cmd's sets its own stdio.
+    let bin = || std::process::Command::new(assert_cmd::cargo::cargo_bin("tnvs"));
+    let out = dir.path().join("a.gif");
+    let st = bin().args([common::s(&photo), "--mask", common::s(&mask), "-o", common::s(&out), "--angles", "-1:1:1"]).stderr(full()).output().unwrap();
+    assert_eq!(st.status.code(), Some(0), "stderr on /dev/full");
+    assert!(out.exists());
+    let out = dir.path().join("b.gif");
+    let st = bin()
+        .args([common::s(&photo), "--mask", common::s(&mask), "-o", common::s(&out), "--angles", "-1:1:1"])
+        .stderr(std::process::Stdio::null())
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(0));
+    let out = dir.path().join("c.gif");
+    let st =
+        bin().args([common::s(&photo), "--mask", common::s(&mask), "-o", common::s(&out), "--angles", "-1:1:1", "--json"]).stdout(full()).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert_eq!(st.status.code(), Some(1), "{err}");
+    assert!(err.contains("standard output") && err.contains("--json"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.exists(), "the clip is in place");
+}

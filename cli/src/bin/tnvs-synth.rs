@@ -197,7 +197,7 @@ fn render(a: RenderArgs) -> Result<()> {
     let camera = Camera::orbit(a.angle, w, h, a.fov)?;
     let (env, sanitized) = tnvs::envmap::load(&a.env)?;
     if let Some(msg) = sanitized.warning(&a.env.display().to_string()) {
-        eprintln!("{msg}");
+        tnvs_cli::say!("{msg}");
     }
     let env = env.with_yaw(a.yaw)?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
@@ -222,7 +222,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("tnvs-synth: error: {e:#}");
+            tnvs_cli::say!("tnvs-synth: error: {e:#}");
             ExitCode::FAILURE
         }
     }
