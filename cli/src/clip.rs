@@ -150,6 +150,12 @@ impl TryFrom<&ClipArgs> for ClipJob {
             frames.extend(back);
         }
         output.check_frames(frames.len())?;
+        if let OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } = &output {
+            let mut inputs: Vec<(&str, &Path)> = vec![("the input photo", Path::new(&input))];
+            inputs.extend(a.mask.iter().map(|m| ("the mask", m.as_path())));
+            inputs.extend(a.env.iter().map(|e| ("an environment map", e.as_path())));
+            check_not_an_input(p, &inputs)?;
+        }
         ensure!(frames.len() <= MAX_FRAMES, "the clip would have {} frames; at most {} are allowed", frames.len(), MAX_FRAMES);
         let tir = match a.tir {
             TirArg::Drop => TirShading::Drop,
@@ -176,6 +182,18 @@ impl TryFrom<&ClipArgs> for ClipJob {
             json: a.json,
         })
     }
+}
+
+/// Fails when `output` is one of the job's inputs (the same file, by any path): writing it
+/// would destroy what is read (issue "Reliability, second round", item 4).
+pub fn check_not_an_input(output: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
+    let Ok(out) = std::fs::canonicalize(output) else { return Ok(()) }; // not there yet: no clash
+    for (what, p) in inputs {
+        if std::fs::canonicalize(p).is_ok_and(|q| q == out) {
+            bail!("-o {}: that is also {what}; writing it would destroy it: expected another output", output.display());
+        }
+    }
+    Ok(())
 }
 
 /// The networks were trained within ±9°: beyond ±45° is refused for the models that run them.

@@ -56,6 +56,10 @@ impl TryFrom<&MeshArgs> for MeshJob {
             "exr" => MeshFormat::Layers,
             _ => bail!("{}: expected an output ending in .obj, .ply or .glb (a mesh), or .exr (its layer file)", a.output.display()),
         };
+        let mut inputs: Vec<(&str, &std::path::Path)> = vec![("the input photo", std::path::Path::new(&a.input))];
+        inputs.extend(a.mask.iter().map(|m| ("the mask", m.as_path())));
+        inputs.extend(a.env.iter().map(|e| ("the environment map", e.as_path())));
+        crate::clip::check_not_an_input(&a.output, &inputs)?;
         Ok(MeshJob {
             input: a.input.clone(),
             mask: a.mask.clone(),

@@ -458,3 +458,23 @@ fn the_s2_decoder_runs_at_key_angles_and_blends_between() {
     }
     fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--s2-step", "2", "--bounces", "layers"], &["--s2-step", "--bounces 2"], &out);
 }
+
+/// Issue "Reliability, second round", item 4: an output that is one of the inputs is refused
+/// before anything is written, and the input is left as it was.
+#[test]
+fn an_input_given_as_the_output_is_refused_and_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let before = std::fs::read(&photo).unwrap();
+    for (out, what) in [(&photo, "the input photo"), (&mask, "the mask")] {
+        let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(out), "--angles", "2"]);
+        assert!(!ok && err.contains(what) && err.contains("expected another output"), "{err}");
+    }
+    // By another path to the same file, too.
+    let other = dir.path().join(".").join("photo.png");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&other), "--angles", "2"]);
+    assert!(!ok && err.contains("the input photo"), "{err}");
+    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&mask)]);
+    assert!(!ok, "{err}");
+    assert_eq!(std::fs::read(&photo).unwrap(), before);
+}
