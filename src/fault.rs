@@ -4,7 +4,8 @@
 //! exactly as a real error there would (same `Result` path, same cleanup). Without the
 //! variable nothing changes; it is read once per process.
 //!
-//! Stages: `decode` (reading the photo; before any frame), `s1` (the one S1 call, frame 0),
+//! Stages: `decode` (reading the photo; before any frame), `s1` (the one S1 call, frame 0;
+//! the layered S1 and the revolution model's one trace too; both refuse a later frame),
 //! `s2` (the per-angle stage at frame k, whether or not it calls a network for it), `render`,
 //! `encode` (the encoder given frame k) and `write` (the encoder's bytes for frame k hitting the
 //! disk or the pipe: an `ENOSPC` error, as from a full disk).
@@ -48,6 +49,12 @@ impl Fault {
         let (name, frame) = s.split_once('@').unwrap_or((s, "0"));
         let stage = Stage::ALL.iter().find(|(_, n)| *n == name.trim()).map(|(s, _)| *s);
         match (stage, frame.trim().parse::<usize>()) {
+            // A stage that runs once has no frame past the first: such a fault would never
+            // fire and the run it was meant to break would pass (issue "Reliability, second
+            // round", item 7).
+            (Some(stage @ (Stage::Decode | Stage::S1)), Ok(frame)) if frame > 0 => {
+                bail!("{VAR}: {} runs once, at frame 0; expected {}@0, got {s:?}", stage.name(), stage.name())
+            }
             (Some(stage), Ok(frame)) => Ok(Fault { stage, frame }),
             _ => bail!("{VAR}: expected STAGE@FRAME with STAGE one of decode, s1, s2, render, encode, write; got {s:?}"),
         }
@@ -88,7 +95,7 @@ mod tests {
     fn faults_parse_and_bad_ones_are_refused() {
         assert_eq!(Fault::parse("render@5").unwrap(), Fault { stage: Stage::Render, frame: 5 });
         assert_eq!(Fault::parse("s1").unwrap(), Fault { stage: Stage::S1, frame: 0 });
-        for bad in ["", "paint@1", "render@x", "render@-1"] {
+        for bad in ["", "paint@1", "render@x", "render@-1", "decode@9", "s1@1"] {
             assert!(Fault::parse(bad).is_err(), "{bad:?} was accepted");
         }
         for (s, n) in Stage::ALL {

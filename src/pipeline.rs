@@ -387,6 +387,8 @@ fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &
 fn revolution_stage(cfg: &ClipConfig, geo: &OutputGeometry, tx: Sender<CropFrame>) -> Result<S2Times> {
     let mut times = S2Times::default();
     let (solid, keep) = cfg.revolution.as_ref().ok_or_else(|| anyhow!("internal: a revolution clip without its fitted solid"))?;
+    // The model's one-time step, as S1 is the paper's.
+    fault::check(Stage::S1, 0)?;
     let shape = solid.shape();
     let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
     let empty = Arc::new(Vec::new());

@@ -213,3 +213,24 @@ fn an_ior_sweep_traces_once_per_index_and_relighting_looks_the_same_exits_up_els
     let red = |v: &[u8]| v.chunks(3).map(|p| p[0] as f64 - p[2] as f64).sum::<f64>();
     assert!(red(&b) > red(&a) + 1000.0, "{} vs {}", red(&b), red(&a));
 }
+
+/// The fault harness reaches the revolution model's stages too: its one trace (`s1`), the
+/// per-frame hand-over (`s2`) and the lookups (`render`) fail cleanly, nothing written.
+#[test]
+fn the_revolution_models_stages_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = fixture();
+    for fault in ["s1@0", "s2@3", "render@2"] {
+        let out = dir.path().join("f.gif");
+        let o = common::tnvs()
+            .args([s(&photo), "--mask", s(&mask), "--model", "revolution", "--angles", "-4:4:1", "--size", "64x48", "-o", s(&out)])
+            .env(tnvs::fault::VAR, fault)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{fault}: {err}");
+        assert!(err.contains("injected failure"), "{fault}: {err}");
+        assert!(!out.exists(), "{fault}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{fault}: litter");
+    }
+}

@@ -140,7 +140,11 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
     }
     args.push("--quiet".into());
     let stages = ["decode", "s1", "s2", "render", "encode", "write"];
-    let fault = (rng.below(3) == 0).then(|| format!("{}@{}", pick(rng, &stages), rng.below(20)));
+    let fault = (rng.below(3) == 0).then(|| {
+        let (stage, frame) = (pick(rng, &stages), rng.below(20));
+        // decode and s1 run once: a later frame is refused as a mistake (src/fault.rs).
+        format!("{stage}@{}", if matches!(*stage, "decode" | "s1") { 0 } else { frame })
+    });
     Case { args, fault, stdin, target }
 }
 
