@@ -149,16 +149,9 @@ fn objects(o: &Opts) -> Result<Vec<Object>> {
     let test_envs = spec.test_envs();
     let test_maps: Vec<usize> = (0..envs.len()).filter(|&k| test_envs[k]).collect();
     let mut out = Vec::new();
-    let mut taken: BTreeMap<&str, usize> = BTreeMap::new();
-    for i in 0..o.count {
-        let ob = spec.object(i, &test_envs);
-        if !ob.test || taken.get(ob.family).copied().unwrap_or(0) >= o.per_family {
-            continue;
-        }
-        *taken.entry(ob.family).or_default() += 1;
-        let other = test_maps.iter().copied().find(|&k| k != ob.env).unwrap_or((ob.env + 1) % envs.len());
+    for (ob, other) in spec.test_sample(o.per_family) {
         out.push(Object {
-            name: format!("{}:{} (object {i})", ob.family, ob.shape_seed),
+            name: format!("{}:{} (object {})", ob.family, ob.shape_seed, ob.index),
             family: ob.family.to_string(),
             shape: MeshShape::new(tnvs::synth::families::family_mesh(ob.family, ob.shape_seed)?),
             env: load(&envs[ob.env], ob.yaw_deg)?,

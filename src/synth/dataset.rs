@@ -103,6 +103,27 @@ impl DatasetSpec {
         test
     }
 
+    /// The first `per_family` test-split objects of each family among the `count`, in index
+    /// order, each with a second test map to relight it in (another test map than its own; the
+    /// same yaw applies): what the measurement harnesses (`cli/examples/layer_ceiling/`,
+    /// `cli/examples/revolution_report.rs`) measure.
+    pub fn test_sample(&self, per_family: usize) -> Vec<(ObjectSpec, usize)> {
+        let test_envs = self.test_envs();
+        let test_maps: Vec<usize> = (0..self.envs.len()).filter(|&k| test_envs[k]).collect();
+        let mut taken: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
+        let mut out = Vec::new();
+        for i in 0..self.count {
+            let ob = self.object(i, &test_envs);
+            if !ob.test || taken.get(ob.family).copied().unwrap_or(0) >= per_family {
+                continue;
+            }
+            *taken.entry(ob.family).or_default() += 1;
+            let other = test_maps.iter().copied().find(|&k| k != ob.env).unwrap_or((ob.env + 1) % self.envs.len());
+            out.push((ob, other));
+        }
+        out
+    }
+
     /// The parameters of object `index`.
     pub fn object(&self, index: usize, test_envs: &[bool]) -> ObjectSpec {
         let mut rng = Rng::new(self.seed.wrapping_mul(0x9e37_79b9).wrapping_add(index as u64));

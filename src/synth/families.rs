@@ -215,17 +215,6 @@ fn glass_profile(name: &str, rng: &mut Rng) -> Vec<Vec2> {
 mod tests {
     use super::*;
 
-    /// Signed volume by the divergence theorem: positive for outward-facing triangles.
-    fn volume(m: &Mesh) -> f32 {
-        m.triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| m.positions[i as usize]);
-                a.dot(b.cross(c)) / 6.0
-            })
-            .sum()
-    }
-
     #[test]
     fn every_family_is_closed_outward_and_in_the_unit_sphere() {
         for name in FAMILIES {
@@ -233,7 +222,7 @@ mod tests {
                 let m = family_mesh(name, seed).unwrap();
                 assert!(m.triangles.len() > 200, "{name}:{seed}");
                 assert_eq!(m.open_edges(), 0, "{name}:{seed} is not watertight");
-                assert!(volume(&m) > 0.0, "{name}:{seed} faces inwards");
+                assert!(m.signed_volume() > 0.0, "{name}:{seed} faces inwards");
                 let r = m.positions.iter().map(|p| p.length()).fold(0.0, f32::max);
                 assert!((r - 1.0).abs() < 1e-4, "{name}:{seed} radius {r}");
                 assert!(m.normals.iter().all(|n| (n.length() - 1.0).abs() < 1e-3), "{name}:{seed} normals");

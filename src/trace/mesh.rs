@@ -50,6 +50,17 @@ impl Mesh {
         self.normals = n.into_iter().map(|v| v.try_normalize().unwrap_or(Vec3::Z)).collect();
     }
 
+    /// The enclosed volume by the divergence theorem: positive when the triangles face outwards.
+    pub fn signed_volume(&self) -> f32 {
+        self.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| self.positions[i as usize]);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum()
+    }
+
     /// Number of edges not shared by exactly two triangles in opposite directions: 0 for a
     /// closed, consistently oriented (watertight) surface.
     pub fn open_edges(&self) -> usize {

@@ -135,16 +135,6 @@ pub fn revolve_loop(section: &[Vec2], segments: usize) -> Mesh {
 mod tests {
     use super::*;
 
-    fn signed_volume(m: &Mesh) -> f32 {
-        m.triangles
-            .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| m.positions[i as usize]);
-                a.dot(b.cross(c)) / 6.0
-            })
-            .sum()
-    }
-
     /// A cylinder of radius 0.5 and height 1 (a solid loop through the axis) and a square ring
     /// (a loop away from it): closed, outward, and of the volume they enclose.
     #[test]
@@ -154,7 +144,7 @@ mod tests {
         for (section, volume) in [(&cylinder[..], std::f32::consts::PI * 0.25), (&ring[..], std::f32::consts::PI * 0.75 * 0.5)] {
             let m = revolve_loop(section, 256);
             assert_eq!(m.open_edges(), 0);
-            let v = signed_volume(&m);
+            let v = m.signed_volume();
             assert!((v - volume).abs() < 0.002 * volume, "volume {v}, expected {volume}");
         }
     }
