@@ -40,6 +40,8 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
 /// job runs, so a typo on line 900 is found at once.
 pub fn parse_jobs(text: &str, name: &str) -> Result<Vec<JobLine>> {
     let mut jobs = Vec::new();
+    // A file saved with a UTF-8 byte-order mark (as some editors do) is the same job file.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     for (k, raw) in text.lines().enumerate() {
         let line = raw.trim_end_matches('\r');
         if line.trim().is_empty() || line.trim_start().starts_with('#') {
@@ -200,6 +202,18 @@ mod tests {
         assert!(e.contains("jobs.tsv:1") && e.contains("4 tab-separated"), "{e}");
         let e = format!("{:#}", parse_jobs(&format!("a.png\t-\t-\t{}\t--angles 0:1:0\n", out.display()), "jobs.tsv").unwrap_err());
         assert!(e.contains("jobs.tsv:1") && e.contains("STEP"), "{e}");
+    }
+
+    /// Issue "Reliability, second round", item 6: a byte-order mark is not part of the first
+    /// input's name.
+    #[test]
+    fn a_job_file_with_a_byte_order_mark_reads_as_without() {
+        let out = std::env::temp_dir().join("tnvs-batch-bom.gif");
+        let text = format!("a.png\tm.png\t-\t{}\n", out.display());
+        let plain = parse_jobs(&text, "jobs.tsv").unwrap();
+        let marked = parse_jobs(&format!("\u{feff}{text}"), "jobs.tsv").unwrap();
+        assert_eq!(marked[0].job.input, "a.png");
+        assert_eq!(marked[0].job.input, plain[0].job.input);
     }
 
     #[test]

@@ -433,7 +433,7 @@ fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress:
         s2_step: job.s2_step,
         revolution: choice.solid.clone().map(|s| (s, REVOLUTION_EXITS)),
     };
-    let encoders = if job.no_ffmpeg { Encoders::without_ffmpeg() } else { Encoders::for_output(&job.output, job.ffmpeg_gif) };
+    let encoders = if job.no_ffmpeg { Encoders::declined() } else { Encoders::for_output(&job.output, job.ffmpeg_gif) };
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
     let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;
     if matches!(job.output, OutputSpec::Stdout(_)) && tnvs::encode::output::stdout_reader_gone() {

@@ -478,3 +478,15 @@ fn an_input_given_as_the_output_is_refused_and_kept() {
     assert!(!ok, "{err}");
     assert_eq!(std::fs::read(&photo).unwrap(), before);
 }
+
+/// Issue "Reliability, second round", item 6: `--no-ffmpeg` with an MP4 output says that this
+/// run was told not to use ffmpeg, not that ffmpeg is missing.
+#[test]
+fn an_mp4_with_no_ffmpeg_says_why_it_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask, _) = scene(dir.path());
+    let out = dir.path().join("a.mp4");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--angles", "0:1:1", "--no-ffmpeg"]);
+    assert!(!ok && err.contains("told not to use it") && !err.contains("not found on PATH"), "{err}");
+    assert!(!out.exists());
+}

@@ -22,12 +22,15 @@ pub struct Encoders {
     pub ffmpeg: Option<PathBuf>,
     /// Use ffmpeg for GIF when it is there (else the pure-Rust encoder). MP4 always needs it.
     pub prefer_ffmpeg: bool,
+    /// The caller said not to run ffmpeg ([`Encoders::declined`]): an MP4 is refused for
+    /// that, not for ffmpeg being missing.
+    pub declined: bool,
 }
 
 impl Encoders {
     /// Looks for ffmpeg (beside the tnvs executable, then on PATH) without downloading it.
     pub fn detect(prefer_ffmpeg: bool) -> Encoders {
-        Encoders { ffmpeg: ffmpeg::locate(), prefer_ffmpeg }
+        Encoders { ffmpeg: ffmpeg::locate(), prefer_ffmpeg, declined: false }
     }
 
     /// What `spec` can use: ffmpeg is looked for only where it would be run (MP4, or GIF
@@ -48,7 +51,12 @@ impl Encoders {
 
     /// Pure Rust only, as on a machine without ffmpeg.
     pub fn without_ffmpeg() -> Encoders {
-        Encoders { ffmpeg: None, prefer_ffmpeg: false }
+        Encoders { ffmpeg: None, prefer_ffmpeg: false, declined: false }
+    }
+
+    /// Pure Rust only because the caller said so, whether or not ffmpeg is installed.
+    pub fn declined() -> Encoders {
+        Encoders { declined: true, ..Encoders::without_ffmpeg() }
     }
 
     fn ffmpeg_for_gif(&self) -> Option<&PathBuf> {
@@ -58,6 +66,10 @@ impl Encoders {
     fn ffmpeg_for_mp4(&self, target: &str) -> Result<&PathBuf> {
         match &self.ffmpeg {
             Some(p) => Ok(p),
+            None if self.declined => bail!(
+                "{target}: writing MP4 needs ffmpeg, and this run was told not to use it; let it run ffmpeg, \
+                 or write a .gif or a PNG/EXR sequence, which need no ffmpeg"
+            ),
             None => bail!(
                 "{target}: writing MP4 needs ffmpeg, which was not found on PATH. Install it \
                  (Debian/Ubuntu: apt-get install ffmpeg; Fedora: dnf install ffmpeg; macOS: brew install ffmpeg; \
