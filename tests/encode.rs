@@ -345,7 +345,7 @@ fn a_killed_ffmpeg_is_an_error_and_clobbers_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let tools = tempfile::tempdir().unwrap();
     let ff = fake_ffmpeg(tools.path(), "head -c 20000 >/dev/null\necho 'fake ffmpeg: about to be killed' >&2\nkill -9 $$");
-    let enc = Encoders { ffmpeg: Some(ff), prefer_ffmpeg: true };
+    let enc = Encoders { ffmpeg: Some(ff), prefer_ffmpeg: true, declined: false };
     for name in ["clip.mp4", "clip.gif"] {
         let out = dir.path().join(name);
         std::fs::write(&out, b"old").unwrap();
@@ -365,7 +365,7 @@ fn ffmpeg_error_text_surfaces() {
     let dir = tempfile::tempdir().unwrap();
     let tools = tempfile::tempdir().unwrap();
     let ff = fake_ffmpeg(tools.path(), "cat >/dev/null\necho \"[error] Unknown encoder 'libx264'\" >&2\nexit 1");
-    let enc = Encoders { ffmpeg: Some(ff), prefer_ffmpeg: true };
+    let enc = Encoders { ffmpeg: Some(ff), prefer_ffmpeg: true, declined: false };
     let out = dir.path().join("clip.mp4");
     let mut sink = open_retrying(&OutputSpec::Mp4(out.clone()), 8, 8, &enc).unwrap();
     assert!(push_until_error(&mut sink, 8, 8, 3).is_none());
@@ -383,7 +383,7 @@ fn a_real_ffmpeg_killed_mid_stream_leaves_nothing() {
     // The wrapper becomes ffmpeg (exec) and a background shell kills it shortly after it starts.
     let real = real.ffmpeg.unwrap();
     let body = format!("(sleep 0.5; kill -9 $$) </dev/null >/dev/null 2>&1 &\nexec '{}' \"$@\"", real.display());
-    let enc = Encoders { ffmpeg: Some(fake_ffmpeg(tools.path(), &body)), prefer_ffmpeg: true };
+    let enc = Encoders { ffmpeg: Some(fake_ffmpeg(tools.path(), &body)), prefer_ffmpeg: true, declined: false };
     let out = dir.path().join("clip.mp4");
     let mut sink = open_retrying(&OutputSpec::Mp4(out.clone()), 256, 256, &enc).unwrap();
     let start = std::time::Instant::now();
