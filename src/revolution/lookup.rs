@@ -14,6 +14,7 @@ use crate::normals::NormalMaps;
 use crate::render::{render, Frame, RenderInputs, ShadeParams};
 use crate::trace::path::{exits, Faint, TraceParams};
 use crate::trace::shape::Shape;
+use crate::trace::view::r2;
 use glam::{Mat3, Vec3};
 
 /// How a table's paths are traced: the ground truth's depth and a branch threshold low enough
@@ -49,13 +50,6 @@ pub struct ExitTable {
     exits: Vec<[f32; 4]>,
     /// Rays cast to make it.
     pub rays: u64,
-}
-
-/// R2 low-discrepancy offsets in a pixel (the same sequence `crate::trace::view` samples).
-fn r2(k: usize) -> (f32, f32) {
-    const A1: f64 = 0.754_877_666_246_692_7;
-    const A2: f64 = 0.569_840_290_998_053_3;
-    (((0.5 + A1 * k as f64).fract()) as f32, ((0.5 + A2 * k as f64).fract()) as f32)
 }
 
 impl ExitTable {
@@ -105,17 +99,12 @@ impl ExitTable {
             }
             let n = if edge { spp.edge.max(1) } else { spp.inside.max(1) };
             // A per-pixel rotation of the sequence, so neighbours do not share a pattern.
-            let shift = r2((px as u64).wrapping_mul(0x9e37_79b9) as usize % 4096);
+            let shift = r2((px as u64).wrapping_mul(0x9e37_79b9) as usize % 4096, (0.0, 0.0));
             let mut out: Vec<[f32; 4]> = Vec::new();
             let mut rays = 0u64;
             let mut any = false;
             for k in 0..n {
-                let (ox, oy) = if n == 1 {
-                    (0.5, 0.5)
-                } else {
-                    let s = r2(k);
-                    ((s.0 + shift.0).fract(), (s.1 + shift.1).fract())
-                };
+                let (ox, oy) = if n == 1 { (0.5, 0.5) } else { r2(k, shift) };
                 let d = ray(i as f32 + ox, j as f32 + oy);
                 let wt = 1.0 / n as f32;
                 if shape.intersect(camera.eye, d, 1e-4).is_none() {

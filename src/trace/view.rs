@@ -43,7 +43,7 @@ fn pixel_rotation(k: usize) -> (f32, f32) {
 }
 
 /// Sample `s` of the R2 sequence, rotated by `rot`: a point in [0, 1)².
-fn r2(s: usize, rot: (f32, f32)) -> (f32, f32) {
+pub(crate) fn r2(s: usize, rot: (f32, f32)) -> (f32, f32) {
     // 1/g and 1/g² for the plastic number g (Roberts' R2 sequence).
     const A1: f64 = 0.754_877_666_246_692_8;
     const A2: f64 = 0.569_840_290_998_053_2;
