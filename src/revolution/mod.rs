@@ -62,8 +62,9 @@ pub struct Fit {
     pub outline_error_px: f64,
     /// IoU of the fitted solid's silhouette with the mask, rim and base included.
     pub silhouette_iou: f64,
-    /// Every inside tried against the photo, best first (`None`: no map to compare in, so
-    /// [`TYPICAL_WALL`] and [`TYPICAL_FLOOR`] were taken).
+    /// Every inside tried against the photo, best first, each on the locally smoothed profile —
+    /// except the first, whose score is the chosen solid's, on whichever profile won
+    /// (`None`: no map to compare in, so [`TYPICAL_WALL`] and [`TYPICAL_FLOOR`] were taken).
     pub candidates: Option<Vec<Scored>>,
 }
 
