@@ -9,6 +9,12 @@
 //! that folder removes it ([`remove_stale`]): a temporary is stale when it was made on this
 //! host (the name says which: a folder shared between machines holds other hosts' live
 //! temporaries, which are left alone) by a process that no longer runs.
+//!
+//! A temporary is renamed only once it is checked complete (issue "Reliability, second round",
+//! item 1): its bytes are synced to the disk first, so a full disk that the writer's buffered
+//! writes did not see fails the sync instead of leaving a short file in place; a file that
+//! another program wrote (ffmpeg, whose exit status says nothing about its last write) is also
+//! checked by its format ([`TempFile::persist_verified`]). A failure keeps the old file.
 
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeSet;
@@ -66,19 +72,47 @@ impl TempFile {
         &self.path
     }
 
-    /// Renames the finished file onto `target`, replacing what is there.
+    /// Renames the finished file onto `target`, replacing what is there, once its bytes are
+    /// synced to the disk.
     pub fn persist(self, target: &Path) -> Result<()> {
-        self.persist_impl(target, true)
+        self.persist_impl(target, true, None)
+    }
+
+    /// [`TempFile::persist`] for a file another program wrote: `verify` must also find it
+    /// whole (its reason otherwise, as "box 'mdat' … cut short"). Under `write@finish` the
+    /// file is first cut short, as ffmpeg leaves it when its last write fails and it exits 0
+    /// all the same, so that `verify` is what catches it.
+    pub fn persist_verified(self, target: &Path, verify: fn(&Path) -> std::result::Result<(), String>) -> Result<()> {
+        self.persist_impl(target, true, Some(verify))
+    }
+
+    /// Syncs the written file to the disk: a full disk that buffered writes did not report
+    /// fails here (`write@finish` fails here too). [`TempFile::persist`] does it again, which
+    /// costs nothing for a file already synced; a sequence syncs every frame before it
+    /// renames any.
+    pub fn sync(&self) -> Result<()> {
+        crate::fault::check_finish()?;
+        sync_path(&self.path)
     }
 
     /// Renames the finished file onto `target`, refusing (and deleting the temporary) if
     /// `target` exists. The check and the rename are two steps, so two writers racing for one
     /// name are not excluded; one tnvs run never writes a name twice.
     pub fn persist_new(self, target: &Path) -> Result<()> {
-        self.persist_impl(target, false)
+        self.persist_impl(target, false, None)
     }
 
-    fn persist_impl(self, target: &Path, replace: bool) -> Result<()> {
+    fn persist_impl(self, target: &Path, replace: bool, verify: Option<fn(&Path) -> std::result::Result<(), String>>) -> Result<()> {
+        let complete = match verify {
+            None => self.sync(),
+            Some(verify) => {
+                if crate::fault::finish_armed() {
+                    cut_short(&self.path);
+                }
+                sync_path(&self.path).and_then(|()| verify(&self.path).map_err(anyhow::Error::msg))
+            }
+        };
+        complete.map_err(|e| incomplete(target, e))?;
         // The lock is held across the rename so the interrupt handler sees the file either
         // still temporary (and deletes it) or already in place (and leaves it).
         let mut set = live();
@@ -90,6 +124,7 @@ impl TempFile {
         set.remove(&self.path);
         drop(set);
         std::mem::forget(self);
+        sync_folder(target);
         Ok(())
     }
 }
@@ -99,6 +134,38 @@ impl Drop for TempFile {
         let mut set = live();
         let _ = std::fs::remove_file(&self.path);
         set.remove(&self.path);
+    }
+}
+
+/// Syncs the file at `path` to the disk (through a handle of its own: the writer may have
+/// been another program, or a library that closed its file).
+fn sync_path(path: &Path) -> Result<()> {
+    // Opened for writing (nothing is truncated): some systems sync only writable handles.
+    std::fs::OpenOptions::new().write(true).open(path).and_then(|f| f.sync_all()).map_err(anyhow::Error::new)
+}
+
+/// Syncs `target`'s folder after the rename, so the new name is durable too. Best effort: a
+/// folder that cannot be opened or synced (some file systems refuse) leaves the file in place.
+fn sync_folder(target: &Path) {
+    let dir = target.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+}
+
+/// The error for a finished file that is not complete: it names the output and the likely
+/// cause, and says what became of the file already there.
+fn incomplete(target: &Path, e: anyhow::Error) -> anyhow::Error {
+    let kept = if target.exists() { "the file already there is unchanged" } else { "nothing was written there" };
+    e.context(format!("{}: the file could not be completed (the disk may be full), so it was not moved into place; {kept}", target.display()))
+}
+
+/// `write@finish` for a file another program wrote: its last third lost, as to a disk that
+/// filled up at its trailer.
+fn cut_short(path: &Path) {
+    if let Ok(f) = std::fs::OpenOptions::new().write(true).open(path) {
+        let len = f.metadata().map_or(0, |m| m.len());
+        let _ = f.set_len(len * 2 / 3);
     }
 }
 

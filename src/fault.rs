@@ -8,7 +8,11 @@
 //! the layered S1 and the revolution model's one trace too; both refuse a later frame),
 //! `s2` (the per-angle stage at frame k, whether or not it calls a network for it), `render`,
 //! `encode` (the encoder given frame k) and `write` (the encoder's bytes for frame k hitting the
-//! disk or the pipe: an `ENOSPC` error, as from a full disk).
+//! disk or the pipe: an `ENOSPC` error, as from a full disk). `write@finish` is the last write
+//! of every sink, after its last frame: the final flush and sync of a file (or the flush of a
+//! stream) fail with `ENOSPC`, and a file that ffmpeg wrote is cut short as ffmpeg 5.1 leaves
+//! it when its trailer does not fit, exiting 0 all the same (issue "Reliability, second
+//! round", item 1), so that the check of the finished file is what must catch it.
 
 use anyhow::{bail, Result};
 use std::sync::OnceLock;
@@ -36,7 +40,10 @@ impl Stage {
     }
 }
 
-/// An armed fault: `stage` fails at `frame`.
+/// The frame number of `write@finish`: after every frame.
+pub const FINISH: usize = usize::MAX;
+
+/// An armed fault: `stage` fails at `frame` ([`FINISH`]: at the sink's last write).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Fault {
     pub stage: Stage,
@@ -48,6 +55,12 @@ impl Fault {
     pub fn parse(s: &str) -> Result<Fault> {
         let (name, frame) = s.split_once('@').unwrap_or((s, "0"));
         let stage = Stage::ALL.iter().find(|(_, n)| *n == name.trim()).map(|(s, _)| *s);
+        if frame.trim() == "finish" {
+            return match stage {
+                Some(Stage::Write) => Ok(Fault { stage: Stage::Write, frame: FINISH }),
+                _ => bail!("{VAR}: only write has a finish (write@finish, the last write after every frame); got {s:?}"),
+            };
+        }
         match (stage, frame.trim().parse::<usize>()) {
             // A stage that runs once has no frame past the first: such a fault would never
             // fire and the run it was meant to break would pass (issue "Reliability, second
@@ -56,7 +69,7 @@ impl Fault {
                 bail!("{VAR}: {} runs once, at frame 0; expected {}@0, got {s:?}", stage.name(), stage.name())
             }
             (Some(stage), Ok(frame)) => Ok(Fault { stage, frame }),
-            _ => bail!("{VAR}: expected STAGE@FRAME with STAGE one of decode, s1, s2, render, encode, write; got {s:?}"),
+            _ => bail!("{VAR}: expected STAGE@FRAME with STAGE one of decode, s1, s2, render, encode, write, or write@finish; got {s:?}"),
         }
     }
 }
@@ -87,6 +100,21 @@ pub fn check_write(frame: usize) -> std::io::Result<()> {
     }
 }
 
+/// Whether `write@finish` is armed: a sink whose last write is ffmpeg's simulates it by
+/// cutting ffmpeg's file short ([`crate::atomic::TempFile::persist_verified`]).
+pub fn finish_armed() -> bool {
+    armed() == Some(Fault { stage: Stage::Write, frame: FINISH })
+}
+
+/// For a sink's last write (the final flush and sync): the I/O error a full disk gives when
+/// `write@finish` is armed.
+pub fn check_finish() -> std::io::Result<()> {
+    if finish_armed() {
+        return Err(std::io::Error::from_raw_os_error(libc::ENOSPC));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,7 +123,8 @@ mod tests {
     fn faults_parse_and_bad_ones_are_refused() {
         assert_eq!(Fault::parse("render@5").unwrap(), Fault { stage: Stage::Render, frame: 5 });
         assert_eq!(Fault::parse("s1").unwrap(), Fault { stage: Stage::S1, frame: 0 });
-        for bad in ["", "paint@1", "render@x", "render@-1", "decode@9", "s1@1"] {
+        assert_eq!(Fault::parse("write@finish").unwrap(), Fault { stage: Stage::Write, frame: FINISH });
+        for bad in ["", "paint@1", "render@x", "render@-1", "decode@9", "s1@1", "render@finish", "finish"] {
             assert!(Fault::parse(bad).is_err(), "{bad:?} was accepted");
         }
         for (s, n) in Stage::ALL {

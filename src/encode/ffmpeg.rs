@@ -312,7 +312,9 @@ impl FrameSink for Mp4Sink {
         let p = self.process.take().context("internal: MP4 encoder already finished")?;
         anyhow::ensure!(p.frames > 0, "{}: no frames to write", self.name);
         p.finish()?;
-        self.output.take().context("internal: MP4 output already committed")?.commit()
+        // ffmpeg's exit status does not say its last write reached the disk: the file is
+        // checked whole first.
+        self.output.take().context("internal: MP4 output already committed")?.commit_verified(super::verify::mp4)
     }
 }
 
@@ -367,7 +369,7 @@ impl FrameSink for GifSink {
         pass2.frames = self.spool.frames();
         pass2.finish()?;
         let GifSink { output, .. } = *self;
-        output.commit()
+        output.commit_verified(super::verify::gif)
     }
 }
 

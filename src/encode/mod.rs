@@ -4,7 +4,8 @@
 //! ([`atomic`]): under a temporary name beside the target, renamed on success, deleted on
 //! failure or interrupt ([`interrupt`]). Clip encoders: ffmpeg ([`ffmpeg`]) when it is on
 //! PATH, else pure Rust ([`gif`], [`sequence`]); frames that must be seen twice are spooled
-//! to disk ([`spool`]) so memory does not grow with the clip's length.
+//! to disk ([`spool`]) so memory does not grow with the clip's length. A file ffmpeg wrote is
+//! checked whole ([`verify`]) before it is renamed, since ffmpeg's exit status does not say.
 
 pub mod clip;
 pub mod ffmpeg;
@@ -18,6 +19,7 @@ pub mod sequence;
 pub mod spec;
 pub mod spool;
 pub mod still;
+pub mod verify;
 
 pub use clip::{open_sink, open_sink_with, open_stream_sink, Encoders};
 pub use frame::{ClipFrame, FrameSink};

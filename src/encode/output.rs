@@ -106,7 +106,9 @@ impl Output {
             Target::Stream(w) => {
                 let inner = w.as_mut().context("internal: the output stream was already taken")?;
                 let mut watch = PipeWatch { inner, broken: false };
-                let r = write(&mut watch).and_then(|()| watch.flush().map_err(|e| anyhow::Error::new(e).context("writing standard output")));
+                let r = write(&mut watch).and_then(|()| {
+                    crate::fault::check_finish().and_then(|()| watch.flush()).map_err(|e| anyhow::Error::new(e).context("writing standard output"))
+                });
                 if watch.broken {
                     return Err(StdoutClosed.into());
                 }
@@ -116,11 +118,21 @@ impl Output {
         self.commit()
     }
 
-    /// Moves a finished file into place (no-op for a stream).
+    /// Moves a finished file into place once it is synced to the disk. For a stream, whose
+    /// bytes are already out, only `write@finish` can fail it (`crate::fault`).
     pub fn commit(self) -> Result<()> {
         match self.target {
             Target::File { path, temp } => temp.persist(&path),
-            Target::Stream(_) => Ok(()),
+            Target::Stream(_) => crate::fault::check_finish().map_err(stream_error),
+        }
+    }
+
+    /// [`Output::commit`] for a file another program wrote (ffmpeg): `verify` (from
+    /// [`super::verify`]) must find it whole before it is moved into place.
+    pub fn commit_verified(self, verify: fn(&Path) -> std::result::Result<(), String>) -> Result<()> {
+        match self.target {
+            Target::File { path, temp } => temp.persist_verified(&path, verify),
+            Target::Stream(_) => crate::fault::check_finish().map_err(stream_error),
         }
     }
 }

@@ -53,6 +53,11 @@ impl FrameSink for SequenceSink {
 
     fn finish(self: Box<Self>) -> Result<()> {
         ensure!(!self.written.is_empty(), "{}: no frames to write", self.source);
+        // Every frame is on the disk before any is renamed: a sync that fails (a full disk)
+        // leaves no frame of this run in the folder.
+        for (path, temp) in &self.written {
+            temp.sync().with_context(|| format!("{}: the frame could not be completed (the disk may be full); no frame was written", path.display()))?;
+        }
         for (path, temp) in self.written {
             temp.persist_new(&path)?;
         }
@@ -144,6 +149,6 @@ impl FrameSink for PngStreamSink {
 
     fn finish(mut self: Box<Self>) -> Result<()> {
         ensure!(self.frames > 0, "standard output: no frames to write");
-        self.out.flush().map_err(stream_error)
+        crate::fault::check_finish().and_then(|()| self.out.flush()).map_err(stream_error)
     }
 }
