@@ -181,6 +181,52 @@ pub fn remove_all_temporaries() {
     std::mem::forget(set);
 }
 
+/// Where an output named `target` is written (issue "Reliability, second round", item 5): a
+/// regular file or a new name is itself; a symbolic link is followed, so the file it points
+/// to is replaced and the link kept; a FIFO, a device or a socket is refused, since renaming a
+/// finished file over it would replace it with a regular file and write nothing into it.
+pub fn resolve_target(target: &Path) -> Result<PathBuf> {
+    let Ok(meta) = std::fs::symlink_metadata(target) else { return Ok(target.to_path_buf()) };
+    let real = if meta.file_type().is_symlink() {
+        std::fs::canonicalize(target).with_context(|| {
+            format!("{}: is a symbolic link to a missing file or folder; expected a link to an existing file, or a plain name", target.display())
+        })?
+    } else {
+        target.to_path_buf()
+    };
+    let kind = std::fs::metadata(&real).map(|m| special_kind(&m.file_type())).unwrap_or(None);
+    if let Some(kind) = kind {
+        bail!(
+            "{}: is {kind}; outputs are written to a temporary file and renamed over the target, which would replace it: \
+             expected a regular file, or write the clip to standard output and redirect that into it",
+            target.display()
+        );
+    }
+    Ok(real)
+}
+
+/// What a file that is not a regular file or a folder is, for [`resolve_target`].
+fn special_kind(t: &std::fs::FileType) -> Option<&'static str> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return Some("a FIFO (named pipe)");
+        }
+        if t.is_char_device() {
+            return Some("a character device");
+        }
+        if t.is_block_device() {
+            return Some("a block device");
+        }
+        if t.is_socket() {
+            return Some("a socket");
+        }
+    }
+    let _ = t;
+    None
+}
+
 /// Fails naming the folder when `target`'s folder does not exist.
 pub fn check_folder(target: &Path) -> Result<()> {
     if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -195,11 +241,29 @@ pub fn temp_path_for(target: &Path) -> PathBuf {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let name = target.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = format!(".{name}.tnvs-{}-{}-{n}.tmp", host(), std::process::id());
+    let tail = format!(".tnvs-{}-{}-{n}.tmp", host(), std::process::id());
+    let tmp = format!(".{}{tail}", shortened(&name, NAME_MAX - 1 - tail.len() - SUFFIX_ROOM));
     match target.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir.join(tmp),
         _ => PathBuf::from(tmp),
     }
+}
+
+/// The longest file name most file systems take, in bytes.
+const NAME_MAX: usize = 255;
+
+/// Room kept for an extension longer than `tmp` ([`TempFile::beside_with_suffix`]).
+const SUFFIX_ROOM: usize = 4;
+
+/// `name`'s first bytes, at most `max` of them (on a character boundary): a temporary's name
+/// is longer than its target's, and a target name that the file system takes must not fail
+/// for the temporary's (issue "Reliability, second round", item 6: a 244-character output).
+fn shortened(name: &str, max: usize) -> &str {
+    let mut end = name.len().min(max);
+    while !name.is_char_boundary(end) {
+        end -= 1;
+    }
+    &name[..end]
 }
 
 /// This machine's name as it appears in temporary names: letters, digits, `_` and `-` only
@@ -285,10 +349,12 @@ fn sweep_once(temp: &Path) {
 
 /// Runs `write` on a temporary path beside `target`, then renames it to `target`.
 /// On any error the temporary file is removed and `target` is left as it was.
+/// A symbolic link at `target` is followed, a FIFO or device refused ([`resolve_target`]).
 pub fn write_atomically<T>(target: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
-    let tmp = TempFile::beside(target)?;
+    let real = resolve_target(target)?;
+    let tmp = TempFile::beside(&real)?;
     let value = write(tmp.path()).with_context(|| format!("writing {}", target.display()))?;
-    tmp.persist(target)?;
+    tmp.persist(&real)?;
     Ok(value)
 }
 
@@ -355,6 +421,18 @@ mod tests {
         assert_eq!(temporary_pid(".x.png.tnvs-12-0.png"), None, "a name without this host is not ours");
         assert_eq!(remove_stale(dir.path()), 1);
         assert!(!stale.exists() && mine.exists() && other_host.exists() && plain.exists());
+    }
+
+    #[test]
+    fn a_temporary_name_fits_the_file_system_however_long_the_target() {
+        let dir = tempfile::tempdir().unwrap();
+        let long = format!("{}.gif", "é".repeat(60) + &"a".repeat(125));
+        assert_eq!(long.len(), 249);
+        let tmp = TempFile::beside_with_suffix(&dir.path().join(&long), "png").unwrap();
+        let name = tmp.path().file_name().unwrap().to_str().unwrap().to_string();
+        assert!(name.len() <= NAME_MAX, "{} bytes", name.len());
+        assert_eq!(temporary_pid(&name), Some(std::process::id()));
+        std::fs::write(tmp.path(), b"x").unwrap();
     }
 
     #[test]

@@ -13,7 +13,6 @@
 use crate::clip::{run as run_clip, ClipJob};
 use crate::flags::{BatchArgs, Cli};
 use anyhow::{bail, ensure, Context, Result};
-use clap::Parser;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use tnvs::encode::spec::OutputSpec;
@@ -70,14 +69,61 @@ pub fn parse_jobs(text: &str, name: &str) -> Result<Vec<JobLine>> {
             );
             argv.extend(extra.split_whitespace().map(String::from));
         }
-        let cli = Cli::try_parse_from(&argv).map_err(|e| anyhow::anyhow!("{name}:{}: {}", k + 1, clap_reason(&e)))?;
+        let cli = parse_line(&argv).map_err(|e| anyhow::anyhow!("{name}:{}: {e}", k + 1))?;
         ensure!(cli.command.is_none(), "{name}:{}: expected a clip job, not a subcommand", k + 1);
         let job = ClipJob::try_from(&cli.clip).with_context(|| format!("{name}:{}", k + 1))?;
         ensure!(!matches!(job.output, OutputSpec::Stdout(_)), "{name}:{}: a batch job cannot write to standard output", k + 1);
         ensure!(job.input != "-", "{name}:{}: a batch job cannot read standard input", k + 1);
         jobs.push(JobLine { line: k + 1, job });
     }
+    check_distinct_outputs(&jobs, name)?;
     Ok(jobs)
+}
+
+/// Options of a clip that a batch does not take per job: it loads the networks once for all
+/// its jobs (`tnvs batch --models`), and prints no per-job summary. Given on a job line they
+/// would be ignored without a word (issue "Reliability, second round", item 5).
+const NOT_PER_JOB: [(&str, &str); 3] = [
+    ("models", "--models: the batch loads the networks once for all its jobs; give it to tnvs batch instead"),
+    ("infer_threads", "--infer-threads: the batch loads the networks once for all its jobs, each on one thread"),
+    ("json", "--json: a batch prints no per-job summary; each job's line says what it wrote"),
+];
+
+/// A job line's arguments parsed as the command line's, refusing the options of
+/// [`NOT_PER_JOB`] (those given on the line, whatever their value).
+fn parse_line(argv: &[String]) -> Result<Cli> {
+    use clap::{CommandFactory, FromArgMatches};
+    let matches = Cli::command().try_get_matches_from(argv).map_err(|e| anyhow::anyhow!("{}", clap_reason(&e)))?;
+    for (id, why) in NOT_PER_JOB {
+        if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
+            bail!("{why}; expected the line without it");
+        }
+    }
+    Cli::from_arg_matches(&matches).map_err(|e| anyhow::anyhow!("{}", clap_reason(&e)))
+}
+
+/// Fails naming both lines when two jobs write one output: under `--jobs 2` they would
+/// overwrite each other, and a rerun would skip the second as done (issue "Reliability, second
+/// round", item 5). Outputs are compared by their folder's real path and their file name, so
+/// `out/a.gif`, `./out/a.gif` and a link to `out` are the same.
+fn check_distinct_outputs(jobs: &[JobLine], name: &str) -> Result<()> {
+    let mut seen: std::collections::HashMap<std::path::PathBuf, usize> = std::collections::HashMap::new();
+    for j in jobs {
+        let key = output_key(&j.job.output);
+        if let Some(first) = seen.insert(key, j.line) {
+            bail!("{name}:{}: writes {}, as line {first} does; expected one job per output (under --jobs they would overwrite each other)", j.line, j.job.output);
+        }
+    }
+    Ok(())
+}
+
+/// A job output's identity for [`check_distinct_outputs`]: its folder's real path joined with
+/// its file name (or pattern).
+fn output_key(out: &OutputSpec) -> std::path::PathBuf {
+    let target = std::path::PathBuf::from(out.target());
+    let file = target.file_name().map(std::path::PathBuf::from).unwrap_or_default();
+    let dir = target.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf()).join(file)
 }
 
 /// The whole of clap's message, on one line, without its "error:" prefix, usage and help hint
@@ -214,6 +260,23 @@ mod tests {
         let marked = parse_jobs(&format!("\u{feff}{text}"), "jobs.tsv").unwrap();
         assert_eq!(marked[0].job.input, "a.png");
         assert_eq!(marked[0].job.input, plain[0].job.input);
+    }
+
+    /// Issue "Reliability, second round", item 5.
+    #[test]
+    fn options_a_batch_ignores_and_shared_outputs_are_refused_naming_the_lines() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("a.gif");
+        for (opt, flag) in [("--models /m", "--models"), ("--json", "--json"), ("--infer-threads 1", "--infer-threads"), ("--infer-threads=2", "--infer-threads")] {
+            let e = format!("{:#}", parse_jobs(&format!("a.png\t-\t-\t{}\t{opt}\n", out.display()), "jobs.tsv").unwrap_err());
+            assert!(e.contains("jobs.tsv:1") && e.contains(flag), "{opt}: {e}");
+        }
+        let same = dir.path().join(".").join("a.gif");
+        let other = dir.path().join("b.gif");
+        let text = format!("a.png\t-\t-\t{}\nb.png\t-\t-\t{}\n# c\nc.png\t-\t-\t{}\n", out.display(), other.display(), same.display());
+        let e = format!("{:#}", parse_jobs(&text, "jobs.tsv").unwrap_err());
+        assert!(e.contains("jobs.tsv:4") && e.contains("line 1"), "{e}");
+        assert_eq!(parse_jobs(&text.replace(&same.display().to_string(), &dir.path().join("c.gif").display().to_string()), "jobs.tsv").unwrap().len(), 3);
     }
 
     #[test]

@@ -196,6 +196,17 @@ pub fn check_not_an_input(output: &Path, inputs: &[(&str, &Path)]) -> Result<()>
     Ok(())
 }
 
+/// `--ffmpeg-gif` asks for ffmpeg's GIF encoder: without ffmpeg that is an error, not a quiet
+/// fall-back to the built-in one (issue "Reliability, second round", item 5).
+fn check_ffmpeg_gif(job: &ClipJob, encoders: &Encoders) -> Result<()> {
+    let gif = matches!(job.output, OutputSpec::Gif(_) | OutputSpec::Stdout(tnvs::encode::spec::Format::Gif));
+    ensure!(
+        !(job.ffmpeg_gif && gif && encoders.ffmpeg.is_none()),
+        "--ffmpeg-gif: ffmpeg was not found (beside tnvs or on PATH); install it, or drop --ffmpeg-gif to use the built-in GIF encoder"
+    );
+    Ok(())
+}
+
 /// The networks were trained within ±9°: beyond ±45° is refused for the models that run them.
 fn check_network_angles(frames: &[FramePlan]) -> Result<()> {
     for f in frames {
@@ -434,6 +445,7 @@ fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress:
         revolution: choice.solid.clone().map(|s| (s, REVOLUTION_EXITS)),
     };
     let encoders = if job.no_ffmpeg { Encoders::declined() } else { Encoders::for_output(&job.output, job.ffmpeg_gif) };
+    check_ffmpeg_gif(job, &encoders)?;
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
     let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;
     if matches!(job.output, OutputSpec::Stdout(_)) && tnvs::encode::output::stdout_reader_gone() {

@@ -20,8 +20,14 @@ fn networks(models: Option<&std::path::Path>, threads: usize, two_bounce: bool) 
     }
 }
 
-fn clip(args: &tnvs_cli::flags::ClipArgs) -> anyhow::Result<()> {
+fn clip(args: &tnvs_cli::flags::ClipArgs, stdout_closed: bool) -> anyhow::Result<()> {
     let job = tnvs_cli::clip::ClipJob::try_from(args)?;
+    // A closed standard output (`>&-`) takes no clip: Rust would report every write to it as
+    // done, and the run as "wrote standard output" (issue "Reliability, second round", item 5).
+    anyhow::ensure!(
+        !(stdout_closed && matches!(job.output, tnvs::encode::spec::OutputSpec::Stdout(_))),
+        "-o -: standard output is closed, so nothing written there can be read; expected it open (a pipe or a file), or -o with a file name"
+    );
     let t = std::time::Instant::now();
     // Only the paper's model runs S1 and S2 (the others' networks load when first asked for).
     let nets = networks(args.models.as_deref(), args.infer_threads, job.model.fixed() == Some(tnvs::pipeline::Bounces::Two))?;
@@ -57,12 +63,13 @@ fn clip(args: &tnvs_cli::flags::ClipArgs) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    let stdout_closed = tnvs::encode::output::stdout_was_closed();
     let cli = Cli::parse();
     if let Err(e) = tnvs::encode::interrupt::install() {
         tnvs_cli::say!("tnvs: warning: {e:#}");
     }
     let result = match &cli.command {
-        None => clip(&cli.clip),
+        None => clip(&cli.clip, stdout_closed),
         Some(Command::Shade(args)) => ShadeConfig::try_from(args.clone()).and_then(|cfg| {
             let s = tnvs_cli::shade::run(&cfg)?;
             if !cfg.quiet {

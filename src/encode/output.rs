@@ -42,9 +42,12 @@ pub struct Output {
 }
 
 impl Output {
-    /// A file output at `path` (its folder must exist); nothing is created yet.
+    /// A file output at `path` (its folder must exist); nothing is created yet. A symbolic
+    /// link is followed (the file it points to is replaced), a FIFO or device refused
+    /// ([`crate::atomic::resolve_target`]).
     pub fn file(path: &Path) -> Result<Output> {
-        Ok(Output { target: Target::File { path: path.to_path_buf(), temp: TempFile::beside(path)? } })
+        let real = crate::atomic::resolve_target(path)?;
+        Ok(Output { target: Target::File { temp: TempFile::beside(&real)?, path: real } })
     }
 
     /// A stream output.
@@ -148,6 +151,31 @@ pub fn stdout_reader_gone() -> bool {
         // SAFETY: poll(2) on one valid pollfd, no timeout; it only writes `revents`.
         let n = unsafe { libc::poll(&mut fd, 1, 0) };
         n == 1 && fd.revents & libc::POLLERR != 0
+    }
+    #[cfg(not(unix))]
+    {
+        false
+    }
+}
+
+/// Whether standard output was closed when the program started (`>&-`). Rust's runtime
+/// gives a closed standard stream a handle on the null device before `main` (so no file opened
+/// later takes its descriptor), and a clip streamed there would be "written" with nothing to
+/// read it (issue "Reliability, second round", item 5). That handle is told from a user's own
+/// `>/dev/null` by its mode: the runtime opens the null device for reading and writing, a
+/// shell's `>` for writing only. The caller refuses a stream output when this is true.
+pub fn stdout_was_closed() -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        let Ok(null) = std::fs::metadata("/dev/null") else { return false };
+        // SAFETY: fstat and fcntl(F_GETFL) only query descriptor 1, into a zeroed stat.
+        let (st, flags) = unsafe {
+            let mut st: libc::stat = std::mem::zeroed();
+            (if libc::fstat(libc::STDOUT_FILENO, &mut st) == 0 { Some(st) } else { None }, libc::fcntl(libc::STDOUT_FILENO, libc::F_GETFL))
+        };
+        let Some(st) = st else { return true };
+        st.st_mode & libc::S_IFMT == libc::S_IFCHR && st.st_rdev == null.rdev() && flags != -1 && flags & libc::O_ACCMODE == libc::O_RDWR
     }
     #[cfg(not(unix))]
     {

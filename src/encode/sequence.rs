@@ -98,7 +98,8 @@ pub struct StillSink {
 impl StillSink {
     pub fn new(path: &Path, kind: SequenceKind, width: usize, height: usize) -> Result<StillSink> {
         crate::atomic::check_folder(path)?;
-        Ok(StillSink { path: path.to_path_buf(), kind, width, height, written: None })
+        let path = crate::atomic::resolve_target(path)?;
+        Ok(StillSink { path, kind, width, height, written: None })
     }
 }
 

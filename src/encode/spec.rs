@@ -114,6 +114,10 @@ impl OutputSpec {
             ensure!(agrees, "--format {}: does not match the output {out} (--format is for -o -)", f.name());
         }
         spec.check_folder()?;
+        // A FIFO, a device or a dangling link is refused before any work.
+        if let OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } = &spec {
+            crate::atomic::resolve_target(p)?;
+        }
         Ok(spec)
     }
 

@@ -43,15 +43,32 @@ pub fn load_for_footprint(path: &Path, footprint_rad: f32) -> Result<(EnvMap, Sa
     Ok((env, sanitized))
 }
 
-/// A map without light renders every frame black: say so instead of writing them.
+/// A map without light renders every frame black: say so instead of writing them, naming
+/// what made it so when its values were not light to begin with (issue "Reliability, second
+/// round", item 6): negative values, NaN or +Inf, all replaced by 0 when nothing finite and
+/// positive is left to replace them with.
 fn check_light(path: &Path, env: EnvMap, sanitized: Sanitized) -> Result<(EnvMap, Sanitized)> {
     if env.is_black() {
-        let why = if sanitized.total() > 0 {
-            format!(" after replacing {} NaN and {} +Inf sample(s) (there is no finite light to replace +Inf with)", sanitized.nan, sanitized.pos_inf)
-        } else {
-            String::new()
-        };
-        bail!("{}: the environment map is black (every texel is 0{why}); expected a map with light in it", path.display());
+        bail!("{}: the environment map is black ({}); expected a map with light in it", path.display(), why_black(&sanitized));
     }
     Ok((env, sanitized))
+}
+
+/// What a black map's samples were, for [`check_light`].
+fn why_black(s: &Sanitized) -> String {
+    let mut parts = Vec::new();
+    if s.negative > 0 {
+        parts.push(format!("{} negative sample(s), which are no light and were made 0", s.negative));
+    }
+    if s.nan > 0 {
+        parts.push(format!("{} NaN sample(s), non-finite, made 0", s.nan));
+    }
+    if s.pos_inf > 0 {
+        parts.push(format!("{} +Inf sample(s), non-finite, with no finite light to replace them with", s.pos_inf));
+    }
+    if parts.is_empty() {
+        "every texel is 0".to_string()
+    } else {
+        format!("no positive finite value: it has {}", parts.join("; "))
+    }
 }
