@@ -32,6 +32,9 @@ fn live() -> std::sync::MutexGuard<'static, BTreeSet<PathBuf>> {
     LIVE.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// A check of a finished file by its format ([`crate::encode::verify`]): why it is not whole.
+pub type Verify = fn(&Path) -> std::result::Result<(), String>;
+
 /// A temporary file path beside a target, owned: dropping it deletes the file (if one was
 /// written there), [`TempFile::persist`] renames it onto the target. The file itself is
 /// created by whoever writes it (`File::create`, ffmpeg, the EXR writer).
@@ -82,7 +85,7 @@ impl TempFile {
     /// whole (its reason otherwise, as "box 'mdat' … cut short"). Under `write@finish` the
     /// file is first cut short, as ffmpeg leaves it when its last write fails and it exits 0
     /// all the same, so that `verify` is what catches it.
-    pub fn persist_verified(self, target: &Path, verify: fn(&Path) -> std::result::Result<(), String>) -> Result<()> {
+    pub fn persist_verified(self, target: &Path, verify: Verify) -> Result<()> {
         self.persist_impl(target, true, Some(verify))
     }
 
@@ -102,7 +105,7 @@ impl TempFile {
         self.persist_impl(target, false, None)
     }
 
-    fn persist_impl(self, target: &Path, replace: bool, verify: Option<fn(&Path) -> std::result::Result<(), String>>) -> Result<()> {
+    fn persist_impl(self, target: &Path, replace: bool, verify: Option<Verify>) -> Result<()> {
         let complete = match verify {
             None => self.sync(),
             Some(verify) => {

@@ -128,7 +128,8 @@ fn jpeg_structure(b: &[u8]) -> std::result::Result<(), String> {
                 }
                 at += 2 + len;
                 if marker == 0xDA {
-                    at = scan_end(b, at).ok_or_else(|| format!("its last scan reaches the end of the file (byte {}) without the end-of-image marker (truncated?)", b.len()))?;
+                    at = scan_end(b, at)
+                        .ok_or_else(|| format!("its last scan reaches the end of the file (byte {}) without the end-of-image marker (truncated?)", b.len()))?;
                 }
             }
         }

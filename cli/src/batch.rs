@@ -111,7 +111,11 @@ fn check_distinct_outputs(jobs: &[JobLine], name: &str) -> Result<()> {
     for j in jobs {
         let key = output_key(&j.job.output);
         if let Some(first) = seen.insert(key, j.line) {
-            bail!("{name}:{}: writes {}, as line {first} does; expected one job per output (under --jobs they would overwrite each other)", j.line, j.job.output);
+            bail!(
+                "{name}:{}: writes {}, as line {first} does; expected one job per output (under --jobs they would overwrite each other)",
+                j.line,
+                j.job.output
+            );
         }
     }
     Ok(())
@@ -267,7 +271,9 @@ mod tests {
     fn options_a_batch_ignores_and_shared_outputs_are_refused_naming_the_lines() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("a.gif");
-        for (opt, flag) in [("--models /m", "--models"), ("--json", "--json"), ("--infer-threads 1", "--infer-threads"), ("--infer-threads=2", "--infer-threads")] {
+        for (opt, flag) in
+            [("--models /m", "--models"), ("--json", "--json"), ("--infer-threads 1", "--infer-threads"), ("--infer-threads=2", "--infer-threads")]
+        {
             let e = format!("{:#}", parse_jobs(&format!("a.png\t-\t-\t{}\t{opt}\n", out.display()), "jobs.tsv").unwrap_err());
             assert!(e.contains("jobs.tsv:1") && e.contains(flag), "{opt}: {e}");
         }

@@ -132,7 +132,7 @@ impl Output {
 
     /// [`Output::commit`] for a file another program wrote (ffmpeg): `verify` (from
     /// [`super::verify`]) must find it whole before it is moved into place.
-    pub fn commit_verified(self, verify: fn(&Path) -> std::result::Result<(), String>) -> Result<()> {
+    pub fn commit_verified(self, verify: crate::atomic::Verify) -> Result<()> {
         match self.target {
             Target::File { path, temp } => temp.persist_verified(&path, verify),
             Target::Stream(_) => crate::fault::check_finish().map_err(stream_error),
