@@ -139,6 +139,15 @@ fn a_truncated_jpeg_photo_or_mask_is_an_error_naming_it() {
         assert!(err.contains(&format!("short{k}.jpg")) && err.contains("cut short or corrupt"), "{err}");
         assert!(!out.exists());
     }
+    // Bytes flipped through the file (its segment lengths among them) are refused too.
+    let mut bytes = std::fs::read(&pj).unwrap();
+    for b in bytes.iter_mut().skip(7).step_by(97) {
+        *b ^= 0xFF;
+    }
+    let flipped = dir.path().join("flipped.jpg");
+    std::fs::write(&flipped, &bytes).unwrap();
+    let err = String::from_utf8_lossy(&run(&flipped, &mj).stderr).into_owned();
+    assert!(err.contains("flipped.jpg") && err.contains("cut short or corrupt"), "{err}");
 }
 
 /// Issue item 5: `--ffmpeg-gif` without ffmpeg is an error saying so, not a quiet fall-back.
