@@ -44,9 +44,14 @@ def main():
         sums[family]["revolution"].append(masked_flip(ref, load(d / f"{stem}_rev.png"), mask))
         sums[family]["copy"].append(masked_flip(ref, load(d / f"{stem}_copy.png"), mask))
         sums[family]["relit"].append(masked_flip(reref, load(d / f"{stem}_relit.png"), remask))
-    print("| family | views | FLIP revolution | FLIP copy | FLIP relit |\n|---|---|---|---|---|")
+        for mode in ("photo", "auto"):
+            if (d / f"{stem}_{mode}.png").exists():
+                sums[family][mode].append(masked_flip(ref, load(d / f"{stem}_{mode}.png"), mask))
+    cols = ["revolution", "copy", "photo", "auto", "relit"]
+    print("| family | views | " + " | ".join(f"FLIP {c}" for c in cols) + " |\n|---|---|" + "---|" * len(cols))
+    cell = lambda v: f"{np.mean(v):.3f}" if v else "–"
     for family, s in sums.items():
-        print(f"| {family} | {len(s['copy'])} | {np.mean(s['revolution']):.3f} | {np.mean(s['copy']):.3f} | {np.mean(s['relit']):.3f} |")
+        print(f"| {family} | {len(s['copy'])} | " + " | ".join(cell(s[c]) for c in cols) + " |")
 
 
 if __name__ == "__main__":

@@ -79,6 +79,18 @@ pub enum Bounces {
     /// exactly", [`ClipConfig::revolution`]): each pixel's paths traced once per IoR at the
     /// source view, every frame environment lookups along their exits, turned to its angle.
     Revolution,
+    /// *Copy*: the photo's object pixels over each view's background, nothing moved or
+    /// relit; no network runs. Right only in the photo's own environment, and where no scene
+    /// model measures better (`docs/revolution.md`, "Choosing a model").
+    Copy,
+}
+
+impl Bounces {
+    /// Whether frames are the photo's pixels over the rendered background (copy, with the
+    /// appearance network's residual for [`Bounces::All`]).
+    pub fn moves_the_photo(self) -> bool {
+        matches!(self, Bounces::All | Bounces::Copy)
+    }
 }
 
 /// Everything but the scene, the networks and the maps.
@@ -313,7 +325,8 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
 }
 
 /// The "s2" stage of a [`Bounces::All`] clip: per distinct angle the crop background, copy and
-/// the appearance network's residual; the source view is the photo itself.
+/// the appearance network's residual; the source view is the photo itself. A
+/// [`Bounces::Copy`] clip runs no network: every frame is copy.
 fn appearance_stage(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipConfig, pivot: Vec3, crop: &Crop, tx: Sender<CropFrame>) -> Result<S2Times> {
     let mut times = S2Times::default();
     let empty = Arc::new(Vec::new());
@@ -324,6 +337,9 @@ fn appearance_stage(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipC
             Some(f) if f.plan.angle == plan.angle && f.plan.env == plan.env => CropFrame { plan: *plan, ..f.clone() },
             _ if plan.angle == 0.0 => {
                 CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: true, residual: None, mesh: None, table: None }
+            }
+            _ if cfg.bounces == Bounces::Copy => {
+                CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: false, residual: None, mesh: None, table: None }
             }
             _ => {
                 let t = Instant::now();
@@ -464,7 +480,7 @@ struct OutputGeometry {
 /// Stops quietly when the encoder has gone or the "s2" stage has finished.
 fn render_stage(envs: &[EnvMap], cfg: &ClipConfig, geo: &OutputGeometry, rx: Receiver<CropFrame>, tx: Sender<Frame>) -> Result<Duration> {
     let mut spent = Duration::ZERO;
-    let all = cfg.bounces == Bounces::All;
+    let all = cfg.bounces.moves_the_photo();
     // A traced frame's background comes from the rendering layer on these (made once).
     let traced = matches!(cfg.bounces, Bounces::Layers | Bounces::Revolution);
     let no_object = if traced { NormalMaps::background(cfg.width, cfg.height) } else { NormalMaps::background(0, 0) };
@@ -543,7 +559,7 @@ pub fn run_clip(
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Timings> {
     let t0 = Instant::now();
-    let all = cfg.bounces == Bounces::All;
+    let all = cfg.bounces.moves_the_photo();
     let (window, mask, photo) = output_geometry(scene, cfg.width, cfg.height, all);
     // A solid of revolution turns about its own axis: on it, every view sees the same glass.
     let pivot = match (&cfg.revolution, cfg.bounces) {
@@ -560,7 +576,7 @@ pub fn run_clip(
     let (s2_res, render_res, encode_res) = std::thread::scope(|s| {
         // Each stage gets its channel ends moved in (see "Stopping" above).
         let s2 = std::thread::Builder::new().name("s2".into()).spawn_scoped(s, || match cfg.bounces {
-            Bounces::All => appearance_stage(scene, envs, nets, cfg, geo.pivot, &crop, crop_tx),
+            Bounces::All | Bounces::Copy => appearance_stage(scene, envs, nets, cfg, geo.pivot, &crop, crop_tx),
             Bounces::Layers => layers_stage(nets, cfg, &geo, &crop, crop_tx),
             Bounces::Revolution => revolution_stage(cfg, &geo, crop_tx),
             Bounces::Two => normals_stage(nets, cfg, &crop, crop_tx),

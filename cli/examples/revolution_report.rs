@@ -26,11 +26,16 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
+use tnvs::crop::CropWindow;
 use tnvs::envmap::EnvMap;
+use tnvs::infer::Networks;
 use tnvs::metrics::{psnr, ssim, tone_map};
+use tnvs::normals::NormalMaps;
+use tnvs::render::{render, Frame, RenderInputs};
 use tnvs::render::{ShadeParams, DEFAULT_IOR};
 use tnvs::revolution::lookup::{ExitTable, Samples};
 use tnvs::revolution::{Inside, Photo};
+use tnvs::scene::{crop_background, crop_copy, output_geometry, transfer, Scene};
 use tnvs::synth::dataset::{DatasetSpec, DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
 use tnvs::trace::bvh::MeshShape;
 use tnvs::trace::path::{Faint, TraceParams};
@@ -120,6 +125,29 @@ fn truth(shape: &dyn Shape, cam: &Camera, env: &EnvMap, spp: usize, exposure: f3
 fn background(cam: &Camera, env: &EnvMap, exposure: f32) -> Vec<f32> {
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
     (0..cam.width * cam.height).flat_map(|p| env.lookup(level, cam.to_world(cam.ray_cam(p % cam.width, p / cam.width))).map(|c| c * exposure)).collect()
+}
+
+/// `tnvs --model photo` (`--bounces all`) at `theta`, as the clip's stages make it: the view's
+/// background from the rendering layer, the photo's pixels moved over it with the appearance
+/// network's residual, about the pivot the clip turns on (the crop's centre ray).
+fn photo_mode(scene: &Scene, nets: &Networks, env: &EnvMap, exposure: f32, theta: f32) -> Result<Vec<f32>> {
+    let (w, h) = (scene.width, scene.height);
+    let pivot = scene.pivot(DEFAULT_FOV_DEG)?;
+    let camera = Camera::orbit_about(pivot, theta, w, h, DEFAULT_FOV_DEG)?;
+    let mut frame = Frame::new(w, h);
+    let params = ShadeParams::new(DEFAULT_IOR, exposure)?;
+    render(&RenderInputs::new(&NormalMaps::background(w, h), &camera, env, params), &mut frame, 0)?;
+    let (window, mask, photo) = output_geometry(scene, w, h, true);
+    let residual = if theta == 0.0 {
+        None
+    } else {
+        let (crop_image, crop_mask) = scene.crop();
+        let bg = crop_background(scene, pivot, theta, DEFAULT_FOV_DEG, env, exposure)?;
+        let copy = crop_copy(&crop_image, &crop_mask, &bg);
+        Some(nets.appearance(&copy, &bg, &crop_mask, theta)?)
+    };
+    transfer(&mut frame, &photo, &mask, residual.as_deref(), &window);
+    Ok(frame.rgb)
 }
 
 fn objects(o: &Opts) -> Result<Vec<Object>> {
@@ -233,8 +261,9 @@ fn main() -> Result<()> {
     }
     let mut by_family: BTreeMap<String, Sums> = BTreeMap::new();
     let mut sweep: BTreeMap<((usize, usize), usize), Sums> = BTreeMap::new();
+    let nets = Networks::embedded().context("the embedded networks")?;
     let t0 = Instant::now();
-    println!("object | IoU | sil IoU | fit dB | holds | inside | wall true/fit | N1 ° | outline px | fit s | rev dB | copy dB | relit dB");
+    println!("object | IoU | sil IoU | fit dB | holds | inside | wall true/fit | N1 ° | outline px | fit s | rev dB | copy dB | relit dB | copy judged dB");
     for (k, ob) in obs.iter().enumerate() {
         let photo = truth(&ob.shape, &cam0, &ob.env, o.truth_spp, ob.exposure);
         let mask = &photo.normals.mask;
@@ -247,7 +276,7 @@ fn main() -> Result<()> {
         let fit_s = t.elapsed().as_secs_f64();
         let sums = by_family.entry(ob.family.clone()).or_default();
         sums.add("objects", 1.0);
-        let f = match fitted {
+        let mut f = match fitted {
             Ok(f) => f,
             Err(why) => {
                 sums.add("recognised %", 0.0);
@@ -256,11 +285,18 @@ fn main() -> Result<()> {
                 continue;
             }
         };
+        // As `auto` judges it: copy at these views, judged on the fitted solid.
+        let params = ShadeParams::new(DEFAULT_IOR, ob.exposure)?;
+        if f.recognised().is_ok() {
+            f.judge_copy(&Photo { rgb: &photo.rgb, mask, camera: &cam0 }, &ob.env, params, &ANGLES, 0)?;
+        }
         let holds = f.holds().is_ok();
+        let scene = Scene { width: w, height: h, rgb: photo.rgb.clone(), mask: mask.clone(), window: CropWindow::from_mask(mask, w, h, &ob.name)? };
         sums.add("recognised %", if f.recognised().is_ok() { 100.0 } else { 0.0 });
         sums.add("auto takes %", if holds { 100.0 } else { 0.0 });
         sums.add("IoU", f.silhouette.mirror_iou);
         sums.add("fit dB", f.psnr_db().unwrap_or(f64::NAN));
+        sums.add("copy judged dB", f.copy_psnr_db.unwrap_or(f64::NAN));
         sums.add("fit s", fit_s);
         sums.add("outline px", f.outline_error_px);
         sums.add("sil IoU", f.silhouette_iou);
@@ -295,7 +331,6 @@ fn main() -> Result<()> {
         let t = Instant::now();
         let table = ExitTable::trace(&shape, &source, DEFAULT_IOR, Samples { edge: o.spp, inside: o.inside_spp }, o.keep, 0);
         sums.add("table s", t.elapsed().as_secs_f64());
-        let params = ShadeParams::new(DEFAULT_IOR, ob.exposure)?;
         if std::env::var_os("REV_DIAGNOSE").is_some() {
             // Where the source view's error comes from: the true mesh through the table, and
             // the fitted solid traced as the truth is.
@@ -354,6 +389,13 @@ fn main() -> Result<()> {
             sums.add("relit dB", c);
             sums.add("SSIM rev", ssim(&ours, &tv.rgb, w, h, tm));
             sums.add("SSIM copy", ssim(&copy, &tv.rgb, w, h, tm));
+            // `--model photo`, and `--model auto`: the revolution model where it holds, else copy.
+            let photo_view = photo_mode(&scene, &nets, &ob.env, ob.exposure, theta)?;
+            let auto = if holds { &ours } else { &copy };
+            sums.add("photo dB", psnr(&photo_view, &tv.rgb, tm));
+            sums.add("SSIM photo", ssim(&photo_view, &tv.rgb, w, h, tm));
+            sums.add("auto dB", psnr(auto, &tv.rgb, tm));
+            sums.add("SSIM auto", ssim(auto, &tv.rgb, w, h, tm));
             sums.add("SSIM relit", ssim(&re_ours, &re_truth.rgb, w, h, Some(&re_truth.normals.mask[..])));
             (rev_db, copy_db, relit_db) = (rev_db + a / 6.0, copy_db + b / 6.0, relit_db + c / 6.0);
             if let Some(d) = &o.dump {
@@ -361,6 +403,8 @@ fn main() -> Result<()> {
                 dump(d, &format!("{stem}_truth.png"), w, h, &tv.rgb)?;
                 dump(d, &format!("{stem}_rev.png"), w, h, &ours)?;
                 dump(d, &format!("{stem}_copy.png"), w, h, &copy)?;
+                dump(d, &format!("{stem}_photo.png"), w, h, &photo_view)?;
+                dump(d, &format!("{stem}_auto.png"), w, h, auto)?;
                 dump(d, &format!("{stem}_retruth.png"), w, h, &re_truth.rgb)?;
                 dump(d, &format!("{stem}_relit.png"), w, h, &re_ours)?;
                 dump_mask(d, &format!("{stem}_mask.png"), w, h, &tv.normals.mask)?;
@@ -389,13 +433,14 @@ fn main() -> Result<()> {
             _ => "–".into(),
         };
         println!(
-            "{} | {:.4} | {:.4} | {:.2} | {} | {inside} | {wall} | {n1_err:.2} | {:.2} | {fit_s:.2} | {rev_db:.2} | {copy_db:.2} | {relit_db:.2}",
+            "{} | {:.4} | {:.4} | {:.2} | {} | {inside} | {wall} | {n1_err:.2} | {:.2} | {fit_s:.2} | {rev_db:.2} | {copy_db:.2} | {relit_db:.2} | {:.2}",
             ob.name,
             f.silhouette.mirror_iou,
             f.silhouette_iou,
             f.psnr_db().unwrap_or(f64::NAN),
             if holds { "yes" } else { "no" },
-            f.outline_error_px
+            f.outline_error_px,
+            f.copy_psnr_db.unwrap_or(f64::NAN)
         );
     }
     let cols = [
@@ -405,13 +450,18 @@ fn main() -> Result<()> {
         "IoU",
         "sil IoU",
         "fit dB",
+        "copy judged dB",
         "outline px",
         "N1 °",
         "wall err %",
         "rev dB",
         "copy dB",
+        "photo dB",
+        "auto dB",
         "SSIM rev",
         "SSIM copy",
+        "SSIM photo",
+        "SSIM auto",
         "relit dB",
         "SSIM relit",
         "fit s",

@@ -47,8 +47,11 @@ pub const DEFAULT_ENV_SIZE: (usize, usize) = (512, 256);
 /// others take one at their centre.
 pub const DEFAULT_CLIP_SPP: usize = 4;
 
-/// The scene model without `--model` or `--bounces`.
-pub const DEFAULT_MODEL: ModelArg = ModelArg::Paper;
+/// The scene model without `--model` or `--bounces`: `auto`, the revolution model where it
+/// should beat copy, copy (or for sweeps the layers) elsewhere; on the test split it is at or
+/// above copy in every glassware family on PSNR, SSIM and FLIP (`docs/revolution.md`,
+/// "Choosing a model").
+pub const DEFAULT_MODEL: ModelArg = ModelArg::Auto;
 
 /// Exits kept per pixel by the revolution model (`docs/revolution.md`, "Samples and exits").
 pub const REVOLUTION_EXITS: usize = 8;
@@ -116,11 +119,16 @@ impl TryFrom<&ClipArgs> for ClipJob {
         let s2_step = if bounces == Some(Bounces::Two) { KeyStep::new(a.s2_step.unwrap_or(DEFAULT_STEP_DEG), "--s2-step")? } else { None };
         if let Some(spp) = a.spp {
             ensure!(
-                !matches!(bounces, Some(Bounces::Two | Bounces::All)),
+                !matches!(bounces, Some(Bounces::Two | Bounces::All | Bounces::Copy)),
                 "--spp: applies to traced frames (--model revolution, layers or auto); the other scene models sample each pixel once"
             );
             ensure!((1..=MAX_SPP).contains(&spp), "--spp: expected 1 to {MAX_SPP} samples, got {spp}");
         }
+        ensure!(
+            bounces != Some(Bounces::Copy) || !sweep,
+            "--model copy shows the photo's own pixels, which have one refractive index and one environment; \
+             an IoR sweep (--ior with several values) or a relighting sequence (several --env) needs --model layers, paper or auto"
+        );
         ensure!(
             bounces != Some(Bounces::All) || !sweep,
             "--bounces all shows the photo's own light, which has one refractive index and one environment; \
@@ -421,7 +429,8 @@ fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress:
     let Inputs { scene, envs, width, height, exposure, params } = inputs;
     let sweep = job.frames.iter().any(|f| f.ior != job.frames[0].ior || f.env != 0);
     let photo_env = (!job.envs.is_empty()).then(|| (&envs[0], exposure));
-    let request = Request { model: job.model, scene: &scene, photo_env, fov: job.fov, ior: job.frames[0].ior, sweep, threads: job.threads };
+    let angles: Vec<f32> = job.frames.iter().map(|f| f.angle).collect();
+    let request = Request { model: job.model, scene: &scene, photo_env, fov: job.fov, ior: job.frames[0].ior, sweep, angles: &angles, threads: job.threads };
     let choice = choose(&request)?;
     if choice.bounces != Bounces::Revolution {
         check_network_angles(&job.frames)?;

@@ -222,6 +222,8 @@ pub enum ModelArg {
     Paper,
     /// The photo's own light moved to each view (`--bounces all`).
     Photo,
+    /// The photo's object pixels over each view's background, nothing moved (no network).
+    Copy,
 }
 
 impl ModelArg {
@@ -240,6 +242,7 @@ impl ModelArg {
         match self {
             ModelArg::Paper => Some(Bounces::Two),
             ModelArg::Photo => Some(Bounces::All),
+            ModelArg::Copy => Some(Bounces::Copy),
             ModelArg::Layers => Some(Bounces::Layers),
             ModelArg::Auto | ModelArg::Revolution => None,
         }

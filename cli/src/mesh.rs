@@ -92,6 +92,7 @@ pub fn run(job: &MeshJob) -> Result<String> {
         fov: job.fov,
         ior: job.ior,
         sweep: false,
+        angles: &[],
         threads: 0,
     };
     let choice = choose(&request)?;

@@ -3,10 +3,12 @@
 //! as `"model"`).
 //!
 //! `auto` fits a solid of revolution to the photo (`tnvs::revolution`) and takes it where the
-//! mask is a solid of revolution's outline and the fit holds against the photo. Otherwise it
-//! takes the model measured best for the request (`docs/revolution.md`, "Choosing a model"):
-//! the photo's own light moved to each view (`photo`, `--bounces all`) when the clip stays in
-//! the photo's environment, the layered model when it relights or sweeps the IoR.
+//! mask is a solid of revolution's outline and the fit holds against the photo: close to it,
+//! and closer than copy would come at the clip's views, judged on the fitted solid
+//! (`tnvs::revolution::versus_copy`). Otherwise it takes the model measured best for the
+//! request (`docs/revolution.md`, "Choosing a model"): copy (the photo's object over each
+//! view's background) when the clip stays in the photo's environment, the layered model when
+//! it relights or sweeps the IoR.
 
 use crate::flags::ModelArg;
 use std::sync::Arc;
@@ -37,6 +39,7 @@ impl Choice {
             Bounces::All => "photo",
             Bounces::Layers => "layers",
             Bounces::Revolution => "revolution",
+            Bounces::Copy => "copy",
         }
     }
 
@@ -51,6 +54,9 @@ impl Choice {
             v["silhouette_iou"] = f.silhouette_iou.into();
             if let Some(db) = f.psnr_db() {
                 v["fit_psnr_db"] = db.into();
+            }
+            if let Some(db) = f.copy_psnr_db {
+                v["copy_judged_psnr_db"] = db.into();
             }
             v["inside"] = inside_json(&f.solid.inside);
             let p = &f.solid.profile;
@@ -89,6 +95,8 @@ pub struct Request<'a> {
     pub ior: f32,
     /// Several IoRs or several maps: the photo's own light cannot show them.
     pub sweep: bool,
+    /// The clip's view angles, degrees.
+    pub angles: &'a [f32],
     pub threads: usize,
 }
 
@@ -99,13 +107,37 @@ pub fn choose(r: &Request) -> anyhow::Result<Choice> {
     }
     let camera = Camera::orbit(0.0, r.scene.width, r.scene.height, r.fov)?;
     let photo = Photo { rgb: &r.scene.rgb, mask: &r.scene.mask, camera: &camera };
-    let fitted = tnvs::revolution::fit(&photo, r.photo_env, r.ior, r.threads);
+    // A mask that is not mirror-symmetric is no solid of revolution's: auto spares the fit
+    // (the inside's render-and-compare costs most of a second); a forced one still runs it.
+    if r.model == ModelArg::Auto {
+        let why = match tnvs::revolution::Silhouette::find(photo.mask, &camera) {
+            Ok(sil) => tnvs::revolution::symmetric(&sil).err(),
+            Err(refusal) => Some(refusal.to_string()),
+        };
+        if let Some(why) = why {
+            return Ok(fallback(r, why, None));
+        }
+    }
+    let mut fitted = tnvs::revolution::fit(&photo, r.photo_env, r.ior, r.threads);
+    // Copy can show neither another map nor another IoR, nor turn past the networks' ±45°
+    // (`clip::check_network_angles`): only otherwise is it weighed against the solid.
+    let copy_possible = !r.sweep && r.angles.iter().all(|a| a.abs() <= 45.0);
+    if let (Ok(f), Some((env, exposure)), true) = (&mut fitted, r.photo_env, copy_possible) {
+        if f.recognised().is_ok() {
+            f.judge_copy(&photo, env, tnvs::render::ShadeParams::new(r.ior, exposure)?, r.angles, r.threads)?;
+        }
+    }
     let (fit, why) = match fitted {
         Ok(f) => match f.holds() {
             Ok(()) => {
                 let mut reason = format!("the mask is a solid of revolution's outline (mirror IoU {:.4})", f.silhouette.mirror_iou);
                 match f.psnr_db() {
-                    Some(db) => reason.push_str(&format!(" and the fitted glass ({}) is {db:.1} dB from the photo in its map", inside_text(&f.solid.inside))),
+                    Some(db) => {
+                        reason.push_str(&format!(" and the fitted glass ({}) is {db:.1} dB from the photo in its map", inside_text(&f.solid.inside)));
+                        if let Some(copy) = f.copy_psnr_db {
+                            reason.push_str(&format!(", where copy, judged on it, would score {copy:.1} dB at these views"));
+                        }
+                    }
                     None => reason.push_str(&format!(
                         "; no --env, so the inside could not be compared against the photo: the typical vessel taken ({})",
                         inside_text(&f.solid.inside)
@@ -126,12 +158,16 @@ pub fn choose(r: &Request) -> anyhow::Result<Choice> {
     if r.model == ModelArg::Revolution {
         anyhow::bail!("--model revolution: {why}; expected the photo of an upright solid of revolution (a glass, a bottle, a vase), or another --model");
     }
+    Ok(fallback(r, why, fit))
+}
+
+/// The model measured best for the request without the revolution model, which was not
+/// taken because `why`.
+fn fallback(r: &Request, why: String, fit: Option<Fit>) -> Choice {
     let (bounces, reason) = if r.sweep {
         (Bounces::Layers, "an IoR sweep or a relighting sequence needs a model that renders in any light: the layered model".to_string())
-    } else if r.photo_env.is_none() {
-        (Bounces::All, "the photo's own light moved to each view, the measured best without a solid of revolution".to_string())
     } else {
-        (Bounces::All, "the photo's own light moved to each view, in its own map: the measured best without a solid of revolution".to_string())
+        (Bounces::Copy, "the photo's object over each view's background: the measured best without a solid of revolution that beats it".to_string())
     };
-    Ok(Choice { bounces, solid: None, reason, fit, refused: Some(why) })
+    Choice { bounces, solid: None, reason, fit, refused: Some(why) }
 }

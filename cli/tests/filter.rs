@@ -435,7 +435,7 @@ fn the_s2_decoder_runs_at_key_angles_and_blends_between() {
     let frames = |step: &str, angles: &str, n: usize| -> Vec<tnvs::decode::LinearImage> {
         let d = dir.path().join(format!("step{step}_{angles}"));
         std::fs::create_dir(&d).unwrap();
-        let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&d.join("%03d.exr")), "--angles", angles, "--s2-step", step]);
+        let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&d.join("%03d.exr")), "--angles", angles, "--s2-step", step, "--model", "paper"]);
         assert!(ok, "--s2-step {step}: {err}");
         (0..n).map(|k| tnvs::decode::decode_linear(&d.join(format!("{k:03}.exr"))).unwrap()).collect()
     };
@@ -454,7 +454,7 @@ fn the_s2_decoder_runs_at_key_angles_and_blends_between() {
     assert_eq!(frames("0", "1:2:1", 2)[1].rgba, frames("2", "1:2:1", 2)[1].rgba, "1° and 2° alone: no keys");
     let out = dir.path().join("bad.gif");
     for (step, needle) in [("-1", "--s2-step"), ("12", "--s2-step"), ("nan", "--s2-step")] {
-        fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--s2-step", step], &[needle, "degrees"], &out);
+        fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--s2-step", step, "--model", "paper"], &[needle, "degrees"], &out);
     }
     fails(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--s2-step", "2", "--bounces", "layers"], &["--s2-step", "--bounces 2"], &out);
 }

@@ -29,6 +29,48 @@ fn the_fixture_bottle_is_recognised_and_fitted_and_auto_says_why() {
     assert!(std::fs::metadata(&out).unwrap().len() > 1000);
 }
 
+/// With the photo's map, auto sets the fit beside copy judged on the fitted solid, and says
+/// both; `--model copy` is the photo's pixels over each view's background, so its source view
+/// is the photo itself.
+#[test]
+fn auto_weighs_copy_judged_on_the_fitted_glass_and_copy_keeps_the_photo_at_the_source_view() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = fixture();
+    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden/env_sky.exr");
+    let out = dir.path().join("auto.gif");
+    let (ok, stdout, err) =
+        run(&[s(&photo), "--mask", s(&mask), "--env", s(&env), "-o", s(&out), "--model", "auto", "--angles", "-6:6:3", "--size", "160x120", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+    let (fit, copy) = (v["model"]["fit_psnr_db"].as_f64().unwrap(), v["model"]["copy_judged_psnr_db"].as_f64().unwrap());
+    assert!(fit.is_finite() && copy.is_finite(), "{v}");
+    let name = v["model"]["name"].as_str().unwrap();
+    let gain = tnvs::revolution::MIN_GAIN_OVER_COPY_DB;
+    assert_eq!(name, if fit >= copy + gain && fit >= tnvs::revolution::MIN_FIT_PSNR_DB { "revolution" } else { "copy" }, "{v}");
+    assert!(err.contains("copy, judged on it") || err.contains("model copy"), "{err}");
+
+    let view = dir.path().join("view.png");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "--model", "copy", "--angles", "0", "--size", "160x120", "-o", s(&view), "-q"]);
+    assert!(ok, "{err}");
+    let (a, b) = (image::open(&view).unwrap().to_rgb8(), image::open(&photo).unwrap().resize_exact(160, 120, image::imageops::FilterType::Triangle).to_rgb8());
+    let m = image::open(&mask).unwrap().resize_exact(160, 120, image::imageops::FilterType::Triangle).to_luma8();
+    // Resampled by another filter than the program's, so compared on the mean.
+    let (mut sum, mut n) = (0i64, 0);
+    for (p, q, c) in a.pixels().zip(b.pixels()).zip(m.pixels()).map(|((p, q), c)| (p, q, c)) {
+        if c[0] == 255 {
+            sum += (0..3).map(|k| (p[k] as i64 - q[k] as i64).abs()).sum::<i64>();
+            n += 3;
+        }
+    }
+    let mean = sum as f64 / n.max(1) as f64;
+    assert!(n > 300 && mean <= 4.0, "copy's source view differs from the photo on the object by {mean:.2}/255 on average over {n} values");
+    // … and it is `--model photo`'s source view (the photo itself) to the byte.
+    let photo_view = dir.path().join("photo_view.png");
+    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "--model", "photo", "--angles", "0", "--size", "160x120", "-o", s(&photo_view), "-q"]);
+    assert!(ok, "{err}");
+    assert_eq!(std::fs::read(&view).unwrap(), std::fs::read(&photo_view).unwrap(), "copy and photo differ at the source view");
+}
+
 #[test]
 fn a_turntable_goes_all_the_way_round_only_with_the_revolution_model() {
     let dir = tempfile::tempdir().unwrap();

@@ -9,15 +9,18 @@
 //! - [`inside`]: solid, hollow or ring, with its thicknesses, by render-and-compare against the
 //!   photo in its own map (recognition's second half: the fit must hold);
 //! - [`lookup`]: each pixel's path tree traced once, its exits kept; a frame at any angle is
-//!   environment lookups.
+//!   environment lookups;
+//! - [`versus_copy`]: what copy would score at the clip's views, judged on the fitted solid
+//!   ([`Fit::judge_copy`]), so the model is taken only where it should beat copy.
 //!
-//! [`fit`] runs the first four; the clip (`crate::pipeline`, `Bounces::Revolution`) the last.
+//! [`fit`] runs the first four; the clip (`crate::pipeline`, `Bounces::Revolution`) the lookups.
 
 pub mod inside;
 pub mod lookup;
 pub mod profile;
 pub mod silhouette;
 pub mod solid;
+pub mod versus_copy;
 
 use crate::camera::{Camera, ORBIT_RADIUS};
 use crate::envmap::EnvMap;
@@ -35,13 +38,27 @@ pub use solid::{Inside, Profile, Solid};
 pub const MIN_MIRROR_IOU: f64 = 0.985;
 pub const MIN_SILHOUETTE_IOU: f64 = 0.975;
 /// `auto` takes the model only where the fitted solid, traced in the photo's map, comes this
-/// close to the photo (masked PSNR, dB): the views' PSNR follows the source view's
-/// (`docs/revolution.md`, "Choosing a model"), and under this copy was as often better.
-pub const MIN_FIT_PSNR_DB: f64 = 24.0;
+/// close to the photo (masked PSNR, dB): further off, the solid is no model of the object,
+/// and its judgement of copy ([`versus_copy`]) means nothing either.
+pub const MIN_FIT_PSNR_DB: f64 = 15.0;
+/// … and where its fit beats copy's judged score ([`Fit::judge_copy`]) by this much (dB): the
+/// views' PSNR follows the fit's within about 1 dB, copy's follows the judgement within
+/// about 1 dB (`docs/revolution.md`, "Choosing a model").
+pub const MIN_GAIN_OVER_COPY_DB: f64 = 0.5;
 /// The inside taken when there is no map to compare in: the test split's typical vessel,
 /// as fractions of the widest radius and of the height.
 pub const TYPICAL_WALL: f32 = 0.085;
 pub const TYPICAL_FLOOR: f32 = 0.12;
+
+/// Whether the mask is mirror-symmetric enough for a solid of revolution (the first half of
+/// [`Fit::recognised`], before any fit); `Err` says why not.
+pub fn symmetric(s: &Silhouette) -> Result<(), String> {
+    let iou = s.mirror_iou;
+    if iou < MIN_MIRROR_IOU {
+        return Err(format!("the mask's mirror IoU is {iou:.4}, under the {MIN_MIRROR_IOU} of a solid of revolution"));
+    }
+    Ok(())
+}
 
 /// The photo as the fit reads it.
 pub struct Photo<'a> {
@@ -66,6 +83,9 @@ pub struct Fit {
     /// except the first, whose score is the chosen solid's, on whichever profile won
     /// (`None`: no map to compare in, so [`TYPICAL_WALL`] and [`TYPICAL_FLOOR`] were taken).
     pub candidates: Option<Vec<Scored>>,
+    /// Copy's masked PSNR at the clip's views judged on the fitted solid
+    /// ([`Fit::judge_copy`]; `None` until judged, or where only the source view is asked for).
+    pub copy_psnr_db: Option<f64>,
 }
 
 impl Fit {
@@ -77,10 +97,7 @@ impl Fit {
     /// Whether the mask is a solid of revolution's outline: symmetric, and matched by the fitted
     /// solid's silhouette; `Err` says why not.
     pub fn recognised(&self) -> Result<(), String> {
-        let iou = self.silhouette.mirror_iou;
-        if iou < MIN_MIRROR_IOU {
-            return Err(format!("the mask's mirror IoU is {iou:.4}, under the {MIN_MIRROR_IOU} of a solid of revolution"));
-        }
+        symmetric(&self.silhouette)?;
         let sil = self.silhouette_iou;
         if sil < MIN_SILHOUETTE_IOU {
             return Err(format!(
@@ -91,15 +108,26 @@ impl Fit {
     }
 
     /// Whether the model holds for `auto`: recognised, and (where it could be tried) the fit
-    /// close enough to the photo; `Err` says why not.
+    /// close enough to the photo and, where copy was judged, better than copy by
+    /// [`MIN_GAIN_OVER_COPY_DB`]; `Err` says why not.
     pub fn holds(&self) -> Result<(), String> {
         self.recognised()?;
-        match self.psnr_db() {
-            Some(db) if db < MIN_FIT_PSNR_DB => Err(format!(
-                "the fitted solid traced in the map is {db:.1} dB from the photo, under the {MIN_FIT_PSNR_DB} dB it needs to beat the photo's own light"
-            )),
+        match (self.psnr_db(), self.copy_psnr_db) {
+            (Some(db), _) if db < MIN_FIT_PSNR_DB => {
+                Err(format!("the fitted solid traced in the map is {db:.1} dB from the photo, under the {MIN_FIT_PSNR_DB} dB of a model of it"))
+            }
+            (Some(db), Some(copy)) if db < copy + MIN_GAIN_OVER_COPY_DB => {
+                Err(format!("the fitted solid traced in the map is {db:.1} dB from the photo, and copy, judged on it, would score {copy:.1} dB at these views"))
+            }
             _ => Ok(()),
         }
+    }
+
+    /// Judges copy at `angles` on the fitted solid ([`versus_copy::copy_psnr_db`]), in `env`,
+    /// the photo's map, with the photo's `params`; [`Fit::holds`] then weighs it.
+    pub fn judge_copy(&mut self, photo: &Photo, env: &EnvMap, params: crate::render::ShadeParams, angles: &[f32], threads: usize) -> anyhow::Result<()> {
+        self.copy_psnr_db = versus_copy::copy_psnr_db(&self.solid, photo.camera, photo.mask, env, params, angles, threads)?;
+        Ok(())
     }
 }
 
@@ -131,7 +159,7 @@ pub fn fit(photo: &Photo, env: Option<(&EnvMap, f32)>, ior: f32, threads: usize)
     };
     let outline_error_px = profile::outline_error_px(&profile, &silhouette, photo.camera);
     let silhouette_iou = profile::silhouette_iou(&profile, photo.mask, photo.camera);
-    Ok(Fit { silhouette, solid: Solid { profile, inside }, outline_error_px, silhouette_iou, candidates })
+    Ok(Fit { silhouette, solid: Solid { profile, inside }, outline_error_px, silhouette_iou, candidates, copy_psnr_db: None })
 }
 
 /// `f` over `items` on `threads` threads (0: every core), in order.
