@@ -19,6 +19,10 @@ use glam::Vec3;
 
 /// Views the estimate is made at, at most: spread over the clip's.
 const MAX_VIEWS: usize = 6;
+/// The estimate is made with the photo reduced by a whole factor until its larger side is at
+/// most this: the size it was measured at on the test split (256×192), and a sixth of the
+/// cost of a 480×360 photo's.
+const MAX_SIDE: usize = 256;
 /// Exits kept per pixel for the estimate (the clip keeps more; the estimate is a mean).
 const KEEP: usize = 4;
 
@@ -42,7 +46,9 @@ pub fn copy_psnr_db(
         return Ok(None);
     }
     let views: Vec<f32> = if views.len() <= MAX_VIEWS { views } else { (0..MAX_VIEWS).map(|k| views[k * (views.len() - 1) / (MAX_VIEWS - 1)]).collect() };
-    let (w, h, fov) = (photo_camera.width, photo_camera.height, photo_camera.fov_deg);
+    let f = photo_camera.width.max(photo_camera.height).div_ceil(MAX_SIDE).max(1);
+    let (w, h, fov) = (photo_camera.width / f, photo_camera.height / f, photo_camera.fov_deg);
+    let mask = &reduce(mask, photo_camera.width, f, w, h);
     let pivot = Vec3::new(solid.profile.axis.x, 0.0, solid.profile.axis.y);
     let source = Camera::orbit_about(pivot, 0.0, w, h, fov)?;
     let table = ExitTable::trace(&solid.shape(), &source, params.ior, Samples::everywhere(1), KEEP, threads);
@@ -60,6 +66,15 @@ pub fn copy_psnr_db(
         sum += psnr(&copy, &model_view, Some(mask));
     }
     Ok(Some(sum / views.len() as f64))
+}
+
+/// `mask` (`width` wide) box-reduced by `f` to `w × h`.
+fn reduce(mask: &[f32], width: usize, f: usize, w: usize, h: usize) -> Vec<f32> {
+    if f == 1 {
+        return mask[..w * h].to_vec();
+    }
+    let norm = 1.0 / (f * f) as f32;
+    (0..w * h).map(|p| (0..f * f).map(|q| mask[((p / w) * f + q / f) * width + (p % w) * f + q % f]).sum::<f32>() * norm).collect()
 }
 
 #[cfg(test)]
