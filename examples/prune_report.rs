@@ -1,6 +1,6 @@
 //! What the tracer's pruning costs and buys: for a few objects per shape family, the full-path
 //! layer at a given branch-weight threshold and depth against the finest setting (threshold
-//! 1e-5, depth 32), as masked PSNR (DESIGN §6, tone-mapped) and rays per object pixel and time.
+//! 1e-5, depth 32), as masked PSNR (docs/design.md "Metrics", tone-mapped) and rays per object pixel and time.
 //! It sets the dataset's defaults (issue "Ground-truth synthesizer": the training set must
 //! build in 30 minutes on two cores).
 //!

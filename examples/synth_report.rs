@@ -5,7 +5,7 @@
 //!
 //! `python3 models/data/fetch_assets.py && cargo run --release --example synth_report -- assets/envmaps 4`
 //!
-//! Masked PSNR (DESIGN §6: tone-mapped, over the object's coverage), views θ = 0° and 6°,
+//! Masked PSNR (docs/design.md "Metrics": tone-mapped, over the object's coverage), views θ = 0° and 6°,
 //! 256×192, 4 samples per pixel, depth 16, exposure set so the map's mean is 0.18.
 
 use std::time::Instant;

@@ -2,7 +2,7 @@
 //!
 //! - [`sphere`]: the unit sphere at the orbit's centre. `N1` is the outward normal at the
 //!   near intersection of the pixel ray; the ray refracts (Snell, IoR `ior`) and `N2` is the
-//!   inward normal at the far intersection, `C − p2`, so `N2·t1 < 0` (DESIGN §2). It looks the
+//!   inward normal at the far intersection, `C − p2`, so `N2·t1 < 0` (docs/design.md "Normals"). It looks the
 //!   same from every orbit angle, so one map serves all θ.
 //! - [`wavy_slab`]: a frame fully covered by a glass slab whose two faces are sums of
 //!   sinusoids; realistic spread of normals, some total internal reflection. The render bench

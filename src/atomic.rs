@@ -1,4 +1,4 @@
-//! Atomic output (DESIGN §3 "Writing is atomic"): a result is written to a temporary file
+//! Atomic output (docs/design.md "Output and atomic writes"): a result is written to a temporary file
 //! beside the target and renamed over it only once complete, so a failed or interrupted run
 //! never leaves a truncated file at the output path and never destroys the file already there.
 //! The temporary file sits in the target's own folder because `rename` is atomic only within

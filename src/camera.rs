@@ -1,4 +1,4 @@
-//! The orbit and the pinhole camera (DESIGN §2 "Orbit", "Camera").
+//! The orbit and the pinhole camera (docs/design.md "Frames", "Camera").
 //!
 //! World: right-handed, +Y up, object centred at the origin `C`. The eye orbits at
 //! `E(θ) = C + 3·(sin θ, 0, cos θ)` looking at `C` with up +Y; θ = 0 is the source view.
@@ -35,7 +35,7 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// The camera on the orbit at view angle `theta_deg` (DESIGN §2).
+    /// The camera on the orbit at view angle `theta_deg` (docs/design.md "Frames").
     pub fn orbit(theta_deg: f32, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
         ensure!(theta_deg.is_finite(), "view angle: expected a finite number of degrees, got {theta_deg}");
         let t = theta_deg.to_radians();

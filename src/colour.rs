@@ -1,4 +1,4 @@
-//! Colour conversions (DESIGN §2 "Colour"): everything inside the program is linear radiance
+//! Colour conversions (docs/design.md "Colour"): everything inside the program is linear radiance
 //! in f32; PNG/JPEG inputs are sRGB-encoded and decoded here; 8-bit outputs are
 //! `sRGB_OETF(clamp(x))`, with exposure already applied by the renderer.
 

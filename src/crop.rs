@@ -1,4 +1,4 @@
-//! The square window of the frame the networks see (DESIGN §3 "model only what a scene
+//! The square window of the frame the networks see (docs/design.md "Pipeline": "model only what a scene
 //! needs"): the mask's bounding box plus a margin, made square, sampled at the network's size.
 //! The same window serves every target view, as in training (`src/synth/dataset.rs` crops
 //! each object's views with one window). Sampling is bilinear at the crop pixels' centres, the

@@ -1,4 +1,4 @@
-//! Decoding image files to linear RGBA f32 (DESIGN §2 "Colour"): PNG/JPEG/WebP are sRGB and are
+//! Decoding image files to linear RGBA f32 (docs/design.md "Colour"): PNG/JPEG/WebP are sRGB and are
 //! decoded to linear; Radiance `.hdr` and OpenEXR are already linear. The format is found from
 //! the file's first bytes, not its name. Decoder limits bound memory before pixels are read.
 

@@ -1,6 +1,7 @@
 //! tnvs — novel views of a transparent object from a single photo.
 //!
-//! The method is the paper's (`shared/paper`, and `DESIGN.md` in the same folder): S1
+//! The method is the paper's, *Novel View Synthesis of Transparent Objects from a Single Image*
+//! (`docs/design.md`): S1
 //! predicts two normal maps (`N1`, first surface hit; `N2`, where the refracted ray leaves)
 //! from the photo and its mask, S2 predicts them at each new view angle, and an exact
 //! two-bounce **rendering layer** refracts and reflects an environment map through them.
@@ -20,7 +21,8 @@
 //! ([`metrics`]) and the ground-truth synthesizer ([`synth`]: shapes, meshes, BVH, path
 //! tracer, datasets). The programs `tnvs` and `tnvs-synth` — their flags and validated jobs —
 //! are the crate `tnvs-cli` in `cli/`.
-//! Every convention (frames, normals, environment mapping, colour) is `DESIGN.md` §2.
+//! Every convention (frames, camera, normals, environment mapping, optics, colour) is in
+//! `docs/design.md`.
 
 pub mod analytic;
 pub mod atomic;

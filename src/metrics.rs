@@ -1,4 +1,4 @@
-//! Image error measures (DESIGN §6): PSNR and SSIM on the 8-bit-equivalent tone-mapped image,
+//! Image error measures (docs/design.md "Metrics"): PSNR and SSIM on the 8-bit-equivalent tone-mapped image,
 //! `sRGB_OETF(clamp(x))` in [0, 1] without quantisation, over the full frame or over a mask.
 
 use crate::colour::linear_to_srgb;
@@ -36,7 +36,7 @@ pub fn psnr(a: &[f32], b: &[f32], mask: Option<&[f32]>) -> f64 {
     }
 }
 
-/// SSIM (DESIGN §6: Gaussian window 11, σ 1.5, K1 0.01, K2 0.03, data range 1) between two
+/// SSIM (docs/design.md "Metrics": Gaussian window 11, σ 1.5, K1 0.01, K2 0.03, data range 1) between two
 /// interleaved linear RGB `width`×`height` images, tone-mapped first: the SSIM map of each
 /// channel (image edges reflected, as `models/train/evaluate.py::ssim` pads), averaged over the
 /// channels and over the pixels weighted by `mask` (coverage; `None`: the whole frame). NaN when

@@ -1,4 +1,4 @@
-//! Normal maps and their file format, used everywhere in the project (DESIGN §2 "Normals").
+//! Normal maps and their file format, used everywhere in the project (docs/design.md "Normals").
 //!
 //! `N1`: unit normal at the first surface the camera ray hits, facing the camera
 //! (`N1·d < 0`). `N2`: unit normal where the refracted ray leaves, facing against the ray

@@ -1,4 +1,4 @@
-//! Optics of a smooth dielectric interface (DESIGN §2 "Optics"), as small pure functions.
+//! Optics of a smooth dielectric interface (docs/design.md "Optics"), as small pure functions.
 //!
 //! Conventions: `d` is the unit direction the light travels along (camera → scene), `n` the
 //! unit normal on the side `d` comes from (`d·n < 0`), `eta = n_i / n_t` the ratio of the

@@ -1,4 +1,4 @@
-//! The clip pipeline (DESIGN §3): S1 once, then per frame S2 → tiled render → encode, each
+//! The clip pipeline (docs/design.md "Pipeline"): S1 once, then per frame S2 → tiled render → encode, each
 //! stage on its own named thread, joined by bounded channels so that memory does not grow with
 //! the number of frames and frames leave in order.
 //!
@@ -436,7 +436,7 @@ fn revolution_stage(cfg: &ClipConfig, geo: &OutputGeometry, tx: Sender<CropFrame
 /// family and the 6 mesh files, `layer_ceiling --predicted --layer-trace …`: 14.59 dB at
 /// |θ| ≥ 3° against 14.60 with the ground truth's 0.01 and 32, at 13.1 rays per object pixel
 /// instead of 22.8), and it is what makes the traced clip fit its budget; on *true* layers
-/// it gives up about 2.5 dB (README, "What a layered frame costs"), the next thing to buy
+/// it gives up about 2.5 dB (`docs/experiments/2026-12-layered-scene-model.md`, "What a layered frame costs"), the next thing to buy
 /// back once the networks' layers are good enough for it to show.
 pub const CLIP_TRACE_MIN_WEIGHT: f32 = 0.2;
 /// See [`CLIP_TRACE_MIN_WEIGHT`].

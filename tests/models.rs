@@ -1,4 +1,4 @@
-//! The ONNX networks under tract against PyTorch (DESIGN §4): `models/train/export.py` writes
+//! The ONNX networks under tract against PyTorch (docs/design.md "Networks: the I/O contract"): `models/train/export.py` writes
 //! PyTorch's outputs on its closed-form `fixed_inputs()` to `reference/` (the exported weights
 //! computed in float64, rounded once: `export.in_float64`); this test makes the
 //! same inputs ([`tnvs::infer::fixed_inputs`]), runs S1 and S2 (encode, then decode at the

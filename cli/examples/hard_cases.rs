@@ -11,7 +11,7 @@
 //!   layer's own error) and against the tracer's two-bounce path
 //!   (`tnvs::trace::path::two_bounce`, procedural sky) on the same pixel-centre ray;
 //! - **TIR-heavy**: the torus and `li` families (the two with most total internal reflection,
-//!   README "Figures") and the wavy slab at IoR 1.8; the rendering layer on the tracer's own
+//!   `docs/experiments/2026-12-rendering-layer.md`) and the wavy slab at IoR 1.8; the rendering layer on the tracer's own
 //!   normals against the tracer's two-bounce layer (the consistency bound, `tests/synth.rs`)
 //!   and against its full paths (masked PSNR, the layer's ceiling); the slab, which has no
 //!   traced counterpart, against the scalar per-pixel reference renderer;
@@ -26,7 +26,7 @@
 //!   maps again with `--bounces all` (the appearance network instead of S1 → S2).
 //!
 //! Errors: `max |Δ|` is the largest absolute difference of any linear RGB value; `rel` is
-//! `max |Δ| / max(1, |truth|)` (the golden set's measure); PSNR is DESIGN §6's (tone-mapped,
+//! `max |Δ| / max(1, |truth|)` (the golden set's measure); PSNR is as in docs/design.md "Metrics" (tone-mapped,
 //! masked by coverage, exposure so the map's mean is 0.18). "exact" and "fast" are the two
 //! `MathMode`s of the kernel.
 //!

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Fetch and prepare the synthesizer's assets from the package registries (DESIGN §5).
+"""Fetch and prepare the synthesizer's assets from the package registries (docs/design.md "The ground-truth synthesizer").
 
     python3 models/data/fetch_assets.py [--out assets]
 

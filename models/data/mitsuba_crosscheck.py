@@ -8,7 +8,7 @@
 For each scene (a shape, an environment map, a view angle) it renders the view with
 `tnvs-synth render` (deterministic Fresnel splitting) and with Mitsuba's `path` integrator on
 the same mesh (exported by `tnvs-synth mesh`), the same sanitised map (negative/NaN texels set
-to 0, as tnvs does), the same camera (DESIGN §2: eye 3·(sin θ, 0, cos θ), horizontal fov
+to 0, as tnvs does), the same camera (docs/design.md "Frames", "Camera": eye 3·(sin θ, 0, cos θ), horizontal fov
 63.4149°) and dielectric (IoR 1.4723), and prints the masked PSNR (tone-mapped, exposure so
 the map's mean is 0.18) of the two, beside Mitsuba against Mitsuba with another seed — the
 Monte Carlo noise floor. Mitsuba is noisy and tnvs-synth is not, so the first figure is

@@ -1,5 +1,5 @@
 """Evaluates S1 and S2 on the test split (unseen shapes, unseen environment maps) by the
-protocol of DESIGN §6, and prints the tables of the model card (`models/README.md`).
+protocol of docs/design.md "Metrics", and prints the tables of the model card (`models/README.md`).
 
     .venv-train/bin/python models/train/evaluate.py                      # PyTorch, trained weights
     .venv-train/bin/python models/train/evaluate.py --onnx models/int8w   # a quantized variant (onnxruntime)
@@ -96,7 +96,7 @@ def ang(pred, true, m):
 def silhouette_prior(mask, ior=1.4723):
     """The normals of the ellipsoid whose outline has the mask's second moments (depth semi-axis
     the geometric mean of the other two), seen orthographically: N1 where the pixel's ray enters
-    it, N2 (inward, DESIGN §2) where the refracted ray leaves it; camera space (y up)."""
+    it, N2 (inward, docs/design.md "Normals") where the refracted ray leaves it; camera space (y up)."""
     m = mask[0, 0].double()
     h, w = m.shape
     jj, ii = torch.meshgrid(torch.arange(h, dtype=torch.float64), torch.arange(w, dtype=torch.float64), indexing="ij")

@@ -1,4 +1,4 @@
-"""Exports trained weights to the ONNX files the `tnvs` binary embeds (DESIGN §4), in three
+"""Exports trained weights to the ONNX files the `tnvs` binary embeds (docs/design.md "Networks: the I/O contract"), in three
 numeric variants, and writes the fixed-input reference outputs the Rust tract test compares
 against.
 

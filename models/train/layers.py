@@ -2,7 +2,7 @@
 `prior=True`, the balloon prior of the mask), every interface the straight camera ray crosses —
 for k = 1…K: whether it exists, its distance from the eye along the pixel-centre ray (world
 units; the object inside the unit sphere at distance 3) and its outward unit normal in the
-camera space of DESIGN §2 — the layer file's convention (`src/layers/mod.rs`), trained on the
+camera space of docs/design.md "Normals" — the layer file's convention (`src/layers/mod.rs`), trained on the
 dataset's true layers (`layers.f16`, `data.Dataset.layers`).
 
 Construction, not only losses, keeps the output a valid layer stack: depths increase along the

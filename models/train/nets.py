@@ -8,10 +8,10 @@ Every graph is a plain encoder–decoder with skips built only from ops tract ru
   The image is normalised *inside the graph* by the mean brightness of the crop's background
   (pixels off the mask), then tone-mapped `y = x / (x + 1)`, so a photo at any exposure and the
   HDR training data look alike, and Rust needs no preprocessing of its own. The texture branch
-  (DESIGN §4: no ImageNet VGG here) is a fixed bank of oriented band-pass filters on the
+  (docs/design.md "Networks: the I/O contract": no ImageNet VGG here) is a fixed bank of oriented band-pass filters on the
   luminance (`TextureBank`), its rectified responses fed to the encoder beside the image;
   `S1(texture=False)` is the ablation without it.
-- **S2**, split so the per-angle work is only what depends on the view (DESIGN §3):
+- **S2**, split so the per-angle work is only what depends on the view (docs/design.md "Pipeline"):
   `S2Encoder` (source `N1`, `N2`, mask → skip features, once per input) and `S2Decoder`
   (features + view code → target `tN1`, `tN2`, coverage; once per angle). The view enters the
   decoder at every scale as a per-channel scale and shift (FiLM) computed from

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from scipy import ndimage
 
-# The dataset's N2 (DESIGN §2) is the *inward* normal where the refracted ray leaves the object;
+# The dataset's N2 (docs/design.md "Normals") is the *inward* normal where the refracted ray leaves the object;
 # the balloon's back layer carries the *outward* normal there (layers convention), so the prior
 # for N2 is the back normal negated. Measured, not assumed: `evaluate.py --prior-only` gives
 # the error of both signs (models/README.md, "Issue 14").
@@ -102,7 +102,7 @@ def union_of_balls(mask: np.ndarray, chunk: int = 256) -> np.ndarray:
 def prior_n1n2(mask: np.ndarray, n2_sign: float = N2_SIGN) -> np.ndarray:
     """[H, W] coverage → [6, H, W] float32: the balloon's N1 (front normal, towards the camera)
     and N2 (`n2_sign` × the back layer's outward normal; −1 gives the inward normal of the
-    dataset's convention, DESIGN §2), zero off the silhouette. The back normal is taken where
+    dataset's convention, docs/design.md "Normals"), zero off the silhouette. The back normal is taken where
     the *straight* ray leaves the balloon, not the refracted one (no tracing)."""
     b = balloon(mask)
     b[3:6] *= n2_sign

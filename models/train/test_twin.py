@@ -261,7 +261,7 @@ def test_guards_give_finite_gradients_at_the_domain_edges():
 
 
 def test_mapping_and_pyramid_follow_the_design():
-    # +Z is the middle column, +X at u = 0.25 (DESIGN §2): a map whose texel (x, y) holds
+    # +Z is the middle column, +X at u = 0.25 (docs/design.md "Environment maps"): a map whose texel (x, y) holds
     # (x, y, 1) reads back continuous coordinates, like envmap's `axes_land_where_the_design_says`.
     wt, ht = 64, 32
     ys, xs = torch.meshgrid(torch.arange(ht, dtype=torch.float32), torch.arange(wt, dtype=torch.float32), indexing="ij")

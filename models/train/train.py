@@ -77,7 +77,7 @@ REPO = os.path.dirname(os.path.dirname(HERE))
 
 
 def angular_error_deg(pred: torch.Tensor, true: torch.Tensor, mask: torch.Tensor) -> float:
-    """DESIGN §6: mean over the mask of acos(clamp(n̂·n, −1, 1)), degrees. pred/true [B,3,H,W]."""
+    """docs/design.md "Metrics": mean over the mask of acos(clamp(n̂·n, −1, 1)), degrees. pred/true [B,3,H,W]."""
     dot = (pred * true).sum(1, keepdim=True).clamp(-1.0, 1.0)
     m = mask.gt(0.5).float()
     return float((torch.rad2deg(torch.acos(dot)) * m).sum() / m.sum().clamp(min=1.0))

@@ -1,4 +1,4 @@
-"""PyTorch twin of the Rust rendering layer (`src/render/reference.rs`, DESIGN §2).
+"""PyTorch twin of the Rust rendering layer (`src/render/reference.rs`, docs/design.md "Optics").
 
 The rendering layer written for training: normal maps (camera space, batch-first
 `[B, 3, H, W]`) + camera rays + one level of an equirectangular environment map → linear RGB

@@ -1,7 +1,7 @@
 //! What flows from the pipeline into an encoder: a [`ClipFrame`], a borrowed view of one
 //! rendered frame (linear RGB, f32, interleaved; exposure already applied), and the
 //! [`FrameSink`] every encoder implements. EXR outputs keep the frame linear, every 8-bit
-//! output (GIF, MP4, PNG) gets `sRGB_OETF(clamp(x))` (DESIGN §2 "Colour"). Its own file so
+//! output (GIF, MP4, PNG) gets `sRGB_OETF(clamp(x))` (docs/design.md "Colour"). Its own file so
 //! that the encoders (`gif.rs`, `ffmpeg.rs`, `sequence.rs`) and the module that opens them
 //! (`clip.rs`) depend on it and not on each other.
 

@@ -1,6 +1,6 @@
 //! Single-frame writers, chosen by the output's extension: `.exr` is linear RGB (32-bit
 //! float, with the `M_err` mask as layer `err.Y`), `.png` is 8-bit sRGB, tone-mapped as
-//! `sRGB_OETF(clamp(x))` (DESIGN §2 "Colour"; the exposure is already in the frame).
+//! `sRGB_OETF(clamp(x))` (docs/design.md "Colour"; the exposure is already in the frame).
 //! Both are written atomically.
 
 use crate::atomic::write_atomically;

@@ -1,4 +1,4 @@
-//! Environment maps (DESIGN §2 "Environment map"): equirectangular, linear radiance, row 0
+//! Environment maps (docs/design.md "Environment maps"): equirectangular, linear radiance, row 0
 //! straight up (+Y). A world direction `d` maps to `u = atan2(d.x, −d.z)/2π (mod 1)`,
 //! `v = acos(d.y)/π`; texel (x, y) has its centre at `((x+0.5)/W, (y+0.5)/H)`, so +Z is the
 //! middle column and +X is at u = 0.25. Sampling is bilinear, wrapping horizontally (the seam
@@ -215,7 +215,7 @@ impl Sanitiser {
 }
 
 /// A texel far brighter than the map's average blue (`threshold`) with red and green under
-/// 5 % of its blue: the DWAB-decoded sun texels of some Poly Haven maps (DESIGN §5), which
+/// 5 % of its blue: the DWAB-decoded sun texels of some Poly Haven maps (docs/design.md "Environment maps"), which
 /// are made grey at their blue value.
 fn is_blue_sun(t: [f32; 4], threshold: f32) -> bool {
     t[2] > threshold && t[2] > 1.0 && t[0].max(t[1]) < 0.05 * t[2]

@@ -1,4 +1,4 @@
-//! The I/O contract of the networks' graphs (`models/train/export.py`, DESIGN §4): a
+//! The I/O contract of the networks' graphs (`models/train/export.py`, docs/design.md "Networks: the I/O contract"): a
 //! [`GraphSpec`] names a graph's files and lists its inputs and outputs in the order the graph
 //! declares them — name, element type f32, static shape. Both readers (`src/infer/onnx.rs`,
 //! `src/infer/nnef.rs`) hold a graph to it, and the loader (`src/infer/graphs.rs`) checks what

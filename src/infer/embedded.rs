@@ -1,4 +1,4 @@
-//! The networks compiled into the binary (DESIGN §4: models embedded, `--models DIR` points to
+//! The networks compiled into the binary (docs/design.md "Networks: the I/O contract": models embedded, `--models DIR` points to
 //! other files): the trained models of `models/` (see `models/README.md`), never the
 //! random-weight test fixtures (`export.py --random`). The variant is chosen by the measured
 //! speed and error (`examples/infer_speed.rs`, `models/train/evaluate.py --onnx`): int8w,

@@ -3,7 +3,7 @@
 //! or tract's NNEF archive converted from it (what the binary embeds, `src/infer/nnef.rs`).
 //!
 //! [`load`] parses the bytes (the form is recognised by its content), holds the graph to its
-//! contract (`src/infer/contract.rs`; the contract test DESIGN §4 asks for: a graph exported
+//! contract (`src/infer/contract.rs`; the contract test docs/design.md "Networks: the I/O contract" asks for: a graph exported
 //! with another input size, a renamed tensor or a missing output is refused at load, naming the
 //! graph and what was expected, instead of failing or giving garbage at the first frame), with
 //! the input facts fixed to the static shapes, then optimizes and plans it.

@@ -1,14 +1,14 @@
 //! The two networks, run with tract: **S1** (photo crop + mask → `N1`, `N2`) and **S2** split
 //! in two, an **encoder** (source `N1`, `N2` + mask → five skip tensors, [`S2Features`]) that runs
 //! once per input and a **decoder** (features + view change `Δθ` → target `tN1`, `tN2` and
-//! coverage mask) that runs once per target angle (DESIGN §3: only the view-dependent work is
+//! coverage mask) that runs once per target angle (docs/design.md "Pipeline": only the view-dependent work is
 //! repeated).
 //!
 //! Terms. A *crop* is the S×S square ([`SIZE`]) the networks see, resized from the frame around
 //! the mask. Tensors cross this API as plain planar f32 slices in row-major order, batch 1:
 //! an image is `3·S·S` (linear RGB planes, ≥ 0), a mask `S·S` (coverage in [0, 1]), a normal map
-//! `6·S·S` (N1 x, y, z then N2 x, y, z planes; unit vectors in the source camera space, DESIGN
-//! §2; zero off the object). `Δθ` is the orbit angle target − source in degrees. A *variant* is
+//! `6·S·S` (N1 x, y, z then N2 x, y, z planes; unit vectors in the source camera space, docs/design.md
+//! "Normals"; zero off the object). `Δθ` is the orbit angle target − source in degrees. A *variant* is
 //! one folder of the three graphs (`f32/`, `int8w/`, `int8/`, see `models/train/export.py`,
 //! whose docstring is the I/O contract; [`Networks::from_dir`] checks every graph against it).
 //!
@@ -237,7 +237,7 @@ impl Networks {
         Ok(nets)
     }
 
-    /// The networks compiled into the binary (DESIGN §4).
+    /// The networks compiled into the binary (docs/design.md "Networks: the I/O contract").
     pub fn embedded() -> Result<Networks> {
         Self::embedded_with(&Options::default())
     }

@@ -5,7 +5,7 @@
 //! environment, with as many bounces as each path needs.
 //!
 //! **The layer file** (a project convention beside the normal-map file): one OpenEXR in the
-//! source camera's pixel grid (orbit angle 0°, DESIGN §2 camera) with 32-bit float channels
+//! source camera's pixel grid (orbit angle 0°, docs/design.md "Camera") with 32-bit float channels
 //!
 //! - `mask.Y`: coverage in [0, 1];
 //! - for k = 1…K: `Lk.Z`, the distance from the eye along the pixel-centre ray to the k-th

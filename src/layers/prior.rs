@@ -149,7 +149,7 @@ pub fn balloon(mask: &[f32], camera: &Camera) -> Layers {
 
 /// The balloon prior as the paper's normal maps (what the S1 networks with a prior take as
 /// input, `models/train/prior.py::prior_n1n2`): 6 planes of `w`×`h`, N1 = the front normal,
-/// N2 = minus the back layer's outward normal (the dataset's inward N2, DESIGN §2), zero off
+/// N2 = minus the back layer's outward normal (the dataset's inward N2, docs/design.md "Normals"), zero off
 /// the silhouette. Normals depend on the mask's pixels only, not on a camera.
 pub fn prior_n1n2(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
     let n = w * h;

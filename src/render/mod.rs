@@ -1,4 +1,4 @@
-//! The rendering layer (paper §3.4; DESIGN §2 "Optics"): normal maps + camera + environment
+//! The rendering layer (paper §3.4; docs/design.md "Optics"): normal maps + camera + environment
 //! map → linear RGB image and the total-internal-reflection mask `M_err`.
 //!
 //! Per object pixel with camera ray `d`: reflect `d` at `N1` (`r`), refract it into the
@@ -10,7 +10,7 @@
 //! Robustness rules (each is tested):
 //! - normals are renormalised; a normal of length² ≤ 1e-12, or with a NaN/Inf component, makes
 //!   the pixel background, whatever its coverage; coverage is clamped to [0, 1], NaN → 0;
-//! - a normal on the wrong side (`N1·d > 0`, `N2·t1 > 0`) is flipped to the side DESIGN §2
+//! - a normal on the wrong side (`N1·d > 0`, `N2·t1 > 0`) is flipped to the side docs/design.md "Normals"
 //!   defines rather than producing a ray that goes backwards;
 //! - output is finite: NaN → 0, +Inf → `f32::MAX` (it can only come from an absurd exposure).
 //!
@@ -20,7 +20,8 @@
 //! follows the internally reflected ray out as if it left the object there, with weight
 //! `1 − F1`. Measured against full-path ray tracing (`cargo run --release --example
 //! synth_report`), `ReflectInside` is closer in every shape family, by 2.0 dB of masked PSNR
-//! on average (README, "Figures").
+//! on average (`docs/experiments/2026-12-rendering-layer.md`,
+//! "How far two bounces are from a real glass object").
 //!
 //! The work is split into bands of rows ([`TILE_ROWS`]) pulled by scoped worker threads; the
 //! kernel ([`lanes`]) shades [`lanes::LANES`] pixels at a time in structure-of-arrays form so

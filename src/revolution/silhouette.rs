@@ -1,7 +1,7 @@
 //! What the mask says before anything is traced: whether it can be the silhouette of one
 //! upright solid of revolution seen from the orbit's side, and where its axis is.
 //!
-//! The source camera is level (DESIGN: the orbit at the object's height, up +Y), so a vertical
+//! The source camera is level (docs/design.md "Frames": the orbit at the object's height, up +Y), so a vertical
 //! line in the world is a vertical line in the image, and a solid of revolution about a
 //! vertical axis is mirror-symmetric about the vertical plane through the eye and its axis —
 //! exactly, perspective included, wherever the axis stands. [`Silhouette::find`] therefore

@@ -61,7 +61,7 @@ pub struct DatasetSpec {
     /// Tracer branches whose weight falls below this are dropped.
     pub min_weight: f32,
     /// `Some(C)`: store each view as a C×C crop around the object (what training reads,
-    /// DESIGN §5); `None`: whole-frame multi-layer EXRs.
+    /// docs/design.md "The ground-truth synthesizer"); `None`: whole-frame multi-layer EXRs.
     pub crop: Option<usize>,
     pub ior: f32,
     pub fov: f32,

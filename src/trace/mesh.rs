@@ -1,5 +1,5 @@
 //! Triangle meshes: positions, smooth per-vertex normals, triangles (counter-clockwise seen
-//! from outside), the unit-sphere normalisation of DESIGN §2 ("centred on the bounding-box
+//! from outside), the unit-sphere normalisation of docs/design.md "Frames" ("centred on the bounding-box
 //! centre, scaled so the farthest vertex is at distance 1"), and the watertight ray–triangle
 //! test of Woop, Benthin and Wald (JCGT 2013), which never lets a ray slip between two
 //! triangles that share an edge.

@@ -1,7 +1,7 @@
 //! Mesh files: reading Wavefront OBJ, PLY (ASCII and binary, either byte order) and OFF;
 //! writing PLY, OBJ and binary glTF (`.glb`, a clear-glass material), atomically. Polygons are split into triangle fans; vertex normals come from the file when it has
 //! one per vertex, else they are computed (area-weighted). The mesh is then centred on its
-//! bounding-box centre and scaled so the farthest vertex is at distance 1 (DESIGN §2).
+//! bounding-box centre and scaled so the farthest vertex is at distance 1 (docs/design.md "Frames").
 
 use super::mesh::Mesh;
 use anyhow::{bail, ensure, Context, Result};

@@ -166,7 +166,7 @@ fn face_against(n: Vec3, d: Vec3) -> Vec3 {
 pub struct TwoBounce {
     /// Outward normal at the first hit (faces the camera).
     pub n1: Vec3,
-    /// Inward normal at the exit point of the refracted ray (DESIGN §2).
+    /// Inward normal at the exit point of the refracted ray (docs/design.md "Normals").
     pub n2: Vec3,
     /// `F1·E(r) + (1 − F1)(1 − F2)·E(t2)`; `F1·E(r)` when the exit totally reflects.
     pub radiance: [f32; 3],

@@ -1,5 +1,5 @@
 //! What the tracer can intersect. A [`Shape`] is closed and watertight, centred at the origin
-//! and inside the unit sphere (DESIGN §2 "World"); intersections report the outward normal.
+//! and inside the unit sphere (docs/design.md "Frames"); intersections report the outward normal.
 
 use glam::Vec3;
 

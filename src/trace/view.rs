@@ -1,5 +1,5 @@
 //! One ground-truth view: every layer the project's normal-map file carries for a traced
-//! scene (DESIGN §2 conventions, issue "Ground-truth synthesizer"):
+//! scene (docs/design.md conventions, issue "Ground-truth synthesizer"):
 //!
 //! - `R G B`: full dielectric paths ([`super::path::radiance`]); on the object's silhouette
 //!   (pixels whose centre ray and a neighbour's disagree about hitting it) averaged over `spp`
@@ -55,7 +55,7 @@ pub(crate) fn r2(s: usize, rot: (f32, f32)) -> (f32, f32) {
 /// The part of a camera's frame that is traced: window pixel (i, j) spans the frame positions
 /// `x0 + [i, i+1)·scale`, `y0 + [j, j+1)·scale` (frame pixels, continuous). The whole frame is
 /// `x0 = y0 = 0`, `scale = 1`; a dataset crop is a square around the object sampled at the
-/// network's resolution, so only what training reads is traced (DESIGN §3, §5).
+/// network's resolution, so only what training reads is traced (docs/design.md "Pipeline", "The ground-truth synthesizer").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Window {
     pub x0: f32,

@@ -1,7 +1,7 @@
 //! The true layers with one part of them replaced by the layered S1's (`--hybrid PART`, issue
 //! "Networks that predict the layers": which of the prediction's errors costs the clips). The
 //! true layers peeled through the network's crop window reach 23.4 dB where the predicted ones
-//! reach 15.1 (README, "Predicted layers"); each hybrid keeps all of the truth but one part, so
+//! reach 15.1 (`docs/experiments/2026-12-layered-scene-model.md`, "Predicted layers"); each hybrid keeps all of the truth but one part, so
 //! the dB it loses against the truth is what that part's error costs, through the same stack,
 //! mesher and tracer:
 //!
@@ -27,8 +27,8 @@ use tnvs::layers::Layers;
 
 /// The least spacing kept between a pixel's interfaces, scene units (the dataset's objects are
 /// about 1 across; their thinnest walls 0.04). Ten times `tnvs::layers::predicted::MIN_GAP`:
-/// here a network's depth can land behind a *true* layer it was not made with, and the README's
-/// hybrid figures were measured with this value, so it is kept apart rather than shared.
+/// here a network's depth can land behind a *true* layer it was not made with, and the hybrid figures
+/// of `docs/experiments/2026-12-layered-scene-model.md` were measured with this value, so it is kept apart rather than shared.
 const MIN_GAP: f32 = 1e-3;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,7 +100,7 @@ impl Part {
 
 /// The direction (radians about the normal) the true first normal of pixel (x, y) is tilted in
 /// under `tilt:DEG`: a few long sinusoids, so it turns by about a radian over 20 pixels — an
-/// error smooth like the network's (smoothing its normals changed no clip, README), not noise.
+/// error smooth like the network's (smoothing its normals changed no clip, `docs/experiments/2026-12-layered-scene-model.md`), not noise.
 fn tilt_direction(x: usize, y: usize) -> f32 {
     let (x, y) = (x as f32, y as f32);
     2.0 * (0.05 * x + 0.9).sin() + 2.0 * (0.06 * y + 2.1).sin() + (0.04 * (x + y)).cos()

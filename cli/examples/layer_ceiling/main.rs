@@ -3,7 +3,7 @@
 //! traced, come to the full-path truth at the other views — beside *copy* (the photo's object
 //! pixels over the new view's background) and the two-bounce oracle (the rendering layer on the
 //! true normals of that view) — and in a second environment the photo was not taken in, where
-//! copy cannot go. Masked PSNR (DESIGN §6) over the truth's coverage at each view.
+//! copy cannot go. Masked PSNR (docs/design.md "Metrics") over the truth's coverage at each view.
 //!
 //! Objects: the test split of the dataset `tnvs-synth dataset --count COUNT --seed SEED --envs
 //! ENVS` (the same objects, maps, yaws and exposures; none is traced here but what is
