@@ -38,6 +38,16 @@ pub fn decode_linear(path: &Path) -> Result<LinearImage> {
     if is_exr(path)? {
         return from_exr(path);
     }
+    Ok(from_dynamic(decode_image(path)?))
+}
+
+/// The largest side any decoder here is allowed (and the reduced map readers, `envmap`).
+pub const MAX_SIDE: u32 = 16384;
+
+/// Decodes the PNG, JPEG, WebP or Radiance HDR image at `path` as its decoder gives it
+/// (8 or 16 bits a sample, or f32 for HDR), with the checks and limits of [`decode_linear`]:
+/// what a caller that converts it row by row ([`linear_rgb_row`]) starts from.
+pub fn decode_image(path: &Path) -> Result<DynamicImage> {
     let mut head = [0u8; 64];
     let n = std::fs::File::open(path).and_then(|mut f| f.read(&mut head)).with_context(|| format!("{}: cannot open", path.display()))?;
     check_magic(&head[..n], &path.display().to_string())?;
@@ -49,7 +59,28 @@ pub fn decode_linear(path: &Path) -> Result<LinearImage> {
         .with_context(|| format!("{}: cannot open", path.display()))?
         .with_guessed_format()
         .with_context(|| format!("{}: cannot read", path.display()))?;
-    decode_with_limits(reader, &path.display().to_string())
+    decode_dynamic_with_limits(reader, &path.display().to_string())
+}
+
+/// The width and height the image at `path` declares, read from its header without decoding
+/// a pixel; `None` when no header this reads says (the decoder then fails with its own message).
+pub fn declared_size(path: &Path) -> Result<Option<(usize, usize)>> {
+    if is_exr(path)? {
+        let Ok(meta) = exr::meta::MetaData::read_from_file(path, false) else { return Ok(None) };
+        return Ok(meta.headers.iter().map(|h| (h.layer_size.width(), h.layer_size.height())).max_by_key(|&(w, h)| w.saturating_mul(h)));
+    }
+    let Ok(reader) = image::ImageReader::open(path).and_then(|r| r.with_guessed_format()) else { return Ok(None) };
+    Ok(reader.into_dimensions().ok().map(|(w, h)| (w as usize, h as usize)))
+}
+
+/// [`declared_size`] of an image held in memory.
+pub fn declared_size_bytes(bytes: &[u8]) -> Option<(usize, usize)> {
+    if is_exr_bytes(bytes) {
+        let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false).ok()?;
+        return meta.headers.iter().map(|h| (h.layer_size.width(), h.layer_size.height())).max_by_key(|&(w, h)| w.saturating_mul(h));
+    }
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().ok()?;
+    reader.into_dimensions().ok().map(|(w, h)| (w as usize, h as usize))
 }
 
 /// [`decode_linear`] of an image held in memory (standard input); `what` names it in errors.
@@ -158,18 +189,108 @@ fn tempfile_dir() -> Result<std::path::PathBuf> {
     Ok(dir)
 }
 
-fn decode_with_limits<R: std::io::BufRead + std::io::Seek>(mut reader: image::ImageReader<R>, what: &str) -> Result<LinearImage> {
+fn decode_with_limits<R: std::io::BufRead + std::io::Seek>(reader: image::ImageReader<R>, what: &str) -> Result<LinearImage> {
+    Ok(from_dynamic(decode_dynamic_with_limits(reader, what)?))
+}
+
+fn decode_dynamic_with_limits<R: std::io::BufRead + std::io::Seek>(mut reader: image::ImageReader<R>, what: &str) -> Result<DynamicImage> {
     if reader.format().is_none() {
         bail!("{what}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR");
     }
     let mut limits = image::Limits::default();
-    let side = 16384;
+    let side = MAX_SIDE;
     limits.max_image_width = Some(side);
     limits.max_image_height = Some(side);
-    limits.max_alloc = Some(4 << 30);
+    limits.max_alloc = Some(MAX_ALLOC);
     reader.limits(limits);
-    let img = reader.decode().with_context(|| format!("{what}: could not decode the image (corrupt, truncated or larger than {side}×{side}?)"))?;
-    Ok(from_dynamic(img))
+    reader.decode().with_context(|| format!("{what}: {}", undecodable()))
+}
+
+/// The most bytes a decoder may allocate.
+pub const MAX_ALLOC: u64 = 4 << 30;
+
+/// What a decoder's failure is called (the same words for every reader of PNG, JPEG, WebP
+/// and HDR files, whole or by rows).
+pub fn undecodable() -> String {
+    format!("could not decode the image (corrupt, truncated or larger than {MAX_SIDE}×{MAX_SIDE}?)")
+}
+
+/// How the samples of one decoded row are laid out, for [`linear_rgb_row`].
+#[derive(Debug, Clone, Copy)]
+pub enum RowSamples<'a> {
+    /// sRGB-encoded 8-bit samples, `channels` (1 grey, 2 grey+alpha, 3 RGB, 4 RGBA) a pixel.
+    U8(&'a [u8], usize),
+    /// sRGB-encoded 16-bit samples in native byte order.
+    U16(&'a [u16], usize),
+    /// Big-endian 16-bit samples as bytes (a PNG row).
+    U16Be(&'a [u8], usize),
+    /// Linear f32 samples, 3 or 4 a pixel.
+    F32(&'a [f32], usize),
+}
+
+/// Appends to `out` the linear RGB (3 values a pixel) of one decoded row: exactly what
+/// [`decode_linear`] makes of those samples (grey is copied to R, G and B; alpha dropped).
+pub fn linear_rgb_row(row: RowSamples<'_>, out: &mut Vec<f32>) {
+    let grey_or_rgb = |ch: usize, s: &dyn Fn(usize) -> f32, px: usize, out: &mut Vec<f32>| {
+        for p in 0..px {
+            if ch < 3 {
+                let g = s(p * ch);
+                out.extend_from_slice(&[g, g, g]);
+            } else {
+                out.extend_from_slice(&[s(p * ch), s(p * ch + 1), s(p * ch + 2)]);
+            }
+        }
+    };
+    match row {
+        RowSamples::U8(b, ch) => {
+            let lut = crate::colour::srgb8_table();
+            grey_or_rgb(ch, &|i| lut[b[i] as usize], b.len() / ch, out)
+        }
+        RowSamples::U16(b, ch) => grey_or_rgb(ch, &|i| crate::colour::srgb_to_linear(b[i] as f32 / 65535.0), b.len() / ch, out),
+        RowSamples::U16Be(b, ch) => {
+            grey_or_rgb(ch, &|i| crate::colour::srgb_to_linear(u16::from_be_bytes([b[2 * i], b[2 * i + 1]]) as f32 / 65535.0), b.len() / 2 / ch, out)
+        }
+        RowSamples::F32(b, ch) => grey_or_rgb(ch, &|i| b[i], b.len() / ch, out),
+    }
+}
+
+/// Calls `each` with the linear RGB of every row of `img` in order ([`linear_rgb_row`]).
+pub fn for_each_linear_row(img: &DynamicImage, mut each: impl FnMut(&[f32]) -> Result<()>) -> Result<()> {
+    let converted;
+    let img = match img {
+        DynamicImage::ImageLuma8(_)
+        | DynamicImage::ImageLumaA8(_)
+        | DynamicImage::ImageRgb8(_)
+        | DynamicImage::ImageRgba8(_)
+        | DynamicImage::ImageLuma16(_)
+        | DynamicImage::ImageLumaA16(_)
+        | DynamicImage::ImageRgb16(_)
+        | DynamicImage::ImageRgba16(_)
+        | DynamicImage::ImageRgb32F(_)
+        | DynamicImage::ImageRgba32F(_) => img,
+        other => {
+            converted = DynamicImage::ImageRgba8(other.to_rgba8());
+            &converted
+        }
+    };
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let ch = img.color().channel_count() as usize;
+    let mut row = Vec::with_capacity(3 * w);
+    for y in 0..h {
+        row.clear();
+        let span = y * w * ch..(y + 1) * w * ch;
+        match img {
+            DynamicImage::ImageLuma16(b) => linear_rgb_row(RowSamples::U16(&b.as_raw()[span], ch), &mut row),
+            DynamicImage::ImageLumaA16(b) => linear_rgb_row(RowSamples::U16(&b.as_raw()[span], ch), &mut row),
+            DynamicImage::ImageRgb16(b) => linear_rgb_row(RowSamples::U16(&b.as_raw()[span], ch), &mut row),
+            DynamicImage::ImageRgba16(b) => linear_rgb_row(RowSamples::U16(&b.as_raw()[span], ch), &mut row),
+            DynamicImage::ImageRgb32F(b) => linear_rgb_row(RowSamples::F32(&b.as_raw()[span], ch), &mut row),
+            DynamicImage::ImageRgba32F(b) => linear_rgb_row(RowSamples::F32(&b.as_raw()[span], ch), &mut row),
+            _ => linear_rgb_row(RowSamples::U8(&img.as_bytes()[span], ch), &mut row),
+        }
+        each(&row)?;
+    }
+    Ok(())
 }
 
 fn from_dynamic(img: DynamicImage) -> LinearImage {

@@ -40,11 +40,10 @@ pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     }
     anyhow::ensure!(cfg.spp.is_none(), "--spp: applies to layer files, but {what} is read as a normal-map file (the rendering layer samples each pixel once)");
     let (normals, _) = NormalMaps::read_exr(&cfg.normals).context("reading normal maps")?;
-    let (mut env, env_warning) = load_env(cfg)?;
     let camera = Camera::orbit(cfg.angle, normals.width, normals.height, cfg.fov)?;
-    let level = env.level_for_footprint(camera.pixel_footprint_rad());
-    // Finer levels are never read for this output size.
-    env.keep_from_level(level);
+    // Finer levels are never read for this output size, and never held.
+    let (env, env_warning) = load_env(cfg, camera.pixel_footprint_rad())?;
+    let level = env.first_level();
     let inputs = RenderInputs { normals: &normals, camera: &camera, env: &env, level: 0, params: cfg.params };
     let mut frame = Frame::new(normals.width, normals.height);
     render(&inputs, &mut frame, cfg.threads)?;
@@ -52,10 +51,13 @@ pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     Ok(ShadeSummary { width: frame.width, height: frame.height, tir_pixels: Some(frame.tir_pixels()), env_level: level, env_warning })
 }
 
-/// The job's environment map with its yaw, and the warning about sanitised texels (printed
-/// here unless quiet, returned for the summary): one loader for both scene models.
-fn load_env(cfg: &ShadeConfig) -> Result<(envmap::EnvMap, Option<String>)> {
-    let (env, sanitized) = envmap::load(&cfg.env)?;
+/// The job's environment map with its yaw, without the mip levels finer than `footprint_rad`
+/// (the reader the clips use: a map is never held at a resolution the view cannot show), and
+/// the warning about sanitised texels (printed here unless quiet, returned for the summary):
+/// one loader for both scene models. The map's level 0 is then the level the view reads;
+/// [`envmap::EnvMap::first_level`] says which level of the file's map that is.
+fn load_env(cfg: &ShadeConfig, footprint_rad: f32) -> Result<(envmap::EnvMap, Option<String>)> {
+    let (env, sanitized) = envmap::load_for_footprint(&cfg.env, footprint_rad)?;
     let warning = sanitized.warning(&cfg.env.display().to_string());
     if let (Some(w), false) = (&warning, cfg.quiet) {
         crate::say!("{w}");
@@ -69,17 +71,18 @@ fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     if let (Some(w), false) = (repairs.warning(&cfg.normals.display().to_string()), cfg.quiet) {
         crate::say!("tnvs: {w}");
     }
-    let (env, env_warning) = load_env(cfg)?;
     let (w, h) = (layers.width, layers.height);
+    let camera = Camera::orbit(cfg.angle, w, h, cfg.fov)?;
+    let (env, env_warning) = load_env(cfg, camera.pixel_footprint_rad())?;
+    let level = env.first_level();
     let source = Camera::orbit(0.0, w, h, cfg.fov)?;
     let (shape, _) = tnvs::layers::mesh::mesh_layers(&layers, &source).with_context(|| format!("meshing the layers of {}", cfg.normals.display()))?;
-    let camera = Camera::orbit(cfg.angle, w, h, cfg.fov)?;
-    let level = env.level_for_footprint(camera.pixel_footprint_rad());
     let p = tnvs::trace::path::TraceParams {
         ior: cfg.params.ior,
         max_depth: tnvs::synth::dataset::DATASET_DEPTH,
         min_weight: tnvs::synth::dataset::DATASET_MIN_WEIGHT,
-        level,
+        // The map's level 0 is the level this view reads (`load_env`).
+        level: 0,
         faint: tnvs::trace::path::Faint::Drop,
     };
     let v = tnvs::trace::view::render_view_sampled(&shape, &camera, &env, &p, cfg.spp.unwrap_or(DEFAULT_LAYER_SPP), cfg.threads, true);

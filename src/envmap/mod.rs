@@ -19,6 +19,7 @@
 
 mod load;
 pub mod procedural;
+mod rows;
 mod stream;
 
 pub use load::{load, load_for_footprint};
@@ -253,6 +254,9 @@ pub struct EnvMap {
     levels: Vec<EnvLevel>,
     /// Yaw as a shift of `u` (ψ / 360°).
     yaw_u: f32,
+    /// Which mip level of the file's map `levels[0]` is: the finer ones were dropped
+    /// ([`EnvMap::keep_from_level`]) or never held (a reduced reader, `stream.rs`).
+    first_level: usize,
 }
 
 /// Coarsest level kept: 8 texels around is already 45° per texel.
@@ -297,7 +301,13 @@ impl EnvMap {
             let next = levels.last().unwrap().downsample();
             levels.push(next);
         }
-        EnvMap { levels, yaw_u: 0.0 }
+        EnvMap { levels, yaw_u: 0.0, first_level: 0 }
+    }
+
+    /// Which mip level of the map as built from the whole file the first level held is: 0
+    /// unless finer levels were dropped or never read (what `tnvs shade` reports).
+    pub fn first_level(&self) -> usize {
+        self.first_level
     }
 
     /// How many mip levels of a `width`-texel-wide map are finer than any lookup at
@@ -372,6 +382,7 @@ impl EnvMap {
     pub fn keep_from_level(&mut self, level: usize) {
         let level = level.min(self.levels.len() - 1);
         self.levels.drain(..level);
+        self.first_level += level;
     }
 
     /// Exact (u, v) of a world direction, before yaw; `d` need not be unit length.

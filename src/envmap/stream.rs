@@ -70,7 +70,7 @@ fn layout(meta: &exr::meta::MetaData) -> Option<Layout> {
 
 /// Calls `each(row)` for every row of the image in order (interleaved RGB), decoding the
 /// file block by block; a row is handed on as soon as it and those above it are complete.
-fn for_each_row(path: &Path, lay: &Layout, mut each: impl FnMut(&[f32]) -> Result<()>) -> Result<()> {
+fn for_each_row(path: &Path, lay: &Layout, each: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
     let file = std::io::BufReader::new(std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?);
     let reader = exr::block::read(file, false).with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
     let reader = reader
@@ -178,18 +178,30 @@ pub fn load_reduced(path: &Path, skip: usize) -> Result<Option<(EnvMap, Sanitize
     if lay.width == 0 || lay.height == 0 {
         bail!("{}: expected at least 1×1 texels, got {}×{}", path.display(), lay.width, lay.height);
     }
+    reduce_rows(skip, |each| for_each_row(path, &lay, each)).map(Some)
+}
+
+/// The map whose rows `rows` hands, in order, to the function it is given (interleaved
+/// linear RGB, every row as wide), with its `skip` finest mip levels never held: `rows` is
+/// called twice, once to survey the texels for sanitising and once to reduce them. Any
+/// format that can be read row by row (`rows.rs`) comes through here.
+pub(super) fn reduce_rows(skip: usize, mut rows: impl FnMut(&mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()>) -> Result<(EnvMap, Sanitized)> {
     let mut survey = Survey::default();
-    for_each_row(path, &lay, |row| {
+    rows(&mut |row| {
         row.chunks_exact(3).for_each(|p| survey.add([p[0], p[1], p[2]]));
         Ok(())
     })?;
     let mut sanitiser = survey.sanitiser();
     let mut cascade = Cascade::new(skip);
-    for_each_row(path, &lay, |row| {
+    rows(&mut |row| {
         cascade.push(row.chunks_exact(3).map(|p| sanitiser.texel([p[0], p[1], p[2]])).collect(), 0);
         Ok(())
     })?;
-    Ok(Some((EnvMap::from_level(cascade.finish()), sanitiser.report)))
+    let level = cascade.finish();
+    ensure!(level.width >= 1 && level.height >= 1, "environment map: expected at least 1×1 texels, got none");
+    let mut env = EnvMap::from_level(level);
+    env.first_level = skip;
+    Ok((env, sanitiser.report))
 }
 
 #[cfg(test)]
