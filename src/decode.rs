@@ -94,12 +94,65 @@ pub fn decode_linear_bytes(bytes: &[u8], what: &str) -> Result<LinearImage> {
         let _ = std::fs::remove_dir_all(&dir);
         return r;
     }
+    Ok(from_dynamic(decode_image_bytes(bytes, what)?))
+}
+
+/// [`decode_image`] of a PNG, JPEG, WebP or HDR image held in memory.
+fn decode_image_bytes(bytes: &[u8], what: &str) -> Result<DynamicImage> {
     check_magic(&bytes[..bytes.len().min(64)], what)?;
     if image::guess_format(bytes).ok() == Some(image::ImageFormat::Jpeg) {
         check_jpeg(bytes, what)?;
     }
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().with_context(|| format!("{what}: cannot read"))?;
-    decode_with_limits(reader, what)
+    decode_dynamic_with_limits(reader, what)
+}
+
+/// Where an image is read from: a file, or bytes held in memory (standard input) with the
+/// name errors give them.
+#[derive(Debug, Clone, Copy)]
+pub enum Input<'a> {
+    File(&'a Path),
+    Bytes(&'a [u8], &'a str),
+}
+
+/// Decodes `input` and calls `each(rgb, alpha)` with every row, top first: linear RGB (3
+/// values a pixel) and alpha (1 where the file has none), the values [`decode_linear`] gives,
+/// without its full-size RGBA copy: a PNG, JPEG, WebP or HDR image is held only as its decoder
+/// gives it (8 or 16 bits a sample) while its rows are made, so a caller that keeps what it
+/// needs (a photo's RGB, a mask's first channel) holds a fraction of it. Returns the width,
+/// the height and whether the file carries alpha.
+pub fn decode_linear_rows(input: Input<'_>, each: &mut dyn FnMut(&[f32], &[f32])) -> Result<(usize, usize, bool)> {
+    let exr = match input {
+        Input::File(path) => is_exr(path)?,
+        Input::Bytes(bytes, _) => is_exr_bytes(bytes),
+    };
+    if exr {
+        let img = match input {
+            Input::File(path) => from_exr(path)?,
+            Input::Bytes(bytes, what) => decode_linear_bytes(bytes, what)?,
+        };
+        let (mut rgb, mut alpha) = (Vec::with_capacity(3 * img.width), Vec::with_capacity(img.width));
+        for row in img.rgba.chunks_exact(4 * img.width.max(1)) {
+            rgb.clear();
+            alpha.clear();
+            for p in row.chunks_exact(4) {
+                rgb.extend_from_slice(&p[..3]);
+                alpha.push(p[3]);
+            }
+            each(&rgb, &alpha);
+        }
+        return Ok((img.width, img.height, img.has_alpha));
+    }
+    let img = match input {
+        Input::File(path) => decode_image(path)?,
+        Input::Bytes(bytes, what) => decode_image_bytes(bytes, what)?,
+    };
+    let has_alpha = img.color().has_alpha();
+    for_each_linear_row(&img, |rgb, alpha| {
+        each(rgb, alpha);
+        Ok(())
+    })?;
+    Ok((img.width() as usize, img.height() as usize, has_alpha))
 }
 
 /// The format comes from the content: a file whose first bytes are no image format's is
@@ -189,10 +242,6 @@ fn tempfile_dir() -> Result<std::path::PathBuf> {
     Ok(dir)
 }
 
-fn decode_with_limits<R: std::io::BufRead + std::io::Seek>(reader: image::ImageReader<R>, what: &str) -> Result<LinearImage> {
-    Ok(from_dynamic(decode_dynamic_with_limits(reader, what)?))
-}
-
 fn decode_dynamic_with_limits<R: std::io::BufRead + std::io::Seek>(mut reader: image::ImageReader<R>, what: &str) -> Result<DynamicImage> {
     if reader.format().is_none() {
         bail!("{what}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR");
@@ -254,8 +303,10 @@ pub fn linear_rgb_row(row: RowSamples<'_>, out: &mut Vec<f32>) {
     }
 }
 
-/// Calls `each` with the linear RGB of every row of `img` in order ([`linear_rgb_row`]).
-pub fn for_each_linear_row(img: &DynamicImage, mut each: impl FnMut(&[f32]) -> Result<()>) -> Result<()> {
+/// Calls `each(rgb, alpha)` with the linear RGB of every row of `img` in order
+/// ([`linear_rgb_row`]) and its alpha (1 where the image has none), as [`decode_linear`]
+/// makes them.
+pub fn for_each_linear_row(img: &DynamicImage, mut each: impl FnMut(&[f32], &[f32]) -> Result<()>) -> Result<()> {
     let converted;
     let img = match img {
         DynamicImage::ImageLuma8(_)
@@ -275,20 +326,33 @@ pub fn for_each_linear_row(img: &DynamicImage, mut each: impl FnMut(&[f32]) -> R
     };
     let (w, h) = (img.width() as usize, img.height() as usize);
     let ch = img.color().channel_count() as usize;
-    let mut row = Vec::with_capacity(3 * w);
+    // Alpha is the last sample of a grey+alpha or RGBA pixel.
+    let alpha_at = (ch == 2 || ch == 4).then_some(ch - 1);
+    let (mut row, mut alpha) = (Vec::with_capacity(3 * w), Vec::with_capacity(w));
     for y in 0..h {
         row.clear();
+        alpha.clear();
         let span = y * w * ch..(y + 1) * w * ch;
-        match img {
-            DynamicImage::ImageLuma16(b) => linear_rgb_row(RowSamples::U16(&b.as_raw()[span], ch), &mut row),
-            DynamicImage::ImageLumaA16(b) => linear_rgb_row(RowSamples::U16(&b.as_raw()[span], ch), &mut row),
-            DynamicImage::ImageRgb16(b) => linear_rgb_row(RowSamples::U16(&b.as_raw()[span], ch), &mut row),
-            DynamicImage::ImageRgba16(b) => linear_rgb_row(RowSamples::U16(&b.as_raw()[span], ch), &mut row),
-            DynamicImage::ImageRgb32F(b) => linear_rgb_row(RowSamples::F32(&b.as_raw()[span], ch), &mut row),
-            DynamicImage::ImageRgba32F(b) => linear_rgb_row(RowSamples::F32(&b.as_raw()[span], ch), &mut row),
-            _ => linear_rgb_row(RowSamples::U8(&img.as_bytes()[span], ch), &mut row),
+        macro_rules! from {
+            ($raw:expr, $kind:ident, $one:expr) => {{
+                let raw = &$raw[span];
+                linear_rgb_row(RowSamples::$kind(raw, ch), &mut row);
+                match alpha_at {
+                    Some(a) => alpha.extend(raw.chunks_exact(ch).map(|p| p[a] as f32 / $one)),
+                    None => alpha.resize(w, 1.0),
+                }
+            }};
         }
-        each(&row)?;
+        match img {
+            DynamicImage::ImageLuma16(b) => from!(b.as_raw(), U16, 65535.0),
+            DynamicImage::ImageLumaA16(b) => from!(b.as_raw(), U16, 65535.0),
+            DynamicImage::ImageRgb16(b) => from!(b.as_raw(), U16, 65535.0),
+            DynamicImage::ImageRgba16(b) => from!(b.as_raw(), U16, 65535.0),
+            DynamicImage::ImageRgb32F(b) => from!(b.as_raw(), F32, 1.0),
+            DynamicImage::ImageRgba32F(b) => from!(b.as_raw(), F32, 1.0),
+            _ => from!(img.as_bytes(), U8, 255.0),
+        }
+        each(&row, &alpha)?;
     }
     Ok(())
 }

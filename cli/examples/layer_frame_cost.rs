@@ -33,7 +33,7 @@ fn main() -> Result<()> {
         [] => ("tests/fixtures/bottle.png".to_string(), "tests/fixtures/bottle_mask.png".to_string()),
         _ => anyhow::bail!("usage: layer_frame_cost [IN MASK] [--size WxH] [--runs N]"),
     };
-    let scene = tnvs_cli::clip::load_scene(&input, Some(std::path::Path::new(&mask)), true)?;
+    let scene = tnvs_cli::clip::load_scene(&input, Some(std::path::Path::new(&mask)), true, None)?;
     let nets = tnvs::infer::Networks::embedded()?;
     let env = tnvs_cli::clip::load_envs(&[], true, 0.0)?.remove(0);
     let (window, out_mask, _) = tnvs::scene::output_geometry(&scene, w, h, false);

@@ -7,7 +7,7 @@
 //!
 //! | value | checked by | when |
 //! |---|---|---|
-//! | `IN` | `decode::decode_linear*` (format from the content, decoder limits) | [`load_scene`] |
+//! | `IN` | `decode::decode_linear_rows` (format from the content, decoder limits), [`check_photo_size`] (declared size against the output's) | [`load_scene`] |
 //! | `--mask` | [`load_scene`] (same size as `IN`), `crop::CropWindow::from_mask` (not empty, not the whole frame) | [`load_scene`] |
 //! | `--env` | `envmap::load_for_footprint` (readable, sanitised, not black) | [`load_envs`] |
 //! | `-o`, `--format` | `encode::spec::OutputSpec::parse`, `check_frames` | [`ClipJob::try_from`] |
@@ -236,46 +236,103 @@ fn unit(v: f32) -> f32 {
     }
 }
 
+/// The most photo pixels read for an output with fewer (`--size` smaller than the photo):
+/// 48 Mpx, an 8000×6000 camera photo. A photo is held at about 20 bytes a pixel while it is
+/// read (its linear RGB, the mask, and one decoded copy at its own bits a sample), so this
+/// keeps a run near 1 GB however small the output; a larger output may read a photo as large
+/// as itself. Checked against the size the file declares, before any pixel is decoded.
+pub const PHOTO_PIXEL_BUDGET: usize = 48_000_000;
+
+/// Refuses, before decoding, a photo with more pixels than [`PHOTO_PIXEL_BUDGET`] or the
+/// output's own pixel count (`size`, the photo's size when `None`), whichever is larger.
+pub fn check_photo_size(what: &str, (w, h): (usize, usize), size: Option<(usize, usize)>) -> Result<()> {
+    let pixels = w.saturating_mul(h);
+    let out = size.map_or(pixels, |(a, b)| a.saturating_mul(b));
+    let limit = PHOTO_PIXEL_BUDGET.max(out);
+    if pixels <= limit {
+        return Ok(());
+    }
+    let s = (limit as f64 / pixels as f64).sqrt();
+    let (sw, sh) = (((w as f64 * s).floor() as usize).max(1), ((h as f64 * s).floor() as usize).max(1));
+    let size = size.map_or_else(String::new, |(a, b)| format!(" at --size {a}x{b}"));
+    bail!(
+        "{what}: the photo is {w}×{h} ({:.1} Mpx), more than this output needs{size}; tnvs reads photos of up to {:.1} Mpx ({PHOTO_PIXEL_BUDGET} pixels, or the output's own count when larger), so that memory follows the output; scale the photo and its mask down (e.g. to {sw}×{sh}) or ask for a larger --size",
+        pixels as f64 / 1e6,
+        limit as f64 / 1e6
+    )
+}
+
 /// The photo and its mask as a [`Scene`]. `input` is a path or `-` (standard input); the mask
 /// is `mask`'s first channel (undoing the sRGB decoding of 8/16-bit files: a mask is data) or,
 /// without one, the photo's alpha. `--mask -` reads the mask from standard input, which works
 /// only when the photo comes from a file. Non-finite or negative photo values (an EXR can hold
 /// them) are replaced where they are read and reported on stderr unless `quiet`, so nothing
-/// later (the crop, the exposure) computes with them.
-pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool) -> Result<Scene> {
+/// later (the crop, the exposure) computes with them. `size` is the output's size when it is
+/// not the photo's: a photo far larger is refused before it is decoded ([`check_photo_size`]),
+/// and so is a mask file that declares another size than the photo.
+pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool, size: Option<(usize, usize)>) -> Result<Scene> {
+    use tnvs::decode::{declared_size, declared_size_bytes, decode_linear_rows, Input};
     tnvs::fault::check(tnvs::fault::Stage::Decode, 0).with_context(|| format!("{input}: cannot decode"))?;
-    let photo =
-        if input == "-" { tnvs::decode::decode_linear_bytes(&read_stdin("-")?, "standard input")? } else { tnvs::decode::decode_linear(Path::new(input))? };
-    let (w, h) = (photo.width, photo.height);
+    let stdin_photo = if input == "-" { Some(read_stdin("-")?) } else { None };
+    let photo_input = match &stdin_photo {
+        Some(bytes) => Input::Bytes(bytes, "standard input"),
+        None => Input::File(Path::new(input)),
+    };
+    let declared = match photo_input {
+        Input::Bytes(bytes, _) => declared_size_bytes(bytes),
+        Input::File(path) => declared_size(path)?,
+    };
+    if let Some(d) = declared {
+        check_photo_size(input, d, size)?;
+    }
     let mask_from_stdin = mask.is_some_and(|m| m.as_os_str() == "-");
     ensure!(
         !(mask_from_stdin && input == "-"),
         "--mask -: standard input already carries the photo (IN is -); expected a mask file, or no --mask to use the photo's alpha"
     );
+    // The photo's linear RGB, and its alpha only when it is the mask.
+    let (mut rgb, mut alpha) = (Vec::new(), Vec::new());
+    let (w, h, has_alpha) = decode_linear_rows(photo_input, &mut |r, a| {
+        rgb.extend_from_slice(r);
+        if mask.is_none() {
+            alpha.extend_from_slice(a);
+        }
+    })?;
+    drop(stdin_photo);
     let what =
         mask.map_or_else(|| format!("{input} (alpha)"), |p| if mask_from_stdin { "--mask - (standard input)".to_string() } else { p.display().to_string() });
-    let mut rgb: Vec<f32> = photo.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
     let replaced = tnvs::scene::sanitise_photo(&mut rgb);
     if replaced > 0 && !quiet {
         crate::say!("tnvs: warning: {input}: replaced {replaced} NaN, infinite or negative pixel value(s) (NaN and negative with 0, +Inf with the channel's largest finite value)");
     }
+    let mismatch = |(mw, mh): (usize, usize)| format!("{what}: the mask is {mw}×{mh} but {input} is {w}×{h}; expected the same size");
     let mask = match mask {
         Some(path) => {
-            let (m, exr) = if mask_from_stdin {
-                let bytes = read_stdin("--mask -")?;
-                (tnvs::decode::decode_linear_bytes(&bytes, &what)?, tnvs::decode::is_exr_bytes(&bytes))
-            } else {
-                (tnvs::decode::decode_linear(path)?, tnvs::decode::is_exr(path)?)
+            let stdin_mask = if mask_from_stdin { Some(read_stdin("--mask -")?) } else { None };
+            let (m_input, exr) = match &stdin_mask {
+                Some(bytes) => (Input::Bytes(bytes, &what), tnvs::decode::is_exr_bytes(bytes)),
+                None => (Input::File(path), tnvs::decode::is_exr(path)?),
             };
-            ensure!((m.width, m.height) == (w, h), "{what}: the mask is {}×{} but {input} is {w}×{h}; expected the same size", m.width, m.height);
-            m.rgba.chunks_exact(4).map(|p| if exr { unit(p[0]) } else { tnvs::colour::linear_to_srgb(unit(p[0])) }).collect()
+            let declared = match m_input {
+                Input::Bytes(bytes, _) => declared_size_bytes(bytes),
+                Input::File(path) => declared_size(path)?,
+            };
+            if let Some(d) = declared.filter(|&d| d != (w, h)) {
+                bail!("{}", mismatch(d));
+            }
+            let mut m = Vec::new();
+            let (mw, mh, _) = decode_linear_rows(m_input, &mut |r, _| {
+                m.extend(r.chunks_exact(3).map(|p| if exr { unit(p[0]) } else { tnvs::colour::linear_to_srgb(unit(p[0])) }));
+            })?;
+            ensure!((mw, mh) == (w, h), "{}", mismatch((mw, mh)));
+            m
         }
         None => {
             ensure!(
-                photo.has_alpha,
+                has_alpha,
                 "{input}: no --mask given and the image has no alpha channel; expected a mask (--mask m.png) or an image with the object in its alpha"
             );
-            photo.rgba.chunks_exact(4).map(|p| unit(p[3])).collect::<Vec<f32>>()
+            alpha.iter().map(|&a| unit(a)).collect::<Vec<f32>>()
         }
     };
     let window = CropWindow::from_mask(&mask, w, h, &what)?;
@@ -366,7 +423,7 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         // Without --env the default sky (13 ms to make) is made while the photo is read: it
         // needs nothing from it, and the second core is free then.
         let sky = job.envs.is_empty().then(|| s.spawn(|| load_envs(&[], job.quiet, 0.0)));
-        let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet)?;
+        let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet, job.size)?;
         let (width, height) = job.size.unwrap_or((scene.width, scene.height));
         let envs = match sky {
             Some(h) => h.join().map_err(|_| anyhow::anyhow!("internal: the thread making the default environment panicked"))??,
@@ -480,7 +537,7 @@ impl TryFrom<&crate::flags::NormalsArgs> for NormalsJob {
 /// `tnvs normals`: S1's normal maps (or S1 + S2's at `--angle`) at the photo's size, in the
 /// project's normal-map EXR, so that `tnvs shade` renders them.
 pub fn write_normals(a: &NormalsJob, nets: &Networks) -> Result<()> {
-    let scene = load_scene(&a.input, a.mask.as_deref(), a.quiet)?;
+    let scene = load_scene(&a.input, a.mask.as_deref(), a.quiet, None)?;
     let (image, mask) = scene.crop();
     let n1 = nets.s1(&image, &mask).context("S1")?;
     let (normals, cmask, source) = if a.angle == 0.0 {

@@ -77,7 +77,7 @@ impl TryFrom<&MeshArgs> for MeshJob {
 
 /// Fits and writes the mesh; returns a line saying what was written.
 pub fn run(job: &MeshJob) -> Result<String> {
-    let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet)?;
+    let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet, None)?;
     let paths: Vec<PathBuf> = job.env.iter().cloned().collect();
     let envs = if paths.is_empty() { Vec::new() } else { load_envs(&paths, job.quiet, scene.finest_footprint(scene.width, scene.height, job.fov)?)? };
     let exposure = match (job.exposure, envs.first()) {

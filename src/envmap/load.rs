@@ -76,7 +76,7 @@ fn load_other_reduced(path: &Path, footprint_rad: f32) -> Result<Option<(EnvMap,
                 return Ok(None);
             }
             let img = decode_image(path)?;
-            stream::reduce_rows(skip, |each| crate::decode::for_each_linear_row(&img, each)).map(Some)
+            stream::reduce_rows(skip, |each| crate::decode::for_each_linear_row(&img, |rgb, _| each(rgb))).map(Some)
         }
         _ => Ok(None),
     }
