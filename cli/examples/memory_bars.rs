@@ -194,7 +194,14 @@ fn write_png_map(path: &Path) -> Result<()> {
 fn write_exr_map(path: &Path) -> Result<()> {
     let (w, h) = MAP;
     let planes: Vec<Vec<f32>> = (0..3).map(|c| (0..w * h).map(|k| radiance(k % w, k / w)[c]).collect()).collect();
-    tnvs::exrio::write_as(path, w, h, &[("R", planes[0].as_slice()), ("G", planes[1].as_slice()), ("B", planes[2].as_slice())], exr::prelude::Compression::ZIP16, true)
+    tnvs::exrio::write_as(
+        path,
+        w,
+        h,
+        &[("R", planes[0].as_slice()), ("G", planes[1].as_slice()), ("B", planes[2].as_slice())],
+        exr::prelude::Compression::ZIP16,
+        true,
+    )
 }
 
 /// An almost uniform photo (or its mask): an ellipse of glass on a grey ground.

@@ -186,3 +186,125 @@ pub(super) fn png_rows(path: &Path, each: &mut dyn FnMut(&[f32]) -> Result<()>) 
     reader.next_row().with_context(|| format!("{}: {} (after its last row)", path.display(), undecodable()))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{load, load_for_footprint, EnvMap};
+    use image::{DynamicImage, ImageFormat};
+    use std::f32::consts::TAU;
+    use std::path::Path;
+
+    /// The map read reduced for every footprint that drops levels is the whole map with those
+    /// levels dropped, to the bit, and says which level it starts at.
+    fn reduced_equals_whole(path: &Path) {
+        let (whole, report) = load(path).unwrap();
+        let w = whole.levels()[0].width;
+        for skip in 1..whole.levels().len() {
+            let footprint = TAU / (w as f32 / (1u32 << skip) as f32) * 1.0001;
+            assert_eq!(EnvMap::levels_finer_than(w, footprint), skip, "{}", path.display());
+            let (reduced, r2) = load_for_footprint(path, footprint).unwrap();
+            assert_eq!(report, r2, "{} skip {skip}: the same texels are reported", path.display());
+            assert_eq!(reduced.first_level(), skip, "{} skip {skip}", path.display());
+            let mut expect = whole.clone();
+            expect.keep_from_level(skip);
+            assert_eq!(expect.levels().len(), reduced.levels().len(), "{} skip {skip}", path.display());
+            for (a, b) in expect.levels().iter().zip(reduced.levels()) {
+                assert_eq!((a.width, a.height), (b.width, b.height), "{} skip {skip}", path.display());
+                assert!(a.texels == b.texels, "{} skip {skip}: texels differ", path.display());
+            }
+        }
+    }
+
+    /// Radiance in [0, 40) with every texel different, odd sides.
+    fn radiance(w: usize, h: usize) -> Vec<[f32; 3]> {
+        (0..w * h).map(|k| std::array::from_fn(|c| ((k * 7 + c * 13) % 97) as f32 * 0.41 + (k % 5) as f32 * 0.001)).collect()
+    }
+
+    fn rgbe([r, g, b]: [f32; 3]) -> [u8; 4] {
+        let m = r.max(g).max(b);
+        if m < 1e-32 {
+            return [0; 4];
+        }
+        let e = m.log2().floor() as i32 + 1;
+        let s = 256.0 / 2f32.powi(e);
+        [(r * s) as u8, (g * s) as u8, (b * s) as u8, (e + 128) as u8]
+    }
+
+    #[test]
+    fn hdr_maps_read_by_scanline_are_the_maps_read_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        for (w, h) in [(203, 101), (64, 32), (37, 18)] {
+            // New-style run-length-encoded scanlines, as the `image` crate writes them.
+            let px = radiance(w, h);
+            let path = dir.path().join(format!("rle{w}.hdr"));
+            let rgb: Vec<image::Rgb<f32>> = px.iter().map(|&p| image::Rgb(p)).collect();
+            image::codecs::hdr::HdrEncoder::new(std::fs::File::create(&path).unwrap()).encode(&rgb, w, h).unwrap();
+            reduced_equals_whole(&path);
+            // Flat scanlines with old-style run markers (1, 1, 1, n), and exponents 0 and 1.
+            let mut bytes = format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n").into_bytes();
+            for y in 0..h {
+                let mut x = 0;
+                while x < w {
+                    let t = rgbe(px[y * w + x]);
+                    let t = if x % 11 == 3 {
+                        [200, 100, 50, 1]
+                    } else if x % 13 == 4 {
+                        [9, 9, 9, 0]
+                    } else {
+                        t
+                    };
+                    bytes.extend_from_slice(&t);
+                    if x % 17 == 5 && x + 4 < w {
+                        bytes.extend_from_slice(&[1, 1, 1, 3]);
+                        x += 3;
+                    }
+                    x += 1;
+                }
+            }
+            let path = dir.path().join(format!("flat{w}.hdr"));
+            std::fs::write(&path, &bytes).unwrap();
+            reduced_equals_whole(&path);
+            // Cut short, it is an error naming the file, as read whole.
+            let cut = dir.path().join(format!("cut{w}.hdr"));
+            std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+            let e = format!("{:#}", load_for_footprint(&cut, 1.0).unwrap_err());
+            assert!(e.contains(&cut.display().to_string()) && e.contains("could not decode"), "{e}");
+        }
+    }
+
+    #[test]
+    fn png_jpeg_and_webp_maps_read_reduced_are_the_maps_read_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let (w, h) = (203u32, 101u32);
+        let v = |x: u32, y: u32, c: u32| ((x * 7 + y * 3 + c * 50) % 256) as u8;
+        let rgb8 = DynamicImage::ImageRgb8(image::RgbImage::from_fn(w, h, |x, y| image::Rgb([v(x, y, 0), v(x, y, 1), v(x, y, 2)])));
+        let la16 = DynamicImage::ImageLumaA16(image::ImageBuffer::from_fn(w, h, |x, y| image::LumaA([v(x, y, 0) as u16 * 257 + 3, 40000])));
+        let rgba8 = DynamicImage::ImageRgba8(image::RgbaImage::from_fn(64, 32, |x, y| image::Rgba([v(x, y, 0), 0, v(x, y, 2), v(x, y, 1)])));
+        for (name, img, format) in [
+            ("rgb8.png", &rgb8, ImageFormat::Png),
+            ("la16.png", &la16, ImageFormat::Png),
+            ("rgba8.png", &rgba8, ImageFormat::Png),
+            ("rgb8.jpg", &rgb8, ImageFormat::Jpeg),
+            ("rgba8.webp", &rgba8, ImageFormat::WebP),
+        ] {
+            let path = dir.path().join(name);
+            img.save_with_format(&path, format).unwrap();
+            reduced_equals_whole(&path);
+        }
+        // Palette and low-bit grey, expanded to 8 bits by the decoder (the `png` crate writes
+        // them; it writes no interlaced files, whose path is JPEG's and WebP's above).
+        for (name, colour, depth) in [("pal.png", png::ColorType::Indexed, png::BitDepth::Four), ("grey2.png", png::ColorType::Grayscale, png::BitDepth::Two)] {
+            let path = dir.path().join(name);
+            let mut e = png::Encoder::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap()), w, h);
+            e.set_color(colour);
+            e.set_depth(depth);
+            if colour == png::ColorType::Indexed {
+                e.set_palette((0..16u8).flat_map(|k| [k * 16, 255 - k * 9, k * 5]).collect::<Vec<u8>>());
+            }
+            let line = (w * depth as u32).div_ceil(8) as usize;
+            let data: Vec<u8> = (0..line * h as usize).map(|k| (k * 37 % 251) as u8).collect();
+            e.write_header().unwrap().write_image_data(&data).unwrap();
+            reduced_equals_whole(&path);
+        }
+    }
+}
