@@ -64,6 +64,7 @@ fn load_other_reduced(path: &Path, footprint_rad: f32) -> Result<Option<(EnvMap,
             let skip = skip_for(size);
             (skip > 0).then(|| stream::reduce_rows(skip, |each| rows::hdr_rows(path, each))).transpose()
         }
+        // A PNG without interlacing: row by row.
         Ok(image::ImageFormat::Png) if rows::png_size(path)?.is_some() => {
             let skip = rows::png_size(path)?.map_or(0, skip_for);
             (skip > 0).then(|| stream::reduce_rows(skip, |each| rows::png_rows(path, each))).transpose()

@@ -146,6 +146,8 @@ fn png_open(path: &Path) -> Result<Option<(png::Reader<BufReader<std::fs::File>>
     let file = BufReader::new(std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?);
     let bytes = usize::try_from(MAX_ALLOC).unwrap_or(usize::MAX);
     let mut d = png::Decoder::new_with_limits(file, png::Limits { bytes });
+    // As the `image` crate's decoder reads them, so a file fails here only where it fails there.
+    d.set_ignore_text_chunk(false);
     let info = d.read_header_info().with_context(|| format!("{}: {}", path.display(), undecodable()))?;
     let size = (info.width as usize, info.height as usize);
     check_side(path, size)?;

@@ -8,6 +8,9 @@
 //! bit: the same sanitising ([`Survey`] over every texel first — which is why the file is
 //! decoded twice — then [`Sanitiser`]), and the same 2×2 filter ([`halve_rows`]) in the same
 //! order. `load_for_footprint` in `load.rs` decides when this pays.
+//!
+//! The survey, the sanitiser and the cascade ([`reduce_rows`]) take rows from any source:
+//! Radiance `.hdr` and PNG maps come through them too, row by row (`rows.rs`).
 
 use super::{halve_rows, EnvLevel, EnvMap, Sanitized, Survey};
 use anyhow::{bail, ensure, Context, Result};
