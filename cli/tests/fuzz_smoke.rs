@@ -76,6 +76,56 @@ fn mutated_environment_maps_never_panic_the_reduced_reader() {
     }
 }
 
+/// A 64×32 Radiance HDR map: new-style run-length-encoded scanlines when `rle`, else flat
+/// texels with old-style run markers.
+fn hdr_seed(rle: bool) -> Vec<u8> {
+    let (w, h) = (64usize, 32usize);
+    let mut b = format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n").into_bytes();
+    for y in 0..h {
+        if rle {
+            b.extend_from_slice(&[2, 2, 0, w as u8]);
+            for c in 0..4u8 {
+                b.extend_from_slice(&[128 + 40, 100 + c]);
+                b.push(24);
+                b.extend((0..24).map(|x| if c == 3 { 129 } else { (x * 9 + y) as u8 }));
+            }
+        } else {
+            for x in 0..w {
+                if x % 9 == 4 {
+                    b.extend_from_slice(&[1, 1, 1, 1]);
+                } else {
+                    b.extend_from_slice(&[(x * 3) as u8, y as u8, 90, 128]);
+                }
+            }
+        }
+    }
+    b
+}
+
+#[test]
+fn mutated_hdr_and_png_maps_and_photos_never_panic_the_row_readers() {
+    // The readers that take .hdr and PNG maps row by row (src/envmap/rows.rs) and photos row by
+    // row (decode::decode_linear_rows), on mutants: they load or fail with an error.
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("seed.png");
+    image::RgbImage::from_fn(64, 32, |x, y| image::Rgb([(x * 4) as u8, (y * 8) as u8, 77])).save(&png).unwrap();
+    let seeds = [("hdr", hdr_seed(true)), ("hdr", hdr_seed(false)), ("png", std::fs::read(&png).unwrap())];
+    let mut rng = Rng::new(17);
+    for (ext, base) in &seeds {
+        let path = dir.path().join(format!("m.{ext}"));
+        std::fs::write(&path, base).unwrap();
+        assert!(tnvs::envmap::load_for_footprint(&path, std::f32::consts::TAU / 16.0).is_ok(), "the {ext} seed loads");
+        for k in 0..150 {
+            let b = mutate(&mut rng, base);
+            std::fs::write(&path, &b).unwrap();
+            let footprint = std::f32::consts::TAU / (8u32 << (k % 4)) as f32;
+            let _ = tnvs::envmap::load_for_footprint(&path, footprint);
+            let _ = tnvs::decode::decode_linear_rows(tnvs::decode::Input::File(&path), &mut |_, _| {});
+            let _ = tnvs::decode::decode_linear_rows(tnvs::decode::Input::Bytes(&b, "mutant"), &mut |_, _| {});
+        }
+    }
+}
+
 #[test]
 fn a_map_declaring_a_huge_size_is_refused_before_any_block_is_decompressed() {
     // Found by the `envmap` fuzz target: the reduced reader sized a ZIP block's buffer from a

@@ -122,10 +122,12 @@ fn read_scanline(r: &mut impl Read, buf: &mut [[u8; 4]]) -> std::result::Result<
     while x < width {
         let p = read4(r).map_err(|e| e.to_string())?;
         if let Some(n) = marker(p) {
-            let n = n * mult;
-            mult *= 256;
-            if x + n > width {
-                return Err(format!("a run reaches texel {} of {width}", x + n));
+            // Consecutive markers multiply by 256 each: saturating, so a long chain in a
+            // corrupt file is a run too long for the line rather than an overflow.
+            let n = n.saturating_mul(mult);
+            mult = mult.saturating_mul(256);
+            if n > width - x {
+                return Err(format!("a run of {n} texels from texel {x} passes the end of the line ({width})"));
             }
             buf[x..x + n].fill(prev);
             x += n;
