@@ -83,6 +83,8 @@ pub struct ClipJob {
     pub s2_step: Option<KeyStep>,
     pub threads: usize,
     pub no_ffmpeg: bool,
+    /// The photo stands in for its own map where it saw it (`tnvs::envmap::photo`).
+    pub photo_env: bool,
     pub ffmpeg_gif: bool,
     pub quiet: bool,
     pub json: bool,
@@ -185,6 +187,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             s2_step,
             threads: a.threads,
             no_ffmpeg: a.no_ffmpeg,
+            photo_env: !a.no_photo_env,
             ffmpeg_gif: a.ffmpeg_gif,
             quiet: a.quiet,
             json: a.json,
@@ -387,6 +390,9 @@ pub struct Summary {
     pub timings: Timings,
     /// The scene model the clip rendered, and why.
     pub model: Choice,
+    /// Per frame, the share of its pixels whose direction the photo supplied
+    /// (`tnvs::envmap::photo`); empty with `--no-photo-env`.
+    pub from_photo: Vec<f64>,
 }
 
 impl Summary {
@@ -398,6 +404,7 @@ impl Summary {
             "size": [self.width, self.height],
             "exposure": self.exposure,
             "model": self.model.to_json(),
+            "background_from_photo": self.from_photo,
             "seconds": {
                 "decode": self.decode_s,
                 "networks": self.networks_s,
@@ -422,6 +429,7 @@ struct Inputs {
     height: usize,
     exposure: f32,
     params: ShadeParams,
+    from_photo: Vec<f64>,
 }
 
 /// Reads the job's inputs. Everything computed from them (the exposure, the shading
@@ -451,8 +459,43 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         }
     };
     let params = ShadeParams::new(job.frames[0].ior, exposure)?.with_tir(job.tir);
-    Ok(Inputs { scene, envs, width, height, exposure, params })
+    let mut envs = envs;
+    let from_photo = if job.photo_env { photo_as_environment(&scene, &mut envs[0], job, exposure, (width, height))? } else { Vec::new() };
+    Ok(Inputs { scene, envs, width, height, exposure, params, from_photo })
 }
+
+/// Rebuilds the photo's own map (`env`: the first `--env`, or the default sky) with the photo
+/// where it saw past the object (`tnvs::envmap::photo`), at the finest footprint the clip
+/// reads; returns each frame's share of pixels the photo supplies. Other maps (relighting)
+/// are not the photo's and stay as they are.
+fn photo_as_environment(scene: &Scene, env: &mut EnvMap, job: &ClipJob, exposure: f32, (width, height): (usize, usize)) -> Result<Vec<f64>> {
+    use tnvs::envmap::photo::{with_photo, PhotoSource, PhotoView};
+    let camera = tnvs::camera::Camera::orbit(0.0, scene.width, scene.height, job.fov)?;
+    let view = PhotoView { rgb: &scene.rgb, mask: &scene.mask, camera: &camera };
+    let source = PhotoSource::new(&view);
+    let (baked, _) = with_photo(env, &source, exposure, scene.finest_footprint(width, height, job.fov)?);
+    *env = baked;
+    // Frames differ from the source view by a turn about +Y alone (the pivot moves only the
+    // eye, which a distant map does not see), so each angle's share is the turned source's.
+    let mut shares = Vec::with_capacity(job.frames.len());
+    let mut last: Option<(f32, f64)> = None;
+    for f in &job.frames {
+        let share = match last {
+            Some((a, s)) if a == f.angle && f.env == 0 => s,
+            _ if f.env != 0 => 0.0,
+            _ => {
+                let cam = tnvs::camera::Camera::orbit(f.angle, width, height, job.fov)?;
+                source.share(&cam, SHARE_STEP)
+            }
+        };
+        last = (f.env == 0).then_some((f.angle, share));
+        shares.push(share);
+    }
+    Ok(shares)
+}
+
+/// Every `SHARE_STEP`-th pixel each way is tested for the `--json` share of the photo.
+const SHARE_STEP: usize = 8;
 
 /// Reads the job's inputs and makes the clip with networks already loaded (a batch loads
 /// them once for all its clips). Loading them on a second thread while the inputs are read
@@ -483,7 +526,7 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
 
 /// Opens the output and runs the pipeline on read inputs.
 fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
-    let Inputs { scene, envs, width, height, exposure, params } = inputs;
+    let Inputs { scene, envs, width, height, exposure, params, from_photo } = inputs;
     let sweep = job.frames.iter().any(|f| f.ior != job.frames[0].ior || f.env != 0);
     let photo_env = (!job.envs.is_empty()).then(|| (&envs[0], exposure));
     let angles: Vec<f32> = job.frames.iter().map(|f| f.angle).collect();
@@ -517,7 +560,18 @@ fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress:
     if matches!(job.output, OutputSpec::Stdout(_)) && tnvs::encode::output::stdout_reader_gone() {
         return Err(tnvs::encode::StdoutClosed.into());
     }
-    Ok(Summary { output: job.output.target(), frames: job.frames.len(), width, height, exposure, decode_s, networks_s: 0.0, timings, model: choice })
+    Ok(Summary {
+        output: job.output.target(),
+        frames: job.frames.len(),
+        width,
+        height,
+        exposure,
+        decode_s,
+        networks_s: 0.0,
+        timings,
+        model: choice,
+        from_photo,
+    })
 }
 
 /// A validated `tnvs normals` job.

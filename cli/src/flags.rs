@@ -141,6 +141,10 @@ pub struct ClipArgs {
     /// Never run ffmpeg (MP4 then fails; GIF and sequences need no ffmpeg).
     #[arg(long)]
     pub no_ffmpeg: bool,
+    /// Read the photo's map (the first --env, or the default sky) only from the map: by
+    /// default the photo itself stands in for it in every direction it saw past the object.
+    #[arg(long)]
+    pub no_photo_env: bool,
     /// GIF through ffmpeg's palettegen/paletteuse instead of the built-in encoder (measured
     /// about 2× slower for the same clip: benches/clip_speed.py).
     #[arg(long, conflicts_with = "no_ffmpeg")]

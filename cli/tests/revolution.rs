@@ -276,3 +276,48 @@ fn the_revolution_models_stages_fail_cleanly() {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{fault}: litter");
     }
 }
+
+/// Issue "Real photos", item 1: the photo stands in for its own map where it saw it; `--json`
+/// says how much of each frame came from it, and `--no-photo-env` reads the map alone.
+#[test]
+fn the_photo_is_the_environment_where_it_saw_it_and_the_flag_turns_it_off() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = fixture();
+    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden/env_sky.exr");
+    let frames = |flag: Option<&str>| {
+        let out = dir.path().join(format!("{}.exr", flag.unwrap_or("on")));
+        let mut args = vec![s(&photo), "--mask", s(&mask), "--env", s(&env), "--model", "copy", "--angles", "0", "--size", "160x120", "-o", s(&out), "--json"];
+        args.extend(flag);
+        let (ok, stdout, err) = run(&args);
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+        (tnvs::decode::decode_linear(&out).unwrap(), v["background_from_photo"].clone())
+    };
+    let (on, share_on) = frames(None);
+    let (off, share_off) = frames(Some("--no-photo-env"));
+    let share = share_on[0].as_f64().unwrap();
+    assert!(share > 0.3 && share < 1.0, "the source view's share from the photo: {share_on}");
+    assert_eq!(share_off, serde_json::json!([]), "--no-photo-env: nothing from the photo");
+    // At the source view the background is then the photo itself, not the sky map: compared
+    // where the mask is empty well away from the object and the frame's edge.
+    let small = |p: &PathBuf| image::open(p).unwrap().resize_exact(160, 120, image::imageops::FilterType::Triangle);
+    let (photo8, mask8) = (small(&photo).to_rgb8(), small(&mask).to_luma8());
+    let srgb = |img: &tnvs::decode::LinearImage, k: usize, c: usize| (tnvs::colour::linear_to_srgb(img.rgba[4 * k + c].clamp(0.0, 1.0)) * 255.0).round() as f64;
+    let mean_diff = |img: &tnvs::decode::LinearImage| {
+        let (mut sum, mut n) = (0.0, 0);
+        for y in 6..114u32 {
+            for x in 6..154u32 {
+                let near_object = (-6i32..=6)
+                    .any(|d| mask8.get_pixel((x as i32 + d).clamp(0, 159) as u32, y)[0] > 0 || mask8.get_pixel(x, (y as i32 + d).clamp(0, 119) as u32)[0] > 0);
+                if !near_object {
+                    let k = (y * 160 + x) as usize;
+                    sum += (0..3).map(|c| (srgb(img, k, c) - photo8.get_pixel(x, y)[c] as f64).abs()).sum::<f64>();
+                    n += 3;
+                }
+            }
+        }
+        sum / n.max(1) as f64
+    };
+    let (d_on, d_off) = (mean_diff(&on), mean_diff(&off));
+    assert!(d_on < 4.0 && d_off > d_on + 4.0, "background against the photo: {d_on:.2}/255 with it as environment, {d_off:.2} without");
+}

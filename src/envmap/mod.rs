@@ -18,6 +18,7 @@
 //! aliasing a large map, and nothing is blurred beyond the pixel.
 
 mod load;
+pub mod photo;
 pub mod procedural;
 mod rows;
 mod stream;

@@ -1,0 +1,238 @@
+//! The photo as the environment where it saw it (issue "Real photos", item 1). Under the
+//! distant-environment assumption each background pixel of the photo is the map's radiance
+//! in that pixel's direction, and the photo shows it far more sharply than a captured map
+//! does (a 512×256 map is about 23 times coarser per degree than a phone photo). So the map a
+//! clip reads is rebuilt: in every direction the photo saw past the object, the photo's own
+//! pixel (divided by the clip's exposure, which already matches the map to the photo), faded
+//! over a few pixels towards the object and the frame's edge; elsewhere the given map. Every
+//! reader — the frames' background, the rendering layer, the layers, the revolution model's
+//! lookups, the networks' crop background — then sees it without knowing.
+//!
+//! The rebuilt map is as fine as the finest footprint the clip reads, up to [`MAX_WIDTH`]
+//! texels around, never coarser than the given map.
+
+use super::{EnvLevel, EnvMap};
+use crate::camera::Camera;
+use glam::Vec3;
+use std::f32::consts::{PI, TAU};
+
+/// The widest rebuilt map: 2048×1024 is 0.18° a texel, 1.3 pixels of a 480-wide photo at the
+/// default field of view, and 33 MB.
+pub const MAX_WIDTH: usize = 2048;
+/// Pixels over which the photo fades out towards the object's mask and the frame's edge:
+/// the mask's soft edge and a refracting rim are not the background.
+const FADE_OBJECT_PX: f32 = 3.0;
+const GAP_OBJECT_PX: f32 = 1.5;
+const FADE_EDGE_PX: f32 = 2.0;
+/// Coverage above this is the object, not the background.
+const OBJECT_COVERAGE: f32 = 0.004;
+
+/// The photo, as the environment's source: its linear RGB (interleaved), its coverage and
+/// its camera (the source view).
+pub struct PhotoView<'a> {
+    pub rgb: &'a [f32],
+    pub mask: &'a [f32],
+    pub camera: &'a Camera,
+}
+
+/// Where the photo can stand in for the map: each pixel's distance to the object, pixels.
+pub struct PhotoSource<'a> {
+    photo: &'a PhotoView<'a>,
+    distance: Vec<f32>,
+}
+
+impl<'a> PhotoSource<'a> {
+    pub fn new(photo: &'a PhotoView<'a>) -> Self {
+        let (w, h) = (photo.camera.width, photo.camera.height);
+        PhotoSource { photo, distance: distance_to_object(photo.mask, w, h) }
+    }
+
+    /// How much the photo supplies in world direction `d` (0 to 1), and its radiance there.
+    pub fn sample(&self, d: Vec3) -> (f32, [f32; 3]) {
+        let cam = self.photo.camera;
+        let Some((x, y)) = cam.project(cam.eye + d) else {
+            return (0.0, [0.0; 3]);
+        };
+        let (w, h) = (cam.width as f32, cam.height as f32);
+        let edge = x.min(y).min(w - x).min(h - y);
+        if edge <= 0.0 {
+            return (0.0, [0.0; 3]);
+        }
+        // Bilinear between pixel centres, clamped at the frame's edge.
+        let (fx, fy) = ((x - 0.5).clamp(0.0, w - 1.0), (y - 0.5).clamp(0.0, h - 1.0));
+        let (i0, j0) = (fx as usize, fy as usize);
+        let (i1, j1) = ((i0 + 1).min(cam.width - 1), (j0 + 1).min(cam.height - 1));
+        let (ax, ay) = (fx - i0 as f32, fy - j0 as f32);
+        let at = |i: usize, j: usize| j * cam.width + i;
+        let corners = [(at(i0, j0), (1.0 - ax) * (1.0 - ay)), (at(i1, j0), ax * (1.0 - ay)), (at(i0, j1), (1.0 - ax) * ay), (at(i1, j1), ax * ay)];
+        let dist = corners.iter().map(|&(p, wt)| wt * self.distance[p]).sum::<f32>();
+        let weight = ((edge - 0.5) / FADE_EDGE_PX).clamp(0.0, 1.0) * ((dist - GAP_OBJECT_PX) / FADE_OBJECT_PX).clamp(0.0, 1.0);
+        if weight <= 0.0 {
+            return (0.0, [0.0; 3]);
+        }
+        (weight, self.bicubic(fx, fy))
+    }
+
+    /// The photo at continuous pixel position (`fx`, `fy`: pixel centres at integers),
+    /// Catmull-Rom: the rebuilt map is read bilinearly again by every frame, and two bilinear
+    /// passes would blur the photo's own sharpness away; negative lobes are clamped at 0.
+    fn bicubic(&self, fx: f32, fy: f32) -> [f32; 3] {
+        let cam = self.photo.camera;
+        let (w, h) = (cam.width as i64, cam.height as i64);
+        let (i0, j0) = (fx.floor() as i64, fy.floor() as i64);
+        let (tx, ty) = (fx - i0 as f32, fy - j0 as f32);
+        let weights = |t: f32| {
+            let (t2, t3) = (t * t, t * t * t);
+            [(-t3 + 2.0 * t2 - t) * 0.5, (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5, (-3.0 * t3 + 4.0 * t2 + t) * 0.5, (t3 - t2) * 0.5]
+        };
+        let (wx, wy) = (weights(tx), weights(ty));
+        let mut c = [0.0f32; 3];
+        for (b, wyb) in wy.iter().enumerate() {
+            let j = (j0 + b as i64 - 1).clamp(0, h - 1) as usize;
+            for (a, wxa) in wx.iter().enumerate() {
+                let i = (i0 + a as i64 - 1).clamp(0, w - 1) as usize;
+                let p = 3 * (j * cam.width + i);
+                for (ch, v) in c.iter_mut().enumerate() {
+                    *v += wyb * wxa * self.photo.rgb[p + ch];
+                }
+            }
+        }
+        c.map(|v| v.max(0.0))
+    }
+
+    /// The share of `camera`'s pixels (every `step`-th each way) whose direction the photo
+    /// supplies (weight over one half): how much of a frame's background is the photo's.
+    pub fn share(&self, camera: &Camera, step: usize) -> f64 {
+        let step = step.max(1);
+        let (mut yes, mut all) = (0usize, 0usize);
+        for j in (0..camera.height).step_by(step) {
+            for i in (0..camera.width).step_by(step) {
+                all += 1;
+                yes += usize::from(self.sample(camera.to_world(camera.ray_cam(i, j))).0 > 0.5);
+            }
+        }
+        yes as f64 / all.max(1) as f64
+    }
+}
+
+/// `env` rebuilt with the photo where the photo saw the environment, at least as fine as
+/// `footprint_rad` (up to [`MAX_WIDTH`]); the photo's radiance divided by `exposure` (the
+/// clip multiplies every lookup by it). Returns the map and how many texels the photo gave.
+pub fn with_photo(env: &EnvMap, source: &PhotoSource, exposure: f32, footprint_rad: f32) -> (EnvMap, usize) {
+    let base = &env.levels[0];
+    let wanted = (TAU / footprint_rad.max(1e-6)).ceil() as usize;
+    let width = wanted.min(MAX_WIDTH).max(base.width).next_multiple_of(2);
+    let height = (width / 2).max(1);
+    let inv = 1.0 / exposure.max(1e-30);
+    // Texels the photo's frustum can reach: their direction within the frame's diagonal
+    // half-angle of its axis (a cheap test before the projection).
+    let cam = source.photo.camera;
+    let forward = cam.to_world(Vec3::NEG_Z);
+    let corner = cam.to_world(cam.ray_cam_at(0.0, 0.0));
+    let reach = forward.dot(corner) - 1e-3;
+    // Each column's (sin, cos) of 2πu, made once; rows split over the cores.
+    let columns: Vec<(f32, f32)> = (0..width).map(|x| (TAU * (x as f32 + 0.5) / width as f32).sin_cos()).collect();
+    let row = |y: usize, out: &mut [[f32; 4]]| -> usize {
+        let (sv, cv) = (PI * (y as f32 + 0.5) / height as f32).sin_cos();
+        let mut n = 0;
+        for (t, &(su, cu)) in out.iter_mut().zip(&columns) {
+            // The inverse of `EnvMap::dir_to_uv`: u = atan2(d.x, −d.z)/2π, v = acos(d.y)/π.
+            let d = Vec3::new(su * sv, cv, -cu * sv);
+            let b = env.lookup_fast(0, d);
+            let (wt, c) = if d.dot(forward) >= reach { source.sample(d) } else { (0.0, [0.0; 3]) };
+            n += usize::from(wt > 0.0);
+            *t = [b[0] + wt * (c[0] * inv - b[0]), b[1] + wt * (c[1] * inv - b[1]), b[2] + wt * (c[2] * inv - b[2]), 0.0];
+        }
+        n
+    };
+    let mut texels = vec![[0.0f32; 4]; width * height];
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(height);
+    let rows_each = height.div_ceil(threads);
+    let from_photo = std::thread::scope(|s| {
+        let parts: Vec<_> = texels
+            .chunks_mut(rows_each * width)
+            .enumerate()
+            .map(|(k, chunk)| {
+                let row = &row;
+                s.spawn(move || chunk.chunks_mut(width).enumerate().map(|(r, out)| row(k * rows_each + r, out)).sum::<usize>())
+            })
+            .collect();
+        parts.into_iter().map(|p| p.join().expect("a photo-environment worker panicked")).sum::<usize>()
+    });
+    (EnvMap::from_level(EnvLevel { width, height, texels }), from_photo)
+}
+
+/// Each pixel's distance to the nearest object pixel (coverage over [`OBJECT_COVERAGE`]), in
+/// pixels, by a two-pass chamfer (3-4) transform; the frame's edge is no object.
+fn distance_to_object(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
+    const FAR: f32 = 1e9;
+    let mut d: Vec<f32> = mask.iter().map(|&m| if m > OBJECT_COVERAGE { 0.0 } else { FAR }).collect();
+    let (a, b) = (1.0f32, std::f32::consts::SQRT_2);
+    for j in 0..h {
+        for i in 0..w {
+            let k = j * w + i;
+            let mut v = d[k];
+            if i > 0 {
+                v = v.min(d[k - 1] + a);
+            }
+            if j > 0 {
+                v = v.min(d[k - w] + a);
+                if i > 0 {
+                    v = v.min(d[k - w - 1] + b);
+                }
+                if i + 1 < w {
+                    v = v.min(d[k - w + 1] + b);
+                }
+            }
+            d[k] = v;
+        }
+    }
+    for j in (0..h).rev() {
+        for i in (0..w).rev() {
+            let k = j * w + i;
+            let mut v = d[k];
+            if i + 1 < w {
+                v = v.min(d[k + 1] + a);
+            }
+            if j + 1 < h {
+                v = v.min(d[k + w] + a);
+                if i + 1 < w {
+                    v = v.min(d[k + w + 1] + b);
+                }
+                if i > 0 {
+                    v = v.min(d[k + w - 1] + b);
+                }
+            }
+            d[k] = v;
+        }
+    }
+    d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A photo of a grey room with a dark object in the middle: the rebuilt map gives the
+    /// photo's radiance (over the exposure) where the photo saw the background, the map's
+    /// behind the object and outside the frame.
+    #[test]
+    fn the_photo_replaces_the_map_where_it_saw_the_background_only() {
+        let cam = Camera::orbit(0.0, 64, 48, 60.0).unwrap();
+        let (w, h) = (64usize, 48usize);
+        let mask: Vec<f32> = (0..w * h).map(|p| if (p % w).abs_diff(32) < 6 && (p / w).abs_diff(24) < 8 { 1.0 } else { 0.0 }).collect();
+        let rgb: Vec<f32> = (0..w * h).flat_map(|p| if mask[p] > 0.0 { [0.0; 3] } else { [0.8, 0.4, 0.2] }).collect();
+        let env = EnvMap::from_rgb(16, 8, &vec![0.1; 16 * 8 * 3]).unwrap().0;
+        let photo = PhotoView { rgb: &rgb, mask: &mask, camera: &cam };
+        let source = PhotoSource::new(&photo);
+        let (baked, n) = with_photo(&env, &source, 2.0, cam.pixel_footprint_rad());
+        assert!(n > 0 && baked.levels[0].width >= 16);
+        let dir = |i: f32, j: f32| cam.to_world(cam.ray_cam_at(i, j));
+        let near = |a: [f32; 3], b: [f32; 3]| (0..3).all(|c| (a[c] - b[c]).abs() < 1e-3);
+        assert!(near(baked.lookup(0, dir(8.0, 8.0)), [0.4, 0.2, 0.1]), "background: the photo over the exposure");
+        assert!(near(baked.lookup(0, dir(32.0, 24.0)), [0.1; 3]), "behind the object: the map");
+        assert!(near(baked.lookup(0, -dir(8.0, 8.0)), [0.1; 3]), "behind the camera: the map");
+        let share = source.share(&cam, 1);
+        assert!(share > 0.7 && share < 0.95, "share of the source view from the photo: {share}");
+    }
+}
