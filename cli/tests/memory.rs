@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{s, scene};
+use common::{png_declaring, s, scene};
 use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Command, Output};
@@ -98,31 +98,6 @@ fn large_hdr_and_png_maps_are_read_in_memory_that_follows_the_output() {
 
 /// A PNG header declaring `w`×`h` followed by no valid image data: only a reader that
 /// decodes could find out.
-fn png_declaring(path: &Path, w: u32, h: u32) {
-    let mut ihdr = b"IHDR".to_vec();
-    ihdr.extend_from_slice(&w.to_be_bytes());
-    ihdr.extend_from_slice(&h.to_be_bytes());
-    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
-    let crc = crc32(&ihdr);
-    let mut bytes = b"\x89PNG\r\n\x1a\n".to_vec();
-    bytes.extend_from_slice(&13u32.to_be_bytes());
-    bytes.extend_from_slice(&ihdr);
-    bytes.extend_from_slice(&crc.to_be_bytes());
-    bytes.extend_from_slice(&[0; 64]);
-    std::fs::write(path, bytes).unwrap();
-}
-
-fn crc32(b: &[u8]) -> u32 {
-    let mut c = !0u32;
-    for &x in b {
-        c ^= x as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
-        }
-    }
-    !c
-}
-
 #[test]
 fn a_photo_far_larger_than_the_output_is_refused_before_decoding() {
     let dir = tempfile::tempdir().unwrap();

@@ -5,11 +5,14 @@
 //! command line and environment).
 //!
 //! CI runs `TNVS_SOAK_CASES` cases (default 48) from `TNVS_SOAK_SEED` (default 1); the long
-//! run is `benches/soak.sh` (2 000 cases).
+//! run is `benches/soak.sh` (2 000 cases). Since issue "Reliability, second round" the cases
+//! also draw a full disk at the last write (`write@finish`), a full standard error, an input
+//! named as the output (which must be refused and left as it was), a photo whose header
+//! declares 16000×16000 pixels and a truncated JPEG.
 
 mod common;
 
-use common::{s, scene};
+use common::{png_declaring, s, scene};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -24,6 +27,8 @@ fn env_number(name: &str, default: u64) -> u64 {
 /// The inputs every case may pick from, made once per worker folder.
 struct Inputs {
     photo: PathBuf,
+    /// The photo's bytes, which no case may change (one names it as its output).
+    photo_bytes: Vec<u8>,
     mask: PathBuf,
     alpha: PathBuf,
     bad: Vec<PathBuf>,
@@ -42,13 +47,20 @@ fn inputs(dir: &Path) -> Inputs {
     image::GrayImage::new(9, 7).save(&small).unwrap();
     let empty = dir.join("empty.png");
     image::GrayImage::new(64, 48).save(&empty).unwrap();
+    let huge = dir.join("huge.png");
+    png_declaring(&huge, 16000, 16000);
+    let jpeg = dir.join("cut.jpg");
+    image::open(&photo).unwrap().to_rgb8().save(&jpeg).unwrap();
+    let jb = std::fs::read(&jpeg).unwrap();
+    std::fs::write(&jpeg, &jb[..jb.len() / 3]).unwrap();
     let px: Vec<f32> = (0..64 * 32).map(|k| 0.2 + (k % 64) as f32 / 64.0).collect();
     let env = dir.join("sky.exr");
     tnvs::exrio::write(&env, 64, 32, &[("R", &px), ("G", &px), ("B", &px)]).unwrap();
     let zero = vec![0f32; 64 * 32];
     let dark_env = dir.join("black.exr");
     tnvs::exrio::write(&dark_env, 64, 32, &[("R", &zero), ("G", &zero), ("B", &zero)]).unwrap();
-    Inputs { photo, mask, alpha, bad: vec![text, truncated, small, empty, dir.join("missing.png")], env, dark_env }
+    let photo_bytes = std::fs::read(&photo).unwrap();
+    Inputs { photo, photo_bytes, mask, alpha, bad: vec![text, truncated, small, empty, dir.join("missing.png"), huge, jpeg], env, dark_env }
 }
 
 fn pick<'a, T>(rng: &mut Rng, items: &'a [T]) -> &'a T {
@@ -62,6 +74,8 @@ struct Case {
     stdin: Option<PathBuf>,
     /// The output file or pattern, `None` for standard output.
     target: Option<PathBuf>,
+    /// Standard error is `/dev/full`: the messages are lost, never the work or the status.
+    stderr_full: bool,
 }
 
 fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
@@ -105,6 +119,8 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
         2 => Some(work.join("%03d.exr")),
         3 => Some(work.join(pick(rng, &["out.bmp", "no/such/dir/out.gif", "out"]))),
         4 => Some(work.to_path_buf()),
+        // The input photo as the output, where it is the input: refused, the photo kept.
+        8 if args[0] == s(&inp.photo) && rng.below(2) == 0 => Some(inp.photo.clone()),
         5 => Some(work.join("out.mp4")),
         _ => Some(work.join("out.gif")),
     };
@@ -142,19 +158,28 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
     let stages = ["decode", "s1", "s2", "render", "encode", "write"];
     let fault = (rng.below(3) == 0).then(|| {
         let (stage, frame) = (pick(rng, &stages), rng.below(20));
+        if rng.below(4) == 0 {
+            return "write@finish".to_string(); // a full disk at the trailer
+        }
         // decode and s1 run once: a later frame is refused as a mistake (src/fault.rs).
         format!("{stage}@{}", if matches!(*stage, "decode" | "s1") { 0 } else { frame })
     });
-    Case { args, fault, stdin, target }
+    let stderr_full = rng.below(12) == 0;
+    Case { args, fault, stdin, target, stderr_full }
 }
 
 /// The exit status of one run of `case`, or what is wrong with it.
-fn check(case: &Case, work: &Path) -> Result<i32, String> {
+fn check(case: &Case, inp: &Inputs, work: &Path) -> Result<i32, String> {
     // An earlier result where the case writes, which a failed run must leave as it was.
     let old = work.join("out.gif");
     std::fs::write(&old, b"an earlier clip").unwrap();
     let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("tnvs"));
-    cmd.args(&case.args).env("TMPDIR", work).stdout(Stdio::null()).stderr(Stdio::piped());
+    cmd.args(&case.args).env("TMPDIR", work).stdout(Stdio::null());
+    if case.stderr_full {
+        cmd.stderr(Stdio::from(std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap()));
+    } else {
+        cmd.stderr(Stdio::piped());
+    }
     cmd.env_remove(tnvs::fault::VAR);
     if let Some(f) = &case.fault {
         cmd.env(tnvs::fault::VAR, f);
@@ -177,12 +202,14 @@ fn check(case: &Case, work: &Path) -> Result<i32, String> {
         std::thread::sleep(Duration::from_millis(10));
     };
     let mut err = String::new();
-    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    if let Some(e) = child.stderr.as_mut() {
+        std::io::Read::read_to_string(e, &mut err).unwrap();
+    }
     let code = status.code();
     if err.contains("panicked") || !matches!(code, Some(0..=2)) {
         return Err(format!("exit status {code:?} (panic or crash): {err}"));
     }
-    if code != Some(0) && !err.contains("error") {
+    if code != Some(0) && !case.stderr_full && !err.contains("error") {
         return Err(format!("failed (status {code:?}) without saying why: {err:?}"));
     }
     let litter: Vec<String> = std::fs::read_dir(work)
@@ -192,6 +219,10 @@ fn check(case: &Case, work: &Path) -> Result<i32, String> {
         .collect();
     if !litter.is_empty() {
         return Err(format!("left temporaries: {litter:?}"));
+    }
+    if std::fs::read(&inp.photo).ok().as_deref() != Some(&inp.photo_bytes[..]) {
+        std::fs::write(&inp.photo, &inp.photo_bytes).unwrap();
+        return Err("changed the input photo".to_string());
     }
     let wrote_gif = code == Some(0) && case.target.as_deref() == Some(old.as_path());
     if !wrote_gif && std::fs::read(&old).unwrap() != b"an earlier clip" {
@@ -231,13 +262,14 @@ fn random_command_lines_never_hang_panic_litter_or_clobber() {
                         // Each case has its own seed, so a failure reproduces alone.
                         let mut rng = Rng::new(seed.wrapping_mul(1_000_003).wrapping_add(k as u64));
                         let case = make_case(&mut rng, &inp, &work);
-                        match check(&case, &work) {
+                        match check(&case, &inp, &work) {
                             Ok(code) => made += (code == 0) as usize,
                             Err(why) => found.push(format!(
-                                "case {k} (seed {seed}): {why}\n  reproduce: {}tnvs {}{}",
+                                "case {k} (seed {seed}): {why}\n  reproduce: {}tnvs {}{}{}",
                                 case.fault.as_ref().map_or(String::new(), |f| format!("{}={f} ", tnvs::fault::VAR)),
                                 case.args.join(" "),
-                                case.stdin.as_ref().map_or(String::new(), |p| format!(" < {}", p.display()))
+                                case.stdin.as_ref().map_or(String::new(), |p| format!(" < {}", p.display())),
+                                if case.stderr_full { " 2>/dev/full" } else { "" }
                             )),
                         }
                         clear(&work);
