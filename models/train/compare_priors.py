@@ -7,7 +7,7 @@ median), and "per-pixel best": the mean of the smaller of the revolution prior's
 network's error at each pixel, what a perfect choice between the two would reach. Means over
 each object's layer views (every 3°), then over the objects of a family.
 
-    OMP_NUM_THREADS=1 .venv-train/bin/python models/train/compare_priors.py [--ckpt models/checkpoints/s1l.pt] [--limit N] [--families li,box]
+    OMP_NUM_THREADS=1 .venv-train/bin/python models/train/compare_priors.py [--ckpt models/checkpoints/s1lw.pt] [--limit N] [--families li,box]
 """
 
 import argparse

@@ -43,7 +43,7 @@ revolution; the unmirrored run's): what the network chose.
 them, as when the photo's environment is unknown; by default they are given (the prior rendered
 in each test object's own environment, `layers.physics_inputs`).
 
-    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1l.pt [--limit N] [--mirror] [--no-physics] [--split train] [--half-res]
+    .venv-train/bin/python models/train/evaluate_layers.py --ckpt models/checkpoints/s1lw.pt [--limit N] [--mirror] [--no-physics] [--split train] [--half-res]
 """
 
 import argparse

@@ -20,7 +20,7 @@ binary checks S = 128):
 
 `appearance.onnx` (`nets.Appearance`, `--bounces all`) comes from `--app` (default
 `models/checkpoints/app.pt`), `s1l.onnx` (`layers.S1Layers` with the prior, `--bounces layers`)
-from `--s1l` (default `models/checkpoints/s1l.pt`); without its file each is skipped with a
+from `--s1l` (default `models/checkpoints/s1lw.pt`, the embedded layered S1); without its file each is skipped with a
 note. Neither has a full-int8 variant.
 
 Variants, each in its own folder under `--out`: `f32/` (BatchNorm folded into the convolutions);
@@ -247,7 +247,7 @@ def main():
     ap.add_argument("--s2", default=os.path.join(REPO, "models", "checkpoints", "s2.pt"))
     ap.add_argument("--app", default=os.path.join(REPO, "models", "checkpoints", "app.pt"),
                     help="appearance network checkpoint (skipped with a note when absent)")
-    ap.add_argument("--s1l", default=os.path.join(REPO, "models", "checkpoints", "s1l.pt"),
+    ap.add_argument("--s1l", default=os.path.join(REPO, "models", "checkpoints", "s1lw.pt"),
                     help="layered S1 checkpoint (skipped with a note when absent)")
     ap.add_argument("--out", default=os.path.join(REPO, "models"))
     ap.add_argument("--random", action="store_true", help="seeded random weights (test fixtures)")
