@@ -15,7 +15,9 @@ use tnvs::exrio;
 fn bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let mut g = c.benchmark_group("envmap_dwab");
-    g.sample_size(20).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
     for (w, h) in [(1024, 512), (512, 256)] {
         let mut rgb = procedural::test_sky_rgb(w, h);
         for (k, v) in rgb.iter_mut().enumerate() {
@@ -23,11 +25,25 @@ fn bench(c: &mut Criterion) {
         }
         let [r, gg, b] = planes_of(&rgb);
         let path = dir.path().join(format!("sky_{w}x{h}.exr"));
-        exrio::write_compressed(&path, w, h, &[("R", &r), ("G", &gg), ("B", &b)], Compression::DWAB(None)).unwrap();
+        exrio::write_compressed(
+            &path,
+            w,
+            h,
+            &[("R", &r), ("G", &gg), ("B", &b)],
+            Compression::DWAB(None),
+        )
+        .unwrap();
         let bytes = std::fs::metadata(&path).unwrap().len();
-        eprintln!("envmap bench: {} is {bytes} bytes", path.file_name().unwrap().to_string_lossy());
-        g.bench_function(format!("decode/{w}x{h}"), |bch| bch.iter(|| exrio::read(&path).unwrap()));
-        g.bench_function(format!("load_sanitise_mips/{w}x{h}"), |bch| bch.iter(|| envmap::load(&path).unwrap()));
+        eprintln!(
+            "envmap bench: {} is {bytes} bytes",
+            path.file_name().unwrap().to_string_lossy()
+        );
+        g.bench_function(format!("decode/{w}x{h}"), |bch| {
+            bch.iter(|| exrio::read(&path).unwrap())
+        });
+        g.bench_function(format!("load_sanitise_mips/{w}x{h}"), |bch| {
+            bch.iter(|| envmap::load(&path).unwrap())
+        });
     }
     g.finish();
 }

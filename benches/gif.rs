@@ -39,10 +39,15 @@ fn frames() -> Vec<Frame> {
 
 fn gif(c: &mut Criterion) {
     let frames = frames();
-    let srgb: Vec<Vec<u8>> = frames.iter().map(|f| ClipFrame::new(W, H, &f.rgb).srgb8()).collect();
+    let srgb: Vec<Vec<u8>> = frames
+        .iter()
+        .map(|f| ClipFrame::new(W, H, &f.rgb).srgb8())
+        .collect();
     let dir = tempfile::tempdir().unwrap();
     let mut g = c.benchmark_group("gif_19x480x360");
-    g.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(8))
+        .warm_up_time(Duration::from_secs(1));
     g.bench_function("sink_push_and_finish", |b| {
         b.iter(|| {
             let out = Output::file(&dir.path().join("clip.gif")).unwrap();
@@ -60,18 +65,37 @@ fn gif(c: &mut Criterion) {
             tnvs::colour::linear_to_srgb8_into(&frames[9].rgb, &mut bytes);
         })
     });
-    g.bench_function("srgb8_one_frame_powf", |b| b.iter(|| frames[9].rgb.iter().map(|&v| tnvs::colour::linear_to_srgb8(v)).collect::<Vec<u8>>()));
+    g.bench_function("srgb8_one_frame_powf", |b| {
+        b.iter(|| {
+            frames[9]
+                .rgb
+                .iter()
+                .map(|&v| tnvs::colour::linear_to_srgb8(v))
+                .collect::<Vec<u8>>()
+        })
+    });
     let mut histogram = Histogram::new();
-    g.bench_function("histogram_one_frame", |b| b.iter(|| histogram.add(&srgb[9])));
+    g.bench_function("histogram_one_frame", |b| {
+        b.iter(|| histogram.add(&srgb[9]))
+    });
     let mut histogram = Histogram::new();
     srgb.iter().for_each(|f| histogram.add(f));
-    g.bench_function("palette_from_histogram", |b| b.iter(|| Palette::for_clip(&histogram)));
+    g.bench_function("palette_from_histogram", |b| {
+        b.iter(|| Palette::for_clip(&histogram))
+    });
     let mut palette = Palette::for_clip(&histogram);
     let mut indices = Vec::new();
-    g.bench_function("map_one_frame_dithered", |b| b.iter(|| palette.dithered_indices_into(&srgb[9], W, &mut indices)));
+    g.bench_function("map_one_frame_dithered", |b| {
+        b.iter(|| palette.dithered_indices_into(&srgb[9], W, &mut indices))
+    });
     g.bench_function("lzw_one_frame", |b| {
         b.iter(|| {
-            let mut f = gif::Frame { width: W as u16, height: H as u16, buffer: Cow::Borrowed(&indices), ..gif::Frame::default() };
+            let mut f = gif::Frame {
+                width: W as u16,
+                height: H as u16,
+                buffer: Cow::Borrowed(&indices),
+                ..gif::Frame::default()
+            };
             f.make_lzw_pre_encoded();
             f.buffer.len()
         })

@@ -29,9 +29,15 @@ fn load(variant: &str, options: &Options) -> Option<Networks> {
     if variant == "int8w" {
         return Some(Networks::embedded_with(options).expect("the embedded networks load"));
     }
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models").join(variant);
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models")
+        .join(variant);
     if !FILES.iter().all(|f| dir.join(f).exists()) {
-        println!("note: {} holds no {}: variant {variant} skipped", dir.display(), FILES.join(", "));
+        println!(
+            "note: {} holds no {}: variant {variant} skipped",
+            dir.display(),
+            FILES.join(", ")
+        );
         return None;
     }
     Some(Networks::from_dir_with(&dir, options).unwrap_or_else(|e| panic!("{variant}: {e:#}")))
@@ -42,13 +48,30 @@ fn networks(c: &mut Criterion) {
     for variant in ["int8w", "f32", "int8"] {
         let mut g = c.benchmark_group(format!("infer_{variant}"));
         // Calls of 10–100 ms: few samples, one call each.
-        g.sample_size(20).sampling_mode(SamplingMode::Flat).warm_up_time(Duration::from_secs(2)).measurement_time(Duration::from_secs(6));
+        g.sample_size(20)
+            .sampling_mode(SamplingMode::Flat)
+            .warm_up_time(Duration::from_secs(2))
+            .measurement_time(Duration::from_secs(6));
         for threads in [1, 2] {
-            let Some(nets) = load(variant, &Options { threads, ..Options::default() }) else { break };
-            g.bench_function(format!("s1/threads={threads}"), |b| b.iter(|| nets.s1(&input.image, &input.mask).unwrap()));
-            g.bench_function(format!("s2_encode/threads={threads}"), |b| b.iter(|| nets.s2_encode(&input.normals, &input.mask).unwrap()));
+            let Some(nets) = load(
+                variant,
+                &Options {
+                    threads,
+                    ..Options::default()
+                },
+            ) else {
+                break;
+            };
+            g.bench_function(format!("s1/threads={threads}"), |b| {
+                b.iter(|| nets.s1(&input.image, &input.mask).unwrap())
+            });
+            g.bench_function(format!("s2_encode/threads={threads}"), |b| {
+                b.iter(|| nets.s2_encode(&input.normals, &input.mask).unwrap())
+            });
             let features = nets.s2_encode(&input.normals, &input.mask).unwrap();
-            g.bench_function(format!("s2_decode/threads={threads}"), |b| b.iter(|| nets.s2_decode(&features, DTHETA).unwrap()));
+            g.bench_function(format!("s2_decode/threads={threads}"), |b| {
+                b.iter(|| nets.s2_decode(&features, DTHETA).unwrap())
+            });
         }
         g.finish();
     }
@@ -58,7 +81,10 @@ fn clip_networks(c: &mut Criterion) {
     let input = fixed_inputs();
     let nets = Networks::embedded().expect("the embedded networks load");
     let mut g = c.benchmark_group("clip_networks");
-    g.sample_size(10).sampling_mode(SamplingMode::Flat).warm_up_time(Duration::from_secs(2)).measurement_time(Duration::from_secs(10));
+    g.sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_secs(2))
+        .measurement_time(Duration::from_secs(10));
     g.bench_function("bounces_2/s1+encoder+18_decoder", |b| {
         b.iter(|| {
             let n = nets.s1(&input.image, &input.mask).unwrap();
@@ -68,7 +94,12 @@ fn clip_networks(c: &mut Criterion) {
             }
         })
     });
-    g.bench_function("bounces_layers/s1l_mirror_mean", |b| b.iter(|| nets.s1_layers_mirror_mean(&input.image, &input.mask, &input.rays).unwrap()));
+    g.bench_function("bounces_layers/s1l_mirror_mean", |b| {
+        b.iter(|| {
+            nets.s1_layers_mirror_mean(&input.image, &input.mask, &input.rays)
+                .unwrap()
+        })
+    });
     g.finish();
 }
 

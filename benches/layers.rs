@@ -21,25 +21,49 @@ const W: usize = 480;
 const H: usize = 360;
 
 fn layers_against_two_bounces(c: &mut Criterion) {
-    let shape = tnvs::synth::spec::ShapeSpec::parse("bottle:3").unwrap().build().unwrap();
+    let shape = tnvs::synth::spec::ShapeSpec::parse("bottle:3")
+        .unwrap()
+        .build()
+        .unwrap();
     let env = procedural::test_sky(1024, 512);
     let source = Camera::orbit(0.0, W, H, DEFAULT_FOV_DEG).unwrap();
     let cam = Camera::orbit(3.0, W, H, DEFAULT_FOV_DEG).unwrap();
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
-    let p = TraceParams { ior: DEFAULT_IOR, max_depth: DATASET_DEPTH, min_weight: DATASET_MIN_WEIGHT, level, faint: tnvs::trace::path::Faint::Drop };
+    let p = TraceParams {
+        ior: DEFAULT_IOR,
+        max_depth: DATASET_DEPTH,
+        min_weight: DATASET_MIN_WEIGHT,
+        level,
+        faint: tnvs::trace::path::Faint::Drop,
+    };
     // The view's true normals (for the rendering layer) and the source view's true layers.
     let normals = render_view_sampled(shape.as_ref(), &cam, &env, &p, 1, 2, false).normals;
     let layers = tnvs::layers::peel::peel(shape.as_ref(), &source, &vec![1.0; W * H]);
     let (mesh, _) = tnvs::layers::mesh::mesh_layers(&layers, &source).unwrap();
     let mut g = c.benchmark_group("frame_480x360_bottle");
     g.throughput(Throughput::Elements((W * H) as u64));
-    g.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(8))
+        .warm_up_time(Duration::from_secs(1));
     let mut frame = Frame::new(W, H);
-    let inp = RenderInputs::new(&normals, &cam, &env, ShadeParams::new(DEFAULT_IOR, 1.0).unwrap());
-    g.bench_function("two_bounce_rendering_layer/threads=2", |b| b.iter(|| render(&inp, &mut frame, 2).unwrap()));
-    g.bench_function("layers_mesh_build", |b| b.iter(|| tnvs::layers::mesh::mesh_layers(&layers, &source).unwrap()));
-    g.bench_function("layers_traced_1spp/threads=2", |b| b.iter(|| render_view_sampled(&mesh, &cam, &env, &p, 1, 2, false)));
-    g.bench_function("layers_traced_4spp_everywhere/threads=2", |b| b.iter(|| render_view_sampled(&mesh, &cam, &env, &p, 4, 2, true)));
+    let inp = RenderInputs::new(
+        &normals,
+        &cam,
+        &env,
+        ShadeParams::new(DEFAULT_IOR, 1.0).unwrap(),
+    );
+    g.bench_function("two_bounce_rendering_layer/threads=2", |b| {
+        b.iter(|| render(&inp, &mut frame, 2).unwrap())
+    });
+    g.bench_function("layers_mesh_build", |b| {
+        b.iter(|| tnvs::layers::mesh::mesh_layers(&layers, &source).unwrap())
+    });
+    g.bench_function("layers_traced_1spp/threads=2", |b| {
+        b.iter(|| render_view_sampled(&mesh, &cam, &env, &p, 1, 2, false))
+    });
+    g.bench_function("layers_traced_4spp_everywhere/threads=2", |b| {
+        b.iter(|| render_view_sampled(&mesh, &cam, &env, &p, 4, 2, true))
+    });
     // What a `--bounces layers` clip traces per frame: its path policy, radiance only, the
     // silhouette at 4 samples.
     let clip = TraceParams {
@@ -48,7 +72,9 @@ fn layers_against_two_bounces(c: &mut Criterion) {
         faint: tnvs::trace::path::Faint::Environment,
         ..p
     };
-    g.bench_function("layers_clip_frame/threads=2", |b| b.iter(|| tnvs::trace::view::render_radiance(&mesh, &cam, &env, &clip, 4, 2)));
+    g.bench_function("layers_clip_frame/threads=2", |b| {
+        b.iter(|| tnvs::trace::view::render_radiance(&mesh, &cam, &env, &clip, 4, 2))
+    });
     g.finish();
 }
 

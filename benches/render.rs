@@ -13,7 +13,9 @@ use std::time::Duration;
 use tnvs::analytic::{sphere, wavy_slab};
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::procedural;
-use tnvs::render::{lanes, reference, render_with_kernel, Frame, MathMode, RenderInputs, ShadeParams, DEFAULT_IOR};
+use tnvs::render::{
+    lanes, reference, render_with_kernel, Frame, MathMode, RenderInputs, ShadeParams, DEFAULT_IOR,
+};
 
 const W: usize = 480;
 const H: usize = 360;
@@ -28,21 +30,30 @@ fn full_cover(c: &mut Criterion) {
     let env = procedural::test_sky(1024, 512);
     let mut g = c.benchmark_group("render_480x360_full_cover");
     g.throughput(Throughput::Elements((W * H) as u64));
-    g.sample_size(40).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(40)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
     let mut frame = Frame::new(W, H);
     for (name, math) in [("fast", MathMode::Fast), ("exact", MathMode::Exact)] {
         let inp = RenderInputs::new(&normals, &cam, &env, params(math));
         for threads in [1, 2] {
             g.bench_function(format!("lanes_{name}/threads={threads}"), |b| {
-                b.iter(|| render_with_kernel(&inp, &mut frame, threads, lanes::select_kernel(math)).unwrap())
+                b.iter(|| {
+                    render_with_kernel(&inp, &mut frame, threads, lanes::select_kernel(math))
+                        .unwrap()
+                })
             });
         }
         g.bench_function(format!("lanes_{name}_portable/threads=1"), |b| {
-            b.iter(|| render_with_kernel(&inp, &mut frame, 1, lanes::portable_kernel(math)).unwrap())
+            b.iter(|| {
+                render_with_kernel(&inp, &mut frame, 1, lanes::portable_kernel(math)).unwrap()
+            })
         });
     }
     let inp = RenderInputs::new(&normals, &cam, &env, params(MathMode::Exact));
-    g.bench_function("scalar_reference/threads=1", |b| b.iter(|| reference::render_reference(&inp, &mut frame)));
+    g.bench_function("scalar_reference/threads=1", |b| {
+        b.iter(|| reference::render_reference(&inp, &mut frame))
+    });
     g.finish();
 }
 
@@ -52,28 +63,49 @@ fn env_sizes_and_sphere(c: &mut Criterion) {
     let ball = sphere(&cam, DEFAULT_IOR);
     let mut g = c.benchmark_group("render_480x360_scenes");
     g.throughput(Throughput::Elements((W * H) as u64));
-    g.sample_size(40).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(40)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
     let mut frame = Frame::new(W, H);
     for (ew, eh) in [(512, 256), (2048, 1024)] {
         let env = procedural::test_sky(ew, eh);
         let inp = RenderInputs::new(&slab, &cam, &env, params(MathMode::Fast));
-        g.bench_function(format!("full_cover_env{ew}x{eh}/lanes_fast/threads=2"), |b| {
-            b.iter(|| render_with_kernel(&inp, &mut frame, 2, lanes::select_kernel(MathMode::Fast)).unwrap())
-        });
+        g.bench_function(
+            format!("full_cover_env{ew}x{eh}/lanes_fast/threads=2"),
+            |b| {
+                b.iter(|| {
+                    render_with_kernel(&inp, &mut frame, 2, lanes::select_kernel(MathMode::Fast))
+                        .unwrap()
+                })
+            },
+        );
     }
     let env = procedural::test_sky(1024, 512);
     let inp = RenderInputs::new(&ball, &cam, &env, params(MathMode::Fast));
     g.bench_function("sphere_env1024x512/lanes_fast/threads=2", |b| {
-        b.iter(|| render_with_kernel(&inp, &mut frame, 2, lanes::select_kernel(MathMode::Fast)).unwrap())
+        b.iter(|| {
+            render_with_kernel(&inp, &mut frame, 2, lanes::select_kernel(MathMode::Fast)).unwrap()
+        })
     });
     // No object at all: what every background pixel of a clip costs (issue "Speed":
     // background-only against object-covered Mpix/s), one thread and two.
     let empty = tnvs::NormalMaps::background(W, H);
     let inp = RenderInputs::new(&empty, &cam, &env, params(MathMode::Fast));
     for threads in [1, 2] {
-        g.bench_function(format!("background_only_env1024x512/lanes_fast/threads={threads}"), |b| {
-            b.iter(|| render_with_kernel(&inp, &mut frame, threads, lanes::select_kernel(MathMode::Fast)).unwrap())
-        });
+        g.bench_function(
+            format!("background_only_env1024x512/lanes_fast/threads={threads}"),
+            |b| {
+                b.iter(|| {
+                    render_with_kernel(
+                        &inp,
+                        &mut frame,
+                        threads,
+                        lanes::select_kernel(MathMode::Fast),
+                    )
+                    .unwrap()
+                })
+            },
+        );
     }
     g.finish();
 }

@@ -9,12 +9,21 @@ use std::time::Instant;
 use tract_onnx::prelude::*;
 
 const S: usize = 128;
-const SKIPS: [(usize, usize); 5] = [(16, S), (32, S / 2), (64, S / 4), (96, S / 8), (128, S / 16)];
+const SKIPS: [(usize, usize); 5] = [
+    (16, S),
+    (32, S / 2),
+    (64, S / 4),
+    (96, S / 8),
+    (128, S / 16),
+];
 
 fn plan(bytes: &[u8], batch: usize) -> TractResult<std::sync::Arc<TypedRunnableModel>> {
     let mut model = tract_onnx::onnx().model_for_read(&mut &bytes[..])?;
     for (i, &(c, s)) in SKIPS.iter().enumerate() {
-        model.set_input_fact(i, InferenceFact::dt_shape(f32::datum_type(), [batch, c, s, s]))?;
+        model.set_input_fact(
+            i,
+            InferenceFact::dt_shape(f32::datum_type(), [batch, c, s, s]),
+        )?;
     }
     model.set_input_fact(5, InferenceFact::dt_shape(f32::datum_type(), [batch]))?;
     model.into_optimized()?.into_runnable()
@@ -26,18 +35,39 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() -> TractResult<()> {
-    let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
-    let (b, repeats) = (args.first().copied().unwrap_or(6), args.get(1).copied().unwrap_or(5));
-    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/models/int8w/s2_decoder.onnx"))?;
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let (b, repeats) = (
+        args.first().copied().unwrap_or(6),
+        args.get(1).copied().unwrap_or(5),
+    );
+    let bytes = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/int8w/s2_decoder.onnx"
+    ))?;
     let (one, many) = (plan(&bytes, 1)?, plan(&bytes, b)?);
     // Features that vary in space (a smooth pattern), the same for every angle.
     let feat = |c: usize, s: usize, n: usize| -> Tensor {
-        let one: Vec<f32> = (0..c * s * s).map(|i| ((i % 97) as f32 * 0.07).sin()).collect();
-        tract_ndarray::Array4::from_shape_vec((n, c, s, s), one.repeat(n)).unwrap().into_tensor()
+        let one: Vec<f32> = (0..c * s * s)
+            .map(|i| ((i % 97) as f32 * 0.07).sin())
+            .collect();
+        tract_ndarray::Array4::from_shape_vec((n, c, s, s), one.repeat(n))
+            .unwrap()
+            .into_tensor()
     };
-    let angles: Vec<f32> = (0..b).map(|k| -9.0 + 18.0 * k as f32 / (b.max(2) - 1) as f32).collect();
-    let single: Vec<TValue> = SKIPS.iter().map(|&(c, s)| feat(c, s, 1).into_tvalue()).collect();
-    let batched: Vec<TValue> = SKIPS.iter().map(|&(c, s)| feat(c, s, b).into_tvalue()).collect();
+    let angles: Vec<f32> = (0..b)
+        .map(|k| -9.0 + 18.0 * k as f32 / (b.max(2) - 1) as f32)
+        .collect();
+    let single: Vec<TValue> = SKIPS
+        .iter()
+        .map(|&(c, s)| feat(c, s, 1).into_tvalue())
+        .collect();
+    let batched: Vec<TValue> = SKIPS
+        .iter()
+        .map(|&(c, s)| feat(c, s, b).into_tvalue())
+        .collect();
     let (mut t1, mut tb) = (Vec::new(), Vec::new());
     let mut worst = 0.0f32;
     for _ in 0..repeats {
@@ -57,7 +87,10 @@ fn main() -> TractResult<()> {
         let n = out[0].to_plain_array_view::<f32>()?;
         for (k, o) in outs.iter().enumerate() {
             let m = o[0].to_plain_array_view::<f32>()?;
-            for (x, y) in m.iter().zip(n.slice(tract_ndarray::s![k..k + 1, .., .., ..]).iter()) {
+            for (x, y) in m
+                .iter()
+                .zip(n.slice(tract_ndarray::s![k..k + 1, .., .., ..]).iter())
+            {
                 worst = worst.max((x - y).abs());
             }
         }

@@ -24,15 +24,29 @@ fn main() -> Result<()> {
         }
         let bytes = std::fs::read(&from).with_context(|| format!("reading {}", from.display()))?;
         let t0 = std::time::Instant::now();
-        let archive = tnvs::infer::onnx_to_nnef(onnx, &bytes).with_context(|| format!("converting {}", from.display()))?;
+        let archive = tnvs::infer::onnx_to_nnef(onnx, &bytes)
+            .with_context(|| format!("converting {}", from.display()))?;
         // Written beside the target and renamed into place: an interrupted run leaves the old file.
         let to = dst.join(nnef);
         let tmp = dst.join(format!(".{nnef}.tmp"));
         std::fs::write(&tmp, &archive).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, &to).with_context(|| format!("renaming {} to {}", tmp.display(), to.display()))?;
-        println!("{} ({} bytes) -> {} ({} bytes, {:.2} s)", from.display(), bytes.len(), to.display(), archive.len(), t0.elapsed().as_secs_f64());
+        std::fs::rename(&tmp, &to)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), to.display()))?;
+        println!(
+            "{} ({} bytes) -> {} ({} bytes, {:.2} s)",
+            from.display(),
+            bytes.len(),
+            to.display(),
+            archive.len(),
+            t0.elapsed().as_secs_f64()
+        );
         converted += 1;
     }
-    ensure!(converted > 0, "{}: holds none of {:?}", src.display(), tnvs::infer::GRAPH_FILES.map(|g| g.0));
+    ensure!(
+        converted > 0,
+        "{}: holds none of {:?}",
+        src.display(),
+        tnvs::infer::GRAPH_FILES.map(|g| g.0)
+    );
     Ok(())
 }

@@ -58,16 +58,34 @@ fn main() {
     for theta in [-9.0_f32, 0.0, 5.0] {
         let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG).unwrap();
         let ball = sphere(&cam, DEFAULT_IOR);
-        for (name, normals) in [("wavy slab (bench)", &slab), ("unit sphere", &ball), ("noisy normals", &rand)] {
+        for (name, normals) in [
+            ("wavy slab (bench)", &slab),
+            ("unit sphere", &ball),
+            ("noisy normals", &rand),
+        ] {
             let mut frames = [Frame::new(w, h), Frame::new(w, h)];
             for (f, math) in frames.iter_mut().zip([MathMode::Exact, MathMode::Fast]) {
                 let p = ShadeParams::new(DEFAULT_IOR, 1.0).unwrap().with_math(math);
                 render(&RenderInputs::new(normals, &cam, &env, p), f, 0).unwrap();
             }
             let [exact, fast] = &frames;
-            let max_d = exact.rgb.iter().zip(&fast.rgb).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
-            let diff8 = exact.rgb.iter().zip(&fast.rgb).filter(|(a, b)| linear_to_srgb8(**a) != linear_to_srgb8(**b)).count();
-            println!("| {name}, θ = {theta}° | {:.1} | {max_d:.2e} | {diff8} of {} |", psnr(&exact.rgb, &fast.rgb, None), exact.rgb.len());
+            let max_d = exact
+                .rgb
+                .iter()
+                .zip(&fast.rgb)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f32::max);
+            let diff8 = exact
+                .rgb
+                .iter()
+                .zip(&fast.rgb)
+                .filter(|(a, b)| linear_to_srgb8(**a) != linear_to_srgb8(**b))
+                .count();
+            println!(
+                "| {name}, θ = {theta}° | {:.1} | {max_d:.2e} | {diff8} of {} |",
+                psnr(&exact.rgb, &fast.rgb, None),
+                exact.rgb.len()
+            );
         }
     }
 }

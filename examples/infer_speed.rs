@@ -32,7 +32,11 @@ fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
         ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
     ms.sort_by(f64::total_cmp);
-    Ok(if runs.is_multiple_of(2) { (ms[runs / 2 - 1] + ms[runs / 2]) / 2.0 } else { ms[runs / 2] })
+    Ok(if runs.is_multiple_of(2) {
+        (ms[runs / 2 - 1] + ms[runs / 2]) / 2.0
+    } else {
+        ms[runs / 2]
+    })
 }
 
 fn main() -> Result<()> {
@@ -54,7 +58,11 @@ fn main() -> Result<()> {
     let dir = dir.context(USAGE)?;
     let input = fixed_inputs();
     if !as_json {
-        println!("models: {}, threads: {}, median of {runs} runs", dir.display(), options.threads);
+        println!(
+            "models: {}, threads: {}, median of {runs} runs",
+            dir.display(),
+            options.threads
+        );
         println!("| variant | load s | S1 ms | S2 encode ms | S2 decode ms |");
         println!("|---|---:|---:|---:|---:|");
     }
@@ -83,13 +91,18 @@ fn main() -> Result<()> {
         };
         let load_s = t.elapsed().as_secs_f64();
         let s1 = median_ms(runs, || nets.s1(&input.image, &input.mask).map(drop))?;
-        let enc = median_ms(runs, || nets.s2_encode(&input.normals, &input.mask).map(drop))?;
+        let enc = median_ms(runs, || {
+            nets.s2_encode(&input.normals, &input.mask).map(drop)
+        })?;
         let features = nets.s2_encode(&input.normals, &input.mask)?;
         let dec = median_ms(runs, || nets.s2_decode(&features, 4.0).map(drop))?;
         if !as_json {
             println!("| {variant} | {load_s:.2} | {s1:.1} | {enc:.1} | {dec:.1} |");
         }
-        variants.insert(variant.into(), json!({ "load_s": load_s, "s1_ms": s1, "enc_ms": enc, "dec_ms": dec }));
+        variants.insert(
+            variant.into(),
+            json!({ "load_s": load_s, "s1_ms": s1, "enc_ms": enc, "dec_ms": dec }),
+        );
     }
     if as_json {
         let out = json!({

@@ -8,7 +8,11 @@ use std::time::Instant;
 use tnvs::infer::Networks;
 
 fn main() -> anyhow::Result<()> {
-    let n: usize = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(7);
+    let n: usize = std::env::args()
+        .nth(1)
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(7);
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
     let (mut onnx, mut nnef) = (Vec::new(), Vec::new());
     for _ in 0..n {
@@ -24,6 +28,11 @@ fn main() -> anyhow::Result<()> {
         v[v.len() / 2]
     };
     let (o, e) = (median(&mut onnx), median(&mut nnef));
-    println!("S1 + S2 encoder + S2 decoder loaded, median of {n}: ONNX {:.1} ms, NNEF {:.1} ms ({:.2}×)", 1e3 * o, 1e3 * e, e / o);
+    println!(
+        "S1 + S2 encoder + S2 decoder loaded, median of {n}: ONNX {:.1} ms, NNEF {:.1} ms ({:.2}×)",
+        1e3 * o,
+        1e3 * e,
+        e / o
+    );
     Ok(())
 }

@@ -11,9 +11,19 @@ use tnvs::infer::{fixed_inputs, Networks};
 
 /// Resident set size, MB.
 fn rss_mb() -> Result<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").context("/proc/self/status: this example needs Linux")?;
-    let kb = status.lines().find_map(|l| l.strip_prefix("VmRSS:")).context("/proc/self/status has no VmRSS line")?;
-    Ok(kb.trim().trim_end_matches("kB").trim().parse::<f64>().context("VmRSS: expected kB")? / 1024.0)
+    let status = std::fs::read_to_string("/proc/self/status")
+        .context("/proc/self/status: this example needs Linux")?;
+    let kb = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .context("/proc/self/status has no VmRSS line")?;
+    Ok(kb
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse::<f64>()
+        .context("VmRSS: expected kB")?
+        / 1024.0)
 }
 
 fn main() -> Result<()> {

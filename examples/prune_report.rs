@@ -19,10 +19,20 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let dir = args.get(1).map(String::as_str).unwrap_or("assets/envmaps");
     let per_family: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(2);
-    let mut envs: Vec<_> = std::fs::read_dir(dir).expect("an environment-map folder").map(|e| e.unwrap().path()).collect();
+    let mut envs: Vec<_> = std::fs::read_dir(dir)
+        .expect("an environment-map folder")
+        .map(|e| e.unwrap().path())
+        .collect();
     envs.sort();
     let (w, h) = (256, 192);
-    let settings: [(f32, u32); 6] = [(1e-4, 16), (3e-3, 24), (1e-2, 24), (3e-2, 24), (1e-2, 32), (3e-2, 32)];
+    let settings: [(f32, u32); 6] = [
+        (1e-4, 16),
+        (3e-3, 24),
+        (1e-2, 24),
+        (3e-2, 24),
+        (1e-2, 32),
+        (3e-2, 32),
+    ];
     println!("| min weight | depth | masked PSNR vs 1e-5/32 (dB, mean / min) | rays per object px | time vs 1e-4/16 |");
     println!("|---|---|---|---|---|");
     let mut rows = vec![(0.0f64, f64::INFINITY, 0u64, 0.0f64); settings.len()];
@@ -32,14 +42,24 @@ fn main() {
         for seed in 1..=per_family {
             let shape = MeshShape::new(family_mesh(family, seed).unwrap());
             let k = (seed as usize * 5 + family.len()) % envs.len();
-            let env = tnvs::envmap::load(&envs[k]).unwrap().0.with_yaw(53.0 * seed as f32).unwrap();
+            let env = tnvs::envmap::load(&envs[k])
+                .unwrap()
+                .0
+                .with_yaw(53.0 * seed as f32)
+                .unwrap();
             let cam = Camera::orbit(3.0, w, h, DEFAULT_FOV_DEG).unwrap();
             let level = env.level_for_footprint(cam.pixel_footprint_rad());
             let reference = render_view(
                 &shape,
                 &cam,
                 &env,
-                &TraceParams { ior: DEFAULT_IOR, max_depth: 32, min_weight: 1e-5, level, faint: tnvs::trace::path::Faint::Drop },
+                &TraceParams {
+                    ior: DEFAULT_IOR,
+                    max_depth: 32,
+                    min_weight: 1e-5,
+                    level,
+                    faint: tnvs::trace::path::Faint::Drop,
+                },
                 1,
                 1,
             );
@@ -52,7 +72,13 @@ fn main() {
                     &shape,
                     &cam,
                     &env,
-                    &TraceParams { ior: DEFAULT_IOR, max_depth: depth, min_weight: mw, level, faint: tnvs::trace::path::Faint::Drop },
+                    &TraceParams {
+                        ior: DEFAULT_IOR,
+                        max_depth: depth,
+                        min_weight: mw,
+                        level,
+                        faint: tnvs::trace::path::Faint::Drop,
+                    },
                     1,
                     1,
                 );
@@ -66,6 +92,12 @@ fn main() {
     }
     let base = rows[0].3;
     for (r, &(mw, depth)) in rows.iter().zip(&settings) {
-        println!("| {mw:e} | {depth} | {:.1} / {:.1} | {:.1} | {:.2} |", r.0 / n as f64, r.1, r.2 as f64 / obj_px as f64, r.3 / base);
+        println!(
+            "| {mw:e} | {depth} | {:.1} / {:.1} | {:.1} | {:.2} |",
+            r.0 / n as f64,
+            r.1,
+            r.2 as f64 / obj_px as f64,
+            r.3 / base
+        );
     }
 }

@@ -24,14 +24,18 @@ use tract_onnx::prelude::*;
 mod common;
 use common::{load_static as load, number};
 
-const USAGE: &str = "usage: size_speed ROOT [--variants f32,int8w] [--threads N] [--runs R] [--json]";
+const USAGE: &str =
+    "usage: size_speed ROOT [--variants f32,int8w] [--threads N] [--runs R] [--json]";
 
 type Plan = Arc<TypedRunnableModel>;
 
 /// A [1, C, S, S] tensor from a closed-form pixel function of (channel, x, y), x, y in [−1, 1].
 fn field(c: usize, s: usize, f: impl Fn(usize, f32, f32) -> f32) -> Tensor {
     let k = 2.0 / (s - 1) as f32;
-    tract_ndarray::Array4::from_shape_fn((1, c, s, s), |(_, ch, j, i)| f(ch, -1.0 + k * i as f32, -1.0 + k * j as f32)).into_tensor()
+    tract_ndarray::Array4::from_shape_fn((1, c, s, s), |(_, ch, j, i)| {
+        f(ch, -1.0 + k * i as f32, -1.0 + k * j as f32)
+    })
+    .into_tensor()
 }
 
 struct Graphs {
@@ -47,15 +51,28 @@ struct Graphs {
 }
 
 impl Graphs {
-    fn load(dir: &Path, label: &str, variant: &str, ex: Option<&multithread::Executor>) -> Result<Self> {
+    fn load(
+        dir: &Path,
+        label: &str,
+        variant: &str,
+        ex: Option<&multithread::Executor>,
+    ) -> Result<Self> {
         let (s1, s1_shapes) = load(&dir.join(FILES[0]), ex)?;
         let (enc, _) = load(&dir.join(FILES[1]), ex)?;
         let (dec, _) = load(&dir.join(FILES[2]), ex)?;
         let size = s1_shapes[0][3];
-        ensure!(s1_shapes[0] == [1, 3, size, size], "{}: image input is {:?}, expected [1, 3, S, S]", dir.display(), s1_shapes[0]);
+        ensure!(
+            s1_shapes[0] == [1, 3, size, size],
+            "{}: image input is {:?}, expected [1, 3, S, S]",
+            dir.display(),
+            s1_shapes[0]
+        );
         let inside = |x: f32, y: f32| x * x + y * y < 0.6;
         let mask = field(1, size, |_, x, y| if inside(x, y) { 1.0 } else { 0.0 });
-        let image = field(3, size, |c, x, y| (0.25 + 0.2 * (1.0 + (3.0 * x + 2.0 * y + 1.3 * c as f32).sin())) * (0.5 + 0.5 * x.abs()));
+        let image = field(3, size, |c, x, y| {
+            (0.25 + 0.2 * (1.0 + (3.0 * x + 2.0 * y + 1.3 * c as f32).sin()))
+                * (0.5 + 0.5 * x.abs())
+        });
         let normals = field(6, size, |c, x, y| {
             if !inside(x, y) {
                 return 0.0;
@@ -68,13 +85,30 @@ impl Graphs {
         let enc_in: TVec<TValue> = tvec!(normals.into(), mask.into());
         let mut dec_in = enc.run(enc_in.clone())?;
         dec_in.push(tensor1(&[4.0f32]).into());
-        Ok(Graphs { label: label.to_owned(), size, variant: variant.to_owned(), s1, enc, dec, s1_in, enc_in, dec_in })
+        Ok(Graphs {
+            label: label.to_owned(),
+            size,
+            variant: variant.to_owned(),
+            s1,
+            enc,
+            dec,
+            s1_in,
+            enc_in,
+            dec_in,
+        })
     }
 
     /// One call of each graph: milliseconds [S1, encoder, decoder].
     fn round(&self) -> Result<[f64; 3]> {
         let mut ms = [0.0; 3];
-        for (k, (plan, input)) in [(&self.s1, &self.s1_in), (&self.enc, &self.enc_in), (&self.dec, &self.dec_in)].into_iter().enumerate() {
+        for (k, (plan, input)) in [
+            (&self.s1, &self.s1_in),
+            (&self.enc, &self.enc_in),
+            (&self.dec, &self.dec_in),
+        ]
+        .into_iter()
+        .enumerate()
+        {
             let t = Instant::now();
             drop(plan.run(input.clone())?);
             ms[k] = t.elapsed().as_secs_f64() * 1e3;
@@ -110,9 +144,13 @@ fn main() -> Result<()> {
             _ => bail!("unexpected argument {arg:?}; {USAGE}"),
         }
     }
-    ensure!(threads >= 1 && runs >= 1, "--threads and --runs must be at least 1");
+    ensure!(
+        threads >= 1 && runs >= 1,
+        "--threads and --runs must be at least 1"
+    );
     let root = root.context(USAGE)?;
-    let executor = (threads > 1).then(|| multithread::Executor::multithread_with_name(threads, "size-speed"));
+    let executor =
+        (threads > 1).then(|| multithread::Executor::multithread_with_name(threads, "size-speed"));
 
     // Every subfolder is one configuration: a size (`export.py --size S --out ROOT/S`) or any
     // other label (a network design); numeric labels sort as numbers, the others by name.
@@ -130,7 +168,12 @@ fn main() -> Result<()> {
             }
         }
     }
-    ensure!(!all.is_empty(), "{}: no LABEL/VARIANT folders with {}", root.display(), FILES.join(", "));
+    ensure!(
+        !all.is_empty(),
+        "{}: no LABEL/VARIANT folders with {}",
+        root.display(),
+        FILES.join(", ")
+    );
 
     let mut times = vec![[Vec::new(), Vec::new(), Vec::new()]; all.len()];
     for round in 0..=runs {
@@ -144,12 +187,31 @@ fn main() -> Result<()> {
         }
     }
 
-    let rows: Vec<_> = all.iter().zip(times).map(|(g, [s1, enc, dec])| (&g.label, g.size, g.variant.clone(), median(s1), median(enc), median(dec))).collect();
+    let rows: Vec<_> = all
+        .iter()
+        .zip(times)
+        .map(|(g, [s1, enc, dec])| {
+            (
+                &g.label,
+                g.size,
+                g.variant.clone(),
+                median(s1),
+                median(enc),
+                median(dec),
+            )
+        })
+        .collect();
     if as_json {
         let rows: Vec<_> = rows.iter().map(|(l, s, v, a, b, c)| json!({"label": l, "size": s, "variant": v, "s1_ms": a, "enc_ms": b, "dec_ms": c})).collect();
-        println!("{}", json!({"root": root.display().to_string(), "threads": threads, "runs": runs, "rows": rows}));
+        println!(
+            "{}",
+            json!({"root": root.display().to_string(), "threads": threads, "runs": runs, "rows": rows})
+        );
     } else {
-        println!("{}, threads {threads}, median of {runs} interleaved rounds", root.display());
+        println!(
+            "{}, threads {threads}, median of {runs} interleaved rounds",
+            root.display()
+        );
         println!("| folder | size | variant | S1 ms | S2 encode ms | S2 decode ms |");
         println!("|---|---:|---|---:|---:|---:|");
         for (l, s, v, a, b, c) in rows {

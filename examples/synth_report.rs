@@ -22,16 +22,23 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let dir = args.get(1).map(String::as_str).unwrap_or("assets/envmaps");
     let per_family: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(4);
-    let mut envs: Vec<_> = std::fs::read_dir(dir).expect("an environment-map folder").map(|e| e.unwrap().path()).collect();
+    let mut envs: Vec<_> = std::fs::read_dir(dir)
+        .expect("an environment-map folder")
+        .map(|e| e.unwrap().path())
+        .collect();
     envs.sort();
-    let envs: Vec<EnvMap> = envs.iter().map(|p| tnvs::envmap::load(p).unwrap().0).collect();
+    let envs: Vec<EnvMap> = envs
+        .iter()
+        .map(|p| tnvs::envmap::load(p).unwrap().0)
+        .collect();
     let (w, h) = (256, 192);
     println!("| family | views | TIR (% of object px) | PSNR full vs two-bounce, drop (dB) | … reflect-inside (dB) | rays/s |");
     println!("|---|---|---|---|---|---|");
     let mut all = [0.0f64; 3];
     let mut n_all = 0;
     for family in FAMILIES {
-        let (mut tir, mut obj, mut p_drop, mut p_in, mut rays, mut secs, mut views) = (0usize, 0usize, 0.0f64, 0.0f64, 0u64, 0.0f64, 0);
+        let (mut tir, mut obj, mut p_drop, mut p_in, mut rays, mut secs, mut views) =
+            (0usize, 0usize, 0.0f64, 0.0f64, 0u64, 0.0f64, 0);
         for seed in 1..=per_family {
             let shape = MeshShape::new(family_mesh(family, seed).unwrap());
             let k = (seed as usize * 7 + family.len()) % envs.len();
@@ -45,7 +52,13 @@ fn main() {
                     &shape,
                     &cam,
                     &env,
-                    &TraceParams { ior: DEFAULT_IOR, max_depth: 16, min_weight: 1e-4, level, faint: tnvs::trace::path::Faint::Drop },
+                    &TraceParams {
+                        ior: DEFAULT_IOR,
+                        max_depth: 16,
+                        min_weight: 1e-4,
+                        level,
+                        faint: tnvs::trace::path::Faint::Drop,
+                    },
                     4,
                     0,
                 );
@@ -54,9 +67,20 @@ fn main() {
                 let full: Vec<f32> = v.rgb.iter().map(|x| x * exposure).collect();
                 let mut frames = Vec::new();
                 for tir_mode in [TirShading::Drop, TirShading::ReflectInside] {
-                    let p = ShadeParams::new(DEFAULT_IOR, exposure).unwrap().with_math(MathMode::Exact).with_tir(tir_mode);
+                    let p = ShadeParams::new(DEFAULT_IOR, exposure)
+                        .unwrap()
+                        .with_math(MathMode::Exact)
+                        .with_tir(tir_mode);
                     let mut f = Frame::new(w, h);
-                    render(&RenderInputs { level, ..RenderInputs::new(&v.normals, &cam, &env, p) }, &mut f, 0).unwrap();
+                    render(
+                        &RenderInputs {
+                            level,
+                            ..RenderInputs::new(&v.normals, &cam, &env, p)
+                        },
+                        &mut f,
+                        0,
+                    )
+                    .unwrap();
                     frames.push(f);
                 }
                 p_drop += psnr(&frames[0].rgb, &full, Some(&v.normals.mask));
@@ -72,8 +96,16 @@ fn main() {
         all[1] += a;
         all[2] += b;
         n_all += 1;
-        println!("| {family} | {views} | {t:.1} | {a:.2} | {b:.2} | {:.2e} |", rays as f64 / secs);
+        println!(
+            "| {family} | {views} | {t:.1} | {a:.2} | {b:.2} | {:.2e} |",
+            rays as f64 / secs
+        );
     }
     let n = n_all as f64;
-    println!("| mean of families | | {:.1} | {:.2} | {:.2} | |", all[0] / n, all[1] / n, all[2] / n);
+    println!(
+        "| mean of families | | {:.1} | {:.2} | {:.2} | |",
+        all[0] / n,
+        all[1] / n,
+        all[2] / n
+    );
 }

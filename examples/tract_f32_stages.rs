@@ -15,34 +15,61 @@ use tract_onnx::prelude::*;
 
 fn read_f32(path: &Path) -> Result<Vec<f32>> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+    Ok(bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect())
 }
 
 fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
 }
 
 fn main() -> Result<()> {
-    let dir = PathBuf::from(std::env::args().nth(1).context("usage: tract_f32_stages MODELS_DIR")?);
+    let dir = PathBuf::from(
+        std::env::args()
+            .nth(1)
+            .context("usage: tract_f32_stages MODELS_DIR")?,
+    );
     let (onnx, rdir) = (dir.join("f32/s1l.onnx"), dir.join("reference"));
-    let want = ["s1l_exist", "s1l_depth", "s1l_normal"].map(|n| read_f32(&rdir.join(format!("{n}.f32"))));
+    let want =
+        ["s1l_exist", "s1l_depth", "s1l_normal"].map(|n| read_f32(&rdir.join(format!("{n}.f32"))));
     let want: Vec<Vec<f32>> = want.into_iter().collect::<Result<_>>()?;
     let input = fixed_inputs();
     let training_prior = read_f32(&rdir.join("s1l_prior.f32"))?;
     let rust_prior = Networks::s1_layers_prior(&input.mask, &input.rays);
-    ensure!(rust_prior.len() == training_prior.len(), "the reference prior has {} values, Rust's {}", training_prior.len(), rust_prior.len());
-    println!("prior: Rust's against training's, max |Δ| {:.2e}", max_abs_diff(&rust_prior, &training_prior));
+    ensure!(
+        rust_prior.len() == training_prior.len(),
+        "the reference prior has {} values, Rust's {}",
+        training_prior.len(),
+        rust_prior.len()
+    );
+    println!(
+        "prior: Rust's against training's, max |Δ| {:.2e}",
+        max_abs_diff(&rust_prior, &training_prior)
+    );
     let planes = training_prior.len() / (SIZE * SIZE);
-    for (which, prior) in [("training's prior", &training_prior), ("Rust's prior", &rust_prior)] {
+    for (which, prior) in [
+        ("training's prior", &training_prior),
+        ("Rust's prior", &rust_prior),
+    ] {
         let inputs: TVec<TValue> = tvec![
             Tensor::from_shape(&[1, 3, SIZE, SIZE], &input.image)?.into(),
             Tensor::from_shape(&[1, 1, SIZE, SIZE], &input.mask)?.into(),
             Tensor::from_shape(&[1, planes, SIZE, SIZE], prior)?.into(),
         ];
         for stage in ["typed", "decluttered", "optimized"] {
-            let mut model = tract_onnx::onnx().model_for_path(&onnx).with_context(|| format!("reading {}", onnx.display()))?;
+            let mut model = tract_onnx::onnx()
+                .model_for_path(&onnx)
+                .with_context(|| format!("reading {}", onnx.display()))?;
             for (ix, c) in [3, 1, planes].into_iter().enumerate() {
-                model.set_input_fact(ix, InferenceFact::dt_shape(f32::datum_type(), [1, c, SIZE, SIZE]))?;
+                model.set_input_fact(
+                    ix,
+                    InferenceFact::dt_shape(f32::datum_type(), [1, c, SIZE, SIZE]),
+                )?;
             }
             let typed = model.into_typed()?;
             let model = match stage {

@@ -44,18 +44,41 @@ fn profile(plan: &Arc<TypedSimplePlan>, inputs: &TVec<TValue>, runs: usize) -> R
     let mut work = HashMap::new();
     for node in model.nodes() {
         let facts = model.node_input_facts(node.id)?;
-        let fma: f64 = node.op.cost(&facts)?.iter().filter(|(c, _)| matches!(c, Cost::FMA(_))).filter_map(|(_, n)| n.to_i64().ok()).map(|n| n as f64).sum();
-        let mult = node.op().info()?.into_iter().find(|l| l.starts_with("Mult:")).unwrap_or_default();
+        let fma: f64 = node
+            .op
+            .cost(&facts)?
+            .iter()
+            .filter(|(c, _)| matches!(c, Cost::FMA(_)))
+            .filter_map(|(_, n)| n.to_i64().ok())
+            .map(|n| n as f64)
+            .sum();
+        let mult = node
+            .op()
+            .info()?
+            .into_iter()
+            .find(|l| l.starts_with("Mult:"))
+            .unwrap_or_default();
         work.insert(node.id, (fma, mult));
     }
-    let mut prof = Profile { nodes: HashMap::new(), work, wall: Duration::ZERO, runs };
+    let mut prof = Profile {
+        nodes: HashMap::new(),
+        work,
+        wall: Duration::ZERO,
+        runs,
+    };
     for _ in 0..runs {
         let t = Instant::now();
         let nodes = &mut prof.nodes;
         state.run_plan_with_eval(inputs.clone(), |ctx, op_state, node, node_inputs| {
             let t = Instant::now();
             let out = plan::eval(ctx, op_state, node, node_inputs);
-            let entry = nodes.entry(node.id).or_insert_with(|| (node.op().name().to_string(), node.name.clone(), Duration::ZERO));
+            let entry = nodes.entry(node.id).or_insert_with(|| {
+                (
+                    node.op().name().to_string(),
+                    node.name.clone(),
+                    Duration::ZERO,
+                )
+            });
             entry.2 += t.elapsed();
             out
         })?;
@@ -76,13 +99,24 @@ fn report(label: &str, prof: &Profile, top: usize) {
     let mut ops: Vec<_> = by_op.into_iter().collect();
     ops.sort_by_key(|o| std::cmp::Reverse(o.1 .1));
     let in_nodes: f64 = ops.iter().map(|(_, (_, d))| per_call(*d)).sum();
-    println!("\n### {label}: {wall:.2} ms per call (mean of {} runs)\n", prof.runs);
+    println!(
+        "\n### {label}: {wall:.2} ms per call (mean of {} runs)\n",
+        prof.runs
+    );
     println!("| op (optimized graph) | nodes | ms per call | share |");
     println!("|---|---:|---:|---:|");
     for (op, (n, d)) in &ops {
-        println!("| {op} | {n} | {:.2} | {:.0}% |", per_call(*d), 100.0 * per_call(*d) / wall);
+        println!(
+            "| {op} | {n} | {:.2} | {:.0}% |",
+            per_call(*d),
+            100.0 * per_call(*d) / wall
+        );
     }
-    println!("| (outside nodes) | | {:.2} | {:.0}% |", wall - in_nodes, 100.0 * (wall - in_nodes) / wall);
+    println!(
+        "| (outside nodes) | | {:.2} | {:.0}% |",
+        wall - in_nodes,
+        100.0 * (wall - in_nodes) / wall
+    );
     let fma: f64 = prof.work.values().map(|w| w.0).sum();
     println!(
         "\n{:.3} GFLOP per call by tract's cost model (2 per multiply-add): {:.1} GFLOP/s over \
@@ -97,7 +131,11 @@ fn report(label: &str, prof: &Profile, top: usize) {
     println!("|---|---|---:|---:|---|");
     for (id, (op, name, d)) in nodes.into_iter().take(top) {
         let (fma, mult) = &prof.work[id];
-        let rate = if *fma > 0.0 { format!("{:.1}", 2.0 * fma / 1e6 / per_call(*d)) } else { "".into() };
+        let rate = if *fma > 0.0 {
+            format!("{:.1}", 2.0 * fma / 1e6 / per_call(*d))
+        } else {
+            "".into()
+        };
         println!("| {name} | {op} | {:.2} | {rate} | {mult} |", per_call(*d));
     }
 }
@@ -115,20 +153,40 @@ fn main() -> Result<()> {
         }
     }
     let dir = dir.context(USAGE)?;
-    anyhow::ensure!(threads >= 1 && runs >= 1, "--threads and --runs must be at least 1");
-    let executor = (threads > 1).then(|| multithread::Executor::multithread_with_name(threads, "tract-profile"));
-    let plans: Vec<Arc<TypedSimplePlan>> = FILES.iter().map(|f| load_static(&dir.join(f), executor.as_ref()).map(|(plan, _)| plan)).collect::<Result<_>>()?;
+    anyhow::ensure!(
+        threads >= 1 && runs >= 1,
+        "--threads and --runs must be at least 1"
+    );
+    let executor = (threads > 1)
+        .then(|| multithread::Executor::multithread_with_name(threads, "tract-profile"));
+    let plans: Vec<Arc<TypedSimplePlan>> = FILES
+        .iter()
+        .map(|f| load_static(&dir.join(f), executor.as_ref()).map(|(plan, _)| plan))
+        .collect::<Result<_>>()?;
 
     let fixed = fixed_inputs();
     let s = tnvs::infer::SIZE;
-    let t = |shape: &[usize], data: &[f32]| -> Result<TValue> { Ok(Tensor::from_shape(shape, data)?.into_tvalue()) };
-    let s1_in = tvec![t(&[1, 3, s, s], &fixed.image)?, t(&[1, 1, s, s], &fixed.mask)?];
-    let enc_in = tvec![t(&[1, 6, s, s], &fixed.normals)?, t(&[1, 1, s, s], &fixed.mask)?];
+    let t = |shape: &[usize], data: &[f32]| -> Result<TValue> {
+        Ok(Tensor::from_shape(shape, data)?.into_tvalue())
+    };
+    let s1_in = tvec![
+        t(&[1, 3, s, s], &fixed.image)?,
+        t(&[1, 1, s, s], &fixed.mask)?
+    ];
+    let enc_in = tvec![
+        t(&[1, 6, s, s], &fixed.normals)?,
+        t(&[1, 1, s, s], &fixed.mask)?
+    ];
     let mut dec_in = plans[1].run(enc_in.clone())?;
     dec_in.push(t(&[1], &[4.0])?);
 
     println!("{}, threads {threads}", dir.display());
-    for ((plan, inputs), label) in plans.iter().zip([&s1_in, &enc_in, &dec_in]).zip(["S1", "S2 encoder", "S2 decoder"]) {
+    for ((plan, inputs), label) in
+        plans
+            .iter()
+            .zip([&s1_in, &enc_in, &dec_in])
+            .zip(["S1", "S2 encoder", "S2 decoder"])
+    {
         report(label, &profile(plan, inputs, runs)?, top);
     }
     Ok(())

@@ -30,7 +30,9 @@ pub fn sphere(camera: &Camera, ior: f32) -> NormalMaps {
             }
             let p1 = (b - disc.sqrt()) * d;
             let n1 = (p1 - c).normalize();
-            let Some(t1) = refract(d, n1, 1.0 / ior) else { continue };
+            let Some(t1) = refract(d, n1, 1.0 / ior) else {
+                continue;
+            };
             // Second root along t1 from p1 on the unit sphere: s = −2 (p1 − c)·t1.
             let p2 = p1 - 2.0 * (p1 - c).dot(t1) * t1;
             let n2 = (c - p2).normalize();
@@ -47,8 +49,14 @@ pub fn wavy_slab(width: usize, height: usize) -> NormalMaps {
         for i in 0..width {
             let (x, y) = (i as f32 / width as f32, j as f32 / height as f32);
             // Height-field gradients of each face; the back face ripples faster.
-            let g1 = (0.45 * (9.0 * x + 2.0 * y).sin(), 0.35 * (7.0 * y - 3.0 * x).cos());
-            let g2 = (0.8 * (23.0 * x).cos() * (5.0 * y).sin(), 0.7 * (19.0 * y + 4.0 * x).sin());
+            let g1 = (
+                0.45 * (9.0 * x + 2.0 * y).sin(),
+                0.35 * (7.0 * y - 3.0 * x).cos(),
+            );
+            let g2 = (
+                0.8 * (23.0 * x).cos() * (5.0 * y).sin(),
+                0.7 * (19.0 * y + 4.0 * x).sin(),
+            );
             let n1 = Vec3::new(-g1.0, -g1.1, 1.0).normalize();
             // Inward normal of the back face: it also points towards the camera (+Z).
             let n2 = Vec3::new(-g2.0, -g2.1, 1.0).normalize();

@@ -121,9 +121,17 @@ impl TempFile {
         let mut set = live();
         if !replace && target.exists() {
             drop(set);
-            bail!("{}: already exists; tnvs does not overwrite it", target.display());
+            bail!(
+                "{}: already exists; tnvs does not overwrite it",
+                target.display()
+            );
         }
-        std::fs::rename(&self.path, target).with_context(|| format!("moving the finished file into place at {}", target.display()))?;
+        std::fs::rename(&self.path, target).with_context(|| {
+            format!(
+                "moving the finished file into place at {}",
+                target.display()
+            )
+        })?;
         set.remove(&self.path);
         drop(set);
         std::mem::forget(self);
@@ -144,13 +152,20 @@ impl Drop for TempFile {
 /// been another program, or a library that closed its file).
 fn sync_path(path: &Path) -> Result<()> {
     // Opened for writing (nothing is truncated): some systems sync only writable handles.
-    std::fs::OpenOptions::new().write(true).open(path).and_then(|f| f.sync_all()).map_err(anyhow::Error::new)
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.sync_all())
+        .map_err(anyhow::Error::new)
 }
 
 /// Syncs `target`'s folder after the rename, so the new name is durable too. Best effort: a
 /// folder that cannot be opened or synced (some file systems refuse) leaves the file in place.
 fn sync_folder(target: &Path) {
-    let dir = target.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = target
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     if let Ok(d) = std::fs::File::open(dir) {
         let _ = d.sync_all();
     }
@@ -159,7 +174,11 @@ fn sync_folder(target: &Path) {
 /// The error for a finished file that is not complete: it names the output and the likely
 /// cause, and says what became of the file already there.
 fn incomplete(target: &Path, e: anyhow::Error) -> anyhow::Error {
-    let kept = if target.exists() { "the file already there is unchanged" } else { "nothing was written there" };
+    let kept = if target.exists() {
+        "the file already there is unchanged"
+    } else {
+        "nothing was written there"
+    };
     e.context(format!("{}: the file could not be completed (the disk may be full), so it was not moved into place; {kept}", target.display()))
 }
 
@@ -189,7 +208,9 @@ pub fn remove_all_temporaries() {
 /// to is replaced and the link kept; a FIFO, a device or a socket is refused, since renaming a
 /// finished file over it would replace it with a regular file and write nothing into it.
 pub fn resolve_target(target: &Path) -> Result<PathBuf> {
-    let Ok(meta) = std::fs::symlink_metadata(target) else { return Ok(target.to_path_buf()) };
+    let Ok(meta) = std::fs::symlink_metadata(target) else {
+        return Ok(target.to_path_buf());
+    };
     let real = if meta.file_type().is_symlink() {
         std::fs::canonicalize(target).with_context(|| {
             format!("{}: is a symbolic link to a missing file or folder; expected a link to an existing file, or a plain name", target.display())
@@ -197,7 +218,9 @@ pub fn resolve_target(target: &Path) -> Result<PathBuf> {
     } else {
         target.to_path_buf()
     };
-    let kind = std::fs::metadata(&real).map(|m| special_kind(&m.file_type())).unwrap_or(None);
+    let kind = std::fs::metadata(&real)
+        .map(|m| special_kind(&m.file_type()))
+        .unwrap_or(None);
     if let Some(kind) = kind {
         bail!(
             "{}: is {kind}; outputs are written to a temporary file and renamed over the target, which would replace it: \
@@ -233,7 +256,12 @@ fn special_kind(t: &std::fs::FileType) -> Option<&'static str> {
 /// Fails naming the folder when `target`'s folder does not exist.
 pub fn check_folder(target: &Path) -> Result<()> {
     if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
-        anyhow::ensure!(dir.is_dir(), "{}: cannot write there: folder {} does not exist", target.display(), dir.display());
+        anyhow::ensure!(
+            dir.is_dir(),
+            "{}: cannot write there: folder {} does not exist",
+            target.display(),
+            dir.display()
+        );
     }
     Ok(())
 }
@@ -243,9 +271,15 @@ pub fn check_folder(target: &Path) -> Result<()> {
 pub fn temp_path_for(target: &Path) -> PathBuf {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let name = target.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = target
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tail = format!(".tnvs-{}-{}-{n}.tmp", host(), std::process::id());
-    let tmp = format!(".{}{tail}", shortened(&name, NAME_MAX - 1 - tail.len() - SUFFIX_ROOM));
+    let tmp = format!(
+        ".{}{tail}",
+        shortened(&name, NAME_MAX - 1 - tail.len() - SUFFIX_ROOM)
+    );
     match target.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir.join(tmp),
         _ => PathBuf::from(tmp),
@@ -275,7 +309,17 @@ fn host() -> &'static str {
     static HOST: std::sync::OnceLock<String> = std::sync::OnceLock::new();
     HOST.get_or_init(|| {
         let raw = hostname().unwrap_or_default();
-        let clean: String = raw.chars().take(32).map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
+        let clean: String = raw
+            .chars()
+            .take(32)
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
         if clean.is_empty() {
             "localhost".to_string()
         } else {
@@ -289,7 +333,10 @@ fn hostname() -> Option<String> {
     let mut buf = [0u8; 256];
     // SAFETY: the buffer is valid for its length; gethostname NUL-terminates within it when it fits.
     let r = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
-    (r == 0).then(|| String::from_utf8_lossy(&buf[..buf.iter().position(|&b| b == 0).unwrap_or(buf.len())]).into_owned())
+    (r == 0).then(|| {
+        String::from_utf8_lossy(&buf[..buf.iter().position(|&b| b == 0).unwrap_or(buf.len())])
+            .into_owned()
+    })
 }
 
 #[cfg(not(unix))]
@@ -305,7 +352,9 @@ fn temporary_pid(file_name: &str) -> Option<u32> {
     let (rest, n) = rest.rsplit_once('-')?;
     let (h, pid) = rest.rsplit_once('-')?;
     let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
-    (h == host() && digits(n) && digits(pid) && !ext.is_empty()).then(|| pid.parse().ok()).flatten()
+    (h == host() && digits(n) && digits(pid) && !ext.is_empty())
+        .then(|| pid.parse().ok())
+        .flatten()
 }
 
 /// Whether a process with this id runs on this host (it may be another program that got the
@@ -327,13 +376,25 @@ fn process_runs(pid: u32) -> bool {
 /// Removes the stale temporaries in `dir`: this host's `.NAME.tnvs-HOST-PID-N.EXT` files whose
 /// process no longer runs (a run killed with SIGKILL). Returns how many were removed.
 pub fn remove_stale(dir: &Path) -> usize {
-    let Ok(entries) = std::fs::read_dir(if dir.as_os_str().is_empty() { Path::new(".") } else { dir }) else { return 0 };
+    let Ok(entries) = std::fs::read_dir(if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    }) else {
+        return 0;
+    };
     let me = std::process::id();
     let mut removed = 0;
     for entry in entries.flatten() {
         let name = entry.file_name();
-        let Some(pid) = name.to_str().and_then(temporary_pid) else { continue };
-        if pid != me && !process_runs(pid) && entry.file_type().is_ok_and(|t| t.is_file()) && std::fs::remove_file(entry.path()).is_ok() {
+        let Some(pid) = name.to_str().and_then(temporary_pid) else {
+            continue;
+        };
+        if pid != me
+            && !process_runs(pid)
+            && entry.file_type().is_ok_and(|t| t.is_file())
+            && std::fs::remove_file(entry.path()).is_ok()
+        {
             removed += 1;
         }
     }
@@ -345,7 +406,11 @@ pub fn remove_stale(dir: &Path) -> usize {
 fn sweep_once(temp: &Path) {
     static SWEPT: Mutex<BTreeSet<PathBuf>> = Mutex::new(BTreeSet::new());
     let dir = temp.parent().map(Path::to_path_buf).unwrap_or_default();
-    if SWEPT.lock().unwrap_or_else(|p| p.into_inner()).insert(dir.clone()) {
+    if SWEPT
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .insert(dir.clone())
+    {
         remove_stale(&dir);
     }
 }
@@ -403,7 +468,10 @@ mod tests {
         let tmp = TempFile::beside(&target).unwrap();
         std::fs::write(tmp.path(), b"new").unwrap();
         let e = tmp.persist_new(&target).unwrap_err();
-        assert!(format!("{e:#}").contains("000.png: already exists"), "{e:#}");
+        assert!(
+            format!("{e:#}").contains("000.png: already exists"),
+            "{e:#}"
+        );
         assert_eq!(std::fs::read(&target).unwrap(), b"old");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
@@ -413,15 +481,32 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         // A process id that cannot be running: above the largest Linux allows (2^22).
         let dead = 4_999_999u32;
-        let stale = dir.path().join(format!(".a.gif.tnvs-{}-{dead}-3.tmp", host()));
-        let mine = dir.path().join(format!(".a.gif.tnvs-{}-{}-0.tmp", host(), std::process::id()));
-        let other_host = dir.path().join(format!(".a.gif.tnvs-{}x-{dead}-3.tmp", host()));
-        let plain = dir.path().join(format!("a.gif.tnvs-{}-{dead}-3.tmp", host()));
+        let stale = dir
+            .path()
+            .join(format!(".a.gif.tnvs-{}-{dead}-3.tmp", host()));
+        let mine = dir.path().join(format!(
+            ".a.gif.tnvs-{}-{}-0.tmp",
+            host(),
+            std::process::id()
+        ));
+        let other_host = dir
+            .path()
+            .join(format!(".a.gif.tnvs-{}x-{dead}-3.tmp", host()));
+        let plain = dir
+            .path()
+            .join(format!("a.gif.tnvs-{}-{dead}-3.tmp", host()));
         for p in [&stale, &mine, &other_host, &plain] {
             std::fs::write(p, b"x").unwrap();
         }
-        assert_eq!(temporary_pid(&format!(".x.png.tnvs-{}-12-0.png", host())), Some(12));
-        assert_eq!(temporary_pid(".x.png.tnvs-12-0.png"), None, "a name without this host is not ours");
+        assert_eq!(
+            temporary_pid(&format!(".x.png.tnvs-{}-12-0.png", host())),
+            Some(12)
+        );
+        assert_eq!(
+            temporary_pid(".x.png.tnvs-12-0.png"),
+            None,
+            "a name without this host is not ours"
+        );
         assert_eq!(remove_stale(dir.path()), 1);
         assert!(!stale.exists() && mine.exists() && other_host.exists() && plain.exists());
     }
@@ -432,7 +517,13 @@ mod tests {
         let long = format!("{}.gif", "é".repeat(60) + &"a".repeat(125));
         assert_eq!(long.len(), 249);
         let tmp = TempFile::beside_with_suffix(&dir.path().join(&long), "png").unwrap();
-        let name = tmp.path().file_name().unwrap().to_str().unwrap().to_string();
+        let name = tmp
+            .path()
+            .file_name()
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .to_string();
         assert!(name.len() <= NAME_MAX, "{} bytes", name.len());
         assert_eq!(temporary_pid(&name), Some(std::process::id()));
         std::fs::write(tmp.path(), b"x").unwrap();

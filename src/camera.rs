@@ -16,7 +16,10 @@ pub const ORBIT_RADIUS: f32 = 3.0;
 
 /// Checks a horizontal field of view (degrees), with the message a user of `--fov` needs.
 pub fn check_fov(fov_deg: f32) -> Result<()> {
-    ensure!(fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 179.0, "--fov: expected a horizontal field of view in (0, 179) degrees, got {fov_deg}");
+    ensure!(
+        fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 179.0,
+        "--fov: expected a horizontal field of view in (0, 179) degrees, got {fov_deg}"
+    );
     Ok(())
 }
 
@@ -37,7 +40,10 @@ pub struct Camera {
 impl Camera {
     /// The camera on the orbit at view angle `theta_deg` (docs/design.md "Frames").
     pub fn orbit(theta_deg: f32, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
-        ensure!(theta_deg.is_finite(), "view angle: expected a finite number of degrees, got {theta_deg}");
+        ensure!(
+            theta_deg.is_finite(),
+            "view angle: expected a finite number of degrees, got {theta_deg}"
+        );
         let t = theta_deg.to_radians();
         let eye = ORBIT_RADIUS * Vec3::new(t.sin(), 0.0, t.cos());
         Self::look_at(eye, Vec3::ZERO, Vec3::Y, width, height, fov_deg)
@@ -46,23 +52,56 @@ impl Camera {
     /// The source camera (θ = 0) turned by `theta_deg` about the vertical axis through
     /// `pivot` (world space): the orbit of an object that is not at the frame's centre. With
     /// `pivot` at the origin this is [`Camera::orbit`] (up to rounding).
-    pub fn orbit_about(pivot: Vec3, theta_deg: f32, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
-        ensure!(theta_deg.is_finite(), "view angle: expected a finite number of degrees, got {theta_deg}");
+    pub fn orbit_about(
+        pivot: Vec3,
+        theta_deg: f32,
+        width: usize,
+        height: usize,
+        fov_deg: f32,
+    ) -> Result<Self> {
+        ensure!(
+            theta_deg.is_finite(),
+            "view angle: expected a finite number of degrees, got {theta_deg}"
+        );
         let source = Self::orbit(0.0, width, height, fov_deg)?;
         let r = Mat3::from_rotation_y(theta_deg.to_radians());
-        Ok(Camera { eye: pivot + r * (source.eye - pivot), to_world: r * source.to_world, ..source })
+        Ok(Camera {
+            eye: pivot + r * (source.eye - pivot),
+            to_world: r * source.to_world,
+            ..source
+        })
     }
 
     /// A camera at `eye` looking at `centre`; columns `x = normalize(up × z)`, `y = z × x`,
     /// `z = normalize(eye − centre)`.
-    pub fn look_at(eye: Vec3, centre: Vec3, up: Vec3, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
-        ensure!(width >= 1 && height >= 1, "image size: expected at least 1×1 pixels, got {width}×{height}");
+    pub fn look_at(
+        eye: Vec3,
+        centre: Vec3,
+        up: Vec3,
+        width: usize,
+        height: usize,
+        fov_deg: f32,
+    ) -> Result<Self> {
+        ensure!(
+            width >= 1 && height >= 1,
+            "image size: expected at least 1×1 pixels, got {width}×{height}"
+        );
         check_fov(fov_deg)?;
         let z = (eye - centre).normalize();
         let x = up.cross(z).normalize();
-        ensure!(x.is_finite(), "camera: the up vector is parallel to the viewing direction");
+        ensure!(
+            x.is_finite(),
+            "camera: the up vector is parallel to the viewing direction"
+        );
         let y = z.cross(x);
-        Ok(Camera { width, height, fov_deg, eye, to_world: Mat3::from_cols(x, y, z), tan_half: (fov_deg.to_radians() * 0.5).tan() })
+        Ok(Camera {
+            width,
+            height,
+            fov_deg,
+            eye,
+            to_world: Mat3::from_cols(x, y, z),
+            tan_half: (fov_deg.to_radians() * 0.5).tan(),
+        })
     }
 
     /// `a_i`: the camera-space x of pixel column `i`'s ray before normalisation (z = −1).
@@ -72,7 +111,8 @@ impl Camera {
 
     /// `b_j`: the camera-space y of pixel row `j`'s ray before normalisation (z = −1).
     pub fn ndc_y(&self, j: usize) -> f32 {
-        -(2.0 * (j as f32 + 0.5) / self.height as f32 - 1.0) * self.tan_half * self.height as f32 / self.width as f32
+        -(2.0 * (j as f32 + 0.5) / self.height as f32 - 1.0) * self.tan_half * self.height as f32
+            / self.width as f32
     }
 
     /// Unit camera-space direction through the centre of pixel (i, j).
@@ -84,7 +124,8 @@ impl Camera {
     /// (i, j) spans [i, i+1) × [j, j+1) and its centre is (i + 0.5, j + 0.5).
     pub fn ray_cam_at(&self, x: f32, y: f32) -> Vec3 {
         let a = (2.0 * x / self.width as f32 - 1.0) * self.tan_half;
-        let b = -(2.0 * y / self.height as f32 - 1.0) * self.tan_half * self.height as f32 / self.width as f32;
+        let b = -(2.0 * y / self.height as f32 - 1.0) * self.tan_half * self.height as f32
+            / self.width as f32;
         Vec3::new(a, b, -1.0).normalize()
     }
 
@@ -97,7 +138,10 @@ impl Camera {
         }
         let (a, b) = (c.x / -c.z, c.y / -c.z);
         let (w, h) = (self.width as f32, self.height as f32);
-        Some(((a / self.tan_half + 1.0) * w / 2.0, (1.0 - b / (self.tan_half * h / w)) * h / 2.0))
+        Some((
+            (a / self.tan_half + 1.0) * w / 2.0,
+            (1.0 - b / (self.tan_half * h / w)) * h / 2.0,
+        ))
     }
 
     /// A camera-space vector in world space.
@@ -126,7 +170,10 @@ mod tests {
         for theta in [-9.0f32, 0.0, 4.5] {
             let a = Camera::orbit(theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
             let b = Camera::orbit_about(Vec3::ZERO, theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
-            assert!((a.eye - b.eye).length() < 1e-5 && a.to_world.abs_diff_eq(b.to_world, 1e-5), "θ = {theta}");
+            assert!(
+                (a.eye - b.eye).length() < 1e-5 && a.to_world.abs_diff_eq(b.to_world, 1e-5),
+                "θ = {theta}"
+            );
         }
         // About another pivot the pivot stays where it is in every view's image.
         let pivot = Vec3::new(0.4, -0.2, 0.3);
@@ -142,9 +189,16 @@ mod tests {
         for (x, y) in [(0.5, 0.5), (31.25, 17.5), (63.9, 47.2)] {
             let p = c.eye + 2.7 * c.to_world(c.ray_cam_at(x, y));
             let (u, v) = c.project(p).unwrap();
-            assert!((u - x).abs() < 1e-3 && (v - y).abs() < 1e-3, "({x}, {y}) → ({u}, {v})");
+            assert!(
+                (u - x).abs() < 1e-3 && (v - y).abs() < 1e-3,
+                "({x}, {y}) → ({u}, {v})"
+            );
         }
-        assert_eq!(c.project(c.eye - c.to_world(Vec3::NEG_Z)), None, "behind the eye");
+        assert_eq!(
+            c.project(c.eye - c.to_world(Vec3::NEG_Z)),
+            None,
+            "behind the eye"
+        );
     }
 
     fn close(a: Vec3, b: Vec3) -> bool {
@@ -166,7 +220,10 @@ mod tests {
         assert!(close(c.eye, Vec3::new(3.0, 0.0, 0.0)));
         // Still looking at the centre.
         assert!(close(c.to_world(Vec3::NEG_Z), Vec3::NEG_X));
-        assert!(close(c.to_camera(c.to_world(Vec3::new(0.3, -0.2, 0.9))), Vec3::new(0.3, -0.2, 0.9)));
+        assert!(close(
+            c.to_camera(c.to_world(Vec3::new(0.3, -0.2, 0.9))),
+            Vec3::new(0.3, -0.2, 0.9)
+        ));
     }
 
     #[test]

@@ -62,7 +62,9 @@ impl Srgb8Table {
             }
             *t = f32::from_bits(lo);
         }
-        let start = (0..=SRGB8_BINS).map(|b| linear_to_srgb8(b.saturating_sub(1) as f32 / SRGB8_BINS as f32)).collect();
+        let start = (0..=SRGB8_BINS)
+            .map(|b| linear_to_srgb8(b.saturating_sub(1) as f32 / SRGB8_BINS as f32))
+            .collect();
         Srgb8Table { threshold, start }
     }
 
@@ -110,17 +112,36 @@ mod tests {
     fn table_agrees(v: f32) {
         let mut out = Vec::new();
         linear_to_srgb8_into(&[v], &mut out);
-        assert_eq!(out[0], linear_to_srgb8(v), "value {v:e} (bits {:#x})", v.to_bits());
+        assert_eq!(
+            out[0],
+            linear_to_srgb8(v),
+            "value {v:e} (bits {:#x})",
+            v.to_bits()
+        );
     }
 
     #[test]
     fn the_table_equals_the_function_on_a_stride_and_at_every_threshold() {
         let (one, table) = (1f32.to_bits(), srgb8_table_encoder());
-        (0..=one).step_by(997).for_each(|b| table_agrees(f32::from_bits(b)));
+        (0..=one)
+            .step_by(997)
+            .for_each(|b| table_agrees(f32::from_bits(b)));
         for &t in &table.threshold[..255] {
-            (t.to_bits().saturating_sub(64)..t.to_bits() + 64).for_each(|b| table_agrees(f32::from_bits(b)));
+            (t.to_bits().saturating_sub(64)..t.to_bits() + 64)
+                .for_each(|b| table_agrees(f32::from_bits(b)));
         }
-        for v in [f32::NAN, -0.0, -1.0, f32::NEG_INFINITY, 1.0, 1.0 + f32::EPSILON, 3.5, f32::INFINITY, f32::MIN_POSITIVE, 1e-45] {
+        for v in [
+            f32::NAN,
+            -0.0,
+            -1.0,
+            f32::NEG_INFINITY,
+            1.0,
+            1.0 + f32::EPSILON,
+            3.5,
+            f32::INFINITY,
+            f32::MIN_POSITIVE,
+            1e-45,
+        ] {
             table_agrees(v);
         }
     }

@@ -27,14 +27,19 @@ impl CropWindow {
     pub fn around_box(x_lo: f32, x_hi: f32, y_lo: f32, y_hi: f32) -> Self {
         let side = (x_hi - x_lo).max(y_hi - y_lo) * (1.0 + 2.0 * MARGIN);
         let (cx, cy) = ((x_lo + x_hi) / 2.0, (y_lo + y_hi) / 2.0);
-        CropWindow { x0: cx - side / 2.0, y0: cy - side / 2.0, side }
+        CropWindow {
+            x0: cx - side / 2.0,
+            y0: cy - side / 2.0,
+            side,
+        }
     }
 
     /// The window around the pixels of `mask` (`w`×`h`, coverage in [0, 1]) at ≥ 0.5. An
     /// empty mask, or one that fills the frame (no background to see the object against, and
     /// nothing like what the networks were trained on), is an error naming `what`.
     pub fn from_mask(mask: &[f32], w: usize, h: usize, what: &str) -> Result<Self> {
-        let (mut x_lo, mut x_hi, mut y_lo, mut y_hi, mut n) = (usize::MAX, 0, usize::MAX, 0, 0usize);
+        let (mut x_lo, mut x_hi, mut y_lo, mut y_hi, mut n) =
+            (usize::MAX, 0, usize::MAX, 0, 0usize);
         for y in 0..h {
             for x in 0..w {
                 if mask[y * w + x] >= 0.5 {
@@ -52,11 +57,20 @@ impl CropWindow {
         if n == w * h {
             bail!("{what}: the mask covers the whole frame; expected the object's silhouette with background around it");
         }
-        let w = Self::around_box(x_lo as f32, (x_hi + 1) as f32, y_lo as f32, (y_hi + 1) as f32);
+        let w = Self::around_box(
+            x_lo as f32,
+            (x_hi + 1) as f32,
+            y_lo as f32,
+            (y_hi + 1) as f32,
+        );
         // At least a 2-pixel box, so a one-pixel mask still gives a window to sample.
         let side = w.side.max(2.0 * (1.0 + 2.0 * MARGIN));
         let (cx, cy) = w.centre();
-        Ok(CropWindow { x0: cx - side / 2.0, y0: cy - side / 2.0, side })
+        Ok(CropWindow {
+            x0: cx - side / 2.0,
+            y0: cy - side / 2.0,
+            side,
+        })
     }
 
     /// Frame pixels per crop pixel at crop size `size`.
@@ -68,7 +82,14 @@ impl CropWindow {
     /// in `camera`'s frame, row-major (what `models/train/data.py::crop_rays` gives training).
     pub fn rays(&self, camera: &crate::camera::Camera, size: usize) -> Vec<glam::Vec3> {
         let s = self.scale(size);
-        (0..size * size).map(|p| camera.ray_cam_at(self.x0 + ((p % size) as f32 + 0.5) * s, self.y0 + ((p / size) as f32 + 0.5) * s)).collect()
+        (0..size * size)
+            .map(|p| {
+                camera.ray_cam_at(
+                    self.x0 + ((p % size) as f32 + 0.5) * s,
+                    self.y0 + ((p / size) as f32 + 0.5) * s,
+                )
+            })
+            .collect()
     }
 
     /// The window's centre in frame pixels (continuous).
@@ -78,7 +99,14 @@ impl CropWindow {
 
     /// `plane` (`w`×`h`) sampled at the centres of a `size`×`size` crop; `outside` is the value
     /// off the frame (`None`: repeat the edge).
-    pub fn sample(&self, plane: &[f32], w: usize, h: usize, size: usize, outside: Option<f32>) -> Vec<f32> {
+    pub fn sample(
+        &self,
+        plane: &[f32],
+        w: usize,
+        h: usize,
+        size: usize,
+        outside: Option<f32>,
+    ) -> Vec<f32> {
         let s = self.scale(size);
         let mut out = Vec::with_capacity(size * size);
         for j in 0..size {
@@ -97,7 +125,10 @@ impl CropWindow {
     /// The inverse: a `size`×`size` crop plane sampled at the centres of the frame's pixels
     /// inside the window (bilinear, edge repeated); `None` outside it.
     pub fn frame_to_crop(&self, x: usize, y: usize, size: usize) -> Option<(f32, f32)> {
-        Some((self.crop_coord(x, self.x0, size)?, self.crop_coord(y, self.y0, size)?))
+        Some((
+            self.crop_coord(x, self.x0, size)?,
+            self.crop_coord(y, self.y0, size)?,
+        ))
     }
 
     /// One axis of [`CropWindow::frame_to_crop`]: frame pixel `k`'s centre in crop pixels,
@@ -128,7 +159,11 @@ impl Tap {
         let x = x.clamp(0.0, (n - 1) as f32);
         // x ≥ 0 (NaN goes to 0 either way), so truncation is the floor, without a libm call.
         let lo = x as usize;
-        Tap { lo, hi: (lo + 1).min(n - 1), f: x - lo as f32 }
+        Tap {
+            lo,
+            hi: (lo + 1).min(n - 1),
+            f: x - lo as f32,
+        }
     }
 }
 
@@ -163,7 +198,11 @@ mod tests {
         assert_eq!(c.centre(), (15.0, 15.0));
         // A crop at the window's own resolution reproduces the pixels it covers.
         let size = c.side.round() as usize;
-        let c = CropWindow { side: size as f32, x0: c.x0.round(), y0: c.y0.round() };
+        let c = CropWindow {
+            side: size as f32,
+            x0: c.x0.round(),
+            y0: c.y0.round(),
+        };
         let crop = c.sample(&mask, w, h, size, Some(0.0));
         for y in 0..h {
             for x in 0..w {
@@ -176,9 +215,13 @@ mod tests {
 
     #[test]
     fn empty_and_full_masks_are_errors_naming_the_file() {
-        let e = CropWindow::from_mask(&[0.0; 12], 4, 3, "m.png").unwrap_err().to_string();
+        let e = CropWindow::from_mask(&[0.0; 12], 4, 3, "m.png")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("m.png") && e.contains("empty"), "{e}");
-        let e = CropWindow::from_mask(&[1.0; 12], 4, 3, "m.png").unwrap_err().to_string();
+        let e = CropWindow::from_mask(&[1.0; 12], 4, 3, "m.png")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("m.png") && e.contains("whole frame"), "{e}");
     }
 }

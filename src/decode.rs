@@ -24,7 +24,9 @@ const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
 /// Whether the file at `path` starts with the OpenEXR magic number.
 pub fn is_exr(path: &Path) -> Result<bool> {
     let mut magic = [0u8; 4];
-    let n = std::fs::File::open(path).and_then(|mut f| f.read(&mut magic)).with_context(|| format!("{}: cannot open", path.display()))?;
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut magic))
+        .with_context(|| format!("{}: cannot open", path.display()))?;
     Ok(n == 4 && magic == EXR_MAGIC)
 }
 
@@ -49,10 +51,13 @@ pub const MAX_SIDE: u32 = 16384;
 /// what a caller that converts it row by row ([`linear_rgb_row`]) starts from.
 pub fn decode_image(path: &Path) -> Result<DynamicImage> {
     let mut head = [0u8; 64];
-    let n = std::fs::File::open(path).and_then(|mut f| f.read(&mut head)).with_context(|| format!("{}: cannot open", path.display()))?;
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .with_context(|| format!("{}: cannot open", path.display()))?;
     check_magic(&head[..n], &path.display().to_string())?;
     if image::guess_format(&head[..n]).ok() == Some(image::ImageFormat::Jpeg) {
-        let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let bytes =
+            std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
         check_jpeg(&bytes, &path.display().to_string())?;
     }
     let reader = image::ImageReader::open(path)
@@ -66,10 +71,17 @@ pub fn decode_image(path: &Path) -> Result<DynamicImage> {
 /// a pixel; `None` when no header this reads says (the decoder then fails with its own message).
 pub fn declared_size(path: &Path) -> Result<Option<(usize, usize)>> {
     if is_exr(path)? {
-        let Ok(meta) = exr::meta::MetaData::read_from_file(path, false) else { return Ok(None) };
-        return Ok(meta.headers.iter().map(|h| (h.layer_size.width(), h.layer_size.height())).max_by_key(|&(w, h)| w.saturating_mul(h)));
+        let Ok(meta) = exr::meta::MetaData::read_from_file(path, false) else {
+            return Ok(None);
+        };
+        return Ok(meta
+            .headers
+            .iter()
+            .map(|h| (h.layer_size.width(), h.layer_size.height()))
+            .max_by_key(|&(w, h)| w.saturating_mul(h)));
     }
-    let file = std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+    let file =
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
     Ok(header_size(std::io::BufReader::new(file)))
 }
 
@@ -81,17 +93,28 @@ fn header_size<R: std::io::BufRead + std::io::Seek>(mut r: R) -> Option<(usize, 
     r.seek(std::io::SeekFrom::Start(0)).ok()?;
     if image::guess_format(&head[..n]).ok() == Some(image::ImageFormat::Png) {
         let mut d = png::Decoder::new(r);
-        return d.read_header_info().ok().map(|i| (i.width as usize, i.height as usize));
+        return d
+            .read_header_info()
+            .ok()
+            .map(|i| (i.width as usize, i.height as usize));
     }
     let reader = image::ImageReader::new(r).with_guessed_format().ok()?;
-    reader.into_dimensions().ok().map(|(w, h)| (w as usize, h as usize))
+    reader
+        .into_dimensions()
+        .ok()
+        .map(|(w, h)| (w as usize, h as usize))
 }
 
 /// [`declared_size`] of an image held in memory.
 pub fn declared_size_bytes(bytes: &[u8]) -> Option<(usize, usize)> {
     if is_exr_bytes(bytes) {
-        let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false).ok()?;
-        return meta.headers.iter().map(|h| (h.layer_size.width(), h.layer_size.height())).max_by_key(|&(w, h)| w.saturating_mul(h));
+        let meta =
+            exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false).ok()?;
+        return meta
+            .headers
+            .iter()
+            .map(|h| (h.layer_size.width(), h.layer_size.height()))
+            .max_by_key(|&(w, h)| w.saturating_mul(h));
     }
     header_size(std::io::Cursor::new(bytes))
 }
@@ -102,7 +125,8 @@ pub fn decode_linear_bytes(bytes: &[u8], what: &str) -> Result<LinearImage> {
         // The EXR reader wants a file: a private temporary one, removed whatever happens.
         let dir = tempfile_dir()?;
         let path = dir.join("stdin.exr");
-        std::fs::write(&path, bytes).with_context(|| format!("{what}: cannot spool to {}", path.display()))?;
+        std::fs::write(&path, bytes)
+            .with_context(|| format!("{what}: cannot spool to {}", path.display()))?;
         let r = from_exr(&path).map_err(|e| anyhow::anyhow!("{what}: {e:#}"));
         let _ = std::fs::remove_dir_all(&dir);
         return r;
@@ -116,7 +140,9 @@ fn decode_image_bytes(bytes: &[u8], what: &str) -> Result<DynamicImage> {
     if image::guess_format(bytes).ok() == Some(image::ImageFormat::Jpeg) {
         check_jpeg(bytes, what)?;
     }
-    let reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().with_context(|| format!("{what}: cannot read"))?;
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .with_context(|| format!("{what}: cannot read"))?;
     decode_dynamic_with_limits(reader, what)
 }
 
@@ -134,7 +160,10 @@ pub enum Input<'a> {
 /// gives it (8 or 16 bits a sample) while its rows are made, so a caller that keeps what it
 /// needs (a photo's RGB, a mask's first channel) holds a fraction of it. Returns the width,
 /// the height and whether the file carries alpha.
-pub fn decode_linear_rows(input: Input<'_>, each: &mut dyn FnMut(&[f32], &[f32])) -> Result<(usize, usize, bool)> {
+pub fn decode_linear_rows(
+    input: Input<'_>,
+    each: &mut dyn FnMut(&[f32], &[f32]),
+) -> Result<(usize, usize, bool)> {
     let exr = match input {
         Input::File(path) => is_exr(path)?,
         Input::Bytes(bytes, _) => is_exr_bytes(bytes),
@@ -144,7 +173,10 @@ pub fn decode_linear_rows(input: Input<'_>, each: &mut dyn FnMut(&[f32], &[f32])
             Input::File(path) => from_exr(path)?,
             Input::Bytes(bytes, what) => decode_linear_bytes(bytes, what)?,
         };
-        let (mut rgb, mut alpha) = (Vec::with_capacity(3 * img.width), Vec::with_capacity(img.width));
+        let (mut rgb, mut alpha) = (
+            Vec::with_capacity(3 * img.width),
+            Vec::with_capacity(img.width),
+        );
         for row in img.rgba.chunks_exact(4 * img.width.max(1)) {
             rgb.clear();
             alpha.clear();
@@ -178,7 +210,10 @@ fn check_magic(head: &[u8], what: &str) -> Result<()> {
         Err(_) => bail!("{what}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR"),
         Ok(F::Png | F::Jpeg | F::WebP | F::Hdr) => Ok(()),
         Ok(other) => {
-            let name = other.extensions_str().first().map_or_else(|| format!("{other:?}"), |e| e.to_ascii_uppercase());
+            let name = other
+                .extensions_str()
+                .first()
+                .map_or_else(|| format!("{other:?}"), |e| e.to_ascii_uppercase());
             bail!("{what}: a {name} image, which tnvs does not read; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR (convert it, e.g. to PNG)")
         }
     }
@@ -191,22 +226,30 @@ fn check_magic(head: &[u8], what: &str) -> Result<()> {
 /// scan's entropy-coded data to the marker that ends it, up to the end-of-image marker. A
 /// flipped byte inside entropy-coded data that makes no marker is not caught here.
 pub fn check_jpeg(bytes: &[u8], what: &str) -> Result<()> {
-    jpeg_structure(bytes).map_err(|why| anyhow::anyhow!("{what}: the JPEG is cut short or corrupt: {why}"))
+    jpeg_structure(bytes)
+        .map_err(|why| anyhow::anyhow!("{what}: the JPEG is cut short or corrupt: {why}"))
 }
 
 /// Why the JPEG in `bytes` is not whole, or `Ok`.
 fn jpeg_structure(b: &[u8]) -> std::result::Result<(), String> {
-    let short = |at: usize| format!("it ends at byte {at} of a segment, without its end-of-image marker (truncated?)");
+    let short = |at: usize| {
+        format!("it ends at byte {at} of a segment, without its end-of-image marker (truncated?)")
+    };
     if !b.starts_with(&[0xFF, 0xD8]) {
         return Err("no start-of-image marker".into());
     }
     let mut at = 2;
     loop {
         if at + 2 > b.len() {
-            return Err(format!("it ends at byte {at} without its end-of-image marker (truncated?)"));
+            return Err(format!(
+                "it ends at byte {at} without its end-of-image marker (truncated?)"
+            ));
         }
         if b[at] != 0xFF {
-            return Err(format!("byte {at} is 0x{:02x} where a marker should start", b[at]));
+            return Err(format!(
+                "byte {at} is 0x{:02x} where a marker should start",
+                b[at]
+            ));
         }
         let marker = b[at + 1];
         match marker {
@@ -214,7 +257,11 @@ fn jpeg_structure(b: &[u8]) -> std::result::Result<(), String> {
             0xFF => at += 1,
             0xD9 => return Ok(()),
             0x01 | 0xD0..=0xD7 => at += 2,
-            0x00 | 0xD8 => return Err(format!("byte {at} holds marker 0x{marker:02x}, which cannot stand there")),
+            0x00 | 0xD8 => {
+                return Err(format!(
+                    "byte {at} holds marker 0x{marker:02x}, which cannot stand there"
+                ))
+            }
             _ => {
                 if at + 4 > b.len() {
                     return Err(short(b.len()));
@@ -237,7 +284,11 @@ fn jpeg_structure(b: &[u8]) -> std::result::Result<(), String> {
 /// byte (`FF 00`) or a restart marker, or `None` at the end of the data.
 fn scan_end(b: &[u8], mut at: usize) -> Option<usize> {
     while at + 1 < b.len() {
-        if b[at] == 0xFF && b[at + 1] != 0x00 && !(0xD0..=0xD7).contains(&b[at + 1]) && b[at + 1] != 0xFF {
+        if b[at] == 0xFF
+            && b[at + 1] != 0x00
+            && !(0xD0..=0xD7).contains(&b[at + 1])
+            && b[at + 1] != 0xFF
+        {
             return Some(at);
         }
         at += 1;
@@ -249,13 +300,19 @@ fn tempfile_dir() -> Result<std::path::PathBuf> {
     let dir = std::env::temp_dir().join(format!(
         "tnvs-{}-{}",
         std::process::id(),
-        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos())
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos())
     ));
-    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create a temporary folder", dir.display()))?;
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("{}: cannot create a temporary folder", dir.display()))?;
     Ok(dir)
 }
 
-fn decode_dynamic_with_limits<R: std::io::BufRead + std::io::Seek>(mut reader: image::ImageReader<R>, what: &str) -> Result<DynamicImage> {
+fn decode_dynamic_with_limits<R: std::io::BufRead + std::io::Seek>(
+    mut reader: image::ImageReader<R>,
+    what: &str,
+) -> Result<DynamicImage> {
     if reader.format().is_none() {
         bail!("{what}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR");
     }
@@ -265,7 +322,9 @@ fn decode_dynamic_with_limits<R: std::io::BufRead + std::io::Seek>(mut reader: i
     limits.max_image_height = Some(side);
     limits.max_alloc = Some(MAX_ALLOC);
     reader.limits(limits);
-    reader.decode().with_context(|| format!("{what}: {}", undecodable()))
+    reader
+        .decode()
+        .with_context(|| format!("{what}: {}", undecodable()))
 }
 
 /// The most bytes a decoder may allocate.
@@ -308,10 +367,22 @@ pub fn linear_rgb_row(row: RowSamples<'_>, out: &mut Vec<f32>) {
             let lut = crate::colour::srgb8_table();
             grey_or_rgb(ch, &|i| lut[b[i] as usize], b.len() / ch, out)
         }
-        RowSamples::U16(b, ch) => grey_or_rgb(ch, &|i| crate::colour::srgb_to_linear(b[i] as f32 / 65535.0), b.len() / ch, out),
-        RowSamples::U16Be(b, ch) => {
-            grey_or_rgb(ch, &|i| crate::colour::srgb_to_linear(u16::from_be_bytes([b[2 * i], b[2 * i + 1]]) as f32 / 65535.0), b.len() / 2 / ch, out)
-        }
+        RowSamples::U16(b, ch) => grey_or_rgb(
+            ch,
+            &|i| crate::colour::srgb_to_linear(b[i] as f32 / 65535.0),
+            b.len() / ch,
+            out,
+        ),
+        RowSamples::U16Be(b, ch) => grey_or_rgb(
+            ch,
+            &|i| {
+                crate::colour::srgb_to_linear(
+                    u16::from_be_bytes([b[2 * i], b[2 * i + 1]]) as f32 / 65535.0,
+                )
+            },
+            b.len() / 2 / ch,
+            out,
+        ),
         RowSamples::F32(b, ch) => grey_or_rgb(ch, &|i| b[i], b.len() / ch, out),
     }
 }
@@ -319,7 +390,10 @@ pub fn linear_rgb_row(row: RowSamples<'_>, out: &mut Vec<f32>) {
 /// Calls `each(rgb, alpha)` with the linear RGB of every row of `img` in order
 /// ([`linear_rgb_row`]) and its alpha (1 where the image has none), as [`decode_linear`]
 /// makes them.
-pub fn for_each_linear_row(img: &DynamicImage, mut each: impl FnMut(&[f32], &[f32]) -> Result<()>) -> Result<()> {
+pub fn for_each_linear_row(
+    img: &DynamicImage,
+    mut each: impl FnMut(&[f32], &[f32]) -> Result<()>,
+) -> Result<()> {
     let converted;
     let img = match img {
         DynamicImage::ImageLuma8(_)
@@ -375,7 +449,10 @@ fn from_dynamic(img: DynamicImage) -> LinearImage {
     let has_alpha = img.color().has_alpha();
     let rgba: Vec<f32> = match &img {
         DynamicImage::ImageRgb32F(_) | DynamicImage::ImageRgba32F(_) => img.to_rgba32f().into_raw(),
-        DynamicImage::ImageLuma16(_) | DynamicImage::ImageLumaA16(_) | DynamicImage::ImageRgb16(_) | DynamicImage::ImageRgba16(_) => img
+        DynamicImage::ImageLuma16(_)
+        | DynamicImage::ImageLumaA16(_)
+        | DynamicImage::ImageRgb16(_)
+        | DynamicImage::ImageRgba16(_) => img
             .to_rgba16()
             .into_raw()
             .chunks_exact(4)
@@ -386,10 +463,26 @@ fn from_dynamic(img: DynamicImage) -> LinearImage {
             .collect(),
         _ => {
             let lut = crate::colour::srgb8_table();
-            img.to_rgba8().into_raw().chunks_exact(4).flat_map(|p| [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize], p[3] as f32 / 255.0]).collect()
+            img.to_rgba8()
+                .into_raw()
+                .chunks_exact(4)
+                .flat_map(|p| {
+                    [
+                        lut[p[0] as usize],
+                        lut[p[1] as usize],
+                        lut[p[2] as usize],
+                        p[3] as f32 / 255.0,
+                    ]
+                })
+                .collect()
         }
     };
-    LinearImage { width, height, rgba, has_alpha }
+    LinearImage {
+        width,
+        height,
+        rgba,
+        has_alpha,
+    }
 }
 
 /// The R G B planes (or Y as grey) and the alpha plane, if any, of an OpenEXR image.
@@ -405,24 +498,51 @@ pub fn read_exr_rgb(path: &Path) -> Result<ExrRgb> {
     let mut p = exrio::read(path)?;
     let alpha = p.planes.remove("A");
     let rgb = if ["R", "G", "B"].iter().all(|c| p.get(c).is_some()) {
-        let [r, g, b]: [Vec<f32>; 3] = p.take_all(&["R", "G", "B"], path, "R G B")?.try_into().unwrap();
+        let [r, g, b]: [Vec<f32>; 3] = p
+            .take_all(&["R", "G", "B"], path, "R G B")?
+            .try_into()
+            .unwrap();
         [r, g, b]
     } else if let Some(y) = p.planes.remove("Y") {
         [y.clone(), y.clone(), y]
     } else {
-        p.take_all(&["R", "G", "B"], path, "an RGB image (channels R G B, or Y)")?;
+        p.take_all(
+            &["R", "G", "B"],
+            path,
+            "an RGB image (channels R G B, or Y)",
+        )?;
         unreachable!("take_all fails when a channel is missing")
     };
-    Ok(ExrRgb { width: p.width, height: p.height, rgb, alpha })
+    Ok(ExrRgb {
+        width: p.width,
+        height: p.height,
+        rgb,
+        alpha,
+    })
 }
 
 fn from_exr(path: &Path) -> Result<LinearImage> {
-    let ExrRgb { width, height, rgb, alpha } = read_exr_rgb(path)?;
+    let ExrRgb {
+        width,
+        height,
+        rgb,
+        alpha,
+    } = read_exr_rgb(path)?;
     let mut rgba = Vec::with_capacity(width * height * 4);
     for k in 0..width * height {
-        rgba.extend_from_slice(&[rgb[0][k], rgb[1][k], rgb[2][k], alpha.as_ref().map_or(1.0, |a| a[k])]);
+        rgba.extend_from_slice(&[
+            rgb[0][k],
+            rgb[1][k],
+            rgb[2][k],
+            alpha.as_ref().map_or(1.0, |a| a[k]),
+        ]);
     }
-    Ok(LinearImage { width, height, rgba, has_alpha: alpha.is_some() })
+    Ok(LinearImage {
+        width,
+        height,
+        rgba,
+        has_alpha: alpha.is_some(),
+    })
 }
 
 #[cfg(test)]
@@ -437,11 +557,21 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (w, h) = (37u32, 19u32);
         let v = |x: u32, y: u32, c: u32| ((x * 7 + y * 3 + c * 50) % 256) as u8;
-        let rgb8 = DynamicImage::ImageRgb8(image::RgbImage::from_fn(w, h, |x, y| image::Rgb([v(x, y, 0), v(x, y, 1), v(x, y, 2)])));
-        let rgba8 = DynamicImage::ImageRgba8(image::RgbaImage::from_fn(w, h, |x, y| image::Rgba([v(x, y, 0), 9, v(x, y, 2), v(x, y, 1)])));
-        let la8 = DynamicImage::ImageLumaA8(image::ImageBuffer::from_fn(w, h, |x, y| image::LumaA([v(x, y, 0), v(x, y, 2)])));
-        let rgb16 = DynamicImage::ImageRgb16(image::ImageBuffer::from_fn(w, h, |x, y| image::Rgb([v(x, y, 0) as u16 * 250, 7, 65535])));
-        let hdr = DynamicImage::ImageRgb32F(image::ImageBuffer::from_fn(w, h, |x, y| image::Rgb([x as f32 * 0.3, y as f32, 1e-3])));
+        let rgb8 = DynamicImage::ImageRgb8(image::RgbImage::from_fn(w, h, |x, y| {
+            image::Rgb([v(x, y, 0), v(x, y, 1), v(x, y, 2)])
+        }));
+        let rgba8 = DynamicImage::ImageRgba8(image::RgbaImage::from_fn(w, h, |x, y| {
+            image::Rgba([v(x, y, 0), 9, v(x, y, 2), v(x, y, 1)])
+        }));
+        let la8 = DynamicImage::ImageLumaA8(image::ImageBuffer::from_fn(w, h, |x, y| {
+            image::LumaA([v(x, y, 0), v(x, y, 2)])
+        }));
+        let rgb16 = DynamicImage::ImageRgb16(image::ImageBuffer::from_fn(w, h, |x, y| {
+            image::Rgb([v(x, y, 0) as u16 * 250, 7, 65535])
+        }));
+        let hdr = DynamicImage::ImageRgb32F(image::ImageBuffer::from_fn(w, h, |x, y| {
+            image::Rgb([x as f32 * 0.3, y as f32, 1e-3])
+        }));
         let mut paths = Vec::new();
         for (name, img, format) in [
             ("a.png", &rgb8, ImageFormat::Png),
@@ -458,7 +588,13 @@ mod tests {
         }
         let plane: Vec<f32> = (0..w * h).map(|k| k as f32 / 7.0).collect();
         let exr = dir.path().join("h.exr");
-        crate::exrio::write(&exr, w as usize, h as usize, &[("R", &plane), ("G", &plane), ("B", &plane), ("A", &plane)]).unwrap();
+        crate::exrio::write(
+            &exr,
+            w as usize,
+            h as usize,
+            &[("R", &plane), ("G", &plane), ("B", &plane), ("A", &plane)],
+        )
+        .unwrap();
         paths.push(exr);
         for path in &paths {
             let whole = decode_linear(path).unwrap();
@@ -472,11 +608,30 @@ mod tests {
                     }
                 })
                 .unwrap();
-                assert_eq!((rw, rh, alpha), (whole.width, whole.height, whole.has_alpha), "{}", path.display());
-                assert!(rgba == whole.rgba, "{}: rows differ from the whole decode", path.display());
+                assert_eq!(
+                    (rw, rh, alpha),
+                    (whole.width, whole.height, whole.has_alpha),
+                    "{}",
+                    path.display()
+                );
+                assert!(
+                    rgba == whole.rgba,
+                    "{}: rows differ from the whole decode",
+                    path.display()
+                );
             }
-            assert_eq!(declared_size(path).unwrap(), Some((w as usize, h as usize)), "{}", path.display());
-            assert_eq!(declared_size_bytes(&bytes), Some((w as usize, h as usize)), "{}", path.display());
+            assert_eq!(
+                declared_size(path).unwrap(),
+                Some((w as usize, h as usize)),
+                "{}",
+                path.display()
+            );
+            assert_eq!(
+                declared_size_bytes(&bytes),
+                Some((w as usize, h as usize)),
+                "{}",
+                path.display()
+            );
         }
     }
 }

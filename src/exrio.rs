@@ -29,18 +29,34 @@ impl Planes {
     }
 
     /// Takes the planes called `names`, or fails listing every missing one.
-    pub fn take_all(&mut self, names: &[&str], path: &Path, expected: &str) -> Result<Vec<Vec<f32>>> {
-        let missing: Vec<&str> = names.iter().copied().filter(|n| !self.planes.contains_key(*n)).collect();
+    pub fn take_all(
+        &mut self,
+        names: &[&str],
+        path: &Path,
+        expected: &str,
+    ) -> Result<Vec<Vec<f32>>> {
+        let missing: Vec<&str> = names
+            .iter()
+            .copied()
+            .filter(|n| !self.planes.contains_key(*n))
+            .collect();
         if !missing.is_empty() {
             let have: Vec<&str> = self.planes.keys().map(|s| s.as_str()).collect();
             bail!(
                 "{}: missing channel(s) {}; expected {expected} (the file has: {})",
                 path.display(),
                 missing.join(" "),
-                if have.is_empty() { "none".to_string() } else { have.join(" ") }
+                if have.is_empty() {
+                    "none".to_string()
+                } else {
+                    have.join(" ")
+                }
             );
         }
-        Ok(names.iter().map(|n| self.planes.remove(*n).unwrap()).collect())
+        Ok(names
+            .iter()
+            .map(|n| self.planes.remove(*n).unwrap())
+            .collect())
     }
 }
 
@@ -48,13 +64,21 @@ impl Planes {
 /// layer name), from its header alone.
 pub fn channel_names(path: &Path) -> Result<Vec<String>> {
     std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let meta = exr::meta::MetaData::read_from_file(path, false).with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
     Ok(meta
         .headers
         .iter()
         .flat_map(|h| {
-            let prefix = h.own_attributes.layer_name.as_ref().map(|t| format!("{t}."));
-            h.channels.list.iter().map(move |c| format!("{}{}", prefix.as_deref().unwrap_or(""), c.name))
+            let prefix = h
+                .own_attributes
+                .layer_name
+                .as_ref()
+                .map(|t| format!("{t}."));
+            h.channels
+                .list
+                .iter()
+                .map(move |c| format!("{}{}", prefix.as_deref().unwrap_or(""), c.name))
         })
         .collect())
 }
@@ -65,7 +89,11 @@ pub fn channel_names(path: &Path) -> Result<Vec<String>> {
 pub fn check_declared_sizes(meta: &exr::meta::MetaData, path: &Path) -> Result<()> {
     for h in meta.headers.iter() {
         let (w, hh) = (h.layer_size.width(), h.layer_size.height());
-        ensure!(w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS), "{}: declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit", path.display());
+        ensure!(
+            w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS),
+            "{}: declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit",
+            path.display()
+        );
     }
     Ok(())
 }
@@ -74,14 +102,20 @@ pub fn check_declared_sizes(meta: &exr::meta::MetaData, path: &Path) -> Result<(
 pub fn read(path: &Path) -> Result<Planes> {
     // Opened here first so a missing file reads "cannot open: <the OS's reason>" once.
     std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let meta = exr::meta::MetaData::read_from_file(path, false).with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
     check_declared_sizes(&meta, path)?;
-    let image = read_all_flat_layers_from_file(path).with_context(|| format!("{}: could not decode the OpenEXR pixels", path.display()))?;
+    let image = read_all_flat_layers_from_file(path)
+        .with_context(|| format!("{}: could not decode the OpenEXR pixels", path.display()))?;
     let mut size: Option<(usize, usize, String)> = None;
     let mut planes = BTreeMap::new();
     for layer in image.layer_data {
         let (w, h) = (layer.size.width(), layer.size.height());
-        let prefix = layer.attributes.layer_name.as_ref().map(|t| format!("{t}."));
+        let prefix = layer
+            .attributes
+            .layer_name
+            .as_ref()
+            .map(|t| format!("{t}."));
         for ch in layer.channel_data.list {
             let name = format!("{}{}", prefix.as_deref().unwrap_or(""), ch.name);
             match &size {
@@ -98,7 +132,11 @@ pub fn read(path: &Path) -> Result<Planes> {
     let Some((width, height, _)) = size else {
         bail!("{}: the OpenEXR file has no channels", path.display());
     };
-    Ok(Planes { width, height, planes })
+    Ok(Planes {
+        width,
+        height,
+        planes,
+    })
 }
 
 /// Writes `channels` (name, row-major plane) as one scanline part, 32-bit float, ZIP
@@ -108,23 +146,60 @@ pub fn write(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32]
 }
 
 /// Like [`write()`] with a chosen compression (the DWAB bench fixture uses this).
-pub fn write_compressed(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32])], compression: Compression) -> Result<()> {
+pub fn write_compressed(
+    path: &Path,
+    width: usize,
+    height: usize,
+    channels: &[(&str, &[f32])],
+    compression: Compression,
+) -> Result<()> {
     write_as(path, width, height, channels, compression, false)
 }
 
 /// Like [`write()`] with a chosen compression, storing 16-bit half floats when `half` (the
 /// dataset's views: half the size, 11 bits of mantissa).
-pub fn write_as(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32])], compression: Compression, half: bool) -> Result<()> {
+pub fn write_as(
+    path: &Path,
+    width: usize,
+    height: usize,
+    channels: &[(&str, &[f32])],
+    compression: Compression,
+    half: bool,
+) -> Result<()> {
     ensure!(!channels.is_empty(), "{}: nothing to write", path.display());
     let list: Vec<AnyChannel<FlatSamples>> = channels
         .iter()
         .map(|(name, data)| {
-            ensure!(data.len() == width * height, "channel {name}: {} values for a {width}×{height} image", data.len());
-            let samples = if half { FlatSamples::F16(data.iter().map(|&v| exr::prelude::f16::from_f32(v)).collect()) } else { FlatSamples::F32(data.to_vec()) };
+            ensure!(
+                data.len() == width * height,
+                "channel {name}: {} values for a {width}×{height} image",
+                data.len()
+            );
+            let samples = if half {
+                FlatSamples::F16(
+                    data.iter()
+                        .map(|&v| exr::prelude::f16::from_f32(v))
+                        .collect(),
+                )
+            } else {
+                FlatSamples::F32(data.to_vec())
+            };
             Ok(AnyChannel::new(*name, samples))
         })
         .collect::<Result<_>>()?;
-    let encoding = Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing };
-    let layer = Layer::new((width, height), LayerAttributes::default(), encoding, AnyChannels::sort(SmallVec::from_vec(list)));
-    Image::from_layer(layer).write().to_file(path).with_context(|| format!("{}: could not write OpenEXR", path.display()))
+    let encoding = Encoding {
+        compression,
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    };
+    let layer = Layer::new(
+        (width, height),
+        LayerAttributes::default(),
+        encoding,
+        AnyChannels::sort(SmallVec::from_vec(list)),
+    );
+    Image::from_layer(layer)
+        .write()
+        .to_file(path)
+        .with_context(|| format!("{}: could not write OpenEXR", path.display()))
 }

@@ -16,10 +16,26 @@ pub const ATAN2_MAX_ERR: f32 = 6e-7;
 pub const ACOS_MAX_ERR: f32 = 5e-7;
 
 #[allow(clippy::excessive_precision)] // the fitted values; f32 rounds them
-const ATAN: [f32; 7] = [0.999_996_36, -0.333_178_03, 0.198_102_91, -0.132_397_49, 0.079_706_99, -0.033_657_267, 0.006_824_931];
+const ATAN: [f32; 7] = [
+    0.999_996_36,
+    -0.333_178_03,
+    0.198_102_91,
+    -0.132_397_49,
+    0.079_706_99,
+    -0.033_657_267,
+    0.006_824_931,
+];
 
 #[allow(clippy::excessive_precision)]
-const ACOS: [f32; 7] = [1.570_796_2, -0.214_590_58, 0.088_828_98, -0.049_164_097, 0.027_691_143, -0.011_932_964, 0.002_586_033];
+const ACOS: [f32; 7] = [
+    1.570_796_2,
+    -0.214_590_58,
+    0.088_828_98,
+    -0.049_164_097,
+    0.027_691_143,
+    -0.011_932_964,
+    0.002_586_033,
+];
 
 /// `x` clamped to [lo, hi] with NaN mapped to `lo` (`f32::clamp` would keep the NaN):
 /// `max` returns its non-NaN operand.
@@ -98,8 +114,14 @@ mod tests {
             let x = -1.0 + 2.0 * k as f32 / n as f32;
             worst_acos = worst_acos.max((acos(x) as f64 - (x as f64).acos()).abs());
         }
-        assert!(worst_atan <= ATAN2_MAX_ERR as f64, "atan2 max error {worst_atan:e}");
-        assert!(worst_acos <= ACOS_MAX_ERR as f64, "acos max error {worst_acos:e}");
+        assert!(
+            worst_atan <= ATAN2_MAX_ERR as f64,
+            "atan2 max error {worst_atan:e}"
+        );
+        assert!(
+            worst_acos <= ACOS_MAX_ERR as f64,
+            "acos max error {worst_acos:e}"
+        );
     }
 
     #[test]

@@ -32,11 +32,20 @@ pub enum Stage {
 }
 
 impl Stage {
-    const ALL: [(Stage, &'static str); 6] =
-        [(Stage::Decode, "decode"), (Stage::S1, "s1"), (Stage::S2, "s2"), (Stage::Render, "render"), (Stage::Encode, "encode"), (Stage::Write, "write")];
+    const ALL: [(Stage, &'static str); 6] = [
+        (Stage::Decode, "decode"),
+        (Stage::S1, "s1"),
+        (Stage::S2, "s2"),
+        (Stage::Render, "render"),
+        (Stage::Encode, "encode"),
+        (Stage::Write, "write"),
+    ];
 
     pub fn name(self) -> &'static str {
-        Self::ALL.iter().find(|(s, _)| *s == self).map_or("?", |(_, n)| n)
+        Self::ALL
+            .iter()
+            .find(|(s, _)| *s == self)
+            .map_or("?", |(_, n)| n)
     }
 }
 
@@ -54,7 +63,10 @@ impl Fault {
     /// Parses `STAGE@FRAME` (or `STAGE`, frame 0).
     pub fn parse(s: &str) -> Result<Fault> {
         let (name, frame) = s.split_once('@').unwrap_or((s, "0"));
-        let stage = Stage::ALL.iter().find(|(_, n)| *n == name.trim()).map(|(s, _)| *s);
+        let stage = Stage::ALL
+            .iter()
+            .find(|(_, n)| *n == name.trim())
+            .map(|(s, _)| *s);
         if frame.trim() == "finish" {
             return match stage {
                 Some(Stage::Write) => Ok(Fault { stage: Stage::Write, frame: FINISH }),
@@ -86,7 +98,10 @@ fn armed() -> Option<Fault> {
 /// Fails with an "injected failure" error when the armed fault is `stage` at `frame`.
 pub fn check(stage: Stage, frame: usize) -> Result<()> {
     match armed() {
-        Some(f) if f.stage == stage && f.frame == frame => bail!("injected failure ({VAR}): {} at frame {frame}", stage.name()),
+        Some(f) if f.stage == stage && f.frame == frame => bail!(
+            "injected failure ({VAR}): {} at frame {frame}",
+            stage.name()
+        ),
         _ => Ok(()),
     }
 }
@@ -95,7 +110,9 @@ pub fn check(stage: Stage, frame: usize) -> Result<()> {
 /// the armed fault is `write` at that frame.
 pub fn check_write(frame: usize) -> std::io::Result<()> {
     match armed() {
-        Some(f) if f.stage == Stage::Write && f.frame == frame => Err(std::io::Error::from_raw_os_error(libc::ENOSPC)),
+        Some(f) if f.stage == Stage::Write && f.frame == frame => {
+            Err(std::io::Error::from_raw_os_error(libc::ENOSPC))
+        }
         _ => Ok(()),
     }
 }
@@ -103,7 +120,11 @@ pub fn check_write(frame: usize) -> std::io::Result<()> {
 /// Whether `write@finish` is armed: a sink whose last write is ffmpeg's simulates it by
 /// cutting ffmpeg's file short ([`crate::atomic::TempFile::persist_verified`]).
 pub fn finish_armed() -> bool {
-    armed() == Some(Fault { stage: Stage::Write, frame: FINISH })
+    armed()
+        == Some(Fault {
+            stage: Stage::Write,
+            frame: FINISH,
+        })
 }
 
 /// For a sink's last write (the final flush and sync): the I/O error a full disk gives when
@@ -121,10 +142,37 @@ mod tests {
 
     #[test]
     fn faults_parse_and_bad_ones_are_refused() {
-        assert_eq!(Fault::parse("render@5").unwrap(), Fault { stage: Stage::Render, frame: 5 });
-        assert_eq!(Fault::parse("s1").unwrap(), Fault { stage: Stage::S1, frame: 0 });
-        assert_eq!(Fault::parse("write@finish").unwrap(), Fault { stage: Stage::Write, frame: FINISH });
-        for bad in ["", "paint@1", "render@x", "render@-1", "decode@9", "s1@1", "render@finish", "finish"] {
+        assert_eq!(
+            Fault::parse("render@5").unwrap(),
+            Fault {
+                stage: Stage::Render,
+                frame: 5
+            }
+        );
+        assert_eq!(
+            Fault::parse("s1").unwrap(),
+            Fault {
+                stage: Stage::S1,
+                frame: 0
+            }
+        );
+        assert_eq!(
+            Fault::parse("write@finish").unwrap(),
+            Fault {
+                stage: Stage::Write,
+                frame: FINISH
+            }
+        );
+        for bad in [
+            "",
+            "paint@1",
+            "render@x",
+            "render@-1",
+            "decode@9",
+            "s1@1",
+            "render@finish",
+            "finish",
+        ] {
             assert!(Fault::parse(bad).is_err(), "{bad:?} was accepted");
         }
         for (s, n) in Stage::ALL {

@@ -44,7 +44,10 @@ impl KeyStep {
     /// `deg` as a step; 0 means no keys (the decoder at every frame's angle, the paper's way):
     /// `None`. `flag` names the value in the error.
     pub fn new(deg: f32, flag: &str) -> Result<Option<Self>> {
-        ensure!(deg.is_finite() && (0.0..=MAX_STEP_DEG).contains(&deg), "{flag}: expected 0 (every angle) to {MAX_STEP_DEG} degrees, got {deg}");
+        ensure!(
+            deg.is_finite() && (0.0..=MAX_STEP_DEG).contains(&deg),
+            "{flag}: expected 0 (every angle) to {MAX_STEP_DEG} degrees, got {deg}"
+        );
         Ok((deg > 0.0).then_some(KeyStep(deg)))
     }
 
@@ -59,14 +62,22 @@ impl KeyStep {
         }
         let a = half + x.floor() * s;
         let b = a + s;
-        KeySource::Between { a, b, w: ((theta - a) / s).clamp(0.0, 1.0) }
+        KeySource::Between {
+            a,
+            b,
+            w: ((theta - a) / s).clamp(0.0, 1.0),
+        }
     }
 
     /// Whether decoding at the keys takes fewer decoder calls than decoding each of `angles`
     /// (the frames' orbit angles; 0°, the source view, needs none): a single view at 4°
     /// would otherwise cost the two keys around it instead of one call, and only approximately.
     pub fn saves_calls(self, angles: &[f32]) -> bool {
-        let mut own: Vec<u32> = angles.iter().filter(|&&a| a != 0.0).map(|a| a.to_bits()).collect();
+        let mut own: Vec<u32> = angles
+            .iter()
+            .filter(|&&a| a != 0.0)
+            .map(|a| a.to_bits())
+            .collect();
         own.sort_unstable();
         own.dedup();
         let mut keyed: Vec<u32> = Vec::new();
@@ -88,7 +99,11 @@ impl KeyStep {
 pub fn blend(na: &[f32], ma: &[f32], nb: &[f32], mb: &[f32], w: f32) -> (Vec<f32>, Vec<f32>) {
     let px = ma.len();
     debug_assert!(na.len() == 6 * px && nb.len() == 6 * px && mb.len() == px);
-    let mut n: Vec<f32> = na.iter().zip(nb).map(|(x, y)| (1.0 - w) * x + w * y).collect();
+    let mut n: Vec<f32> = na
+        .iter()
+        .zip(nb)
+        .map(|(x, y)| (1.0 - w) * x + w * y)
+        .collect();
     for first in [0, 3 * px] {
         let (x, rest) = n[first..first + 3 * px].split_at_mut(px);
         let (y, z) = rest.split_at_mut(px);
@@ -99,7 +114,13 @@ pub fn blend(na: &[f32], ma: &[f32], nb: &[f32], mb: &[f32], w: f32) -> (Vec<f32
             }
         }
     }
-    (n, ma.iter().zip(mb).map(|(x, y)| (1.0 - w) * x + w * y).collect())
+    (
+        n,
+        ma.iter()
+            .zip(mb)
+            .map(|(x, y)| (1.0 - w) * x + w * y)
+            .collect(),
+    )
 }
 
 #[cfg(test)]
@@ -112,14 +133,49 @@ mod tests {
         for theta in [-9.0, -7.0, -1.0, 1.0, 3.0, 9.0, 11.0, 1.00005] {
             assert_eq!(s.source(theta), KeySource::Exact, "{theta}");
         }
-        assert_eq!(s.source(2.0), KeySource::Between { a: 1.0, b: 3.0, w: 0.5 });
-        assert_eq!(s.source(-8.0), KeySource::Between { a: -9.0, b: -7.0, w: 0.5 });
+        assert_eq!(
+            s.source(2.0),
+            KeySource::Between {
+                a: 1.0,
+                b: 3.0,
+                w: 0.5
+            }
+        );
+        assert_eq!(
+            s.source(-8.0),
+            KeySource::Between {
+                a: -9.0,
+                b: -7.0,
+                w: 0.5
+            }
+        );
         // Across the source view: from the decoder's −1° to its +1°.
-        assert_eq!(s.source(0.5), KeySource::Between { a: -1.0, b: 1.0, w: 0.75 });
-        assert_eq!(s.source(-0.05), KeySource::Between { a: -1.0, b: 1.0, w: 0.475 });
+        assert_eq!(
+            s.source(0.5),
+            KeySource::Between {
+                a: -1.0,
+                b: 1.0,
+                w: 0.75
+            }
+        );
+        assert_eq!(
+            s.source(-0.05),
+            KeySource::Between {
+                a: -1.0,
+                b: 1.0,
+                w: 0.475
+            }
+        );
         let s3 = KeyStep::new(3.0, "f").unwrap().unwrap();
         assert_eq!(s3.source(1.5), KeySource::Exact);
-        assert_eq!(s3.source(3.0), KeySource::Between { a: 1.5, b: 4.5, w: 0.5 });
+        assert_eq!(
+            s3.source(3.0),
+            KeySource::Between {
+                a: 1.5,
+                b: 4.5,
+                w: 0.5
+            }
+        );
     }
 
     #[test]
@@ -129,8 +185,14 @@ mod tests {
         assert!(s.saves_calls(&clip), "19 frames: 10 keys against 18 angles");
         let fine: Vec<f32> = (0..=360).map(|k| -9.0 + 0.05 * k as f32).collect();
         assert!(s.saves_calls(&fine));
-        assert!(!s.saves_calls(&[4.0]), "one view between keys: one call, not two");
-        assert!(!s.saves_calls(&[0.0, 4.0, 4.0, 4.0]), "an IoR sweep at one view");
+        assert!(
+            !s.saves_calls(&[4.0]),
+            "one view between keys: one call, not two"
+        );
+        assert!(
+            !s.saves_calls(&[0.0, 4.0, 4.0, 4.0]),
+            "an IoR sweep at one view"
+        );
         assert!(!s.saves_calls(&[0.0]));
         assert!(!s.saves_calls(&[2.0, 4.0]), "two views need three keys");
     }
@@ -161,7 +223,11 @@ mod tests {
             }
         }
         // Pixel 0's N1 from +x toward +y: a quarter of the way in weight.
-        assert!((n[0] - 0.75 / 0.625f32.sqrt()).abs() < 1e-6 && (n[2] - 0.25 / 0.625f32.sqrt()).abs() < 1e-6, "{n:?}");
+        assert!(
+            (n[0] - 0.75 / 0.625f32.sqrt()).abs() < 1e-6
+                && (n[2] - 0.25 / 0.625f32.sqrt()).abs() < 1e-6,
+            "{n:?}"
+        );
         assert_eq!(blend(&na, &ma, &nb, &mb, 0.0), (na.to_vec(), ma.to_vec()));
         // Opposite normals at w = ½ cancel: the zero stays zero, no NaN.
         let (z, _) = blend(&[1.0; 12], &ma, &[-1.0; 12], &mb, 0.5);

@@ -42,9 +42,14 @@ pub fn psnr(a: &[f32], b: &[f32], mask: Option<&[f32]>) -> f64 {
 /// channels and over the pixels weighted by `mask` (coverage; `None`: the whole frame). NaN when
 /// the mask is empty.
 pub fn ssim(a: &[f32], b: &[f32], width: usize, height: usize, mask: Option<&[f32]>) -> f64 {
-    assert!(a.len() == b.len() && a.len() == 3 * width * height, "ssim: images of different sizes");
+    assert!(
+        a.len() == b.len() && a.len() == 3 * width * height,
+        "ssim: images of different sizes"
+    );
     let g: Vec<f64> = {
-        let w: Vec<f64> = (-5..=5).map(|i: i32| (-(i * i) as f64 / (2.0 * 1.5 * 1.5)).exp()).collect();
+        let w: Vec<f64> = (-5..=5)
+            .map(|i: i32| (-(i * i) as f64 / (2.0 * 1.5 * 1.5)).exp())
+            .collect();
         let sum: f64 = w.iter().sum();
         w.into_iter().map(|v| v / sum).collect()
     };
@@ -58,13 +63,17 @@ pub fn ssim(a: &[f32], b: &[f32], width: usize, height: usize, mask: Option<&[f3
         let mut rows = vec![0.0; x.len()];
         for y in 0..height {
             for i in 0..width {
-                rows[y * width + i] = (0..11).map(|k| g[k] * x[y * width + reflect(i as i64 + k as i64 - 5, width)]).sum();
+                rows[y * width + i] = (0..11)
+                    .map(|k| g[k] * x[y * width + reflect(i as i64 + k as i64 - 5, width)])
+                    .sum();
             }
         }
         let mut out = vec![0.0; x.len()];
         for y in 0..height {
             for i in 0..width {
-                out[y * width + i] = (0..11).map(|k| g[k] * rows[reflect(y as i64 + k as i64 - 5, height) * width + i]).sum();
+                out[y * width + i] = (0..11)
+                    .map(|k| g[k] * rows[reflect(y as i64 + k as i64 - 5, height) * width + i])
+                    .sum();
             }
         }
         out
@@ -72,8 +81,18 @@ pub fn ssim(a: &[f32], b: &[f32], width: usize, height: usize, mask: Option<&[f3
     let (c1, c2) = (0.01f64 * 0.01, 0.03f64 * 0.03);
     let (mut total, mut weight) = (0.0f64, 0.0f64);
     for c in 0..3 {
-        let x: Vec<f64> = a.iter().skip(c).step_by(3).map(|&v| tone_map(v) as f64).collect();
-        let y: Vec<f64> = b.iter().skip(c).step_by(3).map(|&v| tone_map(v) as f64).collect();
+        let x: Vec<f64> = a
+            .iter()
+            .skip(c)
+            .step_by(3)
+            .map(|&v| tone_map(v) as f64)
+            .collect();
+        let y: Vec<f64> = b
+            .iter()
+            .skip(c)
+            .step_by(3)
+            .map(|&v| tone_map(v) as f64)
+            .collect();
         let (mx, my) = (blur(&x), blur(&y));
         let sxx = blur(&x.iter().map(|v| v * v).collect::<Vec<_>>());
         let syy = blur(&y.iter().map(|v| v * v).collect::<Vec<_>>());
@@ -83,8 +102,13 @@ pub fn ssim(a: &[f32], b: &[f32], width: usize, height: usize, mask: Option<&[f3
             if m <= 0.0 {
                 continue;
             }
-            let (vx, vy, cxy) = (sxx[p] - mx[p] * mx[p], syy[p] - my[p] * my[p], sxy[p] - mx[p] * my[p]);
-            let s = ((2.0 * mx[p] * my[p] + c1) * (2.0 * cxy + c2)) / ((mx[p] * mx[p] + my[p] * my[p] + c1) * (vx + vy + c2));
+            let (vx, vy, cxy) = (
+                sxx[p] - mx[p] * mx[p],
+                syy[p] - my[p] * my[p],
+                sxy[p] - mx[p] * my[p],
+            );
+            let s = ((2.0 * mx[p] * my[p] + c1) * (2.0 * cxy + c2))
+                / ((mx[p] * mx[p] + my[p] * my[p] + c1) * (vx + vy + c2));
             total += m * s;
             weight += m;
         }
@@ -127,13 +151,27 @@ mod tests {
         // No variance: SSIM = (2·μa·μb + C1) / (μa² + μb² + C1) at every pixel.
         let c1 = 1e-4;
         let want = (2.0 * ta * tb + c1) / (ta * ta + tb * tb + c1);
-        assert!((ssim(&a, &b, w, h, None) - want).abs() < 1e-4, "{} vs {want}", ssim(&a, &b, w, h, None));
-        let noisy: Vec<f32> = (0..3 * w * h).map(|k| ((k * 7919) % 101) as f32 / 100.0).collect();
+        assert!(
+            (ssim(&a, &b, w, h, None) - want).abs() < 1e-4,
+            "{} vs {want}",
+            ssim(&a, &b, w, h, None)
+        );
+        let noisy: Vec<f32> = (0..3 * w * h)
+            .map(|k| ((k * 7919) % 101) as f32 / 100.0)
+            .collect();
         assert!((ssim(&noisy, &noisy, w, h, None) - 1.0).abs() < 1e-9);
         let mut other = noisy.clone();
         other[3 * (5 * w + 5)] += 0.5;
-        let (full, masked) = (ssim(&noisy, &other, w, h, None), ssim(&noisy, &other, w, h, Some(&vec![1.0; w * h])));
-        assert!(full < 1.0 && (full - masked).abs() < 1e-12 && (full - ssim(&other, &noisy, w, h, None)).abs() < 1e-12, "symmetric, below 1");
+        let (full, masked) = (
+            ssim(&noisy, &other, w, h, None),
+            ssim(&noisy, &other, w, h, Some(&vec![1.0; w * h])),
+        );
+        assert!(
+            full < 1.0
+                && (full - masked).abs() < 1e-12
+                && (full - ssim(&other, &noisy, w, h, None)).abs() < 1e-12,
+            "symmetric, below 1"
+        );
         assert!(ssim(&noisy, &other, w, h, Some(&vec![0.0; w * h])).is_nan());
     }
 }

@@ -33,7 +33,13 @@ impl NormalMaps {
     /// All background: zero normals, zero coverage.
     pub fn background(width: usize, height: usize) -> Self {
         let z = vec![0.0; width * height];
-        NormalMaps { width, height, n1: [z.clone(), z.clone(), z.clone()], n2: [z.clone(), z.clone(), z.clone()], mask: z }
+        NormalMaps {
+            width,
+            height,
+            n1: [z.clone(), z.clone(), z.clone()],
+            n2: [z.clone(), z.clone(), z.clone()],
+            mask: z,
+        }
     }
 
     /// Sets pixel (i, j).
@@ -56,27 +62,52 @@ impl NormalMaps {
 
     /// The seven planes in [`CHANNELS`] order.
     pub fn planes(&self) -> [&[f32]; 7] {
-        [&self.n1[0], &self.n1[1], &self.n1[2], &self.n2[0], &self.n2[1], &self.n2[2], &self.mask]
+        [
+            &self.n1[0],
+            &self.n1[1],
+            &self.n1[2],
+            &self.n2[0],
+            &self.n2[1],
+            &self.n2[2],
+            &self.mask,
+        ]
     }
 
     /// Reads a normal-map file; returns the maps and the file's other planes.
     pub fn read_exr(path: &Path) -> Result<(NormalMaps, Planes)> {
         let mut p = exrio::read(path)?;
-        let mut v = p.take_all(&CHANNELS, path, "a tnvs normal-map EXR with channels N1.X N1.Y N1.Z N2.X N2.Y N2.Z mask.Y")?;
+        let mut v = p.take_all(
+            &CHANNELS,
+            path,
+            "a tnvs normal-map EXR with channels N1.X N1.Y N1.Z N2.X N2.Y N2.Z mask.Y",
+        )?;
         let mask = v.pop().unwrap();
         let n2 = [v.remove(3), v.remove(3), v.remove(3)];
         let n1 = [v.remove(0), v.remove(0), v.remove(0)];
-        Ok((NormalMaps { width: p.width, height: p.height, n1, n2, mask }, p))
+        Ok((
+            NormalMaps {
+                width: p.width,
+                height: p.height,
+                n1,
+                n2,
+                mask,
+            },
+            p,
+        ))
     }
 
     /// Writes the maps plus `extra` planes (same size) atomically to `path`.
     pub fn write_exr(&self, path: &Path, extra: &[(&str, &[f32])]) -> Result<()> {
         let mut ch: Vec<(&str, &[f32])> = CHANNELS.iter().copied().zip(self.planes()).collect();
         for (name, data) in extra {
-            ensure!(data.len() == self.width * self.height, "layer {name}: size does not match the normal maps");
+            ensure!(
+                data.len() == self.width * self.height,
+                "layer {name}: size does not match the normal maps"
+            );
             ch.push((name, data));
         }
-        write_atomically(path, |tmp| exrio::write(tmp, self.width, self.height, &ch)).with_context(|| format!("writing normal maps {}", path.display()))
+        write_atomically(path, |tmp| exrio::write(tmp, self.width, self.height, &ch))
+            .with_context(|| format!("writing normal maps {}", path.display()))
     }
 }
 
@@ -89,8 +120,15 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("n.exr");
         let mut m = NormalMaps::background(3, 2);
-        m.set(1, 1, Vec3::new(0.0, 0.6, 0.8), Vec3::new(0.0, -0.6, 0.8), 0.5);
-        m.write_exr(&path, &[("tir.Y", &[0.0, 0.0, 0.0, 0.0, 1.0, 0.0])]).unwrap();
+        m.set(
+            1,
+            1,
+            Vec3::new(0.0, 0.6, 0.8),
+            Vec3::new(0.0, -0.6, 0.8),
+            0.5,
+        );
+        m.write_exr(&path, &[("tir.Y", &[0.0, 0.0, 0.0, 0.0, 1.0, 0.0])])
+            .unwrap();
         let (back, rest) = NormalMaps::read_exr(&path).unwrap();
         assert_eq!(back, m);
         assert_eq!(rest.get("tir.Y").unwrap()[4], 1.0);
@@ -102,6 +140,9 @@ mod tests {
         let path = dir.path().join("rgb.exr");
         exrio::write(&path, 2, 2, &[("R", &[0.0; 4]), ("N1.X", &[0.0; 4])]).unwrap();
         let e = format!("{:#}", NormalMaps::read_exr(&path).unwrap_err());
-        assert!(e.contains("rgb.exr") && e.contains("missing channel(s) N1.Y") && e.contains("mask.Y"), "{e}");
+        assert!(
+            e.contains("rgb.exr") && e.contains("missing channel(s) N1.Y") && e.contains("mask.Y"),
+            "{e}"
+        );
     }
 }

@@ -80,8 +80,14 @@ mod tests {
     fn fresnel_at_normal_incidence_is_the_closed_form() {
         for n in [1.0001_f32, 1.2, 1.4723, 1.8, 3.0] {
             let want = ((n - 1.0) / (n + 1.0)).powi(2);
-            assert!((fresnel_dielectric(1.0, 1.0 / n) - want).abs() < 1e-6, "entering, n={n}");
-            assert!((fresnel_dielectric(1.0, n) - want).abs() < 1e-6, "leaving, n={n}");
+            assert!(
+                (fresnel_dielectric(1.0, 1.0 / n) - want).abs() < 1e-6,
+                "entering, n={n}"
+            );
+            assert!(
+                (fresnel_dielectric(1.0, n) - want).abs() < 1e-6,
+                "leaving, n={n}"
+            );
         }
     }
 
@@ -104,7 +110,11 @@ mod tests {
     #[test]
     fn reflect_is_an_involution() {
         let n = dir(0.2, 0.3, 0.9);
-        for d in [dir(0.1, -0.4, -1.0), dir(1.0, 0.0, -0.01), dir(-0.3, 0.2, -0.7)] {
+        for d in [
+            dir(0.1, -0.4, -1.0),
+            dir(1.0, 0.0, -0.01),
+            dir(-0.3, 0.2, -0.7),
+        ] {
             let back = reflect(reflect(d, n), n);
             assert!((back - d).length() < 1e-6);
             // And it preserves the angle to the normal.
@@ -116,7 +126,11 @@ mod tests {
     fn refract_then_refract_back_returns_the_input() {
         let n = dir(-0.1, 0.25, 1.0);
         for ior in [1.0001_f32, 1.4723, 3.0] {
-            for d in [dir(0.1, -0.4, -1.0), dir(0.6, 0.1, -0.5), dir(0.0, 0.0, -1.0)] {
+            for d in [
+                dir(0.1, -0.4, -1.0),
+                dir(0.6, 0.1, -0.5),
+                dir(0.0, 0.0, -1.0),
+            ] {
                 let t = refract(d, n, 1.0 / ior).unwrap();
                 assert!((t.length() - 1.0).abs() < 1e-5);
                 // Going back out of the denser medium through the same interface, reversed.

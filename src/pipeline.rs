@@ -236,10 +236,15 @@ impl DecoderCalls<'_> {
         let i = self.next;
         self.next += 1;
         if self.calls.get(i) != Some(&angle) {
-            return Err(anyhow!("internal: S2 decoder call {i} asked at {angle}°, planned at {:?}°", self.calls.get(i)));
+            return Err(anyhow!(
+                "internal: S2 decoder call {i} asked at {angle}°, planned at {:?}°",
+                self.calls.get(i)
+            ));
         }
         match &self.helper {
-            Some(rx) if i % 2 == 1 => rx.recv().map_err(|_| anyhow!("the S2 decoder's helper thread stopped"))?,
+            Some(rx) if i % 2 == 1 => rx
+                .recv()
+                .map_err(|_| anyhow!("the S2 decoder's helper thread stopped"))?,
             _ => (self.decode)(angle),
         }
     }
@@ -250,7 +255,12 @@ impl DecoderCalls<'_> {
 /// [`ClipConfig::s2_step`], at the key angles around each frame, blended
 /// (`src/key_angles.rs`) — with every other decoder call on a helper thread; the source view
 /// takes S1's normals and the photo's mask. Stops quietly when the renderer has gone.
-fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<CropFrame>) -> Result<S2Times> {
+fn normals_stage(
+    nets: &Networks,
+    cfg: &ClipConfig,
+    crop: &Crop,
+    tx: Sender<CropFrame>,
+) -> Result<S2Times> {
     let mut times = S2Times::default();
     let t = Instant::now();
     fault::check(Stage::S1, 0)?;
@@ -261,11 +271,19 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
     let step = cfg.s2_step.filter(|s| s.saves_calls(&angles));
     let calls = decoder_calls(&cfg.frames, step);
     let t = Instant::now();
-    let features = if calls.is_empty() { None } else { Some(nets.s2_encode(&n_src, crop.mask).context("S2 encoder")?) };
+    let features = if calls.is_empty() {
+        None
+    } else {
+        Some(nets.s2_encode(&n_src, crop.mask).context("S2 encoder")?)
+    };
     times.s2 += t.elapsed();
     let decode = |angle: f32| -> Result<Decoded> {
-        let f = features.as_ref().ok_or_else(|| anyhow!("internal: an S2 decoder call without the encoder's features"))?;
-        let (n, m) = nets.s2_decode(f, angle).with_context(|| format!("S2 decoder at {angle}°"))?;
+        let f = features.as_ref().ok_or_else(|| {
+            anyhow!("internal: an S2 decoder call without the encoder's features")
+        })?;
+        let (n, m) = nets
+            .s2_decode(f, angle)
+            .with_context(|| format!("S2 decoder at {angle}°"))?;
         Ok((Arc::new(n), Arc::new(m)))
     };
     std::thread::scope(|s| {
@@ -284,20 +302,38 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
                     }
                 };
                 // Where the thread cannot start, this one makes every call.
-                std::thread::Builder::new().name("s2-decoder".into()).spawn_scoped(s, run).ok().map(|_| hrx)
+                std::thread::Builder::new()
+                    .name("s2-decoder".into())
+                    .spawn_scoped(s, run)
+                    .ok()
+                    .map(|_| hrx)
             })
             .flatten();
-        let mut made = DecoderCalls { calls: &calls, next: 0, helper, decode: &decode };
+        let mut made = DecoderCalls {
+            calls: &calls,
+            next: 0,
+            helper,
+            decode: &decode,
+        };
         let mut keys = DecodedKeys(Vec::new());
         let mut last: Option<CropFrame> = None;
         for (k, plan) in cfg.frames.iter().enumerate() {
             fault::check(Stage::S2, k)?;
             let frame = match &last {
                 // An IoR sweep or a relighting sequence repeats the angle: reuse its normals.
-                Some(f) if f.plan.angle == plan.angle => CropFrame { plan: *plan, ..f.clone() },
-                _ if plan.angle == 0.0 => {
-                    CropFrame { plan: *plan, normals: n_src.clone(), mask: src_mask.clone(), source: true, residual: None, mesh: None, table: None }
-                }
+                Some(f) if f.plan.angle == plan.angle => CropFrame {
+                    plan: *plan,
+                    ..f.clone()
+                },
+                _ if plan.angle == 0.0 => CropFrame {
+                    plan: *plan,
+                    normals: n_src.clone(),
+                    mask: src_mask.clone(),
+                    source: true,
+                    residual: None,
+                    mesh: None,
+                    table: None,
+                },
                 _ => {
                     let t = Instant::now();
                     let mut get = |angle: f32| keys.get(angle, || made.next(angle));
@@ -311,7 +347,15 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
                         }
                     };
                     times.s2 += t.elapsed();
-                    CropFrame { plan: *plan, normals: n, mask: m, source: false, residual: None, mesh: None, table: None }
+                    CropFrame {
+                        plan: *plan,
+                        normals: n,
+                        mask: m,
+                        source: false,
+                        residual: None,
+                        mesh: None,
+                        table: None,
+                    }
                 }
             };
             last = Some(frame.clone());
@@ -327,27 +371,67 @@ fn normals_stage(nets: &Networks, cfg: &ClipConfig, crop: &Crop, tx: Sender<Crop
 /// The "s2" stage of a [`Bounces::All`] clip: per distinct angle the crop background, copy and
 /// the appearance network's residual; the source view is the photo itself. A
 /// [`Bounces::Copy`] clip runs no network: every frame is copy.
-fn appearance_stage(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipConfig, pivot: Vec3, crop: &Crop, tx: Sender<CropFrame>) -> Result<S2Times> {
+fn appearance_stage(
+    scene: &Scene,
+    envs: &[EnvMap],
+    nets: &Networks,
+    cfg: &ClipConfig,
+    pivot: Vec3,
+    crop: &Crop,
+    tx: Sender<CropFrame>,
+) -> Result<S2Times> {
     let mut times = S2Times::default();
     let empty = Arc::new(Vec::new());
     let mut last: Option<CropFrame> = None;
     for (k, plan) in cfg.frames.iter().enumerate() {
         fault::check(Stage::S2, k)?;
         let frame = match &last {
-            Some(f) if f.plan.angle == plan.angle && f.plan.env == plan.env => CropFrame { plan: *plan, ..f.clone() },
-            _ if plan.angle == 0.0 => {
-                CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: true, residual: None, mesh: None, table: None }
-            }
-            _ if cfg.bounces == Bounces::Copy => {
-                CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: false, residual: None, mesh: None, table: None }
-            }
+            Some(f) if f.plan.angle == plan.angle && f.plan.env == plan.env => CropFrame {
+                plan: *plan,
+                ..f.clone()
+            },
+            _ if plan.angle == 0.0 => CropFrame {
+                plan: *plan,
+                normals: empty.clone(),
+                mask: empty.clone(),
+                source: true,
+                residual: None,
+                mesh: None,
+                table: None,
+            },
+            _ if cfg.bounces == Bounces::Copy => CropFrame {
+                plan: *plan,
+                normals: empty.clone(),
+                mask: empty.clone(),
+                source: false,
+                residual: None,
+                mesh: None,
+                table: None,
+            },
             _ => {
                 let t = Instant::now();
-                let bg = crop_background(scene, pivot, plan.angle, cfg.fov, &envs[plan.env], cfg.params.exposure)?;
+                let bg = crop_background(
+                    scene,
+                    pivot,
+                    plan.angle,
+                    cfg.fov,
+                    &envs[plan.env],
+                    cfg.params.exposure,
+                )?;
                 let copy = crop_copy(crop.image, crop.mask, &bg);
-                let r = nets.appearance(&copy, &bg, crop.mask, plan.angle).with_context(|| format!("appearance network at {}°", plan.angle))?;
+                let r = nets
+                    .appearance(&copy, &bg, crop.mask, plan.angle)
+                    .with_context(|| format!("appearance network at {}°", plan.angle))?;
                 times.appearance += t.elapsed();
-                CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: false, residual: Some(Arc::new(r)), mesh: None, table: None }
+                CropFrame {
+                    plan: *plan,
+                    normals: empty.clone(),
+                    mask: empty.clone(),
+                    source: false,
+                    residual: Some(Arc::new(r)),
+                    mesh: None,
+                    table: None,
+                }
             }
         };
         last = Some(frame.clone());
@@ -361,19 +445,28 @@ fn appearance_stage(scene: &Scene, envs: &[EnvMap], nets: &Networks, cfg: &ClipC
 /// The "s2" stage of a [`Bounces::Layers`] clip: the layered S1 once per clip (run on the photo
 /// and on its mirror, averaged), its layers made a valid stack (`src/layers/predicted.rs`) and
 /// meshed in the crop's window of the source view; every frame gets the one mesh.
-fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &Crop, tx: Sender<CropFrame>) -> Result<S2Times> {
+fn layers_stage(
+    nets: &Networks,
+    cfg: &ClipConfig,
+    geo: &OutputGeometry,
+    crop: &Crop,
+    tx: Sender<CropFrame>,
+) -> Result<S2Times> {
     let mut times = S2Times::default();
     let t = Instant::now();
     fault::check(Stage::S1, 0)?;
     // The network and its mirrored run averaged: better layers on every measure for one more
     // run (`models/README.md`, "Mirrored and averaged").
     let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
-    let pred = nets.s1_layers_mirror_mean(crop.image, crop.mask, &geo.window.rays(&source, SIZE)).context("layered S1")?;
+    let pred = nets
+        .s1_layers_mirror_mean(crop.image, crop.mask, &geo.window.rays(&source, SIZE))
+        .context("layered S1")?;
     // Nothing more is asked of the network: its plan would otherwise stay resident through
     // the tracing, the clip's peak (`benches/README.md`, "The layered clip's memory").
     nets.release_layers();
     let (layers, _) = crate::layers::predicted::to_layers(&pred, crop.mask, SIZE)?;
-    let (shape, _) = mesh_crop_layers(&layers, &source, &geo.window).context("meshing the predicted layers")?;
+    let (shape, _) =
+        mesh_crop_layers(&layers, &source, &geo.window).context("meshing the predicted layers")?;
     let mesh = Arc::new(shape);
     times.s1 = t.elapsed();
     let empty = Arc::new(Vec::new());
@@ -400,9 +493,16 @@ fn layers_stage(nets: &Networks, cfg: &ClipConfig, geo: &OutputGeometry, crop: &
 /// once), handed to every frame. [`ClipConfig::spp`] rays in each silhouette pixel, one in the
 /// others: four in every pixel bought 0.7 dB for 3.3× the trace (`docs/revolution.md`,
 /// "Samples and exits").
-fn revolution_stage(cfg: &ClipConfig, geo: &OutputGeometry, tx: Sender<CropFrame>) -> Result<S2Times> {
+fn revolution_stage(
+    cfg: &ClipConfig,
+    geo: &OutputGeometry,
+    tx: Sender<CropFrame>,
+) -> Result<S2Times> {
     let mut times = S2Times::default();
-    let (solid, keep) = cfg.revolution.as_ref().ok_or_else(|| anyhow!("internal: a revolution clip without its fitted solid"))?;
+    let (solid, keep) = cfg
+        .revolution
+        .as_ref()
+        .ok_or_else(|| anyhow!("internal: a revolution clip without its fitted solid"))?;
     // The model's one-time step, as S1 is the paper's.
     fault::check(Stage::S1, 0)?;
     let shape = solid.shape();
@@ -415,14 +515,31 @@ fn revolution_stage(cfg: &ClipConfig, geo: &OutputGeometry, tx: Sender<CropFrame
             Some((ior, t)) if *ior == plan.ior => t.clone(),
             _ => {
                 let t = Instant::now();
-                let table = Arc::new(ExitTable::trace(&shape, &source, plan.ior, Samples { edge: cfg.spp, inside: 1 }, *keep, cfg.threads));
+                let table = Arc::new(ExitTable::trace(
+                    &shape,
+                    &source,
+                    plan.ior,
+                    Samples {
+                        edge: cfg.spp,
+                        inside: 1,
+                    },
+                    *keep,
+                    cfg.threads,
+                ));
                 times.trace += t.elapsed();
                 traced = Some((plan.ior, table.clone()));
                 table
             }
         };
-        let frame =
-            CropFrame { plan: *plan, normals: empty.clone(), mask: empty.clone(), source: plan.angle == 0.0, residual: None, mesh: None, table: Some(table) };
+        let frame = CropFrame {
+            plan: *plan,
+            normals: empty.clone(),
+            mask: empty.clone(),
+            source: plan.angle == 0.0,
+            residual: None,
+            mesh: None,
+            table: Some(table),
+        };
         if tx.send(frame).is_err() {
             break; // the renderer stopped; its error (or the encoder's) is the one to report
         }
@@ -445,7 +562,14 @@ pub const CLIP_TRACE_DEPTH: u32 = 4;
 /// One frame traced through the layers' mesh, every bounce; the background where no ray can
 /// meet the object comes from the rendering layer on `no_object` (background normal maps of
 /// the frame's size), vectorised: a sixth of a traced frame's time was its background rays.
-fn trace_frame(mesh: &MeshShape, camera: &Camera, env: &EnvMap, cfg: &ClipConfig, plan: &FramePlan, no_object: &NormalMaps) -> Result<Frame> {
+fn trace_frame(
+    mesh: &MeshShape,
+    camera: &Camera,
+    env: &EnvMap,
+    cfg: &ClipConfig,
+    plan: &FramePlan,
+    no_object: &NormalMaps,
+) -> Result<Frame> {
     let p = TraceParams {
         ior: plan.ior,
         max_depth: CLIP_TRACE_DEPTH,
@@ -454,13 +578,23 @@ fn trace_frame(mesh: &MeshShape, camera: &Camera, env: &EnvMap, cfg: &ClipConfig
         faint: Faint::Environment,
     };
     let mut background = Frame::new(cfg.width, cfg.height);
-    render(&RenderInputs::new(no_object, camera, env, ShadeParams::new(plan.ior, 1.0)?), &mut background, cfg.threads)?;
-    let mut rgb = render_radiance_over(mesh, camera, env, &p, cfg.spp, cfg.threads, &background.rgb)?.rgb;
+    render(
+        &RenderInputs::new(no_object, camera, env, ShadeParams::new(plan.ior, 1.0)?),
+        &mut background,
+        cfg.threads,
+    )?;
+    let mut rgb =
+        render_radiance_over(mesh, camera, env, &p, cfg.spp, cfg.threads, &background.rgb)?.rgb;
     for x in &mut rgb {
         *x *= cfg.params.exposure;
     }
     // No TIR shading in a traced frame: every path is followed, none is flagged.
-    Ok(Frame { width: cfg.width, height: cfg.height, rgb, err: background.err })
+    Ok(Frame {
+        width: cfg.width,
+        height: cfg.height,
+        rgb,
+        err: background.err,
+    })
 }
 
 /// The scene's geometry at the output size, shared by every frame of the renderer.
@@ -478,19 +612,39 @@ struct OutputGeometry {
 /// The "render" stage: per frame the crop's normals pasted into the frame and the rendering
 /// layer (or, with [`Bounces::All`], the background and the photo's pixels moved over it).
 /// Stops quietly when the encoder has gone or the "s2" stage has finished.
-fn render_stage(envs: &[EnvMap], cfg: &ClipConfig, geo: &OutputGeometry, rx: Receiver<CropFrame>, tx: Sender<Frame>) -> Result<Duration> {
+fn render_stage(
+    envs: &[EnvMap],
+    cfg: &ClipConfig,
+    geo: &OutputGeometry,
+    rx: Receiver<CropFrame>,
+    tx: Sender<Frame>,
+) -> Result<Duration> {
     let mut spent = Duration::ZERO;
     let all = cfg.bounces.moves_the_photo();
     // A traced frame's background comes from the rendering layer on these (made once).
     let traced = matches!(cfg.bounces, Bounces::Layers | Bounces::Revolution);
-    let no_object = if traced { NormalMaps::background(cfg.width, cfg.height) } else { NormalMaps::background(0, 0) };
+    let no_object = if traced {
+        NormalMaps::background(cfg.width, cfg.height)
+    } else {
+        NormalMaps::background(0, 0)
+    };
     let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
     for (k, f) in rx.iter().enumerate() {
         fault::check(Stage::Render, k)?;
         let t = Instant::now();
-        let camera = geo.cameras.get(k).context("internal: more frames than planned")?;
+        let camera = geo
+            .cameras
+            .get(k)
+            .context("internal: more frames than planned")?;
         if let Some(table) = &f.table {
-            let frame = table.frame(Some(&no_object), camera, &source, &envs[f.plan.env], cfg.params, cfg.threads)?;
+            let frame = table.frame(
+                Some(&no_object),
+                camera,
+                &source,
+                &envs[f.plan.env],
+                cfg.params,
+                cfg.threads,
+            )?;
             spent += t.elapsed();
             if tx.send(frame).is_err() {
                 break; // the encoder stopped; its error is the one to report
@@ -509,13 +663,33 @@ fn render_stage(envs: &[EnvMap], cfg: &ClipConfig, geo: &OutputGeometry, rx: Rec
         let normals = if all {
             NormalMaps::background(cfg.width, cfg.height)
         } else {
-            paste(&geo.window, &f.normals, &f.mask, cfg.width, cfg.height, f.source.then_some(&geo.mask[..]))
+            paste(
+                &geo.window,
+                &f.normals,
+                &f.mask,
+                cfg.width,
+                cfg.height,
+                f.source.then_some(&geo.mask[..]),
+            )
         };
-        let params = ShadeParams { ior: f.plan.ior, ..cfg.params };
+        let params = ShadeParams {
+            ior: f.plan.ior,
+            ..cfg.params
+        };
         let mut frame = Frame::new(cfg.width, cfg.height);
-        render(&RenderInputs::new(&normals, camera, &envs[f.plan.env], params), &mut frame, cfg.threads)?;
+        render(
+            &RenderInputs::new(&normals, camera, &envs[f.plan.env], params),
+            &mut frame,
+            cfg.threads,
+        )?;
         if all {
-            transfer(&mut frame, &geo.photo, &geo.mask, f.residual.as_deref().map(|r| &r[..]), &geo.window);
+            transfer(
+                &mut frame,
+                &geo.photo,
+                &geo.mask,
+                f.residual.as_deref().map(|r| &r[..]),
+                &geo.window,
+            );
         }
         spent += t.elapsed();
         if tx.send(frame).is_err() {
@@ -528,7 +702,12 @@ fn render_stage(envs: &[EnvMap], cfg: &ClipConfig, geo: &OutputGeometry, rx: Rec
 /// The "encode" stage, on the caller's thread: every frame into `sink` in order,
 /// `progress(k)` after frame k. Returns the time spent and when the first frame arrived
 /// (measured from `t0`). An error returns at once, dropping `rx`, which stops the renderer.
-fn encode_stage(rx: Receiver<Frame>, sink: &mut dyn FrameSink, progress: &(dyn Fn(usize) + Sync), t0: Instant) -> Result<(Duration, Duration)> {
+fn encode_stage(
+    rx: Receiver<Frame>,
+    sink: &mut dyn FrameSink,
+    progress: &(dyn Fn(usize) + Sync),
+    t0: Instant,
+) -> Result<(Duration, Duration)> {
     let mut spent = Duration::ZERO;
     let mut first = None;
     for (k, frame) in rx.iter().enumerate() {
@@ -543,8 +722,14 @@ fn encode_stage(rx: Receiver<Frame>, sink: &mut dyn FrameSink, progress: &(dyn F
 }
 
 /// A stage thread's result: its own, or why it never ran or did not finish.
-fn joined<T>(handle: std::io::Result<std::thread::ScopedJoinHandle<'_, Result<T>>>, name: &str) -> Result<T> {
-    handle.with_context(|| format!("cannot start the {name} thread"))?.join().map_err(|_| anyhow!("the {name} thread panicked"))?
+fn joined<T>(
+    handle: std::io::Result<std::thread::ScopedJoinHandle<'_, Result<T>>>,
+    name: &str,
+) -> Result<T> {
+    handle
+        .with_context(|| format!("cannot start the {name} thread"))?
+        .join()
+        .map_err(|_| anyhow!("the {name} thread panicked"))?
 }
 
 /// Runs the clip: S1 once, S2 per distinct angle, the rendering layer per frame, every frame
@@ -563,25 +748,46 @@ pub fn run_clip(
     let (window, mask, photo) = output_geometry(scene, cfg.width, cfg.height, all);
     // A solid of revolution turns about its own axis: on it, every view sees the same glass.
     let pivot = match (&cfg.revolution, cfg.bounces) {
-        (Some((solid, _)), Bounces::Revolution) => Vec3::new(solid.profile.axis.x, 0.0, solid.profile.axis.y),
+        (Some((solid, _)), Bounces::Revolution) => {
+            Vec3::new(solid.profile.axis.x, 0.0, solid.profile.axis.y)
+        }
         _ => scene.pivot(cfg.fov)?,
     };
-    let cameras = cfg.frames.iter().map(|f| Camera::orbit_about(pivot, f.angle, cfg.width, cfg.height, cfg.fov)).collect::<Result<_>>()?;
-    let geo = OutputGeometry { window, mask, photo, pivot, cameras };
+    let cameras = cfg
+        .frames
+        .iter()
+        .map(|f| Camera::orbit_about(pivot, f.angle, cfg.width, cfg.height, cfg.fov))
+        .collect::<Result<_>>()?;
+    let geo = OutputGeometry {
+        window,
+        mask,
+        photo,
+        pivot,
+        cameras,
+    };
     let (crop_image, crop_mask) = scene.crop();
-    let crop = Crop { image: &crop_image, mask: &crop_mask };
+    let crop = Crop {
+        image: &crop_image,
+        mask: &crop_mask,
+    };
     let (crop_tx, crop_rx) = bounded::<CropFrame>(2);
     let (frame_tx, frame_rx) = bounded::<Frame>(2);
 
     let (s2_res, render_res, encode_res) = std::thread::scope(|s| {
         // Each stage gets its channel ends moved in (see "Stopping" above).
-        let s2 = std::thread::Builder::new().name("s2".into()).spawn_scoped(s, || match cfg.bounces {
-            Bounces::All | Bounces::Copy => appearance_stage(scene, envs, nets, cfg, geo.pivot, &crop, crop_tx),
-            Bounces::Layers => layers_stage(nets, cfg, &geo, &crop, crop_tx),
-            Bounces::Revolution => revolution_stage(cfg, &geo, crop_tx),
-            Bounces::Two => normals_stage(nets, cfg, &crop, crop_tx),
-        });
-        let renderer = std::thread::Builder::new().name("render".into()).spawn_scoped(s, || render_stage(envs, cfg, &geo, crop_rx, frame_tx));
+        let s2 = std::thread::Builder::new()
+            .name("s2".into())
+            .spawn_scoped(s, || match cfg.bounces {
+                Bounces::All | Bounces::Copy => {
+                    appearance_stage(scene, envs, nets, cfg, geo.pivot, &crop, crop_tx)
+                }
+                Bounces::Layers => layers_stage(nets, cfg, &geo, &crop, crop_tx),
+                Bounces::Revolution => revolution_stage(cfg, &geo, crop_tx),
+                Bounces::Two => normals_stage(nets, cfg, &crop, crop_tx),
+            });
+        let renderer = std::thread::Builder::new()
+            .name("render".into())
+            .spawn_scoped(s, || render_stage(envs, cfg, &geo, crop_rx, frame_tx));
         // A stage that could not start has dropped its channel ends with its closure, so the
         // others stop by themselves; `encode_stage` then sees an empty channel.
         let encoded = encode_stage(frame_rx, sink.as_mut(), progress, t0);
@@ -610,7 +816,14 @@ mod tests {
     use super::*;
 
     fn plans(angles: &[f32]) -> Vec<FramePlan> {
-        angles.iter().map(|&angle| FramePlan { angle, ior: 1.5, env: 0 }).collect()
+        angles
+            .iter()
+            .map(|&angle| FramePlan {
+                angle,
+                ior: 1.5,
+                env: 0,
+            })
+            .collect()
     }
 
     #[test]

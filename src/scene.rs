@@ -73,7 +73,11 @@ pub fn sanitise_photo(rgb: &mut [f32]) -> usize {
         for c in 0..3 {
             let v = p[c];
             if !(v.is_finite() && v >= 0.0) {
-                p[c] = if v == f32::INFINITY { max_finite[c] } else { 0.0 };
+                p[c] = if v == f32::INFINITY {
+                    max_finite[c]
+                } else {
+                    0.0
+                };
                 replaced += 1;
             }
         }
@@ -90,7 +94,13 @@ pub fn sanitise_photo(rgb: &mut [f32]) -> usize {
 /// - a black photo background (a studio shot on black): 1, with `Some(note)` to print;
 /// - an environment black where the camera sees it, or a ratio outside `(0, MAX_EXPOSURE]`:
 ///   an error that asks for `--exposure`.
-pub fn auto_exposure(scene: &Scene, env: &EnvMap, fov: f32, photo: &str, env_name: &str) -> Result<(f32, Option<String>)> {
+pub fn auto_exposure(
+    scene: &Scene,
+    env: &EnvMap,
+    fov: f32,
+    photo: &str,
+    env_name: &str,
+) -> Result<(f32, Option<String>)> {
     let cam = Camera::orbit(0.0, scene.width, scene.height, fov)?;
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
     let lum = |p: [f32; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
@@ -100,7 +110,8 @@ pub fn auto_exposure(scene: &Scene, env: &EnvMap, fov: f32, photo: &str, env_nam
         for i in (0..scene.width).step_by(4) {
             let k = j * scene.width + i;
             if scene.mask[k] < 0.5 {
-                photo_sum += lum([scene.rgb[3 * k], scene.rgb[3 * k + 1], scene.rgb[3 * k + 2]]) as f64;
+                photo_sum +=
+                    lum([scene.rgb[3 * k], scene.rgb[3 * k + 1], scene.rgb[3 * k + 2]]) as f64;
                 map_sum += lum(env.lookup(level, cam.to_world(cam.ray_cam(i, j)))) as f64;
                 n += 1;
             }
@@ -132,19 +143,31 @@ pub fn auto_exposure(scene: &Scene, env: &EnvMap, fov: f32, photo: &str, env_nam
 /// Normal maps at the output size from the networks' crop: bilinear inside the window
 /// (normals renormalised), background elsewhere. `source_mask` (at output size) replaces the
 /// predicted coverage for the source view, which the photo's mask gives exactly.
-pub fn paste(win: &CropWindow, crop_normals: &[f32], crop_mask: &[f32], width: usize, height: usize, source_mask: Option<&[f32]>) -> NormalMaps {
+pub fn paste(
+    win: &CropWindow,
+    crop_normals: &[f32],
+    crop_mask: &[f32],
+    width: usize,
+    height: usize,
+    source_mask: Option<&[f32]>,
+) -> NormalMaps {
     let mut maps = NormalMaps::background(width, height);
     let plane = |c: usize| &crop_normals[c * SIZE * SIZE..(c + 1) * SIZE * SIZE];
     // Every frame of a clip pastes once, so the taps are computed per column and per row
     // (the axes are independent) and shared by the seven planes.
-    let columns: Vec<(usize, Tap)> = (0..width).filter_map(|x| Some((x, Tap::new(win.crop_coord(x, win.x0, SIZE)?, SIZE)))).collect();
+    let columns: Vec<(usize, Tap)> = (0..width)
+        .filter_map(|x| Some((x, Tap::new(win.crop_coord(x, win.x0, SIZE)?, SIZE))))
+        .collect();
     for y in 0..height {
-        let Some(v) = win.crop_coord(y, win.y0, SIZE) else { continue };
+        let Some(v) = win.crop_coord(y, win.y0, SIZE) else {
+            continue;
+        };
         let ty = Tap::new(v, SIZE);
         for &(x, tx) in &columns {
             let p = bilinear_at(crop_mask, SIZE, tx, ty);
             // The network's coverage is a probability; a steep ramp keeps one-pixel soft edges.
-            let cov = source_mask.map_or_else(|| ((p - 0.3) / 0.4).clamp(0.0, 1.0), |m| m[y * width + x]);
+            let cov =
+                source_mask.map_or_else(|| ((p - 0.3) / 0.4).clamp(0.0, 1.0), |m| m[y * width + x]);
             if cov <= 0.0 {
                 continue;
             }
@@ -158,15 +181,34 @@ pub fn paste(win: &CropWindow, crop_normals: &[f32], crop_mask: &[f32], width: u
 }
 
 /// The networks' crop normals pasted into the photo's frame (for `tnvs normals`).
-pub fn paste_normals(scene: &Scene, crop_normals: &[f32], crop_mask: &[f32], source: bool) -> NormalMaps {
-    paste(&scene.window, crop_normals, crop_mask, scene.width, scene.height, source.then_some(&scene.mask[..]))
+pub fn paste_normals(
+    scene: &Scene,
+    crop_normals: &[f32],
+    crop_mask: &[f32],
+    source: bool,
+) -> NormalMaps {
+    paste(
+        &scene.window,
+        crop_normals,
+        crop_mask,
+        scene.width,
+        scene.height,
+        source.then_some(&scene.mask[..]),
+    )
 }
 
 /// The environment behind every crop pixel (the scene's window, `SIZE`×`SIZE`, 3 planes, linear,
 /// `exposure` applied) seen from the camera at orbit angle `angle`: the target background the
 /// appearance network and *copy* take (the dataset's crop rays, `models/train/data.py`), read
 /// at the mip level of a crop pixel's footprint.
-pub fn crop_background(scene: &Scene, pivot: Vec3, angle: f32, fov: f32, env: &EnvMap, exposure: f32) -> Result<Vec<f32>> {
+pub fn crop_background(
+    scene: &Scene,
+    pivot: Vec3,
+    angle: f32,
+    fov: f32,
+    env: &EnvMap,
+    exposure: f32,
+) -> Result<Vec<f32>> {
     let cam = Camera::orbit_about(pivot, angle, scene.width, scene.height, fov)?;
     let win = &scene.window;
     let s = win.scale(SIZE);
@@ -188,14 +230,22 @@ pub fn crop_background(scene: &Scene, pivot: Vec3, angle: f32, fov: f32, env: &E
 /// *Copy* at crop size: the photo's crop (`3·S·S`) where its mask is, `bg` elsewhere.
 pub fn crop_copy(image: &[f32], mask: &[f32], bg: &[f32]) -> Vec<f32> {
     let n = SIZE * SIZE;
-    (0..3 * n).map(|k| mask[k % n] * image[k] + (1.0 - mask[k % n]) * bg[k]).collect()
+    (0..3 * n)
+        .map(|k| mask[k % n] * image[k] + (1.0 - mask[k % n]) * bg[k])
+        .collect()
 }
 
 /// [`Bounces::All`] at output size: the photo's pixels (`photo`, interleaved RGB) over the
 /// background already in `frame` by the photo's coverage, plus the appearance network's
 /// `residual` (crop planes, bilinear) inside the window; clamped at 0. The source view passes
 /// no residual: copy is the photo there.
-pub fn transfer(frame: &mut Frame, photo: &[f32], mask: &[f32], residual: Option<&[f32]>, win: &CropWindow) {
+pub fn transfer(
+    frame: &mut Frame,
+    photo: &[f32],
+    mask: &[f32],
+    residual: Option<&[f32]>,
+    win: &CropWindow,
+) {
     let (w, h) = (frame.width, frame.height);
     let n = SIZE * SIZE;
     for y in 0..h {
@@ -216,7 +266,12 @@ pub fn transfer(frame: &mut Frame, photo: &[f32], mask: &[f32], residual: Option
 
 /// The scene's window and mask at the output size, and (`with_photo`) the photo there
 /// (interleaved RGB, bilinear; empty otherwise).
-pub fn output_geometry(scene: &Scene, width: usize, height: usize, with_photo: bool) -> (CropWindow, Vec<f32>, Vec<f32>) {
+pub fn output_geometry(
+    scene: &Scene,
+    width: usize,
+    height: usize,
+    with_photo: bool,
+) -> (CropWindow, Vec<f32>, Vec<f32>) {
     let s = width as f32 / scene.width as f32;
     let w = &scene.window;
     // Scaled about the frame centres, so that angles (the field of view is horizontal) stay.
@@ -226,13 +281,23 @@ pub fn output_geometry(scene: &Scene, width: usize, height: usize, with_photo: b
         side: w.side * s,
     };
     let mut mask = vec![0.0; width * height];
-    let planes: Vec<Vec<f32>> = if with_photo { (0..3).map(|c| scene.rgb.iter().skip(c).step_by(3).copied().collect()).collect() } else { Vec::new() };
+    let planes: Vec<Vec<f32>> = if with_photo {
+        (0..3)
+            .map(|c| scene.rgb.iter().skip(c).step_by(3).copied().collect())
+            .collect()
+    } else {
+        Vec::new()
+    };
     let mut photo = vec![0.0; if with_photo { 3 * width * height } else { 0 }];
     for y in 0..height {
         for x in 0..width {
             let sx = (x as f32 + 0.5 - width as f32 / 2.0) / s + scene.width as f32 / 2.0 - 0.5;
             let sy = (y as f32 + 0.5 - height as f32 / 2.0) / s + scene.height as f32 / 2.0 - 0.5;
-            if sx >= -0.5 && sy >= -0.5 && sx <= scene.width as f32 - 0.5 && sy <= scene.height as f32 - 0.5 {
+            if sx >= -0.5
+                && sy >= -0.5
+                && sx <= scene.width as f32 - 0.5
+                && sy <= scene.height as f32 - 0.5
+            {
                 let k = y * width + x;
                 mask[k] = bilinear(&scene.mask, scene.width, scene.height, sx, sy);
                 for (c, plane) in planes.iter().enumerate() {
@@ -259,8 +324,20 @@ mod tests {
                 mask[y * width + x] = 1.0;
             }
         }
-        let rgb = (0..width * height * 3).map(|k| 0.1 + (k % 7) as f32 * 0.05).collect();
-        Scene { width, height, rgb, mask, window: CropWindow { x0: 16.0, y0: 7.0, side: SIZE as f32 } }
+        let rgb = (0..width * height * 3)
+            .map(|k| 0.1 + (k % 7) as f32 * 0.05)
+            .collect();
+        Scene {
+            width,
+            height,
+            rgb,
+            mask,
+            window: CropWindow {
+                x0: 16.0,
+                y0: 7.0,
+                side: SIZE as f32,
+            },
+        }
     }
 
     /// The appearance network's background is the renderer's background at the same pixels:
@@ -275,17 +352,26 @@ mod tests {
             let camera = Camera::orbit_about(pivot, angle, sc.width, sc.height, 50.0).unwrap();
             let normals = NormalMaps::background(sc.width, sc.height);
             let mut frame = Frame::new(sc.width, sc.height);
-            render(&RenderInputs::new(&normals, &camera, &env, ShadeParams::new(1.5, 1.7).unwrap()), &mut frame, 1).unwrap();
+            render(
+                &RenderInputs::new(&normals, &camera, &env, ShadeParams::new(1.5, 1.7).unwrap()),
+                &mut frame,
+                1,
+            )
+            .unwrap();
             let mut worst = 0.0f32;
             for j in 0..SIZE {
                 for i in 0..SIZE {
                     let k = (j + 7) * sc.width + i + 16;
                     for c in 0..3 {
-                        worst = worst.max((bg[c * SIZE * SIZE + j * SIZE + i] - frame.rgb[3 * k + c]).abs());
+                        worst = worst
+                            .max((bg[c * SIZE * SIZE + j * SIZE + i] - frame.rgb[3 * k + c]).abs());
                     }
                 }
             }
-            assert!(worst <= 1e-4, "{angle}°: crop background differs from the rendered one by {worst}");
+            assert!(
+                worst <= 1e-4,
+                "{angle}°: crop background differs from the rendered one by {worst}"
+            );
         }
     }
 
@@ -304,7 +390,11 @@ mod tests {
         assert!((c[4] - (0.25 * image[4] + 0.75 * 9.0)).abs() < 1e-6);
 
         let (w, h) = (300, 200);
-        let win = CropWindow { x0: 100.0, y0: 50.0, side: 64.0 };
+        let win = CropWindow {
+            x0: 100.0,
+            y0: 50.0,
+            side: 64.0,
+        };
         let photo = vec![2.0; 3 * w * h];
         let mut cov = vec![0.0; w * h];
         cov[60 * w + 120] = 1.0;
@@ -316,7 +406,15 @@ mod tests {
         assert_eq!(plain.rgb[3 * (60 * w + 121)], 5.0);
         let residual = vec![-10.0; 3 * n];
         transfer(&mut frame, &photo, &cov, Some(&residual), &win);
-        assert_eq!(frame.rgb[3 * (60 * w + 121)], 0.0, "inside the window: residual added, clamped at 0");
-        assert_eq!(frame.rgb[3 * (10 * w + 10)], 5.0, "outside the window: untouched");
+        assert_eq!(
+            frame.rgb[3 * (60 * w + 121)],
+            0.0,
+            "inside the window: residual added, clamped at 0"
+        );
+        assert_eq!(
+            frame.rgb[3 * (10 * w + 10)],
+            5.0,
+            "outside the window: untouched"
+        );
     }
 }

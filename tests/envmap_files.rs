@@ -13,7 +13,10 @@ const H: usize = 32;
 
 /// The procedural sky scaled into [0, 1] so 8-bit files can hold it.
 fn ldr_sky() -> Vec<f32> {
-    procedural::test_sky_rgb(W, H).into_iter().map(|v| (v / 2.0).min(1.0)).collect()
+    procedural::test_sky_rgb(W, H)
+        .into_iter()
+        .map(|v| (v / 2.0).min(1.0))
+        .collect()
 }
 
 fn mean_abs_diff(a: &EnvMap, b: &[f32]) -> f32 {
@@ -45,12 +48,28 @@ fn every_format_decodes_to_the_same_linear_radiance() {
     let zip = dir.path().join("sky_zip.exr");
     exrio::write(&zip, W, H, &[("R", &r), ("G", &g), ("B", &b)]).unwrap();
     let dwab = dir.path().join("sky_dwab.exr");
-    exrio::write_compressed(&dwab, W, H, &[("R", &r), ("G", &g), ("B", &b)], exr::prelude::Compression::DWAB(None)).unwrap();
+    exrio::write_compressed(
+        &dwab,
+        W,
+        H,
+        &[("R", &r), ("G", &g), ("B", &b)],
+        exr::prelude::Compression::DWAB(None),
+    )
+    .unwrap();
     let hdr = dir.path().join("sky.hdr");
-    let pixels: Vec<Rgb<f32>> = hdr_sky.chunks_exact(3).map(|p| Rgb([p[0], p[1], p[2]])).collect();
-    image::codecs::hdr::HdrEncoder::new(std::fs::File::create(&hdr).unwrap()).encode(&pixels, W, H).unwrap();
+    let pixels: Vec<Rgb<f32>> = hdr_sky
+        .chunks_exact(3)
+        .map(|p| Rgb([p[0], p[1], p[2]]))
+        .collect();
+    image::codecs::hdr::HdrEncoder::new(std::fs::File::create(&hdr).unwrap())
+        .encode(&pixels, W, H)
+        .unwrap();
 
-    assert_eq!(mean_abs_diff(&envmap::load(&zip).unwrap().0, &hdr_sky), 0.0, "ZIP EXR is lossless");
+    assert_eq!(
+        mean_abs_diff(&envmap::load(&zip).unwrap().0, &hdr_sky),
+        0.0,
+        "ZIP EXR is lossless"
+    );
     // DWAB is lossy (16-bit DCT); Radiance RGBE keeps 8 bits of mantissa.
     let e = mean_abs_diff(&envmap::load(&dwab).unwrap().0, &hdr_sky);
     assert!(e < 0.02, "DWAB {e}");

@@ -20,10 +20,19 @@ fn finite_views(layers: &tnvs::layers::Layers, what: &str) {
         for theta in [0.0, 9.0, -30.0] {
             let cam = Camera::orbit(theta, W, H, DEFAULT_FOV_DEG).unwrap();
             // A deep path limit and no pruning: TIR loops run until the depth cut.
-            let p = TraceParams { ior, max_depth: 64, min_weight: 1e-6, level: 0, faint: tnvs::trace::path::Faint::Drop };
+            let p = TraceParams {
+                ior,
+                max_depth: 64,
+                min_weight: 1e-6,
+                level: 0,
+                faint: tnvs::trace::path::Faint::Drop,
+            };
             let v = render_view_sampled(&mesh, &cam, &env, &p, 2, 2, true);
             let bad = v.rgb.iter().filter(|x| !x.is_finite() || **x < 0.0).count();
-            assert_eq!(bad, 0, "{what}, IoR {ior}, {theta}°: {bad} values not finite and non-negative");
+            assert_eq!(
+                bad, 0,
+                "{what}, IoR {ior}, {theta}°: {bad} values not finite and non-negative"
+            );
         }
     }
 }
@@ -31,11 +40,20 @@ fn finite_views(layers: &tnvs::layers::Layers, what: &str) {
 #[test]
 fn traced_layers_are_finite_for_grazing_tir_and_extreme_iors() {
     let source = Camera::orbit(0.0, W, H, DEFAULT_FOV_DEG).unwrap();
-    finite_views(&tnvs::layers::peel::peel(&UnitSphere, &source, &vec![1.0; W * H]), "sphere");
+    finite_views(
+        &tnvs::layers::peel::peel(&UnitSphere, &source, &vec![1.0; W * H]),
+        "sphere",
+    );
     // A torus seen through its rims grazes at every silhouette; a box reflects totally.
     for spec in ["torus:5", "box:2", "li:7"] {
-        let shape = tnvs::synth::spec::ShapeSpec::parse(spec).unwrap().build().unwrap();
-        finite_views(&tnvs::layers::peel::peel(shape.as_ref(), &source, &vec![1.0; W * H]), spec);
+        let shape = tnvs::synth::spec::ShapeSpec::parse(spec)
+            .unwrap()
+            .build()
+            .unwrap();
+        finite_views(
+            &tnvs::layers::peel::peel(shape.as_ref(), &source, &vec![1.0; W * H]),
+            spec,
+        );
     }
 }
 
@@ -66,6 +84,8 @@ fn an_object_of_one_pixel_is_a_clear_error() {
     layers.depth[1][p] = 3.5;
     layers.normal[0][p] = glam::Vec3::Z;
     layers.normal[1][p] = -glam::Vec3::Z;
-    let Err(e) = mesh_layers(&layers, &source) else { panic!("a one-pixel object was meshed") };
+    let Err(e) = mesh_layers(&layers, &source) else {
+        panic!("a one-pixel object was meshed")
+    };
     assert!(format!("{e:#}").contains("no surface"), "{e:#}");
 }

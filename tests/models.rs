@@ -59,17 +59,37 @@ struct Reference {
 fn read_reference(dir: &Path) -> Result<Reference> {
     let rdir = dir.join("reference");
     let index_path = rdir.join("index.json");
-    let index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&index_path).with_context(|| format!("reading {}", index_path.display()))?)
-        .with_context(|| format!("parsing {}", index_path.display()))?;
+    let index: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&index_path)
+            .with_context(|| format!("reading {}", index_path.display()))?,
+    )
+    .with_context(|| format!("parsing {}", index_path.display()))?;
     let read = |key: &str| -> Result<Vec<f32>> {
-        let shape: Vec<usize> = serde_json::from_value(index[key].clone()).with_context(|| format!("{}: `{key}` is not a shape", index_path.display()))?;
+        let shape: Vec<usize> = serde_json::from_value(index[key].clone())
+            .with_context(|| format!("{}: `{key}` is not a shape", index_path.display()))?;
         let path = rdir.join(format!("{key}.f32"));
         let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-        anyhow::ensure!(bytes.len() == 4 * shape.iter().product::<usize>(), "{}: {} bytes, expected shape {shape:?} of f32", path.display(), bytes.len());
-        Ok(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+        anyhow::ensure!(
+            bytes.len() == 4 * shape.iter().product::<usize>(),
+            "{}: {} bytes, expected shape {shape:?} of f32",
+            path.display(),
+            bytes.len()
+        );
+        Ok(bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect())
     };
-    let dtheta_deg = index["dtheta_deg"].as_f64().with_context(|| format!("{}: no number `dtheta_deg`", index_path.display()))? as f32;
-    Ok(Reference { dtheta_deg, s1_normals: read("s1_normals")?, dec_normals: read("dec_normals")?, dec_mask: read("dec_mask")? })
+    let dtheta_deg = index["dtheta_deg"]
+        .as_f64()
+        .with_context(|| format!("{}: no number `dtheta_deg`", index_path.display()))?
+        as f32;
+    Ok(Reference {
+        dtheta_deg,
+        s1_normals: read("s1_normals")?,
+        dec_normals: read("dec_normals")?,
+        dec_mask: read("dec_mask")?,
+    })
 }
 
 /// Outputs of one variant on the fixed inputs.
@@ -84,12 +104,19 @@ fn run_fixed(nets: &Networks, dtheta_deg: f32) -> Result<Outputs> {
     let s1_normals = nets.s1(&input.image, &input.mask)?;
     let features = nets.s2_encode(&input.normals, &input.mask)?;
     let (dec_normals, dec_mask) = nets.s2_decode(&features, dtheta_deg)?;
-    Ok(Outputs { s1_normals, dec_normals, dec_mask })
+    Ok(Outputs {
+        s1_normals,
+        dec_normals,
+        dec_mask,
+    })
 }
 
 fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
     assert_eq!(a.len(), b.len());
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
 }
 
 /// Largest | |n| − 1 | over the mask pixels, for both normal maps of a `6·S·S` tensor.
@@ -98,7 +125,10 @@ fn max_unit_error(normals: &[f32], mask: &[f32]) -> f32 {
     let mut worst = 0.0f32;
     for p in (0..plane).filter(|&p| mask[p] > 0.5) {
         for map in 0..2 {
-            let n: f32 = (0..3).map(|c| normals[(3 * map + c) * plane + p].powi(2)).sum::<f32>().sqrt();
+            let n: f32 = (0..3)
+                .map(|c| normals[(3 * map + c) * plane + p].powi(2))
+                .sum::<f32>()
+                .sqrt();
             worst = worst.max((n - 1.0).abs());
         }
     }
@@ -116,19 +146,31 @@ fn diffs(out: &Outputs, reference: &Reference) -> [f32; 3] {
 
 #[test]
 fn f32_graphs_match_pytorch() {
-    let Some(dir) = models_or_skip("f32_graphs_match_pytorch") else { return };
+    let Some(dir) = models_or_skip("f32_graphs_match_pytorch") else {
+        return;
+    };
     let reference = read_reference(&dir).unwrap_or_else(|e| panic!("{e:#}"));
-    let out = run_fixed(f32_networks(&dir), reference.dtheta_deg).unwrap_or_else(|e| panic!("{e:#}"));
+    let out =
+        run_fixed(f32_networks(&dir), reference.dtheta_deg).unwrap_or_else(|e| panic!("{e:#}"));
     let [s1, dec_n, dec_m] = diffs(&out, &reference);
     eprintln!("f32 vs PyTorch ({}): max |Δ| S1 normals {s1:.2e}, S2 normals {dec_n:.2e}, S2 mask {dec_m:.2e} (Δθ = {}°)", dir.display(), reference.dtheta_deg);
-    for (what, d) in [("S1 normals", s1), ("S2 decoder normals", dec_n), ("S2 decoder mask", dec_m)] {
-        assert!(d <= F32_TOL, "{what}: max abs difference to PyTorch {d:.3e} > {F32_TOL:.0e}");
+    for (what, d) in [
+        ("S1 normals", s1),
+        ("S2 decoder normals", dec_n),
+        ("S2 decoder mask", dec_m),
+    ] {
+        assert!(
+            d <= F32_TOL,
+            "{what}: max abs difference to PyTorch {d:.3e} > {F32_TOL:.0e}"
+        );
     }
 }
 
 #[test]
 fn quantized_graphs_stay_sane() {
-    let Some(dir) = models_or_skip("quantized_graphs_stay_sane") else { return };
+    let Some(dir) = models_or_skip("quantized_graphs_stay_sane") else {
+        return;
+    };
     let reference = read_reference(&dir).unwrap_or_else(|e| panic!("{e:#}"));
     let mask = fixed_inputs().mask;
     for variant in ["int8w", "int8"] {
@@ -148,16 +190,27 @@ fn quantized_graphs_stay_sane() {
             }
             Err(e) => panic!("{e:#}"),
         };
-        let out = run_fixed(&nets, reference.dtheta_deg).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
+        let out =
+            run_fixed(&nets, reference.dtheta_deg).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
         let [s1, dec_n, dec_m] = diffs(&out, &reference);
         eprintln!("{variant} vs PyTorch (float64): max |Δ| S1 normals {s1:.3e}, S2 normals {dec_n:.3e}, S2 mask {dec_m:.3e}");
-        for (what, v) in [("S1 normals", &out.s1_normals), ("S2 normals", &out.dec_normals), ("S2 mask", &out.dec_mask)] {
-            assert!(v.iter().all(|x| x.is_finite()), "{variant}: {what} has non-finite values");
+        for (what, v) in [
+            ("S1 normals", &out.s1_normals),
+            ("S2 normals", &out.dec_normals),
+            ("S2 mask", &out.dec_mask),
+        ] {
+            assert!(
+                v.iter().all(|x| x.is_finite()),
+                "{variant}: {what} has non-finite values"
+            );
         }
         if variant == "int8w" {
             for (what, n) in [("S1", &out.s1_normals), ("S2", &out.dec_normals)] {
                 let e = max_unit_error(n, &mask);
-                assert!(e <= 1e-3, "{variant}: {what} normals are not unit on the mask (max ||n| − 1| = {e:.3e})");
+                assert!(
+                    e <= 1e-3,
+                    "{variant}: {what} normals are not unit on the mask (max ||n| − 1| = {e:.3e})"
+                );
             }
         }
     }
@@ -165,8 +218,12 @@ fn quantized_graphs_stay_sane() {
 
 /// A reference tensor of `export.py` (raw little-endian f32).
 fn reference_f32(rdir: &Path, name: &str) -> Vec<f32> {
-    let bytes = std::fs::read(rdir.join(format!("{name}.f32"))).unwrap_or_else(|e| panic!("{}: {e}", rdir.join(name).display()));
-    bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
+    let bytes = std::fs::read(rdir.join(format!("{name}.f32")))
+        .unwrap_or_else(|e| panic!("{}: {e}", rdir.join(name).display()));
+    bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect()
 }
 
 /// The layered S1 (`--bounces layers`) under tract against PyTorch on `fixed_inputs()` and
@@ -181,38 +238,89 @@ fn reference_f32(rdir: &Path, name: &str) -> Vec<f32> {
 /// accuracy is measured on the test split, `models/README.md`).
 #[test]
 fn layered_s1_matches_pytorch() {
-    let Some(dir) = models_or_skip("layered_s1_matches_pytorch") else { return };
+    let Some(dir) = models_or_skip("layered_s1_matches_pytorch") else {
+        return;
+    };
     let rdir = dir.join("reference");
-    assert!(dir.join("f32/s1l.onnx").exists() && rdir.join("s1l_exist.f32").exists(), "{}: no layered S1 or reference (export.py writes both)", dir.display());
+    assert!(
+        dir.join("f32/s1l.onnx").exists() && rdir.join("s1l_exist.f32").exists(),
+        "{}: no layered S1 or reference (export.py writes both)",
+        dir.display()
+    );
     let input = fixed_inputs();
     if rdir.join("s1l_rays.f32").exists() {
         let rays = reference_f32(&rdir, "s1l_rays");
         let ours: Vec<f32> = input.rays.iter().flat_map(|r| r.to_array()).collect();
         let dr = max_abs_diff(&ours, &rays);
-        assert!(dr <= 1e-6, "Rust's crop rays differ from training's by {dr:.2e}");
+        assert!(
+            dr <= 1e-6,
+            "Rust's crop rays differ from training's by {dr:.2e}"
+        );
     }
     let prior = reference_f32(&rdir, "s1l_prior");
     let ours = Networks::s1_layers_prior(&input.mask, &input.rays);
-    assert_eq!(ours.len(), prior.len(), "the prior Rust makes has {} values, training's {}", ours.len(), prior.len());
+    assert_eq!(
+        ours.len(),
+        prior.len(),
+        "the prior Rust makes has {} values, training's {}",
+        ours.len(),
+        prior.len()
+    );
     let dp = max_abs_diff(&ours, &prior);
-    assert!(dp <= 1e-5, "Rust's prior differs from training's by {dp:.2e}");
-    assert!(prior.iter().any(|&v| v != 0.0), "the reference prior is empty");
-    let (exist, depth, normal) = (reference_f32(&rdir, "s1l_exist"), reference_f32(&rdir, "s1l_depth"), reference_f32(&rdir, "s1l_normal"));
+    assert!(
+        dp <= 1e-5,
+        "Rust's prior differs from training's by {dp:.2e}"
+    );
+    assert!(
+        prior.iter().any(|&v| v != 0.0),
+        "the reference prior is empty"
+    );
+    let (exist, depth, normal) = (
+        reference_f32(&rdir, "s1l_exist"),
+        reference_f32(&rdir, "s1l_depth"),
+        reference_f32(&rdir, "s1l_normal"),
+    );
     for variant in ["f32", "int8w"] {
         let nets = Networks::from_dir(&dir.join(variant)).unwrap_or_else(|e| panic!("{e:#}"));
         assert!(nets.has_layers());
-        let got = nets.s1_layers(&input.image, &input.mask, &input.rays).unwrap_or_else(|e| panic!("{variant}: {e:#}"));
-        let d = [max_abs_diff(&got.exist, &exist), max_abs_diff(&got.depth, &depth), max_abs_diff(&got.normal, &normal)];
+        let got = nets
+            .s1_layers(&input.image, &input.mask, &input.rays)
+            .unwrap_or_else(|e| panic!("{variant}: {e:#}"));
+        let d = [
+            max_abs_diff(&got.exist, &exist),
+            max_abs_diff(&got.depth, &depth),
+            max_abs_diff(&got.normal, &normal),
+        ];
         eprintln!("layered S1 {variant} vs PyTorch (float64): max |Δ| exist {:.2e}, depth {:.2e}, normal {:.2e}", d[0], d[1], d[2]);
         if variant == "f32" {
-            assert!(d.iter().all(|&d| d <= F32_TOL), "{variant}: layered S1 differs from PyTorch by {d:?} > {F32_TOL:e}");
+            assert!(
+                d.iter().all(|&d| d <= F32_TOL),
+                "{variant}: layered S1 differs from PyTorch by {d:?} > {F32_TOL:e}"
+            );
         } else {
-            let flipped = got.exist.iter().zip(&exist).filter(|(a, b)| b.abs() > 0.5 && a.signum() != b.signum()).count();
+            let flipped = got
+                .exist
+                .iter()
+                .zip(&exist)
+                .filter(|(a, b)| b.abs() > 0.5 && a.signum() != b.signum())
+                .count();
             // Layer l at pixel p exists where PyTorch's logits of layers 0..=l are all > 0.
             let plane = SIZE * SIZE;
-            let exists: Vec<bool> = (0..depth.len()).map(|i| (0..=i / plane).all(|l| exist[l * plane + i % plane] > 0.0)).collect();
-            let dz: Vec<f64> = got.depth.iter().zip(&depth).zip(&exists).filter(|(_, &e)| e).map(|((a, b), _)| (a - b).abs() as f64).collect();
-            assert!(!dz.is_empty(), "{variant}: the reference has no layer anywhere");
+            let exists: Vec<bool> = (0..depth.len())
+                .map(|i| (0..=i / plane).all(|l| exist[l * plane + i % plane] > 0.0))
+                .collect();
+            let dz: Vec<f64> = got
+                .depth
+                .iter()
+                .zip(&depth)
+                .zip(&exists)
+                .filter(|(_, &e)| e)
+                .map(|((a, b), _)| (a - b).abs() as f64)
+                .collect();
+            assert!(
+                !dz.is_empty(),
+                "{variant}: the reference has no layer anywhere"
+            );
             let mean_dz = dz.iter().sum::<f64>() / dz.len() as f64;
             let max_dz = dz.iter().copied().fold(0.0f64, f64::max);
             let angles: Vec<f32> = (0..got.normal.len() / 3)
@@ -225,10 +333,16 @@ fn layered_s1_matches_pytorch() {
                 .collect();
             let mean_angle = angles.iter().map(|&a| a as f64).sum::<f64>() / angles.len() as f64;
             eprintln!("layered S1 {variant}: {flipped} clear logits flipped, mean |Δdepth| {mean_dz:.2e}, mean normal angle {mean_angle:.3}°");
-            assert_eq!(flipped, 0, "{variant}: {flipped} existence logits changed sign");
+            assert_eq!(
+                flipped, 0,
+                "{variant}: {flipped} existence logits changed sign"
+            );
             eprintln!("layered S1 {variant}: over the {} existing layer pixels, mean |Δdepth| {mean_dz:.2e}, max {max_dz:.2e}", dz.len());
             assert!(mean_dz <= 5e-3 && max_dz <= 0.05, "{variant}: existing layers' depths differ by {mean_dz:.2e} on average, {max_dz:.2e} at most");
-            assert!(mean_angle <= 1.0, "{variant}: normals {mean_angle:.2}° off on average");
+            assert!(
+                mean_angle <= 1.0,
+                "{variant}: normals {mean_angle:.2}° off on average"
+            );
         }
     }
 }
@@ -240,32 +354,51 @@ fn layered_s1_matches_pytorch() {
 /// (`evaluate.py --appearance-only --onnx models/int8w`, `models/README.md`).
 #[test]
 fn appearance_graph_matches_pytorch() {
-    let Some(dir) = models_or_skip("appearance_graph_matches_pytorch") else { return };
+    let Some(dir) = models_or_skip("appearance_graph_matches_pytorch") else {
+        return;
+    };
     let rdir = dir.join("reference");
-    let index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(rdir.join("index.json")).unwrap()).unwrap();
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rdir.join("index.json")).unwrap()).unwrap();
     assert!(
         index.get("app_residual").is_some() && dir.join("f32/appearance.onnx").exists(),
         "{}: no appearance graph or reference (export.py writes both)",
         dir.display()
     );
     let bytes = std::fs::read(rdir.join("app_residual.f32")).unwrap();
-    let want: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let want: Vec<f32> = bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
     let dtheta = index["dtheta_deg"].as_f64().unwrap() as f32;
     let input = fixed_inputs();
     let n = SIZE * SIZE;
     let bg: Vec<f32> = input.image.iter().map(|v| 0.5 * v + 0.1).collect();
-    let copy: Vec<f32> = (0..3 * n).map(|k| input.mask[k % n] * input.image[k] + (1.0 - input.mask[k % n]) * bg[k]).collect();
+    let copy: Vec<f32> = (0..3 * n)
+        .map(|k| input.mask[k % n] * input.image[k] + (1.0 - input.mask[k % n]) * bg[k])
+        .collect();
     let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-    assert!(scale > 1e-4, "the reference residual is zero: nothing would be compared");
+    assert!(
+        scale > 1e-4,
+        "the reference residual is zero: nothing would be compared"
+    );
     let image_max = copy.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     for (variant, tol) in [("f32", F32_TOL), ("int8w", 0.01 * image_max)] {
         let nets = Networks::from_dir(&dir.join(variant)).unwrap_or_else(|e| panic!("{e:#}"));
         assert!(nets.has_appearance());
-        let got = nets.appearance(&copy, &bg, &input.mask, dtheta).unwrap_or_else(|e| panic!("{e:#}"));
-        assert!(got.iter().all(|v| v.is_finite()), "{variant}: non-finite residual");
+        let got = nets
+            .appearance(&copy, &bg, &input.mask, dtheta)
+            .unwrap_or_else(|e| panic!("{e:#}"));
+        assert!(
+            got.iter().all(|v| v.is_finite()),
+            "{variant}: non-finite residual"
+        );
         let d = max_abs_diff(&got, &want);
         eprintln!("appearance {variant} vs PyTorch (float64): max |Δ| {d:.2e} (largest |residual| {scale:.2e})");
-        assert!(d <= tol, "{variant}: appearance residual differs from PyTorch by {d:.3e} > {tol:.1e}");
+        assert!(
+            d <= tol,
+            "{variant}: appearance residual differs from PyTorch by {d:.3e} > {tol:.1e}"
+        );
     }
 }
 
@@ -273,7 +406,9 @@ fn appearance_graph_matches_pytorch() {
 /// appearance network is an error that names the file and the way out.
 #[test]
 fn missing_appearance_graph_is_a_clear_error() {
-    let Some(dir) = models_or_skip("missing_appearance_graph_is_a_clear_error") else { return };
+    let Some(dir) = models_or_skip("missing_appearance_graph_is_a_clear_error") else {
+        return;
+    };
     let tmp = tempfile::tempdir().unwrap();
     for f in FILES {
         std::fs::copy(dir.join("f32").join(f), tmp.path().join(f)).unwrap();
@@ -282,9 +417,14 @@ fn missing_appearance_graph_is_a_clear_error() {
     assert!(!nets.has_appearance());
     let input = fixed_inputs();
     let n = SIZE * SIZE;
-    let err = nets.appearance(&vec![0.1; 3 * n], &vec![0.1; 3 * n], &input.mask, 3.0).unwrap_err();
+    let err = nets
+        .appearance(&vec![0.1; 3 * n], &vec![0.1; 3 * n], &input.mask, 3.0)
+        .unwrap_err();
     let msg = format!("{err:#}");
-    assert!(msg.contains("appearance.onnx") && msg.contains("--bounces 2"), "{msg}");
+    assert!(
+        msg.contains("appearance.onnx") && msg.contains("--bounces 2"),
+        "{msg}"
+    );
     assert!(msg.contains(&tmp.path().display().to_string()), "{msg}");
 }
 
@@ -298,14 +438,20 @@ fn networks_are_shareable_across_threads() {
 
 #[test]
 fn wrong_input_lengths_are_errors() {
-    let Some(dir) = models_or_skip("wrong_input_lengths_are_errors") else { return };
+    let Some(dir) = models_or_skip("wrong_input_lengths_are_errors") else {
+        return;
+    };
     let nets = f32_networks(&dir);
     let input = fixed_inputs();
     let err = nets.s1(&input.image[1..], &input.mask).unwrap_err();
     assert!(format!("{err:#}").contains("`image`"), "{err:#}");
-    let err = nets.s2_encode(&input.normals, &input.mask[..SIZE]).unwrap_err();
+    let err = nets
+        .s2_encode(&input.normals, &input.mask[..SIZE])
+        .unwrap_err();
     assert!(format!("{err:#}").contains("`mask`"), "{err:#}");
-    let features = nets.s2_encode(&input.normals, &input.mask).unwrap_or_else(|e| panic!("{e:#}"));
+    let features = nets
+        .s2_encode(&input.normals, &input.mask)
+        .unwrap_or_else(|e| panic!("{e:#}"));
     assert!(nets.s2_decode(&features, f32::NAN).is_err());
 }
 
@@ -323,7 +469,10 @@ fn garbage_onnx_error_names_the_file() {
     let tmp = folder(&FILES.map(|name| (name, b"not an onnx graph".to_vec())));
     let err = format!("{:#}", Networks::from_dir(tmp.path()).unwrap_err());
     eprintln!("{err}");
-    assert!(err.contains("s1.onnx") && err.contains(&tmp.path().display().to_string()), "{err}");
+    assert!(
+        err.contains("s1.onnx") && err.contains(&tmp.path().display().to_string()),
+        "{err}"
+    );
 }
 
 #[test]
@@ -331,16 +480,25 @@ fn missing_file_error_names_the_path() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let err = format!("{:#}", Networks::from_dir(tmp.path()).unwrap_err());
     eprintln!("{err}");
-    assert!(err.contains(&tmp.path().join("s1.onnx").display().to_string()), "{err}");
+    assert!(
+        err.contains(&tmp.path().join("s1.onnx").display().to_string()),
+        "{err}"
+    );
 }
 
 #[test]
 fn truncated_onnx_error_names_the_file() {
-    let Some(dir) = models_or_skip("truncated_onnx_error_names_the_file") else { return };
+    let Some(dir) = models_or_skip("truncated_onnx_error_names_the_file") else {
+        return;
+    };
     let read = |name: &str| std::fs::read(dir.join("f32").join(name)).expect("reading a model");
     let mut enc = read(FILES[1]);
     enc.truncate(enc.len() / 2);
-    let tmp = folder(&[(FILES[0], read(FILES[0])), (FILES[1], enc), (FILES[2], read(FILES[2]))]);
+    let tmp = folder(&[
+        (FILES[0], read(FILES[0])),
+        (FILES[1], enc),
+        (FILES[2], read(FILES[2])),
+    ]);
     let err = format!("{:#}", Networks::from_dir(tmp.path()).unwrap_err());
     eprintln!("{err}");
     assert!(err.contains("s2_encoder.onnx"), "{err}");
@@ -349,13 +507,21 @@ fn truncated_onnx_error_names_the_file() {
 /// The contract check at load: a graph in the wrong slot is refused, naming what was expected.
 #[test]
 fn graph_with_other_interface_is_refused() {
-    let Some(dir) = models_or_skip("graph_with_other_interface_is_refused") else { return };
+    let Some(dir) = models_or_skip("graph_with_other_interface_is_refused") else {
+        return;
+    };
     let read = |name: &str| std::fs::read(dir.join("f32").join(name)).expect("reading a model");
     let (s1, enc, dec) = (read(FILES[0]), read(FILES[1]), read(FILES[2]));
     let err = format!("{:#}", Networks::from_bytes(&enc, &enc, &dec).unwrap_err());
     eprintln!("{err}");
-    assert!(err.contains("s1.onnx") && err.contains("image f32 [1, 3, 128, 128]"), "{err}");
+    assert!(
+        err.contains("s1.onnx") && err.contains("image f32 [1, 3, 128, 128]"),
+        "{err}"
+    );
     let err = format!("{:#}", Networks::from_bytes(&s1, &enc, &enc).unwrap_err());
     eprintln!("{err}");
-    assert!(err.contains("s2_decoder.onnx") && err.contains("dtheta"), "{err}");
+    assert!(
+        err.contains("s2_decoder.onnx") && err.contains("dtheta"),
+        "{err}"
+    );
 }

@@ -13,7 +13,10 @@ use tnvs::encode::still::write_png_rgb;
 use tnvs::envmap::{procedural, EnvMap};
 use tnvs::exrio;
 use tnvs::normals::NormalMaps;
-use tnvs::render::{lanes, reference, render, render_with_kernel, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR};
+use tnvs::render::{
+    lanes, reference, render, render_with_kernel, Frame, MathMode, RenderInputs, ShadeParams,
+    TirShading, DEFAULT_IOR,
+};
 
 fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
@@ -64,7 +67,13 @@ fn sky() -> EnvMap {
     procedural::test_sky(64, 32)
 }
 
-fn render_with(normals: &NormalMaps, cam: &Camera, env: &EnvMap, params: ShadeParams, threads: usize) -> Frame {
+fn render_with(
+    normals: &NormalMaps,
+    cam: &Camera,
+    env: &EnvMap,
+    params: ShadeParams,
+    threads: usize,
+) -> Frame {
     let inp = RenderInputs::new(normals, cam, env, params);
     let mut f = Frame::new(cam.width, cam.height);
     render(&inp, &mut f, threads).unwrap();
@@ -80,22 +89,30 @@ fn reference_of(normals: &NormalMaps, cam: &Camera, env: &EnvMap, params: ShadeP
 
 /// Largest |a − b| / max(1, |b|).
 fn max_rel(a: &[f32], b: &[f32]) -> (f32, usize) {
-    a.iter().zip(b).enumerate().fold((0.0, 0), |(m, at), (k, (x, y))| {
-        let e = (x - y).abs() / y.abs().max(1.0);
-        if e > m {
-            (e, k)
-        } else {
-            (m, at)
-        }
-    })
+    a.iter()
+        .zip(b)
+        .enumerate()
+        .fold((0.0, 0), |(m, at), (k, (x, y))| {
+            let e = (x - y).abs() / y.abs().max(1.0);
+            if e > m {
+                (e, k)
+            } else {
+                (m, at)
+            }
+        })
 }
 
 fn assert_finite(f: &Frame) {
-    assert!(f.rgb.iter().all(|v| v.is_finite() && *v >= 0.0), "non-finite or negative output");
+    assert!(
+        f.rgb.iter().all(|v| v.is_finite() && *v >= 0.0),
+        "non-finite or negative output"
+    );
 }
 
 fn exact(ior: f32) -> ShadeParams {
-    ShadeParams::new(ior, 1.0).unwrap().with_math(MathMode::Exact)
+    ShadeParams::new(ior, 1.0)
+        .unwrap()
+        .with_math(MathMode::Exact)
 }
 
 // ---------------------------------------------------------------- golden set
@@ -106,16 +123,30 @@ fn ensure_golden_inputs() {
         return;
     }
     let cam = Camera::orbit(0.0, 96, 72, DEFAULT_FOV_DEG).unwrap();
-    analytic::sphere(&cam, DEFAULT_IOR).write_exr(&dir.join("sphere_normals.exr"), &[]).unwrap();
-    bumpy_normals(64, 48).write_exr(&dir.join("bumpy_normals.exr"), &[]).unwrap();
+    analytic::sphere(&cam, DEFAULT_IOR)
+        .write_exr(&dir.join("sphere_normals.exr"), &[])
+        .unwrap();
+    bumpy_normals(64, 48)
+        .write_exr(&dir.join("bumpy_normals.exr"), &[])
+        .unwrap();
     let [r, g, b] = tnvs::encode::still::planes_of(&procedural::test_sky_rgb(64, 32));
-    exrio::write(&dir.join("env_sky.exr"), 64, 32, &[("R", &r), ("G", &g), ("B", &b)]).unwrap();
+    exrio::write(
+        &dir.join("env_sky.exr"),
+        64,
+        32,
+        &[("R", &r), ("G", &g), ("B", &b)],
+    )
+    .unwrap();
 }
 
 fn write_diff_images(name: &str, w: usize, h: usize, actual: &[f32], expected: &[f32]) -> PathBuf {
     let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/golden-diff");
     std::fs::create_dir_all(&out).unwrap();
-    let diff: Vec<f32> = actual.iter().zip(expected).map(|(a, b)| ((a - b).abs() * 1000.0).min(1.0)).collect();
+    let diff: Vec<f32> = actual
+        .iter()
+        .zip(expected)
+        .map(|(a, b)| ((a - b).abs() * 1000.0).min(1.0))
+        .collect();
     write_png_rgb(&out.join(format!("{name}.actual.png")), w, h, actual).unwrap();
     write_png_rgb(&out.join(format!("{name}.expected.png")), w, h, expected).unwrap();
     write_png_rgb(&out.join(format!("{name}.diff.png")), w, h, &diff).unwrap();
@@ -126,25 +157,43 @@ fn write_diff_images(name: &str, w: usize, h: usize, actual: &[f32], expected: &
 fn golden_set_reproduces() {
     ensure_golden_inputs();
     let dir = golden_dir();
-    let spec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("cases.json")).unwrap()).unwrap();
+    let spec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("cases.json")).unwrap()).unwrap();
     let tol = spec["tolerance_rel"].as_f64().unwrap() as f32;
     let cases = spec["cases"].as_array().unwrap();
     assert!(cases.len() >= 5);
     for case in cases {
         let name = case["name"].as_str().unwrap();
         let num = |k: &str| case[k].as_f64().unwrap() as f32;
-        let (normals, _) = NormalMaps::read_exr(&dir.join(case["normals"].as_str().unwrap())).unwrap();
-        let env = tnvs::envmap::load(&dir.join(case["env"].as_str().unwrap())).unwrap().0.with_yaw(num("yaw_deg")).unwrap();
-        let cam = Camera::orbit(num("angle_deg"), normals.width, normals.height, num("fov_deg")).unwrap();
+        let (normals, _) =
+            NormalMaps::read_exr(&dir.join(case["normals"].as_str().unwrap())).unwrap();
+        let env = tnvs::envmap::load(&dir.join(case["env"].as_str().unwrap()))
+            .unwrap()
+            .0
+            .with_yaw(num("yaw_deg"))
+            .unwrap();
+        let cam = Camera::orbit(
+            num("angle_deg"),
+            normals.width,
+            normals.height,
+            num("fov_deg"),
+        )
+        .unwrap();
         let tir = match case["tir"].as_str().unwrap() {
             "drop" => TirShading::Drop,
             "reflect_inside" => TirShading::ReflectInside,
             other => panic!("{name}: unknown tir mode {other}"),
         };
-        let params = ShadeParams::new(num("ior"), num("exposure")).unwrap().with_math(MathMode::Exact).with_tir(tir);
+        let params = ShadeParams::new(num("ior"), num("exposure"))
+            .unwrap()
+            .with_math(MathMode::Exact)
+            .with_tir(tir);
         let level = case["level"].as_u64().unwrap() as usize;
         let mut inp = RenderInputs::new(&normals, &cam, &env, params);
-        assert_eq!(inp.level, level, "{name}: the level the renderer picks for this camera");
+        assert_eq!(
+            inp.level, level,
+            "{name}: the level the renderer picks for this camera"
+        );
         inp.level = level;
         let mut frame = Frame::new(cam.width, cam.height);
         render(&inp, &mut frame, 2).unwrap();
@@ -153,11 +202,20 @@ fn golden_set_reproduces() {
             tnvs::encode::still::write_frame(&path, &frame).unwrap();
             continue;
         }
-        let mut want = exrio::read(&path).unwrap_or_else(|e| panic!("{name}: {e:#} (bless with TNVS_BLESS=1)"));
-        let planes = want.take_all(&["R", "G", "B", "err.Y"], &path, "a golden frame").unwrap();
-        let expected: Vec<f32> = (0..cam.width * cam.height).flat_map(|k| [planes[0][k], planes[1][k], planes[2][k]]).collect();
+        let mut want = exrio::read(&path)
+            .unwrap_or_else(|e| panic!("{name}: {e:#} (bless with TNVS_BLESS=1)"));
+        let planes = want
+            .take_all(&["R", "G", "B", "err.Y"], &path, "a golden frame")
+            .unwrap();
+        let expected: Vec<f32> = (0..cam.width * cam.height)
+            .flat_map(|k| [planes[0][k], planes[1][k], planes[2][k]])
+            .collect();
         let (e, at) = max_rel(&frame.rgb, &expected);
-        let err_ok = frame.err.iter().zip(&planes[3]).all(|(&a, &b)| a as f32 == b);
+        let err_ok = frame
+            .err
+            .iter()
+            .zip(&planes[3])
+            .all(|(&a, &b)| a as f32 == b);
         if e > tol || !err_ok {
             let out = write_diff_images(name, cam.width, cam.height, &frame.rgb, &expected);
             panic!("{name}: max relative error {e:e} at pixel {} (tolerance {tol:e}); M_err equal: {err_ok}; diff images in {}", at / 3, out.display());
@@ -165,7 +223,10 @@ fn golden_set_reproduces() {
         // The reference agrees with the golden too: the golden is not just the kernel's output.
         let mut refr = Frame::new(cam.width, cam.height);
         reference::render_reference(&inp, &mut refr);
-        assert!(max_rel(&refr.rgb, &expected).0 <= tol, "{name}: reference renderer disagrees with the golden");
+        assert!(
+            max_rel(&refr.rgb, &expected).0 <= tol,
+            "{name}: reference renderer disagrees with the golden"
+        );
     }
 }
 
@@ -178,7 +239,13 @@ fn golden_sphere_normals_are_the_closed_form() {
     let cam = Camera::orbit(0.0, 96, 72, DEFAULT_FOV_DEG).unwrap();
     let now = analytic::sphere(&cam, DEFAULT_IOR);
     assert_eq!(stored.mask, now.mask);
-    let worst = (0..96 * 72).map(|k| (stored.n1_at(k) - now.n1_at(k)).length().max((stored.n2_at(k) - now.n2_at(k)).length())).fold(0.0, f32::max);
+    let worst = (0..96 * 72)
+        .map(|k| {
+            (stored.n1_at(k) - now.n1_at(k))
+                .length()
+                .max((stored.n2_at(k) - now.n2_at(k)).length())
+        })
+        .fold(0.0, f32::max);
     assert!(worst < 1e-6, "{worst}");
 }
 
@@ -194,11 +261,23 @@ fn lane_kernel_matches_the_scalar_reference() {
             for tir in [TirShading::Drop, TirShading::ReflectInside] {
                 let want = reference_of(&normals, &cam, &env, exact(1.4723).with_tir(tir));
                 let got = render_with(&normals, &cam, &env, exact(1.4723).with_tir(tir), 2);
-                assert!(max_rel(&got.rgb, &want.rgb).0 <= 1e-5, "{w}×{h} θ={theta} {tir:?} exact");
+                assert!(
+                    max_rel(&got.rgb, &want.rgb).0 <= 1e-5,
+                    "{w}×{h} θ={theta} {tir:?} exact"
+                );
                 assert_eq!(got.err, want.err);
-                let fast = render_with(&normals, &cam, &env, exact(1.4723).with_tir(tir).with_math(MathMode::Fast), 2);
+                let fast = render_with(
+                    &normals,
+                    &cam,
+                    &env,
+                    exact(1.4723).with_tir(tir).with_math(MathMode::Fast),
+                    2,
+                );
                 // Fast (u, v) are within 6e-7 rad; the sun's edge is the steepest gradient.
-                assert!(max_rel(&fast.rgb, &want.rgb).0 <= 2e-3, "{w}×{h} θ={theta} {tir:?} fast");
+                assert!(
+                    max_rel(&fast.rgb, &want.rgb).0 <= 2e-3,
+                    "{w}×{h} θ={theta} {tir:?} fast"
+                );
                 assert_eq!(fast.err, want.err);
                 assert_finite(&got);
             }
@@ -215,7 +294,11 @@ fn same_bytes_on_any_thread_count_and_either_kernel() {
         let p = ShadeParams::new(1.4723, 1.0).unwrap().with_math(math);
         let one = render_with(&normals, &cam, &env, p, 1);
         for t in [2, 3, 8] {
-            assert_eq!(render_with(&normals, &cam, &env, p, t), one, "{t} threads, {math:?}");
+            assert_eq!(
+                render_with(&normals, &cam, &env, p, t),
+                one,
+                "{t} threads, {math:?}"
+            );
         }
         // The portable build of the kernel gives the same bits as the dispatched (AVX2) one.
         let inp = RenderInputs::new(&normals, &cam, &env, p);
@@ -273,7 +356,11 @@ fn coverage_blends_object_and_background_linearly() {
     let mut half = full.clone();
     half.mask.iter_mut().for_each(|m| *m = 0.25);
     let p = exact(1.4723);
-    let (a, b, c) = (render_with(&full, &cam, &env, p, 1), render_with(&NormalMaps::background(w, h), &cam, &env, p, 1), render_with(&half, &cam, &env, p, 1));
+    let (a, b, c) = (
+        render_with(&full, &cam, &env, p, 1),
+        render_with(&NormalMaps::background(w, h), &cam, &env, p, 1),
+        render_with(&half, &cam, &env, p, 1),
+    );
     for k in 0..w * h * 3 {
         let want = 0.25 * a.rgb[k] + 0.75 * b.rgb[k];
         assert!((c.rgb[k] - want).abs() <= 1e-5 * want.max(1.0), "{k}");
@@ -289,7 +376,13 @@ fn zero_nan_and_infinite_normals_are_background() {
     let env = sky();
     let bg = render_with(&NormalMaps::background(w, h), &cam, &env, exact(1.5), 1);
     let mut m = NormalMaps::background(w, h);
-    let bad = [Vec3::ZERO, Vec3::splat(1e-7), Vec3::splat(f32::NAN), Vec3::new(0.0, f32::INFINITY, 1.0), Vec3::new(f32::NEG_INFINITY, 0.0, 0.0)];
+    let bad = [
+        Vec3::ZERO,
+        Vec3::splat(1e-7),
+        Vec3::splat(f32::NAN),
+        Vec3::new(0.0, f32::INFINITY, 1.0),
+        Vec3::new(f32::NEG_INFINITY, 0.0, 0.0),
+    ];
     for (i, n) in bad.iter().enumerate() {
         m.set(i, 0, *n, Vec3::Z, 1.0); // bad N1
         m.set(i, 1, Vec3::Z, *n, 1.0); // bad N2
@@ -332,7 +425,9 @@ fn grazing_normals_give_finite_mostly_reflected_pixels() {
 fn extreme_ior_stays_finite_and_bounded() {
     let (w, h) = (64, 48);
     let env = procedural::test_sky(128, 64);
-    let max_env = procedural::test_sky_rgb(128, 64).into_iter().fold(0.0_f32, f32::max);
+    let max_env = procedural::test_sky_rgb(128, 64)
+        .into_iter()
+        .fold(0.0_f32, f32::max);
     for ior in [1.0001_f32, 3.0, 5.0] {
         for normals in [bumpy_normals(w, h), analytic::wavy_slab(w, h)] {
             let cam = Camera::orbit(-9.0, w, h, DEFAULT_FOV_DEG).unwrap();
@@ -356,14 +451,31 @@ fn tir_pixels_follow_the_chosen_shading() {
     let cam = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG).unwrap();
     let env = sky();
     let drop = render_with(&slab, &cam, &env, exact(1.8).with_tir(TirShading::Drop), 1);
-    let inside = render_with(&slab, &cam, &env, exact(1.8).with_tir(TirShading::ReflectInside), 1);
+    let inside = render_with(
+        &slab,
+        &cam,
+        &env,
+        exact(1.8).with_tir(TirShading::ReflectInside),
+        1,
+    );
     assert!(drop.tir_pixels() > 0, "the slab at IoR 1.8 has TIR pixels");
     assert_eq!(drop.err, inside.err);
     for k in 0..w * h {
         let same = drop.rgb[3 * k..3 * k + 3] == inside.rgb[3 * k..3 * k + 3];
         // Only M_err pixels differ, and ReflectInside only adds light.
-        assert_eq!(same, drop.err[k] == 0 || inside.rgb[3 * k..3 * k + 3].iter().zip(&drop.rgb[3 * k..3 * k + 3]).all(|(a, b)| a == b), "{k}");
-        assert!(inside.rgb[3 * k..3 * k + 3].iter().zip(&drop.rgb[3 * k..3 * k + 3]).all(|(a, b)| a >= b));
+        assert_eq!(
+            same,
+            drop.err[k] == 0
+                || inside.rgb[3 * k..3 * k + 3]
+                    .iter()
+                    .zip(&drop.rgb[3 * k..3 * k + 3])
+                    .all(|(a, b)| a == b),
+            "{k}"
+        );
+        assert!(inside.rgb[3 * k..3 * k + 3]
+            .iter()
+            .zip(&drop.rgb[3 * k..3 * k + 3])
+            .all(|(a, b)| a >= b));
     }
 }
 
@@ -383,11 +495,21 @@ fn poisoned_environment_maps_give_finite_frames() {
     let (env, report) = EnvMap::from_rgb(ew, eh, &rgb).unwrap();
     assert!(report.nan > 0 && report.pos_inf > 0 && report.negative > 0);
     let (w, h) = (50, 40);
-    for normals in [bumpy_normals(w, h), analytic::wavy_slab(w, h), NormalMaps::background(w, h)] {
+    for normals in [
+        bumpy_normals(w, h),
+        analytic::wavy_slab(w, h),
+        NormalMaps::background(w, h),
+    ] {
         for theta in [-9.0, 9.0] {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG).unwrap();
             for math in [MathMode::Exact, MathMode::Fast] {
-                assert_finite(&render_with(&normals, &cam, &env, ShadeParams::new(1.4723, 1.0).unwrap().with_math(math), 2));
+                assert_finite(&render_with(
+                    &normals,
+                    &cam,
+                    &env,
+                    ShadeParams::new(1.4723, 1.0).unwrap().with_math(math),
+                    2,
+                ));
             }
         }
     }
@@ -399,7 +521,13 @@ fn looking_straight_up_and_down_through_the_poles_is_finite() {
     let env = sky();
     for eye in [Vec3::new(0.0, 3.0, 1e-3), Vec3::new(0.0, -3.0, 1e-3)] {
         let cam = Camera::look_at(eye, Vec3::ZERO, Vec3::Z, 45, 45, 90.0).unwrap();
-        let f = render_with(&analytic::sphere(&cam, 1.5), &cam, &env, ShadeParams::new(1.5, 1.0).unwrap(), 2);
+        let f = render_with(
+            &analytic::sphere(&cam, 1.5),
+            &cam,
+            &env,
+            ShadeParams::new(1.5, 1.0).unwrap(),
+            2,
+        );
         assert_finite(&f);
     }
 }
@@ -410,6 +538,8 @@ fn mismatched_sizes_are_an_error_not_a_panic() {
     let cam = Camera::orbit(0.0, 10, 9, DEFAULT_FOV_DEG).unwrap();
     let env = sky();
     let inp = RenderInputs::new(&normals, &cam, &env, ShadeParams::new(1.5, 1.0).unwrap());
-    let e = render(&inp, &mut Frame::new(10, 9), 1).unwrap_err().to_string();
+    let e = render(&inp, &mut Frame::new(10, 9), 1)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("mismatched sizes"), "{e}");
 }

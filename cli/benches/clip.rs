@@ -43,13 +43,22 @@ fn job(out: &Path, extra: &[&str]) -> ClipJob {
 }
 
 fn variant(name: &str) -> Option<Networks> {
-    let options = Options { threads: 1, ..Options::default() }; // the command line's default --infer-threads
+    let options = Options {
+        threads: 1,
+        ..Options::default()
+    }; // the command line's default --infer-threads
     if name == "embedded" {
         return Some(Networks::embedded_with(&options).expect("the embedded networks load"));
     }
-    let dir: PathBuf = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join("models").join(name);
+    let dir: PathBuf = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .join("models")
+        .join(name);
     if !FILES.iter().all(|f| dir.join(f).exists()) {
-        println!("note: {} holds no {}: variant {name} skipped", dir.display(), FILES.join(", "));
+        println!(
+            "note: {} holds no {}: variant {name} skipped",
+            dir.display(),
+            FILES.join(", ")
+        );
         return None;
     }
     Some(Networks::from_dir_with(&dir, &options).unwrap_or_else(|e| panic!("{name}: {e:#}")))
@@ -60,7 +69,10 @@ fn clip(c: &mut Criterion) {
     let out = tmp.path().join("bottle.gif");
     let job = job(&out, &[]);
     let mut g = c.benchmark_group("clip_bottle_480x360_19_frames_gif");
-    g.sample_size(10).sampling_mode(SamplingMode::Flat).warm_up_time(Duration::from_secs(2)).measurement_time(Duration::from_secs(30));
+    g.sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_secs(2))
+        .measurement_time(Duration::from_secs(30));
     for name in ["embedded", "f32", "int8"] {
         let Some(nets) = variant(name) else { continue };
         g.bench_function(name, |b| {

@@ -43,7 +43,9 @@ use tnvs::envmap::{self, procedural, EnvMap};
 use tnvs::infer::Networks;
 use tnvs::metrics::psnr;
 use tnvs::normals::NormalMaps;
-use tnvs::render::{reference, render, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR};
+use tnvs::render::{
+    reference, render, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR,
+};
 use tnvs::synth::families::family_mesh;
 use tnvs::trace::bvh::MeshShape;
 use tnvs::trace::path::{two_bounce, TraceParams};
@@ -58,9 +60,20 @@ struct Row {
     error: String,
 }
 
-fn row(rows: &mut Vec<Row>, case: impl Into<String>, measured: impl Into<String>, finite: bool, error: impl Into<String>) {
+fn row(
+    rows: &mut Vec<Row>,
+    case: impl Into<String>,
+    measured: impl Into<String>,
+    finite: bool,
+    error: impl Into<String>,
+) {
     let finite = if finite { "yes" } else { "**NO**" };
-    rows.push(Row { case: case.into(), measured: measured.into(), finite: finite.into(), error: error.into() });
+    rows.push(Row {
+        case: case.into(),
+        measured: measured.into(),
+        finite: finite.into(),
+        error: error.into(),
+    });
 }
 
 fn all_finite(v: &[f32]) -> bool {
@@ -68,15 +81,24 @@ fn all_finite(v: &[f32]) -> bool {
 }
 
 fn max_abs(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
 }
 
 fn max_rel(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs() / y.abs().max(1.0)).fold(0.0, f32::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs() / y.abs().max(1.0))
+        .fold(0.0, f32::max)
 }
 
 fn params(ior: f32, math: MathMode, tir: TirShading) -> ShadeParams {
-    ShadeParams::new(ior, 1.0).unwrap().with_math(math).with_tir(tir)
+    ShadeParams::new(ior, 1.0)
+        .unwrap()
+        .with_math(math)
+        .with_tir(tir)
 }
 
 fn shade(normals: &NormalMaps, cam: &Camera, env: &EnvMap, p: ShadeParams) -> Frame {
@@ -86,7 +108,13 @@ fn shade(normals: &NormalMaps, cam: &Camera, env: &EnvMap, p: ShadeParams) -> Fr
 }
 
 fn trace_params(ior: f32, env: &EnvMap, cam: &Camera) -> TraceParams {
-    TraceParams { ior, max_depth: 16, min_weight: 1e-4, level: env.level_for_footprint(cam.pixel_footprint_rad()), faint: tnvs::trace::path::Faint::Drop }
+    TraceParams {
+        ior,
+        max_depth: 16,
+        min_weight: 1e-4,
+        level: env.level_for_footprint(cam.pixel_footprint_rad()),
+        faint: tnvs::trace::path::Faint::Drop,
+    }
 }
 
 fn sci(x: f32) -> String {
@@ -135,10 +163,22 @@ fn grazing(rows: &mut Vec<Row>) {
     let ior = DEFAULT_IOR;
     let eye = Vec3::new(0.0, 0.0, 3.0);
     let alpha = (1.0f32 / 3.0).asin();
-    let limb = Camera::look_at(eye, eye + Vec3::new(alpha.sin(), 0.0, -alpha.cos()), Vec3::Y, 256, 256, 0.5).unwrap();
+    let limb = Camera::look_at(
+        eye,
+        eye + Vec3::new(alpha.sin(), 0.0, -alpha.cos()),
+        Vec3::Y,
+        256,
+        256,
+        0.5,
+    )
+    .unwrap();
     let full = Camera::orbit(0.0, 480, 360, DEFAULT_FOV_DEG).unwrap();
     for (view, cam, bins) in [
-        ("0.5° window on the limb, 256×256", &limb, &[(0.0, 0.01), (0.01, 0.05), (0.05, 0.2)][..]),
+        (
+            "0.5° window on the limb, 256×256",
+            &limb,
+            &[(0.0, 0.01), (0.01, 0.05), (0.05, 0.2)][..],
+        ),
         ("480×360 view, θ = 0°", &full, &[(0.0, 0.1), (0.1, 0.3)][..]),
     ] {
         let normals = analytic::sphere(cam, ior);
@@ -150,7 +190,9 @@ fn grazing(rows: &mut Vec<Row>) {
         // The same maps computed in f64 and rounded once: what is left is the layer's own error.
         let normals64 = sphere64(cam, ior as f64);
         let white64 = shade(&normals64, cam, &white, params(ior, MathMode::Exact, tir));
-        let finite = [&white_exact, &white_fast, &sky_exact, &sky_fast, &white64].iter().all(|f| all_finite(&f.rgb));
+        let finite = [&white_exact, &white_fast, &sky_exact, &sky_fast, &white64]
+            .iter()
+            .all(|f| all_finite(&f.rgb));
         let tp = trace_params(ior, &sky, cam);
         let c = cam.to_camera(Vec3::ZERO - cam.eye).as_dvec3();
         let mut min_cos = f64::INFINITY;
@@ -171,24 +213,43 @@ fn grazing(rows: &mut Vec<Row>) {
                 }
                 let cos_i = (1.0 - dist2).sqrt();
                 min_cos = min_cos.min(cos_i);
-                let Some(bin) = bins.iter().position(|&(lo, hi)| cos_i >= lo && cos_i < hi) else { continue };
+                let Some(bin) = bins.iter().position(|&(lo, hi)| cos_i >= lo && cos_i < hi) else {
+                    continue;
+                };
                 let f = fresnel64(cos_i, ior as f64);
                 let want = (f + (1.0 - f) * (1.0 - f)) as f32;
                 let s = &mut stats[bin];
                 s.px += 1;
                 for ch in 0..3 {
-                    s.closed_exact = s.closed_exact.max((white_exact.rgb[3 * k + ch] - want).abs());
+                    s.closed_exact = s
+                        .closed_exact
+                        .max((white_exact.rgb[3 * k + ch] - want).abs());
                     s.closed_fast = s.closed_fast.max((white_fast.rgb[3 * k + ch] - want).abs());
                     if normals64.mask[k] == 1.0 {
                         s.closed_64 = s.closed_64.max((white64.rgb[3 * k + ch] - want).abs());
                     }
                 }
-                match two_bounce(&UnitSphere, &sky, cam.eye, cam.to_world(cam.ray_cam(i, j)), &tp) {
+                match two_bounce(
+                    &UnitSphere,
+                    &sky,
+                    cam.eye,
+                    cam.to_world(cam.ray_cam(i, j)),
+                    &tp,
+                ) {
                     Some(tb) => {
                         let r = &tb.radiance;
-                        s.tracer_exact = s.tracer_exact.max(max_rel(&sky_exact.rgb[3 * k..3 * k + 3], r));
-                        s.tracer_fast = s.tracer_fast.max(max_rel(&sky_fast.rgb[3 * k..3 * k + 3], r));
-                        let angle = |a: Vec3, b: Vec3| (a.normalize().dot(b.normalize()) as f64).clamp(-1.0, 1.0).acos().to_degrees();
+                        s.tracer_exact = s
+                            .tracer_exact
+                            .max(max_rel(&sky_exact.rgb[3 * k..3 * k + 3], r));
+                        s.tracer_fast = s
+                            .tracer_fast
+                            .max(max_rel(&sky_fast.rgb[3 * k..3 * k + 3], r));
+                        let angle = |a: Vec3, b: Vec3| {
+                            (a.normalize().dot(b.normalize()) as f64)
+                                .clamp(-1.0, 1.0)
+                                .acos()
+                                .to_degrees()
+                        };
                         s.n1_deg = s.n1_deg.max(angle(cam.to_camera(tb.n1), normals.n1_at(k)));
                         s.n2_deg = s.n2_deg.max(angle(cam.to_camera(tb.n2), normals.n2_at(k)));
                     }
@@ -252,11 +313,34 @@ struct Traced {
 fn traced(shape: &dyn Shape, env: &EnvMap, ior: f32) -> Traced {
     let cam = Camera::orbit(3.0, 160, 120, DEFAULT_FOV_DEG).unwrap();
     let v = render_view(shape, &cam, env, &trace_params(ior, env, &cam), 4, 0);
-    let drop_exact = shade(&v.normals, &cam, env, params(ior, MathMode::Exact, TirShading::Drop));
-    let drop_fast = shade(&v.normals, &cam, env, params(ior, MathMode::Fast, TirShading::Drop));
-    let inside_fast = shade(&v.normals, &cam, env, params(ior, MathMode::Fast, TirShading::ReflectInside));
-    let inside_exact = shade(&v.normals, &cam, env, params(ior, MathMode::Exact, TirShading::ReflectInside));
-    let finite = [&drop_exact, &drop_fast, &inside_fast, &inside_exact].iter().all(|f| all_finite(&f.rgb)) && all_finite(&v.rgb);
+    let drop_exact = shade(
+        &v.normals,
+        &cam,
+        env,
+        params(ior, MathMode::Exact, TirShading::Drop),
+    );
+    let drop_fast = shade(
+        &v.normals,
+        &cam,
+        env,
+        params(ior, MathMode::Fast, TirShading::Drop),
+    );
+    let inside_fast = shade(
+        &v.normals,
+        &cam,
+        env,
+        params(ior, MathMode::Fast, TirShading::ReflectInside),
+    );
+    let inside_exact = shade(
+        &v.normals,
+        &cam,
+        env,
+        params(ior, MathMode::Exact, TirShading::ReflectInside),
+    );
+    let finite = [&drop_exact, &drop_fast, &inside_fast, &inside_exact]
+        .iter()
+        .all(|f| all_finite(&f.rgb))
+        && all_finite(&v.rgb);
     let object_px = v.normals.mask.iter().filter(|&&m| m > 0.0).count();
     let exposure = 0.18 / env.mean_radiance().max(1e-6);
     let scaled = |x: &[f32]| x.iter().map(|v| v * exposure).collect::<Vec<f32>>();
@@ -265,7 +349,12 @@ fn traced(shape: &dyn Shape, env: &EnvMap, ior: f32) -> Traced {
         finite,
         object_px,
         tir_pct: 100.0 * drop_exact.tir_pixels() as f64 / object_px.max(1) as f64,
-        tir_mismatch: v.tir.iter().zip(&drop_exact.err).filter(|(t, e)| (**t != 0.0) != (**e != 0)).count(),
+        tir_mismatch: v
+            .tir
+            .iter()
+            .zip(&drop_exact.err)
+            .filter(|(t, e)| (**t != 0.0) != (**e != 0))
+            .count(),
         vs_twobounce: max_abs(&drop_exact.rgb, &v.twobounce),
         psnr_drop: psnr(&scaled(&drop_fast.rgb), &full, Some(&v.normals.mask)),
         psnr_inside: psnr(&scaled(&inside_fast.rgb), &full, Some(&v.normals.mask)),
@@ -296,7 +385,11 @@ fn tir_heavy(rows: &mut Vec<Row>) {
     for (name, seed) in [("torus", 1), ("li", 1)] {
         let shape = MeshShape::new(family_mesh(name, seed).unwrap());
         let t = traced(&shape, &sky, DEFAULT_IOR);
-        traced_row(rows, format!("TIR-heavy: {name}:{seed}, IoR {DEFAULT_IOR}"), &t);
+        traced_row(
+            rows,
+            format!("TIR-heavy: {name}:{seed}, IoR {DEFAULT_IOR}"),
+            &t,
+        );
     }
     // The wavy slab (every pixel object) at IoR 1.8: no traced scene, so the scalar reference.
     let (w, h) = (240, 180);
@@ -331,7 +424,10 @@ fn iors(rows: &mut Vec<Row>) {
     let sky = procedural::test_sky(512, 256).with_yaw(40.0).unwrap();
     let li = MeshShape::new(family_mesh("li", 3).unwrap());
     for ior in [1.2, DEFAULT_IOR, 1.8] {
-        for (name, shape) in [("unit sphere", &UnitSphere as &dyn Shape), ("li:3", &li as &dyn Shape)] {
+        for (name, shape) in [
+            ("unit sphere", &UnitSphere as &dyn Shape),
+            ("li:3", &li as &dyn Shape),
+        ] {
             let t = traced(shape, &sky, ior);
             traced_row(rows, format!("IoR {ior} (Fig. 14): {name}"), &t);
         }
@@ -348,7 +444,10 @@ fn write_env(path: &Path, w: usize, h: usize, rgb: &[f32]) {
 /// Direction of texel (x, y)'s centre (the inverse of `EnvMap::dir_to_uv`).
 fn texel_dir(x: usize, y: usize, w: usize, h: usize) -> Vec3 {
     let (u, v) = ((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
-    let (st, ct) = ((v * std::f32::consts::PI).sin(), (v * std::f32::consts::PI).cos());
+    let (st, ct) = (
+        (v * std::f32::consts::PI).sin(),
+        (v * std::f32::consts::PI).cos(),
+    );
     let phi = u * std::f32::consts::TAU;
     Vec3::new(st * phi.sin(), ct, -st * phi.cos())
 }
@@ -357,12 +456,33 @@ fn texel_dir(x: usize, y: usize, w: usize, h: usize) -> Vec3 {
 /// in both kernels and shadings, and against the tracer on the same map.
 fn env_rows(rows: &mut Vec<Row>, case: &str, loaded: &str, env: &EnvMap, bright: Option<f32>) {
     let cam = Camera::orbit(3.0, 160, 120, DEFAULT_FOV_DEG).unwrap();
-    let v = render_view(&UnitSphere, &cam, env, &trace_params(DEFAULT_IOR, env, &cam), 4, 0);
-    let exact = shade(&v.normals, &cam, env, params(DEFAULT_IOR, MathMode::Exact, TirShading::Drop));
-    let fast = shade(&v.normals, &cam, env, params(DEFAULT_IOR, MathMode::Fast, TirShading::Drop));
+    let v = render_view(
+        &UnitSphere,
+        &cam,
+        env,
+        &trace_params(DEFAULT_IOR, env, &cam),
+        4,
+        0,
+    );
+    let exact = shade(
+        &v.normals,
+        &cam,
+        env,
+        params(DEFAULT_IOR, MathMode::Exact, TirShading::Drop),
+    );
+    let fast = shade(
+        &v.normals,
+        &cam,
+        env,
+        params(DEFAULT_IOR, MathMode::Fast, TirShading::Drop),
+    );
     let slab = analytic::wavy_slab(160, 120);
     let mut finite = all_finite(&exact.rgb) && all_finite(&fast.rgb) && all_finite(&v.rgb);
-    let mut max_out = exact.rgb.iter().chain(&fast.rgb).fold(0.0f32, |a, &b| a.max(b));
+    let mut max_out = exact
+        .rgb
+        .iter()
+        .chain(&fast.rgb)
+        .fold(0.0f32, |a, &b| a.max(b));
     for math in [MathMode::Exact, MathMode::Fast] {
         for tir in [TirShading::Drop, TirShading::ReflectInside] {
             let f = shade(&slab, &cam, env, params(1.8, math, tir));
@@ -371,7 +491,11 @@ fn env_rows(rows: &mut Vec<Row>, case: &str, loaded: &str, env: &EnvMap, bright:
         }
     }
     let seen = bright.map_or(String::new(), |b| {
-        let n = (0..160 * 120).filter(|&k| v.normals.mask[k] > 0.0 && exact.rgb[3 * k..3 * k + 3].iter().any(|&x| x > b)).count();
+        let n = (0..160 * 120)
+            .filter(|&k| {
+                v.normals.mask[k] > 0.0 && exact.rgb[3 * k..3 * k + 3].iter().any(|&x| x > b)
+            })
+            .count();
         format!(", {n} object px above {b}")
     });
     row(
@@ -403,7 +527,8 @@ fn env_maps(rows: &mut Vec<Row>, dir: &Path) -> Result<(std::path::PathBuf, std:
     for y in 0..h {
         for x in 0..w {
             if texel_dir(x, y, w, h).dot(sun_dir) > (1.0f32).to_radians().cos() {
-                rgb[3 * (y * w + x)..3 * (y * w + x) + 3].copy_from_slice(&[30000.0, 30000.0, 30000.0]);
+                rgb[3 * (y * w + x)..3 * (y * w + x) + 3]
+                    .copy_from_slice(&[30000.0, 30000.0, 30000.0]);
                 sun_texels += 1;
             }
         }
@@ -414,7 +539,10 @@ fn env_maps(rows: &mut Vec<Row>, dir: &Path) -> Result<(std::path::PathBuf, std:
     env_rows(
         rows,
         "env: sun of radiance 30 000",
-        &format!("{w}×{h} EXR, {sun_texels} sun texels, loaded ({} texels sanitised)", report.total()),
+        &format!(
+            "{w}×{h} EXR, {sun_texels} sun texels, loaded ({} texels sanitised)",
+            report.total()
+        ),
         &sun,
         Some(1000.0),
     );
@@ -435,7 +563,10 @@ fn env_maps(rows: &mut Vec<Row>, dir: &Path) -> Result<(std::path::PathBuf, std:
     let nan_path = dir.join("nan.exr");
     write_env(&nan_path, w, h, &rgb);
     let (nan, report) = envmap::load(&nan_path)?;
-    let levels_finite = nan.levels().iter().all(|l| (0..l.height).all(|y| (0..l.width).all(|x| l.texel(x, y).iter().all(|c| c.is_finite() && *c >= 0.0))));
+    let levels_finite = nan.levels().iter().all(|l| {
+        (0..l.height)
+            .all(|y| (0..l.width).all(|x| l.texel(x, y).iter().all(|c| c.is_finite() && *c >= 0.0)))
+    });
     env_rows(
         rows,
         "env: NaN texels",
@@ -460,20 +591,41 @@ fn write_mask(path: &Path, w: u32, h: u32, on: impl Fn(u32, u32) -> bool) {
 
 /// One clip through the library, EXR frames read back: (finite, frames, largest value) or
 /// the error as the user sees it.
-fn clip(nets: &Networks, dir: &Path, name: &str, mask: &Path, extra: &[&str]) -> Result<(bool, usize, f32), String> {
+fn clip(
+    nets: &Networks,
+    dir: &Path,
+    name: &str,
+    mask: &Path,
+    extra: &[&str],
+) -> Result<(bool, usize, f32), String> {
     let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let out = dir.join(name);
     std::fs::create_dir_all(&out).unwrap();
     let pattern = out.join("%03d.exr");
-    let mut args: Vec<String> = vec!["tnvs".into(), root.join("tests/fixtures/bottle.png").display().to_string(), "--mask".into(), mask.display().to_string()];
-    args.extend(["--size", "480x360", "-o", &pattern.display().to_string(), "-q"].map(String::from));
+    let mut args: Vec<String> = vec![
+        "tnvs".into(),
+        root.join("tests/fixtures/bottle.png").display().to_string(),
+        "--mask".into(),
+        mask.display().to_string(),
+    ];
+    args.extend(
+        [
+            "--size",
+            "480x360",
+            "-o",
+            &pattern.display().to_string(),
+            "-q",
+        ]
+        .map(String::from),
+    );
     args.extend(extra.iter().map(|s| s.to_string()));
     let cli = tnvs_cli::flags::Cli::try_parse_from(&args).map_err(|e| e.to_string())?;
     let job = tnvs_cli::clip::ClipJob::try_from(&cli.clip).map_err(|e| format!("{e:#}"))?;
     let summary = tnvs_cli::clip::run(&job, nets, &|_| {}).map_err(|e| format!("{e:#}"))?;
     let (mut finite, mut max) = (true, 0.0f32);
     for k in 0..summary.frames {
-        let p = tnvs::exrio::read(&out.join(format!("{k:03}.exr"))).map_err(|e| format!("{e:#}"))?;
+        let p =
+            tnvs::exrio::read(&out.join(format!("{k:03}.exr"))).map_err(|e| format!("{e:#}"))?;
         for c in ["R", "G", "B"] {
             let plane = p.get(c).ok_or("a frame without RGB")?;
             finite &= all_finite(plane);
@@ -492,27 +644,64 @@ fn filter(rows: &mut Vec<Row>, dir: &Path, sun: &Path, nan: &Path) -> Result<()>
     let bottle_mask = root.join("tests/fixtures/bottle_mask.png");
     let mut cases: Vec<(String, std::path::PathBuf, Vec<&str>)> = Vec::new();
     for (name, on) in [
-        ("one pixel at the centre", Box::new(move |x, y| x == w / 2 && y == h / 2) as Box<dyn Fn(u32, u32) -> bool>),
-        ("one pixel in the corner (0, 0)", Box::new(|x, y| x == 0 && y == 0)),
+        (
+            "one pixel at the centre",
+            Box::new(move |x, y| x == w / 2 && y == h / 2) as Box<dyn Fn(u32, u32) -> bool>,
+        ),
+        (
+            "one pixel in the corner (0, 0)",
+            Box::new(|x, y| x == 0 && y == 0),
+        ),
         ("the whole frame", Box::new(|_, _| true)),
         ("all but one pixel", Box::new(|x, y| !(x == 0 && y == 0))),
     ] {
         let p = masks.join(format!("{}.png", name.replace([' ', '(', ')', ','], "_")));
         write_mask(&p, w, h, on);
-        cases.push((format!("mask: {name}"), p.clone(), vec!["--angles", "-9:9:9"]));
-        cases.push((format!("mask: {name}, --bounces all"), p, vec!["--angles", "-9:9:9", "--bounces", "all"]));
+        cases.push((
+            format!("mask: {name}"),
+            p.clone(),
+            vec!["--angles", "-9:9:9"],
+        ));
+        cases.push((
+            format!("mask: {name}, --bounces all"),
+            p,
+            vec!["--angles", "-9:9:9", "--bounces", "all"],
+        ));
     }
     let (sun, nan) = (sun.display().to_string(), nan.display().to_string());
-    cases.push(("env: sun of radiance 30 000 (--env sun.exr)".into(), bottle_mask.clone(), vec!["--angles", "-9:9:9", "--env", sun.as_str()]));
-    cases.push(("env: NaN texels (--env nan.exr)".into(), bottle_mask.clone(), vec!["--angles", "-9:9:9", "--env", nan.as_str()]));
-    for (what, env) in [("sun of radiance 30 000", sun.as_str()), ("NaN texels", nan.as_str())] {
-        cases.push((format!("env: {what}, --bounces all"), bottle_mask.clone(), vec!["--angles", "-9:9:9", "--env", env, "--bounces", "all"]));
+    cases.push((
+        "env: sun of radiance 30 000 (--env sun.exr)".into(),
+        bottle_mask.clone(),
+        vec!["--angles", "-9:9:9", "--env", sun.as_str()],
+    ));
+    cases.push((
+        "env: NaN texels (--env nan.exr)".into(),
+        bottle_mask.clone(),
+        vec!["--angles", "-9:9:9", "--env", nan.as_str()],
+    ));
+    for (what, env) in [
+        ("sun of radiance 30 000", sun.as_str()),
+        ("NaN texels", nan.as_str()),
+    ] {
+        cases.push((
+            format!("env: {what}, --bounces all"),
+            bottle_mask.clone(),
+            vec!["--angles", "-9:9:9", "--env", env, "--bounces", "all"],
+        ));
     }
-    cases.push(("IoR sweep 1.2, 1.8 at 6° (--ior 1.2,1.8 --angles 6)".into(), bottle_mask, vec!["--ior", "1.2,1.8", "--angles", "6"]));
+    cases.push((
+        "IoR sweep 1.2, 1.8 at 6° (--ior 1.2,1.8 --angles 6)".into(),
+        bottle_mask,
+        vec!["--ior", "1.2,1.8", "--angles", "6"],
+    ));
     for (k, (name, mask, extra)) in cases.iter().enumerate() {
         let t = Instant::now();
         let tmp = dir.display().to_string();
-        let stages = if extra.contains(&"all") { "appearance network → copy + residual over the rendered background" } else { "S1 → S2 → render" };
+        let stages = if extra.contains(&"all") {
+            "appearance network → copy + residual over the rendered background"
+        } else {
+            "S1 → S2 → render"
+        };
         let what =
             format!("bottle.png {w}×{h} → 480×360 EXR frames `{}`, embedded networks, {stages}; frames read back", extra.join(" ").replace(&tmp, "$TMP"));
         match clip(&nets, dir, &format!("clip{k}"), mask, extra) {
@@ -545,7 +734,10 @@ fn main() -> Result<()> {
     let mut timed = |name: &str, f: &mut dyn FnMut(&mut Vec<Row>) -> Result<()>| -> Result<()> {
         let t = Instant::now();
         f(&mut rows)?;
-        eprintln!("hard_cases: {name} done in {:.1} s", t.elapsed().as_secs_f64());
+        eprintln!(
+            "hard_cases: {name} done in {:.1} s",
+            t.elapsed().as_secs_f64()
+        );
         Ok(())
     };
     timed("grazing", &mut |r| {
@@ -570,9 +762,16 @@ fn main() -> Result<()> {
     println!("| case | what was measured | every output value finite | error figure / result |");
     println!("|---|---|---|---|");
     for r in &rows {
-        println!("| {} | {} | {} | {} |", r.case, r.measured, r.finite, r.error);
+        println!(
+            "| {} | {} | {} | {} |",
+            r.case, r.measured, r.finite, r.error
+        );
     }
     println!();
-    println!("{} cases in {:.1} s", rows.len(), t0.elapsed().as_secs_f64());
+    println!(
+        "{} cases in {:.1} s",
+        rows.len(),
+        t0.elapsed().as_secs_f64()
+    );
     Ok(())
 }

@@ -30,7 +30,10 @@ fn main() -> Result<()> {
     let runs: usize = take("--runs", "5").parse().context("--runs")?;
     let (input, mask) = match &args[..] {
         [i, m] => (i.clone(), m.clone()),
-        [] => ("tests/fixtures/bottle.png".to_string(), "tests/fixtures/bottle_mask.png".to_string()),
+        [] => (
+            "tests/fixtures/bottle.png".to_string(),
+            "tests/fixtures/bottle_mask.png".to_string(),
+        ),
         _ => anyhow::bail!("usage: layer_frame_cost [IN MASK] [--size WxH] [--runs N]"),
     };
     let scene = tnvs_cli::clip::load_scene(&input, Some(std::path::Path::new(&mask)), true, None)?;
@@ -61,12 +64,25 @@ fn main() -> Result<()> {
     let mut times = Vec::new();
     for _ in 0..runs {
         let t = Instant::now();
-        let n = (0..w * h).filter(|&k| tnvs::trace::shape::Shape::intersect(&mesh, cam.eye, cam.to_world(cam.ray_cam(k % w, k / w)), 1e-4).is_some()).count();
+        let n = (0..w * h)
+            .filter(|&k| {
+                tnvs::trace::shape::Shape::intersect(
+                    &mesh,
+                    cam.eye,
+                    cam.to_world(cam.ray_cam(k % w, k / w)),
+                    1e-4,
+                )
+                .is_some()
+            })
+            .count();
         times.push(t.elapsed().as_secs_f64());
         std::hint::black_box(n);
     }
     times.sort_by(f64::total_cmp);
-    println!("first-hit pass at +3°: {:.1} ms (median of {runs})", times[runs / 2] * 1e3);
+    println!(
+        "first-hit pass at +3°: {:.1} ms (median of {runs})",
+        times[runs / 2] * 1e3
+    );
     for threads in [1, 2] {
         for theta in [-9.0f32, 0.0, 3.0, 9.0] {
             let cam = Camera::orbit_about(pivot, theta, w, h, DEFAULT_FOV_DEG)?;

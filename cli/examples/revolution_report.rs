@@ -90,7 +90,9 @@ fn opts() -> Result<Opts> {
             "--meshes" => o.meshes = Some(v()?.into()),
             "--dump" => o.dump = Some(v()?.into()),
             "--sweep" => o.sweep = true,
-            _ => anyhow::bail!("unknown argument {a}; see the header of cli/examples/revolution_report.rs"),
+            _ => anyhow::bail!(
+                "unknown argument {a}; see the header of cli/examples/revolution_report.rs"
+            ),
         }
     }
     ensure!(!o.envs.as_os_str().is_empty(), "--envs DIR is required");
@@ -124,19 +126,37 @@ fn truth(shape: &dyn Shape, cam: &Camera, env: &EnvMap, spp: usize, exposure: f3
 
 fn background(cam: &Camera, env: &EnvMap, exposure: f32) -> Vec<f32> {
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
-    (0..cam.width * cam.height).flat_map(|p| env.lookup(level, cam.to_world(cam.ray_cam(p % cam.width, p / cam.width))).map(|c| c * exposure)).collect()
+    (0..cam.width * cam.height)
+        .flat_map(|p| {
+            env.lookup(
+                level,
+                cam.to_world(cam.ray_cam(p % cam.width, p / cam.width)),
+            )
+            .map(|c| c * exposure)
+        })
+        .collect()
 }
 
 /// `tnvs --model photo` (`--bounces all`) at `theta`, as the clip's stages make it: the view's
 /// background from the rendering layer, the photo's pixels moved over it with the appearance
 /// network's residual, about the pivot the clip turns on (the crop's centre ray).
-fn photo_mode(scene: &Scene, nets: &Networks, env: &EnvMap, exposure: f32, theta: f32) -> Result<Vec<f32>> {
+fn photo_mode(
+    scene: &Scene,
+    nets: &Networks,
+    env: &EnvMap,
+    exposure: f32,
+    theta: f32,
+) -> Result<Vec<f32>> {
     let (w, h) = (scene.width, scene.height);
     let pivot = scene.pivot(DEFAULT_FOV_DEG)?;
     let camera = Camera::orbit_about(pivot, theta, w, h, DEFAULT_FOV_DEG)?;
     let mut frame = Frame::new(w, h);
     let params = ShadeParams::new(DEFAULT_IOR, exposure)?;
-    render(&RenderInputs::new(&NormalMaps::background(w, h), &camera, env, params), &mut frame, 0)?;
+    render(
+        &RenderInputs::new(&NormalMaps::background(w, h), &camera, env, params),
+        &mut frame,
+        0,
+    )?;
     let (window, mask, photo) = output_geometry(scene, w, h, true);
     let residual = if theta == 0.0 {
         None
@@ -151,10 +171,16 @@ fn photo_mode(scene: &Scene, nets: &Networks, env: &EnvMap, exposure: f32, theta
 }
 
 fn objects(o: &Opts) -> Result<Vec<Object>> {
-    let mut envs: Vec<PathBuf> = std::fs::read_dir(&o.envs)?.map(|e| e.map(|e| e.path())).collect::<std::io::Result<_>>()?;
+    let mut envs: Vec<PathBuf> = std::fs::read_dir(&o.envs)?
+        .map(|e| e.map(|e| e.path()))
+        .collect::<std::io::Result<_>>()?;
     envs.retain(|p| p.extension().is_some_and(|e| e == "exr" || e == "hdr"));
     envs.sort();
-    ensure!(envs.len() >= 2, "{}: expected at least 2 environment maps", o.envs.display());
+    ensure!(
+        envs.len() >= 2,
+        "{}: expected at least 2 environment maps",
+        o.envs.display()
+    );
     let spec = DatasetSpec {
         out: PathBuf::new(),
         count: o.count,
@@ -181,20 +207,29 @@ fn objects(o: &Opts) -> Result<Vec<Object>> {
         out.push(Object {
             name: format!("{}:{} (object {})", ob.family, ob.shape_seed, ob.index),
             family: ob.family.to_string(),
-            shape: MeshShape::new(tnvs::synth::families::family_mesh(ob.family, ob.shape_seed)?),
+            shape: MeshShape::new(tnvs::synth::families::family_mesh(
+                ob.family,
+                ob.shape_seed,
+            )?),
             env: load(&envs[ob.env], ob.yaw_deg)?,
             relight: load(&envs[other], ob.yaw_deg)?,
             exposure: ob.exposure,
         });
     }
     if let Some(dir) = &o.meshes {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?.map(|e| e.map(|e| e.path())).collect::<std::io::Result<_>>()?;
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
+            .map(|e| e.map(|e| e.path()))
+            .collect::<std::io::Result<_>>()?;
         files.sort();
         for f in files {
             let mut mesh = tnvs::trace::meshio::read_mesh(&f)?;
             mesh.normalise_to_unit_sphere();
             out.push(Object {
-                name: f.file_name().unwrap_or_default().to_string_lossy().into_owned(),
+                name: f
+                    .file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned(),
                 family: "mesh files".into(),
                 shape: MeshShape::new(mesh),
                 env: load(&envs[test_maps[0]], 0.0)?,
@@ -236,19 +271,39 @@ impl Sums {
 
 /// Writes `rgb` tone-mapped (8-bit sRGB) as a PNG, and `mask` (coverage) as 8-bit grey.
 fn dump(dir: &std::path::Path, name: &str, w: usize, h: usize, rgb: &[f32]) -> Result<()> {
-    let bytes: Vec<u8> = rgb.iter().map(|&x| (tone_map(x) * 255.0 + 0.5) as u8).collect();
-    image::save_buffer(dir.join(name), &bytes, w as u32, h as u32, image::ExtendedColorType::Rgb8)?;
+    let bytes: Vec<u8> = rgb
+        .iter()
+        .map(|&x| (tone_map(x) * 255.0 + 0.5) as u8)
+        .collect();
+    image::save_buffer(
+        dir.join(name),
+        &bytes,
+        w as u32,
+        h as u32,
+        image::ExtendedColorType::Rgb8,
+    )?;
     Ok(())
 }
 
 fn dump_mask(dir: &std::path::Path, name: &str, w: usize, h: usize, m: &[f32]) -> Result<()> {
-    let bytes: Vec<u8> = m.iter().map(|&x| (x.clamp(0.0, 1.0) * 255.0 + 0.5) as u8).collect();
-    image::save_buffer(dir.join(name), &bytes, w as u32, h as u32, image::ExtendedColorType::L8)?;
+    let bytes: Vec<u8> = m
+        .iter()
+        .map(|&x| (x.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
+        .collect();
+    image::save_buffer(
+        dir.join(name),
+        &bytes,
+        w as u32,
+        h as u32,
+        image::ExtendedColorType::L8,
+    )?;
     Ok(())
 }
 
 fn angle_deg(a: glam::Vec3, b: glam::Vec3) -> f64 {
-    (a.normalize().dot(b.normalize()).clamp(-1.0, 1.0) as f64).acos().to_degrees()
+    (a.normalize().dot(b.normalize()).clamp(-1.0, 1.0) as f64)
+        .acos()
+        .to_degrees()
 }
 
 fn main() -> Result<()> {
@@ -268,11 +323,32 @@ fn main() -> Result<()> {
         let photo = truth(&ob.shape, &cam0, &ob.env, o.truth_spp, ob.exposure);
         let mask = &photo.normals.mask;
         if let Some(d) = &o.dump {
-            dump(d, &format!("{k:03}_{}_photo.png", ob.family), w, h, &photo.rgb)?;
-            dump_mask(d, &format!("{k:03}_{}_photomask.png", ob.family), w, h, mask)?;
+            dump(
+                d,
+                &format!("{k:03}_{}_photo.png", ob.family),
+                w,
+                h,
+                &photo.rgb,
+            )?;
+            dump_mask(
+                d,
+                &format!("{k:03}_{}_photomask.png", ob.family),
+                w,
+                h,
+                mask,
+            )?;
         }
         let t = Instant::now();
-        let fitted = tnvs::revolution::fit(&Photo { rgb: &photo.rgb, mask, camera: &cam0 }, Some((&ob.env, ob.exposure)), DEFAULT_IOR, 0);
+        let fitted = tnvs::revolution::fit(
+            &Photo {
+                rgb: &photo.rgb,
+                mask,
+                camera: &cam0,
+            },
+            Some((&ob.env, ob.exposure)),
+            DEFAULT_IOR,
+            0,
+        );
         let fit_s = t.elapsed().as_secs_f64();
         let sums = by_family.entry(ob.family.clone()).or_default();
         sums.add("objects", 1.0);
@@ -288,11 +364,30 @@ fn main() -> Result<()> {
         // As `auto` judges it: copy at these views, judged on the fitted solid.
         let params = ShadeParams::new(DEFAULT_IOR, ob.exposure)?;
         if f.recognised().is_ok() {
-            f.judge_copy(&Photo { rgb: &photo.rgb, mask, camera: &cam0 }, &ob.env, params, &ANGLES, 0)?;
+            f.judge_copy(
+                &Photo {
+                    rgb: &photo.rgb,
+                    mask,
+                    camera: &cam0,
+                },
+                &ob.env,
+                params,
+                &ANGLES,
+                0,
+            )?;
         }
         let holds = f.holds().is_ok();
-        let scene = Scene { width: w, height: h, rgb: photo.rgb.clone(), mask: mask.clone(), window: CropWindow::from_mask(mask, w, h, &ob.name)? };
-        sums.add("recognised %", if f.recognised().is_ok() { 100.0 } else { 0.0 });
+        let scene = Scene {
+            width: w,
+            height: h,
+            rgb: photo.rgb.clone(),
+            mask: mask.clone(),
+            window: CropWindow::from_mask(mask, w, h, &ob.name)?,
+        };
+        sums.add(
+            "recognised %",
+            if f.recognised().is_ok() { 100.0 } else { 0.0 },
+        );
         sums.add("auto takes %", if holds { 100.0 } else { 0.0 });
         sums.add("IoU", f.silhouette.mirror_iou);
         sums.add("fit dB", f.psnr_db().unwrap_or(f64::NAN));
@@ -306,7 +401,11 @@ fn main() -> Result<()> {
         for (p, _) in mask.iter().enumerate().filter(|(_, &m)| m >= 0.99) {
             let d = cam0.to_world(cam0.ray_cam(p % w, p / w));
             if let Some(hit) = shape.intersect(cam0.eye, d, 1e-4) {
-                let tn = glam::Vec3::new(photo.normals.n1[0][p], photo.normals.n1[1][p], photo.normals.n1[2][p]);
+                let tn = glam::Vec3::new(
+                    photo.normals.n1[0][p],
+                    photo.normals.n1[1][p],
+                    photo.normals.n1[2][p],
+                );
                 if tn.length_squared() > 0.5 {
                     e1 += angle_deg(hit.normal, tn);
                     n1 += 1;
@@ -329,39 +428,99 @@ fn main() -> Result<()> {
         let pivot = glam::Vec3::new(p.axis.x, 0.0, p.axis.y);
         let source = Camera::orbit_about(pivot, 0.0, w, h, DEFAULT_FOV_DEG)?;
         let t = Instant::now();
-        let table = ExitTable::trace(&shape, &source, DEFAULT_IOR, Samples { edge: o.spp, inside: o.inside_spp }, o.keep, 0);
+        let table = ExitTable::trace(
+            &shape,
+            &source,
+            DEFAULT_IOR,
+            Samples {
+                edge: o.spp,
+                inside: o.inside_spp,
+            },
+            o.keep,
+            0,
+        );
         sums.add("table s", t.elapsed().as_secs_f64());
         if std::env::var_os("REV_DIAGNOSE").is_some() {
             // Where the source view's error comes from: the true mesh through the table, and
             // the fitted solid traced as the truth is.
             let cam_src = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG)?;
-            let tt = ExitTable::trace(&ob.shape, &cam_src, DEFAULT_IOR, Samples::everywhere(o.spp), o.keep, 0);
+            let tt = ExitTable::trace(
+                &ob.shape,
+                &cam_src,
+                DEFAULT_IOR,
+                Samples::everywhere(o.spp),
+                o.keep,
+                0,
+            );
             let a = tt.frame(None, &cam_src, &cam_src, &ob.env, params, 0)?.rgb;
             let b = truth(&shape, &cam_src, &ob.env, o.truth_spp, ob.exposure).rgb;
             let c = table.frame(None, &source, &source, &ob.env, params, 0)?.rgb;
             // The fitted outer profile against the true one (a level ray from outside).
-            let radius = |sh: &dyn Shape, y: f32| sh.intersect(glam::Vec3::new(p.axis.x + 5.0, y, p.axis.y), glam::Vec3::NEG_X, 1e-4).map(|hit| 5.0 - hit.t);
+            let radius = |sh: &dyn Shape, y: f32| {
+                sh.intersect(
+                    glam::Vec3::new(p.axis.x + 5.0, y, p.axis.y),
+                    glam::Vec3::NEG_X,
+                    1e-4,
+                )
+                .map(|hit| 5.0 - hit.t)
+            };
             let px_size = 3.0 * cam_src.pixel_footprint_rad();
             let (mut dr, mut ds, mut nr) = (0.0f64, 0.0f64, 0usize);
             for k in 1..p.y.len() - 1 {
                 let (y0, y1) = (p.y[k - 1], p.y[k + 1]);
-                if let (Some(a), Some(b), Some(c)) = (radius(&ob.shape, p.y[k]), radius(&ob.shape, y0), radius(&ob.shape, y1)) {
+                if let (Some(a), Some(b), Some(c)) = (
+                    radius(&ob.shape, p.y[k]),
+                    radius(&ob.shape, y0),
+                    radius(&ob.shape, y1),
+                ) {
                     dr += ((p.r[k] - a).abs() / px_size) as f64;
                     let slope_true = ((c - b) / (y1 - y0)).atan();
                     let slope_fit = ((p.r[k + 1] - p.r[k - 1]) / (y1 - y0)).atan();
                     ds += ((slope_true - slope_fit).abs() as f64).to_degrees();
                     if std::env::var_os("REV_PROFILE").is_some() {
-                        eprintln!("{} {:.4} {:.4} {:.4} {:.2} {:.2}", ob.family, p.y[k], a, p.r[k], slope_true.to_degrees(), slope_fit.to_degrees());
+                        eprintln!(
+                            "{} {:.4} {:.4} {:.4} {:.2} {:.2}",
+                            ob.family,
+                            p.y[k],
+                            a,
+                            p.r[k],
+                            slope_true.to_degrees(),
+                            slope_fit.to_degrees()
+                        );
                     }
                     nr += 1;
                 }
             }
             // The true outer profile with the fitted inside: what the outline costs.
-            let true_r: Vec<f32> = p.y.iter().zip(&p.r).map(|(&y, &r)| radius(&ob.shape, y).unwrap_or(r)).collect();
-            let true_outer = tnvs::revolution::Solid { profile: tnvs::revolution::Profile { r: true_r, ..p.clone() }, inside: f.solid.inside };
-            let d = truth(&true_outer.shape(), &cam_src, &ob.env, o.truth_spp, ob.exposure).rgb;
-            println!("  true outer profile, fitted inside, traced as truth: {:.2} dB", psnr(&d, &photo.rgb, Some(mask)));
-            println!("  profile: mean |Δr| {:.2} px, slope {:.2}° over {nr} heights", dr / nr.max(1) as f64, ds / nr.max(1) as f64);
+            let true_r: Vec<f32> =
+                p.y.iter()
+                    .zip(&p.r)
+                    .map(|(&y, &r)| radius(&ob.shape, y).unwrap_or(r))
+                    .collect();
+            let true_outer = tnvs::revolution::Solid {
+                profile: tnvs::revolution::Profile {
+                    r: true_r,
+                    ..p.clone()
+                },
+                inside: f.solid.inside,
+            };
+            let d = truth(
+                &true_outer.shape(),
+                &cam_src,
+                &ob.env,
+                o.truth_spp,
+                ob.exposure,
+            )
+            .rgb;
+            println!(
+                "  true outer profile, fitted inside, traced as truth: {:.2} dB",
+                psnr(&d, &photo.rgb, Some(mask))
+            );
+            println!(
+                "  profile: mean |Δr| {:.2} px, slope {:.2}° over {nr} heights",
+                dr / nr.max(1) as f64,
+                ds / nr.max(1) as f64
+            );
             println!(
                 "  diagnose {}: true mesh via table {:.2} dB, fitted solid traced as truth {:.2} dB, fitted via table {:.2} dB",
                 ob.name,
@@ -380,10 +539,18 @@ fn main() -> Result<()> {
             let ours = table.frame(None, &view, &source, &ob.env, params, 0)?.rgb;
             sums.add("ms/frame", 1e3 * t.elapsed().as_secs_f64());
             let bg = background(&cam, &ob.env, ob.exposure);
-            let copy: Vec<f32> = (0..w * h * 3).map(|k| mask[k / 3] * photo.rgb[k] + (1.0 - mask[k / 3]) * bg[k]).collect();
+            let copy: Vec<f32> = (0..w * h * 3)
+                .map(|k| mask[k / 3] * photo.rgb[k] + (1.0 - mask[k / 3]) * bg[k])
+                .collect();
             let re_truth = truth(&ob.shape, &cam, &ob.relight, o.truth_spp, ob.exposure);
-            let re_ours = table.frame(None, &view, &source, &ob.relight, params, 0)?.rgb;
-            let (a, b, c) = (psnr(&ours, &tv.rgb, tm), psnr(&copy, &tv.rgb, tm), psnr(&re_ours, &re_truth.rgb, Some(&re_truth.normals.mask[..])));
+            let re_ours = table
+                .frame(None, &view, &source, &ob.relight, params, 0)?
+                .rgb;
+            let (a, b, c) = (
+                psnr(&ours, &tv.rgb, tm),
+                psnr(&copy, &tv.rgb, tm),
+                psnr(&re_ours, &re_truth.rgb, Some(&re_truth.normals.mask[..])),
+            );
             sums.add("rev dB", a);
             sums.add("copy dB", b);
             sums.add("relit dB", c);
@@ -396,7 +563,16 @@ fn main() -> Result<()> {
             sums.add("SSIM photo", ssim(&photo_view, &tv.rgb, w, h, tm));
             sums.add("auto dB", psnr(auto, &tv.rgb, tm));
             sums.add("SSIM auto", ssim(auto, &tv.rgb, w, h, tm));
-            sums.add("SSIM relit", ssim(&re_ours, &re_truth.rgb, w, h, Some(&re_truth.normals.mask[..])));
+            sums.add(
+                "SSIM relit",
+                ssim(
+                    &re_ours,
+                    &re_truth.rgb,
+                    w,
+                    h,
+                    Some(&re_truth.normals.mask[..]),
+                ),
+            );
             (rev_db, copy_db, relit_db) = (rev_db + a / 6.0, copy_db + b / 6.0, relit_db + c / 6.0);
             if let Some(d) = &o.dump {
                 let stem = format!("{k:03}_{}_{theta:+}", ob.family);
@@ -408,7 +584,13 @@ fn main() -> Result<()> {
                 dump(d, &format!("{stem}_retruth.png"), w, h, &re_truth.rgb)?;
                 dump(d, &format!("{stem}_relit.png"), w, h, &re_ours)?;
                 dump_mask(d, &format!("{stem}_mask.png"), w, h, &tv.normals.mask)?;
-                dump_mask(d, &format!("{stem}_remask.png"), w, h, &re_truth.normals.mask)?;
+                dump_mask(
+                    d,
+                    &format!("{stem}_remask.png"),
+                    w,
+                    h,
+                    &re_truth.normals.mask,
+                )?;
             }
             if o.sweep && theta == 6.0 {
                 for (edge, inside) in [(4, 1), (4, 2), (4, 4), (16, 4), (16, 16)] {
@@ -423,7 +605,10 @@ fn main() -> Result<()> {
                         s.add("frame ms", 1e3 * tt.elapsed().as_secs_f64());
                         s.add("trace ms", trace_ms);
                         s.add("dB", psnr(&img, &tv.rgb, tm));
-                        s.add("exits/px", tab.exit_count() as f64 / tab.pixels.len().max(1) as f64);
+                        s.add(
+                            "exits/px",
+                            tab.exit_count() as f64 / tab.pixels.len().max(1) as f64,
+                        );
                     }
                 }
             }
@@ -470,20 +655,43 @@ fn main() -> Result<()> {
     ];
     println!("\n| family | {} |", cols.join(" | "));
     println!("|---|{}", "---|".repeat(cols.len()));
-    let order: Vec<String> = MIX.iter().map(|(f, _)| f.to_string()).chain(["mesh files".to_string()]).collect();
+    let order: Vec<String> = MIX
+        .iter()
+        .map(|(f, _)| f.to_string())
+        .chain(["mesh files".to_string()])
+        .collect();
     for fam in order {
         if let Some(s) = by_family.get(&fam) {
             let objects = s.n.get("objects").copied().unwrap_or(0);
-            let cells: Vec<String> = cols.iter().map(|c| if *c == "objects" { objects.to_string() } else { s.mean(c) }).collect();
+            let cells: Vec<String> = cols
+                .iter()
+                .map(|c| {
+                    if *c == "objects" {
+                        objects.to_string()
+                    } else {
+                        s.mean(c)
+                    }
+                })
+                .collect();
             println!("| {fam} | {} |", cells.join(" | "));
         }
     }
     if o.sweep {
         println!("\n| rays per silhouette / inside pixel | exits kept | exits/px | dB at 6° | trace ms | frame ms |\n|---|---|---|---|---|---|");
         for (((edge, inside), keep), s) in &sweep {
-            println!("| {edge} / {inside} | {keep} | {} | {} | {} | {} |", s.mean("exits/px"), s.mean("dB"), s.mean("trace ms"), s.mean("frame ms"));
+            println!(
+                "| {edge} / {inside} | {keep} | {} | {} | {} | {} |",
+                s.mean("exits/px"),
+                s.mean("dB"),
+                s.mean("trace ms"),
+                s.mean("frame ms")
+            );
         }
     }
-    println!("\n{} objects in {:.0} s", obs.len(), t0.elapsed().as_secs_f64());
+    println!(
+        "\n{} objects in {:.0} s",
+        obs.len(),
+        t0.elapsed().as_secs_f64()
+    );
     Ok(())
 }

@@ -15,7 +15,12 @@ pub const MAX_FRAMES: usize = 1000;
 
 /// Parses `WIDTHxHEIGHT` (`x`, `X` or `×`; each side 1 to [`MAX_SIDE`]) for `flag`.
 pub fn parse_size(flag: &str, s: &str) -> Result<(usize, usize)> {
-    let parsed = s.split_once(['x', 'X', '×']).and_then(|(w, h)| Some((w.trim().parse::<usize>().ok()?, h.trim().parse::<usize>().ok()?)));
+    let parsed = s.split_once(['x', 'X', '×']).and_then(|(w, h)| {
+        Some((
+            w.trim().parse::<usize>().ok()?,
+            h.trim().parse::<usize>().ok()?,
+        ))
+    });
     match parsed {
         Some((w, h)) if (1..=MAX_SIDE).contains(&w) && (1..=MAX_SIDE).contains(&h) => Ok((w, h)),
         _ => bail!("{flag}: expected WIDTHxHEIGHT with each side 1 to {MAX_SIDE}, such as 480x360; got {s:?}"),
@@ -25,15 +30,23 @@ pub fn parse_size(flag: &str, s: &str) -> Result<(usize, usize)> {
 /// Parses `START:END:STEP` (finite, STEP > 0, START ≤ END, at most `max` values) or a single
 /// number, for `flag`; `example` is quoted in the message.
 pub fn parse_range(flag: &str, s: &str, example: &str, max: usize) -> Result<Vec<f32>> {
-    let parts: Option<Vec<f32>> = s.split(':').map(|p| p.trim().parse::<f32>().ok().filter(|v| v.is_finite())).collect();
-    let Some(parts) = parts else { bail!("{flag}: expected START:END:STEP such as {example}, or one number; got {s:?}") };
+    let parts: Option<Vec<f32>> = s
+        .split(':')
+        .map(|p| p.trim().parse::<f32>().ok().filter(|v| v.is_finite()))
+        .collect();
+    let Some(parts) = parts else {
+        bail!("{flag}: expected START:END:STEP such as {example}, or one number; got {s:?}")
+    };
     match parts[..] {
         [one] => Ok(vec![one]),
         [start, end, step] => {
             ensure!(step > 0.0, "{flag}: STEP must be > 0, got {step} in {s:?}");
             ensure!(end >= start, "{flag}: expected START ≤ END, got {s:?}");
             let n = ((end - start) / step + 1e-4).floor() + 1.0;
-            ensure!(n <= max as f32, "{flag}: {s:?} gives {n} values; at most {max} are allowed");
+            ensure!(
+                n <= max as f32,
+                "{flag}: {s:?} gives {n} values; at most {max} are allowed"
+            );
             Ok((0..n as usize).map(|k| start + k as f32 * step).collect())
         }
         _ => bail!("{flag}: expected START:END:STEP such as {example}, or one number; got {s:?}"),
@@ -45,7 +58,11 @@ pub fn parse_range(flag: &str, s: &str, example: &str, max: usize) -> Result<Vec
 pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
     let v = if s.contains(',') {
         s.split(',')
-            .map(|p| p.trim().parse::<f32>().map_err(|_| anyhow::anyhow!("--ior: expected numbers such as 1.3,1.5,1.7; got {s:?}")))
+            .map(|p| {
+                p.trim().parse::<f32>().map_err(|_| {
+                    anyhow::anyhow!("--ior: expected numbers such as 1.3,1.5,1.7; got {s:?}")
+                })
+            })
             .collect::<Result<Vec<_>>>()?
     } else {
         parse_range("--ior", s, "1.2:1.8:0.1", MAX_FRAMES)?
@@ -66,12 +83,24 @@ mod tests {
         assert_eq!(parse_size("--size", "4×3").unwrap(), (4, 3));
         for bad in ["0x5", "480", "x", "16385x2", "-1x2"] {
             let e = format!("{:#}", parse_size("--size", bad).unwrap_err());
-            assert!(e.contains("--size") && e.contains("1 to 16384"), "{bad}: {e}");
+            assert!(
+                e.contains("--size") && e.contains("1 to 16384"),
+                "{bad}: {e}"
+            );
         }
-        assert_eq!(parse_range("--views", "-1:1:1", "-9:9:1", 10).unwrap(), vec![-1.0, 0.0, 1.0]);
-        assert_eq!(parse_range("--views", "3", "-9:9:1", 10).unwrap(), vec![3.0]);
+        assert_eq!(
+            parse_range("--views", "-1:1:1", "-9:9:1", 10).unwrap(),
+            vec![-1.0, 0.0, 1.0]
+        );
+        assert_eq!(
+            parse_range("--views", "3", "-9:9:1", 10).unwrap(),
+            vec![3.0]
+        );
         for bad in ["1:0:1", "0:1:0", "0:100:1", "a:b:c", "1:2", "inf"] {
-            let e = format!("{:#}", parse_range("--views", bad, "-9:9:1", 10).unwrap_err());
+            let e = format!(
+                "{:#}",
+                parse_range("--views", bad, "-9:9:1", 10).unwrap_err()
+            );
             assert!(e.contains("--views"), "{bad}: {e}");
         }
         assert_eq!(parse_iors("1.3,1.5").unwrap(), vec![1.3, 1.5]);

@@ -28,7 +28,12 @@ pub struct JobLine {
 
 /// Parses `I/N` (1 ≤ I ≤ N).
 pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
-    let parsed = s.split_once('/').and_then(|(i, n)| Some((i.trim().parse::<usize>().ok()?, n.trim().parse::<usize>().ok()?)));
+    let parsed = s.split_once('/').and_then(|(i, n)| {
+        Some((
+            i.trim().parse::<usize>().ok()?,
+            n.trim().parse::<usize>().ok()?,
+        ))
+    });
     match parsed {
         Some((i, n)) if n >= 1 && (1..=n).contains(&i) => Ok((i, n)),
         _ => bail!("--shard: expected I/N with 1 ≤ I ≤ N, such as 2/8; got {s:?}"),
@@ -70,10 +75,22 @@ pub fn parse_jobs(text: &str, name: &str) -> Result<Vec<JobLine>> {
             argv.extend(extra.split_whitespace().map(String::from));
         }
         let cli = parse_line(&argv).map_err(|e| anyhow::anyhow!("{name}:{}: {e}", k + 1))?;
-        ensure!(cli.command.is_none(), "{name}:{}: expected a clip job, not a subcommand", k + 1);
+        ensure!(
+            cli.command.is_none(),
+            "{name}:{}: expected a clip job, not a subcommand",
+            k + 1
+        );
         let job = ClipJob::try_from(&cli.clip).with_context(|| format!("{name}:{}", k + 1))?;
-        ensure!(!matches!(job.output, OutputSpec::Stdout(_)), "{name}:{}: a batch job cannot write to standard output", k + 1);
-        ensure!(job.input != "-", "{name}:{}: a batch job cannot read standard input", k + 1);
+        ensure!(
+            !matches!(job.output, OutputSpec::Stdout(_)),
+            "{name}:{}: a batch job cannot write to standard output",
+            k + 1
+        );
+        ensure!(
+            job.input != "-",
+            "{name}:{}: a batch job cannot read standard input",
+            k + 1
+        );
         jobs.push(JobLine { line: k + 1, job });
     }
     check_distinct_outputs(&jobs, name)?;
@@ -93,7 +110,9 @@ const NOT_PER_JOB: [(&str, &str); 3] = [
 /// [`NOT_PER_JOB`] (those given on the line, whatever their value).
 fn parse_line(argv: &[String]) -> Result<Cli> {
     use clap::{CommandFactory, FromArgMatches};
-    let matches = Cli::command().try_get_matches_from(argv).map_err(|e| anyhow::anyhow!("{}", clap_reason(&e)))?;
+    let matches = Cli::command()
+        .try_get_matches_from(argv)
+        .map_err(|e| anyhow::anyhow!("{}", clap_reason(&e)))?;
     for (id, why) in NOT_PER_JOB {
         if matches.value_source(id) == Some(clap::parser::ValueSource::CommandLine) {
             bail!("{why}; expected the line without it");
@@ -107,7 +126,8 @@ fn parse_line(argv: &[String]) -> Result<Cli> {
 /// round", item 5). Outputs are compared by their folder's real path and their file name, so
 /// `out/a.gif`, `./out/a.gif` and a link to `out` are the same.
 fn check_distinct_outputs(jobs: &[JobLine], name: &str) -> Result<()> {
-    let mut seen: std::collections::HashMap<std::path::PathBuf, usize> = std::collections::HashMap::new();
+    let mut seen: std::collections::HashMap<std::path::PathBuf, usize> =
+        std::collections::HashMap::new();
     for j in jobs {
         let key = output_key(&j.job.output);
         if let Some(first) = seen.insert(key, j.line) {
@@ -125,26 +145,43 @@ fn check_distinct_outputs(jobs: &[JobLine], name: &str) -> Result<()> {
 /// its file name (or pattern).
 fn output_key(out: &OutputSpec) -> std::path::PathBuf {
     let target = std::path::PathBuf::from(out.target());
-    let file = target.file_name().map(std::path::PathBuf::from).unwrap_or_default();
-    let dir = target.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
-    std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf()).join(file)
+    let file = target
+        .file_name()
+        .map(std::path::PathBuf::from)
+        .unwrap_or_default();
+    let dir = target
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    std::fs::canonicalize(dir)
+        .unwrap_or_else(|_| dir.to_path_buf())
+        .join(file)
 }
 
 /// The whole of clap's message, on one line, without its "error:" prefix, usage and help hint
 /// (they describe the command line, not a job file).
 fn clap_reason(e: &clap::Error) -> String {
     let text = e.render().to_string();
-    let lines: Vec<&str> =
-        text.lines().map(str::trim).take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information")).filter(|l| !l.is_empty()).collect();
+    let lines: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty())
+        .collect();
     let joined = lines.join(" ");
-    joined.strip_prefix("error: ").unwrap_or(&joined).to_string()
+    joined
+        .strip_prefix("error: ")
+        .unwrap_or(&joined)
+        .to_string()
 }
 
 /// Whether the job's output is already there (a sequence: its first frame).
 fn done(job: &ClipJob) -> bool {
     match &job.output {
         OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => p.exists(),
-        OutputSpec::Sequence { pattern, .. } => tnvs::encode::pattern::Pattern::parse(pattern).is_ok_and(|p| p.path(0).exists()),
+        OutputSpec::Sequence { pattern, .. } => {
+            tnvs::encode::pattern::Pattern::parse(pattern).is_ok_and(|p| p.path(0).exists())
+        }
         OutputSpec::Stdout(_) => false,
     }
 }
@@ -162,27 +199,51 @@ pub struct BatchJob {
 
 impl BatchJob {
     pub fn load(a: &BatchArgs) -> Result<BatchJob> {
-        ensure!((1..=64).contains(&a.jobs), "--jobs: expected 1 to 64, got {}", a.jobs);
+        ensure!(
+            (1..=64).contains(&a.jobs),
+            "--jobs: expected 1 to 64, got {}",
+            a.jobs
+        );
         let shard = a.shard.as_deref().map(parse_shard).transpose()?;
         let name = a.file.display().to_string();
-        let text = std::fs::read_to_string(&a.file).with_context(|| format!("{name}: cannot read the job file"))?;
+        let text = std::fs::read_to_string(&a.file)
+            .with_context(|| format!("{name}: cannot read the job file"))?;
         let mut jobs = parse_jobs(&text, &name)?;
         if let Some((i, n)) = shard {
-            jobs = jobs.into_iter().enumerate().filter(|(k, _)| k % n == i - 1).map(|(_, j)| j).collect();
+            jobs = jobs
+                .into_iter()
+                .enumerate()
+                .filter(|(k, _)| k % n == i - 1)
+                .map(|(_, j)| j)
+                .collect();
         }
-        Ok(BatchJob { name, jobs, workers: a.jobs, quiet: a.quiet })
+        Ok(BatchJob {
+            name,
+            jobs,
+            workers: a.jobs,
+            quiet: a.quiet,
+        })
     }
 }
 
 /// Runs the batch; `Err` lists every failed job.
 pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
-    let BatchJob { name, jobs, workers, quiet } = batch;
+    let BatchJob {
+        name,
+        jobs,
+        workers,
+        quiet,
+    } = batch;
     let (workers, quiet) = (*workers, *quiet);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let per_job_threads = (cores / workers).max(1);
     let next = AtomicUsize::new(0);
     let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
-    let (ran, skipped, finished) = (AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0));
+    let (ran, skipped, finished) = (
+        AtomicUsize::new(0),
+        AtomicUsize::new(0),
+        AtomicUsize::new(0),
+    );
     std::thread::scope(|s| {
         for _ in 0..workers.min(jobs.len()).max(1) {
             s.spawn(|| loop {
@@ -199,12 +260,21 @@ pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
                 }
                 let result = run_clip(&job, nets, &|_| {});
                 // Each job's line says how far the batch is: [jobs finished/jobs in the file].
-                let at = format!("[{}/{}]", finished.fetch_add(1, Ordering::Relaxed) + 1 + skipped.load(Ordering::Relaxed), jobs.len());
+                let at = format!(
+                    "[{}/{}]",
+                    finished.fetch_add(1, Ordering::Relaxed) + 1 + skipped.load(Ordering::Relaxed),
+                    jobs.len()
+                );
                 match result {
                     Ok(sum) => {
                         ran.fetch_add(1, Ordering::Relaxed);
                         if !quiet {
-                            crate::say!("tnvs batch: {at} {name}:{}: wrote {} ({} frames)", j.line, sum.output, sum.frames);
+                            crate::say!(
+                                "tnvs batch: {at} {name}:{}: wrote {} ({} frames)",
+                                j.line,
+                                sum.output,
+                                sum.frames
+                            );
                         }
                     }
                     Err(e) => {
@@ -229,7 +299,12 @@ pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
         );
     }
     if !failures.is_empty() {
-        bail!("{} of {} job(s) failed:\n  {}", failures.len(), jobs.len(), failures.join("\n  "));
+        bail!(
+            "{} of {} job(s) failed:\n  {}",
+            failures.len(),
+            jobs.len(),
+            failures.join("\n  ")
+        );
     }
     Ok(())
 }
@@ -242,15 +317,31 @@ mod tests {
     fn job_lines_parse_and_bad_lines_name_their_line() {
         let dir = std::env::temp_dir();
         let out = dir.join("tnvs-batch-test.gif");
-        let text = format!("# photos\n\na.png\tm.png\t-\t{}\t--angles -3:3:1 --fps 8\n", out.display());
+        let text = format!(
+            "# photos\n\na.png\tm.png\t-\t{}\t--angles -3:3:1 --fps 8\n",
+            out.display()
+        );
         let jobs = parse_jobs(&text, "jobs.tsv").unwrap();
         assert_eq!(jobs.len(), 1);
         assert_eq!(jobs[0].line, 3);
         assert_eq!(jobs[0].job.frames.len(), 7);
         assert_eq!(jobs[0].job.fps, 8.0);
-        let e = format!("{:#}", parse_jobs("a.png\tm.png\n", "jobs.tsv").unwrap_err());
-        assert!(e.contains("jobs.tsv:1") && e.contains("4 tab-separated"), "{e}");
-        let e = format!("{:#}", parse_jobs(&format!("a.png\t-\t-\t{}\t--angles 0:1:0\n", out.display()), "jobs.tsv").unwrap_err());
+        let e = format!(
+            "{:#}",
+            parse_jobs("a.png\tm.png\n", "jobs.tsv").unwrap_err()
+        );
+        assert!(
+            e.contains("jobs.tsv:1") && e.contains("4 tab-separated"),
+            "{e}"
+        );
+        let e = format!(
+            "{:#}",
+            parse_jobs(
+                &format!("a.png\t-\t-\t{}\t--angles 0:1:0\n", out.display()),
+                "jobs.tsv"
+            )
+            .unwrap_err()
+        );
         assert!(e.contains("jobs.tsv:1") && e.contains("STEP"), "{e}");
     }
 
@@ -271,23 +362,51 @@ mod tests {
     fn options_a_batch_ignores_and_shared_outputs_are_refused_naming_the_lines() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("a.gif");
-        for (opt, flag) in
-            [("--models /m", "--models"), ("--json", "--json"), ("--infer-threads 1", "--infer-threads"), ("--infer-threads=2", "--infer-threads")]
-        {
-            let e = format!("{:#}", parse_jobs(&format!("a.png\t-\t-\t{}\t{opt}\n", out.display()), "jobs.tsv").unwrap_err());
+        for (opt, flag) in [
+            ("--models /m", "--models"),
+            ("--json", "--json"),
+            ("--infer-threads 1", "--infer-threads"),
+            ("--infer-threads=2", "--infer-threads"),
+        ] {
+            let e = format!(
+                "{:#}",
+                parse_jobs(
+                    &format!("a.png\t-\t-\t{}\t{opt}\n", out.display()),
+                    "jobs.tsv"
+                )
+                .unwrap_err()
+            );
             assert!(e.contains("jobs.tsv:1") && e.contains(flag), "{opt}: {e}");
         }
         let same = dir.path().join(".").join("a.gif");
         let other = dir.path().join("b.gif");
-        let text = format!("a.png\t-\t-\t{}\nb.png\t-\t-\t{}\n# c\nc.png\t-\t-\t{}\n", out.display(), other.display(), same.display());
+        let text = format!(
+            "a.png\t-\t-\t{}\nb.png\t-\t-\t{}\n# c\nc.png\t-\t-\t{}\n",
+            out.display(),
+            other.display(),
+            same.display()
+        );
         let e = format!("{:#}", parse_jobs(&text, "jobs.tsv").unwrap_err());
         assert!(e.contains("jobs.tsv:4") && e.contains("line 1"), "{e}");
-        assert_eq!(parse_jobs(&text.replace(&same.display().to_string(), &dir.path().join("c.gif").display().to_string()), "jobs.tsv").unwrap().len(), 3);
+        assert_eq!(
+            parse_jobs(
+                &text.replace(
+                    &same.display().to_string(),
+                    &dir.path().join("c.gif").display().to_string()
+                ),
+                "jobs.tsv"
+            )
+            .unwrap()
+            .len(),
+            3
+        );
     }
 
     #[test]
     fn shards_are_checked() {
         assert_eq!(parse_shard("2/8").unwrap(), (2, 8));
-        assert!(parse_shard("0/8").is_err() && parse_shard("9/8").is_err() && parse_shard("x").is_err());
+        assert!(
+            parse_shard("0/8").is_err() && parse_shard("9/8").is_err() && parse_shard("x").is_err()
+        );
     }
 }

@@ -94,23 +94,55 @@ impl TryFrom<&ClipArgs> for ClipJob {
     type Error = anyhow::Error;
 
     fn try_from(a: &ClipArgs) -> Result<Self> {
-        let Some(input) = a.input.clone() else { bail!("expected an input photo: tnvs IN --mask MASK --env ENV -o OUT (see tnvs --help)") };
-        let Some(out) = &a.output else { bail!("{input}: expected an output, -o OUT (.gif, .mp4, frames/%03d.png, or - with --format)") };
+        let Some(input) = a.input.clone() else {
+            bail!("expected an input photo: tnvs IN --mask MASK --env ENV -o OUT (see tnvs --help)")
+        };
+        let Some(out) = &a.output else {
+            bail!("{input}: expected an output, -o OUT (.gif, .mp4, frames/%03d.png, or - with --format)")
+        };
         let output = OutputSpec::parse(out, a.format.as_deref())?;
         tnvs::camera::check_fov(a.fov)?;
-        ensure!(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 120.0, "--fps: expected a frame rate in (0, 120], got {}", a.fps);
+        ensure!(
+            a.fps.is_finite() && a.fps > 0.0 && a.fps <= 120.0,
+            "--fps: expected a frame rate in (0, 120], got {}",
+            a.fps
+        );
         if let Some(e) = a.exposure {
             tnvs::render::check_exposure(e)?;
         }
-        ensure!(a.threads <= 1024, "--threads: expected at most 1024, got {}", a.threads);
-        ensure!((1..=64).contains(&a.infer_threads), "--infer-threads: expected 1 to 64, got {}", a.infer_threads);
-        let size = a.size.as_deref().map(|s| parse_size("--size", s)).transpose()?;
+        ensure!(
+            a.threads <= 1024,
+            "--threads: expected at most 1024, got {}",
+            a.threads
+        );
+        ensure!(
+            (1..=64).contains(&a.infer_threads),
+            "--infer-threads: expected 1 to 64, got {}",
+            a.infer_threads
+        );
+        let size = a
+            .size
+            .as_deref()
+            .map(|s| parse_size("--size", s))
+            .transpose()?;
         let iors = parse_iors(&a.ior)?;
-        let angles = parse_range("--angles", a.angles.as_deref().unwrap_or(DEFAULT_VIEWS), DEFAULT_VIEWS, MAX_FRAMES)?;
+        let angles = parse_range(
+            "--angles",
+            a.angles.as_deref().unwrap_or(DEFAULT_VIEWS),
+            DEFAULT_VIEWS,
+            MAX_FRAMES,
+        )?;
         let n_envs = a.env.len().max(1);
-        ensure!(iors.len() == 1 || n_envs == 1, "--ior with several values and --env given several times: expected one sweep at a time");
+        ensure!(
+            iors.len() == 1 || n_envs == 1,
+            "--ior with several values and --env given several times: expected one sweep at a time"
+        );
         let sweep = iors.len() > 1 || n_envs > 1;
-        let model = a.bounces.map(ModelArg::of_bounces).or(a.model).unwrap_or(DEFAULT_MODEL);
+        let model = a
+            .bounces
+            .map(ModelArg::of_bounces)
+            .or(a.model)
+            .unwrap_or(DEFAULT_MODEL);
         let bounces = model.fixed();
         if a.s2_step.is_some() {
             ensure!(
@@ -118,13 +150,20 @@ impl TryFrom<&ClipArgs> for ClipJob {
                 "--s2-step: applies to the S2 decoder of --model paper (--bounces 2); the other scene models run no per-angle network"
             );
         }
-        let s2_step = if bounces == Some(Bounces::Two) { KeyStep::new(a.s2_step.unwrap_or(DEFAULT_STEP_DEG), "--s2-step")? } else { None };
+        let s2_step = if bounces == Some(Bounces::Two) {
+            KeyStep::new(a.s2_step.unwrap_or(DEFAULT_STEP_DEG), "--s2-step")?
+        } else {
+            None
+        };
         if let Some(spp) = a.spp {
             ensure!(
                 !matches!(bounces, Some(Bounces::Two | Bounces::All | Bounces::Copy)),
                 "--spp: applies to traced frames (--model revolution, layers or auto); the other scene models sample each pixel once"
             );
-            ensure!((1..=MAX_SPP).contains(&spp), "--spp: expected 1 to {MAX_SPP} samples, got {spp}");
+            ensure!(
+                (1..=MAX_SPP).contains(&spp),
+                "--spp: expected 1 to {MAX_SPP} samples, got {spp}"
+            );
         }
         ensure!(
             bounces != Some(Bounces::Copy) || !sweep,
@@ -143,12 +182,27 @@ impl TryFrom<&ClipArgs> for ClipJob {
         );
         let mut frames: Vec<FramePlan> = if iors.len() > 1 {
             let angle = if a.angles.is_some() { angles[0] } else { 0.0 };
-            iors.iter().map(|&ior| FramePlan { angle, ior, env: 0 }).collect()
+            iors.iter()
+                .map(|&ior| FramePlan { angle, ior, env: 0 })
+                .collect()
         } else if n_envs > 1 {
             let angle = if a.angles.is_some() { angles[0] } else { 0.0 };
-            (0..n_envs).map(|env| FramePlan { angle, ior: iors[0], env }).collect()
+            (0..n_envs)
+                .map(|env| FramePlan {
+                    angle,
+                    ior: iors[0],
+                    env,
+                })
+                .collect()
         } else {
-            angles.iter().map(|&angle| FramePlan { angle, ior: iors[0], env: 0 }).collect()
+            angles
+                .iter()
+                .map(|&angle| FramePlan {
+                    angle,
+                    ior: iors[0],
+                    env: 0,
+                })
+                .collect()
         };
         // A solid of revolution looks the same from every angle: the revolution model (and
         // `auto`, which may choose it) takes a whole turntable; the networks' models do not.
@@ -160,13 +214,19 @@ impl TryFrom<&ClipArgs> for ClipJob {
             frames.extend(back);
         }
         output.check_frames(frames.len())?;
-        if let OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } = &output {
+        if let OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } = &output
+        {
             let mut inputs: Vec<(&str, &Path)> = vec![("the input photo", Path::new(&input))];
             inputs.extend(a.mask.iter().map(|m| ("the mask", m.as_path())));
             inputs.extend(a.env.iter().map(|e| ("an environment map", e.as_path())));
             check_not_an_input(p, &inputs)?;
         }
-        ensure!(frames.len() <= MAX_FRAMES, "the clip would have {} frames; at most {} are allowed", frames.len(), MAX_FRAMES);
+        ensure!(
+            frames.len() <= MAX_FRAMES,
+            "the clip would have {} frames; at most {} are allowed",
+            frames.len(),
+            MAX_FRAMES
+        );
         let tir = match a.tir {
             TirArg::Drop => TirShading::Drop,
             TirArg::ReflectInside => TirShading::ReflectInside,
@@ -198,10 +258,15 @@ impl TryFrom<&ClipArgs> for ClipJob {
 /// Fails when `output` is one of the job's inputs (the same file, by any path): writing it
 /// would destroy what is read (issue "Reliability, second round", item 4).
 pub fn check_not_an_input(output: &Path, inputs: &[(&str, &Path)]) -> Result<()> {
-    let Ok(out) = std::fs::canonicalize(output) else { return Ok(()) }; // not there yet: no clash
+    let Ok(out) = std::fs::canonicalize(output) else {
+        return Ok(());
+    }; // not there yet: no clash
     for (what, p) in inputs {
         if std::fs::canonicalize(p).is_ok_and(|q| q == out) {
-            bail!("-o {}: that is also {what}; writing it would destroy it: expected another output", output.display());
+            bail!(
+                "-o {}: that is also {what}; writing it would destroy it: expected another output",
+                output.display()
+            );
         }
     }
     Ok(())
@@ -210,7 +275,10 @@ pub fn check_not_an_input(output: &Path, inputs: &[(&str, &Path)]) -> Result<()>
 /// `--ffmpeg-gif` asks for ffmpeg's GIF encoder: without ffmpeg that is an error, not a quiet
 /// fall-back to the built-in one (issue "Reliability, second round", item 5).
 fn check_ffmpeg_gif(job: &ClipJob, encoders: &Encoders) -> Result<()> {
-    let gif = matches!(job.output, OutputSpec::Gif(_) | OutputSpec::Stdout(tnvs::encode::spec::Format::Gif));
+    let gif = matches!(
+        job.output,
+        OutputSpec::Gif(_) | OutputSpec::Stdout(tnvs::encode::spec::Format::Gif)
+    );
     ensure!(
         !(job.ffmpeg_gif && gif && encoders.ffmpeg.is_none()),
         "--ffmpeg-gif: ffmpeg was not found (beside tnvs or on PATH); install it, or drop --ffmpeg-gif to use the built-in GIF encoder"
@@ -233,8 +301,14 @@ fn check_network_angles(frames: &[FramePlan]) -> Result<()> {
 /// Reads standard input whole (at most [`STDIN_LIMIT`] bytes); `what` names it in errors.
 fn read_stdin(what: &str) -> Result<Vec<u8>> {
     let mut bytes = Vec::new();
-    std::io::stdin().take(STDIN_LIMIT).read_to_end(&mut bytes).with_context(|| format!("{what}: cannot read standard input"))?;
-    ensure!(!bytes.is_empty(), "{what}: standard input is empty; expected a PNG, JPEG, WebP or OpenEXR image");
+    std::io::stdin()
+        .take(STDIN_LIMIT)
+        .read_to_end(&mut bytes)
+        .with_context(|| format!("{what}: cannot read standard input"))?;
+    ensure!(
+        !bytes.is_empty(),
+        "{what}: standard input is empty; expected a PNG, JPEG, WebP or OpenEXR image"
+    );
     Ok(bytes)
 }
 
@@ -256,7 +330,11 @@ pub const PHOTO_PIXEL_BUDGET: usize = 48_000_000;
 
 /// Refuses, before decoding, a photo with more pixels than [`PHOTO_PIXEL_BUDGET`] or the
 /// output's own pixel count (`size`, the photo's size when `None`), whichever is larger.
-pub fn check_photo_size(what: &str, (w, h): (usize, usize), size: Option<(usize, usize)>) -> Result<()> {
+pub fn check_photo_size(
+    what: &str,
+    (w, h): (usize, usize),
+    size: Option<(usize, usize)>,
+) -> Result<()> {
     let pixels = w.saturating_mul(h);
     let out = size.map_or(pixels, |(a, b)| a.saturating_mul(b));
     let limit = PHOTO_PIXEL_BUDGET.max(out);
@@ -264,7 +342,10 @@ pub fn check_photo_size(what: &str, (w, h): (usize, usize), size: Option<(usize,
         return Ok(());
     }
     let s = (limit as f64 / pixels as f64).sqrt();
-    let (sw, sh) = (((w as f64 * s).floor() as usize).max(1), ((h as f64 * s).floor() as usize).max(1));
+    let (sw, sh) = (
+        ((w as f64 * s).floor() as usize).max(1),
+        ((h as f64 * s).floor() as usize).max(1),
+    );
     let size = size.map_or_else(String::new, |(a, b)| format!(" at --size {a}x{b}"));
     bail!(
         "{what}: the photo is {w}×{h} ({:.1} Mpx), more than this output needs{size}; tnvs reads photos of up to {:.1} Mpx ({PHOTO_PIXEL_BUDGET} pixels, or the output's own count when larger), so that memory follows the output; scale the photo and its mask down (e.g. to {sw}×{sh}) or ask for a larger --size",
@@ -281,10 +362,20 @@ pub fn check_photo_size(what: &str, (w, h): (usize, usize), size: Option<(usize,
 /// later (the crop, the exposure) computes with them. `size` is the output's size when it is
 /// not the photo's: a photo far larger is refused before it is decoded ([`check_photo_size`]),
 /// and so is a mask file that declares another size than the photo.
-pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool, size: Option<(usize, usize)>) -> Result<Scene> {
+pub fn load_scene(
+    input: &str,
+    mask: Option<&Path>,
+    quiet: bool,
+    size: Option<(usize, usize)>,
+) -> Result<Scene> {
     use tnvs::decode::{declared_size, declared_size_bytes, decode_linear_rows, Input};
-    tnvs::fault::check(tnvs::fault::Stage::Decode, 0).with_context(|| format!("{input}: cannot decode"))?;
-    let stdin_photo = if input == "-" { Some(read_stdin("-")?) } else { None };
+    tnvs::fault::check(tnvs::fault::Stage::Decode, 0)
+        .with_context(|| format!("{input}: cannot decode"))?;
+    let stdin_photo = if input == "-" {
+        Some(read_stdin("-")?)
+    } else {
+        None
+    };
     let photo_input = match &stdin_photo {
         Some(bytes) => Input::Bytes(bytes, "standard input"),
         None => Input::File(Path::new(input)),
@@ -310,18 +401,35 @@ pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool, size: Option<(u
         }
     })?;
     drop(stdin_photo);
-    let what =
-        mask.map_or_else(|| format!("{input} (alpha)"), |p| if mask_from_stdin { "--mask - (standard input)".to_string() } else { p.display().to_string() });
+    let what = mask.map_or_else(
+        || format!("{input} (alpha)"),
+        |p| {
+            if mask_from_stdin {
+                "--mask - (standard input)".to_string()
+            } else {
+                p.display().to_string()
+            }
+        },
+    );
     let replaced = tnvs::scene::sanitise_photo(&mut rgb);
     if replaced > 0 && !quiet {
         crate::say!("tnvs: warning: {input}: replaced {replaced} NaN, infinite or negative pixel value(s) (NaN and negative with 0, +Inf with the channel's largest finite value)");
     }
-    let mismatch = |(mw, mh): (usize, usize)| format!("{what}: the mask is {mw}×{mh} but {input} is {w}×{h}; expected the same size");
+    let mismatch = |(mw, mh): (usize, usize)| {
+        format!("{what}: the mask is {mw}×{mh} but {input} is {w}×{h}; expected the same size")
+    };
     let mask = match mask {
         Some(path) => {
-            let stdin_mask = if mask_from_stdin { Some(read_stdin("--mask -")?) } else { None };
+            let stdin_mask = if mask_from_stdin {
+                Some(read_stdin("--mask -")?)
+            } else {
+                None
+            };
             let (m_input, exr) = match &stdin_mask {
-                Some(bytes) => (Input::Bytes(bytes, &what), tnvs::decode::is_exr_bytes(bytes)),
+                Some(bytes) => (
+                    Input::Bytes(bytes, &what),
+                    tnvs::decode::is_exr_bytes(bytes),
+                ),
                 None => (Input::File(path), tnvs::decode::is_exr(path)?),
             };
             let declared = match m_input {
@@ -333,7 +441,13 @@ pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool, size: Option<(u
             }
             let mut m = Vec::new();
             let (mw, mh, _) = decode_linear_rows(m_input, &mut |r, _| {
-                m.extend(r.chunks_exact(3).map(|p| if exr { unit(p[0]) } else { tnvs::colour::linear_to_srgb(unit(p[0])) }));
+                m.extend(r.chunks_exact(3).map(|p| {
+                    if exr {
+                        unit(p[0])
+                    } else {
+                        tnvs::colour::linear_to_srgb(unit(p[0]))
+                    }
+                }));
             })?;
             ensure!((mw, mh) == (w, h), "{}", mismatch((mw, mh)));
             m
@@ -347,7 +461,13 @@ pub fn load_scene(input: &str, mask: Option<&Path>, quiet: bool, size: Option<(u
         }
     };
     let window = CropWindow::from_mask(&mask, w, h, &what)?;
-    Ok(Scene { width: w, height: h, rgb, mask, window })
+    Ok(Scene {
+        width: w,
+        height: h,
+        rgb,
+        mask,
+        window,
+    })
 }
 
 /// The environment maps (the embedded procedural sky when none is given), without the mip
@@ -438,19 +558,31 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
     let (scene, envs, width, height) = std::thread::scope(|s| -> Result<_> {
         // Without --env the default sky (13 ms to make) is made while the photo is read: it
         // needs nothing from it, and the second core is free then.
-        let sky = job.envs.is_empty().then(|| s.spawn(|| load_envs(&[], job.quiet, 0.0)));
+        let sky = job
+            .envs
+            .is_empty()
+            .then(|| s.spawn(|| load_envs(&[], job.quiet, 0.0)));
         let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet, job.size)?;
         let (width, height) = job.size.unwrap_or((scene.width, scene.height));
         let envs = match sky {
-            Some(h) => h.join().map_err(|_| anyhow::anyhow!("internal: the thread making the default environment panicked"))??,
-            None => load_envs(&job.envs, job.quiet, scene.finest_footprint(width, height, job.fov)?)?,
+            Some(h) => h.join().map_err(|_| {
+                anyhow::anyhow!("internal: the thread making the default environment panicked")
+            })??,
+            None => load_envs(
+                &job.envs,
+                job.quiet,
+                scene.finest_footprint(width, height, job.fov)?,
+            )?,
         };
         Ok((scene, envs, width, height))
     })?;
     let exposure = match job.exposure {
         Some(e) => e,
         None => {
-            let env_name = job.envs.first().map_or_else(|| "the default environment".to_string(), |p| p.display().to_string());
+            let env_name = job.envs.first().map_or_else(
+                || "the default environment".to_string(),
+                |p| p.display().to_string(),
+            );
             let (e, note) = auto_exposure(&scene, &envs[0], job.fov, &job.input, &env_name)?;
             if let Some(note) = note.filter(|_| !job.quiet) {
                 crate::say!("tnvs: note: {note}");
@@ -460,20 +592,47 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
     };
     let params = ShadeParams::new(job.frames[0].ior, exposure)?.with_tir(job.tir);
     let mut envs = envs;
-    let from_photo = if job.photo_env { photo_as_environment(&scene, &mut envs[0], job, exposure, (width, height))? } else { Vec::new() };
-    Ok(Inputs { scene, envs, width, height, exposure, params, from_photo })
+    let from_photo = if job.photo_env {
+        photo_as_environment(&scene, &mut envs[0], job, exposure, (width, height))?
+    } else {
+        Vec::new()
+    };
+    Ok(Inputs {
+        scene,
+        envs,
+        width,
+        height,
+        exposure,
+        params,
+        from_photo,
+    })
 }
 
 /// Rebuilds the photo's own map (`env`: the first `--env`, or the default sky) with the photo
 /// where it saw past the object (`tnvs::envmap::photo`), at the finest footprint the clip
 /// reads; returns each frame's share of pixels the photo supplies. Other maps (relighting)
 /// are not the photo's and stay as they are.
-fn photo_as_environment(scene: &Scene, env: &mut EnvMap, job: &ClipJob, exposure: f32, (width, height): (usize, usize)) -> Result<Vec<f64>> {
+fn photo_as_environment(
+    scene: &Scene,
+    env: &mut EnvMap,
+    job: &ClipJob,
+    exposure: f32,
+    (width, height): (usize, usize),
+) -> Result<Vec<f64>> {
     use tnvs::envmap::photo::{with_photo, PhotoSource, PhotoView};
     let camera = tnvs::camera::Camera::orbit(0.0, scene.width, scene.height, job.fov)?;
-    let view = PhotoView { rgb: &scene.rgb, mask: &scene.mask, camera: &camera };
+    let view = PhotoView {
+        rgb: &scene.rgb,
+        mask: &scene.mask,
+        camera: &camera,
+    };
     let source = PhotoSource::new(&view);
-    let (baked, _) = with_photo(env, &source, exposure, scene.finest_footprint(width, height, job.fov)?);
+    let (baked, _) = with_photo(
+        env,
+        &source,
+        exposure,
+        scene.finest_footprint(width, height, job.fov)?,
+    );
     *env = baked;
     // Frames differ from the source view by a turn about +Y alone (the pivot moves only the
     // eye, which a distant map does not see), so each angle's share is the turned source's.
@@ -513,7 +672,12 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
     std::thread::scope(|s| {
         // If the thread cannot start, the stage parses the network itself.
         let prepare = (job.model.fixed() == Some(Bounces::Layers))
-            .then(|| std::thread::Builder::new().name("prepare".into()).spawn_scoped(s, || nets.prepare_layers()).ok())
+            .then(|| {
+                std::thread::Builder::new()
+                    .name("prepare".into())
+                    .spawn_scoped(s, || nets.prepare_layers())
+                    .ok()
+            })
             .flatten();
         let inputs = read_inputs(job);
         if let Some(prepare) = prepare {
@@ -525,12 +689,38 @@ pub fn run(job: &ClipJob, nets: &Networks, progress: &(dyn Fn(usize) + Sync)) ->
 }
 
 /// Opens the output and runs the pipeline on read inputs.
-fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary> {
-    let Inputs { scene, envs, width, height, exposure, params, from_photo } = inputs;
-    let sweep = job.frames.iter().any(|f| f.ior != job.frames[0].ior || f.env != 0);
+fn make(
+    job: &ClipJob,
+    inputs: Inputs,
+    nets: &Networks,
+    decode_s: f64,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Summary> {
+    let Inputs {
+        scene,
+        envs,
+        width,
+        height,
+        exposure,
+        params,
+        from_photo,
+    } = inputs;
+    let sweep = job
+        .frames
+        .iter()
+        .any(|f| f.ior != job.frames[0].ior || f.env != 0);
     let photo_env = (!job.envs.is_empty()).then(|| (&envs[0], exposure));
     let angles: Vec<f32> = job.frames.iter().map(|f| f.angle).collect();
-    let request = Request { model: job.model, scene: &scene, photo_env, fov: job.fov, ior: job.frames[0].ior, sweep, angles: &angles, threads: job.threads };
+    let request = Request {
+        model: job.model,
+        scene: &scene,
+        photo_env,
+        fov: job.fov,
+        ior: job.frames[0].ior,
+        sweep,
+        angles: &angles,
+        threads: job.threads,
+    };
     let choice = choose(&request)?;
     if choice.bounces != Bounces::Revolution {
         check_network_angles(&job.frames)?;
@@ -553,7 +743,11 @@ fn make(job: &ClipJob, inputs: Inputs, nets: &Networks, decode_s: f64, progress:
         s2_step: job.s2_step,
         revolution: choice.solid.clone().map(|s| (s, REVOLUTION_EXITS)),
     };
-    let encoders = if job.no_ffmpeg { Encoders::declined() } else { Encoders::for_output(&job.output, job.ffmpeg_gif) };
+    let encoders = if job.no_ffmpeg {
+        Encoders::declined()
+    } else {
+        Encoders::for_output(&job.output, job.ffmpeg_gif)
+    };
     check_ffmpeg_gif(job, &encoders)?;
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
     let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;
@@ -591,9 +785,26 @@ impl TryFrom<&crate::flags::NormalsArgs> for NormalsJob {
 
     fn try_from(a: &crate::flags::NormalsArgs) -> Result<Self> {
         tnvs::camera::check_fov(a.fov)?;
-        ensure!(a.angle.is_finite() && a.angle.abs() <= 45.0, "--angle: expected degrees within ±45, got {}", a.angle);
-        ensure!(a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")), "{}: expected an output ending in .exr", a.output.display());
-        Ok(NormalsJob { input: a.input.clone(), mask: a.mask.clone(), angle: a.angle, fov: a.fov, output: a.output.clone(), quiet: a.quiet })
+        ensure!(
+            a.angle.is_finite() && a.angle.abs() <= 45.0,
+            "--angle: expected degrees within ±45, got {}",
+            a.angle
+        );
+        ensure!(
+            a.output
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("exr")),
+            "{}: expected an output ending in .exr",
+            a.output.display()
+        );
+        Ok(NormalsJob {
+            input: a.input.clone(),
+            mask: a.mask.clone(),
+            angle: a.angle,
+            fov: a.fov,
+            output: a.output.clone(),
+            quiet: a.quiet,
+        })
     }
 }
 
@@ -613,7 +824,13 @@ pub fn write_normals(a: &NormalsJob, nets: &Networks) -> Result<()> {
     let maps = tnvs::scene::paste_normals(&scene, &normals, &cmask, source);
     maps.write_exr(&a.output, &[])?;
     if !a.quiet {
-        crate::say!("tnvs normals: wrote {} ({}×{}, view {}°)", a.output.display(), scene.width, scene.height, a.angle);
+        crate::say!(
+            "tnvs normals: wrote {} ({}×{}, view {}°)",
+            a.output.display(),
+            scene.width,
+            scene.height,
+            a.angle
+        );
     }
     Ok(())
 }

@@ -351,20 +351,41 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
     type Error = anyhow::Error;
 
     fn try_from(a: ShadeArgs) -> Result<Self> {
-        ensure!(a.angle.is_finite(), "--angle: expected a finite number of degrees, got {}", a.angle);
-        ensure!(a.yaw.is_finite(), "--yaw: expected a finite number of degrees, got {}", a.yaw);
+        ensure!(
+            a.angle.is_finite(),
+            "--angle: expected a finite number of degrees, got {}",
+            a.angle
+        );
+        ensure!(
+            a.yaw.is_finite(),
+            "--yaw: expected a finite number of degrees, got {}",
+            a.yaw
+        );
         tnvs::camera::check_fov(a.fov)?;
-        ensure!(a.threads <= 1024, "--threads: expected at most 1024, got {}", a.threads);
+        ensure!(
+            a.threads <= 1024,
+            "--threads: expected at most 1024, got {}",
+            a.threads
+        );
         StillFormat::from_path(&a.output)?;
         if let Some(n) = a.spp {
-            ensure!((1..=1024).contains(&n), "--spp: expected 1 to 1024 samples per pixel, got {n}");
+            ensure!(
+                (1..=1024).contains(&n),
+                "--spp: expected 1 to 1024 samples per pixel, got {n}"
+            );
         }
         let tir = match a.tir.unwrap_or(TirArg::ReflectInside) {
             TirArg::Drop => TirShading::Drop,
             TirArg::ReflectInside => TirShading::ReflectInside,
         };
-        let math = if a.exact_math { MathMode::Exact } else { MathMode::Fast };
-        let params = ShadeParams::new(a.ior, a.exposure)?.with_tir(tir).with_math(math);
+        let math = if a.exact_math {
+            MathMode::Exact
+        } else {
+            MathMode::Fast
+        };
+        let params = ShadeParams::new(a.ior, a.exposure)?
+            .with_tir(tir)
+            .with_math(math);
         let mut rendering_layer_flags = Vec::new();
         if a.tir.is_some() {
             rendering_layer_flags.push("--tir");

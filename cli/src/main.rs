@@ -12,8 +12,16 @@ use tnvs_cli::flags::{Cli, Command, ShadeConfig};
 /// once when `two_bounce` (the job runs them), else only if something asks for them. The
 /// embedded S2 halves load beside the clip's start (`infer::Options::s2_in_background`); a
 /// models folder's are loaded, and any error in them reported, before the clip starts.
-fn networks(models: Option<&std::path::Path>, threads: usize, two_bounce: bool) -> anyhow::Result<tnvs::infer::Networks> {
-    let options = tnvs::infer::Options { threads: threads.max(1), two_bounce, s2_in_background: models.is_none() };
+fn networks(
+    models: Option<&std::path::Path>,
+    threads: usize,
+    two_bounce: bool,
+) -> anyhow::Result<tnvs::infer::Networks> {
+    let options = tnvs::infer::Options {
+        threads: threads.max(1),
+        two_bounce,
+        s2_in_background: models.is_none(),
+    };
     match models {
         Some(dir) => tnvs::infer::Networks::from_dir_with(dir, &options),
         None => tnvs::infer::Networks::embedded_with(&options),
@@ -30,9 +38,20 @@ fn clip(args: &tnvs_cli::flags::ClipArgs, stdout_closed: bool) -> anyhow::Result
     );
     let t = std::time::Instant::now();
     // Only the paper's model runs S1 and S2 (the others' networks load when first asked for).
-    let nets = networks(args.models.as_deref(), args.infer_threads, job.model.fixed() == Some(tnvs::pipeline::Bounces::Two))?;
+    let nets = networks(
+        args.models.as_deref(),
+        args.infer_threads,
+        job.model.fixed() == Some(tnvs::pipeline::Bounces::Two),
+    )?;
     let networks_s = t.elapsed().as_secs_f64();
-    let summary = tnvs_cli::clip::Summary { networks_s, ..tnvs_cli::clip::run(&job, &nets, &tnvs_cli::progress::reporter(job.frames.len(), job.quiet))? };
+    let summary = tnvs_cli::clip::Summary {
+        networks_s,
+        ..tnvs_cli::clip::run(
+            &job,
+            &nets,
+            &tnvs_cli::progress::reporter(job.frames.len(), job.quiet),
+        )?
+    };
     if job.json {
         let text = serde_json::to_string_pretty(&summary.to_json())?;
         if matches!(job.output, tnvs::encode::spec::OutputSpec::Stdout(_)) {
@@ -73,13 +92,24 @@ fn main() -> ExitCode {
         Some(Command::Shade(args)) => ShadeConfig::try_from(args.clone()).and_then(|cfg| {
             let s = tnvs_cli::shade::run(&cfg)?;
             if !cfg.quiet {
-                let model = s.tir_pixels.map_or_else(|| "layers traced".to_string(), |n| format!("{n} TIR pixel(s)"));
-                tnvs_cli::say!("tnvs shade: wrote {} ({}×{}, {model}, environment mip level {})", cfg.output.display(), s.width, s.height, s.env_level);
+                let model = s.tir_pixels.map_or_else(
+                    || "layers traced".to_string(),
+                    |n| format!("{n} TIR pixel(s)"),
+                );
+                tnvs_cli::say!(
+                    "tnvs shade: wrote {} ({}×{}, {model}, environment mip level {})",
+                    cfg.output.display(),
+                    s.width,
+                    s.height,
+                    s.env_level
+                );
             }
             Ok(())
         }),
         Some(Command::Normals(args)) => {
-            tnvs_cli::clip::NormalsJob::try_from(args).and_then(|job| tnvs_cli::clip::write_normals(&job, &networks(args.models.as_deref(), 1, true)?))
+            tnvs_cli::clip::NormalsJob::try_from(args).and_then(|job| {
+                tnvs_cli::clip::write_normals(&job, &networks(args.models.as_deref(), 1, true)?)
+            })
         }
         Some(Command::Mesh(args)) => tnvs_cli::mesh::MeshJob::try_from(args).and_then(|job| {
             let line = tnvs_cli::mesh::run(&job)?;
@@ -88,13 +118,18 @@ fn main() -> ExitCode {
             }
             Ok(())
         }),
-        Some(Command::Batch(args)) => {
-            tnvs_cli::batch::BatchJob::load(args).and_then(|job| tnvs_cli::batch::run(&job, &networks(args.models.as_deref(), 1, true)?))
-        }
+        Some(Command::Batch(args)) => tnvs_cli::batch::BatchJob::load(args).and_then(|job| {
+            tnvs_cli::batch::run(&job, &networks(args.models.as_deref(), 1, true)?)
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.chain().any(|c| c.is::<tnvs::encode::output::StdoutClosed>()) => ExitCode::SUCCESS,
+        Err(e)
+            if e.chain()
+                .any(|c| c.is::<tnvs::encode::output::StdoutClosed>()) =>
+        {
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             tnvs_cli::say!("tnvs: error: {}", tnvs::errors::chain_text(&e));
             ExitCode::FAILURE

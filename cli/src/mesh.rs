@@ -47,8 +47,17 @@ impl TryFrom<&MeshArgs> for MeshJob {
         if let Some(e) = a.exposure {
             tnvs::render::check_exposure(e)?;
         }
-        ensure!((8..=4096).contains(&a.segments), "--segments: expected 8 to 4096 around the axis, got {}", a.segments);
-        let ext = a.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
+        ensure!(
+            (8..=4096).contains(&a.segments),
+            "--segments: expected 8 to 4096 around the axis, got {}",
+            a.segments
+        );
+        let ext = a
+            .output
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .unwrap_or_default();
         let format = match ext.as_str() {
             "obj" => MeshFormat::Obj,
             "ply" => MeshFormat::Ply,
@@ -56,7 +65,8 @@ impl TryFrom<&MeshArgs> for MeshJob {
             "exr" => MeshFormat::Layers,
             _ => bail!("{}: expected an output ending in .obj, .ply or .glb (a mesh), or .exr (its layer file)", a.output.display()),
         };
-        let mut inputs: Vec<(&str, &std::path::Path)> = vec![("the input photo", std::path::Path::new(&a.input))];
+        let mut inputs: Vec<(&str, &std::path::Path)> =
+            vec![("the input photo", std::path::Path::new(&a.input))];
         inputs.extend(a.mask.iter().map(|m| ("the mask", m.as_path())));
         inputs.extend(a.env.iter().map(|e| ("the environment map", e.as_path())));
         crate::clip::check_not_an_input(&a.output, &inputs)?;
@@ -79,10 +89,27 @@ impl TryFrom<&MeshArgs> for MeshJob {
 pub fn run(job: &MeshJob) -> Result<String> {
     let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet, None)?;
     let paths: Vec<PathBuf> = job.env.iter().cloned().collect();
-    let envs = if paths.is_empty() { Vec::new() } else { load_envs(&paths, job.quiet, scene.finest_footprint(scene.width, scene.height, job.fov)?)? };
+    let envs = if paths.is_empty() {
+        Vec::new()
+    } else {
+        load_envs(
+            &paths,
+            job.quiet,
+            scene.finest_footprint(scene.width, scene.height, job.fov)?,
+        )?
+    };
     let exposure = match (job.exposure, envs.first()) {
         (Some(e), _) => e,
-        (None, Some(env)) => tnvs::scene::auto_exposure(&scene, env, job.fov, &job.input, &paths[0].display().to_string())?.0,
+        (None, Some(env)) => {
+            tnvs::scene::auto_exposure(
+                &scene,
+                env,
+                job.fov,
+                &job.input,
+                &paths[0].display().to_string(),
+            )?
+            .0
+        }
         (None, None) => 1.0,
     };
     let request = Request {
@@ -96,12 +123,14 @@ pub fn run(job: &MeshJob) -> Result<String> {
         threads: 0,
     };
     let choice = choose(&request)?;
-    let solid = choice.solid.as_ref().ok_or_else(|| anyhow::anyhow!("internal: the revolution model chose no solid"))?;
-    let fit = choice
-        .fit
+    let solid = choice
+        .solid
         .as_ref()
-        .and_then(|f| f.psnr_db())
-        .map_or_else(|| "not compared against the photo (no --env)".to_string(), |db| format!("{db:.1} dB from the photo"));
+        .ok_or_else(|| anyhow::anyhow!("internal: the revolution model chose no solid"))?;
+    let fit = choice.fit.as_ref().and_then(|f| f.psnr_db()).map_or_else(
+        || "not compared against the photo (no --env)".to_string(),
+        |db| format!("{db:.1} dB from the photo"),
+    );
     if job.format == MeshFormat::Layers {
         let camera = tnvs::camera::Camera::orbit(0.0, scene.width, scene.height, job.fov)?;
         let layers = tnvs::layers::peel::peel(&solid.shape(), &camera, &scene.mask);
@@ -121,10 +150,14 @@ pub fn run(job: &MeshJob) -> Result<String> {
         MeshFormat::Ply => meshio::write_ply(&job.output, &mesh)?,
         MeshFormat::Glb | MeshFormat::Layers => meshio::write_glb(&job.output, &mesh, job.ior)?,
     }
-    let fit = choice
-        .fit
-        .as_ref()
-        .and_then(|f| f.psnr_db())
-        .map_or_else(|| "not compared against the photo (no --env)".to_string(), |db| format!("{db:.1} dB from the photo"));
-    Ok(format!("tnvs mesh: wrote {} ({} triangles; {}; {fit})", job.output.display(), mesh.triangles.len(), inside_text(&solid.inside)))
+    let fit = choice.fit.as_ref().and_then(|f| f.psnr_db()).map_or_else(
+        || "not compared against the photo (no --env)".to_string(),
+        |db| format!("{db:.1} dB from the photo"),
+    );
+    Ok(format!(
+        "tnvs mesh: wrote {} ({} triangles; {}; {fit})",
+        job.output.display(),
+        mesh.triangles.len(),
+        inside_text(&solid.inside)
+    ))
 }

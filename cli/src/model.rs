@@ -71,7 +71,9 @@ impl Choice {
 fn inside_json(i: &Inside) -> serde_json::Value {
     match *i {
         Inside::Solid => serde_json::json!({ "kind": "solid" }),
-        Inside::Hollow { wall, floor } => serde_json::json!({ "kind": "hollow", "wall": wall, "floor": floor }),
+        Inside::Hollow { wall, floor } => {
+            serde_json::json!({ "kind": "hollow", "wall": wall, "floor": floor })
+        }
         Inside::Ring { centre } => serde_json::json!({ "kind": "ring", "centre": centre }),
     }
 }
@@ -103,10 +105,20 @@ pub struct Request<'a> {
 /// Chooses the model. `revolution` forced on a photo it does not fit is an error naming why.
 pub fn choose(r: &Request) -> anyhow::Result<Choice> {
     if let Some(bounces) = r.model.fixed() {
-        return Ok(Choice { bounces, solid: None, reason: "chosen with --model or --bounces".into(), fit: None, refused: None });
+        return Ok(Choice {
+            bounces,
+            solid: None,
+            reason: "chosen with --model or --bounces".into(),
+            fit: None,
+            refused: None,
+        });
     }
     let camera = Camera::orbit(0.0, r.scene.width, r.scene.height, r.fov)?;
-    let photo = Photo { rgb: &r.scene.rgb, mask: &r.scene.mask, camera: &camera };
+    let photo = Photo {
+        rgb: &r.scene.rgb,
+        mask: &r.scene.mask,
+        camera: &camera,
+    };
     // A mask that is not mirror-symmetric is no solid of revolution's: auto spares the fit
     // (the inside's render-and-compare costs most of a second); a forced one still runs it.
     if r.model == ModelArg::Auto {
@@ -122,16 +134,26 @@ pub fn choose(r: &Request) -> anyhow::Result<Choice> {
     // Copy can show neither another map nor another IoR, nor turn past the networks' ±45°
     // (`clip::check_network_angles`): only otherwise is it weighed against the solid.
     // Forced, the model is taken whatever copy would score: it is not judged.
-    let copy_possible = r.model == ModelArg::Auto && !r.sweep && r.angles.iter().all(|a| a.abs() <= 45.0);
+    let copy_possible =
+        r.model == ModelArg::Auto && !r.sweep && r.angles.iter().all(|a| a.abs() <= 45.0);
     if let (Ok(f), Some((env, exposure)), true) = (&mut fitted, r.photo_env, copy_possible) {
         if f.recognised().is_ok() {
-            f.judge_copy(&photo, env, tnvs::render::ShadeParams::new(r.ior, exposure)?, r.angles, r.threads)?;
+            f.judge_copy(
+                &photo,
+                env,
+                tnvs::render::ShadeParams::new(r.ior, exposure)?,
+                r.angles,
+                r.threads,
+            )?;
         }
     }
     let (fit, why) = match fitted {
         Ok(f) => match f.holds() {
             Ok(()) => {
-                let mut reason = format!("the mask is a solid of revolution's outline (mirror IoU {:.4})", f.silhouette.mirror_iou);
+                let mut reason = format!(
+                    "the mask is a solid of revolution's outline (mirror IoU {:.4})",
+                    f.silhouette.mirror_iou
+                );
                 match f.psnr_db() {
                     Some(db) => {
                         reason.push_str(&format!(" and the fitted glass ({}) is {db:.1} dB from the photo in its map", inside_text(&f.solid.inside)));
@@ -145,12 +167,24 @@ pub fn choose(r: &Request) -> anyhow::Result<Choice> {
                     )),
                 }
                 let solid = Some(Arc::new(f.solid.clone()));
-                return Ok(Choice { bounces: Bounces::Revolution, solid, reason, fit: Some(f), refused: None });
+                return Ok(Choice {
+                    bounces: Bounces::Revolution,
+                    solid,
+                    reason,
+                    fit: Some(f),
+                    refused: None,
+                });
             }
             Err(why) if r.model == ModelArg::Revolution => {
                 // Forced: the fit exists, it only does not hold; the user asked for it.
                 let reason = format!("--model revolution, although {why}");
-                return Ok(Choice { bounces: Bounces::Revolution, solid: Some(Arc::new(f.solid.clone())), reason, fit: Some(f), refused: None });
+                return Ok(Choice {
+                    bounces: Bounces::Revolution,
+                    solid: Some(Arc::new(f.solid.clone())),
+                    reason,
+                    fit: Some(f),
+                    refused: None,
+                });
             }
             Err(why) => (Some(f), why),
         },
@@ -170,5 +204,11 @@ fn fallback(r: &Request, why: String, fit: Option<Fit>) -> Choice {
     } else {
         (Bounces::Copy, "the photo's object over each view's background: the measured best without a solid of revolution that beats it".to_string())
     };
-    Choice { bounces, solid: None, reason, fit, refused: Some(why) }
+    Choice {
+        bounces,
+        solid: None,
+        reason,
+        fit,
+        refused: Some(why),
+    }
 }

@@ -11,7 +11,14 @@ use std::time::{Duration, Instant};
 /// from the mean time per frame so far (frames cost about the same; the first includes S1).
 pub fn line(done: usize, total: usize, elapsed: Duration) -> String {
     let s = elapsed.as_secs_f64();
-    let left = if done > 0 && done < total { format!(", about {:.0} s left", s / done as f64 * (total - done) as f64) } else { String::new() };
+    let left = if done > 0 && done < total {
+        format!(
+            ", about {:.0} s left",
+            s / done as f64 * (total - done) as f64
+        )
+    } else {
+        String::new()
+    };
     format!("tnvs: frame {done}/{total} ({s:.1} s{left})")
 }
 
@@ -41,7 +48,13 @@ mod tests {
 
     #[test]
     fn the_estimate_follows_the_mean_frame_time() {
-        assert_eq!(line(10, 40, Duration::from_secs(5)), "tnvs: frame 10/40 (5.0 s, about 15 s left)");
-        assert_eq!(line(40, 40, Duration::from_millis(20_250)), "tnvs: frame 40/40 (20.2 s)");
+        assert_eq!(
+            line(10, 40, Duration::from_secs(5)),
+            "tnvs: frame 10/40 (5.0 s, about 15 s left)"
+        );
+        assert_eq!(
+            line(40, 40, Duration::from_millis(20_250)),
+            "tnvs: frame 40/40 (20.2 s)"
+        );
     }
 }

@@ -44,11 +44,23 @@ pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     // Finer levels are never read for this output size, and never held.
     let (env, env_warning) = load_env(cfg, camera.pixel_footprint_rad())?;
     let level = env.first_level();
-    let inputs = RenderInputs { normals: &normals, camera: &camera, env: &env, level: 0, params: cfg.params };
+    let inputs = RenderInputs {
+        normals: &normals,
+        camera: &camera,
+        env: &env,
+        level: 0,
+        params: cfg.params,
+    };
     let mut frame = Frame::new(normals.width, normals.height);
     render(&inputs, &mut frame, cfg.threads)?;
     write_frame(&cfg.output, &frame)?;
-    Ok(ShadeSummary { width: frame.width, height: frame.height, tir_pixels: Some(frame.tir_pixels()), env_level: level, env_warning })
+    Ok(ShadeSummary {
+        width: frame.width,
+        height: frame.height,
+        tir_pixels: Some(frame.tir_pixels()),
+        env_level: level,
+        env_warning,
+    })
 }
 
 /// The job's environment map with its yaw, without the mip levels finer than `footprint_rad`
@@ -67,8 +79,12 @@ fn load_env(cfg: &ShadeConfig, footprint_rad: f32) -> Result<(envmap::EnvMap, Op
 
 /// A layer file traced to the view at `--angle` (the file's own view is 0°).
 fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
-    let (layers, repairs) = tnvs::layers::Layers::read_exr(&cfg.normals).context("reading layers")?;
-    if let (Some(w), false) = (repairs.warning(&cfg.normals.display().to_string()), cfg.quiet) {
+    let (layers, repairs) =
+        tnvs::layers::Layers::read_exr(&cfg.normals).context("reading layers")?;
+    if let (Some(w), false) = (
+        repairs.warning(&cfg.normals.display().to_string()),
+        cfg.quiet,
+    ) {
         crate::say!("tnvs: {w}");
     }
     let (w, h) = (layers.width, layers.height);
@@ -76,7 +92,8 @@ fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     let (env, env_warning) = load_env(cfg, camera.pixel_footprint_rad())?;
     let level = env.first_level();
     let source = Camera::orbit(0.0, w, h, cfg.fov)?;
-    let (shape, _) = tnvs::layers::mesh::mesh_layers(&layers, &source).with_context(|| format!("meshing the layers of {}", cfg.normals.display()))?;
+    let (shape, _) = tnvs::layers::mesh::mesh_layers(&layers, &source)
+        .with_context(|| format!("meshing the layers of {}", cfg.normals.display()))?;
     let p = tnvs::trace::path::TraceParams {
         ior: cfg.params.ior,
         max_depth: tnvs::synth::dataset::DATASET_DEPTH,
@@ -85,11 +102,25 @@ fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
         level: 0,
         faint: tnvs::trace::path::Faint::Drop,
     };
-    let v = tnvs::trace::view::render_view_sampled(&shape, &camera, &env, &p, cfg.spp.unwrap_or(DEFAULT_LAYER_SPP), cfg.threads, true);
+    let v = tnvs::trace::view::render_view_sampled(
+        &shape,
+        &camera,
+        &env,
+        &p,
+        cfg.spp.unwrap_or(DEFAULT_LAYER_SPP),
+        cfg.threads,
+        true,
+    );
     let mut frame = Frame::new(w, h);
     for (o, x) in frame.rgb.iter_mut().zip(&v.rgb) {
         *o = x * cfg.params.exposure;
     }
     write_frame(&cfg.output, &frame)?;
-    Ok(ShadeSummary { width: w, height: h, tir_pixels: None, env_level: level, env_warning })
+    Ok(ShadeSummary {
+        width: w,
+        height: h,
+        tir_pixels: None,
+        env_level: level,
+        env_warning,
+    })
 }

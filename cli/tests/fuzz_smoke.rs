@@ -31,12 +31,20 @@ fn mutate(rng: &mut Rng, base: &[u8]) -> Vec<u8> {
 #[test]
 fn mutated_images_never_panic_the_decoder() {
     let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
-    let seeds = [root.join("tests/fixtures/bottle.png"), root.join("tests/fixtures/bottle_mask.png"), root.join("tests/golden/env_sky.exr")];
+    let seeds = [
+        root.join("tests/fixtures/bottle.png"),
+        root.join("tests/fixtures/bottle_mask.png"),
+        root.join("tests/golden/env_sky.exr"),
+    ];
     let mut rng = Rng::new(7);
     let mut errors = 0;
     for seed in &seeds {
         let base = std::fs::read(seed).unwrap();
-        assert!(tnvs::decode::decode_linear_bytes(&base, "seed").is_ok(), "{} decodes", seed.display());
+        assert!(
+            tnvs::decode::decode_linear_bytes(&base, "seed").is_ok(),
+            "{} decodes",
+            seed.display()
+        );
         for _ in 0..150 {
             let b = mutate(&mut rng, &base);
             if tnvs::decode::decode_linear_bytes(&b, "mutant").is_err() {
@@ -108,20 +116,35 @@ fn mutated_hdr_and_png_maps_and_photos_never_panic_the_row_readers() {
     // row (decode::decode_linear_rows), on mutants: they load or fail with an error.
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("seed.png");
-    image::RgbImage::from_fn(64, 32, |x, y| image::Rgb([(x * 4) as u8, (y * 8) as u8, 77])).save(&png).unwrap();
-    let seeds = [("hdr", hdr_seed(true)), ("hdr", hdr_seed(false)), ("png", std::fs::read(&png).unwrap())];
+    image::RgbImage::from_fn(64, 32, |x, y| {
+        image::Rgb([(x * 4) as u8, (y * 8) as u8, 77])
+    })
+    .save(&png)
+    .unwrap();
+    let seeds = [
+        ("hdr", hdr_seed(true)),
+        ("hdr", hdr_seed(false)),
+        ("png", std::fs::read(&png).unwrap()),
+    ];
     let mut rng = Rng::new(17);
     for (ext, base) in &seeds {
         let path = dir.path().join(format!("m.{ext}"));
         std::fs::write(&path, base).unwrap();
-        assert!(tnvs::envmap::load_for_footprint(&path, std::f32::consts::TAU / 16.0).is_ok(), "the {ext} seed loads");
+        assert!(
+            tnvs::envmap::load_for_footprint(&path, std::f32::consts::TAU / 16.0).is_ok(),
+            "the {ext} seed loads"
+        );
         for k in 0..150 {
             let b = mutate(&mut rng, base);
             std::fs::write(&path, &b).unwrap();
             let footprint = std::f32::consts::TAU / (8u32 << (k % 4)) as f32;
             let _ = tnvs::envmap::load_for_footprint(&path, footprint);
-            let _ = tnvs::decode::decode_linear_rows(tnvs::decode::Input::File(&path), &mut |_, _| {});
-            let _ = tnvs::decode::decode_linear_rows(tnvs::decode::Input::Bytes(&b, "mutant"), &mut |_, _| {});
+            let _ =
+                tnvs::decode::decode_linear_rows(tnvs::decode::Input::File(&path), &mut |_, _| {});
+            let _ = tnvs::decode::decode_linear_rows(
+                tnvs::decode::Input::Bytes(&b, "mutant"),
+                &mut |_, _| {},
+            );
         }
     }
 }
@@ -134,7 +157,10 @@ fn a_map_declaring_a_huge_size_is_refused_before_any_block_is_decompressed() {
     let path = root.join("tests/fixtures/fuzz/envmap_oom.exr");
     for k in 0..8 {
         let footprint = std::f32::consts::TAU / (8u32 << k) as f32;
-        let e = tnvs::envmap::load_for_footprint(&path, footprint).err().map(|e| format!("{e:#}")).unwrap_or_default();
+        let e = tnvs::envmap::load_for_footprint(&path, footprint)
+            .err()
+            .map(|e| format!("{e:#}"))
+            .unwrap_or_default();
         assert!(e.contains("declared size"), "skip selector {k}: {e}");
     }
 }

@@ -22,7 +22,10 @@ fn tnvs_limited(args: &[&str], bytes: u64) -> Output {
     // SAFETY: setrlimit is async-signal-safe and touches no memory of the parent.
     unsafe {
         cmd.pre_exec(move || {
-            let lim = libc::rlimit { rlim_cur: bytes, rlim_max: bytes };
+            let lim = libc::rlimit {
+                rlim_cur: bytes,
+                rlim_max: bytes,
+            };
             if libc::setrlimit(libc::RLIMIT_AS, &lim) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
@@ -45,7 +48,11 @@ fn write_hdr(path: &Path) {
             let mut x = 0;
             while x < w {
                 let n = (w - x).min(127);
-                let v = if c == 3 { 128 } else { (40 + (y * 200 / h + x / 127 * 5 + c * 50) % 200) as u8 };
+                let v = if c == 3 {
+                    128
+                } else {
+                    (40 + (y * 200 / h + x / 127 * 5 + c * 50) % 200) as u8
+                };
                 bytes.extend_from_slice(&[128 + n as u8, v]);
                 x += n;
             }
@@ -57,7 +64,11 @@ fn write_hdr(path: &Path) {
 /// A 16000×8000 8-bit RGB PNG map written row by row (a few hundred KB).
 fn write_png(path: &Path) {
     let (w, h) = MAP;
-    let mut e = png::Encoder::new(std::io::BufWriter::new(std::fs::File::create(path).unwrap()), w as u32, h as u32);
+    let mut e = png::Encoder::new(
+        std::io::BufWriter::new(std::fs::File::create(path).unwrap()),
+        w as u32,
+        h as u32,
+    );
     e.set_color(png::ColorType::Rgb);
     e.set_depth(png::BitDepth::Eight);
     let mut writer = e.write_header().unwrap();
@@ -84,15 +95,55 @@ fn large_hdr_and_png_maps_are_read_in_memory_that_follows_the_output() {
     write_hdr(&hdr);
     write_png(&png);
     let normals = dir.path().join("n.exr");
-    let o = tnvs_limited(&["normals", "-q", s(&photo), "--mask", s(&mask), "-o", s(&normals)], 4 * GIB);
+    let o = tnvs_limited(
+        &[
+            "normals",
+            "-q",
+            s(&photo),
+            "--mask",
+            s(&mask),
+            "-o",
+            s(&normals),
+        ],
+        4 * GIB,
+    );
     assert!(o.status.success(), "tnvs normals: {}", stderr(&o));
     for map in [&hdr, &png] {
         let out = dir.path().join("clip.gif");
-        let o = tnvs_limited(&[s(&photo), "--mask", s(&mask), "--env", s(map), "--angles", "0", "-q", "-o", s(&out)], GIB);
-        assert!(o.status.success(), "a clip with {} under 1 GiB: {:?} {}", map.display(), o.status, stderr(&o));
+        let o = tnvs_limited(
+            &[
+                s(&photo),
+                "--mask",
+                s(&mask),
+                "--env",
+                s(map),
+                "--angles",
+                "0",
+                "-q",
+                "-o",
+                s(&out),
+            ],
+            GIB,
+        );
+        assert!(
+            o.status.success(),
+            "a clip with {} under 1 GiB: {:?} {}",
+            map.display(),
+            o.status,
+            stderr(&o)
+        );
         let view = dir.path().join("view.png");
-        let o = tnvs_limited(&["shade", s(&normals), "--env", s(map), "-q", "-o", s(&view)], GIB);
-        assert!(o.status.success(), "tnvs shade with {} under 1 GiB: {:?} {}", map.display(), o.status, stderr(&o));
+        let o = tnvs_limited(
+            &["shade", s(&normals), "--env", s(map), "-q", "-o", s(&view)],
+            GIB,
+        );
+        assert!(
+            o.status.success(),
+            "tnvs shade with {} under 1 GiB: {:?} {}",
+            map.display(),
+            o.status,
+            stderr(&o)
+        );
     }
 }
 
@@ -105,7 +156,18 @@ fn a_photo_far_larger_than_the_output_is_refused_before_decoding() {
     let big = dir.path().join("huge.png");
     png_declaring(&big, 16000, 16000);
     let out = dir.path().join("x.gif");
-    let o = tnvs_limited(&[s(&big), "--mask", s(&mask), "--size", "320x320", "-o", s(&out)], 4 * GIB);
+    let o = tnvs_limited(
+        &[
+            s(&big),
+            "--mask",
+            s(&mask),
+            "--size",
+            "320x320",
+            "-o",
+            s(&out),
+        ],
+        4 * GIB,
+    );
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
     for want in [s(&big), "16000×16000", "48.0 Mpx", "--size 320x320"] {
@@ -116,5 +178,8 @@ fn a_photo_far_larger_than_the_output_is_refused_before_decoding() {
     // the message a decoded one gets.
     let o = tnvs_limited(&[s(&photo), "--mask", s(&big), "-o", s(&out)], 4 * GIB);
     let e = stderr(&o);
-    assert!(e.contains("the mask is 16000×16000 but") && e.contains("is 64×48"), "{e}");
+    assert!(
+        e.contains("the mask is 16000×16000 but") && e.contains("is 64×48"),
+        "{e}"
+    );
 }

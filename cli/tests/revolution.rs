@@ -18,14 +18,34 @@ fn the_fixture_bottle_is_recognised_and_fitted_and_auto_says_why() {
     let dir = tempfile::tempdir().unwrap();
     let (photo, mask) = fixture();
     let out = dir.path().join("rev.gif");
-    let (ok, stdout, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--model", "auto", "--angles", "-4:4:2", "--json"]);
+    let (ok, stdout, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "-o",
+        s(&out),
+        "--model",
+        "auto",
+        "--angles",
+        "-4:4:2",
+        "--json",
+    ]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
     assert_eq!(v["model"]["name"], "revolution", "{v}");
     assert!(v["model"]["mirror_iou"].as_f64().unwrap() > 0.99, "{v}");
-    assert!(v["model"]["outline_error_px"].as_f64().unwrap() < 0.5, "{v}");
-    assert_eq!(v["model"]["inside"]["kind"], "hollow", "no --env: the typical vessel");
-    assert!(err.contains("model revolution") && err.contains("mirror IoU"), "{err}");
+    assert!(
+        v["model"]["outline_error_px"].as_f64().unwrap() < 0.5,
+        "{v}"
+    );
+    assert_eq!(
+        v["model"]["inside"]["kind"], "hollow",
+        "no --env: the typical vessel"
+    );
+    assert!(
+        err.contains("model revolution") && err.contains("mirror IoU"),
+        "{err}"
+    );
     assert!(std::fs::metadata(&out).unwrap().len() > 1000);
 }
 
@@ -38,27 +58,84 @@ fn auto_weighs_copy_judged_on_the_fitted_glass_and_copy_keeps_the_photo_at_the_s
     let (photo, mask) = fixture();
     let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden/env_sky.exr");
     let out = dir.path().join("auto.gif");
-    let (ok, stdout, err) =
-        run(&[s(&photo), "--mask", s(&mask), "--env", s(&env), "-o", s(&out), "--model", "auto", "--angles", "-6:6:3", "--size", "160x120", "--json"]);
+    let (ok, stdout, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "--env",
+        s(&env),
+        "-o",
+        s(&out),
+        "--model",
+        "auto",
+        "--angles",
+        "-6:6:3",
+        "--size",
+        "160x120",
+        "--json",
+    ]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
-    let (fit, copy) = (v["model"]["fit_psnr_db"].as_f64().unwrap(), v["model"]["copy_judged_psnr_db"].as_f64().unwrap());
+    let (fit, copy) = (
+        v["model"]["fit_psnr_db"].as_f64().unwrap(),
+        v["model"]["copy_judged_psnr_db"].as_f64().unwrap(),
+    );
     assert!(fit.is_finite() && copy.is_finite(), "{v}");
     let name = v["model"]["name"].as_str().unwrap();
     let gain = tnvs::revolution::MIN_GAIN_OVER_COPY_DB;
-    assert_eq!(name, if fit >= copy + gain && fit >= tnvs::revolution::MIN_FIT_PSNR_DB { "revolution" } else { "copy" }, "{v}");
-    assert!(err.contains("copy, judged on it") || err.contains("model copy"), "{err}");
+    assert_eq!(
+        name,
+        if fit >= copy + gain && fit >= tnvs::revolution::MIN_FIT_PSNR_DB {
+            "revolution"
+        } else {
+            "copy"
+        },
+        "{v}"
+    );
+    assert!(
+        err.contains("copy, judged on it") || err.contains("model copy"),
+        "{err}"
+    );
 
     let view = dir.path().join("view.png");
-    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "--model", "copy", "--angles", "0", "--size", "160x120", "-o", s(&view), "-q"]);
+    let (ok, _, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "--model",
+        "copy",
+        "--angles",
+        "0",
+        "--size",
+        "160x120",
+        "-o",
+        s(&view),
+        "-q",
+    ]);
     assert!(ok, "{err}");
-    let (a, b) = (image::open(&view).unwrap().to_rgb8(), image::open(&photo).unwrap().resize_exact(160, 120, image::imageops::FilterType::Triangle).to_rgb8());
-    let m = image::open(&mask).unwrap().resize_exact(160, 120, image::imageops::FilterType::Triangle).to_luma8();
+    let (a, b) = (
+        image::open(&view).unwrap().to_rgb8(),
+        image::open(&photo)
+            .unwrap()
+            .resize_exact(160, 120, image::imageops::FilterType::Triangle)
+            .to_rgb8(),
+    );
+    let m = image::open(&mask)
+        .unwrap()
+        .resize_exact(160, 120, image::imageops::FilterType::Triangle)
+        .to_luma8();
     // Resampled by another filter than the program's, so compared on the mean.
     let (mut sum, mut n) = (0i64, 0);
-    for (p, q, c) in a.pixels().zip(b.pixels()).zip(m.pixels()).map(|((p, q), c)| (p, q, c)) {
+    for (p, q, c) in a
+        .pixels()
+        .zip(b.pixels())
+        .zip(m.pixels())
+        .map(|((p, q), c)| (p, q, c))
+    {
         if c[0] == 255 {
-            sum += (0..3).map(|k| (p[k] as i64 - q[k] as i64).abs()).sum::<i64>();
+            sum += (0..3)
+                .map(|k| (p[k] as i64 - q[k] as i64).abs())
+                .sum::<i64>();
             n += 3;
         }
     }
@@ -66,9 +143,26 @@ fn auto_weighs_copy_judged_on_the_fitted_glass_and_copy_keeps_the_photo_at_the_s
     assert!(n > 300 && mean <= 4.0, "copy's source view differs from the photo on the object by {mean:.2}/255 on average over {n} values");
     // … and it is `--model photo`'s source view (the photo itself) to the byte.
     let photo_view = dir.path().join("photo_view.png");
-    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "--model", "photo", "--angles", "0", "--size", "160x120", "-o", s(&photo_view), "-q"]);
+    let (ok, _, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "--model",
+        "photo",
+        "--angles",
+        "0",
+        "--size",
+        "160x120",
+        "-o",
+        s(&photo_view),
+        "-q",
+    ]);
     assert!(ok, "{err}");
-    assert_eq!(std::fs::read(&view).unwrap(), std::fs::read(&photo_view).unwrap(), "copy and photo differ at the source view");
+    assert_eq!(
+        std::fs::read(&view).unwrap(),
+        std::fs::read(&photo_view).unwrap(),
+        "copy and photo differ at the source view"
+    );
 }
 
 #[test]
@@ -76,9 +170,32 @@ fn a_turntable_goes_all_the_way_round_only_with_the_revolution_model() {
     let dir = tempfile::tempdir().unwrap();
     let (photo, mask) = fixture();
     let out = dir.path().join("turn.gif");
-    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&out), "--model", "revolution", "--angles", "-180:180:30", "--size", "80x60", "-q"]);
+    let (ok, _, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "-o",
+        s(&out),
+        "--model",
+        "revolution",
+        "--angles",
+        "-180:180:30",
+        "--size",
+        "80x60",
+        "-q",
+    ]);
     assert!(ok, "{err}");
-    let (ok, _, err) = run(&[s(&photo), "--mask", s(&mask), "-o", s(&dir.path().join("no.gif")), "--bounces", "2", "--angles", "-180:180:30"]);
+    let (ok, _, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "-o",
+        s(&dir.path().join("no.gif")),
+        "--bounces",
+        "2",
+        "--angles",
+        "-180:180:30",
+    ]);
     assert!(!ok && err.contains("beyond ±45°"), "{err}");
     assert!(!dir.path().join("no.gif").exists());
 }
@@ -112,16 +229,44 @@ fn a_mask_that_is_no_solid_of_revolution_falls_back_or_is_refused_by_name() {
     let (lopsided, holed) = spoiled(dir.path());
     // auto: another model, and the reason on stderr and in --json.
     let out = dir.path().join("auto.gif");
-    let (ok, stdout, err) = run(&[s(&photo), "--mask", s(&lopsided), "-o", s(&out), "--model", "auto", "--angles", "-2:2:2", "--json"]);
+    let (ok, stdout, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&lopsided),
+        "-o",
+        s(&out),
+        "--model",
+        "auto",
+        "--angles",
+        "-2:2:2",
+        "--json",
+    ]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
     assert_ne!(v["model"]["name"], "revolution", "{v}");
-    assert!(v["model"]["revolution_refused"].as_str().unwrap().contains("mirror IoU"), "{v}");
+    assert!(
+        v["model"]["revolution_refused"]
+            .as_str()
+            .unwrap()
+            .contains("mirror IoU"),
+        "{v}"
+    );
     assert!(err.contains("not the revolution model"), "{err}");
     // Forced on a mask with a hole: an error naming it, nothing written.
     let out = dir.path().join("forced.gif");
-    let (ok, _, err) = run(&[s(&photo), "--mask", s(&holed), "-o", s(&out), "--model", "revolution"]);
-    assert!(!ok && err.contains("--model revolution") && err.contains("hole"), "{err}");
+    let (ok, _, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&holed),
+        "-o",
+        s(&out),
+        "--model",
+        "revolution",
+    ]);
+    assert!(
+        !ok && err.contains("--model revolution") && err.contains("hole"),
+        "{err}"
+    );
     assert!(!out.exists());
 }
 
@@ -152,12 +297,33 @@ fn tnvs_mesh_writes_a_closed_outward_glass_that_other_readers_load() {
     let dir = tempfile::tempdir().unwrap();
     let (photo, mask) = fixture();
     let obj = dir.path().join("glass.obj");
-    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&obj), "--segments", "64"]);
+    let (ok, _, err) = run(&[
+        "mesh",
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "-o",
+        s(&obj),
+        "--segments",
+        "64",
+    ]);
     assert!(ok && err.contains("tnvs mesh: wrote"), "{err}");
-    let (models, _) = tobj::load_obj(&obj, &tobj::LoadOptions { single_index: true, triangulate: true, ..Default::default() }).unwrap();
+    let (models, _) = tobj::load_obj(
+        &obj,
+        &tobj::LoadOptions {
+            single_index: true,
+            triangulate: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let m = &models[0].mesh;
     let pos: Vec<[f32; 3]> = m.positions.chunks(3).map(|p| [p[0], p[1], p[2]]).collect();
-    let tris: Vec<[usize; 3]> = m.indices.chunks(3).map(|t| [t[0] as usize, t[1] as usize, t[2] as usize]).collect();
+    let tris: Vec<[usize; 3]> = m
+        .indices
+        .chunks(3)
+        .map(|t| [t[0] as usize, t[1] as usize, t[2] as usize])
+        .collect();
     assert!(tris.len() > 1000 && m.normals.len() == m.positions.len());
     assert_eq!(open_edges(&tris), 0, "the OBJ is not watertight");
     assert!(signed_volume(&pos, &tris) > 0.0, "the OBJ faces inwards");
@@ -167,35 +333,94 @@ fn tnvs_mesh_writes_a_closed_outward_glass_that_other_readers_load() {
     assert!(pos.iter().any(|p| p[1] > 0.3) && pos.iter().any(|p| p[1] < -0.3));
 
     let glb = dir.path().join("glass.glb");
-    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&glb), "--segments", "64", "--ior", "1.5", "-q"]);
+    let (ok, _, err) = run(&[
+        "mesh",
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "-o",
+        s(&glb),
+        "--segments",
+        "64",
+        "--ior",
+        "1.5",
+        "-q",
+    ]);
     assert!(ok, "{err}");
     let g = gltf::Gltf::from_slice(&std::fs::read(&glb).unwrap()).expect("a valid glTF");
-    assert!(g.extensions_used().any(|e| e == "KHR_materials_transmission") && g.extensions_used().any(|e| e == "KHR_materials_ior"));
+    assert!(
+        g.extensions_used()
+            .any(|e| e == "KHR_materials_transmission")
+            && g.extensions_used().any(|e| e == "KHR_materials_ior")
+    );
     let mat = g.materials().next().unwrap();
     assert_eq!(mat.ior(), Some(1.5));
-    assert_eq!(mat.transmission().map(|t| t.transmission_factor()), Some(1.0));
+    assert_eq!(
+        mat.transmission().map(|t| t.transmission_factor()),
+        Some(1.0)
+    );
     let prim = g.meshes().next().unwrap().primitives().next().unwrap();
     assert_eq!(prim.indices().unwrap().count(), 3 * tris.len());
 
     let ply = dir.path().join("glass.ply");
-    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&ply), "--segments", "64", "-q"]);
+    let (ok, _, err) = run(&[
+        "mesh",
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "-o",
+        s(&ply),
+        "--segments",
+        "64",
+        "-q",
+    ]);
     assert!(ok, "{err}");
     assert!(tnvs::trace::meshio::read_mesh(&ply).unwrap().open_edges() == 0);
 
     // The layer file of the same solid: read back by the layer reader, shaded by tnvs shade.
     let layers = dir.path().join("glass.exr");
-    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&layers), "-q"]);
+    let (ok, _, err) = run(&[
+        "mesh",
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "-o",
+        s(&layers),
+        "-q",
+    ]);
     assert!(ok, "{err}");
     let (l, repairs) = tnvs::layers::Layers::read_exr(&layers).unwrap();
     assert_eq!((l.width, l.height), (320, 240));
-    assert!((0..l.width * l.height).any(|p| l.count(p) == 4), "a hollow glass's middle is crossed four times");
+    assert!(
+        (0..l.width * l.height).any(|p| l.count(p) == 4),
+        "a hollow glass's middle is crossed four times"
+    );
     assert!(repairs.odd_pixels < 50, "{repairs:?}");
     let view = dir.path().join("view.png");
-    let (ok, _, err) = run(&["shade", s(&layers), "--env", s(&env_map()), "--angle", "5", "-o", s(&view)]);
+    let (ok, _, err) = run(&[
+        "shade",
+        s(&layers),
+        "--env",
+        s(&env_map()),
+        "--angle",
+        "5",
+        "-o",
+        s(&view),
+    ]);
     assert!(ok && view.exists(), "{err}");
 
-    let (ok, _, err) = run(&["mesh", s(&photo), "--mask", s(&mask), "-o", s(&dir.path().join("glass.stl"))]);
-    assert!(!ok && err.contains("expected an output ending in .obj, .ply or .glb"), "{err}");
+    let (ok, _, err) = run(&[
+        "mesh",
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "-o",
+        s(&dir.path().join("glass.stl")),
+    ]);
+    assert!(
+        !ok && err.contains("expected an output ending in .obj, .ply or .glb"),
+        "{err}"
+    );
     assert!(!dir.path().join("glass.stl").exists());
 }
 
@@ -207,13 +432,19 @@ fn env_map() -> PathBuf {
 /// A 32×16 map of its own (a warm gradient), for relighting.
 fn warm_map(dir: &Path) -> PathBuf {
     let p = dir.join("warm.exr");
-    exr::prelude::write_rgb_file(&p, 32, 16, |x, y| (0.5 + x as f32 / 32.0, 0.4 + 0.02 * y as f32, 0.2)).unwrap();
+    exr::prelude::write_rgb_file(&p, 32, 16, |x, y| {
+        (0.5 + x as f32 / 32.0, 0.4 + 0.02 * y as f32, 0.2)
+    })
+    .unwrap();
     p
 }
 
 /// Frame k of a PNG sequence, 8-bit RGB.
 fn frame(dir: &Path, k: usize) -> Vec<u8> {
-    image::open(dir.join(format!("{k:03}.png"))).unwrap().to_rgb8().into_raw()
+    image::open(dir.join(format!("{k:03}.png")))
+        .unwrap()
+        .to_rgb8()
+        .into_raw()
 }
 
 #[test]
@@ -223,14 +454,35 @@ fn an_ior_sweep_traces_once_per_index_and_relighting_looks_the_same_exits_up_els
     let sweep = dir.path().join("sweep");
     std::fs::create_dir(&sweep).unwrap();
     let pattern = sweep.join("%03d.png");
-    let (ok, _, err) =
-        run(&[s(&photo), "--mask", s(&mask), "--model", "revolution", "--ior", "1.3,1.7", "--angles", "5", "--size", "96x72", "-o", s(&pattern), "-q"]);
+    let (ok, _, err) = run(&[
+        s(&photo),
+        "--mask",
+        s(&mask),
+        "--model",
+        "revolution",
+        "--ior",
+        "1.3,1.7",
+        "--angles",
+        "5",
+        "--size",
+        "96x72",
+        "-o",
+        s(&pattern),
+        "-q",
+    ]);
     assert!(ok, "{err}");
-    assert_ne!(frame(&sweep, 0), frame(&sweep, 1), "another IoR bends the light otherwise");
+    assert_ne!(
+        frame(&sweep, 0),
+        frame(&sweep, 1),
+        "another IoR bends the light otherwise"
+    );
     let relit = dir.path().join("relit");
     std::fs::create_dir(&relit).unwrap();
     let pattern = relit.join("%03d.png");
-    let maps = [s(&env_map()).to_string(), s(&warm_map(dir.path())).to_string()];
+    let maps = [
+        s(&env_map()).to_string(),
+        s(&warm_map(dir.path())).to_string(),
+    ];
     let (ok, _, err) = run(&[
         s(&photo),
         "--mask",
@@ -265,7 +517,19 @@ fn the_revolution_models_stages_fail_cleanly() {
     for fault in ["s1@0", "s2@3", "render@2"] {
         let out = dir.path().join("f.gif");
         let o = common::tnvs()
-            .args([s(&photo), "--mask", s(&mask), "--model", "revolution", "--angles", "-4:4:1", "--size", "64x48", "-o", s(&out)])
+            .args([
+                s(&photo),
+                "--mask",
+                s(&mask),
+                "--model",
+                "revolution",
+                "--angles",
+                "-4:4:1",
+                "--size",
+                "64x48",
+                "-o",
+                s(&out),
+            ])
             .env(tnvs::fault::VAR, fault)
             .output()
             .unwrap();
@@ -273,7 +537,11 @@ fn the_revolution_models_stages_fail_cleanly() {
         assert_eq!(o.status.code(), Some(1), "{fault}: {err}");
         assert!(err.contains("injected failure"), "{fault}: {err}");
         assert!(!out.exists(), "{fault}");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{fault}: litter");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            0,
+            "{fault}: litter"
+        );
     }
 }
 
@@ -286,32 +554,67 @@ fn the_photo_is_the_environment_where_it_saw_it_and_the_flag_turns_it_off() {
     let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden/env_sky.exr");
     let frames = |flag: Option<&str>| {
         let out = dir.path().join(format!("{}.exr", flag.unwrap_or("on")));
-        let mut args = vec![s(&photo), "--mask", s(&mask), "--env", s(&env), "--model", "copy", "--angles", "0", "--size", "160x120", "-o", s(&out), "--json"];
+        let mut args = vec![
+            s(&photo),
+            "--mask",
+            s(&mask),
+            "--env",
+            s(&env),
+            "--model",
+            "copy",
+            "--angles",
+            "0",
+            "--size",
+            "160x120",
+            "-o",
+            s(&out),
+            "--json",
+        ];
         args.extend(flag);
         let (ok, stdout, err) = run(&args);
         assert!(ok, "{err}");
         let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
-        (tnvs::decode::decode_linear(&out).unwrap(), v["background_from_photo"].clone())
+        (
+            tnvs::decode::decode_linear(&out).unwrap(),
+            v["background_from_photo"].clone(),
+        )
     };
     let (on, share_on) = frames(None);
     let (off, share_off) = frames(Some("--no-photo-env"));
     let share = share_on[0].as_f64().unwrap();
-    assert!(share > 0.3 && share < 1.0, "the source view's share from the photo: {share_on}");
-    assert_eq!(share_off, serde_json::json!([]), "--no-photo-env: nothing from the photo");
+    assert!(
+        share > 0.3 && share < 1.0,
+        "the source view's share from the photo: {share_on}"
+    );
+    assert_eq!(
+        share_off,
+        serde_json::json!([]),
+        "--no-photo-env: nothing from the photo"
+    );
     // At the source view the background is then the photo itself, not the sky map: compared
     // where the mask is empty well away from the object and the frame's edge.
-    let small = |p: &PathBuf| image::open(p).unwrap().resize_exact(160, 120, image::imageops::FilterType::Triangle);
+    let small = |p: &PathBuf| {
+        image::open(p)
+            .unwrap()
+            .resize_exact(160, 120, image::imageops::FilterType::Triangle)
+    };
     let (photo8, mask8) = (small(&photo).to_rgb8(), small(&mask).to_luma8());
-    let srgb = |img: &tnvs::decode::LinearImage, k: usize, c: usize| (tnvs::colour::linear_to_srgb(img.rgba[4 * k + c].clamp(0.0, 1.0)) * 255.0).round() as f64;
+    let srgb = |img: &tnvs::decode::LinearImage, k: usize, c: usize| {
+        (tnvs::colour::linear_to_srgb(img.rgba[4 * k + c].clamp(0.0, 1.0)) * 255.0).round() as f64
+    };
     let mean_diff = |img: &tnvs::decode::LinearImage| {
         let (mut sum, mut n) = (0.0, 0);
         for y in 6..114u32 {
             for x in 6..154u32 {
-                let near_object = (-6i32..=6)
-                    .any(|d| mask8.get_pixel((x as i32 + d).clamp(0, 159) as u32, y)[0] > 0 || mask8.get_pixel(x, (y as i32 + d).clamp(0, 119) as u32)[0] > 0);
+                let near_object = (-6i32..=6).any(|d| {
+                    mask8.get_pixel((x as i32 + d).clamp(0, 159) as u32, y)[0] > 0
+                        || mask8.get_pixel(x, (y as i32 + d).clamp(0, 119) as u32)[0] > 0
+                });
                 if !near_object {
                     let k = (y * 160 + x) as usize;
-                    sum += (0..3).map(|c| (srgb(img, k, c) - photo8.get_pixel(x, y)[c] as f64).abs()).sum::<f64>();
+                    sum += (0..3)
+                        .map(|c| (srgb(img, k, c) - photo8.get_pixel(x, y)[c] as f64).abs())
+                        .sum::<f64>();
                     n += 3;
                 }
             }
@@ -319,5 +622,8 @@ fn the_photo_is_the_environment_where_it_saw_it_and_the_flag_turns_it_off() {
         sum / n.max(1) as f64
     };
     let (d_on, d_off) = (mean_diff(&on), mean_diff(&off));
-    assert!(d_on < 4.0 && d_off > d_on + 4.0, "background against the photo: {d_on:.2}/255 with it as environment, {d_off:.2} without");
+    assert!(
+        d_on < 4.0 && d_off > d_on + 4.0,
+        "background against the photo: {d_on:.2}/255 with it as environment, {d_off:.2} without"
+    );
 }

@@ -21,7 +21,10 @@ use tnvs::synth::rng::Rng;
 const LIMIT: Duration = Duration::from_secs(30);
 
 fn env_number(name: &str, default: u64) -> u64 {
-    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 /// The inputs every case may pick from, made once per worker folder.
@@ -58,9 +61,31 @@ fn inputs(dir: &Path) -> Inputs {
     tnvs::exrio::write(&env, 64, 32, &[("R", &px), ("G", &px), ("B", &px)]).unwrap();
     let zero = vec![0f32; 64 * 32];
     let dark_env = dir.join("black.exr");
-    tnvs::exrio::write(&dark_env, 64, 32, &[("R", &zero), ("G", &zero), ("B", &zero)]).unwrap();
+    tnvs::exrio::write(
+        &dark_env,
+        64,
+        32,
+        &[("R", &zero), ("G", &zero), ("B", &zero)],
+    )
+    .unwrap();
     let photo_bytes = std::fs::read(&photo).unwrap();
-    Inputs { photo, photo_bytes, mask, alpha, bad: vec![text, truncated, small, empty, dir.join("missing.png"), huge, jpeg], env, dark_env }
+    Inputs {
+        photo,
+        photo_bytes,
+        mask,
+        alpha,
+        bad: vec![
+            text,
+            truncated,
+            small,
+            empty,
+            dir.join("missing.png"),
+            huge,
+            jpeg,
+        ],
+        env,
+        dark_env,
+    }
 }
 
 fn pick<'a, T>(rng: &mut Rng, items: &'a [T]) -> &'a T {
@@ -103,16 +128,32 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
     match rng.below(6) {
         0 => args.extend(["--env".into(), s(&inp.env).into()]),
         1 => {
-            let env = if rng.below(2) == 0 { &inp.dark_env } else { &inp.bad[0] };
+            let env = if rng.below(2) == 0 {
+                &inp.dark_env
+            } else {
+                &inp.bad[0]
+            };
             args.extend(["--env".into(), s(env).into()]);
         }
-        2 => args.extend(["--env".into(), s(&inp.env).into(), "--env".into(), s(&inp.env).into(), "--angles".into(), "2".into()]),
+        2 => args.extend([
+            "--env".into(),
+            s(&inp.env).into(),
+            "--env".into(),
+            s(&inp.env).into(),
+            "--angles".into(),
+            "2".into(),
+        ]),
         _ => {}
     }
     // The output.
     let target = match rng.below(9) {
         0 => {
-            args.extend(["-o".into(), "-".into(), "--format".into(), pick(rng, &["png", "gif", "mp4", "bmp"]).to_string()]);
+            args.extend([
+                "-o".into(),
+                "-".into(),
+                "--format".into(),
+                pick(rng, &["png", "gif", "mp4", "bmp"]).to_string(),
+            ]);
             None
         }
         1 => Some(work.join("%03d.png")),
@@ -128,7 +169,17 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
         args.extend(["-o".into(), s(t).into()]);
     }
     // Flags, valid and not.
-    let angles = ["-9:9:1", "-3:3:1", "0", "-2:2:0.5", "5:-5:1", "0:1:0", "x", "-90:90:1", "-1:1:0.002"];
+    let angles = [
+        "-9:9:1",
+        "-3:3:1",
+        "0",
+        "-2:2:0.5",
+        "5:-5:1",
+        "0:1:0",
+        "x",
+        "-90:90:1",
+        "-1:1:0.002",
+    ];
     if rng.below(3) > 0 {
         args.push(format!("--angles={}", pick(rng, &angles)));
     }
@@ -162,10 +213,23 @@ fn make_case(rng: &mut Rng, inp: &Inputs, work: &Path) -> Case {
             return "write@finish".to_string(); // a full disk at the trailer
         }
         // decode and s1 run once: a later frame is refused as a mistake (src/fault.rs).
-        format!("{stage}@{}", if matches!(*stage, "decode" | "s1") { 0 } else { frame })
+        format!(
+            "{stage}@{}",
+            if matches!(*stage, "decode" | "s1") {
+                0
+            } else {
+                frame
+            }
+        )
     });
     let stderr_full = rng.below(12) == 0;
-    Case { args, fault, stdin, target, stderr_full }
+    Case {
+        args,
+        fault,
+        stdin,
+        target,
+        stderr_full,
+    }
 }
 
 /// The exit status of one run of `case`, or what is wrong with it.
@@ -174,9 +238,16 @@ fn check(case: &Case, inp: &Inputs, work: &Path) -> Result<i32, String> {
     let old = work.join("out.gif");
     std::fs::write(&old, b"an earlier clip").unwrap();
     let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("tnvs"));
-    cmd.args(&case.args).env("TMPDIR", work).stdout(Stdio::null());
+    cmd.args(&case.args)
+        .env("TMPDIR", work)
+        .stdout(Stdio::null());
     if case.stderr_full {
-        cmd.stderr(Stdio::from(std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap()));
+        cmd.stderr(Stdio::from(
+            std::fs::OpenOptions::new()
+                .write(true)
+                .open("/dev/full")
+                .unwrap(),
+        ));
     } else {
         cmd.stderr(Stdio::piped());
     }
@@ -210,7 +281,9 @@ fn check(case: &Case, inp: &Inputs, work: &Path) -> Result<i32, String> {
         return Err(format!("exit status {code:?} (panic or crash): {err}"));
     }
     if code != Some(0) && !case.stderr_full && !err.contains("error") {
-        return Err(format!("failed (status {code:?}) without saying why: {err:?}"));
+        return Err(format!(
+            "failed (status {code:?}) without saying why: {err:?}"
+        ));
     }
     let litter: Vec<String> = std::fs::read_dir(work)
         .unwrap()
@@ -247,7 +320,9 @@ fn clear(work: &Path) {
 fn random_command_lines_never_hang_panic_litter_or_clobber() {
     let cases = env_number("TNVS_SOAK_CASES", 48) as usize;
     let seed = env_number("TNVS_SOAK_SEED", 1);
-    let workers = std::thread::available_parallelism().map_or(2, |n| n.get()).clamp(1, 4);
+    let workers = std::thread::available_parallelism()
+        .map_or(2, |n| n.get())
+        .clamp(1, 4);
     let t = Instant::now();
     let results: Vec<(Vec<String>, usize)> = std::thread::scope(|sc| {
         let handles: Vec<_> = (0..workers)
@@ -266,9 +341,14 @@ fn random_command_lines_never_hang_panic_litter_or_clobber() {
                             Ok(code) => made += (code == 0) as usize,
                             Err(why) => found.push(format!(
                                 "case {k} (seed {seed}): {why}\n  reproduce: {}tnvs {}{}{}",
-                                case.fault.as_ref().map_or(String::new(), |f| format!("{}={f} ", tnvs::fault::VAR)),
+                                case.fault.as_ref().map_or(String::new(), |f| format!(
+                                    "{}={f} ",
+                                    tnvs::fault::VAR
+                                )),
                                 case.args.join(" "),
-                                case.stdin.as_ref().map_or(String::new(), |p| format!(" < {}", p.display())),
+                                case.stdin
+                                    .as_ref()
+                                    .map_or(String::new(), |p| format!(" < {}", p.display())),
                                 if case.stderr_full { " 2>/dev/full" } else { "" }
                             )),
                         }
@@ -288,5 +368,10 @@ fn random_command_lines_never_hang_panic_litter_or_clobber() {
         cases - made - problems.len(),
         problems.len()
     );
-    assert!(problems.is_empty(), "{} of {cases} case(s) failed:\n{}", problems.len(), problems.join("\n"));
+    assert!(
+        problems.is_empty(),
+        "{} of {cases} case(s) failed:\n{}",
+        problems.len(),
+        problems.join("\n")
+    );
 }

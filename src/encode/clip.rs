@@ -30,7 +30,11 @@ pub struct Encoders {
 impl Encoders {
     /// Looks for ffmpeg (beside the tnvs executable, then on PATH) without downloading it.
     pub fn detect(prefer_ffmpeg: bool) -> Encoders {
-        Encoders { ffmpeg: ffmpeg::locate(), prefer_ffmpeg, declined: false }
+        Encoders {
+            ffmpeg: ffmpeg::locate(),
+            prefer_ffmpeg,
+            declined: false,
+        }
     }
 
     /// What `spec` can use: ffmpeg is looked for only where it would be run (MP4, or GIF
@@ -40,7 +44,9 @@ impl Encoders {
         let needs = match spec {
             OutputSpec::Mp4(_) | OutputSpec::Stdout(Format::Mp4) => true,
             OutputSpec::Gif(_) | OutputSpec::Stdout(Format::Gif) => prefer_ffmpeg,
-            OutputSpec::Sequence { .. } | OutputSpec::Still { .. } | OutputSpec::Stdout(Format::Png) => false,
+            OutputSpec::Sequence { .. }
+            | OutputSpec::Still { .. }
+            | OutputSpec::Stdout(Format::Png) => false,
         };
         if needs {
             Encoders::detect(prefer_ffmpeg)
@@ -51,12 +57,19 @@ impl Encoders {
 
     /// Pure Rust only, as on a machine without ffmpeg.
     pub fn without_ffmpeg() -> Encoders {
-        Encoders { ffmpeg: None, prefer_ffmpeg: false, declined: false }
+        Encoders {
+            ffmpeg: None,
+            prefer_ffmpeg: false,
+            declined: false,
+        }
     }
 
     /// Pure Rust only because the caller said so, whether or not ffmpeg is installed.
     pub fn declined() -> Encoders {
-        Encoders { declined: true, ..Encoders::without_ffmpeg() }
+        Encoders {
+            declined: true,
+            ..Encoders::without_ffmpeg()
+        }
     }
 
     fn ffmpeg_for_gif(&self) -> Option<&PathBuf> {
@@ -81,26 +94,60 @@ impl Encoders {
 
 /// Opens a sink for `spec`, detecting ffmpeg where it needs it. `prefer_ffmpeg` picks ffmpeg over the pure-Rust
 /// GIF encoder when both are available.
-pub fn open_sink(spec: &OutputSpec, width: usize, height: usize, fps: f32, prefer_ffmpeg: bool) -> Result<Box<dyn FrameSink>> {
-    open_sink_with(spec, width, height, fps, &Encoders::for_output(spec, prefer_ffmpeg))
+pub fn open_sink(
+    spec: &OutputSpec,
+    width: usize,
+    height: usize,
+    fps: f32,
+    prefer_ffmpeg: bool,
+) -> Result<Box<dyn FrameSink>> {
+    open_sink_with(
+        spec,
+        width,
+        height,
+        fps,
+        &Encoders::for_output(spec, prefer_ffmpeg),
+    )
 }
 
 /// Opens a sink for `spec` with the given encoders.
-pub fn open_sink_with(spec: &OutputSpec, width: usize, height: usize, fps: f32, enc: &Encoders) -> Result<Box<dyn FrameSink>> {
+pub fn open_sink_with(
+    spec: &OutputSpec,
+    width: usize,
+    height: usize,
+    fps: f32,
+    enc: &Encoders,
+) -> Result<Box<dyn FrameSink>> {
     let target = spec.target();
     check_clip(&target, width, height, fps)?;
     spec.check_folder()?;
     Ok(match spec {
         OutputSpec::Gif(path) => {
             if let Some(ff) = enc.ffmpeg_for_gif() {
-                Box::new(ffmpeg::GifSink::new(ff, Output::file(path)?, width, height, fps)?)
+                Box::new(ffmpeg::GifSink::new(
+                    ff,
+                    Output::file(path)?,
+                    width,
+                    height,
+                    fps,
+                )?)
             } else {
                 Box::new(gif::GifSink::new(Output::file(path)?, width, height, fps)?)
             }
         }
-        OutputSpec::Mp4(path) => Box::new(ffmpeg::Mp4Sink::new(enc.ffmpeg_for_mp4(&target)?, Output::file(path)?, width, height, fps)?),
-        OutputSpec::Sequence { pattern, kind } => Box::new(sequence::SequenceSink::new(pattern, *kind, width, height)?),
-        OutputSpec::Still { path, kind } => Box::new(sequence::StillSink::new(path, *kind, width, height)?),
+        OutputSpec::Mp4(path) => Box::new(ffmpeg::Mp4Sink::new(
+            enc.ffmpeg_for_mp4(&target)?,
+            Output::file(path)?,
+            width,
+            height,
+            fps,
+        )?),
+        OutputSpec::Sequence { pattern, kind } => {
+            Box::new(sequence::SequenceSink::new(pattern, *kind, width, height)?)
+        }
+        OutputSpec::Still { path, kind } => {
+            Box::new(sequence::StillSink::new(path, *kind, width, height)?)
+        }
         OutputSpec::Stdout(format) => {
             let out = BufWriter::with_capacity(1 << 16, std::io::stdout());
             return open_stream_sink(*format, Box::new(out), width, height, fps, enc);
@@ -111,7 +158,14 @@ pub fn open_sink_with(spec: &OutputSpec, width: usize, height: usize, fps: f32, 
 /// Opens a sink that streams `format` to `out` (standard output in the program, any writer in
 /// tests). A reader that closes early makes `push`/`finish` fail with
 /// [`StdoutClosed`](super::output::StdoutClosed).
-pub fn open_stream_sink(format: Format, out: Stream, width: usize, height: usize, fps: f32, enc: &Encoders) -> Result<Box<dyn FrameSink>> {
+pub fn open_stream_sink(
+    format: Format,
+    out: Stream,
+    width: usize,
+    height: usize,
+    fps: f32,
+    enc: &Encoders,
+) -> Result<Box<dyn FrameSink>> {
     check_clip("standard output", width, height, fps)?;
     let output = Output::stream(out);
     Ok(match format {
@@ -119,13 +173,25 @@ pub fn open_stream_sink(format: Format, out: Stream, width: usize, height: usize
             Some(ff) => Box::new(ffmpeg::GifSink::new(ff, output, width, height, fps)?),
             None => Box::new(gif::GifSink::new(output, width, height, fps)?),
         },
-        Format::Mp4 => Box::new(ffmpeg::Mp4Sink::new(enc.ffmpeg_for_mp4("-o - --format mp4")?, output, width, height, fps)?),
+        Format::Mp4 => Box::new(ffmpeg::Mp4Sink::new(
+            enc.ffmpeg_for_mp4("-o - --format mp4")?,
+            output,
+            width,
+            height,
+            fps,
+        )?),
         Format::Png => Box::new(sequence::PngStreamSink::new(output, width, height)?),
     })
 }
 
 fn check_clip(target: &str, width: usize, height: usize, fps: f32) -> Result<()> {
-    ensure!(width > 0 && height > 0, "{target}: frame size must be at least 1×1, got {width}×{height}");
-    ensure!(fps.is_finite() && fps > 0.0, "{target}: frame rate must be > 0, got {fps}");
+    ensure!(
+        width > 0 && height > 0,
+        "{target}: frame size must be at least 1×1, got {width}×{height}"
+    );
+    ensure!(
+        fps.is_finite() && fps > 0.0,
+        "{target}: frame rate must be > 0, got {fps}"
+    );
     Ok(())
 }

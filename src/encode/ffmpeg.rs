@@ -39,7 +39,13 @@ pub fn locate() -> Option<PathBuf> {
 }
 
 fn runs(path: &Path) -> bool {
-    std::process::Command::new(path).arg("-version").stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::null()).status().is_ok_and(|s| s.success())
+    std::process::Command::new(path)
+        .arg("-version")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
 }
 
 /// H.264 encoders in order of preference; hardware ones are left out because their
@@ -55,7 +61,10 @@ pub fn h264_encoder(ffmpeg: &Path) -> Result<&'static str> {
         .output()
         .with_context(|| format!("running {} -encoders", ffmpeg.display()))?;
     let text = String::from_utf8_lossy(&out.stdout);
-    let have: Vec<&str> = text.lines().filter_map(|l| l.split_whitespace().nth(1)).collect();
+    let have: Vec<&str> = text
+        .lines()
+        .filter_map(|l| l.split_whitespace().nth(1))
+        .collect();
     H264_ENCODERS.into_iter().find(|e| have.contains(e)).with_context(|| {
         format!("{} has no usable H.264 encoder (looked for {}); install an ffmpeg built with libx264", ffmpeg.display(), H264_ENCODERS.join(", "))
     })
@@ -75,29 +84,55 @@ struct Process {
 
 impl Process {
     /// Spawns `ffmpeg args…`; its stdout goes to `stream`, or is discarded.
-    fn spawn(ffmpeg: &Path, args: &[OsString], stream: Option<Stream>, what: String) -> Result<Process> {
+    fn spawn(
+        ffmpeg: &Path,
+        args: &[OsString],
+        stream: Option<Stream>,
+        what: String,
+    ) -> Result<Process> {
         let mut cmd = FfmpegCommand::new_with_path(ffmpeg);
         // `-y` up front: ffmpeg-sidecar appends `-n` otherwise, after the output, where
         // ffmpeg warns about a trailing option. The outputs are fresh temporary names anyway.
-        cmd.args(["-hide_banner", "-nostats", "-loglevel", "level+warning", "-y"]).args(args);
-        let mut child = cmd.spawn().with_context(|| format!("{what}: cannot start {}", ffmpeg.display()))?;
+        cmd.args([
+            "-hide_banner",
+            "-nostats",
+            "-loglevel",
+            "level+warning",
+            "-y",
+        ])
+        .args(args);
+        let mut child = cmd
+            .spawn()
+            .with_context(|| format!("{what}: cannot start {}", ffmpeg.display()))?;
         // From here on, Drop kills the child if anything below fails.
         super::interrupt::register_child(child.as_inner().id());
-        let mut p = Process { child, stdin: None, stderr: None, copier: None, what, frames: 0, done: false };
+        let mut p = Process {
+            child,
+            stdin: None,
+            stderr: None,
+            copier: None,
+            what,
+            frames: 0,
+            done: false,
+        };
         p.stdin = p.child.take_stdin();
         if let Some(err) = p.child.take_stderr() {
             p.stderr = Some(spawn_named("ffmpeg-stderr", move || tail(err))?);
         }
         if let Some(mut out) = p.child.take_stdout() {
             let mut sink: Stream = stream.unwrap_or_else(|| Box::new(io::sink()));
-            p.copier = Some(spawn_named("ffmpeg-stdout", move || io::copy(&mut out, &mut sink).and_then(|_| sink.flush()))?);
+            p.copier = Some(spawn_named("ffmpeg-stdout", move || {
+                io::copy(&mut out, &mut sink).and_then(|_| sink.flush())
+            })?);
         }
         Ok(p)
     }
 
     /// Sends one frame's bytes.
     fn send(&mut self, bytes: &[u8]) -> Result<()> {
-        let Some(stdin) = self.stdin.as_mut() else { bail!("{}: internal: input already closed", self.what) };
+        let Some(stdin) = self.stdin.as_mut() else {
+            bail!("{}: internal: input already closed", self.what)
+        };
         if let Err(e) = stdin.write_all(bytes) {
             return Err(self.failure(e));
         }
@@ -108,12 +143,22 @@ impl Process {
     /// Closes ffmpeg's input and waits for it; an error quotes what it said.
     fn finish(mut self) -> Result<()> {
         self.stdin.take();
-        let status = self.child.as_inner_mut().wait().with_context(|| format!("{}: waiting for ffmpeg", self.what))?;
+        let status = self
+            .child
+            .as_inner_mut()
+            .wait()
+            .with_context(|| format!("{}: waiting for ffmpeg", self.what))?;
         self.reaped();
         let (copied, tail) = self.join_threads();
         copied?;
         if !status.success() {
-            bail!("{} {} after {} frame(s){}", self.what, describe(status), self.frames, quote(&tail));
+            bail!(
+                "{} {} after {} frame(s){}",
+                self.what,
+                describe(status),
+                self.frames,
+                quote(&tail)
+            );
         }
         Ok(())
     }
@@ -128,7 +173,9 @@ impl Process {
         let status = loop {
             match child.try_wait() {
                 Ok(Some(s)) => break Some(s),
-                Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(20)),
+                Ok(None) if Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(20))
+                }
                 _ => {
                     let _ = child.kill();
                     break child.wait().ok();
@@ -140,8 +187,16 @@ impl Process {
         if let Err(e) = copied {
             return e;
         }
-        let how = status.map(describe).unwrap_or_else(|| "stopped".to_string());
-        anyhow!("{} {} while receiving frame {} (writing to it failed: {write_error}){}", self.what, how, self.frames, quote(&tail))
+        let how = status
+            .map(describe)
+            .unwrap_or_else(|| "stopped".to_string());
+        anyhow!(
+            "{} {} while receiving frame {} (writing to it failed: {write_error}){}",
+            self.what,
+            how,
+            self.frames,
+            quote(&tail)
+        )
     }
 
     /// Marks the child as waited for.
@@ -155,9 +210,16 @@ impl Process {
         let copied = match self.copier.take().map(|h| h.join()) {
             None | Some(Ok(Ok(()))) => Ok(()),
             Some(Ok(Err(e))) => Err(super::output::stream_error(e)),
-            Some(Err(_)) => Err(anyhow!("{}: the thread copying its output panicked", self.what)),
+            Some(Err(_)) => Err(anyhow!(
+                "{}: the thread copying its output panicked",
+                self.what
+            )),
         };
-        let tail = self.stderr.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        let tail = self
+            .stderr
+            .take()
+            .and_then(|h| h.join().ok())
+            .unwrap_or_default();
         (copied, tail)
     }
 }
@@ -174,8 +236,14 @@ impl Drop for Process {
     }
 }
 
-fn spawn_named<T: Send + 'static>(name: &str, f: impl FnOnce() -> T + Send + 'static) -> Result<JoinHandle<T>> {
-    std::thread::Builder::new().name(name.to_string()).spawn(f).with_context(|| format!("starting the {name} thread"))
+fn spawn_named<T: Send + 'static>(
+    name: &str,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> Result<JoinHandle<T>> {
+    std::thread::Builder::new()
+        .name(name.to_string())
+        .spawn(f)
+        .with_context(|| format!("starting the {name} thread"))
 }
 
 /// Reads ffmpeg's stderr to the end, keeping the last lines (ffmpeg ends some with `\r`).
@@ -236,8 +304,18 @@ fn describe(status: ExitStatus) -> String {
 
 /// The input options for raw `rgb24` frames of one size and rate.
 fn raw_input(width: usize, height: usize, fps: f32, input: impl AsRef<OsStr>) -> Vec<OsString> {
-    let mut v: Vec<OsString> = ["-f", "rawvideo", "-pix_fmt", "rgb24", "-s"].map(OsString::from).into();
-    v.extend([format!("{width}x{height}"), "-framerate".into(), format!("{fps}"), "-i".into()].map(OsString::from));
+    let mut v: Vec<OsString> = ["-f", "rawvideo", "-pix_fmt", "rgb24", "-s"]
+        .map(OsString::from)
+        .into();
+    v.extend(
+        [
+            format!("{width}x{height}"),
+            "-framerate".into(),
+            format!("{fps}"),
+            "-i".into(),
+        ]
+        .map(OsString::from),
+    );
     v.push(input.as_ref().to_owned());
     v
 }
@@ -273,23 +351,62 @@ pub struct Mp4Sink {
 }
 
 impl Mp4Sink {
-    pub fn new(ffmpeg: &Path, mut output: Output, width: usize, height: usize, fps: f32) -> Result<Mp4Sink> {
+    pub fn new(
+        ffmpeg: &Path,
+        mut output: Output,
+        width: usize,
+        height: usize,
+        fps: f32,
+    ) -> Result<Mp4Sink> {
         let name = output.name();
         let encoder = h264_encoder(ffmpeg).with_context(|| format!("{name}: cannot write MP4"))?;
         // Frames arrive padded to even sizes (`pad_to_even`: padding, not scaling, keeps pixels
         // where the renderer put them). BT.709 coefficients, limited range, tagged, so players
         // decode the colours that went in.
         let mut a = raw_input(width + width % 2, height + height % 2, fps, "pipe:0");
-        a.extend(args(&["-vf", "scale=out_color_matrix=bt709:out_range=tv,format=yuv420p", "-c:v", encoder]));
+        a.extend(args(&[
+            "-vf",
+            "scale=out_color_matrix=bt709:out_range=tv,format=yuv420p",
+            "-c:v",
+            encoder,
+        ]));
         if encoder == "libx264" {
             a.extend(args(&["-preset", "medium", "-crf", "18"]));
         }
-        a.extend(args(&["-pix_fmt", "yuv420p", "-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "iec61966-2-1", "-color_range", "tv"]));
-        let flags = if output.is_stream() { "frag_keyframe+empty_moov+default_base_moof" } else { "+faststart" };
+        a.extend(args(&[
+            "-pix_fmt",
+            "yuv420p",
+            "-colorspace",
+            "bt709",
+            "-color_primaries",
+            "bt709",
+            "-color_trc",
+            "iec61966-2-1",
+            "-color_range",
+            "tv",
+        ]));
+        let flags = if output.is_stream() {
+            "frag_keyframe+empty_moov+default_base_moof"
+        } else {
+            "+faststart"
+        };
         a.extend(args(&["-movflags", flags, "-f", "mp4"]));
         a.push(output.ffmpeg_arg());
-        let process = Process::spawn(ffmpeg, &a, output.take_stream(), format!("{name}: ffmpeg (H.264 encoder)"))?;
-        Ok(Mp4Sink { output: Some(output), process: Some(process), width, height, buf: Vec::new(), padded: Vec::new(), name })
+        let process = Process::spawn(
+            ffmpeg,
+            &a,
+            output.take_stream(),
+            format!("{name}: ffmpeg (H.264 encoder)"),
+        )?;
+        Ok(Mp4Sink {
+            output: Some(output),
+            process: Some(process),
+            width,
+            height,
+            buf: Vec::new(),
+            padded: Vec::new(),
+            name,
+        })
     }
 }
 
@@ -303,18 +420,29 @@ impl FrameSink for Mp4Sink {
         } else {
             &self.buf
         };
-        let process = self.process.as_mut().context("internal: MP4 encoder already finished")?;
-        crate::fault::check_write(process.frames).with_context(|| format!("{}: writing frame {} to ffmpeg", self.name, process.frames))?;
+        let process = self
+            .process
+            .as_mut()
+            .context("internal: MP4 encoder already finished")?;
+        crate::fault::check_write(process.frames).with_context(|| {
+            format!("{}: writing frame {} to ffmpeg", self.name, process.frames)
+        })?;
         process.send(bytes)
     }
 
     fn finish(mut self: Box<Self>) -> Result<()> {
-        let p = self.process.take().context("internal: MP4 encoder already finished")?;
+        let p = self
+            .process
+            .take()
+            .context("internal: MP4 encoder already finished")?;
         anyhow::ensure!(p.frames > 0, "{}: no frames to write", self.name);
         p.finish()?;
         // ffmpeg's exit status does not say its last write reached the disk: the file is
         // checked whole first.
-        self.output.take().context("internal: MP4 output already committed")?.commit_verified(super::verify::mp4)
+        self.output
+            .take()
+            .context("internal: MP4 output already committed")?
+            .commit_verified(super::verify::mp4)
     }
 }
 
@@ -333,15 +461,48 @@ pub struct GifSink {
 }
 
 impl GifSink {
-    pub fn new(ffmpeg: &Path, output: Output, width: usize, height: usize, fps: f32) -> Result<GifSink> {
+    pub fn new(
+        ffmpeg: &Path,
+        output: Output,
+        width: usize,
+        height: usize,
+        fps: f32,
+    ) -> Result<GifSink> {
         let name = output.name();
         let spool = Spool::create(output.temp_file("rgb")?, width * height * 3)?;
         let palette = output.temp_file("png")?;
         let mut a = raw_input(width, height, fps, "pipe:0");
-        a.extend(args(&["-vf", "palettegen=stats_mode=full", "-frames:v", "1", "-update", "1", "-f", "image2", "-c:v", "png"]));
+        a.extend(args(&[
+            "-vf",
+            "palettegen=stats_mode=full",
+            "-frames:v",
+            "1",
+            "-update",
+            "1",
+            "-f",
+            "image2",
+            "-c:v",
+            "png",
+        ]));
         a.push(palette.path().as_os_str().to_owned());
-        let pass1 = Process::spawn(ffmpeg, &a, None, format!("{name}: ffmpeg (GIF palette pass)"))?;
-        Ok(GifSink { ffmpeg: ffmpeg.to_path_buf(), output, spool, palette, pass1: Some(pass1), width, height, fps, buf: Vec::new(), name })
+        let pass1 = Process::spawn(
+            ffmpeg,
+            &a,
+            None,
+            format!("{name}: ffmpeg (GIF palette pass)"),
+        )?;
+        Ok(GifSink {
+            ffmpeg: ffmpeg.to_path_buf(),
+            output,
+            spool,
+            palette,
+            pass1: Some(pass1),
+            width,
+            height,
+            fps,
+            buf: Vec::new(),
+            name,
+        })
     }
 }
 
@@ -350,21 +511,44 @@ impl FrameSink for GifSink {
         frame.check(self.width, self.height, &self.name)?;
         frame.srgb8_into(&mut self.buf);
         self.spool.push(&self.buf)?;
-        self.pass1.as_mut().context("internal: GIF palette pass already finished")?.send(&self.buf)
+        self.pass1
+            .as_mut()
+            .context("internal: GIF palette pass already finished")?
+            .send(&self.buf)
     }
 
     fn finish(mut self: Box<Self>) -> Result<()> {
         anyhow::ensure!(self.spool.frames() > 0, "{}: no frames to write", self.name);
-        self.pass1.take().context("internal: GIF palette pass already finished")?.finish()?;
+        self.pass1
+            .take()
+            .context("internal: GIF palette pass already finished")?
+            .finish()?;
         self.spool.close()?;
         let mut a = vec![OsString::from("-nostdin")];
-        a.extend(raw_input(self.width, self.height, self.fps, self.spool.path()));
+        a.extend(raw_input(
+            self.width,
+            self.height,
+            self.fps,
+            self.spool.path(),
+        ));
         a.extend(args(&["-i"]));
         a.push(self.palette.path().as_os_str().to_owned());
-        a.extend(args(&["-filter_complex", "[0:v][1:v]paletteuse=dither=sierra2_4a", "-loop", "0", "-f", "gif"]));
+        a.extend(args(&[
+            "-filter_complex",
+            "[0:v][1:v]paletteuse=dither=sierra2_4a",
+            "-loop",
+            "0",
+            "-f",
+            "gif",
+        ]));
         a.push(self.output.ffmpeg_arg());
         let stream = self.output.take_stream();
-        let mut pass2 = Process::spawn(&self.ffmpeg, &a, stream, format!("{}: ffmpeg (GIF encoding pass)", self.name))?;
+        let mut pass2 = Process::spawn(
+            &self.ffmpeg,
+            &a,
+            stream,
+            format!("{}: ffmpeg (GIF encoding pass)", self.name),
+        )?;
         // For its messages: pass 2 reads every spooled frame.
         pass2.frames = self.spool.frames();
         pass2.finish()?;

@@ -21,7 +21,12 @@ pub struct ClipFrame<'a> {
 
 impl<'a> ClipFrame<'a> {
     pub fn new(width: usize, height: usize, rgb: &'a [f32]) -> ClipFrame<'a> {
-        ClipFrame { width, height, rgb, err: None }
+        ClipFrame {
+            width,
+            height,
+            rgb,
+            err: None,
+        }
     }
 
     /// 8-bit sRGB, interleaved RGB, into `out` (resized), so a sink reuses one buffer.
@@ -45,9 +50,19 @@ impl<'a> ClipFrame<'a> {
             self.width,
             self.height
         );
-        ensure!(self.rgb.len() == width * height * 3, "{target}: frame holds {} RGB values, expected {}", self.rgb.len(), width * height * 3);
+        ensure!(
+            self.rgb.len() == width * height * 3,
+            "{target}: frame holds {} RGB values, expected {}",
+            self.rgb.len(),
+            width * height * 3
+        );
         if let Some(err) = self.err {
-            ensure!(err.len() == width * height, "{target}: frame mask holds {} values, expected {}", err.len(), width * height);
+            ensure!(
+                err.len() == width * height,
+                "{target}: frame mask holds {} values, expected {}",
+                err.len(),
+                width * height
+            );
         }
         Ok(())
     }
@@ -55,7 +70,12 @@ impl<'a> ClipFrame<'a> {
 
 impl<'a> From<&'a Frame> for ClipFrame<'a> {
     fn from(f: &'a Frame) -> ClipFrame<'a> {
-        ClipFrame { width: f.width, height: f.height, rgb: &f.rgb, err: Some(&f.err) }
+        ClipFrame {
+            width: f.width,
+            height: f.height,
+            rgb: &f.rgb,
+            err: Some(&f.err),
+        }
     }
 }
 

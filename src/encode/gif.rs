@@ -33,7 +33,10 @@ pub fn delay_cs(index: usize, fps: f32) -> u16 {
 #[derive(Clone)]
 pub enum Palette {
     /// Every colour of the clip, exactly.
-    Exact { rgb: Vec<u8>, index: HashMap<[u8; 3], u8> },
+    Exact {
+        rgb: Vec<u8>,
+        index: HashMap<[u8; 3], u8>,
+    },
     /// 256 representative colours, with a nearest-entry cache.
     Quantized(Nearest),
 }
@@ -65,7 +68,11 @@ impl Nearest {
                 planes[c][i] = e[c] as i32;
             }
         }
-        Nearest { rgb, planes, cache: vec![Self::EMPTY; 1 << 18] }
+        Nearest {
+            rgb,
+            planes,
+            cache: vec![Self::EMPTY; 1 << 18],
+        }
     }
 
     pub fn index_of(&mut self, p: &[u8]) -> u8 {
@@ -96,8 +103,15 @@ impl Palette {
     pub fn for_clip(histogram: &Histogram) -> Palette {
         match histogram.exact_colours(256) {
             Some(colours) => {
-                let index = colours.iter().enumerate().map(|(i, &c)| (c, i as u8)).collect();
-                Palette::Exact { rgb: colours.concat(), index }
+                let index = colours
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &c)| (c, i as u8))
+                    .collect();
+                Palette::Exact {
+                    rgb: colours.concat(),
+                    index,
+                }
             }
             None => Palette::Quantized(Nearest::new(histogram.palette(256))),
         }
@@ -117,7 +131,10 @@ impl Palette {
         match self {
             Palette::Exact { index, .. } => {
                 // A colour missing here would be a bug in the sampler; index 0 keeps going.
-                out.extend(rgb8.chunks_exact(3).map(|p| index.get(&[p[0], p[1], p[2]]).copied().unwrap_or(0)));
+                out.extend(
+                    rgb8.chunks_exact(3)
+                        .map(|p| index.get(&[p[0], p[1], p[2]]).copied().unwrap_or(0)),
+                );
             }
             Palette::Quantized(n) => out.extend(rgb8.chunks_exact(3).map(|p| n.index_of(p))),
         }
@@ -127,11 +144,17 @@ impl Palette {
     /// diffusion, so smooth gradients (sky, walls) do not turn into flat bands. An exact
     /// palette has no error to diffuse and maps plainly.
     pub fn dithered_indices_into(&mut self, rgb8: &[u8], width: usize, out: &mut Vec<u8>) {
-        let Palette::Quantized(n) = self else { return self.indices_into(rgb8, out) };
+        let Palette::Quantized(n) = self else {
+            return self.indices_into(rgb8, out);
+        };
         out.clear();
         out.reserve(rgb8.len() / 3);
         // The palette as i32 triples, read once per pixel for the error.
-        let entries: Vec<[i32; 3]> = n.rgb.chunks_exact(3).map(|e| [e[0] as i32, e[1] as i32, e[2] as i32]).collect();
+        let entries: Vec<[i32; 3]> = n
+            .rgb
+            .chunks_exact(3)
+            .map(|e| [e[0] as i32, e[1] as i32, e[2] as i32])
+            .collect();
         // Error from the row above for this row and from this row for the next, per channel,
         // in 1/16 steps, with one guard cell each side; the error carried to the right
         // neighbour stays in `right`.
@@ -142,7 +165,8 @@ impl Palette {
             for (x, p) in row.chunks_exact(3).enumerate() {
                 // `want` is the pixel plus what it inherited.
                 let inherited = above[x + 1];
-                let want = [0, 1, 2].map(|c| (p[c] as i32 + (inherited[c] + right[c]) / 16).clamp(0, 255) as u8);
+                let want = [0, 1, 2]
+                    .map(|c| (p[c] as i32 + (inherited[c] + right[c]) / 16).clamp(0, 255) as u8);
                 let k = n.index_of(&want);
                 out.push(k);
                 let e = entries.get(k as usize).copied().unwrap_or_default();
@@ -174,9 +198,20 @@ pub struct GifSink {
 impl GifSink {
     pub fn new(output: Output, width: usize, height: usize, fps: f32) -> Result<GifSink> {
         let name = output.name();
-        ensure!(width <= u16::MAX as usize && height <= u16::MAX as usize, "{name}: a GIF is at most 65535×65535 pixels, got {width}×{height}");
+        ensure!(
+            width <= u16::MAX as usize && height <= u16::MAX as usize,
+            "{name}: a GIF is at most 65535×65535 pixels, got {width}×{height}"
+        );
         let spool = Spool::create(output.temp_file("rgb")?, width * height * 3)?;
-        Ok(GifSink { output, spool, histogram: Histogram::new(), width, height, fps, buf: Vec::new() })
+        Ok(GifSink {
+            output,
+            spool,
+            histogram: Histogram::new(),
+            width,
+            height,
+            fps,
+            buf: Vec::new(),
+        })
     }
 }
 
@@ -189,25 +224,46 @@ impl FrameSink for GifSink {
     }
 
     fn finish(self: Box<Self>) -> Result<()> {
-        let GifSink { output, mut spool, histogram, width, height, fps, .. } = *self;
+        let GifSink {
+            output,
+            mut spool,
+            histogram,
+            width,
+            height,
+            fps,
+            ..
+        } = *self;
         let name = output.name();
         ensure!(spool.frames() > 0, "{name}: no frames to write");
         let palette = Palette::for_clip(&histogram);
         // Mapping and LZW are independent per frame (the palette is global), so they run on
         // every core while a thread reads the spool and this one writes the frames in order.
         // Memory: a few frames, not the clip.
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, MAX_ENCODE_THREADS);
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .clamp(1, MAX_ENCODE_THREADS);
         let mut workers: Vec<Palette> = vec![palette.clone(); threads];
         output.write_with(|w: &mut dyn Write| {
-            let mut enc = gif::Encoder::new(w, width as u16, height as u16, &palette.rgb()).with_context(|| format!("writing {name}"))?;
-            enc.set_repeat(gif::Repeat::Infinite).with_context(|| format!("writing {name}"))?;
-            let feed = move |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| spool.for_each(|rgb8| send(rgb8.to_vec()));
+            let mut enc = gif::Encoder::new(w, width as u16, height as u16, &palette.rgb())
+                .with_context(|| format!("writing {name}"))?;
+            enc.set_repeat(gif::Repeat::Infinite)
+                .with_context(|| format!("writing {name}"))?;
+            let feed = move |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| {
+                spool.for_each(|rgb8| send(rgb8.to_vec()))
+            };
             encode_on_threads(&mut workers, width, height, feed, |k, lzw| {
-                let frame =
-                    gif::Frame { width: width as u16, height: height as u16, delay: delay_cs(k, fps), buffer: Cow::Owned(lzw), ..gif::Frame::default() };
-                enc.write_lzw_pre_encoded_frame(&frame).with_context(|| format!("writing {name}: frame {k}"))
+                let frame = gif::Frame {
+                    width: width as u16,
+                    height: height as u16,
+                    delay: delay_cs(k, fps),
+                    buffer: Cow::Owned(lzw),
+                    ..gif::Frame::default()
+                };
+                enc.write_lzw_pre_encoded_frame(&frame)
+                    .with_context(|| format!("writing {name}: frame {k}"))
             })?;
-            enc.into_inner().with_context(|| format!("writing {name}"))?;
+            enc.into_inner()
+                .with_context(|| format!("writing {name}"))?;
             Ok(())
         })
     }
@@ -220,7 +276,12 @@ const MAX_ENCODE_THREADS: usize = 8;
 pub fn encode_frame(palette: &mut Palette, rgb8: &[u8], width: usize, height: usize) -> Vec<u8> {
     let mut indices = Vec::with_capacity(width * height);
     palette.dithered_indices_into(rgb8, width, &mut indices);
-    let mut frame = gif::Frame { width: width as u16, height: height as u16, buffer: Cow::Owned(indices), ..gif::Frame::default() };
+    let mut frame = gif::Frame {
+        width: width as u16,
+        height: height as u16,
+        buffer: Cow::Owned(indices),
+        ..gif::Frame::default()
+    };
     frame.make_lzw_pre_encoded();
     frame.buffer.into_owned()
 }
@@ -246,7 +307,10 @@ fn encode_on_threads(
             let (jobs, done) = (job_rx.clone(), done_tx.clone());
             handles.push(s.spawn(move || {
                 for (k, rgb8) in jobs {
-                    if done.send((k, encode_frame(palette, &rgb8, width, height))).is_err() {
+                    if done
+                        .send((k, encode_frame(palette, &rgb8, width, height)))
+                        .is_err()
+                    {
                         break; // the writer stopped; its error is the one to report
                     }
                 }
@@ -256,7 +320,9 @@ fn encode_on_threads(
         let feeder = s.spawn(move || {
             let mut k = 0;
             feed(&mut |rgb8| {
-                job_tx.send((k, rgb8)).map_err(|_| anyhow!("internal: the GIF encoding threads stopped"))?;
+                job_tx
+                    .send((k, rgb8))
+                    .map_err(|_| anyhow!("internal: the GIF encoding threads stopped"))?;
                 k += 1;
                 Ok(())
             })
@@ -271,11 +337,18 @@ fn encode_on_threads(
                 next += 1;
             }
         }
-        feeder.join().map_err(|_| anyhow!("internal: the GIF spool reader panicked"))??;
+        feeder
+            .join()
+            .map_err(|_| anyhow!("internal: the GIF spool reader panicked"))??;
         for h in handles {
-            h.join().map_err(|_| anyhow!("internal: a GIF encoding thread panicked"))?;
+            h.join()
+                .map_err(|_| anyhow!("internal: a GIF encoding thread panicked"))?;
         }
-        ensure!(pending.is_empty(), "internal: {} GIF frames encoded but not written", pending.len());
+        ensure!(
+            pending.is_empty(),
+            "internal: {} GIF frames encoded but not written",
+            pending.len()
+        );
         Ok(next)
     })
 }
@@ -310,16 +383,32 @@ mod tests {
     fn frames_encoded_on_threads_equal_frames_encoded_in_turn() {
         // Colourful frames (more than 256 colours: a quantised palette and dithering).
         let (w, h) = (40, 30);
-        let frames: Vec<Vec<u8>> =
-            (0..5u32).map(|f| (0..w * h).flat_map(|i| [(i * 7 + f * 31) as u8, (i / 3 + f * 5) as u8, (i * i + f) as u8]).collect()).collect();
+        let frames: Vec<Vec<u8>> = (0..5u32)
+            .map(|f| {
+                (0..w * h)
+                    .flat_map(|i| {
+                        [
+                            (i * 7 + f * 31) as u8,
+                            (i / 3 + f * 5) as u8,
+                            (i * i + f) as u8,
+                        ]
+                    })
+                    .collect()
+            })
+            .collect();
         let mut hist = Histogram::new();
         frames.iter().for_each(|f| hist.add(f));
         let mut one = Palette::for_clip(&hist);
         assert!(matches!(one, Palette::Quantized(_)));
-        let in_turn: Vec<Vec<u8>> = frames.iter().map(|f| encode_frame(&mut one, f, w as usize, h as usize)).collect();
+        let in_turn: Vec<Vec<u8>> = frames
+            .iter()
+            .map(|f| encode_frame(&mut one, f, w as usize, h as usize))
+            .collect();
         let mut workers = vec![Palette::for_clip(&hist); 3];
         let mut threaded = Vec::new();
-        let feed = |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| frames.iter().try_for_each(|f| send(f.clone()));
+        let feed = |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| {
+            frames.iter().try_for_each(|f| send(f.clone()))
+        };
         let written = encode_on_threads(&mut workers, w as usize, h as usize, feed, |k, lzw| {
             assert_eq!(k, threaded.len(), "in order");
             threaded.push(lzw);
@@ -337,8 +426,17 @@ mod tests {
         frames.iter().for_each(|f| hist.add(f));
         let mut workers = vec![Palette::for_clip(&hist); 2];
         // The writer fails at frame 3: the feeder and the workers stop (no hang), the error is its.
-        let feed = |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| frames.iter().try_for_each(|f| send(f.clone()));
-        let e = encode_on_threads(&mut workers, 8, 4, feed, |k, _| if k == 3 { Err(anyhow!("disk full")) } else { Ok(()) }).unwrap_err();
+        let feed = |send: &mut dyn FnMut(Vec<u8>) -> Result<()>| {
+            frames.iter().try_for_each(|f| send(f.clone()))
+        };
+        let e = encode_on_threads(&mut workers, 8, 4, feed, |k, _| {
+            if k == 3 {
+                Err(anyhow!("disk full"))
+            } else {
+                Ok(())
+            }
+        })
+        .unwrap_err();
         assert_eq!(e.to_string(), "disk full");
         // The feeder fails after two frames: those two are written, then its error.
         let mut written = 0;
@@ -358,18 +456,31 @@ mod tests {
     #[test]
     fn many_colours_are_approximated_closely() {
         let mut h = Histogram::new();
-        let rgb: Vec<u8> = (0..64 * 64).flat_map(|i| [(i % 64 * 4) as u8, (i / 64 * 4) as u8, 128]).collect();
+        let rgb: Vec<u8> = (0..64 * 64)
+            .flat_map(|i| [(i % 64 * 4) as u8, (i / 64 * 4) as u8, 128])
+            .collect();
         h.add(&rgb);
         let mut p = Palette::for_clip(&h);
         let pal = p.rgb();
         let mut idx = Vec::new();
         p.indices_into(&rgb, &mut idx);
-        let errs: Vec<i32> =
-            rgb.chunks_exact(3).zip(&idx).map(|(c, &k)| (0..3).map(|j| (c[j] as i32 - pal[3 * k as usize + j] as i32).abs()).max().unwrap()).collect();
+        let errs: Vec<i32> = rgb
+            .chunks_exact(3)
+            .zip(&idx)
+            .map(|(c, &k)| {
+                (0..3)
+                    .map(|j| (c[j] as i32 - pal[3 * k as usize + j] as i32).abs())
+                    .max()
+                    .unwrap()
+            })
+            .collect();
         let worst = *errs.iter().max().unwrap();
         let mean = errs.iter().sum::<i32>() as f64 / errs.len() as f64;
         // 4096 colours in 256 entries: a perfect 16×16 grid would be off by up to 8.
-        assert!(worst <= 20 && mean <= 7.0, "worst channel error {worst}, mean {mean}");
+        assert!(
+            worst <= 20 && mean <= 7.0,
+            "worst channel error {worst}, mean {mean}"
+        );
     }
 
     #[test]
@@ -379,7 +490,9 @@ mod tests {
         let rgb: Vec<u8> = (0..w * h).flat_map(|i| [(i % w) as u8, 60, 90]).collect();
         let mut h = Histogram::new();
         h.add(&rgb);
-        let many: Vec<u8> = (0..64 * 64).flat_map(|i| [(i % 64 * 4) as u8, (i / 64 * 4) as u8, 200]).collect();
+        let many: Vec<u8> = (0..64 * 64)
+            .flat_map(|i| [(i % 64 * 4) as u8, (i / 64 * 4) as u8, 200])
+            .collect();
         h.add(&many); // more than 256 colours: quantized
         let mut p = Palette::for_clip(&h);
         let pal = p.rgb();
@@ -402,6 +515,9 @@ mod tests {
             worst
         };
         let (e_plain, e_dith) = (block_err(&plain), block_err(&dith));
-        assert!(e_dith < 1.5 && e_dith <= e_plain, "dithered {e_dith}, plain {e_plain}");
+        assert!(
+            e_dith < 1.5 && e_dith <= e_plain,
+            "dithered {e_dith}, plain {e_plain}"
+        );
     }
 }

@@ -47,12 +47,19 @@ impl Output {
     /// ([`crate::atomic::resolve_target`]).
     pub fn file(path: &Path) -> Result<Output> {
         let real = crate::atomic::resolve_target(path)?;
-        Ok(Output { target: Target::File { temp: TempFile::beside(&real)?, path: real } })
+        Ok(Output {
+            target: Target::File {
+                temp: TempFile::beside(&real)?,
+                path: real,
+            },
+        })
     }
 
     /// A stream output.
     pub fn stream(w: Stream) -> Output {
-        Output { target: Target::Stream(Some(w)) }
+        Output {
+            target: Target::Stream(Some(w)),
+        }
     }
 
     /// The target's name for messages.
@@ -68,7 +75,11 @@ impl Output {
     pub fn temp_file(&self, suffix: &str) -> Result<TempFile> {
         match &self.target {
             Target::File { path, .. } => TempFile::beside_with_suffix(path, suffix),
-            Target::Stream(_) => Ok(TempFile::in_dir(&std::env::temp_dir(), "tnvs-scratch", suffix)),
+            Target::Stream(_) => Ok(TempFile::in_dir(
+                &std::env::temp_dir(),
+                "tnvs-scratch",
+                suffix,
+            )),
         }
     }
 
@@ -99,18 +110,29 @@ impl Output {
         let name = self.name();
         match &mut self.target {
             Target::File { temp, .. } => {
-                let file = File::create(temp.path()).with_context(|| format!("{name}: cannot create its temporary file"))?;
+                let file = File::create(temp.path())
+                    .with_context(|| format!("{name}: cannot create its temporary file"))?;
                 let mut w = BufWriter::new(file);
                 write(&mut w)?;
-                let file = w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("writing {name}"))?;
+                let file = w
+                    .into_inner()
+                    .map_err(|e| e.into_error())
+                    .with_context(|| format!("writing {name}"))?;
                 // Durable before the rename, so a crash cannot leave an empty file in place.
                 file.sync_all().with_context(|| format!("writing {name}"))?;
             }
             Target::Stream(w) => {
-                let inner = w.as_mut().context("internal: the output stream was already taken")?;
-                let mut watch = PipeWatch { inner, broken: false };
+                let inner = w
+                    .as_mut()
+                    .context("internal: the output stream was already taken")?;
+                let mut watch = PipeWatch {
+                    inner,
+                    broken: false,
+                };
                 let r = write(&mut watch).and_then(|()| {
-                    crate::fault::check_finish().and_then(|()| watch.flush()).map_err(|e| anyhow::Error::new(e).context("writing standard output"))
+                    crate::fault::check_finish()
+                        .and_then(|()| watch.flush())
+                        .map_err(|e| anyhow::Error::new(e).context("writing standard output"))
                 });
                 if watch.broken {
                     return Err(StdoutClosed.into());
@@ -147,7 +169,11 @@ impl Output {
 pub fn stdout_reader_gone() -> bool {
     #[cfg(unix)]
     {
-        let mut fd = libc::pollfd { fd: libc::STDOUT_FILENO, events: libc::POLLOUT, revents: 0 };
+        let mut fd = libc::pollfd {
+            fd: libc::STDOUT_FILENO,
+            events: libc::POLLOUT,
+            revents: 0,
+        };
         // SAFETY: poll(2) on one valid pollfd, no timeout; it only writes `revents`.
         let n = unsafe { libc::poll(&mut fd, 1, 0) };
         n == 1 && fd.revents & libc::POLLERR != 0
@@ -168,14 +194,26 @@ pub fn stdout_was_closed() -> bool {
     #[cfg(unix)]
     {
         use std::os::unix::fs::MetadataExt;
-        let Ok(null) = std::fs::metadata("/dev/null") else { return false };
+        let Ok(null) = std::fs::metadata("/dev/null") else {
+            return false;
+        };
         // SAFETY: fstat and fcntl(F_GETFL) only query descriptor 1, into a zeroed stat.
         let (st, flags) = unsafe {
             let mut st: libc::stat = std::mem::zeroed();
-            (if libc::fstat(libc::STDOUT_FILENO, &mut st) == 0 { Some(st) } else { None }, libc::fcntl(libc::STDOUT_FILENO, libc::F_GETFL))
+            (
+                if libc::fstat(libc::STDOUT_FILENO, &mut st) == 0 {
+                    Some(st)
+                } else {
+                    None
+                },
+                libc::fcntl(libc::STDOUT_FILENO, libc::F_GETFL),
+            )
         };
         let Some(st) = st else { return true };
-        st.st_mode & libc::S_IFMT == libc::S_IFCHR && st.st_rdev == null.rdev() && flags != -1 && flags & libc::O_ACCMODE == libc::O_RDWR
+        st.st_mode & libc::S_IFMT == libc::S_IFCHR
+            && st.st_rdev == null.rdev()
+            && flags != -1
+            && flags & libc::O_ACCMODE == libc::O_RDWR
     }
     #[cfg(not(unix))]
     {
@@ -201,10 +239,14 @@ pub struct PipeWatch<'a> {
 
 impl Write for PipeWatch<'_> {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        self.inner.write(buf).inspect_err(|e| self.broken |= e.kind() == io::ErrorKind::BrokenPipe)
+        self.inner
+            .write(buf)
+            .inspect_err(|e| self.broken |= e.kind() == io::ErrorKind::BrokenPipe)
     }
 
     fn flush(&mut self) -> io::Result<()> {
-        self.inner.flush().inspect_err(|e| self.broken |= e.kind() == io::ErrorKind::BrokenPipe)
+        self.inner
+            .flush()
+            .inspect_err(|e| self.broken |= e.kind() == io::ErrorKind::BrokenPipe)
     }
 }

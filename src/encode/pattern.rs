@@ -19,10 +19,13 @@ pub struct Pattern {
 impl Pattern {
     pub fn parse(pattern: &str) -> Result<Pattern> {
         let path = Path::new(pattern);
-        let name = path.file_name().and_then(|n| n.to_str()).with_context(|| format!("{pattern}: expected a file name pattern such as frames/%03d.png"))?;
+        let name = path.file_name().and_then(|n| n.to_str()).with_context(|| {
+            format!("{pattern}: expected a file name pattern such as frames/%03d.png")
+        })?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         ensure!(!dir.to_string_lossy().contains('%'), "{pattern}: the frame number must be in the file name, not in a folder name (e.g. frames/%03d.png)");
-        let (mut prefix, mut suffix, mut width, mut found) = (String::new(), String::new(), 0, false);
+        let (mut prefix, mut suffix, mut width, mut found) =
+            (String::new(), String::new(), 0, false);
         let mut chars = name.chars().peekable();
         while let Some(c) = chars.next() {
             let out = if found { &mut suffix } else { &mut prefix };
@@ -40,24 +43,49 @@ impl Pattern {
                 digits.push(d);
                 chars.next();
             }
-            let ok = chars.next() == Some('d') && (digits.is_empty() || (digits.starts_with('0') && digits.len() <= 3));
+            let ok = chars.next() == Some('d')
+                && (digits.is_empty() || (digits.starts_with('0') && digits.len() <= 3));
             ensure!(ok, "{pattern}: expected a frame-number placeholder %d or %0Nd (such as %03d); use %% for a literal %");
-            ensure!(!found, "{pattern}: has more than one frame-number placeholder; expected exactly one");
-            width = if digits.is_empty() { 0 } else { digits.parse().unwrap_or(0) };
+            ensure!(
+                !found,
+                "{pattern}: has more than one frame-number placeholder; expected exactly one"
+            );
+            width = if digits.is_empty() {
+                0
+            } else {
+                digits.parse().unwrap_or(0)
+            };
             found = true;
         }
-        ensure!(found, "{pattern}: expected a frame-number placeholder %d or %0Nd (such as %03d)");
-        Ok(Pattern { dir, prefix, suffix, width })
+        ensure!(
+            found,
+            "{pattern}: expected a frame-number placeholder %d or %0Nd (such as %03d)"
+        );
+        Ok(Pattern {
+            dir,
+            prefix,
+            suffix,
+            width,
+        })
     }
 
     /// The file name of frame `index`.
     pub fn path(&self, index: usize) -> PathBuf {
-        self.dir.join(format!("{}{:0w$}{}", self.prefix, index, self.suffix, w = self.width))
+        self.dir.join(format!(
+            "{}{:0w$}{}",
+            self.prefix,
+            index,
+            self.suffix,
+            w = self.width
+        ))
     }
 
     /// Whether a file name is one this pattern produces.
     pub fn matches(&self, name: &str) -> bool {
-        let Some(mid) = name.strip_prefix(&self.prefix).and_then(|r| r.strip_suffix(&self.suffix)) else {
+        let Some(mid) = name
+            .strip_prefix(&self.prefix)
+            .and_then(|r| r.strip_suffix(&self.suffix))
+        else {
             return false;
         };
         !mid.is_empty() && mid.len() >= self.width && mid.bytes().all(|b| b.is_ascii_digit())
@@ -65,10 +93,17 @@ impl Pattern {
 
     /// The first existing file in the pattern's folder that the pattern could produce.
     pub fn first_existing(&self) -> Result<Option<PathBuf>> {
-        let dir = if self.dir.as_os_str().is_empty() { Path::new(".") } else { self.dir.as_path() };
+        let dir = if self.dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            self.dir.as_path()
+        };
         let mut found: Vec<PathBuf> = Vec::new();
-        for entry in std::fs::read_dir(dir).with_context(|| format!("{}: cannot list the output folder", dir.display()))? {
-            let entry = entry.with_context(|| format!("{}: cannot list the output folder", dir.display()))?;
+        for entry in std::fs::read_dir(dir)
+            .with_context(|| format!("{}: cannot list the output folder", dir.display()))?
+        {
+            let entry = entry
+                .with_context(|| format!("{}: cannot list the output folder", dir.display()))?;
             if entry.file_name().to_str().is_some_and(|n| self.matches(n)) {
                 found.push(self.dir.join(entry.file_name()));
             }
@@ -95,7 +130,13 @@ mod tests {
 
     #[test]
     fn bad_patterns_say_what_is_expected() {
-        for bad in ["a_%s.png", "%d_%d.png", "%3d.png", "x%/%03d.png", "plain.png"] {
+        for bad in [
+            "a_%s.png",
+            "%d_%d.png",
+            "%3d.png",
+            "x%/%03d.png",
+            "plain.png",
+        ] {
             let e = Pattern::parse(bad).unwrap_err();
             assert!(format!("{e:#}").contains(bad), "{bad}: {e:#}");
         }

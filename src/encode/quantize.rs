@@ -30,13 +30,18 @@ const MIXED: u32 = u32::MAX;
 
 impl Default for Histogram {
     fn default() -> Self {
-        Histogram { cells: vec![[0; 4]; CELLS], only: vec![MIXED; CELLS] }
+        Histogram {
+            cells: vec![[0; 4]; CELLS],
+            only: vec![MIXED; CELLS],
+        }
     }
 }
 
 impl std::fmt::Debug for Histogram {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Histogram").field("pixels", &self.cells.iter().map(|c| c[3]).sum::<u64>()).finish()
+        f.debug_struct("Histogram")
+            .field("pixels", &self.cells.iter().map(|c| c[3]).sum::<u64>())
+            .finish()
     }
 }
 
@@ -87,7 +92,10 @@ impl Histogram {
             .filter(|c| c[3] > 0)
             .map(|c| {
                 let n = c[3] as f64;
-                Cell { rgb: [c[0] as f64 / n, c[1] as f64 / n, c[2] as f64 / n], weight: n }
+                Cell {
+                    rgb: [c[0] as f64 / n, c[1] as f64 / n, c[2] as f64 / n],
+                    weight: n,
+                }
             })
             .collect()
     }
@@ -99,7 +107,10 @@ impl Histogram {
         for _ in 0..LLOYD_ROUNDS {
             lloyd_round(&cells, &mut entries);
         }
-        entries.iter().flat_map(|e| e.map(|v| v.round().clamp(0.0, 255.0) as u8)).collect()
+        entries
+            .iter()
+            .flat_map(|e| e.map(|v| v.round().clamp(0.0, 255.0) as u8))
+            .collect()
     }
 }
 
@@ -120,7 +131,8 @@ struct Box3 {
 impl Box3 {
     fn new(cells: Vec<Cell>) -> Box3 {
         let w: f64 = cells.iter().map(|c| c.weight).sum();
-        let mean: [f64; 3] = std::array::from_fn(|k| cells.iter().map(|c| c.weight * c.rgb[k]).sum::<f64>() / w);
+        let mean: [f64; 3] =
+            std::array::from_fn(|k| cells.iter().map(|c| c.weight * c.rgb[k]).sum::<f64>() / w);
         let error = cells.iter().map(|c| c.weight * dist2(&c.rgb, &mean)).sum();
         Box3 { cells, mean, error }
     }
@@ -131,9 +143,17 @@ impl Box3 {
         if self.cells.len() < 2 {
             return Err(self);
         }
-        let var = |k: usize| self.cells.iter().map(|c| c.weight * (c.rgb[k] - self.mean[k]).powi(2)).sum::<f64>();
-        let axis = (0..3).max_by(|&a, &b| var(a).total_cmp(&var(b))).unwrap_or(0);
-        self.cells.sort_by(|a, b| a.rgb[axis].total_cmp(&b.rgb[axis]));
+        let var = |k: usize| {
+            self.cells
+                .iter()
+                .map(|c| c.weight * (c.rgb[k] - self.mean[k]).powi(2))
+                .sum::<f64>()
+        };
+        let axis = (0..3)
+            .max_by(|&a, &b| var(a).total_cmp(&var(b)))
+            .unwrap_or(0);
+        self.cells
+            .sort_by(|a, b| a.rgb[axis].total_cmp(&b.rgb[axis]));
         let half = self.cells.iter().map(|c| c.weight).sum::<f64>() / 2.0;
         let mut acc = 0.0;
         // The first cell past half the weight starts the second box; both keep at least one.
@@ -141,7 +161,9 @@ impl Box3 {
             acc += c.weight;
             acc > half
         });
-        let at = at.unwrap_or(self.cells.len() - 1).clamp(1, self.cells.len() - 1);
+        let at = at
+            .unwrap_or(self.cells.len() - 1)
+            .clamp(1, self.cells.len() - 1);
         let hi = self.cells.split_off(at);
         Ok((Box3::new(self.cells), Box3::new(hi)))
     }
@@ -160,7 +182,10 @@ fn median_cut(cells: &[Cell], max: usize) -> Vec<[f64; 3]> {
     let mut done: Vec<Box3> = Vec::new();
     let mut open = vec![Box3::new(cells.to_vec())];
     while open.len() + done.len() < max {
-        let Some(i) = (0..open.len()).max_by(|&a, &b| open[a].error.total_cmp(&open[b].error)) else { break };
+        let Some(i) = (0..open.len()).max_by(|&a, &b| open[a].error.total_cmp(&open[b].error))
+        else {
+            break;
+        };
         match open.swap_remove(i).split() {
             Ok((a, b)) => open.extend([a, b]),
             Err(single) => done.push(single),
@@ -174,7 +199,8 @@ fn median_cut(cells: &[Cell], max: usize) -> Vec<[f64; 3]> {
 fn lloyd_round(cells: &[Cell], entries: &mut [[f64; 3]]) {
     let mut sums = vec![[0.0f64; 4]; entries.len()];
     for c in cells {
-        let nearest = (0..entries.len()).min_by(|&a, &b| dist2(&c.rgb, &entries[a]).total_cmp(&dist2(&c.rgb, &entries[b])));
+        let nearest = (0..entries.len())
+            .min_by(|&a, &b| dist2(&c.rgb, &entries[a]).total_cmp(&dist2(&c.rgb, &entries[b])));
         let Some(k) = nearest else { return };
         let s = &mut sums[k];
         for (s, v) in s.iter_mut().zip(c.rgb) {
@@ -197,7 +223,11 @@ mod tests {
     fn few_cells_each_get_their_own_entry() {
         let mut h = Histogram::new();
         h.add(&[255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 0, 0]);
-        let mut p: Vec<[u8; 3]> = h.palette(256).chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let mut p: Vec<[u8; 3]> = h
+            .palette(256)
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
         p.sort();
         assert_eq!(p, vec![[0, 0, 255], [0, 255, 0], [255, 0, 0]]);
         assert!(Histogram::new().palette(256).is_empty());

@@ -31,13 +31,25 @@ pub struct SequenceSink {
 }
 
 impl SequenceSink {
-    pub fn new(pattern: &str, kind: SequenceKind, width: usize, height: usize) -> Result<SequenceSink> {
+    pub fn new(
+        pattern: &str,
+        kind: SequenceKind,
+        width: usize,
+        height: usize,
+    ) -> Result<SequenceSink> {
         let p = Pattern::parse(pattern)?;
         crate::atomic::check_folder(&p.path(0))?;
         if let Some(existing) = p.first_existing()? {
             bail!("{pattern}: {} already exists; tnvs does not overwrite sequence frames: remove them or choose another pattern", existing.display());
         }
-        Ok(SequenceSink { pattern: p, source: pattern.to_string(), kind, width, height, written: Vec::new() })
+        Ok(SequenceSink {
+            pattern: p,
+            source: pattern.to_string(),
+            kind,
+            width,
+            height,
+            written: Vec::new(),
+        })
     }
 }
 
@@ -45,14 +57,22 @@ impl FrameSink for SequenceSink {
     fn push(&mut self, frame: &ClipFrame<'_>) -> Result<()> {
         frame.check(self.width, self.height, &self.source)?;
         let path = self.pattern.path(self.written.len());
-        ensure!(!path.exists(), "{}: already exists; tnvs does not overwrite sequence frames", path.display());
+        ensure!(
+            !path.exists(),
+            "{}: already exists; tnvs does not overwrite sequence frames",
+            path.display()
+        );
         let temp = write_frame(&path, self.kind, frame, self.written.len())?;
         self.written.push((path, temp));
         Ok(())
     }
 
     fn finish(self: Box<Self>) -> Result<()> {
-        ensure!(!self.written.is_empty(), "{}: no frames to write", self.source);
+        ensure!(
+            !self.written.is_empty(),
+            "{}: no frames to write",
+            self.source
+        );
         // Every frame is on the disk before any is renamed: a sync that fails (a full disk)
         // leaves no frame of this run in the folder.
         for (path, temp) in &self.written {
@@ -67,7 +87,12 @@ impl FrameSink for SequenceSink {
 
 /// Writes `frame` (number `index` of its clip) as a `kind` file under a temporary name
 /// beside `path`, to be renamed onto it by the caller.
-fn write_frame(path: &Path, kind: SequenceKind, frame: &ClipFrame<'_>, index: usize) -> Result<TempFile> {
+fn write_frame(
+    path: &Path,
+    kind: SequenceKind,
+    frame: &ClipFrame<'_>,
+    index: usize,
+) -> Result<TempFile> {
     let temp = TempFile::beside(path)?;
     match kind {
         SequenceKind::Png => write_png_rgb(temp.path(), frame.width, frame.height, frame.rgb),
@@ -99,20 +124,32 @@ impl StillSink {
     pub fn new(path: &Path, kind: SequenceKind, width: usize, height: usize) -> Result<StillSink> {
         crate::atomic::check_folder(path)?;
         let path = crate::atomic::resolve_target(path)?;
-        Ok(StillSink { path, kind, width, height, written: None })
+        Ok(StillSink {
+            path,
+            kind,
+            width,
+            height,
+            written: None,
+        })
     }
 }
 
 impl FrameSink for StillSink {
     fn push(&mut self, frame: &ClipFrame<'_>) -> Result<()> {
         frame.check(self.width, self.height, &self.path.display().to_string())?;
-        ensure!(self.written.is_none(), "{}: one file holds one frame; a second one arrived", self.path.display());
+        ensure!(
+            self.written.is_none(),
+            "{}: one file holds one frame; a second one arrived",
+            self.path.display()
+        );
         self.written = Some(write_frame(&self.path, self.kind, frame, 0)?);
         Ok(())
     }
 
     fn finish(self: Box<Self>) -> Result<()> {
-        let temp = self.written.with_context(|| format!("{}: no frame to write", self.path.display()))?;
+        let temp = self
+            .written
+            .with_context(|| format!("{}: no frame to write", self.path.display()))?;
         temp.persist(&self.path)
     }
 }
@@ -128,8 +165,16 @@ pub struct PngStreamSink {
 
 impl PngStreamSink {
     pub fn new(mut output: Output, width: usize, height: usize) -> Result<PngStreamSink> {
-        let out = output.take_stream().context("internal: the PNG stream needs a stream output")?;
-        Ok(PngStreamSink { out, width, height, buf: Vec::new(), frames: 0 })
+        let out = output
+            .take_stream()
+            .context("internal: the PNG stream needs a stream output")?;
+        Ok(PngStreamSink {
+            out,
+            width,
+            height,
+            buf: Vec::new(),
+            frames: 0,
+        })
     }
 }
 
@@ -138,8 +183,16 @@ impl FrameSink for PngStreamSink {
         frame.check(self.width, self.height, "standard output")?;
         frame.srgb8_into(&mut self.buf);
         crate::fault::check_write(self.frames).map_err(stream_error)?;
-        let mut watch = PipeWatch { inner: &mut *self.out, broken: false };
-        let r = image::codecs::png::PngEncoder::new(&mut watch).write_image(&self.buf, self.width as u32, self.height as u32, image::ExtendedColorType::Rgb8);
+        let mut watch = PipeWatch {
+            inner: &mut *self.out,
+            broken: false,
+        };
+        let r = image::codecs::png::PngEncoder::new(&mut watch).write_image(
+            &self.buf,
+            self.width as u32,
+            self.height as u32,
+            image::ExtendedColorType::Rgb8,
+        );
         if watch.broken {
             return Err(super::output::StdoutClosed.into());
         }
@@ -150,6 +203,8 @@ impl FrameSink for PngStreamSink {
 
     fn finish(mut self: Box<Self>) -> Result<()> {
         ensure!(self.frames > 0, "standard output: no frames to write");
-        crate::fault::check_finish().and_then(|()| self.out.flush()).map_err(stream_error)
+        crate::fault::check_finish()
+            .and_then(|()| self.out.flush())
+            .map_err(stream_error)
     }
 }

@@ -89,16 +89,31 @@ impl OutputSpec {
             path.join("clip.gif").display(),
             path.join("%03d.png").display()
         );
-        let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
         let spec = match (ext.as_deref(), out.contains('%')) {
             (Some(e @ ("png" | "exr")), true) => {
                 crate::encode::pattern::Pattern::parse(out)?;
-                let kind = if e == "png" { SequenceKind::Png } else { SequenceKind::Exr };
-                OutputSpec::Sequence { pattern: out.to_string(), kind }
+                let kind = if e == "png" {
+                    SequenceKind::Png
+                } else {
+                    SequenceKind::Exr
+                };
+                OutputSpec::Sequence {
+                    pattern: out.to_string(),
+                    kind,
+                }
             }
-            (Some(e @ ("png" | "exr")), false) => {
-                OutputSpec::Still { path: path.to_path_buf(), kind: if e == "png" { SequenceKind::Png } else { SequenceKind::Exr } }
-            }
+            (Some(e @ ("png" | "exr")), false) => OutputSpec::Still {
+                path: path.to_path_buf(),
+                kind: if e == "png" {
+                    SequenceKind::Png
+                } else {
+                    SequenceKind::Exr
+                },
+            },
             (Some("gif"), _) => OutputSpec::Gif(path.to_path_buf()),
             (Some("mp4"), _) => OutputSpec::Mp4(path.to_path_buf()),
             (Some(e), _) => bail!("{out}: unknown output extension .{e}; {ACCEPTED}"),
@@ -109,9 +124,22 @@ impl OutputSpec {
                 (f, &spec),
                 (Format::Gif, OutputSpec::Gif(_))
                     | (Format::Mp4, OutputSpec::Mp4(_))
-                    | (Format::Png, OutputSpec::Sequence { kind: SequenceKind::Png, .. } | OutputSpec::Still { kind: SequenceKind::Png, .. })
+                    | (
+                        Format::Png,
+                        OutputSpec::Sequence {
+                            kind: SequenceKind::Png,
+                            ..
+                        } | OutputSpec::Still {
+                            kind: SequenceKind::Png,
+                            ..
+                        }
+                    )
             );
-            ensure!(agrees, "--format {}: does not match the output {out} (--format is for -o -)", f.name());
+            ensure!(
+                agrees,
+                "--format {}: does not match the output {out} (--format is for -o -)",
+                f.name()
+            );
         }
         spec.check_folder()?;
         // A FIFO, a device or a dangling link is refused before any work.
@@ -127,8 +155,12 @@ impl OutputSpec {
             let p = path.display().to_string();
             let pattern = path.with_file_name(format!(
                 "{}_%03d.{}",
-                path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default(),
-                path.extension().map(|s| s.to_string_lossy()).unwrap_or_default()
+                path.file_stem()
+                    .map(|s| s.to_string_lossy())
+                    .unwrap_or_default(),
+                path.extension()
+                    .map(|s| s.to_string_lossy())
+                    .unwrap_or_default()
             ));
             ensure!(
                 frames == 1,
@@ -142,7 +174,9 @@ impl OutputSpec {
     /// The file or pattern written, for messages ("standard output" for `-`).
     pub fn target(&self) -> String {
         match self {
-            OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => p.display().to_string(),
+            OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => {
+                p.display().to_string()
+            }
             OutputSpec::Sequence { pattern, .. } => pattern.clone(),
             OutputSpec::Stdout(_) => "standard output".to_string(),
         }
@@ -151,12 +185,19 @@ impl OutputSpec {
     /// Fails naming the folder when the output's folder does not exist.
     pub fn check_folder(&self) -> Result<()> {
         let path = match self {
-            OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => p.as_path(),
+            OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => {
+                p.as_path()
+            }
             OutputSpec::Sequence { pattern, .. } => Path::new(pattern),
             OutputSpec::Stdout(_) => return Ok(()),
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            ensure!(dir.is_dir(), "{}: output folder {} does not exist (tnvs does not create folders)", path.display(), dir.display());
+            ensure!(
+                dir.is_dir(),
+                "{}: output folder {} does not exist (tnvs does not create folders)",
+                path.display(),
+                dir.display()
+            );
         }
         Ok(())
     }

@@ -20,8 +20,18 @@ pub struct Spool {
 impl Spool {
     /// An empty spool of frames `frame_bytes` long, in the file `temp`.
     pub fn create(temp: TempFile, frame_bytes: usize) -> Result<Spool> {
-        let file = File::create(temp.path()).with_context(|| format!("{}: cannot create the temporary frame spool", temp.path().display()))?;
-        Ok(Spool { temp, writer: Some(BufWriter::with_capacity(1 << 20, file)), frame_bytes, frames: 0 })
+        let file = File::create(temp.path()).with_context(|| {
+            format!(
+                "{}: cannot create the temporary frame spool",
+                temp.path().display()
+            )
+        })?;
+        Ok(Spool {
+            temp,
+            writer: Some(BufWriter::with_capacity(1 << 20, file)),
+            frame_bytes,
+            frames: 0,
+        })
     }
 
     pub fn path(&self) -> &Path {
@@ -34,11 +44,24 @@ impl Spool {
 
     /// Appends one frame.
     pub fn push(&mut self, rgb8: &[u8]) -> Result<()> {
-        ensure!(rgb8.len() == self.frame_bytes, "internal: spool frame of {} bytes, expected {}", rgb8.len(), self.frame_bytes);
-        let w = self.writer.as_mut().context("internal: spool already closed for writing")?;
+        ensure!(
+            rgb8.len() == self.frame_bytes,
+            "internal: spool frame of {} bytes, expected {}",
+            rgb8.len(),
+            self.frame_bytes
+        );
+        let w = self
+            .writer
+            .as_mut()
+            .context("internal: spool already closed for writing")?;
         crate::fault::check_write(self.frames)
             .and_then(|()| w.write_all(rgb8))
-            .with_context(|| format!("{}: cannot write the temporary frame spool", self.temp.path().display()))?;
+            .with_context(|| {
+                format!(
+                    "{}: cannot write the temporary frame spool",
+                    self.temp.path().display()
+                )
+            })?;
         self.frames += 1;
         Ok(())
     }
@@ -46,7 +69,14 @@ impl Spool {
     /// Flushes and closes the writing side; the file stays until the spool is dropped.
     pub fn close(&mut self) -> Result<()> {
         if let Some(w) = self.writer.take() {
-            w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("{}: cannot write the temporary frame spool", self.temp.path().display()))?;
+            w.into_inner()
+                .map_err(|e| e.into_error())
+                .with_context(|| {
+                    format!(
+                        "{}: cannot write the temporary frame spool",
+                        self.temp.path().display()
+                    )
+                })?;
         }
         Ok(())
     }
@@ -54,11 +84,21 @@ impl Spool {
     /// Closes the spool for writing and calls `each` on every frame in order.
     pub fn for_each(&mut self, mut each: impl FnMut(&[u8]) -> Result<()>) -> Result<()> {
         self.close()?;
-        let file = File::open(self.temp.path()).with_context(|| format!("{}: cannot reopen the temporary frame spool", self.temp.path().display()))?;
+        let file = File::open(self.temp.path()).with_context(|| {
+            format!(
+                "{}: cannot reopen the temporary frame spool",
+                self.temp.path().display()
+            )
+        })?;
         let mut r = BufReader::with_capacity(1 << 20, file);
         let mut buf = vec![0u8; self.frame_bytes];
         for _ in 0..self.frames {
-            r.read_exact(&mut buf).with_context(|| format!("{}: the temporary frame spool is short", self.temp.path().display()))?;
+            r.read_exact(&mut buf).with_context(|| {
+                format!(
+                    "{}: the temporary frame spool is short",
+                    self.temp.path().display()
+                )
+            })?;
             each(&buf)?;
         }
         Ok(())

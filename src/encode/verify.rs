@@ -17,7 +17,10 @@ use std::path::Path;
 /// Why the MP4 at `path` is not whole, or `Ok`.
 pub fn mp4(path: &Path) -> Result<(), String> {
     let mut f = File::open(path).map_err(|e| format!("cannot read it back: {e}"))?;
-    let len = f.metadata().map_err(|e| format!("cannot read it back: {e}"))?.len();
+    let len = f
+        .metadata()
+        .map_err(|e| format!("cannot read it back: {e}"))?
+        .len();
     mp4_boxes(&mut f, len)
 }
 
@@ -31,7 +34,9 @@ pub fn mp4_boxes(r: &mut (impl Read + Seek), len: u64) -> Result<(), String> {
     while at < len {
         let left = len - at;
         if left < 8 {
-            return Err(format!("{left} byte(s) after the last MP4 box at offset {at}, too few for a box header"));
+            return Err(format!(
+                "{left} byte(s) after the last MP4 box at offset {at}, too few for a box header"
+            ));
         }
         r.seek(SeekFrom::Start(at)).map_err(io)?;
         let mut h = [0u8; 8];
@@ -41,7 +46,9 @@ pub fn mp4_boxes(r: &mut (impl Read + Seek), len: u64) -> Result<(), String> {
             0 => (left, 8),
             1 => {
                 if left < 16 {
-                    return Err(format!("MP4 box '{kind}' at offset {at} is cut short in its 64-bit size"));
+                    return Err(format!(
+                        "MP4 box '{kind}' at offset {at} is cut short in its 64-bit size"
+                    ));
                 }
                 let mut big = [0u8; 8];
                 r.read_exact(&mut big).map_err(io)?;
@@ -50,7 +57,9 @@ pub fn mp4_boxes(r: &mut (impl Read + Seek), len: u64) -> Result<(), String> {
             n => (n as u64, 8),
         };
         if size < header {
-            return Err(format!("MP4 box '{kind}' at offset {at} declares {size} bytes, less than its own header"));
+            return Err(format!(
+                "MP4 box '{kind}' at offset {at} declares {size} bytes, less than its own header"
+            ));
         }
         if size > left {
             return Err(format!("MP4 box '{kind}' at offset {at} declares {size} bytes but only {left} remain: the file is cut short"));
@@ -62,21 +71,27 @@ pub fn mp4_boxes(r: &mut (impl Read + Seek), len: u64) -> Result<(), String> {
     match (ftyp, moov) {
         (true, true) => Ok(()),
         (false, _) => Err("the MP4 file has no 'ftyp' box".to_string()),
-        (true, false) => Err("the MP4 file has no 'moov' box (its index, written last)".to_string()),
+        (true, false) => {
+            Err("the MP4 file has no 'moov' box (its index, written last)".to_string())
+        }
     }
 }
 
 /// Why the GIF at `path` is not whole, or `Ok`.
 pub fn gif(path: &Path) -> Result<(), String> {
     let f = File::open(path).map_err(|e| format!("cannot read it back: {e}"))?;
-    let len = f.metadata().map_err(|e| format!("cannot read it back: {e}"))?.len();
+    let len = f
+        .metadata()
+        .map_err(|e| format!("cannot read it back: {e}"))?
+        .len();
     gif_blocks(&mut BufReader::new(f), len)
 }
 
 /// [`gif`] on any reader of `len` bytes.
 pub fn gif_blocks(r: &mut impl Read, len: u64) -> Result<(), String> {
     let mut g = Counted { r, at: 0 };
-    let short = |at: u64| format!("the GIF file ends at byte {at}, inside a block: it is cut short");
+    let short =
+        |at: u64| format!("the GIF file ends at byte {at}, inside a block: it is cut short");
     let mut head = [0u8; 13];
     g.read(&mut head).map_err(|_| short(g.at))?;
     if &head[..6] != b"GIF89a" && &head[..6] != b"GIF87a" {
@@ -85,7 +100,12 @@ pub fn gif_blocks(r: &mut impl Read, len: u64) -> Result<(), String> {
     g.skip(colour_table(head[10])).map_err(|_| short(g.at))?;
     loop {
         let mut b = [0u8; 1];
-        g.read(&mut b).map_err(|_| format!("the GIF file ends at byte {} without its trailer: it is cut short", g.at))?;
+        g.read(&mut b).map_err(|_| {
+            format!(
+                "the GIF file ends at byte {} without its trailer: it is cut short",
+                g.at
+            )
+        })?;
         match b[0] {
             0x21 => {
                 g.skip(1).map_err(|_| short(g.at))?;
@@ -100,7 +120,12 @@ pub fn gif_blocks(r: &mut impl Read, len: u64) -> Result<(), String> {
             }
             0x3B if g.at == len => return Ok(()),
             0x3B => return Err(format!("the GIF trailer is at byte {} of {len}", g.at - 1)),
-            other => return Err(format!("byte {} of the GIF file is 0x{other:02x}, not a block", g.at - 1)),
+            other => {
+                return Err(format!(
+                    "byte {} of the GIF file is 0x{other:02x}, not a block",
+                    g.at - 1
+                ))
+            }
         }
     }
 }
@@ -173,20 +198,30 @@ mod tests {
         assert!(e.contains("'mdat'") && e.contains("cut short"), "{e}");
         let e = check_mp4(&[boxed(b"ftyp", 16), boxed(b"mdat", 100)].concat()).unwrap_err();
         assert!(e.contains("'moov'"), "{e}");
-        assert!(check_mp4(&[whole.clone(), vec![0, 0, 0]].concat()).unwrap_err().contains("too few"));
+        assert!(check_mp4(&[whole.clone(), vec![0, 0, 0]].concat())
+            .unwrap_err()
+            .contains("too few"));
         assert!(check_mp4(&[]).unwrap_err().contains("empty"));
         // A 64-bit size, and a last box of size 0 (to the end of the file).
         let mut large = vec![0, 0, 0, 1];
         large.extend_from_slice(b"mdat");
         large.extend_from_slice(&116u64.to_be_bytes());
         large.resize(116, 0);
-        assert_eq!(check_mp4(&[boxed(b"ftyp", 16), boxed(b"moov", 8), large.clone()].concat()), Ok(()));
+        assert_eq!(
+            check_mp4(&[boxed(b"ftyp", 16), boxed(b"moov", 8), large.clone()].concat()),
+            Ok(())
+        );
         let mut to_end = boxed(b"mdat", 50);
         to_end[..4].copy_from_slice(&[0, 0, 0, 0]);
-        assert_eq!(check_mp4(&[boxed(b"ftyp", 16), boxed(b"moov", 8), to_end].concat()), Ok(()));
+        assert_eq!(
+            check_mp4(&[boxed(b"ftyp", 16), boxed(b"moov", 8), to_end].concat()),
+            Ok(())
+        );
         let mut tiny = boxed(b"free", 0);
         tiny[..4].copy_from_slice(&4u32.to_be_bytes());
-        assert!(check_mp4(&[boxed(b"ftyp", 16), tiny].concat()).unwrap_err().contains("less than its own header"));
+        assert!(check_mp4(&[boxed(b"ftyp", 16), tiny].concat())
+            .unwrap_err()
+            .contains("less than its own header"));
     }
 
     #[test]
@@ -196,15 +231,26 @@ mod tests {
             let mut e = ::gif::Encoder::new(&mut gif, 2, 2, &[0, 0, 0, 255, 255, 255]).unwrap();
             e.set_repeat(::gif::Repeat::Infinite).unwrap();
             for _ in 0..3 {
-                e.write_frame(&::gif::Frame { width: 2, height: 2, buffer: std::borrow::Cow::Owned(vec![0, 1, 1, 0]), ..Default::default() }).unwrap();
+                e.write_frame(&::gif::Frame {
+                    width: 2,
+                    height: 2,
+                    buffer: std::borrow::Cow::Owned(vec![0, 1, 1, 0]),
+                    ..Default::default()
+                })
+                .unwrap();
             }
         }
         let check = |b: &[u8]| gif_blocks(&mut Cursor::new(b), b.len() as u64);
         assert_eq!(check(&gif), Ok(()));
         for cut in [gif.len() - 1, gif.len() * 2 / 3, 20, 5] {
             let e = check(&gif[..cut]).unwrap_err();
-            assert!(e.contains("cut short") || e.contains("header"), "{cut}: {e}");
+            assert!(
+                e.contains("cut short") || e.contains("header"),
+                "{cut}: {e}"
+            );
         }
-        assert!(check(&[gif.clone(), vec![0]].concat()).unwrap_err().contains("trailer is at byte"));
+        assert!(check(&[gif.clone(), vec![0]].concat())
+            .unwrap_err()
+            .contains("trailer is at byte"));
     }
 }

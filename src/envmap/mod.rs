@@ -115,7 +115,14 @@ impl EnvLevel {
         let y0 = if yi > 0 { yi } else { 0 };
         let y1 = if yi + 1 < h { yi + 1 } else { h - 1 };
         let (r0, r1) = (y0 * w, y1 * w);
-        Taps { i00: (r0 + x0) as u32, i01: (r0 + x1) as u32, i10: (r1 + x0) as u32, i11: (r1 + x1) as u32, fx: x - xf, fy: y - yf }
+        Taps {
+            i00: (r0 + x0) as u32,
+            i01: (r0 + x1) as u32,
+            i10: (r1 + x0) as u32,
+            i11: (r1 + x1) as u32,
+            fx: x - xf,
+            fy: y - yf,
+        }
     }
 
     /// The bilinear blend of the four texels `t` names.
@@ -139,9 +146,17 @@ impl EnvLevel {
         let mut texels = Vec::with_capacity(self.width.div_ceil(2) * height);
         let row = |y: usize| &self.texels[y * self.width..(y + 1) * self.width];
         for y in 0..height {
-            halve_rows(row(2 * y), row((2 * y + 1).min(self.height - 1)), &mut texels);
+            halve_rows(
+                row(2 * y),
+                row((2 * y + 1).min(self.height - 1)),
+                &mut texels,
+            );
         }
-        EnvLevel { width: self.width.div_ceil(2).max(1), height, texels }
+        EnvLevel {
+            width: self.width.div_ceil(2).max(1),
+            height,
+            texels,
+        }
     }
 }
 
@@ -179,15 +194,30 @@ impl Survey {
             self.report.nan += s.is_nan() as usize;
             self.report.pos_inf += (s == f32::INFINITY) as usize;
             self.report.negative += (s < 0.0) as usize;
-            self.max_finite[c] = if s.is_finite() && s > self.max_finite[c] { s } else { self.max_finite[c] };
+            self.max_finite[c] = if s.is_finite() && s > self.max_finite[c] {
+                s
+            } else {
+                self.max_finite[c]
+            };
         }
-        self.blue_sum += if p[2].is_finite() && p[2] > 0.0 { p[2] as f64 } else { 0.0 };
+        self.blue_sum += if p[2].is_finite() && p[2] > 0.0 {
+            p[2] as f64
+        } else {
+            0.0
+        };
         self.texels += 1;
     }
 
     fn sanitiser(self) -> Sanitiser {
         let blue_sun = 16.0 * (self.blue_sum / self.texels.max(1) as f64) as f32;
-        Sanitiser { report: Sanitized { blue_sun: 0, ..self.report }, max_finite: self.max_finite, blue_sun }
+        Sanitiser {
+            report: Sanitized {
+                blue_sun: 0,
+                ..self.report
+            },
+            max_finite: self.max_finite,
+            blue_sun,
+        }
     }
 }
 
@@ -203,7 +233,11 @@ impl Sanitiser {
     fn texel(&mut self, p: [f32; 3]) -> [f32; 4] {
         let mut t = [0.0; 4];
         for c in 0..3 {
-            let s = if p[c] == f32::INFINITY { self.max_finite[c] } else { p[c] };
+            let s = if p[c] == f32::INFINITY {
+                self.max_finite[c]
+            } else {
+                p[c]
+            };
             // Negative and NaN both fail `s >= 0`.
             t[c] = if s >= 0.0 { s } else { 0.0 };
         }
@@ -271,28 +305,63 @@ impl EnvMap {
 
     /// Builds a map from interleaved pixels of `stride` ≥ 3 values whose first three are
     /// linear RGB (so a decoded RGBA image needs no copy), sanitising it.
-    pub fn from_interleaved(width: usize, height: usize, px: &[f32], stride: usize) -> Result<(EnvMap, Sanitized)> {
-        ensure!(stride >= 3, "environment map: pixels of {stride} values cannot hold RGB");
-        ensure!(px.len() == width * height * stride, "environment map: {} values for {width}×{height} pixels of {stride}", px.len());
-        Self::build(width, height, |k| [px[k * stride], px[k * stride + 1], px[k * stride + 2]])
+    pub fn from_interleaved(
+        width: usize,
+        height: usize,
+        px: &[f32],
+        stride: usize,
+    ) -> Result<(EnvMap, Sanitized)> {
+        ensure!(
+            stride >= 3,
+            "environment map: pixels of {stride} values cannot hold RGB"
+        );
+        ensure!(
+            px.len() == width * height * stride,
+            "environment map: {} values for {width}×{height} pixels of {stride}",
+            px.len()
+        );
+        Self::build(width, height, |k| {
+            [px[k * stride], px[k * stride + 1], px[k * stride + 2]]
+        })
     }
 
     /// Builds a map from three row-major planes (R, G, B), sanitising it: the OpenEXR path,
     /// which then needs no interleaved copy.
-    pub fn from_planes(width: usize, height: usize, rgb: [&[f32]; 3]) -> Result<(EnvMap, Sanitized)> {
-        ensure!(rgb.iter().all(|p| p.len() == width * height), "environment map: planes do not hold {width}×{height} values");
+    pub fn from_planes(
+        width: usize,
+        height: usize,
+        rgb: [&[f32]; 3],
+    ) -> Result<(EnvMap, Sanitized)> {
+        ensure!(
+            rgb.iter().all(|p| p.len() == width * height),
+            "environment map: planes do not hold {width}×{height} values"
+        );
         Self::build(width, height, |k| [rgb[0][k], rgb[1][k], rgb[2][k]])
     }
 
-    fn build(width: usize, height: usize, pixel: impl Fn(usize) -> [f32; 3]) -> Result<(EnvMap, Sanitized)> {
-        ensure!(width >= 1 && height >= 1, "environment map: expected at least 1×1 texels, got {width}×{height}");
+    fn build(
+        width: usize,
+        height: usize,
+        pixel: impl Fn(usize) -> [f32; 3],
+    ) -> Result<(EnvMap, Sanitized)> {
+        ensure!(
+            width >= 1 && height >= 1,
+            "environment map: expected at least 1×1 texels, got {width}×{height}"
+        );
         let n = width * height;
         // Two passes: count and find each channel's largest finite value, then replace.
         let mut survey = Survey::default();
         (0..n).for_each(|k| survey.add(pixel(k)));
         let mut sanitiser = survey.sanitiser();
         let texels = (0..n).map(|k| sanitiser.texel(pixel(k))).collect();
-        Ok((EnvMap::from_level(EnvLevel { width, height, texels }), sanitiser.report))
+        Ok((
+            EnvMap::from_level(EnvLevel {
+                width,
+                height,
+                texels,
+            }),
+            sanitiser.report,
+        ))
     }
 
     /// A map whose finest level is `level`, with the coarser ones made from it.
@@ -302,7 +371,11 @@ impl EnvMap {
             let next = levels.last().unwrap().downsample();
             levels.push(next);
         }
-        EnvMap { levels, yaw_u: 0.0, first_level: 0 }
+        EnvMap {
+            levels,
+            yaw_u: 0.0,
+            first_level: 0,
+        }
     }
 
     /// Which mip level of the map as built from the whole file the first level held is: 0
@@ -330,7 +403,10 @@ impl EnvMap {
 
     /// Sets the yaw (degrees) that rotates the map about +Y.
     pub fn with_yaw(mut self, yaw_deg: f32) -> Result<Self> {
-        ensure!(yaw_deg.is_finite(), "--yaw: expected a finite number of degrees, got {yaw_deg}");
+        ensure!(
+            yaw_deg.is_finite(),
+            "--yaw: expected a finite number of degrees, got {yaw_deg}"
+        );
         self.yaw_u = (yaw_deg / 360.0).rem_euclid(1.0);
         Ok(self)
     }
@@ -351,7 +427,10 @@ impl EnvMap {
     /// Mean radiance (of the three channels) over the coarsest level's texels: the map's
     /// brightness, for choosing an exposure (the reports expose so that it reads 0.18).
     pub fn mean_radiance(&self) -> f32 {
-        let l = self.levels.last().expect("an environment map has at least one level");
+        let l = self
+            .levels
+            .last()
+            .expect("an environment map has at least one level");
         let mut s = 0.0;
         for y in 0..l.height {
             for x in 0..l.width {
@@ -364,7 +443,10 @@ impl EnvMap {
 
     /// Whether every texel of the full-resolution map is 0 (no light at all).
     pub fn is_black(&self) -> bool {
-        self.levels[0].texels.iter().all(|t| t[0] == 0.0 && t[1] == 0.0 && t[2] == 0.0)
+        self.levels[0]
+            .texels
+            .iter()
+            .all(|t| t[0] == 0.0 && t[1] == 0.0 && t[2] == 0.0)
     }
 
     /// The coarsest level whose texel angle (2π / width) is at most `footprint_rad`; level 0
@@ -423,14 +505,19 @@ mod tests {
 
     /// A map whose texel (x, y) holds (x, y, 1): a lookup reads back continuous coordinates.
     fn coordinate_map(w: usize, h: usize) -> EnvMap {
-        let rgb: Vec<f32> = (0..h).flat_map(|y| (0..w).flat_map(move |x| [x as f32, y as f32, 1.0])).collect();
+        let rgb: Vec<f32> = (0..h)
+            .flat_map(|y| (0..w).flat_map(move |x| [x as f32, y as f32, 1.0]))
+            .collect();
         EnvMap::from_rgb(w, h, &rgb).unwrap().0
     }
 
     #[test]
     fn axes_land_where_the_design_says() {
         let (u, v) = EnvMap::dir_to_uv(Vec3::Z);
-        assert!((u - 0.5).abs() < 1e-6 && (v - 0.5).abs() < 1e-6, "+Z → middle: {u} {v}");
+        assert!(
+            (u - 0.5).abs() < 1e-6 && (v - 0.5).abs() < 1e-6,
+            "+Z → middle: {u} {v}"
+        );
         let (u, _) = EnvMap::dir_to_uv(Vec3::X);
         assert!((u - 0.25).abs() < 1e-6, "+X → u=0.25: {u}");
         let (u, _) = EnvMap::dir_to_uv(Vec3::NEG_X);
@@ -442,16 +529,35 @@ mod tests {
         // Middle column of a 64×32 map is x = 31.5 at u = 0.5: halfway between texels 31, 32.
         let m = coordinate_map(64, 32);
         let s = m.lookup(0, Vec3::Z);
-        assert!((s[0] - 31.5).abs() < 1e-3 && (s[1] - 15.5).abs() < 1e-3, "{s:?}");
+        assert!(
+            (s[0] - 31.5).abs() < 1e-3 && (s[1] - 15.5).abs() < 1e-3,
+            "{s:?}"
+        );
         let s = m.lookup(0, Vec3::Y);
         assert_eq!(s[1], 0.0, "top row");
     }
 
     #[test]
     fn the_integer_floor_is_floor() {
-        let mut xs = vec![0.0f32, -0.0, 1.0, -1.0, 0.5, -0.5, 1e-30, -1e-30, 999_999.5, -999_999.5, 8_388_607.5];
+        let mut xs = vec![
+            0.0f32,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            -0.5,
+            1e-30,
+            -1e-30,
+            999_999.5,
+            -999_999.5,
+            8_388_607.5,
+        ];
         xs.extend((0..20_000).map(|k| (k as f32 - 10_000.0) * 0.013_7));
-        xs.extend([1.0f32, -1.0, 2.0, 511.0].iter().flat_map(|&x| [x.next_up(), x.next_down()]));
+        xs.extend(
+            [1.0f32, -1.0, 2.0, 511.0]
+                .iter()
+                .flat_map(|&x| [x.next_up(), x.next_down()]),
+        );
         for x in xs {
             assert_eq!(floor_small(x), x.floor(), "{x}");
         }
@@ -478,14 +584,19 @@ mod tests {
         }
         // 6e-7 rad is 5e-5 texels of a 512-wide map, and f32 rounding of a position near 500
         // is 3e-5 (measured worst: 6.1e-5).
-        assert!(worst < 2e-4, "fast and exact lookups differ by {worst} texels");
+        assert!(
+            worst < 2e-4,
+            "fast and exact lookups differ by {worst} texels"
+        );
     }
 
     #[test]
     fn the_seam_is_continuous() {
         // Either side of −Z (u = 0 ≡ 1) the bilinear value of a smooth map agrees.
         let w = 64;
-        let rgb: Vec<f32> = (0..32).flat_map(|_| (0..w).flat_map(move |x| [((x as f32 + 0.5) / w as f32 * TAU).cos(); 3])).collect();
+        let rgb: Vec<f32> = (0..32)
+            .flat_map(|_| (0..w).flat_map(move |x| [((x as f32 + 0.5) / w as f32 * TAU).cos(); 3]))
+            .collect();
         let m = EnvMap::from_rgb(w, 32, &rgb).unwrap().0;
         let eps = 1e-4;
         let a = m.lookup(0, Vec3::new(eps, 0.1, -1.0));
@@ -493,19 +604,34 @@ mod tests {
         assert!((a[0] - b[0]).abs() < 1e-3, "{a:?} {b:?}");
         // Exactly at the seam the sample blends the last and first columns.
         let s = coordinate_map(w, 32).level(0).sample(0.0, 0.5);
-        assert!((s[0] - 31.5).abs() < 1e-4, "u=0 is half way between column 63 and column 0: {s:?}");
+        assert!(
+            (s[0] - 31.5).abs() < 1e-4,
+            "u=0 is half way between column 63 and column 0: {s:?}"
+        );
     }
 
     #[test]
     fn poles_and_odd_directions_are_finite() {
         let m = coordinate_map(16, 8);
-        for d in [Vec3::Y, Vec3::NEG_Y, Vec3::new(0.0, 1.0, -0.0), Vec3::new(1e-30, 1.0, 0.0), Vec3::ZERO, Vec3::splat(f32::NAN)] {
+        for d in [
+            Vec3::Y,
+            Vec3::NEG_Y,
+            Vec3::new(0.0, 1.0, -0.0),
+            Vec3::new(1e-30, 1.0, 0.0),
+            Vec3::ZERO,
+            Vec3::splat(f32::NAN),
+        ] {
             let s = m.lookup(0, d);
             assert!(s.iter().all(|c| c.is_finite()), "{d} → {s:?}");
             let s = m.lookup_fast(0, d);
             assert!(s.iter().all(|c| c.is_finite()), "fast: {d} → {s:?}");
         }
-        for (u, v) in [(f32::NAN, 0.5), (0.5, f32::INFINITY), (1e30, -1e30), (-3.7, 2.0)] {
+        for (u, v) in [
+            (f32::NAN, 0.5),
+            (0.5, f32::INFINITY),
+            (1e30, -1e30),
+            (-3.7, 2.0),
+        ] {
             assert!(m.level(0).sample(u, v).iter().all(|c| c.is_finite()));
         }
     }
@@ -517,17 +643,45 @@ mod tests {
         // Rotating the map by +90° about +Y brings what was at −X to +Z: R_y(−90°)·(+Z) = −X.
         let a = turned.lookup(0, Vec3::Z);
         let b = m.lookup(0, Vec3::NEG_X);
-        assert!((a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3, "{a:?} {b:?}");
+        assert!(
+            (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3,
+            "{a:?} {b:?}"
+        );
         assert!(m.clone().with_yaw(f32::NAN).is_err());
     }
 
     #[test]
     fn bad_texels_are_sanitised_and_counted() {
-        let rgb = [f32::NAN, 1.0, 2.0, f32::INFINITY, -5.0, f32::NEG_INFINITY, 4.0, 0.5, 3.0, 0.0, 0.0, 0.0];
+        let rgb = [
+            f32::NAN,
+            1.0,
+            2.0,
+            f32::INFINITY,
+            -5.0,
+            f32::NEG_INFINITY,
+            4.0,
+            0.5,
+            3.0,
+            0.0,
+            0.0,
+            0.0,
+        ];
         let (m, r) = EnvMap::from_rgb(4, 1, &rgb).unwrap();
-        assert_eq!(r, Sanitized { nan: 1, pos_inf: 1, negative: 2, blue_sun: 0 });
+        assert_eq!(
+            r,
+            Sanitized {
+                nan: 1,
+                pos_inf: 1,
+                negative: 2,
+                blue_sun: 0
+            }
+        );
         assert_eq!(m.level(0).texel(0, 0), [0.0, 1.0, 2.0]);
-        assert_eq!(m.level(0).texel(1, 0), [4.0, 0.0, 0.0], "+Inf → channel max");
+        assert_eq!(
+            m.level(0).texel(1, 0),
+            [4.0, 0.0, 0.0],
+            "+Inf → channel max"
+        );
         assert!(r.warning("x.exr").unwrap().contains("1 NaN"));
     }
 
@@ -548,7 +702,9 @@ mod tests {
         let m = coordinate_map(64, 32);
         let widths: Vec<usize> = m.levels().iter().map(|l| l.width).collect();
         assert_eq!(widths, vec![64, 32, 16, 8]);
-        let mean = |l: &EnvLevel| l.texels.iter().map(|t| t[0] as f64).sum::<f64>() / l.texels.len() as f64;
+        let mean = |l: &EnvLevel| {
+            l.texels.iter().map(|t| t[0] as f64).sum::<f64>() / l.texels.len() as f64
+        };
         assert!((mean(m.level(0)) - mean(m.level(3))).abs() < 1e-4);
         // A 480-wide 63° view has ~0.0026 rad pixels: finer than a 64-wide map → level 0.
         assert_eq!(m.level_for_footprint(0.0026), 0);

@@ -44,7 +44,10 @@ pub struct PhotoSource<'a> {
 impl<'a> PhotoSource<'a> {
     pub fn new(photo: &'a PhotoView<'a>) -> Self {
         let (w, h) = (photo.camera.width, photo.camera.height);
-        PhotoSource { photo, distance: distance_to_object(photo.mask, w, h) }
+        PhotoSource {
+            photo,
+            distance: distance_to_object(photo.mask, w, h),
+        }
     }
 
     /// How much the photo supplies in world direction `d` (0 to 1), and its radiance there.
@@ -64,9 +67,18 @@ impl<'a> PhotoSource<'a> {
         let (i1, j1) = ((i0 + 1).min(cam.width - 1), (j0 + 1).min(cam.height - 1));
         let (ax, ay) = (fx - i0 as f32, fy - j0 as f32);
         let at = |i: usize, j: usize| j * cam.width + i;
-        let corners = [(at(i0, j0), (1.0 - ax) * (1.0 - ay)), (at(i1, j0), ax * (1.0 - ay)), (at(i0, j1), (1.0 - ax) * ay), (at(i1, j1), ax * ay)];
-        let dist = corners.iter().map(|&(p, wt)| wt * self.distance[p]).sum::<f32>();
-        let weight = ((edge - 0.5) / FADE_EDGE_PX).clamp(0.0, 1.0) * ((dist - GAP_OBJECT_PX) / FADE_OBJECT_PX).clamp(0.0, 1.0);
+        let corners = [
+            (at(i0, j0), (1.0 - ax) * (1.0 - ay)),
+            (at(i1, j0), ax * (1.0 - ay)),
+            (at(i0, j1), (1.0 - ax) * ay),
+            (at(i1, j1), ax * ay),
+        ];
+        let dist = corners
+            .iter()
+            .map(|&(p, wt)| wt * self.distance[p])
+            .sum::<f32>();
+        let weight = ((edge - 0.5) / FADE_EDGE_PX).clamp(0.0, 1.0)
+            * ((dist - GAP_OBJECT_PX) / FADE_OBJECT_PX).clamp(0.0, 1.0);
         if weight <= 0.0 {
             return (0.0, [0.0; 3]);
         }
@@ -83,7 +95,12 @@ impl<'a> PhotoSource<'a> {
         let (tx, ty) = (fx - i0 as f32, fy - j0 as f32);
         let weights = |t: f32| {
             let (t2, t3) = (t * t, t * t * t);
-            [(-t3 + 2.0 * t2 - t) * 0.5, (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5, (-3.0 * t3 + 4.0 * t2 + t) * 0.5, (t3 - t2) * 0.5]
+            [
+                (-t3 + 2.0 * t2 - t) * 0.5,
+                (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5,
+                (-3.0 * t3 + 4.0 * t2 + t) * 0.5,
+                (t3 - t2) * 0.5,
+            ]
         };
         let (wx, wy) = (weights(tx), weights(ty));
         let mut c = [0.0f32; 3];
@@ -118,7 +135,12 @@ impl<'a> PhotoSource<'a> {
 /// `env` rebuilt with the photo where the photo saw the environment, at least as fine as
 /// `footprint_rad` (up to [`MAX_WIDTH`]); the photo's radiance divided by `exposure` (the
 /// clip multiplies every lookup by it). Returns the map and how many texels the photo gave.
-pub fn with_photo(env: &EnvMap, source: &PhotoSource, exposure: f32, footprint_rad: f32) -> (EnvMap, usize) {
+pub fn with_photo(
+    env: &EnvMap,
+    source: &PhotoSource,
+    exposure: f32,
+    footprint_rad: f32,
+) -> (EnvMap, usize) {
     let base = &env.levels[0];
     let wanted = (TAU / footprint_rad.max(1e-6)).ceil() as usize;
     let width = wanted.min(MAX_WIDTH).max(base.width).next_multiple_of(2);
@@ -131,7 +153,9 @@ pub fn with_photo(env: &EnvMap, source: &PhotoSource, exposure: f32, footprint_r
     let corner = cam.to_world(cam.ray_cam_at(0.0, 0.0));
     let reach = forward.dot(corner) - 1e-3;
     // Each column's (sin, cos) of 2πu, made once; rows split over the cores.
-    let columns: Vec<(f32, f32)> = (0..width).map(|x| (TAU * (x as f32 + 0.5) / width as f32).sin_cos()).collect();
+    let columns: Vec<(f32, f32)> = (0..width)
+        .map(|x| (TAU * (x as f32 + 0.5) / width as f32).sin_cos())
+        .collect();
     let row = |y: usize, out: &mut [[f32; 4]]| -> usize {
         let (sv, cv) = (PI * (y as f32 + 0.5) / height as f32).sin_cos();
         let mut n = 0;
@@ -139,14 +163,25 @@ pub fn with_photo(env: &EnvMap, source: &PhotoSource, exposure: f32, footprint_r
             // The inverse of `EnvMap::dir_to_uv`: u = atan2(d.x, −d.z)/2π, v = acos(d.y)/π.
             let d = Vec3::new(su * sv, cv, -cu * sv);
             let b = env.lookup_fast(0, d);
-            let (wt, c) = if d.dot(forward) >= reach { source.sample(d) } else { (0.0, [0.0; 3]) };
+            let (wt, c) = if d.dot(forward) >= reach {
+                source.sample(d)
+            } else {
+                (0.0, [0.0; 3])
+            };
             n += usize::from(wt > 0.0);
-            *t = [b[0] + wt * (c[0] * inv - b[0]), b[1] + wt * (c[1] * inv - b[1]), b[2] + wt * (c[2] * inv - b[2]), 0.0];
+            *t = [
+                b[0] + wt * (c[0] * inv - b[0]),
+                b[1] + wt * (c[1] * inv - b[1]),
+                b[2] + wt * (c[2] * inv - b[2]),
+                0.0,
+            ];
         }
         n
     };
     let mut texels = vec![[0.0f32; 4]; width * height];
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(height);
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(height);
     let rows_each = height.div_ceil(threads);
     let from_photo = std::thread::scope(|s| {
         let parts: Vec<_> = texels
@@ -154,19 +189,38 @@ pub fn with_photo(env: &EnvMap, source: &PhotoSource, exposure: f32, footprint_r
             .enumerate()
             .map(|(k, chunk)| {
                 let row = &row;
-                s.spawn(move || chunk.chunks_mut(width).enumerate().map(|(r, out)| row(k * rows_each + r, out)).sum::<usize>())
+                s.spawn(move || {
+                    chunk
+                        .chunks_mut(width)
+                        .enumerate()
+                        .map(|(r, out)| row(k * rows_each + r, out))
+                        .sum::<usize>()
+                })
             })
             .collect();
-        parts.into_iter().map(|p| p.join().expect("a photo-environment worker panicked")).sum::<usize>()
+        parts
+            .into_iter()
+            .map(|p| p.join().expect("a photo-environment worker panicked"))
+            .sum::<usize>()
     });
-    (EnvMap::from_level(EnvLevel { width, height, texels }), from_photo)
+    (
+        EnvMap::from_level(EnvLevel {
+            width,
+            height,
+            texels,
+        }),
+        from_photo,
+    )
 }
 
 /// Each pixel's distance to the nearest object pixel (coverage over [`OBJECT_COVERAGE`]), in
 /// pixels, by a two-pass chamfer (3-4) transform; the frame's edge is no object.
 fn distance_to_object(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
     const FAR: f32 = 1e9;
-    let mut d: Vec<f32> = mask.iter().map(|&m| if m > OBJECT_COVERAGE { 0.0 } else { FAR }).collect();
+    let mut d: Vec<f32> = mask
+        .iter()
+        .map(|&m| if m > OBJECT_COVERAGE { 0.0 } else { FAR })
+        .collect();
     let (a, b) = (1.0f32, std::f32::consts::SQRT_2);
     for j in 0..h {
         for i in 0..w {
@@ -220,19 +274,51 @@ mod tests {
     fn the_photo_replaces_the_map_where_it_saw_the_background_only() {
         let cam = Camera::orbit(0.0, 64, 48, 60.0).unwrap();
         let (w, h) = (64usize, 48usize);
-        let mask: Vec<f32> = (0..w * h).map(|p| if (p % w).abs_diff(32) < 6 && (p / w).abs_diff(24) < 8 { 1.0 } else { 0.0 }).collect();
-        let rgb: Vec<f32> = (0..w * h).flat_map(|p| if mask[p] > 0.0 { [0.0; 3] } else { [0.8, 0.4, 0.2] }).collect();
+        let mask: Vec<f32> = (0..w * h)
+            .map(|p| {
+                if (p % w).abs_diff(32) < 6 && (p / w).abs_diff(24) < 8 {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let rgb: Vec<f32> = (0..w * h)
+            .flat_map(|p| {
+                if mask[p] > 0.0 {
+                    [0.0; 3]
+                } else {
+                    [0.8, 0.4, 0.2]
+                }
+            })
+            .collect();
         let env = EnvMap::from_rgb(16, 8, &vec![0.1; 16 * 8 * 3]).unwrap().0;
-        let photo = PhotoView { rgb: &rgb, mask: &mask, camera: &cam };
+        let photo = PhotoView {
+            rgb: &rgb,
+            mask: &mask,
+            camera: &cam,
+        };
         let source = PhotoSource::new(&photo);
         let (baked, n) = with_photo(&env, &source, 2.0, cam.pixel_footprint_rad());
         assert!(n > 0 && baked.levels[0].width >= 16);
         let dir = |i: f32, j: f32| cam.to_world(cam.ray_cam_at(i, j));
         let near = |a: [f32; 3], b: [f32; 3]| (0..3).all(|c| (a[c] - b[c]).abs() < 1e-3);
-        assert!(near(baked.lookup(0, dir(8.0, 8.0)), [0.4, 0.2, 0.1]), "background: the photo over the exposure");
-        assert!(near(baked.lookup(0, dir(32.0, 24.0)), [0.1; 3]), "behind the object: the map");
-        assert!(near(baked.lookup(0, -dir(8.0, 8.0)), [0.1; 3]), "behind the camera: the map");
+        assert!(
+            near(baked.lookup(0, dir(8.0, 8.0)), [0.4, 0.2, 0.1]),
+            "background: the photo over the exposure"
+        );
+        assert!(
+            near(baked.lookup(0, dir(32.0, 24.0)), [0.1; 3]),
+            "behind the object: the map"
+        );
+        assert!(
+            near(baked.lookup(0, -dir(8.0, 8.0)), [0.1; 3]),
+            "behind the camera: the map"
+        );
         let share = source.share(&cam, 1);
-        assert!(share > 0.7 && share < 0.95, "share of the source view from the photo: {share}");
+        assert!(
+            share > 0.7 && share < 0.95,
+            "share of the source view from the photo: {share}"
+        );
     }
 }

@@ -67,5 +67,7 @@ pub fn test_sky_rgb(width: usize, height: usize) -> Vec<f32> {
 
 /// The test sky as an [`EnvMap`].
 pub fn test_sky(width: usize, height: usize) -> EnvMap {
-    EnvMap::from_rgb(width, height, &test_sky_rgb(width, height)).expect("valid size").0
+    EnvMap::from_rgb(width, height, &test_sky_rgb(width, height))
+        .expect("valid size")
+        .0
 }

@@ -17,17 +17,28 @@ pub(super) type Size = (usize, usize);
 /// Checks a declared size against the limits of the whole-image decoder
 /// ([`crate::decode::decode_linear`]), so a file one reader refuses the other refuses too.
 fn check_side(path: &Path, (w, h): Size) -> Result<()> {
-    ensure!(w <= MAX_SIDE as usize && h <= MAX_SIDE as usize, "{}: {} (it declares {w}×{h})", path.display(), undecodable());
-    ensure!(w >= 1 && h >= 1, "environment map: expected at least 1×1 texels, got {w}×{h}");
+    ensure!(
+        w <= MAX_SIDE as usize && h <= MAX_SIDE as usize,
+        "{}: {} (it declares {w}×{h})",
+        path.display(),
+        undecodable()
+    );
+    ensure!(
+        w >= 1 && h >= 1,
+        "environment map: expected at least 1×1 texels, got {w}×{h}"
+    );
     Ok(())
 }
 
 /// Opens a Radiance HDR file and reads its header (the `image` crate's parser, so the same
 /// files are accepted), leaving the reader at the first scanline.
 fn hdr_open(path: &Path) -> Result<(BufReader<std::fs::File>, Size)> {
-    let mut r = BufReader::new(std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?);
+    let mut r = BufReader::new(
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?,
+    );
     let size = {
-        let d = image::codecs::hdr::HdrDecoder::new(&mut r).with_context(|| format!("{}: {}", path.display(), undecodable()))?;
+        let d = image::codecs::hdr::HdrDecoder::new(&mut r)
+            .with_context(|| format!("{}: {}", path.display(), undecodable()))?;
         let m = d.metadata();
         (m.width as usize, m.height as usize)
     };
@@ -50,7 +61,13 @@ pub(super) fn hdr_rows(path: &Path, each: &mut dyn FnMut(&[f32]) -> Result<()>) 
     let mut line = vec![[0u8; 4]; w];
     let mut rgb = Vec::with_capacity(3 * w);
     for y in 0..h {
-        read_scanline(&mut r, &mut line).map_err(|e| anyhow!("{}: {} (scanline {y} of {h}: {e})", path.display(), undecodable()))?;
+        read_scanline(&mut r, &mut line).map_err(|e| {
+            anyhow!(
+                "{}: {} (scanline {y} of {h}: {e})",
+                path.display(),
+                undecodable()
+            )
+        })?;
         rgb.clear();
         rgb.extend(line.iter().flat_map(|&p| rgbe_to_rgb(p)));
         each(&rgb)?;
@@ -61,7 +78,11 @@ pub(super) fn hdr_rows(path: &Path, each: &mut dyn FnMut(&[f32]) -> Result<()>) 
 /// An RGBE texel in linear RGB, to the bit as the `image` crate converts it: 2^(e−136)·c,
 /// with e = 0 black and e = 1 through a subnormal intermediate.
 fn rgbe_to_rgb([r, g, b, e]: [u8; 4]) -> [f32; 3] {
-    let exp = f32::from_bits(if e > 1 { ((e - 1) as u32) << 23 } else { (e as u32) << 22 }) * 0.003_906_25;
+    let exp = f32::from_bits(if e > 1 {
+        ((e - 1) as u32) << 23
+    } else {
+        (e as u32) << 22
+    }) * 0.003_906_25;
     [exp * r as f32, exp * g as f32, exp * b as f32]
 }
 
@@ -127,7 +148,9 @@ fn read_scanline(r: &mut impl Read, buf: &mut [[u8; 4]]) -> std::result::Result<
             let n = n.saturating_mul(mult);
             mult = mult.saturating_mul(256);
             if n > width - x {
-                return Err(format!("a run of {n} texels from texel {x} passes the end of the line ({width})"));
+                return Err(format!(
+                    "a run of {n} texels from texel {x} passes the end of the line ({width})"
+                ));
             }
             buf[x..x + n].fill(prev);
             x += n;
@@ -145,19 +168,25 @@ fn read_scanline(r: &mut impl Read, buf: &mut [[u8; 4]]) -> std::result::Result<
 /// to 8 bits, palettes to RGB(A), 16 bits kept), or `None` for an interlaced file, whose
 /// rows come in seven passes.
 fn png_open(path: &Path) -> Result<Option<(png::Reader<BufReader<std::fs::File>>, Size)>> {
-    let file = BufReader::new(std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?);
+    let file = BufReader::new(
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?,
+    );
     let bytes = usize::try_from(MAX_ALLOC).unwrap_or(usize::MAX);
     let mut d = png::Decoder::new_with_limits(file, png::Limits { bytes });
     // As the `image` crate's decoder reads them, so a file fails here only where it fails there.
     d.set_ignore_text_chunk(false);
-    let info = d.read_header_info().with_context(|| format!("{}: {}", path.display(), undecodable()))?;
+    let info = d
+        .read_header_info()
+        .with_context(|| format!("{}: {}", path.display(), undecodable()))?;
     let size = (info.width as usize, info.height as usize);
     check_side(path, size)?;
     if info.interlaced {
         return Ok(None);
     }
     d.set_transformations(png::Transformations::EXPAND);
-    let reader = d.read_info().with_context(|| format!("{}: {}", path.display(), undecodable()))?;
+    let reader = d
+        .read_info()
+        .with_context(|| format!("{}: {}", path.display(), undecodable()))?;
     Ok(Some((reader, size)))
 }
 
@@ -168,26 +197,58 @@ pub(super) fn png_size(path: &Path) -> Result<Option<Size>> {
 
 /// Calls `each` with every row of the non-interlaced PNG at `path`, decoded one at a time.
 pub(super) fn png_rows(path: &Path, each: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
-    let Some((mut reader, (w, h))) = png_open(path)? else { bail!("{}: an interlaced PNG has no rows to read in order", path.display()) };
+    let Some((mut reader, (w, h))) = png_open(path)? else {
+        bail!(
+            "{}: an interlaced PNG has no rows to read in order",
+            path.display()
+        )
+    };
     let (colour, depth) = reader.output_color_type();
     let ch = colour.samples();
     let sixteen = match depth {
         png::BitDepth::Eight => false,
         png::BitDepth::Sixteen => true,
-        other => bail!("{}: {} ({other:?}-bit samples after expansion)", path.display(), undecodable()),
+        other => bail!(
+            "{}: {} ({other:?}-bit samples after expansion)",
+            path.display(),
+            undecodable()
+        ),
     };
     let mut rgb = Vec::with_capacity(3 * w);
     for y in 0..h {
-        let row = reader.next_row().with_context(|| format!("{}: {} (row {y} of {h})", path.display(), undecodable()))?;
-        let Some(row) = row else { bail!("{}: {} (it ends at row {y} of {h})", path.display(), undecodable()) };
+        let row = reader
+            .next_row()
+            .with_context(|| format!("{}: {} (row {y} of {h})", path.display(), undecodable()))?;
+        let Some(row) = row else {
+            bail!(
+                "{}: {} (it ends at row {y} of {h})",
+                path.display(),
+                undecodable()
+            )
+        };
         let data = row.data();
-        ensure!(data.len() == w * ch * (1 + sixteen as usize), "{}: {} (row {y} holds {} bytes)", path.display(), undecodable(), data.len());
+        ensure!(
+            data.len() == w * ch * (1 + sixteen as usize),
+            "{}: {} (row {y} holds {} bytes)",
+            path.display(),
+            undecodable(),
+            data.len()
+        );
         rgb.clear();
-        linear_rgb_row(if sixteen { RowSamples::U16Be(data, ch) } else { RowSamples::U8(data, ch) }, &mut rgb);
+        linear_rgb_row(
+            if sixteen {
+                RowSamples::U16Be(data, ch)
+            } else {
+                RowSamples::U8(data, ch)
+            },
+            &mut rgb,
+        );
         each(&rgb)?;
     }
     // What the whole-image decoder does after the last row: read to the end of the image data.
-    reader.next_row().with_context(|| format!("{}: {} (after its last row)", path.display(), undecodable()))?;
+    reader
+        .next_row()
+        .with_context(|| format!("{}: {} (after its last row)", path.display(), undecodable()))?;
     Ok(())
 }
 
@@ -205,23 +266,58 @@ mod tests {
         let w = whole.levels()[0].width;
         for skip in 1..whole.levels().len() {
             let footprint = TAU / (w as f32 / (1u32 << skip) as f32) * 1.0001;
-            assert_eq!(EnvMap::levels_finer_than(w, footprint), skip, "{}", path.display());
+            assert_eq!(
+                EnvMap::levels_finer_than(w, footprint),
+                skip,
+                "{}",
+                path.display()
+            );
             let (reduced, r2) = load_for_footprint(path, footprint).unwrap();
-            assert_eq!(report, r2, "{} skip {skip}: the same texels are reported", path.display());
-            assert_eq!(reduced.first_level(), skip, "{} skip {skip}", path.display());
+            assert_eq!(
+                report,
+                r2,
+                "{} skip {skip}: the same texels are reported",
+                path.display()
+            );
+            assert_eq!(
+                reduced.first_level(),
+                skip,
+                "{} skip {skip}",
+                path.display()
+            );
             let mut expect = whole.clone();
             expect.keep_from_level(skip);
-            assert_eq!(expect.levels().len(), reduced.levels().len(), "{} skip {skip}", path.display());
+            assert_eq!(
+                expect.levels().len(),
+                reduced.levels().len(),
+                "{} skip {skip}",
+                path.display()
+            );
             for (a, b) in expect.levels().iter().zip(reduced.levels()) {
-                assert_eq!((a.width, a.height), (b.width, b.height), "{} skip {skip}", path.display());
-                assert!(a.texels == b.texels, "{} skip {skip}: texels differ", path.display());
+                assert_eq!(
+                    (a.width, a.height),
+                    (b.width, b.height),
+                    "{} skip {skip}",
+                    path.display()
+                );
+                assert!(
+                    a.texels == b.texels,
+                    "{} skip {skip}: texels differ",
+                    path.display()
+                );
             }
         }
     }
 
     /// Radiance in [0, 40) with every texel different, odd sides.
     fn radiance(w: usize, h: usize) -> Vec<[f32; 3]> {
-        (0..w * h).map(|k| std::array::from_fn(|c| ((k * 7 + c * 13) % 97) as f32 * 0.41 + (k % 5) as f32 * 0.001)).collect()
+        (0..w * h)
+            .map(|k| {
+                std::array::from_fn(|c| {
+                    ((k * 7 + c * 13) % 97) as f32 * 0.41 + (k % 5) as f32 * 0.001
+                })
+            })
+            .collect()
     }
 
     fn rgbe([r, g, b]: [f32; 3]) -> [u8; 4] {
@@ -242,10 +338,13 @@ mod tests {
             let px = radiance(w, h);
             let path = dir.path().join(format!("rle{w}.hdr"));
             let rgb: Vec<image::Rgb<f32>> = px.iter().map(|&p| image::Rgb(p)).collect();
-            image::codecs::hdr::HdrEncoder::new(std::fs::File::create(&path).unwrap()).encode(&rgb, w, h).unwrap();
+            image::codecs::hdr::HdrEncoder::new(std::fs::File::create(&path).unwrap())
+                .encode(&rgb, w, h)
+                .unwrap();
             reduced_equals_whole(&path);
             // Flat scanlines with old-style run markers (1, 1, 1, n), and exponents 0 and 1.
-            let mut bytes = format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n").into_bytes();
+            let mut bytes =
+                format!("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n").into_bytes();
             for y in 0..h {
                 let mut x = 0;
                 while x < w {
@@ -272,7 +371,10 @@ mod tests {
             let cut = dir.path().join(format!("cut{w}.hdr"));
             std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
             let e = format!("{:#}", load_for_footprint(&cut, 1.0).unwrap_err());
-            assert!(e.contains(&cut.display().to_string()) && e.contains("could not decode"), "{e}");
+            assert!(
+                e.contains(&cut.display().to_string()) && e.contains("could not decode"),
+                "{e}"
+            );
         }
     }
 
@@ -281,9 +383,15 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (w, h) = (203u32, 101u32);
         let v = |x: u32, y: u32, c: u32| ((x * 7 + y * 3 + c * 50) % 256) as u8;
-        let rgb8 = DynamicImage::ImageRgb8(image::RgbImage::from_fn(w, h, |x, y| image::Rgb([v(x, y, 0), v(x, y, 1), v(x, y, 2)])));
-        let la16 = DynamicImage::ImageLumaA16(image::ImageBuffer::from_fn(w, h, |x, y| image::LumaA([v(x, y, 0) as u16 * 257 + 3, 40000])));
-        let rgba8 = DynamicImage::ImageRgba8(image::RgbaImage::from_fn(64, 32, |x, y| image::Rgba([v(x, y, 0), 0, v(x, y, 2), v(x, y, 1)])));
+        let rgb8 = DynamicImage::ImageRgb8(image::RgbImage::from_fn(w, h, |x, y| {
+            image::Rgb([v(x, y, 0), v(x, y, 1), v(x, y, 2)])
+        }));
+        let la16 = DynamicImage::ImageLumaA16(image::ImageBuffer::from_fn(w, h, |x, y| {
+            image::LumaA([v(x, y, 0) as u16 * 257 + 3, 40000])
+        }));
+        let rgba8 = DynamicImage::ImageRgba8(image::RgbaImage::from_fn(64, 32, |x, y| {
+            image::Rgba([v(x, y, 0), 0, v(x, y, 2), v(x, y, 1)])
+        }));
         for (name, img, format) in [
             ("rgb8.png", &rgb8, ImageFormat::Png),
             ("la16.png", &la16, ImageFormat::Png),
@@ -297,16 +405,29 @@ mod tests {
         }
         // Palette and low-bit grey, expanded to 8 bits by the decoder (the `png` crate writes
         // them; it writes no interlaced files, whose path is JPEG's and WebP's above).
-        for (name, colour, depth) in [("pal.png", png::ColorType::Indexed, png::BitDepth::Four), ("grey2.png", png::ColorType::Grayscale, png::BitDepth::Two)] {
+        for (name, colour, depth) in [
+            ("pal.png", png::ColorType::Indexed, png::BitDepth::Four),
+            ("grey2.png", png::ColorType::Grayscale, png::BitDepth::Two),
+        ] {
             let path = dir.path().join(name);
-            let mut e = png::Encoder::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap()), w, h);
+            let mut e = png::Encoder::new(
+                std::io::BufWriter::new(std::fs::File::create(&path).unwrap()),
+                w,
+                h,
+            );
             e.set_color(colour);
             e.set_depth(depth);
             if colour == png::ColorType::Indexed {
-                e.set_palette((0..16u8).flat_map(|k| [k * 16, 255 - k * 9, k * 5]).collect::<Vec<u8>>());
+                e.set_palette(
+                    (0..16u8)
+                        .flat_map(|k| [k * 16, 255 - k * 9, k * 5])
+                        .collect::<Vec<u8>>(),
+                );
             }
             let line = (w * depth as u32).div_ceil(8) as usize;
-            let data: Vec<u8> = (0..line * h as usize).map(|k| (k * 37 % 251) as u8).collect();
+            let data: Vec<u8> = (0..line * h as usize)
+                .map(|k| (k * 37 % 251) as u8)
+                .collect();
             e.write_header().unwrap().write_image_data(&data).unwrap();
             reduced_equals_whole(&path);
         }

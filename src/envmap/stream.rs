@@ -51,7 +51,9 @@ fn layout(meta: &exr::meta::MetaData) -> Option<Layout> {
     if h.channels.list.iter().any(|c| c.sampling != Vec2(1, 1)) {
         return None;
     }
-    let rgb = ["R", "G", "B"].iter().all(|n| h.channels.list.iter().any(|c| c.name.to_string() == *n));
+    let rgb = ["R", "G", "B"]
+        .iter()
+        .all(|n| h.channels.list.iter().any(|c| c.name.to_string() == *n));
     let slots: Vec<Option<Vec<usize>>> = h
         .channels
         .list
@@ -68,16 +70,31 @@ fn layout(meta: &exr::meta::MetaData) -> Option<Layout> {
         return None;
     }
     let (width, height) = (h.layer_size.width(), h.layer_size.height());
-    Some(Layout { part, width, height, slots, per_row: width * if rgb { 3 } else { 1 } })
+    Some(Layout {
+        part,
+        width,
+        height,
+        slots,
+        per_row: width * if rgb { 3 } else { 1 },
+    })
 }
 
 /// Calls `each(row)` for every row of the image in order (interleaved RGB), decoding the
 /// file block by block; a row is handed on as soon as it and those above it are complete.
-fn for_each_row(path: &Path, lay: &Layout, each: &mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()> {
-    let file = std::io::BufReader::new(std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?);
-    let reader = exr::block::read(file, false).with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+fn for_each_row(
+    path: &Path,
+    lay: &Layout,
+    each: &mut dyn FnMut(&[f32]) -> Result<()>,
+) -> Result<()> {
+    let file = std::io::BufReader::new(
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?,
+    );
+    let reader = exr::block::read(file, false)
+        .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
     let reader = reader
-        .filter_chunks(false, |_, tile, block| block.layer == lay.part && tile.is_largest_resolution_level())
+        .filter_chunks(false, |_, tile, block| {
+            block.layer == lay.part && tile.is_largest_resolution_level()
+        })
         .with_context(|| format!("{}: could not read the OpenEXR block table", path.display()))?;
     // Rows in progress: RGB values and how many samples have arrived.
     let mut pending: BTreeMap<usize, (Vec<f32>, usize)> = BTreeMap::new();
@@ -88,20 +105,41 @@ fn for_each_row(path: &Path, lay: &Layout, each: &mut dyn FnMut(&[f32]) -> Resul
         .decompress_sequential(false, |meta, block| {
             let header = &meta.headers[block.index.layer];
             for line in block.lines(&header.channels) {
-                let Some(slots) = &lay.slots[line.location.channel] else { continue };
-                let (x0, y, n) = (line.location.position.x(), line.location.position.y(), line.location.sample_count);
+                let Some(slots) = &lay.slots[line.location.channel] else {
+                    continue;
+                };
+                let (x0, y, n) = (
+                    line.location.position.x(),
+                    line.location.position.y(),
+                    line.location.sample_count,
+                );
                 samples.clear();
                 match header.channels.list[line.location.channel].sample_type {
-                    SampleType::F16 => samples.extend(line.read_samples::<f16>().map(|v| v.map(f16::to_f32)).collect::<exr::error::Result<Vec<f32>>>()?),
-                    SampleType::F32 => samples.extend(line.read_samples::<f32>().collect::<exr::error::Result<Vec<f32>>>()?),
-                    SampleType::U32 => samples.extend(line.read_samples::<u32>().map(|v| v.map(|u| u as f32)).collect::<exr::error::Result<Vec<f32>>>()?),
+                    SampleType::F16 => samples.extend(
+                        line.read_samples::<f16>()
+                            .map(|v| v.map(f16::to_f32))
+                            .collect::<exr::error::Result<Vec<f32>>>()?,
+                    ),
+                    SampleType::F32 => samples.extend(
+                        line.read_samples::<f32>()
+                            .collect::<exr::error::Result<Vec<f32>>>()?,
+                    ),
+                    SampleType::U32 => samples.extend(
+                        line.read_samples::<u32>()
+                            .map(|v| v.map(|u| u as f32))
+                            .collect::<exr::error::Result<Vec<f32>>>()?,
+                    ),
                 }
                 // The reader checks blocks against the data window; a line that still falls
                 // outside the image is refused here rather than indexed.
                 if y >= lay.height || x0 + samples.len() > lay.width || samples.len() != n {
-                    return Err(exr::error::Error::Invalid("a pixel line outside the image".into()));
+                    return Err(exr::error::Error::Invalid(
+                        "a pixel line outside the image".into(),
+                    ));
                 }
-                let row = pending.entry(y).or_insert_with(|| (vec![0.0; 3 * lay.width], 0));
+                let row = pending
+                    .entry(y)
+                    .or_insert_with(|| (vec![0.0; 3 * lay.width], 0));
                 for (i, &v) in samples.iter().enumerate() {
                     for &c in slots {
                         row.0[3 * (x0 + i) + c] = v;
@@ -122,9 +160,17 @@ fn for_each_row(path: &Path, lay: &Layout, each: &mut dyn FnMut(&[f32]) -> Resul
         })
         .map_err(|e| match (e, failure.take()) {
             (exr::error::Error::Aborted, Some(f)) => f,
-            (e, _) => anyhow::Error::new(e).context(format!("{}: could not decode the OpenEXR pixels", path.display())),
+            (e, _) => anyhow::Error::new(e).context(format!(
+                "{}: could not decode the OpenEXR pixels",
+                path.display()
+            )),
         })?;
-    ensure!(next_y == lay.height, "{}: the OpenEXR file holds {next_y} complete rows of {}; expected all of them", path.display(), lay.height);
+    ensure!(
+        next_y == lay.height,
+        "{}: the OpenEXR file holds {next_y} complete rows of {}; expected all of them",
+        path.display(),
+        lay.height
+    );
     Ok(())
 }
 
@@ -139,7 +185,12 @@ struct Cascade {
 
 impl Cascade {
     fn new(levels: usize) -> Cascade {
-        Cascade { pending: vec![None; levels], out: Vec::new(), width: 0, height: 0 }
+        Cascade {
+            pending: vec![None; levels],
+            out: Vec::new(),
+            width: 0,
+            height: 0,
+        }
     }
 
     fn push(&mut self, row: Vec<[f32; 4]>, stage: usize) {
@@ -168,18 +219,30 @@ impl Cascade {
                 self.push(half, stage + 1);
             }
         }
-        EnvLevel { width: self.width, height: self.height, texels: self.out }
+        EnvLevel {
+            width: self.width,
+            height: self.height,
+            texels: self.out,
+        }
     }
 }
 
 /// The map at `path` with its `skip` finest mip levels never held, or `None` when the file's
 /// arrangement needs the whole-file reader.
 pub fn load_reduced(path: &Path, skip: usize) -> Result<Option<(EnvMap, Sanitized)>> {
-    let meta = exr::meta::MetaData::read_from_file(path, false).with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
     crate::exrio::check_declared_sizes(&meta, path)?;
-    let Some(lay) = layout(&meta) else { return Ok(None) };
+    let Some(lay) = layout(&meta) else {
+        return Ok(None);
+    };
     if lay.width == 0 || lay.height == 0 {
-        bail!("{}: expected at least 1×1 texels, got {}×{}", path.display(), lay.width, lay.height);
+        bail!(
+            "{}: expected at least 1×1 texels, got {}×{}",
+            path.display(),
+            lay.width,
+            lay.height
+        );
     }
     reduce_rows(skip, |each| for_each_row(path, &lay, each)).map(Some)
 }
@@ -188,20 +251,32 @@ pub fn load_reduced(path: &Path, skip: usize) -> Result<Option<(EnvMap, Sanitize
 /// linear RGB, every row as wide), with its `skip` finest mip levels never held: `rows` is
 /// called twice, once to survey the texels for sanitising and once to reduce them. Any
 /// format that can be read row by row (`rows.rs`) comes through here.
-pub(super) fn reduce_rows(skip: usize, mut rows: impl FnMut(&mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()>) -> Result<(EnvMap, Sanitized)> {
+pub(super) fn reduce_rows(
+    skip: usize,
+    mut rows: impl FnMut(&mut dyn FnMut(&[f32]) -> Result<()>) -> Result<()>,
+) -> Result<(EnvMap, Sanitized)> {
     let mut survey = Survey::default();
     rows(&mut |row| {
-        row.chunks_exact(3).for_each(|p| survey.add([p[0], p[1], p[2]]));
+        row.chunks_exact(3)
+            .for_each(|p| survey.add([p[0], p[1], p[2]]));
         Ok(())
     })?;
     let mut sanitiser = survey.sanitiser();
     let mut cascade = Cascade::new(skip);
     rows(&mut |row| {
-        cascade.push(row.chunks_exact(3).map(|p| sanitiser.texel([p[0], p[1], p[2]])).collect(), 0);
+        cascade.push(
+            row.chunks_exact(3)
+                .map(|p| sanitiser.texel([p[0], p[1], p[2]]))
+                .collect(),
+            0,
+        );
         Ok(())
     })?;
     let level = cascade.finish();
-    ensure!(level.width >= 1 && level.height >= 1, "environment map: expected at least 1×1 texels, got none");
+    ensure!(
+        level.width >= 1 && level.height >= 1,
+        "environment map: expected at least 1×1 texels, got none"
+    );
     let mut env = EnvMap::from_level(level);
     env.first_level = skip;
     Ok((env, sanitiser.report))
@@ -213,7 +288,11 @@ mod tests {
 
     /// A map with every texel different, odd sides, and texels the sanitiser must replace.
     fn planes(w: usize, h: usize) -> [Vec<f32>; 3] {
-        let mut p: [Vec<f32>; 3] = std::array::from_fn(|c| (0..w * h).map(|k| ((k * 7 + c * 13) % 97) as f32 / 9.0).collect());
+        let mut p: [Vec<f32>; 3] = std::array::from_fn(|c| {
+            (0..w * h)
+                .map(|k| ((k * 7 + c * 13) % 97) as f32 / 9.0)
+                .collect()
+        });
         p[0][5] = f32::NAN;
         p[1][w + 3] = f32::INFINITY;
         p[2][2 * w + 1] = -4.0;
@@ -232,16 +311,37 @@ mod tests {
         for (w, h, half) in [(203, 101, false), (64, 32, true), (37, 18, false)] {
             let p = planes(w, h);
             let path = dir.path().join(format!("m{w}.exr"));
-            crate::exrio::write_as(&path, w, h, &[("R", &p[0]), ("G", &p[1]), ("B", &p[2])], exr::prelude::Compression::ZIP16, half).unwrap();
+            crate::exrio::write_as(
+                &path,
+                w,
+                h,
+                &[("R", &p[0]), ("G", &p[1]), ("B", &p[2])],
+                exr::prelude::Compression::ZIP16,
+                half,
+            )
+            .unwrap();
             let (whole, report) = super::super::load(&path).unwrap();
             for skip in 1..whole.levels().len() {
-                let (reduced, r2) = load_reduced(&path, skip).unwrap().expect("a plain RGB file streams");
-                assert_eq!(report, r2, "{w}×{h} skip {skip}: the same texels are reported");
+                let (reduced, r2) = load_reduced(&path, skip)
+                    .unwrap()
+                    .expect("a plain RGB file streams");
+                assert_eq!(
+                    report, r2,
+                    "{w}×{h} skip {skip}: the same texels are reported"
+                );
                 let mut expect = whole.clone();
                 expect.keep_from_level(skip);
-                assert_eq!(expect.levels().len(), reduced.levels().len(), "{w}×{h} skip {skip}");
+                assert_eq!(
+                    expect.levels().len(),
+                    reduced.levels().len(),
+                    "{w}×{h} skip {skip}"
+                );
                 for (a, b) in expect.levels().iter().zip(reduced.levels()) {
-                    assert_eq!((a.width, a.height), (b.width, b.height), "{w}×{h} skip {skip}");
+                    assert_eq!(
+                        (a.width, a.height),
+                        (b.width, b.height),
+                        "{w}×{h} skip {skip}"
+                    );
                     assert!(a.texels == b.texels, "{w}×{h} skip {skip}: texels differ");
                 }
             }
@@ -258,7 +358,13 @@ mod tests {
         let (reduced, _) = load_reduced(&grey, 1).unwrap().unwrap();
         assert!(whole.level(1).texels == reduced.level(0).texels);
         let layered = dir.path().join("l.exr");
-        crate::exrio::write(&layered, 40, 20, &[("env.R", &y), ("env.G", &y), ("env.B", &y)]).unwrap();
+        crate::exrio::write(
+            &layered,
+            40,
+            20,
+            &[("env.R", &y), ("env.G", &y), ("env.B", &y)],
+        )
+        .unwrap();
         assert!(load_reduced(&layered, 1).unwrap().is_none());
     }
 }

@@ -14,14 +14,27 @@ use super::SIZE;
 const S: usize = SIZE;
 
 /// Linear RGB of the source object over the target background, 3 planes.
-pub(crate) const COPY: Io = Io { name: "copy", shape: &[1, 3, S, S] };
+pub(crate) const COPY: Io = Io {
+    name: "copy",
+    shape: &[1, 3, S, S],
+};
 /// Linear RGB of the environment behind every crop pixel at the target view, 3 planes.
-pub(crate) const BACKGROUND: Io = Io { name: "bg", shape: &[1, 3, S, S] };
+pub(crate) const BACKGROUND: Io = Io {
+    name: "bg",
+    shape: &[1, 3, S, S],
+};
 /// What to add to `copy`, linear RGB, 3 planes.
-pub(crate) const RESIDUAL: Io = Io { name: "residual", shape: &[1, 3, S, S] };
+pub(crate) const RESIDUAL: Io = Io {
+    name: "residual",
+    shape: &[1, 3, S, S],
+};
 
-pub(crate) const APPEARANCE: GraphSpec =
-    GraphSpec { file: "appearance.onnx", nnef: "appearance.nnef.tar", inputs: &[COPY, BACKGROUND, MASK, DTHETA], outputs: &[RESIDUAL] };
+pub(crate) const APPEARANCE: GraphSpec = GraphSpec {
+    file: "appearance.onnx",
+    nnef: "appearance.nnef.tar",
+    inputs: &[COPY, BACKGROUND, MASK, DTHETA],
+    outputs: &[RESIDUAL],
+};
 
 /// What the appearance network is for, in the error when a models folder lacks it.
 pub(crate) const NEEDED_BY: &str = "the appearance network `--bounces all` runs";

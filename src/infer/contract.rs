@@ -42,21 +42,58 @@ pub(crate) struct GraphSpec {
 
 const S: usize = SIZE;
 
-pub(crate) const IMAGE: Io = Io { name: "image", shape: &[1, 3, S, S] };
-pub(crate) const MASK: Io = Io { name: "mask", shape: &[1, 1, S, S] };
-pub(crate) const NORMALS: Io = Io { name: "normals", shape: &[1, 6, S, S] };
-pub(crate) const DTHETA: Io = Io { name: "dtheta", shape: &[1] };
+pub(crate) const IMAGE: Io = Io {
+    name: "image",
+    shape: &[1, 3, S, S],
+};
+pub(crate) const MASK: Io = Io {
+    name: "mask",
+    shape: &[1, 1, S, S],
+};
+pub(crate) const NORMALS: Io = Io {
+    name: "normals",
+    shape: &[1, 6, S, S],
+};
+pub(crate) const DTHETA: Io = Io {
+    name: "dtheta",
+    shape: &[1],
+};
 /// S2's encoder features, finest first (`nets.WIDTHS` channels at S, S/2, … S/16).
 pub(crate) const SKIPS: [Io; 5] = [
-    Io { name: "skip0", shape: &[1, 16, S, S] },
-    Io { name: "skip1", shape: &[1, 32, S / 2, S / 2] },
-    Io { name: "skip2", shape: &[1, 64, S / 4, S / 4] },
-    Io { name: "skip3", shape: &[1, 96, S / 8, S / 8] },
-    Io { name: "skip4", shape: &[1, 128, S / 16, S / 16] },
+    Io {
+        name: "skip0",
+        shape: &[1, 16, S, S],
+    },
+    Io {
+        name: "skip1",
+        shape: &[1, 32, S / 2, S / 2],
+    },
+    Io {
+        name: "skip2",
+        shape: &[1, 64, S / 4, S / 4],
+    },
+    Io {
+        name: "skip3",
+        shape: &[1, 96, S / 8, S / 8],
+    },
+    Io {
+        name: "skip4",
+        shape: &[1, 128, S / 16, S / 16],
+    },
 ];
 
-pub(crate) const S1: GraphSpec = GraphSpec { file: "s1.onnx", nnef: "s1.nnef.tar", inputs: &[IMAGE, MASK], outputs: &[NORMALS] };
-pub(crate) const ENCODER: GraphSpec = GraphSpec { file: "s2_encoder.onnx", nnef: "s2_encoder.nnef.tar", inputs: &[NORMALS, MASK], outputs: &SKIPS };
+pub(crate) const S1: GraphSpec = GraphSpec {
+    file: "s1.onnx",
+    nnef: "s1.nnef.tar",
+    inputs: &[IMAGE, MASK],
+    outputs: &[NORMALS],
+};
+pub(crate) const ENCODER: GraphSpec = GraphSpec {
+    file: "s2_encoder.onnx",
+    nnef: "s2_encoder.nnef.tar",
+    inputs: &[NORMALS, MASK],
+    outputs: &SKIPS,
+};
 pub(crate) const DECODER: GraphSpec = GraphSpec {
     file: "s2_decoder.onnx",
     nnef: "s2_decoder.nnef.tar",
@@ -65,7 +102,10 @@ pub(crate) const DECODER: GraphSpec = GraphSpec {
 };
 
 pub(crate) fn list(ios: &[Io]) -> String {
-    ios.iter().map(|io| io.to_string()).collect::<Vec<_>>().join(", ")
+    ios.iter()
+        .map(|io| io.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Input and output names, in order: inputs are fed and outputs read by position.
@@ -73,10 +113,18 @@ pub(crate) fn check_names(spec: &GraphSpec, inputs: &[String], outputs: &[String
     let want_in: Vec<&str> = spec.inputs.iter().map(|io| io.name).collect();
     let want_out: Vec<&str> = spec.outputs.iter().map(|io| io.name).collect();
     if inputs != want_in {
-        bail!("{}: graph inputs are {inputs:?}, expected {} (in this order)", spec.file, list(spec.inputs));
+        bail!(
+            "{}: graph inputs are {inputs:?}, expected {} (in this order)",
+            spec.file,
+            list(spec.inputs)
+        );
     }
     if outputs != want_out {
-        bail!("{}: graph outputs are {outputs:?}, expected {} (in this order)", spec.file, list(spec.outputs));
+        bail!(
+            "{}: graph outputs are {outputs:?}, expected {} (in this order)",
+            spec.file,
+            list(spec.outputs)
+        );
     }
     Ok(())
 }

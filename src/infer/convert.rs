@@ -23,8 +23,12 @@ use super::nnef::{Q8_EXTENSION, Q8_MAGIC};
 /// The NNEF archive of the ONNX graph `onnx` of `spec`.
 pub(crate) fn onnx_to_nnef(spec: &GraphSpec, onnx: &[u8]) -> Result<Vec<u8>> {
     let typed = graphs::typed(spec, onnx)?;
-    let model = typed.into_decluttered().with_context(|| format!("{}: tract could not declutter the graph", spec.file))?;
-    let tar = super::nnef::framework().write_to_tar_with_config(&model, Vec::new(), false, true).with_context(|| format!("{}: writing NNEF", spec.file))?;
+    let model = typed
+        .into_decluttered()
+        .with_context(|| format!("{}: tract could not declutter the graph", spec.file))?;
+    let tar = super::nnef::framework()
+        .write_to_tar_with_config(&model, Vec::new(), false, true)
+        .with_context(|| format!("{}: writing NNEF", spec.file))?;
     with_int8_weights(&tar).with_context(|| format!("{}: storing the int8 weights", spec.file))
 }
 
@@ -39,7 +43,8 @@ fn with_int8_weights(tar: &[u8]) -> Result<Vec<u8>> {
         let mut data = Vec::new();
         entry.read_to_end(&mut data)?;
         let q8 = if path.extension().is_some_and(|e| e == "dat") {
-            let tensor = tract_nnef::tensors::read_tensor(&data[..]).with_context(|| format!("reading {}", path.display()))?;
+            let tensor = tract_nnef::tensors::read_tensor(&data[..])
+                .with_context(|| format!("reading {}", path.display()))?;
             q8_bytes(&tensor)
         } else {
             None
@@ -64,7 +69,8 @@ fn q8_bytes(w: &Tensor) -> Option<Vec<u8>> {
     }
     let data = w.try_as_plain_ram().ok()?.as_slice::<f32>().ok()?;
     let shape = w.shape();
-    let (axis, (q, scales)) = (0..2).find_map(|axis| int8_along(data, shape, axis).map(|f| (axis, f)))?;
+    let (axis, (q, scales)) =
+        (0..2).find_map(|axis| int8_along(data, shape, axis).map(|f| (axis, f)))?;
     let mut bytes = Q8_MAGIC.to_vec();
     bytes.extend((axis as u32).to_le_bytes());
     bytes.extend((shape.len() as u32).to_le_bytes());
@@ -82,7 +88,8 @@ fn q8_bytes(w: &Tensor) -> Option<Vec<u8>> {
 fn int8_along(w: &[f32], shape: &[usize], axis: usize) -> Option<(Vec<i8>, Vec<f32>)> {
     let (outer, n) = (shape[..axis].iter().product::<usize>(), shape[axis]);
     let inner: usize = shape[axis + 1..].iter().product();
-    let slice = |c: usize| (0..outer).flat_map(move |o| (0..inner).map(move |i| (o * n + c) * inner + i));
+    let slice =
+        |c: usize| (0..outer).flat_map(move |o| (0..inner).map(move |i| (o * n + c) * inner + i));
     let mut q = vec![0i8; w.len()];
     let mut scales = Vec::with_capacity(n);
     for c in 0..n {
@@ -90,15 +97,17 @@ fn int8_along(w: &[f32], shape: &[usize], axis: usize) -> Option<(Vec<i8>, Vec<f
         // export.py's scale was max|w| / 127 before the product q · scale was rounded; the f32
         // quotient here can be an ulp or two off it, so the neighbours are tried too.
         let guess = max / 127.0;
-        let exact = (0..=8).map(|k| if k % 2 == 0 { k / 2 } else { -(k + 1) / 2 }).find_map(|step: i32| {
-            let s = f32::from_bits((guess.to_bits() as i64 + step as i64) as u32);
-            slice(c)
-                .all(|k| {
-                    let r = (w[k] / s).round();
-                    r.abs() <= 127.0 && r * s == w[k]
-                })
-                .then_some(s)
-        })?;
+        let exact = (0..=8)
+            .map(|k| if k % 2 == 0 { k / 2 } else { -(k + 1) / 2 })
+            .find_map(|step: i32| {
+                let s = f32::from_bits((guess.to_bits() as i64 + step as i64) as u32);
+                slice(c)
+                    .all(|k| {
+                        let r = (w[k] / s).round();
+                        r.abs() <= 127.0 && r * s == w[k]
+                    })
+                    .then_some(s)
+            })?;
         for k in slice(c) {
             q[k] = (w[k] / exact).round() as i8;
         }

@@ -27,9 +27,25 @@ pub const FIXED_WINDOW: (f32, f32) = (64.0, 32.0);
 pub fn fixed_inputs() -> FixedInputs {
     let s = SIZE;
     let plane = s * s;
-    let camera = crate::camera::Camera::orbit(0.0, FIXED_FRAME.0, FIXED_FRAME.1, crate::camera::DEFAULT_FOV_DEG).expect("a valid camera");
-    let rays = crate::crop::CropWindow { x0: FIXED_WINDOW.0, y0: FIXED_WINDOW.1, side: s as f32 }.rays(&camera, s);
-    let mut out = FixedInputs { image: vec![0.0; 3 * plane], mask: vec![0.0; plane], normals: vec![0.0; 6 * plane], rays };
+    let camera = crate::camera::Camera::orbit(
+        0.0,
+        FIXED_FRAME.0,
+        FIXED_FRAME.1,
+        crate::camera::DEFAULT_FOV_DEG,
+    )
+    .expect("a valid camera");
+    let rays = crate::crop::CropWindow {
+        x0: FIXED_WINDOW.0,
+        y0: FIXED_WINDOW.1,
+        side: s as f32,
+    }
+    .rays(&camera, s);
+    let mut out = FixedInputs {
+        image: vec![0.0; 3 * plane],
+        mask: vec![0.0; plane],
+        normals: vec![0.0; 6 * plane],
+        rays,
+    };
     let unit = |v: [f64; 3]| {
         let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         v.map(|c| c / n)
@@ -43,7 +59,8 @@ pub fn fixed_inputs() -> FixedInputs {
             let mask = if x * x + y * y < 0.6 { 1.0 } else { 0.0 };
             out.mask[p] = mask as f32;
             for c in 0..3 {
-                let v = (0.25 + 0.2 * (1.0 + (0.11 * fi + 0.07 * fj + 1.3 * c as f64).sin())) * (0.5 + 0.5 * x.abs());
+                let v = (0.25 + 0.2 * (1.0 + (0.11 * fi + 0.07 * fj + 1.3 * c as f64).sin()))
+                    * (0.5 + 0.5 * x.abs());
                 out.image[c * plane + p] = v as f32;
             }
             let z = (1.0 - x * x - y * y).max(0.05).sqrt();

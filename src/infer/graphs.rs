@@ -20,16 +20,28 @@ pub(crate) type Plan = Arc<TypedRunnableModel>;
 
 /// Parses, checks, optimizes and plans one graph, ONNX or NNEF. Errors name the graph; the
 /// caller adds where the bytes came from.
-pub(crate) fn load(spec: &GraphSpec, bytes: &[u8], executor: Option<&multithread::Executor>) -> Result<Plan> {
+pub(crate) fn load(
+    spec: &GraphSpec,
+    bytes: &[u8],
+    executor: Option<&multithread::Executor>,
+) -> Result<Plan> {
     let mut model = typed(spec, bytes)?;
     // An NNEF archive was decluttered when it was converted (`src/infer/convert.rs`), so only
     // the code generation is left (decluttering the decoder again was 37 of its 100 ms of
     // start-up); an ONNX graph gets both.
-    let optimized = if super::nnef::is_nnef(bytes) { model.optimize().map(|()| model) } else { model.into_optimized() };
-    let optimized = optimized.with_context(|| format!("{}: tract could not optimize the graph", spec.file))?;
+    let optimized = if super::nnef::is_nnef(bytes) {
+        model.optimize().map(|()| model)
+    } else {
+        model.into_optimized()
+    };
+    let optimized =
+        optimized.with_context(|| format!("{}: tract could not optimize the graph", spec.file))?;
     let plan = match executor {
         Some(executor) => {
-            let options = RunOptions { executor: Some(executor.clone()), ..RunOptions::default() };
+            let options = RunOptions {
+                executor: Some(executor.clone()),
+                ..RunOptions::default()
+            };
             optimized.into_runnable_with_options(&options)
         }
         None => optimized.into_runnable(),
@@ -40,7 +52,11 @@ pub(crate) fn load(spec: &GraphSpec, bytes: &[u8], executor: Option<&multithread
 /// The graph as a typed model, held to its contract: inputs fixed to the contract's static
 /// shapes, outputs checked.
 pub(crate) fn typed(spec: &GraphSpec, bytes: &[u8]) -> Result<TypedModel> {
-    let typed = if super::nnef::is_nnef(bytes) { super::nnef::read(spec, bytes)? } else { read_onnx(spec, bytes)? };
+    let typed = if super::nnef::is_nnef(bytes) {
+        super::nnef::read(spec, bytes)?
+    } else {
+        read_onnx(spec, bytes)?
+    };
     check_output_facts(spec, &typed)?;
     Ok(typed)
 }
@@ -67,7 +83,11 @@ fn check_output_facts(spec: &GraphSpec, model: &TypedModel) -> Result<()> {
         let fact = model.output_fact(ix)?;
         let shape = fact.shape.as_concrete();
         if fact.datum_type != f32::datum_type() || shape != Some(io.shape) {
-            bail!("{}: output `{}` is {fact:?}, expected {io}", spec.file, io.name);
+            bail!(
+                "{}: output `{}` is {fact:?}, expected {io}",
+                spec.file,
+                io.name
+            );
         }
     }
     Ok(())

@@ -20,7 +20,10 @@ pub const K: usize = 6;
 /// The balloon prior's N1 and N2 (6 planes, `prior::prior_n1n2`), then, for a network trained
 /// with it (`train.py --revolution`), the surface-of-revolution prior's (6 more,
 /// `prior::revolution_n1n2`).
-pub(crate) const PRIOR: Io = Io { name: "prior", shape: &[1, 12, S, S] };
+pub(crate) const PRIOR: Io = Io {
+    name: "prior",
+    shape: &[1, 12, S, S],
+};
 
 /// Whether the layered S1 takes the surface-of-revolution prior beside the balloon.
 const WITH_REVOLUTION: bool = PRIOR.shape[1] == 12;
@@ -35,13 +38,27 @@ pub(crate) fn prior_input(mask: &[f32], rays: &[glam::Vec3]) -> Vec<f32> {
     p
 }
 /// Per layer the existence logit (> 0: the layer exists).
-pub(crate) const EXIST: Io = Io { name: "exist", shape: &[1, K, S, S] };
+pub(crate) const EXIST: Io = Io {
+    name: "exist",
+    shape: &[1, K, S, S],
+};
 /// Per layer the distance from the eye along the crop pixel's ray, world units.
-pub(crate) const DEPTH: Io = Io { name: "depth", shape: &[1, K, S, S] };
+pub(crate) const DEPTH: Io = Io {
+    name: "depth",
+    shape: &[1, K, S, S],
+};
 /// Per layer the outward unit normal, x y z planes layer after layer.
-pub(crate) const NORMAL: Io = Io { name: "normal", shape: &[1, 3 * K, S, S] };
+pub(crate) const NORMAL: Io = Io {
+    name: "normal",
+    shape: &[1, 3 * K, S, S],
+};
 
-pub(crate) const S1_LAYERS: GraphSpec = GraphSpec { file: "s1l.onnx", nnef: "s1l.nnef.tar", inputs: &[IMAGE, MASK, PRIOR], outputs: &[EXIST, DEPTH, NORMAL] };
+pub(crate) const S1_LAYERS: GraphSpec = GraphSpec {
+    file: "s1l.onnx",
+    nnef: "s1l.nnef.tar",
+    inputs: &[IMAGE, MASK, PRIOR],
+    outputs: &[EXIST, DEPTH, NORMAL],
+};
 
 /// What the layered S1 is for, in the error when a models folder lacks it.
 pub(crate) const NEEDED_BY: &str = "the layered S1 `--bounces layers` runs";

@@ -35,7 +35,14 @@ impl fmt::Debug for LazyGraph {
             .field("graph", &self.spec.file)
             .field("bytes", &self.bytes.as_ref().map(|b| b.len()))
             .field("origin", &self.origin)
-            .field("loaded", &self.plan.lock().unwrap_or_else(PoisonError::into_inner).is_some())
+            .field(
+                "loaded",
+                &self
+                    .plan
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .is_some(),
+            )
             .finish()
     }
 }
@@ -48,7 +55,14 @@ impl LazyGraph {
         origin: String,
         executor: Option<multithread::Executor>,
     ) -> Self {
-        LazyGraph { spec, needed_by, bytes, origin, executor, plan: Mutex::new(None) }
+        LazyGraph {
+            spec,
+            needed_by,
+            bytes,
+            origin,
+            executor,
+            plan: Mutex::new(None),
+        }
     }
 
     pub(crate) fn is_present(&self) -> bool {
@@ -59,14 +73,22 @@ impl LazyGraph {
     /// Two threads asking at once get one parse: the second waits for the first's.
     pub(crate) fn plan(&self) -> Result<Plan> {
         let Some(bytes) = &self.bytes else {
-            return Err(anyhow!("{} hold no {} ({}); use --bounces 2 or a models folder that has it", self.origin, self.spec.file, self.needed_by));
+            return Err(anyhow!(
+                "{} hold no {} ({}); use --bounces 2 or a models folder that has it",
+                self.origin,
+                self.spec.file,
+                self.needed_by
+            ));
         };
         // A panic while another thread held the lock left nothing half-made in it (the slot is
         // written once, whole), so a poisoned lock is used as it is.
         let mut slot = self.plan.lock().unwrap_or_else(PoisonError::into_inner);
-        slot.get_or_insert_with(|| graphs::load(self.spec, bytes, self.executor.as_ref()).map_err(|e| format!("loading {}: {e:#}", self.origin)))
-            .clone()
-            .map_err(|e| anyhow!("{e}"))
+        slot.get_or_insert_with(|| {
+            graphs::load(self.spec, bytes, self.executor.as_ref())
+                .map_err(|e| format!("loading {}: {e:#}", self.origin))
+        })
+        .clone()
+        .map_err(|e| anyhow!("{e}"))
     }
 
     /// Drops the plan (its weights and code), so the memory can go back to the system while

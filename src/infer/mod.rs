@@ -66,8 +66,13 @@ pub const NNEF_FILES: [&str; 3] = [S1.nnef, ENCODER.nnef, DECODER.nnef];
 
 /// Every graph of a variant folder, the two optional ones (appearance network, layered S1)
 /// last: (ONNX name, NNEF name).
-pub const GRAPH_FILES: [(&str, &str); 5] =
-    [(S1.file, S1.nnef), (ENCODER.file, ENCODER.nnef), (DECODER.file, DECODER.nnef), (APPEARANCE.file, APPEARANCE.nnef), (S1_LAYERS.file, S1_LAYERS.nnef)];
+pub const GRAPH_FILES: [(&str, &str); 5] = [
+    (S1.file, S1.nnef),
+    (ENCODER.file, ENCODER.nnef),
+    (DECODER.file, DECODER.nnef),
+    (APPEARANCE.file, APPEARANCE.nnef),
+    (S1_LAYERS.file, S1_LAYERS.nnef),
+];
 
 /// The NNEF archive of one of the [`GRAPH_FILES`] given by its ONNX name, converted from its
 /// ONNX bytes (checked against the contract first); the same bytes every time.
@@ -76,7 +81,12 @@ pub fn onnx_to_nnef(onnx_file: &str, onnx: &[u8]) -> Result<Vec<u8>> {
     let spec = [S1, ENCODER, DECODER, APPEARANCE, S1_LAYERS]
         .into_iter()
         .find(|s| s.file == onnx_file)
-        .with_context(|| format!("{onnx_file}: not a graph of the contract (expected one of {:?})", GRAPH_FILES.map(|g| g.0)))?;
+        .with_context(|| {
+            format!(
+                "{onnx_file}: not a graph of the contract (expected one of {:?})",
+                GRAPH_FILES.map(|g| g.0)
+            )
+        })?;
     convert::onnx_to_nnef(&spec, onnx)
 }
 
@@ -102,7 +112,11 @@ pub struct Options {
 
 impl Default for Options {
     fn default() -> Self {
-        Options { threads: 1, two_bounce: true, s2_in_background: false }
+        Options {
+            threads: 1,
+            two_bounce: true,
+            s2_in_background: false,
+        }
     }
 }
 
@@ -133,31 +147,73 @@ impl Networks {
     }
 
     /// Loads the three graphs from their bytes with the given options.
-    pub fn from_bytes_with(s1: &[u8], enc: &[u8], dec: &[u8], options: &Options) -> Result<Networks> {
-        Self::from_cows([s1, enc, dec].map(|b| Cow::Owned(b.to_vec())), "these networks", options)
+    pub fn from_bytes_with(
+        s1: &[u8],
+        enc: &[u8],
+        dec: &[u8],
+        options: &Options,
+    ) -> Result<Networks> {
+        Self::from_cows(
+            [s1, enc, dec].map(|b| Cow::Owned(b.to_vec())),
+            "these networks",
+            options,
+        )
     }
 
     /// The three graphs' bytes as lazy graphs (`origin` names them in errors), loaded now
     /// with [`Options::two_bounce`].
-    fn from_cows(bytes: [Cow<'static, [u8]>; 3], origin: &str, options: &Options) -> Result<Networks> {
+    fn from_cows(
+        bytes: [Cow<'static, [u8]>; 3],
+        origin: &str,
+        options: &Options,
+    ) -> Result<Networks> {
         ensure!(options.threads >= 1, "threads: must be at least 1, got 0");
         // One pool for the three plans, so stages that run S1 and S2 at the same time share its
         // threads instead of each bringing its own and oversubscribing two cores.
         let executor = executor(options.threads)?;
         let [s1, enc, dec] = bytes;
-        let graph = |spec: &'static GraphSpec, bytes| Arc::new(LazyGraph::new(spec, TWO_BOUNCE, Some(bytes), origin.to_owned(), executor.clone()));
-        let app = Arc::new(LazyGraph::new(&APPEARANCE, appearance::NEEDED_BY, None, "these networks".into(), None));
-        let s1l = Arc::new(LazyGraph::new(&S1_LAYERS, layered::NEEDED_BY, None, "these networks".into(), None));
-        let nets = Networks { s1: graph(&S1, s1), enc: graph(&ENCODER, enc), dec: graph(&DECODER, dec), app, s1l, executor };
+        let graph = |spec: &'static GraphSpec, bytes| {
+            Arc::new(LazyGraph::new(
+                spec,
+                TWO_BOUNCE,
+                Some(bytes),
+                origin.to_owned(),
+                executor.clone(),
+            ))
+        };
+        let app = Arc::new(LazyGraph::new(
+            &APPEARANCE,
+            appearance::NEEDED_BY,
+            None,
+            "these networks".into(),
+            None,
+        ));
+        let s1l = Arc::new(LazyGraph::new(
+            &S1_LAYERS,
+            layered::NEEDED_BY,
+            None,
+            "these networks".into(),
+            None,
+        ));
+        let nets = Networks {
+            s1: graph(&S1, s1),
+            enc: graph(&ENCODER, enc),
+            dec: graph(&DECODER, dec),
+            app,
+            s1l,
+            executor,
+        };
         if options.two_bounce && options.s2_in_background {
             let (enc, dec) = (nets.enc.clone(), nets.dec.clone());
             // The decoder first: the encoder is quick and needed later. A failure is kept by
             // each graph and reported when a call asks for it; if the thread cannot start,
             // the first calls plan them.
-            let _ = std::thread::Builder::new().name("load".into()).spawn(move || {
-                let _ = dec.plan();
-                let _ = enc.plan();
-            });
+            let _ = std::thread::Builder::new()
+                .name("load".into())
+                .spawn(move || {
+                    let _ = dec.plan();
+                    let _ = enc.plan();
+                });
             nets.s1.plan()?;
         } else if options.two_bounce {
             // The decoder takes longest to plan (about 67 ms: 43 reading the archive, 24
@@ -165,11 +221,15 @@ impl Networks {
             // second thread while this one plans the other two: at start-up the second core
             // has nothing else to do.
             std::thread::scope(|s| -> Result<()> {
-                let dec = std::thread::Builder::new().name("load".into()).spawn_scoped(s, || nets.dec.plan().map(|_| ()));
+                let dec = std::thread::Builder::new()
+                    .name("load".into())
+                    .spawn_scoped(s, || nets.dec.plan().map(|_| ()));
                 nets.s1.plan()?;
                 nets.enc.plan()?;
                 match dec {
-                    Ok(h) => h.join().map_err(|_| anyhow!("internal: the thread loading the S2 decoder panicked"))?,
+                    Ok(h) => h.join().map_err(|_| {
+                        anyhow!("internal: the thread loading the S2 decoder panicked")
+                    })?,
                     // No thread: plan it here.
                     Err(_) => nets.dec.plan().map(|_| ()),
                 }
@@ -181,14 +241,26 @@ impl Networks {
     /// These networks with the appearance graph's bytes (parsed when first used; `origin`
     /// names them in errors).
     pub fn with_appearance(mut self, bytes: Cow<'static, [u8]>, origin: &str) -> Networks {
-        self.app = Arc::new(LazyGraph::new(&APPEARANCE, appearance::NEEDED_BY, Some(bytes), origin.to_owned(), self.executor.clone()));
+        self.app = Arc::new(LazyGraph::new(
+            &APPEARANCE,
+            appearance::NEEDED_BY,
+            Some(bytes),
+            origin.to_owned(),
+            self.executor.clone(),
+        ));
         self
     }
 
     /// These networks with the layered S1's bytes (parsed when first used; `origin` names
     /// them in errors).
     pub fn with_layers(mut self, bytes: Cow<'static, [u8]>, origin: &str) -> Networks {
-        self.s1l = Arc::new(LazyGraph::new(&S1_LAYERS, layered::NEEDED_BY, Some(bytes), origin.to_owned(), self.executor.clone()));
+        self.s1l = Arc::new(LazyGraph::new(
+            &S1_LAYERS,
+            layered::NEEDED_BY,
+            Some(bytes),
+            origin.to_owned(),
+            self.executor.clone(),
+        ));
         self
     }
 
@@ -213,21 +285,42 @@ impl Networks {
         let nnef = NNEF_FILES.iter().all(|f| dir.join(f).is_file());
         let read = |name: &str| {
             let path = dir.join(name);
-            std::fs::read(&path)
-                .with_context(|| format!("reading {}: a model folder holds {} (or {})", path.display(), FILES.join(", "), NNEF_FILES.join(", ")))
+            std::fs::read(&path).with_context(|| {
+                format!(
+                    "reading {}: a model folder holds {} (or {})",
+                    path.display(),
+                    FILES.join(", "),
+                    NNEF_FILES.join(", ")
+                )
+            })
         };
         let [s1, enc, dec] = if nnef { NNEF_FILES } else { FILES }.map(read);
         let origin = format!("the networks in {}", dir.display());
-        let mut nets = Self::from_cows([Cow::Owned(s1?), Cow::Owned(enc?), Cow::Owned(dec?)], &origin, options)?;
+        let mut nets = Self::from_cows(
+            [Cow::Owned(s1?), Cow::Owned(enc?), Cow::Owned(dec?)],
+            &origin,
+            options,
+        )?;
         // The optional graphs: read if the folder has them, else an error naming the folder
         // when a clip asks for one.
-        for (spec, needed_by) in [(&APPEARANCE, appearance::NEEDED_BY), (&S1_LAYERS, layered::NEEDED_BY)] {
+        for (spec, needed_by) in [
+            (&APPEARANCE, appearance::NEEDED_BY),
+            (&S1_LAYERS, layered::NEEDED_BY),
+        ] {
             let path = dir.join(if nnef { spec.nnef } else { spec.file });
             let bytes = match path.exists() {
-                true => Some(Cow::Owned(std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?)),
+                true => Some(Cow::Owned(
+                    std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
+                )),
                 false => None,
             };
-            let graph = Arc::new(LazyGraph::new(spec, needed_by, bytes, origin.clone(), nets.executor.clone()));
+            let graph = Arc::new(LazyGraph::new(
+                spec,
+                needed_by,
+                bytes,
+                origin.clone(),
+                nets.executor.clone(),
+            ));
             if spec.file == APPEARANCE.file {
                 nets.app = graph;
             } else {
@@ -248,37 +341,64 @@ impl Networks {
             "this build of tnvs has no embedded networks: point it to a model folder (s1.nnef.tar, \
              s2_encoder.nnef.tar, s2_decoder.nnef.tar, or their ONNX files)",
         )?;
-        let nets = Self::from_cows([s1, enc, dec].map(Cow::Borrowed), "the embedded networks", options)?;
+        let nets = Self::from_cows(
+            [s1, enc, dec].map(Cow::Borrowed),
+            "the embedded networks",
+            options,
+        )?;
         Ok(nets
-            .with_appearance(Cow::Borrowed(embedded::appearance()), "the embedded networks")
+            .with_appearance(
+                Cow::Borrowed(embedded::appearance()),
+                "the embedded networks",
+            )
             .with_layers(Cow::Borrowed(embedded::layers()), "the embedded networks"))
     }
 
     /// S1: an image crop (`3·S·S`, linear RGB) and its mask (`S·S`) → `N1`, `N2` (`6·S·S`).
     pub fn s1(&self, image: &[f32], mask: &[f32]) -> Result<Vec<f32>> {
-        let out = run(&self.s1.plan()?, &S1, &[tensor(&S1, &IMAGE, image)?, tensor(&S1, &MASK, mask)?])?;
+        let out = run(
+            &self.s1.plan()?,
+            &S1,
+            &[tensor(&S1, &IMAGE, image)?, tensor(&S1, &MASK, mask)?],
+        )?;
         to_vec(&S1, &NORMALS, &out[0])
     }
 
     /// The view-independent half of S2: source normals (`6·S·S`) and mask (`S·S`) → features.
     pub fn s2_encode(&self, normals: &[f32], mask: &[f32]) -> Result<S2Features> {
-        let out = run(&self.enc.plan()?, &ENCODER, &[tensor(&ENCODER, &NORMALS, normals)?, tensor(&ENCODER, &MASK, mask)?])?;
-        let skips: [TValue; 5] = out
-            .into_iter()
-            .collect::<Vec<_>>()
-            .try_into()
-            .map_err(|v: Vec<TValue>| anyhow::anyhow!("{}: gave {} outputs, expected 5", ENCODER.file, v.len()))?;
+        let out = run(
+            &self.enc.plan()?,
+            &ENCODER,
+            &[
+                tensor(&ENCODER, &NORMALS, normals)?,
+                tensor(&ENCODER, &MASK, mask)?,
+            ],
+        )?;
+        let skips: [TValue; 5] =
+            out.into_iter()
+                .collect::<Vec<_>>()
+                .try_into()
+                .map_err(|v: Vec<TValue>| {
+                    anyhow::anyhow!("{}: gave {} outputs, expected 5", ENCODER.file, v.len())
+                })?;
         Ok(S2Features { skips })
     }
 
     /// The per-angle half of S2: features and `Δθ` (degrees, target − source) → the target
     /// view's `tN1`, `tN2` (`6·S·S`) and coverage mask (`S·S`, in [0, 1]).
-    pub fn s2_decode(&self, features: &S2Features, dtheta_deg: f32) -> Result<(Vec<f32>, Vec<f32>)> {
+    pub fn s2_decode(
+        &self,
+        features: &S2Features,
+        dtheta_deg: f32,
+    ) -> Result<(Vec<f32>, Vec<f32>)> {
         check_angle(&DECODER, dtheta_deg)?;
         let mut inputs: Vec<TValue> = features.skips.to_vec();
         inputs.push(tensor(&DECODER, &DTHETA, &[dtheta_deg])?);
         let out = run(&self.dec.plan()?, &DECODER, &inputs)?;
-        Ok((to_vec(&DECODER, &NORMALS, &out[0])?, to_vec(&DECODER, &MASK, &out[1])?))
+        Ok((
+            to_vec(&DECODER, &NORMALS, &out[0])?,
+            to_vec(&DECODER, &MASK, &out[1])?,
+        ))
     }
 }
 
@@ -286,11 +406,22 @@ impl Networks {
     /// The appearance network: `copy` (`3·S·S`, linear RGB: the photo's object pixels over the
     /// target view's background), that background `bg` (`3·S·S`), the photo's mask (`S·S`)
     /// and `Δθ` (degrees) → the residual to add to `copy` (`3·S·S`, linear RGB).
-    pub fn appearance(&self, copy: &[f32], bg: &[f32], mask: &[f32], dtheta_deg: f32) -> Result<Vec<f32>> {
+    pub fn appearance(
+        &self,
+        copy: &[f32],
+        bg: &[f32],
+        mask: &[f32],
+        dtheta_deg: f32,
+    ) -> Result<Vec<f32>> {
         check_angle(&APPEARANCE, dtheta_deg)?;
         let plan = self.app.plan()?;
         let spec = &APPEARANCE;
-        let inputs = [tensor(spec, &COPY, copy)?, tensor(spec, &BACKGROUND, bg)?, tensor(spec, &MASK, mask)?, tensor(spec, &DTHETA, &[dtheta_deg])?];
+        let inputs = [
+            tensor(spec, &COPY, copy)?,
+            tensor(spec, &BACKGROUND, bg)?,
+            tensor(spec, &MASK, mask)?,
+            tensor(spec, &DTHETA, &[dtheta_deg])?,
+        ];
         let out = run(&plan, spec, &inputs)?;
         to_vec(spec, &RESIDUAL, &out[0])
     }
@@ -318,9 +449,26 @@ impl Networks {
     /// camera-space rays (`S·S`, [`crate::crop::CropWindow::rays`]) → every layer's existence
     /// logit, depth and normal ([`LayerPrediction`]); the prior it also takes is made here from
     /// the mask and the rays.
-    pub fn s1_layers(&self, image: &[f32], mask: &[f32], rays: &[glam::Vec3]) -> Result<LayerPrediction> {
-        ensure!(mask.len() == MASK.len(), "{} input `mask`: expected {} values, got {}", S1_LAYERS.file, MASK.len(), mask.len());
-        ensure!(rays.len() == MASK.len(), "{}: expected {} crop rays, got {}", S1_LAYERS.file, MASK.len(), rays.len());
+    pub fn s1_layers(
+        &self,
+        image: &[f32],
+        mask: &[f32],
+        rays: &[glam::Vec3],
+    ) -> Result<LayerPrediction> {
+        ensure!(
+            mask.len() == MASK.len(),
+            "{} input `mask`: expected {} values, got {}",
+            S1_LAYERS.file,
+            MASK.len(),
+            mask.len()
+        );
+        ensure!(
+            rays.len() == MASK.len(),
+            "{}: expected {} crop rays, got {}",
+            S1_LAYERS.file,
+            MASK.len(),
+            rays.len()
+        );
         self.s1_layers_with_prior(image, mask, &layered::prior_input(mask, rays))
     }
 
@@ -338,29 +486,56 @@ impl Networks {
     ///
     /// The two runs go on two threads (each is one thread of tract's): nothing else of a
     /// layered clip can start before its layers, so the second core would otherwise wait.
-    pub fn s1_layers_mirror_mean(&self, image: &[f32], mask: &[f32], rays: &[glam::Vec3]) -> Result<LayerPrediction> {
+    pub fn s1_layers_mirror_mean(
+        &self,
+        image: &[f32],
+        mask: &[f32],
+        rays: &[glam::Vec3],
+    ) -> Result<LayerPrediction> {
         use crate::layers::predicted::mirror_planes;
         // Parsed once here, before two threads ask for it (the second would wait anyway).
         self.s1l.plan()?;
         let (m_image, m_mask) = (mirror_planes(image, SIZE), mirror_planes(mask, SIZE));
         // The mirrored crop's rays: columns reversed, x negated (training's mirroring).
-        let m_rays: Vec<glam::Vec3> = (0..rays.len()).map(|p| rays[p - p % SIZE + (SIZE - 1 - p % SIZE)] * glam::Vec3::new(-1.0, 1.0, 1.0)).collect();
+        let m_rays: Vec<glam::Vec3> = (0..rays.len())
+            .map(|p| rays[p - p % SIZE + (SIZE - 1 - p % SIZE)] * glam::Vec3::new(-1.0, 1.0, 1.0))
+            .collect();
         let (direct, mirrored) = std::thread::scope(|s| {
-            let mirrored = std::thread::Builder::new().name("s1-mirror".into()).spawn_scoped(s, || self.s1_layers(&m_image, &m_mask, &m_rays));
+            let mirrored = std::thread::Builder::new()
+                .name("s1-mirror".into())
+                .spawn_scoped(s, || self.s1_layers(&m_image, &m_mask, &m_rays));
             let direct = self.s1_layers(image, mask, rays);
             (direct, mirrored.map(|h| h.join()))
         });
-        let mirrored =
-            mirrored.context("cannot start the mirrored layered S1's thread")?.map_err(|_| anyhow!("the mirrored layered S1's thread panicked"))??;
+        let mirrored = mirrored
+            .context("cannot start the mirrored layered S1's thread")?
+            .map_err(|_| anyhow!("the mirrored layered S1's thread panicked"))??;
         Ok(direct?.mean(&mirrored.mirrored(SIZE)))
     }
 
     /// [`Networks::s1_layers`] with the prior given (the graph's raw interface).
-    fn s1_layers_with_prior(&self, image: &[f32], mask: &[f32], prior: &[f32]) -> Result<LayerPrediction> {
+    fn s1_layers_with_prior(
+        &self,
+        image: &[f32],
+        mask: &[f32],
+        prior: &[f32],
+    ) -> Result<LayerPrediction> {
         let plan = self.s1l.plan()?;
         let spec = &S1_LAYERS;
-        let out = run(&plan, spec, &[tensor(spec, &IMAGE, image)?, tensor(spec, &MASK, mask)?, tensor(spec, &PRIOR, prior)?])?;
-        Ok(LayerPrediction { exist: to_vec(spec, &EXIST, &out[0])?, depth: to_vec(spec, &DEPTH, &out[1])?, normal: to_vec(spec, &NORMAL, &out[2])? })
+        let out = run(
+            &plan,
+            spec,
+            &[
+                tensor(spec, &IMAGE, image)?,
+                tensor(spec, &MASK, mask)?,
+                tensor(spec, &PRIOR, prior)?,
+            ],
+        )?;
+        Ok(LayerPrediction {
+            exist: to_vec(spec, &EXIST, &out[0])?,
+            depth: to_vec(spec, &DEPTH, &out[1])?,
+            normal: to_vec(spec, &NORMAL, &out[2])?,
+        })
     }
 }
 
@@ -383,25 +558,57 @@ fn executor(threads: usize) -> Result<Option<multithread::Executor>> {
 
 /// The `dtheta` input of `spec` must be a finite angle (a NaN would run and give NaN normals).
 fn check_angle(spec: &GraphSpec, dtheta_deg: f32) -> Result<()> {
-    ensure!(dtheta_deg.is_finite(), "{} input `dtheta`: expected a finite angle in degrees, got {dtheta_deg}", spec.file);
+    ensure!(
+        dtheta_deg.is_finite(),
+        "{} input `dtheta`: expected a finite angle in degrees, got {dtheta_deg}",
+        spec.file
+    );
     Ok(())
 }
 
 /// A batch-1 tensor of the contract shape from a planar slice, refusing a wrong length.
 fn tensor(spec: &GraphSpec, io: &Io, data: &[f32]) -> Result<TValue> {
-    ensure!(data.len() == io.len(), "{} input `{}`: expected {} values ({:?} planar f32), got {}", spec.file, io.name, io.len(), io.shape, data.len());
+    ensure!(
+        data.len() == io.len(),
+        "{} input `{}`: expected {} values ({:?} planar f32), got {}",
+        spec.file,
+        io.name,
+        io.len(),
+        io.shape,
+        data.len()
+    );
     Ok(Tensor::from_shape(io.shape, data)?.into())
 }
 
 fn run(plan: &Plan, spec: &GraphSpec, inputs: &[TValue]) -> Result<TVec<TValue>> {
-    let out = plan.run(inputs.iter().cloned().collect()).with_context(|| format!("running {}", spec.file))?;
-    ensure!(out.len() == spec.outputs.len(), "{}: gave {} outputs, expected {}", spec.file, out.len(), spec.outputs.len());
+    let out = plan
+        .run(inputs.iter().cloned().collect())
+        .with_context(|| format!("running {}", spec.file))?;
+    ensure!(
+        out.len() == spec.outputs.len(),
+        "{}: gave {} outputs, expected {}",
+        spec.file,
+        out.len(),
+        spec.outputs.len()
+    );
     Ok(out)
 }
 
 fn to_vec(spec: &GraphSpec, io: &Io, value: &TValue) -> Result<Vec<f32>> {
-    let view = value.try_as_plain_ram().with_context(|| format!("{}: reading output `{}`", spec.file, io.name))?;
-    let data = view.as_slice::<f32>().with_context(|| format!("{}: output `{}` is not f32", spec.file, io.name))?;
-    ensure!(data.len() == io.len(), "{}: output `{}` has {} values, expected {} ({:?})", spec.file, io.name, data.len(), io.len(), io.shape);
+    let view = value
+        .try_as_plain_ram()
+        .with_context(|| format!("{}: reading output `{}`", spec.file, io.name))?;
+    let data = view
+        .as_slice::<f32>()
+        .with_context(|| format!("{}: output `{}` is not f32", spec.file, io.name))?;
+    ensure!(
+        data.len() == io.len(),
+        "{}: output `{}` has {} values, expected {} ({:?})",
+        spec.file,
+        io.name,
+        data.len(),
+        io.len(),
+        io.shape
+    );
     Ok(data.to_vec())
 }

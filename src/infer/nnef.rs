@@ -47,13 +47,19 @@ impl ResourceLoader for Q8Loader {
         "tnvs Q8Loader".into()
     }
 
-    fn try_load(&self, path: &Path, reader: &mut dyn std::io::Read, _: &Nnef) -> TractResult<Option<(String, Arc<dyn Resource>)>> {
+    fn try_load(
+        &self,
+        path: &Path,
+        reader: &mut dyn std::io::Read,
+        _: &Nnef,
+    ) -> TractResult<Option<(String, Arc<dyn Resource>)>> {
         if path.extension().is_none_or(|e| e != Q8_EXTENSION) {
             return Ok(None);
         }
         let mut bytes = Vec::new();
         reader.read_to_end(&mut bytes)?;
-        let tensor = expand_q8(&bytes).with_context(|| format!("{}: not an int8 tensor file", path.display()))?;
+        let tensor = expand_q8(&bytes)
+            .with_context(|| format!("{}: not an int8 tensor file", path.display()))?;
         Ok(Some((resource_path_to_id(path)?, Arc::new(tensor))))
     }
 }
@@ -67,15 +73,31 @@ fn expand_q8(bytes: &[u8]) -> TractResult<Tensor> {
         Ok(part)
     };
     ensure!(take(8)? == Q8_MAGIC, "no tnvs-q8 magic");
-    let mut word = || -> TractResult<usize> { Ok(u32::from_le_bytes(take(4)?.try_into()?) as usize) };
+    let mut word =
+        || -> TractResult<usize> { Ok(u32::from_le_bytes(take(4)?.try_into()?) as usize) };
     let (axis, rank) = (word()?, word()?);
-    ensure!((1..=8).contains(&rank) && axis < rank, "rank {rank}, axis {axis}: expected a rank of 1 to 8 and an axis below it");
-    let shape = (0..rank).map(|_| word()).collect::<TractResult<Vec<usize>>>()?;
-    let len = shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d)).context("dimensions overflow")?;
+    ensure!(
+        (1..=8).contains(&rank) && axis < rank,
+        "rank {rank}, axis {axis}: expected a rank of 1 to 8 and an axis below it"
+    );
+    let shape = (0..rank)
+        .map(|_| word())
+        .collect::<TractResult<Vec<usize>>>()?;
+    let len = shape
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .context("dimensions overflow")?;
     let n = shape[axis];
-    let scales: Vec<f32> = take(4 * n)?.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+    let scales: Vec<f32> = take(4 * n)?
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
     let q = take(len)?;
-    ensure!(at == bytes.len(), "{} bytes after the values", bytes.len() - at);
+    ensure!(
+        at == bytes.len(),
+        "{} bytes after the values",
+        bytes.len() - at
+    );
     let inner: usize = shape[axis + 1..].iter().product();
     // Slice by slice along `axis`: one scale per run of `inner` values (no division per value,
     // which was most of the archives' read time).
@@ -93,15 +115,34 @@ fn expand_q8(bytes: &[u8]) -> TractResult<Tensor> {
 /// contract (a converted graph carries its static input shapes; they must be the contract's).
 pub(crate) fn read(spec: &GraphSpec, bytes: &[u8]) -> Result<TypedModel> {
     let mut reader = bytes;
-    let model = framework().model_for_read(&mut reader).with_context(|| format!("{}: not a readable NNEF archive", spec.nnef))?;
-    let inputs: Vec<String> = model.input_outlets()?.iter().map(|o| model.node(o.node).name.clone()).collect();
-    let outputs: Vec<String> =
-        model.output_outlets()?.iter().map(|o| model.outlet_label(*o).map(str::to_owned).unwrap_or_else(|| model.node(o.node).name.clone())).collect();
-    check_names(spec, &inputs, &outputs).with_context(|| format!("{}: converted from {}", spec.nnef, spec.file))?;
+    let model = framework()
+        .model_for_read(&mut reader)
+        .with_context(|| format!("{}: not a readable NNEF archive", spec.nnef))?;
+    let inputs: Vec<String> = model
+        .input_outlets()?
+        .iter()
+        .map(|o| model.node(o.node).name.clone())
+        .collect();
+    let outputs: Vec<String> = model
+        .output_outlets()?
+        .iter()
+        .map(|o| {
+            model
+                .outlet_label(*o)
+                .map(str::to_owned)
+                .unwrap_or_else(|| model.node(o.node).name.clone())
+        })
+        .collect();
+    check_names(spec, &inputs, &outputs)
+        .with_context(|| format!("{}: converted from {}", spec.nnef, spec.file))?;
     for (ix, io) in spec.inputs.iter().enumerate() {
         let fact = model.input_fact(ix)?;
         if fact.datum_type != f32::datum_type() || fact.shape.as_concrete() != Some(io.shape) {
-            bail!("{}: input `{}` is {fact:?}, expected {io}", spec.nnef, io.name);
+            bail!(
+                "{}: input `{}` is {fact:?}, expected {io}",
+                spec.nnef,
+                io.name
+            );
         }
     }
     Ok(model)

@@ -13,10 +13,24 @@ use super::contract::{check_names, GraphSpec, Io};
 /// The ONNX graph in `bytes` as a typed model with the contract's static inputs.
 pub(crate) fn read(spec: &GraphSpec, bytes: &[u8]) -> Result<TypedModel> {
     let mut reader = bytes;
-    let mut model = tract_onnx::onnx().model_for_read(&mut reader).with_context(|| format!("{}: not a readable ONNX graph", spec.file))?;
-    let inputs: Vec<String> = model.input_outlets()?.iter().map(|o| model.node(o.node).name.clone()).collect();
-    let outputs: Vec<String> =
-        model.output_outlets()?.iter().map(|o| model.outlet_label(*o).map(str::to_owned).unwrap_or_else(|| model.node(o.node).name.clone())).collect();
+    let mut model = tract_onnx::onnx()
+        .model_for_read(&mut reader)
+        .with_context(|| format!("{}: not a readable ONNX graph", spec.file))?;
+    let inputs: Vec<String> = model
+        .input_outlets()?
+        .iter()
+        .map(|o| model.node(o.node).name.clone())
+        .collect();
+    let outputs: Vec<String> = model
+        .output_outlets()?
+        .iter()
+        .map(|o| {
+            model
+                .outlet_label(*o)
+                .map(str::to_owned)
+                .unwrap_or_else(|| model.node(o.node).name.clone())
+        })
+        .collect();
     check_names(spec, &inputs, &outputs)?;
 
     // The declared input types must agree with the contract (a symbolic or unknown dimension,
@@ -26,18 +40,35 @@ pub(crate) fn read(spec: &GraphSpec, bytes: &[u8]) -> Result<TypedModel> {
     for (ix, io) in spec.inputs.iter().enumerate() {
         let declared = model.input_fact(ix)?;
         if !agrees(declared, io) {
-            bail!("{}: input `{}` is declared as {}, expected {io}", spec.file, io.name, declared.format_dt_shape());
+            bail!(
+                "{}: input `{}` is declared as {}, expected {io}",
+                spec.file,
+                io.name,
+                declared.format_dt_shape()
+            );
         }
         model.set_input_fact(ix, InferenceFact::dt_shape(f32::datum_type(), io.shape))?;
     }
-    model.into_typed().with_context(|| format!("{}: tract could not type the graph (an operator it does not support?)", spec.file))
+    model.into_typed().with_context(|| {
+        format!(
+            "{}: tract could not type the graph (an operator it does not support?)",
+            spec.file
+        )
+    })
 }
 
 /// Whether a declared input fact can hold the contract's tensor: same element type and rank
 /// where declared, and every static dimension equal.
 fn agrees(declared: &InferenceFact, io: &Io) -> bool {
-    let dt = declared.datum_type.concretize().is_none_or(|dt| dt == f32::datum_type());
+    let dt = declared
+        .datum_type
+        .concretize()
+        .is_none_or(|dt| dt == f32::datum_type());
     let rank = declared.shape.is_open() || declared.shape.dims().count() == io.shape.len();
-    let dims = declared.shape.dims().zip(io.shape).all(|(dim, &want)| dim.concretize().and_then(|d| d.as_i64()).is_none_or(|d| d == want as i64));
+    let dims = declared.shape.dims().zip(io.shape).all(|(dim, &want)| {
+        dim.concretize()
+            .and_then(|d| d.as_i64())
+            .is_none_or(|d| d == want as i64)
+    });
     dt && rank && dims
 }

@@ -51,7 +51,11 @@ impl<'a> LdiShape<'a> {
             camera.width,
             camera.height
         );
-        Ok(LdiShape { layers, camera: camera.clone(), footprint: camera.pixel_footprint_rad() })
+        Ok(LdiShape {
+            layers,
+            camera: camera.clone(),
+            footprint: camera.pixel_footprint_rad(),
+        })
     }
 
     /// The source pixel a world point projects to, `None` outside the image or behind the eye.
@@ -63,7 +67,13 @@ impl<'a> LdiShape<'a> {
 
     /// How many of pixel `p`'s layers are nearer the eye than `r`.
     fn parity(&self, p: Option<usize>, r: f32) -> usize {
-        p.map_or(0, |p| self.layers.depth.iter().take_while(|d| d[p] > 0.0 && d[p] < r).count())
+        p.map_or(0, |p| {
+            self.layers
+                .depth
+                .iter()
+                .take_while(|d| d[p] > 0.0 && d[p] < r)
+                .count()
+        })
     }
 
     fn depth(&self, p: usize, k: usize) -> f32 {
@@ -72,7 +82,9 @@ impl<'a> LdiShape<'a> {
 
     /// The outward normal of layer `k` at pixel `p`, in world space.
     fn normal(&self, p: usize, k: usize) -> Vec3 {
-        self.camera.to_world(self.layers.normal[k][p]).normalize_or_zero()
+        self.camera
+            .to_world(self.layers.normal[k][p])
+            .normalize_or_zero()
     }
 }
 
@@ -85,7 +97,10 @@ fn solve_distance(o: Vec3, d: Vec3, e: Vec3, r: f32, lo: f32, hi: f32) -> f32 {
         return hi;
     }
     let s = disc.sqrt();
-    [-b - s, -b + s].into_iter().filter(|t| (lo..=hi).contains(t)).fold(hi, f32::min)
+    [-b - s, -b + s]
+        .into_iter()
+        .filter(|t| (lo..=hi).contains(t))
+        .fold(hi, f32::min)
 }
 
 impl Shape for LdiShape<'_> {
@@ -135,8 +150,16 @@ impl Shape for LdiShape<'_> {
                 } else if (now & 1) != (parity & 1) {
                     // The wall lies between the pixel centres: the crossing is at the step,
                     // with the normal of the layer nearest in depth (in whichever pixel has one).
-                    let near = |q: usize| (0..self.layers.count(q)).min_by(|&a, &b| (self.depth(q, a) - r).abs().total_cmp(&(self.depth(q, b) - r).abs()));
-                    p.and_then(|q| near(q).map(|k| (q, k))).or_else(|| px.and_then(|q| near(q).map(|k| (q, k)))).map(|(q, k)| (t, q, k))
+                    let near = |q: usize| {
+                        (0..self.layers.count(q)).min_by(|&a, &b| {
+                            (self.depth(q, a) - r)
+                                .abs()
+                                .total_cmp(&(self.depth(q, b) - r).abs())
+                        })
+                    };
+                    p.and_then(|q| near(q).map(|k| (q, k)))
+                        .or_else(|| px.and_then(|q| near(q).map(|k| (q, k))))
+                        .map(|(q, k)| (t, q, k))
                 } else {
                     None
                 }
@@ -145,7 +168,10 @@ impl Shape for LdiShape<'_> {
             parity = now;
             if let Some((th, q, k)) = crossing {
                 if th > skip_until {
-                    return Some(Hit { t: th, normal: self.normal(q, k) });
+                    return Some(Hit {
+                        t: th,
+                        normal: self.normal(q, k),
+                    });
                 }
             }
         }
@@ -164,7 +190,10 @@ mod tests {
     impl Shape for Ball {
         fn intersect(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<Hit> {
             let (o, r) = (o / 0.6, 1.0 / 0.6);
-            UnitSphere.intersect(o, d, t_min * r).map(|h| Hit { t: h.t * 0.6, normal: h.normal })
+            UnitSphere.intersect(o, d, t_min * r).map(|h| Hit {
+                t: h.t * 0.6,
+                normal: h.normal,
+            })
         }
     }
 
@@ -179,11 +208,16 @@ mod tests {
         for j in 0..120 {
             for i in 0..160 {
                 let d = view.to_world(view.ray_cam(i, j));
-                match (Ball.intersect(view.eye, d, 1e-4), ldi.intersect(view.eye, d, 1e-4)) {
+                match (
+                    Ball.intersect(view.eye, d, 1e-4),
+                    ldi.intersect(view.eye, d, 1e-4),
+                ) {
                     (Some(a), Some(b)) => {
                         both += 1;
                         dt.push((a.t - b.t).abs());
-                        sum_deg += (a.normal.dot(b.normal).clamp(-1.0, 1.0) as f64).acos().to_degrees();
+                        sum_deg += (a.normal.dot(b.normal).clamp(-1.0, 1.0) as f64)
+                            .acos()
+                            .to_degrees();
                     }
                     (Some(_), None) | (None, Some(_)) => hits += 1,
                     (None, None) => {}
@@ -195,10 +229,24 @@ mod tests {
         // view and a pixel-constant depth is off by the slope (a few pixels); normals close.
         assert!(both > 1800, "{both} rays hit both");
         dt.sort_by(f32::total_cmp);
-        let (median, p90, p98) = (dt[dt.len() / 2], dt[dt.len() * 9 / 10], dt[dt.len() * 98 / 100]);
-        assert!(hits * 20 < both, "{hits} rays hit only one of them, {both} both");
-        assert!(median < 0.005 && p90 < 0.02 && p98 < 0.1, "depth differences: median {median}, 90th percentile {p90}, 98th {p98}");
-        assert!(sum_deg / both as f64 <= 3.0, "mean normal difference {:.2}°", sum_deg / both as f64);
+        let (median, p90, p98) = (
+            dt[dt.len() / 2],
+            dt[dt.len() * 9 / 10],
+            dt[dt.len() * 98 / 100],
+        );
+        assert!(
+            hits * 20 < both,
+            "{hits} rays hit only one of them, {both} both"
+        );
+        assert!(
+            median < 0.005 && p90 < 0.02 && p98 < 0.1,
+            "depth differences: median {median}, 90th percentile {p90}, 98th {p98}"
+        );
+        assert!(
+            sum_deg / both as f64 <= 3.0,
+            "mean normal difference {:.2}°",
+            sum_deg / both as f64
+        );
     }
 
     #[test]
@@ -207,8 +255,14 @@ mod tests {
         let layers = crate::layers::peel::peel(&Ball, &src, &vec![1.0; 160 * 120]);
         let ldi = LdiShape::new(&layers, &src).unwrap();
         // From the ball's centre sideways: leaves at distance 0.6.
-        for d in [Vec3::X, Vec3::new(0.3, 0.5, -0.8).normalize(), Vec3::new(-0.6, 0.0, 0.8).normalize()] {
-            let h = ldi.intersect(Vec3::ZERO, d, 1e-4).expect("the ray leaves the ball");
+        for d in [
+            Vec3::X,
+            Vec3::new(0.3, 0.5, -0.8).normalize(),
+            Vec3::new(-0.6, 0.0, 0.8).normalize(),
+        ] {
+            let h = ldi
+                .intersect(Vec3::ZERO, d, 1e-4)
+                .expect("the ray leaves the ball");
             assert!((h.t - 0.6).abs() < 0.03, "direction {d}: t = {}", h.t);
         }
     }

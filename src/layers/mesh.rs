@@ -38,30 +38,70 @@ pub struct MeshStats {
 /// Meshes `layers`, seen by the source `camera` (the file's own view, orbit angle 0°).
 pub fn mesh_layers(layers: &Layers, camera: &Camera) -> Result<(MeshShape, MeshStats)> {
     let (w, h) = (layers.width, layers.height);
-    ensure!((camera.width, camera.height) == (w, h), "layers of {w}×{h} seen by a camera of {}×{}", camera.width, camera.height);
-    mesh_with(layers, camera, camera.pixel_footprint_rad(), |p| camera.to_world(camera.ray_cam(p % w, p / w)))
+    ensure!(
+        (camera.width, camera.height) == (w, h),
+        "layers of {w}×{h} seen by a camera of {}×{}",
+        camera.width,
+        camera.height
+    );
+    mesh_with(layers, camera, camera.pixel_footprint_rad(), |p| {
+        camera.to_world(camera.ray_cam(p % w, p / w))
+    })
 }
 
 /// Meshes `layers` given in a window of the source `camera`'s frame: layer pixel (i, j) is
 /// window pixel (i, j), whose centre ray carries its depths (a network's crop, `src/crop.rs`,
 /// is such a window: a square around the object at the network's resolution).
-pub fn mesh_layers_in(layers: &Layers, camera: &Camera, window: &Window) -> Result<(MeshShape, MeshStats)> {
+pub fn mesh_layers_in(
+    layers: &Layers,
+    camera: &Camera,
+    window: &Window,
+) -> Result<(MeshShape, MeshStats)> {
     let (w, h) = (layers.width, layers.height);
-    ensure!((window.width, window.height) == (w, h), "layers of {w}×{h} in a window of {}×{}", window.width, window.height);
-    ensure!(window.scale.is_finite() && window.scale > 0.0, "a window of scale {}: expected frame pixels per layer pixel > 0", window.scale);
-    mesh_with(layers, camera, camera.pixel_footprint_rad() * window.scale, |p| window.ray(camera, (p % w) as f32 + 0.5, (p / w) as f32 + 0.5))
+    ensure!(
+        (window.width, window.height) == (w, h),
+        "layers of {w}×{h} in a window of {}×{}",
+        window.width,
+        window.height
+    );
+    ensure!(
+        window.scale.is_finite() && window.scale > 0.0,
+        "a window of scale {}: expected frame pixels per layer pixel > 0",
+        window.scale
+    );
+    mesh_with(
+        layers,
+        camera,
+        camera.pixel_footprint_rad() * window.scale,
+        |p| window.ray(camera, (p % w) as f32 + 0.5, (p / w) as f32 + 0.5),
+    )
 }
 
 /// Meshes the layers of a network's crop (`layers` of `size`×`size`, the square `crop` of
 /// the source `camera`'s frame, `src/crop.rs`).
-pub fn mesh_crop_layers(layers: &Layers, camera: &Camera, crop: &CropWindow) -> Result<(MeshShape, MeshStats)> {
-    let window = Window { x0: crop.x0, y0: crop.y0, scale: crop.scale(layers.width), width: layers.width, height: layers.height };
+pub fn mesh_crop_layers(
+    layers: &Layers,
+    camera: &Camera,
+    crop: &CropWindow,
+) -> Result<(MeshShape, MeshStats)> {
+    let window = Window {
+        x0: crop.x0,
+        y0: crop.y0,
+        scale: crop.scale(layers.width),
+        width: layers.width,
+        height: layers.height,
+    };
     mesh_layers_in(layers, camera, &window)
 }
 
 /// The mesher over layer pixels whose world ray direction is `ray(p)` (from the eye) and
 /// whose footprint is `footprint` radians.
-fn mesh_with(layers: &Layers, camera: &Camera, footprint: f32, ray: impl Fn(usize) -> glam::Vec3) -> Result<(MeshShape, MeshStats)> {
+fn mesh_with(
+    layers: &Layers,
+    camera: &Camera,
+    footprint: f32,
+    ray: impl Fn(usize) -> glam::Vec3,
+) -> Result<(MeshShape, MeshStats)> {
     let (w, h) = (layers.width, layers.height);
     let mut mesh = Mesh::default();
     // Vertex of (layer, pixel), where the layer exists.
@@ -72,7 +112,8 @@ fn mesh_with(layers: &Layers, camera: &Camera, footprint: f32, ray: impl Fn(usiz
                 let d = ray(p);
                 vertex[k][p] = mesh.positions.len() as u32;
                 mesh.positions.push(camera.eye + z * d);
-                mesh.normals.push(camera.to_world(layers.normal[k][p]).normalize_or_zero());
+                mesh.normals
+                    .push(camera.to_world(layers.normal[k][p]).normalize_or_zero());
             }
         }
     }
@@ -99,7 +140,12 @@ fn mesh_with(layers: &Layers, camera: &Camera, footprint: f32, ray: impl Fn(usiz
     };
     for j in 0..h.saturating_sub(1) {
         for i in 0..w.saturating_sub(1) {
-            let quad = [j * w + i, j * w + i + 1, (j + 1) * w + i + 1, (j + 1) * w + i];
+            let quad = [
+                j * w + i,
+                j * w + i + 1,
+                (j + 1) * w + i + 1,
+                (j + 1) * w + i,
+            ];
             for (ci, &seed) in quad.iter().enumerate() {
                 for l in 0..count(seed) {
                     let z0 = layers.depth[l][seed];
@@ -120,7 +166,10 @@ fn mesh_with(layers: &Layers, camera: &Camera, footprint: f32, ray: impl Fn(usiz
                         })
                         .collect();
                     let tris: Vec<[u32; 3]> = match corners.len() {
-                        4 => vec![[corners[0], corners[1], corners[2]], [corners[0], corners[2], corners[3]]],
+                        4 => vec![
+                            [corners[0], corners[1], corners[2]],
+                            [corners[0], corners[2], corners[3]],
+                        ],
                         3 => vec![[corners[0], corners[1], corners[2]]],
                         _ => continue,
                     };
@@ -143,12 +192,21 @@ fn mesh_with(layers: &Layers, camera: &Camera, footprint: f32, ray: impl Fn(usiz
     }
     let next = |v: u32| -> Option<u32> {
         let (p, l) = owner[v as usize];
-        vertex.get(l + 1).map(|plane| plane[p]).filter(|&u| u != u32::MAX)
+        vertex
+            .get(l + 1)
+            .map(|plane| plane[p])
+            .filter(|&u| u != u32::MAX)
     };
-    let mut boundary: Vec<(u32, u32)> = edges.iter().filter(|(_, &n)| n == 1).map(|(e, _)| *e).collect();
+    let mut boundary: Vec<(u32, u32)> = edges
+        .iter()
+        .filter(|(_, &n)| n == 1)
+        .map(|(e, _)| *e)
+        .collect();
     boundary.sort_unstable();
     for (a, b) in boundary {
-        let (Some(a1), Some(b1)) = (next(a), next(b)) else { continue };
+        let (Some(a1), Some(b1)) = (next(a), next(b)) else {
+            continue;
+        };
         if edges.get(&(a1.min(b1), a1.max(b1))) == Some(&1) {
             mesh.triangles.push([a, b, b1]);
             mesh.triangles.push([a, b1, a1]);
@@ -156,7 +214,10 @@ fn mesh_with(layers: &Layers, camera: &Camera, footprint: f32, ray: impl Fn(usiz
             stats.triangles += 2;
         }
     }
-    ensure!(!mesh.triangles.is_empty(), "the layers hold no surface (no two neighbouring pixels share a layer)");
+    ensure!(
+        !mesh.triangles.is_empty(),
+        "the layers hold no surface (no two neighbouring pixels share a layer)"
+    );
     Ok((MeshShape::new(mesh), stats))
 }
 
@@ -171,16 +232,27 @@ mod tests {
         let cam = Camera::orbit(0.0, 96, 72, crate::camera::DEFAULT_FOV_DEG).unwrap();
         let layers = crate::layers::peel::peel(&UnitSphere, &cam, &vec![1.0; 96 * 72]);
         let (shape, stats) = mesh_layers(&layers, &cam).unwrap();
-        assert!(stats.stitches > 0, "the front and back hemispheres are stitched at the rim");
+        assert!(
+            stats.stitches > 0,
+            "the front and back hemispheres are stitched at the rim"
+        );
         // From another view, rays through the middle hit both at nearly the same place.
         let side = Camera::orbit(30.0, 96, 72, crate::camera::DEFAULT_FOV_DEG).unwrap();
         let mut worst = 0.0f32;
         for j in (20..52).step_by(4) {
             for i in (30..66).step_by(4) {
                 let d = side.to_world(side.ray_cam(i, j));
-                if let (Some(a), Some(b)) = (UnitSphere.intersect(side.eye, d, 1e-4), shape.intersect(side.eye, d, 1e-4)) {
+                if let (Some(a), Some(b)) = (
+                    UnitSphere.intersect(side.eye, d, 1e-4),
+                    shape.intersect(side.eye, d, 1e-4),
+                ) {
                     worst = worst.max((a.t - b.t).abs());
-                    assert!(a.normal.dot(b.normal) > 0.99, "({i}, {j}): normals {} vs {}", a.normal, b.normal);
+                    assert!(
+                        a.normal.dot(b.normal) > 0.99,
+                        "({i}, {j}): normals {} vs {}",
+                        a.normal,
+                        b.normal
+                    );
                 }
             }
         }

@@ -66,7 +66,12 @@ impl Repairs {
 
 /// Channel names of layer `k` (1-based): Z, NX, NY, NZ.
 pub fn channels(k: usize) -> [String; 4] {
-    [format!("L{k}.Z"), format!("L{k}.NX"), format!("L{k}.NY"), format!("L{k}.NZ")]
+    [
+        format!("L{k}.Z"),
+        format!("L{k}.NX"),
+        format!("L{k}.NY"),
+        format!("L{k}.NZ"),
+    ]
 }
 
 /// Whether an EXR with these channel names is a layer file.
@@ -78,7 +83,13 @@ impl Layers {
     /// No layers: `k` empty planes of `width × height`.
     pub fn empty(width: usize, height: usize, k: usize) -> Layers {
         let n = width * height;
-        Layers { width, height, mask: vec![0.0; n], depth: vec![vec![0.0; n]; k], normal: vec![vec![Vec3::ZERO; n]; k] }
+        Layers {
+            width,
+            height,
+            mask: vec![0.0; n],
+            depth: vec![vec![0.0; n]; k],
+            normal: vec![vec![Vec3::ZERO; n]; k],
+        }
     }
 
     /// How many layers pixel `p` has.
@@ -93,7 +104,11 @@ impl Layers {
         let mut repairs = Repairs::default();
         for p in 0..n {
             let (x, y) = (p % self.width, p / self.width);
-            ensure!(self.mask[p].is_finite(), "{what}: mask.Y at pixel ({x}, {y}) is {}; expected coverage in [0, 1]", self.mask[p]);
+            ensure!(
+                self.mask[p].is_finite(),
+                "{what}: mask.Y at pixel ({x}, {y}) is {}; expected coverage in [0, 1]",
+                self.mask[p]
+            );
             let mut count = 0;
             let mut last = 0.0f32;
             for k in 0..self.depth.len() {
@@ -133,26 +148,43 @@ impl Layers {
         let what = path.display().to_string();
         let mut k_max = 0;
         for name in planes.planes.keys() {
-            if let Some(k) = name.strip_prefix('L').and_then(|r| r.split_once('.')).and_then(|(k, _)| k.parse::<usize>().ok()) {
+            if let Some(k) = name
+                .strip_prefix('L')
+                .and_then(|r| r.split_once('.'))
+                .and_then(|(k, _)| k.parse::<usize>().ok())
+            {
                 k_max = k_max.max(k);
             }
         }
         ensure!(k_max >= 1, "{what}: no layer channels; expected a tnvs layer file (mask.Y, L1.Z L1.NX L1.NY L1.NZ, …)");
-        ensure!(k_max <= MAX_LAYERS, "{what}: layer L{k_max}; expected at most {MAX_LAYERS} layers");
+        ensure!(
+            k_max <= MAX_LAYERS,
+            "{what}: layer L{k_max}; expected at most {MAX_LAYERS} layers"
+        );
         let mut names = vec!["mask.Y".to_string()];
         for k in 1..=k_max {
             names.extend(channels(k));
         }
         let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-        let mut v = planes.take_all(&refs, path, "a tnvs layer file: mask.Y and for each k up to the last layer Lk.Z Lk.NX Lk.NY Lk.NZ")?;
+        let mut v = planes.take_all(
+            &refs,
+            path,
+            "a tnvs layer file: mask.Y and for each k up to the last layer Lk.Z Lk.NX Lk.NY Lk.NZ",
+        )?;
         let (width, height) = (planes.width, planes.height);
         let mask = v.remove(0);
         let mut layers = Layers::empty(width, height, k_max);
         layers.mask = mask;
         for k in 0..k_max {
-            let [z, nx, ny, nz]: [Vec<f32>; 4] = v.drain(..4).collect::<Vec<_>>().try_into().map_err(|_| anyhow::anyhow!("internal: layer planes"))?;
+            let [z, nx, ny, nz]: [Vec<f32>; 4] = v
+                .drain(..4)
+                .collect::<Vec<_>>()
+                .try_into()
+                .map_err(|_| anyhow::anyhow!("internal: layer planes"))?;
             layers.depth[k] = z;
-            layers.normal[k] = (0..width * height).map(|p| Vec3::new(nx[p], ny[p], nz[p])).collect();
+            layers.normal[k] = (0..width * height)
+                .map(|p| Vec3::new(nx[p], ny[p], nz[p]))
+                .collect();
         }
         let repairs = layers.validate(&what)?;
         Ok((layers, repairs))
@@ -162,7 +194,12 @@ impl Layers {
     /// least 1): what a file holds beside its mask.
     pub fn layer_planes(&self) -> Vec<(String, Vec<f32>)> {
         let n = self.width * self.height;
-        let k = (0..n).map(|p| self.count(p)).max().unwrap_or(0).max(1).min(self.depth.len());
+        let k = (0..n)
+            .map(|p| self.count(p))
+            .max()
+            .unwrap_or(0)
+            .max(1)
+            .min(self.depth.len());
         let mut out = Vec::with_capacity(4 * k);
         for l in 0..k {
             let [z, nx, ny, nz] = channels(l + 1);
@@ -184,10 +221,14 @@ impl Layers {
         let mut ch: Vec<(&str, &[f32])> = vec![("mask.Y", &self.mask)];
         ch.extend(planes.iter().map(|(name, v)| (name.as_str(), v.as_slice())));
         for (name, data) in extra {
-            ensure!(data.len() == n, "layer {name}: size does not match the layer file");
+            ensure!(
+                data.len() == n,
+                "layer {name}: size does not match the layer file"
+            );
             ch.push((name, data));
         }
-        write_atomically(path, |tmp| exrio::write(tmp, self.width, self.height, &ch)).with_context(|| format!("writing layers {}", path.display()))
+        write_atomically(path, |tmp| exrio::write(tmp, self.width, self.height, &ch))
+            .with_context(|| format!("writing layers {}", path.display()))
     }
 }
 
@@ -212,7 +253,10 @@ mod tests {
         let l = two_layers();
         l.write_exr(&path, &[("R", &[0.5, 0.5])]).unwrap();
         let p = exrio::read(&path).unwrap();
-        assert!(p.get("L2.Z").is_some() && p.get("L3.Z").is_none(), "K is the most any pixel has");
+        assert!(
+            p.get("L2.Z").is_some() && p.get("L3.Z").is_none(),
+            "K is the most any pixel has"
+        );
         assert!(is_layer_file(p.planes.keys()));
         let (back, repairs) = Layers::read_exr(&path).unwrap();
         assert_eq!(repairs, Repairs::default());
@@ -228,11 +272,32 @@ mod tests {
         let one = [1.0f32, 0.0];
         let zero = [0.0f32; 2];
         // A missing channel is listed.
-        exrio::write(&path, 2, 1, &[("mask.Y", &one), ("L1.Z", &z), ("L1.NX", &zero)]).unwrap();
+        exrio::write(
+            &path,
+            2,
+            1,
+            &[("mask.Y", &one), ("L1.Z", &z), ("L1.NX", &zero)],
+        )
+        .unwrap();
         let e = format!("{:#}", Layers::read_exr(&path).unwrap_err());
-        assert!(e.contains("bad.exr") && e.contains("L1.NY") && e.contains("L1.NZ"), "{e}");
+        assert!(
+            e.contains("bad.exr") && e.contains("L1.NY") && e.contains("L1.NZ"),
+            "{e}"
+        );
         // A NaN depth names its pixel.
-        exrio::write(&path, 2, 1, &[("mask.Y", &one), ("L1.Z", &[f32::NAN, 0.0]), ("L1.NX", &zero), ("L1.NY", &zero), ("L1.NZ", &one)]).unwrap();
+        exrio::write(
+            &path,
+            2,
+            1,
+            &[
+                ("mask.Y", &one),
+                ("L1.Z", &[f32::NAN, 0.0]),
+                ("L1.NX", &zero),
+                ("L1.NY", &zero),
+                ("L1.NZ", &one),
+            ],
+        )
+        .unwrap();
         let e = format!("{:#}", Layers::read_exr(&path).unwrap_err());
         assert!(e.contains("L1.Z at pixel (0, 0) is NaN"), "{e}");
         // Depths that go backwards.
@@ -256,13 +321,37 @@ mod tests {
         let e = format!("{:#}", Layers::read_exr(&path).unwrap_err());
         assert!(e.contains("increasing"), "{e}");
         // An odd count is repaired and counted.
-        exrio::write(&path, 2, 1, &[("mask.Y", &one), ("L1.Z", &z), ("L1.NX", &zero), ("L1.NY", &zero), ("L1.NZ", &one)]).unwrap();
+        exrio::write(
+            &path,
+            2,
+            1,
+            &[
+                ("mask.Y", &one),
+                ("L1.Z", &z),
+                ("L1.NX", &zero),
+                ("L1.NY", &zero),
+                ("L1.NZ", &one),
+            ],
+        )
+        .unwrap();
         let (l, r) = Layers::read_exr(&path).unwrap();
         assert_eq!(r.odd_pixels, 1);
         assert_eq!(l.count(0), 0);
         assert!(r.warning("bad.exr").unwrap().contains("1 pixel(s)"));
         // A zero normal where a layer exists.
-        exrio::write(&path, 2, 1, &[("mask.Y", &one), ("L1.Z", &z), ("L1.NX", &zero), ("L1.NY", &zero), ("L1.NZ", &zero)]).unwrap();
+        exrio::write(
+            &path,
+            2,
+            1,
+            &[
+                ("mask.Y", &one),
+                ("L1.Z", &z),
+                ("L1.NX", &zero),
+                ("L1.NY", &zero),
+                ("L1.NZ", &zero),
+            ],
+        )
+        .unwrap();
         assert!(format!("{:#}", Layers::read_exr(&path).unwrap_err()).contains("unit vector"));
     }
 }

@@ -15,26 +15,44 @@ const STEP: f32 = 1e-4;
 /// The layers of `shape` seen by `camera`, with `coverage` (one value a pixel) as their mask.
 pub fn peel(shape: &dyn Shape, camera: &Camera, coverage: &[f32]) -> Layers {
     let w = camera.width;
-    peel_rays(shape, camera, w, camera.height, coverage, |p| camera.to_world(camera.ray_cam(p % w, p / w)))
+    peel_rays(shape, camera, w, camera.height, coverage, |p| {
+        camera.to_world(camera.ray_cam(p % w, p / w))
+    })
 }
 
 /// The layers along the pixel-centre rays of `window` (a part of `camera`'s frame at its own
 /// sampling, such as a dataset crop), with `coverage` as their mask: depths from the eye,
 /// normals in `camera`'s space, as for the whole frame.
-pub fn peel_window(shape: &dyn Shape, camera: &Camera, window: &Window, coverage: &[f32]) -> Layers {
+pub fn peel_window(
+    shape: &dyn Shape,
+    camera: &Camera,
+    window: &Window,
+    coverage: &[f32],
+) -> Layers {
     let w = window.width;
-    peel_rays(shape, camera, w, window.height, coverage, |p| window.ray(camera, (p % w) as f32 + 0.5, (p / w) as f32 + 0.5))
+    peel_rays(shape, camera, w, window.height, coverage, |p| {
+        window.ray(camera, (p % w) as f32 + 0.5, (p / w) as f32 + 0.5)
+    })
 }
 
 /// The layers of a `w`×`h` grid whose pixel `p` looks along the world direction `ray(p)`.
-fn peel_rays(shape: &dyn Shape, camera: &Camera, w: usize, h: usize, coverage: &[f32], ray: impl Fn(usize) -> glam::Vec3) -> Layers {
+fn peel_rays(
+    shape: &dyn Shape,
+    camera: &Camera,
+    w: usize,
+    h: usize,
+    coverage: &[f32],
+    ray: impl Fn(usize) -> glam::Vec3,
+) -> Layers {
     let mut hits: Vec<Vec<(f32, glam::Vec3)>> = Vec::with_capacity(w * h);
     for p in 0..w * h {
         let d = ray(p);
         let mut along = Vec::new();
         let mut t = STEP;
         while along.len() < MAX_LAYERS {
-            let Some(hit) = shape.intersect(camera.eye, d, t) else { break };
+            let Some(hit) = shape.intersect(camera.eye, d, t) else {
+                break;
+            };
             along.push((hit.t, camera.to_camera(hit.normal)));
             t = hit.t + STEP;
         }
@@ -68,7 +86,10 @@ mod tests {
         let (b, c) = (cam.eye.dot(d), cam.eye.length_squared() - 1.0);
         assert!((l.depth[0][p] - (-b - (b * b - c).sqrt())).abs() < 1e-4);
         assert!((l.depth[1][p] - (-b + (b * b - c).sqrt())).abs() < 1e-4);
-        assert!(l.normal[0][p].z > 0.9 && l.normal[1][p].z < -0.9, "outward: towards the eye, then away");
+        assert!(
+            l.normal[0][p].z > 0.9 && l.normal[1][p].z < -0.9,
+            "outward: towards the eye, then away"
+        );
     }
 
     #[test]
@@ -76,13 +97,22 @@ mod tests {
         let cam = Camera::orbit(3.0, 64, 48, crate::camera::DEFAULT_FOV_DEG).unwrap();
         let whole = peel(&UnitSphere, &cam, &vec![1.0; 64 * 48]);
         // The 16×16 window at frame pixel (24, 16), one window pixel per frame pixel.
-        let win = Window { x0: 24.0, y0: 16.0, scale: 1.0, width: 16, height: 16 };
+        let win = Window {
+            x0: 24.0,
+            y0: 16.0,
+            scale: 1.0,
+            width: 16,
+            height: 16,
+        };
         let part = peel_window(&UnitSphere, &cam, &win, &vec![1.0; 256]);
         for p in 0..256 {
             let q = (16 + p / 16) * 64 + 24 + p % 16;
             assert_eq!(part.count(p), whole.count(q));
             for k in 0..part.count(p) {
-                assert!((part.depth[k][p] - whole.depth[k][q]).abs() < 1e-5 && part.normal[k][p].dot(whole.normal[k][q]) > 0.99999);
+                assert!(
+                    (part.depth[k][p] - whole.depth[k][q]).abs() < 1e-5
+                        && part.normal[k][p].dot(whole.normal[k][q]) > 0.99999
+                );
             }
         }
     }

@@ -41,7 +41,11 @@ impl LayerPrediction {
         for x in normal.chunks_exact_mut(size * size).step_by(3) {
             x.iter_mut().for_each(|v| *v = -*v);
         }
-        LayerPrediction { exist: mirror_planes(&self.exist, size), depth: mirror_planes(&self.depth, size), normal }
+        LayerPrediction {
+            exist: mirror_planes(&self.exist, size),
+            depth: mirror_planes(&self.depth, size),
+            normal,
+        }
     }
 
     /// The mean of two predictions of the same crop (the network's, and its mirrored one's
@@ -51,7 +55,11 @@ impl LayerPrediction {
     /// Depths stay increasing: the mean of two increasing sequences is one.
     pub fn mean(&self, other: &LayerPrediction) -> LayerPrediction {
         let avg = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| 0.5 * (x + y)).collect();
-        LayerPrediction { exist: avg(&self.exist, &other.exist), depth: avg(&self.depth, &other.depth), normal: avg(&self.normal, &other.normal) }
+        LayerPrediction {
+            exist: avg(&self.exist, &other.exist),
+            depth: avg(&self.depth, &other.depth),
+            normal: avg(&self.normal, &other.normal),
+        }
     }
 }
 
@@ -78,12 +86,23 @@ pub struct PredictionRepairs {
 
 /// The layer stack of one `size`×`size` crop: `pred` from the layered S1 and the crop's
 /// coverage `mask` (what the network was given).
-pub fn to_layers(pred: &LayerPrediction, mask: &[f32], size: usize) -> Result<(Layers, PredictionRepairs)> {
+pub fn to_layers(
+    pred: &LayerPrediction,
+    mask: &[f32],
+    size: usize,
+) -> Result<(Layers, PredictionRepairs)> {
     let n = size * size;
-    ensure!(mask.len() == n, "layered S1: a mask of {} values for a {size}×{size} crop", mask.len());
+    ensure!(
+        mask.len() == n,
+        "layered S1: a mask of {} values for a {size}×{size} crop",
+        mask.len()
+    );
     let k = pred.exist.len() / n.max(1);
     ensure!(
-        k >= 2 && pred.exist.len() == k * n && pred.depth.len() == k * n && pred.normal.len() == 3 * k * n,
+        k >= 2
+            && pred.exist.len() == k * n
+            && pred.depth.len() == k * n
+            && pred.normal.len() == 3 * k * n,
         "layered S1: output sizes {}, {}, {} do not hold K ≥ 2 layers of {size}×{size}",
         pred.exist.len(),
         pred.depth.len(),
@@ -104,7 +123,11 @@ pub fn to_layers(pred: &LayerPrediction, mask: &[f32], size: usize) -> Result<(L
         let mut last = 0.0f32;
         for l in 0..count {
             let z = pred.depth[l * n + p];
-            let raw = Vec3::new(pred.normal[3 * l * n + p], pred.normal[(3 * l + 1) * n + p], pred.normal[(3 * l + 2) * n + p]);
+            let raw = Vec3::new(
+                pred.normal[3 * l * n + p],
+                pred.normal[(3 * l + 1) * n + p],
+                pred.normal[(3 * l + 2) * n + p],
+            );
             let (x, y) = (p % size, p / size);
             ensure!(z.is_finite() && raw.is_finite(), "layered S1: layer {} at crop pixel ({x}, {y}) is not finite (depth {z}, normal {raw})", l + 1);
             let z = z.max(last + MIN_GAP);
@@ -130,7 +153,11 @@ mod tests {
                 normal[(3 * l + 2) * n + p] = if l % 2 == 0 { 2.0 } else { -2.0 };
             }
         }
-        LayerPrediction { exist: exist.concat(), depth: depth.concat(), normal }
+        LayerPrediction {
+            exist: exist.concat(),
+            depth: depth.concat(),
+            normal,
+        }
     }
 
     #[test]
@@ -144,7 +171,10 @@ mod tests {
         let m = pred.mirrored(2);
         assert_eq!(m.exist, [2.0, 1.0, 4.0, 3.0]);
         assert_eq!(m.depth, [2.2, 2.1, 2.4, 2.3]);
-        assert_eq!(m.normal, [-0.2, -0.1, -0.4, -0.3, 0.6, 0.5, 0.8, 0.7, 1.0, 0.9, 1.2, 1.1]);
+        assert_eq!(
+            m.normal,
+            [-0.2, -0.1, -0.4, -0.3, 0.6, 0.5, 0.8, 0.7, 1.0, 0.9, 1.2, 1.1]
+        );
         assert_eq!(m.mirrored(2), pred);
         // The mean of a prediction and itself is itself; of it and its mirror, symmetric.
         assert_eq!(pred.mean(&pred), pred);
@@ -156,18 +186,36 @@ mod tests {
     fn the_mask_decides_where_and_counts_are_even() {
         // Layer-major: exist[l][p]. Pixel 0: layers 1–3 exist (odd → 4); pixel 1: none but
         // covered (filled → 2); pixel 2: uncovered with layers (→ none); pixel 3: all four (→ 4).
-        let exist = [[1.0, -1.0, 1.0, 1.0], [1.0, -1.0, 1.0, 1.0], [1.0, -1.0, 1.0, 1.0], [-1.0, -1.0, -1.0, 1.0]];
+        let exist = [
+            [1.0, -1.0, 1.0, 1.0],
+            [1.0, -1.0, 1.0, 1.0],
+            [1.0, -1.0, 1.0, 1.0],
+            [-1.0, -1.0, -1.0, 1.0],
+        ];
         let depth = [[2.5; 4], [3.0; 4], [3.0; 4], [3.5; 4]];
         let pred = prediction(exist, depth);
         let (l, r) = to_layers(&pred, &[1.0, 1.0, 0.2, 1.0], 2).unwrap();
-        assert_eq!([l.count(0), l.count(1), l.count(2), l.count(3)], [4, 2, 0, 4]);
-        assert_eq!(r, PredictionRepairs { filled: 1, evened: 1 });
+        assert_eq!(
+            [l.count(0), l.count(1), l.count(2), l.count(3)],
+            [4, 2, 0, 4]
+        );
+        assert_eq!(
+            r,
+            PredictionRepairs {
+                filled: 1,
+                evened: 1
+            }
+        );
         // Equal predicted depths are pulled apart, normals made unit.
         assert!(l.depth[2][0] > l.depth[1][0] && l.depth[2][0] - l.depth[1][0] <= 2.0 * MIN_GAP);
         assert_eq!(l.normal[0][0], Vec3::Z);
         assert_eq!(l.normal[1][0], -Vec3::Z);
         let mut l = l;
-        assert_eq!(l.validate("predicted").unwrap(), crate::layers::Repairs::default(), "a valid stack needs no file repair");
+        assert_eq!(
+            l.validate("predicted").unwrap(),
+            crate::layers::Repairs::default(),
+            "a valid stack needs no file repair"
+        );
     }
 
     #[test]
@@ -176,6 +224,9 @@ mod tests {
         pred.depth[4 + 3] = f32::NAN; // layer 2, pixel 3 = (1, 1)
         let e = format!("{:#}", to_layers(&pred, &[1.0; 4], 2).unwrap_err());
         assert!(e.contains("layer 2 at crop pixel (1, 1)"), "{e}");
-        assert!(to_layers(&pred, &[1.0; 3], 2).is_err(), "a mask of the wrong size");
+        assert!(
+            to_layers(&pred, &[1.0; 3], 2).is_err(),
+            "a mask of the wrong size"
+        );
     }
 }

@@ -24,7 +24,9 @@ fn edt_1d(f: &[f32]) -> Vec<f32> {
     let mut k = 0;
     z[0] = f32::NEG_INFINITY;
     z[1] = f32::INFINITY;
-    let cross = |q: usize, p: usize| ((f[q] + (q * q) as f32) - (f[p] + (p * p) as f32)) / (2.0 * (q as f32 - p as f32));
+    let cross = |q: usize, p: usize| {
+        ((f[q] + (q * q) as f32) - (f[p] + (p * p) as f32)) / (2.0 * (q as f32 - p as f32))
+    };
     for q in 1..n {
         let mut s = cross(q, v[k]);
         // z[0] is −∞, so this stops at k = 0 at the latest.
@@ -57,7 +59,8 @@ pub fn distance_to_outside(inside: &[bool], w: usize, h: usize) -> Vec<f32> {
     let mut g = vec![big; pw * ph];
     for y in 0..ph {
         for x in 0..pw {
-            let out = x == 0 || y == 0 || x == pw - 1 || y == ph - 1 || !inside[(y - 1) * w + (x - 1)];
+            let out =
+                x == 0 || y == 0 || x == pw - 1 || y == ph - 1 || !inside[(y - 1) * w + (x - 1)];
             if out {
                 g[y * pw + x] = 0.0;
             }
@@ -107,7 +110,12 @@ impl Height {
                 }
             })
             .collect();
-        Height { w, h, inside, height }
+        Height {
+            w,
+            h,
+            inside,
+            height,
+        }
     }
 
     fn at(&self, x: isize, y: isize) -> f32 {
@@ -121,9 +129,15 @@ impl Height {
     /// The front and back layers' outward normals at inside pixel `p`, camera space.
     fn normals(&self, p: usize) -> (Vec3, Vec3) {
         let (x, y) = ((p % self.w) as isize, (p / self.w) as isize);
-        let (hx, hy) = ((self.at(x + 1, y) - self.at(x - 1, y)) / 2.0, (self.at(x, y + 1) - self.at(x, y - 1)) / 2.0);
+        let (hx, hy) = (
+            (self.at(x + 1, y) - self.at(x - 1, y)) / 2.0,
+            (self.at(x, y + 1) - self.at(x, y - 1)) / 2.0,
+        );
         // Image y grows downwards, camera y upwards.
-        (Vec3::new(-hx, hy, 1.0).normalize(), Vec3::new(-hx, hy, -1.0).normalize())
+        (
+            Vec3::new(-hx, hy, 1.0).normalize(),
+            Vec3::new(-hx, hy, -1.0).normalize(),
+        )
     }
 }
 
@@ -197,7 +211,10 @@ struct RowCircle {
 /// (∂ρ/∂x, −R′, ∂ρ/∂z)). Exact for upright glassware and tori seen from the side but where a
 /// horizontal face (a rim, a foot) shows; as wrong as the silhouette is asymmetric otherwise.
 pub fn revolution(mask: &[f32], rays: &[Vec3], w: usize, h: usize) -> [Vec<Vec3>; 2] {
-    assert!(mask.len() == w * h && rays.len() == w * h, "revolution: a {w}×{h} mask and rays");
+    assert!(
+        mask.len() == w * h && rays.len() == w * h,
+        "revolution: a {w}×{h} mask and rays"
+    );
     let mut front = vec![Vec3::ZERO; w * h];
     let mut back = vec![Vec3::ZERO; w * h];
     // In f64: a ray near a circle's tangent takes the root of a small difference, where
@@ -214,10 +231,18 @@ pub fn revolution(mask: &[f32], rays: &[Vec3], w: usize, h: usize) -> [Vec<Vec3>
             // covered pixels beyond them by their coverage. Each edge reads its own side only,
             // so the prior of a mirrored row is the mirrored prior.
             let cover = |m: f32| m.clamp(0.0, 1.0) as f64;
-            let beyond = |run: &mut dyn Iterator<Item = &f32>| run.take_while(|&&m| m > 0.0).map(|&m| cover(m)).sum::<f64>();
-            let x_lo = first as f64 + (1.0 - cover(row[first])) - beyond(&mut row[..first].iter().rev());
+            let beyond = |run: &mut dyn Iterator<Item = &f32>| {
+                run.take_while(|&&m| m > 0.0)
+                    .map(|&m| cover(m))
+                    .sum::<f64>()
+            };
+            let x_lo =
+                first as f64 + (1.0 - cover(row[first])) - beyond(&mut row[..first].iter().rev());
             let x_hi = last as f64 + cover(row[last]) + beyond(&mut row[last + 1..].iter());
-            let az: Vec<f64> = rays[j * w..(j + 1) * w].iter().map(|&r| azimuth(r)).collect();
+            let az: Vec<f64> = rays[j * w..(j + 1) * w]
+                .iter()
+                .map(|&r| azimuth(r))
+                .collect();
             // The azimuth at a continuous position, linear between pixel centres (i + ½) and
             // extrapolated beyond the outermost ones.
             let per_pixel = (az[w - 1] - az[0]) / (w.max(2) - 1) as f64;
@@ -233,23 +258,41 @@ pub fn revolution(mask: &[f32], rays: &[Vec3], w: usize, h: usize) -> [Vec<Vec3>
             // Where the row's plane passes the axis: a camera row's rays share their rise per
             // unit of depth, b = y / −z, so the one at the axis's azimuth rises D·b·cos c there.
             let r = rays[j * w].as_dvec3();
-            Some(RowCircle { centre, radius: d * (0.5 * (hi - lo)).sin(), height: d * r.y / (-r.z).max(1e-9) * centre.cos() })
+            Some(RowCircle {
+                centre,
+                radius: d * (0.5 * (hi - lo)).sin(),
+                height: d * r.y / (-r.z).max(1e-9) * centre.cos(),
+            })
         })
         .collect();
     for j in 0..h {
         let Some(c) = circles[j] else { continue };
         // Least-squares slope of the radius against height over the covered rows near j.
-        let near: Vec<RowCircle> = (j.saturating_sub(SLOPE_ROWS)..(j + SLOPE_ROWS + 1).min(h)).filter_map(|k| circles[k]).collect();
+        let near: Vec<RowCircle> = (j.saturating_sub(SLOPE_ROWS)..(j + SLOPE_ROWS + 1).min(h))
+            .filter_map(|k| circles[k])
+            .collect();
         let n = near.len() as f64;
-        let (my, mr) = (near.iter().map(|c| c.height).sum::<f64>() / n, near.iter().map(|c| c.radius).sum::<f64>() / n);
+        let (my, mr) = (
+            near.iter().map(|c| c.height).sum::<f64>() / n,
+            near.iter().map(|c| c.radius).sum::<f64>() / n,
+        );
         let var: f64 = near.iter().map(|c| (c.height - my).powi(2)).sum();
-        let slope = if var > 0.0 { near.iter().map(|c| (c.height - my) * (c.radius - mr)).sum::<f64>() / var } else { 0.0 };
+        let slope = if var > 0.0 {
+            near.iter()
+                .map(|c| (c.height - my) * (c.radius - mr))
+                .sum::<f64>()
+                / var
+        } else {
+            0.0
+        };
         let axis = (d * c.centre.sin(), -d * c.centre.cos());
         for i in (0..w).filter(|&i| mask[j * w + i] >= 0.5) {
             let p = j * w + i;
             let a = azimuth(rays[p]);
             let delta = a - c.centre;
-            let half = (c.radius * c.radius - (d * delta.sin()).powi(2)).max(0.0).sqrt();
+            let half = (c.radius * c.radius - (d * delta.sin()).powi(2))
+                .max(0.0)
+                .sqrt();
             let along = d * delta.cos();
             for (u, out) in [(along - half, &mut front), (along + half, &mut back)] {
                 let (nx, nz) = (u * a.sin() - axis.0, -u * a.cos() - axis.1);
@@ -283,9 +326,15 @@ mod tests {
     #[test]
     fn distances_are_euclidean() {
         let (w, h) = (9, 7);
-        let inside: Vec<bool> = (0..w * h).map(|p| p % w >= 1 && p % w <= 7 && p / w >= 1 && p / w <= 5).collect();
+        let inside: Vec<bool> = (0..w * h)
+            .map(|p| p % w >= 1 && p % w <= 7 && p / w >= 1 && p / w <= 5)
+            .collect();
         let d = distance_to_outside(&inside, w, h);
-        assert_eq!(d[3 * w + 4], 3.0, "the centre of a 7×5 block is 3 from its edge");
+        assert_eq!(
+            d[3 * w + 4],
+            3.0,
+            "the centre of a 7×5 block is 3 from its edge"
+        );
         assert_eq!(d[w + 1], 1.0);
         assert_eq!(d[0], 0.0);
     }
@@ -294,21 +343,41 @@ mod tests {
     #[test]
     fn a_discs_balloon_tilts_to_its_contour() {
         let cam = Camera::orbit(0.0, 64, 64, crate::camera::DEFAULT_FOV_DEG).unwrap();
-        let mask: Vec<f32> = (0..64 * 64).map(|p| if ((p % 64) as f32 - 31.5).hypot((p / 64) as f32 - 31.5) < 20.0 { 1.0 } else { 0.0 }).collect();
+        let mask: Vec<f32> = (0..64 * 64)
+            .map(|p| {
+                if ((p % 64) as f32 - 31.5).hypot((p / 64) as f32 - 31.5) < 20.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let l = balloon(&mask, &cam);
         let centre = l.normal[0][32 * 64 + 32];
         assert!(centre.z > 0.99, "{centre}");
         let rim = l.normal[0][32 * 64 + 51];
-        assert!(rim.x > 0.6 && rim.z < 0.8, "near the right contour the normal points right: {rim}");
+        assert!(
+            rim.x > 0.6 && rim.z < 0.8,
+            "near the right contour the normal points right: {rim}"
+        );
         assert!(l.depth[0][32 * 64 + 32] < l.depth[1][32 * 64 + 32]);
         // The paper's maps of the same balloon: N1 the front normal, N2 the inward back one.
         let n = 64 * 64;
         let maps = prior_n1n2(&mask, 64, 64);
         let p = 32 * 64 + 51;
         let back = l.normal[1][p];
-        assert_eq!([maps[p], maps[n + p], maps[2 * n + p]], [rim.x, rim.y, rim.z]);
-        assert_eq!([maps[3 * n + p], maps[4 * n + p], maps[5 * n + p]], [-back.x, -back.y, -back.z]);
-        assert!(maps.iter().skip(5).step_by(64 * 64).all(|&v| v == 0.0), "zero off the silhouette");
+        assert_eq!(
+            [maps[p], maps[n + p], maps[2 * n + p]],
+            [rim.x, rim.y, rim.z]
+        );
+        assert_eq!(
+            [maps[3 * n + p], maps[4 * n + p], maps[5 * n + p]],
+            [-back.x, -back.y, -back.z]
+        );
+        assert!(
+            maps.iter().skip(5).step_by(64 * 64).all(|&v| v == 0.0),
+            "zero off the silhouette"
+        );
     }
 
     /// A vertical cone's frustum about the orbit's axis, seen by the source camera: its
@@ -352,7 +421,16 @@ mod tests {
             .map(|p| {
                 let (i, j) = ((p % w) as f32, (p / w) as f32);
                 let hits = (0..64)
-                    .filter(|s| hit(cam.eye, cam.to_world(ray_at(i + (s % 8) as f32 / 8.0 + 1.0 / 16.0, j + (s / 8) as f32 / 8.0 + 1.0 / 16.0))).is_some())
+                    .filter(|s| {
+                        hit(
+                            cam.eye,
+                            cam.to_world(ray_at(
+                                i + (s % 8) as f32 / 8.0 + 1.0 / 16.0,
+                                j + (s / 8) as f32 / 8.0 + 1.0 / 16.0,
+                            )),
+                        )
+                        .is_some()
+                    })
                     .count();
                 hits as f32 / 64.0
             })
@@ -360,26 +438,50 @@ mod tests {
         let [front, back] = revolution(&mask, &rays, w, h);
         let (mut worst, mut n) = (0.0f32, 0);
         for p in (0..w * h).filter(|&p| mask[p] >= 0.5) {
-            let Some(q) = hit(cam.eye, cam.to_world(rays[p])) else { continue };
+            let Some(q) = hit(cam.eye, cam.to_world(rays[p])) else {
+                continue;
+            };
             // Away from the silhouette's last pixel and from the rows where the faces' rims,
             // not the wall's tangents, bound the row (and the rows whose slope fit reaches
             // them): the prior cannot see a horizontal face.
-            let side = |k: isize| mask.get((p as isize + k) as usize).is_some_and(|&m| m >= 1.0);
-            if q.y.abs() > 0.3 || !(side(-1) && side(1) && side(-(w as isize)) && side(w as isize)) {
+            let side = |k: isize| {
+                mask.get((p as isize + k) as usize)
+                    .is_some_and(|&m| m >= 1.0)
+            };
+            if q.y.abs() > 0.3 || !(side(-1) && side(1) && side(-(w as isize)) && side(w as isize))
+            {
                 continue;
             }
             let rho = q.x.hypot(q.z);
             let truth = Vec3::new(q.x / rho, 0.2, q.z / rho).normalize(); // gradient (x/ρ, −R′, z/ρ)
             worst = worst.max(front[p].angle_between(truth).to_degrees());
-            assert!(back[p].z < 0.0 && front[p].z > 0.0, "front faces the camera, back away: {} {}", front[p], back[p]);
+            assert!(
+                back[p].z < 0.0 && front[p].z > 0.0,
+                "front faces the camera, back away: {} {}",
+                front[p],
+                back[p]
+            );
             n += 1;
         }
         assert!(n > 250, "{n} pixels checked");
         assert!(worst < 2.0, "worst front normal {worst}°");
-        assert!(front.iter().zip(&mask).all(|(v, &m)| (m >= 0.5) == (*v != Vec3::ZERO)), "normals on the silhouette only");
+        assert!(
+            front
+                .iter()
+                .zip(&mask)
+                .all(|(v, &m)| (m >= 0.5) == (*v != Vec3::ZERO)),
+            "normals on the silhouette only"
+        );
         let maps = revolution_n1n2(&mask, &rays, w, h);
         let p = (h / 2) * w + w / 2 + 5;
-        assert_eq!([maps[3 * w * h + p], maps[4 * w * h + p], maps[5 * w * h + p]], (-back[p]).to_array());
+        assert_eq!(
+            [
+                maps[3 * w * h + p],
+                maps[4 * w * h + p],
+                maps[5 * w * h + p]
+            ],
+            (-back[p]).to_array()
+        );
     }
 
     /// The prior of a mirrored mask, seen along mirrored rays, is the mirrored prior (the
@@ -394,19 +496,36 @@ mod tests {
             .map(|p| {
                 let (x, y) = ((p % w) as f32 + 0.5, (p / w) as f32 + 0.5);
                 let right = 24.0 + 0.3 * y + if (12.0..16.0).contains(&y) { 6.0 } else { 0.0 };
-                ((x - 9.3).clamp(0.0, 1.0) * (right - x).clamp(0.0, 1.0)) * if (3.0..27.0).contains(&y) { 1.0 } else { 0.0 }
+                ((x - 9.3).clamp(0.0, 1.0) * (right - x).clamp(0.0, 1.0))
+                    * if (3.0..27.0).contains(&y) { 1.0 } else { 0.0 }
             })
             .collect();
-        let flip = |v: &[f32]| -> Vec<f32> { (0..w * h).map(|p| v[(p / w) * w + (w - 1 - p % w)]).collect() };
-        let m_rays: Vec<Vec3> = (0..w * h).map(|p| rays[(p / w) * w + (w - 1 - p % w)] * Vec3::new(-1.0, 1.0, 1.0)).collect();
+        let flip = |v: &[f32]| -> Vec<f32> {
+            (0..w * h)
+                .map(|p| v[(p / w) * w + (w - 1 - p % w)])
+                .collect()
+        };
+        let m_rays: Vec<Vec3> = (0..w * h)
+            .map(|p| rays[(p / w) * w + (w - 1 - p % w)] * Vec3::new(-1.0, 1.0, 1.0))
+            .collect();
         let direct = revolution_n1n2(&mask, &rays, w, h);
         let mirrored = revolution_n1n2(&flip(&mask), &m_rays, w, h);
         let n = w * h;
         for c in 0..6 {
             let sign = if c % 3 == 0 { -1.0 } else { 1.0 };
-            let back: Vec<f32> = flip(&mirrored[c * n..(c + 1) * n]).iter().map(|v| sign * v).collect();
-            let worst = direct[c * n..(c + 1) * n].iter().zip(&back).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-            assert!(worst < 1e-4, "channel {c}: mirrored prior differs by {worst}");
+            let back: Vec<f32> = flip(&mirrored[c * n..(c + 1) * n])
+                .iter()
+                .map(|v| sign * v)
+                .collect();
+            let worst = direct[c * n..(c + 1) * n]
+                .iter()
+                .zip(&back)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(
+                worst < 1e-4,
+                "channel {c}: mirrored prior differs by {worst}"
+            );
         }
         assert!(direct.iter().any(|&v| v != 0.0));
     }

@@ -90,7 +90,12 @@ mod avx2 {
     use super::Prepared;
 
     #[target_feature(enable = "avx2")]
-    unsafe fn band_avx2<const FAST: bool>(p: &Prepared, j0: usize, rgb: &mut [f32], err: &mut [u8]) {
+    unsafe fn band_avx2<const FAST: bool>(
+        p: &Prepared,
+        j0: usize,
+        rgb: &mut [f32],
+        err: &mut [u8],
+    ) {
         super::band_body::<FAST>(p, j0, rgb, err)
     }
 
@@ -112,13 +117,25 @@ fn band<const FAST: bool>(p: &Prepared, j0: usize, rgb: &mut [f32], err: &mut [u
 #[inline(always)]
 fn band_body<const FAST: bool>(p: &Prepared, j0: usize, rgb: &mut [f32], err: &mut [u8]) {
     let w = p.normals.width;
-    for (r, (row_rgb, row_err)) in rgb.chunks_exact_mut(3 * w).zip(err.chunks_exact_mut(w)).enumerate() {
+    for (r, (row_rgb, row_err)) in rgb
+        .chunks_exact_mut(3 * w)
+        .zip(err.chunks_exact_mut(w))
+        .enumerate()
+    {
         let j = j0 + r;
         let b = p.camera.ndc_y(j);
         let mut i0 = 0;
         while i0 < w {
             let n = (w - i0).min(LANES);
-            lane::<FAST>(p, j * w + i0, i0, n, b, &mut row_rgb[3 * i0..3 * (i0 + n)], &mut row_err[i0..i0 + n]);
+            lane::<FAST>(
+                p,
+                j * w + i0,
+                i0,
+                n,
+                b,
+                &mut row_rgb[3 * i0..3 * (i0 + n)],
+                &mut row_err[i0..i0 + n],
+            );
             i0 += LANES;
         }
     }
@@ -134,7 +151,11 @@ fn dir_uv<const FAST: bool>(x: f32, y: f32, z: f32, yaw_u: f32) -> (f32, f32) {
     let yn = y / len;
     let yn = if yn > -1.0 { yn } else { -1.0 };
     let yn = if yn < 1.0 { yn } else { 1.0 };
-    let a = if FAST { fastmath::atan2(x, -z) } else { x.atan2(-z) };
+    let a = if FAST {
+        fastmath::atan2(x, -z)
+    } else {
+        x.atan2(-z)
+    };
     let u = a * (0.5 * FRAC_1_PI);
     let u = if u < 0.0 { u + 1.0 } else { u };
     let ac = if FAST { fastmath::acos(yn) } else { yn.acos() };
@@ -143,7 +164,11 @@ fn dir_uv<const FAST: bool>(x: f32, y: f32, z: f32, yaw_u: f32) -> (f32, f32) {
 
 #[inline(always)]
 fn to_world(m: &[f32; 9], x: f32, y: f32, z: f32) -> (f32, f32, f32) {
-    (m[0] * x + m[3] * y + m[6] * z, m[1] * x + m[4] * y + m[7] * z, m[2] * x + m[5] * y + m[8] * z)
+    (
+        m[0] * x + m[3] * y + m[6] * z,
+        m[1] * x + m[4] * y + m[7] * z,
+        m[2] * x + m[5] * y + m[8] * z,
+    )
 }
 
 /// `n` values of `src` from `k`, zero-padded to a lane; a whole lane is a fixed-size copy
@@ -189,7 +214,14 @@ impl LaneTaps {
 
     #[inline(always)]
     fn get(&self, l: usize) -> Taps {
-        Taps { i00: self.i00[l], i01: self.i01[l], i10: self.i10[l], i11: self.i11[l], fx: self.fx[l], fy: self.fy[l] }
+        Taps {
+            i00: self.i00[l],
+            i01: self.i01[l],
+            i10: self.i10[l],
+            i11: self.i11[l],
+            fx: self.fx[l],
+            fy: self.fy[l],
+        }
     }
 }
 
@@ -198,7 +230,13 @@ impl LaneTaps {
 /// stayed out of line, compiled without AVX2 (its floors libm calls, its math scalar), about
 /// a twelfth of a frame's time.
 #[inline(always)]
-fn background_taps<const FAST: bool>(p: &Prepared, dx: &Lane, dy: &Lane, dz: &Lane, bg: &mut LaneTaps) {
+fn background_taps<const FAST: bool>(
+    p: &Prepared,
+    dx: &Lane,
+    dy: &Lane,
+    dz: &Lane,
+    bg: &mut LaneTaps,
+) {
     let (mut u, mut v) = ([0.0; LANES], [0.0; LANES]);
     for l in 0..LANES {
         let (wx, wy, wz) = to_world(&p.m, dx[l], dy[l], dz[l]);
@@ -212,7 +250,15 @@ fn background_taps<const FAST: bool>(p: &Prepared, dx: &Lane, dy: &Lane, dz: &La
 /// Shades `n ≤ LANES` pixels starting at plane index `k` (column `i0`, row ray y `b`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, out: &mut [f32], err: &mut [u8]) {
+fn lane<const FAST: bool>(
+    p: &Prepared,
+    k: usize,
+    i0: usize,
+    n: usize,
+    b: f32,
+    out: &mut [f32],
+    err: &mut [u8],
+) {
     let nm = p.normals;
     let env = p.env;
     let mut cov = load(&nm.mask, k, n);
@@ -244,8 +290,16 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         return;
     }
 
-    let (n1x, n1y, n1z) = (load(&nm.n1[0], k, n), load(&nm.n1[1], k, n), load(&nm.n1[2], k, n));
-    let (n2x, n2y, n2z) = (load(&nm.n2[0], k, n), load(&nm.n2[1], k, n), load(&nm.n2[2], k, n));
+    let (n1x, n1y, n1z) = (
+        load(&nm.n1[0], k, n),
+        load(&nm.n1[1], k, n),
+        load(&nm.n1[2], k, n),
+    );
+    let (n2x, n2y, n2z) = (
+        load(&nm.n2[0], k, n),
+        load(&nm.n2[1], k, n),
+        load(&nm.n2[2], k, n),
+    );
 
     let (mut wr, mut wt, mut tir) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
     let (mut ur, mut vr, mut ut, mut vt) = ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
@@ -266,8 +320,16 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         cov[l] = if ok { cov[l] } else { 0.0 };
         let i1 = 1.0 / (if ok { l1 } else { 1.0 }).sqrt();
         let i2 = 1.0 / (if ok { l2 } else { 1.0 }).sqrt();
-        (ax_[l], ay_[l], az_[l]) = if ok { (n1x[l] * i1, n1y[l] * i1, n1z[l] * i1) } else { (0.0, 0.0, 1.0) };
-        (bx_[l], by_[l], bz_[l]) = if ok { (n2x[l] * i2, n2y[l] * i2, n2z[l] * i2) } else { (0.0, 0.0, 1.0) };
+        (ax_[l], ay_[l], az_[l]) = if ok {
+            (n1x[l] * i1, n1y[l] * i1, n1z[l] * i1)
+        } else {
+            (0.0, 0.0, 1.0)
+        };
+        (bx_[l], by_[l], bz_[l]) = if ok {
+            (n2x[l] * i2, n2y[l] * i2, n2z[l] * i2)
+        } else {
+            (0.0, 0.0, 1.0)
+        };
     }
     for l in 0..LANES {
         let (d0, d1, d2) = (dx[l], dy[l], dz[l]);
@@ -284,7 +346,11 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         let ct1 = (if tir1 { 0.0 } else { k1 }).sqrt();
         let g1 = eta * c1 - ct1;
         let (t0, t1, t2) = (eta * d0 + g1 * a0, eta * d1 + g1 * a1, eta * d2 + g1 * a2);
-        let f1 = if tir1 { 1.0 } else { fresnel_from_cosines(c1, ct1, eta) };
+        let f1 = if tir1 {
+            1.0
+        } else {
+            fresnel_from_cosines(c1, ct1, eta)
+        };
         wr[l] = f1;
         tir[l] = if tir1 { 1.0 } else { 0.0 };
         (rx[l], ry[l], rz[l]) = to_world(m, r0, r1, r2);
@@ -302,11 +368,27 @@ fn lane<const FAST: bool>(p: &Prepared, k: usize, i0: usize, n: usize, b: f32, o
         let tir2 = k2 < 0.0;
         let ct2 = (if tir2 { 0.0 } else { k2 }).sqrt();
         let g2 = ior * c2 - ct2;
-        let f2 = if tir2 { 1.0 } else { fresnel_from_cosines(c2, ct2, ior) };
+        let f2 = if tir2 {
+            1.0
+        } else {
+            fresnel_from_cosines(c2, ct2, ior)
+        };
         let inside = tir2 & reflect_inside;
-        let e0 = if inside { t0 + 2.0 * c2 * b0 } else { ior * t0 + g2 * b0 };
-        let e1 = if inside { t1 + 2.0 * c2 * b1 } else { ior * t1 + g2 * b1 };
-        let e2 = if inside { t2 + 2.0 * c2 * b2 } else { ior * t2 + g2 * b2 };
+        let e0 = if inside {
+            t0 + 2.0 * c2 * b0
+        } else {
+            ior * t0 + g2 * b0
+        };
+        let e1 = if inside {
+            t1 + 2.0 * c2 * b1
+        } else {
+            ior * t1 + g2 * b1
+        };
+        let e2 = if inside {
+            t2 + 2.0 * c2 * b2
+        } else {
+            ior * t2 + g2 * b2
+        };
         let f2 = if inside { 0.0 } else { f2 };
 
         wt[l] = (1.0 - wr[l]) * (1.0 - f2);

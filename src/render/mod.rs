@@ -64,7 +64,10 @@ pub enum MathMode {
 
 /// Checks a refractive index, with the message a user of `--ior` needs.
 pub fn check_ior(ior: f32) -> Result<()> {
-    ensure!(ior.is_finite() && (1.0..=5.0).contains(&ior), "--ior: expected a refractive index in [1, 5] (glass ≈ 1.5), got {ior}");
+    ensure!(
+        ior.is_finite() && (1.0..=5.0).contains(&ior),
+        "--ior: expected a refractive index in [1, 5] (glass ≈ 1.5), got {ior}"
+    );
     Ok(())
 }
 
@@ -94,7 +97,12 @@ impl ShadeParams {
     pub fn new(ior: f32, exposure: f32) -> Result<Self> {
         check_ior(ior)?;
         check_exposure(exposure)?;
-        Ok(ShadeParams { ior, exposure, tir: TirShading::default(), math: MathMode::default() })
+        Ok(ShadeParams {
+            ior,
+            exposure,
+            tir: TirShading::default(),
+            math: MathMode::default(),
+        })
     }
 
     pub fn with_math(mut self, math: MathMode) -> Self {
@@ -122,9 +130,20 @@ pub struct RenderInputs<'a> {
 
 impl<'a> RenderInputs<'a> {
     /// Inputs that read the mip level matching the camera's pixel footprint.
-    pub fn new(normals: &'a NormalMaps, camera: &'a Camera, env: &'a EnvMap, params: ShadeParams) -> Self {
+    pub fn new(
+        normals: &'a NormalMaps,
+        camera: &'a Camera,
+        env: &'a EnvMap,
+        params: ShadeParams,
+    ) -> Self {
         let level = env.level_for_footprint(camera.pixel_footprint_rad());
-        RenderInputs { normals, camera, env, level, params }
+        RenderInputs {
+            normals,
+            camera,
+            env,
+            level,
+            params,
+        }
     }
 }
 
@@ -139,7 +158,12 @@ pub struct Frame {
 
 impl Frame {
     pub fn new(width: usize, height: usize) -> Self {
-        Frame { width, height, rgb: vec![0.0; width * height * 3], err: vec![0; width * height] }
+        Frame {
+            width,
+            height,
+            rgb: vec![0.0; width * height * 3],
+            err: vec![0; width * height],
+        }
     }
 
     /// Number of `M_err` pixels.
@@ -151,7 +175,8 @@ impl Frame {
 fn check_sizes(inp: &RenderInputs, frame: &Frame) -> Result<()> {
     let (n, c) = (inp.normals, inp.camera);
     ensure!(
-        (n.width, n.height) == (c.width, c.height) && (frame.width, frame.height) == (c.width, c.height),
+        (n.width, n.height) == (c.width, c.height)
+            && (frame.width, frame.height) == (c.width, c.height),
         "mismatched sizes: normal maps {}×{}, camera {}×{}, frame {}×{}",
         n.width,
         n.height,
@@ -161,8 +186,16 @@ fn check_sizes(inp: &RenderInputs, frame: &Frame) -> Result<()> {
         frame.height
     );
     let len = n.width * n.height;
-    ensure!(n.n1.iter().chain(&n.n2).all(|p| p.len() == len) && n.mask.len() == len, "normal maps: planes do not hold {}×{} values", n.width, n.height);
-    ensure!(frame.rgb.len() == len * 3 && frame.err.len() == len, "frame buffers do not match its size");
+    ensure!(
+        n.n1.iter().chain(&n.n2).all(|p| p.len() == len) && n.mask.len() == len,
+        "normal maps: planes do not hold {}×{} values",
+        n.width,
+        n.height
+    );
+    ensure!(
+        frame.rgb.len() == len * 3 && frame.err.len() == len,
+        "frame buffers do not match its size"
+    );
     Ok(())
 }
 
@@ -173,13 +206,26 @@ pub fn render(inp: &RenderInputs, frame: &mut Frame, threads: usize) -> Result<(
 
 /// [`render`] with a chosen band kernel (benches and tests compare the portable build with
 /// the dispatched one).
-pub fn render_with_kernel(inp: &RenderInputs, frame: &mut Frame, threads: usize, kernel: lanes::Kernel) -> Result<()> {
+pub fn render_with_kernel(
+    inp: &RenderInputs,
+    frame: &mut Frame,
+    threads: usize,
+    kernel: lanes::Kernel,
+) -> Result<()> {
     check_sizes(inp, frame)?;
     let prepared = lanes::Prepared::new(inp);
     let w = frame.width;
-    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
     let tiles = frame.height.div_ceil(TILE_ROWS);
-    let bands = frame.rgb.chunks_mut(TILE_ROWS * w * 3).zip(frame.err.chunks_mut(TILE_ROWS * w)).enumerate();
+    let bands = frame
+        .rgb
+        .chunks_mut(TILE_ROWS * w * 3)
+        .zip(frame.err.chunks_mut(TILE_ROWS * w))
+        .enumerate();
     if threads <= 1 || tiles <= 1 {
         for (t, (rgb, err)) in bands {
             kernel(&prepared, t * TILE_ROWS, rgb, err);
@@ -197,7 +243,10 @@ pub fn render_with_kernel(inp: &RenderInputs, frame: &mut Frame, threads: usize,
         // The calling thread is one of the workers: one spawn fewer per frame.
         for k in 1..threads.min(tiles) {
             let work = &work;
-            std::thread::Builder::new().name(format!("render-{k}")).spawn_scoped(s, work).expect("spawning a render thread");
+            std::thread::Builder::new()
+                .name(format!("render-{k}"))
+                .spawn_scoped(s, work)
+                .expect("spawning a render thread");
         }
         work();
     });

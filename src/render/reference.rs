@@ -16,7 +16,11 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
     let (n1, n2) = (nm.n1_at(k), nm.n2_at(k));
     let (l1, l2) = (n1.length_squared(), n2.length_squared());
     let valid = l1 > 1e-12 && l1 <= f32::MAX && l2 > 1e-12 && l2 <= f32::MAX;
-    let c = if valid { clamp_nan_low(nm.mask[k], 0.0, 1.0) } else { 0.0 };
+    let c = if valid {
+        clamp_nan_low(nm.mask[k], 0.0, 1.0)
+    } else {
+        0.0
+    };
     let mut px = [0.0_f32; 3];
     let mut tir = false;
     if c > 0.0 {
@@ -33,7 +37,11 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
         let k1 = cos2_transmitted(c1, eta);
         let ct1 = k1.max(0.0).sqrt();
         let t1 = eta * d + (eta * c1 - ct1) * n1;
-        let f1 = if k1 < 0.0 { 1.0 } else { fresnel_from_cosines(c1, ct1, eta) };
+        let f1 = if k1 < 0.0 {
+            1.0
+        } else {
+            fresnel_from_cosines(c1, ct1, eta)
+        };
         // Leaving: N2 faces against the ray inside; eta = ior.
         let mut c2 = -t1.dot(n2);
         if c2 < 0.0 {
@@ -43,7 +51,11 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
         let k2 = cos2_transmitted(c2, prm.ior);
         let ct2 = k2.max(0.0).sqrt();
         let mut t2 = prm.ior * t1 + (prm.ior * c2 - ct2) * n2;
-        let mut f2 = if k2 < 0.0 { 1.0 } else { fresnel_from_cosines(c2, ct2, prm.ior) };
+        let mut f2 = if k2 < 0.0 {
+            1.0
+        } else {
+            fresnel_from_cosines(c2, ct2, prm.ior)
+        };
         if k2 < 0.0 && prm.tir == TirShading::ReflectInside {
             t2 = reflect(t1, n2);
             f2 = 0.0;
@@ -72,7 +84,10 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
             px[ch] += (1.0 - c) * s[ch];
         }
     }
-    (px.map(|v| clamp_nan_low(v * prm.exposure, 0.0, f32::MAX)), tir && c > 0.0)
+    (
+        px.map(|v| clamp_nan_low(v * prm.exposure, 0.0, f32::MAX)),
+        tir && c > 0.0,
+    )
 }
 
 /// Renders the whole frame with [`shade_pixel`] on the calling thread.

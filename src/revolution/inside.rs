@@ -23,7 +23,13 @@ const CENTRES: [f32; 6] = [0.5, 0.6, 0.68, 0.75, 0.82, 0.9];
 /// How the fit traces: deep enough for a hollow glass's four walls and the light trapped in
 /// them, faint branches read from the map.
 pub fn fit_tracing(ior: f32, level: usize) -> TraceParams {
-    TraceParams { ior, max_depth: 8, min_weight: 0.03, level, faint: Faint::Environment }
+    TraceParams {
+        ior,
+        max_depth: 8,
+        min_weight: 0.03,
+        level,
+        faint: Faint::Environment,
+    }
 }
 
 /// The photo's object pixels a candidate is compared on.
@@ -49,15 +55,21 @@ pub struct Scored {
 impl Target<'_> {
     /// Up to `n` object pixels (coverage ≥ 0.99), evenly spread.
     fn pixels(&self, n: usize) -> Vec<usize> {
-        let all: Vec<usize> = (0..self.mask.len()).filter(|&p| self.mask[p] >= 0.99).collect();
+        let all: Vec<usize> = (0..self.mask.len())
+            .filter(|&p| self.mask[p] >= 0.99)
+            .collect();
         let step = (all.len() as f64 / n as f64).max(1.0);
-        (0..all.len().min(n)).map(|k| all[((k as f64 * step) as usize).min(all.len() - 1)]).collect()
+        (0..all.len().min(n))
+            .map(|k| all[((k as f64 * step) as usize).min(all.len() - 1)])
+            .collect()
     }
 
     /// Masked PSNR of `solid` traced at `pixels` against the photo there (tone-mapped).
     pub fn score(&self, solid: &Solid, pixels: &[usize]) -> f64 {
         let shape = solid.shape();
-        let level = self.env.level_for_footprint(self.camera.pixel_footprint_rad());
+        let level = self
+            .env
+            .level_for_footprint(self.camera.pixel_footprint_rad());
         let p = fit_tracing(self.ior, level);
         let cam = self.camera;
         let w = cam.width;
@@ -66,7 +78,8 @@ impl Target<'_> {
             let (rad, _) = radiance(&shape, self.env, cam.eye, d, &p);
             (0..3)
                 .map(|c| {
-                    let e = crate::metrics::tone_map(rad[c] * self.exposure) - crate::metrics::tone_map(self.photo[3 * px + c]);
+                    let e = crate::metrics::tone_map(rad[c] * self.exposure)
+                        - crate::metrics::tone_map(self.photo[3 * px + c]);
                     (e * e) as f64
                 })
                 .sum::<f64>()
@@ -85,23 +98,46 @@ impl Target<'_> {
         let grid_px = self.pixels(GRID_PIXELS);
         let fine_px = self.pixels(REFINE_PIXELS);
         let (r, h) = (profile.max_radius(), profile.height());
-        let solid = |inside| Solid { profile: profile.clone(), inside };
-        let score = |inside: Inside, px: &[usize]| Scored { inside, psnr_db: self.score(&solid(inside), px) };
+        let solid = |inside| Solid {
+            profile: profile.clone(),
+            inside,
+        };
+        let score = |inside: Inside, px: &[usize]| Scored {
+            inside,
+            psnr_db: self.score(&solid(inside), px),
+        };
         let best = |v: Vec<Scored>| v.into_iter().max_by(|a, b| a.psnr_db.total_cmp(&b.psnr_db));
-        let hollow = WALLS.iter().flat_map(|&w| FLOORS.iter().map(move |&f| Inside::Hollow { wall: w * r, floor: f * h }));
+        let hollow = WALLS.iter().flat_map(|&w| {
+            FLOORS.iter().map(move |&f| Inside::Hollow {
+                wall: w * r,
+                floor: f * h,
+            })
+        });
         let rings = CENTRES.iter().map(|&c| Inside::Ring { centre: c * r });
         let mut out = vec![score(Inside::Solid, &fine_px)];
-        if let Some(Scored { inside: Inside::Hollow { wall, floor }, .. }) = best(hollow.map(|i| score(i, &grid_px)).collect()) {
+        if let Some(Scored {
+            inside: Inside::Hollow { wall, floor },
+            ..
+        }) = best(hollow.map(|i| score(i, &grid_px)).collect())
+        {
             // Refine: halve the steps about the best grid point, three times.
-            let (mut wall, mut floor, mut step_w, mut step_f) = (wall, floor, 0.25 * wall, 0.25 * floor.max(0.05 * h));
+            let (mut wall, mut floor, mut step_w, mut step_f) =
+                (wall, floor, 0.25 * wall, 0.25 * floor.max(0.05 * h));
             let mut here = score(Inside::Hollow { wall, floor }, &fine_px);
             for _ in 0..3 {
                 for (dw, df) in [(-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0)] {
-                    let cand = Inside::Hollow { wall: (wall + dw * step_w).max(0.005 * r), floor: (floor + df * step_f).max(0.0) };
+                    let cand = Inside::Hollow {
+                        wall: (wall + dw * step_w).max(0.005 * r),
+                        floor: (floor + df * step_f).max(0.0),
+                    };
                     let s = score(cand, &fine_px);
                     if s.psnr_db > here.psnr_db {
                         here = s;
-                        if let Inside::Hollow { wall: w2, floor: f2 } = cand {
+                        if let Inside::Hollow {
+                            wall: w2,
+                            floor: f2,
+                        } = cand
+                        {
                             (wall, floor) = (w2, f2);
                         }
                     }
@@ -111,12 +147,21 @@ impl Target<'_> {
             }
             out.push(here);
         }
-        if let Some(Scored { inside: Inside::Ring { centre }, .. }) = best(rings.map(|i| score(i, &grid_px)).collect()) {
+        if let Some(Scored {
+            inside: Inside::Ring { centre },
+            ..
+        }) = best(rings.map(|i| score(i, &grid_px)).collect())
+        {
             let (mut centre, mut step) = (centre, 0.03 * r);
             let mut here = score(Inside::Ring { centre }, &fine_px);
             for _ in 0..3 {
                 for dc in [-1.0, 1.0] {
-                    let s = score(Inside::Ring { centre: centre + dc * step }, &fine_px);
+                    let s = score(
+                        Inside::Ring {
+                            centre: centre + dc * step,
+                        },
+                        &fine_px,
+                    );
                     if s.psnr_db > here.psnr_db {
                         here = s;
                         centre += dc * step;

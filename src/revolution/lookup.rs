@@ -20,7 +20,13 @@ use glam::{Mat3, Vec3};
 /// How a table's paths are traced: the ground truth's depth and a branch threshold low enough
 /// to keep what a pixel's few heaviest exits carry (`docs/revolution.md`, "Samples and exits").
 pub fn table_tracing(ior: f32) -> TraceParams {
-    TraceParams { ior, max_depth: 16, min_weight: 0.005, level: 0, faint: Faint::Environment }
+    TraceParams {
+        ior,
+        max_depth: 16,
+        min_weight: 0.005,
+        level: 0,
+        faint: Faint::Environment,
+    }
 }
 
 /// Rays per pixel: on the glass's silhouette (where a neighbour's centre ray disagrees), and
@@ -56,25 +62,48 @@ impl ExitTable {
     /// Traces `shape` from `camera` (the source view about the solid's axis): `spp` samples in
     /// each pixel on the glass's silhouette, one at the centre of the others, at most `keep`
     /// exits kept per pixel.
-    pub fn trace(shape: &dyn Shape, camera: &Camera, ior: f32, spp: Samples, keep: usize, threads: usize) -> ExitTable {
+    pub fn trace(
+        shape: &dyn Shape,
+        camera: &Camera,
+        ior: f32,
+        spp: Samples,
+        keep: usize,
+        threads: usize,
+    ) -> ExitTable {
         let (w, h) = (camera.width, camera.height);
         let p = table_tracing(ior);
         let ray = |x: f32, y: f32| camera.to_world(camera.ray_cam_at(x, y));
         // The pixels whose rays can meet the glass: its bounds' projection, a pixel wider.
         let (x0, x1, y0, y1) = match shape.bounds() {
             Some((lo, hi)) => {
-                let corners =
-                    (0..8).map(|k| Vec3::new(if k & 1 == 0 { lo.x } else { hi.x }, if k & 2 == 0 { lo.y } else { hi.y }, if k & 4 == 0 { lo.z } else { hi.z }));
+                let corners = (0..8).map(|k| {
+                    Vec3::new(
+                        if k & 1 == 0 { lo.x } else { hi.x },
+                        if k & 2 == 0 { lo.y } else { hi.y },
+                        if k & 4 == 0 { lo.z } else { hi.z },
+                    )
+                });
                 let pts: Vec<(f32, f32)> = corners.filter_map(|c| camera.project(c)).collect();
                 if pts.len() < 8 {
                     (0, w, 0, h)
                 } else {
-                    let f = |a: f32, lo: usize, hi: usize| (a.max(lo as f32) as usize).clamp(lo, hi);
-                    let (mut ax, mut bx, mut ay, mut by) = (f32::INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::NEG_INFINITY);
+                    let f =
+                        |a: f32, lo: usize, hi: usize| (a.max(lo as f32) as usize).clamp(lo, hi);
+                    let (mut ax, mut bx, mut ay, mut by) = (
+                        f32::INFINITY,
+                        f32::NEG_INFINITY,
+                        f32::INFINITY,
+                        f32::NEG_INFINITY,
+                    );
                     for (u, v) in pts {
                         (ax, bx, ay, by) = (ax.min(u), bx.max(u), ay.min(v), by.max(v));
                     }
-                    (f(ax - 1.0, 0, w), f(bx + 2.0, 0, w), f(ay - 1.0, 0, h), f(by + 2.0, 0, h))
+                    (
+                        f(ax - 1.0, 0, w),
+                        f(bx + 2.0, 0, w),
+                        f(ay - 1.0, 0, h),
+                        f(by + 2.0, 0, h),
+                    )
                 }
             }
             None => (0, w, 0, h),
@@ -83,23 +112,46 @@ impl ExitTable {
         // Centre hits, one pixel of margin around the box, for the silhouette test.
         let centre_hit: Vec<bool> = (0..(bw + 2) * (bh + 2))
             .map(|q| {
-                let (i, j) = ((q % (bw + 2)) as i64 + x0 as i64 - 1, (q / (bw + 2)) as i64 + y0 as i64 - 1);
-                i >= 0 && j >= 0 && (i as usize) < w && (j as usize) < h && shape.intersect(camera.eye, ray(i as f32 + 0.5, j as f32 + 0.5), 1e-4).is_some()
+                let (i, j) = (
+                    (q % (bw + 2)) as i64 + x0 as i64 - 1,
+                    (q / (bw + 2)) as i64 + y0 as i64 - 1,
+                );
+                i >= 0
+                    && j >= 0
+                    && (i as usize) < w
+                    && (j as usize) < h
+                    && shape
+                        .intersect(camera.eye, ray(i as f32 + 0.5, j as f32 + 0.5), 1e-4)
+                        .is_some()
             })
             .collect();
         // Pixel (i, j), one outside the box at most (the margin), saw the glass at its centre.
-        let hit_at = |i: i64, j: i64| centre_hit[(j + 1 - y0 as i64) as usize * (bw + 2) + (i + 1 - x0 as i64) as usize];
-        let pixels: Vec<usize> = (y0..y1).flat_map(|j| (x0..x1).map(move |i| (i, j))).map(|(i, j)| j * w + i).collect();
+        let hit_at = |i: i64, j: i64| {
+            centre_hit[(j + 1 - y0 as i64) as usize * (bw + 2) + (i + 1 - x0 as i64) as usize]
+        };
+        let pixels: Vec<usize> = (y0..y1)
+            .flat_map(|j| (x0..x1).map(move |i| (i, j)))
+            .map(|(i, j)| j * w + i)
+            .collect();
         let per_pixel = super::par_map(&pixels, threads, |&px| {
             let (i, j) = (px % w, px / w);
             let centre = hit_at(i as i64, j as i64);
-            let edge = [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)].iter().any(|&(di, dj)| hit_at(i as i64 + di, j as i64 + dj) != centre);
+            let edge = [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)]
+                .iter()
+                .any(|&(di, dj)| hit_at(i as i64 + di, j as i64 + dj) != centre);
             if !centre && !edge {
                 return None;
             }
-            let n = if edge { spp.edge.max(1) } else { spp.inside.max(1) };
+            let n = if edge {
+                spp.edge.max(1)
+            } else {
+                spp.inside.max(1)
+            };
             // A per-pixel rotation of the sequence, so neighbours do not share a pattern.
-            let shift = r2((px as u64).wrapping_mul(0x9e37_79b9) as usize % 4096, (0.0, 0.0));
+            let shift = r2(
+                (px as u64).wrapping_mul(0x9e37_79b9) as usize % 4096,
+                (0.0, 0.0),
+            );
             let mut out: Vec<[f32; 4]> = Vec::new();
             let mut rays = 0u64;
             let mut any = false;
@@ -119,7 +171,14 @@ impl ExitTable {
             }
             any.then(|| (px as u32, compress(out, keep), rays))
         });
-        let mut table = ExitTable { width: w, height: h, pixels: Vec::new(), offsets: vec![0], exits: Vec::new(), rays: 0 };
+        let mut table = ExitTable {
+            width: w,
+            height: h,
+            pixels: Vec::new(),
+            offsets: vec![0],
+            exits: Vec::new(),
+            rays: 0,
+        };
         for (px, ex, rays) in per_pixel.into_iter().flatten() {
             table.pixels.push(px);
             table.exits.extend(ex);
@@ -138,7 +197,15 @@ impl ExitTable {
     /// already there): each pixel's exits looked up in `env` turned by `turn` (the view's
     /// rotation of source-world directions: the orbit camera's), times `exposure`, on `threads`
     /// threads (0: every core).
-    pub fn shade(&self, env: &EnvMap, level: usize, turn: Mat3, exposure: f32, rgb: &mut [f32], threads: usize) {
+    pub fn shade(
+        &self,
+        env: &EnvMap,
+        level: usize,
+        turn: Mat3,
+        exposure: f32,
+        rgb: &mut [f32],
+        threads: usize,
+    ) {
         let ks: Vec<usize> = (0..self.pixels.len()).collect();
         let colours = super::par_map(&ks, threads, |&k| {
             let mut c = [0.0f32; 3];
@@ -182,10 +249,21 @@ impl ExitTable {
             }
         };
         let mut frame = Frame::new(camera.width, camera.height);
-        render(&RenderInputs::new(no_object, camera, env, params), &mut frame, threads)?;
+        render(
+            &RenderInputs::new(no_object, camera, env, params),
+            &mut frame,
+            threads,
+        )?;
         // Source-world directions into this view's world: the orbit's turn about the axis.
         let turn = camera.to_world * source.to_world.transpose();
-        self.shade(env, env.level_for_footprint(camera.pixel_footprint_rad()), turn, params.exposure, &mut frame.rgb, threads);
+        self.shade(
+            env,
+            env.level_for_footprint(camera.pixel_footprint_rad()),
+            turn,
+            params.exposure,
+            &mut frame.rgb,
+            threads,
+        );
         Ok(frame)
     }
 }
@@ -206,7 +284,11 @@ fn compress(mut ex: Vec<[f32; 4]>, keep: usize) -> Vec<[f32; 4]> {
     let mut kept: Vec<(Vec3, f32)> = Vec::with_capacity(keep);
     for e in ex {
         let d = Vec3::new(e[0], e[1], e[2]);
-        let nearest = kept.iter().enumerate().map(|(i, k)| (k.0.normalize_or_zero().dot(d), i)).max_by(|a, b| a.0.total_cmp(&b.0));
+        let nearest = kept
+            .iter()
+            .enumerate()
+            .map(|(i, k)| (k.0.normalize_or_zero().dot(d), i))
+            .max_by(|a, b| a.0.total_cmp(&b.0));
         match nearest {
             Some((dot, i)) if dot >= cos_same || kept.len() == keep => {
                 kept[i].0 += e[3] * d;
@@ -232,27 +314,53 @@ mod tests {
 
     fn glass(inside: Inside) -> Solid {
         let y: Vec<f32> = (0..=40).map(|k| -0.7 + 1.4 * k as f32 / 40.0).collect();
-        let r = y.iter().map(|&v| 0.35 + 0.12 * (v + 0.7) + 0.05 * (3.0 * v).sin()).collect();
-        Solid { profile: Profile { axis: Vec2::new(0.05, 0.1), y, r }, inside }
+        let r = y
+            .iter()
+            .map(|&v| 0.35 + 0.12 * (v + 0.7) + 0.05 * (3.0 * v).sin())
+            .collect();
+        Solid {
+            profile: Profile {
+                axis: Vec2::new(0.05, 0.1),
+                y,
+                r,
+            },
+            inside,
+        }
     }
 
     /// With faint branches read from the map and none dropped, every pixel's exits carry its
     /// whole weight: no light is lost, in any kind of glass, kept exits or not.
     #[test]
     fn every_pixel_keeps_all_its_light() {
-        for inside in [Inside::Solid, Inside::Hollow { wall: 0.04, floor: 0.15 }] {
+        for inside in [
+            Inside::Solid,
+            Inside::Hollow {
+                wall: 0.04,
+                floor: 0.15,
+            },
+        ] {
             let solid = glass(inside);
             let pivot = Vec3::new(0.05, 0.0, 0.1);
             let cam = Camera::orbit_about(pivot, 0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
             for keep in [1, 4, 64] {
-                let t = ExitTable::trace(&solid.shape(), &cam, 1.5, Samples::everywhere(4), keep, 2);
-                assert!(t.pixels.len() > 200, "{inside:?}: {} pixels", t.pixels.len());
+                let t =
+                    ExitTable::trace(&solid.shape(), &cam, 1.5, Samples::everywhere(4), keep, 2);
+                assert!(
+                    t.pixels.len() > 200,
+                    "{inside:?}: {} pixels",
+                    t.pixels.len()
+                );
                 for k in 0..t.pixels.len() {
                     let ex = &t.exits[t.offsets[k] as usize..t.offsets[k + 1] as usize];
                     assert!(!ex.is_empty() && ex.len() <= keep);
                     let sum: f32 = ex.iter().map(|e| e[3]).sum();
-                    assert!((sum - 1.0).abs() < 1e-4, "{inside:?}, keep {keep}: pixel {} carries {sum}", t.pixels[k]);
-                    assert!(ex.iter().all(|e| e.iter().all(|v| v.is_finite()) && (Vec3::new(e[0], e[1], e[2]).length() - 1.0).abs() < 1e-3));
+                    assert!(
+                        (sum - 1.0).abs() < 1e-4,
+                        "{inside:?}, keep {keep}: pixel {} carries {sum}",
+                        t.pixels[k]
+                    );
+                    assert!(ex.iter().all(|e| e.iter().all(|v| v.is_finite())
+                        && (Vec3::new(e[0], e[1], e[2]).length() - 1.0).abs() < 1e-3));
                 }
             }
         }
@@ -262,7 +370,10 @@ mod tests {
     /// axis: a solid of revolution is the same from every orbit angle.
     #[test]
     fn a_looked_up_view_is_the_view_traced_there() {
-        let solid = glass(Inside::Hollow { wall: 0.05, floor: 0.2 });
+        let solid = glass(Inside::Hollow {
+            wall: 0.05,
+            floor: 0.2,
+        });
         let shape = solid.shape();
         let env = crate::envmap::procedural::test_sky(256, 128);
         let pivot = Vec3::new(0.05, 0.0, 0.1);
@@ -272,7 +383,10 @@ mod tests {
         for theta in [-9.0f32, 7.0, 120.0] {
             let cam = Camera::orbit_about(pivot, theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
             let looked = table.frame(None, &cam, &src, &env, params, 2).unwrap();
-            let p = TraceParams { level: env.level_for_footprint(cam.pixel_footprint_rad()), ..table_tracing(1.5) };
+            let p = TraceParams {
+                level: env.level_for_footprint(cam.pixel_footprint_rad()),
+                ..table_tracing(1.5)
+            };
             let (mut worst, mut n) = (0.0f32, 0);
             for &px in &table.pixels {
                 let px = px as usize;

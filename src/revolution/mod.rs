@@ -91,7 +91,10 @@ pub struct Fit {
 impl Fit {
     /// The render-and-compare PSNR of the chosen inside.
     pub fn psnr_db(&self) -> Option<f64> {
-        self.candidates.as_ref().and_then(|c| c.first()).map(|s| s.psnr_db)
+        self.candidates
+            .as_ref()
+            .and_then(|c| c.first())
+            .map(|s| s.psnr_db)
     }
 
     /// Whether the mask is a solid of revolution's outline: symmetric, and matched by the fitted
@@ -125,26 +128,64 @@ impl Fit {
 
     /// Judges copy at `angles` on the fitted solid ([`versus_copy::copy_psnr_db`]), in `env`,
     /// the photo's map, with the photo's `params`; [`Fit::holds`] then weighs it.
-    pub fn judge_copy(&mut self, photo: &Photo, env: &EnvMap, params: crate::render::ShadeParams, angles: &[f32], threads: usize) -> anyhow::Result<()> {
-        self.copy_psnr_db = versus_copy::copy_psnr_db(&self.solid, photo.camera, photo.mask, env, params, angles, threads)?;
+    pub fn judge_copy(
+        &mut self,
+        photo: &Photo,
+        env: &EnvMap,
+        params: crate::render::ShadeParams,
+        angles: &[f32],
+        threads: usize,
+    ) -> anyhow::Result<()> {
+        self.copy_psnr_db = versus_copy::copy_psnr_db(
+            &self.solid,
+            photo.camera,
+            photo.mask,
+            env,
+            params,
+            angles,
+            threads,
+        )?;
         Ok(())
     }
 }
 
 /// Fits a solid of revolution to the photo: its outline, its profile and — with `env`, the
 /// photo's own map (exposure applied as `exposure`) — its inside by render-and-compare.
-pub fn fit(photo: &Photo, env: Option<(&EnvMap, f32)>, ior: f32, threads: usize) -> Result<Fit, Refusal> {
+pub fn fit(
+    photo: &Photo,
+    env: Option<(&EnvMap, f32)>,
+    ior: f32,
+    threads: usize,
+) -> Result<Fit, Refusal> {
     let silhouette = Silhouette::find(photo.mask, photo.camera)?;
     let local = profile::fit_profile(&silhouette, photo.camera, Smoothing::Local);
     let (profile, inside, candidates) = match env {
         Some((env, exposure)) => {
-            let target = inside::Target { camera: photo.camera, photo: photo.rgb, mask: photo.mask, env, exposure, ior, threads };
+            let target = inside::Target {
+                camera: photo.camera,
+                photo: photo.rgb,
+                mask: photo.mask,
+                env,
+                exposure,
+                ior,
+                threads,
+            };
             let mut c = target.fit(&local);
             // The same outline smoothed into straight pieces between sharp kinks, with the
             // inside just found: the photo decides which profile it is.
             let pixel = (ORBIT_RADIUS * photo.camera.pixel_footprint_rad()) as f64;
-            let kinked = profile::fit_profile(&silhouette, photo.camera, Smoothing::Kinks { lambda_px: profile::KINK_PENALTY_PX, pixel });
-            let other = target.score_one(&Solid { profile: kinked.clone(), inside: c[0].inside });
+            let kinked = profile::fit_profile(
+                &silhouette,
+                photo.camera,
+                Smoothing::Kinks {
+                    lambda_px: profile::KINK_PENALTY_PX,
+                    pixel,
+                },
+            );
+            let other = target.score_one(&Solid {
+                profile: kinked.clone(),
+                inside: c[0].inside,
+            });
             if other > c[0].psnr_db {
                 c[0].psnr_db = other;
                 (kinked, c[0].inside, Some(c))
@@ -153,18 +194,36 @@ pub fn fit(photo: &Photo, env: Option<(&EnvMap, f32)>, ior: f32, threads: usize)
             }
         }
         None => {
-            let inside = Inside::Hollow { wall: TYPICAL_WALL * local.max_radius(), floor: TYPICAL_FLOOR * local.height() };
+            let inside = Inside::Hollow {
+                wall: TYPICAL_WALL * local.max_radius(),
+                floor: TYPICAL_FLOOR * local.height(),
+            };
             (local, inside, None)
         }
     };
     let outline_error_px = profile::outline_error_px(&profile, &silhouette, photo.camera);
     let silhouette_iou = profile::silhouette_iou(&profile, photo.mask, photo.camera);
-    Ok(Fit { silhouette, solid: Solid { profile, inside }, outline_error_px, silhouette_iou, candidates, copy_psnr_db: None })
+    Ok(Fit {
+        silhouette,
+        solid: Solid { profile, inside },
+        outline_error_px,
+        silhouette_iou,
+        candidates,
+        copy_psnr_db: None,
+    })
 }
 
 /// `f` over `items` on `threads` threads (0: every core), in order.
-pub(crate) fn par_map<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+pub(crate) fn par_map<T: Sync, R: Send>(
+    items: &[T],
+    threads: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
     if threads <= 1 || items.len() < 64 {
         return items.iter().map(f).collect();
     }
@@ -178,7 +237,10 @@ pub(crate) fn par_map<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(
                 if k * chunk >= items.len() {
                     break mine;
                 }
-                let part: Vec<R> = items[k * chunk..((k + 1) * chunk).min(items.len())].iter().map(&f).collect();
+                let part: Vec<R> = items[k * chunk..((k + 1) * chunk).min(items.len())]
+                    .iter()
+                    .map(&f)
+                    .collect();
                 mine.push((k, part));
             }
         };

@@ -79,12 +79,29 @@ impl Graze {
 pub fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Profile {
     let rel = |x: f32, y: f32| {
         let d = camera.to_world(camera.ray_cam_at(x, y));
-        Graze { o: camera.eye - Vec3::new(s.axis.x, 0.0, s.axis.y), d }
+        Graze {
+            o: camera.eye - Vec3::new(s.axis.x, 0.0, s.axis.y),
+            d,
+        }
     };
-    let rays: Vec<Graze> = s.rows.iter().flat_map(|r| [rel(r.left, r.row as f32 + 0.5), rel(r.right, r.row as f32 + 0.5)]).collect();
-    let axis_col = camera.project(Vec3::new(s.axis.x, 0.0, s.axis.y)).map_or(camera.width as f32 / 2.0, |p| p.0);
+    let rays: Vec<Graze> = s
+        .rows
+        .iter()
+        .flat_map(|r| {
+            [
+                rel(r.left, r.row as f32 + 0.5),
+                rel(r.right, r.row as f32 + 0.5),
+            ]
+        })
+        .collect();
+    let axis_col = camera
+        .project(Vec3::new(s.axis.x, 0.0, s.axis.y))
+        .map_or(camera.width as f32 / 2.0, |p| p.0);
     let (top_ray, bottom_ray) = (rel(axis_col, s.top), rel(axis_col, s.bottom));
-    let mut samples: Vec<(f32, f32)> = rays.iter().map(|g| (g.y(g.closest()), g.rho(g.closest()))).collect();
+    let mut samples: Vec<(f32, f32)> = rays
+        .iter()
+        .map(|g| (g.y(g.closest()), g.rho(g.closest())))
+        .collect();
     let bins = ((s.rows.len() as f32 * SAMPLES_PER_ROW) as usize).max(8);
     let mut profile = resample(&samples, bins, None, how);
     for pass in 0..=PASSES {
@@ -118,8 +135,19 @@ pub fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Profile {
 
 /// Samples `(y, ρ)` binned into `bins` heights (their mean in each bin, empty bins linearly
 /// filled), over `range` (samples outside it dropped) or the samples' own span.
-fn resample(samples: &[(f32, f32)], bins: usize, range: Option<(f32, f32)>, how: Smoothing) -> Profile {
-    let (lo, hi) = range.unwrap_or_else(|| samples.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), s| (a.min(s.0), b.max(s.0))));
+fn resample(
+    samples: &[(f32, f32)],
+    bins: usize,
+    range: Option<(f32, f32)>,
+    how: Smoothing,
+) -> Profile {
+    let (lo, hi) = range.unwrap_or_else(|| {
+        samples
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), s| {
+                (a.min(s.0), b.max(s.0))
+            })
+    });
     let span = (hi - lo).max(1e-6);
     let mut sum = vec![(0.0f32, 0usize); bins];
     for &(y, r) in samples {
@@ -131,7 +159,12 @@ fn resample(samples: &[(f32, f32)], bins: usize, range: Option<(f32, f32)>, how:
         e.0 += r;
         e.1 += 1;
     }
-    let filled: Vec<(usize, f32)> = sum.iter().enumerate().filter(|(_, e)| e.1 > 0).map(|(k, e)| (k, e.0 / e.1 as f32)).collect();
+    let filled: Vec<(usize, f32)> = sum
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.1 > 0)
+        .map(|(k, e)| (k, e.0 / e.1 as f32))
+        .collect();
     let mut r = vec![0.0; bins];
     for (k, rk) in r.iter_mut().enumerate() {
         let after = filled.partition_point(|f| f.0 < k);
@@ -155,7 +188,11 @@ fn resample(samples: &[(f32, f32)], bins: usize, range: Option<(f32, f32)>, how:
             }
         })
         .collect();
-    Profile { axis: Vec2::ZERO, y, r }
+    Profile {
+        axis: Vec2::ZERO,
+        y,
+        r,
+    }
 }
 
 /// Half-width, in samples, of the local line fitted through each profile sample.
@@ -198,7 +235,9 @@ fn trend_filter(r: &[f32], lambda_px: f64, px: f64) -> Vec<f32> {
     let mut x = y.clone();
     for _ in 0..30 {
         // Weights 1/|D2 x| (floored), then (I + λ/2 · D2ᵀ W D2) x = y.
-        let w: Vec<f64> = (0..n - 2).map(|k| 0.5 * lambda_px / (x[k] - 2.0 * x[k + 1] + x[k + 2]).abs().max(1e-3)).collect();
+        let w: Vec<f64> = (0..n - 2)
+            .map(|k| 0.5 * lambda_px / (x[k] - 2.0 * x[k + 1] + x[k + 2]).abs().max(1e-3))
+            .collect();
         // Dense banded build (n is a few hundred at most).
         let mut a = vec![[0.0, 0.0, 1.0, 0.0, 0.0]; n]; // a[i][d]: entry (i, i + d − 2)
         for (k, &wk) in w.iter().enumerate() {
@@ -274,7 +313,11 @@ fn smooth_local(r: &[f32]) -> Vec<f32> {
             }
             let det = sw * sxx - sx * sx;
             // The line's value at the sample itself (x = 0): its intercept.
-            (if det.abs() > 1e-12 { (sxx * sy - sx * sxy) / det } else { sy / sw }) as f32
+            (if det.abs() > 1e-12 {
+                (sxx * sy - sx * sxy) / det
+            } else {
+                sy / sw
+            }) as f32
         })
         .collect()
 }
@@ -283,13 +326,25 @@ fn smooth_local(r: &[f32]) -> Vec<f32> {
 /// right edge in pixels where a ray through that row first grazes it (a check of the fit:
 /// [`super::Fit::outline_error_px`]).
 pub fn outline_error_px(profile: &Profile, s: &Silhouette, camera: &Camera) -> f64 {
-    let shape = super::solid::Solid { profile: profile.clone(), inside: super::solid::Inside::Solid }.shape();
+    let shape = super::solid::Solid {
+        profile: profile.clone(),
+        inside: super::solid::Inside::Solid,
+    }
+    .shape();
     use crate::trace::shape::Shape;
     let mut err = 0.0f64;
     let mut n = 0usize;
     let row_mid = |r: usize| r as f32 + 0.5;
     for r in s.rows.iter().skip(2).take(s.rows.len().saturating_sub(4)) {
-        let hits = |x: f32| shape.intersect(camera.eye, camera.to_world(camera.ray_cam_at(x, row_mid(r.row))), 1e-4).is_some();
+        let hits = |x: f32| {
+            shape
+                .intersect(
+                    camera.eye,
+                    camera.to_world(camera.ray_cam_at(x, row_mid(r.row))),
+                    1e-4,
+                )
+                .is_some()
+        };
         for (edge, inward) in [(r.left, 1.0f32), (r.right, -1.0f32)] {
             // Bisect for the crossing between a pixel outside and one inside the edge.
             let (mut out, mut inn) = (edge - 2.0 * inward, edge + 2.0 * inward);
@@ -319,7 +374,11 @@ pub fn outline_error_px(profile: &Profile, s: &Silhouette, camera: &Camera) -> f
 /// straight edges.
 pub fn silhouette_iou(profile: &Profile, mask: &[f32], camera: &Camera) -> f64 {
     use crate::trace::shape::Shape;
-    let shape = super::solid::Solid { profile: profile.clone(), inside: super::solid::Inside::Solid }.shape();
+    let shape = super::solid::Solid {
+        profile: profile.clone(),
+        inside: super::solid::Inside::Solid,
+    }
+    .shape();
     let (w, h) = (camera.width, camera.height);
     let (mut x0, mut x1, mut y0, mut y1) = (w, 0, h, 0);
     for (p, _) in mask.iter().enumerate().filter(|(_, &m)| m >= 0.5) {
@@ -333,7 +392,9 @@ pub fn silhouette_iou(profile: &Profile, mask: &[f32], camera: &Camera) -> f64 {
     for j in y0.saturating_sub(3)..(y1 + 4).min(h) {
         for i in x0.saturating_sub(3)..(x1 + 4).min(w) {
             let m = mask[j * w + i] >= 0.5;
-            let s = shape.intersect(camera.eye, camera.to_world(camera.ray_cam(i, j)), 1e-4).is_some();
+            let s = shape
+                .intersect(camera.eye, camera.to_world(camera.ray_cam(i, j)), 1e-4)
+                .is_some();
             inter += usize::from(m && s);
             union += usize::from(m || s);
         }

@@ -86,7 +86,9 @@ impl Silhouette {
         if pixels == 0 {
             return Err(Refusal::Empty);
         }
-        if (0..w).any(|i| inside(i, 0) || inside(i, h - 1)) || (0..h).any(|j| inside(0, j) || inside(w - 1, j)) {
+        if (0..w).any(|i| inside(i, 0) || inside(i, h - 1))
+            || (0..h).any(|j| inside(0, j) || inside(w - 1, j))
+        {
             return Err(Refusal::TouchesBorder);
         }
         if has_hole(mask, w, h) {
@@ -110,7 +112,11 @@ impl Silhouette {
             x_lo = x_lo.min(a);
             x_hi = x_hi.max(b);
             let row = &mask[j * w..(j + 1) * w];
-            rows.push(RowEdges { row: j, left: edge_before(row, a), right: edge_after(row, b) });
+            rows.push(RowEdges {
+                row: j,
+                left: edge_before(row, a),
+                right: edge_after(row, b),
+            });
         }
         let height = rows.len();
         let width = x_hi + 1 - x_lo;
@@ -118,18 +124,36 @@ impl Silhouette {
             return Err(Refusal::TooSmall { width, height });
         }
         if let Some(r) = rows.iter().find(|r| r.right - r.left < MIN_WIDTH_PX) {
-            return Err(Refusal::TooThin { row: r.row, width_px: r.right - r.left });
+            return Err(Refusal::TooThin {
+                row: r.row,
+                width_px: r.right - r.left,
+            });
         }
         let (azimuth, mirror_iou) = best_mirror(mask, camera, &rows);
         let axis = axis_at(camera, azimuth);
         // The axis's column (a vertical line is vertical in a level camera's image).
-        let column = camera.project(Vec3::new(axis.x, 0.0, axis.y)).map_or(w as f32 / 2.0, |p| p.0);
-        let col: Vec<f32> = (0..h).map(|j| bilinear(mask, w, h, column - 0.5, j as f32)).collect();
+        let column = camera
+            .project(Vec3::new(axis.x, 0.0, axis.y))
+            .map_or(w as f32 / 2.0, |p| p.0);
+        let col: Vec<f32> = (0..h)
+            .map(|j| bilinear(mask, w, h, column - 0.5, j as f32))
+            .collect();
         let along = runs(&col);
         let (Some(first), Some(last)) = (along.first(), along.last()) else {
-            return Err(Refusal::TooThin { row: rows[height / 2].row, width_px: 0.0 });
+            return Err(Refusal::TooThin {
+                row: rows[height / 2].row,
+                width_px: 0.0,
+            });
         };
-        Ok(Silhouette { azimuth, axis, mirror_iou, rows, pixels, top: edge_before(&col, first.0), bottom: edge_after(&col, last.1) })
+        Ok(Silhouette {
+            azimuth,
+            axis,
+            mirror_iou,
+            rows,
+            pixels,
+            top: edge_before(&col, first.0),
+            bottom: edge_after(&col, last.1),
+        })
     }
 }
 
@@ -252,14 +276,19 @@ pub fn mirror_iou(mask: &[f32], camera: &Camera, rows: &[RowEdges], az: f32) -> 
         hi = hi.max(r.right);
     }
     let margin = 0.25 * (hi - lo) + 2.0;
-    let (i0, i1) = ((lo - margin).max(0.0) as usize, ((hi + margin) as usize).min(w - 1));
+    let (i0, i1) = (
+        (lo - margin).max(0.0) as usize,
+        ((hi + margin) as usize).min(w - 1),
+    );
     for r in rows {
         let j = r.row;
         for i in i0..=i1 {
             let m = mask[j * w + i];
             let d = camera.to_world(camera.ray_cam(i, j));
             let d2 = d - 2.0 * d.dot(n) * n;
-            let m2 = camera.project(camera.eye + d2).map_or(0.0, |(u, v)| bilinear(mask, w, h, u - 0.5, v - 0.5));
+            let m2 = camera
+                .project(camera.eye + d2)
+                .map_or(0.0, |(u, v)| bilinear(mask, w, h, u - 0.5, v - 0.5));
             inter += m.min(m2) as f64;
             union += m.max(m2) as f64;
         }
@@ -333,7 +362,10 @@ mod tests {
                 let (i, j) = ((p % w) as f32, (p / w) as f32);
                 let n = 4;
                 let hits = (0..n * n).filter(|s| {
-                    let (x, y) = (i + (s % n) as f32 / n as f32 + 0.125, j + (s / n) as f32 / n as f32 + 0.125);
+                    let (x, y) = (
+                        i + (s % n) as f32 / n as f32 + 0.125,
+                        j + (s / n) as f32 / n as f32 + 0.125,
+                    );
                     (x - cx).powi(2) + (y - cy).powi(2) <= r * r
                 });
                 hits.count() as f32 / (n * n) as f32
@@ -346,26 +378,49 @@ mod tests {
         let cam = Camera::orbit(0.0, 96, 72, DEFAULT_FOV_DEG).unwrap();
         let s = Silhouette::find(&disc(96, 72, 48.0, 36.0, 20.0), &cam).unwrap();
         assert!(s.mirror_iou > 0.995, "{}", s.mirror_iou);
-        assert!(s.azimuth.abs() < 0.2 * cam.pixel_footprint_rad(), "azimuth {}", s.azimuth);
+        assert!(
+            s.azimuth.abs() < 0.2 * cam.pixel_footprint_rad(),
+            "azimuth {}",
+            s.azimuth
+        );
         let mid = s.rows.iter().find(|r| r.row == 36).unwrap();
-        assert!((mid.left - 28.0).abs() < 0.1 && (mid.right - 68.0).abs() < 0.1, "{mid:?}");
+        assert!(
+            (mid.left - 28.0).abs() < 0.1 && (mid.right - 68.0).abs() < 0.1,
+            "{mid:?}"
+        );
     }
 
     #[test]
     fn masks_that_cannot_be_a_side_view_are_refused_with_the_reason() {
         let cam = Camera::orbit(0.0, 96, 72, DEFAULT_FOV_DEG).unwrap();
         let mut m = disc(96, 72, 48.0, 36.0, 20.0);
-        assert_eq!(Silhouette::find(&disc(96, 72, 10.0, 36.0, 20.0), &cam).unwrap_err(), Refusal::TouchesBorder);
+        assert_eq!(
+            Silhouette::find(&disc(96, 72, 10.0, 36.0, 20.0), &cam).unwrap_err(),
+            Refusal::TouchesBorder
+        );
         m[36 * 96 + 48] = 0.0;
         assert_eq!(Silhouette::find(&m, &cam).unwrap_err(), Refusal::Hole);
-        let two: Vec<f32> = disc(96, 72, 25.0, 36.0, 10.0).iter().zip(disc(96, 72, 70.0, 36.0, 10.0)).map(|(a, b)| a.max(b)).collect();
-        assert!(matches!(Silhouette::find(&two, &cam).unwrap_err(), Refusal::TwoPiecesInARow { .. }));
+        let two: Vec<f32> = disc(96, 72, 25.0, 36.0, 10.0)
+            .iter()
+            .zip(disc(96, 72, 70.0, 36.0, 10.0))
+            .map(|(a, b)| a.max(b))
+            .collect();
+        assert!(matches!(
+            Silhouette::find(&two, &cam).unwrap_err(),
+            Refusal::TwoPiecesInARow { .. }
+        ));
         // A one-pixel stem under a disc.
         let mut stem = disc(96, 72, 48.0, 25.0, 12.0);
         for j in 37..60 {
             stem[j * 96 + 48] = 1.0;
         }
-        assert!(matches!(Silhouette::find(&stem, &cam).unwrap_err(), Refusal::TooThin { .. }));
-        assert_eq!(Silhouette::find(&vec![0.0; 96 * 72], &cam).unwrap_err(), Refusal::Empty);
+        assert!(matches!(
+            Silhouette::find(&stem, &cam).unwrap_err(),
+            Refusal::TooThin { .. }
+        ));
+        assert_eq!(
+            Silhouette::find(&vec![0.0; 96 * 72], &cam).unwrap_err(),
+            Refusal::Empty
+        );
     }
 }

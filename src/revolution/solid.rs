@@ -117,7 +117,9 @@ impl Solid {
                     Some(last) => {
                         // The floor: where the wall stopped, or at `floor` between samples.
                         let fy = floor_y.max(p.y[0]).min(last.y);
-                        let fr = (p.radius_at(fy) - wall).max(0.5 * wall).min(last.x.max(0.5 * wall));
+                        let fr = (p.radius_at(fy) - wall)
+                            .max(0.5 * wall)
+                            .min(last.x.max(0.5 * wall));
                         pts.extend(&inner);
                         if fy < last.y {
                             pts.push(Vec2::new(fr, fy));
@@ -128,7 +130,12 @@ impl Solid {
             }
             Inside::Ring { centre } => {
                 pts.extend(&outer);
-                pts.extend(outer.iter().rev().map(|q| Vec2::new((2.0 * centre - q.x).clamp(0.0, q.x), q.y)));
+                pts.extend(
+                    outer
+                        .iter()
+                        .rev()
+                        .map(|q| Vec2::new((2.0 * centre - q.x).clamp(0.0, q.x), q.y)),
+                );
             }
         }
         pts.dedup_by(|a, b| (*a - *b).length() < 1e-7);
@@ -187,7 +194,9 @@ impl Revolved {
             let e = (b - a).normalize_or_zero();
             Vec2::new(e.y, -e.x)
         };
-        let en: Vec<Vec2> = (0..m).map(|k| normal(section[k], section[(k + 1) % m])).collect();
+        let en: Vec<Vec2> = (0..m)
+            .map(|k| normal(section[k], section[(k + 1) % m]))
+            .collect();
         let cos_corner = CORNER_DEG.to_radians().cos();
         let mut edges = Vec::new();
         for k in 0..m {
@@ -197,21 +206,43 @@ impl Revolved {
             }
             let prev = en[(k + m - 1) % m];
             let next = en[(k + 1) % m];
-            let smooth = |other: Vec2| if other.dot(en[k]) >= cos_corner { (other + en[k]).normalize_or_zero() } else { en[k] };
-            edges.push(Edge { a, b, na: smooth(prev), nb: smooth(next) });
+            let smooth = |other: Vec2| {
+                if other.dot(en[k]) >= cos_corner {
+                    (other + en[k]).normalize_or_zero()
+                } else {
+                    en[k]
+                }
+            };
+            edges.push(Edge {
+                a,
+                b,
+                na: smooth(prev),
+                nb: smooth(next),
+            });
         }
         let y_lo = section.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
-        let y_hi = section.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max);
+        let y_hi = section
+            .iter()
+            .map(|p| p.y)
+            .fold(f32::NEG_INFINITY, f32::max);
         let r_max = section.iter().map(|p| p.x).fold(0.0, f32::max);
         let mut buckets = vec![Vec::new(); Self::BUCKETS];
         let span = (y_hi - y_lo).max(1e-6);
-        let bucket = |y: f32| (((y - y_lo) / span * Self::BUCKETS as f32) as usize).min(Self::BUCKETS - 1);
+        let bucket =
+            |y: f32| (((y - y_lo) / span * Self::BUCKETS as f32) as usize).min(Self::BUCKETS - 1);
         for (i, e) in edges.iter().enumerate() {
             for b in &mut buckets[bucket(e.a.y.min(e.b.y))..=bucket(e.a.y.max(e.b.y))] {
                 b.push(i as u32);
             }
         }
-        Revolved { axis, edges, buckets, y_lo, y_hi, r_max }
+        Revolved {
+            axis,
+            edges,
+            buckets,
+            y_lo,
+            y_hi,
+            r_max,
+        }
     }
 
     fn bucket(&self, y: f32) -> usize {
@@ -221,7 +252,15 @@ impl Revolved {
 
     /// The nearest crossing of edge `e` by the ray (axis-relative origin `(ox, oy, oz)`) with
     /// `t_min < t < t_best`: its distance and the height on the edge, as a fraction from `a`.
-    fn edge_hit(e: &Edge, ox: f32, oy: f32, oz: f32, d: Vec3, t_min: f32, t_best: f32) -> Option<(f32, f32)> {
+    fn edge_hit(
+        e: &Edge,
+        ox: f32,
+        oy: f32,
+        oz: f32,
+        d: Vec3,
+        t_min: f32,
+        t_best: f32,
+    ) -> Option<(f32, f32)> {
         let dy_e = e.b.y - e.a.y;
         if dy_e.abs() < 1e-9 {
             // A flat ring (a floor, a rim, a base): the plane y = a.y between the radii.
@@ -238,7 +277,11 @@ impl Revolved {
             if rho < lo || rho > hi {
                 return None;
             }
-            let s = if (e.b.x - e.a.x).abs() > 1e-9 { (rho - e.a.x) / (e.b.x - e.a.x) } else { 0.5 };
+            let s = if (e.b.x - e.a.x).abs() > 1e-9 {
+                (rho - e.a.x) / (e.b.x - e.a.x)
+            } else {
+                0.5
+            };
             return Some((t, s));
         }
         // ρ = c0 + k·y along the edge; on the ray ρ(t)² = (g + h t)².
@@ -325,14 +368,23 @@ impl Shape for Revolved {
         let n2 = (e.na + s * (e.nb - e.na)).normalize_or_zero();
         let (qx, qz) = (ox + t * d.x, oz + t * d.z);
         let rho = (qx * qx + qz * qz).sqrt();
-        let (ux, uz) = if rho > 1e-9 { (qx / rho, qz / rho) } else { (0.0, 0.0) };
-        let normal = Vec3::new(n2.x * ux, n2.y, n2.x * uz).try_normalize().unwrap_or(Vec3::new(0.0, n2.y.signum(), 0.0));
+        let (ux, uz) = if rho > 1e-9 {
+            (qx / rho, qz / rho)
+        } else {
+            (0.0, 0.0)
+        };
+        let normal = Vec3::new(n2.x * ux, n2.y, n2.x * uz)
+            .try_normalize()
+            .unwrap_or(Vec3::new(0.0, n2.y.signum(), 0.0));
         Some(Hit { t, normal })
     }
 
     fn bounds(&self) -> Option<(Vec3, Vec3)> {
         let r = self.r_max * 1.0001;
-        Some((Vec3::new(self.axis.x - r, self.y_lo, self.axis.y - r), Vec3::new(self.axis.x + r, self.y_hi, self.axis.y + r)))
+        Some((
+            Vec3::new(self.axis.x - r, self.y_lo, self.axis.y - r),
+            Vec3::new(self.axis.x + r, self.y_hi, self.axis.y + r),
+        ))
     }
 }
 
@@ -344,7 +396,17 @@ mod tests {
     fn tumbler() -> Solid {
         let y: Vec<f32> = (0..=20).map(|k| -0.6 + 1.2 * k as f32 / 20.0).collect();
         let r = y.iter().map(|&v| 0.4 + 0.1 * (v + 0.6)).collect();
-        Solid { profile: Profile { axis: Vec2::new(0.1, -0.05), y, r }, inside: Inside::Hollow { wall: 0.05, floor: 0.12 } }
+        Solid {
+            profile: Profile {
+                axis: Vec2::new(0.1, -0.05),
+                y,
+                r,
+            },
+            inside: Inside::Hollow {
+                wall: 0.05,
+                floor: 0.12,
+            },
+        }
     }
 
     /// The closed-form intersection and a fine mesh of the same section agree: distance and
@@ -352,29 +414,59 @@ mod tests {
     #[test]
     fn the_closed_form_solid_is_its_own_fine_mesh() {
         let mut solids = vec![tumbler()];
-        solids.push(Solid { inside: Inside::Solid, ..tumbler() });
+        solids.push(Solid {
+            inside: Inside::Solid,
+            ..tumbler()
+        });
         let ty: Vec<f32> = (0..=40).map(|k| -0.3 + 0.6 * k as f32 / 40.0).collect();
-        let tr = ty.iter().map(|&v| 0.7 + (0.09 - v * v).max(0.0).sqrt()).collect();
-        solids.push(Solid { profile: Profile { axis: Vec2::ZERO, y: ty, r: tr }, inside: Inside::Ring { centre: 0.7 } });
+        let tr = ty
+            .iter()
+            .map(|&v| 0.7 + (0.09 - v * v).max(0.0).sqrt())
+            .collect();
+        solids.push(Solid {
+            profile: Profile {
+                axis: Vec2::ZERO,
+                y: ty,
+                r: tr,
+            },
+            inside: Inside::Ring { centre: 0.7 },
+        });
         for solid in solids {
             let exact = solid.shape();
             let mesh = solid.mesh(512);
-            assert_eq!(mesh.open_edges(), 0, "{:?}: the mesh is not watertight", solid.inside);
+            assert_eq!(
+                mesh.open_edges(),
+                0,
+                "{:?}: the mesh is not watertight",
+                solid.inside
+            );
             let mesh = MeshShape::new(mesh);
             let (mut n, mut worst) = (0, 0.0f32);
             for k in 0..400 {
                 let a = k as f32 * 0.37;
                 let o = Vec3::new(3.0 * a.sin(), 0.9 * (a * 1.7).sin(), 3.0 * a.cos());
-                let target = Vec3::new(0.3 * (a * 2.3).cos(), 0.5 * (a * 0.9).sin(), 0.2 * (a * 3.1).sin());
+                let target = Vec3::new(
+                    0.3 * (a * 2.3).cos(),
+                    0.5 * (a * 0.9).sin(),
+                    0.2 * (a * 3.1).sin(),
+                );
                 let d = (target - o).normalize();
                 match (exact.intersect(o, d, 1e-4), mesh.intersect(o, d, 1e-4)) {
                     (Some(x), Some(m)) => {
                         n += 1;
                         worst = worst.max((x.t - m.t).abs());
-                        assert!(x.normal.dot(m.normal) > 0.98, "{:?}: normals {} vs {}", solid.inside, x.normal, m.normal);
+                        assert!(
+                            x.normal.dot(m.normal) > 0.98,
+                            "{:?}: normals {} vs {}",
+                            solid.inside,
+                            x.normal,
+                            m.normal
+                        );
                         // On to the next interface, from inside the glass.
                         let p = o + (x.t + 2e-4) * d;
-                        if let (Some(x2), Some(m2)) = (exact.intersect(p, d, 1e-4), mesh.intersect(p, d, 1e-4)) {
+                        if let (Some(x2), Some(m2)) =
+                            (exact.intersect(p, d, 1e-4), mesh.intersect(p, d, 1e-4))
+                        {
                             worst = worst.max((x2.t - m2.t).abs());
                         }
                     }
@@ -388,7 +480,11 @@ mod tests {
                 }
             }
             assert!(n > 100, "{:?}: only {n} rays hit", solid.inside);
-            assert!(worst < 2e-3, "{:?}: distances differ by {worst}", solid.inside);
+            assert!(
+                worst < 2e-3,
+                "{:?}: distances differ by {worst}",
+                solid.inside
+            );
         }
     }
 
@@ -397,10 +493,24 @@ mod tests {
         let s = tumbler().section();
         // From the base on the axis, around the outside, over the rim, down the inside.
         assert_eq!(s[0], Vec2::new(0.0, -0.6));
-        assert!(s.iter().any(|p| (p.x - 0.47).abs() < 1e-4 && (p.y - 0.6).abs() < 1e-4), "the inner rim");
-        assert!((s.last().unwrap().y - (-0.48)).abs() < 1e-4, "the floor 0.12 above the base: {:?}", s.last());
+        assert!(
+            s.iter()
+                .any(|p| (p.x - 0.47).abs() < 1e-4 && (p.y - 0.6).abs() < 1e-4),
+            "the inner rim"
+        );
+        assert!(
+            (s.last().unwrap().y - (-0.48)).abs() < 1e-4,
+            "the floor 0.12 above the base: {:?}",
+            s.last()
+        );
         // A wall thicker than the glass is wide leaves it solid.
-        let thin = Solid { inside: Inside::Hollow { wall: 2.0, floor: 0.1 }, ..tumbler() };
+        let thin = Solid {
+            inside: Inside::Hollow {
+                wall: 2.0,
+                floor: 0.1,
+            },
+            ..tumbler()
+        };
         assert_eq!(thin.section().len(), tumbler().profile.y.len() + 2);
     }
 }

@@ -45,24 +45,58 @@ pub fn copy_psnr_db(
     if views.is_empty() {
         return Ok(None);
     }
-    let views: Vec<f32> = if views.len() <= MAX_VIEWS { views } else { (0..MAX_VIEWS).map(|k| views[k * (views.len() - 1) / (MAX_VIEWS - 1)]).collect() };
-    let f = photo_camera.width.max(photo_camera.height).div_ceil(MAX_SIDE).max(1);
-    let (w, h, fov) = (photo_camera.width / f, photo_camera.height / f, photo_camera.fov_deg);
+    let views: Vec<f32> = if views.len() <= MAX_VIEWS {
+        views
+    } else {
+        (0..MAX_VIEWS)
+            .map(|k| views[k * (views.len() - 1) / (MAX_VIEWS - 1)])
+            .collect()
+    };
+    let f = photo_camera
+        .width
+        .max(photo_camera.height)
+        .div_ceil(MAX_SIDE)
+        .max(1);
+    let (w, h, fov) = (
+        photo_camera.width / f,
+        photo_camera.height / f,
+        photo_camera.fov_deg,
+    );
     let mask = &reduce(mask, photo_camera.width, f, w, h);
     let pivot = Vec3::new(solid.profile.axis.x, 0.0, solid.profile.axis.y);
     let source = Camera::orbit_about(pivot, 0.0, w, h, fov)?;
-    let table = ExitTable::trace(&solid.shape(), &source, params.ior, Samples::everywhere(1), KEEP, threads);
+    let table = ExitTable::trace(
+        &solid.shape(),
+        &source,
+        params.ior,
+        Samples::everywhere(1),
+        KEEP,
+        threads,
+    );
     let no_object = NormalMaps::background(w, h);
-    let model_source = table.frame(Some(&no_object), &source, &source, env, params, threads)?.rgb;
+    let model_source = table
+        .frame(Some(&no_object), &source, &source, env, params, threads)?
+        .rgb;
     let mut sum = 0.0;
     for &theta in &views {
         let view = Camera::orbit_about(pivot, theta, w, h, fov)?;
-        let model_view = table.frame(Some(&no_object), &view, &source, env, params, threads)?.rgb;
+        let model_view = table
+            .frame(Some(&no_object), &view, &source, env, params, threads)?
+            .rgb;
         let mut background = Frame::new(w, h);
-        render(&RenderInputs::new(&no_object, &view, env, params), &mut background, threads)?;
+        render(
+            &RenderInputs::new(&no_object, &view, env, params),
+            &mut background,
+            threads,
+        )?;
         // The solid turns about its own axis, so its silhouette stays the photo's: copy is the
         // source view on the mask, the view's background off it.
-        let copy: Vec<f32> = background.rgb.iter().enumerate().map(|(k, &b)| mask[k / 3] * model_source[k] + (1.0 - mask[k / 3]) * b).collect();
+        let copy: Vec<f32> = background
+            .rgb
+            .iter()
+            .enumerate()
+            .map(|(k, &b)| mask[k / 3] * model_source[k] + (1.0 - mask[k / 3]) * b)
+            .collect();
         sum += psnr(&copy, &model_view, Some(mask));
     }
     Ok(Some(sum / views.len() as f64))
@@ -74,7 +108,14 @@ fn reduce(mask: &[f32], width: usize, f: usize, w: usize, h: usize) -> Vec<f32> 
         return mask[..w * h].to_vec();
     }
     let norm = 1.0 / (f * f) as f32;
-    (0..w * h).map(|p| (0..f * f).map(|q| mask[((p / w) * f + q / f) * width + (p % w) * f + q % f]).sum::<f32>() * norm).collect()
+    (0..w * h)
+        .map(|p| {
+            (0..f * f)
+                .map(|q| mask[((p / w) * f + q / f) * width + (p % w) * f + q % f])
+                .sum::<f32>()
+                * norm
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -86,14 +127,31 @@ mod tests {
     fn glass(inside: Inside) -> Solid {
         let y: Vec<f32> = (0..=20).map(|k| -0.6 + 1.2 * k as f32 / 20.0).collect();
         let r = vec![0.45; y.len()];
-        Solid { profile: Profile { axis: Vec2::ZERO, y, r }, inside }
+        Solid {
+            profile: Profile {
+                axis: Vec2::ZERO,
+                y,
+                r,
+            },
+            inside,
+        }
     }
 
     fn mask_of(solid: &Solid, cam: &Camera) -> Vec<f32> {
         use crate::trace::shape::Shape;
         let shape = solid.shape();
         (0..cam.width * cam.height)
-            .map(|p| f32::from(shape.intersect(cam.eye, cam.to_world(cam.ray_cam(p % cam.width, p / cam.width)), 1e-4).is_some()))
+            .map(|p| {
+                f32::from(
+                    shape
+                        .intersect(
+                            cam.eye,
+                            cam.to_world(cam.ray_cam(p % cam.width, p / cam.width)),
+                            1e-4,
+                        )
+                        .is_some(),
+                )
+            })
             .collect()
     }
 
@@ -104,7 +162,13 @@ mod tests {
         use crate::trace::view::render_view_sampled;
         let shape = solid.shape();
         let traced = |cam: &Camera| {
-            let p = TraceParams { ior: 1.5, max_depth: 16, min_weight: 0.01, level: env.level_for_footprint(cam.pixel_footprint_rad()), faint: Faint::Drop };
+            let p = TraceParams {
+                ior: 1.5,
+                max_depth: 16,
+                min_weight: 0.01,
+                level: env.level_for_footprint(cam.pixel_footprint_rad()),
+                faint: Faint::Drop,
+            };
             render_view_sampled(&shape, cam, env, &p, 4, 1, true)
         };
         let photo = traced(&Camera::orbit(0.0, 96, 72, 40.0).unwrap());
@@ -135,17 +199,42 @@ mod tests {
         // Wide vertical stripes: a map that changes with azimuth, as a room does, so turning
         // the view moves what the glass refracts.
         let (ew, eh) = (256, 128);
-        let rgb: Vec<f32> = (0..ew * eh).flat_map(|p| if (p % ew / 32) % 2 == 0 { [1.0, 0.9, 0.8] } else { [0.1, 0.15, 0.2] }).collect();
+        let rgb: Vec<f32> = (0..ew * eh)
+            .flat_map(|p| {
+                if (p % ew / 32) % 2 == 0 {
+                    [1.0, 0.9, 0.8]
+                } else {
+                    [0.1, 0.15, 0.2]
+                }
+            })
+            .collect();
         let env = EnvMap::from_rgb(ew, eh, &rgb).unwrap().0;
         let params = ShadeParams::new(1.5, 1.0).unwrap();
         let angles = [-6.0, -3.0, 3.0, 6.0];
-        for (name, solid) in [("thin-walled", glass(Inside::Hollow { wall: 0.02, floor: 0.05 })), ("solid", glass(Inside::Solid))] {
+        for (name, solid) in [
+            (
+                "thin-walled",
+                glass(Inside::Hollow {
+                    wall: 0.02,
+                    floor: 0.05,
+                }),
+            ),
+            ("solid", glass(Inside::Solid)),
+        ] {
             let mask = mask_of(&solid, &cam);
-            let judged = copy_psnr_db(&solid, &cam, &mask, &env, params, &angles, 1).unwrap().unwrap();
+            let judged = copy_psnr_db(&solid, &cam, &mask, &env, params, &angles, 1)
+                .unwrap()
+                .unwrap();
             let real = copy_traced(&solid, &env, &angles);
-            assert!((judged - real).abs() < 1.5, "{name}: copy judged {judged:.2} dB, traced {real:.2}");
+            assert!(
+                (judged - real).abs() < 1.5,
+                "{name}: copy judged {judged:.2} dB, traced {real:.2}"
+            );
         }
         let mask = mask_of(&glass(Inside::Solid), &cam);
-        assert_eq!(copy_psnr_db(&glass(Inside::Solid), &cam, &mask, &env, params, &[0.0], 1).unwrap(), None);
+        assert_eq!(
+            copy_psnr_db(&glass(Inside::Solid), &cam, &mask, &env, params, &[0.0], 1).unwrap(),
+            None
+        );
     }
 }

@@ -43,8 +43,16 @@ pub const DATASET_DEPTH: u32 = 32;
 pub const DATASET_MIN_WEIGHT: f32 = 1e-2;
 
 /// Shape families and their share of the objects.
-pub const MIX: [(&str, f32); 8] =
-    [("li", 0.5), ("jar", 0.06), ("vase", 0.06), ("bottle", 0.06), ("tumbler", 0.06), ("wineglass", 0.06), ("box", 0.1), ("torus", 0.1)];
+pub const MIX: [(&str, f32); 8] = [
+    ("li", 0.5),
+    ("jar", 0.06),
+    ("vase", 0.06),
+    ("bottle", 0.06),
+    ("tumbler", 0.06),
+    ("wineglass", 0.06),
+    ("box", 0.1),
+    ("torus", 0.1),
+];
 
 /// What a dataset is made of; all of it goes into the manifest.
 #[derive(Debug, Clone)]
@@ -118,7 +126,11 @@ impl DatasetSpec {
                 continue;
             }
             *taken.entry(ob.family).or_default() += 1;
-            let other = test_maps.iter().copied().find(|&k| k != ob.env).unwrap_or((ob.env + 1) % self.envs.len());
+            let other = test_maps
+                .iter()
+                .copied()
+                .find(|&k| k != ob.env)
+                .unwrap_or((ob.env + 1) % self.envs.len());
             out.push((ob, other));
         }
         out
@@ -126,7 +138,11 @@ impl DatasetSpec {
 
     /// The parameters of object `index`.
     pub fn object(&self, index: usize, test_envs: &[bool]) -> ObjectSpec {
-        let mut rng = Rng::new(self.seed.wrapping_mul(0x9e37_79b9).wrapping_add(index as u64));
+        let mut rng = Rng::new(
+            self.seed
+                .wrapping_mul(0x9e37_79b9)
+                .wrapping_add(index as u64),
+        );
         let pick = rng.f32();
         let mut acc = 0.0;
         let family = MIX.iter().find(|(_, w)| {
@@ -136,12 +152,22 @@ impl DatasetSpec {
         let family = family.map_or(MIX[0].0, |f| f.0);
         let shape_seed = rng.next_u64() >> 16;
         let test = rng.f32() < self.test_fraction;
-        let pool: Vec<usize> = (0..self.envs.len()).filter(|&k| test_envs[k] == test).collect();
+        let pool: Vec<usize> = (0..self.envs.len())
+            .filter(|&k| test_envs[k] == test)
+            .collect();
         let env = pool[rng.below(pool.len())];
         let yaw_deg = rng.range(0.0, 360.0);
         // Log-uniform over two stops either way.
         let exposure = 2f32.powf(rng.range(-1.0, 1.0));
-        ObjectSpec { index, family, shape_seed, test, env, yaw_deg, exposure }
+        ObjectSpec {
+            index,
+            family,
+            shape_seed,
+            test,
+            env,
+            yaw_deg,
+            exposure,
+        }
     }
 
     fn manifest(&self) -> Value {
@@ -189,12 +215,14 @@ pub fn view_file(theta: f32) -> String {
 /// Makes (or resumes) the dataset; reports progress on stderr unless `quiet`.
 pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
     ensure!(spec.envs.len() >= 2, "--envs: expected at least 2 environment maps (one for training, one for testing), found {}", spec.envs.len());
-    std::fs::create_dir_all(spec.out.join("objects")).with_context(|| format!("{}: cannot create the dataset folder", spec.out.display()))?;
+    std::fs::create_dir_all(spec.out.join("objects"))
+        .with_context(|| format!("{}: cannot create the dataset folder", spec.out.display()))?;
     // Compared as text: serde_json's default float parsing does not round-trip every value.
     let text = serde_json::to_string_pretty(&spec.manifest())?;
     let mpath = spec.out.join("manifest.json");
     if mpath.exists() {
-        let old = std::fs::read_to_string(&mpath).with_context(|| format!("{}: cannot read", mpath.display()))?;
+        let old = std::fs::read_to_string(&mpath)
+            .with_context(|| format!("{}: cannot read", mpath.display()))?;
         if old != text {
             bail!("{}: this folder holds a dataset made with other parameters; expected an empty folder or the same command", spec.out.display());
         }
@@ -204,7 +232,9 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
     export_envs(spec)?;
     if spec.crop.is_some() {
         let text = serde_json::to_string_pretty(&layers_index(spec))?;
-        write_atomically(&spec.out.join("layers.json"), |tmp| Ok(std::fs::write(tmp, &text)?))?;
+        write_atomically(&spec.out.join("layers.json"), |tmp| {
+            Ok(std::fs::write(tmp, &text)?)
+        })?;
     }
     let test_envs = spec.test_envs();
     let start = Instant::now();
@@ -217,7 +247,11 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
     let skipped = spec.count - todo.len();
     // Objects, not pixels, are dealt to the workers: each object renders on one thread, so
     // meshing, BVH building and EXR compression (serial within an object) overlap too.
-    let workers = if spec.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { spec.threads };
+    let workers = if spec.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        spec.threads
+    };
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
@@ -259,13 +293,20 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
                 })
             })
             .collect();
-        handles.into_iter().filter_map(|h| h.join().expect("a dataset worker panicked").err()).collect()
+        handles
+            .into_iter()
+            .filter_map(|h| h.join().expect("a dataset worker panicked").err())
+            .collect()
     });
     if let Some(e) = errors.into_iter().next() {
         return Err(e);
     }
     if !quiet {
-        eprintln!("dataset: {} object(s) rendered, {skipped} already there, in {:.1} s", done.into_inner(), start.elapsed().as_secs_f64());
+        eprintln!(
+            "dataset: {} object(s) rendered, {skipped} already there, in {:.1} s",
+            done.into_inner(),
+            start.elapsed().as_secs_f64()
+        );
     }
     Ok(())
 }
@@ -276,7 +317,11 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
     let (env, _) = envmap::load(&spec.envs[o.env])?;
     let env = env.with_yaw(o.yaw_deg)?;
     let t0 = Instant::now();
-    let cams: Vec<Camera> = spec.views.iter().map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov)).collect::<Result<_>>()?;
+    let cams: Vec<Camera> = spec
+        .views
+        .iter()
+        .map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov))
+        .collect::<Result<_>>()?;
     let windows: Vec<Window> = match spec.crop {
         Some(c) => vec![crop_window(&shape, &cams, c); cams.len()],
         None => cams.iter().map(Window::full).collect(),
@@ -286,8 +331,23 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
     for ((&theta, cam), win) in spec.views.iter().zip(&cams).zip(&windows) {
         // The mip level follows the traced pixel's footprint, so a crop reads a coarser level.
         let level = env.level_for_footprint(cam.pixel_footprint_rad() * win.scale);
-        let p = TraceParams { ior: spec.ior, max_depth: spec.depth, min_weight: spec.min_weight, level, faint: crate::trace::path::Faint::Drop };
-        let mut v = render_window(&shape, cam, win, &env, &p, spec.spp, threads, spec.aa_everywhere);
+        let p = TraceParams {
+            ior: spec.ior,
+            max_depth: spec.depth,
+            min_weight: spec.min_weight,
+            level,
+            faint: crate::trace::path::Faint::Drop,
+        };
+        let mut v = render_window(
+            &shape,
+            cam,
+            win,
+            &env,
+            &p,
+            spec.spp,
+            threads,
+            spec.aa_everywhere,
+        );
         for x in v.rgb.iter_mut().chain(v.twobounce.iter_mut()) {
             *x *= o.exposure;
         }
@@ -297,13 +357,32 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
         let [r, g, b] = planes_of(&v.rgb);
         if spec.crop.is_some() {
             let n = v.normals.planes();
-            for plane in [&r[..], &g[..], &b[..], n[0], n[1], n[2], n[3], n[4], n[5], n[6]] {
-                crops.extend(plane.iter().flat_map(|&x| half::f16::from_f32(x).to_le_bytes()));
+            for plane in [
+                &r[..],
+                &g[..],
+                &b[..],
+                n[0],
+                n[1],
+                n[2],
+                n[3],
+                n[4],
+                n[5],
+                n[6],
+            ] {
+                crops.extend(
+                    plane
+                        .iter()
+                        .flat_map(|&x| half::f16::from_f32(x).to_le_bytes()),
+                );
             }
             continue;
         }
         let [tr, tg, tb] = planes_of(&v.twobounce);
-        let mut ch: Vec<(&str, &[f32])> = crate::normals::CHANNELS.iter().copied().zip(v.normals.planes()).collect();
+        let mut ch: Vec<(&str, &[f32])> = crate::normals::CHANNELS
+            .iter()
+            .copied()
+            .zip(v.normals.planes())
+            .collect();
         ch.extend([
             ("R", &r[..]),
             ("G", &g[..]),
@@ -314,10 +393,21 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
             ("tir.Y", &v.tir[..]),
         ]);
         let path = dir.join(view_file(theta));
-        write_atomically(&path, |tmp| crate::exrio::write_as(tmp, win.width, win.height, &ch, exr::prelude::Compression::ZIP16, true))?;
+        write_atomically(&path, |tmp| {
+            crate::exrio::write_as(
+                tmp,
+                win.width,
+                win.height,
+                &ch,
+                exr::prelude::Compression::ZIP16,
+                true,
+            )
+        })?;
     }
     if spec.crop.is_some() {
-        write_atomically(&dir.join(CROPS_FILE), |tmp| Ok(std::fs::write(tmp, &crops)?))?;
+        write_atomically(&dir.join(CROPS_FILE), |tmp| {
+            Ok(std::fs::write(tmp, &crops)?)
+        })?;
         write_layers(spec, &shape, &cams, &windows[0], dir)?;
     }
     let w = windows[0];
@@ -330,21 +420,34 @@ fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize)
         "crop": spec.crop.map(|c| json!({ "x0": w.x0, "y0": w.y0, "side": w.scale * c as f32, "size": c })),
     });
     let text = serde_json::to_string_pretty(&stats)?;
-    write_atomically(&dir.join("done.json"), |tmp| Ok(std::fs::write(tmp, &text)?))
+    write_atomically(&dir.join("done.json"), |tmp| {
+        Ok(std::fs::write(tmp, &text)?)
+    })
 }
 
 /// The layer file of an object already rendered: the same window (recomputed, and checked
 /// against the one its `done.json` records), peeled.
 fn add_layers(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path) -> Result<()> {
-    let c = spec.crop.context("layers are added to crop datasets only")?;
+    let c = spec
+        .crop
+        .context("layers are added to crop datasets only")?;
     let shape = MeshShape::new(family_mesh(o.family, o.shape_seed)?);
-    let cams: Vec<Camera> = spec.views.iter().map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov)).collect::<Result<_>>()?;
+    let cams: Vec<Camera> = spec
+        .views
+        .iter()
+        .map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov))
+        .collect::<Result<_>>()?;
     let win = crop_window(&shape, &cams, c);
     let done = dir.join("done.json");
-    let stats: Value = serde_json::from_str(&std::fs::read_to_string(&done).with_context(|| format!("{}: cannot read", done.display()))?)
-        .with_context(|| format!("{}: not JSON", done.display()))?;
+    let stats: Value = serde_json::from_str(
+        &std::fs::read_to_string(&done)
+            .with_context(|| format!("{}: cannot read", done.display()))?,
+    )
+    .with_context(|| format!("{}: not JSON", done.display()))?;
     let recorded = |k: &str| stats["crop"][k].as_f64().unwrap_or(f64::NAN) as f32;
-    let same = (recorded("x0") - win.x0).abs() <= 1e-3 && (recorded("y0") - win.y0).abs() <= 1e-3 && (recorded("side") - win.scale * c as f32).abs() <= 1e-3;
+    let same = (recorded("x0") - win.x0).abs() <= 1e-3
+        && (recorded("y0") - win.y0).abs() <= 1e-3
+        && (recorded("side") - win.scale * c as f32).abs() <= 1e-3;
     ensure!(same, "{}: its crop window is not the one this version computes; regenerate the object (delete its folder)", done.display());
     write_layers(spec, &shape, &cams, &win, dir)
 }
@@ -369,7 +472,9 @@ pub fn is_layer_view(theta: f32) -> bool {
 /// [`CROP_LAYERS`] the layer file's `Lk.Z Lk.NX Lk.NY Lk.NZ` (distance from the view's eye,
 /// world units, and the outward normal in the view's camera space; 0 beyond the count).
 pub fn crop_layer_channels() -> Vec<String> {
-    std::iter::once("L.count".to_string()).chain((1..=CROP_LAYERS).flat_map(crate::layers::channels)).collect()
+    std::iter::once("L.count".to_string())
+        .chain((1..=CROP_LAYERS).flat_map(crate::layers::channels))
+        .collect()
 }
 
 /// What `layers.json` says of the layer files.
@@ -385,10 +490,18 @@ fn layers_index(spec: &DatasetSpec) -> Value {
 }
 
 /// Peels the layer views through `win` and writes the object's layer file.
-fn write_layers(spec: &DatasetSpec, shape: &MeshShape, cams: &[Camera], win: &Window, dir: &Path) -> Result<()> {
+fn write_layers(
+    spec: &DatasetSpec,
+    shape: &MeshShape,
+    cams: &[Camera],
+    win: &Window,
+    dir: &Path,
+) -> Result<()> {
     let n = win.width * win.height;
     let mut bytes: Vec<u8> = Vec::new();
-    let mut put = |plane: &mut dyn Iterator<Item = f32>| bytes.extend(plane.flat_map(|x| half::f16::from_f32(x).to_le_bytes()));
+    let mut put = |plane: &mut dyn Iterator<Item = f32>| {
+        bytes.extend(plane.flat_map(|x| half::f16::from_f32(x).to_le_bytes()))
+    };
     for (&theta, cam) in spec.views.iter().zip(cams) {
         if !is_layer_view(theta) {
             continue;
@@ -406,7 +519,9 @@ fn write_layers(spec: &DatasetSpec, shape: &MeshShape, cams: &[Camera], win: &Wi
             }
         }
     }
-    write_atomically(&dir.join(LAYERS_FILE), |tmp| Ok(std::fs::write(tmp, &bytes)?))
+    write_atomically(&dir.join(LAYERS_FILE), |tmp| {
+        Ok(std::fs::write(tmp, &bytes)?)
+    })
 }
 
 /// Writes each environment map as training reads it (the twin of the rendering layer looks
@@ -432,7 +547,9 @@ fn export_envs(spec: &DatasetSpec) -> Result<()> {
         index.push(json!({ "index": k, "file": format!("{k:02}.f32"), "source": path.file_name().map(|f| f.to_string_lossy().into_owned()), "width": l.width, "height": l.height }));
     }
     let text = serde_json::to_string_pretty(&index)?;
-    write_atomically(&dir.join("index.json"), |tmp| Ok(std::fs::write(tmp, &text)?))
+    write_atomically(&dir.join("index.json"), |tmp| {
+        Ok(std::fs::write(tmp, &text)?)
+    })
 }
 
 /// The crop file of an object: `[view][channel][row][column]` little-endian f16, channels
@@ -441,7 +558,9 @@ pub const CROPS_FILE: &str = "crops.f16";
 
 /// The channels of a crop, in file order (`R G B` linear with the exposure applied; normals in
 /// each view's camera space, zero off the object; coverage).
-pub const CROP_CHANNELS: [&str; 10] = ["R", "G", "B", "N1.X", "N1.Y", "N1.Z", "N2.X", "N2.Y", "N2.Z", "mask.Y"];
+pub const CROP_CHANNELS: [&str; 10] = [
+    "R", "G", "B", "N1.X", "N1.Y", "N1.Z", "N2.X", "N2.Y", "N2.Z", "mask.Y",
+];
 
 /// Margin around the object's bounding box, as a fraction of its larger side, on each side:
 /// the runtime crop's ([`crate::crop::MARGIN`]), so training and inference see one window.
@@ -458,7 +577,10 @@ fn crop_window(shape: &MeshShape, cams: &[Camera], c: usize) -> Window {
     for cam in cams {
         for j in (0..h).step_by(2) {
             for i in (0..w).step_by(2) {
-                if shape.intersect(cam.eye, cam.to_world(cam.ray_cam(i, j)), 1e-4).is_some() {
+                if shape
+                    .intersect(cam.eye, cam.to_world(cam.ray_cam(i, j)), 1e-4)
+                    .is_some()
+                {
                     // The 2×2 block this sample stands for, widened by one sample either way.
                     x_lo = x_lo.min(i as f32 - 2.0);
                     x_hi = x_hi.max(i as f32 + 4.0);
@@ -470,8 +592,19 @@ fn crop_window(shape: &MeshShape, cams: &[Camera], c: usize) -> Window {
     }
     if x_lo > x_hi {
         // Nothing seen (a degenerate shape): the frame's central square.
-        (x_lo, x_hi, y_lo, y_hi) = ((w as f32 - h as f32) / 2.0, (w as f32 + h as f32) / 2.0, 0.0, h as f32);
+        (x_lo, x_hi, y_lo, y_hi) = (
+            (w as f32 - h as f32) / 2.0,
+            (w as f32 + h as f32) / 2.0,
+            0.0,
+            h as f32,
+        );
     }
     let w = crate::crop::CropWindow::around_box(x_lo, x_hi, y_lo, y_hi);
-    Window { x0: w.x0, y0: w.y0, scale: w.side / c as f32, width: c, height: c }
+    Window {
+        x0: w.x0,
+        y0: w.y0,
+        scale: w.side / c as f32,
+        width: c,
+        height: c,
+    }
 }

@@ -21,7 +21,16 @@ use glam::{Quat, Vec2, Vec3};
 use std::f32::consts::TAU;
 
 /// Every family name `<family>:<seed>` accepts.
-pub const FAMILIES: [&str; 8] = ["li", "jar", "vase", "bottle", "tumbler", "wineglass", "box", "torus"];
+pub const FAMILIES: [&str; 8] = [
+    "li",
+    "jar",
+    "vase",
+    "bottle",
+    "tumbler",
+    "wineglass",
+    "box",
+    "torus",
+];
 
 /// Grid cells along each axis for the families meshed from a signed distance.
 pub const SDF_RESOLUTION: usize = 72;
@@ -31,17 +40,24 @@ pub fn family_mesh(name: &str, seed: u64) -> Result<Mesh> {
     let mut rng = Rng::new(seed.wrapping_mul(31).wrapping_add(name.len() as u64) ^ hash_name(name));
     let mut mesh = match name {
         "li" => li_shape(&mut rng),
-        "jar" | "vase" | "bottle" | "tumbler" | "wineglass" => revolve(&glass_profile(name, &mut rng), 96),
+        "jar" | "vase" | "bottle" | "tumbler" | "wineglass" => {
+            revolve(&glass_profile(name, &mut rng), 96)
+        }
         "box" => rounded_box(&mut rng),
         "torus" => torus(&mut rng),
-        _ => bail!("unknown shape family {name:?}; expected one of {}", FAMILIES.join(", ")),
+        _ => bail!(
+            "unknown shape family {name:?}; expected one of {}",
+            FAMILIES.join(", ")
+        ),
     };
     mesh.normalise_to_unit_sphere();
     Ok(mesh)
 }
 
 fn hash_name(name: &str) -> u64 {
-    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ b as u64).wrapping_mul(0x1000_0000_01b3))
+    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x1000_0000_01b3)
+    })
 }
 
 /// One sub-shape of a Li et al. shape, in its own frame before rotation and shift.
@@ -112,15 +128,30 @@ fn li_shape(rng: &mut Rng) -> Mesh {
     let subs: Vec<SubShape> = (0..count)
         .map(|_| {
             let kind = rng.below(3);
-            let mut axes = Vec3::new(rng.range(1.0, 1.5), rng.range(1.0, 1.5), rng.range(1.0, 1.5));
+            let mut axes = Vec3::new(
+                rng.range(1.0, 1.5),
+                rng.range(1.0, 1.5),
+                rng.range(1.0, 1.5),
+            );
             if kind == 2 {
                 axes.y *= 0.25;
             }
             let bumps = [[0; 3]; 3].map(|row| row.map(|_: i32| rng.range(-1.0, 1.0)));
             let amplitude = rng.range(0.0, 0.3) * axes.min_element();
             let rot = rng.rotation();
-            let shift = Vec3::new(rng.range(-0.6, 0.6), rng.range(-0.6, 0.6), rng.range(-0.6, 0.6));
-            SubShape { kind, axes, bumps, amplitude, rot, shift }
+            let shift = Vec3::new(
+                rng.range(-0.6, 0.6),
+                rng.range(-0.6, 0.6),
+                rng.range(-0.6, 0.6),
+            );
+            SubShape {
+                kind,
+                axes,
+                bumps,
+                amplitude,
+                rot,
+                shift,
+            }
         })
         .collect();
     let half = subs.iter().map(SubShape::radius).fold(0.0, f32::max);
@@ -129,7 +160,11 @@ fn li_shape(rng: &mut Rng) -> Mesh {
 }
 
 fn rounded_box(rng: &mut Rng) -> Mesh {
-    let b = Vec3::new(rng.range(0.6, 1.0), rng.range(1.0, 1.6), rng.range(0.08, 0.25));
+    let b = Vec3::new(
+        rng.range(0.6, 1.0),
+        rng.range(1.0, 1.6),
+        rng.range(0.08, 0.25),
+    );
     let r = rng.range(0.03, 0.6) * b.min_element();
     let sdf = move |p: Vec3| {
         let d = p.abs() - (b - Vec3::splat(r));
@@ -161,7 +196,13 @@ fn glass_profile(name: &str, rng: &mut Rng) -> Vec<Vec2> {
         }
         "jar" => {
             let neck = r * rng.range(0.6, 0.85);
-            vec![Vec2::new(r, 0.0), Vec2::new(r, 0.78 * h), Vec2::new(0.5 * (r + neck), 0.86 * h), Vec2::new(neck, 0.9 * h), Vec2::new(neck, h)]
+            vec![
+                Vec2::new(r, 0.0),
+                Vec2::new(r, 0.78 * h),
+                Vec2::new(0.5 * (r + neck), 0.86 * h),
+                Vec2::new(neck, 0.9 * h),
+                Vec2::new(neck, h),
+            ]
         }
         "vase" => {
             let (f, ph) = (rng.range(0.6, 1.4), rng.range(0.0, TAU));
@@ -188,16 +229,30 @@ fn glass_profile(name: &str, rng: &mut Rng) -> Vec<Vec2> {
             let foot = r * rng.range(0.7, 1.0);
             let stem_r = rng.range(0.04, 0.07);
             let stem_top = h * rng.range(0.35, 0.5);
-            let mut out = vec![Vec2::new(0.0, 0.0), Vec2::new(foot, 0.0), Vec2::new(foot, 0.03), Vec2::new(stem_r, 0.1), Vec2::new(stem_r, stem_top)];
+            let mut out = vec![
+                Vec2::new(0.0, 0.0),
+                Vec2::new(foot, 0.0),
+                Vec2::new(foot, 0.03),
+                Vec2::new(stem_r, 0.1),
+                Vec2::new(stem_r, stem_top),
+            ];
             let bowl: Vec<Vec2> = (1..=10)
                 .map(|k| {
                     let s = k as f32 / 10.0;
-                    Vec2::new(r * (1.0 - (1.0 - s) * (1.0 - s)).sqrt().max(stem_r), stem_top + s * (h - stem_top))
+                    Vec2::new(
+                        r * (1.0 - (1.0 - s) * (1.0 - s)).sqrt().max(stem_r),
+                        stem_top + s * (h - stem_top),
+                    )
                 })
                 .collect();
             out.extend(&bowl);
             // Inner wall of the bowl, down to its bottom on the axis.
-            out.extend(bowl.iter().rev().map(|p| Vec2::new((p.x - t).max(0.0), p.y)).filter(|p| p.x > 0.0));
+            out.extend(
+                bowl.iter()
+                    .rev()
+                    .map(|p| Vec2::new((p.x - t).max(0.0), p.y))
+                    .filter(|p| p.x > 0.0),
+            );
             out.push(Vec2::new(0.0, stem_top + tb));
             return out;
         }
@@ -205,7 +260,13 @@ fn glass_profile(name: &str, rng: &mut Rng) -> Vec<Vec2> {
     let mut out = vec![Vec2::ZERO];
     out.extend(&outer);
     // Inner wall: the outer one moved in by the thickness, down to the top of the bottom.
-    out.extend(outer.iter().rev().filter(|p| p.y > tb && p.x > t).map(|p| Vec2::new(p.x - t, p.y)));
+    out.extend(
+        outer
+            .iter()
+            .rev()
+            .filter(|p| p.y > tb && p.x > t)
+            .map(|p| Vec2::new(p.x - t, p.y)),
+    );
     out.push(Vec2::new(outer[0].x - t, tb));
     out.push(Vec2::new(0.0, tb));
     out
@@ -225,7 +286,10 @@ mod tests {
                 assert!(m.signed_volume() > 0.0, "{name}:{seed} faces inwards");
                 let r = m.positions.iter().map(|p| p.length()).fold(0.0, f32::max);
                 assert!((r - 1.0).abs() < 1e-4, "{name}:{seed} radius {r}");
-                assert!(m.normals.iter().all(|n| (n.length() - 1.0).abs() < 1e-3), "{name}:{seed} normals");
+                assert!(
+                    m.normals.iter().all(|n| (n.length() - 1.0).abs() < 1e-3),
+                    "{name}:{seed} normals"
+                );
                 // Vertex normals agree with the faces they belong to.
                 let agree = m
                     .triangles
@@ -236,7 +300,11 @@ mod tests {
                         (b - a).cross(c - a).dot(n) > 0.0
                     })
                     .count();
-                assert!(agree as f32 > 0.99 * m.triangles.len() as f32, "{name}:{seed}: {agree} of {}", m.triangles.len());
+                assert!(
+                    agree as f32 > 0.99 * m.triangles.len() as f32,
+                    "{name}:{seed}: {agree} of {}",
+                    m.triangles.len()
+                );
             }
         }
         assert!(family_mesh("teapot", 1).is_err());
@@ -245,6 +313,9 @@ mod tests {
     #[test]
     fn a_seed_names_one_shape() {
         assert_eq!(family_mesh("li", 7).unwrap(), family_mesh("li", 7).unwrap());
-        assert_ne!(family_mesh("li", 7).unwrap().positions, family_mesh("li", 8).unwrap().positions);
+        assert_ne!(
+            family_mesh("li", 7).unwrap().positions,
+            family_mesh("li", 8).unwrap().positions
+        );
     }
 }

@@ -24,8 +24,13 @@ impl ShapeSpec {
         }
         if let Some((name, seed)) = s.split_once(':') {
             if FAMILIES.contains(&name) {
-                let seed = seed.parse().with_context(|| format!("--shape {s}: expected {name}:<seed> with an integer seed"))?;
-                return Ok(ShapeSpec::Family { name: name.to_string(), seed });
+                let seed = seed.parse().with_context(|| {
+                    format!("--shape {s}: expected {name}:<seed> with an integer seed")
+                })?;
+                return Ok(ShapeSpec::Family {
+                    name: name.to_string(),
+                    seed,
+                });
             }
         }
         Ok(ShapeSpec::File(PathBuf::from(s)))

@@ -11,7 +11,14 @@ use std::collections::HashMap;
 
 /// Cube corners (bit 0 = +x, bit 1 = +y, bit 2 = +z) of the six Kuhn tetrahedra, each a path
 /// from corner 0 to corner 7 along one axis order.
-const KUHN: [[usize; 4]; 6] = [[0, 1, 3, 7], [0, 1, 5, 7], [0, 2, 3, 7], [0, 2, 6, 7], [0, 4, 5, 7], [0, 4, 6, 7]];
+const KUHN: [[usize; 4]; 6] = [
+    [0, 1, 3, 7],
+    [0, 1, 5, 7],
+    [0, 2, 3, 7],
+    [0, 2, 6, 7],
+    [0, 4, 5, 7],
+    [0, 4, 6, 7],
+];
 
 /// Triangulates `{p : sdf(p) = 0}` inside the box [lo, hi] sampled on an `n³`-cell grid.
 pub fn polygonise(sdf: &(dyn Fn(Vec3) -> f32 + Sync), lo: Vec3, hi: Vec3, n: usize) -> Mesh {
@@ -42,21 +49,25 @@ pub fn polygonise(sdf: &(dyn Fn(Vec3) -> f32 + Sync), lo: Vec3, hi: Vec3, n: usi
                     })
                 })
                 .collect();
-            handles.into_iter().map(|h| h.join().expect("an SDF thread panicked")).collect()
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("an SDF thread panicked"))
+                .collect()
         });
         slabs.concat()
     };
     let gid = |i: usize, j: usize, k: usize| (k * np + j) * np + i;
     let mut mesh = Mesh::default();
     let mut edge_vertex: HashMap<(u32, u32), u32> = HashMap::new();
-    let mut vertex_on = |a: usize, b: usize, pa: Vec3, pb: Vec3, va: f32, vb: f32, mesh: &mut Mesh| -> u32 {
-        let key = (a.min(b) as u32, a.max(b) as u32);
-        *edge_vertex.entry(key).or_insert_with(|| {
-            let t = (va / (va - vb)).clamp(0.0, 1.0);
-            mesh.positions.push(pa + t * (pb - pa));
-            (mesh.positions.len() - 1) as u32
-        })
-    };
+    let mut vertex_on =
+        |a: usize, b: usize, pa: Vec3, pb: Vec3, va: f32, vb: f32, mesh: &mut Mesh| -> u32 {
+            let key = (a.min(b) as u32, a.max(b) as u32);
+            *edge_vertex.entry(key).or_insert_with(|| {
+                let t = (va / (va - vb)).clamp(0.0, 1.0);
+                mesh.positions.push(pa + t * (pb - pa));
+                (mesh.positions.len() - 1) as u32
+            })
+        };
     for k in 0..n {
         for j in 0..n {
             for i in 0..n {
@@ -74,9 +85,13 @@ pub fn polygonise(sdf: &(dyn Fn(Vec3) -> f32 + Sync), lo: Vec3, hi: Vec3, n: usi
                     point(x, y, z)
                 });
                 for tet in KUHN {
-                    let inside: Vec<usize> = tet.iter().copied().filter(|&c| vals[c] < 0.0).collect();
-                    let outside: Vec<usize> = tet.iter().copied().filter(|&c| vals[c] >= 0.0).collect();
-                    let mut cut = |a: usize, b: usize, mesh: &mut Mesh| vertex_on(ids[a], ids[b], pts[a], pts[b], vals[a], vals[b], mesh);
+                    let inside: Vec<usize> =
+                        tet.iter().copied().filter(|&c| vals[c] < 0.0).collect();
+                    let outside: Vec<usize> =
+                        tet.iter().copied().filter(|&c| vals[c] >= 0.0).collect();
+                    let mut cut = |a: usize, b: usize, mesh: &mut Mesh| {
+                        vertex_on(ids[a], ids[b], pts[a], pts[b], vals[a], vals[b], mesh)
+                    };
                     // Orient each triangle so its normal points from inside to outside.
                     let emit = |tri: [u32; 3], mesh: &mut Mesh, inside_pt: Vec3| {
                         let [a, b, c] = tri.map(|v| mesh.positions[v as usize]);
@@ -90,9 +105,17 @@ pub fn polygonise(sdf: &(dyn Fn(Vec3) -> f32 + Sync), lo: Vec3, hi: Vec3, n: usi
                     match (inside.len(), outside.len()) {
                         (1, 3) | (3, 1) => {
                             let (lone, others, in_pt) = if inside.len() == 1 {
-                                (inside[0], [outside[0], outside[1], outside[2]], pts[inside[0]])
+                                (
+                                    inside[0],
+                                    [outside[0], outside[1], outside[2]],
+                                    pts[inside[0]],
+                                )
                             } else {
-                                (outside[0], [inside[0], inside[1], inside[2]], (pts[inside[0]] + pts[inside[1]] + pts[inside[2]]) / 3.0)
+                                (
+                                    outside[0],
+                                    [inside[0], inside[1], inside[2]],
+                                    (pts[inside[0]] + pts[inside[1]] + pts[inside[2]]) / 3.0,
+                                )
                             };
                             let tri = others.map(|o| cut(lone, o, &mut mesh));
                             emit(tri, &mut mesh, in_pt);
@@ -101,7 +124,12 @@ pub fn polygonise(sdf: &(dyn Fn(Vec3) -> f32 + Sync), lo: Vec3, hi: Vec3, n: usi
                             let (a, b, c, d) = (inside[0], inside[1], outside[0], outside[1]);
                             let in_pt = 0.5 * (pts[a] + pts[b]);
                             // The quad a–c, a–d, b–d, b–c, split into two triangles.
-                            let (ac, ad, bd, bc) = (cut(a, c, &mut mesh), cut(a, d, &mut mesh), cut(b, d, &mut mesh), cut(b, c, &mut mesh));
+                            let (ac, ad, bd, bc) = (
+                                cut(a, c, &mut mesh),
+                                cut(a, d, &mut mesh),
+                                cut(b, d, &mut mesh),
+                                cut(b, c, &mut mesh),
+                            );
                             emit([ac, ad, bd], &mut mesh, in_pt);
                             emit([ac, bd, bc], &mut mesh, in_pt);
                         }

@@ -86,13 +86,26 @@ impl MeshShape {
     pub fn new(mesh: Mesh) -> Self {
         let tris = &mesh.triangles;
         let (bounds, centroids) = triangle_boxes(&mesh);
-        let whole = bounds.iter().copied().reduce(|(a, b), (c, d)| (a.min(c), b.max(d)));
+        let whole = bounds
+            .iter()
+            .copied()
+            .reduce(|(a, b), (c, d)| (a.min(c), b.max(d)));
         let mut order: Vec<u32> = (0..tris.len() as u32).collect();
         let mut bin = Vec::with_capacity(2 * tris.len().max(1));
         if !tris.is_empty() {
-            build(&mut bin, &mut order, 0, &bounds, &centroids, PARALLEL_LEVELS);
+            build(
+                &mut bin,
+                &mut order,
+                0,
+                &bounds,
+                &centroids,
+                PARALLEL_LEVELS,
+            );
         }
-        let tri_v: Vec<[Vec3; 3]> = order.iter().map(|&t| tris[t as usize].map(|i| mesh.positions[i as usize])).collect();
+        let tri_v: Vec<[Vec3; 3]> = order
+            .iter()
+            .map(|&t| tris[t as usize].map(|i| mesh.positions[i as usize]))
+            .collect();
         let mut nodes = Vec::with_capacity(bin.len() / 2 + 1);
         let mut leaves = Vec::with_capacity(tris.len() / 2 + 1);
         let root_leaf = match bin.first() {
@@ -106,8 +119,19 @@ impl MeshShape {
             }
             None => 0,
         };
-        let tri_normals = order.iter().map(|&t| tris[t as usize].map(|i| mesh.normals[i as usize])).collect();
-        MeshShape { mesh, nodes, leaves, tri_ids: order, tri_normals, root_leaf, bounds: whole }
+        let tri_normals = order
+            .iter()
+            .map(|&t| tris[t as usize].map(|i| mesh.normals[i as usize]))
+            .collect();
+        MeshShape {
+            mesh,
+            nodes,
+            leaves,
+            tri_ids: order,
+            tri_normals,
+            root_leaf,
+            bounds: whole,
+        }
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -130,11 +154,22 @@ impl MeshShape {
     /// Tests the leaf of `count` triangles whose first packet is `leaf`, keeping the nearest
     /// hit (as its slot).
     #[inline]
-    fn test_leaf(&self, ray: &WatertightRay, leaf: u32, count: u32, t_min: f32, best: &mut Option<(f32, usize, [f32; 3])>) {
+    fn test_leaf(
+        &self,
+        ray: &WatertightRay,
+        leaf: u32,
+        count: u32,
+        t_min: f32,
+        best: &mut Option<(f32, usize, [f32; 3])>,
+    ) {
         let (leaf, count) = (leaf as usize, count as usize);
-        for (k, (packet, first)) in self.leaves[leaf..leaf + count.div_ceil(4)].iter().enumerate() {
+        for (k, (packet, first)) in self.leaves[leaf..leaf + count.div_ceil(4)]
+            .iter()
+            .enumerate()
+        {
             let n = (count - 4 * k).min(4);
-            if let Some((lane, h)) = ray.hit4(packet, n, t_min, best.map_or(f32::INFINITY, |b| b.0)) {
+            if let Some((lane, h)) = ray.hit4(packet, n, t_min, best.map_or(f32::INFINITY, |b| b.0))
+            {
                 *best = Some((h.t, *first as usize + lane, h.b));
             }
         }
@@ -142,8 +177,14 @@ impl MeshShape {
 
     /// Nearest hit through the BVH: distance, triangle (its index in `mesh.triangles`),
     /// barycentrics.
-    pub fn intersect_triangle(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<(f32, usize, [f32; 3])> {
-        self.intersect_slot(o, d, t_min).map(|(t, k, b)| (t, self.tri_ids[k] as usize, b))
+    pub fn intersect_triangle(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        t_min: f32,
+    ) -> Option<(f32, usize, [f32; 3])> {
+        self.intersect_slot(o, d, t_min)
+            .map(|(t, k, b)| (t, self.tri_ids[k] as usize, b))
     }
 
     /// [`Self::intersect_triangle`] with the triangle as its slot in the tree order.
@@ -226,7 +267,13 @@ fn slab4(node: &Node4, o: Vec3, inv: Vec3, t_max: f32) -> (Vec4, Vec4) {
 /// exactly 0 on a face through the origin, where `1/0 = ∞` would give `0·∞ = NaN`.
 #[inline]
 fn safe_recip(d: Vec3) -> Vec3 {
-    let tiny = |x: f32| if x.abs() < 1e-20 { 1e-20f32.copysign(x) } else { x };
+    let tiny = |x: f32| {
+        if x.abs() < 1e-20 {
+            1e-20f32.copysign(x)
+        } else {
+            x
+        }
+    };
     Vec3::new(tiny(d.x), tiny(d.y), tiny(d.z)).recip()
 }
 
@@ -244,7 +291,13 @@ fn push_packets(tris: &[[Vec3; 3]], first: usize, leaves: &mut Vec<(TriPacket, u
 /// leaves' triangles (`tri_v`, tree order) into packets appended to `leaves`; returns the index
 /// of the node made for `b`. The children are gathered by opening the largest inner child
 /// until there are four (or only leaves are left).
-fn collapse(bin: &[Node2], b: usize, tri_v: &[[Vec3; 3]], out: &mut Vec<Node4>, leaves: &mut Vec<(TriPacket, u32)>) -> u32 {
+fn collapse(
+    bin: &[Node2],
+    b: usize,
+    tri_v: &[[Vec3; 3]],
+    out: &mut Vec<Node4>,
+    leaves: &mut Vec<(TriPacket, u32)>,
+) -> u32 {
     let node = bin[b];
     let mut kids: Vec<usize> = vec![b + 1, node.first_or_right as usize];
     while kids.len() < 4 {
@@ -252,7 +305,9 @@ fn collapse(bin: &[Node2], b: usize, tri_v: &[[Vec3; 3]], out: &mut Vec<Node4>, 
             .iter()
             .enumerate()
             .filter(|(_, &k)| bin[k].count == 0)
-            .max_by(|(_, &x), (_, &y)| area(bin[x].lo, bin[x].hi).total_cmp(&area(bin[y].lo, bin[y].hi)))
+            .max_by(|(_, &x), (_, &y)| {
+                area(bin[x].lo, bin[x].hi).total_cmp(&area(bin[y].lo, bin[y].hi))
+            })
             .map(|(i, _)| i);
         let Some(i) = open else { break };
         let k = kids.swap_remove(i);
@@ -260,12 +315,21 @@ fn collapse(bin: &[Node2], b: usize, tri_v: &[[Vec3; 3]], out: &mut Vec<Node4>, 
         kids.push(bin[k].first_or_right as usize);
     }
     let idx = out.len();
-    out.push(Node4 { lo: [Vec4::ZERO; 3], hi: [Vec4::ZERO; 3], child: [NONE; 4], count: [0; 4], used: 0 });
+    out.push(Node4 {
+        lo: [Vec4::ZERO; 3],
+        hi: [Vec4::ZERO; 3],
+        child: [NONE; 4],
+        count: [0; 4],
+        used: 0,
+    });
     for (slot, &k) in kids.iter().enumerate() {
         let c = bin[k];
         let (child, count) = if c.count > 0 {
             let (first, n) = (c.first_or_right as usize, c.count as usize);
-            (push_packets(&tri_v[first..first + n], first, leaves), c.count)
+            (
+                push_packets(&tri_v[first..first + n], first, leaves),
+                c.count,
+            )
         } else {
             (collapse(bin, k, tri_v, out, leaves), 0)
         };
@@ -292,22 +356,39 @@ const PARALLEL_MIN: usize = 4096;
 /// The next `par` levels build their right half on a second thread, into a vector of its own
 /// appended after the left half's (its inner nodes' indices shifted): the same tree as
 /// building on one thread.
-fn build(nodes: &mut Vec<Node2>, order: &mut [u32], first: usize, bounds: &[(Vec3, Vec3)], centroids: &[Vec3], par: u32) -> usize {
+fn build(
+    nodes: &mut Vec<Node2>,
+    order: &mut [u32],
+    first: usize,
+    bounds: &[(Vec3, Vec3)],
+    centroids: &[Vec3],
+    par: u32,
+) -> usize {
     let idx = nodes.len();
     let count = order.len();
     let slice = &*order;
-    let (lo, hi) = slice
-        .iter()
-        .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &t| (lo.min(bounds[t as usize].0), hi.max(bounds[t as usize].1)));
-    nodes.push(Node2 { lo, hi, first_or_right: first as u32, count: count as u32 });
+    let (lo, hi) = slice.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), &t| (lo.min(bounds[t as usize].0), hi.max(bounds[t as usize].1)),
+    );
+    nodes.push(Node2 {
+        lo,
+        hi,
+        first_or_right: first as u32,
+        count: count as u32,
+    });
     if count <= LEAF_MAX {
         return idx;
     }
-    let (clo, chi) = slice
-        .iter()
-        .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &t| (lo.min(centroids[t as usize]), hi.max(centroids[t as usize])));
+    let (clo, chi) = slice.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), &t| (lo.min(centroids[t as usize]), hi.max(centroids[t as usize])),
+    );
     let ext = chi - clo;
-    let bin_of = |t: u32, axis: usize| (((centroids[t as usize][axis] - clo[axis]) / ext[axis] * BINS as f32) as usize).min(BINS - 1);
+    let bin_of = |t: u32, axis: usize| {
+        (((centroids[t as usize][axis] - clo[axis]) / ext[axis] * BINS as f32) as usize)
+            .min(BINS - 1)
+    };
     // Cost of splitting after bin k of an axis: area-weighted counts on both sides; the
     // cheapest over all three axes.
     let mut best = (f32::INFINITY, 0, 0);
@@ -315,7 +396,11 @@ fn build(nodes: &mut Vec<Node2>, order: &mut [u32], first: usize, bounds: &[(Vec
         if ext[axis] <= 0.0 {
             continue;
         }
-        let mut bins = [(0usize, Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)); BINS];
+        let mut bins = [(
+            0usize,
+            Vec3::splat(f32::INFINITY),
+            Vec3::splat(f32::NEG_INFINITY),
+        ); BINS];
         for &t in slice.iter() {
             let b = &mut bins[bin_of(t, axis)];
             b.0 += 1;
@@ -324,14 +409,30 @@ fn build(nodes: &mut Vec<Node2>, order: &mut [u32], first: usize, bounds: &[(Vec
         }
         // Sweep: prefix from the left, suffix from the right.
         let mut right = [(0usize, 0.0f32); BINS];
-        let mut acc = (0usize, Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        let mut acc = (
+            0usize,
+            Vec3::splat(f32::INFINITY),
+            Vec3::splat(f32::NEG_INFINITY),
+        );
         for k in (1..BINS).rev() {
-            acc = (acc.0 + bins[k].0, acc.1.min(bins[k].1), acc.2.max(bins[k].2));
+            acc = (
+                acc.0 + bins[k].0,
+                acc.1.min(bins[k].1),
+                acc.2.max(bins[k].2),
+            );
             right[k] = (acc.0, area(acc.1, acc.2));
         }
-        let mut acc = (0usize, Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        let mut acc = (
+            0usize,
+            Vec3::splat(f32::INFINITY),
+            Vec3::splat(f32::NEG_INFINITY),
+        );
         for k in 0..BINS - 1 {
-            acc = (acc.0 + bins[k].0, acc.1.min(bins[k].1), acc.2.max(bins[k].2));
+            acc = (
+                acc.0 + bins[k].0,
+                acc.1.min(bins[k].1),
+                acc.2.max(bins[k].2),
+            );
             let (nr, ar) = right[k + 1];
             if acc.0 == 0 || nr == 0 {
                 continue;
@@ -365,7 +466,16 @@ fn build(nodes: &mut Vec<Node2>, order: &mut [u32], first: usize, bounds: &[(Vec
     let right = if par > 0 && count >= PARALLEL_MIN {
         let mut right_nodes = Vec::with_capacity(2 * right.len());
         let root = std::thread::scope(|s| {
-            let r = s.spawn(|| build(&mut right_nodes, right, first + mid, bounds, centroids, par - 1));
+            let r = s.spawn(|| {
+                build(
+                    &mut right_nodes,
+                    right,
+                    first + mid,
+                    bounds,
+                    centroids,
+                    par - 1,
+                )
+            });
             build(nodes, left, first, bounds, centroids, par - 1);
             r.join().unwrap_or_else(|e| std::panic::resume_unwind(e))
         });
@@ -392,7 +502,8 @@ impl Shape for MeshShape {
         let n = n0 * b[0] + n1 * b[1] + n2 * b[2];
         // Interpolated normals of a coarse mesh can tip over; the face normal never does.
         let normal = n.try_normalize().unwrap_or_else(|| {
-            let [p0, p1, p2] = self.mesh.triangles[self.tri_ids[k] as usize].map(|i| self.mesh.positions[i as usize]);
+            let [p0, p1, p2] = self.mesh.triangles[self.tri_ids[k] as usize]
+                .map(|i| self.mesh.positions[i as usize]);
             (p1 - p0).cross(p2 - p0).normalize()
         });
         Some(Hit { t, normal })
@@ -413,31 +524,55 @@ mod tests {
     /// root is that leaf.
     fn same_box(n: usize) -> Mesh {
         let corners = [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)];
-        let zs = [[-0.1, 0.0, 0.1], [-0.1, 0.1, 0.0], [0.0, -0.1, 0.1], [0.0, 0.1, -0.1], [0.1, -0.1, 0.0], [0.1, 0.0, -0.1]];
+        let zs = [
+            [-0.1, 0.0, 0.1],
+            [-0.1, 0.1, 0.0],
+            [0.0, -0.1, 0.1],
+            [0.0, 0.1, -0.1],
+            [0.1, -0.1, 0.0],
+            [0.1, 0.0, -0.1],
+        ];
         let mut positions = Vec::new();
         let mut triangles = Vec::new();
         for k in 0..n {
             let (missing, z) = (k % 4, zs[k / 4]);
             let base = positions.len() as u32;
-            for (q, &(x, y)) in corners.iter().enumerate().filter(|(q, _)| *q != missing).map(|(_, c)| c).enumerate() {
+            for (q, &(x, y)) in corners
+                .iter()
+                .enumerate()
+                .filter(|(q, _)| *q != missing)
+                .map(|(_, c)| c)
+                .enumerate()
+            {
                 positions.push(Vec3::new(x, y, z[q]));
             }
             triangles.push([base, base + 1, base + 2]);
         }
         let normals = vec![Vec3::Z; positions.len()];
-        Mesh { positions, normals, triangles }
+        Mesh {
+            positions,
+            normals,
+            triangles,
+        }
     }
 
     #[test]
     fn building_on_two_threads_makes_the_one_thread_tree() {
         let mesh = crate::synth::families::family_mesh("bottle", 1).unwrap();
-        assert!(mesh.triangles.len() >= 2 * PARALLEL_MIN, "big enough to split: {}", mesh.triangles.len());
+        assert!(
+            mesh.triangles.len() >= 2 * PARALLEL_MIN,
+            "big enough to split: {}",
+            mesh.triangles.len()
+        );
         let (bounds, centroids) = triangle_boxes(&mesh);
         let tree = |par| {
             let mut order: Vec<u32> = (0..bounds.len() as u32).collect();
             let mut nodes = Vec::new();
             build(&mut nodes, &mut order, 0, &bounds, &centroids, par);
-            let flat: Vec<_> = nodes.iter().map(|n| (n.lo.to_array(), n.hi.to_array(), n.first_or_right, n.count)).collect();
+            let flat: Vec<_> = nodes
+                .iter()
+                .map(|n| (n.lo.to_array(), n.hi.to_array(), n.first_or_right, n.count))
+                .collect();
             (flat, order)
         };
         let one = tree(0);
@@ -453,10 +588,17 @@ mod tests {
             let mut hits = 0;
             for k in 0..400 {
                 let (x, y) = ((k % 20) as f32 / 19.0 - 0.5, (k / 20) as f32 / 19.0 - 0.5);
-                for (o, d) in [(Vec3::new(x, y, 2.0), Vec3::NEG_Z), (Vec3::new(x, y, -2.0), Vec3::new(0.1, 0.0, 1.0).normalize())] {
+                for (o, d) in [
+                    (Vec3::new(x, y, 2.0), Vec3::NEG_Z),
+                    (Vec3::new(x, y, -2.0), Vec3::new(0.1, 0.0, 1.0).normalize()),
+                ] {
                     let got = shape.intersect_triangle(o, d, 1e-4).map(|(t, k, _)| (t, k));
                     let want = shape.intersect_brute_force(o, d, 1e-4);
-                    assert_eq!(got.map(|g| g.0), want.map(|w| w.0), "{n} triangles, ray {k}");
+                    assert_eq!(
+                        got.map(|g| g.0),
+                        want.map(|w| w.0),
+                        "{n} triangles, ray {k}"
+                    );
                     hits += want.is_some() as usize;
                 }
             }

@@ -24,7 +24,11 @@ impl Mesh {
         }
         let (lo, hi) = self.bounds();
         let c = 0.5 * (lo + hi);
-        let r = self.positions.iter().map(|p| (*p - c).length()).fold(0.0, f32::max);
+        let r = self
+            .positions
+            .iter()
+            .map(|p| (*p - c).length())
+            .fold(0.0, f32::max);
         let s = if r > 0.0 { 1.0 / r } else { 1.0 };
         for p in &mut self.positions {
             *p = (*p - c) * s;
@@ -33,7 +37,10 @@ impl Mesh {
 
     /// Axis-aligned bounds (min, max).
     pub fn bounds(&self) -> (Vec3, Vec3) {
-        self.positions.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+        self.positions.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        )
     }
 
     /// Area-weighted smooth vertex normals from the triangles (for files that carry none).
@@ -47,7 +54,10 @@ impl Mesh {
                 n[i as usize] += f;
             }
         }
-        self.normals = n.into_iter().map(|v| v.try_normalize().unwrap_or(Vec3::Z)).collect();
+        self.normals = n
+            .into_iter()
+            .map(|v| v.try_normalize().unwrap_or(Vec3::Z))
+            .collect();
     }
 
     /// The enclosed volume by the divergence theorem: positive when the triangles face outwards.
@@ -113,7 +123,12 @@ impl WatertightRay {
             std::mem::swap(&mut kx, &mut ky);
         }
         let s = Vec3::new(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
-        WatertightRay { o, d, k: [kx, ky, kz], s }
+        WatertightRay {
+            o,
+            d,
+            k: [kx, ky, kz],
+            s,
+        }
     }
 
     /// The hit with triangle (v0, v1, v2) at `t_min < t < t_max`, from either side.
@@ -121,7 +136,11 @@ impl WatertightRay {
     pub fn hit(&self, v0: Vec3, v1: Vec3, v2: Vec3, t_min: f32, t_max: f32) -> Option<TriHit> {
         let [kx, ky, kz] = self.k;
         // As arrays: indexing a glam vector by a runtime axis is a branch per access.
-        let (a, b, c) = ((v0 - self.o).to_array(), (v1 - self.o).to_array(), (v2 - self.o).to_array());
+        let (a, b, c) = (
+            (v0 - self.o).to_array(),
+            (v1 - self.o).to_array(),
+            (v2 - self.o).to_array(),
+        );
         let ax = a[kx] - self.s.x * a[kz];
         let ay = a[ky] - self.s.y * a[kz];
         let bx = b[kx] - self.s.x * b[kz];
@@ -149,7 +168,10 @@ impl WatertightRay {
         if !(t > t_min && t < t_max) {
             return None;
         }
-        Some(TriHit { t, b: [u / det, v / det, w / det] })
+        Some(TriHit {
+            t,
+            b: [u / det, v / det, w / det],
+        })
     }
 
     /// The nearest hit among the first `n` (1 to 4) lanes of `p` at `t_min < t < t_max`: the
@@ -161,7 +183,11 @@ impl WatertightRay {
         let [kx, ky, kz] = self.k;
         let o = self.o.to_array();
         let (ox, oy, oz) = (Vec4::splat(o[kx]), Vec4::splat(o[ky]), Vec4::splat(o[kz]));
-        let (sx, sy, sz) = (Vec4::splat(self.s.x), Vec4::splat(self.s.y), Vec4::splat(self.s.z));
+        let (sx, sy, sz) = (
+            Vec4::splat(self.s.x),
+            Vec4::splat(self.s.y),
+            Vec4::splat(self.s.z),
+        );
         // Vertex q translated to the ray's origin and sheared: (x, y, z before the z scale).
         let shear = |q: usize| {
             let z = p.v[q][kz] - oz;
@@ -198,7 +224,15 @@ impl WatertightRay {
                 best = Some(l);
             }
         }
-        best.map(|l| (l, TriHit { t: t[l], b: [u[l] / det[l], v[l] / det[l], w[l] / det[l]] }))
+        best.map(|l| {
+            (
+                l,
+                TriHit {
+                    t: t[l],
+                    b: [u[l] / det[l], v[l] / det[l], w[l] / det[l]],
+                },
+            )
+        })
     }
 }
 
@@ -213,9 +247,18 @@ impl TriPacket {
     /// The packet of 1 to 4 triangles; lanes past them repeat the first (never reported:
     /// [`WatertightRay::hit4`] is told how many lanes are real).
     pub fn new(tris: &[[Vec3; 3]]) -> Self {
-        assert!((1..=4).contains(&tris.len()), "a packet holds 1 to 4 triangles, not {}", tris.len());
+        assert!(
+            (1..=4).contains(&tris.len()),
+            "a packet holds 1 to 4 triangles, not {}",
+            tris.len()
+        );
         let lane = |l: usize| tris.get(l).unwrap_or(&tris[0]);
-        TriPacket { v: [0, 1, 2].map(|q| [0, 1, 2].map(|a| Vec4::new(lane(0)[q][a], lane(1)[q][a], lane(2)[q][a], lane(3)[q][a]))) }
+        TriPacket {
+            v: [0, 1, 2].map(|q| {
+                [0, 1, 2]
+                    .map(|a| Vec4::new(lane(0)[q][a], lane(1)[q][a], lane(2)[q][a], lane(3)[q][a]))
+            }),
+        }
     }
 
     /// Lane `l`'s triangle.
@@ -230,7 +273,11 @@ mod tests {
 
     #[test]
     fn hits_inside_and_misses_outside_a_triangle() {
-        let (v0, v1, v2) = (Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, 0.0));
+        let (v0, v1, v2) = (
+            Vec3::new(-1.0, -1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+        );
         let r = WatertightRay::new(Vec3::new(0.0, 0.0, 2.0), Vec3::NEG_Z);
         let h = r.hit(v0, v1, v2, 1e-4, f32::INFINITY).unwrap();
         assert!((h.t - 2.0).abs() < 1e-6);
@@ -238,8 +285,12 @@ mod tests {
         let p = h.b[0] * v0 + h.b[1] * v1 + h.b[2] * v2;
         assert!(p.length() < 1e-6);
         // From behind too (dielectrics are hit from inside).
-        assert!(WatertightRay::new(Vec3::new(0.0, 0.0, -2.0), Vec3::Z).hit(v0, v1, v2, 1e-4, 10.0).is_some());
-        assert!(WatertightRay::new(Vec3::new(2.0, 0.0, 2.0), Vec3::NEG_Z).hit(v0, v1, v2, 1e-4, 10.0).is_none());
+        assert!(WatertightRay::new(Vec3::new(0.0, 0.0, -2.0), Vec3::Z)
+            .hit(v0, v1, v2, 1e-4, 10.0)
+            .is_some());
+        assert!(WatertightRay::new(Vec3::new(2.0, 0.0, 2.0), Vec3::NEG_Z)
+            .hit(v0, v1, v2, 1e-4, 10.0)
+            .is_none());
     }
 
     #[test]
@@ -248,19 +299,27 @@ mod tests {
         // hit4 must give what the scalar loop gives, to the bit.
         let mut seed = 12345u64;
         let mut rnd = move || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
         };
         let mut hits = 0;
         for case in 0..20_000 {
             let n = 1 + case % 4;
-            let mut tris: Vec<[Vec3; 3]> = (0..n).map(|_| [(); 3].map(|_| Vec3::new(rnd(), rnd(), rnd()))).collect();
+            let mut tris: Vec<[Vec3; 3]> = (0..n)
+                .map(|_| [(); 3].map(|_| Vec3::new(rnd(), rnd(), rnd())))
+                .collect();
             if case % 5 == 0 && n > 1 {
                 tris[1][0] = tris[0][1]; // a shared edge, where ties and edge cases live
                 tris[1][1] = tris[0][0];
             }
             let o = Vec3::new(rnd(), rnd(), 3.0 + rnd());
-            let target = if case % 3 == 0 { tris[0][0].lerp(tris[0][1], 0.5) } else { Vec3::new(rnd(), rnd(), rnd()) * 0.5 };
+            let target = if case % 3 == 0 {
+                tris[0][0].lerp(tris[0][1], 0.5)
+            } else {
+                Vec3::new(rnd(), rnd(), rnd()) * 0.5
+            };
             let d = (target - o).normalize();
             let ray = WatertightRay::new(o, d);
             let t_max = if case % 7 == 0 { 2.5 } else { f32::INFINITY };
@@ -271,7 +330,9 @@ mod tests {
                 }
             }
             let got = ray.hit4(&TriPacket::new(&tris), n, 1e-4, t_max);
-            let bits = |h: Option<(usize, TriHit)>| h.map(|(l, h)| (l, h.t.to_bits(), h.b.map(f32::to_bits)));
+            let bits = |h: Option<(usize, TriHit)>| {
+                h.map(|(l, h)| (l, h.t.to_bits(), h.b.map(f32::to_bits)))
+            };
             assert_eq!(bits(got), bits(want), "case {case}");
             hits += want.is_some() as u32;
         }
@@ -285,8 +346,12 @@ mod tests {
         let (l, r) = (Vec3::new(-1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0));
         for k in 0..1000 {
             let y = -0.9 + 1.8 * k as f32 / 1000.0;
-            let ray = WatertightRay::new(Vec3::new(0.0, y, 1.0), Vec3::new(1e-9 * (k as f32 - 500.0), 0.0, -1.0).normalize());
-            let hits = ray.hit(a, b, l, 0.0, 10.0).is_some() as u32 + ray.hit(b, a, r, 0.0, 10.0).is_some() as u32;
+            let ray = WatertightRay::new(
+                Vec3::new(0.0, y, 1.0),
+                Vec3::new(1e-9 * (k as f32 - 500.0), 0.0, -1.0).normalize(),
+            );
+            let hits = ray.hit(a, b, l, 0.0, 10.0).is_some() as u32
+                + ray.hit(b, a, r, 0.0, 10.0).is_some() as u32;
             assert!(hits >= 1, "ray {k} slipped through the shared edge");
         }
     }

@@ -11,7 +11,11 @@ use std::path::Path;
 /// Reads the mesh at `path`, by extension (`.obj`, `.ply`, `.off`), normalised.
 pub fn read_mesh(path: &Path) -> Result<Mesh> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
     let mut mesh = match ext.as_str() {
         "obj" => parse_obj(&String::from_utf8_lossy(&bytes)),
         "ply" => parse_ply(&bytes),
@@ -19,11 +23,28 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
         _ => bail!("expected a mesh file ending in .obj, .ply or .off"),
     }
     .with_context(|| format!("{}: not a readable mesh", path.display()))?;
-    ensure!(!mesh.triangles.is_empty(), "{}: the mesh has no faces", path.display());
+    ensure!(
+        !mesh.triangles.is_empty(),
+        "{}: the mesh has no faces",
+        path.display()
+    );
     let n = mesh.positions.len() as u32;
-    ensure!(mesh.triangles.iter().flatten().all(|&i| i < n), "{}: a face refers to a vertex that does not exist", path.display());
-    ensure!(mesh.positions.iter().all(|p| p.is_finite()), "{}: a vertex is not finite", path.display());
-    if mesh.normals.len() != mesh.positions.len() || mesh.normals.iter().any(|n| !n.is_finite() || n.length_squared() < 1e-12) {
+    ensure!(
+        mesh.triangles.iter().flatten().all(|&i| i < n),
+        "{}: a face refers to a vertex that does not exist",
+        path.display()
+    );
+    ensure!(
+        mesh.positions.iter().all(|p| p.is_finite()),
+        "{}: a vertex is not finite",
+        path.display()
+    );
+    if mesh.normals.len() != mesh.positions.len()
+        || mesh
+            .normals
+            .iter()
+            .any(|n| !n.is_finite() || n.length_squared() < 1e-12)
+    {
         mesh.compute_vertex_normals();
     } else {
         mesh.normals.iter_mut().for_each(|n| *n = n.normalize());
@@ -58,7 +79,8 @@ pub fn write_ply(path: &Path, mesh: &Mesh) -> Result<()> {
 /// Writes `mesh` as a Wavefront OBJ with vertex normals, atomically.
 pub fn write_obj(path: &Path, mesh: &Mesh) -> Result<()> {
     use std::fmt::Write;
-    let mut s = String::from("# written by tnvs: +Y up, world units (the orbit's centre at the origin)\n");
+    let mut s =
+        String::from("# written by tnvs: +Y up, world units (the orbit's centre at the origin)\n");
     for p in &mesh.positions {
         let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
     }
@@ -146,7 +168,12 @@ fn parse_obj(text: &str) -> Result<Mesh> {
     for (line_no, line) in text.lines().enumerate() {
         let mut it = line.split_whitespace();
         let nums = |it: std::str::SplitWhitespace| -> Result<Vec<f32>> {
-            it.take(3).map(|s| s.parse::<f32>().with_context(|| format!("line {}: bad number {s:?}", line_no + 1))).collect()
+            it.take(3)
+                .map(|s| {
+                    s.parse::<f32>()
+                        .with_context(|| format!("line {}: bad number {s:?}", line_no + 1))
+                })
+                .collect()
         };
         match it.next() {
             Some("v") => {
@@ -163,10 +190,19 @@ fn parse_obj(text: &str) -> Result<Mesh> {
                 let n = m.positions.len() as i64;
                 let poly: Vec<u32> = it
                     .map(|tok| {
-                        let i: i64 = tok.split('/').next().unwrap_or("").parse().with_context(|| format!("line {}: bad index {tok:?}", line_no + 1))?;
+                        let i: i64 = tok
+                            .split('/')
+                            .next()
+                            .unwrap_or("")
+                            .parse()
+                            .with_context(|| format!("line {}: bad index {tok:?}", line_no + 1))?;
                         // OBJ indices are 1-based; negative ones count back from the end.
                         let i = if i < 0 { n + i } else { i - 1 };
-                        ensure!((0..n).contains(&i), "line {}: index {tok} out of range", line_no + 1);
+                        ensure!(
+                            (0..n).contains(&i),
+                            "line {}: index {tok} out of range",
+                            line_no + 1
+                        );
                         Ok(i as u32)
                     })
                     .collect::<Result<_>>()?;
@@ -183,21 +219,44 @@ fn parse_obj(text: &str) -> Result<Mesh> {
 }
 
 fn parse_off(text: &str) -> Result<Mesh> {
-    let mut tokens = text.lines().map(|l| l.split('#').next().unwrap_or("")).flat_map(str::split_whitespace);
+    let mut tokens = text
+        .lines()
+        .map(|l| l.split('#').next().unwrap_or(""))
+        .flat_map(str::split_whitespace);
     let head = tokens.next().context("empty file")?;
-    ensure!(head.ends_with("OFF"), "expected the OFF header, got {head:?}");
-    let mut next =
-        |what: &str| -> Result<f64> { tokens.next().with_context(|| format!("file ends before {what}"))?.parse().with_context(|| format!("bad {what}")) };
-    let (nv, nf) = (next("the vertex count")? as usize, next("the face count")? as usize);
+    ensure!(
+        head.ends_with("OFF"),
+        "expected the OFF header, got {head:?}"
+    );
+    let mut next = |what: &str| -> Result<f64> {
+        tokens
+            .next()
+            .with_context(|| format!("file ends before {what}"))?
+            .parse()
+            .with_context(|| format!("bad {what}"))
+    };
+    let (nv, nf) = (
+        next("the vertex count")? as usize,
+        next("the face count")? as usize,
+    );
     next("the edge count")?;
-    ensure!(nv <= 50_000_000 && nf <= 50_000_000, "{nv} vertices, {nf} faces: larger than this reader accepts");
+    ensure!(
+        nv <= 50_000_000 && nf <= 50_000_000,
+        "{nv} vertices, {nf} faces: larger than this reader accepts"
+    );
     let mut m = Mesh::default();
     for _ in 0..nv {
-        m.positions.push(Vec3::new(next("a vertex")? as f32, next("a vertex")? as f32, next("a vertex")? as f32));
+        m.positions.push(Vec3::new(
+            next("a vertex")? as f32,
+            next("a vertex")? as f32,
+            next("a vertex")? as f32,
+        ));
     }
     for _ in 0..nf {
         let k = next("a face size")? as usize;
-        let poly: Vec<u32> = (0..k).map(|_| next("a face index").map(|i| i as u32)).collect::<Result<_>>()?;
+        let poly: Vec<u32> = (0..k)
+            .map(|_| next("a face index").map(|i| i as u32))
+            .collect::<Result<_>>()?;
         fan(&poly, &mut m.triangles);
     }
     Ok(m)
@@ -218,7 +277,11 @@ fn ply_read(t: &str, b: &[u8], big: bool) -> f64 {
     macro_rules! rd {
         ($ty:ty) => {{
             let a = b.try_into().unwrap();
-            (if big { <$ty>::from_be_bytes(a) } else { <$ty>::from_le_bytes(a) }) as f64
+            (if big {
+                <$ty>::from_be_bytes(a)
+            } else {
+                <$ty>::from_le_bytes(a)
+            }) as f64
         }};
     }
     match t {
@@ -239,10 +302,16 @@ enum Prop {
 }
 
 fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
-    let end = bytes.windows(10).position(|w| w == b"end_header").context("no end_header")?;
+    let end = bytes
+        .windows(10)
+        .position(|w| w == b"end_header")
+        .context("no end_header")?;
     let header = std::str::from_utf8(&bytes[..end]).context("the header is not text")?;
     // The body starts after the newline that ends the end_header line.
-    let nl = bytes[end..].iter().position(|&b| b == b'\n').context("no newline after end_header")?;
+    let nl = bytes[end..]
+        .iter()
+        .position(|&b| b == b'\n')
+        .context("no newline after end_header")?;
     let body = &bytes[end + nl + 1..];
     let mut format = "";
     let mut elements: Vec<(String, usize, Vec<Prop>)> = Vec::new();
@@ -250,23 +319,51 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
         let w: Vec<&str> = line.split_whitespace().collect();
         match w.as_slice() {
             ["format", f, ..] => format = f,
-            ["element", name, n] => elements.push((name.to_string(), n.parse().context("bad element count")?, Vec::new())),
-            ["property", "list", c, i, name] => {
-                elements.last_mut().context("property before element")?.2.push(Prop::List(c.to_string(), i.to_string(), name.to_string()))
-            }
-            ["property", t, name] => elements.last_mut().context("property before element")?.2.push(Prop::Scalar(t.to_string(), name.to_string())),
+            ["element", name, n] => elements.push((
+                name.to_string(),
+                n.parse().context("bad element count")?,
+                Vec::new(),
+            )),
+            ["property", "list", c, i, name] => elements
+                .last_mut()
+                .context("property before element")?
+                .2
+                .push(Prop::List(c.to_string(), i.to_string(), name.to_string())),
+            ["property", t, name] => elements
+                .last_mut()
+                .context("property before element")?
+                .2
+                .push(Prop::Scalar(t.to_string(), name.to_string())),
             _ => {}
         }
     }
-    ensure!(matches!(format, "ascii" | "binary_little_endian" | "binary_big_endian"), "unknown PLY format {format:?}");
+    ensure!(
+        matches!(
+            format,
+            "ascii" | "binary_little_endian" | "binary_big_endian"
+        ),
+        "unknown PLY format {format:?}"
+    );
     let big = format == "binary_big_endian";
     let mut m = Mesh::default();
     let mut normals = Vec::new();
-    let mut text = if format == "ascii" { Some(std::str::from_utf8(body).context("ASCII body is not text")?.split_whitespace()) } else { None };
+    let mut text = if format == "ascii" {
+        Some(
+            std::str::from_utf8(body)
+                .context("ASCII body is not text")?
+                .split_whitespace(),
+        )
+    } else {
+        None
+    };
     let mut pos = 0usize;
     let mut scalar = |t: &str| -> Result<f64> {
         if let Some(it) = text.as_mut() {
-            return it.next().context("file ends early")?.parse::<f64>().context("bad number");
+            return it
+                .next()
+                .context("file ends early")?
+                .parse::<f64>()
+                .context("bad number");
         }
         let n = ply_size(t)?;
         ensure!(pos + n <= body.len(), "file ends early");
@@ -275,7 +372,10 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
         Ok(v)
     };
     for (name, count, props) in &elements {
-        ensure!(*count <= 50_000_000, "{count} {name}s: larger than this reader accepts");
+        ensure!(
+            *count <= 50_000_000,
+            "{count} {name}s: larger than this reader accepts"
+        );
         for _ in 0..*count {
             let mut v = [0.0f64; 6];
             let mut poly = Vec::new();
@@ -283,7 +383,10 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
                 match p {
                     Prop::Scalar(t, pname) => {
                         let x = scalar(t)?;
-                        if let Some(k) = ["x", "y", "z", "nx", "ny", "nz"].iter().position(|n| n == pname) {
+                        if let Some(k) = ["x", "y", "z", "nx", "ny", "nz"]
+                            .iter()
+                            .position(|n| n == pname)
+                        {
                             v[k] = x;
                         }
                     }
@@ -299,8 +402,12 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
                 }
             }
             if name == "vertex" {
-                m.positions.push(Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32));
-                if props.iter().any(|p| matches!(p, Prop::Scalar(_, n) if n == "nx")) {
+                m.positions
+                    .push(Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32));
+                if props
+                    .iter()
+                    .any(|p| matches!(p, Prop::Scalar(_, n) if n == "nx"))
+                {
                     normals.push(Vec3::new(v[3] as f32, v[4] as f32, v[5] as f32));
                 }
             } else if name == "face" {
@@ -318,7 +425,12 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh> {
 mod tests {
     use super::*;
 
-    const TETRA: [[f32; 3]; 4] = [[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]];
+    const TETRA: [[f32; 3]; 4] = [
+        [1.0, 1.0, 1.0],
+        [1.0, -1.0, -1.0],
+        [-1.0, 1.0, -1.0],
+        [-1.0, -1.0, 1.0],
+    ];
     const FACES: [[u32; 3]; 4] = [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]];
 
     fn check(m: &Mesh) {
@@ -327,7 +439,11 @@ mod tests {
         assert_eq!(m.open_edges(), 0);
         assert!(m.positions.iter().all(|p| (p.length() - 1.0).abs() < 1e-5));
         // Normals computed (none in the files) and pointing out.
-        assert!(m.positions.iter().zip(&m.normals).all(|(p, n)| p.dot(*n) > 0.9));
+        assert!(m
+            .positions
+            .iter()
+            .zip(&m.normals)
+            .all(|(p, n)| p.dot(*n) > 0.9));
     }
 
     #[test]
@@ -336,13 +452,25 @@ mod tests {
         let obj: String = TETRA
             .iter()
             .map(|v| format!("v {} {} {}\n", v[0], v[1], v[2]))
-            .chain(FACES.iter().map(|f| format!("f {}/1 {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1)))
+            .chain(
+                FACES
+                    .iter()
+                    .map(|f| format!("f {}/1 {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1)),
+            )
             .collect();
         std::fs::write(dir.path().join("t.obj"), obj).unwrap();
         check(&read_mesh(&dir.path().join("t.obj")).unwrap());
         let off: String = std::iter::once("OFF\n4 4 6\n".to_string())
-            .chain(TETRA.iter().map(|v| format!("{} {} {}\n", v[0], v[1], v[2])))
-            .chain(FACES.iter().map(|f| format!("3 {} {} {}\n", f[0], f[1], f[2])))
+            .chain(
+                TETRA
+                    .iter()
+                    .map(|v| format!("{} {} {}\n", v[0], v[1], v[2])),
+            )
+            .chain(
+                FACES
+                    .iter()
+                    .map(|f| format!("3 {} {} {}\n", f[0], f[1], f[2])),
+            )
             .collect();
         std::fs::write(dir.path().join("t.off"), off).unwrap();
         check(&read_mesh(&dir.path().join("t.off")).unwrap());
@@ -354,7 +482,11 @@ mod tests {
                     b.extend(format!("{} {} {}\n", v[0], v[1], v[2]).bytes());
                 } else {
                     for c in v {
-                        b.extend(if big { c.to_be_bytes() } else { c.to_le_bytes() });
+                        b.extend(if big {
+                            c.to_be_bytes()
+                        } else {
+                            c.to_le_bytes()
+                        });
                     }
                 }
             }
@@ -364,7 +496,11 @@ mod tests {
                 } else {
                     b.push(3);
                     for i in f {
-                        b.extend(if big { (i as i32).to_be_bytes() } else { (i as i32).to_le_bytes() });
+                        b.extend(if big {
+                            (i as i32).to_be_bytes()
+                        } else {
+                            (i as i32).to_le_bytes()
+                        });
                     }
                 }
             }
@@ -382,7 +518,12 @@ mod tests {
         write_ply(&p, &m).unwrap();
         let back = read_mesh(&p).unwrap();
         assert_eq!(back.triangles, m.triangles);
-        let worst = back.positions.iter().zip(&m.positions).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
+        let worst = back
+            .positions
+            .iter()
+            .zip(&m.positions)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0, f32::max);
         assert!(worst < 1e-5, "{worst}");
     }
 
@@ -392,7 +533,10 @@ mod tests {
         let p = dir.path().join("bad_index.obj");
         std::fs::write(&p, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n").unwrap();
         let e = format!("{:#}", read_mesh(&p).unwrap_err());
-        assert!(e.contains("bad_index.obj") && e.contains("out of range"), "{e}");
+        assert!(
+            e.contains("bad_index.obj") && e.contains("out of range"),
+            "{e}"
+        );
         let p = dir.path().join("truncated.ply");
         std::fs::write(
             &p,
@@ -400,7 +544,10 @@ mod tests {
         )
         .unwrap();
         let e = format!("{:#}", read_mesh(&p).unwrap_err());
-        assert!(e.contains("truncated.ply") && e.contains("ends early"), "{e}");
+        assert!(
+            e.contains("truncated.ply") && e.contains("ends early"),
+            "{e}"
+        );
         let e = format!("{:#}", read_mesh(&dir.path().join("x.stl")).unwrap_err());
         assert!(e.contains("x.stl"), "{e}");
     }

@@ -48,7 +48,13 @@ const EPS: f32 = 1e-4;
 
 /// Radiance arriving along the world ray `o + t·d` (unit `d`, `o` outside the object), and
 /// the number of rays the path tree cast.
-pub fn radiance(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams) -> ([f32; 3], u32) {
+pub fn radiance(
+    shape: &dyn Shape,
+    env: &EnvMap,
+    o: Vec3,
+    d: Vec3,
+    p: &TraceParams,
+) -> ([f32; 3], u32) {
     radiance_known(shape, env, o, d, p, Known::default())
 }
 
@@ -64,7 +70,14 @@ pub struct Known {
 }
 
 /// [`radiance`] reusing intersections already found (same result, fewer rays cast).
-pub fn radiance_known(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams, known: Known) -> ([f32; 3], u32) {
+pub fn radiance_known(
+    shape: &dyn Shape,
+    env: &EnvMap,
+    o: Vec3,
+    d: Vec3,
+    p: &TraceParams,
+    known: Known,
+) -> ([f32; 3], u32) {
     let mut out = [0.0; 3];
     let mut rays = 0;
     let mut look = |w: f32, dir: Vec3| {
@@ -84,9 +97,26 @@ pub fn radiance_known(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &Tra
 /// [`radiance`] is `Σ w · E(dir)`, and a scene whose environment turns (a solid of revolution
 /// seen from another orbit angle, `src/revolution/lookup.rs`) is the same exits looked up in
 /// the turned map. Returns the number of rays cast.
-pub fn exits(shape: &dyn Shape, o: Vec3, d: Vec3, p: &TraceParams, mut emit: impl FnMut(f32, Vec3)) -> u32 {
+pub fn exits(
+    shape: &dyn Shape,
+    o: Vec3,
+    d: Vec3,
+    p: &TraceParams,
+    mut emit: impl FnMut(f32, Vec3),
+) -> u32 {
     let mut rays = 0;
-    trace(shape, o, d, false, 0, 1.0, p, &mut emit, &mut rays, Known::default());
+    trace(
+        shape,
+        o,
+        d,
+        false,
+        0,
+        1.0,
+        p,
+        &mut emit,
+        &mut rays,
+        Known::default(),
+    );
     rays
 }
 
@@ -107,7 +137,11 @@ fn trace<E: FnMut(f32, Vec3)>(
     // At the depth limit the ray reads the environment whether it hits or not, so it is not
     // intersected (a bottle's paths reach the clip's limit of 4 after its four walls: that
     // intersection was a sixth of the clip's rays).
-    let hit = if depth >= p.max_depth { None } else { known.first.unwrap_or_else(|| shape.intersect(o, d, EPS)) };
+    let hit = if depth >= p.max_depth {
+        None
+    } else {
+        known.first.unwrap_or_else(|| shape.intersect(o, d, EPS))
+    };
     let hit = match hit {
         Some(hit) => hit,
         // Escaped (from inside only through numerical error on a closed surface), or cut at
@@ -123,21 +157,50 @@ fn trace<E: FnMut(f32, Vec3)>(
     // The normal on the side the ray comes from, and the ratio of indices across. A mesh's
     // interpolated normal can tip past the ray near a silhouette: face it against the ray,
     // the rule the rendering layer applies to N1 and N2.
-    let (n, eta) = if inside { (-hit.normal, p.ior) } else { (hit.normal, 1.0 / p.ior) };
+    let (n, eta) = if inside {
+        (-hit.normal, p.ior)
+    } else {
+        (hit.normal, 1.0 / p.ior)
+    };
     let n = face_against(n, d);
     let f = fresnel_dielectric(-d.dot(n), eta);
     let t = refract(d, n, eta);
     let f = if t.is_none() { 1.0 } else { f };
     let r = reflect(d, n);
     if weight * f >= p.min_weight {
-        trace(shape, x + EPS * n, r.normalize(), inside, depth + 1, weight * f, p, emit, rays, Known::default());
+        trace(
+            shape,
+            x + EPS * n,
+            r.normalize(),
+            inside,
+            depth + 1,
+            weight * f,
+            p,
+            emit,
+            rays,
+            Known::default(),
+        );
     } else {
         faint(r, weight * f, p, emit);
     }
     if let Some(t) = t {
         if weight * (1.0 - f) >= p.min_weight {
-            let known = Known { first: known.refracted, refracted: None };
-            trace(shape, x - EPS * n, t.normalize(), !inside, depth + 1, weight * (1.0 - f), p, emit, rays, known);
+            let known = Known {
+                first: known.refracted,
+                refracted: None,
+            };
+            trace(
+                shape,
+                x - EPS * n,
+                t.normalize(),
+                !inside,
+                depth + 1,
+                weight * (1.0 - f),
+                p,
+                emit,
+                rays,
+                known,
+            );
         } else {
             faint(t, weight * (1.0 - f), p, emit);
         }
@@ -175,13 +238,26 @@ pub struct TwoBounce {
 }
 
 /// The two-bounce path of the world ray `o + t·d`, or `None` if it misses the object.
-pub fn two_bounce(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams) -> Option<TwoBounce> {
+pub fn two_bounce(
+    shape: &dyn Shape,
+    env: &EnvMap,
+    o: Vec3,
+    d: Vec3,
+    p: &TraceParams,
+) -> Option<TwoBounce> {
     two_bounce_known(shape, env, o, d, p, shape.intersect(o, d, EPS)).0
 }
 
 /// [`two_bounce`] given the first ray's intersection `h1`; also returns the intersection of
 /// the refracted ray (for [`Known::refracted`]), `None` when it was not cast.
-pub fn two_bounce_known(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &TraceParams, h1: Option<Hit>) -> (Option<TwoBounce>, Option<Option<Hit>>) {
+pub fn two_bounce_known(
+    shape: &dyn Shape,
+    env: &EnvMap,
+    o: Vec3,
+    d: Vec3,
+    p: &TraceParams,
+    h1: Option<Hit>,
+) -> (Option<TwoBounce>, Option<Option<Hit>>) {
     let Some(h1) = h1 else { return (None, None) };
     let x1 = o + h1.t * d;
     let n1 = face_against(h1.normal, d);
@@ -189,10 +265,14 @@ pub fn two_bounce_known(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &T
     let f1 = fresnel_dielectric(-d.dot(n1), eta);
     let er = env.lookup(p.level, reflect(d, n1));
     let mut rad = er.map(|c| f1 * c);
-    let Some(t1) = refract(d, n1, eta) else { return (None, None) };
+    let Some(t1) = refract(d, n1, eta) else {
+        return (None, None);
+    };
     let t1 = t1.normalize();
     let h2 = shape.intersect(x1 - EPS * n1, t1, EPS);
-    let Some(h2) = h2 else { return (None, Some(None)) };
+    let Some(h2) = h2 else {
+        return (None, Some(None));
+    };
     let n2 = face_against(-h2.normal, t1);
     let tir = match refract(t1, n2, p.ior) {
         Some(t2) => {
@@ -205,5 +285,13 @@ pub fn two_bounce_known(shape: &dyn Shape, env: &EnvMap, o: Vec3, d: Vec3, p: &T
         }
         None => true,
     };
-    (Some(TwoBounce { n1, n2, radiance: rad, tir }), Some(Some(h2)))
+    (
+        Some(TwoBounce {
+            n1,
+            n2,
+            radiance: rad,
+            tir,
+        }),
+        Some(Some(h2)),
+    )
 }

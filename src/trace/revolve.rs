@@ -22,8 +22,14 @@ pub fn revolve(profile: &[Vec2], segments: usize) -> Mesh {
     let m = profile.len();
     // Orientation: the loop (axis → outer → rim → inner → axis, closed along the axis) must
     // enclose the solid counter-clockwise in (ρ, y) for outward normals (ρ-axis right).
-    let area: f32 = (0..m).map(|k| profile[k].perp_dot(profile[(k + 1) % m])).sum();
-    let pts: Vec<Vec2> = if area < 0.0 { profile.to_vec() } else { profile.iter().rev().copied().collect() };
+    let area: f32 = (0..m)
+        .map(|k| profile[k].perp_dot(profile[(k + 1) % m]))
+        .sum();
+    let pts: Vec<Vec2> = if area < 0.0 {
+        profile.to_vec()
+    } else {
+        profile.iter().rev().copied().collect()
+    };
     let edge_n = |a: Vec2, b: Vec2| {
         let e = (b - a).normalize_or_zero();
         Vec2::new(-e.y, e.x) // left of the walking direction: outside for a clockwise loop
@@ -32,8 +38,16 @@ pub fn revolve(profile: &[Vec2], segments: usize) -> Mesh {
     let mut ring_start = vec![0u32; m];
     for k in 0..m {
         let p = pts[k];
-        let prev = if k == 0 { edge_n(pts[m - 1], p) } else { edge_n(pts[k - 1], p) };
-        let next = if k + 1 == m { edge_n(p, pts[0]) } else { edge_n(p, pts[k + 1]) };
+        let prev = if k == 0 {
+            edge_n(pts[m - 1], p)
+        } else {
+            edge_n(pts[k - 1], p)
+        };
+        let next = if k + 1 == m {
+            edge_n(p, pts[0])
+        } else {
+            edge_n(p, pts[k + 1])
+        };
         // At a cusp the two edge normals cancel: fall back to one of them.
         let n2 = (prev + next).try_normalize().unwrap_or(prev);
         ring_start[k] = mesh.positions.len() as u32;
@@ -43,13 +57,29 @@ pub fn revolve(profile: &[Vec2], segments: usize) -> Mesh {
             let (sa, ca) = a.sin_cos();
             mesh.positions.push(Vec3::new(p.x * ca, p.y, p.x * sa));
             let n = Vec3::new(n2.x * ca, n2.y, n2.x * sa);
-            mesh.normals.push(if k == 0 || k + 1 == m { Vec3::new(0.0, n2.y.signum(), 0.0) } else { n.normalize_or_zero() });
+            mesh.normals.push(if k == 0 || k + 1 == m {
+                Vec3::new(0.0, n2.y.signum(), 0.0)
+            } else {
+                n.normalize_or_zero()
+            });
         }
     }
-    let ring = |k: usize, s: usize| ring_start[k] + if k == 0 || k + 1 == m { 0 } else { (s % segments) as u32 };
+    let ring = |k: usize, s: usize| {
+        ring_start[k]
+            + if k == 0 || k + 1 == m {
+                0
+            } else {
+                (s % segments) as u32
+            }
+    };
     for k in 0..m - 1 {
         for s in 0..segments {
-            let (a, b, c, d) = (ring(k, s), ring(k, s + 1), ring(k + 1, s + 1), ring(k + 1, s));
+            let (a, b, c, d) = (
+                ring(k, s),
+                ring(k, s + 1),
+                ring(k + 1, s + 1),
+                ring(k + 1, s),
+            );
             if k != 0 {
                 mesh.triangles.push([a, b, c]);
             }
@@ -93,8 +123,16 @@ pub fn revolve_loop(section: &[Vec2], segments: usize) -> Mesh {
         let p = fine[k];
         let (prev, next) = (fine[(k + m - 1) % m], fine[(k + 1) % m]);
         // An edge along the axis has no normal of its own: a pole takes its other edge's.
-        let np = if on_axis(prev) && on_axis(p) { None } else { Some(edge_n(prev, p)) };
-        let nn = if on_axis(p) && on_axis(next) { None } else { Some(edge_n(p, next)) };
+        let np = if on_axis(prev) && on_axis(p) {
+            None
+        } else {
+            Some(edge_n(prev, p))
+        };
+        let nn = if on_axis(p) && on_axis(next) {
+            None
+        } else {
+            Some(edge_n(p, next))
+        };
         let n2 = match (np, nn) {
             (Some(a), Some(b)) => (a + b).try_normalize().unwrap_or(a),
             (Some(a), None) | (None, Some(a)) => a,
@@ -103,16 +141,25 @@ pub fn revolve_loop(section: &[Vec2], segments: usize) -> Mesh {
         start[k] = mesh.positions.len() as u32;
         if on_axis(p) {
             mesh.positions.push(Vec3::new(0.0, p.y, 0.0));
-            mesh.normals.push(Vec3::new(0.0, if n2.y >= 0.0 { 1.0 } else { -1.0 }, 0.0));
+            mesh.normals
+                .push(Vec3::new(0.0, if n2.y >= 0.0 { 1.0 } else { -1.0 }, 0.0));
             continue;
         }
         for s in 0..segments {
             let (sa, ca) = (TAU * s as f32 / segments as f32).sin_cos();
             mesh.positions.push(Vec3::new(p.x * ca, p.y, p.x * sa));
-            mesh.normals.push(Vec3::new(n2.x * ca, n2.y, n2.x * sa).normalize_or_zero());
+            mesh.normals
+                .push(Vec3::new(n2.x * ca, n2.y, n2.x * sa).normalize_or_zero());
         }
     }
-    let ring = |k: usize, s: usize| start[k] + if on_axis(fine[k]) { 0 } else { (s % segments) as u32 };
+    let ring = |k: usize, s: usize| {
+        start[k]
+            + if on_axis(fine[k]) {
+                0
+            } else {
+                (s % segments) as u32
+            }
+    };
     for k in 0..m {
         let k1 = (k + 1) % m;
         if on_axis(fine[k]) && on_axis(fine[k1]) {
@@ -139,13 +186,29 @@ mod tests {
     /// (a loop away from it): closed, outward, and of the volume they enclose.
     #[test]
     fn any_closed_section_revolves_into_a_closed_outward_mesh() {
-        let cylinder = [Vec2::new(0.0, 0.0), Vec2::new(0.5, 0.0), Vec2::new(0.5, 1.0), Vec2::new(0.0, 1.0)];
-        let ring = [Vec2::new(0.5, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 0.5), Vec2::new(0.5, 0.5)];
-        for (section, volume) in [(&cylinder[..], std::f32::consts::PI * 0.25), (&ring[..], std::f32::consts::PI * 0.75 * 0.5)] {
+        let cylinder = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(0.5, 0.0),
+            Vec2::new(0.5, 1.0),
+            Vec2::new(0.0, 1.0),
+        ];
+        let ring = [
+            Vec2::new(0.5, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 0.5),
+            Vec2::new(0.5, 0.5),
+        ];
+        for (section, volume) in [
+            (&cylinder[..], std::f32::consts::PI * 0.25),
+            (&ring[..], std::f32::consts::PI * 0.75 * 0.5),
+        ] {
             let m = revolve_loop(section, 256);
             assert_eq!(m.open_edges(), 0);
             let v = m.signed_volume();
-            assert!((v - volume).abs() < 0.002 * volume, "volume {v}, expected {volume}");
+            assert!(
+                (v - volume).abs() < 0.002 * volume,
+                "volume {v}, expected {volume}"
+            );
         }
     }
 }

@@ -45,7 +45,10 @@ impl Shape for UnitSphere {
         } else {
             return None;
         };
-        Some(Hit { t, normal: (o + t * d).normalize() })
+        Some(Hit {
+            t,
+            normal: (o + t * d).normalize(),
+        })
     }
 }
 
@@ -55,10 +58,14 @@ mod tests {
 
     #[test]
     fn sphere_hits_from_outside_and_inside() {
-        let h = UnitSphere.intersect(Vec3::new(0.0, 0.0, 3.0), Vec3::NEG_Z, 1e-4).unwrap();
+        let h = UnitSphere
+            .intersect(Vec3::new(0.0, 0.0, 3.0), Vec3::NEG_Z, 1e-4)
+            .unwrap();
         assert!((h.t - 2.0).abs() < 1e-6 && (h.normal - Vec3::Z).length() < 1e-6);
         let h = UnitSphere.intersect(Vec3::ZERO, Vec3::X, 1e-4).unwrap();
         assert!((h.t - 1.0).abs() < 1e-6 && (h.normal - Vec3::X).length() < 1e-6);
-        assert!(UnitSphere.intersect(Vec3::new(0.0, 2.0, 3.0), Vec3::NEG_Z, 1e-4).is_none());
+        assert!(UnitSphere
+            .intersect(Vec3::new(0.0, 2.0, 3.0), Vec3::NEG_Z, 1e-4)
+            .is_none());
     }
 }

@@ -39,7 +39,10 @@ fn pixel_rotation(k: usize) -> (f32, f32) {
     x ^= x >> 31;
     x = x.wrapping_mul(0xbf58_476d_1ce4_e5b9);
     x ^= x >> 29;
-    ((x >> 40) as f32 / (1u64 << 24) as f32, ((x >> 16) & 0xff_ffff) as f32 / (1u64 << 24) as f32)
+    (
+        (x >> 40) as f32 / (1u64 << 24) as f32,
+        ((x >> 16) & 0xff_ffff) as f32 / (1u64 << 24) as f32,
+    )
 }
 
 /// Sample `s` of the R2 sequence, rotated by `rot`: a point in [0, 1)².
@@ -68,7 +71,13 @@ pub struct Window {
 impl Window {
     /// The whole frame of `camera`, one window pixel per frame pixel.
     pub fn full(camera: &Camera) -> Self {
-        Window { x0: 0.0, y0: 0.0, scale: 1.0, width: camera.width, height: camera.height }
+        Window {
+            x0: 0.0,
+            y0: 0.0,
+            scale: 1.0,
+            width: camera.width,
+            height: camera.height,
+        }
     }
 
     /// The world direction through window position (x, y) (window pixels, continuous).
@@ -79,14 +88,38 @@ impl Window {
 
 /// Traces one view of `shape` seen by `camera` in `env`, on `threads` threads (0 = all),
 /// supersampling silhouette pixels only.
-pub fn render_view(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize) -> ViewLayers {
+pub fn render_view(
+    shape: &dyn Shape,
+    camera: &Camera,
+    env: &EnvMap,
+    p: &TraceParams,
+    spp: usize,
+    threads: usize,
+) -> ViewLayers {
     render_view_sampled(shape, camera, env, p, spp, threads, false)
 }
 
 /// [`render_view`], supersampling every pixel when `everywhere` (reference images: the
 /// refraction inside the object has detail finer than a pixel too).
-pub fn render_view_sampled(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize, everywhere: bool) -> ViewLayers {
-    render_window(shape, camera, &Window::full(camera), env, p, spp, threads, everywhere)
+pub fn render_view_sampled(
+    shape: &dyn Shape,
+    camera: &Camera,
+    env: &EnvMap,
+    p: &TraceParams,
+    spp: usize,
+    threads: usize,
+    everywhere: bool,
+) -> ViewLayers {
+    render_window(
+        shape,
+        camera,
+        &Window::full(camera),
+        env,
+        p,
+        spp,
+        threads,
+        everywhere,
+    )
 }
 
 /// What a traced view computes besides its radiance.
@@ -113,14 +146,41 @@ pub fn render_window(
     threads: usize,
     everywhere: bool,
 ) -> ViewLayers {
-    render_window_with(shape, camera, win, env, p, spp, threads, everywhere, Outputs::All)
+    render_window_with(
+        shape,
+        camera,
+        win,
+        env,
+        p,
+        spp,
+        threads,
+        everywhere,
+        Outputs::All,
+    )
 }
 
 /// The radiance of a whole frame (`rgb`, interleaved), silhouette pixels at `spp` samples:
 /// [`render_view`]'s `rgb` to the bit, without the other layers (`normals` is 0×0,
 /// `twobounce` and `tir` are empty).
-pub fn render_radiance(shape: &dyn Shape, camera: &Camera, env: &EnvMap, p: &TraceParams, spp: usize, threads: usize) -> ViewLayers {
-    render_window_with(shape, camera, &Window::full(camera), env, p, spp, threads, false, Outputs::Radiance(None))
+pub fn render_radiance(
+    shape: &dyn Shape,
+    camera: &Camera,
+    env: &EnvMap,
+    p: &TraceParams,
+    spp: usize,
+    threads: usize,
+) -> ViewLayers {
+    render_window_with(
+        shape,
+        camera,
+        &Window::full(camera),
+        env,
+        p,
+        spp,
+        threads,
+        false,
+        Outputs::Radiance(None),
+    )
 }
 
 /// [`render_radiance`] over a background already computed for the whole frame (interleaved
@@ -140,8 +200,24 @@ pub fn render_radiance_over(
     background: &[f32],
 ) -> Result<ViewLayers> {
     let n = camera.width * camera.height * 3;
-    ensure!(background.len() == n, "internal: a background of {} values for a {}×{} frame", background.len(), camera.width, camera.height);
-    Ok(render_window_with(shape, camera, &Window::full(camera), env, p, spp, threads, false, Outputs::Radiance(Some(background))))
+    ensure!(
+        background.len() == n,
+        "internal: a background of {} values for a {}×{} frame",
+        background.len(),
+        camera.width,
+        camera.height
+    );
+    Ok(render_window_with(
+        shape,
+        camera,
+        &Window::full(camera),
+        env,
+        p,
+        spp,
+        threads,
+        false,
+        Outputs::Radiance(Some(background)),
+    ))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -158,7 +234,11 @@ fn render_window_with(
 ) -> ViewLayers {
     let (w, h) = (win.width, win.height);
     let spp = spp.max(1);
-    let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
     // Which pixel centres see the object: pixels on a silhouette (any of their eight
     // neighbours differs) get `spp` samples, the others one at their centre.
     let hits = centre_hits(shape, camera, win, threads);
@@ -169,7 +249,8 @@ fn render_window_with(
             return true;
         }
         let c = hit[j * w + i];
-        (j.saturating_sub(1)..(j + 2).min(h)).any(|y| (i.saturating_sub(1)..(i + 2).min(w)).any(|x| hit[y * w + x] != c))
+        (j.saturating_sub(1)..(j + 2).min(h))
+            .any(|y| (i.saturating_sub(1)..(i + 2).min(w)).any(|x| hit[y * w + x] != c))
     };
     let edge = &edge;
     // Each row is computed independently; rows are dealt to threads in interleaved order.
@@ -179,19 +260,43 @@ fn render_window_with(
                 s.spawn(move || {
                     (t..h)
                         .step_by(threads)
-                        .map(|j| (j, trace_row(shape, camera, win, env, p, spp, j, edge, &hits[j * w..(j + 1) * w], outputs)))
+                        .map(|j| {
+                            (
+                                j,
+                                trace_row(
+                                    shape,
+                                    camera,
+                                    win,
+                                    env,
+                                    p,
+                                    spp,
+                                    j,
+                                    edge,
+                                    &hits[j * w..(j + 1) * w],
+                                    outputs,
+                                ),
+                            )
+                        })
                         .collect::<Vec<_>>()
                 })
             })
             .collect();
-        handles.into_iter().flat_map(|h| h.join().expect("a tracing thread panicked")).collect()
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a tracing thread panicked"))
+            .collect()
     });
     // A radiance-only frame allocates only its radiance: the other layers of a 480×360 frame
     // are 7.6 MB of zeroed memory that nothing reads.
     let all = matches!(outputs, Outputs::All);
     let (wa, ha) = if all { (w, h) } else { (0, 0) };
-    let mut out =
-        ViewLayers { normals: NormalMaps::background(wa, ha), rgb: vec![0.0; w * h * 3], twobounce: vec![0.0; wa * ha * 3], tir: vec![0.0; wa * ha], rays: 0 };
+    let mut out = ViewLayers {
+        normals: NormalMaps::background(wa, ha),
+        rgb: vec![0.0; w * h * 3],
+        twobounce: vec![0.0; wa * ha * 3],
+        tir: vec![0.0; wa * ha],
+        rays: 0,
+    };
     for (j, row) in rows {
         for (i, px) in row.into_iter().enumerate() {
             let k = j * w + i;
@@ -210,13 +315,20 @@ fn render_window_with(
 /// Every window pixel's centre-ray hit, row-major, in bands of rows on `threads` threads. Only
 /// pixels whose ray can reach the shape's [`Shape::bounds`] are intersected: the rest of a
 /// clip's frame is background, and its 140 000 rays were an eighth of the frame's time.
-fn centre_hits(shape: &dyn Shape, camera: &Camera, win: &Window, threads: usize) -> Vec<Option<Hit>> {
+fn centre_hits(
+    shape: &dyn Shape,
+    camera: &Camera,
+    win: &Window,
+    threads: usize,
+) -> Vec<Option<Hit>> {
     let (w, h) = (win.width, win.height);
     let mut hits = vec![None; w * h];
     if w == 0 || h == 0 {
         return hits;
     }
-    let Some([i0, i1, j0, j1]) = shape.bounds().map_or(Some([0, w, 0, h]), |(lo, hi)| reachable_pixels(camera, win, lo, hi)) else {
+    let Some([i0, i1, j0, j1]) = shape.bounds().map_or(Some([0, w, 0, h]), |(lo, hi)| {
+        reachable_pixels(camera, win, lo, hi)
+    }) else {
         return hits; // the box is outside the view: every ray misses
     };
     let band = (j1 - j0).div_ceil(threads.max(1)).max(1);
@@ -226,7 +338,11 @@ fn centre_hits(shape: &dyn Shape, camera: &Camera, win: &Window, threads: usize)
                 for (r, row) in rows.chunks_mut(w).enumerate() {
                     let j = j0 + b * band + r;
                     for (i, out) in row.iter_mut().enumerate().take(i1).skip(i0) {
-                        *out = shape.intersect(camera.eye, win.ray(camera, i as f32 + 0.5, j as f32 + 0.5), 1e-4);
+                        *out = shape.intersect(
+                            camera.eye,
+                            win.ray(camera, i as f32 + 0.5, j as f32 + 0.5),
+                            1e-4,
+                        );
                     }
                 }
             });
@@ -247,12 +363,26 @@ fn reachable_pixels(camera: &Camera, win: &Window, lo: Vec3, hi: Vec3) -> Option
     if !(lo.is_finite() && hi.is_finite()) {
         return all;
     }
-    let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = (f32::INFINITY, f32::NEG_INFINITY, f32::INFINITY, f32::NEG_INFINITY);
+    let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = (
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+    );
     for k in 0..8 {
-        let c = Vec3::new(if k & 1 == 0 { lo.x } else { hi.x }, if k & 2 == 0 { lo.y } else { hi.y }, if k & 4 == 0 { lo.z } else { hi.z });
-        let Some((x, y)) = camera.project(c) else { return all };
+        let c = Vec3::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        );
+        let Some((x, y)) = camera.project(c) else {
+            return all;
+        };
         // Window pixel i's centre ray goes through frame position x0 + (i + 0.5)·scale.
-        let (x, y) = ((x - win.x0) / win.scale - 0.5, (y - win.y0) / win.scale - 0.5);
+        let (x, y) = (
+            (x - win.x0) / win.scale - 0.5,
+            (y - win.y0) / win.scale - 0.5,
+        );
         (x_lo, x_hi, y_lo, y_hi) = (x_lo.min(x), x_hi.max(x), y_lo.min(y), y_hi.max(y));
     }
     if !(x_lo.is_finite() && x_hi.is_finite() && y_lo.is_finite() && y_hi.is_finite()) {
@@ -300,7 +430,15 @@ fn trace_row(
                 // Background given by the caller: nothing to trace (its one ray is counted).
                 let k = 3 * (j * win.width + i);
                 let rgb = [bg[k], bg[k + 1], bg[k + 2]];
-                return Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage: 0.0, rgb, twobounce: [0.0; 3], tir: false, rays: 1 };
+                return Pixel {
+                    n1: glam::Vec3::ZERO,
+                    n2: glam::Vec3::ZERO,
+                    coverage: 0.0,
+                    rgb,
+                    twobounce: [0.0; 3],
+                    tir: false,
+                    rays: 1,
+                };
             }
             let rot = pixel_rotation(j * win.width + i);
             let (mut rgb, mut hits, mut rays) = ([0.0_f32; 3], 0usize, 0u32);
@@ -314,7 +452,17 @@ fn trace_row(
             for s in 0..spp {
                 // One sample sits at the pixel centre; a silhouette pixel's spread over it.
                 let (l, n) = if spp == 1 {
-                    radiance_known(shape, env, o, d, p, Known { first: Some(centre_hits[i]), refracted })
+                    radiance_known(
+                        shape,
+                        env,
+                        o,
+                        d,
+                        p,
+                        Known {
+                            first: Some(centre_hits[i]),
+                            refracted,
+                        },
+                    )
                 } else {
                     let (sx, sy) = r2(s, rot);
                     radiance(shape, env, o, win.ray(cam, i as f32 + sx, j as f32 + sy), p)
@@ -328,16 +476,41 @@ fn trace_row(
             }
             let coverage = hits as f32 / spp as f32;
             if !matches!(outputs, Outputs::All) {
-                return Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage, rgb, twobounce: [0.0; 3], tir: false, rays };
+                return Pixel {
+                    n1: glam::Vec3::ZERO,
+                    n2: glam::Vec3::ZERO,
+                    coverage,
+                    rgb,
+                    twobounce: [0.0; 3],
+                    tir: false,
+                    rays,
+                };
             }
             let bg = env.lookup(p.level, d);
             match tb {
                 Some(tb) if coverage > 0.0 => {
-                    let twobounce = [0, 1, 2].map(|c| coverage * tb.radiance[c] + (1.0 - coverage) * bg[c]);
-                    Pixel { n1: cam.to_camera(tb.n1), n2: cam.to_camera(tb.n2), coverage, rgb, twobounce, tir: tb.tir, rays }
+                    let twobounce =
+                        [0, 1, 2].map(|c| coverage * tb.radiance[c] + (1.0 - coverage) * bg[c]);
+                    Pixel {
+                        n1: cam.to_camera(tb.n1),
+                        n2: cam.to_camera(tb.n2),
+                        coverage,
+                        rgb,
+                        twobounce,
+                        tir: tb.tir,
+                        rays,
+                    }
                 }
                 // The centre ray misses: the rendering layer sees background normals here.
-                _ => Pixel { n1: glam::Vec3::ZERO, n2: glam::Vec3::ZERO, coverage, rgb, twobounce: bg, tir: false, rays },
+                _ => Pixel {
+                    n1: glam::Vec3::ZERO,
+                    n2: glam::Vec3::ZERO,
+                    coverage,
+                    rgb,
+                    twobounce: bg,
+                    tir: false,
+                    rays,
+                },
             }
         })
         .collect()

@@ -90,7 +90,9 @@ impl Part {
     }
 
     fn normals(self, k: usize) -> bool {
-        matches!(self, Part::Normals | Part::Geometry) || (self == Part::N1 && k == 0) || (self == Part::Behind && k > 0)
+        matches!(self, Part::Normals | Part::Geometry)
+            || (self == Part::N1 && k == 0)
+            || (self == Part::Behind && k > 0)
     }
 
     fn depths(self, k: usize) -> bool {
@@ -121,7 +123,11 @@ fn tilt(n: Vec3, deg: f32, phi: f32) -> Vec3 {
 pub fn merge(truth: &Layers, pred: &Layers, part: Part) -> Result<Layers> {
     let mut out = truth.clone();
     if let Part::Tilt(deg) | Part::TiltAll(deg) = part {
-        let layers = if matches!(part, Part::TiltAll(_)) { usize::MAX } else { 1 };
+        let layers = if matches!(part, Part::TiltAll(_)) {
+            usize::MAX
+        } else {
+            1
+        };
         for p in 0..truth.width * truth.height {
             let phi = tilt_direction(p % truth.width, p / truth.width);
             for k in 0..truth.count(p).min(layers) {
@@ -130,7 +136,10 @@ pub fn merge(truth: &Layers, pred: &Layers, part: Part) -> Result<Layers> {
         }
         return Ok(out);
     }
-    ensure!((truth.width, truth.height) == (pred.width, pred.height), "--hybrid: the true and predicted layers differ in size");
+    ensure!(
+        (truth.width, truth.height) == (pred.width, pred.height),
+        "--hybrid: the true and predicted layers differ in size"
+    );
     for p in 0..truth.width * truth.height {
         let (nt, np) = (truth.count(p), pred.count(p));
         for k in 0..nt.min(np) {
@@ -168,14 +177,40 @@ mod tests {
         let tilted = Vec3::new(0.6, 0.0, 0.8);
         let pred = stack(&[2.1, 2.4], tilted);
         let n1 = merge(&truth, &pred, Part::N1).unwrap();
-        assert_eq!((n1.normal[0][0], n1.normal[1][0], n1.depth[0][0]), (tilted, -Vec3::Z, 2.0));
+        assert_eq!(
+            (n1.normal[0][0], n1.normal[1][0], n1.depth[0][0]),
+            (tilted, -Vec3::Z, 2.0)
+        );
         let normals = merge(&truth, &pred, Part::Normals).unwrap();
-        assert_eq!((normals.normal[1][0], normals.normal[2][0], normals.depth[1][0]), (-tilted, Vec3::Z, 2.5));
+        assert_eq!(
+            (
+                normals.normal[1][0],
+                normals.normal[2][0],
+                normals.depth[1][0]
+            ),
+            (-tilted, Vec3::Z, 2.5)
+        );
         let depths = merge(&truth, &pred, Part::Depths).unwrap();
-        assert_eq!((depths.depth[0][0], depths.depth[1][0], depths.depth[2][0], depths.normal[0][0]), (2.1, 2.4, 3.0, Vec3::Z));
+        assert_eq!(
+            (
+                depths.depth[0][0],
+                depths.depth[1][0],
+                depths.depth[2][0],
+                depths.normal[0][0]
+            ),
+            (2.1, 2.4, 3.0, Vec3::Z)
+        );
         assert_eq!(merge(&truth, &pred, Part::Geometry).unwrap().count(0), 4);
         let behind = merge(&truth, &pred, Part::Behind).unwrap();
-        assert_eq!((behind.normal[0][0], behind.depth[0][0], behind.normal[1][0], behind.depth[1][0]), (Vec3::Z, 2.0, -tilted, 2.4));
+        assert_eq!(
+            (
+                behind.normal[0][0],
+                behind.depth[0][0],
+                behind.normal[1][0],
+                behind.depth[1][0]
+            ),
+            (Vec3::Z, 2.0, -tilted, 2.4)
+        );
         assert_eq!((behind.normal[2][0], behind.depth[2][0]), (Vec3::Z, 3.0));
     }
 
@@ -184,12 +219,25 @@ mod tests {
         let n = Vec3::new(0.3, -0.2, 0.9).normalize();
         let truth = stack(&[2.0, 2.5], n);
         let t = merge(&truth, &Layers::empty(1, 1, 4), Part::Tilt(4.0)).unwrap();
-        assert!((t.normal[0][0].dot(n).acos().to_degrees() - 4.0).abs() < 1e-3, "{:?}", t.normal[0][0]);
+        assert!(
+            (t.normal[0][0].dot(n).acos().to_degrees() - 4.0).abs() < 1e-3,
+            "{:?}",
+            t.normal[0][0]
+        );
         assert_eq!((t.normal[1][0], t.depth[0][0]), (-n, 2.0));
         assert!(Part::parse("tilt:100").is_err() && Part::parse("tilt:x").is_err());
         assert_eq!(Part::parse("tilt:2").unwrap(), Part::Tilt(2.0));
-        let all = merge(&truth, &Layers::empty(1, 1, 4), Part::parse("tilt-all:4").unwrap()).unwrap();
-        assert!((all.normal[1][0].dot(-n).acos().to_degrees() - 4.0).abs() < 1e-3, "{:?}", all.normal[1][0]);
+        let all = merge(
+            &truth,
+            &Layers::empty(1, 1, 4),
+            Part::parse("tilt-all:4").unwrap(),
+        )
+        .unwrap();
+        assert!(
+            (all.normal[1][0].dot(-n).acos().to_degrees() - 4.0).abs() < 1e-3,
+            "{:?}",
+            all.normal[1][0]
+        );
     }
 
     #[test]
@@ -198,6 +246,10 @@ mod tests {
         let pred = stack(&[2.0, 3.2], Vec3::Z);
         let m = merge(&truth, &pred, Part::Depths).unwrap();
         assert_eq!(m.depth[1][0], 3.2);
-        assert!(m.depth[2][0] > m.depth[1][0] && m.depth[3][0] > m.depth[2][0], "{:?}", m.depth);
+        assert!(
+            m.depth[2][0] > m.depth[1][0] && m.depth[3][0] > m.depth[2][0],
+            "{:?}",
+            m.depth
+        );
     }
 }

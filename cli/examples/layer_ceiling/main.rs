@@ -122,12 +122,20 @@ fn trace(shape: &dyn Shape, cam: &Camera, env: &EnvMap, t: &Tracing, exposure: f
 /// Disocclusion: the share of the object's pixels in the view `cam` whose first surface (the
 /// true shape's) the source layers do not hold — its point, projected into the source camera,
 /// has no layer within three pixel widths in depth at that pixel or its eight neighbours.
-fn unseen_percent(shape: &dyn Shape, cam: &Camera, mask: &[f32], layers: &tnvs::layers::Layers, source: &Camera) -> f64 {
+fn unseen_percent(
+    shape: &dyn Shape,
+    cam: &Camera,
+    mask: &[f32],
+    layers: &tnvs::layers::Layers,
+    source: &Camera,
+) -> f64 {
     let (lw, lh) = (layers.width as i64, layers.height as i64);
     let (mut object, mut unseen) = (0usize, 0usize);
     for (p, _) in mask.iter().enumerate().filter(|(_, &m)| m >= 0.5) {
         let d = cam.to_world(cam.ray_cam(p % cam.width, p / cam.width));
-        let Some(hit) = shape.intersect(cam.eye, d, 1e-4) else { continue };
+        let Some(hit) = shape.intersect(cam.eye, d, 1e-4) else {
+            continue;
+        };
         object += 1;
         let x = cam.eye + hit.t * d;
         let r = (x - source.eye).length();
@@ -151,7 +159,15 @@ fn unseen_percent(shape: &dyn Shape, cam: &Camera, mask: &[f32], layers: &tnvs::
 /// The background the camera sees through each pixel centre (exposure applied).
 fn background(cam: &Camera, env: &EnvMap, exposure: f32) -> Vec<f32> {
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
-    (0..cam.width * cam.height).flat_map(|p| env.lookup(level, cam.to_world(cam.ray_cam(p % cam.width, p / cam.width))).map(|c| c * exposure)).collect()
+    (0..cam.width * cam.height)
+        .flat_map(|p| {
+            env.lookup(
+                level,
+                cam.to_world(cam.ray_cam(p % cam.width, p / cam.width)),
+            )
+            .map(|c| c * exposure)
+        })
+        .collect()
 }
 
 #[derive(Default)]
@@ -213,22 +229,42 @@ impl<'a> Predicted<'a> {
         let (w, h) = (cam0.width, cam0.height);
         let mask = photo.normals.mask.clone();
         let window = tnvs::crop::CropWindow::from_mask(&mask, w, h, "the photo")?;
-        let scene = tnvs::scene::Scene { width: w, height: h, rgb: photo.rgb.clone(), mask: mask.clone(), window };
+        let scene = tnvs::scene::Scene {
+            width: w,
+            height: h,
+            rgb: photo.rgb.clone(),
+            mask: mask.clone(),
+            window,
+        };
         let (image, crop_mask) = scene.crop();
         let size = tnvs::infer::SIZE;
         let rays = window.rays(cam0, size);
         let peel = |shape: &dyn Shape| {
-            let win = tnvs::trace::view::Window { x0: window.x0, y0: window.y0, scale: window.scale(size), width: size, height: size };
+            let win = tnvs::trace::view::Window {
+                x0: window.x0,
+                y0: window.y0,
+                scale: window.scale(size),
+                width: size,
+                height: size,
+            };
             tnvs::layers::peel::peel_window(shape, cam0, &win, &crop_mask)
         };
         let predict = || -> Result<tnvs::layers::Layers> {
-            let pred = if mirror_mean { nets.s1_layers_mirror_mean(&image, &crop_mask, &rays)? } else { nets.s1_layers(&image, &crop_mask, &rays)? };
+            let pred = if mirror_mean {
+                nets.s1_layers_mirror_mean(&image, &crop_mask, &rays)?
+            } else {
+                nets.s1_layers(&image, &crop_mask, &rays)?
+            };
             Ok(tnvs::layers::predicted::to_layers(&pred, &crop_mask, size)?.0)
         };
         let layers = match (truth, hybrid) {
             (Some(shape), None) => peel(shape),
             (Some(shape), Some(part)) => {
-                let pred = if part.uses_prediction() { predict()? } else { tnvs::layers::Layers::empty(size, size, 0) };
+                let pred = if part.uses_prediction() {
+                    predict()?
+                } else {
+                    tnvs::layers::Layers::empty(size, size, 0)
+                };
                 hybrid::merge(&peel(shape), &pred, part)?
             }
             (None, _) => predict()?,
@@ -237,7 +273,18 @@ impl<'a> Predicted<'a> {
         let s1 = nets.s1(&image, &crop_mask)?;
         let features = nets.s2_encode(&s1, &crop_mask)?;
         let s2_step = tnvs::key_angles::KeyStep::new(s2_step, "--s2-step")?;
-        Ok(Predicted { nets, mesh, window, crop_mask, s1, features, photo_mask: mask, s2_step, layers, rays })
+        Ok(Predicted {
+            nets,
+            mesh,
+            window,
+            crop_mask,
+            s1,
+            features,
+            photo_mask: mask,
+            s2_step,
+            layers,
+            rays,
+        })
     }
 
     /// `--fit`: the layers replaced by the reshaping (`fit.rs`) whose mesh `score`s highest
@@ -250,7 +297,11 @@ impl<'a> Predicted<'a> {
                 if tilt == 1.0 && spacing == 1.0 {
                     continue;
                 }
-                let (mesh, _) = tnvs::layers::mesh::mesh_crop_layers(&fit::reshape(&self.layers, &self.rays, tilt, spacing), cam0, &self.window)?;
+                let (mesh, _) = tnvs::layers::mesh::mesh_crop_layers(
+                    &fit::reshape(&self.layers, &self.rays, tilt, spacing),
+                    cam0,
+                    &self.window,
+                )?;
                 let db = score(&mesh);
                 if db > best.0 {
                     best = (db, tilt, spacing, Some(mesh));
@@ -260,7 +311,12 @@ impl<'a> Predicted<'a> {
         if let Some(mesh) = best.3 {
             self.mesh = mesh;
         }
-        Ok(fit::Fitted { tilt: best.1, spacing: best.2, before_db: before, after_db: best.0 })
+        Ok(fit::Fitted {
+            tilt: best.1,
+            spacing: best.2,
+            before_db: before,
+            after_db: best.0,
+        })
     }
 
     /// The normal maps today's `--bounces 2` renders at orbit angle `theta`: S1's pasted with
@@ -268,13 +324,23 @@ impl<'a> Predicted<'a> {
     /// `--s2-step`) elsewhere.
     fn two_bounce_maps(&self, theta: f32, w: usize, h: usize) -> Result<tnvs::normals::NormalMaps> {
         if theta == 0.0 {
-            return Ok(tnvs::scene::paste(&self.window, &self.s1, &self.crop_mask, w, h, Some(&self.photo_mask)));
+            return Ok(tnvs::scene::paste(
+                &self.window,
+                &self.s1,
+                &self.crop_mask,
+                w,
+                h,
+                Some(&self.photo_mask),
+            ));
         }
         use tnvs::key_angles::{blend, KeySource};
         let (n, m) = match self.s2_step.map(|s| s.source(theta)) {
             None | Some(KeySource::Exact) => self.nets.s2_decode(&self.features, theta)?,
             Some(KeySource::Between { a, b, w }) => {
-                let ((na, ma), (nb, mb)) = (self.nets.s2_decode(&self.features, a)?, self.nets.s2_decode(&self.features, b)?);
+                let ((na, ma), (nb, mb)) = (
+                    self.nets.s2_decode(&self.features, a)?,
+                    self.nets.s2_decode(&self.features, b)?,
+                );
                 blend(&na, &ma, &nb, &mb, w)
             }
         };
@@ -289,7 +355,13 @@ impl<'a> Predicted<'a> {
     /// clip does). Also the share (%) of the truth's object pixels each way covers: a view's
     /// pixels the source view did not see (disocclusion) are where a per-angle S2 could add
     /// what the layers lack.
-    fn normal_errors(&self, truth: &ViewLayers, cam: &Camera, theta: f32, env: &EnvMap) -> Result<ViewNormals> {
+    fn normal_errors(
+        &self,
+        truth: &ViewLayers,
+        cam: &Camera,
+        theta: f32,
+        env: &EnvMap,
+    ) -> Result<ViewNormals> {
         let (w, h) = (cam.width, cam.height);
         let maps = self.two_bounce_maps(theta, w, h)?;
         let p = TraceParams {
@@ -299,8 +371,10 @@ impl<'a> Predicted<'a> {
             level: 0,
             faint: tnvs::trace::path::Faint::Drop,
         };
-        let ang = |a: glam::Vec3, b: glam::Vec3| (a.dot(b).clamp(-1.0, 1.0) as f64).acos().to_degrees();
-        let (mut sums, mut both, mut object, mut by_layers, mut by_maps) = ([0.0f64; 4], 0usize, 0usize, 0usize, 0usize);
+        let ang =
+            |a: glam::Vec3, b: glam::Vec3| (a.dot(b).clamp(-1.0, 1.0) as f64).acos().to_degrees();
+        let (mut sums, mut both, mut object, mut by_layers, mut by_maps) =
+            ([0.0f64; 4], 0usize, 0usize, 0usize, 0usize);
         for k in 0..w * h {
             let (t1, t2) = (truth.normals.n1_at(k), truth.normals.n2_at(k));
             if truth.normals.mask[k] < 0.5 || t1 == glam::Vec3::ZERO || t2 == glam::Vec3::ZERO {
@@ -313,8 +387,15 @@ impl<'a> Predicted<'a> {
             let mapped = p1 != glam::Vec3::ZERO && p2 != glam::Vec3::ZERO;
             by_layers += usize::from(tb.is_some());
             by_maps += usize::from(mapped);
-            let Some(tb) = tb.filter(|_| mapped) else { continue };
-            let e = [ang(cam.to_camera(tb.n1), t1), ang(cam.to_camera(tb.n2), t2), ang(p1.normalize(), t1), ang(p2.normalize(), t2)];
+            let Some(tb) = tb.filter(|_| mapped) else {
+                continue;
+            };
+            let e = [
+                ang(cam.to_camera(tb.n1), t1),
+                ang(cam.to_camera(tb.n2), t2),
+                ang(p1.normalize(), t1),
+                ang(p2.normalize(), t2),
+            ];
             for (s, e) in sums.iter_mut().zip(e) {
                 *s += e;
             }
@@ -322,15 +403,30 @@ impl<'a> Predicted<'a> {
         }
         let [l1, l2, m1, m2] = sums.map(|s| s / both.max(1) as f64);
         let share = |n: usize| 100.0 * n as f64 / object.max(1) as f64;
-        Ok(ViewNormals { layers: (l1, l2), maps: (m1, m2), layers_cover: share(by_layers), maps_cover: share(by_maps) })
+        Ok(ViewNormals {
+            layers: (l1, l2),
+            maps: (m1, m2),
+            layers_cover: share(by_layers),
+            maps_cover: share(by_maps),
+        })
     }
 
     /// Today's `--bounces 2` frame at `cam` (orbit angle `theta`) in `env`.
-    fn two_bounce(&self, cam: &Camera, theta: f32, env: &EnvMap, exposure: f32) -> Result<Vec<f32>> {
+    fn two_bounce(
+        &self,
+        cam: &Camera,
+        theta: f32,
+        env: &EnvMap,
+        exposure: f32,
+    ) -> Result<Vec<f32>> {
         let maps = self.two_bounce_maps(theta, cam.width, cam.height)?;
         let params = tnvs::render::ShadeParams::new(tnvs::render::DEFAULT_IOR, exposure)?;
         let mut frame = tnvs::render::Frame::new(cam.width, cam.height);
-        tnvs::render::render(&tnvs::render::RenderInputs::new(&maps, cam, env, params), &mut frame, 0)?;
+        tnvs::render::render(
+            &tnvs::render::RenderInputs::new(&maps, cam, env, params),
+            &mut frame,
+            0,
+        )?;
         Ok(frame.rgb)
     }
 }
@@ -364,10 +460,16 @@ fn load_env(path: &Path, yaw: f32) -> Result<EnvMap> {
 
 fn main() -> Result<()> {
     let o = opts()?;
-    let mut envs: Vec<PathBuf> = std::fs::read_dir(&o.envs)?.map(|e| e.map(|e| e.path())).collect::<std::io::Result<_>>()?;
+    let mut envs: Vec<PathBuf> = std::fs::read_dir(&o.envs)?
+        .map(|e| e.map(|e| e.path()))
+        .collect::<std::io::Result<_>>()?;
     envs.retain(|p| p.extension().is_some_and(|e| e == "exr" || e == "hdr"));
     envs.sort();
-    ensure!(envs.len() >= 2, "{}: expected at least 2 environment maps", o.envs.display());
+    ensure!(
+        envs.len() >= 2,
+        "{}: expected at least 2 environment maps",
+        o.envs.display()
+    );
     let spec = DatasetSpec {
         out: PathBuf::new(),
         count: o.count,
@@ -393,20 +495,29 @@ fn main() -> Result<()> {
         objects.push(Object {
             name: format!("{}:{} (object {})", ob.family, ob.shape_seed, ob.index),
             family: ob.family.to_string(),
-            shape: MeshShape::new(tnvs::synth::families::family_mesh(ob.family, ob.shape_seed)?),
+            shape: MeshShape::new(tnvs::synth::families::family_mesh(
+                ob.family,
+                ob.shape_seed,
+            )?),
             env: load_env(&envs[ob.env], ob.yaw_deg)?,
             relight: load_env(&envs[other], ob.yaw_deg)?,
             exposure: ob.exposure,
         });
     }
     if let Some(dir) = &o.meshes {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?.map(|e| e.map(|e| e.path())).collect::<std::io::Result<_>>()?;
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
+            .map(|e| e.map(|e| e.path()))
+            .collect::<std::io::Result<_>>()?;
         files.sort();
         for f in files {
             let mut mesh = tnvs::trace::meshio::read_mesh(&f)?;
             mesh.normalise_to_unit_sphere();
             objects.push(Object {
-                name: f.file_name().unwrap_or_default().to_string_lossy().into_owned(),
+                name: f
+                    .file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned(),
                 family: "mesh files".into(),
                 shape: MeshShape::new(mesh),
                 env: load_env(&envs[test_maps[0]], 0.0)?,
@@ -415,7 +526,11 @@ fn main() -> Result<()> {
             });
         }
     }
-    let families: Vec<String> = MIX.iter().map(|(f, _)| f.to_string()).chain(["mesh files".to_string()]).collect();
+    let families: Vec<String> = MIX
+        .iter()
+        .map(|(f, _)| f.to_string())
+        .chain(["mesh files".to_string()])
+        .collect();
     let mut by_family: BTreeMap<String, Sums> = BTreeMap::new();
     let mut by_angle: BTreeMap<i32, Sums> = BTreeMap::new();
     let mut source: BTreeMap<String, Sums> = BTreeMap::new();
@@ -442,16 +557,41 @@ fn main() -> Result<()> {
         let layers = tnvs::layers::peel::peel(&ob.shape, &cam_l, &vec![1.0; lw * lh]);
         let tb = std::time::Instant::now();
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
-        let ldi = if o.ldi { Some(tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?) } else { None };
-        let truth_in_crop = (o.truth_in_crop || o.hybrid.is_some()).then_some(&ob.shape as &dyn Shape);
-        let mut predicted = nets.as_ref().map(|n| Predicted::new(n, &photo, &cam0, truth_in_crop, o.hybrid, o.mirror_mean, o.s2_step)).transpose()?;
+        let ldi = if o.ldi {
+            Some(tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?)
+        } else {
+            None
+        };
+        let truth_in_crop =
+            (o.truth_in_crop || o.hybrid.is_some()).then_some(&ob.shape as &dyn Shape);
+        let mut predicted = nets
+            .as_ref()
+            .map(|n| {
+                Predicted::new(
+                    n,
+                    &photo,
+                    &cam0,
+                    truth_in_crop,
+                    o.hybrid,
+                    o.mirror_mean,
+                    o.s2_step,
+                )
+            })
+            .transpose()?;
         let fitted = match predicted.as_mut().filter(|_| o.fit) {
             Some(p) => {
                 let score = |mesh: &MeshShape| {
-                    tnvs::metrics::psnr(&trace(mesh, &cam0, &ob.env, &o.layer_traces[0], ob.exposure).rgb, &photo.rgb, Some(&photo.normals.mask))
+                    tnvs::metrics::psnr(
+                        &trace(mesh, &cam0, &ob.env, &o.layer_traces[0], ob.exposure).rgb,
+                        &photo.rgb,
+                        Some(&photo.normals.mask),
+                    )
                 };
                 let f = p.fit(&cam0, score)?;
-                println!("{}: fitted tilt {} spacing {}: source view {:.2} -> {:.2} dB", ob.name, f.tilt, f.spacing, f.before_db, f.after_db);
+                println!(
+                    "{}: fitted tilt {} spacing {}: source view {:.2} -> {:.2} dB",
+                    ob.name, f.tilt, f.spacing, f.before_db, f.after_db
+                );
                 Some(f)
             }
             None => None,
@@ -463,9 +603,20 @@ fn main() -> Result<()> {
                 None => &mesh,
             },
         };
-        build_s += if o.ldi { 0.0 } else { tb.elapsed().as_secs_f64() };
-        let again: Vec<ViewLayers> = o.layer_traces.iter().map(|t| trace(layered, &cam0, &ob.env, t, ob.exposure)).collect();
-        let src_dbs: Vec<f64> = again.iter().map(|a| tnvs::metrics::psnr(&a.rgb, &photo.rgb, Some(&photo.normals.mask))).collect();
+        build_s += if o.ldi {
+            0.0
+        } else {
+            tb.elapsed().as_secs_f64()
+        };
+        let again: Vec<ViewLayers> = o
+            .layer_traces
+            .iter()
+            .map(|t| trace(layered, &cam0, &ob.env, t, ob.exposure))
+            .collect();
+        let src_dbs: Vec<f64> = again
+            .iter()
+            .map(|a| tnvs::metrics::psnr(&a.rgb, &photo.rgb, Some(&photo.normals.mask)))
+            .collect();
         let src_db = src_dbs[0];
         let again = &again[0];
         // The same away from the silhouette: pixels whose 3×3 neighbourhood is all object.
@@ -476,7 +627,11 @@ fn main() -> Result<()> {
                 let all = (-1..=1).all(|dy| {
                     (-1..=1).all(|dx| {
                         let (u, v) = (x + dx, y + dy);
-                        u >= 0 && v >= 0 && u < w as i64 && v < h as i64 && m[v as usize * w + u as usize] >= 1.0
+                        u >= 0
+                            && v >= 0
+                            && u < w as i64
+                            && v < h as i64
+                            && m[v as usize * w + u as usize] >= 1.0
                     })
                 });
                 if all {
@@ -491,13 +646,26 @@ fn main() -> Result<()> {
         // Exit directions at the source view, of the layers and of the truth (`--warp`).
         let dirs = |shape: &dyn Shape, cam: &Camera, t: &Tracing| {
             let (coded, white) = coding.as_ref().expect("--warp");
-            warp::exit_directions(&trace(shape, cam, coded, t, 1.0).rgb, &trace(shape, cam, white, t, 1.0).rgb)
+            warp::exit_directions(
+                &trace(shape, cam, coded, t, 1.0).rgb,
+                &trace(shape, cam, white, t, 1.0).rgb,
+            )
         };
-        let source_dirs = o.warp.then(|| (dirs(layered, &cam0, &o.layer_traces[0]), dirs(&ob.shape, &cam0, &truth_tracing)));
+        let source_dirs = o.warp.then(|| {
+            (
+                dirs(layered, &cam0, &o.layer_traces[0]),
+                dirs(&ob.shape, &cam0, &truth_tracing),
+            )
+        });
         let mut src_row = vec![("source", src_db), ("source inside", src_inner)];
         if let Some(p) = &predicted {
             let v = p.normal_errors(&photo, &cam0, 0.0, &ob.env)?;
-            src_row.extend([("layers N1", v.layers.0), ("layers N2", v.layers.1), ("S1 N1", v.maps.0), ("S1 N2", v.maps.1)]);
+            src_row.extend([
+                ("layers N1", v.layers.0),
+                ("layers N2", v.layers.1),
+                ("S1 N1", v.maps.0),
+                ("S1 N2", v.maps.1),
+            ]);
         }
         let k_max = (0..lw * lh).map(|p| layers.count(p)).max().unwrap_or(0);
         // The balloon prior of the photo's mask, and its normals' error against the truth's
@@ -509,23 +677,35 @@ fn main() -> Result<()> {
             for p in 0..w * h {
                 let c = truth1.count(p);
                 if photo.normals.mask[p] >= 0.5 && c >= 2 && balloon.count(p) == 2 {
-                    let ang = |a: glam::Vec3, b: glam::Vec3| (a.dot(b).clamp(-1.0, 1.0) as f64).acos().to_degrees();
+                    let ang = |a: glam::Vec3, b: glam::Vec3| {
+                        (a.dot(b).clamp(-1.0, 1.0) as f64).acos().to_degrees()
+                    };
                     e1 += ang(balloon.normal[0][p], truth1.normal[0][p]);
                     e2 += ang(balloon.normal[1][p], truth1.normal[c - 1][p]);
                     n += 1;
                 }
             }
             let (mesh, _) = tnvs::layers::mesh::mesh_layers(&balloon, &cam0)?;
-            src_row.extend([("prior first", e1 / n.max(1) as f64), ("prior last", e2 / n.max(1) as f64)]);
+            src_row.extend([
+                ("prior first", e1 / n.max(1) as f64),
+                ("prior last", e2 / n.max(1) as f64),
+            ]);
             Some(mesh)
         } else {
             None
         };
         if let Some(f) = fitted {
-            src_row.extend([("fit tilt", f.tilt as f64), ("fit spacing", f.spacing as f64), ("source before fit", f.before_db)]);
+            src_row.extend([
+                ("fit tilt", f.tilt as f64),
+                ("fit spacing", f.spacing as f64),
+                ("source before fit", f.before_db),
+            ]);
         }
         source.entry(ob.family.clone()).or_default().add(&src_row);
-        let mut line = format!("{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB (inside {src_inner:5.1}) |", ob.name, stats.triangles);
+        let mut line = format!(
+            "{:<28} K={k_max:<2} {:>6} tris  source {src_db:5.1} dB (inside {src_inner:5.1}) |",
+            ob.name, stats.triangles
+        );
         let angles: &[f32] = if o.source_only { &[] } else { &ANGLES };
         for &theta in angles {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
@@ -533,7 +713,13 @@ fn main() -> Result<()> {
             let re_truth = trace(&ob.shape, &cam, &ob.relight, &truth_tracing, ob.exposure);
             let mask = Some(&truth.normals.mask[..]);
             let re_mask = Some(&re_truth.normals.mask[..]);
-            let object_px = truth.normals.mask.iter().map(|&m| m as f64).sum::<f64>().max(1.0);
+            let object_px = truth
+                .normals
+                .mask
+                .iter()
+                .map(|&m| m as f64)
+                .sum::<f64>()
+                .max(1.0);
             let mut layered_views = Vec::new();
             for (k, t) in o.layer_traces.iter().enumerate() {
                 let tt = std::time::Instant::now();
@@ -543,7 +729,10 @@ fn main() -> Result<()> {
                 per_tracing[k].add(&[
                     ("source", src_dbs[k]),
                     ("layers", tnvs::metrics::psnr(&ours.rgb, &truth.rgb, mask)),
-                    ("relit", tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask)),
+                    (
+                        "relit",
+                        tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask),
+                    ),
                     ("rays", ours.rays as f64 / object_px),
                     ("seconds", seconds),
                 ]);
@@ -554,11 +743,15 @@ fn main() -> Result<()> {
             traced += 1;
             let bg = background(&cam, &ob.env, ob.exposure);
             let m0 = &photo.normals.mask;
-            let copy: Vec<f32> = (0..w * h * 3).map(|k| m0[k / 3] * photo.rgb[k] + (1.0 - m0[k / 3]) * bg[k]).collect();
+            let copy: Vec<f32> = (0..w * h * 3)
+                .map(|k| m0[k / 3] * photo.rgb[k] + (1.0 - m0[k / 3]) * bg[k])
+                .collect();
             // The photo's own residual carried to the view (issue 14): copy plus the change
             // the layers make to what the object adds over its background, photo + R(θ) − R(0°)
             // where the object is.
-            let carried: Vec<f32> = (0..w * h * 3).map(|k| (copy[k] + (ours.rgb[k] - bg[k]) - (again.rgb[k] - bg0[k])).max(0.0)).collect();
+            let carried: Vec<f32> = (0..w * h * 3)
+                .map(|k| (copy[k] + (ours.rgb[k] - bg[k]) - (again.rgb[k] - bg0[k])).max(0.0))
+                .collect();
             let mut warped = Vec::new();
             if let Some((pred0, true0)) = &source_dirs {
                 let views = |source_dirs, dirs, cover| warp::Views {
@@ -571,55 +764,112 @@ fn main() -> Result<()> {
                     cover,
                     background: &bg,
                 };
-                let (pred, truth_dirs) = (dirs(layered, &cam, &o.layer_traces[0]), dirs(&ob.shape, &cam, &truth_tracing));
+                let (pred, truth_dirs) = (
+                    dirs(layered, &cam, &o.layer_traces[0]),
+                    dirs(&ob.shape, &cam, &truth_tracing),
+                );
                 let full = warp::warp(&views(pred0, &pred, &ours.normals.mask), &copy, 1.0);
                 let half = warp::warp(&views(pred0, &pred, &ours.normals.mask), &copy, 0.5);
-                let ceiling = warp::warp(&views(true0, &truth_dirs, &truth.normals.mask), &copy, 1.0);
+                let ceiling =
+                    warp::warp(&views(true0, &truth_dirs, &truth.normals.mask), &copy, 1.0);
                 warped = vec![
                     ("warped", tnvs::metrics::psnr(&full.rgb, &truth.rgb, mask)),
                     ("warped ½", tnvs::metrics::psnr(&half.rgb, &truth.rgb, mask)),
-                    ("warped truth", tnvs::metrics::psnr(&ceiling.rgb, &truth.rgb, mask)),
+                    (
+                        "warped truth",
+                        tnvs::metrics::psnr(&ceiling.rgb, &truth.rgb, mask),
+                    ),
                     ("matched %", 100.0 * full.matched),
                     ("truth matched %", 100.0 * ceiling.matched),
                 ];
             }
             let (two, re_two) = match &predicted {
-                Some(p) => (Some(p.two_bounce(&cam, theta, &ob.env, ob.exposure)?), Some(p.two_bounce(&cam, theta, &ob.relight, ob.exposure)?)),
+                Some(p) => (
+                    Some(p.two_bounce(&cam, theta, &ob.env, ob.exposure)?),
+                    Some(p.two_bounce(&cam, theta, &ob.relight, ob.exposure)?),
+                ),
                 None => (None, None),
             };
-            let db = |x: &Option<Vec<f32>>, truth: &ViewLayers, m: Option<&[f32]>| x.as_ref().map_or(f64::NAN, |x| tnvs::metrics::psnr(x, &truth.rgb, m));
-            let two_ssim = two.as_ref().map_or(f64::NAN, |x| tnvs::metrics::ssim(x, &truth.rgb, w, h, mask));
-            let prior_db =
-                prior.as_ref().map_or(f64::NAN, |m| tnvs::metrics::psnr(&trace(m, &cam, &ob.env, &o.layer_traces[0], ob.exposure).rgb, &truth.rgb, mask));
+            let db = |x: &Option<Vec<f32>>, truth: &ViewLayers, m: Option<&[f32]>| {
+                x.as_ref()
+                    .map_or(f64::NAN, |x| tnvs::metrics::psnr(x, &truth.rgb, m))
+            };
+            let two_ssim = two
+                .as_ref()
+                .map_or(f64::NAN, |x| tnvs::metrics::ssim(x, &truth.rgb, w, h, mask));
+            let prior_db = prior.as_ref().map_or(f64::NAN, |m| {
+                tnvs::metrics::psnr(
+                    &trace(m, &cam, &ob.env, &o.layer_traces[0], ob.exposure).rgb,
+                    &truth.rgb,
+                    mask,
+                )
+            });
             let mut row = vec![
-                ("unseen %", unseen_percent(&ob.shape, &cam, &truth.normals.mask, &layers, &cam_l)),
+                (
+                    "unseen %",
+                    unseen_percent(&ob.shape, &cam, &truth.normals.mask, &layers, &cam_l),
+                ),
                 ("prior", prior_db),
                 ("layers", tnvs::metrics::psnr(&ours.rgb, &truth.rgb, mask)),
                 ("copy", tnvs::metrics::psnr(&copy, &truth.rgb, mask)),
                 ("carried", tnvs::metrics::psnr(&carried, &truth.rgb, mask)),
-                ("oracle", tnvs::metrics::psnr(&truth.twobounce, &truth.rgb, mask)),
-                ("relit layers", tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask)),
-                ("relit oracle", tnvs::metrics::psnr(&re_truth.twobounce, &re_truth.rgb, re_mask)),
-                ("SSIM layers", tnvs::metrics::ssim(&ours.rgb, &truth.rgb, w, h, mask)),
-                ("SSIM copy", tnvs::metrics::ssim(&copy, &truth.rgb, w, h, mask)),
-                ("SSIM oracle", tnvs::metrics::ssim(&truth.twobounce, &truth.rgb, w, h, mask)),
-                ("SSIM relit layers", tnvs::metrics::ssim(&re_ours.rgb, &re_truth.rgb, w, h, re_mask)),
-                ("SSIM relit oracle", tnvs::metrics::ssim(&re_truth.twobounce, &re_truth.rgb, w, h, re_mask)),
+                (
+                    "oracle",
+                    tnvs::metrics::psnr(&truth.twobounce, &truth.rgb, mask),
+                ),
+                (
+                    "relit layers",
+                    tnvs::metrics::psnr(&re_ours.rgb, &re_truth.rgb, re_mask),
+                ),
+                (
+                    "relit oracle",
+                    tnvs::metrics::psnr(&re_truth.twobounce, &re_truth.rgb, re_mask),
+                ),
+                (
+                    "SSIM layers",
+                    tnvs::metrics::ssim(&ours.rgb, &truth.rgb, w, h, mask),
+                ),
+                (
+                    "SSIM copy",
+                    tnvs::metrics::ssim(&copy, &truth.rgb, w, h, mask),
+                ),
+                (
+                    "SSIM oracle",
+                    tnvs::metrics::ssim(&truth.twobounce, &truth.rgb, w, h, mask),
+                ),
+                (
+                    "SSIM relit layers",
+                    tnvs::metrics::ssim(&re_ours.rgb, &re_truth.rgb, w, h, re_mask),
+                ),
+                (
+                    "SSIM relit oracle",
+                    tnvs::metrics::ssim(&re_truth.twobounce, &re_truth.rgb, w, h, re_mask),
+                ),
                 ("bounces 2", db(&two, &truth, mask)),
                 ("relit bounces 2", db(&re_two, &re_truth, re_mask)),
                 ("SSIM bounces 2", two_ssim),
             ];
-            line += &format!(" {theta:+}°: {:.1}/{:.1}/{:.1}", row[2].1, row[3].1, row[4].1);
+            line += &format!(
+                " {theta:+}°: {:.1}/{:.1}/{:.1}",
+                row[2].1, row[3].1, row[4].1
+            );
             if let Some(&(_, db)) = warped.first() {
                 line += &format!("/w{db:.1}");
             }
             row.extend(warped);
             if o.blend {
                 for &(name, a) in &BLENDS {
-                    let mixed: Vec<f32> = copy.iter().zip(&ours.rgb).map(|(c, l)| a * c + (1.0 - a) * l).collect();
+                    let mixed: Vec<f32> = copy
+                        .iter()
+                        .zip(&ours.rgb)
+                        .map(|(c, l)| a * c + (1.0 - a) * l)
+                        .collect();
                     row.push((name, tnvs::metrics::psnr(&mixed, &truth.rgb, mask)));
                     if name == BLEND_SSIM.0 {
-                        row.push((BLEND_SSIM.1, tnvs::metrics::ssim(&mixed, &truth.rgb, w, h, mask)));
+                        row.push((
+                            BLEND_SSIM.1,
+                            tnvs::metrics::ssim(&mixed, &truth.rgb, w, h, mask),
+                        ));
                     }
                 }
             }
@@ -719,26 +969,67 @@ fn main() -> Result<()> {
     let vals: Vec<String> = cols.iter().map(|c| cell(c, all.mean(c))).collect();
     let src_n = source.values().map(|s| s.n).sum::<usize>() as f64;
     let src_all: f64 = source.values().map(|s| s.values["source"]).sum::<f64>() / src_n;
-    let src_inside: f64 = source.values().map(|s| s.values["source inside"]).sum::<f64>() / src_n;
-    let mean_of = |k: &str| source.values().map(|s| s.values.get(k).copied().unwrap_or(f64::NAN)).sum::<f64>() / src_n;
-    println!("| all | {} | {src_all:.2} | {src_inside:.2} | {:.1} | {:.1} | {} |", src_n, mean_of("prior first"), mean_of("prior last"), vals.join(" | "));
+    let src_inside: f64 = source
+        .values()
+        .map(|s| s.values["source inside"])
+        .sum::<f64>()
+        / src_n;
+    let mean_of = |k: &str| {
+        source
+            .values()
+            .map(|s| s.values.get(k).copied().unwrap_or(f64::NAN))
+            .sum::<f64>()
+            / src_n
+    };
+    println!(
+        "| all | {} | {src_all:.2} | {src_inside:.2} | {:.1} | {:.1} | {} |",
+        src_n,
+        mean_of("prior first"),
+        mean_of("prior last"),
+        vals.join(" | ")
+    );
     if o.predicted.is_some() {
         println!("\n| family | layers N1 ° | layers N2 (traced) ° | S1 N1 ° | S1 N2 ° |");
         println!("|---|---|---|---|---|");
         for f in &families {
             let Some(sf) = source.get(f) else { continue };
-            println!("| {f} | {:.2} | {:.2} | {:.2} | {:.2} |", sf.mean("layers N1"), sf.mean("layers N2"), sf.mean("S1 N1"), sf.mean("S1 N2"));
+            println!(
+                "| {f} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                sf.mean("layers N1"),
+                sf.mean("layers N2"),
+                sf.mean("S1 N1"),
+                sf.mean("S1 N2")
+            );
         }
-        println!("| all | {:.2} | {:.2} | {:.2} | {:.2} |", mean_of("layers N1"), mean_of("layers N2"), mean_of("S1 N1"), mean_of("S1 N2"));
+        println!(
+            "| all | {:.2} | {:.2} | {:.2} | {:.2} |",
+            mean_of("layers N1"),
+            mean_of("layers N2"),
+            mean_of("S1 N1"),
+            mean_of("S1 N2")
+        );
     }
     if o.fit {
-        println!("\n| family | source view before the fit | after | tilt γ (mean) | spacing s (mean) |");
+        println!(
+            "\n| family | source view before the fit | after | tilt γ (mean) | spacing s (mean) |"
+        );
         println!("|---|---|---|---|---|");
         for f in &families {
             let Some(sf) = source.get(f) else { continue };
-            println!("| {f} | {:.2} | {:.2} | {:.2} | {:.2} |", sf.mean("source before fit"), sf.mean("source"), sf.mean("fit tilt"), sf.mean("fit spacing"));
+            println!(
+                "| {f} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                sf.mean("source before fit"),
+                sf.mean("source"),
+                sf.mean("fit tilt"),
+                sf.mean("fit spacing")
+            );
         }
-        println!("| all | {:.2} | {src_all:.2} | {:.2} | {:.2} |", mean_of("source before fit"), mean_of("fit tilt"), mean_of("fit spacing"));
+        println!(
+            "| all | {:.2} | {src_all:.2} | {:.2} | {:.2} |",
+            mean_of("source before fit"),
+            mean_of("fit tilt"),
+            mean_of("fit spacing")
+        );
     }
     if o.source_only {
         return Ok(());
@@ -746,18 +1037,46 @@ fn main() -> Result<()> {
     if o.predicted.is_some() {
         // Issue 14 item 7: at the new views, the layers seen from there against a per-angle S2.
         println!("\nAt the new views (|θ| ≥ 3°): N1 and N2 of the layers seen from there (traced) and of S2 (`--bounces 2`), mean ° over pixels both cover; share of the truth's object pixels covered");
-        let view_cols = ["layers N1", "S2 N1", "layers N2", "S2 N2", "layers cover %", "S2 cover %"];
+        let view_cols = [
+            "layers N1",
+            "S2 N1",
+            "layers N2",
+            "S2 N2",
+            "layers cover %",
+            "S2 cover %",
+        ];
         println!("| family | {} |", view_cols.join(" | "));
         println!("|---|{}", "---|".repeat(view_cols.len()));
         for f in &families {
             let Some(s) = by_family.get(f) else { continue };
-            println!("| {f} | {} |", view_cols.iter().map(|c| cell(c, s.mean(c))).collect::<Vec<_>>().join(" | "));
+            println!(
+                "| {f} | {} |",
+                view_cols
+                    .iter()
+                    .map(|c| cell(c, s.mean(c)))
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            );
         }
-        println!("| all | {} |", view_cols.iter().map(|c| cell(c, all.mean(c))).collect::<Vec<_>>().join(" | "));
+        println!(
+            "| all | {} |",
+            view_cols
+                .iter()
+                .map(|c| cell(c, all.mean(c)))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
         println!("| θ | {} |", view_cols.join(" | "));
         println!("|---|{}", "---|".repeat(view_cols.len()));
         for (theta, s) in &by_angle {
-            println!("| {theta:+}° | {} |", view_cols.iter().map(|c| cell(c, s.mean(c))).collect::<Vec<_>>().join(" | "));
+            println!(
+                "| {theta:+}° | {} |",
+                view_cols
+                    .iter()
+                    .map(|c| cell(c, s.mean(c)))
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            );
         }
     }
     println!("\n| θ | {} |", cols.join(" | "));

@@ -67,12 +67,21 @@ pub struct Tracing {
 impl Tracing {
     /// The truth's: the dataset's threshold and depth, faint branches dropped, `spp` everywhere.
     pub fn truth(spp: usize) -> Self {
-        Tracing { min_weight: DATASET_MIN_WEIGHT, depth: DATASET_DEPTH, faint: Faint::Drop, spp, everywhere: true }
+        Tracing {
+            min_weight: DATASET_MIN_WEIGHT,
+            depth: DATASET_DEPTH,
+            faint: Faint::Drop,
+            spp,
+            everywhere: true,
+        }
     }
 
     fn parse(s: &str) -> Result<Self> {
         let f: Vec<&str> = s.split(':').collect();
-        ensure!(f.len() == 5, "--layer-trace: expected W:D:F:SPP:AA, got {s:?}");
+        ensure!(
+            f.len() == 5,
+            "--layer-trace: expected W:D:F:SPP:AA, got {s:?}"
+        );
         let faint = match f[2] {
             "drop" => Faint::Drop,
             "env" => Faint::Environment,
@@ -83,12 +92,28 @@ impl Tracing {
             "edge" => false,
             other => anyhow::bail!("--layer-trace: AA is all or edge, got {other:?}"),
         };
-        Ok(Tracing { min_weight: f[0].parse()?, depth: f[1].parse()?, faint, spp: f[3].parse()?, everywhere })
+        Ok(Tracing {
+            min_weight: f[0].parse()?,
+            depth: f[1].parse()?,
+            faint,
+            spp: f[3].parse()?,
+            everywhere,
+        })
     }
 
     pub fn label(&self) -> String {
-        let faint = if self.faint == Faint::Drop { "drop" } else { "env" };
-        format!("{}:{}:{faint}:{}:{}", self.min_weight, self.depth, self.spp, if self.everywhere { "all" } else { "edge" })
+        let faint = if self.faint == Faint::Drop {
+            "drop"
+        } else {
+            "env"
+        };
+        format!(
+            "{}:{}:{faint}:{}:{}",
+            self.min_weight,
+            self.depth,
+            self.spp,
+            if self.everywhere { "all" } else { "edge" }
+        )
     }
 }
 
@@ -117,7 +142,10 @@ pub fn opts() -> Result<Opts> {
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
-        let mut v = || args.next().with_context(|| format!("{a}: expected a value"));
+        let mut v = || {
+            args.next()
+                .with_context(|| format!("{a}: expected a value"))
+        };
         match a.as_str() {
             "--envs" => o.envs = v()?.into(),
             "--count" => o.count = v()?.parse()?,
@@ -150,10 +178,22 @@ pub fn opts() -> Result<Opts> {
         }
     }
     ensure!(!o.envs.as_os_str().is_empty(), "--envs DIR is required");
-    ensure!(!o.truth_in_crop || o.predicted.is_some(), "--truth-in-crop: goes with --predicted or --models DIR");
-    ensure!(o.hybrid.is_none() || o.predicted.is_some(), "--hybrid: goes with --predicted or --models DIR");
-    ensure!(!(o.hybrid.is_some() && o.truth_in_crop), "--hybrid: already the true layers; not with --truth-in-crop");
-    ensure!(!o.fit || o.predicted.is_some(), "--fit: goes with --predicted or --models DIR");
+    ensure!(
+        !o.truth_in_crop || o.predicted.is_some(),
+        "--truth-in-crop: goes with --predicted or --models DIR"
+    );
+    ensure!(
+        o.hybrid.is_none() || o.predicted.is_some(),
+        "--hybrid: goes with --predicted or --models DIR"
+    );
+    ensure!(
+        !(o.hybrid.is_some() && o.truth_in_crop),
+        "--hybrid: already the true layers; not with --truth-in-crop"
+    );
+    ensure!(
+        !o.fit || o.predicted.is_some(),
+        "--fit: goes with --predicted or --models DIR"
+    );
     if o.layer_traces.is_empty() {
         o.layer_traces.push(Tracing::truth(o.spp));
     }

@@ -27,7 +27,11 @@ pub fn direction_maps() -> Result<(EnvMap, EnvMap)> {
         let theta = (y as f32 + 0.5) / h as f32 * std::f32::consts::PI;
         for x in 0..w {
             let phi = (x as f32 + 0.5) / w as f32 * std::f32::consts::TAU;
-            let d = Vec3::new(theta.sin() * phi.sin(), theta.cos(), -theta.sin() * phi.cos());
+            let d = Vec3::new(
+                theta.sin() * phi.sin(),
+                theta.cos(),
+                -theta.sin() * phi.cos(),
+            );
             rgb.extend([0.5 + 0.5 * d.x, 0.5 + 0.5 * d.y, 0.5 + 0.5 * d.z]);
         }
     }
@@ -112,7 +116,8 @@ pub fn warp(v: &Views, fallback: &[f32], alpha: f32) -> Warped {
                 if cos < cos_tol {
                     continue;
                 }
-                let cost = cos.min(1.0).acos().to_degrees() + PIXEL_COST_DEG * (((i - x).pow(2) + (j - y).pow(2)) as f32).sqrt();
+                let cost = cos.min(1.0).acos().to_degrees()
+                    + PIXEL_COST_DEG * (((i - x).pow(2) + (j - y).pow(2)) as f32).sqrt();
                 if best.is_none_or(|b| cost < b.0) {
                     best = Some((cost, i, j));
                 }
@@ -121,13 +126,19 @@ pub fn warp(v: &Views, fallback: &[f32], alpha: f32) -> Warped {
         let Some((_, i, j)) = best else { continue };
         matched += 1;
         let (qx, qy) = refine(v, i, j, d);
-        let (u, t) = (x as f32 + alpha * (qx - x as f32), y as f32 + alpha * (qy - y as f32));
+        let (u, t) = (
+            x as f32 + alpha * (qx - x as f32),
+            y as f32 + alpha * (qy - y as f32),
+        );
         let colour = bilinear(v.photo, v.width, v.height, u, t);
         for ch in 0..3 {
             rgb[3 * p + ch] = c * colour[ch] + (1.0 - c) * v.background[3 * p + ch];
         }
     }
-    Warped { rgb, matched: matched as f64 / covered.max(1) as f64 }
+    Warped {
+        rgb,
+        matched: matched as f64 / covered.max(1) as f64,
+    }
 }
 
 /// The match (i, j) moved to sub-pixel accuracy: the photo's exit directions linearised about
@@ -135,8 +146,17 @@ pub fn warp(v: &Views, fallback: &[f32], alpha: f32) -> Warped {
 /// brings them nearest `d` (least squares, at most a pixel each way).
 fn refine(v: &Views, i: i64, j: i64, d: Vec3) -> (f32, f32) {
     let (w, h) = (v.width as i64, v.height as i64);
-    let at = |x: i64, y: i64| (x >= 0 && y >= 0 && x < w && y < h && v.photo_mask[(y * w + x) as usize] >= 0.5).then(|| v.source_dirs[(y * w + x) as usize]);
-    let (Some(c), Some(l), Some(r), Some(u), Some(b)) = (at(i, j), at(i - 1, j), at(i + 1, j), at(i, j - 1), at(i, j + 1)) else {
+    let at = |x: i64, y: i64| {
+        (x >= 0 && y >= 0 && x < w && y < h && v.photo_mask[(y * w + x) as usize] >= 0.5)
+            .then(|| v.source_dirs[(y * w + x) as usize])
+    };
+    let (Some(c), Some(l), Some(r), Some(u), Some(b)) = (
+        at(i, j),
+        at(i - 1, j),
+        at(i + 1, j),
+        at(i, j - 1),
+        at(i, j + 1),
+    ) else {
         return (i as f32, j as f32);
     };
     let (jx, jy) = ((r - l) * 0.5, (b - u) * 0.5);
@@ -160,7 +180,10 @@ fn bilinear(rgb: &[f32], w: usize, h: usize, x: f32, y: f32) -> [f32; 3] {
     let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
     let (fx, fy) = (x - x0 as f32, y - y0 as f32);
     let px = |x: usize, y: usize, ch: usize| rgb[3 * (y * w + x) + ch];
-    std::array::from_fn(|ch| (1.0 - fy) * ((1.0 - fx) * px(x0, y0, ch) + fx * px(x1, y0, ch)) + fy * ((1.0 - fx) * px(x0, y1, ch) + fx * px(x1, y1, ch)))
+    std::array::from_fn(|ch| {
+        (1.0 - fy) * ((1.0 - fx) * px(x0, y0, ch) + fx * px(x1, y0, ch))
+            + fy * ((1.0 - fx) * px(x0, y1, ch) + fx * px(x1, y1, ch))
+    })
 }
 
 #[cfg(test)]
@@ -170,11 +193,18 @@ mod tests {
     #[test]
     fn the_direction_map_reads_back_its_direction() {
         let (coded, white) = direction_maps().unwrap();
-        for d in [Vec3::new(0.3, 0.5, -0.8), Vec3::new(-0.9, -0.1, 0.2), Vec3::new(0.0, 0.99, 0.1)] {
+        for d in [
+            Vec3::new(0.3, 0.5, -0.8),
+            Vec3::new(-0.9, -0.1, 0.2),
+            Vec3::new(0.0, 0.99, 0.1),
+        ] {
             let d = d.normalize();
             let (c, w) = (coded.lookup(0, d), white.lookup(0, d));
             let got = exit_directions(&c, &w)[0];
-            assert!(got.angle_between(d).to_degrees() < 0.5, "{d} read back as {got}");
+            assert!(
+                got.angle_between(d).to_degrees() < 0.5,
+                "{d} read back as {got}"
+            );
         }
     }
 }

@@ -45,7 +45,9 @@ fn mesh(a: MeshArgs) -> Result<()> {
     use tnvs::synth::families::family_mesh;
     use tnvs::trace::meshio;
     let m = match ShapeSpec::parse(&a.shape)? {
-        ShapeSpec::Sphere => bail!("--shape sphere is analytic; expected <family>:<seed> or a mesh file"),
+        ShapeSpec::Sphere => {
+            bail!("--shape sphere is analytic; expected <family>:<seed> or a mesh file")
+        }
         ShapeSpec::Family { name, seed } => family_mesh(&name, seed)?,
         ShapeSpec::File(p) => meshio::read_mesh(&p)?,
     };
@@ -109,19 +111,43 @@ struct DatasetArgs {
 
 fn dataset(a: DatasetArgs) -> Result<()> {
     let (width, height) = parse_size("--size", &a.size)?;
-    ensure!((1..=4096).contains(&a.spp), "--spp: expected 1 to 4096 samples per pixel, got {}", a.spp);
-    ensure!((1..=1000).contains(&a.depth), "--depth: expected 1 to 1000, got {}", a.depth);
+    ensure!(
+        (1..=4096).contains(&a.spp),
+        "--spp: expected 1 to 4096 samples per pixel, got {}",
+        a.spp
+    );
+    ensure!(
+        (1..=1000).contains(&a.depth),
+        "--depth: expected 1 to 1000, got {}",
+        a.depth
+    );
     ensure!(a.count >= 1, "--count: expected at least 1 object");
-    ensure!(a.min_weight > 0.0 && a.min_weight < 1.0, "--min-weight: expected a weight in (0, 1), got {}", a.min_weight);
-    ensure!(a.crop == 0 || (8..=1024).contains(&a.crop), "--crop: expected 0 (whole frames) or 8 to 1024 pixels, got {}", a.crop);
-    ensure!(a.test_fraction > 0.0 && a.test_fraction < 1.0, "--test-fraction: expected a fraction in (0, 1), got {}", a.test_fraction);
+    ensure!(
+        a.min_weight > 0.0 && a.min_weight < 1.0,
+        "--min-weight: expected a weight in (0, 1), got {}",
+        a.min_weight
+    );
+    ensure!(
+        a.crop == 0 || (8..=1024).contains(&a.crop),
+        "--crop: expected 0 (whole frames) or 8 to 1024 pixels, got {}",
+        a.crop
+    );
+    ensure!(
+        a.test_fraction > 0.0 && a.test_fraction < 1.0,
+        "--test-fraction: expected a fraction in (0, 1), got {}",
+        a.test_fraction
+    );
     tnvs::render::check_ior(a.ior)?;
     tnvs::camera::check_fov(a.fov)?;
     let views = parse_range("--views", &a.views, DEFAULT_VIEWS, 3600)?;
     let mut envs: Vec<PathBuf> = std::fs::read_dir(&a.envs)
         .with_context(|| format!("--envs {}: cannot read the folder", a.envs.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().and_then(|e| e.to_str()).is_some_and(|e| ["exr", "hdr", "png", "jpg", "jpeg"].contains(&e.to_ascii_lowercase().as_str())))
+        .filter(|p| {
+            p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+                ["exr", "hdr", "png", "jpg", "jpeg"].contains(&e.to_ascii_lowercase().as_str())
+            })
+        })
         .collect();
     envs.sort();
     let spec = tnvs::synth::dataset::DatasetSpec {
@@ -188,11 +214,25 @@ struct RenderArgs {
 
 fn render(a: RenderArgs) -> Result<()> {
     let (w, h) = parse_size("--size", &a.size)?;
-    ensure!((1..=4096).contains(&a.spp), "--spp: expected 1 to 4096 samples per pixel, got {}", a.spp);
+    ensure!(
+        (1..=4096).contains(&a.spp),
+        "--spp: expected 1 to 4096 samples per pixel, got {}",
+        a.spp
+    );
     tnvs::render::check_ior(a.ior)?;
     tnvs::camera::check_fov(a.fov)?;
-    ensure!((1..=1000).contains(&a.depth), "--depth: expected 1 to 1000, got {}", a.depth);
-    ensure!(a.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")), "{}: expected an output ending in .exr", a.output.display());
+    ensure!(
+        (1..=1000).contains(&a.depth),
+        "--depth: expected 1 to 1000, got {}",
+        a.depth
+    );
+    ensure!(
+        a.output
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("exr")),
+        "{}: expected an output ending in .exr",
+        a.output.display()
+    );
     let shape = ShapeSpec::parse(&a.shape)?.build()?;
     let camera = Camera::orbit(a.angle, w, h, a.fov)?;
     let (env, sanitized) = tnvs::envmap::load(&a.env)?;
@@ -201,16 +241,43 @@ fn render(a: RenderArgs) -> Result<()> {
     }
     let env = env.with_yaw(a.yaw)?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
-    let params = TraceParams { ior: a.ior, max_depth: a.depth, min_weight: 1e-4, level, faint: tnvs::trace::path::Faint::Drop };
-    let v = tnvs::trace::view::render_view_sampled(shape.as_ref(), &camera, &env, &params, a.spp, a.threads, a.aa_everywhere);
+    let params = TraceParams {
+        ior: a.ior,
+        max_depth: a.depth,
+        min_weight: 1e-4,
+        level,
+        faint: tnvs::trace::path::Faint::Drop,
+    };
+    let v = tnvs::trace::view::render_view_sampled(
+        shape.as_ref(),
+        &camera,
+        &env,
+        &params,
+        a.spp,
+        a.threads,
+        a.aa_everywhere,
+    );
     let [r, g, b] = tnvs::encode::still::planes_of(&v.rgb);
     let [tr, tg, tb] = tnvs::encode::still::planes_of(&v.twobounce);
     // The true layers of this view beside its normal maps: the file is also a layer file.
     let layers = tnvs::layers::peel::peel(shape.as_ref(), &camera, &v.normals.mask).layer_planes();
-    let mut extra: Vec<(&str, &[f32])> =
-        vec![("R", &r), ("G", &g), ("B", &b), ("twobounce.R", &tr), ("twobounce.G", &tg), ("twobounce.B", &tb), ("tir.Y", &v.tir)];
-    extra.extend(layers.iter().map(|(name, plane)| (name.as_str(), plane.as_slice())));
-    v.normals.write_exr(&a.output, &extra).context("writing the traced view")
+    let mut extra: Vec<(&str, &[f32])> = vec![
+        ("R", &r),
+        ("G", &g),
+        ("B", &b),
+        ("twobounce.R", &tr),
+        ("twobounce.G", &tg),
+        ("twobounce.B", &tb),
+        ("tir.Y", &v.tir),
+    ];
+    extra.extend(
+        layers
+            .iter()
+            .map(|(name, plane)| (name.as_str(), plane.as_slice())),
+    );
+    v.normals
+        .write_exr(&a.output, &extra)
+        .context("writing the traced view")
 }
 
 fn main() -> ExitCode {

@@ -29,12 +29,18 @@ pub fn scene(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
             image::Rgb([g, g, 200 - y as u8])
         }
     });
-    let mask = image::GrayImage::from_fn(w, h, |x, y| image::Luma([if inside(x, y) { 255 } else { 0 }]));
+    let mask = image::GrayImage::from_fn(w, h, |x, y| {
+        image::Luma([if inside(x, y) { 255 } else { 0 }])
+    });
     let rgba = image::RgbaImage::from_fn(w, h, |x, y| {
         let p = photo.get_pixel(x, y);
         image::Rgba([p[0], p[1], p[2], mask.get_pixel(x, y)[0]])
     });
-    let (p, m, a) = (dir.join("photo.png"), dir.join("mask.png"), dir.join("alpha.png"));
+    let (p, m, a) = (
+        dir.join("photo.png"),
+        dir.join("mask.png"),
+        dir.join("alpha.png"),
+    );
     photo.save(&p).unwrap();
     mask.save(&m).unwrap();
     rgba.save(&a).unwrap();
@@ -44,7 +50,11 @@ pub fn scene(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
 /// Runs tnvs and returns (success, stdout, stderr).
 pub fn run(args: &[&str]) -> (bool, Vec<u8>, String) {
     let out = tnvs().args(args).output().unwrap();
-    (out.status.success(), out.stdout, String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.success(),
+        out.stdout,
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 /// A PNG whose header declares `w × h` pixels of 8-bit RGB, with nothing valid after it: a
@@ -68,7 +78,11 @@ fn crc32(b: &[u8]) -> u32 {
     for &x in b {
         c ^= x as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
         }
     }
     !c
