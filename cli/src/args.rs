@@ -2,7 +2,7 @@
 //! sizes (`WIDTHxHEIGHT`), ranges (`START:END:STEP` or one number) and refractive-index lists.
 //! Each parser names its flag and says what it expected; the limits are constants here.
 
-use anyhow::{bail, ensure, Result};
+use anyhow::{bail, ensure, Context, Result};
 
 /// The largest side of an image either program makes.
 pub const MAX_SIDE: usize = 16384;
@@ -55,6 +55,42 @@ pub fn parse_range(flag: &str, s: &str, example: &str, max: usize) -> Result<Vec
 
 /// Parses `--ior`: one value, a comma-separated list, or `START:END:STEP`, each checked by
 /// [`tnvs::render::check_ior`].
+/// `--env-rotate`: `auto`, `off`, or `YAW[,PITCH,ROLL]` degrees (finite; pitch and roll
+/// within ±90°).
+pub fn parse_env_rotate(s: &str) -> Result<EnvRotate> {
+    match s.trim() {
+        "auto" => return Ok(EnvRotate::Auto),
+        "off" => return Ok(EnvRotate::Off),
+        _ => {}
+    }
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>().ok().filter(|v| v.is_finite()))
+        .collect::<Option<_>>()
+        .with_context(|| {
+            format!("--env-rotate: expected auto, off or YAW[,PITCH,ROLL] in degrees, got {s:?}")
+        })?;
+    anyhow::ensure!(
+        matches!(v.len(), 1 | 3) && v.iter().skip(1).all(|a| a.abs() <= 90.0),
+        "--env-rotate: expected YAW or YAW,PITCH,ROLL (pitch and roll within ±90°), got {s:?}"
+    );
+    let r = tnvs::envmap::align::Rotation {
+        yaw_deg: v[0],
+        pitch_deg: *v.get(1).unwrap_or(&0.0),
+        roll_deg: *v.get(2).unwrap_or(&0.0),
+    };
+    Ok(EnvRotate::Given(r))
+}
+
+/// How the photo's map is lined up with the photo.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EnvRotate {
+    /// Found from the photo's background (`tnvs::envmap::align`).
+    Auto,
+    Off,
+    Given(tnvs::envmap::align::Rotation),
+}
+
 pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
     let v = if s.contains(',') {
         s.split(',')

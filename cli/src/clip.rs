@@ -85,6 +85,8 @@ pub struct ClipJob {
     pub no_ffmpeg: bool,
     /// The photo stands in for its own map where it saw it (`tnvs::envmap::photo`).
     pub photo_env: bool,
+    /// How the photo's map is lined up with the photo (`--env-rotate`).
+    pub env_rotate: crate::args::EnvRotate,
     pub ffmpeg_gif: bool,
     pub quiet: bool,
     pub json: bool,
@@ -248,6 +250,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             threads: a.threads,
             no_ffmpeg: a.no_ffmpeg,
             photo_env: !a.no_photo_env,
+            env_rotate: crate::args::parse_env_rotate(&a.env_rotate)?,
             ffmpeg_gif: a.ffmpeg_gif,
             quiet: a.quiet,
             json: a.json,
@@ -513,6 +516,8 @@ pub struct Summary {
     /// Per frame, the share of its pixels whose direction the photo supplied
     /// (`tnvs::envmap::photo`); empty with `--no-photo-env`.
     pub from_photo: Vec<f64>,
+    /// How the photo's map was turned (`--env-rotate`), for `--json`.
+    pub env_rotation: serde_json::Value,
 }
 
 impl Summary {
@@ -525,6 +530,7 @@ impl Summary {
             "exposure": self.exposure,
             "model": self.model.to_json(),
             "background_from_photo": self.from_photo,
+            "env_rotation": self.env_rotation,
             "seconds": {
                 "decode": self.decode_s,
                 "networks": self.networks_s,
@@ -550,6 +556,7 @@ struct Inputs {
     exposure: f32,
     params: ShadeParams,
     from_photo: Vec<f64>,
+    env_rotation: serde_json::Value,
 }
 
 /// Reads the job's inputs. Everything computed from them (the exposure, the shading
@@ -576,6 +583,8 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         };
         Ok((scene, envs, width, height))
     })?;
+    let mut envs = envs;
+    let env_rotation = line_up(&scene, &mut envs, job)?;
     let exposure = match job.exposure {
         Some(e) => e,
         None => {
@@ -591,7 +600,6 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         }
     };
     let params = ShadeParams::new(job.frames[0].ior, exposure)?.with_tir(job.tir);
-    let mut envs = envs;
     let from_photo = if job.photo_env {
         photo_as_environment(&scene, &mut envs[0], job, exposure, (width, height))?
     } else {
@@ -605,8 +613,74 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         exposure,
         params,
         from_photo,
+        env_rotation,
     })
 }
+
+/// Turns the photo's map (the first `--env`; the default sky is nobody's capture) as
+/// `--env-rotate` says: given, or found from the photo's background (`tnvs::envmap::align`),
+/// taken only where it matches clearly better than the map as given. Returns what `--json`
+/// reports of it.
+fn line_up(scene: &Scene, envs: &mut [EnvMap], job: &ClipJob) -> Result<serde_json::Value> {
+    use crate::args::EnvRotate;
+    use tnvs::envmap::align::{align, Rotation, MIN_SCORE};
+    let angles = |r: &Rotation| serde_json::json!([r.yaw_deg, r.pitch_deg, r.roll_deg]);
+    if job.envs.is_empty() {
+        return Ok(serde_json::json!({ "how": "default sky" }));
+    }
+    let rotation = match job.env_rotate {
+        EnvRotate::Off => return Ok(serde_json::json!({ "how": "off" })),
+        EnvRotate::Given(r) => {
+            envs[0] = r.apply(envs[0].clone())?;
+            return Ok(serde_json::json!({ "how": "given", "yaw_pitch_roll": angles(&r) }));
+        }
+        EnvRotate::Auto => {
+            let camera = tnvs::camera::Camera::orbit(0.0, scene.width, scene.height, job.fov)?;
+            let view = tnvs::envmap::photo::PhotoView {
+                rgb: &scene.rgb,
+                mask: &scene.mask,
+                camera: &camera,
+            };
+            align(&envs[0], &view)
+        }
+    };
+    let Some(a) = rotation else {
+        return Ok(
+            serde_json::json!({ "how": "auto", "found": false, "why": "the photo shows too little background to line the map up" }),
+        );
+    };
+    let mut v = serde_json::json!({ "how": "auto", "match": a.score, "match_as_given": a.as_given, "yaw_pitch_roll": angles(&a.rotation) });
+    let name = job.envs[0].display();
+    if a.score < MIN_SCORE {
+        v["found"] = false.into();
+        if !job.quiet {
+            crate::say!("tnvs: note: {name} does not line up with the photo's background (best match {:.2}, under {MIN_SCORE}): taken as it is", a.score);
+        }
+    } else if a.score < a.as_given + MIN_GAIN {
+        // Lined up already: kept exactly as it is.
+        v["found"] = true.into();
+        v["yaw_pitch_roll"] = angles(&Rotation::default());
+    } else {
+        v["found"] = true.into();
+        envs[0] = a.rotation.apply(envs[0].clone())?;
+        if !job.quiet {
+            let r = a.rotation;
+            crate::say!(
+                "tnvs: {name} turned to line up with the photo: yaw {:.1}°, pitch {:.1}°, roll {:.1}° (match {:.2}, as given {:.2})",
+                r.yaw_deg,
+                r.pitch_deg,
+                r.roll_deg,
+                a.score,
+                a.as_given
+            );
+        }
+    }
+    Ok(v)
+}
+
+/// A found rotation is taken only where it matches the photo this much better than the map as
+/// given (correlation): a map already lined up stays exactly as it is.
+const MIN_GAIN: f64 = 0.05;
 
 /// Rebuilds the photo's own map (`env`: the first `--env`, or the default sky) with the photo
 /// where it saw past the object (`tnvs::envmap::photo`), at the finest footprint the clip
@@ -704,6 +778,7 @@ fn make(
         exposure,
         params,
         from_photo,
+        env_rotation,
     } = inputs;
     let sweep = job
         .frames
@@ -765,6 +840,7 @@ fn make(
         timings,
         model: choice,
         from_photo,
+        env_rotation,
     })
 }
 

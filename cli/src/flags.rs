@@ -145,6 +145,10 @@ pub struct ClipArgs {
     /// default the photo itself stands in for it in every direction it saw past the object.
     #[arg(long)]
     pub no_photo_env: bool,
+    /// How the photo's map (the first --env) is turned to line up with the photo: `auto`
+    /// (found from the photo's background), `off`, or `YAW[,PITCH,ROLL]` in degrees.
+    #[arg(long, default_value = "auto")]
+    pub env_rotate: String,
     /// GIF through ffmpeg's palettegen/paletteuse instead of the built-in encoder (measured
     /// about 2× slower for the same clip: benches/clip_speed.py).
     #[arg(long, conflicts_with = "no_ffmpeg")]

@@ -17,6 +17,7 @@
 //! larger than an output pixel's footprint: a small output reads a coarse level instead of
 //! aliasing a large map, and nothing is blurred beyond the pixel.
 
+pub mod align;
 mod load;
 pub mod photo;
 pub mod procedural;
