@@ -13,11 +13,11 @@
 //! ```
 //!
 //! With [`Bounces::All`] the "s2" stage runs the appearance network instead of S1 and S2
-//! ([`appearance_stage`]: the photo's own pixels, moved to each view), and the renderer draws
+//! (`appearance_stage`: the photo's own pixels, moved to each view), and the renderer draws
 //! only the background under them. With [`Bounces::Layers`] it runs the layered S1 once and
-//! meshes its layers ([`layers_stage`]), and the renderer traces every frame through that mesh
+//! meshes its layers (`layers_stage`), and the renderer traces every frame through that mesh
 //! (`src/trace/view.rs`), background included. With [`Bounces::Revolution`] it traces the
-//! fitted solid's exits once per IoR ([`revolution_stage`], `src/revolution/lookup.rs`), and the
+//! fitted solid's exits once per IoR (`revolution_stage`, `src/revolution/lookup.rs`), and the
 //! renderer looks them up in each frame's turned map. The per-pixel work is `src/scene.rs`; this file
 //! is the thread plan.
 //!

@@ -235,7 +235,7 @@ pub fn crop_copy(image: &[f32], mask: &[f32], bg: &[f32]) -> Vec<f32> {
         .collect()
 }
 
-/// [`Bounces::All`] at output size: the photo's pixels (`photo`, interleaved RGB) over the
+/// [`crate::pipeline::Bounces::All`] at output size: the photo's pixels (`photo`, interleaved RGB) over the
 /// background already in `frame` by the photo's coverage, plus the appearance network's
 /// `residual` (crop planes, bilinear) inside the window; clamped at 0. The source view passes
 /// no residual: copy is the photo there.

@@ -1,7 +1,7 @@
 //! Writing results. Single frames ([`still`]: linear EXR, tone-mapped 8-bit PNG) and clips
 //! ([`clip`]: GIF, MP4, PNG/EXR sequences, or a stream on standard output, chosen by an
 //! [`OutputSpec`] parsed from `-o`/`--format` in [`spec`]). Every file is written atomically
-//! ([`atomic`]): under a temporary name beside the target, renamed on success, deleted on
+//! ([`crate::atomic`]): under a temporary name beside the target, renamed on success, deleted on
 //! failure or interrupt ([`interrupt`]). Clip encoders: ffmpeg ([`ffmpeg`]) when it is on
 //! PATH, else pure Rust ([`gif`], [`sequence`]); frames that must be seen twice are spooled
 //! to disk ([`spool`]) so memory does not grow with the clip's length. A file ffmpeg wrote is

@@ -87,7 +87,7 @@ pub fn gif(path: &Path) -> Result<(), String> {
     gif_blocks(&mut BufReader::new(f), len)
 }
 
-/// [`gif`] on any reader of `len` bytes.
+/// [`gif()`] on any reader of `len` bytes.
 pub fn gif_blocks(r: &mut impl Read, len: u64) -> Result<(), String> {
     let mut g = Counted { r, at: 0 };
     let short =

@@ -26,7 +26,7 @@ const MAX_SIDE: usize = 256;
 /// Exits kept per pixel for the estimate (the clip keeps more; the estimate is a mean).
 const KEEP: usize = 4;
 
-/// Copy's masked PSNR (dB, the mean over up to [`MAX_VIEWS`] of `angles`, the source view
+/// Copy's masked PSNR (dB, the mean over up to `MAX_VIEWS` of `angles`, the source view
 /// left out) judged on `solid`: `photo_camera` is the photo's view, `mask` its coverage, `env`
 /// its map, `params` its IoR and exposure. `None` when no angle but the source view is asked
 /// for: there copy is the photo itself, exact.
