@@ -30,6 +30,7 @@ pub mod camera;
 pub mod colour;
 pub mod crop;
 pub mod decode;
+pub mod distance;
 pub mod encode;
 pub mod envmap;
 pub mod errors;

@@ -56,7 +56,7 @@ fn the_fixture_bottle_is_recognised_and_fitted_and_auto_says_why() {
 fn auto_weighs_copy_judged_on_the_fitted_glass_and_copy_keeps_the_photo_at_the_source_view() {
     let dir = tempfile::tempdir().unwrap();
     let (photo, mask) = fixture();
-    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden/env_sky.exr");
+    let env = env_map();
     let out = dir.path().join("auto.gif");
     let (ok, stdout, err) = run(&[
         s(&photo),
@@ -551,7 +551,7 @@ fn the_revolution_models_stages_fail_cleanly() {
 fn the_photo_is_the_environment_where_it_saw_it_and_the_flag_turns_it_off() {
     let dir = tempfile::tempdir().unwrap();
     let (photo, mask) = fixture();
-    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/golden/env_sky.exr");
+    let env = env_map();
     let frames = |flag: Option<&str>| {
         let out = dir.path().join(format!("{}.exr", flag.unwrap_or("on")));
         let mut args = vec![

@@ -214,53 +214,9 @@ pub fn with_photo(
 }
 
 /// Each pixel's distance to the nearest object pixel (coverage over [`OBJECT_COVERAGE`]), in
-/// pixels, by a two-pass chamfer (3-4) transform; the frame's edge is no object.
+/// pixels; the frame's edge is no object.
 fn distance_to_object(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
-    const FAR: f32 = 1e9;
-    let mut d: Vec<f32> = mask
-        .iter()
-        .map(|&m| if m > OBJECT_COVERAGE { 0.0 } else { FAR })
-        .collect();
-    let (a, b) = (1.0f32, std::f32::consts::SQRT_2);
-    for j in 0..h {
-        for i in 0..w {
-            let k = j * w + i;
-            let mut v = d[k];
-            if i > 0 {
-                v = v.min(d[k - 1] + a);
-            }
-            if j > 0 {
-                v = v.min(d[k - w] + a);
-                if i > 0 {
-                    v = v.min(d[k - w - 1] + b);
-                }
-                if i + 1 < w {
-                    v = v.min(d[k - w + 1] + b);
-                }
-            }
-            d[k] = v;
-        }
-    }
-    for j in (0..h).rev() {
-        for i in (0..w).rev() {
-            let k = j * w + i;
-            let mut v = d[k];
-            if i + 1 < w {
-                v = v.min(d[k + 1] + a);
-            }
-            if j + 1 < h {
-                v = v.min(d[k + w] + a);
-                if i + 1 < w {
-                    v = v.min(d[k + w + 1] + b);
-                }
-                if i > 0 {
-                    v = v.min(d[k + w - 1] + b);
-                }
-            }
-            d[k] = v;
-        }
-    }
-    d
+    crate::distance::distance_to(|k| mask[k] > OBJECT_COVERAGE, w, h, false)
 }
 
 #[cfg(test)]
