@@ -1,7 +1,10 @@
 //! The orbit and the pinhole camera (docs/design.md "Frames", "Camera").
 //!
 //! World: right-handed, +Y up, object centred at the origin `C`. The eye orbits at
-//! `E(θ) = C + 3·(sin θ, 0, cos θ)` looking at `C` with up +Y; θ = 0 is the source view.
+//! `E(θ) = C + 3·(sin θ cos φ, sin φ, cos θ cos φ)` looking at `C` with up +Y; θ = 0 is the
+//! source view, φ the photo camera's [`Elevation`] above the object's centre (0: level, the
+//! networks' training orbit; issue "Real photos", item 2). The orbit turns about +Y, so every
+//! view keeps the photo's elevation.
 //! Camera space: X right, Y up, looking down −Z. Pixel (i, j) (column, row; row 0 at the top)
 //! has its centre on the ray `normalize((a_i, b_j, −1))` with
 //! `a_i = (2(i+0.5)/W − 1)·t`, `b_j = −(2(j+0.5)/H − 1)·t·H/W`, `t = tan(fov/2)`, fov horizontal.
@@ -23,6 +26,44 @@ pub fn check_fov(fov_deg: f32) -> Result<()> {
     Ok(())
 }
 
+/// The most the photo's camera may sit above (or below) the object's centre, degrees: past
+/// it a photo looks down on the object more than it looks at its side, and neither the fit of
+/// a solid's outline nor the networks mean anything there.
+pub const MAX_ELEVATION_DEG: f32 = 45.0;
+
+/// The photo camera's elevation above the object's centre, degrees, checked within
+/// ±[`MAX_ELEVATION_DEG`] once where it enters.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Elevation(f32);
+
+impl Elevation {
+    /// The level orbit (the paper's and the training data's).
+    pub const LEVEL: Elevation = Elevation(0.0);
+
+    /// `degrees` above the object's centre (negative: below).
+    pub fn new(degrees: f32) -> Result<Self> {
+        ensure!(
+            degrees.is_finite() && degrees.abs() <= MAX_ELEVATION_DEG,
+            "elevation: expected degrees within ±{MAX_ELEVATION_DEG} (the camera above the object's centre), got {degrees}"
+        );
+        Ok(Elevation(degrees))
+    }
+
+    pub fn degrees(self) -> f32 {
+        self.0
+    }
+
+    pub fn is_level(self) -> bool {
+        self.0 == 0.0
+    }
+}
+
+impl std::fmt::Display for Elevation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}°", self.0)
+    }
+}
+
 /// A pinhole camera with a validated image size and field of view.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Camera {
@@ -38,23 +79,15 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// The camera on the orbit at view angle `theta_deg` (docs/design.md "Frames").
+    /// The camera on the level orbit at view angle `theta_deg` (docs/design.md "Frames").
     pub fn orbit(theta_deg: f32, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
-        ensure!(
-            theta_deg.is_finite(),
-            "view angle: expected a finite number of degrees, got {theta_deg}"
-        );
-        let t = theta_deg.to_radians();
-        let eye = ORBIT_RADIUS * Vec3::new(t.sin(), 0.0, t.cos());
-        Self::look_at(eye, Vec3::ZERO, Vec3::Y, width, height, fov_deg)
+        Self::on_orbit(theta_deg, Elevation::LEVEL, width, height, fov_deg)
     }
 
-    /// The source camera (θ = 0) turned by `theta_deg` about the vertical axis through
-    /// `pivot` (world space): the orbit of an object that is not at the frame's centre. With
-    /// `pivot` at the origin this is [`Camera::orbit`] (up to rounding).
-    pub fn orbit_about(
-        pivot: Vec3,
+    /// The camera on the orbit at view angle `theta_deg`, `elevation` above the centre.
+    pub fn on_orbit(
         theta_deg: f32,
+        elevation: Elevation,
         width: usize,
         height: usize,
         fov_deg: f32,
@@ -63,13 +96,58 @@ impl Camera {
             theta_deg.is_finite(),
             "view angle: expected a finite number of degrees, got {theta_deg}"
         );
-        let source = Self::orbit(0.0, width, height, fov_deg)?;
+        let (t, p) = (theta_deg.to_radians(), elevation.degrees().to_radians());
+        let eye = ORBIT_RADIUS * Vec3::new(t.sin() * p.cos(), p.sin(), t.cos() * p.cos());
+        Self::look_at(eye, Vec3::ZERO, Vec3::Y, width, height, fov_deg)
+    }
+
+    /// The source camera (θ = 0, `elevation` above the centre) turned by `theta_deg` about the
+    /// vertical axis through `pivot` (world space): the orbit of an object that is not at the
+    /// frame's centre. With `pivot` at the origin this is [`Camera::on_orbit`] (up to rounding).
+    pub fn orbit_about(
+        pivot: Vec3,
+        theta_deg: f32,
+        elevation: Elevation,
+        width: usize,
+        height: usize,
+        fov_deg: f32,
+    ) -> Result<Self> {
+        Self::on_orbit(0.0, elevation, width, height, fov_deg)?.turned_about(pivot, theta_deg)
+    }
+
+    /// This camera turned by `theta_deg` about the vertical axis through `pivot`: its view of
+    /// an object standing on that axis, `theta_deg` further round the orbit.
+    pub fn turned_about(&self, pivot: Vec3, theta_deg: f32) -> Result<Self> {
+        ensure!(
+            theta_deg.is_finite(),
+            "view angle: expected a finite number of degrees, got {theta_deg}"
+        );
         let r = Mat3::from_rotation_y(theta_deg.to_radians());
         Ok(Camera {
-            eye: pivot + r * (source.eye - pivot),
-            to_world: r * source.to_world,
-            ..source
+            eye: pivot + r * (self.eye - pivot),
+            to_world: r * self.to_world,
+            ..self.clone()
         })
+    }
+
+    /// The same camera (pose and field of view) making a `width × height` image.
+    pub fn resized(&self, width: usize, height: usize) -> Result<Self> {
+        ensure!(
+            width >= 1 && height >= 1,
+            "image size: expected at least 1×1 pixels, got {width}×{height}"
+        );
+        Ok(Camera {
+            width,
+            height,
+            ..self.clone()
+        })
+    }
+
+    /// The camera's elevation: the angle of its forward direction below the horizon, degrees
+    /// (a camera on the orbit looks at the centre, so this is the orbit's [`Elevation`]).
+    pub fn elevation_deg(&self) -> f32 {
+        let f = self.to_world(Vec3::NEG_Z);
+        (-f.y).asin().to_degrees()
     }
 
     /// A camera at `eye` looking at `centre`; columns `x = normalize(up × z)`, `y = z × x`,
@@ -169,7 +247,9 @@ mod tests {
     fn orbit_about_the_origin_is_the_orbit() {
         for theta in [-9.0f32, 0.0, 4.5] {
             let a = Camera::orbit(theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
-            let b = Camera::orbit_about(Vec3::ZERO, theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
+            let b =
+                Camera::orbit_about(Vec3::ZERO, theta, Elevation::LEVEL, 64, 48, DEFAULT_FOV_DEG)
+                    .unwrap();
             assert!(
                 (a.eye - b.eye).length() < 1e-5 && a.to_world.abs_diff_eq(b.to_world, 1e-5),
                 "θ = {theta}"
@@ -179,8 +259,45 @@ mod tests {
         let pivot = Vec3::new(0.4, -0.2, 0.3);
         let src = Camera::orbit(0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
         let want = src.to_camera(pivot - src.eye).normalize();
-        let c = Camera::orbit_about(pivot, 7.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        let c = Camera::orbit_about(pivot, 7.0, Elevation::LEVEL, 64, 48, DEFAULT_FOV_DEG).unwrap();
         assert!((c.to_camera(pivot - c.eye).normalize() - want).length() < 1e-5);
+    }
+
+    #[test]
+    fn an_elevated_orbit_looks_down_at_the_centre_from_its_height() {
+        let up = Elevation::new(10.0).unwrap();
+        for theta in [-9.0f32, 0.0, 30.0] {
+            let c = Camera::on_orbit(theta, up, 64, 48, DEFAULT_FOV_DEG).unwrap();
+            assert!((c.eye.length() - ORBIT_RADIUS).abs() < 1e-5);
+            assert!((c.eye.y - ORBIT_RADIUS * 10f32.to_radians().sin()).abs() < 1e-5);
+            // The centre is straight ahead, the image's up is as vertical as it can be.
+            assert!(close(c.to_world(Vec3::NEG_Z), -c.eye.normalize()));
+            assert!(c.to_world(Vec3::X).y.abs() < 1e-6);
+            assert!(
+                (c.elevation_deg() - 10.0).abs() < 1e-4,
+                "{}",
+                c.elevation_deg()
+            );
+            // The orbit about the origin is the source camera turned.
+            let t = Camera::orbit_about(Vec3::ZERO, theta, up, 64, 48, DEFAULT_FOV_DEG).unwrap();
+            assert!((t.eye - c.eye).length() < 1e-5 && t.to_world.abs_diff_eq(c.to_world, 1e-5));
+        }
+        // A vertical line through the centre stays in the image's middle column.
+        let c = Camera::on_orbit(0.0, up, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        for y in [-0.8f32, 0.0, 0.6] {
+            let (u, _) = c.project(Vec3::new(0.0, y, 0.0)).unwrap();
+            assert!((u - 32.0).abs() < 1e-3, "{u}");
+        }
+    }
+
+    #[test]
+    fn an_elevation_past_45_degrees_is_refused_with_the_range() {
+        for bad in [45.5f32, -60.0, f32::NAN, f32::INFINITY] {
+            let e = Elevation::new(bad).unwrap_err().to_string();
+            assert!(e.contains("±45"), "{e}");
+        }
+        assert_eq!(Elevation::new(-45.0).unwrap().degrees(), -45.0);
+        assert!(Elevation::new(0.0).unwrap().is_level());
     }
 
     #[test]

@@ -457,16 +457,16 @@ fn layers_stage(
     fault::check(Stage::S1, 0)?;
     // The network and its mirrored run averaged: better layers on every measure for one more
     // run (`models/README.md`, "Mirrored and averaged").
-    let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
+    let source = &geo.source;
     let pred = nets
-        .s1_layers_mirror_mean(crop.image, crop.mask, &geo.window.rays(&source, SIZE))
+        .s1_layers_mirror_mean(crop.image, crop.mask, &geo.window.rays(source, SIZE))
         .context("layered S1")?;
     // Nothing more is asked of the network: its plan would otherwise stay resident through
     // the tracing, the clip's peak (`benches/README.md`, "The layered clip's memory").
     nets.release_layers();
     let (layers, _) = crate::layers::predicted::to_layers(&pred, crop.mask, SIZE)?;
     let (shape, _) =
-        mesh_crop_layers(&layers, &source, &geo.window).context("meshing the predicted layers")?;
+        mesh_crop_layers(&layers, source, &geo.window).context("meshing the predicted layers")?;
     let mesh = Arc::new(shape);
     times.s1 = t.elapsed();
     let empty = Arc::new(Vec::new());
@@ -506,7 +506,7 @@ fn revolution_stage(
     // The model's one-time step, as S1 is the paper's.
     fault::check(Stage::S1, 0)?;
     let shape = solid.shape();
-    let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
+    let source = &geo.source;
     let empty = Arc::new(Vec::new());
     let mut traced: Option<(f32, Arc<ExitTable>)> = None;
     for (k, plan) in cfg.frames.iter().enumerate() {
@@ -517,7 +517,7 @@ fn revolution_stage(
                 let t = Instant::now();
                 let table = Arc::new(ExitTable::trace(
                     &shape,
-                    &source,
+                    source,
                     plan.ior,
                     Samples {
                         edge: cfg.spp,
@@ -605,6 +605,8 @@ struct OutputGeometry {
     /// The photo at output size (interleaved RGB; [`Bounces::All`] only, else empty).
     photo: Vec<f32>,
     pivot: Vec3,
+    /// The source view's camera at output size (the photo's, at its elevation).
+    source: Camera,
     /// Frame k's camera, made (and so checked) once for the clip.
     cameras: Vec<Camera>,
 }
@@ -628,7 +630,7 @@ fn render_stage(
     } else {
         NormalMaps::background(0, 0)
     };
-    let source = Camera::orbit_about(geo.pivot, 0.0, cfg.width, cfg.height, cfg.fov)?;
+    let source = &geo.source;
     for (k, f) in rx.iter().enumerate() {
         fault::check(Stage::Render, k)?;
         let t = Instant::now();
@@ -640,7 +642,7 @@ fn render_stage(
             let frame = table.frame(
                 Some(&no_object),
                 camera,
-                &source,
+                source,
                 &envs[f.plan.env],
                 cfg.params,
                 cfg.threads,
@@ -756,13 +758,14 @@ pub fn run_clip(
     let cameras = cfg
         .frames
         .iter()
-        .map(|f| Camera::orbit_about(pivot, f.angle, cfg.width, cfg.height, cfg.fov))
+        .map(|f| scene.view(pivot, f.angle, cfg.width, cfg.height, cfg.fov))
         .collect::<Result<_>>()?;
     let geo = OutputGeometry {
         window,
         mask,
         photo,
         pivot,
+        source: scene.view(pivot, 0.0, cfg.width, cfg.height, cfg.fov)?,
         cameras,
     };
     let (crop_image, crop_mask) = scene.crop();

@@ -5,7 +5,7 @@
 //! photo's pixels to a view ([`crop_background`], [`crop_copy`], [`transfer`]). No threads and
 //! no I/O here: `src/pipeline.rs` owns the stages that call these.
 
-use crate::camera::{Camera, ORBIT_RADIUS};
+use crate::camera::{Camera, Elevation, ORBIT_RADIUS};
 use crate::crop::{bilinear, bilinear_at, CropWindow, Tap};
 use crate::envmap::EnvMap;
 use crate::infer::SIZE;
@@ -24,9 +24,29 @@ pub struct Scene {
     /// Coverage in [0, 1].
     pub mask: Vec<f32>,
     pub window: CropWindow,
+    /// How far above the object's centre the photo's camera sits (given, estimated from the
+    /// revolution model's fit, or level).
+    pub elevation: Elevation,
 }
 
 impl Scene {
+    /// The photo's camera: the source view at the photo's size.
+    pub fn camera(&self, fov: f32) -> Result<Camera> {
+        Camera::on_orbit(0.0, self.elevation, self.width, self.height, fov)
+    }
+
+    /// The orbit's camera at `angle` about `pivot`, `width × height`, at the photo's elevation.
+    pub fn view(
+        &self,
+        pivot: Vec3,
+        angle: f32,
+        width: usize,
+        height: usize,
+        fov: f32,
+    ) -> Result<Camera> {
+        Camera::orbit_about(pivot, angle, self.elevation, width, height, fov)
+    }
+
     /// The crop the networks see: image (3 planes) and mask, `SIZE`×`SIZE`.
     pub fn crop(&self) -> (Vec<f32>, Vec<f32>) {
         let (w, h) = (self.width, self.height);
@@ -51,7 +71,7 @@ impl Scene {
     /// The point the orbit turns about: on the ray through the crop's centre, at the orbit
     /// radius (where the training scenes have their object), in the source camera's world.
     pub fn pivot(&self, fov: f32) -> Result<Vec3> {
-        let cam = Camera::orbit(0.0, self.width, self.height, fov)?;
+        let cam = self.camera(fov)?;
         let (cx, cy) = self.window.centre();
         Ok(cam.eye + ORBIT_RADIUS * cam.to_world(cam.ray_cam_at(cx, cy)))
     }
@@ -101,7 +121,7 @@ pub fn auto_exposure(
     photo: &str,
     env_name: &str,
 ) -> Result<(f32, Option<String>)> {
-    let cam = Camera::orbit(0.0, scene.width, scene.height, fov)?;
+    let cam = scene.camera(fov)?;
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
     let lum = |p: [f32; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
     let (mut photo_sum, mut map_sum, mut n) = (0.0f64, 0.0f64, 0usize);
@@ -209,7 +229,7 @@ pub fn crop_background(
     env: &EnvMap,
     exposure: f32,
 ) -> Result<Vec<f32>> {
-    let cam = Camera::orbit_about(pivot, angle, scene.width, scene.height, fov)?;
+    let cam = scene.view(pivot, angle, scene.width, scene.height, fov)?;
     let win = &scene.window;
     let s = win.scale(SIZE);
     let level = env.level_for_footprint(cam.pixel_footprint_rad() * s);
@@ -337,6 +357,7 @@ mod tests {
                 y0: 7.0,
                 side: SIZE as f32,
             },
+            elevation: Elevation::LEVEL,
         }
     }
 
@@ -349,7 +370,7 @@ mod tests {
         let pivot = sc.pivot(50.0).unwrap();
         for angle in [0.0, 6.0, -9.0] {
             let bg = crop_background(&sc, pivot, angle, 50.0, &env, 1.7).unwrap();
-            let camera = Camera::orbit_about(pivot, angle, sc.width, sc.height, 50.0).unwrap();
+            let camera = sc.view(pivot, angle, sc.width, sc.height, 50.0).unwrap();
             let normals = NormalMaps::background(sc.width, sc.height);
             let mut frame = Frame::new(sc.width, sc.height);
             render(

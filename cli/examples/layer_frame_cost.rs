@@ -10,7 +10,7 @@
 
 use anyhow::{Context, Result};
 use std::time::Instant;
-use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
+use tnvs::camera::{Camera, Elevation, DEFAULT_FOV_DEG};
 use tnvs::pipeline::{CLIP_TRACE_DEPTH, CLIP_TRACE_MIN_WEIGHT};
 use tnvs::trace::path::{Faint, TraceParams};
 
@@ -42,7 +42,7 @@ fn main() -> Result<()> {
     let (window, out_mask, _) = tnvs::scene::output_geometry(&scene, w, h, false);
     let pivot = scene.pivot(DEFAULT_FOV_DEG)?;
     let (image, crop_mask) = scene.crop();
-    let source = Camera::orbit_about(pivot, 0.0, w, h, DEFAULT_FOV_DEG)?;
+    let source = Camera::orbit_about(pivot, 0.0, Elevation::LEVEL, w, h, DEFAULT_FOV_DEG)?;
     let t = Instant::now();
     let pred = nets.s1_layers(&image, &crop_mask, &window.rays(&source, tnvs::infer::SIZE))?;
     let t_net = t.elapsed();
@@ -60,7 +60,7 @@ fn main() -> Result<()> {
         100.0 * object_px / (w * h) as f32
     );
     // The first-hit pass alone (what `render_radiance` does first, on the calling thread).
-    let cam = Camera::orbit_about(pivot, 3.0, w, h, DEFAULT_FOV_DEG)?;
+    let cam = Camera::orbit_about(pivot, 3.0, Elevation::LEVEL, w, h, DEFAULT_FOV_DEG)?;
     let mut times = Vec::new();
     for _ in 0..runs {
         let t = Instant::now();
@@ -85,7 +85,7 @@ fn main() -> Result<()> {
     );
     for threads in [1, 2] {
         for theta in [-9.0f32, 0.0, 3.0, 9.0] {
-            let cam = Camera::orbit_about(pivot, theta, w, h, DEFAULT_FOV_DEG)?;
+            let cam = Camera::orbit_about(pivot, theta, Elevation::LEVEL, w, h, DEFAULT_FOV_DEG)?;
             let p = TraceParams {
                 ior: tnvs::render::DEFAULT_IOR,
                 max_depth: CLIP_TRACE_DEPTH,

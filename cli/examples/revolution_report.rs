@@ -25,7 +25,7 @@ use anyhow::{ensure, Context, Result};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
-use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
+use tnvs::camera::{Camera, Elevation, DEFAULT_FOV_DEG};
 use tnvs::crop::CropWindow;
 use tnvs::envmap::EnvMap;
 use tnvs::infer::Networks;
@@ -149,7 +149,7 @@ fn photo_mode(
 ) -> Result<Vec<f32>> {
     let (w, h) = (scene.width, scene.height);
     let pivot = scene.pivot(DEFAULT_FOV_DEG)?;
-    let camera = Camera::orbit_about(pivot, theta, w, h, DEFAULT_FOV_DEG)?;
+    let camera = Camera::orbit_about(pivot, theta, Elevation::LEVEL, w, h, DEFAULT_FOV_DEG)?;
     let mut frame = Frame::new(w, h);
     let params = ShadeParams::new(DEFAULT_IOR, exposure)?;
     render(
@@ -383,6 +383,7 @@ fn main() -> Result<()> {
             rgb: photo.rgb.clone(),
             mask: mask.clone(),
             window: CropWindow::from_mask(mask, w, h, &ob.name)?,
+            elevation: tnvs::camera::Elevation::LEVEL,
         };
         sums.add(
             "recognised %",
@@ -426,7 +427,7 @@ fn main() -> Result<()> {
         let inside = tnvs_cli::model::inside_text(&f.solid.inside);
         // The views: exits traced once about the fitted axis, looked up per view.
         let pivot = glam::Vec3::new(p.axis.x, 0.0, p.axis.y);
-        let source = Camera::orbit_about(pivot, 0.0, w, h, DEFAULT_FOV_DEG)?;
+        let source = Camera::orbit_about(pivot, 0.0, Elevation::LEVEL, w, h, DEFAULT_FOV_DEG)?;
         let t = Instant::now();
         let table = ExitTable::trace(
             &shape,
@@ -532,7 +533,7 @@ fn main() -> Result<()> {
         let (mut rev_db, mut copy_db, mut relit_db) = (0.0, 0.0, 0.0);
         for &theta in &ANGLES {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
-            let view = Camera::orbit_about(pivot, theta, w, h, DEFAULT_FOV_DEG)?;
+            let view = Camera::orbit_about(pivot, theta, Elevation::LEVEL, w, h, DEFAULT_FOV_DEG)?;
             let tv = truth(&ob.shape, &cam, &ob.env, o.truth_spp, ob.exposure);
             let tm = Some(&tv.normals.mask[..]);
             let t = Instant::now();

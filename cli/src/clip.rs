@@ -29,6 +29,7 @@ use crate::model::{choose, Choice, Request};
 use anyhow::{bail, ensure, Context, Result};
 use std::io::Read;
 use std::path::{Path, PathBuf};
+use tnvs::camera::Elevation;
 use tnvs::crop::CropWindow;
 use tnvs::encode::clip::{open_sink_with, Encoders};
 use tnvs::encode::spec::OutputSpec;
@@ -87,6 +88,8 @@ pub struct ClipJob {
     pub photo_env: bool,
     /// How the photo's map is lined up with the photo (`--env-rotate`).
     pub env_rotate: crate::args::EnvRotate,
+    /// `--elevation`, checked; `None`: estimated where the revolution model may be taken.
+    pub elevation: Option<Elevation>,
     pub ffmpeg_gif: bool,
     pub quiet: bool,
     pub json: bool,
@@ -251,6 +254,11 @@ impl TryFrom<&ClipArgs> for ClipJob {
             no_ffmpeg: a.no_ffmpeg,
             photo_env: !a.no_photo_env,
             env_rotate: crate::args::parse_env_rotate(&a.env_rotate)?,
+            elevation: a
+                .elevation
+                .map(Elevation::new)
+                .transpose()
+                .context("--elevation")?,
             ffmpeg_gif: a.ffmpeg_gif,
             quiet: a.quiet,
             json: a.json,
@@ -470,6 +478,7 @@ pub fn load_scene(
         rgb,
         mask,
         window,
+        elevation: Elevation::LEVEL,
     })
 }
 
@@ -518,6 +527,8 @@ pub struct Summary {
     pub from_photo: Vec<f64>,
     /// How the photo's map was turned (`--env-rotate`), for `--json`.
     pub env_rotation: serde_json::Value,
+    /// The photo camera's elevation and where it came from (`--elevation`), for `--json`.
+    pub elevation: serde_json::Value,
 }
 
 impl Summary {
@@ -531,6 +542,7 @@ impl Summary {
             "model": self.model.to_json(),
             "background_from_photo": self.from_photo,
             "env_rotation": self.env_rotation,
+            "elevation": self.elevation,
             "seconds": {
                 "decode": self.decode_s,
                 "networks": self.networks_s,
@@ -557,6 +569,7 @@ struct Inputs {
     params: ShadeParams,
     from_photo: Vec<f64>,
     env_rotation: serde_json::Value,
+    elevation: serde_json::Value,
 }
 
 /// Reads the job's inputs. Everything computed from them (the exposure, the shading
@@ -583,7 +596,14 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         };
         Ok((scene, envs, width, height))
     })?;
-    let mut envs = envs;
+    let (mut scene, mut envs) = (scene, envs);
+    let mut elevation = photo_elevation(&mut scene, job);
+    if elevation["how"] == "estimated"
+        && !job.envs.is_empty()
+        && job.env_rotate == crate::args::EnvRotate::Auto
+    {
+        refine_elevation(&mut scene, &envs[0], job.fov, &mut elevation)?;
+    }
     let env_rotation = line_up(&scene, &mut envs, job)?;
     let exposure = match job.exposure {
         Some(e) => e,
@@ -614,8 +634,137 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         params,
         from_photo,
         env_rotation,
+        elevation,
     })
 }
+
+/// Sets the photo camera's elevation: `--elevation` as given; otherwise, where the
+/// revolution model may be taken, estimated from the glass's rim and base ellipses
+/// (`tnvs::revolution::elevation`) when they decide it; otherwise level. Says which on stderr
+/// (unless `quiet`) where it was estimated or could not be, and returns what `--json` reports.
+fn photo_elevation(scene: &mut Scene, job: &ClipJob) -> serde_json::Value {
+    let revolution = matches!(job.model, ModelArg::Auto | ModelArg::Revolution);
+    set_elevation(
+        scene,
+        job.elevation,
+        revolution,
+        job.fov,
+        job.threads,
+        job.quiet,
+    )
+}
+
+/// [`photo_elevation`] for any subcommand: `given`, or (where `estimate`) the estimate, or
+/// level.
+pub fn set_elevation(
+    scene: &mut Scene,
+    given: Option<Elevation>,
+    estimate: bool,
+    fov: f32,
+    threads: usize,
+    quiet: bool,
+) -> serde_json::Value {
+    if let Some(e) = given {
+        scene.elevation = e;
+        return serde_json::json!({ "degrees": e.degrees(), "how": "given" });
+    }
+    if !estimate {
+        return serde_json::json!({ "degrees": 0.0, "how": "assumed", "why": "the model is not the revolution model, whose fit estimates it" });
+    }
+    let est =
+        tnvs::revolution::elevation::estimate(&scene.mask, scene.width, scene.height, fov, threads);
+    match est {
+        Ok(e) if e.decided() => {
+            scene.elevation = e.elevation;
+            if !quiet {
+                crate::say!(
+                    "tnvs: the camera sits {:.1}° above the object's centre, estimated from its rim and base (outline {:.2} px off, level {:.2}); give --elevation to set it",
+                    e.elevation.degrees(),
+                    e.cap_error_px,
+                    e.level_cap_error_px
+                );
+            }
+            serde_json::json!({ "degrees": e.elevation.degrees(), "how": "estimated", "cap_error_px": e.cap_error_px, "level_cap_error_px": e.level_cap_error_px })
+        }
+        Ok(e) => {
+            serde_json::json!({ "degrees": 0.0, "how": "assumed", "why": "the rim and base fit no elevation better than level", "cap_error_px": e.level_cap_error_px, "best_degrees": e.elevation.degrees() })
+        }
+        Err(refusal) => {
+            let why = format!("not a solid of revolution's outline: {refusal}");
+            if !quiet {
+                crate::say!("tnvs: note: the camera is taken as level (elevation 0): {why}; give --elevation if it looked down");
+            }
+            serde_json::json!({ "degrees": 0.0, "how": "assumed", "why": why })
+        }
+    }
+}
+
+/// Refines an estimated elevation by the photo's map (as given): the outline's ellipses decide
+/// it within about a degree (`docs/photo_env.md`, "The camera looks down"), and a degree is
+/// 5 pixels of background at 320 px wide. Within ±[`REFINE_DEG`] of the estimate, the camera
+/// whose background the map matches best is taken, where the map matches at all
+/// ([`MIN_SCORE`](tnvs::envmap::align::MIN_SCORE): a map that must first be turned is left to
+/// `--env-rotate auto`, whose pitch then absorbs what is left).
+fn refine_elevation(
+    scene: &mut Scene,
+    env: &EnvMap,
+    fov: f32,
+    json: &mut serde_json::Value,
+) -> Result<()> {
+    use tnvs::envmap::align::{match_as_given, MIN_SCORE};
+    let from = scene.elevation.degrees();
+    let score = |deg: f32| -> Result<Option<f64>> {
+        let camera = tnvs::camera::Camera::on_orbit(
+            0.0,
+            Elevation::new(deg)?,
+            scene.width,
+            scene.height,
+            fov,
+        )?;
+        let view = tnvs::envmap::photo::PhotoView {
+            rgb: &scene.rgb,
+            mask: &scene.mask,
+            camera: &camera,
+        };
+        Ok(match_as_given(env, &view))
+    };
+    let limit = tnvs::camera::MAX_ELEVATION_DEG;
+    let (mut a, mut b) = (
+        (from - REFINE_DEG).max(-limit),
+        (from + REFINE_DEG).min(limit),
+    );
+    let Some(at_estimate) = score(from)? else {
+        return Ok(());
+    };
+    // Golden section for the best match (the match is smooth in the tilt: a map lookup per ray).
+    let g = 0.618_034f32;
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let value = |deg: f32| -> Result<f64> { Ok(score(deg)?.unwrap_or(f64::NEG_INFINITY)) };
+    let (mut fc, mut fd) = (value(c)?, value(d)?);
+    for _ in 0..12 {
+        if fc > fd {
+            (b, d, fd) = (d, c, fc);
+            c = b - g * (b - a);
+            fc = value(c)?;
+        } else {
+            (a, c, fc) = (c, d, fd);
+            d = a + g * (b - a);
+            fd = value(d)?;
+        }
+    }
+    let (best, match_best) = if fc > fd { (c, fc) } else { (d, fd) };
+    if match_best >= MIN_SCORE && match_best > at_estimate {
+        scene.elevation = Elevation::new(best)?;
+        json["degrees"] = best.into();
+        json["from_outline_degrees"] = from.into();
+        json["refined_by_map"] =
+            serde_json::json!({ "match": match_best, "match_at_outline": at_estimate });
+    }
+    Ok(())
+}
+
+/// How far (degrees) the map may move an elevation the outline estimated.
+const REFINE_DEG: f32 = 1.5;
 
 /// Turns the photo's map (the first `--env`; the default sky is nobody's capture) as
 /// `--env-rotate` says: given, or found from the photo's background (`tnvs::envmap::align`),
@@ -635,7 +784,7 @@ fn line_up(scene: &Scene, envs: &mut [EnvMap], job: &ClipJob) -> Result<serde_js
             return Ok(serde_json::json!({ "how": "given", "yaw_pitch_roll": angles(&r) }));
         }
         EnvRotate::Auto => {
-            let camera = tnvs::camera::Camera::orbit(0.0, scene.width, scene.height, job.fov)?;
+            let camera = scene.camera(job.fov)?;
             let view = tnvs::envmap::photo::PhotoView {
                 rgb: &scene.rgb,
                 mask: &scene.mask,
@@ -694,7 +843,7 @@ fn photo_as_environment(
     (width, height): (usize, usize),
 ) -> Result<Vec<f64>> {
     use tnvs::envmap::photo::{with_photo, PhotoSource, PhotoView};
-    let camera = tnvs::camera::Camera::orbit(0.0, scene.width, scene.height, job.fov)?;
+    let camera = scene.camera(job.fov)?;
     let view = PhotoView {
         rgb: &scene.rgb,
         mask: &scene.mask,
@@ -717,7 +866,13 @@ fn photo_as_environment(
             Some((a, s)) if a == f.angle && f.env == 0 => s,
             _ if f.env != 0 => 0.0,
             _ => {
-                let cam = tnvs::camera::Camera::orbit(f.angle, width, height, job.fov)?;
+                let cam = tnvs::camera::Camera::on_orbit(
+                    f.angle,
+                    scene.elevation,
+                    width,
+                    height,
+                    job.fov,
+                )?;
                 source.share(&cam, SHARE_STEP)
             }
         };
@@ -779,6 +934,7 @@ fn make(
         params,
         from_photo,
         env_rotation,
+        elevation,
     } = inputs;
     let sweep = job
         .frames
@@ -805,6 +961,13 @@ fn make(
         if let Some(why) = &choice.refused {
             crate::say!("tnvs: note: not the revolution model: {why}");
         }
+    }
+    if !job.quiet && !scene.elevation.is_level() && choice.uses_networks() {
+        crate::say!(
+            "tnvs: warning: the camera sits {} above the object, and the {} model's networks were trained with it level: outside what they were trained on",
+            scene.elevation,
+            choice.name()
+        );
     }
     let cfg = ClipConfig {
         frames: job.frames.clone(),
@@ -841,6 +1004,7 @@ fn make(
         model: choice,
         from_photo,
         env_rotation,
+        elevation,
     })
 }
 

@@ -46,6 +46,10 @@ pub struct MeshArgs {
     /// Horizontal field of view of the photo, degrees.
     #[arg(long, default_value_t = DEFAULT_FOV_DEG)]
     pub fov: f32,
+    /// Degrees the photo's camera sits above the object's centre (within ±45); default:
+    /// estimated from the glass's rim and base, else 0.
+    #[arg(long, allow_negative_numbers = true)]
+    pub elevation: Option<f32>,
     /// Refractive index of the glass (the fit's, and the .glb material's).
     #[arg(long, default_value_t = DEFAULT_IOR)]
     pub ior: f32,
@@ -100,6 +104,10 @@ pub struct ClipArgs {
     /// Horizontal field of view of the photo, degrees.
     #[arg(long, default_value_t = DEFAULT_FOV_DEG)]
     pub fov: f32,
+    /// Degrees the photo's camera sits above the object's centre (within ±45; the orbit keeps
+    /// that height); default: estimated from a glass's rim and base, else 0.
+    #[arg(long, allow_negative_numbers = true)]
+    pub elevation: Option<f32>,
     /// Linear factor on the rendered radiance; default: the environment made as bright as the
     /// photo's background.
     #[arg(long)]

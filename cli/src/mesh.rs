@@ -9,7 +9,7 @@
 use crate::clip::{load_envs, load_scene};
 use crate::flags::{MeshArgs, ModelArg};
 use crate::model::{choose, inside_text, Request};
-use anyhow::{bail, ensure, Result};
+use anyhow::{bail, ensure, Context, Result};
 use std::path::PathBuf;
 use tnvs::trace::meshio;
 
@@ -30,6 +30,8 @@ pub struct MeshJob {
     pub mask: Option<PathBuf>,
     pub env: Option<PathBuf>,
     pub fov: f32,
+    /// `--elevation`, checked; `None`: estimated from the rim and base.
+    pub elevation: Option<tnvs::camera::Elevation>,
     pub ior: f32,
     pub exposure: Option<f32>,
     pub segments: usize,
@@ -75,6 +77,11 @@ impl TryFrom<&MeshArgs> for MeshJob {
             mask: a.mask.clone(),
             env: a.env.clone(),
             fov: a.fov,
+            elevation: a
+                .elevation
+                .map(tnvs::camera::Elevation::new)
+                .transpose()
+                .context("--elevation")?,
             ior: a.ior,
             exposure: a.exposure,
             segments: a.segments,
@@ -87,7 +94,8 @@ impl TryFrom<&MeshArgs> for MeshJob {
 
 /// Fits and writes the mesh; returns a line saying what was written.
 pub fn run(job: &MeshJob) -> Result<String> {
-    let scene = load_scene(&job.input, job.mask.as_deref(), job.quiet, None)?;
+    let mut scene = load_scene(&job.input, job.mask.as_deref(), job.quiet, None)?;
+    crate::clip::set_elevation(&mut scene, job.elevation, true, job.fov, 0, job.quiet);
     let paths: Vec<PathBuf> = job.env.iter().cloned().collect();
     let envs = if paths.is_empty() {
         Vec::new()
@@ -132,7 +140,7 @@ pub fn run(job: &MeshJob) -> Result<String> {
         |db| format!("{db:.1} dB from the photo"),
     );
     if job.format == MeshFormat::Layers {
-        let camera = tnvs::camera::Camera::orbit(0.0, scene.width, scene.height, job.fov)?;
+        let camera = scene.camera(job.fov)?;
         let layers = tnvs::layers::peel::peel(&solid.shape(), &camera, &scene.mask);
         layers.write_exr(&job.output, &[])?;
         return Ok(format!(

@@ -12,7 +12,6 @@
 
 use crate::flags::ModelArg;
 use std::sync::Arc;
-use tnvs::camera::Camera;
 use tnvs::envmap::EnvMap;
 use tnvs::pipeline::Bounces;
 use tnvs::revolution::{Fit, Inside, Photo, Solid};
@@ -41,6 +40,11 @@ impl Choice {
             Bounces::Revolution => "revolution",
             Bounces::Copy => "copy",
         }
+    }
+
+    /// Whether the model runs networks (trained with the camera level, at elevation 0).
+    pub fn uses_networks(&self) -> bool {
+        matches!(self.bounces, Bounces::Two | Bounces::All | Bounces::Layers)
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -113,7 +117,7 @@ pub fn choose(r: &Request) -> anyhow::Result<Choice> {
             refused: None,
         });
     }
-    let camera = Camera::orbit(0.0, r.scene.width, r.scene.height, r.fov)?;
+    let camera = r.scene.camera(r.fov)?;
     let photo = Photo {
         rgb: &r.scene.rgb,
         mask: &r.scene.mask,

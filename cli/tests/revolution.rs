@@ -627,3 +627,118 @@ fn the_photo_is_the_environment_where_it_saw_it_and_the_flag_turns_it_off() {
         "background against the photo: {d_on:.2}/255 with it as environment, {d_off:.2} without"
     );
 }
+
+/// A glass traced by the synthesizer from `elevation_deg` above its centre, as a PNG photo and
+/// mask (the photo in sRGB, as a camera writes it).
+fn elevated_glass(dir: &Path, elevation_deg: f32) -> (PathBuf, PathBuf) {
+    let traced = dir.join("traced.exr");
+    let ok = std::process::Command::new(env!("CARGO_BIN_EXE_tnvs-synth"))
+        .args(["render", "--shape", "tumbler:231510814551816", "--env"])
+        .arg(env_map())
+        .args(["--angle", "0", "--elevation", &elevation_deg.to_string()])
+        .args(["--size", "320x240", "--spp", "4", "-o"])
+        .arg(&traced)
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok);
+    let p = tnvs::exrio::read(&traced).unwrap();
+    let (w, h) = (p.width as u32, p.height as u32);
+    let srgb = |v: f32| (tnvs::colour::linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0).round() as u8;
+    let plane = |n: &str| {
+        p.planes
+            .get(n)
+            .unwrap_or_else(|| panic!("no {n} in {:?}", p.planes.keys()))
+    };
+    let (r, g, b, m) = (plane("R"), plane("G"), plane("B"), plane("mask.Y"));
+    let photo = image::RgbImage::from_fn(w, h, |x, y| {
+        let k = (y * w + x) as usize;
+        image::Rgb([srgb(r[k]), srgb(g[k]), srgb(b[k])])
+    });
+    let mask = image::GrayImage::from_fn(w, h, |x, y| {
+        image::Luma([(m[(y * w + x) as usize].clamp(0.0, 1.0) * 255.0).round() as u8])
+    });
+    let (pp, mp) = (dir.join("up.png"), dir.join("up_mask.png"));
+    photo.save(&pp).unwrap();
+    mask.save(&mp).unwrap();
+    (pp, mp)
+}
+
+/// The camera's elevation (issue "Real photos", item 2): estimated from a glass's rim and base
+/// when not given, taken as given, refused past ±45° with the flag's name, and level for the
+/// fixture bottle, which was traced level.
+#[test]
+fn the_elevation_is_estimated_from_the_rim_and_base_or_taken_as_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = elevated_glass(dir.path(), 12.0);
+    let out = dir.path().join("up.gif");
+    let json = |extra: &[&str]| {
+        let mut args = vec![
+            s(&photo),
+            "--mask",
+            s(&mask),
+            "-o",
+            s(&out),
+            "--angles",
+            "-6:6:6",
+        ];
+        args.extend_from_slice(extra);
+        args.push("--json");
+        let (ok, stdout, err) = run(&args);
+        assert!(ok, "{err}");
+        (
+            serde_json::from_slice::<serde_json::Value>(&stdout).unwrap(),
+            err,
+        )
+    };
+    let (v, err) = json(&[]);
+    assert_eq!(v["elevation"]["how"], "estimated", "{v}");
+    let e = v["elevation"]["degrees"].as_f64().unwrap();
+    assert!(
+        (e - 12.0).abs() < 2.0,
+        "estimated {e}° for a glass seen from 12°"
+    );
+    assert!(
+        err.contains("above the object's centre, estimated"),
+        "{err}"
+    );
+    assert_eq!(v["model"]["name"], "revolution", "{v}");
+    let (v, _) = json(&["--elevation", "12"]);
+    assert_eq!(v["elevation"]["how"], "given", "{v}");
+    assert_eq!(v["elevation"]["degrees"], 12.0, "{v}");
+    // The networks are warned about; copy runs none.
+    let (_, err) = json(&["--elevation", "12", "--model", "photo"]);
+    assert!(err.contains("trained with it level"), "{err}");
+    let (_, err) = json(&["--elevation", "12", "--model", "copy"]);
+    assert!(!err.contains("trained with it level"), "{err}");
+    for bad in ["50", "-46", "nan"] {
+        let (ok, _, err) = run(&[
+            s(&photo),
+            "--mask",
+            s(&mask),
+            "-o",
+            s(&out),
+            "--elevation",
+            bad,
+        ]);
+        assert!(
+            !ok && err.contains("--elevation") && err.contains("±45"),
+            "{bad}: {err}"
+        );
+    }
+    let (fixture, fixture_mask) = fixture();
+    let (ok, stdout, err) = run(&[
+        s(&fixture),
+        "--mask",
+        s(&fixture_mask),
+        "-o",
+        s(&out),
+        "--angles",
+        "3",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+    let e = v["elevation"]["degrees"].as_f64().unwrap();
+    assert!(e.abs() < 2.0, "the level fixture: {}", v["elevation"]);
+}

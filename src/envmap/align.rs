@@ -248,6 +248,20 @@ pub fn align(env: &EnvMap, photo: &PhotoView) -> Option<Alignment> {
     })
 }
 
+/// How well `env`, as given, matches the photo's background seen by the photo's camera
+/// (correlation of log-luminance, as [`align`] scores); `None` when the photo shows too little
+/// background. The photo camera's elevation is read from it where a glass's outline leaves it
+/// uncertain (`tnvs::revolution::elevation`): at the source view a camera tilted by δ sees
+/// what a map pitched by −δ shows, so the map's match decides δ.
+pub fn match_as_given(env: &EnvMap, photo: &PhotoView) -> Option<f64> {
+    let rays = background(&PhotoSource::new(photo), photo);
+    if rays.len() < MIN_SAMPLES {
+        return None;
+    }
+    let fine = env.level_for_footprint(photo.camera.pixel_footprint_rad());
+    Some(score(env, fine, &rays, Rotation::default()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

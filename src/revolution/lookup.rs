@@ -308,7 +308,7 @@ fn compress(mut ex: Vec<[f32; 4]>, keep: usize) -> Vec<[f32; 4]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::DEFAULT_FOV_DEG;
+    use crate::camera::{Elevation, DEFAULT_FOV_DEG};
     use crate::revolution::solid::{Inside, Profile, Solid};
     use glam::Vec2;
 
@@ -341,7 +341,8 @@ mod tests {
         ] {
             let solid = glass(inside);
             let pivot = Vec3::new(0.05, 0.0, 0.1);
-            let cam = Camera::orbit_about(pivot, 0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+            let cam =
+                Camera::orbit_about(pivot, 0.0, Elevation::LEVEL, 64, 48, DEFAULT_FOV_DEG).unwrap();
             for keep in [1, 4, 64] {
                 let t =
                     ExitTable::trace(&solid.shape(), &cam, 1.5, Samples::everywhere(4), keep, 2);
@@ -367,9 +368,15 @@ mod tests {
     }
 
     /// The frame at θ looked up from the source view's exits is the solid traced at θ about its
-    /// axis: a solid of revolution is the same from every orbit angle.
+    /// axis: a solid of revolution is the same from every orbit angle, level or looked down on.
     #[test]
     fn a_looked_up_view_is_the_view_traced_there() {
+        for elevation in [0.0, 12.0] {
+            looked_up_is_traced(Elevation::new(elevation).unwrap());
+        }
+    }
+
+    fn looked_up_is_traced(elevation: Elevation) {
         let solid = glass(Inside::Hollow {
             wall: 0.05,
             floor: 0.2,
@@ -377,11 +384,12 @@ mod tests {
         let shape = solid.shape();
         let env = crate::envmap::procedural::test_sky(256, 128);
         let pivot = Vec3::new(0.05, 0.0, 0.1);
-        let src = Camera::orbit_about(pivot, 0.0, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        let src = Camera::orbit_about(pivot, 0.0, elevation, 64, 48, DEFAULT_FOV_DEG).unwrap();
         let table = ExitTable::trace(&shape, &src, 1.5, Samples::everywhere(1), 1000, 2);
         let params = ShadeParams::new(1.5, 1.0).unwrap();
         for theta in [-9.0f32, 7.0, 120.0] {
-            let cam = Camera::orbit_about(pivot, theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
+            let cam =
+                Camera::orbit_about(pivot, theta, elevation, 64, 48, DEFAULT_FOV_DEG).unwrap();
             let looked = table.frame(None, &cam, &src, &env, params, 2).unwrap();
             let p = TraceParams {
                 level: env.level_for_footprint(cam.pixel_footprint_rad()),
@@ -402,7 +410,10 @@ mod tests {
                 n += 1;
             }
             assert!(n > 200);
-            assert!(worst < 0.02, "θ = {theta}: relative difference {worst}");
+            assert!(
+                worst < 0.02,
+                "{elevation}, θ = {theta}: relative difference {worst}"
+            );
         }
     }
 }

@@ -4,6 +4,7 @@
 //!
 //! - [`silhouette`]: the mask's checks and its mirror plane (recognition's first half);
 //! - [`profile`]: the outer profile r(y) from the outline under perspective;
+//! - [`elevation`]: the photo camera's height over the glass, from its rim and base ellipses;
 //! - [`solid`]: profile + inside as a closed cross-section, intersected in closed form, and
 //!   meshed for export;
 //! - [`inside`]: solid, hollow or ring, with its thicknesses, by render-and-compare against the
@@ -15,6 +16,7 @@
 //!
 //! [`fit`] runs the first four; the clip (`crate::pipeline`, `Bounces::Revolution`) the lookups.
 
+pub mod elevation;
 pub mod inside;
 pub mod lookup;
 pub mod profile;

@@ -94,10 +94,8 @@ pub fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Profile {
             ]
         })
         .collect();
-    let axis_col = camera
-        .project(Vec3::new(s.axis.x, 0.0, s.axis.y))
-        .map_or(camera.width as f32 / 2.0, |p| p.0);
-    let (top_ray, bottom_ray) = (rel(axis_col, s.top), rel(axis_col, s.bottom));
+    let col = |row: f32| super::silhouette::axis_column(camera, s.axis, row);
+    let (top_ray, bottom_ray) = (rel(col(s.top), s.top), rel(col(s.bottom), s.bottom));
     let mut samples: Vec<(f32, f32)> = rays
         .iter()
         .map(|g| (g.y(g.closest()), g.rho(g.closest())))
@@ -111,8 +109,8 @@ pub fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Profile {
             let (near, far) = g.crossings(r)?;
             let (yn, yf) = (g.y(near), g.y(far));
             // Above eye level a disc's outline is its near edge at the top, its far edge at the
-            // bottom; below eye level the other way round.
-            Some(if (yn > 0.0) == top { yn } else { yf })
+            // bottom; below eye level the other way round (the ray starts at the eye's height).
+            Some(if (yn > g.o.y) == top { yn } else { yf })
         };
         let y_top = disc_height(&top_ray, profile.r[n - 1], true).unwrap_or(profile.y[n - 1]);
         let y_bottom = disc_height(&bottom_ray, profile.r[0], false).unwrap_or(profile.y[0]);

@@ -1,10 +1,10 @@
 //! What the mask says before anything is traced: whether it can be the silhouette of one
 //! upright solid of revolution seen from the orbit's side, and where its axis is.
 //!
-//! The source camera is level (docs/design.md "Frames": the orbit at the object's height, up +Y), so a vertical
-//! line in the world is a vertical line in the image, and a solid of revolution about a
-//! vertical axis is mirror-symmetric about the vertical plane through the eye and its axis —
-//! exactly, perspective included, wherever the axis stands. [`Silhouette::find`] therefore
+//! The source camera's up is +Y (docs/design.md "Frames"; level, or looking down from the
+//! orbit's [`crate::camera::Elevation`]), and a solid of revolution about a vertical axis is
+//! mirror-symmetric about the vertical plane through the eye and its axis — exactly,
+//! perspective and elevation included, wherever the axis stands. [`Silhouette::find`] therefore
 //! reflects every pixel's *ray* in that plane (not the pixel about a column), re-projects it
 //! and compares the mask there: the mirror IoU, searched over the plane's azimuth. A mask cut
 //! by the frame's border, with a hole, with two pieces side by side in a row, or too thin to
@@ -130,41 +130,78 @@ impl Silhouette {
             });
         }
         let (azimuth, mirror_iou) = best_mirror(mask, camera, &rows);
-        let axis = axis_at(camera, azimuth);
-        // The axis's column (a vertical line is vertical in a level camera's image).
-        let column = camera
-            .project(Vec3::new(axis.x, 0.0, axis.y))
-            .map_or(w as f32 / 2.0, |p| p.0);
+        Silhouette {
+            azimuth,
+            axis: Vec2::ZERO,
+            mirror_iou,
+            rows,
+            pixels,
+            top: 0.0,
+            bottom: 0.0,
+        }
+        .seen_from(mask, camera)
+    }
+
+    /// The same mask's silhouette taken as seen by `camera` (the photo's, at another
+    /// elevation): the rows and the mirror plane's azimuth kept, the axis and the outline's
+    /// top and bottom along it found again. [`crate::revolution::elevation`] tries many.
+    pub fn seen_from(&self, mask: &[f32], camera: &Camera) -> Result<Silhouette, Refusal> {
+        let (w, h) = (camera.width, camera.height);
+        let axis = axis_at(camera, self.azimuth);
+        // Along the axis's image (a vertical line is vertical in the image of a level camera,
+        // and leans towards the vanishing point below of one that looks down).
         let col: Vec<f32> = (0..h)
-            .map(|j| bilinear(mask, w, h, column - 0.5, j as f32))
+            .map(|j| {
+                let column = axis_column(camera, axis, j as f32 + 0.5);
+                bilinear(mask, w, h, column - 0.5, j as f32)
+            })
             .collect();
         let along = runs(&col);
         let (Some(first), Some(last)) = (along.first(), along.last()) else {
             return Err(Refusal::TooThin {
-                row: rows[height / 2].row,
+                row: self.rows[self.rows.len() / 2].row,
                 width_px: 0.0,
             });
         };
         Ok(Silhouette {
-            azimuth,
             axis,
-            mirror_iou,
-            rows,
-            pixels,
             top: edge_before(&col, first.0),
             bottom: edge_after(&col, last.1),
+            ..self.clone()
         })
     }
 }
 
-/// The axis's world position (x, z) at the orbit's distance from `camera`'s eye along the
-/// horizontal azimuth `az` (0 = the camera's forward direction).
+/// The camera's forward direction in the horizontal plane, unit, and the horizontal share of
+/// its forward direction (`cos` of the elevation).
+fn forward_level(camera: &Camera) -> (Vec3, f32) {
+    let fwd = camera.to_world(Vec3::NEG_Z) * Vec3::new(1.0, 0.0, 1.0);
+    (fwd.normalize(), fwd.length())
+}
+
+/// The axis's world position (x, z) along the horizontal azimuth `az` (0 = the camera's
+/// forward direction) as far from `camera`'s eye as the orbit's centre is horizontally
+/// (`ORBIT_RADIUS · cos elevation`).
 pub fn axis_at(camera: &Camera, az: f32) -> Vec2 {
-    let fwd = camera.to_world(Vec3::NEG_Z);
+    let (fwd, level) = forward_level(camera);
     let right = camera.to_world(Vec3::X);
-    let dir = (fwd * az.cos() + right * az.sin()) * Vec3::new(1.0, 0.0, 1.0);
-    let p = camera.eye + ORBIT_RADIUS * dir.normalize();
+    let dir = fwd * az.cos() + right * az.sin();
+    let p = camera.eye + ORBIT_RADIUS * level * dir.normalize();
     Vec2::new(p.x, p.z)
+}
+
+/// The column (pixels, `ray_cam_at`'s coordinates) where the vertical line through `axis`
+/// crosses the image's `row`: the image of a line is a line, so two of its points fix it.
+pub fn axis_column(camera: &Camera, axis: Vec2, row: f32) -> f32 {
+    let at = |y: f32| camera.project(Vec3::new(axis.x, y, axis.y));
+    let centre = camera.width as f32 / 2.0;
+    match (at(camera.eye.y - 1.0), at(camera.eye.y + 1.0)) {
+        (Some(a), Some(b)) if (b.1 - a.1).abs() > 1e-6 => {
+            a.0 + (b.0 - a.0) * (row - a.1) / (b.1 - a.1)
+        }
+        (Some(a), _) | (_, Some(a)) => a.0,
+        _ => centre,
+    }
 }
 
 /// The runs of covered pixels of one row, first and last index each; two runs with no empty
@@ -265,7 +302,7 @@ fn has_hole(mask: &[f32], w: usize, h: usize) -> bool {
 /// Soft mirror IoU of the mask about the vertical plane through the eye at azimuth `az`.
 pub fn mirror_iou(mask: &[f32], camera: &Camera, rows: &[RowEdges], az: f32) -> f64 {
     let (w, h) = (camera.width, camera.height);
-    let fwd = camera.to_world(Vec3::NEG_Z);
+    let (fwd, _) = forward_level(camera);
     let right = camera.to_world(Vec3::X);
     let n = (fwd * (-az.sin()) + right * az.cos()).normalize();
     let (mut inter, mut union) = (0.0f64, 0.0f64);
@@ -307,9 +344,11 @@ fn best_mirror(mask: &[f32], camera: &Camera, rows: &[RowEdges]) -> (f32, f64) {
     let mut mids: Vec<f32> = rows.iter().map(|r| 0.5 * (r.left + r.right)).collect();
     mids.sort_by(f32::total_cmp);
     let mid = mids[mids.len() / 2];
+    let (fwd, _) = forward_level(camera);
+    let right = camera.to_world(Vec3::X);
     let az_of = |x: f32| {
-        let d = camera.ray_cam_at(x, camera.height as f32 / 2.0);
-        d.x.atan2(-d.z)
+        let d = camera.to_world(camera.ray_cam_at(x, camera.height as f32 / 2.0));
+        d.dot(right).atan2(d.dot(fwd))
     };
     let px = camera.pixel_footprint_rad();
     let centre = az_of(mid);

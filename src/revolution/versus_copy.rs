@@ -57,14 +57,10 @@ pub fn copy_psnr_db(
         .max(photo_camera.height)
         .div_ceil(MAX_SIDE)
         .max(1);
-    let (w, h, fov) = (
-        photo_camera.width / f,
-        photo_camera.height / f,
-        photo_camera.fov_deg,
-    );
+    let (w, h) = (photo_camera.width / f, photo_camera.height / f);
     let mask = &reduce(mask, photo_camera.width, f, w, h);
     let pivot = Vec3::new(solid.profile.axis.x, 0.0, solid.profile.axis.y);
-    let source = Camera::orbit_about(pivot, 0.0, w, h, fov)?;
+    let source = photo_camera.resized(w, h)?;
     let table = ExitTable::trace(
         &solid.shape(),
         &source,
@@ -79,7 +75,7 @@ pub fn copy_psnr_db(
         .rgb;
     let mut sum = 0.0;
     for &theta in &views {
-        let view = Camera::orbit_about(pivot, theta, w, h, fov)?;
+        let view = source.turned_about(pivot, theta)?;
         let model_view = table
             .frame(Some(&no_object), &view, &source, env, params, threads)?
             .rgb;

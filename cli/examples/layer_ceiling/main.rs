@@ -235,6 +235,7 @@ impl<'a> Predicted<'a> {
             rgb: photo.rgb.clone(),
             mask: mask.clone(),
             window,
+            elevation: tnvs::camera::Elevation::LEVEL,
         };
         let (image, crop_mask) = scene.crop();
         let size = tnvs::infer::SIZE;

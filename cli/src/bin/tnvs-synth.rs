@@ -186,6 +186,10 @@ struct RenderArgs {
     /// View angle on the orbit, degrees.
     #[arg(long, allow_negative_numbers = true)]
     angle: f32,
+    /// Degrees the camera sits above the object's centre (within ±45; the orbit keeps that
+    /// height and looks at the centre).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    elevation: f32,
     /// Image size, WIDTHxHEIGHT.
     #[arg(long, default_value = "256x192")]
     size: String,
@@ -234,7 +238,8 @@ fn render(a: RenderArgs) -> Result<()> {
         a.output.display()
     );
     let shape = ShapeSpec::parse(&a.shape)?.build()?;
-    let camera = Camera::orbit(a.angle, w, h, a.fov)?;
+    let elevation = tnvs::camera::Elevation::new(a.elevation).context("--elevation")?;
+    let camera = Camera::on_orbit(a.angle, elevation, w, h, a.fov)?;
     let (env, sanitized) = tnvs::envmap::load(&a.env)?;
     if let Some(msg) = sanitized.warning(&a.env.display().to_string()) {
         tnvs_cli::say!("{msg}");
