@@ -11,7 +11,7 @@
 //! DIR (default `/tmp/tnvs-memory`) receives the inputs, about 70 MB, made once and reused:
 //! 16000×8000 maps as Radiance `.hdr` (run-length-encoded scanlines), PNG and OpenEXR (ZIP,
 //! half floats), a 16000×16000 photo PNG with its mask (almost uniform: under 1 MB each),
-//! an 8000×6000 one (at the photo budget, `clip::PHOTO_PIXEL_BUDGET`), and the fixture
+//! an 8000×6000 one (at the photo budget, `inputs::PHOTO_PIXEL_BUDGET`), and the fixture
 //! bottle's normal maps for `tnvs shade`. TNVS defaults to the `tnvs` built beside this
 //! example. Making the inputs takes about 3 GB (the EXR's planes); the runs are measured
 //! one at a time. The figures are in `docs/reliability.md`.

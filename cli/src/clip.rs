@@ -1,19 +1,21 @@
 //! `tnvs IN --mask M --env E -o OUT`: the validated job ([`ClipJob`], everything checked that
-//! can be checked before a file is read), the inputs it reads ([`load_scene`], [`load_envs`]),
-//! and [`run`], which hands them to the pipeline and returns a [`Summary`]; `tnvs normals`
-//! ([`NormalsJob`]) likewise.
+//! can be checked before a file is read), the inputs it reads ([`load_scene`], [`load_envs`] of
+//! [`crate::inputs`]) and settles ([`crate::lineup`]: the camera's elevation, the map's
+//! rotation, the photo as its own map), and [`run`], which hands them to the pipeline and
+//! returns a [`Summary`].
 //!
 //! Where each value a user gives is checked — once, each with its range in the message:
 //!
 //! | value | checked by | when |
 //! |---|---|---|
-//! | `IN` | `decode::decode_linear_rows` (format from the content, decoder limits), [`check_photo_size`] (declared size against the output's) | [`load_scene`] |
+//! | `IN` | `decode::decode_linear_rows` (format from the content, decoder limits), [`check_photo_size`](crate::inputs::check_photo_size) (declared size against the output's) | [`load_scene`] |
 //! | `--mask` | [`load_scene`] (same size as `IN`), `crop::CropWindow::from_mask` (not empty, not the whole frame) | [`load_scene`] |
 //! | `--env` | `envmap::load_for_footprint` (readable, sanitised, not black) | [`load_envs`] |
 //! | `-o`, `--format` | `encode::spec::OutputSpec::parse`, `check_frames` | [`ClipJob::try_from`] |
 //! | `--angles` | `args::parse_range`, then ±45° | [`ClipJob::try_from`] |
 //! | `--ior` | `args::parse_iors` → `render::check_ior` | [`ClipJob::try_from`] |
 //! | `--fov` | `camera::check_fov` | [`ClipJob::try_from`] |
+//! | `--elevation` | `camera::Elevation::new` (±45°) | [`ClipJob::try_from`] |
 //! | `--fps`, `--threads`, `--infer-threads`, sweeps against `--bounces all`, frame count | here | [`ClipJob::try_from`] |
 //! | `--exposure` | `render::check_exposure` | [`ClipJob::try_from`] |
 //! | the exposure made without `--exposure` | `scene::auto_exposure` (blames the map or the photo) | [`run`], before the output is opened |
@@ -25,24 +27,19 @@
 
 use crate::args::{parse_iors, parse_range, parse_size, DEFAULT_VIEWS, MAX_FRAMES};
 use crate::flags::{ClipArgs, ModelArg, TirArg};
+use crate::inputs::{load_envs, load_scene};
 use crate::model::{choose, Choice, Request};
 use anyhow::{bail, ensure, Context, Result};
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use tnvs::camera::Elevation;
-use tnvs::crop::CropWindow;
 use tnvs::encode::clip::{open_sink_with, Encoders};
 use tnvs::encode::spec::OutputSpec;
-use tnvs::envmap::{self, EnvMap};
+use tnvs::envmap::EnvMap;
 use tnvs::infer::Networks;
 use tnvs::key_angles::{KeyStep, DEFAULT_STEP_DEG};
 use tnvs::pipeline::{run_clip, Bounces, ClipConfig, FramePlan, Timings};
 use tnvs::render::{ShadeParams, TirShading};
 use tnvs::scene::{auto_exposure, Scene};
-
-/// Size of the embedded default environment (the procedural sky of `envmap::procedural`:
-/// made by the program, so nothing downloaded is embedded).
-pub const DEFAULT_ENV_SIZE: (usize, usize) = (512, 256);
 
 /// Samples in a traced frame's silhouette pixels by default (`--bounces layers`); the
 /// others take one at their centre.
@@ -59,9 +56,6 @@ pub const REVOLUTION_EXITS: usize = 8;
 
 /// The most `--spp`.
 pub const MAX_SPP: usize = 64;
-
-/// The most bytes read from standard input.
-const STDIN_LIMIT: u64 = 1 << 30;
 
 /// A validated clip job.
 #[derive(Debug, Clone)]
@@ -309,201 +303,6 @@ fn check_network_angles(frames: &[FramePlan]) -> Result<()> {
     Ok(())
 }
 
-/// Reads standard input whole (at most [`STDIN_LIMIT`] bytes); `what` names it in errors.
-fn read_stdin(what: &str) -> Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    std::io::stdin()
-        .take(STDIN_LIMIT)
-        .read_to_end(&mut bytes)
-        .with_context(|| format!("{what}: cannot read standard input"))?;
-    ensure!(
-        !bytes.is_empty(),
-        "{what}: standard input is empty; expected a PNG, JPEG, WebP or OpenEXR image"
-    );
-    Ok(bytes)
-}
-
-/// A coverage value in [0, 1]; NaN (which `f32::clamp` would keep) is 0.
-fn unit(v: f32) -> f32 {
-    if v >= 0.0 {
-        v.min(1.0)
-    } else {
-        0.0
-    }
-}
-
-/// The most photo pixels read for an output with fewer (`--size` smaller than the photo):
-/// 48 Mpx, an 8000×6000 camera photo. A photo is held at about 20 bytes a pixel while it is
-/// read (its linear RGB, the mask, and one decoded copy at its own bits a sample), so this
-/// keeps a run near 1 GB however small the output; a larger output may read a photo as large
-/// as itself. Checked against the size the file declares, before any pixel is decoded.
-pub const PHOTO_PIXEL_BUDGET: usize = 48_000_000;
-
-/// Refuses, before decoding, a photo with more pixels than [`PHOTO_PIXEL_BUDGET`] or the
-/// output's own pixel count (`size`, the photo's size when `None`), whichever is larger.
-pub fn check_photo_size(
-    what: &str,
-    (w, h): (usize, usize),
-    size: Option<(usize, usize)>,
-) -> Result<()> {
-    let pixels = w.saturating_mul(h);
-    let out = size.map_or(pixels, |(a, b)| a.saturating_mul(b));
-    let limit = PHOTO_PIXEL_BUDGET.max(out);
-    if pixels <= limit {
-        return Ok(());
-    }
-    let s = (limit as f64 / pixels as f64).sqrt();
-    let (sw, sh) = (
-        ((w as f64 * s).floor() as usize).max(1),
-        ((h as f64 * s).floor() as usize).max(1),
-    );
-    let size = size.map_or_else(String::new, |(a, b)| format!(" at --size {a}x{b}"));
-    bail!(
-        "{what}: the photo is {w}×{h} ({:.1} Mpx), more than this output needs{size}; tnvs reads photos of up to {:.1} Mpx ({PHOTO_PIXEL_BUDGET} pixels, or the output's own count when larger), so that memory follows the output; scale the photo and its mask down (e.g. to {sw}×{sh}) or ask for a larger --size",
-        pixels as f64 / 1e6,
-        limit as f64 / 1e6
-    )
-}
-
-/// The photo and its mask as a [`Scene`]. `input` is a path or `-` (standard input); the mask
-/// is `mask`'s first channel (undoing the sRGB decoding of 8/16-bit files: a mask is data) or,
-/// without one, the photo's alpha. `--mask -` reads the mask from standard input, which works
-/// only when the photo comes from a file. Non-finite or negative photo values (an EXR can hold
-/// them) are replaced where they are read and reported on stderr unless `quiet`, so nothing
-/// later (the crop, the exposure) computes with them. `size` is the output's size when it is
-/// not the photo's: a photo far larger is refused before it is decoded ([`check_photo_size`]),
-/// and so is a mask file that declares another size than the photo.
-pub fn load_scene(
-    input: &str,
-    mask: Option<&Path>,
-    quiet: bool,
-    size: Option<(usize, usize)>,
-) -> Result<Scene> {
-    use tnvs::decode::{declared_size, declared_size_bytes, decode_linear_rows, Input};
-    tnvs::fault::check(tnvs::fault::Stage::Decode, 0)
-        .with_context(|| format!("{input}: cannot decode"))?;
-    let stdin_photo = if input == "-" {
-        Some(read_stdin("-")?)
-    } else {
-        None
-    };
-    let photo_input = match &stdin_photo {
-        Some(bytes) => Input::Bytes(bytes, "standard input"),
-        None => Input::File(Path::new(input)),
-    };
-    let declared = match photo_input {
-        Input::Bytes(bytes, _) => declared_size_bytes(bytes),
-        Input::File(path) => declared_size(path)?,
-    };
-    if let Some(d) = declared {
-        check_photo_size(input, d, size)?;
-    }
-    let mask_from_stdin = mask.is_some_and(|m| m.as_os_str() == "-");
-    ensure!(
-        !(mask_from_stdin && input == "-"),
-        "--mask -: standard input already carries the photo (IN is -); expected a mask file, or no --mask to use the photo's alpha"
-    );
-    // The photo's linear RGB, and its alpha only when it is the mask.
-    let (mut rgb, mut alpha) = (Vec::new(), Vec::new());
-    let (w, h, has_alpha) = decode_linear_rows(photo_input, &mut |r, a| {
-        rgb.extend_from_slice(r);
-        if mask.is_none() {
-            alpha.extend_from_slice(a);
-        }
-    })?;
-    drop(stdin_photo);
-    let what = mask.map_or_else(
-        || format!("{input} (alpha)"),
-        |p| {
-            if mask_from_stdin {
-                "--mask - (standard input)".to_string()
-            } else {
-                p.display().to_string()
-            }
-        },
-    );
-    let replaced = tnvs::scene::sanitise_photo(&mut rgb);
-    if replaced > 0 && !quiet {
-        crate::say!("tnvs: warning: {input}: replaced {replaced} NaN, infinite or negative pixel value(s) (NaN and negative with 0, +Inf with the channel's largest finite value)");
-    }
-    let mismatch = |(mw, mh): (usize, usize)| {
-        format!("{what}: the mask is {mw}×{mh} but {input} is {w}×{h}; expected the same size")
-    };
-    let mask = match mask {
-        Some(path) => {
-            let stdin_mask = if mask_from_stdin {
-                Some(read_stdin("--mask -")?)
-            } else {
-                None
-            };
-            let (m_input, exr) = match &stdin_mask {
-                Some(bytes) => (
-                    Input::Bytes(bytes, &what),
-                    tnvs::decode::is_exr_bytes(bytes),
-                ),
-                None => (Input::File(path), tnvs::decode::is_exr(path)?),
-            };
-            let declared = match m_input {
-                Input::Bytes(bytes, _) => declared_size_bytes(bytes),
-                Input::File(path) => declared_size(path)?,
-            };
-            if let Some(d) = declared.filter(|&d| d != (w, h)) {
-                bail!("{}", mismatch(d));
-            }
-            let mut m = Vec::new();
-            let (mw, mh, _) = decode_linear_rows(m_input, &mut |r, _| {
-                m.extend(r.chunks_exact(3).map(|p| {
-                    if exr {
-                        unit(p[0])
-                    } else {
-                        tnvs::colour::linear_to_srgb(unit(p[0]))
-                    }
-                }));
-            })?;
-            ensure!((mw, mh) == (w, h), "{}", mismatch((mw, mh)));
-            m
-        }
-        None => {
-            ensure!(
-                has_alpha,
-                "{input}: no --mask given and the image has no alpha channel; expected a mask (--mask m.png) or an image with the object in its alpha"
-            );
-            alpha.iter().map(|&a| unit(a)).collect::<Vec<f32>>()
-        }
-    };
-    let window = CropWindow::from_mask(&mask, w, h, &what)?;
-    Ok(Scene {
-        width: w,
-        height: h,
-        rgb,
-        mask,
-        window,
-        elevation: Elevation::LEVEL,
-    })
-}
-
-/// The environment maps (the embedded procedural sky when none is given), without the mip
-/// levels finer than `footprint_rad` (see [`Scene::finest_footprint`]), which nothing reads;
-/// sanitised texels are reported on stderr unless `quiet`.
-pub fn load_envs(paths: &[PathBuf], quiet: bool, footprint_rad: f32) -> Result<Vec<EnvMap>> {
-    if paths.is_empty() {
-        let (w, h) = DEFAULT_ENV_SIZE;
-        return Ok(vec![envmap::procedural::test_sky(w, h)]);
-    }
-    paths
-        .iter()
-        .map(|p| {
-            let (env, sanitized) = envmap::load_for_footprint(p, footprint_rad)?;
-            if let Some(msg) = sanitized.warning(&p.display().to_string()) {
-                if !quiet {
-                    crate::say!("tnvs: {msg}");
-                }
-            }
-            Ok(env)
-        })
-        .collect()
-}
-
 /// What a finished clip reports.
 #[derive(Debug, Clone)]
 pub struct Summary {
@@ -602,9 +401,16 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         && !job.envs.is_empty()
         && job.env_rotate == crate::args::EnvRotate::Auto
     {
-        refine_elevation(&mut scene, &envs[0], job.fov, &mut elevation)?;
+        crate::lineup::refine_elevation(&mut scene, &envs[0], job.fov, &mut elevation)?;
     }
-    let env_rotation = line_up(&scene, &mut envs, job)?;
+    let env_rotation = crate::lineup::line_up(
+        &scene,
+        &mut envs,
+        &job.envs,
+        job.env_rotate,
+        job.fov,
+        job.quiet,
+    )?;
     let exposure = match job.exposure {
         Some(e) => e,
         None => {
@@ -621,7 +427,14 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
     };
     let params = ShadeParams::new(job.frames[0].ior, exposure)?.with_tir(job.tir);
     let from_photo = if job.photo_env {
-        photo_as_environment(&scene, &mut envs[0], job, exposure, (width, height))?
+        crate::lineup::photo_as_environment(
+            &scene,
+            &mut envs[0],
+            &job.frames,
+            job.fov,
+            exposure,
+            (width, height),
+        )?
     } else {
         Vec::new()
     };
@@ -638,13 +451,12 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
     })
 }
 
-/// Sets the photo camera's elevation: `--elevation` as given; otherwise, where the
-/// revolution model may be taken, estimated from the glass's rim and base ellipses
-/// (`tnvs::revolution::elevation`) when they decide it; otherwise level. Says which on stderr
-/// (unless `quiet`) where it was estimated or could not be, and returns what `--json` reports.
+
+/// The photo camera's elevation for the job: `--elevation`, or estimated where the revolution
+/// model may be taken ([`crate::lineup::set_elevation`]).
 fn photo_elevation(scene: &mut Scene, job: &ClipJob) -> serde_json::Value {
     let revolution = matches!(job.model, ModelArg::Auto | ModelArg::Revolution);
-    set_elevation(
+    crate::lineup::set_elevation(
         scene,
         job.elevation,
         revolution,
@@ -653,237 +465,6 @@ fn photo_elevation(scene: &mut Scene, job: &ClipJob) -> serde_json::Value {
         job.quiet,
     )
 }
-
-/// [`photo_elevation`] for any subcommand: `given`, or (where `estimate`) the estimate, or
-/// level.
-pub fn set_elevation(
-    scene: &mut Scene,
-    given: Option<Elevation>,
-    estimate: bool,
-    fov: f32,
-    threads: usize,
-    quiet: bool,
-) -> serde_json::Value {
-    if let Some(e) = given {
-        scene.elevation = e;
-        return serde_json::json!({ "degrees": e.degrees(), "how": "given" });
-    }
-    if !estimate {
-        return serde_json::json!({ "degrees": 0.0, "how": "assumed", "why": "the model is not the revolution model, whose fit estimates it" });
-    }
-    let est =
-        tnvs::revolution::elevation::estimate(&scene.mask, scene.width, scene.height, fov, threads);
-    match est {
-        Ok(e) if e.decided() => {
-            scene.elevation = e.elevation;
-            if !quiet {
-                crate::say!(
-                    "tnvs: the camera sits {:.1}° above the object's centre, estimated from its rim and base (outline {:.2} px off, level {:.2}); give --elevation to set it",
-                    e.elevation.degrees(),
-                    e.cap_error_px,
-                    e.level_cap_error_px
-                );
-            }
-            serde_json::json!({ "degrees": e.elevation.degrees(), "how": "estimated", "cap_error_px": e.cap_error_px, "level_cap_error_px": e.level_cap_error_px })
-        }
-        Ok(e) => {
-            serde_json::json!({ "degrees": 0.0, "how": "assumed", "why": "the rim and base fit no elevation better than level", "cap_error_px": e.level_cap_error_px, "best_degrees": e.elevation.degrees() })
-        }
-        Err(refusal) => {
-            let why = format!("not a solid of revolution's outline: {refusal}");
-            if !quiet {
-                crate::say!("tnvs: note: the camera is taken as level (elevation 0): {why}; give --elevation if it looked down");
-            }
-            serde_json::json!({ "degrees": 0.0, "how": "assumed", "why": why })
-        }
-    }
-}
-
-/// Refines an estimated elevation by the photo's map (as given): the outline's ellipses decide
-/// it within about a degree (`docs/photo_env.md`, "The camera looks down"), and a degree is
-/// 5 pixels of background at 320 px wide. Within ±[`REFINE_DEG`] of the estimate, the camera
-/// whose background the map matches best is taken, where the map matches at all
-/// ([`MIN_SCORE`](tnvs::envmap::align::MIN_SCORE): a map that must first be turned is left to
-/// `--env-rotate auto`, whose pitch then absorbs what is left).
-fn refine_elevation(
-    scene: &mut Scene,
-    env: &EnvMap,
-    fov: f32,
-    json: &mut serde_json::Value,
-) -> Result<()> {
-    use tnvs::envmap::align::{match_as_given, MIN_SCORE};
-    let from = scene.elevation.degrees();
-    let score = |deg: f32| -> Result<Option<f64>> {
-        let camera = tnvs::camera::Camera::on_orbit(
-            0.0,
-            Elevation::new(deg)?,
-            scene.width,
-            scene.height,
-            fov,
-        )?;
-        let view = tnvs::envmap::photo::PhotoView {
-            rgb: &scene.rgb,
-            mask: &scene.mask,
-            camera: &camera,
-        };
-        Ok(match_as_given(env, &view))
-    };
-    let limit = tnvs::camera::MAX_ELEVATION_DEG;
-    let (mut a, mut b) = (
-        (from - REFINE_DEG).max(-limit),
-        (from + REFINE_DEG).min(limit),
-    );
-    let Some(at_estimate) = score(from)? else {
-        return Ok(());
-    };
-    // Golden section for the best match (the match is smooth in the tilt: a map lookup per ray).
-    let g = 0.618_034f32;
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let value = |deg: f32| -> Result<f64> { Ok(score(deg)?.unwrap_or(f64::NEG_INFINITY)) };
-    let (mut fc, mut fd) = (value(c)?, value(d)?);
-    for _ in 0..12 {
-        if fc > fd {
-            (b, d, fd) = (d, c, fc);
-            c = b - g * (b - a);
-            fc = value(c)?;
-        } else {
-            (a, c, fc) = (c, d, fd);
-            d = a + g * (b - a);
-            fd = value(d)?;
-        }
-    }
-    let (best, match_best) = if fc > fd { (c, fc) } else { (d, fd) };
-    if match_best >= MIN_SCORE && match_best > at_estimate {
-        scene.elevation = Elevation::new(best)?;
-        json["degrees"] = best.into();
-        json["from_outline_degrees"] = from.into();
-        json["refined_by_map"] =
-            serde_json::json!({ "match": match_best, "match_at_outline": at_estimate });
-    }
-    Ok(())
-}
-
-/// How far (degrees) the map may move an elevation the outline estimated.
-const REFINE_DEG: f32 = 1.5;
-
-/// Turns the photo's map (the first `--env`; the default sky is nobody's capture) as
-/// `--env-rotate` says: given, or found from the photo's background (`tnvs::envmap::align`),
-/// taken only where it matches clearly better than the map as given. Returns what `--json`
-/// reports of it.
-fn line_up(scene: &Scene, envs: &mut [EnvMap], job: &ClipJob) -> Result<serde_json::Value> {
-    use crate::args::EnvRotate;
-    use tnvs::envmap::align::{align, Rotation, MIN_SCORE};
-    let angles = |r: &Rotation| serde_json::json!([r.yaw_deg, r.pitch_deg, r.roll_deg]);
-    if job.envs.is_empty() {
-        return Ok(serde_json::json!({ "how": "default sky" }));
-    }
-    let rotation = match job.env_rotate {
-        EnvRotate::Off => return Ok(serde_json::json!({ "how": "off" })),
-        EnvRotate::Given(r) => {
-            envs[0] = r.apply(envs[0].clone())?;
-            return Ok(serde_json::json!({ "how": "given", "yaw_pitch_roll": angles(&r) }));
-        }
-        EnvRotate::Auto => {
-            let camera = scene.camera(job.fov)?;
-            let view = tnvs::envmap::photo::PhotoView {
-                rgb: &scene.rgb,
-                mask: &scene.mask,
-                camera: &camera,
-            };
-            align(&envs[0], &view)
-        }
-    };
-    let Some(a) = rotation else {
-        return Ok(
-            serde_json::json!({ "how": "auto", "found": false, "why": "the photo shows too little background to line the map up" }),
-        );
-    };
-    let mut v = serde_json::json!({ "how": "auto", "match": a.score, "match_as_given": a.as_given, "yaw_pitch_roll": angles(&a.rotation) });
-    let name = job.envs[0].display();
-    if a.score < MIN_SCORE {
-        v["found"] = false.into();
-        if !job.quiet {
-            crate::say!("tnvs: note: {name} does not line up with the photo's background (best match {:.2}, under {MIN_SCORE}): taken as it is", a.score);
-        }
-    } else if a.score < a.as_given + MIN_GAIN {
-        // Lined up already: kept exactly as it is.
-        v["found"] = true.into();
-        v["yaw_pitch_roll"] = angles(&Rotation::default());
-    } else {
-        v["found"] = true.into();
-        envs[0] = a.rotation.apply(envs[0].clone())?;
-        if !job.quiet {
-            let r = a.rotation;
-            crate::say!(
-                "tnvs: {name} turned to line up with the photo: yaw {:.1}°, pitch {:.1}°, roll {:.1}° (match {:.2}, as given {:.2})",
-                r.yaw_deg,
-                r.pitch_deg,
-                r.roll_deg,
-                a.score,
-                a.as_given
-            );
-        }
-    }
-    Ok(v)
-}
-
-/// A found rotation is taken only where it matches the photo this much better than the map as
-/// given (correlation): a map already lined up stays exactly as it is.
-const MIN_GAIN: f64 = 0.05;
-
-/// Rebuilds the photo's own map (`env`: the first `--env`, or the default sky) with the photo
-/// where it saw past the object (`tnvs::envmap::photo`), at the finest footprint the clip
-/// reads; returns each frame's share of pixels the photo supplies. Other maps (relighting)
-/// are not the photo's and stay as they are.
-fn photo_as_environment(
-    scene: &Scene,
-    env: &mut EnvMap,
-    job: &ClipJob,
-    exposure: f32,
-    (width, height): (usize, usize),
-) -> Result<Vec<f64>> {
-    use tnvs::envmap::photo::{with_photo, PhotoSource, PhotoView};
-    let camera = scene.camera(job.fov)?;
-    let view = PhotoView {
-        rgb: &scene.rgb,
-        mask: &scene.mask,
-        camera: &camera,
-    };
-    let source = PhotoSource::new(&view);
-    let (baked, _) = with_photo(
-        env,
-        &source,
-        exposure,
-        scene.finest_footprint(width, height, job.fov)?,
-    );
-    *env = baked;
-    // Frames differ from the source view by a turn about +Y alone (the pivot moves only the
-    // eye, which a distant map does not see), so each angle's share is the turned source's.
-    let mut shares = Vec::with_capacity(job.frames.len());
-    let mut last: Option<(f32, f64)> = None;
-    for f in &job.frames {
-        let share = match last {
-            Some((a, s)) if a == f.angle && f.env == 0 => s,
-            _ if f.env != 0 => 0.0,
-            _ => {
-                let cam = tnvs::camera::Camera::on_orbit(
-                    f.angle,
-                    scene.elevation,
-                    width,
-                    height,
-                    job.fov,
-                )?;
-                source.share(&cam, SHARE_STEP)
-            }
-        };
-        last = (f.env == 0).then_some((f.angle, share));
-        shares.push(share);
-    }
-    Ok(shares)
-}
-
-/// Every `SHARE_STEP`-th pixel each way is tested for the `--json` share of the photo.
-const SHARE_STEP: usize = 8;
 
 /// Reads the job's inputs and makes the clip with networks already loaded (a batch loads
 /// them once for all its clips). Loading them on a second thread while the inputs are read
@@ -1006,71 +587,4 @@ fn make(
         env_rotation,
         elevation,
     })
-}
-
-/// A validated `tnvs normals` job.
-#[derive(Debug, Clone)]
-pub struct NormalsJob {
-    pub input: String,
-    pub mask: Option<PathBuf>,
-    /// The view to predict, degrees within ±45 (0: the photo's, S1 only).
-    pub angle: f32,
-    pub fov: f32,
-    pub output: PathBuf,
-    pub quiet: bool,
-}
-
-impl TryFrom<&crate::flags::NormalsArgs> for NormalsJob {
-    type Error = anyhow::Error;
-
-    fn try_from(a: &crate::flags::NormalsArgs) -> Result<Self> {
-        tnvs::camera::check_fov(a.fov)?;
-        ensure!(
-            a.angle.is_finite() && a.angle.abs() <= 45.0,
-            "--angle: expected degrees within ±45, got {}",
-            a.angle
-        );
-        ensure!(
-            a.output
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("exr")),
-            "{}: expected an output ending in .exr",
-            a.output.display()
-        );
-        Ok(NormalsJob {
-            input: a.input.clone(),
-            mask: a.mask.clone(),
-            angle: a.angle,
-            fov: a.fov,
-            output: a.output.clone(),
-            quiet: a.quiet,
-        })
-    }
-}
-
-/// `tnvs normals`: S1's normal maps (or S1 + S2's at `--angle`) at the photo's size, in the
-/// project's normal-map EXR, so that `tnvs shade` renders them.
-pub fn write_normals(a: &NormalsJob, nets: &Networks) -> Result<()> {
-    let scene = load_scene(&a.input, a.mask.as_deref(), a.quiet, None)?;
-    let (image, mask) = scene.crop();
-    let n1 = nets.s1(&image, &mask).context("S1")?;
-    let (normals, cmask, source) = if a.angle == 0.0 {
-        (n1, mask, true)
-    } else {
-        let f = nets.s2_encode(&n1, &mask).context("S2 encoder")?;
-        let (n, m) = nets.s2_decode(&f, a.angle).context("S2 decoder")?;
-        (n, m, false)
-    };
-    let maps = tnvs::scene::paste_normals(&scene, &normals, &cmask, source);
-    maps.write_exr(&a.output, &[])?;
-    if !a.quiet {
-        crate::say!(
-            "tnvs normals: wrote {} ({}×{}, view {}°)",
-            a.output.display(),
-            scene.width,
-            scene.height,
-            a.angle
-        );
-    }
-    Ok(())
 }

@@ -9,7 +9,10 @@
 //! | [`flags`] | the `tnvs` command line: clap's types, `tnvs shade`'s config |
 //! | [`args`] | the value parsers and defaults shared by `tnvs` and `tnvs-synth` (ranges, sizes, IoRs) |
 //! | [`model`] | `--model`: the scene model a clip renders, and `auto`'s choice with its reasons |
-//! | [`clip`] | `tnvs IN …` and `tnvs normals`: the validated jobs, reading their inputs, running them |
+//! | [`clip`] | `tnvs IN …`: the validated job, its inputs read and settled, the clip run |
+//! | [`inputs`] | reading the photo, its mask and the maps, in bounded memory |
+//! | [`lineup`] | the photo's camera elevation, the map turned to line up with it, the photo as its own map |
+//! | [`normals`] | `tnvs normals`: the networks' normal maps of the photo |
 //! | [`batch`] | `tnvs batch JOBS.tsv`: the job-file format, shards, many clips on one set of networks |
 //! | [`mesh`] | `tnvs mesh`: the fitted solid of revolution written as OBJ, PLY or glTF |
 //! | [`say`] | messages on stderr that never panic when stderr is closed or full |
@@ -23,8 +26,11 @@ pub mod args;
 pub mod batch;
 pub mod clip;
 pub mod flags;
+pub mod inputs;
+pub mod lineup;
 pub mod mesh;
 pub mod model;
+pub mod normals;
 pub mod progress;
 pub mod say;
 pub mod shade;

@@ -107,8 +107,8 @@ fn main() -> ExitCode {
             Ok(())
         }),
         Some(Command::Normals(args)) => {
-            tnvs_cli::clip::NormalsJob::try_from(args).and_then(|job| {
-                tnvs_cli::clip::write_normals(&job, &networks(args.models.as_deref(), 1, true)?)
+            tnvs_cli::normals::NormalsJob::try_from(args).and_then(|job| {
+                tnvs_cli::normals::write_normals(&job, &networks(args.models.as_deref(), 1, true)?)
             })
         }
         Some(Command::Mesh(args)) => tnvs_cli::mesh::MeshJob::try_from(args).and_then(|job| {

@@ -6,7 +6,7 @@
 //! pixel's straight ray at the photo's view and size), which `tnvs shade` and the layered
 //! tools read.
 
-use crate::clip::{load_envs, load_scene};
+use crate::inputs::{load_envs, load_scene};
 use crate::flags::{MeshArgs, ModelArg};
 use crate::model::{choose, inside_text, Request};
 use anyhow::{bail, ensure, Context, Result};
@@ -95,7 +95,7 @@ impl TryFrom<&MeshArgs> for MeshJob {
 /// Fits and writes the mesh; returns a line saying what was written.
 pub fn run(job: &MeshJob) -> Result<String> {
     let mut scene = load_scene(&job.input, job.mask.as_deref(), job.quiet, None)?;
-    crate::clip::set_elevation(&mut scene, job.elevation, true, job.fov, 0, job.quiet);
+    crate::lineup::set_elevation(&mut scene, job.elevation, true, job.fov, 0, job.quiet);
     let paths: Vec<PathBuf> = job.env.iter().cloned().collect();
     let envs = if paths.is_empty() {
         Vec::new()
