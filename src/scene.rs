@@ -3,7 +3,7 @@
 //! photo ([`auto_exposure`]), the networks' crop normals pasted into an output frame
 //! ([`paste`]), and for `--bounces all` the crop background, *copy* and the transfer of the
 //! photo's pixels to a view ([`crop_background`], [`crop_copy`], [`transfer`]). No threads and
-//! no I/O here: `src/pipeline.rs` owns the stages that call these.
+//! no I/O here: `src/pipeline/` owns the stages that call these.
 
 use crate::camera::{Camera, Elevation, ORBIT_RADIUS};
 use crate::crop::{bilinear, bilinear_at, CropWindow, Tap};
