@@ -451,7 +451,6 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
     })
 }
 
-
 /// The photo camera's elevation for the job: `--elevation`, or estimated where the revolution
 /// model may be taken ([`crate::lineup::set_elevation`]).
 fn photo_elevation(scene: &mut Scene, job: &ClipJob) -> serde_json::Value {

@@ -6,8 +6,8 @@
 //! pixel's straight ray at the photo's view and size), which `tnvs shade` and the layered
 //! tools read.
 
-use crate::inputs::{load_envs, load_scene};
 use crate::flags::{MeshArgs, ModelArg};
+use crate::inputs::{load_envs, load_scene};
 use crate::model::{choose, inside_text, Request};
 use anyhow::{bail, ensure, Context, Result};
 use std::path::PathBuf;
