@@ -72,54 +72,29 @@ pub fn refine_elevation(
     fov: f32,
     json: &mut serde_json::Value,
 ) -> Result<()> {
-    use tnvs::envmap::align::{match_as_given, MIN_SCORE};
+    use tnvs::envmap::align::{best_pitch, MIN_SCORE};
     let from = scene.elevation.degrees();
-    let score = |deg: f32| -> Result<Option<f64>> {
-        let camera = tnvs::camera::Camera::on_orbit(
-            0.0,
-            Elevation::new(deg)?,
-            scene.width,
-            scene.height,
-            fov,
-        )?;
-        let view = tnvs::envmap::photo::PhotoView {
-            rgb: &scene.rgb,
-            mask: &scene.mask,
-            camera: &camera,
-        };
-        Ok(match_as_given(env, &view))
+    let camera = scene.camera(fov)?;
+    let view = tnvs::envmap::photo::PhotoView {
+        rgb: &scene.rgb,
+        mask: &scene.mask,
+        camera: &camera,
     };
-    let limit = tnvs::camera::MAX_ELEVATION_DEG;
-    let (mut a, mut b) = (
-        (from - REFINE_DEG).max(-limit),
-        (from + REFINE_DEG).min(limit),
-    );
-    let Some(at_estimate) = score(from)? else {
+    let Some((pitch, matched, at_outline)) = best_pitch(env, &view, REFINE_DEG) else {
         return Ok(());
     };
-    // Golden section for the best match (the match is smooth in the tilt: a map lookup per ray).
-    let g = 0.618_034f32;
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let value = |deg: f32| -> Result<f64> { Ok(score(deg)?.unwrap_or(f64::NEG_INFINITY)) };
-    let (mut fc, mut fd) = (value(c)?, value(d)?);
-    for _ in 0..12 {
-        if fc > fd {
-            (b, d, fd) = (d, c, fc);
-            c = b - g * (b - a);
-            fc = value(c)?;
-        } else {
-            (a, c, fc) = (c, d, fd);
-            d = a + g * (b - a);
-            fd = value(d)?;
-        }
-    }
-    let (best, match_best) = if fc > fd { (c, fc) } else { (d, fd) };
-    if match_best >= MIN_SCORE && match_best > at_estimate {
+    // The camera at elevation φ + δ reads the map along R_x(−δ)·d, the map pitched by p along
+    // R_x(p)·d: the same rays for δ = −p.
+    let best = (from - pitch).clamp(
+        -tnvs::camera::MAX_ELEVATION_DEG,
+        tnvs::camera::MAX_ELEVATION_DEG,
+    );
+    if matched >= MIN_SCORE && matched > at_outline {
         scene.elevation = Elevation::new(best)?;
         json["degrees"] = best.into();
         json["from_outline_degrees"] = from.into();
         json["refined_by_map"] =
-            serde_json::json!({ "match": match_best, "match_at_outline": at_estimate });
+            serde_json::json!({ "match": matched, "match_at_outline": at_outline });
     }
     Ok(())
 }

@@ -248,18 +248,43 @@ pub fn align(env: &EnvMap, photo: &PhotoView) -> Option<Alignment> {
     })
 }
 
-/// How well `env`, as given, matches the photo's background seen by the photo's camera
-/// (correlation of log-luminance, as [`align`] scores); `None` when the photo shows too little
-/// background. The photo camera's elevation is read from it where a glass's outline leaves it
-/// uncertain (`tnvs::revolution::elevation`): at the source view a camera tilted by δ sees
-/// what a map pitched by −δ shows, so the map's match decides δ.
-pub fn match_as_given(env: &EnvMap, photo: &PhotoView) -> Option<f64> {
+/// The pitch of `env` within ±`range_deg` that best matches the photo's background (the
+/// alignment's correlation of log-luminance, the background rays taken once), by golden
+/// section: `(pitch, match there, match as given)`; `None` when the photo shows too little
+/// background. At the source view a camera tilted down by δ sees what the map pitched by −δ
+/// shows, so this reads the photo camera's elevation where a glass's outline leaves it
+/// uncertain (`tnvs::revolution::elevation`).
+pub fn best_pitch(env: &EnvMap, photo: &PhotoView, range_deg: f32) -> Option<(f32, f64, f64)> {
     let rays = background(&PhotoSource::new(photo), photo);
     if rays.len() < MIN_SAMPLES {
         return None;
     }
     let fine = env.level_for_footprint(photo.camera.pixel_footprint_rad());
-    Some(score(env, fine, &rays, Rotation::default()))
+    let at = |pitch_deg: f32| {
+        let r = Rotation {
+            pitch_deg,
+            ..Rotation::default()
+        };
+        score(env, fine, &rays, r)
+    };
+    let g = 0.618_034f32;
+    let (mut a, mut b) = (-range_deg, range_deg);
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (at(c), at(d));
+    // 14 steps shrink the bracket 800-fold: under 0.005° for ±1.5°.
+    for _ in 0..14 {
+        if fc > fd {
+            (b, d, fd) = (d, c, fc);
+            c = b - g * (b - a);
+            fc = at(c);
+        } else {
+            (a, c, fc) = (c, d, fd);
+            d = a + g * (b - a);
+            fd = at(d);
+        }
+    }
+    let (pitch, best) = if fc > fd { (c, fc) } else { (d, fd) };
+    Some((pitch, best, at(0.0)))
 }
 
 #[cfg(test)]
