@@ -5,7 +5,8 @@ edges are the modules it names through `crate::a::b` or `super::x` paths (in `us
 in code); each path is resolved to the deepest file that exists. The folder check collapses,
 inside every folder, each child (a file or a sub-folder with everything under it) to one node,
 so `layers/mesh.rs -> trace/bvh.rs` and `trace/peel.rs -> layers/mod.rs` make a cycle between
-`layers` and `trace` although no two files import each other. Test modules are left out.
+`layers` and `trace` although no two files import each other. Test modules are left out
+(inline `mod tests { … }` and `tests.rs` files alike).
 Prints every cycle (strongly connected group of files or folders) and exits 1 if there is one.
 
     python3 .ci/import_cycles.py
@@ -21,7 +22,8 @@ def check(root):
     for p in root.rglob("*.rs"):
         rel = p.relative_to(root).with_suffix("")
         parts = list(rel.parts)
-        if parts == ["main"] or parts[0] == "bin":
+        # Test modules are left out, inline (below) or in their own `tests.rs`.
+        if parts == ["main"] or parts[0] == "bin" or parts[-1] == "tests":
             continue
         if parts[-1] in ("mod", "lib"):
             parts = parts[:-1]
