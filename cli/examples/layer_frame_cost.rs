@@ -36,7 +36,8 @@ fn main() -> Result<()> {
         ),
         _ => anyhow::bail!("usage: layer_frame_cost [IN MASK] [--size WxH] [--runs N]"),
     };
-    let scene = tnvs_cli::inputs::load_scene(&input, Some(std::path::Path::new(&mask)), true, None)?;
+    let scene =
+        tnvs_cli::inputs::load_scene(&input, Some(std::path::Path::new(&mask)), true, None)?;
     let nets = tnvs::infer::Networks::embedded()?;
     let env = tnvs_cli::inputs::load_envs(&[], true, 0.0)?.remove(0);
     let (window, out_mask, _) = tnvs::scene::output_geometry(&scene, w, h, false);

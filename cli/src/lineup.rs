@@ -234,13 +234,8 @@ pub fn photo_as_environment(
             Some((a, s)) if a == f.angle && f.env == 0 => s,
             _ if f.env != 0 => 0.0,
             _ => {
-                let cam = tnvs::camera::Camera::on_orbit(
-                    f.angle,
-                    scene.elevation,
-                    width,
-                    height,
-                    fov,
-                )?;
+                let cam =
+                    tnvs::camera::Camera::on_orbit(f.angle, scene.elevation, width, height, fov)?;
                 source.share(&cam, SHARE_STEP)
             }
         };
