@@ -17,11 +17,12 @@ pub const DEFAULT_FOV_DEG: f32 = 63.4149;
 /// Distance of the eye from the object's centre on the orbit.
 pub const ORBIT_RADIUS: f32 = 3.0;
 
-/// Checks a horizontal field of view (degrees), with the message a user of `--fov` needs.
+/// Checks a horizontal field of view (degrees); the message says what is expected, and a
+/// caller names where the value came from (the CLI: `--fov`).
 pub fn check_fov(fov_deg: f32) -> Result<()> {
     ensure!(
         fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 179.0,
-        "--fov: expected a horizontal field of view in (0, 179) degrees, got {fov_deg}"
+        "expected a horizontal field of view in (0, 179) degrees, got {fov_deg}"
     );
     Ok(())
 }
@@ -361,7 +362,10 @@ mod tests {
         let e = Camera::orbit(0.0, 0, 3, 60.0).unwrap_err().to_string();
         assert!(e.contains("at least 1×1"), "{e}");
         let e = Camera::orbit(0.0, 4, 3, 0.0).unwrap_err().to_string();
-        assert!(e.contains("--fov"), "{e}");
+        assert!(
+            e.starts_with("expected a horizontal field of view in (0, 179) degrees"),
+            "{e}"
+        );
         assert!(Camera::orbit(f32::NAN, 4, 3, 60.0).is_err());
     }
 }

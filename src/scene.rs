@@ -108,12 +108,13 @@ pub fn sanitise_photo(rgb: &mut [f32]) -> usize {
 /// Linear exposure that makes the environment's background, seen through the photo's camera,
 /// as bright on average as the photo's own background (pixels off the mask). `photo` and
 /// `env_name` name the two files in messages: the value is computed, so a value that cannot
-/// be used is blamed on the input that makes it, never on `--exposure`.
+/// be used is blamed on the input that makes it, never on a given exposure (the CLI's
+/// `--exposure`, which it names).
 ///
 /// - no background pixel (the mask covers the photo): 1, nothing to match;
 /// - a black photo background (a studio shot on black): 1, with `Some(note)` to print;
 /// - an environment black where the camera sees it, or a ratio outside `(0, MAX_EXPOSURE]`:
-///   an error that asks for `--exposure`.
+///   an error that asks for an exposure.
 pub fn auto_exposure(
     scene: &Scene,
     env: &EnvMap,
@@ -143,18 +144,18 @@ pub fn auto_exposure(
     // Both inputs are sanitised when read (finite, non-negative), so the sums are too.
     if photo_sum <= 0.0 {
         let note = format!(
-            "{photo}: the background around the object is black, so the environment is shown at its own brightness (exposure 1); give --exposure to choose"
+            "{photo}: the background around the object is black, so the environment is shown at its own brightness (exposure 1); give an exposure to choose another"
         );
         return Ok((1.0, Some(note)));
     }
     if map_sum <= 0.0 {
-        bail!("{env_name}: the environment map is black everywhere the photo's background is seen, so no exposure can match the photo; expected a map with light there, or give --exposure");
+        bail!("{env_name}: the environment map is black everywhere the photo's background is seen, so no exposure can match the photo; expected a map with light there, or give an exposure");
     }
     let exposure = (photo_sum / map_sum) as f32;
     if check_exposure(exposure).is_err() {
         bail!(
             "{env_name}: matching its brightness to the photo's background ({photo}) needs an exposure of {exposure:e}, outside (0, {MAX_EXPOSURE:e}]; \
-             expected a map within a million times the photo's brightness, or give --exposure"
+             expected a map within a million times the photo's brightness, or give an exposure"
         );
     }
     Ok((exposure, None))

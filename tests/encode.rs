@@ -354,7 +354,9 @@ fn unknown_extensions_are_named_with_what_is_accepted() {
                 && msg.contains(".gif")
                 && msg.contains(".mp4")
                 && msg.contains("%03d.png")
-                && msg.contains("--format"),
+                && msg.contains("- for standard output, with an output format (gif, mp4 or png)")
+                // The library names values, not the CLI's flags (`tnvs` adds those).
+                && !msg.contains("--"),
             "{msg}"
         );
     }
@@ -363,18 +365,29 @@ fn unknown_extensions_are_named_with_what_is_accepted() {
     assert!(still.check_frames(1).is_ok());
     let msg = format!("{:#}", still.check_frames(19).unwrap_err());
     assert!(
-        msg.contains("still.png") && msg.contains("19") && msg.contains("still_%03d.png"),
+        msg.contains("still.png")
+            && msg.contains("19")
+            && msg.contains("still_%03d.png")
+            && !msg.contains("--"),
         "{msg}"
     );
     let msg = format!("{:#}", OutputSpec::parse("-", None).unwrap_err());
-    assert!(msg.contains("--format gif, mp4 or png"), "{msg}");
+    assert!(
+        msg.contains("standard output needs an output format (gif, mp4 or png)")
+            && !msg.contains("--"),
+        "{msg}"
+    );
     let msg = format!("{:#}", OutputSpec::parse("-", Some("webm")).unwrap_err());
     assert!(
-        msg.contains("webm") && msg.contains("gif, mp4 or png"),
+        msg.contains("output format: expected gif, mp4 or png, got \"webm\"")
+            && !msg.contains("--"),
         "{msg}"
     );
     let msg = format!("{:#}", OutputSpec::parse("a.gif", Some("mp4")).unwrap_err());
-    assert!(msg.contains("a.gif") && msg.contains("mp4"), "{msg}");
+    assert!(
+        msg.contains("output format mp4: does not match the output a.gif") && !msg.contains("--"),
+        "{msg}"
+    );
     assert_eq!(
         OutputSpec::parse("-", Some("PNG")).unwrap(),
         OutputSpec::Stdout(Format::Png)

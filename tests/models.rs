@@ -422,7 +422,8 @@ fn missing_appearance_graph_is_a_clear_error() {
         .unwrap_err();
     let msg = format!("{err:#}");
     assert!(
-        msg.contains("appearance.onnx") && msg.contains("--bounces 2"),
+        msg.contains("appearance.onnx")
+            && msg.contains("expected a models folder that has it, or the two-bounce model"),
         "{msg}"
     );
     assert!(msg.contains(&tmp.path().display().to_string()), "{msg}");

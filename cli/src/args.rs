@@ -104,7 +104,7 @@ pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
         parse_range("--ior", s, "1.2:1.8:0.1", MAX_FRAMES)?
     };
     for &ior in &v {
-        tnvs::render::check_ior(ior)?;
+        tnvs::render::check_ior(ior).context("--ior")?;
     }
     Ok(v)
 }

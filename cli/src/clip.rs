@@ -11,7 +11,7 @@
 //! | `IN` | `decode::decode_linear_rows` (format from the content, decoder limits), [`check_photo_size`](crate::inputs::check_photo_size) (declared size against the output's) | [`load_scene`] |
 //! | `--mask` | [`load_scene`] (same size as `IN`), `crop::CropWindow::from_mask` (not empty, not the whole frame) | [`load_scene`] |
 //! | `--env` | `envmap::load_for_footprint` (readable, sanitised, not black) | [`load_envs`] |
-//! | `-o`, `--format` | `encode::spec::OutputSpec::parse`, `check_frames` | [`ClipJob::try_from`] |
+//! | `-o`, `--format` | `encode::spec::Format::parse`, `OutputSpec::from_name`, `agrees_with`, `check_target`, `check_frames` | [`ClipJob::try_from`] |
 //! | `--angles` | `args::parse_range`, then ±45° | [`ClipJob::try_from`] |
 //! | `--ior` | `args::parse_iors` → `render::check_ior` | [`ClipJob::try_from`] |
 //! | `--fov` | `camera::check_fov` | [`ClipJob::try_from`] |
@@ -57,6 +57,50 @@ pub const REVOLUTION_EXITS: usize = 8;
 /// The most `--spp`.
 pub const MAX_SPP: usize = 64;
 
+/// The context of an exposure made without `--exposure` that cannot be used (the library's
+/// message blames the map or the photo, and asks for an exposure: this names the flag).
+pub const WITHOUT_EXPOSURE: &str =
+    "without --exposure the map is matched to the photo (give --exposure to set one)";
+
+/// `-o OUT` and `--format`, each error naming the flag its value came from, in the order of
+/// `OutputSpec::parse`: the format, the name, the format against the name, the folder.
+fn parse_output(out: &str, format: Option<&str>) -> Result<OutputSpec> {
+    let format = format
+        .map(tnvs::encode::spec::Format::parse)
+        .transpose()
+        .context("--format")?;
+    ensure!(
+        out != "-" || format.is_some(),
+        "-o -: writing to standard output needs --format gif, mp4 or png"
+    );
+    let output = OutputSpec::from_name(out, format).context("-o")?;
+    if let Some(f) = format {
+        ensure!(
+            output.agrees_with(f),
+            "--format {}: does not match the output {out} (--format is for -o -)",
+            f.name()
+        );
+    }
+    output.check_target().context("-o")?;
+    Ok(output)
+}
+
+/// The flags to name when a clip of `bounces` fails for a graph the networks do not hold (the
+/// library's message names the file and the folder).
+fn missing_graph(bounces: Bounces, nets: &Networks) -> Option<&'static str> {
+    match bounces {
+        Bounces::All if !nets.has_appearance() => Some(
+            "--bounces all (--model photo) needs the appearance network: use --bounces 2, \
+             or --models with a folder that has it",
+        ),
+        Bounces::Layers if !nets.has_layers() => Some(
+            "--bounces layers (--model layers) needs the layered S1: use --bounces 2, \
+             or --models with a folder that has it",
+        ),
+        _ => None,
+    }
+}
+
 /// A validated clip job.
 #[derive(Debug, Clone)]
 pub struct ClipJob {
@@ -99,15 +143,15 @@ impl TryFrom<&ClipArgs> for ClipJob {
         let Some(out) = &a.output else {
             bail!("{input}: expected an output, -o OUT (.gif, .mp4, frames/%03d.png, or - with --format)")
         };
-        let output = OutputSpec::parse(out, a.format.as_deref())?;
-        tnvs::camera::check_fov(a.fov)?;
+        let output = parse_output(out, a.format.as_deref())?;
+        tnvs::camera::check_fov(a.fov).context("--fov")?;
         ensure!(
             a.fps.is_finite() && a.fps > 0.0 && a.fps <= 120.0,
             "--fps: expected a frame rate in (0, 120], got {}",
             a.fps
         );
         if let Some(e) = a.exposure {
-            tnvs::render::check_exposure(e)?;
+            tnvs::render::check_exposure(e).context("--exposure")?;
         }
         ensure!(
             a.threads <= 1024,
@@ -212,7 +256,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
             let back: Vec<FramePlan> = frames[1..frames.len() - 1].iter().rev().copied().collect();
             frames.extend(back);
         }
-        output.check_frames(frames.len())?;
+        output.check_frames(frames.len()).context("-o")?;
         if let OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } = &output
         {
             let mut inputs: Vec<(&str, &Path)> = vec![("the input photo", Path::new(&input))];
@@ -418,9 +462,10 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
                 || "the default environment".to_string(),
                 |p| p.display().to_string(),
             );
-            let (e, note) = auto_exposure(&scene, &envs[0], job.fov, &job.input, &env_name)?;
+            let (e, note) = auto_exposure(&scene, &envs[0], job.fov, &job.input, &env_name)
+                .context(WITHOUT_EXPOSURE)?;
             if let Some(note) = note.filter(|_| !job.quiet) {
-                crate::say!("tnvs: note: {note}");
+                crate::say!("tnvs: note: {note} (--exposure)");
             }
             e
         }
@@ -450,7 +495,6 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         elevation,
     })
 }
-
 
 /// The photo camera's elevation for the job: `--elevation`, or estimated where the revolution
 /// model may be taken ([`crate::lineup::set_elevation`]).
@@ -569,7 +613,12 @@ fn make(
     };
     check_ffmpeg_gif(job, &encoders)?;
     let sink = open_sink_with(&job.output, width, height, job.fps, &encoders)?;
-    let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress)?;
+    let timings = run_clip(&scene, &envs, nets, &cfg, sink, progress).map_err(|e| {
+        match missing_graph(choice.bounces, nets) {
+            Some(flags) => e.context(flags),
+            None => e,
+        }
+    })?;
     if matches!(job.output, OutputSpec::Stdout(_)) && tnvs::encode::output::stdout_reader_gone() {
         return Err(tnvs::encode::StdoutClosed.into());
     }

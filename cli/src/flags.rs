@@ -1,7 +1,7 @@
 //! Command-line definitions (clap derive; the doc comments are the help text) and their
 //! conversion, once, into validated configurations. Nothing here reads a file.
 
-use anyhow::{ensure, Result};
+use anyhow::{ensure, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use tnvs::camera::DEFAULT_FOV_DEG;
@@ -373,7 +373,7 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
             "--yaw: expected a finite number of degrees, got {}",
             a.yaw
         );
-        tnvs::camera::check_fov(a.fov)?;
+        tnvs::camera::check_fov(a.fov).context("--fov")?;
         ensure!(
             a.threads <= 1024,
             "--threads: expected at most 1024, got {}",
@@ -395,6 +395,8 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
         } else {
             MathMode::Fast
         };
+        tnvs::render::check_ior(a.ior).context("--ior")?;
+        tnvs::render::check_exposure(a.exposure).context("--exposure")?;
         let params = ShadeParams::new(a.ior, a.exposure)?
             .with_tir(tir)
             .with_math(math);

@@ -6,8 +6,8 @@
 //! pixel's straight ray at the photo's view and size), which `tnvs shade` and the layered
 //! tools read.
 
-use crate::inputs::{load_envs, load_scene};
 use crate::flags::{MeshArgs, ModelArg};
+use crate::inputs::{load_envs, load_scene};
 use crate::model::{choose, inside_text, Request};
 use anyhow::{bail, ensure, Context, Result};
 use std::path::PathBuf;
@@ -44,10 +44,10 @@ impl TryFrom<&MeshArgs> for MeshJob {
     type Error = anyhow::Error;
 
     fn try_from(a: &MeshArgs) -> Result<Self> {
-        tnvs::camera::check_fov(a.fov)?;
-        tnvs::render::check_ior(a.ior)?;
+        tnvs::camera::check_fov(a.fov).context("--fov")?;
+        tnvs::render::check_ior(a.ior).context("--ior")?;
         if let Some(e) = a.exposure {
-            tnvs::render::check_exposure(e)?;
+            tnvs::render::check_exposure(e).context("--exposure")?;
         }
         ensure!(
             (8..=4096).contains(&a.segments),
@@ -115,7 +115,8 @@ pub fn run(job: &MeshJob) -> Result<String> {
                 job.fov,
                 &job.input,
                 &paths[0].display().to_string(),
-            )?
+            )
+            .context(crate::clip::WITHOUT_EXPOSURE)?
             .0
         }
         (None, None) => 1.0,

@@ -22,7 +22,7 @@ impl TryFrom<&crate::flags::NormalsArgs> for NormalsJob {
     type Error = anyhow::Error;
 
     fn try_from(a: &crate::flags::NormalsArgs) -> Result<Self> {
-        tnvs::camera::check_fov(a.fov)?;
+        tnvs::camera::check_fov(a.fov).context("--fov")?;
         ensure!(
             a.angle.is_finite() && a.angle.abs() <= 45.0,
             "--angle: expected degrees within ±45, got {}",

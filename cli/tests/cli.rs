@@ -396,7 +396,26 @@ fn synth_render_names_what_it_expected() {
         "-o",
         "x.exr",
     ]);
-    assert!(!ok && err.contains("integer seed"), "{err}");
+    assert!(
+        !ok && err.contains("--shape: li:x: expected li:<seed> with an integer seed"),
+        "{err}"
+    );
+    let (ok, err) = run(&[
+        "--shape",
+        "sphere",
+        "--env",
+        s(&env),
+        "--angle",
+        "0",
+        "--yaw",
+        "inf",
+        "-o",
+        "x.exr",
+    ]);
+    assert!(
+        !ok && err.contains("--yaw: expected a finite yaw in degrees"),
+        "{err}"
+    );
     let (ok, err) = run(&[
         "--shape",
         "sphere",
@@ -424,6 +443,39 @@ fn synth_render_names_what_it_expected() {
         "x.exr",
     ]);
     assert!(!ok && err.contains("missing.exr"), "{err}");
+}
+
+/// A dataset needs a map for training and one for testing: one map in `--envs` is refused,
+/// naming the flag and its folder, before the dataset folder is made.
+#[test]
+fn synth_dataset_names_a_folder_of_too_few_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    let envs = dir.path().join("envs");
+    std::fs::create_dir(&envs).unwrap();
+    std::fs::copy(golden("env_sky.exr"), envs.join("sky.exr")).unwrap();
+    let out = dir.path().join("d");
+    let o = Command::cargo_bin("tnvs-synth")
+        .unwrap()
+        .args([
+            "dataset",
+            "--out",
+            s(&out),
+            "--count",
+            "1",
+            "--envs",
+            s(&envs),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("--envs {}", envs.display()))
+            && err.contains("expected at least 2 environment maps")
+            && err.contains("found 1"),
+        "{err}"
+    );
+    assert!(!out.exists());
 }
 
 #[test]

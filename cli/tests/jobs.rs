@@ -263,6 +263,21 @@ fn shade_normals_and_batch_refuse_each_bad_value_by_name() {
             ),
             (&["normals", "p.png", "-o", "n.png"], &["n.png", ".exr"], 1),
             (
+                &["mesh", "p.png", "-o", "m.obj", "--fov", "0"],
+                &["--fov: expected a horizontal field of view"],
+                1,
+            ),
+            (
+                &["mesh", "p.png", "-o", "m.obj", "--ior", "9"],
+                &["--ior: expected a refractive index in [1, 5]"],
+                1,
+            ),
+            (
+                &["mesh", "p.png", "-o", "m.obj", "--exposure", "0"],
+                &["--exposure: expected a positive factor", "up to 1e6"],
+                1,
+            ),
+            (
                 &["batch", "jobs.tsv", "--jobs", "0"],
                 &["--jobs", "1 to 64"],
                 1,

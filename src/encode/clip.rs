@@ -174,7 +174,7 @@ pub fn open_stream_sink(
             None => Box::new(gif::GifSink::new(output, width, height, fps)?),
         },
         Format::Mp4 => Box::new(ffmpeg::Mp4Sink::new(
-            enc.ffmpeg_for_mp4("-o - --format mp4")?,
+            enc.ffmpeg_for_mp4("standard output")?,
             output,
             width,
             height,

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 /// What is accepted, quoted by every parse error.
 pub const ACCEPTED: &str = "expected a .gif or .mp4 file, a sequence pattern such as frames/%03d.png \
-     (8-bit sRGB) or frames/%03d.exr (linear), a .png or .exr file for one view, or - with --format gif|mp4|png for standard output";
+     (8-bit sRGB) or frames/%03d.exr (linear), a .png or .exr file for one view, or - for standard output, with an output format (gif, mp4 or png)";
 
 /// A format that can be streamed to standard output.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,7 +29,7 @@ impl Format {
             "gif" => Ok(Format::Gif),
             "mp4" => Ok(Format::Mp4),
             "png" => Ok(Format::Png),
-            _ => bail!("--format: expected gif, mp4 or png, got {s:?}"),
+            _ => bail!("output format: expected gif, mp4 or png, got {s:?}"),
         }
     }
 
@@ -75,13 +75,37 @@ impl OutputSpec {
     /// must agree with its extension.
     pub fn parse(out: &str, format: Option<&str>) -> Result<OutputSpec> {
         let format = format.map(Format::parse).transpose()?;
+        Self::parse_as(out, format)
+    }
+
+    /// [`OutputSpec::parse`] with the format already parsed: [`OutputSpec::from_name`], then
+    /// [`OutputSpec::agrees_with`] the format, then [`OutputSpec::check_target`], in that
+    /// order (a caller that names where each value came from runs the three itself).
+    pub fn parse_as(out: &str, format: Option<Format>) -> Result<OutputSpec> {
+        let spec = Self::from_name(out, format)?;
+        if let Some(f) = format {
+            ensure!(
+                spec.agrees_with(f),
+                "output format {}: does not match the output {out} (a format is given for \
+                 standard output, -; a file's comes from its extension)",
+                f.name()
+            );
+        }
+        spec.check_target()?;
+        Ok(spec)
+    }
+
+    /// What `out` names: standard output in `format` for `-` (which needs one), else the file
+    /// type its extension (and a `%d` placeholder) gives. Checks the name and that it is not a
+    /// folder; not whether `format` agrees, nor the folder it is in.
+    pub fn from_name(out: &str, format: Option<Format>) -> Result<OutputSpec> {
         if out == "-" {
             let Some(f) = format else {
-                bail!("-o -: writing to standard output needs --format gif, mp4 or png");
+                bail!("writing to standard output needs an output format (gif, mp4 or png)");
             };
             return Ok(OutputSpec::Stdout(f));
         }
-        ensure!(!out.is_empty(), "-o: the output is empty; {ACCEPTED}");
+        ensure!(!out.is_empty(), "the output is empty; {ACCEPTED}");
         let path = Path::new(out);
         ensure!(
             !path.is_dir(),
@@ -93,7 +117,7 @@ impl OutputSpec {
             .extension()
             .and_then(|e| e.to_str())
             .map(|e| e.to_ascii_lowercase());
-        let spec = match (ext.as_deref(), out.contains('%')) {
+        Ok(match (ext.as_deref(), out.contains('%')) {
             (Some(e @ ("png" | "exr")), true) => {
                 crate::encode::pattern::Pattern::parse(out)?;
                 let kind = if e == "png" {
@@ -118,35 +142,37 @@ impl OutputSpec {
             (Some("mp4"), _) => OutputSpec::Mp4(path.to_path_buf()),
             (Some(e), _) => bail!("{out}: unknown output extension .{e}; {ACCEPTED}"),
             (None, _) => bail!("{out}: the output has no extension; {ACCEPTED}"),
-        };
-        if let Some(f) = format {
-            let agrees = matches!(
-                (f, &spec),
-                (Format::Gif, OutputSpec::Gif(_))
-                    | (Format::Mp4, OutputSpec::Mp4(_))
-                    | (
-                        Format::Png,
-                        OutputSpec::Sequence {
-                            kind: SequenceKind::Png,
-                            ..
-                        } | OutputSpec::Still {
-                            kind: SequenceKind::Png,
-                            ..
-                        }
-                    )
-            );
-            ensure!(
-                agrees,
-                "--format {}: does not match the output {out} (--format is for -o -)",
-                f.name()
-            );
-        }
-        spec.check_folder()?;
-        // A FIFO, a device or a dangling link is refused before any work.
-        if let OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } = &spec {
+        })
+    }
+
+    /// Whether this output can be written in `format`: standard output in that format, or a
+    /// file whose extension is that format's (a `.png` file or pattern for `png`).
+    pub fn agrees_with(&self, format: Format) -> bool {
+        matches!(
+            (format, self),
+            (Format::Gif, OutputSpec::Gif(_))
+                | (Format::Mp4, OutputSpec::Mp4(_))
+                | (
+                    Format::Png,
+                    OutputSpec::Sequence {
+                        kind: SequenceKind::Png,
+                        ..
+                    } | OutputSpec::Still {
+                        kind: SequenceKind::Png,
+                        ..
+                    }
+                )
+        ) || *self == OutputSpec::Stdout(format)
+    }
+
+    /// Fails unless the output's folder exists ([`OutputSpec::check_folder`]) and a file output
+    /// is no FIFO, device or dangling link: checked before any work.
+    pub fn check_target(&self) -> Result<()> {
+        self.check_folder()?;
+        if let OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } = self {
             crate::atomic::resolve_target(p)?;
         }
-        Ok(spec)
+        Ok(())
     }
 
     /// Fails unless the output can hold `frames` frames: a single `.png`/`.exr` file holds one.
@@ -164,7 +190,7 @@ impl OutputSpec {
             ));
             ensure!(
                 frames == 1,
-                "{p}: one file holds one frame, but the clip has {frames}; expected one view (such as --angles 5), or a frame pattern such as {}",
+                "{p}: one file holds one frame, but the clip has {frames}; expected one view (a single angle), or a frame pattern such as {}",
                 pattern.display()
             );
         }

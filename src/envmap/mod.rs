@@ -406,7 +406,7 @@ impl EnvMap {
     pub fn with_yaw(mut self, yaw_deg: f32) -> Result<Self> {
         ensure!(
             yaw_deg.is_finite(),
-            "--yaw: expected a finite number of degrees, got {yaw_deg}"
+            "expected a finite yaw in degrees (the map's turn about +Y), got {yaw_deg}"
         );
         self.yaw_u = (yaw_deg / 360.0).rem_euclid(1.0);
         Ok(self)
@@ -648,7 +648,8 @@ mod tests {
             (a[0] - b[0]).abs() < 1e-3 && (a[1] - b[1]).abs() < 1e-3,
             "{a:?} {b:?}"
         );
-        assert!(m.clone().with_yaw(f32::NAN).is_err());
+        let e = m.clone().with_yaw(f32::NAN).unwrap_err().to_string();
+        assert!(e.starts_with("expected a finite yaw in degrees"), "{e}");
     }
 
     #[test]

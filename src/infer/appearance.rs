@@ -37,4 +37,4 @@ pub(crate) const APPEARANCE: GraphSpec = GraphSpec {
 };
 
 /// What the appearance network is for, in the error when a models folder lacks it.
-pub(crate) const NEEDED_BY: &str = "the appearance network `--bounces all` runs";
+pub(crate) const NEEDED_BY: &str = "the appearance network, which the `photo` model runs";

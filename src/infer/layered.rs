@@ -61,4 +61,4 @@ pub(crate) const S1_LAYERS: GraphSpec = GraphSpec {
 };
 
 /// What the layered S1 is for, in the error when a models folder lacks it.
-pub(crate) const NEEDED_BY: &str = "the layered S1 `--bounces layers` runs";
+pub(crate) const NEEDED_BY: &str = "the layered S1, which the `layers` model runs";

@@ -18,7 +18,8 @@ use super::graphs::{self, Plan};
 /// One optional graph's bytes and, once asked for, its plan.
 pub(crate) struct LazyGraph {
     spec: &'static GraphSpec,
-    /// What needs this graph, for the error when it is absent ("`--bounces all` runs").
+    /// What needs this graph, for the error when it is absent ("the appearance network, which
+    /// the `photo` model runs").
     needed_by: &'static str,
     bytes: Option<Cow<'static, [u8]>>,
     /// Where the bytes came from, for errors ("the embedded networks", a folder).
@@ -74,7 +75,8 @@ impl LazyGraph {
     pub(crate) fn plan(&self) -> Result<Plan> {
         let Some(bytes) = &self.bytes else {
             return Err(anyhow!(
-                "{} hold no {} ({}); use --bounces 2 or a models folder that has it",
+                "{} hold no {} ({}); expected a models folder that has it, or the two-bounce model \
+                 (`paper`), which needs only S1 and S2",
                 self.origin,
                 self.spec.file,
                 self.needed_by

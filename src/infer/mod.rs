@@ -53,7 +53,7 @@ use lazy::LazyGraph;
 
 /// What S1 and the S2 halves are needed by (for [`LazyGraph`]'s error; their bytes are never
 /// absent).
-const TWO_BOUNCE: &str = "the two-bounce model (`--bounces 2`) runs it";
+const TWO_BOUNCE: &str = "the two-bounce model (`paper`) runs it";
 
 /// Side of the square crop every network takes and returns (`nets.SIZE`).
 pub const SIZE: usize = 128;

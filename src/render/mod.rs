@@ -62,11 +62,12 @@ pub enum MathMode {
     Fast,
 }
 
-/// Checks a refractive index, with the message a user of `--ior` needs.
+/// Checks a refractive index; the message says what is expected, and a caller names where the
+/// value came from (the CLI: `--ior`).
 pub fn check_ior(ior: f32) -> Result<()> {
     ensure!(
         ior.is_finite() && (1.0..=5.0).contains(&ior),
-        "--ior: expected a refractive index in [1, 5] (glass ≈ 1.5), got {ior}"
+        "expected a refractive index in [1, 5] (glass ≈ 1.5), got {ior}"
     );
     Ok(())
 }
@@ -83,11 +84,12 @@ pub struct ShadeParams {
 /// The largest linear exposure factor accepted (`--exposure`, or one computed from a photo).
 pub const MAX_EXPOSURE: f32 = 1e6;
 
-/// Checks a linear exposure factor, with the message a user of `--exposure` needs.
+/// Checks a linear exposure factor; the message says what is expected, and a caller names
+/// where the value came from (the CLI: `--exposure`).
 pub fn check_exposure(exposure: f32) -> Result<()> {
     ensure!(
         exposure.is_finite() && exposure > 0.0 && exposure <= MAX_EXPOSURE,
-        "--exposure: expected a positive factor up to {MAX_EXPOSURE:e}, got {exposure}"
+        "expected a positive factor up to {MAX_EXPOSURE:e} (a linear exposure), got {exposure}"
     );
     Ok(())
 }

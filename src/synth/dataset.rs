@@ -212,9 +212,20 @@ pub fn view_file(theta: f32) -> String {
     format!("theta_{theta}.exr")
 }
 
+/// Fails unless `n` environment maps are enough for a dataset: at least 2, one for training
+/// and one for testing ([`make_dataset`] checks it; a caller may check first to name where the
+/// maps came from).
+pub fn check_env_count(n: usize) -> Result<()> {
+    ensure!(
+        n >= 2,
+        "expected at least 2 environment maps (one for training, one for testing), found {n}"
+    );
+    Ok(())
+}
+
 /// Makes (or resumes) the dataset; reports progress on stderr unless `quiet`.
 pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
-    ensure!(spec.envs.len() >= 2, "--envs: expected at least 2 environment maps (one for training, one for testing), found {}", spec.envs.len());
+    check_env_count(spec.envs.len())?;
     std::fs::create_dir_all(spec.out.join("objects"))
         .with_context(|| format!("{}: cannot create the dataset folder", spec.out.display()))?;
     // Compared as text: serde_json's default float parsing does not round-trip every value.

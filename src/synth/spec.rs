@@ -24,9 +24,9 @@ impl ShapeSpec {
         }
         if let Some((name, seed)) = s.split_once(':') {
             if FAMILIES.contains(&name) {
-                let seed = seed.parse().with_context(|| {
-                    format!("--shape {s}: expected {name}:<seed> with an integer seed")
-                })?;
+                let seed = seed
+                    .parse()
+                    .with_context(|| format!("{s}: expected {name}:<seed> with an integer seed"))?;
                 return Ok(ShapeSpec::Family {
                     name: name.to_string(),
                     seed,
@@ -41,10 +41,12 @@ impl ShapeSpec {
         Ok(match self {
             ShapeSpec::Sphere => Box::new(UnitSphere),
             ShapeSpec::Family { name, seed } => Box::new(MeshShape::new(family_mesh(name, *seed)?)),
-            ShapeSpec::File(p) => Box::new(MeshShape::new(
-                read_mesh(p)
-                    .with_context(|| format!("--shape: expected sphere, <family>:<seed> with family one of {}, or a mesh file", FAMILIES.join(", ")))?,
-            )),
+            ShapeSpec::File(p) => Box::new(MeshShape::new(read_mesh(p).with_context(|| {
+                format!(
+                    "expected sphere, <family>:<seed> with family one of {}, or a mesh file",
+                    FAMILIES.join(", ")
+                )
+            })?)),
         })
     }
 }

@@ -44,7 +44,7 @@ struct MeshArgs {
 fn mesh(a: MeshArgs) -> Result<()> {
     use tnvs::synth::families::family_mesh;
     use tnvs::trace::meshio;
-    let m = match ShapeSpec::parse(&a.shape)? {
+    let m = match ShapeSpec::parse(&a.shape).context("--shape")? {
         ShapeSpec::Sphere => {
             bail!("--shape sphere is analytic; expected <family>:<seed> or a mesh file")
         }
@@ -137,8 +137,8 @@ fn dataset(a: DatasetArgs) -> Result<()> {
         "--test-fraction: expected a fraction in (0, 1), got {}",
         a.test_fraction
     );
-    tnvs::render::check_ior(a.ior)?;
-    tnvs::camera::check_fov(a.fov)?;
+    tnvs::render::check_ior(a.ior).context("--ior")?;
+    tnvs::camera::check_fov(a.fov).context("--fov")?;
     let views = parse_range("--views", &a.views, DEFAULT_VIEWS, 3600)?;
     let mut envs: Vec<PathBuf> = std::fs::read_dir(&a.envs)
         .with_context(|| format!("--envs {}: cannot read the folder", a.envs.display()))?
@@ -150,6 +150,8 @@ fn dataset(a: DatasetArgs) -> Result<()> {
         })
         .collect();
     envs.sort();
+    tnvs::synth::dataset::check_env_count(envs.len())
+        .with_context(|| format!("--envs {}", a.envs.display()))?;
     let spec = tnvs::synth::dataset::DatasetSpec {
         out: a.out,
         count: a.count,
@@ -223,8 +225,8 @@ fn render(a: RenderArgs) -> Result<()> {
         "--spp: expected 1 to 4096 samples per pixel, got {}",
         a.spp
     );
-    tnvs::render::check_ior(a.ior)?;
-    tnvs::camera::check_fov(a.fov)?;
+    tnvs::render::check_ior(a.ior).context("--ior")?;
+    tnvs::camera::check_fov(a.fov).context("--fov")?;
     ensure!(
         (1..=1000).contains(&a.depth),
         "--depth: expected 1 to 1000, got {}",
@@ -237,14 +239,16 @@ fn render(a: RenderArgs) -> Result<()> {
         "{}: expected an output ending in .exr",
         a.output.display()
     );
-    let shape = ShapeSpec::parse(&a.shape)?.build()?;
+    let shape = ShapeSpec::parse(&a.shape)
+        .and_then(|s| s.build())
+        .context("--shape")?;
     let elevation = tnvs::camera::Elevation::new(a.elevation).context("--elevation")?;
     let camera = Camera::on_orbit(a.angle, elevation, w, h, a.fov)?;
     let (env, sanitized) = tnvs::envmap::load(&a.env)?;
     if let Some(msg) = sanitized.warning(&a.env.display().to_string()) {
         tnvs_cli::say!("{msg}");
     }
-    let env = env.with_yaw(a.yaw)?;
+    let env = env.with_yaw(a.yaw).context("--yaw")?;
     let level = env.level_for_footprint(camera.pixel_footprint_rad());
     let params = TraceParams {
         ior: a.ior,
