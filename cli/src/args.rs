@@ -1,6 +1,8 @@
 //! The text values of the command lines, parsed once for `tnvs` and `tnvs-synth` alike:
-//! sizes (`WIDTHxHEIGHT`), ranges (`START:END:STEP` or one number) and refractive-index lists.
-//! Each parser names its flag and says what it expected; the limits are constants here.
+//! sizes (`WIDTHxHEIGHT`), ranges (`START:END:STEP` or one number), refractive-index lists and
+//! the output (`-o`, `--format`). Each parser names its flag and says what it expected (the
+//! library's checks say what a value must be; the flag is added here); the limits are
+//! constants here.
 
 use anyhow::{bail, ensure, Context, Result};
 
@@ -51,6 +53,29 @@ pub fn parse_range(flag: &str, s: &str, example: &str, max: usize) -> Result<Vec
         }
         _ => bail!("{flag}: expected START:END:STEP such as {example}, or one number; got {s:?}"),
     }
+}
+
+/// `-o OUT` and `--format`, each error naming the flag its value came from, in the order of
+/// `OutputSpec::parse`: the format, the name, the format against the name, the folder.
+pub fn parse_output(out: &str, format: Option<&str>) -> Result<tnvs::encode::spec::OutputSpec> {
+    let format = format
+        .map(tnvs::encode::spec::Format::parse)
+        .transpose()
+        .context("--format")?;
+    ensure!(
+        out != "-" || format.is_some(),
+        "-o -: writing to standard output needs --format gif, mp4 or png"
+    );
+    let output = tnvs::encode::spec::OutputSpec::from_name(out, format).context("-o")?;
+    if let Some(f) = format {
+        ensure!(
+            output.agrees_with(f),
+            "--format {}: does not match the output {out} (--format is for -o -)",
+            f.name()
+        );
+    }
+    output.check_target().context("-o")?;
+    Ok(output)
 }
 
 /// Parses `--ior`: one value, a comma-separated list, or `START:END:STEP`, each checked by
@@ -141,5 +166,37 @@ mod tests {
         }
         assert_eq!(parse_iors("1.3,1.5").unwrap(), vec![1.3, 1.5]);
         assert!(parse_iors("0.5").is_err() && parse_iors("1.3,x").is_err());
+        let e = format!("{:#}", parse_iors("0.5").unwrap_err());
+        assert!(
+            e.starts_with("--ior: expected a refractive index in [1, 5]"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_output_and_its_format_name_the_flag_of_each_value() {
+        let cases: [(&str, Option<&str>, &str); 5] = [
+            ("-", None, "-o -: writing to standard output needs --format"),
+            (
+                "-",
+                Some("webm"),
+                "--format: output format: expected gif, mp4 or png",
+            ),
+            (
+                "a.gif",
+                Some("mp4"),
+                "--format mp4: does not match the output a.gif",
+            ),
+            ("a.bmp", None, "-o: a.bmp: unknown output extension .bmp"),
+            ("", None, "-o: the output is empty"),
+        ];
+        for (out, format, want) in cases {
+            let e = format!("{:#}", parse_output(out, format).unwrap_err());
+            assert!(e.starts_with(want), "{out:?} {format:?}: {e}");
+        }
+        assert_eq!(
+            parse_output("-", Some("gif")).unwrap(),
+            tnvs::encode::spec::OutputSpec::Stdout(tnvs::encode::spec::Format::Gif)
+        );
     }
 }

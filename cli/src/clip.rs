@@ -11,7 +11,7 @@
 //! | `IN` | `decode::decode_linear_rows` (format from the content, decoder limits), [`check_photo_size`](crate::inputs::check_photo_size) (declared size against the output's) | [`load_scene`] |
 //! | `--mask` | [`load_scene`] (same size as `IN`), `crop::CropWindow::from_mask` (not empty, not the whole frame) | [`load_scene`] |
 //! | `--env` | `envmap::load_for_footprint` (readable, sanitised, not black) | [`load_envs`] |
-//! | `-o`, `--format` | `encode::spec::Format::parse`, `OutputSpec::from_name`, `agrees_with`, `check_target`, `check_frames` | [`ClipJob::try_from`] |
+//! | `-o`, `--format` | `args::parse_output` (`encode::spec::Format::parse`, `OutputSpec::from_name`, `agrees_with`, `check_target`), `check_frames` | [`ClipJob::try_from`] |
 //! | `--angles` | `args::parse_range`, then ±45° | [`ClipJob::try_from`] |
 //! | `--ior` | `args::parse_iors` → `render::check_ior` | [`ClipJob::try_from`] |
 //! | `--fov` | `camera::check_fov` | [`ClipJob::try_from`] |
@@ -61,29 +61,6 @@ pub const MAX_SPP: usize = 64;
 /// message blames the map or the photo, and asks for an exposure: this names the flag).
 pub const WITHOUT_EXPOSURE: &str =
     "without --exposure the map is matched to the photo (give --exposure to set one)";
-
-/// `-o OUT` and `--format`, each error naming the flag its value came from, in the order of
-/// `OutputSpec::parse`: the format, the name, the format against the name, the folder.
-fn parse_output(out: &str, format: Option<&str>) -> Result<OutputSpec> {
-    let format = format
-        .map(tnvs::encode::spec::Format::parse)
-        .transpose()
-        .context("--format")?;
-    ensure!(
-        out != "-" || format.is_some(),
-        "-o -: writing to standard output needs --format gif, mp4 or png"
-    );
-    let output = OutputSpec::from_name(out, format).context("-o")?;
-    if let Some(f) = format {
-        ensure!(
-            output.agrees_with(f),
-            "--format {}: does not match the output {out} (--format is for -o -)",
-            f.name()
-        );
-    }
-    output.check_target().context("-o")?;
-    Ok(output)
-}
 
 /// The flags to name when a clip of `bounces` fails for a graph the networks do not hold (the
 /// library's message names the file and the folder).
@@ -143,7 +120,7 @@ impl TryFrom<&ClipArgs> for ClipJob {
         let Some(out) = &a.output else {
             bail!("{input}: expected an output, -o OUT (.gif, .mp4, frames/%03d.png, or - with --format)")
         };
-        let output = parse_output(out, a.format.as_deref())?;
+        let output = crate::args::parse_output(out, a.format.as_deref())?;
         tnvs::camera::check_fov(a.fov).context("--fov")?;
         ensure!(
             a.fps.is_finite() && a.fps > 0.0 && a.fps <= 120.0,
