@@ -9,7 +9,8 @@
 //! | [`flags`] | the `tnvs` command line: clap's types, `tnvs shade`'s config |
 //! | [`args`] | the value parsers and defaults shared by `tnvs` and `tnvs-synth` (ranges, sizes, IoRs) |
 //! | [`model`] | `--model`: the scene model a clip renders, and `auto`'s choice with its reasons |
-//! | [`clip`] | `tnvs IN …`: the validated job, its inputs read and settled, the clip run |
+//! | [`job`] | `tnvs IN …`'s validated job: every value checked once, before a file is read |
+//! | [`clip`] | `tnvs IN …`: the job's inputs read and settled, the clip run |
 //! | [`inputs`] | reading the photo, its mask and the maps, in bounded memory |
 //! | [`lineup`] | the photo's camera elevation, the map turned to line up with it, the photo as its own map |
 //! | [`normals`] | `tnvs normals`: the networks' normal maps of the photo |
@@ -27,6 +28,7 @@ pub mod batch;
 pub mod clip;
 pub mod flags;
 pub mod inputs;
+pub mod job;
 pub mod lineup;
 pub mod mesh;
 pub mod model;

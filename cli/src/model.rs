@@ -136,7 +136,7 @@ pub fn choose(r: &Request) -> anyhow::Result<Choice> {
     }
     let mut fitted = tnvs::revolution::fit(&photo, r.photo_env, r.ior, r.threads);
     // Copy can show neither another map nor another IoR, nor turn past the networks' ±45°
-    // (`clip::check_network_angles`): only otherwise is it weighed against the solid.
+    // (`job::check_network_angles`): only otherwise is it weighed against the solid.
     // Forced, the model is taken whatever copy would score: it is not judged.
     let copy_possible =
         r.model == ModelArg::Auto && !r.sweep && r.angles.iter().all(|a| a.abs() <= 45.0);
