@@ -7,9 +7,13 @@
 //! The graph is loaded the first time a clip asks for it (`src/infer/lazy.rs`), so a
 //! two-bounce clip never parses it, and a models folder without `appearance.onnx` (or
 //! `appearance.nnef.tar`) still serves `--bounces 2`.
+//!
+//! This file is the graph's interface: its inputs and outputs, and the run
+//! ([`Networks::appearance`]).
 
 use super::contract::{GraphSpec, Io, DTHETA, MASK};
-use super::SIZE;
+use super::{check_angle, run, tensor, to_vec, Networks, SIZE};
+use anyhow::Result;
 
 const S: usize = SIZE;
 
@@ -38,3 +42,28 @@ pub(crate) const APPEARANCE: GraphSpec = GraphSpec {
 
 /// What the appearance network is for, in the error when a models folder lacks it.
 pub(crate) const NEEDED_BY: &str = "the appearance network, which the `photo` model runs";
+
+impl Networks {
+    /// The appearance network: `copy` (`3·S·S`, linear RGB: the photo's object pixels over the
+    /// target view's background), that background `bg` (`3·S·S`), the photo's mask (`S·S`)
+    /// and `Δθ` (degrees) → the residual to add to `copy` (`3·S·S`, linear RGB).
+    pub fn appearance(
+        &self,
+        copy: &[f32],
+        bg: &[f32],
+        mask: &[f32],
+        dtheta_deg: f32,
+    ) -> Result<Vec<f32>> {
+        check_angle(&APPEARANCE, dtheta_deg)?;
+        let plan = self.app.plan()?;
+        let spec = &APPEARANCE;
+        let inputs = [
+            tensor(spec, &COPY, copy)?,
+            tensor(spec, &BACKGROUND, bg)?,
+            tensor(spec, &MASK, mask)?,
+            tensor(spec, &DTHETA, &[dtheta_deg])?,
+        ];
+        let out = run(&plan, spec, &inputs)?;
+        to_vec(spec, &RESIDUAL, &out[0])
+    }
+}

@@ -43,12 +43,12 @@ use std::sync::Arc;
 use anyhow::{anyhow, ensure, Context, Result};
 use tract_nnef::prelude::*;
 
-use appearance::{APPEARANCE, BACKGROUND, COPY, RESIDUAL};
+use appearance::APPEARANCE;
 use contract::{GraphSpec, Io, DECODER, DTHETA, ENCODER, IMAGE, MASK, NORMALS, S1};
 pub use fixed::{fixed_inputs, FixedInputs};
 use graphs::Plan;
+use layered::S1_LAYERS;
 pub use layered::{LayerPrediction, K as LAYERS};
-use layered::{DEPTH, EXIST, NORMAL, PRIOR, S1_LAYERS};
 use lazy::LazyGraph;
 
 /// What S1 and the S2 halves are needed by (for [`LazyGraph`]'s error; their bytes are never
@@ -399,143 +399,6 @@ impl Networks {
             to_vec(&DECODER, &NORMALS, &out[0])?,
             to_vec(&DECODER, &MASK, &out[1])?,
         ))
-    }
-}
-
-impl Networks {
-    /// The appearance network: `copy` (`3·S·S`, linear RGB: the photo's object pixels over the
-    /// target view's background), that background `bg` (`3·S·S`), the photo's mask (`S·S`)
-    /// and `Δθ` (degrees) → the residual to add to `copy` (`3·S·S`, linear RGB).
-    pub fn appearance(
-        &self,
-        copy: &[f32],
-        bg: &[f32],
-        mask: &[f32],
-        dtheta_deg: f32,
-    ) -> Result<Vec<f32>> {
-        check_angle(&APPEARANCE, dtheta_deg)?;
-        let plan = self.app.plan()?;
-        let spec = &APPEARANCE;
-        let inputs = [
-            tensor(spec, &COPY, copy)?,
-            tensor(spec, &BACKGROUND, bg)?,
-            tensor(spec, &MASK, mask)?,
-            tensor(spec, &DTHETA, &[dtheta_deg])?,
-        ];
-        let out = run(&plan, spec, &inputs)?;
-        to_vec(spec, &RESIDUAL, &out[0])
-    }
-}
-
-impl Networks {
-    /// Parses and optimizes the layered S1 now (about 55 ms), so that a caller with other work
-    /// to do first (reading the photo) can do it meanwhile on another thread. A failure is
-    /// kept and reported by the first [`Networks::s1_layers`].
-    pub fn prepare_layers(&self) {
-        let _ = self.s1l.plan();
-    }
-
-    /// Lets the layered S1's plan go until it is next asked for, and hands the memory freed
-    /// back to the system: a layered clip runs the network once (twice, mirrored), then
-    /// traces for a second with nothing more to ask of it, and its plan and the runs' scratch
-    /// were about 30 MB of that clip's peak (`benches/README.md`). A later call parses it
-    /// again (about 55 ms).
-    pub fn release_layers(&self) {
-        self.s1l.release();
-        crate::memory::return_freed();
-    }
-
-    /// The layered S1: an image crop (`3·S·S`, linear RGB), its mask (`S·S`) and its pixels'
-    /// camera-space rays (`S·S`, [`crate::crop::CropWindow::rays`]) → every layer's existence
-    /// logit, depth and normal ([`LayerPrediction`]); the prior it also takes is made here from
-    /// the mask and the rays.
-    pub fn s1_layers(
-        &self,
-        image: &[f32],
-        mask: &[f32],
-        rays: &[glam::Vec3],
-    ) -> Result<LayerPrediction> {
-        ensure!(
-            mask.len() == MASK.len(),
-            "{} input `mask`: expected {} values, got {}",
-            S1_LAYERS.file,
-            MASK.len(),
-            mask.len()
-        );
-        ensure!(
-            rays.len() == MASK.len(),
-            "{}: expected {} crop rays, got {}",
-            S1_LAYERS.file,
-            MASK.len(),
-            rays.len()
-        );
-        self.s1_layers_with_prior(image, mask, &layered::prior_input(mask, rays))
-    }
-
-    /// The `prior` input [`Networks::s1_layers`] gives the graph for `mask` seen along `rays`
-    /// (the balloon's N1/N2, and the surface of revolution's where the graph takes it): what
-    /// `tests/models.rs` holds against training's.
-    pub fn s1_layers_prior(mask: &[f32], rays: &[glam::Vec3]) -> Vec<f32> {
-        layered::prior_input(mask, rays)
-    }
-
-    /// [`Networks::s1_layers`] averaged with the layers of the mirrored crop, mirrored back
-    /// ([`LayerPrediction::mean`]): the network run twice, a test-time ensemble of the
-    /// mirroring it was trained with (`models/README.md`: 0.3° better first-layer normals on
-    /// the test split). What `--bounces layers` runs.
-    ///
-    /// The two runs go on two threads (each is one thread of tract's): nothing else of a
-    /// layered clip can start before its layers, so the second core would otherwise wait.
-    pub fn s1_layers_mirror_mean(
-        &self,
-        image: &[f32],
-        mask: &[f32],
-        rays: &[glam::Vec3],
-    ) -> Result<LayerPrediction> {
-        use crate::layers::predicted::mirror_planes;
-        // Parsed once here, before two threads ask for it (the second would wait anyway).
-        self.s1l.plan()?;
-        let (m_image, m_mask) = (mirror_planes(image, SIZE), mirror_planes(mask, SIZE));
-        // The mirrored crop's rays: columns reversed, x negated (training's mirroring).
-        let m_rays: Vec<glam::Vec3> = (0..rays.len())
-            .map(|p| rays[p - p % SIZE + (SIZE - 1 - p % SIZE)] * glam::Vec3::new(-1.0, 1.0, 1.0))
-            .collect();
-        let (direct, mirrored) = std::thread::scope(|s| {
-            let mirrored = std::thread::Builder::new()
-                .name("s1-mirror".into())
-                .spawn_scoped(s, || self.s1_layers(&m_image, &m_mask, &m_rays));
-            let direct = self.s1_layers(image, mask, rays);
-            (direct, mirrored.map(|h| h.join()))
-        });
-        let mirrored = mirrored
-            .context("cannot start the mirrored layered S1's thread")?
-            .map_err(|_| anyhow!("the mirrored layered S1's thread panicked"))??;
-        Ok(direct?.mean(&mirrored.mirrored(SIZE)))
-    }
-
-    /// [`Networks::s1_layers`] with the prior given (the graph's raw interface).
-    fn s1_layers_with_prior(
-        &self,
-        image: &[f32],
-        mask: &[f32],
-        prior: &[f32],
-    ) -> Result<LayerPrediction> {
-        let plan = self.s1l.plan()?;
-        let spec = &S1_LAYERS;
-        let out = run(
-            &plan,
-            spec,
-            &[
-                tensor(spec, &IMAGE, image)?,
-                tensor(spec, &MASK, mask)?,
-                tensor(spec, &PRIOR, prior)?,
-            ],
-        )?;
-        Ok(LayerPrediction {
-            exist: to_vec(spec, &EXIST, &out[0])?,
-            depth: to_vec(spec, &DEPTH, &out[1])?,
-            normal: to_vec(spec, &NORMAL, &out[2])?,
-        })
     }
 }
 
