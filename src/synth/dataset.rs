@@ -18,19 +18,20 @@
 //! no path tracing, so a rerun on a dataset made before layers existed adds them to every
 //! finished object in minutes (the manifest is unchanged: the crops are the same).
 
-use super::families::family_mesh;
+mod layer_file;
+mod render;
+mod window;
+
+pub use layer_file::{crop_layer_channels, is_layer_view, CROP_LAYERS, LAYERS_FILE};
+pub use render::{CROPS_FILE, CROP_CHANNELS};
+pub use window::CROP_MARGIN;
+
 use super::rng::Rng;
 use crate::atomic::write_atomically;
-use crate::camera::Camera;
-use crate::encode::still::planes_of;
 use crate::envmap;
-use crate::layers::peel::peel_window;
-use crate::trace::bvh::MeshShape;
-use crate::trace::path::TraceParams;
-use crate::trace::view::{render_window, Window};
 use anyhow::{bail, ensure, Context, Result};
 use serde_json::{json, Value};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -242,7 +243,7 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
     }
     export_envs(spec)?;
     if spec.crop.is_some() {
-        let text = serde_json::to_string_pretty(&layers_index(spec))?;
+        let text = serde_json::to_string_pretty(&layer_file::layers_index(spec))?;
         write_atomically(&spec.out.join("layers.json"), |tmp| {
             Ok(std::fs::write(tmp, &text)?)
         })?;
@@ -280,7 +281,7 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
                         let t0 = Instant::now();
                         let o = spec.object(i, &test_envs);
                         let only_layers = dir.join("done.json").exists();
-                        let made = if only_layers { add_layers(spec, &o, &dir) } else { render_object(spec, &o, &dir, 1) };
+                        let made = if only_layers { layer_file::add_layers(spec, &o, &dir) } else { render::render_object(spec, &o, &dir, 1) };
                         if let Err(e) = made {
                             failed.store(true, Ordering::Relaxed);
                             return Err(e.context(format!("object {i} ({}:{})", o.family, o.shape_seed)));
@@ -322,219 +323,6 @@ pub fn make_dataset(spec: &DatasetSpec, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-fn render_object(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path, threads: usize) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    let shape = MeshShape::new(family_mesh(o.family, o.shape_seed)?);
-    let (env, _) = envmap::load(&spec.envs[o.env])?;
-    let env = env.with_yaw(o.yaw_deg)?;
-    let t0 = Instant::now();
-    let cams: Vec<Camera> = spec
-        .views
-        .iter()
-        .map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov))
-        .collect::<Result<_>>()?;
-    let windows: Vec<Window> = match spec.crop {
-        Some(c) => vec![crop_window(&shape, &cams, c); cams.len()],
-        None => cams.iter().map(Window::full).collect(),
-    };
-    let (mut tir_pixels, mut object_pixels, mut rays) = (0usize, 0usize, 0u64);
-    let mut crops: Vec<u8> = Vec::new();
-    for ((&theta, cam), win) in spec.views.iter().zip(&cams).zip(&windows) {
-        // The mip level follows the traced pixel's footprint, so a crop reads a coarser level.
-        let level = env.level_for_footprint(cam.pixel_footprint_rad() * win.scale);
-        let p = TraceParams {
-            ior: spec.ior,
-            max_depth: spec.depth,
-            min_weight: spec.min_weight,
-            level,
-            faint: crate::trace::path::Faint::Drop,
-        };
-        let mut v = render_window(
-            &shape,
-            cam,
-            win,
-            &env,
-            &p,
-            spec.spp,
-            threads,
-            spec.aa_everywhere,
-        );
-        for x in v.rgb.iter_mut().chain(v.twobounce.iter_mut()) {
-            *x *= o.exposure;
-        }
-        tir_pixels += v.tir.iter().filter(|&&t| t != 0.0).count();
-        object_pixels += v.normals.mask.iter().filter(|&&m| m > 0.0).count();
-        rays += v.rays;
-        let [r, g, b] = planes_of(&v.rgb);
-        if spec.crop.is_some() {
-            let n = v.normals.planes();
-            for plane in [
-                &r[..],
-                &g[..],
-                &b[..],
-                n[0],
-                n[1],
-                n[2],
-                n[3],
-                n[4],
-                n[5],
-                n[6],
-            ] {
-                crops.extend(
-                    plane
-                        .iter()
-                        .flat_map(|&x| half::f16::from_f32(x).to_le_bytes()),
-                );
-            }
-            continue;
-        }
-        let [tr, tg, tb] = planes_of(&v.twobounce);
-        let mut ch: Vec<(&str, &[f32])> = crate::normals::CHANNELS
-            .iter()
-            .copied()
-            .zip(v.normals.planes())
-            .collect();
-        ch.extend([
-            ("R", &r[..]),
-            ("G", &g[..]),
-            ("B", &b[..]),
-            ("twobounce.R", &tr[..]),
-            ("twobounce.G", &tg[..]),
-            ("twobounce.B", &tb[..]),
-            ("tir.Y", &v.tir[..]),
-        ]);
-        let path = dir.join(view_file(theta));
-        write_atomically(&path, |tmp| {
-            crate::exrio::write_as(
-                tmp,
-                win.width,
-                win.height,
-                &ch,
-                exr::prelude::Compression::ZIP16,
-                true,
-            )
-        })?;
-    }
-    if spec.crop.is_some() {
-        write_atomically(&dir.join(CROPS_FILE), |tmp| {
-            Ok(std::fs::write(tmp, &crops)?)
-        })?;
-        write_layers(spec, &shape, &cams, &windows[0], dir)?;
-    }
-    let w = windows[0];
-    let stats = json!({
-        "seconds": t0.elapsed().as_secs_f64(),
-        "rays": rays,
-        "triangles": shape.triangle_count(),
-        "tir_fraction_of_object_pixels": tir_pixels as f64 / object_pixels.max(1) as f64,
-        // Frame pixels: the crop covers [x0, x0 + side) × [y0, y0 + side) of every view.
-        "crop": spec.crop.map(|c| json!({ "x0": w.x0, "y0": w.y0, "side": w.scale * c as f32, "size": c })),
-    });
-    let text = serde_json::to_string_pretty(&stats)?;
-    write_atomically(&dir.join("done.json"), |tmp| {
-        Ok(std::fs::write(tmp, &text)?)
-    })
-}
-
-/// The layer file of an object already rendered: the same window (recomputed, and checked
-/// against the one its `done.json` records), peeled.
-fn add_layers(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path) -> Result<()> {
-    let c = spec
-        .crop
-        .context("layers are added to crop datasets only")?;
-    let shape = MeshShape::new(family_mesh(o.family, o.shape_seed)?);
-    let cams: Vec<Camera> = spec
-        .views
-        .iter()
-        .map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov))
-        .collect::<Result<_>>()?;
-    let win = crop_window(&shape, &cams, c);
-    let done = dir.join("done.json");
-    let stats: Value = serde_json::from_str(
-        &std::fs::read_to_string(&done)
-            .with_context(|| format!("{}: cannot read", done.display()))?,
-    )
-    .with_context(|| format!("{}: not JSON", done.display()))?;
-    let recorded = |k: &str| stats["crop"][k].as_f64().unwrap_or(f64::NAN) as f32;
-    let same = (recorded("x0") - win.x0).abs() <= 1e-3
-        && (recorded("y0") - win.y0).abs() <= 1e-3
-        && (recorded("side") - win.scale * c as f32).abs() <= 1e-3;
-    ensure!(same, "{}: its crop window is not the one this version computes; regenerate the object (delete its folder)", done.display());
-    write_layers(spec, &shape, &cams, &win, dir)
-}
-
-/// Most layers per pixel a crop layer file keeps (the training families cross at most six;
-/// the count channel gives the true number where a ray crosses more).
-pub const CROP_LAYERS: usize = 6;
-
-/// The layer file of an object (crops only): `[layer view][channel][row][column]` little-endian
-/// f16, channels [`crop_layer_channels`], layer views ([`is_layer_view`]) in the manifest's
-/// order, C×C each, through the object's crop window.
-pub const LAYERS_FILE: &str = "layers.f16";
-
-/// Whether the view at `theta` degrees has its layers in the layer file: every 3° (7 of the
-/// 19 views of −9…9), enough photos for S1 and a third of the space.
-pub fn is_layer_view(theta: f32) -> bool {
-    theta.rem_euclid(3.0) == 0.0
-}
-
-/// `L.count` (the interfaces the pixel-centre ray crosses, all of them, an odd count of a
-/// grazing ray repaired to even as `Layers::validate` does), then for k = 1…
-/// [`CROP_LAYERS`] the layer file's `Lk.Z Lk.NX Lk.NY Lk.NZ` (distance from the view's eye,
-/// world units, and the outward normal in the view's camera space; 0 beyond the count).
-pub fn crop_layer_channels() -> Vec<String> {
-    std::iter::once("L.count".to_string())
-        .chain((1..=CROP_LAYERS).flat_map(crate::layers::channels))
-        .collect()
-}
-
-/// What `layers.json` says of the layer files.
-fn layers_index(spec: &DatasetSpec) -> Value {
-    json!({
-        "format": "tnvs-synth crop layers 1",
-        "file": LAYERS_FILE,
-        "views_deg": spec.views.iter().copied().filter(|&t| is_layer_view(t)).collect::<Vec<f32>>(),
-        "max_layers": CROP_LAYERS,
-        "channels": crop_layer_channels(),
-        "crop": spec.crop,
-    })
-}
-
-/// Peels the layer views through `win` and writes the object's layer file.
-fn write_layers(
-    spec: &DatasetSpec,
-    shape: &MeshShape,
-    cams: &[Camera],
-    win: &Window,
-    dir: &Path,
-) -> Result<()> {
-    let n = win.width * win.height;
-    let mut bytes: Vec<u8> = Vec::new();
-    let mut put = |plane: &mut dyn Iterator<Item = f32>| {
-        bytes.extend(plane.flat_map(|x| half::f16::from_f32(x).to_le_bytes()))
-    };
-    for (&theta, cam) in spec.views.iter().zip(cams) {
-        if !is_layer_view(theta) {
-            continue;
-        }
-        let mut layers = peel_window(shape, cam, win, &vec![1.0; n]);
-        // A grazing ray can cross a closed mesh an odd number of times: repaired as the layer
-        // file's reader repairs it (its last layer dropped), so every count here is even.
-        layers.validate(&format!("{}: layers at {theta}°", dir.display()))?;
-        put(&mut (0..n).map(|p| layers.count(p) as f32));
-        for k in 0..CROP_LAYERS {
-            let kept = k < layers.depth.len();
-            put(&mut (0..n).map(|p| if kept { layers.depth[k][p] } else { 0.0 }));
-            for c in 0..3 {
-                put(&mut (0..n).map(|p| if kept { layers.normal[k][p][c] } else { 0.0 }));
-            }
-        }
-    }
-    write_atomically(&dir.join(LAYERS_FILE), |tmp| {
-        Ok(std::fs::write(tmp, &bytes)?)
-    })
-}
-
 /// Writes each environment map as training reads it (the twin of the rendering layer looks
 /// it up): `envs/NN.f32`, level 0 after sanitising, `[row][column][rgb]` little-endian f32,
 /// with `envs/index.json` giving the sizes. Maps already exported are kept.
@@ -561,61 +349,4 @@ fn export_envs(spec: &DatasetSpec) -> Result<()> {
     write_atomically(&dir.join("index.json"), |tmp| {
         Ok(std::fs::write(tmp, &text)?)
     })
-}
-
-/// The crop file of an object: `[view][channel][row][column]` little-endian f16, channels
-/// [`CROP_CHANNELS`], views in the manifest's order, C×C each.
-pub const CROPS_FILE: &str = "crops.f16";
-
-/// The channels of a crop, in file order (`R G B` linear with the exposure applied; normals in
-/// each view's camera space, zero off the object; coverage).
-pub const CROP_CHANNELS: [&str; 10] = [
-    "R", "G", "B", "N1.X", "N1.Y", "N1.Z", "N2.X", "N2.Y", "N2.Z", "mask.Y",
-];
-
-/// Margin around the object's bounding box, as a fraction of its larger side, on each side:
-/// the runtime crop's ([`crate::crop::MARGIN`]), so training and inference see one window.
-pub const CROP_MARGIN: f32 = crate::crop::MARGIN;
-
-/// One square window for all views of an object: the bounding box of the union of its masks
-/// (found on a half-resolution hit map), plus [`CROP_MARGIN`], sampled at `c`×`c`. One window
-/// for every view, as the networks see it: the crop follows the source mask and stays fixed
-/// while the view moves.
-fn crop_window(shape: &MeshShape, cams: &[Camera], c: usize) -> Window {
-    use crate::trace::shape::Shape;
-    let (w, h) = (cams[0].width, cams[0].height);
-    let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
-    for cam in cams {
-        for j in (0..h).step_by(2) {
-            for i in (0..w).step_by(2) {
-                if shape
-                    .intersect(cam.eye, cam.to_world(cam.ray_cam(i, j)), 1e-4)
-                    .is_some()
-                {
-                    // The 2×2 block this sample stands for, widened by one sample either way.
-                    x_lo = x_lo.min(i as f32 - 2.0);
-                    x_hi = x_hi.max(i as f32 + 4.0);
-                    y_lo = y_lo.min(j as f32 - 2.0);
-                    y_hi = y_hi.max(j as f32 + 4.0);
-                }
-            }
-        }
-    }
-    if x_lo > x_hi {
-        // Nothing seen (a degenerate shape): the frame's central square.
-        (x_lo, x_hi, y_lo, y_hi) = (
-            (w as f32 - h as f32) / 2.0,
-            (w as f32 + h as f32) / 2.0,
-            0.0,
-            h as f32,
-        );
-    }
-    let w = crate::crop::CropWindow::around_box(x_lo, x_hi, y_lo, y_hi);
-    Window {
-        x0: w.x0,
-        y0: w.y0,
-        scale: w.side / c as f32,
-        width: c,
-        height: c,
-    }
 }
