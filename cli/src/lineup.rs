@@ -62,7 +62,7 @@ pub fn set_elevation(
 
 /// Refines an estimated elevation by the photo's map (as given): the outline's ellipses decide
 /// it within about a degree (`docs/photo_env.md`, "The camera looks down"), and a degree is
-/// 5 pixels of background at 320 px wide. Within ±[`REFINE_DEG`] of the estimate, the camera
+/// 5 pixels of background at 320 px wide. Within ±`REFINE_DEG` of the estimate, the camera
 /// whose background the map matches best is taken, where the map matches at all
 /// ([`MIN_SCORE`](tnvs::envmap::align::MIN_SCORE): a map that must first be turned is left to
 /// `--env-rotate auto`, whose pitch then absorbs what is left).
