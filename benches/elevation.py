@@ -21,8 +21,9 @@ import tempfile
 
 import flip_evaluator as flip
 import numpy as np
-import OpenEXR
 from PIL import Image
+
+from truth import dilate, psnr, read, tone, write_rgb
 
 BIN = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "target/release")
 MAPS = pathlib.Path(sys.argv[2] if len(sys.argv) > 2 else "assets/envmaps")
@@ -39,25 +40,6 @@ RUNS = [
     ("copy, given", ["--model", "copy", "--elevation", str(ELEVATION)]),
     ("copy, level", ["--model", "copy", "--elevation", "0"]),
 ]
-
-
-def read(path):
-    ch = OpenEXR.File(str(path)).channels()
-    return ch["RGB"].pixels.astype(np.float64), (ch["mask.Y"].pixels.astype(np.float64) if "mask.Y" in ch else None)
-
-
-def write_rgb(path, rgb):
-    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}, {"RGB": rgb.astype(np.float32)}).write(str(path))
-
-
-def tone(x):
-    x = np.clip(np.nan_to_num(x, nan=0.0), 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-
-
-def psnr(a, b, w):
-    se = ((tone(a) - tone(b)) ** 2).sum(-1) / 3
-    return -10 * np.log10(max((se * w).sum() / max(w.sum(), 1e-9), 1e-12))
 
 
 def blur(x):
@@ -87,14 +69,6 @@ def masked_flip(a, b, w):
     return float((err * w).sum() / max(w.sum(), 1e-9))
 
 
-def dilate(m, r):
-    out = m.copy()
-    for dy in range(-r, r + 1):
-        for dx in range(-r, r + 1):
-            out = np.maximum(out, np.roll(np.roll(m, dy, 0), dx, 1))
-    return out
-
-
 def main():
     rows = []
     with tempfile.TemporaryDirectory() as t:
@@ -110,7 +84,6 @@ def main():
                 photo, mask = views[0]
                 write_rgb(t / "photo.exr", photo)
                 Image.fromarray((np.clip(mask, 0, 1) * 255 + 0.5).astype(np.uint8)).save(t / "mask.png")
-                angles = ",".join(str(a) for a in ANGLES)
                 for name, flags in RUNS:
                     d = pathlib.Path(tempfile.mkdtemp(dir=t))
                     cmd = [BIN / "tnvs", t / "photo.exr", "--mask", t / "mask.png", "--env", full, "--exposure", "1", "--angles", "-9:9:3", "--size", f"{SIZE[0]}x{SIZE[1]}", "-o", d / "%03d.exr", "-q", "--json"] + flags

@@ -18,8 +18,9 @@ import sys
 import tempfile
 
 import numpy as np
-import OpenEXR
 from PIL import Image
+
+from truth import psnr, read, write_rgb
 
 BIN = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "target/release")
 MAPS = pathlib.Path(sys.argv[2] if len(sys.argv) > 2 else "assets/envmaps")
@@ -27,15 +28,6 @@ SHAPES = ["tumbler:231510814551816", "vase:242640541856395", "bottle:18925744440
 ENVS = ["lobby", "park", "studio", "city"]
 SIZE = "320x240"
 TURN = (37.0, 5.0, 0.0)
-
-
-def read(path):
-    ch = OpenEXR.File(str(path)).channels()
-    return ch["RGB"].pixels.astype(np.float64), (ch["mask.Y"].pixels.astype(np.float64) if "mask.Y" in ch else None)
-
-
-def write_rgb(path, rgb):
-    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}, {"RGB": rgb.astype(np.float32)}).write(str(path))
 
 
 def rot(yaw, pitch, roll):
@@ -60,16 +52,6 @@ def turned(m, r):
     ax, ay = (fx - x0)[..., None], (fy - y0)[..., None]
     x0w, x1w, y1 = x0 % w, (x0 + 1) % w, np.minimum(y0 + 1, h - 1)
     return (m[y0, x0w] * (1 - ax) + m[y0, x1w] * ax) * (1 - ay) + (m[y1, x0w] * (1 - ax) + m[y1, x1w] * ax) * ay
-
-
-def tone(x):
-    x = np.clip(np.nan_to_num(x, nan=0.0), 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-
-
-def psnr(a, b, w):
-    se = ((tone(a) - tone(b)) ** 2).sum(-1) / 3
-    return -10 * np.log10(max((se * w).sum() / max(w.sum(), 1e-9), 1e-12))
 
 
 def clip(t, photo, mask, env, extra):
