@@ -48,6 +48,7 @@ pub mod pipeline;
 pub mod render;
 pub mod revolution;
 pub mod scene;
+mod search;
 pub mod synth;
 pub mod trace;
 

@@ -267,23 +267,8 @@ pub fn best_pitch(env: &EnvMap, photo: &PhotoView, range_deg: f32) -> Option<(f3
         };
         score(env, fine, &rays, r)
     };
-    let g = 0.618_034f32;
-    let (mut a, mut b) = (-range_deg, range_deg);
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let (mut fc, mut fd) = (at(c), at(d));
     // 14 steps shrink the bracket 800-fold: under 0.005° for ±1.5°.
-    for _ in 0..14 {
-        if fc > fd {
-            (b, d, fd) = (d, c, fc);
-            c = b - g * (b - a);
-            fc = at(c);
-        } else {
-            (a, c, fc) = (c, d, fd);
-            d = a + g * (b - a);
-            fd = at(d);
-        }
-    }
-    let (pitch, best) = if fc > fd { (c, fc) } else { (d, fd) };
+    let (pitch, best) = crate::search::golden_max((-range_deg, range_deg), 14, at);
     Some((pitch, best, at(0.0)))
 }
 

@@ -362,26 +362,7 @@ fn best_mirror(mask: &[f32], camera: &Camera, rows: &[RowEdges]) -> (f32, f64) {
         }
     }
     // Golden section within a pixel either side of the best scan point.
-    let (mut a, mut b) = (best.0 - px, best.0 + px);
-    let g = 0.618_034f32;
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let (mut fc, mut fd) = (score(c), score(d));
-    for _ in 0..12 {
-        if fc > fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - g * (b - a);
-            fc = score(c);
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + g * (b - a);
-            fd = score(d);
-        }
-    }
-    let (az, s) = if fc > fd { (c, fc) } else { (d, fd) };
+    let (az, s) = crate::search::golden_max((best.0 - px, best.0 + px), 12, score);
     if s > best.1 {
         (az, s)
     } else {
