@@ -17,6 +17,7 @@ use tnvs::encode::output::Output;
 use tnvs::encode::quantize::Histogram;
 use tnvs::encode::{ClipFrame, FrameSink};
 use tnvs::envmap::procedural;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::render::{render, Frame, RenderInputs, ShadeParams, DEFAULT_IOR};
 
 const W: usize = 480;
@@ -25,7 +26,7 @@ const H: usize = 360;
 /// The clip's 19 frames, linear RGB.
 fn frames() -> Vec<Frame> {
     let env = procedural::test_sky(1024, 512);
-    let params = ShadeParams::new(DEFAULT_IOR, 1.0).unwrap();
+    let params = ShadeParams::new(Ior::DEFAULT, Exposure::ONE);
     (-9..=9)
         .map(|a| {
             let cam = Camera::orbit(a as f32, W, H, DEFAULT_FOV_DEG).unwrap();

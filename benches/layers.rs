@@ -12,6 +12,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::time::Duration;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::procedural;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::render::{render, Frame, RenderInputs, ShadeParams, DEFAULT_IOR};
 use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
 use tnvs::trace::path::TraceParams;
@@ -50,7 +51,7 @@ fn layers_against_two_bounces(c: &mut Criterion) {
         &normals,
         &cam,
         &env,
-        ShadeParams::new(DEFAULT_IOR, 1.0).unwrap(),
+        ShadeParams::new(Ior::DEFAULT, Exposure::ONE),
     );
     g.bench_function("two_bounce_rendering_layer/threads=2", |b| {
         b.iter(|| render(&inp, &mut frame, 2).unwrap())

@@ -13,6 +13,7 @@ use std::time::Duration;
 use tnvs::analytic::{sphere, wavy_slab};
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::procedural;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::render::{
     lanes, reference, render_with_kernel, Frame, MathMode, RenderInputs, ShadeParams, DEFAULT_IOR,
 };
@@ -21,7 +22,7 @@ const W: usize = 480;
 const H: usize = 360;
 
 fn params(math: MathMode) -> ShadeParams {
-    ShadeParams::new(DEFAULT_IOR, 1.0).unwrap().with_math(math)
+    ShadeParams::new(Ior::DEFAULT, Exposure::ONE).with_math(math)
 }
 
 fn full_cover(c: &mut Criterion) {

@@ -11,6 +11,7 @@ use tnvs::colour::linear_to_srgb8;
 use tnvs::envmap::procedural;
 use tnvs::metrics::psnr;
 use tnvs::normals::NormalMaps;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::render::{render, Frame, MathMode, RenderInputs, ShadeParams, DEFAULT_IOR};
 
 fn max_errors() -> (f64, f64) {
@@ -65,7 +66,7 @@ fn main() {
         ] {
             let mut frames = [Frame::new(w, h), Frame::new(w, h)];
             for (f, math) in frames.iter_mut().zip([MathMode::Exact, MathMode::Fast]) {
-                let p = ShadeParams::new(DEFAULT_IOR, 1.0).unwrap().with_math(math);
+                let p = ShadeParams::new(Ior::DEFAULT, Exposure::ONE).with_math(math);
                 render(&RenderInputs::new(normals, &cam, &env, p), f, 0).unwrap();
             }
             let [exact, fast] = &frames;

@@ -12,6 +12,7 @@ use std::time::Instant;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::EnvMap;
 use tnvs::metrics::psnr;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::render::{render, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR};
 use tnvs::synth::families::{family_mesh, FAMILIES};
 use tnvs::trace::bvh::MeshShape;
@@ -67,8 +68,7 @@ fn main() {
                 let full: Vec<f32> = v.rgb.iter().map(|x| x * exposure).collect();
                 let mut frames = Vec::new();
                 for tir_mode in [TirShading::Drop, TirShading::ReflectInside] {
-                    let p = ShadeParams::new(DEFAULT_IOR, exposure)
-                        .unwrap()
+                    let p = ShadeParams::new(Ior::DEFAULT, Exposure::new(exposure).unwrap())
                         .with_math(MathMode::Exact)
                         .with_tir(tir_mode);
                     let mut f = Frame::new(w, h);

@@ -9,23 +9,15 @@
 //! has its centre on the ray `normalize((a_i, b_j, −1))` with
 //! `a_i = (2(i+0.5)/W − 1)·t`, `b_j = −(2(j+0.5)/H − 1)·t·H/W`, `t = tan(fov/2)`, fov horizontal.
 
+use crate::error::{Error, Quantity};
+use crate::quantity::FieldOfView;
 use anyhow::{ensure, Result};
 use glam::{Mat3, Vec3};
 
 /// Default horizontal field of view in degrees (the paper's dataset camera).
-pub const DEFAULT_FOV_DEG: f32 = 63.4149;
+pub const DEFAULT_FOV_DEG: f32 = FieldOfView::DEFAULT.degrees();
 /// Distance of the eye from the object's centre on the orbit.
 pub const ORBIT_RADIUS: f32 = 3.0;
-
-/// Checks a horizontal field of view (degrees); the message says what is expected, and a
-/// caller names where the value came from (the CLI: `--fov`).
-pub fn check_fov(fov_deg: f32) -> Result<()> {
-    ensure!(
-        fov_deg.is_finite() && fov_deg > 0.0 && fov_deg < 179.0,
-        "expected a horizontal field of view in (0, 179) degrees, got {fov_deg}"
-    );
-    Ok(())
-}
 
 /// The most the photo's camera may sit above (or below) the object's centre, degrees: past
 /// it a photo looks down on the object more than it looks at its side, and neither the fit of
@@ -42,12 +34,18 @@ impl Elevation {
     pub const LEVEL: Elevation = Elevation(0.0);
 
     /// `degrees` above the object's centre (negative: below).
-    pub fn new(degrees: f32) -> Result<Self> {
-        ensure!(
-            degrees.is_finite() && degrees.abs() <= MAX_ELEVATION_DEG,
-            "elevation: expected degrees within ±{MAX_ELEVATION_DEG} (the camera above the object's centre), got {degrees}"
-        );
-        Ok(Elevation(degrees))
+    pub fn new(degrees: f32) -> crate::Result<Self> {
+        if degrees.is_finite() && degrees.abs() <= MAX_ELEVATION_DEG {
+            Ok(Elevation(degrees))
+        } else {
+            Err(Error::invalid(
+                Quantity::Elevation,
+                format!(
+                    "degrees within ±{MAX_ELEVATION_DEG} (the camera above the object's centre)"
+                ),
+                degrees,
+            ))
+        }
     }
 
     pub fn degrees(self) -> f32 {
@@ -165,7 +163,7 @@ impl Camera {
             width >= 1 && height >= 1,
             "image size: expected at least 1×1 pixels, got {width}×{height}"
         );
-        check_fov(fov_deg)?;
+        FieldOfView::new(fov_deg)?;
         let z = (eye - centre).normalize();
         let x = up.cross(z).normalize();
         ensure!(

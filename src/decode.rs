@@ -15,8 +15,8 @@ pub use checks::check_jpeg;
 pub use linear::{for_each_linear_row, linear_rgb_row, RowSamples};
 pub use openexr::{read_exr_rgb, ExrRgb};
 
-use anyhow::{bail, Context, Result};
-use checks::check_magic;
+use crate::error::{Error, IoAction, Result};
+use checks::{check_magic, NOT_AN_IMAGE};
 use image::DynamicImage;
 use linear::from_dynamic;
 use openexr::from_exr;
@@ -41,7 +41,7 @@ pub fn is_exr(path: &Path) -> Result<bool> {
     let mut magic = [0u8; 4];
     let n = std::fs::File::open(path)
         .and_then(|mut f| f.read(&mut magic))
-        .with_context(|| format!("{}: cannot open", path.display()))?;
+        .map_err(|e| Error::io(path, IoAction::Open, e))?;
     Ok(n == 4 && magic == EXR_MAGIC)
 }
 
@@ -68,17 +68,16 @@ pub fn decode_image(path: &Path) -> Result<DynamicImage> {
     let mut head = [0u8; 64];
     let n = std::fs::File::open(path)
         .and_then(|mut f| f.read(&mut head))
-        .with_context(|| format!("{}: cannot open", path.display()))?;
+        .map_err(|e| Error::io(path, IoAction::Open, e))?;
     check_magic(&head[..n], &path.display().to_string())?;
     if image::guess_format(&head[..n]).ok() == Some(image::ImageFormat::Jpeg) {
-        let bytes =
-            std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, IoAction::Read, e))?;
         check_jpeg(&bytes, &path.display().to_string())?;
     }
     let reader = image::ImageReader::open(path)
-        .with_context(|| format!("{}: cannot open", path.display()))?
+        .map_err(|e| Error::io(path, IoAction::Open, e))?
         .with_guessed_format()
-        .with_context(|| format!("{}: cannot read", path.display()))?;
+        .map_err(|e| Error::io(path, IoAction::Read, e))?;
     decode_dynamic_with_limits(reader, &path.display().to_string())
 }
 
@@ -95,8 +94,7 @@ pub fn declared_size(path: &Path) -> Result<Option<(usize, usize)>> {
             .map(|h| (h.layer_size.width(), h.layer_size.height()))
             .max_by_key(|&(w, h)| w.saturating_mul(h)));
     }
-    let file =
-        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, IoAction::Open, e))?;
     Ok(header_size(std::io::BufReader::new(file)))
 }
 
@@ -140,9 +138,16 @@ pub fn decode_linear_bytes(bytes: &[u8], what: &str) -> Result<LinearImage> {
         // The EXR reader wants a file: a private temporary one, removed whatever happens.
         let dir = tempfile_dir()?;
         let path = dir.join("stdin.exr");
-        std::fs::write(&path, bytes)
-            .with_context(|| format!("{what}: cannot spool to {}", path.display()))?;
-        let r = from_exr(&path).map_err(|e| anyhow::anyhow!("{what}: {e:#}"));
+        std::fs::write(&path, bytes).map_err(|e| Error::io(&path, IoAction::Write, e))?;
+        // Errors name the spooled file; the caller knows it as `what`.
+        let r = from_exr(&path).map_err(|e| match e {
+            Error::Decode { detail, source, .. } => Error::Decode {
+                name: what.to_string(),
+                detail,
+                source,
+            },
+            other => other,
+        });
         let _ = std::fs::remove_dir_all(&dir);
         return r;
     }
@@ -157,7 +162,7 @@ fn decode_image_bytes(bytes: &[u8], what: &str) -> Result<DynamicImage> {
     }
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
-        .with_context(|| format!("{what}: cannot read"))?;
+        .map_err(|e| Error::decode_because(what, "cannot read", e))?;
     decode_dynamic_with_limits(reader, what)
 }
 
@@ -210,7 +215,7 @@ pub fn decode_linear_rows(
     let has_alpha = img.color().has_alpha();
     for_each_linear_row(&img, |rgb, alpha| {
         each(rgb, alpha);
-        Ok(())
+        Ok::<(), Error>(())
     })?;
     Ok((img.width() as usize, img.height() as usize, has_alpha))
 }
@@ -223,8 +228,7 @@ fn tempfile_dir() -> Result<std::path::PathBuf> {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos())
     ));
-    std::fs::create_dir_all(&dir)
-        .with_context(|| format!("{}: cannot create a temporary folder", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, IoAction::Write, e))?;
     Ok(dir)
 }
 
@@ -233,7 +237,7 @@ fn decode_dynamic_with_limits<R: std::io::BufRead + std::io::Seek>(
     what: &str,
 ) -> Result<DynamicImage> {
     if reader.format().is_none() {
-        bail!("{what}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR");
+        return Err(Error::decode(what, NOT_AN_IMAGE));
     }
     let mut limits = image::Limits::default();
     let side = MAX_SIDE;
@@ -243,7 +247,7 @@ fn decode_dynamic_with_limits<R: std::io::BufRead + std::io::Seek>(
     reader.limits(limits);
     reader
         .decode()
-        .with_context(|| format!("{what}: {}", undecodable()))
+        .map_err(|e| Error::decode_because(what, undecodable(), e))
 }
 
 /// The most bytes a decoder may allocate.

@@ -6,7 +6,8 @@
 //! (row-major, row 0 at the top) or reading fails naming the sizes. Headers are read before
 //! any pixel so a huge declared size is refused without allocating it.
 
-use anyhow::{bail, ensure, Context, Result};
+use crate::error::{Error, IoAction};
+use anyhow::{ensure, Context, Result};
 use exr::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -34,7 +35,7 @@ impl Planes {
         names: &[&str],
         path: &Path,
         expected: &str,
-    ) -> Result<Vec<Vec<f32>>> {
+    ) -> crate::Result<Vec<Vec<f32>>> {
         let missing: Vec<&str> = names
             .iter()
             .copied()
@@ -42,16 +43,18 @@ impl Planes {
             .collect();
         if !missing.is_empty() {
             let have: Vec<&str> = self.planes.keys().map(|s| s.as_str()).collect();
-            bail!(
-                "{}: missing channel(s) {}; expected {expected} (the file has: {})",
+            return Err(Error::decode(
                 path.display(),
-                missing.join(" "),
-                if have.is_empty() {
-                    "none".to_string()
-                } else {
-                    have.join(" ")
-                }
-            );
+                format!(
+                    "missing channel(s) {}; expected {expected} (the file has: {})",
+                    missing.join(" "),
+                    if have.is_empty() {
+                        "none".to_string()
+                    } else {
+                        have.join(" ")
+                    }
+                ),
+            ));
         }
         Ok(names
             .iter()
@@ -62,10 +65,8 @@ impl Planes {
 
 /// The channel names of every part of the EXR at `path` (`layer.channel` for a part with a
 /// layer name), from its header alone.
-pub fn channel_names(path: &Path) -> Result<Vec<String>> {
-    std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let meta = exr::meta::MetaData::read_from_file(path, false)
-        .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+pub fn channel_names(path: &Path) -> crate::Result<Vec<String>> {
+    let meta = read_meta(path)?;
     Ok(meta
         .headers
         .iter()
@@ -86,27 +87,34 @@ pub fn channel_names(path: &Path) -> Result<Vec<String>> {
 /// Refuses a file whose parts declare more than [`MAX_PIXELS`] pixels, from the header alone:
 /// every reader checks this before a block is decompressed (a decompressor sizes its buffer
 /// from the declared size).
-pub fn check_declared_sizes(meta: &exr::meta::MetaData, path: &Path) -> Result<()> {
+pub fn check_declared_sizes(meta: &exr::meta::MetaData, path: &Path) -> crate::Result<()> {
     for h in meta.headers.iter() {
         let (w, hh) = (h.layer_size.width(), h.layer_size.height());
-        ensure!(
-            w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS),
-            "{}: declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit",
-            path.display()
-        );
+        if !w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS) {
+            return Err(Error::decode(
+                path.display(),
+                format!("declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit"),
+            ));
+        }
     }
     Ok(())
 }
 
+/// The header of the EXR at `path`; opened first so that a missing file reads "cannot open:
+/// <the OS's reason>" once.
+fn read_meta(path: &Path) -> crate::Result<exr::meta::MetaData> {
+    std::fs::File::open(path).map_err(|e| Error::io(path, IoAction::Open, e))?;
+    exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| Error::decode_because(path.display(), "not a readable OpenEXR file", e))
+}
+
 /// Reads every channel of every part of the EXR at `path` as f32 planes.
-pub fn read(path: &Path) -> Result<Planes> {
-    // Opened here first so a missing file reads "cannot open: <the OS's reason>" once.
-    std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let meta = exr::meta::MetaData::read_from_file(path, false)
-        .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
+pub fn read(path: &Path) -> crate::Result<Planes> {
+    let meta = read_meta(path)?;
     check_declared_sizes(&meta, path)?;
-    let image = read_all_flat_layers_from_file(path)
-        .with_context(|| format!("{}: could not decode the OpenEXR pixels", path.display()))?;
+    let image = read_all_flat_layers_from_file(path).map_err(|e| {
+        Error::decode_because(path.display(), "could not decode the OpenEXR pixels", e)
+    })?;
     let mut size: Option<(usize, usize, String)> = None;
     let mut planes = BTreeMap::new();
     for layer in image.layer_data {
@@ -120,17 +128,20 @@ pub fn read(path: &Path) -> Result<Planes> {
             let name = format!("{}{}", prefix.as_deref().unwrap_or(""), ch.name);
             match &size {
                 None => size = Some((w, h, name.clone())),
-                Some((w0, h0, first)) => ensure!(
-                    (*w0, *h0) == (w, h),
-                    "{}: mismatched sizes: channel {first} is {w0}×{h0} but {name} is {w}×{h}; expected every channel at one size",
-                    path.display()
-                ),
+                Some((w0, h0, first)) => {
+                    if (*w0, *h0) != (w, h) {
+                        return Err(Error::decode(path.display(), format!("mismatched sizes: channel {first} is {w0}×{h0} but {name} is {w}×{h}; expected every channel at one size")));
+                    }
+                }
             }
             planes.insert(name, ch.sample_data.values_as_f32().collect());
         }
     }
     let Some((width, height, _)) = size else {
-        bail!("{}: the OpenEXR file has no channels", path.display());
+        return Err(Error::decode(
+            path.display(),
+            "the OpenEXR file has no channels",
+        ));
     };
     Ok(Planes {
         width,

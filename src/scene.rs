@@ -10,7 +10,8 @@ use crate::crop::{bilinear, bilinear_at, CropWindow, Tap};
 use crate::envmap::EnvMap;
 use crate::infer::SIZE;
 use crate::normals::NormalMaps;
-use crate::render::{check_exposure, Frame, MAX_EXPOSURE};
+use crate::quantity::Exposure;
+use crate::render::Frame;
 use anyhow::{bail, Result};
 use glam::Vec3;
 
@@ -113,7 +114,7 @@ pub fn sanitise_photo(rgb: &mut [f32]) -> usize {
 ///
 /// - no background pixel (the mask covers the photo): 1, nothing to match;
 /// - a black photo background (a studio shot on black): 1, with `Some(note)` to print;
-/// - an environment black where the camera sees it, or a ratio outside `(0, MAX_EXPOSURE]`:
+/// - an environment black where the camera sees it, or a ratio outside `(0, Exposure::MAX]`:
 ///   an error that asks for an exposure.
 pub fn auto_exposure(
     scene: &Scene,
@@ -121,7 +122,7 @@ pub fn auto_exposure(
     fov: f32,
     photo: &str,
     env_name: &str,
-) -> Result<(f32, Option<String>)> {
+) -> Result<(Exposure, Option<String>)> {
     let cam = scene.camera(fov)?;
     let level = env.level_for_footprint(cam.pixel_footprint_rad());
     let lum = |p: [f32; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
@@ -139,25 +140,26 @@ pub fn auto_exposure(
         }
     }
     if n == 0 {
-        return Ok((1.0, None));
+        return Ok((Exposure::ONE, None));
     }
     // Both inputs are sanitised when read (finite, non-negative), so the sums are too.
     if photo_sum <= 0.0 {
         let note = format!(
             "{photo}: the background around the object is black, so the environment is shown at its own brightness (exposure 1); give an exposure to choose another"
         );
-        return Ok((1.0, Some(note)));
+        return Ok((Exposure::ONE, Some(note)));
     }
     if map_sum <= 0.0 {
         bail!("{env_name}: the environment map is black everywhere the photo's background is seen, so no exposure can match the photo; expected a map with light there, or give an exposure");
     }
     let exposure = (photo_sum / map_sum) as f32;
-    if check_exposure(exposure).is_err() {
+    let Ok(exposure) = Exposure::new(exposure) else {
         bail!(
-            "{env_name}: matching its brightness to the photo's background ({photo}) needs an exposure of {exposure:e}, outside (0, {MAX_EXPOSURE:e}]; \
-             expected a map within a million times the photo's brightness, or give an exposure"
+            "{env_name}: matching its brightness to the photo's background ({photo}) needs an exposure of {exposure:e}, outside (0, {:e}]; \
+             expected a map within a million times the photo's brightness, or give an exposure",
+            Exposure::MAX
         );
-    }
+    };
     Ok((exposure, None))
 }
 
@@ -334,6 +336,7 @@ pub fn output_geometry(
 mod tests {
     use super::*;
     use crate::envmap::procedural::test_sky;
+    use crate::quantity::{Exposure, Ior};
     use crate::render::{render, RenderInputs, ShadeParams};
 
     /// A scene whose crop pixels are exactly frame pixels (window side = SIZE, integer origin).
@@ -375,7 +378,12 @@ mod tests {
             let normals = NormalMaps::background(sc.width, sc.height);
             let mut frame = Frame::new(sc.width, sc.height);
             render(
-                &RenderInputs::new(&normals, &camera, &env, ShadeParams::new(1.5, 1.7).unwrap()),
+                &RenderInputs::new(
+                    &normals,
+                    &camera,
+                    &env,
+                    ShadeParams::new(Ior::new(1.5).unwrap(), Exposure::new(1.7).unwrap()),
+                ),
                 &mut frame,
                 1,
             )

@@ -13,6 +13,7 @@ use tnvs::encode::still::write_png_rgb;
 use tnvs::envmap::{procedural, EnvMap};
 use tnvs::exrio;
 use tnvs::normals::NormalMaps;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::render::{
     lanes, reference, render, render_with_kernel, Frame, MathMode, RenderInputs, ShadeParams,
     TirShading, DEFAULT_IOR,
@@ -110,9 +111,7 @@ fn assert_finite(f: &Frame) {
 }
 
 fn exact(ior: f32) -> ShadeParams {
-    ShadeParams::new(ior, 1.0)
-        .unwrap()
-        .with_math(MathMode::Exact)
+    ShadeParams::new(Ior::new(ior).unwrap(), Exposure::ONE).with_math(MathMode::Exact)
 }
 
 // ---------------------------------------------------------------- golden set
@@ -184,10 +183,12 @@ fn golden_set_reproduces() {
             "reflect_inside" => TirShading::ReflectInside,
             other => panic!("{name}: unknown tir mode {other}"),
         };
-        let params = ShadeParams::new(num("ior"), num("exposure"))
-            .unwrap()
-            .with_math(MathMode::Exact)
-            .with_tir(tir);
+        let params = ShadeParams::new(
+            Ior::new(num("ior")).unwrap(),
+            Exposure::new(num("exposure")).unwrap(),
+        )
+        .with_math(MathMode::Exact)
+        .with_tir(tir);
         let level = case["level"].as_u64().unwrap() as usize;
         let mut inp = RenderInputs::new(&normals, &cam, &env, params);
         assert_eq!(
@@ -291,7 +292,7 @@ fn same_bytes_on_any_thread_count_and_either_kernel() {
     let cam = Camera::orbit(5.0, 123, 77, DEFAULT_FOV_DEG).unwrap();
     let env = sky();
     for math in [MathMode::Exact, MathMode::Fast] {
-        let p = ShadeParams::new(1.4723, 1.0).unwrap().with_math(math);
+        let p = ShadeParams::new(Ior::new(1.4723).unwrap(), Exposure::ONE).with_math(math);
         let one = render_with(&normals, &cam, &env, p, 1);
         for t in [2, 3, 8] {
             assert_eq!(
@@ -319,7 +320,7 @@ fn ior_one_makes_the_object_invisible() {
     for theta in [-9.0, 0.0, 5.0] {
         let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG).unwrap();
         for math in [MathMode::Exact, MathMode::Fast] {
-            let p = ShadeParams::new(1.0, 1.0).unwrap().with_math(math);
+            let p = ShadeParams::new(Ior::new(1.0).unwrap(), Exposure::ONE).with_math(math);
             let obj = render_with(&normals, &cam, &env, p, 2);
             let bg = render_with(&empty, &cam, &env, p, 2);
             let (e, at) = max_rel(&obj.rgb, &bg.rgb);
@@ -431,7 +432,13 @@ fn extreme_ior_stays_finite_and_bounded() {
     for ior in [1.0001_f32, 3.0, 5.0] {
         for normals in [bumpy_normals(w, h), analytic::wavy_slab(w, h)] {
             let cam = Camera::orbit(-9.0, w, h, DEFAULT_FOV_DEG).unwrap();
-            let f = render_with(&normals, &cam, &env, ShadeParams::new(ior, 1.0).unwrap(), 2);
+            let f = render_with(
+                &normals,
+                &cam,
+                &env,
+                ShadeParams::new(Ior::new(ior).unwrap(), Exposure::ONE),
+                2,
+            );
             assert_finite(&f);
             assert!(f.rgb.iter().all(|&v| v <= max_env * 1.0001), "ior {ior}");
         }
@@ -507,7 +514,7 @@ fn poisoned_environment_maps_give_finite_frames() {
                     &normals,
                     &cam,
                     &env,
-                    ShadeParams::new(1.4723, 1.0).unwrap().with_math(math),
+                    ShadeParams::new(Ior::new(1.4723).unwrap(), Exposure::ONE).with_math(math),
                     2,
                 ));
             }
@@ -525,7 +532,7 @@ fn looking_straight_up_and_down_through_the_poles_is_finite() {
             &analytic::sphere(&cam, 1.5),
             &cam,
             &env,
-            ShadeParams::new(1.5, 1.0).unwrap(),
+            ShadeParams::new(Ior::new(1.5).unwrap(), Exposure::ONE),
             2,
         );
         assert_finite(&f);
@@ -537,7 +544,12 @@ fn mismatched_sizes_are_an_error_not_a_panic() {
     let normals = NormalMaps::background(10, 10);
     let cam = Camera::orbit(0.0, 10, 9, DEFAULT_FOV_DEG).unwrap();
     let env = sky();
-    let inp = RenderInputs::new(&normals, &cam, &env, ShadeParams::new(1.5, 1.0).unwrap());
+    let inp = RenderInputs::new(
+        &normals,
+        &cam,
+        &env,
+        ShadeParams::new(Ior::new(1.5).unwrap(), Exposure::ONE),
+    );
     let e = render(&inp, &mut Frame::new(10, 9), 1)
         .unwrap_err()
         .to_string();

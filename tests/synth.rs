@@ -7,6 +7,7 @@ use glam::Vec3;
 use tnvs::analytic;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::{procedural, EnvMap};
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::render::{render, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR};
 use tnvs::trace::path::TraceParams;
 use tnvs::trace::shape::{Hit, Shape, UnitSphere};
@@ -57,8 +58,7 @@ fn two_bounce_layer_is_the_rendering_layer_on_its_own_normals() {
         let cam = Camera::orbit(theta, 80, 60, DEFAULT_FOV_DEG).unwrap();
         let inputs_level = env.level_for_footprint(cam.pixel_footprint_rad());
         let v = render_view(&UnitSphere, &cam, &env, &params(ior, inputs_level), 9, 2);
-        let p = ShadeParams::new(ior, 1.0)
-            .unwrap()
+        let p = ShadeParams::new(Ior::new(ior).unwrap(), Exposure::ONE)
             .with_math(MathMode::Exact)
             .with_tir(TirShading::Drop);
         let inp = RenderInputs::new(&v.normals, &cam, &env, p);
@@ -327,7 +327,7 @@ fn a_frame_over_the_rendering_layers_background_is_the_traced_frame() {
                 &none,
                 &cam,
                 &env,
-                ShadeParams::new(DEFAULT_IOR, 1.0).unwrap(),
+                ShadeParams::new(Ior::DEFAULT, Exposure::ONE),
             ),
             &mut bg,
             2,
@@ -409,8 +409,7 @@ fn mesh_two_bounce_layer_is_the_rendering_layer_on_its_own_normals() {
         let cam = Camera::orbit(theta, 64, 48, DEFAULT_FOV_DEG).unwrap();
         let level = env.level_for_footprint(cam.pixel_footprint_rad());
         let v = render_view(&shape, &cam, &env, &params(DEFAULT_IOR, level), 4, 2);
-        let p = ShadeParams::new(DEFAULT_IOR, 1.0)
-            .unwrap()
+        let p = ShadeParams::new(Ior::DEFAULT, Exposure::ONE)
             .with_math(MathMode::Exact)
             .with_tir(TirShading::Drop);
         let mut f = Frame::new(64, 48);

@@ -43,6 +43,7 @@ use tnvs::envmap::{self, procedural, EnvMap};
 use tnvs::infer::Networks;
 use tnvs::metrics::psnr;
 use tnvs::normals::NormalMaps;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::render::{
     reference, render, Frame, MathMode, RenderInputs, ShadeParams, TirShading, DEFAULT_IOR,
 };
@@ -95,8 +96,7 @@ fn max_rel(a: &[f32], b: &[f32]) -> f32 {
 }
 
 fn params(ior: f32, math: MathMode, tir: TirShading) -> ShadeParams {
-    ShadeParams::new(ior, 1.0)
-        .unwrap()
+    ShadeParams::new(Ior::new(ior).unwrap(), Exposure::ONE)
         .with_math(math)
         .with_tir(tir)
 }

@@ -31,6 +31,7 @@ use tnvs::envmap::EnvMap;
 use tnvs::infer::Networks;
 use tnvs::metrics::{psnr, ssim, tone_map};
 use tnvs::normals::NormalMaps;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::render::{render, Frame, RenderInputs};
 use tnvs::render::{ShadeParams, DEFAULT_IOR};
 use tnvs::revolution::lookup::{ExitTable, Samples};
@@ -151,7 +152,7 @@ fn photo_mode(
     let pivot = scene.pivot(DEFAULT_FOV_DEG)?;
     let camera = Camera::orbit_about(pivot, theta, Elevation::LEVEL, w, h, DEFAULT_FOV_DEG)?;
     let mut frame = Frame::new(w, h);
-    let params = ShadeParams::new(DEFAULT_IOR, exposure)?;
+    let params = ShadeParams::new(Ior::DEFAULT, Exposure::new(exposure).unwrap());
     render(
         &RenderInputs::new(&NormalMaps::background(w, h), &camera, env, params),
         &mut frame,
@@ -345,8 +346,8 @@ fn main() -> Result<()> {
                 mask,
                 camera: &cam0,
             },
-            Some((&ob.env, ob.exposure)),
-            DEFAULT_IOR,
+            Some((&ob.env, Exposure::new(ob.exposure)?)),
+            Ior::DEFAULT,
             0,
         );
         let fit_s = t.elapsed().as_secs_f64();
@@ -362,7 +363,7 @@ fn main() -> Result<()> {
             }
         };
         // As `auto` judges it: copy at these views, judged on the fitted solid.
-        let params = ShadeParams::new(DEFAULT_IOR, ob.exposure)?;
+        let params = ShadeParams::new(Ior::DEFAULT, Exposure::new(ob.exposure).unwrap());
         if f.recognised().is_ok() {
             f.judge_copy(
                 &Photo {

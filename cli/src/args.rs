@@ -4,7 +4,9 @@
 //! library's checks say what a value must be; the flag is added here); the limits are
 //! constants here.
 
+use crate::flagged::Flagged;
 use anyhow::{bail, ensure, Context, Result};
+use tnvs::quantity::Ior;
 
 /// The largest side of an image either program makes.
 pub const MAX_SIDE: usize = 16384;
@@ -78,8 +80,6 @@ pub fn parse_output(out: &str, format: Option<&str>) -> Result<tnvs::encode::spe
     Ok(output)
 }
 
-/// Parses `--ior`: one value, a comma-separated list, or `START:END:STEP`, each checked by
-/// [`tnvs::render::check_ior`].
 /// `--env-rotate`: `auto`, `off`, or `YAW[,PITCH,ROLL]` degrees (finite; pitch and roll
 /// within ±90°).
 pub fn parse_env_rotate(s: &str) -> Result<EnvRotate> {
@@ -116,7 +116,9 @@ pub enum EnvRotate {
     Given(tnvs::envmap::align::Rotation),
 }
 
-pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
+/// Parses `--ior`: one value, a comma-separated list, or `START:END:STEP`, each checked by
+/// [`Ior::new`].
+pub fn parse_iors(s: &str) -> Result<Vec<Ior>> {
     let v = if s.contains(',') {
         s.split(',')
             .map(|p| {
@@ -128,10 +130,7 @@ pub fn parse_iors(s: &str) -> Result<Vec<f32>> {
     } else {
         parse_range("--ior", s, "1.2:1.8:0.1", MAX_FRAMES)?
     };
-    for &ior in &v {
-        tnvs::render::check_ior(ior).context("--ior")?;
-    }
-    Ok(v)
+    v.into_iter().map(|ior| Ior::new(ior).flagged()).collect()
 }
 
 #[cfg(test)]
@@ -164,7 +163,10 @@ mod tests {
             );
             assert!(e.contains("--views"), "{bad}: {e}");
         }
-        assert_eq!(parse_iors("1.3,1.5").unwrap(), vec![1.3, 1.5]);
+        assert_eq!(
+            parse_iors("1.3,1.5").unwrap(),
+            vec![Ior::new(1.3).unwrap(), Ior::new(1.5).unwrap()]
+        );
         assert!(parse_iors("0.5").is_err() && parse_iors("1.3,x").is_err());
         let e = format!("{:#}", parse_iors("0.5").unwrap_err());
         assert!(

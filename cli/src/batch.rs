@@ -278,7 +278,7 @@ pub fn run(batch: &BatchJob, nets: &Networks) -> Result<()> {
                         }
                     }
                     Err(e) => {
-                        let msg = format!("{name}:{}: {}", j.line, tnvs::errors::chain_text(&e));
+                        let msg = format!("{name}:{}: {}", j.line, tnvs::error::chain_text(&e));
                         if !quiet {
                             crate::say!("tnvs batch: {at} failed: {msg}");
                         }

@@ -15,6 +15,7 @@ use tnvs::encode::spec::OutputSpec;
 use tnvs::envmap::EnvMap;
 use tnvs::infer::Networks;
 use tnvs::pipeline::{run_clip, Bounces, ClipConfig, Timings};
+use tnvs::quantity::Exposure;
 use tnvs::render::ShadeParams;
 use tnvs::scene::{auto_exposure, Scene};
 
@@ -63,7 +64,7 @@ pub struct Summary {
     pub frames: usize,
     pub width: usize,
     pub height: usize,
-    pub exposure: f32,
+    pub exposure: Exposure,
     /// Reading the inputs (from the start of the run).
     pub decode_s: f64,
     /// Loading the networks, before the run (0 when the caller did not time it, as in a batch).
@@ -90,7 +91,7 @@ impl Summary {
             "output": self.output,
             "frames": self.frames,
             "size": [self.width, self.height],
-            "exposure": self.exposure,
+            "exposure": self.exposure.get(),
             "model": self.model.to_json(),
             "background_from_photo": self.from_photo,
             "env_rotation": self.env_rotation,
@@ -117,7 +118,7 @@ struct Inputs {
     envs: Vec<EnvMap>,
     width: usize,
     height: usize,
-    exposure: f32,
+    exposure: Exposure,
     params: ShadeParams,
     from_photo: Vec<f64>,
     env_rotation: serde_json::Value,
@@ -143,7 +144,7 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
             None => load_envs(
                 &job.envs,
                 job.quiet,
-                scene.finest_footprint(width, height, job.fov)?,
+                scene.finest_footprint(width, height, job.fov.degrees())?,
             )?,
         };
         Ok((scene, envs, width, height))
@@ -154,14 +155,14 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         && !job.envs.is_empty()
         && job.env_rotate == crate::args::EnvRotate::Auto
     {
-        crate::lineup::refine_elevation(&mut scene, &envs[0], job.fov, &mut elevation)?;
+        crate::lineup::refine_elevation(&mut scene, &envs[0], job.fov.degrees(), &mut elevation)?;
     }
     let env_rotation = crate::lineup::line_up(
         &scene,
         &mut envs,
         &job.envs,
         job.env_rotate,
-        job.fov,
+        job.fov.degrees(),
         job.quiet,
     )?;
     let exposure = match job.exposure {
@@ -171,21 +172,22 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
                 || "the default environment".to_string(),
                 |p| p.display().to_string(),
             );
-            let (e, note) = auto_exposure(&scene, &envs[0], job.fov, &job.input, &env_name)
-                .context(WITHOUT_EXPOSURE)?;
+            let (e, note) =
+                auto_exposure(&scene, &envs[0], job.fov.degrees(), &job.input, &env_name)
+                    .context(WITHOUT_EXPOSURE)?;
             if let Some(note) = note.filter(|_| !job.quiet) {
                 crate::say!("tnvs: note: {note} (--exposure)");
             }
             e
         }
     };
-    let params = ShadeParams::new(job.frames[0].ior, exposure)?.with_tir(job.tir);
+    let params = ShadeParams::new(job.frames[0].ior, exposure).with_tir(job.tir);
     let from_photo = if job.photo_env {
         crate::lineup::photo_as_environment(
             &scene,
             &mut envs[0],
             &job.frames,
-            job.fov,
+            job.fov.degrees(),
             exposure,
             (width, height),
         )?
@@ -213,7 +215,7 @@ fn photo_elevation(scene: &mut Scene, job: &ClipJob) -> serde_json::Value {
         scene,
         job.elevation,
         revolution,
-        job.fov,
+        job.fov.degrees(),
         job.threads,
         job.quiet,
     )
@@ -280,7 +282,7 @@ fn make(
         model: job.model,
         scene: &scene,
         photo_env,
-        fov: job.fov,
+        fov: job.fov.degrees(),
         ior: job.frames[0].ior,
         sweep,
         angles: &angles,
@@ -329,7 +331,7 @@ fn make(
         }
     })?;
     if matches!(job.output, OutputSpec::Stdout(_)) && tnvs::encode::output::stdout_reader_gone() {
-        return Err(tnvs::encode::StdoutClosed.into());
+        return Err(tnvs::Error::StdoutClosed.into());
     }
     Ok(Summary {
         output: job.output.target(),

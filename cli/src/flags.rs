@@ -1,12 +1,14 @@
 //! Command-line definitions (clap derive; the doc comments are the help text) and their
 //! conversion, once, into validated configurations. Nothing here reads a file.
 
-use anyhow::{ensure, Context, Result};
+use crate::flagged::Flagged;
+use anyhow::{ensure, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use tnvs::camera::DEFAULT_FOV_DEG;
 use tnvs::encode::still::StillFormat;
 use tnvs::pipeline::Bounces;
+use tnvs::quantity::{Exposure, FieldOfView, Ior, SamplesPerPixel};
 use tnvs::render::{MathMode, ShadeParams, TirShading, DEFAULT_IOR};
 
 /// Novel views of a transparent object from a single photo:
@@ -274,6 +276,15 @@ pub enum TirArg {
     ReflectInside,
 }
 
+impl From<TirArg> for TirShading {
+    fn from(t: TirArg) -> TirShading {
+        match t {
+            TirArg::Drop => TirShading::Drop,
+            TirArg::ReflectInside => TirShading::ReflectInside,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Args)]
 pub struct ShadeArgs {
     /// Normal-map EXR (N1.X N1.Y N1.Z N2.X N2.Y N2.Z mask.Y, camera space of the view at
@@ -347,11 +358,11 @@ pub struct ShadeConfig {
     /// Flags that only the rendering layer honours, named if given (refused for layer files).
     pub rendering_layer_flags: Vec<&'static str>,
     /// `--spp` if given (refused for normal-map files).
-    pub spp: Option<usize>,
+    pub spp: Option<SamplesPerPixel>,
     pub normals: PathBuf,
     pub env: PathBuf,
     pub angle: f32,
-    pub fov: f32,
+    pub fov: FieldOfView,
     pub yaw: f32,
     pub params: ShadeParams,
     pub threads: usize,
@@ -373,7 +384,7 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
             "--yaw: expected a finite number of degrees, got {}",
             a.yaw
         );
-        tnvs::camera::check_fov(a.fov).context("--fov")?;
+        let fov = FieldOfView::new(a.fov).flagged()?;
         ensure!(
             a.threads <= 1024,
             "--threads: expected at most 1024, got {}",
@@ -386,20 +397,19 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
                 "--spp: expected 1 to 1024 samples per pixel, got {n}"
             );
         }
-        let tir = match a.tir.unwrap_or(TirArg::ReflectInside) {
-            TirArg::Drop => TirShading::Drop,
-            TirArg::ReflectInside => TirShading::ReflectInside,
-        };
+        let spp = a.spp.map(SamplesPerPixel::new).transpose().flagged()?;
+        let tir = a.tir.unwrap_or(TirArg::ReflectInside).into();
         let math = if a.exact_math {
             MathMode::Exact
         } else {
             MathMode::Fast
         };
-        tnvs::render::check_ior(a.ior).context("--ior")?;
-        tnvs::render::check_exposure(a.exposure).context("--exposure")?;
-        let params = ShadeParams::new(a.ior, a.exposure)?
-            .with_tir(tir)
-            .with_math(math);
+        let params = ShadeParams::new(
+            Ior::new(a.ior).flagged()?,
+            Exposure::new(a.exposure).flagged()?,
+        )
+        .with_tir(tir)
+        .with_math(math);
         let mut rendering_layer_flags = Vec::new();
         if a.tir.is_some() {
             rendering_layer_flags.push("--tir");
@@ -410,11 +420,11 @@ impl TryFrom<ShadeArgs> for ShadeConfig {
         Ok(ShadeConfig {
             model: a.model,
             rendering_layer_flags,
-            spp: a.spp,
+            spp,
             normals: a.normals,
             env: a.env,
             angle: a.angle,
-            fov: a.fov,
+            fov,
             yaw: a.yaw,
             params,
             threads: a.threads,

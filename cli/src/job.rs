@@ -13,26 +13,33 @@
 //! | `--env` | `envmap::load_for_footprint` (readable, sanitised, not black) | [`load_envs`](crate::inputs::load_envs) |
 //! | `-o`, `--format` | `args::parse_output` (`encode::spec::Format::parse`, `OutputSpec::from_name`, `agrees_with`, `check_target`), `check_frames` | [`ClipJob::try_from`] |
 //! | `--angles` | `args::parse_range`, then ±45° | [`ClipJob::try_from`] |
-//! | `--ior` | `args::parse_iors` → `render::check_ior` | [`ClipJob::try_from`] |
-//! | `--fov` | `camera::check_fov` | [`ClipJob::try_from`] |
+//! | `--ior` | `args::parse_iors` → `quantity::Ior::new` | [`ClipJob::try_from`] |
+//! | `--fov` | `quantity::FieldOfView::new` | [`ClipJob::try_from`] |
 //! | `--elevation` | `camera::Elevation::new` (±45°) | [`ClipJob::try_from`] |
 //! | `--fps`, `--threads`, `--infer-threads`, sweeps against `--bounces all`, frame count | here | [`ClipJob::try_from`] |
-//! | `--exposure` | `render::check_exposure` | [`ClipJob::try_from`] |
+//! | `--exposure` | `quantity::Exposure::new` | [`ClipJob::try_from`] |
 //! | the exposure made without `--exposure` | `scene::auto_exposure` (blames the map or the photo) | [`run`](crate::clip::run), before the output is opened |
 //! | `--size` | `args::parse_size` | [`ClipJob::try_from`] |
+//! | `--spp` | here (1 to [`MAX_SPP`]), then `quantity::SamplesPerPixel::new` | [`ClipJob::try_from`] |
 //!
-//! What the pipeline receives is validated once per clip: `render::ShadeParams` (IoR,
-//! exposure, TIR) and one `camera::Camera` per frame are built before the stages start; the
+//! A value the library checks comes back as a typed `tnvs::Error`, which
+//! [`Flagged::flagged`](crate::flagged::Flagged::flagged) names by its flag.
+//!
+//! What the pipeline receives is validated once per clip, held in types only a check builds
+//! (`quantity::{Ior, Exposure, FieldOfView, SamplesPerPixel}`, `camera::Elevation`):
+//! `render::ShadeParams` (IoR, exposure, TIR) and one `camera::Camera` per frame are built before the stages start; the
 //! library's constructors keep their own invariants for other callers.
 
 use crate::args::{parse_iors, parse_range, parse_size, DEFAULT_VIEWS, MAX_FRAMES};
-use crate::flags::{ClipArgs, ModelArg, TirArg};
+use crate::flagged::Flagged;
+use crate::flags::{ClipArgs, ModelArg};
 use anyhow::{bail, ensure, Context, Result};
 use std::path::{Path, PathBuf};
 use tnvs::camera::Elevation;
 use tnvs::encode::spec::OutputSpec;
 use tnvs::key_angles::{KeyStep, DEFAULT_STEP_DEG};
 use tnvs::pipeline::{Bounces, FramePlan};
+use tnvs::quantity::{Exposure, FieldOfView, SamplesPerPixel};
 use tnvs::render::TirShading;
 
 /// Samples in a traced frame's silhouette pixels by default (`--bounces layers`); the
@@ -57,14 +64,14 @@ pub struct ClipJob {
     pub output: OutputSpec,
     pub frames: Vec<FramePlan>,
     pub fps: f32,
-    pub fov: f32,
-    pub exposure: Option<f32>,
+    pub fov: FieldOfView,
+    pub exposure: Option<Exposure>,
     pub size: Option<(usize, usize)>,
     pub tir: TirShading,
     /// The scene model asked for (`--model`, or `--bounces`'s spelling of one).
     pub model: ModelArg,
     /// Samples in each silhouette pixel of a traced frame (`--model revolution`, `layers`).
-    pub spp: usize,
+    pub spp: SamplesPerPixel,
     /// `--bounces 2`: the S2 decoder's key-angle step (`None`: every angle).
     pub s2_step: Option<KeyStep>,
     pub threads: usize,
@@ -91,15 +98,13 @@ impl TryFrom<&ClipArgs> for ClipJob {
             bail!("{input}: expected an output, -o OUT (.gif, .mp4, frames/%03d.png, or - with --format)")
         };
         let output = crate::args::parse_output(out, a.format.as_deref())?;
-        tnvs::camera::check_fov(a.fov).context("--fov")?;
+        let fov = FieldOfView::new(a.fov).flagged()?;
         ensure!(
             a.fps.is_finite() && a.fps > 0.0 && a.fps <= 120.0,
             "--fps: expected a frame rate in (0, 120], got {}",
             a.fps
         );
-        if let Some(e) = a.exposure {
-            tnvs::render::check_exposure(e).context("--exposure")?;
-        }
+        let exposure = a.exposure.map(Exposure::new).transpose().flagged()?;
         ensure!(
             a.threads <= 1024,
             "--threads: expected at most 1024, got {}",
@@ -217,10 +222,6 @@ impl TryFrom<&ClipArgs> for ClipJob {
             frames.len(),
             MAX_FRAMES
         );
-        let tir = match a.tir {
-            TirArg::Drop => TirShading::Drop,
-            TirArg::ReflectInside => TirShading::ReflectInside,
-        };
         Ok(ClipJob {
             input,
             mask: a.mask.clone(),
@@ -228,22 +229,19 @@ impl TryFrom<&ClipArgs> for ClipJob {
             output,
             frames,
             fps: a.fps,
-            fov: a.fov,
-            exposure: a.exposure,
+            fov,
+            exposure,
             size,
-            tir,
+            tir: a.tir.into(),
             model,
-            spp: a.spp.unwrap_or(DEFAULT_CLIP_SPP),
+            // Within 1..=MAX_SPP, checked above.
+            spp: SamplesPerPixel::new(a.spp.unwrap_or(DEFAULT_CLIP_SPP)).flagged()?,
             s2_step,
             threads: a.threads,
             no_ffmpeg: a.no_ffmpeg,
             photo_env: !a.no_photo_env,
             env_rotate: crate::args::parse_env_rotate(&a.env_rotate)?,
-            elevation: a
-                .elevation
-                .map(Elevation::new)
-                .transpose()
-                .context("--elevation")?,
+            elevation: a.elevation.map(Elevation::new).transpose().flagged()?,
             ffmpeg_gif: a.ffmpeg_gif,
             quiet: a.quiet,
             json: a.json,

@@ -7,6 +7,7 @@
 //! | module | owns |
 //! |---|---|
 //! | [`flags`] | the `tnvs` command line: clap's types, `tnvs shade`'s config |
+//! | [`flagged`] | the library's typed failures named by the flag the value came from |
 //! | [`args`] | the value parsers and defaults shared by `tnvs` and `tnvs-synth` (ranges, sizes, IoRs) |
 //! | [`model`] | `--model`: the scene model a clip renders, and `auto`'s choice with its reasons |
 //! | [`job`] | `tnvs IN …`'s validated job: every value checked once, before a file is read |
@@ -26,6 +27,7 @@
 pub mod args;
 pub mod batch;
 pub mod clip;
+pub mod flagged;
 pub mod flags;
 pub mod inputs;
 pub mod job;

@@ -11,6 +11,7 @@ use std::path::PathBuf;
 use tnvs::camera::Elevation;
 use tnvs::envmap::EnvMap;
 use tnvs::pipeline::FramePlan;
+use tnvs::quantity::Exposure;
 use tnvs::scene::Scene;
 
 /// Sets the photo camera's elevation: `given`; otherwise, where `estimate` (the revolution
@@ -182,7 +183,7 @@ pub fn photo_as_environment(
     env: &mut EnvMap,
     frames: &[FramePlan],
     fov: f32,
-    exposure: f32,
+    exposure: Exposure,
     (width, height): (usize, usize),
 ) -> Result<Vec<f64>> {
     use tnvs::envmap::photo::{with_photo, PhotoSource, PhotoView};
@@ -196,7 +197,7 @@ pub fn photo_as_environment(
     let (baked, _) = with_photo(
         env,
         &source,
-        exposure,
+        exposure.get(),
         scene.finest_footprint(width, height, fov)?,
     );
     *env = baked;

@@ -63,7 +63,7 @@ fn clip(args: &tnvs_cli::flags::ClipArgs, stdout_closed: bool) -> anyhow::Result
             // disk or a closed stdout is an error (the clip itself is already in place).
             if let Err(e) = writeln!(out, "{text}").and_then(|()| out.flush()) {
                 if e.kind() == std::io::ErrorKind::BrokenPipe {
-                    return Err(tnvs::encode::StdoutClosed.into());
+                    return Err(tnvs::Error::StdoutClosed.into());
                 }
                 anyhow::bail!("standard output: cannot write the --json summary ({e}); the clip itself was written to {}", summary.output);
             }
@@ -124,14 +124,9 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e)
-            if e.chain()
-                .any(|c| c.is::<tnvs::encode::output::StdoutClosed>()) =>
-        {
-            ExitCode::SUCCESS
-        }
+        Err(e) if tnvs::encode::is_stdout_closed(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            tnvs_cli::say!("tnvs: error: {}", tnvs::errors::chain_text(&e));
+            tnvs_cli::say!("tnvs: error: {}", tnvs::error::chain_text(&e));
             ExitCode::FAILURE
         }
     }

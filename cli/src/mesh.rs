@@ -6,11 +6,13 @@
 //! pixel's straight ray at the photo's view and size), which `tnvs shade` and the layered
 //! tools read.
 
+use crate::flagged::Flagged;
 use crate::flags::{MeshArgs, ModelArg};
 use crate::inputs::{load_envs, load_scene};
 use crate::model::{choose, inside_text, Request};
 use anyhow::{bail, ensure, Context, Result};
 use std::path::PathBuf;
+use tnvs::quantity::{Exposure, FieldOfView, Ior};
 use tnvs::trace::meshio;
 
 /// The mesh file formats `tnvs mesh` writes.
@@ -29,11 +31,11 @@ pub struct MeshJob {
     pub input: String,
     pub mask: Option<PathBuf>,
     pub env: Option<PathBuf>,
-    pub fov: f32,
+    pub fov: FieldOfView,
     /// `--elevation`, checked; `None`: estimated from the rim and base.
     pub elevation: Option<tnvs::camera::Elevation>,
-    pub ior: f32,
-    pub exposure: Option<f32>,
+    pub ior: Ior,
+    pub exposure: Option<Exposure>,
     pub segments: usize,
     pub output: PathBuf,
     pub format: MeshFormat,
@@ -44,11 +46,9 @@ impl TryFrom<&MeshArgs> for MeshJob {
     type Error = anyhow::Error;
 
     fn try_from(a: &MeshArgs) -> Result<Self> {
-        tnvs::camera::check_fov(a.fov).context("--fov")?;
-        tnvs::render::check_ior(a.ior).context("--ior")?;
-        if let Some(e) = a.exposure {
-            tnvs::render::check_exposure(e).context("--exposure")?;
-        }
+        let fov = FieldOfView::new(a.fov).flagged()?;
+        let ior = Ior::new(a.ior).flagged()?;
+        let exposure = a.exposure.map(Exposure::new).transpose().flagged()?;
         ensure!(
             (8..=4096).contains(&a.segments),
             "--segments: expected 8 to 4096 around the axis, got {}",
@@ -76,14 +76,14 @@ impl TryFrom<&MeshArgs> for MeshJob {
             input: a.input.clone(),
             mask: a.mask.clone(),
             env: a.env.clone(),
-            fov: a.fov,
+            fov,
             elevation: a
                 .elevation
                 .map(tnvs::camera::Elevation::new)
                 .transpose()
-                .context("--elevation")?,
-            ior: a.ior,
-            exposure: a.exposure,
+                .flagged()?,
+            ior,
+            exposure,
             segments: a.segments,
             output: a.output.clone(),
             format,
@@ -95,7 +95,14 @@ impl TryFrom<&MeshArgs> for MeshJob {
 /// Fits and writes the mesh; returns a line saying what was written.
 pub fn run(job: &MeshJob) -> Result<String> {
     let mut scene = load_scene(&job.input, job.mask.as_deref(), job.quiet, None)?;
-    crate::lineup::set_elevation(&mut scene, job.elevation, true, job.fov, 0, job.quiet);
+    crate::lineup::set_elevation(
+        &mut scene,
+        job.elevation,
+        true,
+        job.fov.degrees(),
+        0,
+        job.quiet,
+    );
     let paths: Vec<PathBuf> = job.env.iter().cloned().collect();
     let envs = if paths.is_empty() {
         Vec::new()
@@ -103,7 +110,7 @@ pub fn run(job: &MeshJob) -> Result<String> {
         load_envs(
             &paths,
             job.quiet,
-            scene.finest_footprint(scene.width, scene.height, job.fov)?,
+            scene.finest_footprint(scene.width, scene.height, job.fov.degrees())?,
         )?
     };
     let exposure = match (job.exposure, envs.first()) {
@@ -112,20 +119,20 @@ pub fn run(job: &MeshJob) -> Result<String> {
             tnvs::scene::auto_exposure(
                 &scene,
                 env,
-                job.fov,
+                job.fov.degrees(),
                 &job.input,
                 &paths[0].display().to_string(),
             )
             .context(crate::clip::WITHOUT_EXPOSURE)?
             .0
         }
-        (None, None) => 1.0,
+        (None, None) => Exposure::ONE,
     };
     let request = Request {
         model: ModelArg::Revolution,
         scene: &scene,
         photo_env: envs.first().map(|e| (e, exposure)),
-        fov: job.fov,
+        fov: job.fov.degrees(),
         ior: job.ior,
         sweep: false,
         angles: &[],
@@ -141,7 +148,7 @@ pub fn run(job: &MeshJob) -> Result<String> {
         |db| format!("{db:.1} dB from the photo"),
     );
     if job.format == MeshFormat::Layers {
-        let camera = scene.camera(job.fov)?;
+        let camera = scene.camera(job.fov.degrees())?;
         let layers = tnvs::layers::peel::peel(&solid.shape(), &camera, &scene.mask);
         layers.write_exr(&job.output, &[])?;
         return Ok(format!(
@@ -157,7 +164,9 @@ pub fn run(job: &MeshJob) -> Result<String> {
     match job.format {
         MeshFormat::Obj => meshio::write_obj(&job.output, &mesh)?,
         MeshFormat::Ply => meshio::write_ply(&job.output, &mesh)?,
-        MeshFormat::Glb | MeshFormat::Layers => meshio::write_glb(&job.output, &mesh, job.ior)?,
+        MeshFormat::Glb | MeshFormat::Layers => {
+            meshio::write_glb(&job.output, &mesh, job.ior.get())?
+        }
     }
     let fit = choice.fit.as_ref().and_then(|f| f.psnr_db()).map_or_else(
         || "not compared against the photo (no --env)".to_string(),

@@ -14,6 +14,7 @@ use crate::flags::ModelArg;
 use std::sync::Arc;
 use tnvs::envmap::EnvMap;
 use tnvs::pipeline::Bounces;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::revolution::{Fit, Inside, Photo, Solid};
 use tnvs::scene::Scene;
 
@@ -96,9 +97,9 @@ pub struct Request<'a> {
     pub model: ModelArg,
     pub scene: &'a Scene,
     /// The map the photo was taken in, with the exposure that matches it, when `--env` gave one.
-    pub photo_env: Option<(&'a EnvMap, f32)>,
+    pub photo_env: Option<(&'a EnvMap, Exposure)>,
     pub fov: f32,
-    pub ior: f32,
+    pub ior: Ior,
     /// Several IoRs or several maps: the photo's own light cannot show them.
     pub sweep: bool,
     /// The clip's view angles, degrees.
@@ -145,7 +146,7 @@ pub fn choose(r: &Request) -> anyhow::Result<Choice> {
             f.judge_copy(
                 &photo,
                 env,
-                tnvs::render::ShadeParams::new(r.ior, exposure)?,
+                tnvs::render::ShadeParams::new(r.ior, exposure),
                 r.angles,
                 r.threads,
             )?;

@@ -1,10 +1,12 @@
 //! `tnvs normals IN -o N.exr`: the validated job ([`NormalsJob`]) and the networks' normal
 //! maps of the photo, at its view or another, written as the normal-map EXR.
 
+use crate::flagged::Flagged;
 use crate::inputs::load_scene;
 use anyhow::{ensure, Context, Result};
 use std::path::PathBuf;
 use tnvs::infer::Networks;
+use tnvs::quantity::FieldOfView;
 
 /// A validated `tnvs normals` job.
 #[derive(Debug, Clone)]
@@ -22,7 +24,7 @@ impl TryFrom<&crate::flags::NormalsArgs> for NormalsJob {
     type Error = anyhow::Error;
 
     fn try_from(a: &crate::flags::NormalsArgs) -> Result<Self> {
-        tnvs::camera::check_fov(a.fov).context("--fov")?;
+        FieldOfView::new(a.fov).flagged()?;
         ensure!(
             a.angle.is_finite() && a.angle.abs() <= 45.0,
             "--angle: expected degrees within ±45, got {}",

@@ -40,7 +40,7 @@ pub fn run(cfg: &ShadeConfig) -> Result<ShadeSummary> {
     }
     anyhow::ensure!(cfg.spp.is_none(), "--spp: applies to layer files, but {what} is read as a normal-map file (the rendering layer samples each pixel once)");
     let (normals, _) = NormalMaps::read_exr(&cfg.normals).context("reading normal maps")?;
-    let camera = Camera::orbit(cfg.angle, normals.width, normals.height, cfg.fov)?;
+    let camera = Camera::orbit(cfg.angle, normals.width, normals.height, cfg.fov.degrees())?;
     // Finer levels are never read for this output size, and never held.
     let (env, env_warning) = load_env(cfg, camera.pixel_footprint_rad())?;
     let level = env.first_level();
@@ -88,14 +88,14 @@ fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
         crate::say!("tnvs: {w}");
     }
     let (w, h) = (layers.width, layers.height);
-    let camera = Camera::orbit(cfg.angle, w, h, cfg.fov)?;
+    let camera = Camera::orbit(cfg.angle, w, h, cfg.fov.degrees())?;
     let (env, env_warning) = load_env(cfg, camera.pixel_footprint_rad())?;
     let level = env.first_level();
-    let source = Camera::orbit(0.0, w, h, cfg.fov)?;
+    let source = Camera::orbit(0.0, w, h, cfg.fov.degrees())?;
     let (shape, _) = tnvs::layers::mesh::mesh_layers(&layers, &source)
         .with_context(|| format!("meshing the layers of {}", cfg.normals.display()))?;
     let p = tnvs::trace::path::TraceParams {
-        ior: cfg.params.ior,
+        ior: cfg.params.ior(),
         max_depth: tnvs::synth::dataset::DATASET_DEPTH,
         min_weight: tnvs::synth::dataset::DATASET_MIN_WEIGHT,
         // The map's level 0 is the level this view reads (`load_env`).
@@ -107,13 +107,13 @@ fn run_layers(cfg: &ShadeConfig) -> Result<ShadeSummary> {
         &camera,
         &env,
         &p,
-        cfg.spp.unwrap_or(DEFAULT_LAYER_SPP),
+        cfg.spp.map_or(DEFAULT_LAYER_SPP, |s| s.get()),
         cfg.threads,
         true,
     );
     let mut frame = Frame::new(w, h);
     for (o, x) in frame.rgb.iter_mut().zip(&v.rgb) {
-        *o = x * cfg.params.exposure;
+        *o = x * cfg.params.exposure();
     }
     write_frame(&cfg.output, &frame)?;
     Ok(ShadeSummary {

@@ -4,6 +4,7 @@
 
 use assert_cmd::Command;
 use std::path::{Path, PathBuf};
+use tnvs::quantity::{Exposure, Ior};
 
 fn golden(name: &str) -> PathBuf {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
@@ -55,7 +56,7 @@ fn renders_exr_and_png_matching_the_library() {
     let cam = Camera::orbit(-9.0, n.width, n.height, tnvs::camera::DEFAULT_FOV_DEG).unwrap();
     let mut f = Frame::new(n.width, n.height);
     render(
-        &RenderInputs::new(&n, &cam, &e, ShadeParams::new(DEFAULT_IOR, 1.0).unwrap()),
+        &RenderInputs::new(&n, &cam, &e, ShadeParams::new(Ior::DEFAULT, Exposure::ONE)),
         &mut f,
         1,
     )

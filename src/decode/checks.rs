@@ -4,7 +4,11 @@
 //! cut-short or corrupt scan with grey and returns no error). Apart from the decoding in
 //! [`super`] because these read only bytes and decide only whether decoding may start.
 
-use anyhow::{bail, Result};
+use crate::error::{Error, Result};
+
+/// What a file whose first bytes are no image format's is called.
+pub(super) const NOT_AN_IMAGE: &str =
+    "not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR";
 
 /// The format comes from the content: a file whose first bytes are no image format's is
 /// "not an image" (an extension says nothing).
@@ -13,14 +17,14 @@ use anyhow::{bail, Result};
 pub(super) fn check_magic(head: &[u8], what: &str) -> Result<()> {
     use image::ImageFormat as F;
     match image::guess_format(head) {
-        Err(_) => bail!("{what}: not an image; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR"),
+        Err(_) => Err(Error::decode(what, NOT_AN_IMAGE)),
         Ok(F::Png | F::Jpeg | F::WebP | F::Hdr) => Ok(()),
         Ok(other) => {
             let name = other
                 .extensions_str()
                 .first()
                 .map_or_else(|| format!("{other:?}"), |e| e.to_ascii_uppercase());
-            bail!("{what}: a {name} image, which tnvs does not read; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR (convert it, e.g. to PNG)")
+            Err(Error::decode(what, format!("a {name} image, which tnvs does not read; expected PNG, JPEG, WebP, Radiance HDR or OpenEXR (convert it, e.g. to PNG)")))
         }
     }
 }
@@ -33,7 +37,7 @@ pub(super) fn check_magic(head: &[u8], what: &str) -> Result<()> {
 /// flipped byte inside entropy-coded data that makes no marker is not caught here.
 pub fn check_jpeg(bytes: &[u8], what: &str) -> Result<()> {
     jpeg_structure(bytes)
-        .map_err(|why| anyhow::anyhow!("{what}: the JPEG is cut short or corrupt: {why}"))
+        .map_err(|why| Error::decode(what, format!("the JPEG is cut short or corrupt: {why}")))
 }
 
 /// Why the JPEG in `bytes` is not whole, or `Ok`.

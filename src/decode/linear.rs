@@ -6,7 +6,6 @@
 //! (`crate::envmap`).
 
 use super::LinearImage;
-use anyhow::Result;
 use image::DynamicImage;
 
 /// How the samples of one decoded row are laid out, for [`linear_rgb_row`].
@@ -67,10 +66,10 @@ pub fn linear_rgb_row(row: RowSamples<'_>, out: &mut Vec<f32>) {
 /// makes them.
 ///
 /// [`decode_linear`]: super::decode_linear
-pub fn for_each_linear_row(
+pub fn for_each_linear_row<E>(
     img: &DynamicImage,
-    mut each: impl FnMut(&[f32], &[f32]) -> Result<()>,
-) -> Result<()> {
+    mut each: impl FnMut(&[f32], &[f32]) -> Result<(), E>,
+) -> Result<(), E> {
     let converted;
     let img = match img {
         DynamicImage::ImageLuma8(_)

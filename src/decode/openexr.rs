@@ -4,8 +4,8 @@
 //! not by the `image` crate's decoders, and is linear already.
 
 use super::LinearImage;
+use crate::error::Result;
 use crate::exrio;
-use anyhow::Result;
 use std::path::Path;
 
 /// The R G B planes (or Y as grey) and the alpha plane, if any, of an OpenEXR image.

@@ -157,7 +157,7 @@ pub fn open_sink_with(
 
 /// Opens a sink that streams `format` to `out` (standard output in the program, any writer in
 /// tests). A reader that closes early makes `push`/`finish` fail with
-/// [`StdoutClosed`](super::output::StdoutClosed).
+/// [`StdoutClosed`](crate::Error::StdoutClosed).
 pub fn open_stream_sink(
     format: Format,
     out: Stream,

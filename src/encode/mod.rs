@@ -23,5 +23,5 @@ pub mod verify;
 
 pub use clip::{open_sink, open_sink_with, open_stream_sink, Encoders};
 pub use frame::{ClipFrame, FrameSink};
-pub use output::{is_stdout_closed, StdoutClosed};
+pub use output::is_stdout_closed;
 pub use spec::{Format, OutputSpec, SequenceKind};

@@ -1,31 +1,19 @@
 //! Where an encoder's bytes go: a file (written under a [`TempFile`] beside the target and
 //! renamed onto it only by [`Output::commit`]) or a stream (standard output, or any writer in
 //! tests). A stream whose reader has gone away (`tnvs … -o - | head -c 100`) is not a failure
-//! of tnvs: writers report it as [`StdoutClosed`], which `main` turns into a quiet exit.
+//! of tnvs: writers report it as [`Error::StdoutClosed`], which `main` turns into a quiet exit.
 
 use crate::atomic::TempFile;
+use crate::error::Error;
 use anyhow::{Context, Result};
 use std::ffi::OsString;
-use std::fmt;
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-/// The reader of the output stream closed it before the clip was complete.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct StdoutClosed;
-
-impl fmt::Display for StdoutClosed {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("standard output was closed by its reader before the clip was complete")
-    }
-}
-
-impl std::error::Error for StdoutClosed {}
-
-/// Whether `e` (or any error in its chain) is a [`StdoutClosed`].
+/// Whether `e` (or any error in its chain) is an [`Error::StdoutClosed`].
 pub fn is_stdout_closed(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| c.is::<StdoutClosed>())
+    matches!(Error::find(e), Some(Error::StdoutClosed))
 }
 
 /// A writer for a stream destination.
@@ -105,7 +93,7 @@ impl Output {
     }
 
     /// Runs `write` on a writer to the output and commits it. A broken pipe seen by the
-    /// stream while `write` ran becomes [`StdoutClosed`], whatever `write` made of it.
+    /// stream while `write` ran becomes [`Error::StdoutClosed`], whatever `write` made of it.
     pub fn write_with(mut self, write: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<()> {
         let name = self.name();
         match &mut self.target {
@@ -135,7 +123,7 @@ impl Output {
                         .map_err(|e| anyhow::Error::new(e).context("writing standard output"))
                 });
                 if watch.broken {
-                    return Err(StdoutClosed.into());
+                    return Err(Error::StdoutClosed.into());
                 }
                 r?;
             }
@@ -165,7 +153,7 @@ impl Output {
 /// Whether the reader of standard output has closed it. For a run that has written
 /// everything: bytes still in a pipe's buffer when its reader left (`| head -c 100` on a
 /// clip smaller than the buffer) were never read, so the run is not a complete write and is
-/// reported as [`StdoutClosed`]. A reader that leaves after this check has read what it wanted.
+/// reported as [`Error::StdoutClosed`]. A reader that leaves after this check has read what it wanted.
 pub fn stdout_reader_gone() -> bool {
     #[cfg(unix)]
     {
@@ -221,10 +209,10 @@ pub fn stdout_was_closed() -> bool {
     }
 }
 
-/// Maps an error writing to a stream: a broken pipe is [`StdoutClosed`].
+/// Maps an error writing to a stream: a broken pipe is [`Error::StdoutClosed`].
 pub fn stream_error(e: io::Error) -> anyhow::Error {
     if e.kind() == io::ErrorKind::BrokenPipe {
-        StdoutClosed.into()
+        Error::StdoutClosed.into()
     } else {
         anyhow::Error::new(e).context("writing standard output")
     }

@@ -194,7 +194,7 @@ impl FrameSink for PngStreamSink {
             image::ExtendedColorType::Rgb8,
         );
         if watch.broken {
-            return Err(super::output::StdoutClosed.into());
+            return Err(crate::Error::StdoutClosed.into());
         }
         r.with_context(|| format!("writing PNG frame {} to standard output", self.frames))?;
         self.frames += 1;

@@ -6,7 +6,7 @@
 
 use std::fmt;
 
-use anyhow::{bail, Result};
+use crate::Error;
 
 use super::SIZE;
 
@@ -109,22 +109,30 @@ pub(crate) fn list(ios: &[Io]) -> String {
 }
 
 /// Input and output names, in order: inputs are fed and outputs read by position.
-pub(crate) fn check_names(spec: &GraphSpec, inputs: &[String], outputs: &[String]) -> Result<()> {
+pub(crate) fn check_names(
+    spec: &GraphSpec,
+    inputs: &[String],
+    outputs: &[String],
+) -> crate::Result<()> {
     let want_in: Vec<&str> = spec.inputs.iter().map(|io| io.name).collect();
     let want_out: Vec<&str> = spec.outputs.iter().map(|io| io.name).collect();
     if inputs != want_in {
-        bail!(
-            "{}: graph inputs are {inputs:?}, expected {} (in this order)",
+        return Err(Error::contract(
             spec.file,
-            list(spec.inputs)
-        );
+            format!(
+                "graph inputs are {inputs:?}, expected {} (in this order)",
+                list(spec.inputs)
+            ),
+        ));
     }
     if outputs != want_out {
-        bail!(
-            "{}: graph outputs are {outputs:?}, expected {} (in this order)",
+        return Err(Error::contract(
             spec.file,
-            list(spec.outputs)
-        );
+            format!(
+                "graph outputs are {outputs:?}, expected {} (in this order)",
+                list(spec.outputs)
+            ),
+        ));
     }
     Ok(())
 }

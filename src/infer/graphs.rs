@@ -71,7 +71,7 @@ fn read_onnx(spec: &GraphSpec, _bytes: &[u8]) -> Result<TypedModel> {
     bail!(
         "{}: not an NNEF archive (a tar holding graph.nnef), and this build of tnvs reads no ONNX \
          (built without the `onnx` feature): give it a folder of {} and the other NNEF graphs, \
-         converted by `cargo run --release --example export_nnef -- DIR`",
+         converted by `cargo run --release -p xtask -- export-nnef IN DIR`",
         spec.file,
         spec.nnef
     )
@@ -83,11 +83,11 @@ fn check_output_facts(spec: &GraphSpec, model: &TypedModel) -> Result<()> {
         let fact = model.output_fact(ix)?;
         let shape = fact.shape.as_concrete();
         if fact.datum_type != f32::datum_type() || shape != Some(io.shape) {
-            bail!(
-                "{}: output `{}` is {fact:?}, expected {io}",
+            return Err(crate::Error::contract(
                 spec.file,
-                io.name
-            );
+                format!("output `{}` is {fact:?}, expected {io}", io.name),
+            )
+            .into());
         }
     }
     Ok(())

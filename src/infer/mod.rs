@@ -447,13 +447,10 @@ fn run(plan: &Plan, spec: &GraphSpec, inputs: &[TValue]) -> Result<TVec<TValue>>
     let out = plan
         .run(inputs.iter().cloned().collect())
         .with_context(|| format!("running {}", spec.file))?;
-    ensure!(
-        out.len() == spec.outputs.len(),
-        "{}: gave {} outputs, expected {}",
-        spec.file,
-        out.len(),
-        spec.outputs.len()
-    );
+    if out.len() != spec.outputs.len() {
+        let detail = format!("gave {} outputs, expected {}", out.len(), spec.outputs.len());
+        return Err(crate::Error::contract(spec.file, detail).into());
+    }
     Ok(out)
 }
 
@@ -464,14 +461,15 @@ fn to_vec(spec: &GraphSpec, io: &Io, value: &TValue) -> Result<Vec<f32>> {
     let data = view
         .as_slice::<f32>()
         .with_context(|| format!("{}: output `{}` is not f32", spec.file, io.name))?;
-    ensure!(
-        data.len() == io.len(),
-        "{}: output `{}` has {} values, expected {} ({:?})",
-        spec.file,
-        io.name,
-        data.len(),
-        io.len(),
-        io.shape
-    );
+    if data.len() != io.len() {
+        let detail = format!(
+            "output `{}` has {} values, expected {} ({:?})",
+            io.name,
+            data.len(),
+            io.len(),
+            io.shape
+        );
+        return Err(crate::Error::contract(spec.file, detail).into());
+    }
     Ok(data.to_vec())
 }

@@ -38,6 +38,7 @@ use crate::infer::{Networks, SIZE};
 use crate::key_angles::{self, KeySource, KeyStep};
 use crate::layers::mesh::mesh_crop_layers;
 use crate::normals::NormalMaps;
+use crate::quantity::{FieldOfView, Ior, SamplesPerPixel};
 use crate::render::{render, Frame, RenderInputs, ShadeParams};
 use crate::revolution::lookup::{ExitTable, Samples};
 use crate::scene::{crop_background, crop_copy, output_geometry, paste, transfer, Scene};
@@ -55,8 +56,8 @@ use std::time::{Duration, Instant};
 pub struct FramePlan {
     /// Orbit angle from the photo's view, degrees.
     pub angle: f32,
-    /// Refractive index (checked when the job was made).
-    pub ior: f32,
+    /// Refractive index.
+    pub ior: Ior,
     /// Index into the clip's environment maps.
     pub env: usize,
 }
@@ -98,9 +99,9 @@ impl Bounces {
 #[derive(Debug, Clone)]
 pub struct ClipConfig {
     pub frames: Vec<FramePlan>,
-    pub fov: f32,
-    /// Exposure and TIR shading of every frame, validated once for the clip; each frame's
-    /// [`FramePlan::ior`] takes the place of `params.ior`.
+    pub fov: FieldOfView,
+    /// Exposure and TIR shading of every frame; each frame's [`FramePlan::ior`] takes the
+    /// place of the one in it.
     pub params: ShadeParams,
     /// Output size (the scene is scaled about its centre to it, keeping the field of view).
     pub width: usize,
@@ -109,7 +110,7 @@ pub struct ClipConfig {
     pub threads: usize,
     pub bounces: Bounces,
     /// Samples in each silhouette pixel of a traced frame ([`Bounces::Layers`]; ≥ 1).
-    pub spp: usize,
+    pub spp: SamplesPerPixel,
     /// [`Bounces::Two`]: the S2 decoder at key angles this far apart, the frames between
     /// blended (`src/key_angles.rs`); `None`: at every frame's angle.
     pub s2_step: Option<KeyStep>,
@@ -251,19 +252,19 @@ pub fn run_clip(
         (Some((solid, _)), Bounces::Revolution) => {
             Vec3::new(solid.profile.axis.x, 0.0, solid.profile.axis.y)
         }
-        _ => scene.pivot(cfg.fov)?,
+        _ => scene.pivot(cfg.fov.degrees())?,
     };
     let cameras = cfg
         .frames
         .iter()
-        .map(|f| scene.view(pivot, f.angle, cfg.width, cfg.height, cfg.fov))
+        .map(|f| scene.view(pivot, f.angle, cfg.width, cfg.height, cfg.fov.degrees()))
         .collect::<Result<_>>()?;
     let geo = OutputGeometry {
         window,
         mask,
         photo,
         pivot,
-        source: scene.view(pivot, 0.0, cfg.width, cfg.height, cfg.fov)?,
+        source: scene.view(pivot, 0.0, cfg.width, cfg.height, cfg.fov.degrees())?,
         cameras,
     };
     let (crop_image, crop_mask) = scene.crop();

@@ -50,9 +50,9 @@ pub(super) fn appearance_stage(
                     scene,
                     pivot,
                     plan.angle,
-                    cfg.fov,
+                    cfg.fov.degrees(),
                     &envs[plan.env],
-                    cfg.params.exposure,
+                    cfg.params.exposure(),
                 )?;
                 let copy = crop_copy(crop.image, crop.mask, &bg);
                 let r = nets
@@ -144,7 +144,7 @@ pub(super) fn revolution_stage(
     let shape = solid.shape();
     let source = &geo.source;
     let empty = Arc::new(Vec::new());
-    let mut traced: Option<(f32, Arc<ExitTable>)> = None;
+    let mut traced: Option<(Ior, Arc<ExitTable>)> = None;
     for (k, plan) in cfg.frames.iter().enumerate() {
         fault::check(Stage::S2, k)?;
         let table = match &traced {
@@ -154,9 +154,9 @@ pub(super) fn revolution_stage(
                 let table = Arc::new(ExitTable::trace(
                     &shape,
                     source,
-                    plan.ior,
+                    plan.ior.get(),
                     Samples {
-                        edge: cfg.spp,
+                        edge: cfg.spp.get(),
                         inside: 1,
                     },
                     *keep,

@@ -217,7 +217,7 @@ mod tests {
             .iter()
             .map(|&angle| FramePlan {
                 angle,
-                ior: 1.5,
+                ior: crate::quantity::Ior::new(1.5).unwrap(),
                 env: 0,
             })
             .collect()

@@ -3,6 +3,7 @@
 //! view's background; copy and the photo model move the photo's pixels over it.
 
 use super::*;
+use crate::quantity::Exposure;
 /// The "render" stage: per frame the crop's normals pasted into the frame and the rendering
 /// layer (or, with [`Bounces::All`], the background and the photo's pixels moved over it).
 /// Stops quietly when the encoder has gone or the "s2" stage has finished.
@@ -66,10 +67,7 @@ pub(super) fn render_stage(
                 f.source.then_some(&geo.mask[..]),
             )
         };
-        let params = ShadeParams {
-            ior: f.plan.ior,
-            ..cfg.params
-        };
+        let params = cfg.params.with_ior(f.plan.ior);
         let mut frame = Frame::new(cfg.width, cfg.height);
         render(
             &RenderInputs::new(&normals, camera, &envs[f.plan.env], params),
@@ -105,7 +103,7 @@ fn trace_frame(
     no_object: &NormalMaps,
 ) -> Result<Frame> {
     let p = TraceParams {
-        ior: plan.ior,
+        ior: plan.ior.get(),
         max_depth: CLIP_TRACE_DEPTH,
         min_weight: CLIP_TRACE_MIN_WEIGHT,
         level: env.level_for_footprint(camera.pixel_footprint_rad()),
@@ -113,14 +111,27 @@ fn trace_frame(
     };
     let mut background = Frame::new(cfg.width, cfg.height);
     render(
-        &RenderInputs::new(no_object, camera, env, ShadeParams::new(plan.ior, 1.0)?),
+        &RenderInputs::new(
+            no_object,
+            camera,
+            env,
+            ShadeParams::new(plan.ior, Exposure::ONE),
+        ),
         &mut background,
         cfg.threads,
     )?;
-    let mut rgb =
-        render_radiance_over(mesh, camera, env, &p, cfg.spp, cfg.threads, &background.rgb)?.rgb;
+    let mut rgb = render_radiance_over(
+        mesh,
+        camera,
+        env,
+        &p,
+        cfg.spp.get(),
+        cfg.threads,
+        &background.rgb,
+    )?
+    .rgb;
     for x in &mut rgb {
-        *x *= cfg.params.exposure;
+        *x *= cfg.params.exposure();
     }
     // No TIR shading in a traced frame: every path is followed, none is flagged.
     Ok(Frame {

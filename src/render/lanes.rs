@@ -51,10 +51,10 @@ impl<'a> Prepared<'a> {
             yaw_u: inp.env.yaw_u(),
             m: inp.camera.to_world.to_cols_array(),
             ndc_x,
-            eta_in: 1.0 / inp.params.ior,
-            ior: inp.params.ior,
-            exposure: inp.params.exposure,
-            reflect_inside: inp.params.tir == TirShading::ReflectInside,
+            eta_in: 1.0 / inp.params.ior(),
+            ior: inp.params.ior(),
+            exposure: inp.params.exposure(),
+            reflect_inside: inp.params.tir() == TirShading::ReflectInside,
         }
     }
 }

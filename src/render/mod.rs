@@ -34,11 +34,12 @@ pub mod reference;
 use crate::camera::Camera;
 use crate::envmap::EnvMap;
 use crate::normals::NormalMaps;
+use crate::quantity::{Exposure, Ior};
 use anyhow::{ensure, Result};
 use std::sync::Mutex;
 
 /// Default refractive index of the object (paper §4, "average real-world transparent object").
-pub const DEFAULT_IOR: f32 = 1.4723;
+pub const DEFAULT_IOR: f32 = Ior::DEFAULT.get();
 /// Rows per work item: small enough to balance two to sixteen threads on 360 rows.
 pub const TILE_ROWS: usize = 8;
 
@@ -62,49 +63,24 @@ pub enum MathMode {
     Fast,
 }
 
-/// Checks a refractive index; the message says what is expected, and a caller names where the
-/// value came from (the CLI: `--ior`).
-pub fn check_ior(ior: f32) -> Result<()> {
-    ensure!(
-        ior.is_finite() && (1.0..=5.0).contains(&ior),
-        "expected a refractive index in [1, 5] (glass ≈ 1.5), got {ior}"
-    );
-    Ok(())
-}
-
-/// Validated shading parameters.
+/// Shading parameters, each checked where it entered ([`Ior`], [`Exposure`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShadeParams {
-    pub ior: f32,
-    pub exposure: f32,
-    pub tir: TirShading,
-    pub math: MathMode,
-}
-
-/// The largest linear exposure factor accepted (`--exposure`, or one computed from a photo).
-pub const MAX_EXPOSURE: f32 = 1e6;
-
-/// Checks a linear exposure factor; the message says what is expected, and a caller names
-/// where the value came from (the CLI: `--exposure`).
-pub fn check_exposure(exposure: f32) -> Result<()> {
-    ensure!(
-        exposure.is_finite() && exposure > 0.0 && exposure <= MAX_EXPOSURE,
-        "expected a positive factor up to {MAX_EXPOSURE:e} (a linear exposure), got {exposure}"
-    );
-    Ok(())
+    ior: Ior,
+    exposure: Exposure,
+    tir: TirShading,
+    math: MathMode,
 }
 
 impl ShadeParams {
-    /// Checks the IoR and exposure; the other fields take their defaults.
-    pub fn new(ior: f32, exposure: f32) -> Result<Self> {
-        check_ior(ior)?;
-        check_exposure(exposure)?;
-        Ok(ShadeParams {
+    /// The IoR and exposure; the TIR shading and math mode take their defaults.
+    pub fn new(ior: Ior, exposure: Exposure) -> Self {
+        ShadeParams {
             ior,
             exposure,
             tir: TirShading::default(),
             math: MathMode::default(),
-        })
+        }
     }
 
     pub fn with_math(mut self, math: MathMode) -> Self {
@@ -115,6 +91,28 @@ impl ShadeParams {
     pub fn with_tir(mut self, tir: TirShading) -> Self {
         self.tir = tir;
         self
+    }
+
+    /// The same shading at another refractive index (a frame of an IoR sweep).
+    pub fn with_ior(mut self, ior: Ior) -> Self {
+        self.ior = ior;
+        self
+    }
+
+    pub fn ior(&self) -> f32 {
+        self.ior.get()
+    }
+
+    pub fn exposure(&self) -> f32 {
+        self.exposure.get()
+    }
+
+    pub fn tir(&self) -> TirShading {
+        self.tir
+    }
+
+    pub fn math(&self) -> MathMode {
+        self.math
     }
 }
 
@@ -203,7 +201,7 @@ fn check_sizes(inp: &RenderInputs, frame: &Frame) -> Result<()> {
 
 /// Renders `inp` into `frame` on `threads` threads (0 = all cores).
 pub fn render(inp: &RenderInputs, frame: &mut Frame, threads: usize) -> Result<()> {
-    render_with_kernel(inp, frame, threads, lanes::select_kernel(inp.params.math))
+    render_with_kernel(inp, frame, threads, lanes::select_kernel(inp.params.math()))
 }
 
 /// [`render`] with a chosen band kernel (benches and tests compare the portable build with

@@ -33,7 +33,7 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
             c1 = -c1;
         }
         let r = reflect(d, n1);
-        let eta = 1.0 / prm.ior;
+        let eta = 1.0 / prm.ior();
         let k1 = cos2_transmitted(c1, eta);
         let ct1 = k1.max(0.0).sqrt();
         let t1 = eta * d + (eta * c1 - ct1) * n1;
@@ -48,15 +48,15 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
             n2 = -n2;
             c2 = -c2;
         }
-        let k2 = cos2_transmitted(c2, prm.ior);
+        let k2 = cos2_transmitted(c2, prm.ior());
         let ct2 = k2.max(0.0).sqrt();
-        let mut t2 = prm.ior * t1 + (prm.ior * c2 - ct2) * n2;
+        let mut t2 = prm.ior() * t1 + (prm.ior() * c2 - ct2) * n2;
         let mut f2 = if k2 < 0.0 {
             1.0
         } else {
-            fresnel_from_cosines(c2, ct2, prm.ior)
+            fresnel_from_cosines(c2, ct2, prm.ior())
         };
-        if k2 < 0.0 && prm.tir == TirShading::ReflectInside {
+        if k2 < 0.0 && prm.tir() == TirShading::ReflectInside {
             t2 = reflect(t1, n2);
             f2 = 0.0;
         }
@@ -85,7 +85,7 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
         }
     }
     (
-        px.map(|v| clamp_nan_low(v * prm.exposure, 0.0, f32::MAX)),
+        px.map(|v| clamp_nan_low(v * prm.exposure(), 0.0, f32::MAX)),
         tir && c > 0.0,
     )
 }

@@ -260,7 +260,7 @@ impl ExitTable {
             env,
             env.level_for_footprint(camera.pixel_footprint_rad()),
             turn,
-            params.exposure,
+            params.exposure(),
             &mut frame.rgb,
             threads,
         );
@@ -309,6 +309,7 @@ fn compress(mut ex: Vec<[f32; 4]>, keep: usize) -> Vec<[f32; 4]> {
 mod tests {
     use super::*;
     use crate::camera::{Elevation, DEFAULT_FOV_DEG};
+    use crate::quantity::{Exposure, Ior};
     use crate::revolution::solid::{Inside, Profile, Solid};
     use glam::Vec2;
 
@@ -386,7 +387,7 @@ mod tests {
         let pivot = Vec3::new(0.05, 0.0, 0.1);
         let src = Camera::orbit_about(pivot, 0.0, elevation, 64, 48, DEFAULT_FOV_DEG).unwrap();
         let table = ExitTable::trace(&shape, &src, 1.5, Samples::everywhere(1), 1000, 2);
-        let params = ShadeParams::new(1.5, 1.0).unwrap();
+        let params = ShadeParams::new(Ior::new(1.5).unwrap(), Exposure::ONE);
         for theta in [-9.0f32, 7.0, 120.0] {
             let cam =
                 Camera::orbit_about(pivot, theta, elevation, 64, 48, DEFAULT_FOV_DEG).unwrap();

@@ -26,6 +26,7 @@ pub mod versus_copy;
 
 use crate::camera::{Camera, ORBIT_RADIUS};
 use crate::envmap::EnvMap;
+use crate::quantity::{Exposure, Ior};
 pub use inside::Scored;
 use profile::Smoothing;
 pub use silhouette::{Refusal, Silhouette};
@@ -155,8 +156,8 @@ impl Fit {
 /// photo's own map (exposure applied as `exposure`) — its inside by render-and-compare.
 pub fn fit(
     photo: &Photo,
-    env: Option<(&EnvMap, f32)>,
-    ior: f32,
+    env: Option<(&EnvMap, Exposure)>,
+    ior: Ior,
     threads: usize,
 ) -> Result<Fit, Refusal> {
     let silhouette = Silhouette::find(photo.mask, photo.camera)?;
@@ -168,8 +169,8 @@ pub fn fit(
                 photo: photo.rgb,
                 mask: photo.mask,
                 env,
-                exposure,
-                ior,
+                exposure: exposure.get(),
+                ior: ior.get(),
                 threads,
             };
             let mut c = target.fit(&local);

@@ -64,7 +64,7 @@ pub fn copy_psnr_db(
     let table = ExitTable::trace(
         &solid.shape(),
         &source,
-        params.ior,
+        params.ior(),
         Samples::everywhere(1),
         KEEP,
         threads,
@@ -117,6 +117,7 @@ fn reduce(mask: &[f32], width: usize, f: usize, w: usize, h: usize) -> Vec<f32> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::quantity::{Exposure, Ior};
     use crate::revolution::solid::{Inside, Profile};
     use glam::Vec2;
 
@@ -205,7 +206,7 @@ mod tests {
             })
             .collect();
         let env = EnvMap::from_rgb(ew, eh, &rgb).unwrap().0;
-        let params = ShadeParams::new(1.5, 1.0).unwrap();
+        let params = ShadeParams::new(Ior::new(1.5).unwrap(), Exposure::ONE);
         let angles = [-6.0, -3.0, 3.0, 6.0];
         for (name, solid) in [
             (

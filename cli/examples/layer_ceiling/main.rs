@@ -75,6 +75,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::EnvMap;
+use tnvs::quantity::{Exposure, Ior};
 use tnvs::synth::dataset::{DatasetSpec, DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
 use tnvs::trace::bvh::MeshShape;
 use tnvs::trace::path::TraceParams;
@@ -421,7 +422,7 @@ impl<'a> Predicted<'a> {
         exposure: f32,
     ) -> Result<Vec<f32>> {
         let maps = self.two_bounce_maps(theta, cam.width, cam.height)?;
-        let params = tnvs::render::ShadeParams::new(tnvs::render::DEFAULT_IOR, exposure)?;
+        let params = tnvs::render::ShadeParams::new(Ior::DEFAULT, Exposure::new(exposure).unwrap());
         let mut frame = tnvs::render::Frame::new(cam.width, cam.height);
         tnvs::render::render(
             &tnvs::render::RenderInputs::new(&maps, cam, env, params),

@@ -6,11 +6,13 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
+use tnvs::quantity::{FieldOfView, Ior};
 use tnvs::render::DEFAULT_IOR;
 use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
 use tnvs::synth::spec::ShapeSpec;
 use tnvs::trace::path::TraceParams;
 use tnvs_cli::args::{parse_range, parse_size, DEFAULT_VIEWS};
+use tnvs_cli::flagged::Flagged;
 
 /// Ground-truth renders of glass objects: multi-bounce dielectric paths plus the layers the
 /// rendering layer and the networks are judged against.
@@ -137,8 +139,8 @@ fn dataset(a: DatasetArgs) -> Result<()> {
         "--test-fraction: expected a fraction in (0, 1), got {}",
         a.test_fraction
     );
-    tnvs::render::check_ior(a.ior).context("--ior")?;
-    tnvs::camera::check_fov(a.fov).context("--fov")?;
+    Ior::new(a.ior).flagged()?;
+    FieldOfView::new(a.fov).flagged()?;
     let views = parse_range("--views", &a.views, DEFAULT_VIEWS, 3600)?;
     let mut envs: Vec<PathBuf> = std::fs::read_dir(&a.envs)
         .with_context(|| format!("--envs {}: cannot read the folder", a.envs.display()))?
@@ -225,8 +227,8 @@ fn render(a: RenderArgs) -> Result<()> {
         "--spp: expected 1 to 4096 samples per pixel, got {}",
         a.spp
     );
-    tnvs::render::check_ior(a.ior).context("--ior")?;
-    tnvs::camera::check_fov(a.fov).context("--fov")?;
+    Ior::new(a.ior).flagged()?;
+    FieldOfView::new(a.fov).flagged()?;
     ensure!(
         (1..=1000).contains(&a.depth),
         "--depth: expected 1 to 1000, got {}",

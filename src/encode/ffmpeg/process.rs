@@ -156,7 +156,7 @@ impl Process {
 
     /// Joins the stdout copier (a broken stream is [`StdoutClosed`]) and the stderr drain.
     ///
-    /// [`StdoutClosed`]: crate::encode::StdoutClosed
+    /// [`StdoutClosed`]: crate::Error::StdoutClosed
     fn join_threads(&mut self) -> (Result<()>, Vec<String>) {
         let copied = match self.copier.take().map(|h| h.join()) {
             None | Some(Ok(Ok(()))) => Ok(()),
