@@ -90,7 +90,7 @@ pub fn channel_names(path: &Path) -> crate::Result<Vec<String>> {
 pub fn check_declared_sizes(meta: &exr::meta::MetaData, path: &Path) -> crate::Result<()> {
     for h in meta.headers.iter() {
         let (w, hh) = (h.layer_size.width(), h.layer_size.height());
-        if !w.checked_mul(hh).is_some_and(|p| p <= MAX_PIXELS) {
+        if w.checked_mul(hh).is_none_or(|p| p > MAX_PIXELS) {
             return Err(Error::decode(
                 path.display(),
                 format!("declared size {w}×{hh} is larger than the {MAX_PIXELS}-pixel limit"),

@@ -448,7 +448,11 @@ fn run(plan: &Plan, spec: &GraphSpec, inputs: &[TValue]) -> Result<TVec<TValue>>
         .run(inputs.iter().cloned().collect())
         .with_context(|| format!("running {}", spec.file))?;
     if out.len() != spec.outputs.len() {
-        let detail = format!("gave {} outputs, expected {}", out.len(), spec.outputs.len());
+        let detail = format!(
+            "gave {} outputs, expected {}",
+            out.len(),
+            spec.outputs.len()
+        );
         return Err(crate::Error::contract(spec.file, detail).into());
     }
     Ok(out)
