@@ -38,7 +38,7 @@ new weights are zero), it starts as that network.
 predicted mix of the two priors — (1 − g)·balloon + g·revolution, front normals for entering
 layers, back normals for leaving ones — g the sigmoid of one more head channel per layer,
 started at sigmoid(MIX_BIAS) (mostly the balloon). Fed to the encoder as channels, the
-revolution prior was learned only part of the way in 9 000 steps (`compare_priors.py`: the
+revolution prior was learned only part of the way in 9 000 steps (`experiments/compare_priors.py`: the
 per-pixel best of prior and network is 2.5° on bottles where the network reached 6.2°); the
 choice between the two priors is a product of a decision (is this a solid of revolution?) and
 a vector (their difference), which a convolution head computes badly from ReLU features and

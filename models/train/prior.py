@@ -76,7 +76,7 @@ def union_of_balls(mask: np.ndarray, chunk: int = 256) -> np.ndarray:
     nothing and leaves about the medial axis. Where the balloon inflates every part of the
     silhouette with its one largest distance, this gives each lobe its own sphere: exact for a
     union of spheres whose centres lie in one plane facing the camera (`test_prior.py`). A
-    measurement, not a network input (`compare_priors.py`)."""
+    measurement, not a network input (`experiments/compare_priors.py`)."""
     inside = np.asarray(mask) >= 0.5
     e = np.maximum(distance_to_outside(inside) - 0.5, 0.0)
     h_, w_ = e.shape

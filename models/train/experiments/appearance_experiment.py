@@ -15,7 +15,7 @@ coverage, crop SSIM, tone-mapped), on the first N test objects, at every target 
 * `bgshift{β}` — the photo plus β × the change of the background behind each pixel
   (window-like glass shows the background nearly undistorted).
 
-    .venv-train/bin/python models/train/appearance_experiment.py 20
+    .venv-train/bin/python models/train/experiments/appearance_experiment.py 20
 
 Prints one line per candidate: `angle:PSNR/SSIM` for each angle (`--bg` for the bgshift and
 copy-with-true-mask candidates only, per family too).
@@ -28,11 +28,11 @@ from collections import defaultdict
 import numpy as np
 import torch
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # models/train/
 import data  # noqa: E402
 import evaluate as E  # noqa: E402
 
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 
 def main():

@@ -3,13 +3,13 @@ of the network as it is, of the mixed prior alone, of the residual shrunk (a = 0
 the gate rounded to 0/1, of the revolution prior, and the per-pixel best of network and
 revolution prior. For a --prior-mix checkpoint.
 
-    OMP_NUM_THREADS=2 .venv-train/bin/python models/train/residual_shrink.py models/checkpoints/s1lm.pt [LIMIT]
+    OMP_NUM_THREADS=2 .venv-train/bin/python models/train/experiments/residual_shrink.py models/checkpoints/s1lm.pt [LIMIT]
 """
 import os
 import sys
 from collections import defaultdict
 import numpy as np, torch
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # models/train/
 import data, layers
 torch.set_num_threads(2)
 net, ck = layers.from_checkpoint(sys.argv[1])

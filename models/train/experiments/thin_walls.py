@@ -3,12 +3,12 @@ binned by the predicted gap between them, the true wedge angle between the inner
 minus the outer one, the predicted inner normal's error, and the error of snapping it to minus
 the predicted outer normal. Test split, mirrored and averaged.
 
-    OMP_NUM_THREADS=2 .venv-train/bin/python models/train/thin_walls.py models/checkpoints/s1lm.pt [LIMIT]
+    OMP_NUM_THREADS=2 .venv-train/bin/python models/train/experiments/thin_walls.py models/checkpoints/s1lm.pt [LIMIT]
 """
 import os, sys
 from collections import defaultdict
 import numpy as np, torch
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # models/train/
 import data, layers
 import evaluate_layers as ev
 torch.set_num_threads(2)

@@ -4,7 +4,7 @@ BatchNorm folded into the convolutions in f32 then run in float64, and onnxrunti
 exported `f32/s1l.onnx` (tract's own figure is `tests/models.rs`'s). Max |Δ| per output.
 
     .venv-train/bin/python models/train/export.py --s1l models/checkpoints/s1lw.pt --variants f32 --out /tmp/exp
-    OMP_NUM_THREADS=2 .venv-train/bin/python models/train/reference_error.py --ckpt models/checkpoints/s1lw.pt --onnx /tmp/exp/f32/s1l.onnx
+    OMP_NUM_THREADS=2 .venv-train/bin/python models/train/experiments/reference_error.py --ckpt models/checkpoints/s1lw.pt --onnx /tmp/exp/f32/s1l.onnx
 """
 
 import argparse
@@ -15,7 +15,7 @@ import sys
 import torch
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # models/train/
 import export  # noqa: E402
 import layers  # noqa: E402
 

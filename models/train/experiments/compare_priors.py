@@ -7,7 +7,7 @@ median), and "per-pixel best": the mean of the smaller of the revolution prior's
 network's error at each pixel, what a perfect choice between the two would reach. Means over
 each object's layer views (every 3°), then over the objects of a family.
 
-    OMP_NUM_THREADS=1 .venv-train/bin/python models/train/compare_priors.py [--ckpt models/checkpoints/s1lw.pt] [--limit N] [--families li,box]
+    OMP_NUM_THREADS=1 .venv-train/bin/python models/train/experiments/compare_priors.py [--ckpt models/checkpoints/s1lw.pt] [--limit N] [--families li,box]
 """
 
 import argparse
@@ -18,7 +18,7 @@ from collections import defaultdict
 import numpy as np
 import torch
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # models/train/
 import data  # noqa: E402
 import evaluate_layers  # noqa: E402
 import layers  # noqa: E402

@@ -9,7 +9,7 @@ that convolution are cut the same way, and the step, the elapsed minutes (the li
 clock) and the log continue from the `s1l` checkpoint the physics run started from, so
 `train.py --stage s1l --name s1l ...` resumes from the result.
 
-    .venv-train/bin/python models/train/drop_physics.py [--physics models/checkpoints/s1lx.pt] \
+    .venv-train/bin/python models/train/experiments/drop_physics.py [--physics models/checkpoints/s1lx.pt] \
         [--base models/checkpoints/s1l.pt] [--out models/checkpoints/s1l.pt]
 """
 
@@ -20,10 +20,10 @@ import sys
 
 import torch
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # models/train/
 import layers  # noqa: E402
 
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 PLAIN_INPUTS = 4 + 6  # image, mask, the prior's N1/N2
 
 
