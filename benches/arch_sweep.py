@@ -20,7 +20,7 @@ Designs (`nets.ARCHS` plus two built here):
 | `sep-full`, `sep-s2d` | every 3×3 block as 1×1 expand (2×) → 3×3 depthwise → 1×1 project |
 | `pw-s2d` | the stem, then only 1×1 convolutions within a scale and 2×2 stride-2 ones between |
 
-    cargo build --release --example size_speed
+    cargo build --release -p tnvs-research --example size_speed
     .venv-train/bin/python benches/arch_sweep.py [--runs 20] [--rounds 3] [--json target/arch_sweep.json]
 """
 

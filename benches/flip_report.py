@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Masked FLIP (NVIDIA's perceptual difference, PyPI `flip-evaluator`: no network weights) of
-the images `cli/examples/revolution_report.rs --dump DIR` writes: per family, the mean over
+the images `research/examples/revolution_report.rs --dump DIR` writes: per family, the mean over
 views of the FLIP error map averaged over the truth's coverage, for the revolution model, copy
 and the relit revolution model. Lower is better.
 

@@ -5,7 +5,7 @@
 //! `models/int8w/`), `f32` and `int8` (from `models/f32/`, `models/int8/`; a variant whose
 //! folder is absent is skipped with a note) — at 1 and 2 threads for tract's matrix products
 //! (`tnvs::infer::Options { threads }`). Loading (parse, optimise, plan) is outside the timing.
-//! `examples/infer_speed.rs` prints the same calls as a table with load times.
+//! `research/examples/infer_speed.rs` prints the same calls as a table with load times.
 //!
 //!
 //! `clip_networks`: the tract time of one 19-frame clip's networks (issue "Networks that

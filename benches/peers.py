@@ -2,7 +2,7 @@
 encoder and the S2 decoder in three engines, in one run, on the same ONNX files and inputs:
 
 * tract, the project's engine: `target/release/examples/infer_speed --json` (built here with
-  `cargo build --release --example infer_speed` when missing or older than its source; `--build`
+  `cargo build --release -p tnvs-research --example infer_speed` when missing or older than its source; `--build`
   forces the cargo call), one warm-up then `--runs` calls;
 * onnxruntime (CPU provider, `intra_op_num_threads` = N, `inter_op_num_threads` = 1, sequential,
   all graph optimisations) on the same `models/{f32,int8w,int8}/*.onnx`;
@@ -58,7 +58,7 @@ import export  # noqa: E402
 import nets  # noqa: E402
 
 TRACT_BIN = os.path.join(REPO, "target", "release", "examples", "infer_speed")
-TRACT_SRC = os.path.join(REPO, "examples", "infer_speed.rs")
+TRACT_SRC = os.path.join(REPO, "research", "examples", "infer_speed.rs")
 VARIANTS = ["f32", "int8w", "int8"]
 DEFAULT_VARIANT = "int8w"
 MODELS = [("s1", "s1.onnx", "S1"), ("enc", "s2_encoder.onnx", "S2 encoder"), ("dec", "s2_decoder.onnx", "S2 decoder")]
@@ -297,7 +297,7 @@ def main():
 
     if args.build or not os.path.exists(TRACT_BIN) or os.path.getmtime(TRACT_BIN) < os.path.getmtime(TRACT_SRC):
         print("building the tract example (cargo may wait for another build's lock)…", file=sys.stderr)
-        subprocess.run(["cargo", "build", "--release", "--example", "infer_speed"], cwd=REPO, check=True)
+        subprocess.run(["cargo", "build", "--release", "-p", "tnvs-research", "--example", "infer_speed"], cwd=REPO, check=True)
 
     image, mask, normals = (t.numpy() for t in export.fixed_inputs())
     feeds = {"image": image, "mask": mask, "normals": normals}

@@ -5,7 +5,7 @@ JSON the measuring scripts write, nothing typed in:
   `target/size_{96,128,160}.json` (PyTorch at each network input size, `--size S`) and
   `target/variant_{int8w,int8}.json` (`--onnx models/VARIANT`, onnxruntime on the shipped files);
 * speed axis — tract under the network part of a 19-frame clip (S1 + S2 encoder + 19 S2
-  decoder calls, ms): `target/size_speed.json` (`examples/size_speed.rs`, 2 threads) for the
+  decoder calls, ms): `target/size_speed.json` (`research/examples/size_speed.rs`, 2 threads) for the
   sizes, `target/peers.json` (`benches/peers.py`, tract column, 2 threads) for the variants.
 
     .venv-train/bin/python benches/plot_report.py
@@ -49,7 +49,7 @@ def main():
         if r["variant"] != "int8w":
             continue
         e = errors(os.path.join(T, f"size_{r['size']}.json"))
-        pts.append(dict(label=f"int8w @ {r['size']}²", kind="size", run="examples/size_speed.rs", ms=clip_ms(r["s1_ms"], r["enc_ms"], r["dec_ms"]), **e))
+        pts.append(dict(label=f"int8w @ {r['size']}²", kind="size", run="research/examples/size_speed.rs", ms=clip_ms(r["s1_ms"], r["enc_ms"], r["dec_ms"]), **e))
     peers = json.load(open(os.path.join(T, "peers.json")))
     for v in ("f32", "int8w", "int8"):
         ms = {row["model"]: row["tract_ms"] for row in peers["rows"] if row["variant"] == v and row["threads"] == 2}
@@ -77,7 +77,7 @@ def main():
     ax[1].set_title("image error (higher is better)")
     for a in ax:
         a.grid(alpha=0.3)
-    fig.suptitle("Speed against error: circles = network input sizes (int8w; timed by examples/size_speed.rs),\n"
+    fig.suptitle("Speed against error: circles = network input sizes (int8w; timed by research/examples/size_speed.rs),\n"
                  "squares = model variants at 128² (timed by benches/peers.py); error on 30 test objects", fontsize=9)
     fig.tight_layout()
     out = os.path.join(REPO, "benches", "speed_vs_error.png")

@@ -10,9 +10,9 @@ built-in encoder) RUNS times each, alternating, so both see the same machine; th
 * the GIF's own PSNR against its PNG frames, for each (the bar: new ≥ baseline − 0.3 dB);
 * peak RSS of the new binary for 19 and 361 frames (the bar: ≤ 80 MB), and both binaries' sizes.
 
-    cargo build --release --bin tnvs --example clip_psnr && python3 benches/speed_baseline.py [RUNS] [--fresh] [--new BINARY]
+    cargo build --release --bin tnvs && cargo build --release -p tnvs-research --example clip_psnr && python3 benches/speed_baseline.py [RUNS] [--fresh] [--new BINARY]
 
-Uses only the Python standard library; image comparisons by `examples/clip_psnr.rs`.
+Uses only the Python standard library; image comparisons by `research/examples/clip_psnr.rs`.
 """
 
 import json
@@ -67,7 +67,7 @@ def peak_rss_mb(binary, angles, out):
 def psnr(*args):
     tool = os.path.join(REPO, "target", "release", "examples", "clip_psnr")
     if not os.path.exists(tool):
-        sys.exit("speed_baseline.py: run `cargo build --release --example clip_psnr` first")
+        sys.exit("speed_baseline.py: run `cargo build --release -p tnvs-research --example clip_psnr` first")
     return json.loads(subprocess.run([tool, *args], check=True, capture_output=True, text=True).stdout)["psnr_db"]
 
 

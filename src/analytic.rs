@@ -1,4 +1,5 @@
-//! Scenes with closed-form normal maps, for tests, benches and the golden set.
+//! Scenes with closed-form normal maps, for tests, benches and the golden set (the `test-scenes`
+//! feature: not in the shipped build).
 //!
 //! - [`sphere`]: the unit sphere at the orbit's centre. `N1` is the outward normal at the
 //!   near intersection of the pixel ray; the ray refracts (Snell, IoR `ior`) and `N2` is the

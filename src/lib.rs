@@ -24,6 +24,10 @@
 //! Every convention (frames, camera, normals, environment mapping, optics, colour) is in
 //! `docs/design.md`.
 
+// Scenes with closed-form normal maps for the tests, benches and research probes; not in the
+// shipped build (the `test-scenes` feature, on for this package's own tests and benches
+// through its dev-dependency on itself).
+#[cfg(feature = "test-scenes")]
 pub mod analytic;
 pub mod atomic;
 pub mod camera;

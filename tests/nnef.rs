@@ -1,6 +1,6 @@
 //! The networks' NNEF form (`src/infer/nnef.rs`, `src/infer/convert.rs`), the one the binary
 //! embeds: `models/nnef/` must be exactly what the converter makes today from the committed
-//! `models/int8w/` ONNX files (rerun `cargo run --release --example export_nnef -- models/int8w
+//! `models/int8w/` ONNX files (rerun `cargo run --release -p xtask -- export-nnef models/int8w
 //! models/nnef` after every export), the two forms must give the same bits on the same inputs,
 //! and damaged archives must be errors that name the graph.
 
@@ -19,7 +19,7 @@ fn embedded_archives_are_what_the_onnx_files_convert_to() {
         let committed = std::fs::read(models().join("nnef").join(nnef)).unwrap();
         assert!(
             fresh == committed,
-            "models/nnef/{nnef} is not what models/int8w/{onnx} converts to: rerun `cargo run --release --example export_nnef -- models/int8w models/nnef`"
+            "models/nnef/{nnef} is not what models/int8w/{onnx} converts to: rerun `cargo run --release -p xtask -- export-nnef models/int8w models/nnef`"
         );
         // The int8 weights stay int8: in f32 the archive would be about 4× the ONNX file (the
         // graph's text and the tar headers add 10–35 %).

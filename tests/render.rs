@@ -2,8 +2,8 @@
 //! the lane kernel against the plain reference, closed forms (IoR 1 is invisible), and the
 //! hard cases (grazing, zero/NaN normals, extreme IoR, odd sizes, poisoned environment maps).
 //!
-//! Goldens: `TNVS_BLESS=1 cargo test --release --test render` rewrites them; a failing
-//! comparison writes `target/golden-diff/NAME.{actual,expected,diff}.png`.
+//! Goldens: `cargo run --release -p xtask -- bless` (`TNVS_BLESS=1 cargo test --release --test
+//! render`) rewrites them; a failing comparison writes `target/golden-diff/NAME.{actual,expected,diff}.png`.
 
 use glam::Vec3;
 use std::path::{Path, PathBuf};

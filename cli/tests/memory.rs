@@ -2,7 +2,7 @@
 //! outside: 16000×8000 maps as Radiance `.hdr` and PNG, which were decoded whole (4.6 GB),
 //! are read within an address-space limit of 1 GiB by a clip and by `tnvs shade`, and a
 //! photo that declares a size far beyond the output is refused before a pixel is decoded.
-//! The peak-RSS figures themselves come from `cli/examples/memory_bars.rs`
+//! The peak-RSS figures themselves come from `research/examples/memory_bars.rs`
 //! (`docs/reliability.md`).
 
 mod common;

@@ -1,4 +1,4 @@
-//! ONNX → NNEF, once, at export time (`cargo run --release --example export_nnef`): the graph
+//! ONNX → NNEF, once, at export time (`cargo run --release -p xtask -- export-nnef`): the graph
 //! read and checked as `--models DIR` reads it (`src/infer/onnx.rs`), decluttered, written by
 //! tract as an NNEF archive with fixed file times (the same ONNX file always gives the same
 //! bytes: `tests/models.rs` holds the embedded archives to what this makes from

@@ -1,9 +1,9 @@
 //! The networks compiled into the binary (docs/design.md "Networks: the I/O contract": models embedded, `--models DIR` points to
 //! other files): the trained models of `models/` (see `models/README.md`), never the
 //! random-weight test fixtures (`export.py --random`). The variant is chosen by the measured
-//! speed and error (`examples/infer_speed.rs`, `models/train/evaluate.py --onnx`): int8w,
+//! speed and error (`research/examples/infer_speed.rs`, `models/train/evaluate.py --onnx`): int8w,
 //! embedded in its NNEF form (`models/nnef/`, converted from `models/int8w/` by
-//! `examples/export_nnef.rs`; `tests/nnef.rs` fails when it is out of date), so the binary
+//! `cargo run --release -p xtask -- export-nnef`; `tests/nnef.rs` fails when it is out of date), so the binary
 //! needs no ONNX front end and the graphs give the same bits as their ONNX files.
 
 /// S1, S2 encoder and S2 decoder NNEF archives, or `None` when this build embeds no networks.

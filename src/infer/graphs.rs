@@ -71,7 +71,7 @@ fn read_onnx(spec: &GraphSpec, _bytes: &[u8]) -> Result<TypedModel> {
     bail!(
         "{}: not an NNEF archive (a tar holding graph.nnef), and this build of tnvs reads no ONNX \
          (built without the `onnx` feature): give it a folder of {} and the other NNEF graphs, \
-         converted by `cargo run --release --example export_nnef -- DIR`",
+         converted by `cargo run --release -p xtask -- export-nnef DIR`",
         spec.file,
         spec.nnef
     )

@@ -21,7 +21,6 @@
 //! grazing ray can touch a surface once) is *repaired* by dropping its last layer, counted in
 //! [`Repairs`] so the caller can say so.
 
-pub mod ldi;
 pub mod mesh;
 pub mod peel;
 pub mod predicted;

@@ -18,8 +18,8 @@
 //! with is [`TirShading`]: `Drop`, the paper's choice, keeps the reflection `F1·E(r)` and
 //! drops the refracted term (no light is known to leave); `ReflectInside`, the default,
 //! follows the internally reflected ray out as if it left the object there, with weight
-//! `1 − F1`. Measured against full-path ray tracing (`cargo run --release --example
-//! synth_report`), `ReflectInside` is closer in every shape family, by 2.0 dB of masked PSNR
+//! `1 − F1`. Measured against full-path ray tracing (`cargo run --release -p tnvs-research
+//! --example synth_report`), `ReflectInside` is closer in every shape family, by 2.0 dB of masked PSNR
 //! on average (`docs/experiments/2026-12-rendering-layer.md`,
 //! "How far two bounces are from a real glass object").
 //!

@@ -36,7 +36,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// The dataset's tracer depth and pruning threshold. Measured with
-/// `cargo run --release --example prune_report -- assets/envmaps 1` against depth 32 and
+/// `cargo run --release -p tnvs-research --example prune_report -- assets/envmaps 1` against depth 32 and
 /// threshold 1e-5: light trapped by total internal reflection needs depth far more than faint
 /// branches need keeping (1e-2 / depth 32: 38.2 dB masked PSNR in 0.46 of the time of
 /// 1e-4 / depth 16, which scores 33.4 dB).
@@ -114,8 +114,8 @@ impl DatasetSpec {
 
     /// The first `per_family` test-split objects of each family among the `count`, in index
     /// order, each with a second test map to relight it in (another test map than its own; the
-    /// same yaw applies): what the measurement harnesses (`cli/examples/layer_ceiling/`,
-    /// `cli/examples/revolution_report.rs`) measure.
+    /// same yaw applies): what the measurement harnesses (`research/examples/layer_ceiling/`,
+    /// `research/examples/revolution_report.rs`) measure.
     pub fn test_sample(&self, per_family: usize) -> Vec<(ObjectSpec, usize)> {
         let test_envs = self.test_envs();
         let test_maps: Vec<usize> = (0..self.envs.len()).filter(|&k| test_envs[k]).collect();

@@ -5,7 +5,7 @@
 //! time with the binary tree). Leaf triangles are stored by value, four side by side
 //! ([`TriPacket`]), so a leaf reads one contiguous block and tests four triangles in one
 //! vectorised pass (one thread's layered frame 145 → 122 ms, the fixture's predicted layers,
-//! `cargo run --release -p tnvs-cli --example layer_frame_cost`). Nearest-hit traversal visits
+//! `cargo run --release -p tnvs-research --example layer_frame_cost`). Nearest-hit traversal visits
 //! children near first.
 //! Intersections use the watertight test of [`super::mesh`] and return the interpolated
 //! (smooth) outward normal, so a [`MeshShape`] is a [`super::shape::Shape`].

@@ -8,7 +8,7 @@
 //! branches lose energy, which the white-environment tests bound), or read from the
 //! environment along its direction without being traced further (the product's layered
 //! frames: no energy lost, a few rays per pixel instead of a tree, measured against full
-//! paths in `cli/examples/layer_ceiling/`). Escaping rays read the map through
+//! paths in `research/examples/layer_ceiling/`). Escaping rays read the map through
 //! [`EnvMap::lookup_fast`] (polynomial angles, ≤ 6e-7 rad from libm's): libm's `atan2f` and
 //! `acosf` calls were 7 % of a traced frame's time.
 

@@ -5,7 +5,7 @@
 //! feeds it). Equal errors at every stage put them in tract's own arithmetic, not in its
 //! graph rewrites.
 //!
-//!     cargo run --release --example tract_f32_stages -- models
+//!     cargo run --release -p tnvs-research --example tract_f32_stages -- models
 
 use std::path::{Path, PathBuf};
 

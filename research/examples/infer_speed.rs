@@ -3,7 +3,7 @@
 //! median of 10 runs (`--runs`) after one warm-up run, plus the load (parse + optimize + plan)
 //! time.
 //!
-//!     cargo run --release --example infer_speed -- target/fixture-models [--threads N] [--runs R] [--json]
+//!     cargo run --release -p tnvs-research --example infer_speed -- target/fixture-models [--threads N] [--runs R] [--json]
 //!
 //! `--json` prints one JSON object instead of the markdown table (what `benches/peers.py`
 //! reads): `{"models", "threads", "runs", "variants": {NAME: {"load_s", "s1_ms", "enc_ms",
@@ -67,7 +67,7 @@ fn main() -> Result<()> {
         println!("|---|---:|---:|---:|---:|");
     }
     let mut variants = serde_json::Map::new();
-    // `nnef/`: the int8w graphs in the NNEF form the binary embeds (`examples/export_nnef.rs`).
+    // `nnef/`: the int8w graphs in the NNEF form the binary embeds (`cargo run --release -p xtask -- export-nnef`).
     for variant in ["f32", "int8w", "int8", "nnef"] {
         let vdir = dir.join(variant);
         if !vdir.join(FILES[0]).exists() && !vdir.join(NNEF_FILES[0]).exists() {

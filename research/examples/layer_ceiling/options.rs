@@ -19,7 +19,7 @@ pub struct Opts {
     /// Also measure the balloon prior of the mask (`src/layers/prior.rs`) traced as layers.
     pub prior: bool,
     /// How the layers are traced: meshed (`src/layers/mesh.rs`) or marched as a layered depth
-    /// image (`src/layers/ldi.rs`).
+    /// image (`research/src/ldi.rs`).
     pub ldi: bool,
     /// How the layers are traced; the first one also feeds the main tables.
     pub layer_traces: Vec<Tracing>,

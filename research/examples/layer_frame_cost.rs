@@ -3,7 +3,7 @@
 //! each angle traced with the clip's path policy, timed; prints the mesh's size, the object's
 //! pixels, rays per object pixel and the median time of a frame, per thread count.
 //!
-//!     cargo run --release -p tnvs-cli --example layer_frame_cost -- [IN.png MASK.png] [--size 480x360] [--runs 5]
+//!     cargo run --release -p tnvs-research --example layer_frame_cost -- [IN.png MASK.png] [--size 480x360] [--runs 5]
 //!
 //! Defaults: the README's fixture (`tests/fixtures/bottle.png` and its mask), 480×360, the
 //! embedded networks and procedural sky, angles −9°, 0°, 3°, 9°.

@@ -5,7 +5,7 @@
 //! thread pool for tract's multi-threaded matrix products when `--threads` > 1).
 //!
 //!     .venv-train/bin/python models/train/export.py --size S --out target/size-models/S --variants f32,int8w
-//!     cargo run --release --example size_speed -- target/size-models [--variants f32,int8w] [--threads 2] [--runs 15] [--json]
+//!     cargo run --release -p tnvs-research --example size_speed -- target/size-models [--variants f32,int8w] [--threads 2] [--runs 15] [--json]
 //!
 //! Every folder `ROOT/<S>/<variant>/` with the three graphs is timed. Inputs are closed-form
 //! (a disc mask, a smooth image, sphere-like normals; the decoder gets the encoder's output,

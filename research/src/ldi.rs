@@ -1,26 +1,25 @@
-//! The layers as a layered depth image, marched in the source camera's image space (issue
-//! "Layered scene model", the second tracer to measure beside the meshed one of `mesh.rs`;
-//! image-space refraction after Wyman 2005, depth-peeled LDIs). A world ray is followed in
-//! steps of about half a source pixel of its projection; at each step the ray's distance from
-//! the source eye `r` is compared with the depths of the pixel it projects to: the number of
-//! layers nearer than `r` (the parity) says whether the point is inside the object. A change
-//! of that count is a crossing: within one pixel the crossing is solved exactly against the
+//! The layers as a layered depth image, marched in the source camera's image space (issue "Layered
+//! scene model", the second tracer to measure beside the meshed one of the library's
+//! `src/layers/mesh.rs`; image-space refraction after Wyman 2005, depth-peeled LDIs). A world ray
+//! is followed in steps of about half a source pixel of its projection; at each step the ray's
+//! distance from the source eye `r` is compared with the depths of the pixel it projects to: the
+//! number of layers nearer than `r` (the parity) says whether the point is inside the object. A
+//! change of that count is a crossing: within one pixel the crossing is solved exactly against the
 //! layer's depth (|o + t·d − eye| = depth); where the change comes with a new pixel (the ray
-//! crossed a wall between pixel centres) the crossing is put at the step and takes the normal
-//! of the new pixel's layer nearest in depth.
+//! crossed a wall between pixel centres) the crossing is put at the step and takes the normal of
+//! the new pixel's layer nearest in depth.
 //!
-//! What this model cannot hold, by construction: a layer is a constant depth over its pixel,
-//! so a wall thinner than a step along the ray's projection can be stepped over, and surfaces
-//! the source view saw edge-on are missing, as in the mesh. The first crossing within
-//! [`SKIP_PIXELS`] of the ray's start is ignored, since a ray leaving a surface starts at the
-//! depth of the pixel it was hit in and the neighbouring pixel's depth differs by up to the
-//! slope of the surface.
+//! What this model cannot hold, by construction: a layer is a constant depth over its pixel, so a
+//! wall thinner than a step along the ray's projection can be stepped over, and surfaces the source
+//! view saw edge-on are missing, as in the mesh. The first crossing within [`SKIP_PIXELS`] of the
+//! ray's start is ignored, since a ray leaving a surface starts at the depth of the pixel it was
+//! hit in and the neighbouring pixel's depth differs by up to the slope of the surface.
 
-use super::Layers;
-use crate::camera::Camera;
-use crate::trace::shape::{Hit, Shape};
 use anyhow::{ensure, Result};
 use glam::Vec3;
+use tnvs::camera::Camera;
+use tnvs::layers::Layers;
+use tnvs::trace::shape::{Hit, Shape};
 
 /// Steps per source pixel of the ray's projection.
 const STEPS_PER_PIXEL: f32 = 2.0;
@@ -182,8 +181,8 @@ impl Shape for LdiShape<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::DEFAULT_FOV_DEG;
-    use crate::trace::shape::UnitSphere;
+    use tnvs::camera::DEFAULT_FOV_DEG;
+    use tnvs::trace::shape::UnitSphere;
 
     /// A sphere of radius 0.6, in closed form.
     struct Ball;
@@ -200,7 +199,7 @@ mod tests {
     #[test]
     fn a_peeled_ball_is_hit_where_the_ball_is_from_another_view() {
         let src = Camera::orbit(0.0, 160, 120, DEFAULT_FOV_DEG).unwrap();
-        let layers = crate::layers::peel::peel(&Ball, &src, &vec![1.0; 160 * 120]);
+        let layers = tnvs::layers::peel::peel(&Ball, &src, &vec![1.0; 160 * 120]);
         let ldi = LdiShape::new(&layers, &src).unwrap();
         let view = Camera::orbit(8.0, 160, 120, DEFAULT_FOV_DEG).unwrap();
         let (mut hits, mut both, mut sum_deg) = (0, 0, 0.0f64);
@@ -252,7 +251,7 @@ mod tests {
     #[test]
     fn a_ray_inside_leaves_through_the_back() {
         let src = Camera::orbit(0.0, 160, 120, DEFAULT_FOV_DEG).unwrap();
-        let layers = crate::layers::peel::peel(&Ball, &src, &vec![1.0; 160 * 120]);
+        let layers = tnvs::layers::peel::peel(&Ball, &src, &vec![1.0; 160 * 120]);
         let ldi = LdiShape::new(&layers, &src).unwrap();
         // From the ball's centre sideways: leaves at distance 0.6.
         for d in [

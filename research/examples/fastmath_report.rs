@@ -2,7 +2,7 @@
 //! frames rendered with them against the same frames rendered with libm, on the bench scene
 //! and on analytic spheres and noisy normals.
 //!
-//! `cargo run --release --example fastmath_report`
+//! `cargo run --release -p tnvs-research --example fastmath_report`
 
 use glam::Vec3;
 use tnvs::analytic::{sphere, wavy_slab};

@@ -30,7 +30,7 @@
 //! masked by coverage, exposure so the map's mean is 0.18). "exact" and "fast" are the two
 //! `MathMode`s of the kernel.
 //!
-//! `cargo run --release --example hard_cases`
+//! `cargo run --release -p tnvs-research --example hard_cases`
 
 use anyhow::{Context, Result};
 use clap::Parser;

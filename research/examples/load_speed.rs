@@ -2,7 +2,7 @@
 //! graphs of `models/int8w/` parsed, checked, optimized and planned from the ONNX files and from
 //! their NNEF archives (`models/nnef/`, what the binary embeds), alternated, median of N.
 //!
-//!     cargo run --release --example load_speed -- [N]
+//!     cargo run --release -p tnvs-research --example load_speed -- [N]
 
 use std::time::Instant;
 use tnvs::infer::Networks;
@@ -13,7 +13,7 @@ fn main() -> anyhow::Result<()> {
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(7);
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
     let (mut onnx, mut nnef) = (Vec::new(), Vec::new());
     for _ in 0..n {
         for (dir, times) in [("int8w", &mut onnx), ("nnef", &mut nnef)] {

@@ -3,7 +3,7 @@
 //! rendering layer, fed the tracer's own normals: the layer's ceiling), the share of object
 //! pixels with total internal reflection on the two-bounce path, and the tracer's speed.
 //!
-//! `python3 models/data/fetch_assets.py && cargo run --release --example synth_report -- assets/envmaps 4`
+//! `python3 models/data/fetch_assets.py && cargo run --release -p tnvs-research --example synth_report -- assets/envmaps 4`
 //!
 //! Masked PSNR (docs/design.md "Metrics": tone-mapped, over the object's coverage), views θ = 0° and 6°,
 //! 256×192, 4 samples per pixel, depth 16, exposure set so the map's mean is 0.18.

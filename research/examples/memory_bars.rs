@@ -5,7 +5,7 @@
 //!
 //! ```text
 //! cargo build --release --locked -p tnvs-cli
-//! cargo run --release --locked -p tnvs-cli --example memory_bars -- [DIR] [TNVS]
+//! cargo run --release --locked -p tnvs-research --example memory_bars -- [DIR] [TNVS]
 //! ```
 //!
 //! DIR (default `/tmp/tnvs-memory`) receives the inputs, about 70 MB, made once and reused:

@@ -5,7 +5,7 @@
 //! for each op type of the optimized graph (its nodes, share of the call) and the slowest nodes
 //! (with GFLOP/s by tract's own cost model and the m, k, n and kernel of their matrix product).
 //!
-//!     cargo run --release --example tract_profile -- models/int8w [--threads N] [--runs R] [--top K]
+//!     cargo run --release -p tnvs-research --example tract_profile -- models/int8w [--threads N] [--runs R] [--top K]
 //!
 //! Per-node times come from wrapping tract's own node evaluation (`SimpleState::
 //! run_plan_with_eval`), so their sum is a little under the call's wall time (the rest is the

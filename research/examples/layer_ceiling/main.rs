@@ -11,7 +11,7 @@
 //! too (measuring only: the figurines are never trained on). Each view is traced at the
 //! dataset's size with `--spp` samples in every pixel, truth and layers alike.
 //!
-//!     cargo run --release --example layer_ceiling -- --envs assets/envmaps [--count 1200]
+//!     cargo run --release -p tnvs-research --example layer_ceiling -- --envs assets/envmaps [--count 1200]
 //!         [--seed 1] [--per-family 3] [--meshes assets/meshes] [--size 256x192] [--spp 4]
 //!         [--layer-scale 1] [--tracer mesh|ldi] [--layer-trace W:D:F:SPP:AA ...] [--source-only]
 //!         [--predicted | --models DIR] [--truth-in-crop | --hybrid PART] [--mirror-mean] [--s2-step DEG] [--warp] [--blend] [--fit]
@@ -559,7 +559,7 @@ fn main() -> Result<()> {
         let tb = std::time::Instant::now();
         let (mesh, stats) = tnvs::layers::mesh::mesh_layers(&layers, &cam_l)?;
         let ldi = if o.ldi {
-            Some(tnvs::layers::ldi::LdiShape::new(&layers, &cam_l)?)
+            Some(tnvs_research::ldi::LdiShape::new(&layers, &cam_l)?)
         } else {
             None
         };
@@ -937,7 +937,7 @@ fn main() -> Result<()> {
     }
     println!(
         "tracer: {}; meshing {:.3} s per object; tracing the layers {:.3} s per view ({} views, machine's all cores)",
-        if o.ldi { "layered depth image (src/layers/ldi.rs)" } else { "mesh + BVH (src/layers/mesh.rs)" },
+        if o.ldi { "layered depth image (research/src/ldi.rs)" } else { "mesh + BVH (src/layers/mesh.rs)" },
         build_s / objects.len().max(1) as f64,
         trace_s / traced.max(1) as f64,
         traced

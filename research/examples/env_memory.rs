@@ -5,7 +5,7 @@
 //! each map under `/usr/bin/time -f %M`, and prints the peak resident set of each run and
 //! their ratio.
 //!
-//!     cargo build --release && cargo run --release --example env_memory -- 2048 16000
+//!     cargo build --release && cargo run --release -p tnvs-research --example env_memory -- 2048 16000
 
 use anyhow::{ensure, Context, Result};
 use std::process::Command;

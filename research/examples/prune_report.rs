@@ -4,7 +4,7 @@
 //! It sets the dataset's defaults (issue "Ground-truth synthesizer": the training set must
 //! build in 30 minutes on two cores).
 //!
-//! `cargo run --release --example prune_report -- assets/envmaps 2`
+//! `cargo run --release -p tnvs-research --example prune_report -- assets/envmaps 2`
 
 use std::time::Instant;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};

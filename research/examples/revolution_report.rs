@@ -8,7 +8,7 @@
 //! pixels over the view's background). Masked PSNR and SSIM here; with `--dump DIR` the
 //! tone-mapped images and masks are written for `benches/flip_report.py` (masked FLIP).
 //!
-//!     cargo run --release -p tnvs-cli --example revolution_report -- --envs assets/envmaps
+//!     cargo run --release -p tnvs-research --example revolution_report -- --envs assets/envmaps
 //!         [--per-family 3] [--count 1200] [--seed 1] [--size 256x192] [--spp 4] [--inside-spp 1] [--truth-spp 16] [--keep 8]
 //!         [--meshes assets/meshes] [--dump DIR] [--sweep]
 //!
@@ -91,7 +91,7 @@ fn opts() -> Result<Opts> {
             "--dump" => o.dump = Some(v()?.into()),
             "--sweep" => o.sweep = true,
             _ => anyhow::bail!(
-                "unknown argument {a}; see the header of cli/examples/revolution_report.rs"
+                "unknown argument {a}; see the header of research/examples/revolution_report.rs"
             ),
         }
     }

@@ -4,7 +4,7 @@
 //! and after `Networks::release_layers` (the plan let go and freed pages returned, as the
 //! layered clip does before it traces; `benches/README.md`, "The layered clip's memory").
 //!
-//!     cargo run --release --example network_memory
+//!     cargo run --release -p tnvs-research --example network_memory
 
 use anyhow::{Context, Result};
 use tnvs::infer::{fixed_inputs, Networks};

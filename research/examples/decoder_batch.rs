@@ -3,7 +3,7 @@
 //! (the same graph, its input facts set to B), runs B angles both ways on the same features,
 //! checks the outputs agree, and prints the medians.
 //!
-//!     cargo run --release --example decoder_batch -- [B] [REPEATS]
+//!     cargo run --release -p tnvs-research --example decoder_batch -- [B] [REPEATS]
 
 use std::time::Instant;
 use tract_onnx::prelude::*;
@@ -45,7 +45,7 @@ fn main() -> TractResult<()> {
     );
     let bytes = std::fs::read(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/models/int8w/s2_decoder.onnx"
+        "/../models/int8w/s2_decoder.onnx"
     ))?;
     let (one, many) = (plan(&bytes, 1)?, plan(&bytes, b)?);
     // Features that vary in space (a smooth pattern), the same for every angle.
