@@ -16,7 +16,8 @@ use tnvs::crop::CropWindow;
 use tnvs::encode::frame::{ClipFrame, FrameSink};
 use tnvs::infer::Networks;
 use tnvs::pipeline::{run_clip, Bounces, ClipConfig, FramePlan};
-use tnvs::render::{ShadeParams, DEFAULT_IOR};
+use tnvs::quantity::{FieldOfView, Ior, SamplesPerPixel};
+use tnvs::render::ShadeParams;
 use tnvs::scene::{auto_exposure, Scene};
 
 /// Counts the frames; writes each as a PNG when it has a folder.
@@ -77,17 +78,17 @@ fn main() -> Result<()> {
         frames: (0..9)
             .map(|k| FramePlan {
                 angle: -20.0 + 5.0 * k as f32,
-                ior: DEFAULT_IOR,
+                ior: Ior::DEFAULT,
                 env: 0,
             })
             .collect(),
-        fov: DEFAULT_FOV_DEG,
-        params: ShadeParams::new(DEFAULT_IOR, exposure)?,
+        fov: FieldOfView::DEFAULT,
+        params: ShadeParams::new(Ior::DEFAULT, exposure),
         width: w,
         height: h,
         threads: 0,
         bounces: Bounces::Two,
-        spp: 1,
+        spp: SamplesPerPixel::new(1)?,
         s2_step: None,
         revolution: None,
     };

@@ -17,7 +17,8 @@ use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::encode::still::write_frame;
 use tnvs::envmap::{self, EnvMap};
 use tnvs::normals::NormalMaps;
-use tnvs::render::{render, Frame, RenderInputs, ShadeParams, DEFAULT_IOR};
+use tnvs::quantity::{Exposure, Ior};
+use tnvs::render::{render, Frame, RenderInputs, ShadeParams};
 use tnvs::trace::path::{Faint, TraceParams};
 
 fn main() -> Result<()> {
@@ -35,7 +36,7 @@ fn main() -> Result<()> {
             None => envmap::procedural::test_sky(512, 256),
         })
     };
-    let params = ShadeParams::new(DEFAULT_IOR, 1.0)?;
+    let params = ShadeParams::new(Ior::DEFAULT, Exposure::ONE);
     let frame = if tnvs::decode::is_exr(input)? {
         // The rendering layer: normals already in the view's camera space.
         let (normals, _) = NormalMaps::read_exr(input)?;
