@@ -10,7 +10,7 @@
 
 use std::sync::Arc;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use tract_nnef::prelude::*;
 
 use super::contract::GraphSpec;
@@ -68,7 +68,7 @@ fn read_onnx(spec: &GraphSpec, bytes: &[u8]) -> Result<TypedModel> {
 
 #[cfg(not(feature = "onnx"))]
 fn read_onnx(spec: &GraphSpec, _bytes: &[u8]) -> Result<TypedModel> {
-    bail!(
+    anyhow::bail!(
         "{}: not an NNEF archive (a tar holding graph.nnef), and this build of tnvs reads no ONNX \
          (built without the `onnx` feature): give it a folder of {} and the other NNEF graphs, \
          converted by `cargo run --release -p xtask -- export-nnef ONNX_DIR NNEF_DIR`",
