@@ -13,7 +13,7 @@
 # Then, here: copy $OUT's NAME.pt and NAME.log.csv over models/checkpoints/ and commit them.
 #
 # MINUTES (the first argument) is the training time added to the checkpoint's own: the linear
-# schedule restarts over the new total (a warm restart, said in the model card). COUNT objects
+# schedule restarts over the new total (a warm restart, docs/experiments/2026-12-layered-s1.md). COUNT objects
 # (default 600: about 2 minutes of tracing on 16 cores), NAME (default s1lw, the current
 # run; its committed checkpoint must exist) and BATCH (default
 # 32: the GPU would idle at the CPU recipe's 8) can be set in the environment.

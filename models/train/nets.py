@@ -285,7 +285,7 @@ class Appearance(nn.Module):
     `reach` crop pixels of the source mask (a max-pool of the mask; 0: on the mask itself):
     elsewhere copy's background is already exact. Training used `reach` = 5 (a silhouette
     moves less than that over ±9°); the exported graph uses 0, which measured better on crop
-    SSIM for the same masked PSNR (`models/README.md`, "Beyond two bounces"). The head's 2×2
+    SSIM for the same masked PSNR (`docs/experiments/2026-12-networks.md`, "Beyond two bounces"). The head's 2×2
     transposed convolution can leave a pattern of period two pixels (seen as stripes once the
     crop is resized to the frame), so the residual goes through a fixed 3×3 tent filter
     ([1, 2, 1]/4 each way), which is zero at that frequency."""

@@ -14,7 +14,7 @@ from scipy import ndimage
 # The dataset's N2 (docs/design.md "Normals") is the *inward* normal where the refracted ray leaves the object;
 # the balloon's back layer carries the *outward* normal there (layers convention), so the prior
 # for N2 is the back normal negated. Measured, not assumed: `evaluate.py --prior-only` gives
-# the error of both signs (models/README.md, "Issue 14").
+# the error of both signs (docs/experiments/2026-12-layered-s1.md, "The prior").
 N2_SIGN = -1.0
 
 

@@ -431,7 +431,7 @@ def main():
                          "(layers.halve; validation stays full size)")
     ap.add_argument("--half-res-family", default=None, metavar="FAMILY",
                     help="with --half-res: the half-size steps draw objects of this family only (the full-size steps every "
-                         "family); the unions gained from half-size steps where the thin walls lost (models/README.md)")
+                         "family); the unions gained from half-size steps where the thin walls lost (docs/experiments/2026-12-layered-s1.md)")
     ap.add_argument("--name", required=True)
     ap.add_argument("--minutes", type=float, required=True)
     ap.add_argument("--batch", type=int, default=8)
@@ -445,7 +445,7 @@ def main():
     ap.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
     ap.add_argument("--threads-auto", action="store_true",
                     help="on a shared machine: every 20 steps, use --threads threads while other processes use under "
-                         "half a core, one thread otherwise (two starved threads are slower than one: models/README.md)")
+                         "half a core, one thread otherwise (two starved threads are slower than one: docs/experiments/2026-12-layered-s1.md)")
     ap.add_argument("--prior", action="store_true",
                     help="S1 with the balloon prior's N1/N2 as input channels and a residual head over it (issue 14)")
     ap.add_argument("--channels-last", action="store_true", help="model and inputs in channels-last memory format")

@@ -119,8 +119,9 @@ impl Networks {
 
     /// [`Networks::s1_layers`] averaged with the layers of the mirrored crop, mirrored back
     /// ([`LayerPrediction::mean`]): the network run twice, a test-time ensemble of the
-    /// mirroring it was trained with (`models/README.md`: 0.3° better first-layer normals on
-    /// the test split). What `--bounces layers` runs.
+    /// mirroring it was trained with (`docs/experiments/2026-12-layered-s1.md`, "Mirrored and
+    /// averaged at test time": 0.3° better first-layer normals on the test split). What
+    /// `--bounces layers` runs.
     ///
     /// The two runs go on two threads (each is one thread of tract's): nothing else of a
     /// layered clip can start before its layers, so the second core would otherwise wait.

@@ -92,7 +92,7 @@ pub(super) fn layers_stage(
     let t = Instant::now();
     fault::check(Stage::S1, 0)?;
     // The network and its mirrored run averaged: better layers on every measure for one more
-    // run (`models/README.md`, "Mirrored and averaged").
+    // run (`docs/experiments/2026-12-layered-s1.md`, "Mirrored and averaged").
     let source = &geo.source;
     let pred = nets
         .s1_layers_mirror_mean(crop.image, crop.mask, &geo.window.rays(source, SIZE))
