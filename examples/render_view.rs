@@ -64,7 +64,7 @@ fn main() -> Result<()> {
         let camera = Camera::orbit(angle, w, h, DEFAULT_FOV_DEG)?;
         let env = env(&camera)?;
         let trace = TraceParams {
-            ior: params.ior,
+            ior: params.ior(),
             max_depth: 8,
             min_weight: 1e-3,
             level: 0,
@@ -72,7 +72,7 @@ fn main() -> Result<()> {
         };
         let view = tnvs::trace::view::render_view(&shape, &camera, &env, &trace, 4, 0);
         let mut frame = Frame::new(w, h);
-        frame.rgb = view.rgb.iter().map(|x| x * params.exposure).collect();
+        frame.rgb = view.rgb.iter().map(|x| x * params.exposure()).collect();
         frame
     };
     write_frame(&out, &frame)?;
