@@ -3,10 +3,10 @@
 //! never leaves a truncated file at the output path and never destroys the file already there.
 //! The temporary file sits in the target's own folder because `rename` is atomic only within
 //! one file system. Live temporary paths are registered so that an interrupt handler can
-//! delete them ([`remove_all_temporaries`], installed by [`crate::encode::interrupt`]); a run killed
+//! delete them (`remove_all_temporaries`, installed by [`crate::encode::interrupt`]); a run killed
 //! with SIGKILL cannot clean up and leaves a hidden `.NAME.tnvs-HOST-PID-N.EXT` beside the
 //! target, but never a truncated file at the target itself. The next run that writes into
-//! that folder removes it ([`remove_stale`]): a temporary is stale when it was made on this
+//! that folder removes it (`remove_stale`): a temporary is stale when it was made on this
 //! host (the name says which: a folder shared between machines holds other hosts' live
 //! temporaries, which are left alone) by a process that no longer runs.
 //!
@@ -14,7 +14,7 @@
 //! item 1): its bytes are synced to the disk first, so a full disk that the writer's buffered
 //! writes did not see fails the sync instead of leaving a short file in place; a file that
 //! another program wrote (ffmpeg, whose exit status says nothing about its last write) is also
-//! checked by its format ([`TempFile::persist_verified`]). A failure keeps the old file.
+//! checked by its format (`TempFile::persist_verified`). A failure keeps the old file.
 
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeSet;
@@ -33,25 +33,25 @@ fn live() -> std::sync::MutexGuard<'static, BTreeSet<PathBuf>> {
 }
 
 /// A check of a finished file by its format ([`crate::encode::verify`]): why it is not whole.
-pub type Verify = fn(&Path) -> std::result::Result<(), String>;
+pub(crate) type Verify = fn(&Path) -> std::result::Result<(), String>;
 
 /// A temporary file path beside a target, owned: dropping it deletes the file (if one was
 /// written there), [`TempFile::persist`] renames it onto the target. The file itself is
 /// created by whoever writes it (`File::create`, ffmpeg, the EXR writer).
 #[derive(Debug)]
-pub struct TempFile {
+pub(crate) struct TempFile {
     path: PathBuf,
 }
 
 impl TempFile {
     /// A fresh temporary path beside `target` (same folder, so the final rename is atomic).
     /// Fails naming the folder when it does not exist.
-    pub fn beside(target: &Path) -> Result<TempFile> {
+    pub(crate) fn beside(target: &Path) -> Result<TempFile> {
         Self::beside_with_suffix(target, "tmp")
     }
 
     /// As [`TempFile::beside`], with the given extension: ffmpeg picks formats by extension.
-    pub fn beside_with_suffix(target: &Path, suffix: &str) -> Result<TempFile> {
+    pub(crate) fn beside_with_suffix(target: &Path, suffix: &str) -> Result<TempFile> {
         check_folder(target)?;
         let path = temp_path_for(target).with_extension(suffix);
         sweep_once(&path);
@@ -60,7 +60,7 @@ impl TempFile {
 
     /// A fresh temporary path in `dir` (e.g. the system's temporary folder for a spool that has
     /// no target file, as when writing to standard output).
-    pub fn in_dir(dir: &Path, stem: &str, suffix: &str) -> TempFile {
+    pub(crate) fn in_dir(dir: &Path, stem: &str, suffix: &str) -> TempFile {
         let path = temp_path_for(&dir.join(stem)).with_extension(suffix);
         sweep_once(&path);
         Self::register(path)
@@ -71,13 +71,13 @@ impl TempFile {
         TempFile { path }
     }
 
-    pub fn path(&self) -> &Path {
+    pub(crate) fn path(&self) -> &Path {
         &self.path
     }
 
     /// Renames the finished file onto `target`, replacing what is there, once its bytes are
     /// synced to the disk.
-    pub fn persist(self, target: &Path) -> Result<()> {
+    pub(crate) fn persist(self, target: &Path) -> Result<()> {
         self.persist_impl(target, true, None)
     }
 
@@ -85,7 +85,7 @@ impl TempFile {
     /// whole (its reason otherwise, as "box 'mdat' … cut short"). Under `write@finish` the
     /// file is first cut short, as ffmpeg leaves it when its last write fails and it exits 0
     /// all the same, so that `verify` is what catches it.
-    pub fn persist_verified(self, target: &Path, verify: Verify) -> Result<()> {
+    pub(crate) fn persist_verified(self, target: &Path, verify: Verify) -> Result<()> {
         self.persist_impl(target, true, Some(verify))
     }
 
@@ -93,7 +93,7 @@ impl TempFile {
     /// fails here (`write@finish` fails here too). [`TempFile::persist`] does it again, which
     /// costs nothing for a file already synced; a sequence syncs every frame before it
     /// renames any.
-    pub fn sync(&self) -> Result<()> {
+    pub(crate) fn sync(&self) -> Result<()> {
         crate::fault::check_finish()?;
         sync_path(&self.path)
     }
@@ -101,7 +101,7 @@ impl TempFile {
     /// Renames the finished file onto `target`, refusing (and deleting the temporary) if
     /// `target` exists. The check and the rename are two steps, so two writers racing for one
     /// name are not excluded; one tnvs run never writes a name twice.
-    pub fn persist_new(self, target: &Path) -> Result<()> {
+    pub(crate) fn persist_new(self, target: &Path) -> Result<()> {
         self.persist_impl(target, false, None)
     }
 
@@ -193,7 +193,7 @@ fn cut_short(path: &Path) {
 
 /// Deletes every live temporary file and keeps the registry locked, so nothing is renamed
 /// into place afterwards. For an interrupt handler that exits the process right after.
-pub fn remove_all_temporaries() {
+pub(crate) fn remove_all_temporaries() {
     let set = live();
     for p in set.iter() {
         let _ = std::fs::remove_file(p);
@@ -207,7 +207,7 @@ pub fn remove_all_temporaries() {
 /// regular file or a new name is itself; a symbolic link is followed, so the file it points
 /// to is replaced and the link kept; a FIFO, a device or a socket is refused, since renaming a
 /// finished file over it would replace it with a regular file and write nothing into it.
-pub fn resolve_target(target: &Path) -> Result<PathBuf> {
+pub(crate) fn resolve_target(target: &Path) -> Result<PathBuf> {
     let Ok(meta) = std::fs::symlink_metadata(target) else {
         return Ok(target.to_path_buf());
     };
@@ -254,7 +254,7 @@ fn special_kind(t: &std::fs::FileType) -> Option<&'static str> {
 }
 
 /// Fails naming the folder when `target`'s folder does not exist.
-pub fn check_folder(target: &Path) -> Result<()> {
+pub(crate) fn check_folder(target: &Path) -> Result<()> {
     if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
         anyhow::ensure!(
             dir.is_dir(),
@@ -268,7 +268,7 @@ pub fn check_folder(target: &Path) -> Result<()> {
 
 /// The temporary path used for `target`: hidden, unique per host, process and call
 /// (`.NAME.tnvs-HOST-PID-N.tmp`).
-pub fn temp_path_for(target: &Path) -> PathBuf {
+pub(crate) fn temp_path_for(target: &Path) -> PathBuf {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let name = target
@@ -375,7 +375,7 @@ fn process_runs(pid: u32) -> bool {
 
 /// Removes the stale temporaries in `dir`: this host's `.NAME.tnvs-HOST-PID-N.EXT` files whose
 /// process no longer runs (a run killed with SIGKILL). Returns how many were removed.
-pub fn remove_stale(dir: &Path) -> usize {
+pub(crate) fn remove_stale(dir: &Path) -> usize {
     let Ok(entries) = std::fs::read_dir(if dir.as_os_str().is_empty() {
         Path::new(".")
     } else {
@@ -418,7 +418,10 @@ fn sweep_once(temp: &Path) {
 /// Runs `write` on a temporary path beside `target`, then renames it to `target`.
 /// On any error the temporary file is removed and `target` is left as it was.
 /// A symbolic link at `target` is followed, a FIFO or device refused ([`resolve_target`]).
-pub fn write_atomically<T>(target: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
+pub(crate) fn write_atomically<T>(
+    target: &Path,
+    write: impl FnOnce(&Path) -> Result<T>,
+) -> Result<T> {
     let real = resolve_target(target)?;
     let tmp = TempFile::beside(&real)?;
     let value = write(tmp.path()).with_context(|| format!("writing {}", target.display()))?;

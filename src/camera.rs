@@ -17,7 +17,7 @@ use glam::{Mat3, Vec3};
 /// Default horizontal field of view in degrees (the paper's dataset camera).
 pub const DEFAULT_FOV_DEG: f32 = FieldOfView::DEFAULT.degrees();
 /// Distance of the eye from the object's centre on the orbit.
-pub const ORBIT_RADIUS: f32 = 3.0;
+pub(crate) const ORBIT_RADIUS: f32 = 3.0;
 
 /// The most the photo's camera may sit above (or below) the object's centre, degrees: past
 /// it a photo looks down on the object more than it looks at its side, and neither the fit of
@@ -116,7 +116,7 @@ impl Camera {
 
     /// This camera turned by `theta_deg` about the vertical axis through `pivot`: its view of
     /// an object standing on that axis, `theta_deg` further round the orbit.
-    pub fn turned_about(&self, pivot: Vec3, theta_deg: f32) -> Result<Self> {
+    pub(crate) fn turned_about(&self, pivot: Vec3, theta_deg: f32) -> Result<Self> {
         ensure!(
             theta_deg.is_finite(),
             "view angle: expected a finite number of degrees, got {theta_deg}"
@@ -130,7 +130,7 @@ impl Camera {
     }
 
     /// The same camera (pose and field of view) making a `width × height` image.
-    pub fn resized(&self, width: usize, height: usize) -> Result<Self> {
+    pub(crate) fn resized(&self, width: usize, height: usize) -> Result<Self> {
         ensure!(
             width >= 1 && height >= 1,
             "image size: expected at least 1×1 pixels, got {width}×{height}"
@@ -144,7 +144,8 @@ impl Camera {
 
     /// The camera's elevation: the angle of its forward direction below the horizon, degrees
     /// (a camera on the orbit looks at the centre, so this is the orbit's [`Elevation`]).
-    pub fn elevation_deg(&self) -> f32 {
+    #[cfg(test)]
+    pub(crate) fn elevation_deg(&self) -> f32 {
         let f = self.to_world(Vec3::NEG_Z);
         (-f.y).asin().to_degrees()
     }
@@ -182,12 +183,12 @@ impl Camera {
     }
 
     /// `a_i`: the camera-space x of pixel column `i`'s ray before normalisation (z = −1).
-    pub fn ndc_x(&self, i: usize) -> f32 {
+    pub(crate) fn ndc_x(&self, i: usize) -> f32 {
         (2.0 * (i as f32 + 0.5) / self.width as f32 - 1.0) * self.tan_half
     }
 
     /// `b_j`: the camera-space y of pixel row `j`'s ray before normalisation (z = −1).
-    pub fn ndc_y(&self, j: usize) -> f32 {
+    pub(crate) fn ndc_y(&self, j: usize) -> f32 {
         -(2.0 * (j as f32 + 0.5) / self.height as f32 - 1.0) * self.tan_half * self.height as f32
             / self.width as f32
     }
@@ -199,7 +200,7 @@ impl Camera {
 
     /// Unit camera-space direction through the continuous pixel position (x, y), where pixel
     /// (i, j) spans [i, i+1) × [j, j+1) and its centre is (i + 0.5, j + 0.5).
-    pub fn ray_cam_at(&self, x: f32, y: f32) -> Vec3 {
+    pub(crate) fn ray_cam_at(&self, x: f32, y: f32) -> Vec3 {
         let a = (2.0 * x / self.width as f32 - 1.0) * self.tan_half;
         let b = -(2.0 * y / self.height as f32 - 1.0) * self.tan_half * self.height as f32
             / self.width as f32;

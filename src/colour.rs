@@ -3,7 +3,7 @@
 //! `sRGB_OETF(clamp(x))`, with exposure already applied by the renderer.
 
 /// The sRGB electro-optical transfer function: encoded value in [0, 1] → linear.
-pub fn srgb_to_linear(c: f32) -> f32 {
+pub(crate) fn srgb_to_linear(c: f32) -> f32 {
     if c <= 0.04045 {
         c / 12.92
     } else {
@@ -89,7 +89,7 @@ pub fn linear_to_srgb8_into(linear: &[f32], out: &mut Vec<u8>) {
 }
 
 /// Linear values of the 256 8-bit sRGB codes, so decoding an 8-bit image is a table lookup.
-pub fn srgb8_table() -> [f32; 256] {
+pub(crate) fn srgb8_table() -> [f32; 256] {
     let mut t = [0.0; 256];
     for (i, v) in t.iter_mut().enumerate() {
         *v = srgb_to_linear(i as f32 / 255.0);

@@ -10,7 +10,7 @@ use anyhow::{bail, Result};
 /// Margin around the mask's bounding box, per side, as a fraction of its larger side: one
 /// value for the networks' crop here and the training crops the dataset writer traces
 /// (`synth::dataset` takes it from here).
-pub const MARGIN: f32 = 0.08;
+pub(crate) const MARGIN: f32 = 0.08;
 
 /// A square window in frame pixels: `[x0, x0 + side) × [y0, y0 + side)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -24,7 +24,7 @@ impl CropWindow {
     /// The square around the box `[x_lo, x_hi) × [y_lo, y_hi)` (frame pixels): its larger side
     /// plus [`MARGIN`] on each side, centred on the box. The rule the dataset's crops and the
     /// filter's share, so the networks see at run time what they were trained on.
-    pub fn around_box(x_lo: f32, x_hi: f32, y_lo: f32, y_hi: f32) -> Self {
+    pub(crate) fn around_box(x_lo: f32, x_hi: f32, y_lo: f32, y_hi: f32) -> Self {
         let side = (x_hi - x_lo).max(y_hi - y_lo) * (1.0 + 2.0 * MARGIN);
         let (cx, cy) = ((x_lo + x_hi) / 2.0, (y_lo + y_hi) / 2.0);
         CropWindow {
@@ -93,13 +93,13 @@ impl CropWindow {
     }
 
     /// The window's centre in frame pixels (continuous).
-    pub fn centre(&self) -> (f32, f32) {
+    pub(crate) fn centre(&self) -> (f32, f32) {
         (self.x0 + self.side / 2.0, self.y0 + self.side / 2.0)
     }
 
     /// `plane` (`w`×`h`) sampled at the centres of a `size`×`size` crop; `outside` is the value
     /// off the frame (`None`: repeat the edge).
-    pub fn sample(
+    pub(crate) fn sample(
         &self,
         plane: &[f32],
         w: usize,
@@ -134,7 +134,7 @@ impl CropWindow {
     /// One axis of [`CropWindow::frame_to_crop`]: frame pixel `k`'s centre in crop pixels,
     /// along the axis whose window edge is at `origin` (`x0` or `y0`); `None` outside. The
     /// axes are independent, so a per-frame loop computes each column's once.
-    pub fn crop_coord(&self, k: usize, origin: f32, size: usize) -> Option<f32> {
+    pub(crate) fn crop_coord(&self, k: usize, origin: f32, size: usize) -> Option<f32> {
         let f = k as f32 + 0.5;
         if f < origin || f >= origin + self.side {
             return None;
@@ -146,7 +146,7 @@ impl CropWindow {
 /// One axis of a bilinear sample: the two pixels it reads (clamped to the edge) and the
 /// second one's weight. A sample of several planes at one place computes its two taps once.
 #[derive(Debug, Clone, Copy)]
-pub struct Tap {
+pub(crate) struct Tap {
     lo: usize,
     hi: usize,
     f: f32,
@@ -155,7 +155,7 @@ pub struct Tap {
 impl Tap {
     /// The taps at continuous coordinate `x` (pixel k's centre at k) along an axis of `n > 0`
     /// pixels.
-    pub fn new(x: f32, n: usize) -> Tap {
+    pub(crate) fn new(x: f32, n: usize) -> Tap {
         let x = x.clamp(0.0, (n - 1) as f32);
         // x ≥ 0 (NaN goes to 0 either way), so truncation is the floor, without a libm call.
         let lo = x as usize;
@@ -168,7 +168,7 @@ impl Tap {
 }
 
 /// Bilinear sample of `plane` (rows `w` wide) at the taps `tx`, `ty`.
-pub fn bilinear_at(plane: &[f32], w: usize, tx: Tap, ty: Tap) -> f32 {
+pub(crate) fn bilinear_at(plane: &[f32], w: usize, tx: Tap, ty: Tap) -> f32 {
     let top = plane[ty.lo * w + tx.lo] * (1.0 - tx.f) + plane[ty.lo * w + tx.hi] * tx.f;
     let bottom = plane[ty.hi * w + tx.lo] * (1.0 - tx.f) + plane[ty.hi * w + tx.hi] * tx.f;
     top * (1.0 - ty.f) + bottom * ty.f
@@ -176,7 +176,7 @@ pub fn bilinear_at(plane: &[f32], w: usize, tx: Tap, ty: Tap) -> f32 {
 
 /// Bilinear sample of `plane` at continuous pixel coordinates (pixel k's centre at k),
 /// clamped to the edge.
-pub fn bilinear(plane: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
+pub(crate) fn bilinear(plane: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
     bilinear_at(plane, w, Tap::new(x, w), Tap::new(y, h))
 }
 

@@ -59,12 +59,12 @@ pub fn decode_linear(path: &Path) -> Result<LinearImage> {
 }
 
 /// The largest side any decoder here is allowed (and the reduced map readers, `envmap`).
-pub const MAX_SIDE: u32 = 16384;
+pub(crate) const MAX_SIDE: u32 = 16384;
 
 /// Decodes the PNG, JPEG, WebP or Radiance HDR image at `path` as its decoder gives it
 /// (8 or 16 bits a sample, or f32 for HDR), with the checks and limits of [`decode_linear`]:
 /// what a caller that converts it row by row ([`linear_rgb_row`]) starts from.
-pub fn decode_image(path: &Path) -> Result<DynamicImage> {
+pub(crate) fn decode_image(path: &Path) -> Result<DynamicImage> {
     let mut head = [0u8; 64];
     let n = std::fs::File::open(path)
         .and_then(|mut f| f.read(&mut head))
@@ -251,11 +251,11 @@ fn decode_dynamic_with_limits<R: std::io::BufRead + std::io::Seek>(
 }
 
 /// The most bytes a decoder may allocate.
-pub const MAX_ALLOC: u64 = 4 << 30;
+pub(crate) const MAX_ALLOC: u64 = 4 << 30;
 
 /// What a decoder's failure is called (the same words for every reader of PNG, JPEG, WebP
 /// and HDR files, whole or by rows).
-pub fn undecodable() -> String {
+pub(crate) fn undecodable() -> String {
     format!("could not decode the image (corrupt, truncated or larger than {MAX_SIDE}×{MAX_SIDE}?)")
 }
 

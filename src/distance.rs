@@ -48,7 +48,7 @@ pub fn distance_to_outside(inside: &[bool], w: usize, h: usize) -> Vec<f32> {
 /// (row-major, `w × h`); with `edge_is_source`, the pixels just outside the image count as
 /// sources too, so the image's edge is a boundary. With no source at all every distance is
 /// about the padded image's diagonal squared, larger than any real one.
-pub fn distance_to(
+pub(crate) fn distance_to(
     source: impl Fn(usize) -> bool,
     w: usize,
     h: usize,

@@ -11,7 +11,7 @@
 //!
 //! Much of the library's inner work still returns `anyhow::Error` with context (a failure deep
 //! in a trace or a network run is reported, not matched on); an [`Error`] travels through it
-//! unchanged, and [`Error::find`] takes it back out of such a chain.
+//! unchanged, and `Error::find` takes it back out of such a chain.
 
 use std::fmt;
 use std::io;
@@ -100,7 +100,11 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
     /// An [`Error::Invalid`].
-    pub fn invalid(what: Quantity, expected: impl Into<String>, got: impl fmt::Display) -> Error {
+    pub(crate) fn invalid(
+        what: Quantity,
+        expected: impl Into<String>,
+        got: impl fmt::Display,
+    ) -> Error {
         Error::Invalid {
             what,
             expected: expected.into(),
@@ -109,7 +113,7 @@ impl Error {
     }
 
     /// An [`Error::Io`] on `path`.
-    pub fn io(path: impl Into<PathBuf>, action: IoAction, source: io::Error) -> Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, action: IoAction, source: io::Error) -> Error {
         Error::Io {
             path: path.into(),
             action,
@@ -118,7 +122,7 @@ impl Error {
     }
 
     /// An [`Error::Decode`] of `name`, with no decoder error beneath.
-    pub fn decode(name: impl fmt::Display, detail: impl Into<String>) -> Error {
+    pub(crate) fn decode(name: impl fmt::Display, detail: impl Into<String>) -> Error {
         Error::Decode {
             name: name.to_string(),
             detail: detail.into(),
@@ -127,7 +131,7 @@ impl Error {
     }
 
     /// An [`Error::Decode`] of `name` caused by the decoder's error `source`.
-    pub fn decode_because(
+    pub(crate) fn decode_because(
         name: impl fmt::Display,
         detail: impl Into<String>,
         source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
@@ -140,7 +144,7 @@ impl Error {
     }
 
     /// An [`Error::ModelContract`]: the graph `model` (its file name) breaks the I/O contract.
-    pub fn contract(model: impl fmt::Display, detail: impl Into<String>) -> Error {
+    pub(crate) fn contract(model: impl fmt::Display, detail: impl Into<String>) -> Error {
         Error::ModelContract {
             model: model.to_string(),
             detail: detail.into(),
@@ -149,7 +153,7 @@ impl Error {
 
     /// The first [`Error`] in an `anyhow` chain (the library's inner work wraps them in
     /// context), if there is one.
-    pub fn find(e: &anyhow::Error) -> Option<&Error> {
+    pub(crate) fn find(e: &anyhow::Error) -> Option<&Error> {
         e.chain().find_map(|c| c.downcast_ref::<Error>())
     }
 }

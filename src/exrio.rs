@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Largest image this project decodes, in pixels (a 16k × 16k environment map fits).
-pub const MAX_PIXELS: usize = 16384 * 16384;
+pub(crate) const MAX_PIXELS: usize = 16384 * 16384;
 
 /// Named planes of one size.
 #[derive(Debug, Clone)]
@@ -87,7 +87,7 @@ pub fn channel_names(path: &Path) -> crate::Result<Vec<String>> {
 /// Refuses a file whose parts declare more than [`MAX_PIXELS`] pixels, from the header alone:
 /// every reader checks this before a block is decompressed (a decompressor sizes its buffer
 /// from the declared size).
-pub fn check_declared_sizes(meta: &exr::meta::MetaData, path: &Path) -> crate::Result<()> {
+pub(crate) fn check_declared_sizes(meta: &exr::meta::MetaData, path: &Path) -> crate::Result<()> {
     for h in meta.headers.iter() {
         let (w, hh) = (h.layer_size.width(), h.layer_size.height());
         if w.checked_mul(hh).is_none_or(|p| p > MAX_PIXELS) {

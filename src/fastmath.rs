@@ -11,9 +11,11 @@
 use std::f32::consts::{FRAC_PI_2, PI};
 
 /// Documented bound on `|atan2(y, x) − std atan2|`, radians.
-pub const ATAN2_MAX_ERR: f32 = 6e-7;
+#[cfg(test)]
+pub(crate) const ATAN2_MAX_ERR: f32 = 6e-7;
 /// Documented bound on `|acos(x) − std acos|`, radians.
-pub const ACOS_MAX_ERR: f32 = 5e-7;
+#[cfg(test)]
+pub(crate) const ACOS_MAX_ERR: f32 = 5e-7;
 
 #[allow(clippy::excessive_precision)] // the fitted values; f32 rounds them
 const ATAN: [f32; 7] = [
@@ -41,7 +43,7 @@ const ACOS: [f32; 7] = [
 /// `max` returns its non-NaN operand.
 #[inline(always)]
 #[allow(clippy::manual_clamp)]
-pub fn clamp_nan_low(x: f32, lo: f32, hi: f32) -> f32 {
+pub(crate) fn clamp_nan_low(x: f32, lo: f32, hi: f32) -> f32 {
     x.max(lo).min(hi)
 }
 

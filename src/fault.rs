@@ -41,7 +41,7 @@ impl Stage {
         (Stage::Write, "write"),
     ];
 
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         Self::ALL
             .iter()
             .find(|(s, _)| *s == self)
@@ -50,18 +50,18 @@ impl Stage {
 }
 
 /// The frame number of `write@finish`: after every frame.
-pub const FINISH: usize = usize::MAX;
+pub(crate) const FINISH: usize = usize::MAX;
 
 /// An armed fault: `stage` fails at `frame` ([`FINISH`]: at the sink's last write).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Fault {
+pub(crate) struct Fault {
     pub stage: Stage,
     pub frame: usize,
 }
 
 impl Fault {
     /// Parses `STAGE@FRAME` (or `STAGE`, frame 0).
-    pub fn parse(s: &str) -> Result<Fault> {
+    pub(crate) fn parse(s: &str) -> Result<Fault> {
         let (name, frame) = s.split_once('@').unwrap_or((s, "0"));
         let stage = Stage::ALL
             .iter()
@@ -108,7 +108,7 @@ pub fn check(stage: Stage, frame: usize) -> Result<()> {
 
 /// For a writer about to write frame `frame`'s bytes: the I/O error a full disk gives when
 /// the armed fault is `write` at that frame.
-pub fn check_write(frame: usize) -> std::io::Result<()> {
+pub(crate) fn check_write(frame: usize) -> std::io::Result<()> {
     match armed() {
         Some(f) if f.stage == Stage::Write && f.frame == frame => {
             Err(std::io::Error::from_raw_os_error(libc::ENOSPC))
@@ -119,7 +119,7 @@ pub fn check_write(frame: usize) -> std::io::Result<()> {
 
 /// Whether `write@finish` is armed: a sink whose last write is ffmpeg's simulates it by
 /// cutting ffmpeg's file short ([`crate::atomic::TempFile::persist_verified`]).
-pub fn finish_armed() -> bool {
+pub(crate) fn finish_armed() -> bool {
     armed()
         == Some(Fault {
             stage: Stage::Write,
@@ -129,7 +129,7 @@ pub fn finish_armed() -> bool {
 
 /// For a sink's last write (the final flush and sync): the I/O error a full disk gives when
 /// `write@finish` is armed.
-pub fn check_finish() -> std::io::Result<()> {
+pub(crate) fn check_finish() -> std::io::Result<()> {
     if finish_armed() {
         return Err(std::io::Error::from_raw_os_error(libc::ENOSPC));
     }

@@ -6,14 +6,14 @@
 //! mean). Keys sit at odd multiples of half the step (±2°, ±6°, ±10° for the default 4°), never at 0°: the
 //! source view is S1's, which the decoder's views near it do not continue (blending from it
 //! measured 30 dB against decoding at ±1°, from the decoder's ±1° about 47 dB;
-//! `benches/README.md`). A frame within [`EXACT_DEG`] of a key is decoded at its own angle, as
+//! `benches/README.md`). A frame within `EXACT_DEG` of a key is decoded at its own angle, as
 //! before, so a 19-frame clip at whole degrees decodes 6 angles instead of 18 (±2° and ±6° are
 //! its own frames) and blends the rest, and a 361-frame clip decodes as often as a 19-frame
 //! one. The step is 4° because against full-path truth 2°, 4° and 6° measure the same (the
 //! error is the networks', not the blend's), and at 4° a blended frame stays 42–47 dB from
 //! its own angle decoded, under the GIF's own quantisation (43 dB); at 6° it is 40–44
 //! (`benches/README.md`, "Key angles"). Keys are used only
-//! where they take fewer decoder calls than the frames' own angles ([`KeyStep::saves_calls`]):
+//! where they take fewer decoder calls than the frames' own angles (`KeyStep::saves_calls`):
 //! a single view between keys is decoded at its own angle.
 
 use anyhow::{ensure, Result};
@@ -22,12 +22,12 @@ use anyhow::{ensure, Result};
 pub const DEFAULT_STEP_DEG: f32 = 4.0;
 
 /// The largest step accepted: the decoder was trained up to 9° from the source view.
-pub const MAX_STEP_DEG: f32 = 9.0;
+pub(crate) const MAX_STEP_DEG: f32 = 9.0;
 
 /// A frame this close to a key (degrees) is decoded at its own angle.
-pub const EXACT_DEG: f32 = 1e-4;
+pub(crate) const EXACT_DEG: f32 = 1e-4;
 
-/// The validated step between key angles (degrees, in (0, [`MAX_STEP_DEG`]]).
+/// The validated step between key angles (degrees, in (0, `MAX_STEP_DEG`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KeyStep(f32);
 
@@ -72,7 +72,7 @@ impl KeyStep {
     /// Whether decoding at the keys takes fewer decoder calls than decoding each of `angles`
     /// (the frames' orbit angles; 0°, the source view, needs none): a single view at 4°
     /// would otherwise cost the two keys around it instead of one call, and only approximately.
-    pub fn saves_calls(self, angles: &[f32]) -> bool {
+    pub(crate) fn saves_calls(self, angles: &[f32]) -> bool {
         let mut own: Vec<u32> = angles
             .iter()
             .filter(|&&a| a != 0.0)

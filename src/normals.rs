@@ -61,7 +61,7 @@ impl NormalMaps {
     }
 
     /// The seven planes in [`CHANNELS`] order.
-    pub fn planes(&self) -> [&[f32]; 7] {
+    pub(crate) fn planes(&self) -> [&[f32]; 7] {
         [
             &self.n1[0],
             &self.n1[1],

@@ -8,7 +8,7 @@
 use glam::Vec3;
 
 /// Mirror reflection of `d` about the plane with normal `n`: `d − 2(d·n)n`.
-pub fn reflect(d: Vec3, n: Vec3) -> Vec3 {
+pub(crate) fn reflect(d: Vec3, n: Vec3) -> Vec3 {
     d - 2.0 * d.dot(n) * n
 }
 
@@ -17,14 +17,14 @@ pub fn reflect(d: Vec3, n: Vec3) -> Vec3 {
 /// `cos θt = cos θi` to the last bit and the object is exactly invisible. Negative means
 /// total internal reflection (`sin θt > 1`).
 #[inline]
-pub fn cos2_transmitted(cos_i: f32, eta: f32) -> f32 {
+pub(crate) fn cos2_transmitted(cos_i: f32, eta: f32) -> f32 {
     let e2 = eta * eta;
     (1.0 - e2) + e2 * (cos_i * cos_i)
 }
 
 /// Snell refraction of `d` through the interface with normal `n` (facing `d`'s side), or
 /// `None` on total internal reflection (`sin θt > 1`).
-pub fn refract(d: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
+pub(crate) fn refract(d: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
     let cos_i = -d.dot(n);
     let cos_t = cos_transmitted(cos_i, eta)?;
     Some(eta * d + (eta * cos_i - cos_t) * n)
@@ -32,14 +32,14 @@ pub fn refract(d: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
 
 /// `cos θt` for incidence cosine `cos_i ≥ 0` and ratio `eta`, or `None` on total internal
 /// reflection.
-pub fn cos_transmitted(cos_i: f32, eta: f32) -> Option<f32> {
+pub(crate) fn cos_transmitted(cos_i: f32, eta: f32) -> Option<f32> {
     let k = cos2_transmitted(cos_i, eta);
     (k >= 0.0).then(|| k.sqrt())
 }
 
 /// Fresnel reflectance from both cosines (the form the renderer's lanes evaluate).
 #[inline]
-pub fn fresnel_from_cosines(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
+pub(crate) fn fresnel_from_cosines(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
     // Each denominator is ≥ 0 and is 0 only when both cosines are 0 (grazing at the critical
     // angle), where both ratios tend to −1: use that limit rather than divide 0 by 0.
     let ds = eta * cos_i + cos_t;
@@ -60,7 +60,7 @@ pub fn fresnel_from_cosines(cos_i: f32, cos_t: f32, eta: f32) -> f32 {
 
 /// Exact unpolarised Fresnel reflectance for incidence cosine `cos_i ∈ [0, 1]` and ratio
 /// `eta = n_i / n_t`; 1 under total internal reflection.
-pub fn fresnel_dielectric(cos_i: f32, eta: f32) -> f32 {
+pub(crate) fn fresnel_dielectric(cos_i: f32, eta: f32) -> f32 {
     let cos_i = cos_i.clamp(0.0, 1.0);
     match cos_transmitted(cos_i, eta) {
         None => 1.0,

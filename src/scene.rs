@@ -37,7 +37,7 @@ impl Scene {
     }
 
     /// The orbit's camera at `angle` about `pivot`, `width × height`, at the photo's elevation.
-    pub fn view(
+    pub(crate) fn view(
         &self,
         pivot: Vec3,
         angle: f32,

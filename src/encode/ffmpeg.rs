@@ -51,7 +51,7 @@ fn runs(path: &Path) -> bool {
 const H264_ENCODERS: [&str; 4] = ["libx264", "libopenh264", "h264_videotoolbox", "h264_mf"];
 
 /// The best H.264 encoder `ffmpeg` has.
-pub fn h264_encoder(ffmpeg: &Path) -> Result<&'static str> {
+pub(crate) fn h264_encoder(ffmpeg: &Path) -> Result<&'static str> {
     let out = std::process::Command::new(ffmpeg)
         .args(["-hide_banner", "-encoders"])
         .stdin(Stdio::null())

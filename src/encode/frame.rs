@@ -30,7 +30,7 @@ impl<'a> ClipFrame<'a> {
     }
 
     /// 8-bit sRGB, interleaved RGB, into `out` (resized), so a sink reuses one buffer.
-    pub fn srgb8_into(&self, out: &mut Vec<u8>) {
+    pub(crate) fn srgb8_into(&self, out: &mut Vec<u8>) {
         out.clear();
         crate::colour::linear_to_srgb8_into(self.rgb, out);
     }
@@ -43,7 +43,7 @@ impl<'a> ClipFrame<'a> {
     }
 
     /// Fails unless the frame is `width × height` with buffers of matching lengths.
-    pub fn check(&self, width: usize, height: usize, target: &str) -> Result<()> {
+    pub(crate) fn check(&self, width: usize, height: usize, target: &str) -> Result<()> {
         ensure!(
             (self.width, self.height) == (width, height),
             "{target}: frame is {}×{}, but the clip was opened at {width}×{height}; expected every frame at one size",

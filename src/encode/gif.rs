@@ -1,7 +1,7 @@
 //! The pure-Rust GIF encoder, used when ffmpeg is absent (or not preferred): one global
 //! palette for the whole clip, looping forever. A GIF's palette precedes its frames, so the
 //! clip is encoded in two passes: frames are spooled as 8-bit sRGB to a temporary file
-//! ([`Spool`]) while every pixel is counted in a fixed-size colour histogram
+//! (`Spool`) while every pixel is counted in a fixed-size colour histogram
 //! ([`Histogram`], `quantize.rs`); at `finish` the palette is chosen from the histogram and
 //! the spool is read back and mapped to it. Memory is therefore constant in the number of
 //! frames. A clip with at most 256 colours keeps them exactly; otherwise median cut and
@@ -22,7 +22,7 @@ use std::io::Write;
 /// Per-frame GIF delays in centiseconds for `fps`: rounded from the exact frame times so the
 /// clip keeps its average rate (30 fps gives 3, 4, 3, 3, 4, 3 …), at least 2 because
 /// browsers slow shorter delays down to 10.
-pub fn delay_cs(index: usize, fps: f32) -> u16 {
+pub(crate) fn delay_cs(index: usize, fps: f32) -> u16 {
     let t = |i: usize| (i as f64 * 100.0 / fps as f64).round();
     (t(index + 1) - t(index)).clamp(2.0, u16::MAX as f64) as u16
 }
@@ -61,7 +61,7 @@ impl Nearest {
     const FAR: i32 = 1 << 14;
 
     /// At most 256 entries (RGB triples; more are ignored).
-    pub fn new(rgb: Vec<u8>) -> Nearest {
+    pub(crate) fn new(rgb: Vec<u8>) -> Nearest {
         let mut planes = Box::new([[Self::FAR; 256]; 3]);
         for (i, e) in rgb.chunks_exact(3).take(256).enumerate() {
             for c in 0..3 {
@@ -75,7 +75,7 @@ impl Nearest {
         }
     }
 
-    pub fn index_of(&mut self, p: &[u8]) -> u8 {
+    pub(crate) fn index_of(&mut self, p: &[u8]) -> u8 {
         let key = ((p[0] as usize >> 2) << 12) | ((p[1] as usize >> 2) << 6) | (p[2] as usize >> 2);
         if self.cache[key] == Self::EMPTY {
             let c = [p[0] & !3 | 2, p[1] & !3 | 2, p[2] & !3 | 2].map(|v| v as i32);
@@ -99,7 +99,7 @@ impl Nearest {
 
 impl Palette {
     /// The clip's palette from every pixel of it: its colours exactly where there are at most
-    /// 256, else 256 chosen by [`Histogram::palette`].
+    /// 256, else 256 chosen by `Histogram::palette`.
     pub fn for_clip(histogram: &Histogram) -> Palette {
         match histogram.exact_colours(256) {
             Some(colours) => {
@@ -118,7 +118,7 @@ impl Palette {
     }
 
     /// The palette as RGB triples (at most 256; a GIF pads it to a power of two).
-    pub fn rgb(&self) -> Vec<u8> {
+    pub(crate) fn rgb(&self) -> Vec<u8> {
         match self {
             Palette::Exact { rgb, .. } => rgb.clone(),
             Palette::Quantized(n) => n.rgb.clone(),
@@ -126,7 +126,7 @@ impl Palette {
     }
 
     /// Maps RGB pixels to palette indices.
-    pub fn indices_into(&mut self, rgb8: &[u8], out: &mut Vec<u8>) {
+    pub(crate) fn indices_into(&mut self, rgb8: &[u8], out: &mut Vec<u8>) {
         out.clear();
         match self {
             Palette::Exact { index, .. } => {
@@ -273,7 +273,12 @@ impl FrameSink for GifSink {
 const MAX_ENCODE_THREADS: usize = 8;
 
 /// One frame's pixels mapped to `palette` (dithered) and LZW-compressed, as GIF image data.
-pub fn encode_frame(palette: &mut Palette, rgb8: &[u8], width: usize, height: usize) -> Vec<u8> {
+pub(crate) fn encode_frame(
+    palette: &mut Palette,
+    rgb8: &[u8],
+    width: usize,
+    height: usize,
+) -> Vec<u8> {
     let mut indices = Vec::with_capacity(width * height);
     palette.dithered_indices_into(rgb8, width, &mut indices);
     let mut frame = gif::Frame {

@@ -40,7 +40,7 @@ fn kill_children() {
 }
 
 /// Exit status after an interrupt.
-pub const INTERRUPTED_EXIT: i32 = 130;
+pub(crate) const INTERRUPTED_EXIT: i32 = 130;
 
 /// Installs the cleanup handler; call once, early in `main`. The handler runs on its own
 /// thread (the `ctrlc` crate's), where deleting files is safe, unlike in a signal handler.

@@ -1,5 +1,5 @@
-//! Where an encoder's bytes go: a file (written under a [`TempFile`] beside the target and
-//! renamed onto it only by [`Output::commit`]) or a stream (standard output, or any writer in
+//! Where an encoder's bytes go: a file (written under a `TempFile` beside the target and
+//! renamed onto it only by `Output::commit`) or a stream (standard output, or any writer in
 //! tests). A stream whose reader has gone away (`tnvs … -o - | head -c 100`) is not a failure
 //! of tnvs: writers report it as [`Error::StdoutClosed`], which `main` turns into a quiet exit.
 
@@ -17,7 +17,7 @@ pub fn is_stdout_closed(e: &anyhow::Error) -> bool {
 }
 
 /// A writer for a stream destination.
-pub type Stream = Box<dyn Write + Send>;
+pub(crate) type Stream = Box<dyn Write + Send>;
 
 enum Target {
     File { path: PathBuf, temp: TempFile },
@@ -32,7 +32,7 @@ pub struct Output {
 impl Output {
     /// A file output at `path` (its folder must exist); nothing is created yet. A symbolic
     /// link is followed (the file it points to is replaced), a FIFO or device refused
-    /// ([`crate::atomic::resolve_target`]).
+    /// (`crate::atomic::resolve_target`).
     pub fn file(path: &Path) -> Result<Output> {
         let real = crate::atomic::resolve_target(path)?;
         Ok(Output {
@@ -44,14 +44,14 @@ impl Output {
     }
 
     /// A stream output.
-    pub fn stream(w: Stream) -> Output {
+    pub(crate) fn stream(w: Stream) -> Output {
         Output {
             target: Target::Stream(Some(w)),
         }
     }
 
     /// The target's name for messages.
-    pub fn name(&self) -> String {
+    pub(crate) fn name(&self) -> String {
         match &self.target {
             Target::File { path, .. } => path.display().to_string(),
             Target::Stream(_) => "standard output".to_string(),
@@ -60,7 +60,7 @@ impl Output {
 
     /// A scratch file (a frame spool, a palette) with extension `suffix`: beside the target
     /// file, or in the system's temporary folder for a stream.
-    pub fn temp_file(&self, suffix: &str) -> Result<TempFile> {
+    pub(crate) fn temp_file(&self, suffix: &str) -> Result<TempFile> {
         match &self.target {
             Target::File { path, .. } => TempFile::beside_with_suffix(path, suffix),
             Target::Stream(_) => Ok(TempFile::in_dir(
@@ -73,19 +73,19 @@ impl Output {
 
     /// The output argument for ffmpeg: the temporary file, or `pipe:1` for a stream (whose
     /// bytes the caller copies from ffmpeg's stdout to [`Output::take_stream`]).
-    pub fn ffmpeg_arg(&self) -> OsString {
+    pub(crate) fn ffmpeg_arg(&self) -> OsString {
         match &self.target {
             Target::File { temp, .. } => temp.path().as_os_str().to_owned(),
             Target::Stream(_) => OsString::from("pipe:1"),
         }
     }
 
-    pub fn is_stream(&self) -> bool {
+    pub(crate) fn is_stream(&self) -> bool {
         matches!(self.target, Target::Stream(_))
     }
 
     /// The stream writer, once (`None` for a file).
-    pub fn take_stream(&mut self) -> Option<Stream> {
+    pub(crate) fn take_stream(&mut self) -> Option<Stream> {
         match &mut self.target {
             Target::Stream(w) => w.take(),
             Target::File { .. } => None,
@@ -94,7 +94,10 @@ impl Output {
 
     /// Runs `write` on a writer to the output and commits it. A broken pipe seen by the
     /// stream while `write` ran becomes [`Error::StdoutClosed`], whatever `write` made of it.
-    pub fn write_with(mut self, write: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<()> {
+    pub(crate) fn write_with(
+        mut self,
+        write: impl FnOnce(&mut dyn Write) -> Result<()>,
+    ) -> Result<()> {
         let name = self.name();
         match &mut self.target {
             Target::File { temp, .. } => {
@@ -133,7 +136,7 @@ impl Output {
 
     /// Moves a finished file into place once it is synced to the disk. For a stream, whose
     /// bytes are already out, only `write@finish` can fail it (`crate::fault`).
-    pub fn commit(self) -> Result<()> {
+    pub(crate) fn commit(self) -> Result<()> {
         match self.target {
             Target::File { path, temp } => temp.persist(&path),
             Target::Stream(_) => crate::fault::check_finish().map_err(stream_error),
@@ -142,7 +145,7 @@ impl Output {
 
     /// [`Output::commit`] for a file another program wrote (ffmpeg): `verify` (from
     /// [`super::verify`]) must find it whole before it is moved into place.
-    pub fn commit_verified(self, verify: crate::atomic::Verify) -> Result<()> {
+    pub(crate) fn commit_verified(self, verify: crate::atomic::Verify) -> Result<()> {
         match self.target {
             Target::File { path, temp } => temp.persist_verified(&path, verify),
             Target::Stream(_) => crate::fault::check_finish().map_err(stream_error),
@@ -210,7 +213,7 @@ pub fn stdout_was_closed() -> bool {
 }
 
 /// Maps an error writing to a stream: a broken pipe is [`Error::StdoutClosed`].
-pub fn stream_error(e: io::Error) -> anyhow::Error {
+pub(crate) fn stream_error(e: io::Error) -> anyhow::Error {
     if e.kind() == io::ErrorKind::BrokenPipe {
         Error::StdoutClosed.into()
     } else {
@@ -220,7 +223,7 @@ pub fn stream_error(e: io::Error) -> anyhow::Error {
 
 /// Remembers whether the writer beneath ever reported a broken pipe, because encoders (the
 /// `gif` crate's, `image`'s) wrap I/O errors in their own types.
-pub struct PipeWatch<'a> {
+pub(crate) struct PipeWatch<'a> {
     pub inner: &'a mut (dyn Write + Send),
     pub broken: bool,
 }

@@ -81,7 +81,7 @@ impl Pattern {
     }
 
     /// Whether a file name is one this pattern produces.
-    pub fn matches(&self, name: &str) -> bool {
+    pub(crate) fn matches(&self, name: &str) -> bool {
         let Some(mid) = name
             .strip_prefix(&self.prefix)
             .and_then(|r| r.strip_suffix(&self.suffix))
@@ -92,7 +92,7 @@ impl Pattern {
     }
 
     /// The first existing file in the pattern's folder that the pattern could produce.
-    pub fn first_existing(&self) -> Result<Option<PathBuf>> {
+    pub(crate) fn first_existing(&self) -> Result<Option<PathBuf>> {
         let dir = if self.dir.as_os_str().is_empty() {
             Path::new(".")
         } else {

@@ -4,7 +4,7 @@
 //! median cut (the box of largest squared error split at its weighted median along its
 //! widest axis), refined by Lloyd (k-means) rounds over the cells weighted by their counts.
 //! A clip whose cells each held one colour, at most 256 of them, keeps its colours exactly
-//! ([`Histogram::exact_colours`]). Counting is a few additions per pixel while the pipeline runs; the palette is then a few
+//! (`Histogram::exact_colours`). Counting is a few additions per pixel while the pipeline runs; the palette is then a few
 //! milliseconds however long the clip, where NeuQuant over a pixel sample was 70 ms after
 //! the last frame (`benches/README.md`, "GIF palette").
 
@@ -72,7 +72,7 @@ impl Histogram {
 
     /// Every colour counted, if there are at most `max` (each cell then holds one), in the
     /// order of their cells.
-    pub fn exact_colours(&self, max: usize) -> Option<Vec<[u8; 3]>> {
+    pub(crate) fn exact_colours(&self, max: usize) -> Option<Vec<[u8; 3]>> {
         let mut colours = Vec::new();
         for (cell, &only) in self.cells.iter().zip(&self.only) {
             if cell[3] > 0 {
@@ -101,7 +101,7 @@ impl Histogram {
     }
 
     /// At most `max` colours (RGB triples) for the counted pixels; none if nothing was added.
-    pub fn palette(&self, max: usize) -> Vec<u8> {
+    pub(crate) fn palette(&self, max: usize) -> Vec<u8> {
         let cells = self.occupied();
         let mut entries = median_cut(&cells, max);
         for _ in 0..LLOYD_ROUNDS {

@@ -6,7 +6,7 @@
 //! never overwritten: a folder that already holds a file the pattern could name is refused
 //! before any work, since mixing two runs' frames would be silently wrong.
 //!
-//! [`PngStreamSink`] writes the PNG frames back to back to a stream instead (`-o - --format
+//! `PngStreamSink` writes the PNG frames back to back to a stream instead (`-o - --format
 //! png`), as ffmpeg's `image2pipe` demuxer reads them.
 
 use super::frame::{ClipFrame, FrameSink};
@@ -21,7 +21,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// PNG or EXR frames, one file each.
-pub struct SequenceSink {
+pub(crate) struct SequenceSink {
     pattern: Pattern,
     source: String,
     kind: SequenceKind,
@@ -31,7 +31,7 @@ pub struct SequenceSink {
 }
 
 impl SequenceSink {
-    pub fn new(
+    pub(crate) fn new(
         pattern: &str,
         kind: SequenceKind,
         width: usize,
@@ -112,7 +112,7 @@ fn write_frame(
 }
 
 /// One frame to one file (`-o view.png`), replacing what is there once it is complete.
-pub struct StillSink {
+pub(crate) struct StillSink {
     path: PathBuf,
     kind: SequenceKind,
     width: usize,
@@ -121,7 +121,12 @@ pub struct StillSink {
 }
 
 impl StillSink {
-    pub fn new(path: &Path, kind: SequenceKind, width: usize, height: usize) -> Result<StillSink> {
+    pub(crate) fn new(
+        path: &Path,
+        kind: SequenceKind,
+        width: usize,
+        height: usize,
+    ) -> Result<StillSink> {
         crate::atomic::check_folder(path)?;
         let path = crate::atomic::resolve_target(path)?;
         Ok(StillSink {
@@ -155,7 +160,7 @@ impl FrameSink for StillSink {
 }
 
 /// Concatenated PNG frames on a stream.
-pub struct PngStreamSink {
+pub(crate) struct PngStreamSink {
     out: Stream,
     width: usize,
     height: usize,
@@ -164,7 +169,7 @@ pub struct PngStreamSink {
 }
 
 impl PngStreamSink {
-    pub fn new(mut output: Output, width: usize, height: usize) -> Result<PngStreamSink> {
+    pub(crate) fn new(mut output: Output, width: usize, height: usize) -> Result<PngStreamSink> {
         let out = output
             .take_stream()
             .context("internal: the PNG stream needs a stream output")?;

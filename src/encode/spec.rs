@@ -11,7 +11,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// What is accepted, quoted by every parse error.
-pub const ACCEPTED: &str = "expected a .gif or .mp4 file, a sequence pattern such as frames/%03d.png \
+pub(crate) const ACCEPTED: &str = "expected a .gif or .mp4 file, a sequence pattern such as frames/%03d.png \
      (8-bit sRGB) or frames/%03d.exr (linear), a .png or .exr file for one view, or - for standard output, with an output format (gif, mp4 or png)";
 
 /// A format that can be streamed to standard output.
@@ -81,7 +81,7 @@ impl OutputSpec {
     /// [`OutputSpec::parse`] with the format already parsed: [`OutputSpec::from_name`], then
     /// [`OutputSpec::agrees_with`] the format, then [`OutputSpec::check_target`], in that
     /// order (a caller that names where each value came from runs the three itself).
-    pub fn parse_as(out: &str, format: Option<Format>) -> Result<OutputSpec> {
+    pub(crate) fn parse_as(out: &str, format: Option<Format>) -> Result<OutputSpec> {
         let spec = Self::from_name(out, format)?;
         if let Some(f) = format {
             ensure!(
@@ -165,7 +165,7 @@ impl OutputSpec {
         ) || *self == OutputSpec::Stdout(format)
     }
 
-    /// Fails unless the output's folder exists ([`OutputSpec::check_folder`]) and a file output
+    /// Fails unless the output's folder exists (`OutputSpec::check_folder`) and a file output
     /// is no FIFO, device or dangling link: checked before any work.
     pub fn check_target(&self) -> Result<()> {
         self.check_folder()?;
@@ -209,7 +209,7 @@ impl OutputSpec {
     }
 
     /// Fails naming the folder when the output's folder does not exist.
-    pub fn check_folder(&self) -> Result<()> {
+    pub(crate) fn check_folder(&self) -> Result<()> {
         let path = match self {
             OutputSpec::Gif(p) | OutputSpec::Mp4(p) | OutputSpec::Still { path: p, .. } => {
                 p.as_path()

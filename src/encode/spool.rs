@@ -10,7 +10,7 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::Path;
 
-pub struct Spool {
+pub(crate) struct Spool {
     temp: TempFile,
     writer: Option<BufWriter<File>>,
     frame_bytes: usize,
@@ -19,7 +19,7 @@ pub struct Spool {
 
 impl Spool {
     /// An empty spool of frames `frame_bytes` long, in the file `temp`.
-    pub fn create(temp: TempFile, frame_bytes: usize) -> Result<Spool> {
+    pub(crate) fn create(temp: TempFile, frame_bytes: usize) -> Result<Spool> {
         let file = File::create(temp.path()).with_context(|| {
             format!(
                 "{}: cannot create the temporary frame spool",
@@ -34,16 +34,16 @@ impl Spool {
         })
     }
 
-    pub fn path(&self) -> &Path {
+    pub(crate) fn path(&self) -> &Path {
         self.temp.path()
     }
 
-    pub fn frames(&self) -> usize {
+    pub(crate) fn frames(&self) -> usize {
         self.frames
     }
 
     /// Appends one frame.
-    pub fn push(&mut self, rgb8: &[u8]) -> Result<()> {
+    pub(crate) fn push(&mut self, rgb8: &[u8]) -> Result<()> {
         ensure!(
             rgb8.len() == self.frame_bytes,
             "internal: spool frame of {} bytes, expected {}",
@@ -67,7 +67,7 @@ impl Spool {
     }
 
     /// Flushes and closes the writing side; the file stays until the spool is dropped.
-    pub fn close(&mut self) -> Result<()> {
+    pub(crate) fn close(&mut self) -> Result<()> {
         if let Some(w) = self.writer.take() {
             w.into_inner()
                 .map_err(|e| e.into_error())
@@ -82,7 +82,7 @@ impl Spool {
     }
 
     /// Closes the spool for writing and calls `each` on every frame in order.
-    pub fn for_each(&mut self, mut each: impl FnMut(&[u8]) -> Result<()>) -> Result<()> {
+    pub(crate) fn for_each(&mut self, mut each: impl FnMut(&[u8]) -> Result<()>) -> Result<()> {
         self.close()?;
         let file = File::open(self.temp.path()).with_context(|| {
             format!(

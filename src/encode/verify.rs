@@ -15,7 +15,7 @@ use std::io::{self, BufReader, Read, Seek, SeekFrom};
 use std::path::Path;
 
 /// Why the MP4 at `path` is not whole, or `Ok`.
-pub fn mp4(path: &Path) -> Result<(), String> {
+pub(crate) fn mp4(path: &Path) -> Result<(), String> {
     let mut f = File::open(path).map_err(|e| format!("cannot read it back: {e}"))?;
     let len = f
         .metadata()
@@ -25,7 +25,7 @@ pub fn mp4(path: &Path) -> Result<(), String> {
 }
 
 /// [`mp4`] on any seekable reader of `len` bytes.
-pub fn mp4_boxes(r: &mut (impl Read + Seek), len: u64) -> Result<(), String> {
+pub(crate) fn mp4_boxes(r: &mut (impl Read + Seek), len: u64) -> Result<(), String> {
     let io = |e: io::Error| format!("cannot read it back: {e}");
     if len == 0 {
         return Err("the MP4 file is empty".to_string());
@@ -78,7 +78,7 @@ pub fn mp4_boxes(r: &mut (impl Read + Seek), len: u64) -> Result<(), String> {
 }
 
 /// Why the GIF at `path` is not whole, or `Ok`.
-pub fn gif(path: &Path) -> Result<(), String> {
+pub(crate) fn gif(path: &Path) -> Result<(), String> {
     let f = File::open(path).map_err(|e| format!("cannot read it back: {e}"))?;
     let len = f
         .metadata()
@@ -88,7 +88,7 @@ pub fn gif(path: &Path) -> Result<(), String> {
 }
 
 /// [`gif()`] on any reader of `len` bytes.
-pub fn gif_blocks(r: &mut impl Read, len: u64) -> Result<(), String> {
+pub(crate) fn gif_blocks(r: &mut impl Read, len: u64) -> Result<(), String> {
     let mut g = Counted { r, at: 0 };
     let short =
         |at: u64| format!("the GIF file ends at byte {at}, inside a block: it is cut short");

@@ -19,13 +19,14 @@ pub struct Rotation {
 }
 
 impl Rotation {
-    pub fn matrix(&self) -> Mat3 {
+    pub(crate) fn matrix(&self) -> Mat3 {
         Mat3::from_rotation_y(self.yaw_deg.to_radians())
             * Mat3::from_rotation_x(self.pitch_deg.to_radians())
             * Mat3::from_rotation_z(self.roll_deg.to_radians())
     }
 
-    pub fn is_identity(&self) -> bool {
+    #[cfg(test)]
+    pub(crate) fn is_identity(&self) -> bool {
         self.yaw_deg == 0.0 && self.pitch_deg == 0.0 && self.roll_deg == 0.0
     }
 
@@ -77,7 +78,7 @@ pub struct Alignment {
 /// At least this many background rays for an alignment, and this correlation for a match
 /// (`docs/photo_env.md`, "The map lined up": the photo's own map turned scores 0.99 and more,
 /// another map 0.56).
-pub const MIN_SAMPLES: usize = 400;
+pub(crate) const MIN_SAMPLES: usize = 400;
 pub const MIN_SCORE: f64 = 0.8;
 /// Background rays compared, at most.
 const MAX_SAMPLES: usize = 3000;
@@ -174,7 +175,7 @@ fn refine(env: &EnvMap, level: usize, rays: &[(Vec3, f32)], mut at: Rotation) ->
 }
 
 /// Finds the rotation that lines `env` up with the photo's background; `None` when the photo
-/// shows too little background ([`MIN_SAMPLES`] rays) to judge.
+/// shows too little background (`MIN_SAMPLES` rays) to judge.
 pub fn align(env: &EnvMap, photo: &PhotoView) -> Option<Alignment> {
     let source = PhotoSource::new(photo);
     let rays = background(&source, photo);

@@ -36,7 +36,7 @@ use std::f32::consts::{FRAC_1_PI, TAU};
 /// The four texels a bilinear sample reads (row-major indices: `i01` is right of `i00`,
 /// `i10` below it) and the horizontal and vertical blend weights.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Taps {
+pub(crate) struct Taps {
     pub i00: u32,
     pub i01: u32,
     pub i10: u32,
@@ -77,14 +77,14 @@ impl EnvLevel {
     /// Bilinear sample at (u, v) with horizontal wrap and vertical clamp. Coordinates that
     /// are not finite (or absurdly large) are read as 0, so a lookup never returns NaN.
     #[inline(always)]
-    pub fn sample(&self, u: f32, v: f32) -> [f32; 3] {
+    pub(crate) fn sample(&self, u: f32, v: f32) -> [f32; 3] {
         self.gather(&self.taps(u, v))
     }
 
     /// Where the bilinear sample at (u, v) reads. Branch-free, so the render kernel computes
     /// a lane of these in SIMD and is left with only the loads in its scalar loop.
     #[inline(always)]
-    pub fn taps(&self, u: f32, v: f32) -> Taps {
+    pub(crate) fn taps(&self, u: f32, v: f32) -> Taps {
         self.taps_with::<false>(u, v)
     }
 
@@ -131,7 +131,7 @@ impl EnvLevel {
 
     /// The bilinear blend of the four texels `t` names.
     #[inline(always)]
-    pub fn gather(&self, t: &Taps) -> [f32; 3] {
+    pub(crate) fn gather(&self, t: &Taps) -> [f32; 3] {
         let (a, b) = (self.texels[t.i00 as usize], self.texels[t.i01 as usize]);
         let (c, d) = (self.texels[t.i10 as usize], self.texels[t.i11 as usize]);
         // All four lanes of the padded texels, so the compiler emits one 128-bit operation
@@ -204,7 +204,7 @@ impl EnvMap {
 
     /// Builds a map from interleaved pixels of `stride` ≥ 3 values whose first three are
     /// linear RGB (so a decoded RGBA image needs no copy), sanitising it.
-    pub fn from_interleaved(
+    pub(crate) fn from_interleaved(
         width: usize,
         height: usize,
         px: &[f32],
@@ -226,7 +226,7 @@ impl EnvMap {
 
     /// Builds a map from three row-major planes (R, G, B), sanitising it: the OpenEXR path,
     /// which then needs no interleaved copy.
-    pub fn from_planes(
+    pub(crate) fn from_planes(
         width: usize,
         height: usize,
         rgb: [&[f32]; 3],
@@ -286,7 +286,7 @@ impl EnvMap {
     /// How many mip levels of a `width`-texel-wide map are finer than any lookup at
     /// `footprint_rad` reads (the level [`EnvMap::level_for_footprint`] would pick): a loader
     /// can skip them ([`load_for_footprint`]).
-    pub fn levels_finer_than(width: usize, footprint_rad: f32) -> usize {
+    pub(crate) fn levels_finer_than(width: usize, footprint_rad: f32) -> usize {
         let (mut w, mut level, mut best) = (width, 0, 0);
         loop {
             if TAU / w as f32 <= footprint_rad {
@@ -311,7 +311,7 @@ impl EnvMap {
     }
 
     /// The yaw as a shift of `u` in [0, 1).
-    pub fn yaw_u(&self) -> f32 {
+    pub(crate) fn yaw_u(&self) -> f32 {
         self.yaw_u
     }
 
@@ -341,7 +341,7 @@ impl EnvMap {
     }
 
     /// Whether every texel of the full-resolution map is 0 (no light at all).
-    pub fn is_black(&self) -> bool {
+    pub(crate) fn is_black(&self) -> bool {
         self.levels[0]
             .texels
             .iter()
@@ -361,14 +361,14 @@ impl EnvMap {
     }
 
     /// Drops levels finer than `level`, for a caller that knows the output never reads them.
-    pub fn keep_from_level(&mut self, level: usize) {
+    pub(crate) fn keep_from_level(&mut self, level: usize) {
         let level = level.min(self.levels.len() - 1);
         self.levels.drain(..level);
         self.first_level += level;
     }
 
     /// Exact (u, v) of a world direction, before yaw; `d` need not be unit length.
-    pub fn dir_to_uv(d: Vec3) -> (f32, f32) {
+    pub(crate) fn dir_to_uv(d: Vec3) -> (f32, f32) {
         let len = d.length();
         // Multiplying by 1/2π, 1/π (not dividing): the kernel does the same, and a division by
         // a constant stays a division in IEEE arithmetic.
@@ -388,7 +388,7 @@ impl EnvMap {
     /// from libm's, about 1/20 000 of a texel of a 512-wide map) instead of libm's calls,
     /// which were two fifths of a lookup's time in the path tracer, and floors without libm; `d`
     /// need not be unit.
-    pub fn lookup_fast(&self, level: usize, d: Vec3) -> [f32; 3] {
+    pub(crate) fn lookup_fast(&self, level: usize, d: Vec3) -> [f32; 3] {
         let len = d.length();
         let u = crate::fastmath::atan2(d.x, -d.z) * (0.5 * FRAC_1_PI);
         let u = if u < 0.0 { u + 1.0 } else { u };

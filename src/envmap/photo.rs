@@ -8,7 +8,7 @@
 //! reader — the frames' background, the rendering layer, the layers, the revolution model's
 //! lookups, the networks' crop background — then sees it without knowing.
 //!
-//! The rebuilt map is as fine as the finest footprint the clip reads, up to [`MAX_WIDTH`]
+//! The rebuilt map is as fine as the finest footprint the clip reads, up to `MAX_WIDTH`
 //! texels around, never coarser than the given map.
 
 use super::{EnvLevel, EnvMap};
@@ -18,7 +18,7 @@ use std::f32::consts::{PI, TAU};
 
 /// The widest rebuilt map: 2048×1024 is 0.18° a texel, 1.3 pixels of a 480-wide photo at the
 /// default field of view, and 33 MB.
-pub const MAX_WIDTH: usize = 2048;
+pub(crate) const MAX_WIDTH: usize = 2048;
 /// Pixels over which the photo fades out towards the object's mask and the frame's edge:
 /// the mask's soft edge and a refracting rim are not the background.
 const FADE_OBJECT_PX: f32 = 3.0;
@@ -51,7 +51,7 @@ impl<'a> PhotoSource<'a> {
     }
 
     /// How much the photo supplies in world direction `d` (0 to 1), and its radiance there.
-    pub fn sample(&self, d: Vec3) -> (f32, [f32; 3]) {
+    pub(crate) fn sample(&self, d: Vec3) -> (f32, [f32; 3]) {
         let cam = self.photo.camera;
         let Some((x, y)) = cam.project(cam.eye + d) else {
             return (0.0, [0.0; 3]);
@@ -133,7 +133,7 @@ impl<'a> PhotoSource<'a> {
 }
 
 /// `env` rebuilt with the photo where the photo saw the environment, at least as fine as
-/// `footprint_rad` (up to [`MAX_WIDTH`]); the photo's radiance divided by `exposure` (the
+/// `footprint_rad` (up to `MAX_WIDTH`); the photo's radiance divided by `exposure` (the
 /// clip multiplies every lookup by it). Returns the map and how many texels the photo gave.
 pub fn with_photo(
     env: &EnvMap,

@@ -11,13 +11,8 @@ fn sun() -> Vec3 {
     Vec3::new(0.5, 0.6, 0.62).normalize()
 }
 
-/// Radiance of the test sky along unit world direction `d`.
-pub fn test_sky_radiance(d: Vec3) -> [f32; 3] {
-    radiance(d, sun())
-}
-
-/// [`test_sky_radiance`] with the sun's direction computed once by the caller (a map of the
-/// sky calls this per texel; the values are the same).
+/// Radiance of the test sky along unit world direction `d`, with the sun's direction computed
+/// once by the caller (a map of the sky calls this per texel).
 fn radiance(d: Vec3, sun: Vec3) -> [f32; 3] {
     let (u, v) = EnvMap::dir_to_uv(d);
     let elev = 0.5 * PI - v * PI; // +π/2 up, −π/2 down

@@ -229,7 +229,7 @@ impl Cascade {
 
 /// The map at `path` with its `skip` finest mip levels never held, or `None` when the file's
 /// arrangement needs the whole-file reader.
-pub fn load_reduced(path: &Path, skip: usize) -> Result<Option<(EnvMap, Sanitized)>> {
+pub(crate) fn load_reduced(path: &Path, skip: usize) -> Result<Option<(EnvMap, Sanitized)>> {
     let meta = exr::meta::MetaData::read_from_file(path, false)
         .with_context(|| format!("{}: not a readable OpenEXR file", path.display()))?;
     crate::exrio::check_declared_sizes(&meta, path)?;

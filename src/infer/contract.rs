@@ -18,7 +18,7 @@ pub(crate) struct Io {
 }
 
 impl Io {
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.shape.iter().product()
     }
 }

@@ -17,9 +17,9 @@ pub struct FixedInputs {
 /// The frame and window of [`FixedInputs::rays`]: the [`SIZE`]² window at ([`FIXED_WINDOW`])
 /// of the source camera's `FIXED_FRAME` frame, one crop pixel per frame pixel
 /// (`export.py`'s `fixed_rays`).
-pub const FIXED_FRAME: (usize, usize) = (256, 192);
+pub(crate) const FIXED_FRAME: (usize, usize) = (256, 192);
 /// See [`FIXED_FRAME`]: the window's corner, frame pixels.
-pub const FIXED_WINDOW: (f32, f32) = (64.0, 32.0);
+pub(crate) const FIXED_WINDOW: (f32, f32) = (64.0, 32.0);
 
 /// Pixel (i, j) (column, row): x = −1 + 2i/(S−1), y = −1 + 2j/(S−1); mask = [x² + y² < 0.6];
 /// image_c = (0.25 + 0.2·(1 + sin(0.11 i + 0.07 j + 1.3 c)))·(0.5 + 0.5|x|);

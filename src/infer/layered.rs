@@ -118,7 +118,7 @@ impl Networks {
     }
 
     /// [`Networks::s1_layers`] averaged with the layers of the mirrored crop, mirrored back
-    /// ([`LayerPrediction::mean`]): the network run twice, a test-time ensemble of the
+    /// (`LayerPrediction::mean`): the network run twice, a test-time ensemble of the
     /// mirroring it was trained with (`docs/experiments/2026-12-layered-s1.md`, "Mirrored and
     /// averaged at test time": 0.3° better first-layer normals on the test split). What
     /// `--bounces layers` runs.

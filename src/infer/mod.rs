@@ -147,7 +147,7 @@ impl Networks {
     }
 
     /// Loads the three graphs from their bytes with the given options.
-    pub fn from_bytes_with(
+    pub(crate) fn from_bytes_with(
         s1: &[u8],
         enc: &[u8],
         dec: &[u8],
@@ -240,7 +240,7 @@ impl Networks {
 
     /// These networks with the appearance graph's bytes (parsed when first used; `origin`
     /// names them in errors).
-    pub fn with_appearance(mut self, bytes: Cow<'static, [u8]>, origin: &str) -> Networks {
+    pub(crate) fn with_appearance(mut self, bytes: Cow<'static, [u8]>, origin: &str) -> Networks {
         self.app = Arc::new(LazyGraph::new(
             &APPEARANCE,
             appearance::NEEDED_BY,

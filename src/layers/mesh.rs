@@ -25,7 +25,7 @@ use std::collections::HashMap;
 
 /// How many pixel widths (at the vertex's distance) two vertices of one layer may differ in
 /// depth and still be one surface.
-pub const MAX_STEP_PIXELS: f32 = 10.0;
+pub(crate) const MAX_STEP_PIXELS: f32 = 10.0;
 
 /// Triangles and stitches of a meshed layer file, for reports.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -52,7 +52,7 @@ pub fn mesh_layers(layers: &Layers, camera: &Camera) -> Result<(MeshShape, MeshS
 /// Meshes `layers` given in a window of the source `camera`'s frame: layer pixel (i, j) is
 /// window pixel (i, j), whose centre ray carries its depths (a network's crop, `src/crop.rs`,
 /// is such a window: a square around the object at the network's resolution).
-pub fn mesh_layers_in(
+pub(crate) fn mesh_layers_in(
     layers: &Layers,
     camera: &Camera,
     window: &Window,

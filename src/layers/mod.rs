@@ -33,7 +33,7 @@ use glam::Vec3;
 use std::path::Path;
 
 /// The most layers a file may hold.
-pub const MAX_LAYERS: usize = 32;
+pub(crate) const MAX_LAYERS: usize = 32;
 
 /// The interfaces along every pixel's straight ray, row-major planes.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,7 +64,7 @@ impl Repairs {
 }
 
 /// Channel names of layer `k` (1-based): Z, NX, NY, NZ.
-pub fn channels(k: usize) -> [String; 4] {
+pub(crate) fn channels(k: usize) -> [String; 4] {
     [
         format!("L{k}.Z"),
         format!("L{k}.NX"),

@@ -11,7 +11,7 @@
 //! - the count is the leading layers whose logit is over 0; an odd count is made even by
 //!   taking the next predicted layer (or, with all K present, dropping the last), counted as
 //!   *evened*;
-//! - depths are lifted to at least [`MIN_GAP`] beyond the previous one (the graph's steps are
+//! - depths are lifted to at least `MIN_GAP` beyond the previous one (the graph's steps are
 //!   a softplus, positive but able to underflow); normals are normalised, and one the graph
 //!   gave as zero faces the eye (entering) or away from it (leaving);
 //! - a non-finite value is an error naming the layer and pixel: it means the graph is broken,
@@ -36,7 +36,7 @@ impl LayerPrediction {
     /// The prediction seen in a mirror (left and right swapped, `size`² planes): the layers
     /// of the mirrored photo, as the network's prediction on the mirrored photo would be if it
     /// were exactly symmetric. Normals' x components change sign.
-    pub fn mirrored(&self, size: usize) -> LayerPrediction {
+    pub(crate) fn mirrored(&self, size: usize) -> LayerPrediction {
         let mut normal = mirror_planes(&self.normal, size);
         for x in normal.chunks_exact_mut(size * size).step_by(3) {
             x.iter_mut().for_each(|v| *v = -*v);
@@ -53,7 +53,7 @@ impl LayerPrediction {
     /// logits, depths and normals averaged (normals made unit by [`to_layers`]; opposite ones
     /// average to zero, which it repairs as it repairs a zero normal).
     /// Depths stay increasing: the mean of two increasing sequences is one.
-    pub fn mean(&self, other: &LayerPrediction) -> LayerPrediction {
+    pub(crate) fn mean(&self, other: &LayerPrediction) -> LayerPrediction {
         let avg = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| 0.5 * (x + y)).collect();
         LayerPrediction {
             exist: avg(&self.exist, &other.exist),
@@ -64,7 +64,7 @@ impl LayerPrediction {
 }
 
 /// Planes of `size`² values (row-major), each mirrored left to right.
-pub fn mirror_planes(planes: &[f32], size: usize) -> Vec<f32> {
+pub(crate) fn mirror_planes(planes: &[f32], size: usize) -> Vec<f32> {
     let mut out = planes.to_vec();
     for row in out.chunks_exact_mut(size) {
         row.reverse();
@@ -73,7 +73,7 @@ pub fn mirror_planes(planes: &[f32], size: usize) -> Vec<f32> {
 }
 
 /// The least distance between successive layers along a ray, world units.
-pub const MIN_GAP: f32 = 1e-4;
+pub(crate) const MIN_GAP: f32 = 1e-4;
 
 /// What [`to_layers`] changed in the prediction, for the caller to report.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -7,7 +7,7 @@
 //! their normals follow the height's gradient, mirrored in depth.
 //!
 //! A second prior reads the mask as an upright solid of revolution seen from the side
-//! ([`revolution`]): each row a horizontal circle whose tangents from the eye are the row's
+//! (`revolution`): each row a horizontal circle whose tangents from the eye are the row's
 //! outer edges. Glassware and tori are that, and the balloon is 16–31° off on them.
 
 use super::Layers;
@@ -96,7 +96,7 @@ pub fn balloon(mask: &[f32], camera: &Camera) -> Layers {
 /// input, `models/train/prior.py::prior_n1n2`): 6 planes of `w`×`h`, N1 = the front normal,
 /// N2 = minus the back layer's outward normal (the dataset's inward N2, docs/design.md "Normals"), zero off
 /// the silhouette. Normals depend on the mask's pixels only, not on a camera.
-pub fn prior_n1n2(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
+pub(crate) fn prior_n1n2(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
     let n = w * h;
     let hf = Height::of(mask, w, h);
     let mut out = vec![0.0f32; 6 * n];
@@ -112,11 +112,11 @@ pub fn prior_n1n2(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
 
 /// The horizontal distance from the eye to the axis [`revolution`] assumes: the orbit's pivot
 /// is [`ORBIT_RADIUS`] along the ray through the object (`scene.rs`).
-pub const AXIS_DISTANCE: f32 = ORBIT_RADIUS;
+pub(crate) const AXIS_DISTANCE: f32 = ORBIT_RADIUS;
 
 /// Rows either side of a row over which [`revolution`] fits the profile's slope: the
 /// silhouette steps by a pixel every few rows, noise at one row's distance.
-pub const SLOPE_ROWS: usize = 3;
+pub(crate) const SLOPE_ROWS: usize = 3;
 
 /// One covered row's circle: the azimuths of its centre and its radius, and the height at
 /// which its plane passes the axis.
@@ -141,7 +141,7 @@ struct RowCircle {
 /// slope dR/dy fitted over [`SLOPE_ROWS`] rows either side (the surface ρ = R(y) has gradient
 /// (∂ρ/∂x, −R′, ∂ρ/∂z)). Exact for upright glassware and tori seen from the side but where a
 /// horizontal face (a rim, a foot) shows; as wrong as the silhouette is asymmetric otherwise.
-pub fn revolution(mask: &[f32], rays: &[Vec3], w: usize, h: usize) -> [Vec<Vec3>; 2] {
+pub(crate) fn revolution(mask: &[f32], rays: &[Vec3], w: usize, h: usize) -> [Vec<Vec3>; 2] {
     assert!(
         mask.len() == w * h && rays.len() == w * h,
         "revolution: a {w}×{h} mask and rays"
@@ -237,7 +237,7 @@ pub fn revolution(mask: &[f32], rays: &[Vec3], w: usize, h: usize) -> [Vec<Vec3>
 
 /// [`revolution`] as the paper's normal maps, in [`prior_n1n2`]'s layout and convention:
 /// 6 planes, N1 = the front normal, N2 = minus the back layer's outward normal.
-pub fn revolution_n1n2(mask: &[f32], rays: &[Vec3], w: usize, h: usize) -> Vec<f32> {
+pub(crate) fn revolution_n1n2(mask: &[f32], rays: &[Vec3], w: usize, h: usize) -> Vec<f32> {
     let n = w * h;
     let [front, back] = revolution(mask, rays, w, h);
     let mut out = vec![0.0f32; 6 * n];

@@ -90,7 +90,7 @@ pub enum Bounces {
 impl Bounces {
     /// Whether frames are the photo's pixels over the rendered background (copy, with the
     /// appearance network's residual for [`Bounces::All`]).
-    pub fn moves_the_photo(self) -> bool {
+    pub(crate) fn moves_the_photo(self) -> bool {
         matches!(self, Bounces::All | Bounces::Copy)
     }
 }

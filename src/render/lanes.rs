@@ -1,4 +1,4 @@
-//! The rendering layer's kernel: [`LANES`] pixels of a row at a time, structure of arrays.
+//! The rendering layer's kernel: `LANES` pixels of a row at a time, structure of arrays.
 //!
 //! The per-pixel geometry (ray, normalisation, reflection, two refractions, Fresnel,
 //! camera → world, direction → (u, v)) is one branch-free loop over fixed-size arrays, which
@@ -18,7 +18,7 @@ use crate::optics::{cos2_transmitted, fresnel_from_cosines};
 use std::f32::consts::FRAC_1_PI;
 
 /// Pixels per lane group: 8 f32 = one AVX register.
-pub const LANES: usize = 32;
+pub(crate) const LANES: usize = 32;
 type Lane = [f32; LANES];
 
 /// Per-frame constants for the kernel.
@@ -38,7 +38,7 @@ pub struct Prepared<'a> {
 }
 
 impl<'a> Prepared<'a> {
-    pub fn new(inp: &RenderInputs<'a>) -> Self {
+    pub(crate) fn new(inp: &RenderInputs<'a>) -> Self {
         let w = inp.camera.width;
         let mut ndc_x = vec![0.0; w.div_ceil(LANES) * LANES];
         for (i, a) in ndc_x.iter_mut().enumerate().take(w) {
@@ -60,7 +60,7 @@ impl<'a> Prepared<'a> {
 }
 
 /// A band kernel: shades the rows starting at `j0` into `rgb` (3 floats a pixel) and `err`.
-pub type Kernel = fn(&Prepared, usize, &mut [f32], &mut [u8]);
+pub(crate) type Kernel = fn(&Prepared, usize, &mut [f32], &mut [u8]);
 
 /// The fastest kernel this CPU runs, for `math`.
 pub fn select_kernel(math: MathMode) -> Kernel {
@@ -99,12 +99,12 @@ mod avx2 {
         super::band_body::<FAST>(p, j0, rgb, err)
     }
 
-    pub fn band_fast(p: &Prepared, j0: usize, rgb: &mut [f32], err: &mut [u8]) {
+    pub(crate) fn band_fast(p: &Prepared, j0: usize, rgb: &mut [f32], err: &mut [u8]) {
         // SAFETY: select_kernel hands this out only after detecting AVX2.
         unsafe { band_avx2::<true>(p, j0, rgb, err) }
     }
 
-    pub fn band_exact(p: &Prepared, j0: usize, rgb: &mut [f32], err: &mut [u8]) {
+    pub(crate) fn band_exact(p: &Prepared, j0: usize, rgb: &mut [f32], err: &mut [u8]) {
         // SAFETY: as above.
         unsafe { band_avx2::<false>(p, j0, rgb, err) }
     }

@@ -23,8 +23,8 @@
 //! on average (`docs/experiments/2026-12-rendering-layer.md`,
 //! "How far two bounces are from a real glass object").
 //!
-//! The work is split into bands of rows ([`TILE_ROWS`]) pulled by scoped worker threads; the
-//! kernel ([`lanes`]) shades [`lanes::LANES`] pixels at a time in structure-of-arrays form so
+//! The work is split into bands of rows (`TILE_ROWS`) pulled by scoped worker threads; the
+//! kernel ([`lanes`]) shades `lanes::LANES` pixels at a time in structure-of-arrays form so
 //! the compiler emits SIMD code; it allocates nothing per pixel. Every pixel is computed from
 //! its own inputs only, so the bytes do not depend on the thread count.
 
@@ -41,7 +41,7 @@ use std::sync::Mutex;
 /// Default refractive index of the object (paper §4, "average real-world transparent object").
 pub const DEFAULT_IOR: f32 = Ior::DEFAULT.get();
 /// Rows per work item: small enough to balance two to sixteen threads on 360 rows.
-pub const TILE_ROWS: usize = 8;
+pub(crate) const TILE_ROWS: usize = 8;
 
 /// What `M_err` (total internal reflection) pixels are shaded with; see the module doc.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -94,7 +94,7 @@ impl ShadeParams {
     }
 
     /// The same shading at another refractive index (a frame of an IoR sweep).
-    pub fn with_ior(mut self, ior: Ior) -> Self {
+    pub(crate) fn with_ior(mut self, ior: Ior) -> Self {
         self.ior = ior;
         self
     }
@@ -107,11 +107,11 @@ impl ShadeParams {
         self.exposure.get()
     }
 
-    pub fn tir(&self) -> TirShading {
+    pub(crate) fn tir(&self) -> TirShading {
         self.tir
     }
 
-    pub fn math(&self) -> MathMode {
+    pub(crate) fn math(&self) -> MathMode {
         self.math
     }
 }

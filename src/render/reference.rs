@@ -8,7 +8,7 @@ use crate::fastmath::clamp_nan_low;
 use crate::optics::{cos2_transmitted, fresnel_from_cosines, reflect};
 
 /// Linear RGB (exposure applied) and the `M_err` flag of pixel (i, j).
-pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
+pub(crate) fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
     let (cam, nm, env, prm) = (inp.camera, inp.normals, inp.env, &inp.params);
     let k = j * nm.width + i;
     let d = cam.ray_cam(i, j);
@@ -90,7 +90,7 @@ pub fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], bool) {
     )
 }
 
-/// Renders the whole frame with [`shade_pixel`] on the calling thread.
+/// Renders the whole frame with `shade_pixel` on the calling thread.
 pub fn render_reference(inp: &RenderInputs, frame: &mut Frame) {
     let w = frame.width;
     for j in 0..frame.height {

@@ -2,12 +2,12 @@
 //!
 //! A glass's rim and base are circles; seen from a camera above or below them they are
 //! ellipses, as round as the camera is steep over their plane. The walls' outline does not
-//! decide the elevation: [`super::profile::fit_profile`] fits a profile to it from any camera
+//! decide the elevation: `super::profile::fit_profile` fits a profile to it from any camera
 //! height. The ellipses do: the profile fitted from the wrong height puts its rim and base
 //! ellipses' arcs a few pixels off the mask's top and bottom. So each candidate elevation is
 //! the profile fitted from there ([`super::Silhouette::find`] and the locally smoothed
 //! profile, no render), scored by how far its outline's top and bottom, column by column,
-//! lie from the mask's ([`cap_error_px`]); a coarse scan, then golden-section refinement.
+//! lie from the mask's (`cap_error_px`); a coarse scan, then golden-section refinement.
 
 use super::profile::{fit_profile, Smoothing};
 use super::silhouette::{Refusal, Silhouette};
@@ -30,7 +30,7 @@ const MAX_EDGE_PX: f32 = 6.0;
 /// The estimate is taken only where it fits the outline's top and bottom this much better
 /// than the level camera does (pixels, mean per column): a glass whose ellipses say little
 /// (a rim at eye height and no base seen) keeps the level orbit.
-pub const MIN_GAIN_PX: f64 = 0.05;
+pub(crate) const MIN_GAIN_PX: f64 = 0.05;
 
 /// What [`estimate`] found.
 #[derive(Debug, Clone, Copy)]
@@ -191,7 +191,7 @@ const MAX_ROUNDS: usize = 40;
 /// profile's, so that what is left is the ellipses' *shape*, which the elevation decides (the
 /// profile's own rim and base move in small jumps from one elevation to the next). The mask's
 /// edge in a column is where its coverage crosses ½, sub-pixel.
-pub fn cap_error_px(profile: &Profile, mask: &[f32], camera: &Camera) -> f64 {
+pub(crate) fn cap_error_px(profile: &Profile, mask: &[f32], camera: &Camera) -> f64 {
     let (w, h) = (camera.width, camera.height);
     let n = profile.y.len();
     let pixel = crate::camera::ORBIT_RADIUS * camera.pixel_footprint_rad();

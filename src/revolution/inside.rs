@@ -22,7 +22,7 @@ const CENTRES: [f32; 6] = [0.5, 0.6, 0.68, 0.75, 0.82, 0.9];
 
 /// How the fit traces: deep enough for a hollow glass's four walls and the light trapped in
 /// them, faint branches read from the map.
-pub fn fit_tracing(ior: f32, level: usize) -> TraceParams {
+pub(crate) fn fit_tracing(ior: f32, level: usize) -> TraceParams {
     TraceParams {
         ior,
         max_depth: 8,
@@ -33,7 +33,7 @@ pub fn fit_tracing(ior: f32, level: usize) -> TraceParams {
 }
 
 /// The photo's object pixels a candidate is compared on.
-pub struct Target<'a> {
+pub(crate) struct Target<'a> {
     pub camera: &'a Camera,
     /// Linear RGB, interleaved, the photo's size.
     pub photo: &'a [f32],
@@ -65,7 +65,7 @@ impl Target<'_> {
     }
 
     /// Masked PSNR of `solid` traced at `pixels` against the photo there (tone-mapped).
-    pub fn score(&self, solid: &Solid, pixels: &[usize]) -> f64 {
+    pub(crate) fn score(&self, solid: &Solid, pixels: &[usize]) -> f64 {
         let shape = solid.shape();
         let level = self
             .env
@@ -89,12 +89,12 @@ impl Target<'_> {
     }
 
     /// The score of one solid on the refining pixels.
-    pub fn score_one(&self, solid: &Solid) -> f64 {
+    pub(crate) fn score_one(&self, solid: &Solid) -> f64 {
         self.score(solid, &self.pixels(REFINE_PIXELS))
     }
 
     /// Every kind of inside tried; the best first.
-    pub fn fit(&self, profile: &Profile) -> Vec<Scored> {
+    pub(crate) fn fit(&self, profile: &Profile) -> Vec<Scored> {
         let grid_px = self.pixels(GRID_PIXELS);
         let fine_px = self.pixels(REFINE_PIXELS);
         let (r, h) = (profile.max_radius(), profile.height());

@@ -5,7 +5,7 @@
 //! inside it) and keeps, per pixel, its exits — the Fresnel-weighted directions its light
 //! leaves the glass along (`crate::trace::path::exits`), a sample that misses the glass being
 //! one exit straight through — compressed to the `keep` heaviest, each dropped exit's weight
-//! given to the kept one nearest its direction, so no light is lost. [`ExitTable::shade`] is
+//! given to the kept one nearest its direction, so no light is lost. `ExitTable::shade` is
 //! then `Σ w · E(R(θ)·d)` per pixel: environment lookups only, at any angle, in any map.
 
 use crate::camera::Camera;
@@ -19,7 +19,7 @@ use glam::{Mat3, Vec3};
 
 /// How a table's paths are traced: the ground truth's depth and a branch threshold low enough
 /// to keep what a pixel's few heaviest exits carry (`docs/revolution.md`, "Samples and exits").
-pub fn table_tracing(ior: f32) -> TraceParams {
+pub(crate) fn table_tracing(ior: f32) -> TraceParams {
     TraceParams {
         ior,
         max_depth: 16,
@@ -197,7 +197,7 @@ impl ExitTable {
     /// already there): each pixel's exits looked up in `env` turned by `turn` (the view's
     /// rotation of source-world directions: the orbit camera's), times `exposure`, on `threads`
     /// threads (0: every core).
-    pub fn shade(
+    pub(crate) fn shade(
         &self,
         env: &EnvMap,
         level: usize,

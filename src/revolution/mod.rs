@@ -38,8 +38,8 @@ pub use solid::{Inside, Profile, Solid};
 /// split, where the glassware and tori reach 0.991–0.998 and 0.977–0.998, the rounded boxes —
 /// as mirror-symmetric as any glass — 0.997 but only 0.967–0.970, their straight top and
 /// bottom edges no rim's ellipse).
-pub const MIN_MIRROR_IOU: f64 = 0.985;
-pub const MIN_SILHOUETTE_IOU: f64 = 0.975;
+pub(crate) const MIN_MIRROR_IOU: f64 = 0.985;
+pub(crate) const MIN_SILHOUETTE_IOU: f64 = 0.975;
 /// `auto` takes the model only where the fitted solid, traced in the photo's map, comes this
 /// close to the photo (masked PSNR, dB): further off, the solid is no model of the object,
 /// and its judgement of copy ([`versus_copy`]) means nothing either.
@@ -50,8 +50,8 @@ pub const MIN_FIT_PSNR_DB: f64 = 15.0;
 pub const MIN_GAIN_OVER_COPY_DB: f64 = 0.5;
 /// The inside taken when there is no map to compare in: the test split's typical vessel,
 /// as fractions of the widest radius and of the height.
-pub const TYPICAL_WALL: f32 = 0.085;
-pub const TYPICAL_FLOOR: f32 = 0.12;
+pub(crate) const TYPICAL_WALL: f32 = 0.085;
+pub(crate) const TYPICAL_FLOOR: f32 = 0.12;
 
 /// Whether the mask is mirror-symmetric enough for a solid of revolution (the first half of
 /// [`Fit::recognised`], before any fit); `Err` says why not.
@@ -84,7 +84,7 @@ pub struct Fit {
     pub silhouette_iou: f64,
     /// Every inside tried against the photo, best first, each on the locally smoothed profile —
     /// except the first, whose score is the chosen solid's, on whichever profile won
-    /// (`None`: no map to compare in, so [`TYPICAL_WALL`] and [`TYPICAL_FLOOR`] were taken).
+    /// (`None`: no map to compare in, so `TYPICAL_WALL` and `TYPICAL_FLOOR` were taken).
     pub candidates: Option<Vec<Scored>>,
     /// Copy's masked PSNR at the clip's views judged on the fitted solid
     /// ([`Fit::judge_copy`]; `None` until judged, or where only the source view is asked for).
@@ -129,7 +129,7 @@ impl Fit {
         }
     }
 
-    /// Judges copy at `angles` on the fitted solid ([`versus_copy::copy_psnr_db`]), in `env`,
+    /// Judges copy at `angles` on the fitted solid (`versus_copy::copy_psnr_db`), in `env`,
     /// the photo's map, with the photo's `params`; [`Fit::holds`] then weighs it.
     pub fn judge_copy(
         &mut self,

@@ -76,7 +76,7 @@ impl Graze {
 
 /// The outer profile of the solid whose outline `s` is, seen by `camera` (the photo's),
 /// smoothed `how`.
-pub fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Profile {
+pub(crate) fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Profile {
     let rel = |x: f32, y: f32| {
         let d = camera.to_world(camera.ray_cam_at(x, y));
         Graze {
@@ -200,7 +200,7 @@ const SMOOTH: usize = 5;
 /// rounded), or ℓ1 trend filtering (straight pieces between few sharp kinks). The photo picks:
 /// [`super::fit`] scores both profiles against it.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Smoothing {
+pub(crate) enum Smoothing {
     Local,
     /// `lambda_px`: the kink penalty in pixels; `pixel`: world units per pixel at the axis.
     Kinks {
@@ -211,7 +211,7 @@ pub enum Smoothing {
 
 /// The kink penalty of [`Smoothing::Kinks`], pixels (`docs/revolution.md`, "What limits it":
 /// 0.5, 2 and 8 tried, 2 best on the glassware).
-pub const KINK_PENALTY_PX: f64 = 2.0;
+pub(crate) const KINK_PENALTY_PX: f64 = 2.0;
 
 /// The binned radii `r` smoothed `how`.
 fn smooth(r: &[f32], how: Smoothing) -> Vec<f32> {
@@ -323,7 +323,7 @@ fn smooth_local(r: &[f32]) -> Vec<f32> {
 /// The outline of `profile`'s solid seen by `camera`: for each of `s`'s rows, the left and
 /// right edge in pixels where a ray through that row first grazes it (a check of the fit:
 /// [`super::Fit::outline_error_px`]).
-pub fn outline_error_px(profile: &Profile, s: &Silhouette, camera: &Camera) -> f64 {
+pub(crate) fn outline_error_px(profile: &Profile, s: &Silhouette, camera: &Camera) -> f64 {
     let shape = super::solid::Solid {
         profile: profile.clone(),
         inside: super::solid::Inside::Solid,
@@ -370,7 +370,7 @@ pub fn outline_error_px(profile: &Profile, s: &Silhouette, camera: &Camera) -> f
 /// ≥ ½), over the mask's box and a margin: unlike the rows' edges this sees the outline's top
 /// and bottom, where a solid of revolution shows its rim and base as ellipses and a box its
 /// straight edges.
-pub fn silhouette_iou(profile: &Profile, mask: &[f32], camera: &Camera) -> f64 {
+pub(crate) fn silhouette_iou(profile: &Profile, mask: &[f32], camera: &Camera) -> f64 {
     use crate::trace::shape::Shape;
     let shape = super::solid::Solid {
         profile: profile.clone(),

@@ -22,9 +22,9 @@ const FULL: f32 = 0.99;
 /// be that empty (a soft outline's pixels between ½ and this are neither).
 const EMPTY: f32 = 0.05;
 /// Narrower than this many pixels anywhere (a stem, a sliver) and the profile cannot be fitted.
-pub const MIN_WIDTH_PX: f32 = 2.0;
+pub(crate) const MIN_WIDTH_PX: f32 = 2.0;
 /// Fewer object rows or columns than this and there is no profile to fit.
-pub const MIN_SIZE_PX: usize = 12;
+pub(crate) const MIN_SIZE_PX: usize = 12;
 
 /// Why a mask is not the silhouette of an upright solid of revolution.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,7 +65,7 @@ pub struct RowEdges {
 pub struct Silhouette {
     /// Azimuth of the axis seen from the eye, radians (0: straight ahead, positive to the right).
     pub azimuth: f32,
-    /// The axis's position (world x, z) at [`ORBIT_RADIUS`] from the eye along that azimuth.
+    /// The axis's position (world x, z) at `ORBIT_RADIUS` from the eye along that azimuth.
     pub axis: Vec2,
     /// Mirror IoU of the mask about the plane through the eye and the axis (1: symmetric).
     pub mirror_iou: f64,
@@ -145,7 +145,7 @@ impl Silhouette {
     /// The same mask's silhouette taken as seen by `camera` (the photo's, at another
     /// elevation): the rows and the mirror plane's azimuth kept, the axis and the outline's
     /// top and bottom along it found again. [`crate::revolution::elevation`] tries many.
-    pub fn seen_from(&self, mask: &[f32], camera: &Camera) -> Result<Silhouette, Refusal> {
+    pub(crate) fn seen_from(&self, mask: &[f32], camera: &Camera) -> Result<Silhouette, Refusal> {
         let (w, h) = (camera.width, camera.height);
         let axis = axis_at(camera, self.azimuth);
         // Along the axis's image (a vertical line is vertical in the image of a level camera,
@@ -182,7 +182,7 @@ fn forward_level(camera: &Camera) -> (Vec3, f32) {
 /// The axis's world position (x, z) along the horizontal azimuth `az` (0 = the camera's
 /// forward direction) as far from `camera`'s eye as the orbit's centre is horizontally
 /// (`ORBIT_RADIUS · cos elevation`).
-pub fn axis_at(camera: &Camera, az: f32) -> Vec2 {
+pub(crate) fn axis_at(camera: &Camera, az: f32) -> Vec2 {
     let (fwd, level) = forward_level(camera);
     let right = camera.to_world(Vec3::X);
     let dir = fwd * az.cos() + right * az.sin();
@@ -192,7 +192,7 @@ pub fn axis_at(camera: &Camera, az: f32) -> Vec2 {
 
 /// The column (pixels, `ray_cam_at`'s coordinates) where the vertical line through `axis`
 /// crosses the image's `row`: the image of a line is a line, so two of its points fix it.
-pub fn axis_column(camera: &Camera, axis: Vec2, row: f32) -> f32 {
+pub(crate) fn axis_column(camera: &Camera, axis: Vec2, row: f32) -> f32 {
     let at = |y: f32| camera.project(Vec3::new(axis.x, y, axis.y));
     let centre = camera.width as f32 / 2.0;
     match (at(camera.eye.y - 1.0), at(camera.eye.y + 1.0)) {
@@ -300,7 +300,7 @@ fn has_hole(mask: &[f32], w: usize, h: usize) -> bool {
 }
 
 /// Soft mirror IoU of the mask about the vertical plane through the eye at azimuth `az`.
-pub fn mirror_iou(mask: &[f32], camera: &Camera, rows: &[RowEdges], az: f32) -> f64 {
+pub(crate) fn mirror_iou(mask: &[f32], camera: &Camera, rows: &[RowEdges], az: f32) -> f64 {
     let (w, h) = (camera.width, camera.height);
     let (fwd, _) = forward_level(camera);
     let right = camera.to_world(Vec3::X);

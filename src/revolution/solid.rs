@@ -1,12 +1,12 @@
 //! The fitted glass as something the tracer can intersect: an outer [`Profile`] (radius
 //! against height about a vertical axis) and what is inside it ([`Inside`]: solid, hollow with
-//! a wall and a floor, or a ring) make one closed cross-section ([`Solid::section`]), which
+//! a wall and a floor, or a ring) make one closed cross-section (`Solid::section`), which
 //! [`Revolved`] intersects in closed form, one cone frustum per profile edge. No mesh is built
 //! to fit or to trace, so trying another inside costs nothing but its rays, and no facet can
 //! show at any output size; [`Solid::mesh`] makes the watertight mesh for export.
 //!
 //! Normals are smooth: each profile vertex has the mean of its two edges' normals, unless the
-//! edges meet at a corner (more than [`CORNER_DEG`] apart, the rim's top, a floor), and each
+//! edges meet at a corner (more than `CORNER_DEG` apart, the rim's top, a floor), and each
 //! edge interpolates between its ends, as a smooth mesh's vertex normals do.
 
 use crate::trace::mesh::Mesh;
@@ -14,7 +14,7 @@ use crate::trace::shape::{Hit, Shape};
 use glam::{Vec2, Vec3};
 
 /// Profile edges whose normals differ by more than this meet at a sharp corner.
-pub const CORNER_DEG: f32 = 30.0;
+pub(crate) const CORNER_DEG: f32 = 30.0;
 
 /// The outer surface: radius `r[k]` at height `y[k]` (world units, ascending), about the
 /// vertical axis through `(axis.x, ·, axis.y)` (world x and z). `y[0]` is the base, the last
@@ -28,7 +28,7 @@ pub struct Profile {
 
 impl Profile {
     /// The radius at height `y`, linear between the samples, held past the ends.
-    pub fn radius_at(&self, y: f32) -> f32 {
+    pub(crate) fn radius_at(&self, y: f32) -> f32 {
         let n = self.y.len();
         if y <= self.y[0] {
             return self.r[0];
@@ -66,6 +66,7 @@ pub enum Inside {
 }
 
 impl Inside {
+    /// The inside in one word, as a report names it.
     pub fn name(&self) -> &'static str {
         match self {
             Inside::Solid => "solid",
@@ -85,7 +86,7 @@ pub struct Solid {
 impl Solid {
     /// The closed cross-section in the (ρ, y) half-plane, counter-clockwise (the glass on the
     /// left of each edge). Edges along the axis are left out: they bound no surface.
-    pub fn section(&self) -> Vec<Vec2> {
+    pub(crate) fn section(&self) -> Vec<Vec2> {
         let p = &self.profile;
         let n = p.y.len();
         let outer: Vec<Vec2> = (0..n).map(|k| Vec2::new(p.r[k].max(0.0), p.y[k])).collect();
@@ -186,7 +187,7 @@ impl Revolved {
     const BUCKETS: usize = 64;
 
     /// `section` counter-clockwise in (ρ, y), closed (the last point joins the first).
-    pub fn new(axis: Vec2, section: &[Vec2]) -> Self {
+    pub(crate) fn new(axis: Vec2, section: &[Vec2]) -> Self {
         let m = section.len();
         let on_axis = |p: Vec2| p.x.abs() < 1e-7;
         // Outward normal of each edge: right of the walking direction on a CCW loop.

@@ -30,7 +30,7 @@ const KEEP: usize = 4;
 /// left out) judged on `solid`: `photo_camera` is the photo's view, `mask` its coverage, `env`
 /// its map, `params` its IoR and exposure. `None` when no angle but the source view is asked
 /// for: there copy is the photo itself, exact.
-pub fn copy_psnr_db(
+pub(crate) fn copy_psnr_db(
     solid: &Solid,
     photo_camera: &Camera,
     mask: &[f32],

@@ -138,7 +138,7 @@ impl DatasetSpec {
     }
 
     /// The parameters of object `index`.
-    pub fn object(&self, index: usize, test_envs: &[bool]) -> ObjectSpec {
+    pub(crate) fn object(&self, index: usize, test_envs: &[bool]) -> ObjectSpec {
         let mut rng = Rng::new(
             self.seed
                 .wrapping_mul(0x9e37_79b9)

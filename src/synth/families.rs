@@ -33,7 +33,7 @@ pub const FAMILIES: [&str; 8] = [
 ];
 
 /// Grid cells along each axis for the families meshed from a signed distance.
-pub const SDF_RESOLUTION: usize = 72;
+pub(crate) const SDF_RESOLUTION: usize = 72;
 
 /// The mesh of family `name` for `seed`, normalised to the unit sphere.
 pub fn family_mesh(name: &str, seed: u64) -> Result<Mesh> {

@@ -10,7 +10,7 @@ impl Rng {
         Rng(seed ^ 0x5851_f42d_4c95_7f2d)
     }
 
-    pub fn next_u64(&mut self) -> u64 {
+    pub(crate) fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -19,7 +19,7 @@ impl Rng {
     }
 
     /// Uniform in [0, 1).
-    pub fn f32(&mut self) -> f32 {
+    pub(crate) fn f32(&mut self) -> f32 {
         (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
     }
 
@@ -34,7 +34,7 @@ impl Rng {
     }
 
     /// A uniformly random rotation (Shoemake's method).
-    pub fn rotation(&mut self) -> glam::Quat {
+    pub(crate) fn rotation(&mut self) -> glam::Quat {
         let (u1, u2, u3) = (self.f32(), self.f32(), self.f32());
         let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
         let (t2, t3) = (std::f32::consts::TAU * u2, std::f32::consts::TAU * u3);

@@ -21,7 +21,7 @@ const KUHN: [[usize; 4]; 6] = [
 ];
 
 /// Triangulates `{p : sdf(p) = 0}` inside the box [lo, hi] sampled on an `n³`-cell grid.
-pub fn polygonise(sdf: &(dyn Fn(Vec3) -> f32 + Sync), lo: Vec3, hi: Vec3, n: usize) -> Mesh {
+pub(crate) fn polygonise(sdf: &(dyn Fn(Vec3) -> f32 + Sync), lo: Vec3, hi: Vec3, n: usize) -> Mesh {
     let np = n + 1;
     let step = (hi - lo) / n as f32;
     let point = |i: usize, j: usize, k: usize| lo + step * Vec3::new(i as f32, j as f32, k as f32);

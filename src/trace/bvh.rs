@@ -3,7 +3,7 @@
 //! whose nodes hold their children's boxes side by side, so one node visit tests four boxes in
 //! one vectorised pass (the traversal, not the triangle test, was two thirds of the tracer's
 //! time with the binary tree). Leaf triangles are stored by value, four side by side
-//! ([`TriPacket`]), so a leaf reads one contiguous block and tests four triangles in one
+//! (`TriPacket`), so a leaf reads one contiguous block and tests four triangles in one
 //! vectorised pass (one thread's layered frame 145 → 122 ms, the fixture's predicted layers,
 //! `cargo run --release -p tnvs-research --example layer_frame_cost`). Nearest-hit traversal visits
 //! children near first.
@@ -55,7 +55,7 @@ pub struct MeshShape {
 }
 
 impl MeshShape {
-    pub fn triangle_count(&self) -> usize {
+    pub(crate) fn triangle_count(&self) -> usize {
         self.mesh.triangles.len()
     }
 

@@ -36,7 +36,7 @@ impl Mesh {
     }
 
     /// Axis-aligned bounds (min, max).
-    pub fn bounds(&self) -> (Vec3, Vec3) {
+    pub(crate) fn bounds(&self) -> (Vec3, Vec3) {
         self.positions.iter().fold(
             (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
             |(lo, hi), p| (lo.min(*p), hi.max(*p)),
@@ -44,7 +44,7 @@ impl Mesh {
     }
 
     /// Area-weighted smooth vertex normals from the triangles (for files that carry none).
-    pub fn compute_vertex_normals(&mut self) {
+    pub(crate) fn compute_vertex_normals(&mut self) {
         let mut n = vec![Vec3::ZERO; self.positions.len()];
         for t in &self.triangles {
             let [a, b, c] = t.map(|i| self.positions[i as usize]);
@@ -61,7 +61,8 @@ impl Mesh {
     }
 
     /// The enclosed volume by the divergence theorem: positive when the triangles face outwards.
-    pub fn signed_volume(&self) -> f32 {
+    #[cfg(test)]
+    pub(crate) fn signed_volume(&self) -> f32 {
         self.triangles
             .iter()
             .map(|t| {
@@ -88,22 +89,21 @@ impl Mesh {
 
 /// A ray–triangle hit: distance and barycentric weights of the three vertices.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TriHit {
+pub(crate) struct TriHit {
     pub t: f32,
     pub b: [f32; 3],
 }
 
 /// A ray prepared for the watertight test: the axis permutation and shear are per ray.
 #[derive(Debug, Clone, Copy)]
-pub struct WatertightRay {
-    pub o: Vec3,
-    pub d: Vec3,
+pub(crate) struct WatertightRay {
+    o: Vec3,
     k: [usize; 3],
     s: Vec3,
 }
 
 impl WatertightRay {
-    pub fn new(o: Vec3, d: Vec3) -> Self {
+    pub(crate) fn new(o: Vec3, d: Vec3) -> Self {
         let a = d.abs();
         let kz = if a.x > a.y {
             if a.x > a.z {
@@ -125,7 +125,6 @@ impl WatertightRay {
         let s = Vec3::new(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
         WatertightRay {
             o,
-            d,
             k: [kx, ky, kz],
             s,
         }
@@ -133,7 +132,14 @@ impl WatertightRay {
 
     /// The hit with triangle (v0, v1, v2) at `t_min < t < t_max`, from either side.
     #[inline]
-    pub fn hit(&self, v0: Vec3, v1: Vec3, v2: Vec3, t_min: f32, t_max: f32) -> Option<TriHit> {
+    pub(crate) fn hit(
+        &self,
+        v0: Vec3,
+        v1: Vec3,
+        v2: Vec3,
+        t_min: f32,
+        t_max: f32,
+    ) -> Option<TriHit> {
         let [kx, ky, kz] = self.k;
         // As arrays: indexing a glam vector by a runtime axis is a branch per access.
         let (a, b, c) = (
@@ -179,7 +185,13 @@ impl WatertightRay {
     /// the one testing the lanes in order with `hit` (keeping strictly nearer hits) gives, to
     /// the bit; a lane exactly on an edge in f32 takes that scalar path, f64 decision included.
     #[inline]
-    pub fn hit4(&self, p: &TriPacket, n: usize, t_min: f32, t_max: f32) -> Option<(usize, TriHit)> {
+    pub(crate) fn hit4(
+        &self,
+        p: &TriPacket,
+        n: usize,
+        t_min: f32,
+        t_max: f32,
+    ) -> Option<(usize, TriHit)> {
         let [kx, ky, kz] = self.k;
         let o = self.o.to_array();
         let (ox, oy, oz) = (Vec4::splat(o[kx]), Vec4::splat(o[ky]), Vec4::splat(o[kz]));
@@ -239,14 +251,14 @@ impl WatertightRay {
 /// Up to four triangles side by side, structure of arrays: `v[q][a]` holds axis `a` of vertex
 /// `q` of each lane's triangle, so [`WatertightRay::hit4`] tests the four in one vectorised pass.
 #[derive(Debug, Clone, Copy)]
-pub struct TriPacket {
+pub(crate) struct TriPacket {
     pub v: [[Vec4; 3]; 3],
 }
 
 impl TriPacket {
     /// The packet of 1 to 4 triangles; lanes past them repeat the first (never reported:
     /// [`WatertightRay::hit4`] is told how many lanes are real).
-    pub fn new(tris: &[[Vec3; 3]]) -> Self {
+    pub(crate) fn new(tris: &[[Vec3; 3]]) -> Self {
         assert!(
             (1..=4).contains(&tris.len()),
             "a packet holds 1 to 4 triangles, not {}",
@@ -262,7 +274,7 @@ impl TriPacket {
     }
 
     /// Lane `l`'s triangle.
-    pub fn lane(&self, l: usize) -> [Vec3; 3] {
+    pub(crate) fn lane(&self, l: usize) -> [Vec3; 3] {
         [0, 1, 2].map(|q| Vec3::new(self.v[q][0][l], self.v[q][1][l], self.v[q][2][l]))
     }
 }

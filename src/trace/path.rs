@@ -9,7 +9,7 @@
 //! environment along its direction without being traced further (the product's layered
 //! frames: no energy lost, a few rays per pixel instead of a tree, measured against full
 //! paths in `research/examples/layer_ceiling/`). Escaping rays read the map through
-//! [`EnvMap::lookup_fast`] (polynomial angles, ≤ 6e-7 rad from libm's): libm's `atan2f` and
+//! `EnvMap::lookup_fast` (polynomial angles, ≤ 6e-7 rad from libm's): libm's `atan2f` and
 //! `acosf` calls were 7 % of a traced frame's time.
 
 use super::shape::{Hit, Shape};
@@ -48,7 +48,7 @@ const EPS: f32 = 1e-4;
 
 /// Radiance arriving along the world ray `o + t·d` (unit `d`, `o` outside the object), and
 /// the number of rays the path tree cast.
-pub fn radiance(
+pub(crate) fn radiance(
     shape: &dyn Shape,
     env: &EnvMap,
     o: Vec3,
@@ -62,7 +62,7 @@ pub fn radiance(
 /// hit map and two-bounce path find them first): the tracer reuses them instead of casting
 /// those rays again. `None` = not known, `Some(None)` = known to miss.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Known {
+pub(crate) struct Known {
     /// The first ray's intersection.
     pub first: Option<Option<Hit>>,
     /// The intersection of the ray refracted into the object at the first hit.
@@ -70,7 +70,7 @@ pub struct Known {
 }
 
 /// [`radiance`] reusing intersections already found (same result, fewer rays cast).
-pub fn radiance_known(
+pub(crate) fn radiance_known(
     shape: &dyn Shape,
     env: &EnvMap,
     o: Vec3,
@@ -97,7 +97,7 @@ pub fn radiance_known(
 /// [`radiance`] is `Σ w · E(dir)`, and a scene whose environment turns (a solid of revolution
 /// seen from another orbit angle, `src/revolution/lookup.rs`) is the same exits looked up in
 /// the turned map. Returns the number of rays cast.
-pub fn exits(
+pub(crate) fn exits(
     shape: &dyn Shape,
     o: Vec3,
     d: Vec3,
@@ -250,7 +250,7 @@ pub fn two_bounce(
 
 /// [`two_bounce`] given the first ray's intersection `h1`; also returns the intersection of
 /// the refracted ray (for [`Known::refracted`]), `None` when it was not cast.
-pub fn two_bounce_known(
+pub(crate) fn two_bounce_known(
     shape: &dyn Shape,
     env: &EnvMap,
     o: Vec3,

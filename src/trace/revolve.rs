@@ -10,7 +10,7 @@ use std::f32::consts::TAU;
 /// points must lie on the axis (ρ = 0); each becomes a pole shared by its fan of triangles, so
 /// the result is closed. Vertex normals average the two adjacent profile edges' normals;
 /// edges are first cut into pieces of at most 0.02 so that corners stay sharp.
-pub fn revolve(profile: &[Vec2], segments: usize) -> Mesh {
+pub(crate) fn revolve(profile: &[Vec2], segments: usize) -> Mesh {
     // Subdivide long edges: a vertex normal averages its two edges, so at a corner (the rim,
     // the bottom) only the short last piece is bent, not a whole wall.
     let mut fine = vec![profile[0]];
@@ -97,7 +97,7 @@ pub fn revolve(profile: &[Vec2], segments: usize) -> Mesh {
 /// vessel (its loop through the axis twice) and a ring (a loop that never meets it) both come
 /// out closed, with outward faces. Edges are cut into pieces of at most 0.01, so that a vertex
 /// normal (the mean of its two pieces') bends only a short piece at a corner.
-pub fn revolve_loop(section: &[Vec2], segments: usize) -> Mesh {
+pub(crate) fn revolve_loop(section: &[Vec2], segments: usize) -> Mesh {
     let on_axis = |p: Vec2| p.x.abs() < 1e-7;
     let m0 = section.len();
     let mut fine: Vec<Vec2> = Vec::new();

@@ -1,7 +1,7 @@
 //! One ground-truth view: every layer the project's normal-map file carries for a traced
 //! scene (docs/design.md conventions, issue "Ground-truth synthesizer"):
 //!
-//! - `R G B`: full dielectric paths ([`super::path::radiance`]); on the object's silhouette
+//! - `R G B`: full dielectric paths (`super::path::radiance`); on the object's silhouette
 //!   (pixels whose centre ray and a neighbour's disagree about hitting it) averaged over `spp`
 //!   sub-pixel samples (an R2 low-discrepancy pattern, rotated per pixel by a hash of the
 //!   pixel: deterministic, no shared random state), elsewhere one sample at the centre;

@@ -28,7 +28,7 @@ pub struct GifSink {
 }
 
 impl GifSink {
-    pub fn new(
+    pub(crate) fn new(
         ffmpeg: &Path,
         output: Output,
         width: usize,

@@ -36,7 +36,7 @@ pub struct Mp4Sink {
 }
 
 impl Mp4Sink {
-    pub fn new(
+    pub(crate) fn new(
         ffmpeg: &Path,
         mut output: Output,
         width: usize,

@@ -8,7 +8,7 @@ use crate::trace::bvh::MeshShape;
 use crate::trace::view::Window;
 
 /// Margin around the object's bounding box, as a fraction of its larger side, on each side:
-/// the runtime crop's ([`crate::crop::MARGIN`]), so training and inference see one window.
+/// the runtime crop's (`crate::crop::MARGIN`), so training and inference see one window.
 pub const CROP_MARGIN: f32 = crate::crop::MARGIN;
 
 /// One square window for all views of an object: the bounding box of the union of its masks
