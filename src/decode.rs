@@ -11,9 +11,9 @@ mod checks;
 mod linear;
 mod openexr;
 
-pub use checks::check_jpeg;
-pub use linear::{for_each_linear_row, linear_rgb_row, RowSamples};
-pub use openexr::{read_exr_rgb, ExrRgb};
+pub(crate) use checks::check_jpeg;
+pub(crate) use linear::{for_each_linear_row, linear_rgb_row, RowSamples};
+pub(crate) use openexr::read_exr_rgb;
 
 use crate::error::{Error, IoAction, Result};
 use checks::{check_magic, NOT_AN_IMAGE};

@@ -151,7 +151,7 @@ pub fn read(path: &Path) -> crate::Result<Planes> {
 }
 
 /// Writes `channels` (name, row-major plane) as one scanline part, 32-bit float, ZIP
-/// compressed, to `path` directly (callers wrap this in [`crate::atomic`]).
+/// compressed, to `path` directly (callers wrap this in `crate::atomic`).
 pub fn write(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32])]) -> Result<()> {
     write_compressed(path, width, height, channels, Compression::ZIP16)
 }

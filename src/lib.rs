@@ -13,7 +13,7 @@
 //! ```
 //!
 //! This crate is the model, with no command line: the camera and orbit ([`camera`]),
-//! environment maps ([`envmap`]), optics ([`optics`]), the rendering layer
+//! environment maps ([`envmap`]), optics (`optics`), the rendering layer
 //! ([`render`](mod@render)), the normal-map and layer file formats ([`normals`], [`layers`],
 //! which also traces layers), the networks ([`infer`]), the clip's stage threads
 //! ([`pipeline`]) and the per-pixel work between them ([`scene`], [`crop`]), file decoding
@@ -29,7 +29,7 @@
 // through its dev-dependency on itself).
 #[cfg(feature = "test-scenes")]
 pub mod analytic;
-pub mod atomic;
+pub(crate) mod atomic;
 pub mod camera;
 pub mod colour;
 pub mod crop;
@@ -47,7 +47,7 @@ pub mod layers;
 pub mod memory;
 pub mod metrics;
 pub mod normals;
-pub mod optics;
+pub(crate) mod optics;
 pub mod pipeline;
 pub mod quantity;
 pub mod render;

@@ -15,15 +15,15 @@
 //!   (paletteuse) reads the spool at `finish`, so memory stays flat however long the clip.
 //!
 //! Its parts: one running ffmpeg (`process`: spawning, feeding, waiting, quoting its last
-//! words) and the two sinks built on it, [`Mp4Sink`] (`mp4`) and [`GifSink`] (`gif`); what
+//! words) and the two sinks built on it, `Mp4Sink` (`mp4`) and `GifSink` (`gif`); what
 //! both need to find and call ffmpeg is here.
 
 mod gif;
 mod mp4;
 mod process;
 
-pub use gif::GifSink;
-pub use mp4::{pad_to_even, Mp4Sink};
+pub(crate) use gif::GifSink;
+pub(crate) use mp4::Mp4Sink;
 
 use anyhow::{Context, Result};
 use std::ffi::{OsStr, OsString};

@@ -1,6 +1,6 @@
 //! Interrupts (Ctrl-C, SIGTERM, SIGHUP): by default they end the process at once, which would
 //! leave the hidden temporary files of an unfinished clip beside its target. [`install`] runs
-//! a handler instead that deletes every live temporary ([`crate::atomic`]) and exits with the
+//! a handler instead that deletes every live temporary (`crate::atomic`) and exits with the
 //! conventional status 128 + SIGINT = 130. Running ffmpeg children are killed first: a
 //! Ctrl-C reaches them too, but a signal sent to tnvs alone does not, and an ffmpeg that saw
 //! its input end would go on to finish (and create) its temporary output after tnvs is gone.

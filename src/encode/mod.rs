@@ -1,11 +1,11 @@
 //! Writing results. Single frames ([`still`]: linear EXR, tone-mapped 8-bit PNG) and clips
 //! ([`clip`]: GIF, MP4, PNG/EXR sequences, or a stream on standard output, chosen by an
 //! [`OutputSpec`] parsed from `-o`/`--format` in [`spec`]). Every file is written atomically
-//! ([`crate::atomic`]): under a temporary name beside the target, renamed on success, deleted on
+//! (`crate::atomic`): under a temporary name beside the target, renamed on success, deleted on
 //! failure or interrupt ([`interrupt`]). Clip encoders: ffmpeg ([`ffmpeg`]) when it is on
-//! PATH, else pure Rust ([`gif`], [`sequence`]); frames that must be seen twice are spooled
-//! to disk ([`spool`]) so memory does not grow with the clip's length. A file ffmpeg wrote is
-//! checked whole ([`verify`]) before it is renamed, since ffmpeg's exit status does not say.
+//! PATH, else pure Rust ([`gif`], `sequence`); frames that must be seen twice are spooled
+//! to disk (`spool`) so memory does not grow with the clip's length. A file ffmpeg wrote is
+//! checked whole (`verify`) before it is renamed, since ffmpeg's exit status does not say.
 
 pub mod clip;
 pub mod ffmpeg;
@@ -15,11 +15,11 @@ pub mod interrupt;
 pub mod output;
 pub mod pattern;
 pub mod quantize;
-pub mod sequence;
+pub(crate) mod sequence;
 pub mod spec;
-pub mod spool;
+pub(crate) mod spool;
 pub mod still;
-pub mod verify;
+pub(crate) mod verify;
 
 pub use clip::{open_sink, open_sink_with, open_stream_sink, Encoders};
 pub use frame::{ClipFrame, FrameSink};

@@ -9,7 +9,7 @@
 //!
 //! **Sanitising**: NaN texels become 0, +Inf texels the largest finite value of their channel,
 //! negative texels (−Inf included) 0, and pure-blue sun texels (a DWAB decoding artefact of
-//! some Poly Haven maps, see [`Sanitized::blue_sun`]) grey; the counts are returned so the
+//! some Poly Haven maps, see `Sanitized::blue_sun`) grey; the counts are returned so the
 //! caller warns once.
 //!
 //! **Mip levels**: level 0 is the map; each next level halves both sides with a 2×2 box
@@ -26,7 +26,7 @@ mod sanitise;
 mod stream;
 
 pub use load::{load, load_for_footprint};
-pub use sanitise::Sanitized;
+pub(crate) use sanitise::Sanitized;
 
 use anyhow::{ensure, Result};
 use glam::Vec3;

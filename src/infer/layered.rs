@@ -11,7 +11,7 @@
 
 use super::contract::{GraphSpec, Io, IMAGE, MASK};
 use super::{run, tensor, to_vec, Networks, SIZE};
-pub use crate::layers::predicted::LayerPrediction;
+pub(crate) use crate::layers::predicted::LayerPrediction;
 use anyhow::{anyhow, ensure, Context, Result};
 
 const S: usize = SIZE;

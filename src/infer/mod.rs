@@ -48,7 +48,6 @@ use contract::{GraphSpec, Io, DECODER, DTHETA, ENCODER, IMAGE, MASK, NORMALS, S1
 pub use fixed::{fixed_inputs, FixedInputs};
 use graphs::Plan;
 use layered::S1_LAYERS;
-pub use layered::{LayerPrediction, K as LAYERS};
 use lazy::LazyGraph;
 
 /// What S1 and the S2 halves are needed by (for [`LazyGraph`]'s error; their bytes are never

@@ -12,7 +12,7 @@
 
 use super::Layers;
 use crate::camera::{Camera, ORBIT_RADIUS};
-pub use crate::distance::distance_to_outside;
+pub(crate) use crate::distance::distance_to_outside;
 use glam::{DVec3, Vec3};
 
 /// The balloon's height field over a `w`×`h` coverage mask: which pixels are inside

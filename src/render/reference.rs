@@ -1,5 +1,5 @@
 //! The rendering layer written plainly: one pixel at a time, `glam` vectors, libm `atan2`
-//! and `acos`, the [`crate::optics`] functions. It is the readable statement of the formulas
+//! and `acos`, the `crate::optics` functions. It is the readable statement of the formulas
 //! (see [`super`] for the rules), the oracle the lane kernel is tested against, and the
 //! scalar baseline of the render bench. Same operations in the same order as the kernel.
 

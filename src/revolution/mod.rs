@@ -3,7 +3,7 @@
 //! outside, the photo decides the few numbers inside, and one trace serves every orbit angle.
 //!
 //! - [`silhouette`]: the mask's checks and its mirror plane (recognition's first half);
-//! - [`profile`]: the outer profile r(y) from the outline under perspective;
+//! - `profile`: the outer profile r(y) from the outline under perspective;
 //! - [`elevation`]: the photo camera's height over the glass, from its rim and base ellipses;
 //! - [`solid`]: profile + inside as a closed cross-section, intersected in closed form, and
 //!   meshed for export;
@@ -11,7 +11,7 @@
 //!   photo in its own map (recognition's second half: the fit must hold);
 //! - [`lookup`]: each pixel's path tree traced once, its exits kept; a frame at any angle is
 //!   environment lookups;
-//! - [`versus_copy`]: what copy would score at the clip's views, judged on the fitted solid
+//! - `versus_copy`: what copy would score at the clip's views, judged on the fitted solid
 //!   ([`Fit::judge_copy`]), so the model is taken only where it should beat copy.
 //!
 //! [`fit`] runs the first four; the clip (`crate::pipeline`, `Bounces::Revolution`) the lookups.
@@ -19,15 +19,15 @@
 pub mod elevation;
 pub mod inside;
 pub mod lookup;
-pub mod profile;
+pub(crate) mod profile;
 pub mod silhouette;
 pub mod solid;
-pub mod versus_copy;
+pub(crate) mod versus_copy;
 
 use crate::camera::{Camera, ORBIT_RADIUS};
 use crate::envmap::EnvMap;
 use crate::quantity::{Exposure, Ior};
-pub use inside::Scored;
+pub(crate) use inside::Scored;
 use profile::Smoothing;
 pub use silhouette::{Refusal, Silhouette};
 pub use solid::{Inside, Profile, Solid};
@@ -42,7 +42,7 @@ pub(crate) const MIN_MIRROR_IOU: f64 = 0.985;
 pub(crate) const MIN_SILHOUETTE_IOU: f64 = 0.975;
 /// `auto` takes the model only where the fitted solid, traced in the photo's map, comes this
 /// close to the photo (masked PSNR, dB): further off, the solid is no model of the object,
-/// and its judgement of copy ([`versus_copy`]) means nothing either.
+/// and its judgement of copy (`versus_copy`) means nothing either.
 pub const MIN_FIT_PSNR_DB: f64 = 15.0;
 /// … and where its fit beats copy's judged score ([`Fit::judge_copy`]) by this much (dB): the
 /// views' PSNR follows the fit's within about 1 dB, copy's follows the judgement within

@@ -24,7 +24,6 @@ mod window;
 
 pub use layer_file::{crop_layer_channels, is_layer_view, CROP_LAYERS, LAYERS_FILE};
 pub use render::{CROPS_FILE, CROP_CHANNELS};
-pub use window::CROP_MARGIN;
 
 use super::rng::Rng;
 use crate::atomic::write_atomically;

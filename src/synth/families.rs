@@ -7,7 +7,7 @@
 //!   smooth height field (3×3 random heights, bilinearly upsampled over the sub-shape's
 //!   directions, amplitude up to 0.3 × its smallest semi-axis), randomly rotated and
 //!   shifted. Defined as a signed distance (the union is the minimum) and meshed by
-//!   [`super::tets`], so the union is one closed surface with no internal faces.
+//!   `super::tets`, so the union is one closed surface with no internal faces.
 //! - glassware, hollow surfaces of revolution with real wall thickness (`crate::trace::revolve`):
 //!   `jar`, `vase`, `bottle`, `tumbler`, `wineglass` (solid stem and foot);
 //! - `box`: rounded boxes (phone-like slabs); `torus`.

@@ -11,6 +11,6 @@ pub mod bvh;
 pub mod mesh;
 pub mod meshio;
 pub mod path;
-pub mod revolve;
+pub(crate) mod revolve;
 pub mod shape;
 pub mod view;

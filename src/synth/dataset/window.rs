@@ -7,14 +7,11 @@ use crate::camera::Camera;
 use crate::trace::bvh::MeshShape;
 use crate::trace::view::Window;
 
-/// Margin around the object's bounding box, as a fraction of its larger side, on each side:
-/// the runtime crop's (`crate::crop::MARGIN`), so training and inference see one window.
-pub const CROP_MARGIN: f32 = crate::crop::MARGIN;
-
 /// One square window for all views of an object: the bounding box of the union of its masks
-/// (found on a half-resolution hit map), plus [`CROP_MARGIN`], sampled at `c`×`c`. One window
-/// for every view, as the networks see it: the crop follows the source mask and stays fixed
-/// while the view moves.
+/// (found on a half-resolution hit map), plus the runtime crop's margin (`crate::crop::MARGIN`,
+/// so training and inference see one window), sampled at `c`×`c`. One window for every view,
+/// as the networks see it: the crop follows the source mask and stays fixed while the view
+/// moves.
 pub(super) fn crop_window(shape: &MeshShape, cams: &[Camera], c: usize) -> Window {
     use crate::trace::shape::Shape;
     let (w, h) = (cams[0].width, cams[0].height);
