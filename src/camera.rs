@@ -11,7 +11,6 @@
 
 use crate::error::{Error, Quantity};
 use crate::quantity::FieldOfView;
-use anyhow::{ensure, Result};
 use glam::{Mat3, Vec3};
 
 /// Default horizontal field of view in degrees (the paper's dataset camera).
@@ -77,9 +76,34 @@ pub struct Camera {
     tan_half: f32,
 }
 
+/// A view angle must be a finite number of degrees (any turn: 400° is 40°).
+fn check_view_angle(theta_deg: f32) -> crate::Result<()> {
+    if theta_deg.is_finite() {
+        return Ok(());
+    }
+    Err(Error::invalid(
+        Quantity::ViewAngle,
+        "a finite view angle in degrees",
+        theta_deg,
+    ))
+}
+
+/// An image must have at least one pixel each way.
+fn check_image_size(width: usize, height: usize) -> crate::Result<()> {
+    if width >= 1 && height >= 1 {
+        return Ok(());
+    }
+    let got = format!("{width}×{height}");
+    Err(Error::invalid(
+        Quantity::ImageSize,
+        "an image of at least 1×1 pixels",
+        got,
+    ))
+}
+
 impl Camera {
     /// The camera on the level orbit at view angle `theta_deg` (docs/design.md "Frames").
-    pub fn orbit(theta_deg: f32, width: usize, height: usize, fov_deg: f32) -> Result<Self> {
+    pub fn orbit(theta_deg: f32, width: usize, height: usize, fov_deg: f32) -> crate::Result<Self> {
         Self::on_orbit(theta_deg, Elevation::LEVEL, width, height, fov_deg)
     }
 
@@ -90,11 +114,8 @@ impl Camera {
         width: usize,
         height: usize,
         fov_deg: f32,
-    ) -> Result<Self> {
-        ensure!(
-            theta_deg.is_finite(),
-            "view angle: expected a finite number of degrees, got {theta_deg}"
-        );
+    ) -> crate::Result<Self> {
+        check_view_angle(theta_deg)?;
         let (t, p) = (theta_deg.to_radians(), elevation.degrees().to_radians());
         let eye = ORBIT_RADIUS * Vec3::new(t.sin() * p.cos(), p.sin(), t.cos() * p.cos());
         Self::look_at(eye, Vec3::ZERO, Vec3::Y, width, height, fov_deg)
@@ -110,17 +131,14 @@ impl Camera {
         width: usize,
         height: usize,
         fov_deg: f32,
-    ) -> Result<Self> {
+    ) -> crate::Result<Self> {
         Self::on_orbit(0.0, elevation, width, height, fov_deg)?.turned_about(pivot, theta_deg)
     }
 
     /// This camera turned by `theta_deg` about the vertical axis through `pivot`: its view of
     /// an object standing on that axis, `theta_deg` further round the orbit.
-    pub(crate) fn turned_about(&self, pivot: Vec3, theta_deg: f32) -> Result<Self> {
-        ensure!(
-            theta_deg.is_finite(),
-            "view angle: expected a finite number of degrees, got {theta_deg}"
-        );
+    pub(crate) fn turned_about(&self, pivot: Vec3, theta_deg: f32) -> crate::Result<Self> {
+        check_view_angle(theta_deg)?;
         let r = Mat3::from_rotation_y(theta_deg.to_radians());
         Ok(Camera {
             eye: pivot + r * (self.eye - pivot),
@@ -130,11 +148,8 @@ impl Camera {
     }
 
     /// The same camera (pose and field of view) making a `width × height` image.
-    pub(crate) fn resized(&self, width: usize, height: usize) -> Result<Self> {
-        ensure!(
-            width >= 1 && height >= 1,
-            "image size: expected at least 1×1 pixels, got {width}×{height}"
-        );
+    pub(crate) fn resized(&self, width: usize, height: usize) -> crate::Result<Self> {
+        check_image_size(width, height)?;
         Ok(Camera {
             width,
             height,
@@ -159,18 +174,18 @@ impl Camera {
         width: usize,
         height: usize,
         fov_deg: f32,
-    ) -> Result<Self> {
-        ensure!(
-            width >= 1 && height >= 1,
-            "image size: expected at least 1×1 pixels, got {width}×{height}"
-        );
+    ) -> crate::Result<Self> {
+        check_image_size(width, height)?;
         FieldOfView::new(fov_deg)?;
         let z = (eye - centre).normalize();
         let x = up.cross(z).normalize();
-        ensure!(
-            x.is_finite(),
-            "camera: the up vector is parallel to the viewing direction"
-        );
+        if !x.is_finite() {
+            return Err(Error::invalid(
+                Quantity::CameraPose,
+                "an up vector that is not parallel to the viewing direction",
+                format!("up {up} looking from {eye} at {centre}"),
+            ));
+        }
         let y = z.cross(x);
         Ok(Camera {
             width,
@@ -242,6 +257,31 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_camera_that_cannot_be_made_is_a_typed_error_naming_the_value() {
+        let what = |r: crate::Result<Camera>| match r {
+            Err(Error::Invalid {
+                what,
+                expected,
+                got,
+            }) => (what, expected, got),
+            other => panic!("{other:?}"),
+        };
+        let (w, _, got) = what(Camera::orbit(f32::NAN, 64, 48, DEFAULT_FOV_DEG));
+        assert_eq!((w, got.as_str()), (Quantity::ViewAngle, "NaN"));
+        let (w, _, got) = what(Camera::orbit(0.0, 0, 48, DEFAULT_FOV_DEG));
+        assert_eq!((w, got.as_str()), (Quantity::ImageSize, "0×48"));
+        let (w, ..) = what(Camera::orbit(0.0, 64, 48, 180.0));
+        assert_eq!(w, Quantity::FieldOfView);
+        let (w, ..) = what(Camera::look_at(Vec3::Y, Vec3::ZERO, Vec3::Y, 8, 8, 60.0));
+        assert_eq!(w, Quantity::CameraPose);
+        let e = Camera::orbit(f32::INFINITY, 64, 48, DEFAULT_FOV_DEG).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "expected a finite view angle in degrees, got inf"
+        );
+    }
 
     #[test]
     fn orbit_about_the_origin_is_the_orbit() {

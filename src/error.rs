@@ -11,7 +11,7 @@
 //!
 //! Much of the library's inner work still returns `anyhow::Error` with context (a failure deep
 //! in a trace or a network run is reported, not matched on); an [`Error`] travels through it
-//! unchanged, and `Error::find` takes it back out of such a chain.
+//! unchanged, and [`Error::find`] takes it back out of such a chain.
 
 use std::fmt;
 use std::io;
@@ -31,6 +31,12 @@ pub enum Quantity {
     SamplesPerPixel,
     /// The camera's elevation above the object's centre ([`crate::camera::Elevation`]).
     Elevation,
+    /// A view angle on the orbit, degrees ([`crate::Camera::orbit`]).
+    ViewAngle,
+    /// An image's width and height in pixels.
+    ImageSize,
+    /// A camera's pose: where it looks from, at and which way is up ([`crate::Camera::look_at`]).
+    CameraPose,
 }
 
 impl Quantity {
@@ -42,6 +48,9 @@ impl Quantity {
             Quantity::FieldOfView => "field of view",
             Quantity::SamplesPerPixel => "samples per pixel",
             Quantity::Elevation => "elevation",
+            Quantity::ViewAngle => "view angle",
+            Quantity::ImageSize => "image size",
+            Quantity::CameraPose => "camera pose",
         }
     }
 }
@@ -153,7 +162,7 @@ impl Error {
 
     /// The first [`Error`] in an `anyhow` chain (the library's inner work wraps them in
     /// context), if there is one.
-    pub(crate) fn find(e: &anyhow::Error) -> Option<&Error> {
+    pub fn find(e: &anyhow::Error) -> Option<&Error> {
         e.chain().find_map(|c| c.downcast_ref::<Error>())
     }
 }

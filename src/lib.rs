@@ -12,17 +12,38 @@
 //!   └─ env map, mip levels ──┴──────────── background ────────────────┘
 //! ```
 //!
-//! This crate is the model, with no command line: the camera and orbit ([`camera`]),
-//! environment maps ([`envmap`]), optics (`optics`), the rendering layer
+//! This crate is the model, with no command line. The programs `tnvs` and `tnvs-synth`, their
+//! flags and validated jobs, are the crate `tnvs-cli` in `cli/`; the measurement probes are
+//! `tnvs-research` in `research/`. Every convention (frames, camera, normals, environment
+//! mapping, optics, colour) is in `docs/design.md`.
+//!
+//! # Where to start
+//!
+//! - One view from a normal map: read it with [`NormalMaps::read_exr`], make a [`Camera`] with
+//!   [`Camera::orbit`], an [`EnvMap`] with [`envmap::load`], and call [`render()`] with
+//!   [`ShadeParams`]. `examples/render_view.rs` does it (and path traces a mask's balloon).
+//! - A clip into your own sink: a [`scene::Scene`], the [`infer::Networks`], a
+//!   [`pipeline::ClipConfig`] of [`pipeline::FramePlan`]s, and a type implementing
+//!   [`encode::frame::FrameSink`], run by [`pipeline::run_clip`]. `examples/custom_sink.rs`
+//!   does it.
+//! - A glass as a solid of revolution: [`revolution::fit`] from the photo, then its lookups.
+//!
+//! Values a caller gives are checked once, where they are made: [`quantity::Ior`],
+//! [`quantity::Exposure`], [`quantity::FieldOfView`], [`quantity::SamplesPerPixel`],
+//! [`camera::Elevation`]. Failures are [`Error`]s (an invalid value, a file that cannot be read
+//! or written, a decode, a model's contract), naming the value or the file, never a program's
+//! flag.
+//!
+//! # The modules
+//!
+//! The camera and orbit ([`camera`]), environment maps ([`envmap`]), the rendering layer
 //! ([`render`](mod@render)), the normal-map and layer file formats ([`normals`], [`layers`],
-//! which also traces layers), the networks ([`infer`]), the clip's stage threads
-//! ([`pipeline`]) and the per-pixel work between them ([`scene`], [`crop`]), file decoding
-//! ([`decode`], [`exrio`]), atomic writers and encoders ([`encode`]), image metrics
-//! ([`metrics`]) and the ground-truth synthesizer ([`synth`]: shapes, meshes, BVH, path
-//! tracer, datasets). The programs `tnvs` and `tnvs-synth` — their flags and validated jobs —
-//! are the crate `tnvs-cli` in `cli/`.
-//! Every convention (frames, camera, normals, environment mapping, optics, colour) is in
-//! `docs/design.md`.
+//! which also meshes and traces layers), the path tracer ([`trace`]: shapes, meshes, BVH, path
+//! tracing, views), the solid of revolution fitted to a glass ([`revolution`]), the networks
+//! ([`infer`]), the clip's stage threads ([`pipeline`]) and the per-pixel work between them
+//! ([`scene`], [`crop`]), file decoding ([`decode`], [`exrio`]), encoders ([`encode`]), image
+//! metrics ([`metrics`]) and the ground-truth synthesizer ([`synth`]: shape families and
+//! datasets, traced with [`trace`]).
 
 // Scenes with closed-form normal maps for the tests, benches and research probes; not in the
 // shipped build (the `test-scenes` feature, on for this package's own tests and benches

@@ -32,7 +32,7 @@ pub struct Scene {
 
 impl Scene {
     /// The photo's camera: the source view at the photo's size.
-    pub fn camera(&self, fov: f32) -> Result<Camera> {
+    pub fn camera(&self, fov: f32) -> crate::Result<Camera> {
         Camera::on_orbit(0.0, self.elevation, self.width, self.height, fov)
     }
 
@@ -44,7 +44,7 @@ impl Scene {
         width: usize,
         height: usize,
         fov: f32,
-    ) -> Result<Camera> {
+    ) -> crate::Result<Camera> {
         Camera::orbit_about(pivot, angle, self.elevation, width, height, fov)
     }
 

@@ -258,7 +258,7 @@ pub fn run_clip(
         .frames
         .iter()
         .map(|f| scene.view(pivot, f.angle, cfg.width, cfg.height, cfg.fov.degrees()))
-        .collect::<Result<_>>()?;
+        .collect::<crate::Result<_>>()?;
     let geo = OutputGeometry {
         window,
         mask,

@@ -76,7 +76,8 @@ pub fn estimate(
     let scan = |from: f32, to: f32, step: f32| -> Result<Vec<(f32, f64)>, Refusal> {
         let n = ((to - from) / step).round() as usize;
         let degrees: Vec<f32> = (0..=n).map(|k| from + k as f32 * step).collect();
-        on_threads(&degrees, threads, |deg| {
+        // Each elevation is a whole profile fit: worth a thread from two on.
+        super::par_map_from(&degrees, threads, 2, |&deg| {
             Ok((deg, if deg == 0.0 { level } else { score(deg)? }))
         })
         .into_iter()
@@ -113,35 +114,6 @@ pub fn estimate(
         cap_error_px: at,
         level_cap_error_px: level,
     })
-}
-
-/// `f` of each item on `threads` threads (0: every core), in order.
-fn on_threads<R: Send>(items: &[f32], threads: usize, f: impl Fn(f32) -> R + Sync) -> Vec<R> {
-    let threads = match threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        t => t,
-    }
-    .min(items.len())
-    .max(1);
-    let mut out: Vec<(usize, R)> = std::thread::scope(|s| {
-        let f = &f;
-        let workers: Vec<_> = (0..threads)
-            .map(|t| {
-                s.spawn(move || {
-                    (t..items.len())
-                        .step_by(threads)
-                        .map(|k| (k, f(items[k])))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        workers
-            .into_iter()
-            .flat_map(|w| w.join().expect("an elevation worker panicked"))
-            .collect()
-    });
-    out.sort_by_key(|p| p.0);
-    out.into_iter().map(|p| p.1).collect()
 }
 
 /// The vertex of the least-squares parabola through `points` (x, y), where it opens upwards.

@@ -216,10 +216,22 @@ pub fn fit(
     })
 }
 
-/// `f` over `items` on `threads` threads (0: every core), in order.
+/// `f` over `items` on `threads` threads (0: every core), in order. Under 64 items it runs on
+/// the calling thread: the per-pixel work this serves is too cheap to pay for threads.
 pub(crate) fn par_map<T: Sync, R: Send>(
     items: &[T],
     threads: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    par_map_from(items, threads, 64, f)
+}
+
+/// [`par_map`] for items each worth a thread: in parallel from `parallel_from` items on. Workers
+/// take chunks of about an eighth of their share as they free up, so uneven items balance.
+pub(crate) fn par_map_from<T: Sync, R: Send>(
+    items: &[T],
+    threads: usize,
+    parallel_from: usize,
     f: impl Fn(&T) -> R + Sync,
 ) -> Vec<R> {
     let threads = if threads == 0 {
@@ -227,7 +239,7 @@ pub(crate) fn par_map<T: Sync, R: Send>(
     } else {
         threads
     };
-    if threads <= 1 || items.len() < 64 {
+    if threads <= 1 || items.len() < parallel_from.max(2) {
         return items.iter().map(f).collect();
     }
     let chunk = items.len().div_ceil(threads * 8);

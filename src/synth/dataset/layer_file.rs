@@ -64,7 +64,7 @@ pub(super) fn add_layers(spec: &DatasetSpec, o: &ObjectSpec, dir: &Path) -> Resu
         .views
         .iter()
         .map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov))
-        .collect::<Result<_>>()?;
+        .collect::<crate::Result<_>>()?;
     let win = crop_window(&shape, &cams, c);
     let done = dir.join("done.json");
     let stats: Value = serde_json::from_str(

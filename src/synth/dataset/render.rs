@@ -44,7 +44,7 @@ pub(super) fn render_object(
         .views
         .iter()
         .map(|&theta| Camera::orbit(theta, spec.width, spec.height, spec.fov))
-        .collect::<Result<_>>()?;
+        .collect::<crate::Result<_>>()?;
     let windows: Vec<Window> = match spec.crop {
         Some(c) => vec![crop_window(&shape, &cams, c); cams.len()],
         None => cams.iter().map(Window::full).collect(),
