@@ -74,7 +74,7 @@ impl NormalMaps {
     }
 
     /// Reads a normal-map file; returns the maps and the file's other planes.
-    pub fn read_exr(path: &Path) -> Result<(NormalMaps, Planes)> {
+    pub fn read_exr(path: &Path) -> crate::Result<(NormalMaps, Planes)> {
         let mut p = exrio::read(path)?;
         let mut v = p.take_all(
             &CHANNELS,

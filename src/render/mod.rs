@@ -33,9 +33,9 @@ pub mod reference;
 
 use crate::camera::Camera;
 use crate::envmap::EnvMap;
+use crate::error::{Error, Quantity};
 use crate::normals::NormalMaps;
 use crate::quantity::{Exposure, Ior};
-use anyhow::{ensure, Result};
 use std::sync::Mutex;
 
 /// Default refractive index of the object (paper §4, "average real-world transparent object").
@@ -172,35 +172,32 @@ impl Frame {
     }
 }
 
-fn check_sizes(inp: &RenderInputs, frame: &Frame) -> Result<()> {
+fn check_sizes(inp: &RenderInputs, frame: &Frame) -> crate::Result<()> {
     let (n, c) = (inp.normals, inp.camera);
-    ensure!(
-        (n.width, n.height) == (c.width, c.height)
-            && (frame.width, frame.height) == (c.width, c.height),
-        "mismatched sizes: normal maps {}×{}, camera {}×{}, frame {}×{}",
-        n.width,
-        n.height,
-        c.width,
-        c.height,
-        frame.width,
-        frame.height
-    );
+    let size = |what: &str, got: String| Error::invalid(Quantity::ImageSize, what, got);
+    if (n.width, n.height) != (c.width, c.height)
+        || (frame.width, frame.height) != (c.width, c.height)
+    {
+        let got = format!(
+            "mismatched sizes: normal maps {}×{}, camera {}×{}, frame {}×{}",
+            n.width, n.height, c.width, c.height, frame.width, frame.height
+        );
+        return Err(size("normal maps, camera and frame of one size", got));
+    }
     let len = n.width * n.height;
-    ensure!(
-        n.n1.iter().chain(&n.n2).all(|p| p.len() == len) && n.mask.len() == len,
-        "normal maps: planes do not hold {}×{} values",
-        n.width,
-        n.height
-    );
-    ensure!(
-        frame.rgb.len() == len * 3 && frame.err.len() == len,
-        "frame buffers do not match its size"
-    );
+    if !(n.n1.iter().chain(&n.n2).all(|p| p.len() == len) && n.mask.len() == len) {
+        let got = format!("planes that do not hold {}×{} values", n.width, n.height);
+        return Err(size("normal maps whose planes hold their size", got));
+    }
+    if frame.rgb.len() != len * 3 || frame.err.len() != len {
+        let got = "buffers that do not match its size".to_string();
+        return Err(size("a frame whose buffers hold its size", got));
+    }
     Ok(())
 }
 
 /// Renders `inp` into `frame` on `threads` threads (0 = all cores).
-pub fn render(inp: &RenderInputs, frame: &mut Frame, threads: usize) -> Result<()> {
+pub fn render(inp: &RenderInputs, frame: &mut Frame, threads: usize) -> crate::Result<()> {
     render_with_kernel(inp, frame, threads, lanes::select_kernel(inp.params.math()))
 }
 
@@ -211,7 +208,7 @@ pub fn render_with_kernel(
     frame: &mut Frame,
     threads: usize,
     kernel: lanes::Kernel,
-) -> Result<()> {
+) -> crate::Result<()> {
     check_sizes(inp, frame)?;
     let prepared = lanes::Prepared::new(inp);
     let w = frame.width;
