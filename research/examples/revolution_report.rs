@@ -37,11 +37,11 @@ use tnvs::render::{ShadeParams, DEFAULT_IOR};
 use tnvs::revolution::lookup::{ExitTable, Samples};
 use tnvs::revolution::{Inside, Photo};
 use tnvs::scene::{crop_background, crop_copy, output_geometry, transfer, Scene};
-use tnvs::synth::dataset::{DatasetSpec, DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
-use tnvs::trace::bvh::MeshShape;
+use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
 use tnvs::trace::path::{Faint, TraceParams};
 use tnvs::trace::shape::Shape;
 use tnvs::trace::view::{render_view_sampled, ViewLayers};
+use tnvs_research::objects::{test_objects, Object, Sample};
 
 const ANGLES: [f32; 6] = [-9.0, -6.0, -3.0, 3.0, 6.0, 9.0];
 
@@ -98,15 +98,6 @@ fn opts() -> Result<Opts> {
     }
     ensure!(!o.envs.as_os_str().is_empty(), "--envs DIR is required");
     Ok(o)
-}
-
-struct Object {
-    name: String,
-    family: String,
-    shape: MeshShape,
-    env: EnvMap,
-    relight: EnvMap,
-    exposure: f32,
 }
 
 /// The ground truth of one view: the dataset's tracing, `spp` samples in every pixel.
@@ -172,74 +163,15 @@ fn photo_mode(
 }
 
 fn objects(o: &Opts) -> Result<Vec<Object>> {
-    let mut envs: Vec<PathBuf> = std::fs::read_dir(&o.envs)?
-        .map(|e| e.map(|e| e.path()))
-        .collect::<std::io::Result<_>>()?;
-    envs.retain(|p| p.extension().is_some_and(|e| e == "exr" || e == "hdr"));
-    envs.sort();
-    ensure!(
-        envs.len() >= 2,
-        "{}: expected at least 2 environment maps",
-        o.envs.display()
-    );
-    let spec = DatasetSpec {
-        out: PathBuf::new(),
+    test_objects(&Sample {
+        envs: &o.envs,
         count: o.count,
         seed: o.seed,
-        width: o.size.0,
-        height: o.size.1,
+        size: o.size,
         spp: o.spp,
-        aa_everywhere: true,
-        depth: DATASET_DEPTH,
-        min_weight: DATASET_MIN_WEIGHT,
-        crop: None,
-        ior: DEFAULT_IOR,
-        fov: DEFAULT_FOV_DEG,
-        views: vec![0.0],
-        envs: envs.clone(),
-        test_fraction: 0.1,
-        threads: 0,
-    };
-    let load = |p: &PathBuf, yaw: f32| -> Result<EnvMap> { tnvs::envmap::load(p)?.0.with_yaw(yaw) };
-    let test_envs = spec.test_envs();
-    let test_maps: Vec<usize> = (0..envs.len()).filter(|&k| test_envs[k]).collect();
-    let mut out = Vec::new();
-    for (ob, other) in spec.test_sample(o.per_family) {
-        out.push(Object {
-            name: format!("{}:{} (object {})", ob.family, ob.shape_seed, ob.index),
-            family: ob.family.to_string(),
-            shape: MeshShape::new(tnvs::synth::families::family_mesh(
-                ob.family,
-                ob.shape_seed,
-            )?),
-            env: load(&envs[ob.env], ob.yaw_deg)?,
-            relight: load(&envs[other], ob.yaw_deg)?,
-            exposure: ob.exposure,
-        });
-    }
-    if let Some(dir) = &o.meshes {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
-            .map(|e| e.map(|e| e.path()))
-            .collect::<std::io::Result<_>>()?;
-        files.sort();
-        for f in files {
-            let mut mesh = tnvs::trace::meshio::read_mesh(&f)?;
-            mesh.normalise_to_unit_sphere();
-            out.push(Object {
-                name: f
-                    .file_name()
-                    .unwrap_or_default()
-                    .to_string_lossy()
-                    .into_owned(),
-                family: "mesh files".into(),
-                shape: MeshShape::new(mesh),
-                env: load(&envs[test_maps[0]], 0.0)?,
-                relight: load(&envs[test_maps[test_maps.len().min(2) - 1]], 90.0)?,
-                exposure: 1.0,
-            });
-        }
-    }
-    Ok(out)
+        per_family: o.per_family,
+        meshes: o.meshes.as_deref(),
+    })
 }
 
 #[derive(Default)]

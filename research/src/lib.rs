@@ -6,5 +6,8 @@
 //!
 //! - [`ldi`]: the layers as a layered depth image marched in the source camera's image space,
 //!   the second tracer `layer_ceiling --tracer ldi` measures beside the library's mesh.
+//! - [`objects`]: the test-split objects and mesh files `layer_ceiling` and
+//!   `revolution_report` both measure.
 
 pub mod ldi;
+pub mod objects;

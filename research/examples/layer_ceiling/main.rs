@@ -70,17 +70,17 @@
 //! error beside its cost (rays per object pixel, seconds per view). Default: the truth's own
 //! `0.01:32:drop:SPP:all`.
 
-use anyhow::{ensure, Result};
+use anyhow::Result;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
 use tnvs::envmap::EnvMap;
 use tnvs::quantity::{Exposure, Ior};
-use tnvs::synth::dataset::{DatasetSpec, DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
+use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT, MIX};
 use tnvs::trace::bvh::MeshShape;
 use tnvs::trace::path::TraceParams;
 use tnvs::trace::shape::Shape;
 use tnvs::trace::view::{render_view_sampled, ViewLayers};
+use tnvs_research::objects::{test_objects, Sample};
 
 mod fit;
 mod hybrid;
@@ -94,16 +94,6 @@ const ANGLES: [f32; 6] = [-9.0, -6.0, -3.0, 3.0, 6.0, 9.0];
 const BLENDS: [(&str, f32); 3] = [("blend 0.5", 0.5), ("blend 0.7", 0.7), ("blend 0.85", 0.85)];
 /// The blend whose SSIM is given too, and its column.
 const BLEND_SSIM: (&str, &str) = ("blend 0.7", "SSIM blend 0.7");
-
-/// One object to measure: its shape, the photo's environment and a second one.
-struct Object {
-    name: String,
-    family: String,
-    shape: MeshShape,
-    env: EnvMap,
-    relight: EnvMap,
-    exposure: f32,
-}
 
 fn trace(shape: &dyn Shape, cam: &Camera, env: &EnvMap, t: &Tracing, exposure: f32) -> ViewLayers {
     let p = TraceParams {
@@ -456,78 +446,17 @@ impl ViewNormals {
     }
 }
 
-fn load_env(path: &Path, yaw: f32) -> Result<EnvMap> {
-    tnvs::envmap::load(path)?.0.with_yaw(yaw)
-}
-
 fn main() -> Result<()> {
     let o = opts()?;
-    let mut envs: Vec<PathBuf> = std::fs::read_dir(&o.envs)?
-        .map(|e| e.map(|e| e.path()))
-        .collect::<std::io::Result<_>>()?;
-    envs.retain(|p| p.extension().is_some_and(|e| e == "exr" || e == "hdr"));
-    envs.sort();
-    ensure!(
-        envs.len() >= 2,
-        "{}: expected at least 2 environment maps",
-        o.envs.display()
-    );
-    let spec = DatasetSpec {
-        out: PathBuf::new(),
+    let objects = test_objects(&Sample {
+        envs: &o.envs,
         count: o.count,
         seed: o.seed,
-        width: o.size.0,
-        height: o.size.1,
+        size: o.size,
         spp: o.spp,
-        aa_everywhere: true,
-        depth: DATASET_DEPTH,
-        min_weight: DATASET_MIN_WEIGHT,
-        crop: None,
-        ior: tnvs::render::DEFAULT_IOR,
-        fov: DEFAULT_FOV_DEG,
-        views: vec![0.0],
-        envs: envs.clone(),
-        test_fraction: 0.1,
-        threads: 0,
-    };
-    let test_envs = spec.test_envs();
-    let test_maps: Vec<usize> = (0..envs.len()).filter(|&k| test_envs[k]).collect();
-    let mut objects = Vec::new();
-    for (ob, other) in spec.test_sample(o.per_family) {
-        objects.push(Object {
-            name: format!("{}:{} (object {})", ob.family, ob.shape_seed, ob.index),
-            family: ob.family.to_string(),
-            shape: MeshShape::new(tnvs::synth::families::family_mesh(
-                ob.family,
-                ob.shape_seed,
-            )?),
-            env: load_env(&envs[ob.env], ob.yaw_deg)?,
-            relight: load_env(&envs[other], ob.yaw_deg)?,
-            exposure: ob.exposure,
-        });
-    }
-    if let Some(dir) = &o.meshes {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
-            .map(|e| e.map(|e| e.path()))
-            .collect::<std::io::Result<_>>()?;
-        files.sort();
-        for f in files {
-            let mut mesh = tnvs::trace::meshio::read_mesh(&f)?;
-            mesh.normalise_to_unit_sphere();
-            objects.push(Object {
-                name: f
-                    .file_name()
-                    .unwrap_or_default()
-                    .to_string_lossy()
-                    .into_owned(),
-                family: "mesh files".into(),
-                shape: MeshShape::new(mesh),
-                env: load_env(&envs[test_maps[0]], 0.0)?,
-                relight: load_env(&envs[test_maps[test_maps.len().min(2) - 1]], 90.0)?,
-                exposure: 1.0,
-            });
-        }
-    }
+        per_family: o.per_family,
+        meshes: o.meshes.as_deref(),
+    })?;
     let families: Vec<String> = MIX
         .iter()
         .map(|(f, _)| f.to_string())
