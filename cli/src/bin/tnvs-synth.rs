@@ -6,7 +6,7 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tnvs::camera::{Camera, DEFAULT_FOV_DEG};
-use tnvs::quantity::{FieldOfView, Ior};
+use tnvs::quantity::{FieldOfView, Ior, SamplesPerPixel};
 use tnvs::render::DEFAULT_IOR;
 use tnvs::synth::dataset::{DATASET_DEPTH, DATASET_MIN_WEIGHT};
 use tnvs::synth::spec::ShapeSpec;
@@ -113,11 +113,7 @@ struct DatasetArgs {
 
 fn dataset(a: DatasetArgs) -> Result<()> {
     let (width, height) = parse_size("--size", &a.size)?;
-    ensure!(
-        (1..=4096).contains(&a.spp),
-        "--spp: expected 1 to 4096 samples per pixel, got {}",
-        a.spp
-    );
+    SamplesPerPixel::new(a.spp).flagged()?;
     ensure!(
         (1..=1000).contains(&a.depth),
         "--depth: expected 1 to 1000, got {}",
@@ -222,11 +218,7 @@ struct RenderArgs {
 
 fn render(a: RenderArgs) -> Result<()> {
     let (w, h) = parse_size("--size", &a.size)?;
-    ensure!(
-        (1..=4096).contains(&a.spp),
-        "--spp: expected 1 to 4096 samples per pixel, got {}",
-        a.spp
-    );
+    SamplesPerPixel::new(a.spp).flagged()?;
     Ior::new(a.ior).flagged()?;
     FieldOfView::new(a.fov).flagged()?;
     ensure!(
