@@ -46,3 +46,20 @@ crate = sum(len(re.findall(r"pub\(crate\)", open(os.path.join(d, f)).read()))
 print(f"pub declarations in src/: {total}")
 print(f"  in modules a caller can reach: {reach}")
 print(f"pub(crate): {crate}")
+
+# Public functions by the error they return: `tnvs::Result` (the file does not import anyhow's
+# `Result`, or names `crate::Result`) or `anyhow::Result`.
+typed = untyped = 0
+for d, _, fs in os.walk(src):
+    for f in fs:
+        if not f.endswith(".rs"):
+            continue
+        text = open(os.path.join(d, f)).read()
+        anyhow_result = bool(re.search(r"use anyhow::\{?[^;]*\bResult\b", text))
+        for m in re.finditer(r"^\s*pub fn [^{;]*?->\s*([\w:]*Result)\b", text, re.M | re.S):
+            r = m.group(1)
+            if r in ("crate::Result", "tnvs::Result") or (r == "Result" and not anyhow_result):
+                typed += 1
+            elif r == "anyhow::Result" or r == "Result":
+                untyped += 1
+print(f"pub fns returning tnvs::Result: {typed}, anyhow::Result: {untyped}")
