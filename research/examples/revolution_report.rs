@@ -463,6 +463,28 @@ fn main() -> Result<()> {
                 psnr(&c, &photo.rgb, Some(mask))
             );
         }
+        // The ceiling (`REV_CEILING=1`): the true mesh through the table, traced about its own
+        // axis, at the clip's samples and at 16 rays in every pixel with 64 exits.
+        let ceiling = if std::env::var_os("REV_CEILING").is_some() {
+            let cam_src = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG)?;
+            let at = |spp, keep| ExitTable::trace(&ob.shape, &cam_src, DEFAULT_IOR, spp, keep, 0);
+            let clip = Samples {
+                edge: o.spp,
+                inside: o.inside_spp,
+            };
+            let fine: Vec<usize> = std::env::var("REV_CEILING_FINE")
+                .unwrap_or_else(|_| "16,16,64".into())
+                .split(',')
+                .map(|v| v.parse().unwrap())
+                .collect();
+            let fine_spp = Samples {
+                edge: fine[0],
+                inside: fine[1],
+            };
+            Some((cam_src.clone(), at(clip, o.keep), at(fine_spp, fine[2])))
+        } else {
+            None
+        };
         let (mut rev_db, mut copy_db, mut relit_db) = (0.0, 0.0, 0.0);
         for &theta in &ANGLES {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
@@ -485,6 +507,12 @@ fn main() -> Result<()> {
                 psnr(&copy, &tv.rgb, tm),
                 psnr(&re_ours, &re_truth.rgb, Some(&re_truth.normals.mask[..])),
             );
+            if let Some((src, clip, fine)) = &ceiling {
+                for (name, tab) in [("ceiling dB", clip), ("ceiling 16 dB", fine)] {
+                    let img = tab.frame(None, &cam, src, &ob.env, params, 0)?.rgb;
+                    sums.add(name, psnr(&img, &tv.rgb, tm));
+                }
+            }
             sums.add("rev dB", a);
             sums.add("copy dB", b);
             sums.add("relit dB", c);
@@ -574,6 +602,8 @@ fn main() -> Result<()> {
         "N1 °",
         "wall err %",
         "rev dB",
+        "ceiling dB",
+        "ceiling 16 dB",
         "copy dB",
         "photo dB",
         "auto dB",

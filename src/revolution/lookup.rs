@@ -1,8 +1,9 @@
 //! Trace once, look up per frame. A solid of revolution about the orbit's axis is the same
 //! object from every orbit angle, so the frame at θ is the source view's with the environment
 //! turned: every path traced once at the source view serves every frame. [`ExitTable::trace`]
-//! follows each object pixel's path tree once (`spp` samples on the silhouette, one ray
-//! inside it) and keeps, per pixel, its exits — the Fresnel-weighted directions its light
+//! follows each object pixel's path tree once (`spp` samples on the silhouette and on the
+//! breaks in the paths inside it — an inner wall's edge, the onset of total internal
+//! reflection —, one ray elsewhere) and keeps, per pixel, its exits — the Fresnel-weighted directions its light
 //! leaves the glass along (`crate::trace::path::exits`), a sample that misses the glass being
 //! one exit straight through — compressed to the `keep` heaviest, each dropped exit's weight
 //! given to the kept one nearest its direction, so no light is lost. `ExitTable::shade` is
@@ -29,8 +30,9 @@ pub(crate) fn table_tracing(ior: f32) -> TraceParams {
     }
 }
 
-/// Rays per pixel: on the glass's silhouette (where a neighbour's centre ray disagrees), and
-/// inside it, where refraction detail finer than a pixel aliases with one ray.
+/// Rays per pixel: on the glass's silhouette (where a neighbour's centre ray disagrees) and on
+/// the breaks in its paths inside it (`edge`), and elsewhere inside it (`inside`), where
+/// refraction detail finer than a pixel aliases with one ray.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Samples {
     pub edge: usize,
@@ -59,9 +61,10 @@ pub struct ExitTable {
 }
 
 impl ExitTable {
-    /// Traces `shape` from `camera` (the source view about the solid's axis): `spp` samples in
-    /// each pixel on the glass's silhouette, one at the centre of the others, at most `keep`
-    /// exits kept per pixel.
+    /// Traces `shape` from `camera` (the source view about the solid's axis): `spp.edge`
+    /// samples in each pixel on the glass's silhouette, `spp.inside` in the others; where
+    /// `spp.edge` is the more, a pixel inside whose exits break from a neighbour's is traced
+    /// again with `spp.edge` (and twice the exits). At most `keep` exits kept per pixel.
     pub fn trace(
         shape: &dyn Shape,
         camera: &Camera,
@@ -69,6 +72,19 @@ impl ExitTable {
         spp: Samples,
         keep: usize,
         threads: usize,
+    ) -> ExitTable {
+        Self::trace_breaks(shape, camera, ior, spp, keep, threads, true)
+    }
+
+    /// [`ExitTable::trace`], the breaks inside the silhouette traced again or not.
+    fn trace_breaks(
+        shape: &dyn Shape,
+        camera: &Camera,
+        ior: f32,
+        spp: Samples,
+        keep: usize,
+        threads: usize,
+        breaks: bool,
     ) -> ExitTable {
         let (w, h) = (camera.width, camera.height);
         let p = table_tracing(ior);
@@ -133,20 +149,9 @@ impl ExitTable {
             .flat_map(|j| (x0..x1).map(move |i| (i, j)))
             .map(|(i, j)| j * w + i)
             .collect();
-        let per_pixel = super::par_map(&pixels, threads, |&px| {
+        // `n` rays in pixel `px`, their exits compressed to `keep`; `None` when none met the glass.
+        let sample = |px: usize, n: usize, keep: usize| {
             let (i, j) = (px % w, px / w);
-            let centre = hit_at(i as i64, j as i64);
-            let edge = [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)]
-                .iter()
-                .any(|&(di, dj)| hit_at(i as i64 + di, j as i64 + dj) != centre);
-            if !centre && !edge {
-                return None;
-            }
-            let n = if edge {
-                spp.edge.max(1)
-            } else {
-                spp.inside.max(1)
-            };
             // A per-pixel rotation of the sequence, so neighbours do not share a pattern.
             let shift = r2(
                 (px as u64).wrapping_mul(0x9e37_79b9) as usize % 4096,
@@ -169,8 +174,72 @@ impl ExitTable {
                     out.push([dir.x, dir.y, dir.z, wgt * wt]);
                 }) as u64;
             }
-            any.then(|| (px as u32, compress(out, keep), rays))
+            any.then(|| (px as u32, compress(out, keep), rays, n))
+        };
+        let mut per_pixel = super::par_map(&pixels, threads, |&px| {
+            let (i, j) = (px % w, px / w);
+            let centre = hit_at(i as i64, j as i64);
+            let edge = [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)]
+                .iter()
+                .any(|&(di, dj)| hit_at(i as i64 + di, j as i64 + dj) != centre);
+            if !centre && !edge {
+                return None;
+            }
+            let n = if edge {
+                spp.edge.max(1)
+            } else {
+                spp.inside.max(1)
+            };
+            sample(px, n, keep)
         });
+        // Inside the silhouette, the paths break too (a wall's inner edge, the onset of total
+        // internal reflection): a pixel whose exits disagree with a neighbour's is given the
+        // silhouette's rays.
+        if breaks && spp.edge > spp.inside {
+            let bw_all = x1 - x0;
+            let at = |i: usize, j: usize| (j - y0) * bw_all + (i - x0);
+            let cos_break = BREAK_RAD.cos();
+            let disagrees = |q: usize| -> bool {
+                let Some((px, ex, _, n)) = &per_pixel[q] else {
+                    return false;
+                };
+                if *n > 1 {
+                    return false;
+                }
+                let (i, j) = (*px as usize % w, *px as usize / w);
+                let near =
+                    [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)]
+                        .iter()
+                        .filter_map(|&(di, dj)| {
+                            let (a, b) = (i as i64 + di, j as i64 + dj);
+                            (a >= x0 as i64 && a < x1 as i64 && b >= y0 as i64 && b < y1 as i64)
+                                .then(|| per_pixel[at(a as usize, b as usize)].as_ref())
+                                .flatten()
+                        });
+                near.into_iter().any(|(_, other, _, _)| {
+                    ex.iter().filter(|e| e[3] >= BREAK_WEIGHT).any(|e| {
+                        let d = Vec3::new(e[0], e[1], e[2]);
+                        other
+                            .iter()
+                            .map(|f| d.dot(Vec3::new(f[0], f[1], f[2])))
+                            .fold(-1.0f32, f32::max)
+                            < cos_break
+                    })
+                })
+            };
+            let qs: Vec<usize> = (0..per_pixel.len()).collect();
+            let again: Vec<usize> = super::par_map(&qs, threads, |&q| disagrees(q))
+                .into_iter()
+                .enumerate()
+                .filter_map(|(q, b)| b.then_some(q))
+                .collect();
+            // Their rays leave in more directions than one ray's: twice the exits.
+            let redone =
+                super::par_map(&again, threads, |&q| sample(pixels[q], spp.edge, 2 * keep));
+            for (q, r) in again.into_iter().zip(redone) {
+                per_pixel[q] = r;
+            }
+        }
         let mut table = ExitTable {
             width: w,
             height: h,
@@ -179,7 +248,7 @@ impl ExitTable {
             exits: Vec::new(),
             rays: 0,
         };
-        for (px, ex, rays) in per_pixel.into_iter().flatten() {
+        for (px, ex, rays, _) in per_pixel.into_iter().flatten() {
             table.pixels.push(px);
             table.exits.extend(ex);
             table.offsets.push(table.exits.len() as u32);
@@ -267,6 +336,13 @@ impl ExitTable {
         Ok(frame)
     }
 }
+
+/// A pixel one of whose exits of at least `BREAK_WEIGHT` is further than `BREAK_RAD` (radians)
+/// from every exit of a neighbour is on a break in the paths (`docs/revolution.md`, "Samples
+/// and exits": 0.05 and 0.15 re-trace about a third of a glass's pixels; 0.1 loses 0.1–0.4 dB,
+/// and 2 or 3 rays there in place of 4 lose 0.3 or 0.1 dB).
+const BREAK_RAD: f32 = 0.05;
+const BREAK_WEIGHT: f32 = 0.15;
 
 /// Exits closer than this (radians) are one: their lookups differ by under half a texel of
 /// a 512-wide map.
@@ -366,6 +442,50 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Tracing the breaks in the paths again brings one ray per pixel inside the silhouette
+    /// closer to many: on a hollow glass, whose inner wall's edges and floor break its paths,
+    /// the source view's error against 16 rays in every pixel (tone-mapped) falls by at least
+    /// 15 % (22 % when written; 41 % on the test split's glassware at 256×192).
+    #[test]
+    fn the_breaks_inside_the_silhouette_are_traced_with_its_rays() {
+        let solid = glass(Inside::Hollow {
+            wall: 0.05,
+            floor: 0.2,
+        });
+        let shape = solid.shape();
+        let env = crate::envmap::procedural::test_sky(256, 128);
+        let pivot = Vec3::new(0.05, 0.0, 0.1);
+        let cam =
+            Camera::orbit_about(pivot, 0.0, Elevation::LEVEL, 64, 48, DEFAULT_FOV_DEG).unwrap();
+        let params = ShadeParams::new(Ior::DEFAULT, Exposure::new(1.0).unwrap());
+        let view = |t: &ExitTable| t.frame(None, &cam, &cam, &env, params, 2).unwrap().rgb;
+        let truth = view(&ExitTable::trace(
+            &shape,
+            &cam,
+            1.5,
+            Samples::everywhere(16),
+            64,
+            2,
+        ));
+        let spp = Samples { edge: 4, inside: 1 };
+        let once = ExitTable::trace_breaks(&shape, &cam, 1.5, spp, 8, 2, false);
+        let again = ExitTable::trace(&shape, &cam, 1.5, spp, 8, 2);
+        assert!(again.rays > once.rays, "no pixel was traced again");
+        // Tone-mapped, as the reports compare: a sun's texel would otherwise weigh for all.
+        let mse = |a: &[f32]| {
+            let t = crate::metrics::tone_map;
+            a.iter()
+                .zip(&truth)
+                .map(|(&x, &y)| ((t(x) - t(y)) * (t(x) - t(y))) as f64)
+                .sum::<f64>()
+        };
+        let (e_once, e_again) = (mse(&view(&once)), mse(&view(&again)));
+        assert!(
+            e_again < 0.85 * e_once,
+            "error {e_again:.4} with the breaks traced again, {e_once:.4} without"
+        );
     }
 
     /// The frame at θ looked up from the source view's exits is the solid traced at θ about its
