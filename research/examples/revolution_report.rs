@@ -377,17 +377,18 @@ fn main() -> Result<()> {
         if std::env::var_os("REV_DIAGNOSE").is_some() {
             // Where the source view's error comes from: the true mesh through the table, and
             // the fitted solid traced as the truth is.
-            let cam_src = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG)?;
+            // The true mesh about its own axis, at the source view (`cam0`).
+            let cam_src = &cam0;
             let tt = ExitTable::trace(
                 &ob.shape,
-                &cam_src,
+                cam_src,
                 DEFAULT_IOR,
                 Samples::everywhere(o.spp),
                 o.keep,
                 0,
             );
-            let a = tt.frame(None, &cam_src, &cam_src, &ob.env, params, 0)?.rgb;
-            let b = truth(&shape, &cam_src, &ob.env, o.truth_spp, ob.exposure).rgb;
+            let a = tt.frame(None, cam_src, cam_src, &ob.env, params, 0)?.rgb;
+            let b = truth(&shape, cam_src, &ob.env, o.truth_spp, ob.exposure).rgb;
             let c = table.frame(None, &source, &source, &ob.env, params, 0)?.rgb;
             // The fitted outer profile against the true one (a level ray from outside).
             let radius = |sh: &dyn Shape, y: f32| {
@@ -440,7 +441,7 @@ fn main() -> Result<()> {
             };
             let d = truth(
                 &true_outer.shape(),
-                &cam_src,
+                cam_src,
                 &ob.env,
                 o.truth_spp,
                 ob.exposure,
@@ -466,22 +467,24 @@ fn main() -> Result<()> {
         // The ceiling (`REV_CEILING=1`): the true mesh through the table, traced about its own
         // axis, at the clip's samples and at 16 rays in every pixel with 64 exits.
         let ceiling = if std::env::var_os("REV_CEILING").is_some() {
-            let cam_src = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG)?;
-            let at = |spp, keep| ExitTable::trace(&ob.shape, &cam_src, DEFAULT_IOR, spp, keep, 0);
+            let at = |spp, keep| ExitTable::trace(&ob.shape, &cam0, DEFAULT_IOR, spp, keep, 0);
             let clip = Samples {
                 edge: o.spp,
                 inside: o.inside_spp,
             };
-            let fine: Vec<usize> = std::env::var("REV_CEILING_FINE")
-                .unwrap_or_else(|_| "16,16,64".into())
+            let fine = std::env::var("REV_CEILING_FINE").unwrap_or_else(|_| "16,16,64".into());
+            let fine: Vec<usize> = fine
                 .split(',')
-                .map(|v| v.parse().unwrap())
-                .collect();
+                .map(|v| v.parse())
+                .collect::<Result<_, _>>()
+                .ok()
+                .filter(|v: &Vec<usize>| v.len() == 3)
+                .with_context(|| format!("REV_CEILING_FINE={fine}: expected EDGE,INSIDE,KEEP"))?;
             let fine_spp = Samples {
                 edge: fine[0],
                 inside: fine[1],
             };
-            Some((cam_src.clone(), at(clip, o.keep), at(fine_spp, fine[2])))
+            Some((at(clip, o.keep), at(fine_spp, fine[2])))
         } else {
             None
         };
@@ -507,9 +510,9 @@ fn main() -> Result<()> {
                 psnr(&copy, &tv.rgb, tm),
                 psnr(&re_ours, &re_truth.rgb, Some(&re_truth.normals.mask[..])),
             );
-            if let Some((src, clip, fine)) = &ceiling {
+            if let Some((clip, fine)) = &ceiling {
                 for (name, tab) in [("ceiling dB", clip), ("ceiling 16 dB", fine)] {
-                    let img = tab.frame(None, &cam, src, &ob.env, params, 0)?.rgb;
+                    let img = tab.frame(None, &cam, &cam0, &ob.env, params, 0)?.rgb;
                     sums.add(name, psnr(&img, &tv.rgb, tm));
                 }
             }

@@ -179,7 +179,7 @@ impl ExitTable {
         let mut per_pixel = super::par_map(&pixels, threads, |&px| {
             let (i, j) = (px % w, px / w);
             let centre = hit_at(i as i64, j as i64);
-            let edge = [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)]
+            let edge = NEIGHBOURS
                 .iter()
                 .any(|&(di, dj)| hit_at(i as i64 + di, j as i64 + dj) != centre);
             if !centre && !edge {
@@ -196,8 +196,8 @@ impl ExitTable {
         // internal reflection): a pixel whose exits disagree with a neighbour's is given the
         // silhouette's rays.
         if breaks && spp.edge > spp.inside {
-            let bw_all = x1 - x0;
-            let at = |i: usize, j: usize| (j - y0) * bw_all + (i - x0);
+            // `pixels` (and `per_pixel`) are the box's, row by row.
+            let at = |i: usize, j: usize| (j - y0) * bw + (i - x0);
             let cos_break = BREAK_RAD.cos();
             let disagrees = |q: usize| -> bool {
                 let Some((px, ex, _, n)) = &per_pixel[q] else {
@@ -207,16 +207,13 @@ impl ExitTable {
                     return false;
                 }
                 let (i, j) = (*px as usize % w, *px as usize / w);
-                let near =
-                    [(0i64, -1i64), (0, 1), (-1, 0), (1, 0)]
-                        .iter()
-                        .filter_map(|&(di, dj)| {
-                            let (a, b) = (i as i64 + di, j as i64 + dj);
-                            (a >= x0 as i64 && a < x1 as i64 && b >= y0 as i64 && b < y1 as i64)
-                                .then(|| per_pixel[at(a as usize, b as usize)].as_ref())
-                                .flatten()
-                        });
-                near.into_iter().any(|(_, other, _, _)| {
+                let mut near = NEIGHBOURS.iter().filter_map(|&(di, dj)| {
+                    let (a, b) = (i as i64 + di, j as i64 + dj);
+                    (a >= x0 as i64 && a < x1 as i64 && b >= y0 as i64 && b < y1 as i64)
+                        .then(|| per_pixel[at(a as usize, b as usize)].as_ref())
+                        .flatten()
+                });
+                near.any(|(_, other, _, _)| {
                     ex.iter().filter(|e| e[3] >= BREAK_WEIGHT).any(|e| {
                         let d = Vec3::new(e[0], e[1], e[2]);
                         other
@@ -336,6 +333,10 @@ impl ExitTable {
         Ok(frame)
     }
 }
+
+/// A pixel's four neighbours, as (column, row) steps: the silhouette and the breaks are both
+/// where a pixel disagrees with one of them.
+const NEIGHBOURS: [(i64, i64); 4] = [(0, -1), (0, 1), (-1, 0), (1, 0)];
 
 /// A pixel one of whose exits of at least `BREAK_WEIGHT` is further than `BREAK_RAD` (radians)
 /// from every exit of a neighbour is on a break in the paths (`docs/revolution.md`, "Samples

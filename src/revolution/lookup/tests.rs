@@ -4,7 +4,7 @@
 use super::*;
 use crate::camera::{Elevation, DEFAULT_FOV_DEG};
 use crate::quantity::{Exposure, Ior};
-use crate::revolution::solid::{Inside, Profile, Solid};
+use crate::revolution::solid::{Inside, Profile, Revolved, Solid};
 use glam::Vec2;
 
 fn glass(inside: Inside) -> Solid {
@@ -21,6 +21,20 @@ fn glass(inside: Inside) -> Solid {
         },
         inside,
     }
+}
+
+/// A hollow glass (its inner wall and floor break its paths), the test sky, and the glass's
+/// axis as the orbit's pivot.
+fn hollow_in_sky() -> (Revolved, EnvMap, Vec3) {
+    let solid = glass(Inside::Hollow {
+        wall: 0.05,
+        floor: 0.2,
+    });
+    (
+        solid.shape(),
+        crate::envmap::procedural::test_sky(256, 128),
+        Vec3::new(0.05, 0.0, 0.1),
+    )
 }
 
 /// With faint branches read from the map and none dropped, every pixel's exits carry its
@@ -67,15 +81,9 @@ fn every_pixel_keeps_all_its_light() {
 /// 15 % (22 % when written; 41 % on the test split's glassware at 256×192).
 #[test]
 fn the_breaks_inside_the_silhouette_are_traced_with_its_rays() {
-    let solid = glass(Inside::Hollow {
-        wall: 0.05,
-        floor: 0.2,
-    });
-    let shape = solid.shape();
-    let env = crate::envmap::procedural::test_sky(256, 128);
-    let pivot = Vec3::new(0.05, 0.0, 0.1);
+    let (shape, env, pivot) = hollow_in_sky();
     let cam = Camera::orbit_about(pivot, 0.0, Elevation::LEVEL, 64, 48, DEFAULT_FOV_DEG).unwrap();
-    let params = ShadeParams::new(Ior::DEFAULT, Exposure::new(1.0).unwrap());
+    let params = ShadeParams::new(Ior::DEFAULT, Exposure::ONE);
     let view = |t: &ExitTable| t.frame(None, &cam, &cam, &env, params, 2).unwrap().rgb;
     let truth = view(&ExitTable::trace(
         &shape,
@@ -114,13 +122,7 @@ fn a_looked_up_view_is_the_view_traced_there() {
 }
 
 fn looked_up_is_traced(elevation: Elevation) {
-    let solid = glass(Inside::Hollow {
-        wall: 0.05,
-        floor: 0.2,
-    });
-    let shape = solid.shape();
-    let env = crate::envmap::procedural::test_sky(256, 128);
-    let pivot = Vec3::new(0.05, 0.0, 0.1);
+    let (shape, env, pivot) = hollow_in_sky();
     let src = Camera::orbit_about(pivot, 0.0, elevation, 64, 48, DEFAULT_FOV_DEG).unwrap();
     let table = ExitTable::trace(&shape, &src, 1.5, Samples::everywhere(1), 1000, 2);
     let params = ShadeParams::new(Ior::new(1.5).unwrap(), Exposure::ONE);
