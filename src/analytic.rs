@@ -16,7 +16,8 @@ use glam::Vec3;
 
 /// Normal maps of the unit sphere seen by `camera` (coverage 1 where the pixel-centre ray
 /// hits, else background).
-pub fn sphere(camera: &Camera, ior: f32) -> NormalMaps {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn sphere(camera: &Camera, ior: f32) -> NormalMaps {
     let mut m = NormalMaps::background(camera.width, camera.height);
     // The sphere's centre in camera space.
     let c = camera.to_camera(Vec3::ZERO - camera.eye);
@@ -44,7 +45,8 @@ pub fn sphere(camera: &Camera, ior: f32) -> NormalMaps {
 }
 
 /// A `width × height` frame fully covered by a wavy glass slab facing the camera.
-pub fn wavy_slab(width: usize, height: usize) -> NormalMaps {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn wavy_slab(width: usize, height: usize) -> NormalMaps {
     let mut m = NormalMaps::background(width, height);
     for j in 0..height {
         for i in 0..width {

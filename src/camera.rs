@@ -124,7 +124,8 @@ impl Camera {
     /// The source camera (θ = 0, `elevation` above the centre) turned by `theta_deg` about the
     /// vertical axis through `pivot` (world space): the orbit of an object that is not at the
     /// frame's centre. With `pivot` at the origin this is [`Camera::on_orbit`] (up to rounding).
-    pub fn orbit_about(
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn orbit_about(
         pivot: Vec3,
         theta_deg: f32,
         elevation: Elevation,
@@ -167,7 +168,8 @@ impl Camera {
 
     /// A camera at `eye` looking at `centre`; columns `x = normalize(up × z)`, `y = z × x`,
     /// `z = normalize(eye − centre)`.
-    pub fn look_at(
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn look_at(
         eye: Vec3,
         centre: Vec3,
         up: Vec3,
@@ -209,7 +211,8 @@ impl Camera {
     }
 
     /// Unit camera-space direction through the centre of pixel (i, j).
-    pub fn ray_cam(&self, i: usize, j: usize) -> Vec3 {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn ray_cam(&self, i: usize, j: usize) -> Vec3 {
         Vec3::new(self.ndc_x(i), self.ndc_y(j), -1.0).normalize()
     }
 
@@ -224,7 +227,8 @@ impl Camera {
 
     /// Where a world point falls in the image, in pixels (`ray_cam_at`'s coordinates: pixel
     /// `(i, j)` spans `[i, i+1) × [j, j+1)`); `None` for a point not in front of the eye.
-    pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn project(&self, p: Vec3) -> Option<(f32, f32)> {
         let c = self.to_camera(p - self.eye);
         if c.z > -1e-6 {
             return None;
@@ -238,12 +242,14 @@ impl Camera {
     }
 
     /// A camera-space vector in world space.
-    pub fn to_world(&self, v: Vec3) -> Vec3 {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn to_world(&self, v: Vec3) -> Vec3 {
         self.to_world * v
     }
 
     /// A world-space vector in this camera's space.
-    pub fn to_camera(&self, v: Vec3) -> Vec3 {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn to_camera(&self, v: Vec3) -> Vec3 {
         self.to_world.transpose() * v
     }
 

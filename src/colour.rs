@@ -21,7 +21,8 @@ pub fn linear_to_srgb(l: f32) -> f32 {
 }
 
 /// Tone-maps one linear value to an 8-bit sRGB code: clamp to [0, 1] (NaN → 0), encode, round.
-pub fn linear_to_srgb8(l: f32) -> u8 {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn linear_to_srgb8(l: f32) -> u8 {
     let c = crate::fastmath::clamp_nan_low(l, 0.0, 1.0);
     (linear_to_srgb(c) * 255.0 + 0.5) as u8
 }
@@ -83,7 +84,8 @@ fn srgb8_table_encoder() -> &'static Srgb8Table {
 }
 
 /// [`linear_to_srgb8`] of every value of `linear`, appended to `out`: the same bytes, by table.
-pub fn linear_to_srgb8_into(linear: &[f32], out: &mut Vec<u8>) {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn linear_to_srgb8_into(linear: &[f32], out: &mut Vec<u8>) {
     let table = srgb8_table_encoder();
     out.extend(linear.iter().map(|&v| table.encode(v)));
 }

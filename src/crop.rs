@@ -74,13 +74,15 @@ impl CropWindow {
     }
 
     /// Frame pixels per crop pixel at crop size `size`.
-    pub fn scale(&self, size: usize) -> f32 {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn scale(&self, size: usize) -> f32 {
         self.side / size as f32
     }
 
     /// The camera-space unit rays through the centres of a `size`×`size` crop of this window
     /// in `camera`'s frame, row-major (what `models/train/data.py::crop_rays` gives training).
-    pub fn rays(&self, camera: &crate::camera::Camera, size: usize) -> Vec<glam::Vec3> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn rays(&self, camera: &crate::camera::Camera, size: usize) -> Vec<glam::Vec3> {
         let s = self.scale(size);
         (0..size * size)
             .map(|p| {
@@ -124,7 +126,8 @@ impl CropWindow {
 
     /// The inverse: a `size`×`size` crop plane sampled at the centres of the frame's pixels
     /// inside the window (bilinear, edge repeated); `None` outside it.
-    pub fn frame_to_crop(&self, x: usize, y: usize, size: usize) -> Option<(f32, f32)> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn frame_to_crop(&self, x: usize, y: usize, size: usize) -> Option<(f32, f32)> {
         Some((
             self.crop_coord(x, self.x0, size)?,
             self.crop_coord(y, self.y0, size)?,

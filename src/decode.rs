@@ -133,7 +133,8 @@ pub fn declared_size_bytes(bytes: &[u8]) -> Option<(usize, usize)> {
 }
 
 /// [`decode_linear`] of an image held in memory (standard input); `what` names it in errors.
-pub fn decode_linear_bytes(bytes: &[u8], what: &str) -> Result<LinearImage> {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn decode_linear_bytes(bytes: &[u8], what: &str) -> Result<LinearImage> {
     if is_exr_bytes(bytes) {
         // The EXR reader wants a file: a private temporary one, removed whatever happens.
         let dir = tempfile_dir()?;

@@ -40,7 +40,7 @@ fn edt_1d(f: &[f32]) -> Vec<f32> {
 
 /// Each pixel's distance (in pixels) to the nearest pixel with `inside` false; pixels
 /// outside the image count as outside (the balloon prior, `src/layers/prior.rs`).
-pub fn distance_to_outside(inside: &[bool], w: usize, h: usize) -> Vec<f32> {
+pub(crate) fn distance_to_outside(inside: &[bool], w: usize, h: usize) -> Vec<f32> {
     distance_to(|k| !inside[k], w, h, true)
 }
 

@@ -11,7 +11,7 @@
 //!
 //! Much of the library's inner work still returns `anyhow::Error` with context (a failure deep
 //! in a trace or a network run is reported, not matched on); an [`Error`] travels through it
-//! unchanged, and [`Error::find`] takes it back out of such a chain.
+//! unchanged, and `Error::find` takes it back out of such a chain.
 
 use std::fmt;
 use std::io;
@@ -35,24 +35,8 @@ pub enum Quantity {
     ViewAngle,
     /// An image's width and height in pixels.
     ImageSize,
-    /// A camera's pose: where it looks from, at and which way is up ([`crate::Camera::look_at`]).
+    /// A camera's pose: where it looks from, at and which way is up (`crate::Camera::look_at`).
     CameraPose,
-}
-
-impl Quantity {
-    /// The quantity in words, as a message names it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Quantity::Ior => "refractive index",
-            Quantity::Exposure => "exposure",
-            Quantity::FieldOfView => "field of view",
-            Quantity::SamplesPerPixel => "samples per pixel",
-            Quantity::Elevation => "elevation",
-            Quantity::ViewAngle => "view angle",
-            Quantity::ImageSize => "image size",
-            Quantity::CameraPose => "camera pose",
-        }
-    }
 }
 
 /// What a file operation was doing when it failed ([`Error::Io`]).
@@ -162,7 +146,7 @@ impl Error {
 
     /// The first [`Error`] in an `anyhow` chain (the library's inner work wraps them in
     /// context), if there is one.
-    pub fn find(e: &anyhow::Error) -> Option<&Error> {
+    pub(crate) fn find(e: &anyhow::Error) -> Option<&Error> {
         e.chain().find_map(|c| c.downcast_ref::<Error>())
     }
 }

@@ -25,12 +25,14 @@ pub struct Planes {
 
 impl Planes {
     /// The plane called `name`, if present.
-    pub fn get(&self, name: &str) -> Option<&[f32]> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn get(&self, name: &str) -> Option<&[f32]> {
         self.planes.get(name).map(|v| v.as_slice())
     }
 
     /// Takes the planes called `names`, or fails listing every missing one.
-    pub fn take_all(
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn take_all(
         &mut self,
         names: &[&str],
         path: &Path,
@@ -109,7 +111,8 @@ fn read_meta(path: &Path) -> crate::Result<exr::meta::MetaData> {
 }
 
 /// Reads every channel of every part of the EXR at `path` as f32 planes.
-pub fn read(path: &Path) -> crate::Result<Planes> {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn read(path: &Path) -> crate::Result<Planes> {
     let meta = read_meta(path)?;
     check_declared_sizes(&meta, path)?;
     let image = read_all_flat_layers_from_file(path).map_err(|e| {
@@ -152,12 +155,19 @@ pub fn read(path: &Path) -> crate::Result<Planes> {
 
 /// Writes `channels` (name, row-major plane) as one scanline part, 32-bit float, ZIP
 /// compressed, to `path` directly (callers wrap this in `crate::atomic`).
-pub fn write(path: &Path, width: usize, height: usize, channels: &[(&str, &[f32])]) -> Result<()> {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn write(
+    path: &Path,
+    width: usize,
+    height: usize,
+    channels: &[(&str, &[f32])],
+) -> Result<()> {
     write_compressed(path, width, height, channels, Compression::ZIP16)
 }
 
 /// Like [`write()`] with a chosen compression (the DWAB bench fixture uses this).
-pub fn write_compressed(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn write_compressed(
     path: &Path,
     width: usize,
     height: usize,
@@ -169,7 +179,8 @@ pub fn write_compressed(
 
 /// Like [`write()`] with a chosen compression, storing 16-bit half floats when `half` (the
 /// dataset's views: half the size, 11 bits of mantissa).
-pub fn write_as(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn write_as(
     path: &Path,
     width: usize,
     height: usize,

@@ -60,8 +60,9 @@ fn horner<const N: usize>(c: &[f32; N], x: f32) -> f32 {
 
 /// `atan2(y, x)` in (−π, π]; finite for every finite input including (0, 0), which gives 0
 /// or ±π like libm's signed-zero rules would, up to the sign of zero.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[inline(always)]
-pub fn atan2(y: f32, x: f32) -> f32 {
+pub(crate) fn atan2(y: f32, x: f32) -> f32 {
     let ax = x.abs();
     let ay = y.abs();
     let hi = ax.max(ay);
@@ -80,8 +81,9 @@ pub fn atan2(y: f32, x: f32) -> f32 {
 
 /// `acos(x)` for x in [−1, 1]; inputs outside are clamped and NaN gives π, so it never
 /// returns NaN.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[inline(always)]
-pub fn acos(x: f32) -> f32 {
+pub(crate) fn acos(x: f32) -> f32 {
     let x = clamp_nan_low(x, -1.0, 1.0);
     let a = x.abs();
     let r = horner(&ACOS, a) * (1.0 - a).sqrt();

@@ -18,7 +18,8 @@ use anyhow::{bail, Result};
 use std::sync::OnceLock;
 
 /// The environment variable that arms a fault.
-pub const VAR: &str = "TNVS_FAULT";
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const VAR: &str = "TNVS_FAULT";
 
 /// Where a fault can be injected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -32,8 +32,9 @@ pub(crate) const EXACT_DEG: f32 = 1e-4;
 pub struct KeyStep(f32);
 
 /// Where a frame's normals come from.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum KeySource {
+pub(crate) enum KeySource {
     /// The decoder at the frame's own angle.
     Exact,
     /// The keys `a` < `b` around the frame, blended: weight `w` ∈ (0, 1) on `b`.
@@ -42,18 +43,19 @@ pub enum KeySource {
 
 impl KeyStep {
     /// `deg` as a step; 0 means no keys (the decoder at every frame's angle, the paper's way):
-    /// `None`. `flag` names the value in the error.
-    pub fn new(deg: f32, flag: &str) -> Result<Option<Self>> {
+    /// `None`. `what` names the value in the error (the CLI passes its flag).
+    pub fn new(deg: f32, what: &str) -> Result<Option<Self>> {
         ensure!(
             deg.is_finite() && (0.0..=MAX_STEP_DEG).contains(&deg),
-            "{flag}: expected 0 (every angle) to {MAX_STEP_DEG} degrees, got {deg}"
+            "{what}: expected 0 (every angle) to {MAX_STEP_DEG} degrees, got {deg}"
         );
         Ok((deg > 0.0).then_some(KeyStep(deg)))
     }
 
     /// Where the normals of the frame at orbit angle `theta` (finite, not the source view)
     /// come from.
-    pub fn source(self, theta: f32) -> KeySource {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn source(self, theta: f32) -> KeySource {
         let (s, half) = (self.0, self.0 * 0.5);
         // theta = half + x·s: keys at integer x.
         let x = (theta - half) / s;
@@ -96,7 +98,14 @@ impl KeyStep {
 /// The normals and coverage between two keys' (`na`, `ma` at weight 1 − `w`; `nb`, `mb` at
 /// `w`): planar N1 then N2 (6 × P values for P pixels, as the decoder gives them) each pixel's
 /// weighted mean made unit (a zero mean stays zero), the coverage the weighted mean.
-pub fn blend(na: &[f32], ma: &[f32], nb: &[f32], mb: &[f32], w: f32) -> (Vec<f32>, Vec<f32>) {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn blend(
+    na: &[f32],
+    ma: &[f32],
+    nb: &[f32],
+    mb: &[f32],
+    w: f32,
+) -> (Vec<f32>, Vec<f32>) {
     let px = ma.len();
     debug_assert!(na.len() == 6 * px && nb.len() == 6 * px && mb.len() == px);
     let mut n: Vec<f32> = na
@@ -129,7 +138,7 @@ mod tests {
 
     #[test]
     fn keys_are_odd_multiples_of_half_the_step() {
-        let s = KeyStep::new(2.0, "--s2-step").unwrap().unwrap();
+        let s = KeyStep::new(2.0, "key step").unwrap().unwrap();
         for theta in [-9.0, -7.0, -1.0, 1.0, 3.0, 9.0, 11.0, 1.00005] {
             assert_eq!(s.source(theta), KeySource::Exact, "{theta}");
         }
@@ -180,7 +189,7 @@ mod tests {
 
     #[test]
     fn keys_are_used_only_where_they_save_decoder_calls() {
-        let s = KeyStep::new(2.0, "--s2-step").unwrap().unwrap();
+        let s = KeyStep::new(2.0, "key step").unwrap().unwrap();
         let clip: Vec<f32> = (-9..=9).map(|k| k as f32).collect();
         assert!(s.saves_calls(&clip), "19 frames: 10 keys against 18 angles");
         let fine: Vec<f32> = (0..=360).map(|k| -9.0 + 0.05 * k as f32).collect();
@@ -199,10 +208,10 @@ mod tests {
 
     #[test]
     fn a_step_is_validated_and_zero_means_every_angle() {
-        assert_eq!(KeyStep::new(0.0, "--s2-step").unwrap(), None);
+        assert_eq!(KeyStep::new(0.0, "key step").unwrap(), None);
         for bad in [-1.0, f32::NAN, f32::INFINITY, 9.5] {
-            let e = KeyStep::new(bad, "--s2-step").unwrap_err().to_string();
-            assert!(e.contains("--s2-step") && e.contains("degrees"), "{e}");
+            let e = KeyStep::new(bad, "key step").unwrap_err().to_string();
+            assert!(e.contains("key step") && e.contains("degrees"), "{e}");
         }
     }
 

@@ -7,7 +7,8 @@
 
 /// Returns freed heap pages to the system where the allocator can (glibc); elsewhere nothing
 /// to do (other allocators return large blocks themselves, or keep them by design).
-pub fn return_freed() {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn return_freed() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: malloc_trim only walks the allocator's own free lists; it takes no pointers
     // of ours and is safe to call from any thread at any time.

@@ -4,14 +4,16 @@
 use crate::colour::linear_to_srgb;
 
 /// The tone map every image metric is computed on.
-pub fn tone_map(x: f32) -> f32 {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn tone_map(x: f32) -> f32 {
     linear_to_srgb(crate::fastmath::clamp_nan_low(x, 0.0, 1.0))
 }
 
 /// PSNR in dB (data range 1) between two interleaved linear RGB images, each value
 /// tone-mapped first; `mask` (one weight per pixel, coverage in [0, 1]) restricts it to the
 /// object. Infinite when the images are equal, NaN when the mask is empty.
-pub fn psnr(a: &[f32], b: &[f32], mask: Option<&[f32]>) -> f64 {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn psnr(a: &[f32], b: &[f32], mask: Option<&[f32]>) -> f64 {
     assert_eq!(a.len(), b.len(), "psnr: images of different sizes");
     let (mut se, mut w) = (0.0_f64, 0.0_f64);
     for (k, (pa, pb)) in a.chunks_exact(3).zip(b.chunks_exact(3)).enumerate() {
@@ -41,7 +43,9 @@ pub fn psnr(a: &[f32], b: &[f32], mask: Option<&[f32]>) -> f64 {
 /// channel (image edges reflected, as `models/train/evaluate.py::ssim` pads), averaged over the
 /// channels and over the pixels weighted by `mask` (coverage; `None`: the whole frame). NaN when
 /// the mask is empty.
-pub fn ssim(a: &[f32], b: &[f32], width: usize, height: usize, mask: Option<&[f32]>) -> f64 {
+#[cfg(any(test, feature = "internals"))]
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn ssim(a: &[f32], b: &[f32], width: usize, height: usize, mask: Option<&[f32]>) -> f64 {
     assert!(
         a.len() == b.len() && a.len() == 3 * width * height,
         "ssim: images of different sizes"

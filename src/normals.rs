@@ -17,7 +17,8 @@ use glam::Vec3;
 use std::path::Path;
 
 /// The channels every normal-map file has, in this order.
-pub const CHANNELS: [&str; 7] = ["N1.X", "N1.Y", "N1.Z", "N2.X", "N2.Y", "N2.Z", "mask.Y"];
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const CHANNELS: [&str; 7] = ["N1.X", "N1.Y", "N1.Z", "N2.X", "N2.Y", "N2.Z", "mask.Y"];
 
 /// Two normal maps and a coverage mask as planes (structure of arrays, row-major).
 #[derive(Debug, Clone, PartialEq)]
@@ -31,7 +32,8 @@ pub struct NormalMaps {
 
 impl NormalMaps {
     /// All background: zero normals, zero coverage.
-    pub fn background(width: usize, height: usize) -> Self {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn background(width: usize, height: usize) -> Self {
         let z = vec![0.0; width * height];
         NormalMaps {
             width,
@@ -43,7 +45,8 @@ impl NormalMaps {
     }
 
     /// Sets pixel (i, j).
-    pub fn set(&mut self, i: usize, j: usize, n1: Vec3, n2: Vec3, coverage: f32) {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn set(&mut self, i: usize, j: usize, n1: Vec3, n2: Vec3, coverage: f32) {
         let k = j * self.width + i;
         for c in 0..3 {
             self.n1[c][k] = n1[c];
@@ -52,11 +55,15 @@ impl NormalMaps {
         self.mask[k] = coverage;
     }
 
-    pub fn n1_at(&self, k: usize) -> Vec3 {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn n1_at(&self, k: usize) -> Vec3 {
         Vec3::new(self.n1[0][k], self.n1[1][k], self.n1[2][k])
     }
 
-    pub fn n2_at(&self, k: usize) -> Vec3 {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn n2_at(&self, k: usize) -> Vec3 {
         Vec3::new(self.n2[0][k], self.n2[1][k], self.n2[2][k])
     }
 

@@ -40,13 +40,13 @@ impl Default for Ior {
     }
 }
 
-/// A linear exposure factor in (0, [`Exposure::MAX`]].
+/// A linear exposure factor in (0, `Exposure::MAX`].
 #[derive(Clone, Copy, Debug, PartialEq, PartialOrd)]
 pub struct Exposure(f32);
 
 impl Exposure {
     /// The largest factor accepted (given, or computed from a photo).
-    pub const MAX: f32 = 1e6;
+    pub(crate) const MAX: f32 = 1e6;
     /// No change.
     pub const ONE: Exposure = Exposure(1.0);
 
@@ -107,14 +107,14 @@ impl Default for FieldOfView {
     }
 }
 
-/// Samples per pixel of a traced frame, 1 to [`SamplesPerPixel::MAX`].
+/// Samples per pixel of a traced frame, 1 to `SamplesPerPixel::MAX`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub struct SamplesPerPixel(usize);
 
 impl SamplesPerPixel {
     /// The most accepted (ground truth's): past it a frame costs minutes and the noise is long
     /// gone. Each command may allow fewer.
-    pub const MAX: usize = 4096;
+    pub(crate) const MAX: usize = 4096;
 
     pub fn new(n: usize) -> Result<SamplesPerPixel> {
         if (1..=SamplesPerPixel::MAX).contains(&n) {

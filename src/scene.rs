@@ -1,8 +1,8 @@
 //! The clip's scene and the pure per-pixel functions the pipeline's stages apply to it: the
 //! photo and its crop window ([`Scene`]), the exposure that matches an environment to the
 //! photo ([`auto_exposure`]), the networks' crop normals pasted into an output frame
-//! ([`paste`]), and for `--bounces all` the crop background, *copy* and the transfer of the
-//! photo's pixels to a view ([`crop_background`], [`crop_copy`], [`transfer`]). No threads and
+//! (`paste`), and for `--bounces all` the crop background, *copy* and the transfer of the
+//! photo's pixels to a view (`crop_background`, `crop_copy`, `transfer`). No threads and
 //! no I/O here: `src/pipeline/` owns the stages that call these.
 
 use crate::camera::{Camera, Elevation, ORBIT_RADIUS};
@@ -71,7 +71,8 @@ impl Scene {
 
     /// The point the orbit turns about: on the ray through the crop's centre, at the orbit
     /// radius (where the training scenes have their object), in the source camera's world.
-    pub fn pivot(&self, fov: f32) -> Result<Vec3> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn pivot(&self, fov: f32) -> Result<Vec3> {
         let cam = self.camera(fov)?;
         let (cx, cy) = self.window.centre();
         Ok(cam.eye + ORBIT_RADIUS * cam.to_world(cam.ray_cam_at(cx, cy)))
@@ -166,7 +167,8 @@ pub fn auto_exposure(
 /// Normal maps at the output size from the networks' crop: bilinear inside the window
 /// (normals renormalised), background elsewhere. `source_mask` (at output size) replaces the
 /// predicted coverage for the source view, which the photo's mask gives exactly.
-pub fn paste(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn paste(
     win: &CropWindow,
     crop_normals: &[f32],
     crop_mask: &[f32],
@@ -224,7 +226,8 @@ pub fn paste_normals(
 /// `exposure` applied) seen from the camera at orbit angle `angle`: the target background the
 /// appearance network and *copy* take (the dataset's crop rays, `models/train/data.py`), read
 /// at the mip level of a crop pixel's footprint.
-pub fn crop_background(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn crop_background(
     scene: &Scene,
     pivot: Vec3,
     angle: f32,
@@ -251,7 +254,8 @@ pub fn crop_background(
 }
 
 /// *Copy* at crop size: the photo's crop (`3·S·S`) where its mask is, `bg` elsewhere.
-pub fn crop_copy(image: &[f32], mask: &[f32], bg: &[f32]) -> Vec<f32> {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn crop_copy(image: &[f32], mask: &[f32], bg: &[f32]) -> Vec<f32> {
     let n = SIZE * SIZE;
     (0..3 * n)
         .map(|k| mask[k % n] * image[k] + (1.0 - mask[k % n]) * bg[k])
@@ -262,7 +266,8 @@ pub fn crop_copy(image: &[f32], mask: &[f32], bg: &[f32]) -> Vec<f32> {
 /// background already in `frame` by the photo's coverage, plus the appearance network's
 /// `residual` (crop planes, bilinear) inside the window; clamped at 0. The source view passes
 /// no residual: copy is the photo there.
-pub fn transfer(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn transfer(
     frame: &mut Frame,
     photo: &[f32],
     mask: &[f32],
@@ -289,7 +294,8 @@ pub fn transfer(
 
 /// The scene's window and mask at the output size, and (`with_photo`) the photo there
 /// (interleaved RGB, bilinear; empty otherwise).
-pub fn output_geometry(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn output_geometry(
     scene: &Scene,
     width: usize,
     height: usize,

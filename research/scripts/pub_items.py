@@ -46,6 +46,9 @@ crate = sum(len(re.findall(r"pub\(crate\)", open(os.path.join(d, f)).read()))
 print(f"pub declarations in src/: {total}")
 print(f"  in modules a caller can reach: {reach}")
 print(f"pub(crate): {crate}")
+internals = sum(open(os.path.join(d, f)).read().count('visibility::make(pub)')
+                for d, _, fs in os.walk(src) for f in fs if f.endswith(".rs"))
+print(f"  of which public with the `internals` feature (tests, benches, research/): {internals}")
 
 # Public functions by the error they return: `tnvs::Result` (the file does not import anyhow's
 # `Result`, or names `crate::Result`) or `anyhow::Result`.

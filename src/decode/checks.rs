@@ -35,7 +35,7 @@ pub(super) fn check_magic(head: &[u8], what: &str) -> Result<()> {
 /// segments are walked from the start-of-image marker, each by its declared length, and each
 /// scan's entropy-coded data to the marker that ends it, up to the end-of-image marker. A
 /// flipped byte inside entropy-coded data that makes no marker is not caught here.
-pub fn check_jpeg(bytes: &[u8], what: &str) -> Result<()> {
+pub(crate) fn check_jpeg(bytes: &[u8], what: &str) -> Result<()> {
     jpeg_structure(bytes)
         .map_err(|why| Error::decode(what, format!("the JPEG is cut short or corrupt: {why}")))
 }

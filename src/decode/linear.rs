@@ -10,7 +10,7 @@ use image::DynamicImage;
 
 /// How the samples of one decoded row are laid out, for [`linear_rgb_row`].
 #[derive(Debug, Clone, Copy)]
-pub enum RowSamples<'a> {
+pub(crate) enum RowSamples<'a> {
     /// sRGB-encoded 8-bit samples, `channels` (1 grey, 2 grey+alpha, 3 RGB, 4 RGBA) a pixel.
     U8(&'a [u8], usize),
     /// sRGB-encoded 16-bit samples in native byte order.
@@ -25,7 +25,7 @@ pub enum RowSamples<'a> {
 /// [`decode_linear`] makes of those samples (grey is copied to R, G and B; alpha dropped).
 ///
 /// [`decode_linear`]: super::decode_linear
-pub fn linear_rgb_row(row: RowSamples<'_>, out: &mut Vec<f32>) {
+pub(crate) fn linear_rgb_row(row: RowSamples<'_>, out: &mut Vec<f32>) {
     let grey_or_rgb = |ch: usize, s: &dyn Fn(usize) -> f32, px: usize, out: &mut Vec<f32>| {
         for p in 0..px {
             if ch < 3 {
@@ -66,7 +66,7 @@ pub fn linear_rgb_row(row: RowSamples<'_>, out: &mut Vec<f32>) {
 /// makes them.
 ///
 /// [`decode_linear`]: super::decode_linear
-pub fn for_each_linear_row<E>(
+pub(crate) fn for_each_linear_row<E>(
     img: &DynamicImage,
     mut each: impl FnMut(&[f32], &[f32]) -> Result<(), E>,
 ) -> Result<(), E> {

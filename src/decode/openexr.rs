@@ -9,7 +9,7 @@ use crate::exrio;
 use std::path::Path;
 
 /// The R G B planes (or Y as grey) and the alpha plane, if any, of an OpenEXR image.
-pub struct ExrRgb {
+pub(crate) struct ExrRgb {
     pub width: usize,
     pub height: usize,
     pub rgb: [Vec<f32>; 3],
@@ -17,7 +17,7 @@ pub struct ExrRgb {
 }
 
 /// Reads the colour planes of the OpenEXR image at `path`.
-pub fn read_exr_rgb(path: &Path) -> Result<ExrRgb> {
+pub(crate) fn read_exr_rgb(path: &Path) -> Result<ExrRgb> {
     let mut p = exrio::read(path)?;
     let alpha = p.planes.remove("A");
     let rgb = if ["R", "G", "B"].iter().all(|c| p.get(c).is_some()) {

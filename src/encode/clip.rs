@@ -29,7 +29,8 @@ pub struct Encoders {
 
 impl Encoders {
     /// Looks for ffmpeg (beside the tnvs executable, then on PATH) without downloading it.
-    pub fn detect(prefer_ffmpeg: bool) -> Encoders {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn detect(prefer_ffmpeg: bool) -> Encoders {
         Encoders {
             ffmpeg: ffmpeg::locate(),
             prefer_ffmpeg,
@@ -56,7 +57,8 @@ impl Encoders {
     }
 
     /// Pure Rust only, as on a machine without ffmpeg.
-    pub fn without_ffmpeg() -> Encoders {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn without_ffmpeg() -> Encoders {
         Encoders {
             ffmpeg: None,
             prefer_ffmpeg: false,

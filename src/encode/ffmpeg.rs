@@ -31,7 +31,8 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 
 /// The ffmpeg executable that runs (`ffmpeg -version` succeeds), or `None`.
-pub fn locate() -> Option<PathBuf> {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn locate() -> Option<PathBuf> {
     let path = ffmpeg_sidecar::paths::ffmpeg_path();
     runs(&path).then_some(path)
 }

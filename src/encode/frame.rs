@@ -20,7 +20,9 @@ pub struct ClipFrame<'a> {
 }
 
 impl<'a> ClipFrame<'a> {
-    pub fn new(width: usize, height: usize, rgb: &'a [f32]) -> ClipFrame<'a> {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn new(width: usize, height: usize, rgb: &'a [f32]) -> ClipFrame<'a> {
         ClipFrame {
             width,
             height,
@@ -36,7 +38,9 @@ impl<'a> ClipFrame<'a> {
     }
 
     /// 8-bit sRGB, interleaved RGB.
-    pub fn srgb8(&self) -> Vec<u8> {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn srgb8(&self) -> Vec<u8> {
         let mut v = Vec::with_capacity(self.rgb.len());
         self.srgb8_into(&mut v);
         v

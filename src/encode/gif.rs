@@ -2,7 +2,7 @@
 //! palette for the whole clip, looping forever. A GIF's palette precedes its frames, so the
 //! clip is encoded in two passes: frames are spooled as 8-bit sRGB to a temporary file
 //! (`Spool`) while every pixel is counted in a fixed-size colour histogram
-//! ([`Histogram`], `quantize.rs`); at `finish` the palette is chosen from the histogram and
+//! (`Histogram`, `quantize.rs`); at `finish` the palette is chosen from the histogram and
 //! the spool is read back and mapped to it. Memory is therefore constant in the number of
 //! frames. A clip with at most 256 colours keeps them exactly; otherwise median cut and
 //! k-means over the histogram pick 256, and frames are mapped to them with Floyd–Steinberg
@@ -30,8 +30,9 @@ pub(crate) fn delay_cs(index: usize, fps: f32) -> u16 {
 /// The clip's palette and the map from colours to palette indices. Cloned once per encoding
 /// thread: a clone's cache fills on its own, and since each cached entry depends only on its
 /// cell, every clone maps a colour to the same index.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Clone)]
-pub enum Palette {
+pub(crate) enum Palette {
     /// Every colour of the clip, exactly.
     Exact {
         rgb: Vec<u8>,
@@ -44,8 +45,9 @@ pub enum Palette {
 /// Nearest palette entry (squared RGB distance) per 6-bit-per-channel colour cell, computed
 /// on first use: at most 2^18 searches of 256 entries however many pixels the clip has, at
 /// the cost of deciding for the cell's centre (at most 2 levels per channel away).
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Clone)]
-pub struct Nearest {
+pub(crate) struct Nearest {
     rgb: Vec<u8>,
     /// The entries channel by channel, padded to 256 with entries no colour is near, so a
     /// search is three fixed-length loops the compiler vectorises (a cache miss was a fifth
@@ -100,7 +102,8 @@ impl Nearest {
 impl Palette {
     /// The clip's palette from every pixel of it: its colours exactly where there are at most
     /// 256, else 256 chosen by `Histogram::palette`.
-    pub fn for_clip(histogram: &Histogram) -> Palette {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn for_clip(histogram: &Histogram) -> Palette {
         match histogram.exact_colours(256) {
             Some(colours) => {
                 let index = colours
@@ -143,7 +146,8 @@ impl Palette {
     /// Maps a `width`-pixel-wide RGB image to palette indices with Floyd–Steinberg error
     /// diffusion, so smooth gradients (sky, walls) do not turn into flat bands. An exact
     /// palette has no error to diffuse and maps plainly.
-    pub fn dithered_indices_into(&mut self, rgb8: &[u8], width: usize, out: &mut Vec<u8>) {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn dithered_indices_into(&mut self, rgb8: &[u8], width: usize, out: &mut Vec<u8>) {
         let Palette::Quantized(n) = self else {
             return self.indices_into(rgb8, out);
         };
@@ -185,7 +189,8 @@ impl Palette {
 }
 
 /// The pure-Rust GIF sink.
-pub struct GifSink {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) struct GifSink {
     output: Output,
     spool: Spool,
     histogram: Histogram,
@@ -196,7 +201,8 @@ pub struct GifSink {
 }
 
 impl GifSink {
-    pub fn new(output: Output, width: usize, height: usize, fps: f32) -> Result<GifSink> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn new(output: Output, width: usize, height: usize, fps: f32) -> Result<GifSink> {
         let name = output.name();
         ensure!(
             width <= u16::MAX as usize && height <= u16::MAX as usize,

@@ -25,7 +25,8 @@ enum Target {
 }
 
 /// One encoder's destination.
-pub struct Output {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) struct Output {
     target: Target,
 }
 
@@ -33,7 +34,8 @@ impl Output {
     /// A file output at `path` (its folder must exist); nothing is created yet. A symbolic
     /// link is followed (the file it points to is replaced), a FIFO or device refused
     /// (`crate::atomic::resolve_target`).
-    pub fn file(path: &Path) -> Result<Output> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn file(path: &Path) -> Result<Output> {
         let real = crate::atomic::resolve_target(path)?;
         Ok(Output {
             target: Target::File {

@@ -1,5 +1,5 @@
 //! The GIF palette of a clip with more than 256 colours: every pixel of every frame counted
-//! as it arrives in a [`Histogram`] of 5-bit-per-channel cells that keep their colour sums
+//! as it arrives in a `Histogram` of 5-bit-per-channel cells that keep their colour sums
 //! (so a cell's mean colour is exact), then at the end 256 colours chosen from the cells —
 //! median cut (the box of largest squared error split at its weighted median along its
 //! widest axis), refined by Lloyd (k-means) rounds over the cells weighted by their counts.
@@ -17,8 +17,9 @@ const CELLS: usize = 1 << (3 * BITS);
 const LLOYD_ROUNDS: usize = 5;
 
 /// Every pixel of the clip counted in its 5-bit cell, with the cell's colour sums.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Clone)]
-pub struct Histogram {
+pub(crate) struct Histogram {
     /// Per cell: the sums of R, G and B, and the count.
     cells: Vec<[u64; 4]>,
     /// Per cell: the one colour it has held (0xRRGGBB), or [`MIXED`] once it has held two.
@@ -46,12 +47,14 @@ impl std::fmt::Debug for Histogram {
 }
 
 impl Histogram {
-    pub fn new() -> Histogram {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn new() -> Histogram {
         Histogram::default()
     }
 
     /// Counts the pixels of one interleaved 8-bit RGB image.
-    pub fn add(&mut self, rgb8: &[u8]) {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn add(&mut self, rgb8: &[u8]) {
         let s = 8 - BITS;
         for p in rgb8.chunks_exact(3) {
             let (r, g, b) = (p[0] as usize, p[1] as usize, p[2] as usize);

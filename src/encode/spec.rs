@@ -73,7 +73,9 @@ pub enum OutputSpec {
 impl OutputSpec {
     /// Parses `-o OUT` and `--format`. `--format` is required with `-` and, with a file,
     /// must agree with its extension.
-    pub fn parse(out: &str, format: Option<&str>) -> Result<OutputSpec> {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn parse(out: &str, format: Option<&str>) -> Result<OutputSpec> {
         let format = format.map(Format::parse).transpose()?;
         Self::parse_as(out, format)
     }
@@ -81,6 +83,7 @@ impl OutputSpec {
     /// [`OutputSpec::parse`] with the format already parsed: [`OutputSpec::from_name`], then
     /// [`OutputSpec::agrees_with`] the format, then [`OutputSpec::check_target`], in that
     /// order (a caller that names where each value came from runs the three itself).
+    #[cfg(any(test, feature = "internals"))]
     pub(crate) fn parse_as(out: &str, format: Option<Format>) -> Result<OutputSpec> {
         let spec = Self::from_name(out, format)?;
         if let Some(f) = format {

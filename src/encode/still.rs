@@ -37,7 +37,8 @@ impl StillFormat {
 }
 
 /// Interleaved linear RGB → 8-bit sRGB bytes.
-pub fn to_srgb8(rgb: &[f32]) -> Vec<u8> {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn to_srgb8(rgb: &[f32]) -> Vec<u8> {
     let mut out = Vec::with_capacity(rgb.len());
     linear_to_srgb8_into(rgb, &mut out);
     out

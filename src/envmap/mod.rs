@@ -46,8 +46,9 @@ pub(crate) struct Taps {
 }
 
 /// One resolution of the map: RGB texels padded to four floats so a texel is one aligned load.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone)]
-pub struct EnvLevel {
+pub(crate) struct EnvLevel {
     pub width: usize,
     pub height: usize,
     texels: Vec<[f32; 4]>,
@@ -69,7 +70,8 @@ fn floor_small(x: f32) -> f32 {
 
 impl EnvLevel {
     /// The texel at column `x`, row `y` (RGB, linear).
-    pub fn texel(&self, x: usize, y: usize) -> [f32; 3] {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn texel(&self, x: usize, y: usize) -> [f32; 3] {
         let t = self.texels[y * self.width + x];
         [t[0], t[1], t[2]]
     }
@@ -198,7 +200,12 @@ const MIN_MIP_WIDTH: usize = 8;
 
 impl EnvMap {
     /// Builds a map from interleaved linear RGB (`width·height·3` values), sanitising it.
-    pub fn from_rgb(width: usize, height: usize, rgb: &[f32]) -> Result<(EnvMap, Sanitized)> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn from_rgb(
+        width: usize,
+        height: usize,
+        rgb: &[f32],
+    ) -> Result<(EnvMap, Sanitized)> {
         Self::from_interleaved(width, height, rgb, 3)
     }
 
@@ -315,17 +322,22 @@ impl EnvMap {
         self.yaw_u
     }
 
-    pub fn levels(&self) -> &[EnvLevel] {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn levels(&self) -> &[EnvLevel] {
         &self.levels
     }
 
-    pub fn level(&self, i: usize) -> &EnvLevel {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn level(&self, i: usize) -> &EnvLevel {
         &self.levels[i.min(self.levels.len() - 1)]
     }
 
     /// Mean radiance (of the three channels) over the coarsest level's texels: the map's
     /// brightness, for choosing an exposure (the reports expose so that it reads 0.18).
-    pub fn mean_radiance(&self) -> f32 {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn mean_radiance(&self) -> f32 {
         let l = self
             .levels
             .last()
@@ -379,7 +391,8 @@ impl EnvMap {
     }
 
     /// Radiance arriving from world direction `d`, bilinear at mip `level` (exact math).
-    pub fn lookup(&self, level: usize, d: Vec3) -> [f32; 3] {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn lookup(&self, level: usize, d: Vec3) -> [f32; 3] {
         let (u, v) = Self::dir_to_uv(d);
         self.level(level).sample(u + self.yaw_u, v)
     }

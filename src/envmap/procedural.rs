@@ -39,7 +39,8 @@ fn radiance(d: Vec3, sun: Vec3) -> [f32; 3] {
 /// The test sky as interleaved RGB at `width × height`, sampled at texel centres. The map is
 /// made at every run of `tnvs` without `--env`, so what depends only on the row or only on
 /// the column is computed once for it (the same values: 13 → 8 ms for 512×256).
-pub fn test_sky_rgb(width: usize, height: usize) -> Vec<f32> {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn test_sky_rgb(width: usize, height: usize) -> Vec<f32> {
     let mut rgb = Vec::with_capacity(width * height * 3);
     let sun = sun();
     let columns: Vec<(f32, f32)> = (0..width)

@@ -95,7 +95,8 @@ pub struct Sanitized {
 }
 
 impl Sanitized {
-    pub fn total(&self) -> usize {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn total(&self) -> usize {
         self.nan + self.pos_inf + self.negative + self.blue_sun
     }
 

@@ -47,7 +47,8 @@ impl Networks {
     /// The appearance network: `copy` (`3·S·S`, linear RGB: the photo's object pixels over the
     /// target view's background), that background `bg` (`3·S·S`), the photo's mask (`S·S`)
     /// and `Δθ` (degrees) → the residual to add to `copy` (`3·S·S`, linear RGB).
-    pub fn appearance(
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn appearance(
         &self,
         copy: &[f32],
         bg: &[f32],

@@ -4,7 +4,7 @@
 
 use super::SIZE;
 
-/// Planar batch-1 inputs of [`SIZE`]²: `image` 3 planes, `mask` 1, `normals` 6 (N1, N2);
+/// Planar batch-1 inputs of `SIZE`²: `image` 3 planes, `mask` 1, `normals` 6 (N1, N2);
 /// `rays`, the crop's camera-space pixel rays the layered S1 takes with them.
 #[derive(Debug, Clone)]
 pub struct FixedInputs {

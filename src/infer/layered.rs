@@ -17,7 +17,7 @@ use anyhow::{anyhow, ensure, Context, Result};
 const S: usize = SIZE;
 
 /// Layers the graph predicts per pixel (`layers.K`, what the dataset keeps).
-pub const K: usize = 6;
+pub(crate) const K: usize = 6;
 
 /// The balloon prior's N1 and N2 (6 planes, `prior::prior_n1n2`), then, for a network trained
 /// with it (`train.py --revolution`), the surface-of-revolution prior's (6 more,
@@ -68,7 +68,7 @@ pub(crate) const NEEDED_BY: &str = "the layered S1, which the `layers` model run
 impl Networks {
     /// Parses and optimizes the layered S1 now (about 55 ms), so that a caller with other work
     /// to do first (reading the photo) can do it meanwhile on another thread. A failure is
-    /// kept and reported by the first [`Networks::s1_layers`].
+    /// kept and reported by the first `Networks::s1_layers`.
     pub fn prepare_layers(&self) {
         let _ = self.s1l.plan();
     }
@@ -78,7 +78,8 @@ impl Networks {
     /// traces for a second with nothing more to ask of it, and its plan and the runs' scratch
     /// were about 30 MB of that clip's peak (`benches/README.md`). A later call parses it
     /// again (about 55 ms).
-    pub fn release_layers(&self) {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn release_layers(&self) {
         self.s1l.release();
         crate::memory::return_freed();
     }
@@ -87,7 +88,8 @@ impl Networks {
     /// camera-space rays (`S·S`, [`crate::crop::CropWindow::rays`]) → every layer's existence
     /// logit, depth and normal ([`LayerPrediction`]); the prior it also takes is made here from
     /// the mask and the rays.
-    pub fn s1_layers(
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn s1_layers(
         &self,
         image: &[f32],
         mask: &[f32],
@@ -113,7 +115,9 @@ impl Networks {
     /// The `prior` input [`Networks::s1_layers`] gives the graph for `mask` seen along `rays`
     /// (the balloon's N1/N2, and the surface of revolution's where the graph takes it): what
     /// `tests/models.rs` holds against training's.
-    pub fn s1_layers_prior(mask: &[f32], rays: &[glam::Vec3]) -> Vec<f32> {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn s1_layers_prior(mask: &[f32], rays: &[glam::Vec3]) -> Vec<f32> {
         prior_input(mask, rays)
     }
 
@@ -125,7 +129,8 @@ impl Networks {
     ///
     /// The two runs go on two threads (each is one thread of tract's): nothing else of a
     /// layered clip can start before its layers, so the second core would otherwise wait.
-    pub fn s1_layers_mirror_mean(
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn s1_layers_mirror_mean(
         &self,
         image: &[f32],
         mask: &[f32],

@@ -4,16 +4,16 @@
 //! coverage mask) that runs once per target angle (docs/design.md "Pipeline": only the view-dependent work is
 //! repeated).
 //!
-//! Terms. A *crop* is the S×S square ([`SIZE`]) the networks see, resized from the frame around
+//! Terms. A *crop* is the S×S square (`SIZE`) the networks see, resized from the frame around
 //! the mask. Tensors cross this API as plain planar f32 slices in row-major order, batch 1:
 //! an image is `3·S·S` (linear RGB planes, ≥ 0), a mask `S·S` (coverage in [0, 1]), a normal map
 //! `6·S·S` (N1 x, y, z then N2 x, y, z planes; unit vectors in the source camera space, docs/design.md
 //! "Normals"; zero off the object). `Δθ` is the orbit angle target − source in degrees. A *variant* is
 //! one folder of the three graphs (`f32/`, `int8w/`, `int8/`, see `models/train/export.py`,
-//! whose docstring is the I/O contract; [`Networks::from_dir`] checks every graph against it).
+//! whose docstring is the I/O contract; `Networks::from_dir` checks every graph against it).
 //!
 //! Each graph is parsed, checked, optimized and planned once: S1 and the S2 halves when the
-//! networks are loaded ([`Networks::from_bytes`]; or on first use, [`Options::two_bounce`]),
+//! networks are loaded (`Networks::from_bytes`; or on first use, [`Options::two_bounce`]),
 //! the optional graphs on first use; a call then only builds input tensors and runs the plan.
 //! [`Networks`] is `Send + Sync`, so pipeline stages on different threads can share one (each
 //! call makes its own tract state).
@@ -25,7 +25,7 @@
 
 mod appearance;
 mod contract;
-#[cfg(feature = "onnx")]
+#[cfg(all(feature = "onnx", any(test, feature = "internals")))]
 mod convert;
 mod embedded;
 mod fixed;
@@ -55,17 +55,22 @@ use lazy::LazyGraph;
 const TWO_BOUNCE: &str = "the two-bounce model (`paper`) runs it";
 
 /// Side of the square crop every network takes and returns (`nets.SIZE`).
-pub const SIZE: usize = 128;
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const SIZE: usize = 128;
 
 /// The file names of one variant folder, in [`Networks::from_bytes`] order.
-pub const FILES: [&str; 3] = [S1.file, ENCODER.file, DECODER.file];
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const FILES: [&str; 3] = [S1.file, ENCODER.file, DECODER.file];
 
 /// The same graphs converted to NNEF ([`onnx_to_nnef`]): a folder holding these is read instead.
-pub const NNEF_FILES: [&str; 3] = [S1.nnef, ENCODER.nnef, DECODER.nnef];
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const NNEF_FILES: [&str; 3] = [S1.nnef, ENCODER.nnef, DECODER.nnef];
 
 /// Every graph of a variant folder, the two optional ones (appearance network, layered S1)
 /// last: (ONNX name, NNEF name).
-pub const GRAPH_FILES: [(&str, &str); 5] = [
+#[cfg(any(test, feature = "internals"))]
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const GRAPH_FILES: [(&str, &str); 5] = [
     (S1.file, S1.nnef),
     (ENCODER.file, ENCODER.nnef),
     (DECODER.file, DECODER.nnef),
@@ -75,8 +80,10 @@ pub const GRAPH_FILES: [(&str, &str); 5] = [
 
 /// The NNEF archive of one of the [`GRAPH_FILES`] given by its ONNX name, converted from its
 /// ONNX bytes (checked against the contract first); the same bytes every time.
+#[cfg(any(test, feature = "internals"))]
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[cfg(feature = "onnx")]
-pub fn onnx_to_nnef(onnx_file: &str, onnx: &[u8]) -> Result<Vec<u8>> {
+pub(crate) fn onnx_to_nnef(onnx_file: &str, onnx: &[u8]) -> Result<Vec<u8>> {
     let spec = [S1, ENCODER, DECODER, APPEARANCE, S1_LAYERS]
         .into_iter()
         .find(|s| s.file == onnx_file)
@@ -141,11 +148,14 @@ pub struct S2Features {
 impl Networks {
     /// Loads the three graphs from their bytes (S1, S2 encoder, S2 decoder; each ONNX or NNEF)
     /// with default [`Options`].
-    pub fn from_bytes(s1: &[u8], enc: &[u8], dec: &[u8]) -> Result<Networks> {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn from_bytes(s1: &[u8], enc: &[u8], dec: &[u8]) -> Result<Networks> {
         Self::from_bytes_with(s1, enc, dec, &Options::default())
     }
 
     /// Loads the three graphs from their bytes with the given options.
+    #[cfg(any(test, feature = "internals"))]
     pub(crate) fn from_bytes_with(
         s1: &[u8],
         enc: &[u8],
@@ -252,7 +262,8 @@ impl Networks {
 
     /// These networks with the layered S1's bytes (parsed when first used; `origin` names
     /// them in errors).
-    pub fn with_layers(mut self, bytes: Cow<'static, [u8]>, origin: &str) -> Networks {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn with_layers(mut self, bytes: Cow<'static, [u8]>, origin: &str) -> Networks {
         self.s1l = Arc::new(LazyGraph::new(
             &S1_LAYERS,
             layered::NEEDED_BY,
@@ -275,11 +286,13 @@ impl Networks {
 
     /// Loads `s1.onnx`, `s2_encoder.onnx` and `s2_decoder.onnx` from a variant folder, or their
     /// NNEF archives ([`NNEF_FILES`]) where the folder holds all three.
-    pub fn from_dir(dir: &Path) -> Result<Networks> {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn from_dir(dir: &Path) -> Result<Networks> {
         Self::from_dir_with(dir, &Options::default())
     }
 
-    /// [`Networks::from_dir`] with the given options.
+    /// `Networks::from_dir` with the given options.
     pub fn from_dir_with(dir: &Path, options: &Options) -> Result<Networks> {
         let nnef = NNEF_FILES.iter().all(|f| dir.join(f).is_file());
         let read = |name: &str| {

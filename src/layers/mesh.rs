@@ -79,7 +79,8 @@ pub(crate) fn mesh_layers_in(
 
 /// Meshes the layers of a network's crop (`layers` of `size`×`size`, the square `crop` of
 /// the source `camera`'s frame, `src/crop.rs`).
-pub fn mesh_crop_layers(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn mesh_crop_layers(
     layers: &Layers,
     camera: &Camera,
     crop: &CropWindow,

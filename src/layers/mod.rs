@@ -80,7 +80,8 @@ pub fn is_layer_file(names: impl IntoIterator<Item = impl AsRef<str>>) -> bool {
 
 impl Layers {
     /// No layers: `k` empty planes of `width × height`.
-    pub fn empty(width: usize, height: usize, k: usize) -> Layers {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn empty(width: usize, height: usize, k: usize) -> Layers {
         let n = width * height;
         Layers {
             width,
@@ -92,13 +93,15 @@ impl Layers {
     }
 
     /// How many layers pixel `p` has.
-    pub fn count(&self, p: usize) -> usize {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn count(&self, p: usize) -> usize {
         self.depth.iter().take_while(|d| d[p] > 0.0).count()
     }
 
     /// Checks the invariants of the module doc, repairing odd counts; `what` names the
     /// source in errors.
-    pub fn validate(&mut self, what: &str) -> Result<Repairs> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn validate(&mut self, what: &str) -> Result<Repairs> {
         let n = self.width * self.height;
         let mut repairs = Repairs::default();
         for p in 0..n {

@@ -23,7 +23,8 @@ pub fn peel(shape: &dyn Shape, camera: &Camera, coverage: &[f32]) -> Layers {
 /// The layers along the pixel-centre rays of `window` (a part of `camera`'s frame at its own
 /// sampling, such as a dataset crop), with `coverage` as their mask: depths from the eye,
 /// normals in `camera`'s space, as for the whole frame.
-pub fn peel_window(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn peel_window(
     shape: &dyn Shape,
     camera: &Camera,
     window: &Window,

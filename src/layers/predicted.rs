@@ -22,8 +22,9 @@ use anyhow::{ensure, Result};
 use glam::Vec3;
 
 /// The layered S1's output for one crop (`src/infer/layered.rs`), planar row-major planes.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone, PartialEq)]
-pub struct LayerPrediction {
+pub(crate) struct LayerPrediction {
     /// K planes of existence logits (> 0: the layer exists).
     pub exist: Vec<f32>,
     /// K planes of distances from the eye along each crop pixel's ray, world units.
@@ -76,8 +77,9 @@ pub(crate) fn mirror_planes(planes: &[f32], size: usize) -> Vec<f32> {
 pub(crate) const MIN_GAP: f32 = 1e-4;
 
 /// What [`to_layers`] changed in the prediction, for the caller to report.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct PredictionRepairs {
+pub(crate) struct PredictionRepairs {
     /// Covered pixels the network gave no layer, given two.
     pub filled: usize,
     /// Pixels with an odd predicted count, made even.
@@ -86,7 +88,8 @@ pub struct PredictionRepairs {
 
 /// The layer stack of one `size`×`size` crop: `pred` from the layered S1 and the crop's
 /// coverage `mask` (what the network was given).
-pub fn to_layers(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn to_layers(
     pred: &LayerPrediction,
     mask: &[f32],
     size: usize,

@@ -182,9 +182,11 @@ use render::render_stage;
 /// instead of 22.8), and it is what makes the traced clip fit its budget; on *true* layers
 /// it gives up about 2.5 dB (`docs/experiments/2026-12-layered-scene-model.md`, "What a layered frame costs"), the next thing to buy
 /// back once the networks' layers are good enough for it to show.
-pub const CLIP_TRACE_MIN_WEIGHT: f32 = 0.2;
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const CLIP_TRACE_MIN_WEIGHT: f32 = 0.2;
 /// See [`CLIP_TRACE_MIN_WEIGHT`].
-pub const CLIP_TRACE_DEPTH: u32 = 4;
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const CLIP_TRACE_DEPTH: u32 = 4;
 
 /// The scene's geometry at the output size, shared by every frame of the renderer.
 struct OutputGeometry {

@@ -225,7 +225,7 @@ mod tests {
 
     #[test]
     fn the_decoder_calls_are_the_keys_in_the_order_first_needed() {
-        let step = KeyStep::new(2.0, "--s2-step").unwrap();
+        let step = KeyStep::new(2.0, "key step").unwrap();
         let clip: Vec<f32> = (-9..=9).map(|a| a as f32).collect();
         // The odd degrees are keys; the even ones blend the keys either side; 0° is S1's.
         let odd: Vec<f32> = (-9..=9).filter(|a| a % 2 != 0).map(|a| a as f32).collect();
@@ -240,7 +240,7 @@ mod tests {
 
     #[test]
     fn a_key_decoded_again_after_it_left_the_kept_ones_is_called_again() {
-        let step = KeyStep::new(2.0, "--s2-step").unwrap();
+        let step = KeyStep::new(2.0, "key step").unwrap();
         // Out to 9° and back: the keys near 0° were dropped on the way out.
         let angles: Vec<f32> = (1..=9).chain((1..9).rev()).map(|a| a as f32).collect();
         let calls = decoder_calls(&plans(&angles), step);

@@ -6,8 +6,8 @@
 //! only for the terms a pixel needs (none of the object terms for background pixels, no
 //! background term for fully covered ones, no refracted term when its weight is 0). The
 //! kernel is compiled twice, for the baseline target and, on x86-64, with AVX2 enabled, and
-//! [`select_kernel`] picks one at run time. No FMA contraction happens in either, so both
-//! give the same bits. The formulas are those of [`super::reference`], in the same order.
+//! `select_kernel` picks one at run time. No FMA contraction happens in either, so both
+//! give the same bits. The formulas are those of `super::reference`, in the same order.
 
 use super::{MathMode, RenderInputs, TirShading};
 use crate::camera::Camera;
@@ -22,7 +22,8 @@ pub(crate) const LANES: usize = 32;
 type Lane = [f32; LANES];
 
 /// Per-frame constants for the kernel.
-pub struct Prepared<'a> {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) struct Prepared<'a> {
     normals: &'a NormalMaps,
     camera: &'a Camera,
     env: &'a EnvLevel,
@@ -63,7 +64,8 @@ impl<'a> Prepared<'a> {
 pub(crate) type Kernel = fn(&Prepared, usize, &mut [f32], &mut [u8]);
 
 /// The fastest kernel this CPU runs, for `math`.
-pub fn select_kernel(math: MathMode) -> Kernel {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn select_kernel(math: MathMode) -> Kernel {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         return match math {
@@ -78,7 +80,9 @@ pub fn select_kernel(math: MathMode) -> Kernel {
 }
 
 /// The portable kernel, exposed so benches and tests can compare it with the dispatched one.
-pub fn portable_kernel(math: MathMode) -> Kernel {
+#[cfg(any(test, feature = "internals"))]
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn portable_kernel(math: MathMode) -> Kernel {
     match math {
         MathMode::Exact => band::<false>,
         MathMode::Fast => band::<true>,

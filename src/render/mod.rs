@@ -29,6 +29,7 @@
 //! its own inputs only, so the bytes do not depend on the thread count.
 
 pub mod lanes;
+#[cfg(any(test, feature = "internals"))]
 pub mod reference;
 
 use crate::camera::Camera;
@@ -203,7 +204,8 @@ pub fn render(inp: &RenderInputs, frame: &mut Frame, threads: usize) -> crate::R
 
 /// [`render`] with a chosen band kernel (benches and tests compare the portable build with
 /// the dispatched one).
-pub fn render_with_kernel(
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn render_with_kernel(
     inp: &RenderInputs,
     frame: &mut Frame,
     threads: usize,

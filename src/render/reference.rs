@@ -91,7 +91,8 @@ pub(crate) fn shade_pixel(inp: &RenderInputs, i: usize, j: usize) -> ([f32; 3], 
 }
 
 /// Renders the whole frame with `shade_pixel` on the calling thread.
-pub fn render_reference(inp: &RenderInputs, frame: &mut Frame) {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn render_reference(inp: &RenderInputs, frame: &mut Frame) {
     let w = frame.width;
     for j in 0..frame.height {
         for i in 0..w {

@@ -9,7 +9,6 @@ use super::solid::{Inside, Profile, Solid};
 use crate::camera::Camera;
 use crate::envmap::EnvMap;
 use crate::trace::path::{radiance, Faint, TraceParams};
-use glam::Vec3;
 
 /// Object pixels traced per candidate on the grid, and when refining.
 const GRID_PIXELS: usize = 700;
@@ -47,7 +46,7 @@ pub(crate) struct Target<'a> {
 
 /// One candidate's score.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Scored {
+pub(crate) struct Scored {
     pub inside: Inside,
     pub psnr_db: f64,
 }
@@ -178,9 +177,15 @@ impl Target<'_> {
 
 /// Where a horizontal ray at height `y` towards the axis crosses `shape` (a check of the
 /// fitted wall against a true one): the distances between its first and second crossings.
-pub fn wall_along(shape: &dyn crate::trace::shape::Shape, axis: glam::Vec2, y: f32) -> Option<f32> {
-    let o = Vec3::new(axis.x, y, axis.y + 5.0);
-    let d = Vec3::NEG_Z;
+#[cfg(any(test, feature = "internals"))]
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn wall_along(
+    shape: &dyn crate::trace::shape::Shape,
+    axis: glam::Vec2,
+    y: f32,
+) -> Option<f32> {
+    let o = glam::Vec3::new(axis.x, y, axis.y + 5.0);
+    let d = glam::Vec3::NEG_Z;
     let a = shape.intersect(o, d, 1e-4)?;
     let b = shape.intersect(o + (a.t + 1e-4) * d, d, 1e-4)?;
     Some(b.t + 1e-4)

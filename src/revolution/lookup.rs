@@ -1,6 +1,6 @@
 //! Trace once, look up per frame. A solid of revolution about the orbit's axis is the same
 //! object from every orbit angle, so the frame at θ is the source view's with the environment
-//! turned: every path traced once at the source view serves every frame. [`ExitTable::trace`]
+//! turned: every path traced once at the source view serves every frame. `ExitTable::trace`
 //! follows each object pixel's path tree once (`spp` samples on the silhouette and on the
 //! breaks in the paths inside it — an inner wall's edge, the onset of total internal
 //! reflection —, one ray elsewhere) and keeps, per pixel, its exits — the Fresnel-weighted directions its light
@@ -33,22 +33,25 @@ pub(crate) fn table_tracing(ior: f32) -> TraceParams {
 /// Rays per pixel: on the glass's silhouette (where a neighbour's centre ray disagrees) and on
 /// the breaks in its paths inside it (`edge`), and elsewhere inside it (`inside`), where
 /// refraction detail finer than a pixel aliases with one ray.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Samples {
+pub(crate) struct Samples {
     pub edge: usize,
     pub inside: usize,
 }
 
 impl Samples {
     /// `n` rays in every pixel the glass touches.
-    pub fn everywhere(n: usize) -> Samples {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn everywhere(n: usize) -> Samples {
         Samples { edge: n, inside: n }
     }
 }
 
 /// The exits of every pixel the glass covers, at one camera and one IoR.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone)]
-pub struct ExitTable {
+pub(crate) struct ExitTable {
     pub width: usize,
     pub height: usize,
     /// The pixels the glass covers (row-major index), ascending.
@@ -65,7 +68,8 @@ impl ExitTable {
     /// samples in each pixel on the glass's silhouette, `spp.inside` in the others; where
     /// `spp.edge` is the more, a pixel inside whose exits break from a neighbour's is traced
     /// again with `spp.edge` (and twice the exits). At most `keep` exits kept per pixel.
-    pub fn trace(
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn trace(
         shape: &dyn Shape,
         camera: &Camera,
         ior: f32,
@@ -255,7 +259,9 @@ impl ExitTable {
     }
 
     /// Exits kept, over all pixels.
-    pub fn exit_count(&self) -> usize {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn exit_count(&self) -> usize {
         self.exits.len()
     }
 
@@ -297,7 +303,8 @@ impl ExitTable {
     /// table's camera, at 0°): the background from the rendering layer on `no_object` (the
     /// frame's size, all background; `None` makes one), the glass's pixels its exits looked up
     /// in `env` turned to the view.
-    pub fn frame(
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn frame(
         &self,
         no_object: Option<&NormalMaps>,
         camera: &Camera,
@@ -306,6 +313,7 @@ impl ExitTable {
         params: ShadeParams,
         threads: usize,
     ) -> anyhow::Result<Frame> {
+        debug_assert_eq!((self.width, self.height), (source.width, source.height));
         let made;
         let no_object = match no_object {
             Some(n) => n,

@@ -43,11 +43,13 @@ pub(crate) const MIN_SILHOUETTE_IOU: f64 = 0.975;
 /// `auto` takes the model only where the fitted solid, traced in the photo's map, comes this
 /// close to the photo (masked PSNR, dB): further off, the solid is no model of the object,
 /// and its judgement of copy (`versus_copy`) means nothing either.
-pub const MIN_FIT_PSNR_DB: f64 = 15.0;
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const MIN_FIT_PSNR_DB: f64 = 15.0;
 /// … and where its fit beats copy's judged score ([`Fit::judge_copy`]) by this much (dB): the
 /// views' PSNR follows the fit's within about 1 dB, copy's follows the judgement within
 /// about 1 dB (`docs/revolution.md`, "Choosing a model").
-pub const MIN_GAIN_OVER_COPY_DB: f64 = 0.5;
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const MIN_GAIN_OVER_COPY_DB: f64 = 0.5;
 /// The inside taken when there is no map to compare in: the test split's typical vessel,
 /// as fractions of the widest radius and of the height.
 pub(crate) const TYPICAL_WALL: f32 = 0.085;
@@ -85,7 +87,7 @@ pub struct Fit {
     /// Every inside tried against the photo, best first, each on the locally smoothed profile —
     /// except the first, whose score is the chosen solid's, on whichever profile won
     /// (`None`: no map to compare in, so `TYPICAL_WALL` and `TYPICAL_FLOOR` were taken).
-    pub candidates: Option<Vec<Scored>>,
+    pub(crate) candidates: Option<Vec<Scored>>,
     /// Copy's masked PSNR at the clip's views judged on the fitted solid
     /// ([`Fit::judge_copy`]; `None` until judged, or where only the source view is asked for).
     pub copy_psnr_db: Option<f64>,
@@ -115,7 +117,7 @@ impl Fit {
 
     /// Whether the model holds for `auto`: recognised, and (where it could be tried) the fit
     /// close enough to the photo and, where copy was judged, better than copy by
-    /// [`MIN_GAIN_OVER_COPY_DB`]; `Err` says why not.
+    /// `MIN_GAIN_OVER_COPY_DB`; `Err` says why not.
     pub fn holds(&self) -> Result<(), String> {
         self.recognised()?;
         match (self.psnr_db(), self.copy_psnr_db) {

@@ -54,7 +54,7 @@ impl std::fmt::Display for Refusal {
 
 /// One row's outline: where the mask begins and ends, in pixels (sub-pixel, from coverage).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RowEdges {
+pub(crate) struct RowEdges {
     pub row: usize,
     pub left: f32,
     pub right: f32,
@@ -69,7 +69,7 @@ pub struct Silhouette {
     pub axis: Vec2,
     /// Mirror IoU of the mask about the plane through the eye and the axis (1: symmetric).
     pub mirror_iou: f64,
-    pub rows: Vec<RowEdges>,
+    pub(crate) rows: Vec<RowEdges>,
     /// Object pixels (coverage ≥ ½).
     pub pixels: usize,
     /// The topmost and bottommost covered rows' edges, sub-pixel, along the axis's column.

@@ -65,17 +65,6 @@ pub enum Inside {
     Ring { centre: f32 },
 }
 
-impl Inside {
-    /// The inside in one word, as a report names it.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Inside::Solid => "solid",
-            Inside::Hollow { .. } => "hollow",
-            Inside::Ring { .. } => "ring",
-        }
-    }
-}
-
 /// An outer profile with its inside.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solid {

@@ -43,7 +43,8 @@ pub const DATASET_DEPTH: u32 = 32;
 pub const DATASET_MIN_WEIGHT: f32 = 1e-2;
 
 /// Shape families and their share of the objects.
-pub const MIX: [(&str, f32); 8] = [
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const MIX: [(&str, f32); 8] = [
     ("li", 0.5),
     ("jar", 0.06),
     ("vase", 0.06),
@@ -83,8 +84,9 @@ pub struct DatasetSpec {
 }
 
 /// One object's parameters, as the manifest records them.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone, PartialEq)]
-pub struct ObjectSpec {
+pub(crate) struct ObjectSpec {
     pub index: usize,
     pub family: &'static str,
     pub shape_seed: u64,
@@ -96,7 +98,8 @@ pub struct ObjectSpec {
 
 impl DatasetSpec {
     /// Which environment maps (by index into `envs`) are test maps.
-    pub fn test_envs(&self) -> Vec<bool> {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn test_envs(&self) -> Vec<bool> {
         let n = self.envs.len();
         let mut order: Vec<usize> = (0..n).collect();
         let mut rng = Rng::new(self.seed ^ 0xe5e5_e5e5);
@@ -115,7 +118,9 @@ impl DatasetSpec {
     /// order, each with a second test map to relight it in (another test map than its own; the
     /// same yaw applies): what the measurement harnesses (`research/examples/layer_ceiling/`,
     /// `research/examples/revolution_report.rs`) measure.
-    pub fn test_sample(&self, per_family: usize) -> Vec<(ObjectSpec, usize)> {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn test_sample(&self, per_family: usize) -> Vec<(ObjectSpec, usize)> {
         let test_envs = self.test_envs();
         let test_maps: Vec<usize> = (0..self.envs.len()).filter(|&k| test_envs[k]).collect();
         let mut taken: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
@@ -208,7 +213,8 @@ impl DatasetSpec {
 }
 
 /// The file name of the view at `theta` degrees.
-pub fn view_file(theta: f32) -> String {
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn view_file(theta: f32) -> String {
     format!("theta_{theta}.exr")
 }
 

@@ -21,7 +21,8 @@ use glam::{Quat, Vec2, Vec3};
 use std::f32::consts::TAU;
 
 /// Every family name `<family>:<seed>` accepts.
-pub const FAMILIES: [&str; 8] = [
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) const FAMILIES: [&str; 8] = [
     "li",
     "jar",
     "vase",

@@ -2,11 +2,13 @@
 //! scene forever, whatever version of a random-number crate is around.
 
 /// A SplitMix64 generator.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub(crate) struct Rng(u64);
 
 impl Rng {
-    pub fn new(seed: u64) -> Self {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn new(seed: u64) -> Self {
         Rng(seed ^ 0x5851_f42d_4c95_7f2d)
     }
 
@@ -24,12 +26,14 @@ impl Rng {
     }
 
     /// Uniform in [lo, hi).
-    pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn range(&mut self, lo: f32, hi: f32) -> f32 {
         lo + (hi - lo) * self.f32()
     }
 
     /// Uniform integer in [0, n).
-    pub fn below(&mut self, n: usize) -> usize {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn below(&mut self, n: usize) -> usize {
         (self.next_u64() % n as u64) as usize
     }
 

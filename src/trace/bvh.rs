@@ -11,7 +11,7 @@
 //! (smooth) outward normal, so a [`MeshShape`] is a [`super::shape::Shape`].
 //!
 //! The build (the binary tree, its collapse to 4-wide nodes, the leaves' packets) is the
-//! child module `build`, with [`MeshShape::new`]; this file owns the tree's layout and its
+//! child module `build`, with `MeshShape::new`; this file owns the tree's layout and its
 //! traversal.
 
 mod build;
@@ -60,7 +60,14 @@ impl MeshShape {
     }
 
     /// Nearest hit by testing every triangle: the oracle for the BVH test.
-    pub fn intersect_brute_force(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<(f32, usize)> {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn intersect_brute_force(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        t_min: f32,
+    ) -> Option<(f32, usize)> {
         let ray = WatertightRay::new(o, d);
         let mut best: Option<(f32, usize)> = None;
         for (k, t) in self.mesh.triangles.iter().enumerate() {
@@ -98,7 +105,9 @@ impl MeshShape {
 
     /// Nearest hit through the BVH: distance, triangle (its index in `mesh.triangles`),
     /// barycentrics.
-    pub fn intersect_triangle(
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn intersect_triangle(
         &self,
         o: Vec3,
         d: Vec3,

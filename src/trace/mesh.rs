@@ -18,7 +18,8 @@ pub struct Mesh {
 impl Mesh {
     /// Centres the mesh on its bounding-box centre and scales it so the farthest vertex is at
     /// distance 1.
-    pub fn normalise_to_unit_sphere(&mut self) {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn normalise_to_unit_sphere(&mut self) {
         if self.positions.is_empty() {
             return;
         }
@@ -74,7 +75,9 @@ impl Mesh {
 
     /// Number of edges not shared by exactly two triangles in opposite directions: 0 for a
     /// closed, consistently oriented (watertight) surface.
-    pub fn open_edges(&self) -> usize {
+    #[cfg(any(test, feature = "internals"))]
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn open_edges(&self) -> usize {
         use std::collections::HashMap;
         let mut count: HashMap<(u32, u32), i32> = HashMap::new();
         for t in &self.triangles {

@@ -225,8 +225,9 @@ fn face_against(n: Vec3, d: Vec3) -> Vec3 {
 }
 
 /// The first two interfaces of the ray, as the rendering layer models them.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TwoBounce {
+pub(crate) struct TwoBounce {
     /// Outward normal at the first hit (faces the camera).
     pub n1: Vec3,
     /// Inward normal at the exit point of the refracted ray (docs/design.md "Normals").
@@ -238,7 +239,9 @@ pub struct TwoBounce {
 }
 
 /// The two-bounce path of the world ray `o + t·d`, or `None` if it misses the object.
-pub fn two_bounce(
+#[cfg(any(test, feature = "internals"))]
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn two_bounce(
     shape: &dyn Shape,
     env: &EnvMap,
     o: Vec3,

@@ -23,8 +23,9 @@ pub trait Shape: Sync {
 }
 
 /// The unit sphere at the origin, intersected in closed form.
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone, Copy, Default)]
-pub struct UnitSphere;
+pub(crate) struct UnitSphere;
 
 impl Shape for UnitSphere {
     fn intersect(&self, o: Vec3, d: Vec3, t_min: f32) -> Option<Hit> {

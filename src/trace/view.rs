@@ -64,8 +64,9 @@ pub(crate) fn r2(s: usize, rot: (f32, f32)) -> (f32, f32) {
 /// `x0 + [i, i+1)·scale`, `y0 + [j, j+1)·scale` (frame pixels, continuous). The whole frame is
 /// `x0 = y0 = 0`, `scale = 1`; a dataset crop is a square around the object sampled at the
 /// network's resolution, so only what training reads is traced (docs/design.md "Pipeline", "The ground-truth synthesizer").
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Window {
+pub(crate) struct Window {
     pub x0: f32,
     pub y0: f32,
     pub scale: f32,
@@ -75,7 +76,8 @@ pub struct Window {
 
 impl Window {
     /// The whole frame of `camera`, one window pixel per frame pixel.
-    pub fn full(camera: &Camera) -> Self {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn full(camera: &Camera) -> Self {
         Window {
             x0: 0.0,
             y0: 0.0,
@@ -140,8 +142,9 @@ enum Outputs<'a> {
 }
 
 /// [`render_view_sampled`] over a window of the frame (see [`Window`]).
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[allow(clippy::too_many_arguments)]
-pub fn render_window(
+pub(crate) fn render_window(
     shape: &dyn Shape,
     camera: &Camera,
     win: &Window,
@@ -167,7 +170,9 @@ pub fn render_window(
 /// The radiance of a whole frame (`rgb`, interleaved), silhouette pixels at `spp` samples:
 /// [`render_view`]'s `rgb` to the bit, without the other layers (`normals` is 0×0,
 /// `twobounce` and `tir` are empty).
-pub fn render_radiance(
+#[cfg(any(test, feature = "internals"))]
+#[cfg_attr(feature = "internals", visibility::make(pub))]
+pub(crate) fn render_radiance(
     shape: &dyn Shape,
     camera: &Camera,
     env: &EnvMap,
@@ -194,8 +199,9 @@ pub fn render_radiance(
 /// whose centre ray misses it take their background value; the others are traced. The same
 /// frame as [`render_radiance`] wherever the two lookups of the environment agree (both
 /// polynomial, ≤ 6e-7 rad).
+#[cfg_attr(feature = "internals", visibility::make(pub))]
 #[allow(clippy::too_many_arguments)]
-pub fn render_radiance_over(
+pub(crate) fn render_radiance_over(
     shape: &dyn Shape,
     camera: &Camera,
     env: &EnvMap,

@@ -14,7 +14,7 @@ use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
 /// GIF through ffmpeg: palettegen live on the frames, paletteuse on the spool at `finish`.
-pub struct GifSink {
+pub(crate) struct GifSink {
     ffmpeg: PathBuf,
     output: Output,
     spool: Spool,

@@ -11,7 +11,7 @@ use std::path::Path;
 
 /// Pads interleaved RGB `src` (`width × height`) to even sizes by repeating its last column
 /// and row into `out`.
-pub fn pad_to_even(src: &[u8], width: usize, height: usize, out: &mut Vec<u8>) {
+pub(crate) fn pad_to_even(src: &[u8], width: usize, height: usize, out: &mut Vec<u8>) {
     let (ew, eh) = (width + width % 2, height + height % 2);
     out.clear();
     out.reserve(ew * eh * 3);
@@ -25,7 +25,7 @@ pub fn pad_to_even(src: &[u8], width: usize, height: usize, out: &mut Vec<u8>) {
 }
 
 /// H.264 MP4 through ffmpeg.
-pub struct Mp4Sink {
+pub(crate) struct Mp4Sink {
     output: Option<Output>,
     process: Option<Process>,
     width: usize,

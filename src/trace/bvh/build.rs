@@ -43,7 +43,8 @@ fn area(lo: Vec3, hi: Vec3) -> f32 {
 
 impl MeshShape {
     /// Builds the hierarchy. The mesh should be closed (a dielectric needs an inside).
-    pub fn new(mesh: Mesh) -> Self {
+    #[cfg_attr(feature = "internals", visibility::make(pub))]
+    pub(crate) fn new(mesh: Mesh) -> Self {
         let tris = &mesh.triangles;
         let (bounds, centroids) = triangle_boxes(&mesh);
         let whole = bounds
