@@ -148,7 +148,7 @@ fn band_body<const FAST: bool>(p: &Prepared, j0: usize, rgb: &mut [f32], err: &m
 /// Exact or polynomial (u, v) of a direction (need not be unit), yaw added; same formula as
 /// [`crate::envmap::EnvMap::dir_to_uv`].
 #[inline(always)]
-fn dir_uv<const FAST: bool>(x: f32, y: f32, z: f32, yaw_u: f32) -> (f32, f32) {
+pub(crate) fn dir_uv<const FAST: bool>(x: f32, y: f32, z: f32, yaw_u: f32) -> (f32, f32) {
     let len = (x * x + y * y + z * z).sqrt();
     let len = if len > 1e-30 { len } else { 1e-30 };
     // |yn| ≤ 1 up to rounding; compare-and-select clamps (NaN cannot occur here).

@@ -278,18 +278,24 @@ impl ExitTable {
         rgb: &mut [f32],
         threads: usize,
     ) {
-        let ks: Vec<usize> = (0..self.pixels.len()).collect();
-        let colours = super::par_map(&ks, threads, |&k| {
-            let mut c = [0.0f32; 3];
-            for e in &self.exits[self.offsets[k] as usize..self.offsets[k + 1] as usize] {
-                let v = env.lookup_fast(level, turn * Vec3::new(e[0], e[1], e[2]));
-                for ch in 0..3 {
-                    c[ch] += e[3] * v[ch];
-                }
-            }
-            c
+        let (lvl, yaw_u, m) = (env.level(level), env.yaw_u(), turn.to_cols_array());
+        // Runs of pixels, their exits contiguous: the kernel colours a run's exits in lanes,
+        // then each pixel sums its own.
+        let runs: Vec<usize> = (0..self.pixels.len()).step_by(SHADE_RUN).collect();
+        let colours = super::par_map_from(&runs, threads, 2, |&k0| {
+            let k1 = (k0 + SHADE_RUN).min(self.pixels.len());
+            let (e0, e1) = (self.offsets[k0] as usize, self.offsets[k1] as usize);
+            let mut c = vec![[0.0f32; 3]; e1 - e0];
+            kernel::exit_colours(lvl, yaw_u, &m, &self.exits[e0..e1], &mut c);
+            (k0..k1)
+                .map(|k| {
+                    let own = &c[self.offsets[k] as usize - e0..self.offsets[k + 1] as usize - e0];
+                    own.iter()
+                        .fold([0.0f32; 3], |a, e| [a[0] + e[0], a[1] + e[1], a[2] + e[2]])
+                })
+                .collect::<Vec<_>>()
         });
-        for (&px, c) in self.pixels.iter().zip(colours) {
+        for (&px, c) in self.pixels.iter().zip(colours.into_iter().flatten()) {
             let q = 3 * px as usize;
             for ch in 0..3 {
                 rgb[q + ch] = c[ch] * exposure;
@@ -390,5 +396,9 @@ fn compress(mut ex: Vec<[f32; 4]>, keep: usize) -> Vec<[f32; 4]> {
         .collect()
 }
 
+/// Pixels a thread shades at a time: enough exits for whole lanes, few enough to balance.
+const SHADE_RUN: usize = 512;
+
+mod kernel;
 #[cfg(test)]
 mod tests;

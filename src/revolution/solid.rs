@@ -344,13 +344,43 @@ impl Shape for Revolved {
         let (ya, yb) = (oy + t0 * d.y, oy + t1.min(t0 + 1e6) * d.y);
         let (ba, bb) = (self.bucket(ya.min(yb)), self.bucket(ya.max(yb)));
         let mut best: Option<(f32, usize, f32)> = None;
-        for bucket in &self.buckets[ba..=bb] {
+        let mut test = |bucket: &[u32]| {
             for &i in bucket {
                 let e = &self.edges[i as usize];
                 let t_best = best.map_or(f32::INFINITY, |b| b.0);
                 if let Some((t, s)) = Self::edge_hit(e, ox, oy, oz, d, t_min, t_best) {
                     best = Some((t, i as usize, s));
                 }
+            }
+            best.map_or(f32::INFINITY, |b| b.0)
+        };
+        // The buckets in the order the ray crosses them. A crossing in a later bucket lies
+        // past the height where the ray leaves this one, so once the nearest crossing found is
+        // nearer than that (with a margin for the rounding of the bucket's bounds), the rest
+        // cannot hold a nearer one: a ray rising or falling through a tall glass (inside it,
+        // after a reflection) stops a few buckets on, not at the far end.
+        if d.y.abs() > 1e-6 && ba < bb {
+            let edge_y = |k: usize| {
+                self.y_lo + (self.y_hi - self.y_lo).max(1e-6) * k as f32 / Self::BUCKETS as f32
+            };
+            let leaves = |k: usize| {
+                let y = if d.y > 0.0 { edge_y(k + 1) } else { edge_y(k) };
+                (y - oy) / d.y
+            };
+            let order: &mut dyn Iterator<Item = usize> = if d.y > 0.0 {
+                &mut (ba..=bb)
+            } else {
+                &mut (ba..=bb).rev()
+            };
+            for k in order {
+                let t_best = test(&self.buckets[k]);
+                if t_best < leaves(k) * (1.0 - 1e-4) - 1e-5 {
+                    break;
+                }
+            }
+        } else {
+            for bucket in &self.buckets[ba..=bb] {
+                test(bucket);
             }
         }
         let (t, i, s) = best?;

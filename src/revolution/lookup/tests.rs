@@ -154,3 +154,51 @@ fn looked_up_is_traced(elevation: Elevation) {
         );
     }
 }
+
+/// The frames' kernel looks up what `EnvMap::lookup_fast` does, exit by exit and whichever
+/// code the CPU runs: at the poles, across the map's seam, for a turned view and for a
+/// direction of zero length (an exit of no light), in a turned map, in runs that do not fill
+/// a lane.
+#[test]
+fn the_frames_kernel_looks_up_what_one_lookup_does() {
+    let env = crate::envmap::procedural::test_sky(256, 128)
+        .with_yaw(37.0)
+        .unwrap();
+    let turn = Mat3::from_rotation_y(0.7) * Mat3::from_rotation_x(0.05);
+    let mut exits: Vec<[f32; 4]> = (0..1000)
+        .map(|k| {
+            let a = k as f32 * 0.618;
+            let d = Vec3::new(a.sin(), (a * 0.37).sin() * 2.0, a.cos());
+            let d = if k % 7 == 0 { d.normalize() } else { d };
+            [d.x, d.y, d.z, 0.1 + (k % 10) as f32 * 0.1]
+        })
+        .collect();
+    exits.extend([
+        [0.0, 1.0, 0.0, 1.0],
+        [0.0, -1.0, 0.0, 0.5],
+        [1e-4, 0.0, 1.0, 1.0],
+        [-1e-4, 0.0, 1.0, 1.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ]);
+    for level in [0, 2] {
+        for n in [exits.len(), 21, 3] {
+            let mut got = vec![[f32::NAN; 3]; n];
+            kernel::exit_colours(
+                env.level(level),
+                env.yaw_u(),
+                &turn.to_cols_array(),
+                &exits[exits.len() - n..],
+                &mut got,
+            );
+            for (e, g) in exits[exits.len() - n..].iter().zip(&got) {
+                let v = env.lookup_fast(level, turn * Vec3::new(e[0], e[1], e[2]));
+                for c in 0..3 {
+                    assert!(
+                        (g[c] - e[3] * v[c]).abs() <= 1e-6 * (1.0 + v[c].abs()),
+                        "exit {e:?} at level {level}: {g:?}, one lookup {v:?}"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -123,3 +123,48 @@ fn a_vessel_has_a_cavity_open_at_the_rim_and_a_stem_stays_solid() {
     };
     assert_eq!(thin.section().len(), tumbler().profile.y.len() + 2);
 }
+
+/// The buckets are crossed in the ray's order and left once nothing nearer can follow: the
+/// nearest crossing is the one every edge gives, for rays rising and falling through a tall
+/// hollow glass from inside (after a reflection) as well as from outside.
+#[test]
+fn the_nearest_crossing_is_found_however_steep_the_ray() {
+    let shape = tumbler().shape();
+    let every_edge = |o: Vec3, d: Vec3| {
+        let (ox, oy, oz) = (o.x - shape.axis.x, o.y, o.z - shape.axis.y);
+        shape
+            .edges
+            .iter()
+            .filter_map(|e| Revolved::edge_hit(e, ox, oy, oz, d, 1e-4, f32::INFINITY))
+            .map(|(t, _)| t)
+            .fold(f32::INFINITY, f32::min)
+    };
+    let (mut steep, mut hits) = (0, 0);
+    for k in 0..4000 {
+        let a = k as f32 * 0.618;
+        let inside = k % 2 == 0;
+        let o = if inside {
+            // In the glass's wall or its cavity, below the rim.
+            Vec3::new(0.1 + 0.38 * a.sin(), -0.4 + 0.9 * (a * 0.37).fract(), -0.05)
+        } else {
+            Vec3::new(2.5 * a.sin(), 1.5 * (a * 1.3).sin(), 2.5 * a.cos())
+        };
+        let d = if inside {
+            Vec3::new((a * 2.1).sin(), 3.0 * (a * 0.7).cos(), (a * 1.9).cos()).normalize()
+        } else {
+            (Vec3::new(0.1 + 0.3 * (a * 2.3).cos(), 0.5 * (a * 0.9).sin(), -0.05) - o).normalize()
+        };
+        steep += usize::from(d.y.abs() > 0.7);
+        let want = every_edge(o, d);
+        let got = shape.intersect(o, d, 1e-4).map_or(f32::INFINITY, |h| h.t);
+        assert!(
+            got == want || (got - want).abs() <= 1e-5 * want.abs(),
+            "ray {k}: the nearest crossing is at {want}, intersect says {got}"
+        );
+        hits += usize::from(got.is_finite());
+    }
+    assert!(
+        steep > 500 && hits > 2000,
+        "{steep} steep rays, {hits} hits"
+    );
+}
