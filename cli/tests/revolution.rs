@@ -742,3 +742,62 @@ fn the_elevation_is_estimated_from_the_rim_and_base_or_taken_as_given() {
     let e = v["elevation"]["degrees"].as_f64().unwrap();
     assert!(e.abs() < 2.0, "the level fixture: {}", v["elevation"]);
 }
+
+/// In the photo's own map a revolution frame is the photo changed as the fitted glass says it
+/// changes (`src/revolution/from_photo.rs`): at the source view, on the pixels the glass
+/// covers, it is the photo, as copy's is; at another view it is not.
+#[test]
+fn the_revolution_models_source_view_is_the_photo_on_the_glass() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = fixture();
+    let env = env_map();
+    let view = |model: &str, angle: &str| {
+        let out = dir.path().join(format!("{model}{angle}.png"));
+        let (ok, _, err) = run(&[
+            s(&photo),
+            "--mask",
+            s(&mask),
+            "--env",
+            s(&env),
+            "--model",
+            model,
+            "--angles",
+            angle,
+            "--size",
+            "160x120",
+            "-o",
+            s(&out),
+            "-q",
+        ]);
+        assert!(ok, "{err}");
+        image::open(&out).unwrap().to_rgb8()
+    };
+    let m = image::open(&mask)
+        .unwrap()
+        .resize_exact(160, 120, image::imageops::FilterType::Triangle)
+        .to_luma8();
+    let worst = |a: &image::RgbImage, b: &image::RgbImage| {
+        let (mut worst, mut n) = (0i32, 0);
+        for ((p, q), c) in a.pixels().zip(b.pixels()).zip(m.pixels()) {
+            if c[0] == 255 {
+                n += 1;
+                for k in 0..3 {
+                    worst = worst.max((p[k] as i32 - q[k] as i32).abs());
+                }
+            }
+        }
+        assert!(n > 300, "{n} covered pixels");
+        worst
+    };
+    let copy = view("copy", "0");
+    let at0 = worst(&view("revolution", "0"), &copy);
+    assert!(
+        at0 <= 1,
+        "the source view differs from the photo by {at0}/255 on the glass"
+    );
+    let at6 = worst(&view("revolution", "6"), &copy);
+    assert!(
+        at6 > 5,
+        "the view at 6° is the photo to {at6}/255: the fit's change is lost"
+    );
+}

@@ -488,6 +488,9 @@ fn main() -> Result<()> {
         } else {
             None
         };
+        // In the photo's own map the clip's frames are corrected by the photo
+        // (`src/revolution/from_photo.rs`), against the table's own source view.
+        let fit0 = table.frame(None, &source, &source, &ob.env, params, 0)?.rgb;
         let (mut rev_db, mut copy_db, mut relit_db) = (0.0, 0.0, 0.0);
         for &theta in &ANGLES {
             let cam = Camera::orbit(theta, w, h, DEFAULT_FOV_DEG)?;
@@ -495,7 +498,8 @@ fn main() -> Result<()> {
             let tv = truth(&ob.shape, &cam, &ob.env, o.truth_spp, ob.exposure);
             let tm = Some(&tv.normals.mask[..]);
             let t = Instant::now();
-            let ours = table.frame(None, &view, &source, &ob.env, params, 0)?.rgb;
+            let mut ours = table.frame(None, &view, &source, &ob.env, params, 0)?.rgb;
+            tnvs::revolution::from_photo::correct(&mut ours, &fit0, &photo.rgb, mask);
             sums.add("ms/frame", 1e3 * t.elapsed().as_secs_f64());
             let bg = background(&cam, &ob.env, ob.exposure);
             let copy: Vec<f32> = (0..w * h * 3)

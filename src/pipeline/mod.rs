@@ -248,7 +248,9 @@ pub fn run_clip(
 ) -> Result<Timings> {
     let t0 = Instant::now();
     let all = cfg.bounces.moves_the_photo();
-    let (window, mask, photo) = output_geometry(scene, cfg.width, cfg.height, all);
+    // The photo at the output size: copy moves it, the revolution model corrects by it.
+    let with_photo = all || cfg.bounces == Bounces::Revolution;
+    let (window, mask, photo) = output_geometry(scene, cfg.width, cfg.height, with_photo);
     // A solid of revolution turns about its own axis: on it, every view sees the same glass.
     let pivot = match (&cfg.revolution, cfg.bounces) {
         (Some((solid, _)), Bounces::Revolution) => {

@@ -24,6 +24,15 @@ pub(super) fn render_stage(
         NormalMaps::background(0, 0)
     };
     let source = &geo.source;
+    // A revolution clip in the photo's own map (the first) at one IoR, not a relighting
+    // sequence or an IoR sweep, is the photo changed as the fit says it changes
+    // (`revolution::from_photo`): against the fit's own view at 0°, made with the first frame.
+    let from_photo = !geo.photo.is_empty()
+        && cfg
+            .frames
+            .iter()
+            .all(|p| p.env == 0 && p.ior == cfg.frames[0].ior);
+    let mut fit_at_source: Option<Vec<f32>> = None;
     for (k, f) in rx.iter().enumerate() {
         fault::check(Stage::Render, k)?;
         let t = Instant::now();
@@ -32,7 +41,7 @@ pub(super) fn render_stage(
             .get(k)
             .context("internal: more frames than planned")?;
         if let Some(table) = &f.table {
-            let frame = table.frame(
+            let mut frame = table.frame(
                 Some(&no_object),
                 camera,
                 source,
@@ -40,6 +49,21 @@ pub(super) fn render_stage(
                 cfg.params,
                 cfg.threads,
             )?;
+            if from_photo {
+                if fit_at_source.is_none() {
+                    let at0 =
+                        table.frame(Some(&no_object), source, source, &envs[0], cfg.params, 1)?;
+                    fit_at_source = Some(at0.rgb);
+                }
+                if let Some(at0) = &fit_at_source {
+                    crate::revolution::from_photo::correct(
+                        &mut frame.rgb,
+                        at0,
+                        &geo.photo,
+                        &geo.mask,
+                    );
+                }
+            }
             spent += t.elapsed();
             if tx.send(frame).is_err() {
                 break; // the encoder stopped; its error is the one to report

@@ -11,12 +11,15 @@
 //!   photo in its own map (recognition's second half: the fit must hold);
 //! - [`lookup`]: each pixel's path tree traced once, its exits kept; a frame at any angle is
 //!   environment lookups;
+//! - `from_photo`: in the photo's own map, a frame is the photo changed as the fit says it
+//!   changes;
 //! - `versus_copy`: what copy would score at the clip's views, judged on the fitted solid
 //!   ([`Fit::judge_copy`]), so the model is taken only where it should beat copy.
 //!
 //! [`fit`] runs the first four; the clip (`crate::pipeline`, `Bounces::Revolution`) the lookups.
 
 pub mod elevation;
+pub mod from_photo;
 pub mod inside;
 pub mod lookup;
 pub(crate) mod profile;
