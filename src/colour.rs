@@ -83,6 +83,11 @@ fn srgb8_table_encoder() -> &'static Srgb8Table {
     TABLE.get_or_init(Srgb8Table::new)
 }
 
+/// [`linear_to_srgb8`] of one value, by table: the same code without `powf`.
+pub(crate) fn linear_to_srgb8_fast(l: f32) -> u8 {
+    srgb8_table_encoder().encode(l)
+}
+
 /// [`linear_to_srgb8`] of every value of `linear`, appended to `out`: the same bytes, by table.
 #[cfg_attr(feature = "internals", visibility::make(pub))]
 pub(crate) fn linear_to_srgb8_into(linear: &[f32], out: &mut Vec<u8>) {

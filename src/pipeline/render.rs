@@ -32,7 +32,7 @@ pub(super) fn render_stage(
             .frames
             .iter()
             .all(|p| p.env == 0 && p.ior == cfg.frames[0].ior);
-    let mut fit_at_source: Option<Vec<f32>> = None;
+    let mut fit_at_source: Option<crate::revolution::from_photo::FromPhoto> = None;
     for (k, f) in rx.iter().enumerate() {
         fault::check(Stage::Render, k)?;
         let t = Instant::now();
@@ -53,15 +53,12 @@ pub(super) fn render_stage(
                 if fit_at_source.is_none() {
                     let at0 =
                         table.frame(Some(&no_object), source, source, &envs[0], cfg.params, 1)?;
-                    fit_at_source = Some(at0.rgb);
+                    fit_at_source = Some(crate::revolution::from_photo::FromPhoto::new(
+                        &at0.rgb, &geo.photo, &geo.mask,
+                    ));
                 }
-                if let Some(at0) = &fit_at_source {
-                    crate::revolution::from_photo::correct(
-                        &mut frame.rgb,
-                        at0,
-                        &geo.photo,
-                        &geo.mask,
-                    );
+                if let Some(fix) = &fit_at_source {
+                    fix.correct(&mut frame.rgb);
                 }
             }
             spent += t.elapsed();
