@@ -51,8 +51,14 @@ pub(super) fn render_stage(
             )?;
             if from_photo {
                 if fit_at_source.is_none() {
-                    let at0 =
-                        table.frame(Some(&no_object), source, source, &envs[0], cfg.params, 1)?;
+                    let at0 = table.frame(
+                        Some(&no_object),
+                        source,
+                        source,
+                        &envs[0],
+                        cfg.params,
+                        cfg.threads,
+                    )?;
                     fit_at_source = Some(crate::revolution::from_photo::FromPhoto::new(
                         &at0.rgb, &geo.photo, &geo.mask,
                     ));
