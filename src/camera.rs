@@ -148,16 +148,6 @@ impl Camera {
         })
     }
 
-    /// The same camera (pose and field of view) making a `width × height` image.
-    pub(crate) fn resized(&self, width: usize, height: usize) -> crate::Result<Self> {
-        check_image_size(width, height)?;
-        Ok(Camera {
-            width,
-            height,
-            ..self.clone()
-        })
-    }
-
     /// The camera's elevation: the angle of its forward direction below the horizon, degrees
     /// (a camera on the orbit looks at the centre, so this is the orbit's [`Elevation`]).
     #[cfg(test)]

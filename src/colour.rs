@@ -11,6 +11,25 @@ pub(crate) fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
+/// Knots of [`srgb_to_linear_fast`]'s table over [0, 1].
+const DECODE_KNOTS: usize = 4096;
+
+/// [`srgb_to_linear`] of `c` in [0, 1] (clamped), by a table of [`DECODE_KNOTS`] + 1 knots and
+/// linear interpolation between them: within 1e-6 of it (test
+/// `the_fast_decoding_follows_the_function`), without `powf`.
+pub(crate) fn srgb_to_linear_fast(c: f32) -> f32 {
+    static TABLE: std::sync::OnceLock<Vec<f32>> = std::sync::OnceLock::new();
+    let t = TABLE.get_or_init(|| {
+        (0..=DECODE_KNOTS)
+            .map(|k| srgb_to_linear(k as f32 / DECODE_KNOTS as f32))
+            .collect()
+    });
+    let x = crate::fastmath::clamp_nan_low(c, 0.0, 1.0) * DECODE_KNOTS as f32;
+    let k = (x as usize).min(DECODE_KNOTS - 1);
+    let f = x - k as f32;
+    t[k] + f * (t[k + 1] - t[k])
+}
+
 /// The sRGB opto-electronic transfer function: linear in [0, 1] → encoded.
 pub fn linear_to_srgb(l: f32) -> f32 {
     if l <= 0.003_130_8 {
@@ -158,6 +177,17 @@ mod tests {
     #[ignore]
     fn the_table_equals_the_function_everywhere() {
         (0..=1f32.to_bits()).for_each(|b| table_agrees(f32::from_bits(b)));
+    }
+
+    #[test]
+    fn the_fast_decoding_follows_the_function() {
+        for k in 0..=100_000 {
+            let c = k as f32 / 100_000.0;
+            let (a, b) = (srgb_to_linear_fast(c), srgb_to_linear(c));
+            assert!((a - b).abs() <= 1e-6, "{c}: {a} against {b}");
+        }
+        assert_eq!(srgb_to_linear_fast(2.0), 1.0);
+        assert_eq!(srgb_to_linear_fast(-1.0), 0.0);
     }
 
     #[test]

@@ -12,6 +12,7 @@ pub(crate) fn tone_map(x: f32) -> f32 {
 /// PSNR in dB (data range 1) between two interleaved linear RGB images, each value
 /// tone-mapped first; `mask` (one weight per pixel, coverage in [0, 1]) restricts it to the
 /// object. Infinite when the images are equal, NaN when the mask is empty.
+#[cfg(any(test, feature = "internals"))]
 #[cfg_attr(feature = "internals", visibility::make(pub))]
 pub(crate) fn psnr(a: &[f32], b: &[f32], mask: Option<&[f32]>) -> f64 {
     assert_eq!(a.len(), b.len(), "psnr: images of different sizes");

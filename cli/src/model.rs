@@ -3,9 +3,9 @@
 //! as `"model"`).
 //!
 //! `auto` fits a solid of revolution to the photo (`tnvs::revolution`) and takes it where the
-//! mask is a solid of revolution's outline and the fit holds against the photo: close to it,
-//! and closer than copy would come at the clip's views, judged on the fitted solid
-//! (`tnvs::revolution::versus_copy`). Otherwise it takes the model measured best for the
+//! mask is a solid of revolution's outline and the fit holds against the photo (in the
+//! photo's own map its frames are then the photo changed as the fit says, measured above copy
+//! on every glass of the test split). Otherwise it takes the model measured best for the
 //! request (`docs/revolution.md`, "Choosing a model"): copy (the photo's object over each
 //! view's background) when the clip stays in the photo's environment, the layered model when
 //! it relights or sweeps the IoR.
@@ -59,9 +59,6 @@ impl Choice {
             v["silhouette_iou"] = f.silhouette_iou.into();
             if let Some(db) = f.psnr_db() {
                 v["fit_psnr_db"] = db.into();
-            }
-            if let Some(db) = f.copy_psnr_db {
-                v["copy_judged_psnr_db"] = db.into();
             }
             v["inside"] = inside_json(&f.solid.inside);
             let p = &f.solid.profile;
@@ -135,23 +132,7 @@ pub fn choose(r: &Request) -> anyhow::Result<Choice> {
             return Ok(fallback(r, why, None));
         }
     }
-    let mut fitted = tnvs::revolution::fit(&photo, r.photo_env, r.ior, r.threads);
-    // Copy can show neither another map nor another IoR, nor turn past the networks' ±45°
-    // (`job::check_network_angles`): only otherwise is it weighed against the solid.
-    // Forced, the model is taken whatever copy would score: it is not judged.
-    let copy_possible =
-        r.model == ModelArg::Auto && !r.sweep && r.angles.iter().all(|a| a.abs() <= 45.0);
-    if let (Ok(f), Some((env, exposure)), true) = (&mut fitted, r.photo_env, copy_possible) {
-        if f.recognised().is_ok() {
-            f.judge_copy(
-                &photo,
-                env,
-                tnvs::render::ShadeParams::new(r.ior, exposure),
-                r.angles,
-                r.threads,
-            )?;
-        }
-    }
+    let fitted = tnvs::revolution::fit(&photo, r.photo_env, r.ior, r.threads);
     let (fit, why) = match fitted {
         Ok(f) => match f.holds() {
             Ok(()) => {
@@ -162,9 +143,6 @@ pub fn choose(r: &Request) -> anyhow::Result<Choice> {
                 match f.psnr_db() {
                     Some(db) => {
                         reason.push_str(&format!(" and the fitted glass ({}) is {db:.1} dB from the photo in its map", inside_text(&f.solid.inside)));
-                        if let Some(copy) = f.copy_psnr_db {
-                            reason.push_str(&format!(", where copy, judged on it, would score {copy:.1} dB at these views"));
-                        }
                     }
                     None => reason.push_str(&format!(
                         "; no --env, so the inside could not be compared against the photo: the typical vessel taken ({})",

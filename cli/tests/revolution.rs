@@ -49,11 +49,11 @@ fn the_fixture_bottle_is_recognised_and_fitted_and_auto_says_why() {
     assert!(std::fs::metadata(&out).unwrap().len() > 1000);
 }
 
-/// With the photo's map, auto sets the fit beside copy judged on the fitted solid, and says
-/// both; `--model copy` is the photo's pixels over each view's background, so its source view
-/// is the photo itself.
+/// With the photo's map, auto takes the fitted glass where its fit comes within
+/// `MIN_FIT_PSNR_DB` of the photo, and says how close; `--model copy` is the photo's pixels
+/// over each view's background, so its source view is the photo itself.
 #[test]
-fn auto_weighs_copy_judged_on_the_fitted_glass_and_copy_keeps_the_photo_at_the_source_view() {
+fn auto_takes_the_glass_its_fit_holds_for_and_copy_keeps_the_photo_at_the_source_view() {
     let dir = tempfile::tempdir().unwrap();
     let (photo, mask) = fixture();
     let env = env_map();
@@ -76,16 +76,12 @@ fn auto_weighs_copy_judged_on_the_fitted_glass_and_copy_keeps_the_photo_at_the_s
     ]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
-    let (fit, copy) = (
-        v["model"]["fit_psnr_db"].as_f64().unwrap(),
-        v["model"]["copy_judged_psnr_db"].as_f64().unwrap(),
-    );
-    assert!(fit.is_finite() && copy.is_finite(), "{v}");
+    let fit = v["model"]["fit_psnr_db"].as_f64().unwrap();
+    assert!(fit.is_finite(), "{v}");
     let name = v["model"]["name"].as_str().unwrap();
-    let gain = tnvs::revolution::MIN_GAIN_OVER_COPY_DB;
     assert_eq!(
         name,
-        if fit >= copy + gain && fit >= tnvs::revolution::MIN_FIT_PSNR_DB {
+        if fit >= tnvs::revolution::MIN_FIT_PSNR_DB {
             "revolution"
         } else {
             "copy"
@@ -93,7 +89,7 @@ fn auto_weighs_copy_judged_on_the_fitted_glass_and_copy_keeps_the_photo_at_the_s
         "{v}"
     );
     assert!(
-        err.contains("copy, judged on it") || err.contains("model copy"),
+        err.contains(&format!("{fit:.1} dB from the photo")),
         "{err}"
     );
 

@@ -251,7 +251,7 @@ fn main() -> Result<()> {
     let mut sweep: BTreeMap<((usize, usize), usize), Sums> = BTreeMap::new();
     let nets = Networks::embedded().context("the embedded networks")?;
     let t0 = Instant::now();
-    println!("object | IoU | sil IoU | fit dB | holds | inside | wall true/fit | N1 ° | outline px | fit s | rev dB | copy dB | relit dB | copy judged dB");
+    println!("object | IoU | sil IoU | fit dB | holds | inside | wall true/fit | N1 ° | outline px | fit s | rev dB | copy dB | relit dB");
     for (k, ob) in obs.iter().enumerate() {
         let photo = truth(&ob.shape, &cam0, &ob.env, o.truth_spp, ob.exposure);
         let mask = &photo.normals.mask;
@@ -285,7 +285,7 @@ fn main() -> Result<()> {
         let fit_s = t.elapsed().as_secs_f64();
         let sums = by_family.entry(ob.family.clone()).or_default();
         sums.add("objects", 1.0);
-        let mut f = match fitted {
+        let f = match fitted {
             Ok(f) => f,
             Err(why) => {
                 sums.add("recognised %", 0.0);
@@ -294,21 +294,7 @@ fn main() -> Result<()> {
                 continue;
             }
         };
-        // As `auto` judges it: copy at these views, judged on the fitted solid.
         let params = ShadeParams::new(Ior::DEFAULT, Exposure::new(ob.exposure).unwrap());
-        if f.recognised().is_ok() {
-            f.judge_copy(
-                &Photo {
-                    rgb: &photo.rgb,
-                    mask,
-                    camera: &cam0,
-                },
-                &ob.env,
-                params,
-                &ANGLES,
-                0,
-            )?;
-        }
         let holds = f.holds().is_ok();
         let scene = Scene {
             width: w,
@@ -325,7 +311,6 @@ fn main() -> Result<()> {
         sums.add("auto takes %", if holds { 100.0 } else { 0.0 });
         sums.add("IoU", f.silhouette.mirror_iou);
         sums.add("fit dB", f.psnr_db().unwrap_or(f64::NAN));
-        sums.add("copy judged dB", f.copy_psnr_db.unwrap_or(f64::NAN));
         sums.add("fit s", fit_s);
         sums.add("outline px", f.outline_error_px);
         sums.add("sil IoU", f.silhouette_iou);
@@ -497,11 +482,11 @@ fn main() -> Result<()> {
             let view = Camera::orbit_about(pivot, theta, Elevation::LEVEL, w, h, DEFAULT_FOV_DEG)?;
             let tv = truth(&ob.shape, &cam, &ob.env, o.truth_spp, ob.exposure);
             let tm = Some(&tv.normals.mask[..]);
+            let bg = background(&cam, &ob.env, ob.exposure);
             let t = Instant::now();
             let mut ours = table.frame(None, &view, &source, &ob.env, params, 0)?.rgb;
-            tnvs::revolution::from_photo::correct(&mut ours, &fit0, &photo.rgb, mask);
+            tnvs::revolution::from_photo::correct(&mut ours, &fit0, &photo.rgb, mask, &bg, w);
             sums.add("ms/frame", 1e3 * t.elapsed().as_secs_f64());
-            let bg = background(&cam, &ob.env, ob.exposure);
             let copy: Vec<f32> = (0..w * h * 3)
                 .map(|k| mask[k / 3] * photo.rgb[k] + (1.0 - mask[k / 3]) * bg[k])
                 .collect();
@@ -519,6 +504,11 @@ fn main() -> Result<()> {
                     let img = tab.frame(None, &cam, &cam0, &ob.env, params, 0)?.rgb;
                     sums.add(name, psnr(&img, &tv.rgb, tm));
                 }
+                // The true shape's frames corrected by the photo, as the clip's are.
+                let at0 = clip.frame(None, &cam0, &cam0, &ob.env, params, 0)?.rgb;
+                let mut img = clip.frame(None, &cam, &cam0, &ob.env, params, 0)?.rgb;
+                tnvs::revolution::from_photo::correct(&mut img, &at0, &photo.rgb, mask, &bg, w);
+                sums.add("ceiling corrected dB", psnr(&img, &tv.rgb, tm));
             }
             sums.add("rev dB", a);
             sums.add("copy dB", b);
@@ -587,14 +577,13 @@ fn main() -> Result<()> {
             _ => "–".into(),
         };
         println!(
-            "{} | {:.4} | {:.4} | {:.2} | {} | {inside} | {wall} | {n1_err:.2} | {:.2} | {fit_s:.2} | {rev_db:.2} | {copy_db:.2} | {relit_db:.2} | {:.2}",
+            "{} | {:.4} | {:.4} | {:.2} | {} | {inside} | {wall} | {n1_err:.2} | {:.2} | {fit_s:.2} | {rev_db:.2} | {copy_db:.2} | {relit_db:.2}",
             ob.name,
             f.silhouette.mirror_iou,
             f.silhouette_iou,
             f.psnr_db().unwrap_or(f64::NAN),
             if holds { "yes" } else { "no" },
             f.outline_error_px,
-            f.copy_psnr_db.unwrap_or(f64::NAN)
         );
     }
     let cols = [
@@ -604,13 +593,13 @@ fn main() -> Result<()> {
         "IoU",
         "sil IoU",
         "fit dB",
-        "copy judged dB",
         "outline px",
         "N1 °",
         "wall err %",
         "rev dB",
         "ceiling dB",
         "ceiling 16 dB",
+        "ceiling corrected dB",
         "copy dB",
         "photo dB",
         "auto dB",

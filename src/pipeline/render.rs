@@ -4,6 +4,8 @@
 
 use super::*;
 use crate::quantity::Exposure;
+use crate::revolution::from_photo::FromPhoto;
+use crate::revolution::lookup::backdrop;
 /// The "render" stage: per frame the crop's normals pasted into the frame and the rendering
 /// layer (or, with [`Bounces::All`], the background and the photo's pixels moved over it).
 /// Stops quietly when the encoder has gone or the "s2" stage has finished.
@@ -32,7 +34,7 @@ pub(super) fn render_stage(
             .frames
             .iter()
             .all(|p| p.env == 0 && p.ior == cfg.frames[0].ior);
-    let mut fit_at_source: Option<crate::revolution::from_photo::FromPhoto> = None;
+    let mut fit_at_source: Option<FromPhoto> = None;
     for (k, f) in rx.iter().enumerate() {
         fault::check(Stage::Render, k)?;
         let t = Instant::now();
@@ -41,31 +43,23 @@ pub(super) fn render_stage(
             .get(k)
             .context("internal: more frames than planned")?;
         if let Some(table) = &f.table {
-            let mut frame = table.frame(
-                Some(&no_object),
-                camera,
-                source,
-                &envs[f.plan.env],
-                cfg.params,
-                cfg.threads,
-            )?;
-            if from_photo {
-                if fit_at_source.is_none() {
-                    let at0 = table.frame(
-                        Some(&no_object),
-                        source,
-                        source,
-                        &envs[0],
-                        cfg.params,
-                        cfg.threads,
-                    )?;
-                    fit_at_source = Some(crate::revolution::from_photo::FromPhoto::new(
-                        &at0.rgb, &geo.photo, &geo.mask,
-                    ));
-                }
-                if let Some(fix) = &fit_at_source {
-                    fix.correct(&mut frame.rgb);
-                }
+            let env = &envs[f.plan.env];
+            let mut frame = backdrop(Some(&no_object), camera, env, cfg.params, cfg.threads)?;
+            if from_photo && fit_at_source.is_none() {
+                let at0 = table.frame(
+                    Some(&no_object),
+                    source,
+                    source,
+                    &envs[0],
+                    cfg.params,
+                    cfg.threads,
+                )?;
+                fit_at_source = Some(FromPhoto::new(&at0.rgb, &geo.photo, &geo.mask, cfg.width));
+            }
+            let behind = fit_at_source.as_ref().map(|fix| fix.backdrop(&frame.rgb));
+            table.shade_view(&mut frame, camera, source, env, cfg.params, cfg.threads);
+            if let (Some(fix), Some(behind)) = (&fit_at_source, behind) {
+                fix.correct(&mut frame.rgb, &behind);
             }
             spent += t.elapsed();
             if tx.send(frame).is_err() {

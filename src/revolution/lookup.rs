@@ -42,6 +42,7 @@ pub(crate) struct Samples {
 
 impl Samples {
     /// `n` rays in every pixel the glass touches.
+    #[cfg(any(test, feature = "internals"))]
     #[cfg_attr(feature = "internals", visibility::make(pub))]
     pub(crate) fn everywhere(n: usize) -> Samples {
         Samples { edge: n, inside: n }
@@ -319,21 +320,23 @@ impl ExitTable {
         params: ShadeParams,
         threads: usize,
     ) -> anyhow::Result<Frame> {
+        let mut frame = backdrop(no_object, camera, env, params, threads)?;
+        self.shade_view(&mut frame, camera, source, env, params, threads);
+        Ok(frame)
+    }
+
+    /// Draws the glass's pixels of the view `camera` into `frame` (its background already
+    /// there, [`backdrop`]): [`ExitTable::frame`]'s second half.
+    pub(crate) fn shade_view(
+        &self,
+        frame: &mut Frame,
+        camera: &Camera,
+        source: &Camera,
+        env: &EnvMap,
+        params: ShadeParams,
+        threads: usize,
+    ) {
         debug_assert_eq!((self.width, self.height), (source.width, source.height));
-        let made;
-        let no_object = match no_object {
-            Some(n) => n,
-            None => {
-                made = NormalMaps::background(camera.width, camera.height);
-                &made
-            }
-        };
-        let mut frame = Frame::new(camera.width, camera.height);
-        render(
-            &RenderInputs::new(no_object, camera, env, params),
-            &mut frame,
-            threads,
-        )?;
         // Source-world directions into this view's world: the orbit's turn about the axis.
         let turn = camera.to_world * source.to_world.transpose();
         self.shade(
@@ -344,8 +347,33 @@ impl ExitTable {
             &mut frame.rgb,
             threads,
         );
-        Ok(frame)
     }
+}
+
+/// The view's background from the rendering layer on `no_object` (the frame's size, all
+/// background; `None` makes one): [`ExitTable::frame`]'s first half.
+pub(crate) fn backdrop(
+    no_object: Option<&NormalMaps>,
+    camera: &Camera,
+    env: &EnvMap,
+    params: ShadeParams,
+    threads: usize,
+) -> anyhow::Result<Frame> {
+    let made;
+    let no_object = match no_object {
+        Some(n) => n,
+        None => {
+            made = NormalMaps::background(camera.width, camera.height);
+            &made
+        }
+    };
+    let mut frame = Frame::new(camera.width, camera.height);
+    render(
+        &RenderInputs::new(no_object, camera, env, params),
+        &mut frame,
+        threads,
+    )?;
+    Ok(frame)
 }
 
 /// A pixel's four neighbours, as (column, row) steps: the silhouette and the breaks are both

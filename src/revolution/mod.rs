@@ -12,9 +12,7 @@
 //! - [`lookup`]: each pixel's path tree traced once, its exits kept; a frame at any angle is
 //!   environment lookups;
 //! - `from_photo`: in the photo's own map, a frame is the photo changed as the fit says it
-//!   changes;
-//! - `versus_copy`: what copy would score at the clip's views, judged on the fitted solid
-//!   ([`Fit::judge_copy`]), so the model is taken only where it should beat copy.
+//!   changes.
 //!
 //! [`fit`] runs the first four; the clip (`crate::pipeline`, `Bounces::Revolution`) the lookups.
 
@@ -25,7 +23,6 @@ pub mod lookup;
 pub(crate) mod profile;
 pub mod silhouette;
 pub mod solid;
-pub(crate) mod versus_copy;
 
 use crate::camera::{Camera, ORBIT_RADIUS};
 use crate::envmap::EnvMap;
@@ -44,15 +41,12 @@ pub use solid::{Inside, Profile, Solid};
 pub(crate) const MIN_MIRROR_IOU: f64 = 0.985;
 pub(crate) const MIN_SILHOUETTE_IOU: f64 = 0.975;
 /// `auto` takes the model only where the fitted solid, traced in the photo's map, comes this
-/// close to the photo (masked PSNR, dB): further off, the solid is no model of the object,
-/// and its judgement of copy (`versus_copy`) means nothing either.
+/// close to the photo (masked PSNR, dB): further off, the solid is no model of the object.
+/// Copy is not weighed: in the photo's own map the frames are the photo changed as the fit
+/// says (`from_photo`), which measured above copy on every glass and torus of the test split
+/// (`docs/revolution.md`, "Choosing a model").
 #[cfg_attr(feature = "internals", visibility::make(pub))]
 pub(crate) const MIN_FIT_PSNR_DB: f64 = 15.0;
-/// … and where its fit beats copy's judged score ([`Fit::judge_copy`]) by this much (dB): the
-/// views' PSNR follows the fit's within about 1 dB, copy's follows the judgement within
-/// about 1 dB (`docs/revolution.md`, "Choosing a model").
-#[cfg_attr(feature = "internals", visibility::make(pub))]
-pub(crate) const MIN_GAIN_OVER_COPY_DB: f64 = 0.5;
 /// The inside taken when there is no map to compare in: the test split's typical vessel,
 /// as fractions of the widest radius and of the height.
 pub(crate) const TYPICAL_WALL: f32 = 0.085;
@@ -91,9 +85,6 @@ pub struct Fit {
     /// except the first, whose score is the chosen solid's, on whichever profile won
     /// (`None`: no map to compare in, so `TYPICAL_WALL` and `TYPICAL_FLOOR` were taken).
     pub(crate) candidates: Option<Vec<Scored>>,
-    /// Copy's masked PSNR at the clip's views judged on the fitted solid
-    /// ([`Fit::judge_copy`]; `None` until judged, or where only the source view is asked for).
-    pub copy_psnr_db: Option<f64>,
 }
 
 impl Fit {
@@ -119,41 +110,15 @@ impl Fit {
     }
 
     /// Whether the model holds for `auto`: recognised, and (where it could be tried) the fit
-    /// close enough to the photo and, where copy was judged, better than copy by
-    /// `MIN_GAIN_OVER_COPY_DB`; `Err` says why not.
+    /// close enough to the photo; `Err` says why not.
     pub fn holds(&self) -> Result<(), String> {
         self.recognised()?;
-        match (self.psnr_db(), self.copy_psnr_db) {
-            (Some(db), _) if db < MIN_FIT_PSNR_DB => {
+        match self.psnr_db() {
+            Some(db) if db < MIN_FIT_PSNR_DB => {
                 Err(format!("the fitted solid traced in the map is {db:.1} dB from the photo, under the {MIN_FIT_PSNR_DB} dB of a model of it"))
-            }
-            (Some(db), Some(copy)) if db < copy + MIN_GAIN_OVER_COPY_DB => {
-                Err(format!("the fitted solid traced in the map is {db:.1} dB from the photo, and copy, judged on it, would score {copy:.1} dB at these views"))
             }
             _ => Ok(()),
         }
-    }
-
-    /// Judges copy at `angles` on the fitted solid (`versus_copy::copy_psnr_db`), in `env`,
-    /// the photo's map, with the photo's `params`; [`Fit::holds`] then weighs it.
-    pub fn judge_copy(
-        &mut self,
-        photo: &Photo,
-        env: &EnvMap,
-        params: crate::render::ShadeParams,
-        angles: &[f32],
-        threads: usize,
-    ) -> anyhow::Result<()> {
-        self.copy_psnr_db = versus_copy::copy_psnr_db(
-            &self.solid,
-            photo.camera,
-            photo.mask,
-            env,
-            params,
-            angles,
-            threads,
-        )?;
-        Ok(())
     }
 }
 
@@ -217,7 +182,6 @@ pub fn fit(
         outline_error_px,
         silhouette_iou,
         candidates,
-        copy_psnr_db: None,
     })
 }
 
