@@ -46,10 +46,10 @@ use tnvs::render::TirShading;
 /// others take one at their centre.
 pub const DEFAULT_CLIP_SPP: usize = 4;
 
-/// The scene model without `--model` or `--bounces`: `auto`, the revolution model where it
-/// should beat copy, copy (or for sweeps the layers) elsewhere; on the test split it is at or
-/// above copy in every glassware family on PSNR, SSIM and FLIP (`docs/revolution.md`,
-/// "Choosing a model").
+/// The scene model without `--model` or `--bounces`: `auto`, the revolution model where the
+/// mask is a solid of revolution's and its fit holds, copy (or for sweeps the layers)
+/// elsewhere; on the test split it is above copy in every glassware family on PSNR, SSIM and
+/// FLIP (`docs/revolution.md`, "Choosing a model").
 pub const DEFAULT_MODEL: ModelArg = ModelArg::Auto;
 
 /// The most `--spp`.
