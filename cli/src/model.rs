@@ -185,7 +185,7 @@ fn fallback(r: &Request, why: String, fit: Option<Fit>) -> Choice {
     let (bounces, reason) = if r.sweep {
         (Bounces::Layers, "an IoR sweep or a relighting sequence needs a model that renders in any light: the layered model".to_string())
     } else {
-        (Bounces::Copy, "the photo's object over each view's background: the measured best without a solid of revolution that beats it".to_string())
+        (Bounces::Copy, "the photo's object over each view's background: the measured best where no solid of revolution fits".to_string())
     };
     Choice {
         bounces,
