@@ -52,10 +52,10 @@ pub(crate) struct FromPhoto {
 struct GlassPixel {
     /// Index of the pixel's first channel in an interleaved RGB frame.
     at: usize,
-    /// The fit's view at 0°, tone-mapped to 8 bits as the frame is.
+    /// The fit's view at 0°, tone-mapped to 8 bits as the frame is: the residual is
+    /// `photo_tm − source_tm`, against the fit's view as the frames' own is read, so that the
+    /// frame at 0° is the photo exactly.
     source_tm: [f32; 3],
-    /// The photo less the fit's view at 0°, both tone-mapped (`source_tm`).
-    residual: [f32; 3],
     /// The photo, linear, and tone-mapped.
     photo: [f32; 3],
     photo_tm: [f32; 3],
@@ -81,16 +81,16 @@ impl FromPhoto {
                 let at = 3 * q;
                 let (s, p) = (&source[at..at + 3], &photo[at..at + 3]);
                 let source_tm = [tm8(s[0]), tm8(s[1]), tm8(s[2])];
-                // Against the fit's view as the frames' own is read (8-bit), so that the frame
-                // at 0° is the photo exactly.
-                let residual = [0, 1, 2].map(|c| tone_map(p[c]) - source_tm[c]);
-                let error = residual.iter().map(|r| r.abs()).sum::<f32>() / 3.0;
+                let photo_tm = [0, 1, 2].map(|c| tone_map(p[c]));
+                let error = (0..3)
+                    .map(|c| (photo_tm[c] - source_tm[c]).abs())
+                    .sum::<f32>()
+                    / 3.0;
                 GlassPixel {
                     at,
                     source_tm,
-                    residual,
                     photo: [p[0], p[1], p[2]],
-                    photo_tm: [0, 1, 2].map(|c| tone_map(p[c])),
+                    photo_tm,
                     cover: m.min(1.0),
                     beta: 1.0 / (1.0 + (error / ERROR_AT_HALF).powi(2)),
                 }
@@ -154,8 +154,8 @@ impl FromPhoto {
             let alpha = 1.0 / (1.0 + (size / CHANGE_AT_HALF).powi(2));
             let px = &mut frame[g.at..g.at + 3];
             for c in 0..3 {
-                let corrected =
-                    (g.source_tm[c] + change[c] + alpha * g.residual[c]).clamp(0.0, 1.0);
+                let residual = g.photo_tm[c] - g.source_tm[c];
+                let corrected = (g.source_tm[c] + change[c] + alpha * residual).clamp(0.0, 1.0);
                 // Copy's pixel: the photo's share of it over this view's background, so that
                 // the source view's background in a partly covered pixel is not kept.
                 let copy = if g.cover < 1.0 {
