@@ -144,27 +144,27 @@ pub fn fit(
                 threads,
             };
             let mut c = target.fit(&local);
-            // The same outline smoothed into straight pieces between sharp kinks, with the
-            // inside just found: the photo decides which profile it is.
+            // The same outline smoothed into straight pieces between sharp kinks (as the
+            // filter leaves them, and each piece fitted again), with the inside just found:
+            // the photo decides which profile it is.
             let pixel = (ORBIT_RADIUS * photo.camera.pixel_footprint_rad()) as f64;
-            let kinked = profile::fit_profile(
-                &silhouette,
-                photo.camera,
-                Smoothing::Kinks {
-                    lambda_px: profile::KINK_PENALTY_PX,
-                    pixel,
-                },
-            );
-            let other = target.score_one(&Solid {
-                profile: kinked.clone(),
-                inside: c[0].inside,
-            });
-            if other > c[0].psnr_db {
-                c[0].psnr_db = other;
-                (kinked, c[0].inside, Some(c))
-            } else {
-                (local, c[0].inside, Some(c))
+            let lambda_px = profile::KINK_PENALTY_PX;
+            let mut best = (local, c[0].psnr_db);
+            for how in [
+                Smoothing::Kinks { lambda_px, pixel },
+                Smoothing::Pieces { lambda_px, pixel },
+            ] {
+                let other = profile::fit_profile(&silhouette, photo.camera, how);
+                let db = target.score_one(&Solid {
+                    profile: other.clone(),
+                    inside: c[0].inside,
+                });
+                if db > best.1 {
+                    best = (other, db);
+                }
             }
+            c[0].psnr_db = best.1;
+            (best.0, c[0].inside, Some(c))
         }
         None => {
             let inside = Inside::Hollow {

@@ -16,6 +16,10 @@ use super::solid::Profile;
 use crate::camera::Camera;
 use glam::{Vec2, Vec3};
 
+mod smoothing;
+use smoothing::smooth;
+pub(crate) use smoothing::{Smoothing, KINK_PENALTY_PX};
+
 /// Heights the profile is sampled at, per object row of the photo.
 const SAMPLES_PER_ROW: f32 = 1.0;
 /// Passes that move each ray's sample to where it touches the profile.
@@ -191,133 +195,6 @@ fn resample(
         y,
         r,
     }
-}
-
-/// Half-width, in samples, of the local line fitted through each profile sample.
-const SMOOTH: usize = 5;
-
-/// How the binned radii are smoothed: a local line through each (walls and slopes kept, kinks
-/// rounded), or ℓ1 trend filtering (straight pieces between few sharp kinks). The photo picks:
-/// [`super::fit`] scores both profiles against it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Smoothing {
-    Local,
-    /// `lambda_px`: the kink penalty in pixels; `pixel`: world units per pixel at the axis.
-    Kinks {
-        lambda_px: f64,
-        pixel: f64,
-    },
-}
-
-/// The kink penalty of [`Smoothing::Kinks`], pixels (`docs/revolution.md`, "What limits it":
-/// 0.5, 2 and 8 tried, 2 best on the glassware).
-pub(crate) const KINK_PENALTY_PX: f64 = 2.0;
-
-/// The binned radii `r` smoothed `how`.
-fn smooth(r: &[f32], how: Smoothing) -> Vec<f32> {
-    match how {
-        Smoothing::Local => smooth_local(r),
-        Smoothing::Kinks { lambda_px, pixel } => trend_filter(r, lambda_px, pixel),
-    }
-}
-
-/// ℓ1 trend filtering: the piecewise-linear profile nearest `r` with few kinks, minimising
-/// `Σ (x − r)² + λ Σ |x[k−1] − 2x[k] + x[k+1]|` (in pixels), by iteratively reweighted least
-/// squares on the pentadiagonal normal equations.
-fn trend_filter(r: &[f32], lambda_px: f64, px: f64) -> Vec<f32> {
-    let n = r.len();
-    if n < 5 {
-        return r.to_vec();
-    }
-    let y: Vec<f64> = r.iter().map(|&v| v as f64 / px).collect();
-    let mut x = y.clone();
-    for _ in 0..30 {
-        // Weights 1/|D2 x| (floored), then (I + λ/2 · D2ᵀ W D2) x = y.
-        let w: Vec<f64> = (0..n - 2)
-            .map(|k| 0.5 * lambda_px / (x[k] - 2.0 * x[k + 1] + x[k + 2]).abs().max(1e-3))
-            .collect();
-        // Dense banded build (n is a few hundred at most).
-        let mut a = vec![[0.0, 0.0, 1.0, 0.0, 0.0]; n]; // a[i][d]: entry (i, i + d − 2)
-        for (k, &wk) in w.iter().enumerate() {
-            let idx = [k, k + 1, k + 2];
-            let coef = [1.0, -2.0, 1.0];
-            for a_i in 0..3 {
-                for b_i in 0..3 {
-                    let (i, j) = (idx[a_i], idx[b_i]);
-                    a[i][j + 2 - i] += wk * coef[a_i] * coef[b_i];
-                }
-            }
-        }
-        x = solve_banded(a, y.clone());
-    }
-    x.into_iter().map(|v| (v * px) as f32).collect()
-}
-
-/// Solves a symmetric pentadiagonal system (rows of 5 bands) by Gaussian elimination.
-fn solve_banded(mut a: Vec<[f64; 5]>, mut b: Vec<f64>) -> Vec<f64> {
-    let n = b.len();
-    for i in 0..n {
-        let p = a[i][2];
-        for r in 1..=2 {
-            if i + r >= n {
-                break;
-            }
-            let f = a[i + r][2 - r] / p;
-            if f == 0.0 {
-                continue;
-            }
-            for c in 0..=2 {
-                // Row i's entry at column i + c becomes row (i + r)'s at offset c − r + 2.
-                if i + c < n {
-                    a[i + r][c + 2 - r] -= f * a[i][c + 2];
-                }
-            }
-            b[i + r] -= f * b[i];
-        }
-    }
-    let mut x = vec![0.0; n];
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for c in 1..=2 {
-            if i + c < n {
-                s -= a[i][c + 2] * x[i + c];
-            }
-        }
-        x[i] = s / a[i][2];
-    }
-    x
-}
-
-/// Each radius replaced by a weighted line fitted through it and its [`SMOOTH`] neighbours each
-/// side (triangular weights): an outline quantised to a few coverage levels jitters by a tenth
-/// of a pixel from row to row, and the normals — the profile's slope — would show it as bands.
-/// A local line keeps straight walls straight and slopes sloped, where a mean would bend them.
-/// (A local quadratic, and the best of a centred and two one-sided windows, were tried and
-/// measured no better: `docs/revolution.md`, "What limits it".)
-fn smooth_local(r: &[f32]) -> Vec<f32> {
-    let n = r.len();
-    (0..n)
-        .map(|k| {
-            let (lo, hi) = (k.saturating_sub(SMOOTH), (k + SMOOTH).min(n - 1));
-            let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
-            for (j, &rj) in r.iter().enumerate().take(hi + 1).skip(lo) {
-                let x = j as f64 - k as f64;
-                let w = (SMOOTH + 1) as f64 - x.abs();
-                sw += w;
-                sx += w * x;
-                sy += w * rj as f64;
-                sxx += w * x * x;
-                sxy += w * x * rj as f64;
-            }
-            let det = sw * sxx - sx * sx;
-            // The line's value at the sample itself (x = 0): its intercept.
-            (if det.abs() > 1e-12 {
-                (sxx * sy - sx * sxy) / det
-            } else {
-                sy / sw
-            }) as f32
-        })
-        .collect()
 }
 
 /// The outline of `profile`'s solid seen by `camera`: for each of `s`'s rows, the left and
