@@ -78,6 +78,10 @@ pub struct Summary {
     /// Per frame, the share of its pixels whose direction the photo supplied
     /// (`tnvs::envmap::photo`); empty with `--no-photo-env`.
     pub from_photo: Vec<f64>,
+    /// Where the directions the object hid in the photo were filled from: `"map"` (it lines up
+    /// with the photo) or `"photo"` (its surroundings carried over the object); `None` with
+    /// `--no-photo-env`.
+    pub hidden_from: Option<&'static str>,
     /// How the photo's map was turned (`--env-rotate`), for `--json`.
     pub env_rotation: serde_json::Value,
     /// The photo camera's elevation and where it came from (`--elevation`), for `--json`.
@@ -94,6 +98,7 @@ impl Summary {
             "exposure": self.exposure.get(),
             "model": self.model.to_json(),
             "background_from_photo": self.from_photo,
+            "hidden_directions_from": self.hidden_from,
             "env_rotation": self.env_rotation,
             "elevation": self.elevation,
             "seconds": {
@@ -121,6 +126,7 @@ struct Inputs {
     exposure: Exposure,
     params: ShadeParams,
     from_photo: Vec<f64>,
+    hidden_from: Option<&'static str>,
     env_rotation: serde_json::Value,
     elevation: serde_json::Value,
 }
@@ -157,7 +163,7 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
     {
         crate::lineup::refine_elevation(&mut scene, &envs[0], job.fov.degrees(), &mut elevation)?;
     }
-    let env_rotation = crate::lineup::line_up(
+    let (env_rotation, taken_match) = crate::lineup::line_up(
         &scene,
         &mut envs,
         &job.envs,
@@ -182,17 +188,27 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         }
     };
     let params = ShadeParams::new(job.frames[0].ior, exposure).with_tir(job.tir);
-    let from_photo = if job.photo_env {
-        crate::lineup::photo_as_environment(
+    // The directions the object hid: from the map where it is the photo's room (it matches
+    // the photo's background as taken, or was turned or kept as the user said); from the
+    // photo's own surroundings where it is not, or where there is no map but the default sky.
+    let hidden_from_photo = job.envs.is_empty()
+        || taken_match.is_some_and(|m| m < crate::lineup::MIN_MATCH_OF_ITS_ROOM);
+    let (from_photo, hidden_from) = if job.photo_env {
+        let shares = crate::lineup::photo_as_environment(
             &scene,
             &mut envs[0],
             &job.frames,
             job.fov.degrees(),
             exposure,
             (width, height),
-        )?
+            hidden_from_photo,
+        )?;
+        (
+            shares,
+            Some(if hidden_from_photo { "photo" } else { "map" }),
+        )
     } else {
-        Vec::new()
+        (Vec::new(), None)
     };
     Ok(Inputs {
         scene,
@@ -202,6 +218,7 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
         exposure,
         params,
         from_photo,
+        hidden_from,
         env_rotation,
         elevation,
     })
@@ -269,6 +286,7 @@ fn make(
         exposure,
         params,
         from_photo,
+        hidden_from,
         env_rotation,
         elevation,
     } = inputs;
@@ -344,6 +362,7 @@ fn make(
         timings,
         model: choice,
         from_photo,
+        hidden_from,
         env_rotation,
         elevation,
     })

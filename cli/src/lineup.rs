@@ -106,7 +106,8 @@ const REFINE_DEG: f32 = 1.5;
 /// Turns the photo's map (the first `--env`; the default sky is nobody's capture) as
 /// `--env-rotate` says: given, or found from the photo's background (`tnvs::envmap::align`),
 /// taken only where it matches clearly better than the map as given. Returns what `--json`
-/// reports of it.
+/// reports of it, and how well the map as taken (turned or not) matches the photo's
+/// background, where that was measured (`--env-rotate auto`).
 pub fn line_up(
     scene: &Scene,
     envs: &mut [EnvMap],
@@ -114,17 +115,20 @@ pub fn line_up(
     how: EnvRotate,
     fov: f32,
     quiet: bool,
-) -> Result<serde_json::Value> {
+) -> Result<(serde_json::Value, Option<f64>)> {
     use tnvs::envmap::align::{align, Rotation, MIN_SCORE};
     let angles = |r: &Rotation| serde_json::json!([r.yaw_deg, r.pitch_deg, r.roll_deg]);
     if maps.is_empty() {
-        return Ok(serde_json::json!({ "how": "default sky" }));
+        return Ok((serde_json::json!({ "how": "default sky" }), None));
     }
     let rotation = match how {
-        EnvRotate::Off => return Ok(serde_json::json!({ "how": "off" })),
+        EnvRotate::Off => return Ok((serde_json::json!({ "how": "off" }), None)),
         EnvRotate::Given(r) => {
             envs[0] = r.apply(envs[0].clone())?;
-            return Ok(serde_json::json!({ "how": "given", "yaw_pitch_roll": angles(&r) }));
+            return Ok((
+                serde_json::json!({ "how": "given", "yaw_pitch_roll": angles(&r) }),
+                None,
+            ));
         }
         EnvRotate::Auto => {
             let camera = scene.camera(fov)?;
@@ -137,12 +141,14 @@ pub fn line_up(
         }
     };
     let Some(a) = rotation else {
-        return Ok(
+        return Ok((
             serde_json::json!({ "how": "auto", "found": false, "why": "the photo shows too little background to line the map up" }),
-        );
+            None,
+        ));
     };
     let mut v = serde_json::json!({ "how": "auto", "match": a.score, "match_as_given": a.as_given, "yaw_pitch_roll": angles(&a.rotation) });
     let name = maps[0].display();
+    let mut taken = a.as_given;
     if a.score < MIN_SCORE {
         v["found"] = false.into();
         if !quiet {
@@ -155,6 +161,7 @@ pub fn line_up(
     } else {
         v["found"] = true.into();
         envs[0] = a.rotation.apply(envs[0].clone())?;
+        taken = a.score;
         if !quiet {
             let r = a.rotation;
             crate::say!(
@@ -167,8 +174,14 @@ pub fn line_up(
             );
         }
     }
-    Ok(v)
+    Ok((v, Some(taken)))
 }
+
+/// The match (as [`line_up`] measures it) from which the map, as taken, is the photo's own
+/// room, and fills the directions the object hid in the photo: a map box-reduced to 128×64
+/// still matches its photos 0.75–0.95, the map of another place 0.4 at most, and 0.66 at
+/// most once turned as well as it can be (`docs/photo_env.md`, "What the object hid").
+pub const MIN_MATCH_OF_ITS_ROOM: f64 = 0.6;
 
 /// A found rotation is taken only where it matches the photo this much better than the map as
 /// given (correlation): a map already lined up stays exactly as it is.
@@ -176,8 +189,9 @@ const MIN_GAIN: f64 = 0.05;
 
 /// Rebuilds the photo's own map (`env`: the first `--env`, or the default sky) with the photo
 /// where it saw past the object (`tnvs::envmap::photo`), at the finest footprint the clip
-/// reads; returns each frame's share of pixels the photo supplies. Other maps (relighting)
-/// are not the photo's and stay as they are.
+/// reads; returns each frame's share of pixels the photo supplies. With `fill_hidden` the
+/// directions the object hid come from the photo's surroundings too, not from `env`. Other
+/// maps (relighting) are not the photo's and stay as they are.
 pub fn photo_as_environment(
     scene: &Scene,
     env: &mut EnvMap,
@@ -185,6 +199,7 @@ pub fn photo_as_environment(
     fov: f32,
     exposure: Exposure,
     (width, height): (usize, usize),
+    fill_hidden: bool,
 ) -> Result<Vec<f64>> {
     use tnvs::envmap::photo::{with_photo, PhotoSource, PhotoView};
     let camera = scene.camera(fov)?;
@@ -193,7 +208,11 @@ pub fn photo_as_environment(
         mask: &scene.mask,
         camera: &camera,
     };
-    let source = PhotoSource::new(&view);
+    let source = if fill_hidden {
+        PhotoSource::filling_hidden(&view)
+    } else {
+        PhotoSource::new(&view)
+    };
     let (baked, _) = with_photo(
         env,
         &source,

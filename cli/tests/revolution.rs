@@ -797,3 +797,66 @@ fn the_revolution_models_source_view_is_the_photo_on_the_glass() {
         "the view at 6° is the photo to {at6}/255: the fit's change is lost"
     );
 }
+
+/// Issue "Real photos": a map that does not line up with the photo (here a green and magenta
+/// checkerboard, nobody's room) is taken as it is, and the directions the object hid, and
+/// those just past the frame, come from the photo's own surroundings instead; with the same
+/// map given as the photo's own (`--env-rotate 0`) they come from the map. Counted: the
+/// pixels of the view at 9° that show the map's colours.
+#[test]
+fn where_the_map_does_not_line_up_the_photo_fills_what_the_object_hid() {
+    let dir = tempfile::tempdir().unwrap();
+    let (photo, mask) = fixture();
+    let map = dir.path().join("checker.exr");
+    exr::prelude::write_rgb_file(&map, 64, 32, |x, y| {
+        if (x / 4 + y / 4) % 2 == 0 {
+            (0.0, 1.0, 0.0)
+        } else {
+            (1.0, 0.0, 1.0)
+        }
+    })
+    .unwrap();
+    let view = |extra: &[&str]| {
+        let out = dir.path().join(format!("{}.png", extra.len()));
+        let mut args = vec![
+            s(&photo),
+            "--mask",
+            s(&mask),
+            "--env",
+            s(&map),
+            "--model",
+            "copy",
+            "--angles",
+            "9",
+            "--size",
+            "160x120",
+            "--exposure",
+            "1",
+            "-o",
+            s(&out),
+            "--json",
+        ];
+        args.extend(extra);
+        let (ok, stdout, err) = run(&args);
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
+        let img = image::open(&out).unwrap().to_rgb8();
+        let map_coloured = img
+            .pixels()
+            .filter(|p| {
+                let [r, g, b] = p.0.map(i32::from);
+                (g - r).abs() > 120 && (g - b).abs() > 120
+            })
+            .count();
+        (v, map_coloured)
+    };
+    let (auto, from_photo) = view(&[]);
+    assert_eq!(auto["env_rotation"]["found"], false, "{auto}");
+    assert_eq!(auto["hidden_directions_from"], "photo", "{auto}");
+    let (given, from_map) = view(&["--env-rotate", "0"]);
+    assert_eq!(given["hidden_directions_from"], "map", "{given}");
+    assert!(
+        from_map > 200 && from_photo * 20 < from_map,
+        "pixels in the map's colours at 9°: {from_photo} filled from the photo, {from_map} from the map"
+    );
+}

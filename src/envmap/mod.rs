@@ -18,6 +18,7 @@
 //! aliasing a large map, and nothing is blurred beyond the pixel.
 
 pub mod align;
+mod fill;
 mod load;
 pub mod photo;
 pub mod procedural;

@@ -24,6 +24,11 @@ pub(crate) const MAX_WIDTH: usize = 2048;
 const FADE_OBJECT_PX: f32 = 3.0;
 const GAP_OBJECT_PX: f32 = 1.5;
 const FADE_EDGE_PX: f32 = 2.0;
+/// How far past the frame's edge the photo made whole reaches, as a share of the frame's width
+/// and height each side: a turn of the orbit by a fifth of the field of view still finds it.
+const MARGIN: f32 = 0.25;
+/// The share of that margin over which the photo made whole fades into the map.
+const FADE_WHOLE: f32 = 0.5;
 /// Coverage above this is the object, not the background.
 const OBJECT_COVERAGE: f32 = 0.004;
 
@@ -35,19 +40,67 @@ pub struct PhotoView<'a> {
     pub camera: &'a Camera,
 }
 
-/// Where the photo can stand in for the map: each pixel's distance to the object, pixels.
+/// Where the photo can stand in for the map: each pixel's distance to the object, pixels;
+/// and, where the photo also fills what the object hid, the photo made whole.
 pub struct PhotoSource<'a> {
     photo: &'a PhotoView<'a>,
     distance: Vec<f32>,
+    whole: Option<Whole>,
+}
+
+/// The photo made whole for [`PhotoSource::filling_hidden`]: on a canvas [`MARGIN`] wider and
+/// taller each side than the frame, its background carried over the object and past the
+/// frame's edge by pull-push.
+struct Whole {
+    rgb: Vec<f32>,
+    width: usize,
+    height: usize,
+    /// The frame's top-left corner on the canvas, pixels.
+    margin: (usize, usize),
 }
 
 impl<'a> PhotoSource<'a> {
+    /// The photo where it saw past the object; the directions the object hid are left to the
+    /// map.
     pub fn new(photo: &'a PhotoView<'a>) -> Self {
         let (w, h) = (photo.camera.width, photo.camera.height);
         PhotoSource {
             photo,
             distance: distance_to_object(photo.mask, w, h),
+            whole: None,
         }
+    }
+
+    /// The photo where it saw past the object, and its background carried over the object
+    /// (rows bridged, then pull-push: [`super::fill`]) for the directions the object hid: for a map that
+    /// does not line up with the photo (or the default sky), whose view behind the object
+    /// would be another place's.
+    pub fn filling_hidden(photo: &'a PhotoView<'a>) -> Self {
+        let mut source = Self::new(photo);
+        let (w, h) = (photo.camera.width, photo.camera.height);
+        let (mx, my) = (
+            (w as f32 * MARGIN).ceil() as usize,
+            (h as f32 * MARGIN).ceil() as usize,
+        );
+        let (cw, ch) = (w + 2 * mx, h + 2 * my);
+        let (mut rgb, mut weight) = (vec![0.0f32; 3 * cw * ch], vec![0.0f32; cw * ch]);
+        for j in 0..h {
+            for i in 0..w {
+                let (p, q) = (j * w + i, (j + my) * cw + i + mx);
+                // Faded at the frame's edge as [`Self::sample`] fades it, so that the canvas
+                // past the edge continues what the frame shows well inside it.
+                let edge = (i.min(w - 1 - i).min(j).min(h - 1 - j)) as f32;
+                weight[q] = object_fade(source.distance[p]) * (edge / FADE_EDGE_PX).clamp(0.0, 1.0);
+                rgb[3 * q..3 * q + 3].copy_from_slice(&photo.rgb[3 * p..3 * p + 3]);
+            }
+        }
+        source.whole = Some(Whole {
+            rgb: super::fill::gaps(&rgb, &weight, cw, ch),
+            width: cw,
+            height: ch,
+            margin: (mx, my),
+        });
+        source
     }
 
     /// How much the photo supplies in world direction `d` (0 to 1), and its radiance there.
@@ -56,6 +109,9 @@ impl<'a> PhotoSource<'a> {
         let Some((x, y)) = cam.project(cam.eye + d) else {
             return (0.0, [0.0; 3]);
         };
+        if let Some(whole) = &self.whole {
+            return whole.sample(x, y);
+        }
         let (w, h) = (cam.width as f32, cam.height as f32);
         let edge = x.min(y).min(w - x).min(h - y);
         if edge <= 0.0 {
@@ -77,44 +133,14 @@ impl<'a> PhotoSource<'a> {
             .iter()
             .map(|&(p, wt)| wt * self.distance[p])
             .sum::<f32>();
-        let weight = ((edge - 0.5) / FADE_EDGE_PX).clamp(0.0, 1.0)
-            * ((dist - GAP_OBJECT_PX) / FADE_OBJECT_PX).clamp(0.0, 1.0);
+        let weight = ((edge - 0.5) / FADE_EDGE_PX).clamp(0.0, 1.0) * object_fade(dist);
         if weight <= 0.0 {
             return (0.0, [0.0; 3]);
         }
-        (weight, self.bicubic(fx, fy))
-    }
-
-    /// The photo at continuous pixel position (`fx`, `fy`: pixel centres at integers),
-    /// Catmull-Rom: the rebuilt map is read bilinearly again by every frame, and two bilinear
-    /// passes would blur the photo's own sharpness away; negative lobes are clamped at 0.
-    fn bicubic(&self, fx: f32, fy: f32) -> [f32; 3] {
-        let cam = self.photo.camera;
-        let (w, h) = (cam.width as i64, cam.height as i64);
-        let (i0, j0) = (fx.floor() as i64, fy.floor() as i64);
-        let (tx, ty) = (fx - i0 as f32, fy - j0 as f32);
-        let weights = |t: f32| {
-            let (t2, t3) = (t * t, t * t * t);
-            [
-                (-t3 + 2.0 * t2 - t) * 0.5,
-                (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5,
-                (-3.0 * t3 + 4.0 * t2 + t) * 0.5,
-                (t3 - t2) * 0.5,
-            ]
-        };
-        let (wx, wy) = (weights(tx), weights(ty));
-        let mut c = [0.0f32; 3];
-        for (b, wyb) in wy.iter().enumerate() {
-            let j = (j0 + b as i64 - 1).clamp(0, h - 1) as usize;
-            for (a, wxa) in wx.iter().enumerate() {
-                let i = (i0 + a as i64 - 1).clamp(0, w - 1) as usize;
-                let p = 3 * (j * cam.width + i);
-                for (ch, v) in c.iter_mut().enumerate() {
-                    *v += wyb * wxa * self.photo.rgb[p + ch];
-                }
-            }
-        }
-        c.map(|v| v.max(0.0))
+        (
+            weight,
+            bicubic(self.photo.rgb, cam.width, cam.height, fx, fy),
+        )
     }
 
     /// The share of `camera`'s pixels (every `step`-th each way) whose direction the photo
@@ -129,6 +155,57 @@ impl<'a> PhotoSource<'a> {
             }
         }
         yes as f64 / all.max(1) as f64
+    }
+}
+
+/// An image (`rgb`, `width`×`height`) at continuous pixel position (`fx`, `fy`: pixel centres
+/// at integers),
+/// Catmull-Rom: the rebuilt map is read bilinearly again by every frame, and two bilinear
+/// passes would blur the photo's own sharpness away; negative lobes are clamped at 0.
+fn bicubic(rgb: &[f32], width: usize, height: usize, fx: f32, fy: f32) -> [f32; 3] {
+    let (w, h) = (width as i64, height as i64);
+    let (i0, j0) = (fx.floor() as i64, fy.floor() as i64);
+    let (tx, ty) = (fx - i0 as f32, fy - j0 as f32);
+    let weights = |t: f32| {
+        let (t2, t3) = (t * t, t * t * t);
+        [
+            (-t3 + 2.0 * t2 - t) * 0.5,
+            (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5,
+            (-3.0 * t3 + 4.0 * t2 + t) * 0.5,
+            (t3 - t2) * 0.5,
+        ]
+    };
+    let (wx, wy) = (weights(tx), weights(ty));
+    let mut c = [0.0f32; 3];
+    for (b, wyb) in wy.iter().enumerate() {
+        let j = (j0 + b as i64 - 1).clamp(0, h - 1) as usize;
+        for (a, wxa) in wx.iter().enumerate() {
+            let i = (i0 + a as i64 - 1).clamp(0, w - 1) as usize;
+            let p = 3 * (j * width + i);
+            for (ch, v) in c.iter_mut().enumerate() {
+                *v += wyb * wxa * rgb[p + ch];
+            }
+        }
+    }
+    c.map(|v| v.max(0.0))
+}
+
+impl Whole {
+    /// How much the canvas supplies at the photo's pixel position (`x`, `y`), and its
+    /// radiance: all of it on the canvas, fading to nothing over its outer [`FADE_WHOLE`].
+    fn sample(&self, x: f32, y: f32) -> (f32, [f32; 3]) {
+        let (x, y) = (x + self.margin.0 as f32, y + self.margin.1 as f32);
+        let (w, h) = (self.width as f32, self.height as f32);
+        let edge = x.min(y).min(w - x).min(h - y);
+        if edge <= 0.0 {
+            return (0.0, [0.0; 3]);
+        }
+        let fade = self.margin.0.min(self.margin.1) as f32 * FADE_WHOLE;
+        let (fx, fy) = ((x - 0.5).clamp(0.0, w - 1.0), (y - 0.5).clamp(0.0, h - 1.0));
+        (
+            (edge / fade.max(1.0)).clamp(0.0, 1.0),
+            bicubic(&self.rgb, self.width, self.height, fx, fy),
+        )
     }
 }
 
@@ -150,7 +227,10 @@ pub fn with_photo(
     // half-angle of its axis (a cheap test before the projection).
     let cam = source.photo.camera;
     let forward = cam.to_world(Vec3::NEG_Z);
-    let corner = cam.to_world(cam.ray_cam_at(0.0, 0.0));
+    let corner = match &source.whole {
+        Some(w) => cam.to_world(cam.ray_cam_at(-(w.margin.0 as f32), -(w.margin.1 as f32))),
+        None => cam.to_world(cam.ray_cam_at(0.0, 0.0)),
+    };
     let reach = forward.dot(corner) - 1e-3;
     // Each column's (sin, cos) of 2πu, made once; rows split over the cores.
     let columns: Vec<(f32, f32)> = (0..width)
@@ -211,6 +291,11 @@ pub fn with_photo(
         }),
         from_photo,
     )
+}
+
+/// How much of the photo's pixel `distance` pixels from the object is background (0 to 1).
+fn object_fade(distance: f32) -> f32 {
+    ((distance - GAP_OBJECT_PX) / FADE_OBJECT_PX).clamp(0.0, 1.0)
 }
 
 /// Each pixel's distance to the nearest object pixel (coverage over [`OBJECT_COVERAGE`]), in
@@ -275,6 +360,41 @@ mod tests {
         assert!(
             share > 0.7 && share < 0.95,
             "share of the source view from the photo: {share}"
+        );
+    }
+
+    /// Made whole, the photo also supplies what the object hid (its surroundings) and a margin
+    /// past the frame's edge; behind the camera it is still the map.
+    #[test]
+    fn made_whole_the_photo_fills_behind_the_object_and_past_the_frame() {
+        let cam = Camera::orbit(0.0, 64, 48, 60.0).unwrap();
+        let (w, h) = (64usize, 48usize);
+        let inside = |p: usize| (p % w).abs_diff(32) < 6 && (p / w).abs_diff(24) < 8;
+        let mask: Vec<f32> = (0..w * h).map(|p| f32::from(u8::from(inside(p)))).collect();
+        let rgb: Vec<f32> = (0..w * h)
+            .flat_map(|p| if inside(p) { [0.0; 3] } else { [0.8, 0.4, 0.2] })
+            .collect();
+        let env = EnvMap::from_rgb(16, 8, &vec![0.1; 16 * 8 * 3]).unwrap().0;
+        let photo = PhotoView {
+            rgb: &rgb,
+            mask: &mask,
+            camera: &cam,
+        };
+        let source = PhotoSource::filling_hidden(&photo);
+        let (baked, _) = with_photo(&env, &source, 2.0, cam.pixel_footprint_rad());
+        let dir = |i: f32, j: f32| cam.to_world(cam.ray_cam_at(i, j));
+        let near = |a: [f32; 3], b: [f32; 3]| (0..3).all(|c| (a[c] - b[c]).abs() < 2e-3);
+        for (what, d) in [
+            ("the background", dir(8.0, 8.0)),
+            ("behind the object", dir(32.0, 24.0)),
+            ("past the frame's edge", dir(-4.0, 24.0)),
+        ] {
+            let got = baked.lookup(0, d);
+            assert!(near(got, [0.4, 0.2, 0.1]), "{what}: {got:?}");
+        }
+        assert!(
+            near(baked.lookup(0, -dir(8.0, 8.0)), [0.1; 3]),
+            "behind the camera: the map"
         );
     }
 }
