@@ -20,6 +20,9 @@
 //! the source view's error comes from: the true mesh through the exit table, the fitted solid
 //! traced as the truth is, and the true outer profile with the fitted inside, and the fitted
 //! profile's radius and slope against the true one (`REV_PROFILE=1`: each height on stderr).
+//! `REV_DUMP_RAW=1` with `--dump` adds, per view, the fit's frame before the photo's correction
+//! (`_raw`), the photo (`_src`) and the fit's own source view (`_fit0`), for
+//! `research/scripts/revolution/`.
 
 use anyhow::{ensure, Context, Result};
 use std::collections::BTreeMap;
@@ -485,6 +488,8 @@ fn main() -> Result<()> {
             let bg = background(&cam, &ob.env, ob.exposure);
             let t = Instant::now();
             let mut ours = table.frame(None, &view, &source, &ob.env, params, 0)?.rgb;
+            let raw = (o.dump.is_some() && std::env::var_os("REV_DUMP_RAW").is_some())
+                .then(|| ours.clone());
             tnvs::revolution::from_photo::correct(&mut ours, &fit0, &photo.rgb, mask, &bg, w);
             sums.add("ms/frame", 1e3 * t.elapsed().as_secs_f64());
             let copy: Vec<f32> = (0..w * h * 3)
@@ -536,6 +541,11 @@ fn main() -> Result<()> {
             if let Some(d) = &o.dump {
                 let stem = format!("{k:03}_{}_{theta:+}", ob.family);
                 dump(d, &format!("{stem}_truth.png"), w, h, &tv.rgb)?;
+                if let Some(raw) = &raw {
+                    dump(d, &format!("{stem}_raw.png"), w, h, raw)?;
+                    dump(d, &format!("{stem}_src.png"), w, h, &photo.rgb)?;
+                    dump(d, &format!("{stem}_fit0.png"), w, h, &fit0)?;
+                }
                 dump(d, &format!("{stem}_rev.png"), w, h, &ours)?;
                 dump(d, &format!("{stem}_copy.png"), w, h, &copy)?;
                 dump(d, &format!("{stem}_photo.png"), w, h, &photo_view)?;

@@ -56,7 +56,9 @@ pub(super) fn render_stage(
                 )?;
                 fit_at_source = Some(FromPhoto::new(&at0.rgb, &geo.photo, &geo.mask, cfg.width));
             }
-            let behind = fit_at_source.as_ref().map(|fix| fix.backdrop(&frame.rgb));
+            let behind = fit_at_source
+                .as_ref()
+                .map(|fix| fix.behind_glass(&frame.rgb));
             table.shade_view(&mut frame, camera, source, env, cfg.params, cfg.threads);
             if let (Some(fix), Some(behind)) = (&fit_at_source, behind) {
                 fix.correct(&mut frame.rgb, &behind);

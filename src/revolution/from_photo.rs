@@ -127,7 +127,7 @@ impl FromPhoto {
     /// The view's background at the glass's pixels, from `frame` (interleaved linear RGB) before
     /// the glass is drawn on it: what copy shows where the photo's coverage is partial.
     #[cfg_attr(feature = "internals", visibility::make(pub))]
-    pub(crate) fn backdrop(&self, frame: &[f32]) -> Vec<[f32; 3]> {
+    pub(crate) fn behind_glass(&self, frame: &[f32]) -> Vec<[f32; 3]> {
         self.glass
             .iter()
             .map(|g| [frame[g.at], frame[g.at + 1], frame[g.at + 2]])
@@ -135,7 +135,7 @@ impl FromPhoto {
     }
 
     /// Corrects `frame` (interleaved linear RGB, the fit's view at θ) on the glass's pixels;
-    /// `backdrop` is [`FromPhoto::backdrop`] of the same view.
+    /// `backdrop` is [`FromPhoto::behind_glass`] of the same view.
     #[cfg_attr(feature = "internals", visibility::make(pub))]
     pub(crate) fn correct(&self, frame: &mut [f32], backdrop: &[[f32; 3]]) {
         debug_assert_eq!(backdrop.len(), self.glass.len());
@@ -227,7 +227,7 @@ pub(crate) fn correct(
     width: usize,
 ) {
     let fix = FromPhoto::new(source, photo, mask, width);
-    let backdrop = fix.backdrop(background);
+    let backdrop = fix.behind_glass(background);
     fix.correct(frame, &backdrop)
 }
 
