@@ -71,10 +71,10 @@ impl<'a> PhotoSource<'a> {
         }
     }
 
-    /// The photo where it saw past the object, and its background carried over the object
-    /// (rows bridged, then pull-push: [`super::fill`]) for the directions the object hid: for a map that
-    /// does not line up with the photo (or the default sky), whose view behind the object
-    /// would be another place's.
+    /// The photo where it saw past the object, and its background carried over the object and
+    /// past the frame (each row's gap bridged, then pull-push: `src/envmap/fill.rs`) for the
+    /// directions the object hid: for a map that is not the photo's room (or the default
+    /// sky), whose view behind the object would be another place's.
     pub fn filling_hidden(photo: &'a PhotoView<'a>) -> Self {
         let mut source = Self::new(photo);
         let (w, h) = (photo.camera.width, photo.camera.height);
