@@ -194,7 +194,7 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
     let hidden_from_photo = job.envs.is_empty()
         || taken_match.is_some_and(|m| m < crate::lineup::MIN_MATCH_OF_ITS_ROOM);
     let (from_photo, hidden_from) = if job.photo_env {
-        let shares = crate::lineup::photo_as_environment(
+        let (shares, filled) = crate::lineup::photo_as_environment(
             &scene,
             &mut envs[0],
             &job.frames,
@@ -203,10 +203,7 @@ fn read_inputs(job: &ClipJob) -> Result<Inputs> {
             (width, height),
             hidden_from_photo,
         )?;
-        (
-            shares,
-            Some(if hidden_from_photo { "photo" } else { "map" }),
-        )
+        (shares, Some(if filled { "photo" } else { "map" }))
     } else {
         (Vec::new(), None)
     };

@@ -189,9 +189,10 @@ const MIN_GAIN: f64 = 0.05;
 
 /// Rebuilds the photo's own map (`env`: the first `--env`, or the default sky) with the photo
 /// where it saw past the object (`tnvs::envmap::photo`), at the finest footprint the clip
-/// reads; returns each frame's share of pixels the photo supplies. With `fill_hidden` the
-/// directions the object hid come from the photo's surroundings too, not from `env`. Other
-/// maps (relighting) are not the photo's and stay as they are.
+/// reads; returns each frame's share of pixels the photo supplies, and whether the photo fills
+/// what the object hid. With `fill_hidden` the directions the object hid come from the
+/// photo's surroundings too, not from `env`, where it shows any. Other maps (relighting) are
+/// not the photo's and stay as they are.
 pub fn photo_as_environment(
     scene: &Scene,
     env: &mut EnvMap,
@@ -200,7 +201,7 @@ pub fn photo_as_environment(
     exposure: Exposure,
     (width, height): (usize, usize),
     fill_hidden: bool,
-) -> Result<Vec<f64>> {
+) -> Result<(Vec<f64>, bool)> {
     use tnvs::envmap::photo::{with_photo, PhotoSource, PhotoView};
     let camera = scene.camera(fov)?;
     let view = PhotoView {
@@ -237,7 +238,7 @@ pub fn photo_as_environment(
         last = (f.env == 0).then_some((f.angle, share));
         shares.push(share);
     }
-    Ok(shares)
+    Ok((shares, source.fills_hidden()))
 }
 
 /// Every `SHARE_STEP`-th pixel each way is tested for the `--json` share of the photo.

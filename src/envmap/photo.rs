@@ -94,6 +94,10 @@ impl<'a> PhotoSource<'a> {
                 rgb[3 * q..3 * q + 3].copy_from_slice(&photo.rgb[3 * p..3 * p + 3]);
             }
         }
+        if weight.iter().all(|&k| k <= 0.0) {
+            // No background to carry over (a mask all but filling the frame): the map fills.
+            return source;
+        }
         source.whole = Some(Whole {
             rgb: super::fill::gaps(&rgb, &weight, cw, ch),
             width: cw,
@@ -101,6 +105,12 @@ impl<'a> PhotoSource<'a> {
             margin: (mx, my),
         });
         source
+    }
+
+    /// Whether the photo fills what the object hid ([`Self::filling_hidden`], where the photo
+    /// shows any background to fill it with).
+    pub fn fills_hidden(&self) -> bool {
+        self.whole.is_some()
     }
 
     /// How much the photo supplies in world direction `d` (0 to 1), and its radiance there.
@@ -396,5 +406,18 @@ mod tests {
             near(baked.lookup(0, -dir(8.0, 8.0)), [0.1; 3]),
             "behind the camera: the map"
         );
+    }
+
+    /// A photo with no background to carry over leaves what the object hid to the map.
+    #[test]
+    fn a_photo_without_background_fills_nothing() {
+        let cam = Camera::orbit(0.0, 16, 12, 60.0).unwrap();
+        let (rgb, mask) = (vec![0.5f32; 3 * 16 * 12], vec![1.0f32; 16 * 12]);
+        let photo = PhotoView {
+            rgb: &rgb,
+            mask: &mask,
+            camera: &cam,
+        };
+        assert!(!PhotoSource::filling_hidden(&photo).fills_hidden());
     }
 }
