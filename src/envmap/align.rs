@@ -41,9 +41,12 @@ impl Rotation {
         let base = &env.levels[0];
         let (w, h) = (base.width, base.height);
         let m = self.matrix();
+        // Catmull-Rom: the turned map is read bilinearly again by every frame, and a bilinear
+        // resampling here would blur it a second time (`docs/photo_env.md`, "The map lined up").
         let texels = (0..w * h)
             .map(|k| {
-                let c = env.lookup(0, m * direction(k % w, k / w, w, h));
+                let (u, v) = EnvMap::dir_to_uv(m * direction(k % w, k / w, w, h));
+                let c = base.sample_cubic(u + env.yaw_u(), v);
                 [c[0], c[1], c[2], 0.0]
             })
             .collect();

@@ -84,6 +84,47 @@ impl EnvLevel {
         self.gather(&self.taps(u, v))
     }
 
+    /// Catmull-Rom at (u, v) (horizontal wrap, vertical clamp; negative lobes clamped at 0):
+    /// for a map resampled once to be read bilinearly again, where two bilinear passes would
+    /// blur it twice ([`align::Rotation::apply`]).
+    pub(crate) fn sample_cubic(&self, u: f32, v: f32) -> [f32; 3] {
+        let u = if u.is_finite() {
+            u.rem_euclid(1.0)
+        } else {
+            0.0
+        };
+        let v = if v.is_finite() {
+            v.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (w, h) = (self.width as i64, self.height as i64);
+        let (x, y) = (u * self.width as f32 - 0.5, v * self.height as f32 - 0.5);
+        let (x0, y0) = (x.floor(), y.floor());
+        let weights = |t: f32| {
+            let (t2, t3) = (t * t, t * t * t);
+            [
+                (-t3 + 2.0 * t2 - t) * 0.5,
+                (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5,
+                (-3.0 * t3 + 4.0 * t2 + t) * 0.5,
+                (t3 - t2) * 0.5,
+            ]
+        };
+        let (wx, wy) = (weights(x - x0), weights(y - y0));
+        let mut c = [0.0f32; 3];
+        for (b, wyb) in wy.iter().enumerate() {
+            let j = (y0 as i64 + b as i64 - 1).clamp(0, h - 1);
+            for (a, wxa) in wx.iter().enumerate() {
+                let i = (x0 as i64 + a as i64 - 1).rem_euclid(w);
+                let t = self.texels[(j * w + i) as usize];
+                for (ch, v) in c.iter_mut().enumerate() {
+                    *v += wyb * wxa * t[ch];
+                }
+            }
+        }
+        c.map(|v| v.max(0.0))
+    }
+
     /// Where the bilinear sample at (u, v) reads. Branch-free, so the render kernel computes
     /// a lane of these in SIMD and is left with only the loads in its scalar loop.
     #[inline(always)]

@@ -212,3 +212,32 @@ fn mip_levels_halve_and_preserve_the_mean() {
     assert_eq!(m.level_for_footprint(TAU / 16.0), 2);
     assert_eq!(m.level_for_footprint(10.0), 3);
 }
+
+/// Catmull-Rom reads a texel's centre as the texel, and halfway along a ramp the ramp's value
+/// (a rotation's resampling keeps what a bilinear one would blur).
+#[test]
+fn the_cubic_sample_keeps_texels_and_ramps() {
+    let (w, h) = (16usize, 8usize);
+    let rgb: Vec<f32> = (0..w * h)
+        .flat_map(|k| {
+            let (x, y) = ((k % w) as f32, (k / w) as f32);
+            [x, 2.0 * y, 1.0 + ((k * 7) % 5) as f32]
+        })
+        .collect();
+    let map = EnvMap::from_rgb(w, h, &rgb).unwrap().0;
+    let l = &map.levels[0];
+    for (i, j) in [(3usize, 2usize), (8, 5), (12, 0)] {
+        let (u, v) = ((i as f32 + 0.5) / w as f32, (j as f32 + 0.5) / h as f32);
+        let got = l.sample_cubic(u, v);
+        let want = &rgb[3 * (j * w + i)..3 * (j * w + i) + 3];
+        assert!(
+            (0..3).all(|c| (got[c] - want[c]).abs() < 1e-4),
+            "{got:?} against {want:?}"
+        );
+    }
+    let mid = l.sample_cubic(6.0 / w as f32, 4.5 / h as f32);
+    assert!(
+        (mid[0] - 5.5).abs() < 1e-4 && (mid[1] - 8.0).abs() < 1e-4,
+        "{mid:?}"
+    );
+}
