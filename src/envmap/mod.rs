@@ -55,6 +55,18 @@ pub(crate) struct EnvLevel {
     texels: Vec<[f32; 4]>,
 }
 
+/// The Catmull-Rom weights of the four taps around a position `t` (0 to 1) past the second:
+/// the cubic that passes through the samples, with the slopes of their neighbours.
+pub(crate) fn catmull_rom(t: f32) -> [f32; 4] {
+    let (t2, t3) = (t * t, t * t * t);
+    [
+        (-t3 + 2.0 * t2 - t) * 0.5,
+        (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5,
+        (-3.0 * t3 + 4.0 * t2 + t) * 0.5,
+        (t3 - t2) * 0.5,
+    ]
+}
+
 /// `x.floor()` for finite |x| < 1e6 (what [`EnvLevel::taps`] feeds it: a guarded u and pixel
 /// positions inside the map), through a truncating integer conversion; equal to `floor` but for
 /// the sign of a zero result, which the callers only subtract.
@@ -101,16 +113,7 @@ impl EnvLevel {
         let (w, h) = (self.width as i64, self.height as i64);
         let (x, y) = (u * self.width as f32 - 0.5, v * self.height as f32 - 0.5);
         let (x0, y0) = (x.floor(), y.floor());
-        let weights = |t: f32| {
-            let (t2, t3) = (t * t, t * t * t);
-            [
-                (-t3 + 2.0 * t2 - t) * 0.5,
-                (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5,
-                (-3.0 * t3 + 4.0 * t2 + t) * 0.5,
-                (t3 - t2) * 0.5,
-            ]
-        };
-        let (wx, wy) = (weights(x - x0), weights(y - y0));
+        let (wx, wy) = (catmull_rom(x - x0), catmull_rom(y - y0));
         let mut c = [0.0f32; 3];
         for (b, wyb) in wy.iter().enumerate() {
             let j = (y0 as i64 + b as i64 - 1).clamp(0, h - 1);

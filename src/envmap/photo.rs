@@ -169,23 +169,13 @@ impl<'a> PhotoSource<'a> {
 }
 
 /// An image (`rgb`, `width`×`height`) at continuous pixel position (`fx`, `fy`: pixel centres
-/// at integers),
-/// Catmull-Rom: the rebuilt map is read bilinearly again by every frame, and two bilinear
+/// at integers), Catmull-Rom: the rebuilt map is read bilinearly again by every frame, and two bilinear
 /// passes would blur the photo's own sharpness away; negative lobes are clamped at 0.
 fn bicubic(rgb: &[f32], width: usize, height: usize, fx: f32, fy: f32) -> [f32; 3] {
     let (w, h) = (width as i64, height as i64);
     let (i0, j0) = (fx.floor() as i64, fy.floor() as i64);
     let (tx, ty) = (fx - i0 as f32, fy - j0 as f32);
-    let weights = |t: f32| {
-        let (t2, t3) = (t * t, t * t * t);
-        [
-            (-t3 + 2.0 * t2 - t) * 0.5,
-            (3.0 * t3 - 5.0 * t2 + 2.0) * 0.5,
-            (-3.0 * t3 + 4.0 * t2 + t) * 0.5,
-            (t3 - t2) * 0.5,
-        ]
-    };
-    let (wx, wy) = (weights(tx), weights(ty));
+    let (wx, wy) = (super::catmull_rom(tx), super::catmull_rom(ty));
     let mut c = [0.0f32; 3];
     for (b, wyb) in wy.iter().enumerate() {
         let j = (j0 + b as i64 - 1).clamp(0, h - 1) as usize;
@@ -318,32 +308,26 @@ fn distance_to_object(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
 mod tests {
     use super::*;
 
+    /// A 64×48 photo of a room of one colour (0.8, 0.4, 0.2) with a black box of an object in
+    /// its middle, and a grey map (0.1) of 16×8.
+    fn grey_room() -> (Camera, Vec<f32>, Vec<f32>, EnvMap) {
+        let cam = Camera::orbit(0.0, 64, 48, 60.0).unwrap();
+        let (w, h) = (64usize, 48usize);
+        let inside = |p: usize| (p % w).abs_diff(32) < 6 && (p / w).abs_diff(24) < 8;
+        let mask: Vec<f32> = (0..w * h).map(|p| f32::from(u8::from(inside(p)))).collect();
+        let rgb: Vec<f32> = (0..w * h)
+            .flat_map(|p| if inside(p) { [0.0; 3] } else { [0.8, 0.4, 0.2] })
+            .collect();
+        let env = EnvMap::from_rgb(16, 8, &vec![0.1; 16 * 8 * 3]).unwrap().0;
+        (cam, mask, rgb, env)
+    }
+
     /// A photo of a grey room with a dark object in the middle: the rebuilt map gives the
     /// photo's radiance (over the exposure) where the photo saw the background, the map's
     /// behind the object and outside the frame.
     #[test]
     fn the_photo_replaces_the_map_where_it_saw_the_background_only() {
-        let cam = Camera::orbit(0.0, 64, 48, 60.0).unwrap();
-        let (w, h) = (64usize, 48usize);
-        let mask: Vec<f32> = (0..w * h)
-            .map(|p| {
-                if (p % w).abs_diff(32) < 6 && (p / w).abs_diff(24) < 8 {
-                    1.0
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let rgb: Vec<f32> = (0..w * h)
-            .flat_map(|p| {
-                if mask[p] > 0.0 {
-                    [0.0; 3]
-                } else {
-                    [0.8, 0.4, 0.2]
-                }
-            })
-            .collect();
-        let env = EnvMap::from_rgb(16, 8, &vec![0.1; 16 * 8 * 3]).unwrap().0;
+        let (cam, mask, rgb, env) = grey_room();
         let photo = PhotoView {
             rgb: &rgb,
             mask: &mask,
@@ -377,14 +361,7 @@ mod tests {
     /// past the frame's edge; behind the camera it is still the map.
     #[test]
     fn made_whole_the_photo_fills_behind_the_object_and_past_the_frame() {
-        let cam = Camera::orbit(0.0, 64, 48, 60.0).unwrap();
-        let (w, h) = (64usize, 48usize);
-        let inside = |p: usize| (p % w).abs_diff(32) < 6 && (p / w).abs_diff(24) < 8;
-        let mask: Vec<f32> = (0..w * h).map(|p| f32::from(u8::from(inside(p)))).collect();
-        let rgb: Vec<f32> = (0..w * h)
-            .flat_map(|p| if inside(p) { [0.0; 3] } else { [0.8, 0.4, 0.2] })
-            .collect();
-        let env = EnvMap::from_rgb(16, 8, &vec![0.1; 16 * 8 * 3]).unwrap().0;
+        let (cam, mask, rgb, env) = grey_room();
         let photo = PhotoView {
             rgb: &rgb,
             mask: &mask,
