@@ -208,7 +208,8 @@ impl ExitTable {
                 let Some((px, ex, _, n)) = &per_pixel[q] else {
                     return false;
                 };
-                if *n > 1 {
+                // Already traced with the silhouette's rays (or more): nothing to add.
+                if *n >= spp.edge {
                     return false;
                 }
                 let (i, j) = (*px as usize % w, *px as usize / w);
