@@ -78,9 +78,11 @@ pub struct Summary {
     /// Per frame, the share of its pixels whose direction the photo supplied
     /// (`tnvs::envmap::photo`); empty with `--no-photo-env`.
     pub from_photo: Vec<f64>,
-    /// Where the directions the object hid in the photo were filled from: `"map"` (it lines up
-    /// with the photo) or `"photo"` (its surroundings carried over the object); `None` with
-    /// `--no-photo-env`.
+    /// Where the directions the object hid in the photo were filled from: `"map"` (it is the
+    /// photo's room: it matches the photo's background at least
+    /// [`MIN_MATCH_OF_ITS_ROOM`](crate::lineup::MIN_MATCH_OF_ITS_ROOM) as taken, or was given
+    /// as the photo's own) or `"photo"` (its surroundings carried over the object and past the
+    /// frame); `None` with `--no-photo-env`.
     pub hidden_from: Option<&'static str>,
     /// How the photo's map was turned (`--env-rotate`), for `--json`.
     pub env_rotation: serde_json::Value,
