@@ -21,9 +21,8 @@ import tempfile
 
 import flip_evaluator as flip
 import numpy as np
-from PIL import Image
 
-from truth import dilate, psnr, read, tone, write_rgb
+from truth import dilate, psnr, read, tone, trace_views
 
 BIN = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "target/release")
 MAPS = pathlib.Path(sys.argv[2] if len(sys.argv) > 2 else "assets/envmaps")
@@ -76,14 +75,7 @@ def main():
         for env in ENVS:
             full = MAPS / f"{env}.exr"
             for shape in SHAPES:
-                views = {}
-                for a in [0] + ANGLES:
-                    out = t / f"truth_{a}.exr"
-                    subprocess.run([BIN / "tnvs-synth", "render", "--shape", shape, "--env", full, "--angle", str(a), "--elevation", str(ELEVATION), "--size", f"{SIZE[0]}x{SIZE[1]}", "--spp", "16", "--aa-everywhere", "-o", out], check=True, capture_output=True)
-                    views[a] = read(out)
-                photo, mask = views[0]
-                write_rgb(t / "photo.exr", photo)
-                Image.fromarray((np.clip(mask, 0, 1) * 255 + 0.5).astype(np.uint8)).save(t / "mask.png")
+                views = trace_views(BIN, shape, full, [0] + ANGLES, f"{SIZE[0]}x{SIZE[1]}", t, extra=["--elevation", str(ELEVATION)])
                 for name, flags in RUNS:
                     d = pathlib.Path(tempfile.mkdtemp(dir=t))
                     cmd = [BIN / "tnvs", t / "photo.exr", "--mask", t / "mask.png", "--env", full, "--exposure", "1", "--angles", "-9:9:3", "--size", f"{SIZE[0]}x{SIZE[1]}", "-o", d / "%03d.exr", "-q", "--json"] + flags

@@ -18,9 +18,8 @@ import sys
 import tempfile
 
 import numpy as np
-from PIL import Image
 
-from truth import psnr, read, write_rgb
+from truth import psnr, read, write_rgb, trace_views
 
 BIN = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "target/release")
 MAPS = pathlib.Path(sys.argv[2] if len(sys.argv) > 2 else "assets/envmaps")
@@ -70,14 +69,7 @@ def main():
             turned_path = t / f"{env}_turned.exr"
             write_rgb(turned_path, turned(m, rot(*TURN)))
             for shape in SHAPES:
-                views = {}
-                for a in (0, -6, 6):
-                    out = t / f"truth_{a}.exr"
-                    subprocess.run([BIN / "tnvs-synth", "render", "--shape", shape, "--env", full, "--angle", str(a), "--size", SIZE, "--spp", "16", "--aa-everywhere", "-o", out], check=True, capture_output=True)
-                    views[a] = read(out)
-                photo, mask = views[0]
-                write_rgb(t / "photo.exr", photo)
-                Image.fromarray((np.clip(mask, 0, 1) * 255 + 0.5).astype(np.uint8)).save(t / "mask.png")
+                views = trace_views(BIN, shape, full, (0, -6, 6), SIZE, t)
                 ours, js = clip(t, t / "photo.exr", t / "mask.png", turned_path, [])
                 ref, _ = clip(t, t / "photo.exr", t / "mask.png", full, ["--env-rotate", "off"])
                 found = js["env_rotation"].get("yaw_pitch_roll", [float("nan")] * 3)

@@ -21,9 +21,8 @@ import sys
 import tempfile
 
 import numpy as np
-from PIL import Image
 
-from truth import dilate, psnr, read, tone, write_rgb
+from truth import dilate, psnr, read, tone, trace_views
 
 try:
     import flip_evaluator as flip
@@ -54,14 +53,7 @@ def main():
         t = pathlib.Path(t)
         for truth_env, given_env in PAIRS:
             for shape in SHAPES:
-                views = {}
-                for a in [0] + ANGLES:
-                    out = t / f"truth_{a}.exr"
-                    subprocess.run([BIN / "tnvs-synth", "render", "--shape", shape, "--env", MAPS / f"{truth_env}.exr", "--angle", str(a), "--size", f"{SIZE[0]}x{SIZE[1]}", "--spp", "16", "--aa-everywhere", "-o", out], check=True, capture_output=True)
-                    views[a] = read(out)
-                photo, mask = views[0]
-                write_rgb(t / "photo.exr", photo)
-                Image.fromarray((np.clip(mask, 0, 1) * 255 + 0.5).astype(np.uint8)).save(t / "mask.png")
+                views = trace_views(BIN, shape, MAPS / f"{truth_env}.exr", [0] + ANGLES, f"{SIZE[0]}x{SIZE[1]}", t)
                 for name, flag in RUNS:
                     d = pathlib.Path(tempfile.mkdtemp(dir=t))
                     cmd = [BIN / "tnvs", t / "photo.exr", "--mask", t / "mask.png", "--env", MAPS / f"{given_env}.exr", "--exposure", "1", "--angles", "-9:9:18", "--size", f"{SIZE[0]}x{SIZE[1]}", "-o", d / "%03d.exr", "-q"] + flag

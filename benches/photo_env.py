@@ -17,9 +17,8 @@ import sys
 import tempfile
 
 import numpy as np
-from PIL import Image
 
-from truth import dilate, psnr, read, write_rgb
+from truth import dilate, psnr, read, write_rgb, trace_views
 
 BIN = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "target/release")
 MAPS = pathlib.Path(sys.argv[2] if len(sys.argv) > 2 else "assets/envmaps")
@@ -40,14 +39,7 @@ def main():
             coarse = t / f"{env}_coarse.exr"
             write_rgb(coarse, rgb.reshape(h // 4, 4, w // 4, 4, 3).mean((1, 3)))
             for shape in SHAPES:
-                views = {}
-                for a in [0] + ANGLES:
-                    out = t / f"truth_{a}.exr"
-                    subprocess.run([BIN / "tnvs-synth", "render", "--shape", shape, "--env", full, "--angle", str(a), "--size", f"{SIZE[0]}x{SIZE[1]}", "--spp", "16", "--aa-everywhere", "-o", out], check=True, capture_output=True)
-                    views[a] = read(out)
-                photo, mask = views[0]
-                write_rgb(t / "photo.exr", photo)
-                Image.fromarray((np.clip(mask, 0, 1) * 255 + 0.5).astype(np.uint8)).save(t / "mask.png")
+                views = trace_views(BIN, shape, full, [0] + ANGLES, f"{SIZE[0]}x{SIZE[1]}", t)
                 for given, name in [(full, "full"), (coarse, "128x64")]:
                     for flag in [[], ["--no-photo-env"]]:
                         d = pathlib.Path(tempfile.mkdtemp(dir=t))
