@@ -9,7 +9,7 @@
 //! profile, no render), scored by how far its outline's top and bottom, column by column,
 //! lie from the mask's (`cap_error_px`); a coarse scan, then golden-section refinement.
 
-use super::profile::{fit_profile, Smoothing};
+use super::profile::{fit_profile, Binning, Smoothing};
 use super::silhouette::{Refusal, Silhouette};
 use super::solid::Profile;
 use crate::camera::{Camera, Elevation};
@@ -69,7 +69,7 @@ pub fn estimate(
     let score = |deg: f32| -> Result<f64, Refusal> {
         let camera = camera_at(deg);
         let s = found.seen_from(mask, &camera)?;
-        let profile = fit_profile(&s, &camera, Smoothing::Local);
+        let profile = fit_profile(&s, &camera, Smoothing::Local, Binning::Means);
         Ok(cap_error_px(&profile, mask, &camera))
     };
     let level = score(0.0)?;
@@ -377,13 +377,17 @@ mod tests {
         let camera = Camera::on_orbit(0.0, up, w, h, DEFAULT_FOV_DEG).unwrap();
         let mask = mask_of(&tumbler(), &camera);
         let s = Silhouette::find(&mask, &camera).unwrap();
-        let fitted = fit_profile(&s, &camera, Smoothing::Local);
+        let fitted = fit_profile(&s, &camera, Smoothing::Local, Binning::Means);
         let right = cap_error_px(&fitted, &mask, &camera);
         assert!(right < 0.5, "{right}");
         // The same mask taken as a level photo: its rim and base ellipses are off.
         let level = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG).unwrap();
         let s = Silhouette::find(&mask, &level).unwrap();
-        let wrong = cap_error_px(&fit_profile(&s, &level, Smoothing::Local), &mask, &level);
+        let wrong = cap_error_px(
+            &fit_profile(&s, &level, Smoothing::Local, Binning::Means),
+            &mask,
+            &level,
+        );
         assert!(wrong > 2.0 * right, "level {wrong}, right {right}");
         // And the profile fitted from the right height is the solid's.
         let truth = tumbler();

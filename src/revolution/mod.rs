@@ -28,7 +28,7 @@ use crate::camera::{Camera, ORBIT_RADIUS};
 use crate::envmap::EnvMap;
 use crate::quantity::{Exposure, Ior};
 pub(crate) use inside::Scored;
-use profile::Smoothing;
+use profile::{Binning, Smoothing};
 pub use silhouette::{Refusal, Silhouette};
 pub use solid::{Inside, Profile, Solid};
 
@@ -131,8 +131,12 @@ pub fn fit(
     threads: usize,
 ) -> Result<Fit, Refusal> {
     let silhouette = Silhouette::find(photo.mask, photo.camera)?;
-    let local = profile::fit_profile(&silhouette, photo.camera, Smoothing::Local);
-    let (profile, inside, candidates) = match env {
+    // The outline read where its samples lie (`Binning::Placed`); its bins' means as their
+    // centres' is the fallback where no such profile's silhouette matches the mask.
+    let local = profile::fit_profile(&silhouette, photo.camera, Smoothing::Local, Binning::Placed);
+    let by_means =
+        || profile::fit_profile(&silhouette, photo.camera, Smoothing::Local, Binning::Means);
+    let (profile, inside, candidates, silhouette_iou) = match env {
         Some((env, exposure)) => {
             let target = inside::Target {
                 camera: photo.camera,
@@ -146,36 +150,45 @@ pub fn fit(
             let mut c = target.fit(&local);
             // The same outline smoothed into straight pieces between sharp kinks (as the
             // filter leaves them, and each piece fitted again), with the inside just found:
-            // the photo decides which profile it is.
+            // the photo decides which profile it is, among those whose silhouette matches.
             let pixel = (ORBIT_RADIUS * photo.camera.pixel_footprint_rad()) as f64;
             let lambda_px = profile::KINK_PENALTY_PX;
-            let mut best = (local, c[0].psnr_db);
+            let score = |p: &Profile| {
+                target.score_one(&Solid {
+                    profile: p.clone(),
+                    inside: c[0].inside,
+                })
+            };
+            let mut scored = vec![(local, c[0].psnr_db)];
             for how in [
                 Smoothing::Kinks { lambda_px, pixel },
                 Smoothing::Pieces { lambda_px, pixel },
             ] {
-                let other = profile::fit_profile(&silhouette, photo.camera, how);
-                let db = target.score_one(&Solid {
-                    profile: other.clone(),
-                    inside: c[0].inside,
-                });
-                if db > best.1 {
-                    best = (other, db);
-                }
+                let other = profile::fit_profile(&silhouette, photo.camera, how, Binning::Placed);
+                let db = score(&other);
+                scored.push((other, db));
             }
-            c[0].psnr_db = best.1;
-            (best.0, c[0].inside, Some(c))
+            let (profile, db, iou) = best_matching(scored, photo.mask, photo.camera, || {
+                let means = by_means();
+                let db = score(&means);
+                (means, db)
+            });
+            c[0].psnr_db = db;
+            (profile, c[0].inside, Some(c), iou)
         }
         None => {
+            let (local, _, iou) =
+                best_matching(vec![(local, 0.0)], photo.mask, photo.camera, || {
+                    (by_means(), 0.0)
+                });
             let inside = Inside::Hollow {
                 wall: TYPICAL_WALL * local.max_radius(),
                 floor: TYPICAL_FLOOR * local.height(),
             };
-            (local, inside, None)
+            (local, inside, None, iou)
         }
     };
     let outline_error_px = profile::outline_error_px(&profile, &silhouette, photo.camera);
-    let silhouette_iou = profile::silhouette_iou(&profile, photo.mask, photo.camera);
     Ok(Fit {
         silhouette,
         solid: Solid { profile, inside },
@@ -183,6 +196,35 @@ pub fn fit(
         silhouette_iou,
         candidates,
     })
+}
+
+/// Of `scored` profiles, the best scored whose silhouette IoU with `mask` reaches
+/// [`MIN_SILHOUETTE_IOU`], with its score and IoU. Where none does, `fallback` (the bins'
+/// means, which a stemmed glass's foot can need), unless one of them matches better still. The
+/// IoU (a ray a pixel over the mask's box) is taken best scored first, only as far as needed.
+fn best_matching(
+    mut scored: Vec<(Profile, f64)>,
+    mask: &[f32],
+    camera: &Camera,
+    fallback: impl FnOnce() -> (Profile, f64),
+) -> (Profile, f64, f64) {
+    scored.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mut tried = Vec::with_capacity(scored.len() + 1);
+    for (p, db) in scored {
+        let iou = profile::silhouette_iou(&p, mask, camera);
+        if iou >= MIN_SILHOUETTE_IOU {
+            return (p, db, iou);
+        }
+        tried.push((p, db, iou));
+    }
+    let (p, db) = fallback();
+    let iou = profile::silhouette_iou(&p, mask, camera);
+    tried.push((p, db, iou));
+    // The best matched; the fallback (last: `max_by` keeps the last of equals) where it ties.
+    let best = (0..tried.len())
+        .max_by(|&a, &b| tried[a].2.total_cmp(&tried[b].2))
+        .expect("the fallback was tried");
+    tried.swap_remove(best)
 }
 
 /// `f` over `items` on `threads` threads (0: every core), in order. Under 64 items it runs on

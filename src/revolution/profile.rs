@@ -9,7 +9,8 @@
 //! flat discs seen from below and from above: the outline's top and bottom at the axis's
 //! column are their near (or, past eye level, far) edges, which fixes their heights; rows
 //! whose ray never comes down to the rim's height are the rim's ellipse, not the wall, and
-//! are left out.
+//! are left out. The samples are binned by height, a bin a row, and each bin's radius is read
+//! where its samples lie ([`Binning`]) before it is smoothed.
 
 use super::silhouette::Silhouette;
 use super::solid::Profile;
@@ -78,9 +79,28 @@ impl Graze {
     }
 }
 
+/// Where a bin of the outline's samples puts its radius.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Binning {
+    /// At the bin's centre: its samples' mean radius.
+    Means,
+    /// Where its samples lie: a bin's two or so samples are not at its centre (each lies at
+    /// its own ray's touch), and on a sloped wall a mean radius taken as the centre's is off
+    /// by the slope times that shift, a fifth of a pixel on a vase's shoulder. The radius at
+    /// each centre is read linearly between the bins' mean samples. On a stemmed glass's
+    /// foot, whose outline rows show the foot's ellipse rather than a wall, this can widen
+    /// the foot past the mask: the photo and the silhouette decide ([`super::fit`]).
+    Placed,
+}
+
 /// The outer profile of the solid whose outline `s` is, seen by `camera` (the photo's),
-/// smoothed `how`.
-pub(crate) fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Profile {
+/// smoothed `how`, its bins read `binning`.
+pub(crate) fn fit_profile(
+    s: &Silhouette,
+    camera: &Camera,
+    how: Smoothing,
+    binning: Binning,
+) -> Profile {
     let rel = |x: f32, y: f32| {
         let d = camera.to_world(camera.ray_cam_at(x, y));
         Graze {
@@ -105,7 +125,7 @@ pub(crate) fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Pr
         .map(|g| (g.y(g.closest()), g.rho(g.closest())))
         .collect();
     let bins = ((s.rows.len() as f32 * SAMPLES_PER_ROW) as usize).max(8);
-    let mut profile = resample(&samples, bins, None, how);
+    let mut profile = resample(&samples, bins, None, how, binning);
     for pass in 0..=PASSES {
         // The rim and the base from the outline's top and bottom at the axis's column.
         let n = profile.y.len();
@@ -119,7 +139,7 @@ pub(crate) fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Pr
         let y_top = disc_height(&top_ray, profile.r[n - 1], true).unwrap_or(profile.y[n - 1]);
         let y_bottom = disc_height(&bottom_ray, profile.r[0], false).unwrap_or(profile.y[0]);
         if pass == PASSES {
-            profile = resample(&samples, bins, Some((y_bottom, y_top)), how);
+            profile = resample(&samples, bins, Some((y_bottom, y_top)), how, binning);
             break;
         }
         samples = rays
@@ -129,19 +149,20 @@ pub(crate) fn fit_profile(s: &Silhouette, camera: &Camera, how: Smoothing) -> Pr
                 (g.y(t), g.rho(t))
             })
             .collect();
-        profile = resample(&samples, bins, Some((y_bottom, y_top)), how);
+        profile = resample(&samples, bins, Some((y_bottom, y_top)), how, binning);
     }
     profile.axis = s.axis;
     profile
 }
 
-/// Samples `(y, ρ)` binned into `bins` heights (their mean in each bin, empty bins linearly
-/// filled), over `range` (samples outside it dropped) or the samples' own span.
+/// Samples `(y, ρ)` binned into `bins` heights (each bin's radius read `binning`, empty bins
+/// linearly filled), over `range` (samples outside it dropped) or the samples' own span.
 fn resample(
     samples: &[(f32, f32)],
     bins: usize,
     range: Option<(f32, f32)>,
     how: Smoothing,
+    binning: Binning,
 ) -> Profile {
     let (lo, hi) = range.unwrap_or_else(|| {
         samples
@@ -151,35 +172,20 @@ fn resample(
             })
     });
     let span = (hi - lo).max(1e-6);
-    let mut sum = vec![(0.0f32, 0usize); bins];
+    // Per bin: the sum of its samples' heights, of their radii, and their count.
+    let mut sum = vec![(0.0f64, 0.0f64, 0usize); bins];
     for &(y, r) in samples {
         if y < lo || y > hi {
             continue;
         }
         let k = (((y - lo) / span) * bins as f32) as usize;
         let e = &mut sum[k.min(bins - 1)];
-        e.0 += r;
-        e.1 += 1;
+        e.0 += y as f64;
+        e.1 += r as f64;
+        e.2 += 1;
     }
-    let filled: Vec<(usize, f32)> = sum
-        .iter()
-        .enumerate()
-        .filter(|(_, e)| e.1 > 0)
-        .map(|(k, e)| (k, e.0 / e.1 as f32))
-        .collect();
-    let mut r = vec![0.0; bins];
-    for (k, rk) in r.iter_mut().enumerate() {
-        let after = filled.partition_point(|f| f.0 < k);
-        *rk = match (after.checked_sub(1).map(|i| filled[i]), filled.get(after)) {
-            (_, Some(&(j, v))) if j == k => v,
-            (Some((a, va)), Some(&(b, vb))) => va + (vb - va) * (k - a) as f32 / (b - a) as f32,
-            (Some((_, v)), None) | (None, Some(&(_, v))) => v,
-            (None, None) => 0.0,
-        };
-    }
-    let r = smooth(&r, how);
     // Bin centres, with the ends on the range itself so the solid spans it exactly.
-    let y = (0..bins)
+    let y: Vec<f32> = (0..bins)
         .map(|k| {
             if k == 0 {
                 lo
@@ -190,6 +196,39 @@ fn resample(
             }
         })
         .collect();
+    // The filled bins' mean samples: (bin or height, radius), ascending.
+    let filled: Vec<(f64, f64)> = sum
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.2 > 0)
+        .map(|(k, e)| {
+            let at = match binning {
+                Binning::Means => k as f64,
+                Binning::Placed => e.0 / e.2 as f64,
+            };
+            (at, e.1 / e.2 as f64)
+        })
+        .collect();
+    // Each bin's radius, linear between the mean samples around it, held past the first and
+    // the last.
+    let r: Vec<f32> = y
+        .iter()
+        .enumerate()
+        .map(|(k, &yk)| {
+            let at = match binning {
+                Binning::Means => k as f64,
+                Binning::Placed => yk as f64,
+            };
+            let after = filled.partition_point(|f| f.0 < at);
+            (match (after.checked_sub(1).map(|i| filled[i]), filled.get(after)) {
+                (_, Some(&(b, vb))) if b == at => vb,
+                (Some((a, va)), Some(&(b, vb))) if b > a => va + (vb - va) * (at - a) / (b - a),
+                (Some((_, v)), _) | (None, Some(&(_, v))) => v,
+                (None, None) => 0.0,
+            }) as f32
+        })
+        .collect();
+    let r = smooth(&r, how);
     Profile {
         axis: Vec2::ZERO,
         y,
@@ -275,4 +314,72 @@ pub(crate) fn silhouette_iou(profile: &Profile, mask: &[f32], camera: &Camera) -
         }
     }
     inter as f64 / union.max(1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::DEFAULT_FOV_DEG;
+    use crate::revolution::solid::{Inside, Solid};
+    use crate::trace::shape::Shape;
+
+    /// A cone whose wall slopes 29° from the vertical, widening upwards, as a vase's shoulder.
+    fn shoulder() -> Profile {
+        let y: Vec<f32> = (0..=24).map(|k| -0.5 + k as f32 / 24.0).collect();
+        let r = y.iter().map(|&y| 0.12 + 0.55 * (y + 0.5)).collect();
+        Profile {
+            axis: Vec2::ZERO,
+            y,
+            r,
+        }
+    }
+
+    /// The solid's coverage seen by `camera`, 8×8 samples a pixel.
+    fn mask_of(p: &Profile, camera: &Camera) -> Vec<f32> {
+        let shape = Solid {
+            profile: p.clone(),
+            inside: Inside::Solid,
+        }
+        .shape();
+        let (w, h) = (camera.width, camera.height);
+        (0..w * h)
+            .map(|q| {
+                let mut n = 0;
+                for s in 0..64 {
+                    let x = (q % w) as f32 + ((s % 8) as f32 + 0.5) / 8.0;
+                    let y = (q / w) as f32 + ((s / 8) as f32 + 0.5) / 8.0;
+                    let d = camera.to_world(camera.ray_cam_at(x, y));
+                    n += usize::from(shape.intersect(camera.eye, d, 1e-4).is_some());
+                }
+                n as f32 / 64.0
+            })
+            .collect()
+    }
+
+    /// On a sloped wall, reading each bin's radius where its samples lie brings the profile
+    /// within a hundredth of a pixel of the truth (measured 0.003 px), where taking their mean
+    /// as the bin centre's is ten times as far (0.03 px).
+    #[test]
+    fn a_sloped_walls_bins_are_read_where_their_samples_lie() {
+        let (w, h) = (160, 120);
+        let camera = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG).unwrap();
+        let truth = shoulder();
+        let mask = mask_of(&truth, &camera);
+        let s = Silhouette::find(&mask, &camera).unwrap();
+        let pixel = crate::camera::ORBIT_RADIUS * camera.pixel_footprint_rad();
+        let error_px = |binning| {
+            let p = fit_profile(&s, &camera, Smoothing::Local, binning);
+            let n = p.y.len();
+            (3..n - 3)
+                .map(|k| (p.r[k] - truth.radius_at(p.y[k])).abs() / pixel)
+                .sum::<f32>()
+                / (n - 6) as f32
+        };
+        let (means, placed) = (error_px(Binning::Means), error_px(Binning::Placed));
+        assert!(placed < 0.01, "placed {placed:.4} px");
+        assert!(
+            placed < 0.3 * means,
+            "placed {placed:.4} px, means {means:.4}"
+        );
+    }
 }

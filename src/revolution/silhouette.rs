@@ -237,30 +237,43 @@ fn covered_runs(row: &[f32]) -> Vec<(usize, usize)> {
     out
 }
 
-/// Where the object begins, covered pixel `a` being its first: a vertical edge across a pixel
-/// covers that fraction of it, so the edge is at `a + 1` less the coverage of pixel `a` and of
-/// the partly covered pixels just before it (a slanted edge spreads over two or three).
+/// How far past the first covered pixel a slanted edge can leave pixels partly covered: a
+/// wall at 70° to the row crosses three.
+const EDGE_SPAN: usize = 3;
+
+/// Where the object begins, covered pixel `a` being its first: the edge's mean position over
+/// the row is the first wholly covered pixel's left side less the coverage of every partly
+/// covered pixel before it. A slanted edge spreads over a few pixels each side of `a`, and
+/// taking the pixels after `a` as whole put a vase's steep shoulder a fraction of a pixel
+/// out (`docs/revolution.md`, "What limits it").
 fn edge_before(row: &[f32], a: usize) -> f32 {
-    let mut sum = row[a].min(1.0);
-    for i in (a.saturating_sub(2)..a).rev() {
+    let full = (a..row.len().min(a + EDGE_SPAN + 1))
+        .find(|&i| row[i] >= FULL)
+        .unwrap_or(a + 1);
+    let mut sum: f32 = row[a..full].iter().map(|m| m.min(1.0)).sum();
+    for i in (a.saturating_sub(EDGE_SPAN)..a).rev() {
         if row[i] <= 0.0 {
             break;
         }
         sum += row[i].min(1.0);
     }
-    (a + 1) as f32 - sum
+    full as f32 - sum
 }
 
 /// Where the object ends, covered pixel `b` being its last ([`edge_before`], mirrored).
 fn edge_after(row: &[f32], b: usize) -> f32 {
-    let mut sum = row[b].min(1.0);
-    for &m in row.iter().skip(b + 1).take(2) {
+    let full = (b.saturating_sub(EDGE_SPAN)..=b)
+        .rev()
+        .find(|&i| row[i] >= FULL)
+        .unwrap_or(b.saturating_sub(1));
+    let mut sum: f32 = row[full + 1..=b].iter().map(|m| m.min(1.0)).sum();
+    for &m in row.iter().skip(b + 1).take(EDGE_SPAN) {
         if m <= 0.0 {
             break;
         }
         sum += m.min(1.0);
     }
-    b as f32 + sum
+    (full + 1) as f32 + sum
 }
 
 /// Whether some background pixel cannot reach the border through background.
@@ -408,6 +421,46 @@ mod tests {
             (mid.left - 28.0).abs() < 0.1 && (mid.right - 68.0).abs() < 0.1,
             "{mid:?}"
         );
+    }
+
+    /// A row of coverage cut by a slanted edge: the object lies right of `x(v)` (left
+    /// edge) or left of it (right edge), `x` going linearly from `top` to `bottom` down the
+    /// row; supersampled 64 × 64 a pixel.
+    fn slanted_row(width: usize, top: f32, bottom: f32, object_right: bool) -> Vec<f32> {
+        let n = 64;
+        (0..width)
+            .map(|i| {
+                let hits = (0..n * n)
+                    .filter(|s| {
+                        let (u, v) = (
+                            i as f32 + ((s % n) as f32 + 0.5) / n as f32,
+                            ((s / n) as f32 + 0.5) / n as f32,
+                        );
+                        let x = top + (bottom - top) * v;
+                        (u >= x) == object_right
+                    })
+                    .count();
+                hits as f32 / (n * n) as f32
+            })
+            .collect()
+    }
+
+    /// A wall at 61° to the row (its edge crosses three pixels of one row, the first one
+    /// covered by half, the next not wholly): the edge comes back at its mean position within a
+    /// hundredth of a pixel, both sides. Taking the pixels after the first covered one as whole
+    /// put it 0.05 px out.
+    #[test]
+    fn a_steep_slanted_edge_is_found_at_its_mean_position() {
+        let (top, bottom) = (10.6f32, 12.4f32);
+        let mean = 0.5 * (top + bottom);
+        let left = slanted_row(24, top, bottom, true);
+        let a = left.iter().position(|&m| m >= INSIDE).unwrap();
+        let found = edge_before(&left, a);
+        assert!((found - mean).abs() < 0.01, "left {found} against {mean}");
+        let right = slanted_row(24, top, bottom, false);
+        let b = right.iter().rposition(|&m| m >= INSIDE).unwrap();
+        let found = edge_after(&right, b);
+        assert!((found - mean).abs() < 0.01, "right {found} against {mean}");
     }
 
     #[test]

@@ -29,8 +29,9 @@ pub(crate) enum Smoothing {
 }
 
 /// The kink penalty of [`Smoothing::Kinks`], pixels (`docs/revolution.md`, "What limits it":
-/// 0.5, 2 and 8 tried, 2 best on the glassware).
-pub(crate) const KINK_PENALTY_PX: f64 = 2.0;
+/// 0.5, 2 and 8 tried, 2 best on the glassware while the bins' means were taken as their
+/// centres'; once they were read where their samples lie, 0.25, 0.5, 1 and 2 tried, 0.5 best).
+pub(crate) const KINK_PENALTY_PX: f64 = 0.5;
 
 /// The binned radii `r` smoothed `how`.
 pub(super) fn smooth(r: &[f32], how: Smoothing) -> Vec<f32> {
