@@ -313,8 +313,6 @@ fn bottom_edge(col: &[f32]) -> Option<f32> {
 mod tests {
     use super::*;
     use crate::camera::DEFAULT_FOV_DEG;
-    use crate::revolution::solid::{Inside, Solid};
-    use crate::trace::shape::Shape;
     use glam::Vec2;
 
     /// A tumbler-like solid: narrower at the base, rim above the centre, base below.
@@ -330,24 +328,7 @@ mod tests {
 
     /// The solid's coverage seen by `camera`, 4×4 samples a pixel.
     fn mask_of(p: &Profile, camera: &Camera) -> Vec<f32> {
-        let shape = Solid {
-            profile: p.clone(),
-            inside: Inside::Solid,
-        }
-        .shape();
-        let (w, h) = (camera.width, camera.height);
-        (0..w * h)
-            .map(|q| {
-                let mut n = 0;
-                for s in 0..16 {
-                    let x = (q % w) as f32 + (s % 4) as f32 / 4.0 + 0.125;
-                    let y = (q / w) as f32 + (s / 4) as f32 / 4.0 + 0.125;
-                    let d = camera.to_world(camera.ray_cam_at(x, y));
-                    n += usize::from(shape.intersect(camera.eye, d, 1e-4).is_some());
-                }
-                n as f32 / 16.0
-            })
-            .collect()
+        crate::revolution::profile::tests::mask_of(p, camera, 4)
     }
 
     #[test]

@@ -317,7 +317,7 @@ pub(crate) fn silhouette_iou(profile: &Profile, mask: &[f32], camera: &Camera) -
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::camera::DEFAULT_FOV_DEG;
     use crate::revolution::solid::{Inside, Solid};
@@ -334,8 +334,9 @@ mod tests {
         }
     }
 
-    /// The solid's coverage seen by `camera`, 8×8 samples a pixel.
-    fn mask_of(p: &Profile, camera: &Camera) -> Vec<f32> {
+    /// The solid's coverage seen by `camera`, `n` × `n` samples a pixel (also the elevation's
+    /// tests' masks).
+    pub(crate) fn mask_of(p: &Profile, camera: &Camera, n: usize) -> Vec<f32> {
         let shape = Solid {
             profile: p.clone(),
             inside: Inside::Solid,
@@ -344,14 +345,14 @@ mod tests {
         let (w, h) = (camera.width, camera.height);
         (0..w * h)
             .map(|q| {
-                let mut n = 0;
-                for s in 0..64 {
-                    let x = (q % w) as f32 + ((s % 8) as f32 + 0.5) / 8.0;
-                    let y = (q / w) as f32 + ((s / 8) as f32 + 0.5) / 8.0;
+                let mut hits = 0;
+                for s in 0..n * n {
+                    let x = (q % w) as f32 + ((s % n) as f32 + 0.5) / n as f32;
+                    let y = (q / w) as f32 + ((s / n) as f32 + 0.5) / n as f32;
                     let d = camera.to_world(camera.ray_cam_at(x, y));
-                    n += usize::from(shape.intersect(camera.eye, d, 1e-4).is_some());
+                    hits += usize::from(shape.intersect(camera.eye, d, 1e-4).is_some());
                 }
-                n as f32 / 64.0
+                hits as f32 / (n * n) as f32
             })
             .collect()
     }
@@ -364,7 +365,7 @@ mod tests {
         let (w, h) = (160, 120);
         let camera = Camera::orbit(0.0, w, h, DEFAULT_FOV_DEG).unwrap();
         let truth = shoulder();
-        let mask = mask_of(&truth, &camera);
+        let mask = mask_of(&truth, &camera, 8);
         let s = Silhouette::find(&mask, &camera).unwrap();
         let pixel = crate::camera::ORBIT_RADIUS * camera.pixel_footprint_rad();
         let error_px = |binning| {
