@@ -92,18 +92,63 @@ impl Target<'_> {
         self.score(solid, &self.pixels(REFINE_PIXELS))
     }
 
-    /// Every kind of inside tried; the best first.
-    pub(crate) fn fit(&self, profile: &Profile) -> Vec<Scored> {
-        let grid_px = self.pixels(GRID_PIXELS);
+    /// The hollow inside of `profile` best matched near `wall` and `floor`: steps of `step`
+    /// times each (the floor's at least 5 % of the height), halved three times, each way.
+    fn refine_hollow(&self, profile: &Profile, wall: f32, floor: f32, step: f32) -> Scored {
         let fine_px = self.pixels(REFINE_PIXELS);
         let (r, h) = (profile.max_radius(), profile.height());
-        let solid = |inside| Solid {
-            profile: profile.clone(),
+        let score = |inside: Inside| Scored {
             inside,
+            psnr_db: self.score(
+                &Solid {
+                    profile: profile.clone(),
+                    inside,
+                },
+                &fine_px,
+            ),
         };
-        let score = |inside: Inside, px: &[usize]| Scored {
+        let (mut wall, mut floor, mut step_w, mut step_f) =
+            (wall, floor, step * wall, step * floor.max(0.05 * h));
+        let mut here = score(Inside::Hollow { wall, floor });
+        for _ in 0..3 {
+            for (dw, df) in [(-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0)] {
+                let cand = Inside::Hollow {
+                    wall: (wall + dw * step_w).max(0.005 * r),
+                    floor: (floor + df * step_f).max(0.0),
+                };
+                let s = score(cand);
+                if s.psnr_db > here.psnr_db {
+                    here = s;
+                    if let Inside::Hollow {
+                        wall: w2,
+                        floor: f2,
+                    } = cand
+                    {
+                        (wall, floor) = (w2, f2);
+                    }
+                }
+            }
+            step_w *= 0.5;
+            step_f *= 0.5;
+        }
+        here
+    }
+
+    /// Each kind of inside at its best point of the grid, scored on few pixels (solid, the best
+    /// hollow, the best ring), the best first: where [`Target::refine`] starts, and a
+    /// provisional inside to compare profiles with.
+    pub(crate) fn grid(&self, profile: &Profile) -> Vec<Scored> {
+        let grid_px = self.pixels(GRID_PIXELS);
+        let (r, h) = (profile.max_radius(), profile.height());
+        let score = |inside: Inside| Scored {
             inside,
-            psnr_db: self.score(&solid(inside), px),
+            psnr_db: self.score(
+                &Solid {
+                    profile: profile.clone(),
+                    inside,
+                },
+                &grid_px,
+            ),
         };
         let best = |v: Vec<Scored>| v.into_iter().max_by(|a, b| a.psnr_db.total_cmp(&b.psnr_db));
         let hollow = WALLS.iter().flat_map(|&w| {
@@ -113,63 +158,52 @@ impl Target<'_> {
             })
         });
         let rings = CENTRES.iter().map(|&c| Inside::Ring { centre: c * r });
-        let mut out = vec![score(Inside::Solid, &fine_px)];
-        if let Some(Scored {
-            inside: Inside::Hollow { wall, floor },
-            ..
-        }) = best(hollow.map(|i| score(i, &grid_px)).collect())
-        {
-            // Refine: halve the steps about the best grid point, three times.
-            let (mut wall, mut floor, mut step_w, mut step_f) =
-                (wall, floor, 0.25 * wall, 0.25 * floor.max(0.05 * h));
-            let mut here = score(Inside::Hollow { wall, floor }, &fine_px);
-            for _ in 0..3 {
-                for (dw, df) in [(-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0)] {
-                    let cand = Inside::Hollow {
-                        wall: (wall + dw * step_w).max(0.005 * r),
-                        floor: (floor + df * step_f).max(0.0),
-                    };
-                    let s = score(cand, &fine_px);
-                    if s.psnr_db > here.psnr_db {
-                        here = s;
-                        if let Inside::Hollow {
-                            wall: w2,
-                            floor: f2,
-                        } = cand
-                        {
-                            (wall, floor) = (w2, f2);
+        let mut out = vec![score(Inside::Solid)];
+        out.extend(best(hollow.map(score).collect()));
+        out.extend(best(rings.map(score).collect()));
+        out.sort_by(|a, b| b.psnr_db.total_cmp(&a.psnr_db));
+        out
+    }
+
+    /// The `grid`'s insides refined on `profile` (it may be another profile than the grid's),
+    /// scored on the refinement's pixels; the best first.
+    pub(crate) fn refine(&self, profile: &Profile, grid: &[Scored]) -> Vec<Scored> {
+        let fine_px = self.pixels(REFINE_PIXELS);
+        let r = profile.max_radius();
+        let score = |inside: Inside| Scored {
+            inside,
+            psnr_db: self.score(
+                &Solid {
+                    profile: profile.clone(),
+                    inside,
+                },
+                &fine_px,
+            ),
+        };
+        let mut out: Vec<Scored> = grid
+            .iter()
+            .map(|g| match g.inside {
+                Inside::Solid => score(Inside::Solid),
+                Inside::Hollow { wall, floor } => self.refine_hollow(profile, wall, floor, 0.25),
+                Inside::Ring { centre } => {
+                    let (mut centre, mut step) = (centre, 0.03 * r);
+                    let mut here = score(Inside::Ring { centre });
+                    for _ in 0..3 {
+                        for dc in [-1.0, 1.0] {
+                            let s = score(Inside::Ring {
+                                centre: centre + dc * step,
+                            });
+                            if s.psnr_db > here.psnr_db {
+                                here = s;
+                                centre += dc * step;
+                            }
                         }
+                        step *= 0.5;
                     }
+                    here
                 }
-                step_w *= 0.5;
-                step_f *= 0.5;
-            }
-            out.push(here);
-        }
-        if let Some(Scored {
-            inside: Inside::Ring { centre },
-            ..
-        }) = best(rings.map(|i| score(i, &grid_px)).collect())
-        {
-            let (mut centre, mut step) = (centre, 0.03 * r);
-            let mut here = score(Inside::Ring { centre }, &fine_px);
-            for _ in 0..3 {
-                for dc in [-1.0, 1.0] {
-                    let s = score(
-                        Inside::Ring {
-                            centre: centre + dc * step,
-                        },
-                        &fine_px,
-                    );
-                    if s.psnr_db > here.psnr_db {
-                        here = s;
-                        centre += dc * step;
-                    }
-                }
-                step *= 0.5;
-            }
-            out.push(here);
-        }
+            })
+            .collect();
         out.sort_by(|a, b| b.psnr_db.total_cmp(&a.psnr_db));
         out
     }

@@ -147,19 +147,23 @@ pub fn fit(
                 ior: ior.get(),
                 threads,
             };
-            let mut c = target.fit(&local);
+            // The inside's grid on the first profile, its best a provisional inside for the
+            // profiles to be compared with; the refinement runs once, on the profile chosen.
+            let grid = target.grid(&local);
+            let provisional = grid[0].inside;
             // The same outline smoothed into straight pieces between sharp kinks (as the
-            // filter leaves them, and each piece fitted again), with the inside just found:
+            // filter leaves them, and each piece fitted again), with the provisional inside:
             // the photo decides which profile it is, among those whose silhouette matches.
             let pixel = (ORBIT_RADIUS * photo.camera.pixel_footprint_rad()) as f64;
             let lambda_px = profile::KINK_PENALTY_PX;
             let score = |p: &Profile| {
                 target.score_one(&Solid {
                     profile: p.clone(),
-                    inside: c[0].inside,
+                    inside: provisional,
                 })
             };
-            let mut scored = vec![(local, c[0].psnr_db)];
+            let first_db = score(&local);
+            let mut scored = vec![(local, first_db)];
             for how in [
                 Smoothing::Kinks { lambda_px, pixel },
                 Smoothing::Pieces { lambda_px, pixel },
@@ -168,12 +172,12 @@ pub fn fit(
                 let db = score(&other);
                 scored.push((other, db));
             }
-            let (profile, db, iou) = best_matching(scored, photo.mask, photo.camera, || {
+            let (profile, _, iou) = best_matching(scored, photo.mask, photo.camera, || {
                 let means = by_means();
                 let db = score(&means);
                 (means, db)
             });
-            c[0].psnr_db = db;
+            let c = target.refine(&profile, &grid);
             (profile, c[0].inside, Some(c), iou)
         }
         None => {
