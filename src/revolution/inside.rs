@@ -92,21 +92,30 @@ impl Target<'_> {
         self.score(solid, &self.pixels(REFINE_PIXELS))
     }
 
-    /// The hollow inside of `profile` best matched near `wall` and `floor`: steps of `step`
-    /// times each (the floor's at least 5 % of the height), halved three times, each way.
-    fn refine_hollow(&self, profile: &Profile, wall: f32, floor: f32, step: f32) -> Scored {
-        let fine_px = self.pixels(REFINE_PIXELS);
-        let (r, h) = (profile.max_radius(), profile.height());
-        let score = |inside: Inside| Scored {
+    /// `inside` within `profile`, scored against the photo on `px`.
+    fn scored(&self, profile: &Profile, inside: Inside, px: &[usize]) -> Scored {
+        let solid = Solid {
+            profile: profile.clone(),
             inside,
-            psnr_db: self.score(
-                &Solid {
-                    profile: profile.clone(),
-                    inside,
-                },
-                &fine_px,
-            ),
         };
+        Scored {
+            inside,
+            psnr_db: self.score(&solid, px),
+        }
+    }
+
+    /// The hollow inside of `profile` best matched near `wall` and `floor`, scored on
+    /// `fine_px`: steps of `step` times each (the floor's at least 5 % of the height), halved
+    /// three times, each way.
+    fn refine_hollow(
+        &self,
+        profile: &Profile,
+        (wall, floor): (f32, f32),
+        step: f32,
+        fine_px: &[usize],
+    ) -> Scored {
+        let (r, h) = (profile.max_radius(), profile.height());
+        let score = |inside| self.scored(profile, inside, fine_px);
         let (mut wall, mut floor, mut step_w, mut step_f) =
             (wall, floor, step * wall, step * floor.max(0.05 * h));
         let mut here = score(Inside::Hollow { wall, floor });
@@ -140,16 +149,7 @@ impl Target<'_> {
     pub(crate) fn grid(&self, profile: &Profile) -> Vec<Scored> {
         let grid_px = self.pixels(GRID_PIXELS);
         let (r, h) = (profile.max_radius(), profile.height());
-        let score = |inside: Inside| Scored {
-            inside,
-            psnr_db: self.score(
-                &Solid {
-                    profile: profile.clone(),
-                    inside,
-                },
-                &grid_px,
-            ),
-        };
+        let score = |inside| self.scored(profile, inside, &grid_px);
         let best = |v: Vec<Scored>| v.into_iter().max_by(|a, b| a.psnr_db.total_cmp(&b.psnr_db));
         let hollow = WALLS.iter().flat_map(|&w| {
             FLOORS.iter().map(move |&f| Inside::Hollow {
@@ -170,21 +170,14 @@ impl Target<'_> {
     pub(crate) fn refine(&self, profile: &Profile, grid: &[Scored]) -> Vec<Scored> {
         let fine_px = self.pixels(REFINE_PIXELS);
         let r = profile.max_radius();
-        let score = |inside: Inside| Scored {
-            inside,
-            psnr_db: self.score(
-                &Solid {
-                    profile: profile.clone(),
-                    inside,
-                },
-                &fine_px,
-            ),
-        };
+        let score = |inside| self.scored(profile, inside, &fine_px);
         let mut out: Vec<Scored> = grid
             .iter()
             .map(|g| match g.inside {
                 Inside::Solid => score(Inside::Solid),
-                Inside::Hollow { wall, floor } => self.refine_hollow(profile, wall, floor, 0.25),
+                Inside::Hollow { wall, floor } => {
+                    self.refine_hollow(profile, (wall, floor), 0.25, &fine_px)
+                }
                 Inside::Ring { centre } => {
                     let (mut centre, mut step) = (centre, 0.03 * r);
                     let mut here = score(Inside::Ring { centre });
