@@ -172,19 +172,13 @@ pub fn fit(
                 let db = score(&other);
                 scored.push((other, db));
             }
-            let (profile, _, iou) = best_matching(scored, photo.mask, photo.camera, || {
-                let means = by_means();
-                let db = score(&means);
-                (means, db)
-            });
+            let (profile, iou) = best_matching(scored, photo.mask, photo.camera, by_means);
             let c = target.refine(&profile, &grid);
             (profile, c[0].inside, Some(c), iou)
         }
         None => {
-            let (local, _, iou) =
-                best_matching(vec![(local, 0.0)], photo.mask, photo.camera, || {
-                    (by_means(), 0.0)
-                });
+            let (local, iou) =
+                best_matching(vec![(local, 0.0)], photo.mask, photo.camera, by_means);
             let inside = Inside::Hollow {
                 wall: TYPICAL_WALL * local.max_radius(),
                 floor: TYPICAL_FLOOR * local.height(),
@@ -203,30 +197,31 @@ pub fn fit(
 }
 
 /// Of `scored` profiles, the best scored whose silhouette IoU with `mask` reaches
-/// [`MIN_SILHOUETTE_IOU`], with its score and IoU. Where none does, `fallback` (the bins'
-/// means, which a stemmed glass's foot can need), unless one of them matches better still. The
-/// IoU (a ray a pixel over the mask's box) is taken best scored first, only as far as needed.
+/// [`MIN_SILHOUETTE_IOU`], with its IoU. Where none does, `fallback` (the bins' means, which a
+/// stemmed glass's foot can need), unless one of them matches better still: chosen by its
+/// silhouette alone, it is not scored. The IoU (a ray a pixel over the mask's box) is taken
+/// best scored first, only as far as needed.
 fn best_matching(
     mut scored: Vec<(Profile, f64)>,
     mask: &[f32],
     camera: &Camera,
-    fallback: impl FnOnce() -> (Profile, f64),
-) -> (Profile, f64, f64) {
+    fallback: impl FnOnce() -> Profile,
+) -> (Profile, f64) {
     scored.sort_by(|a, b| b.1.total_cmp(&a.1));
     let mut tried = Vec::with_capacity(scored.len() + 1);
-    for (p, db) in scored {
+    for (p, _) in scored {
         let iou = profile::silhouette_iou(&p, mask, camera);
         if iou >= MIN_SILHOUETTE_IOU {
-            return (p, db, iou);
+            return (p, iou);
         }
-        tried.push((p, db, iou));
+        tried.push((p, iou));
     }
-    let (p, db) = fallback();
+    let p = fallback();
     let iou = profile::silhouette_iou(&p, mask, camera);
-    tried.push((p, db, iou));
+    tried.push((p, iou));
     // The best matched; the fallback (last: `max_by` keeps the last of equals) where it ties.
     let best = (0..tried.len())
-        .max_by(|&a, &b| tried[a].2.total_cmp(&tried[b].2))
+        .max_by(|&a, &b| tried[a].1.total_cmp(&tried[b].1))
         .expect("the fallback was tried");
     tried.swap_remove(best)
 }
